@@ -1,0 +1,189 @@
+"""The ``hexaplan`` command: a thin layer over the library.
+
+Every user error (a bad file, value or argument) ends with one line on stderr and exit status
+2, with no traceback and no partial output; a bug keeps its traceback (status 1).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .config import ALGORITHMS, Config, default_config_text, load_config
+from .errors import UserError
+
+__all__ = ["main"]
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}") from None
+    if not math.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}")
+    return value
+
+
+def _int_at_least(lo: int):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be an integer >= {lo}, got {text!r}") from None
+        if value < lo:
+            raise argparse.ArgumentTypeError(f"must be an integer >= {lo}, got {text!r}")
+        return value
+    return parse
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that raises a one-line :class:`UserError` instead of printing usage and exiting."""
+
+    def error(self, message: str):  # noqa: D401
+        raise UserError(f"{self.prog}: {message}")
+
+
+def _load(args) -> tuple[Config, "object"]:
+    from .mechanism import build_mechanism
+    from .task import validate_task
+
+    config = load_config(args.config)
+    mech = build_mechanism(config)
+    validate_task(config, mech)
+    return config, mech
+
+
+# ---------------------------------------------------------------------------------------------
+
+
+def cmd_config(args) -> int:
+    sys.stdout.write(default_config_text())
+    return 0
+
+
+def cmd_check(args) -> int:
+    from .task import analyse_task
+    from .units import MM
+
+    config, mech = _load(args)
+    rep = analyse_task(config, mech)
+    lim = config.limits
+    print(f"{config.mechanism.name}  ({config.source})")
+    print(f"euler convention: {config.mechanism.euler}; gravity {list(config.mechanism.gravity)} m/s^2")
+    print()
+    print("leg   start_mm    goal_mm   travel_mm  stroke_start  stroke_goal   F_start_N   F_goal_N")
+    for i in range(6):
+        print(f"{i + 1:>3} {rep.start_lengths[i] / MM:>10.2f} {rep.goal_lengths[i] / MM:>10.2f} "
+              f"{rep.travel[i] / MM:>11.2f} {rep.stroke_start[i] / MM:>+10.2f}mm "
+              f"{rep.stroke_goal[i] / MM:>+10.2f}mm {rep.static_start[i]:>11.1f} "
+              f"{rep.static_goal[i]:>10.1f}")
+    stroke_use = max(np.abs(rep.stroke_start).max(), np.abs(rep.stroke_goal).max()) / MM / lim.stroke
+    force_use = max(np.abs(rep.static_start).max(), np.abs(rep.static_goal).max()) / lim.force
+    print()
+    print(f"stroke use at the ends: {stroke_use:.1%} of {lim.stroke:g} mm; "
+          f"static force use: {force_use:.1%} of {lim.force:g} N")
+    print(f"lower bound on time: {rep.min_time:.3f} s (leg {rep.min_time_leg + 1} must travel "
+          f"{rep.travel[rep.min_time_leg] / MM:.2f} mm under {lim.velocity:g} mm/s, "
+          f"{lim.acceleration:g} mm/s^2, {lim.jerk:g} mm/s^3)")
+    print(f"lower bound on max leg jerk within {rep.max_duration:g} s: "
+          f"{rep.min_jerk / MM:.4f} mm/s^3 (32 * {rep.travel.max() / MM:.2f} / {rep.max_duration:g}^3)")
+    tb = config.trajectory.time_bounds
+    if rep.min_time > tb[1]:
+        print(f"warning: the fastest possible motion ({rep.min_time:.2f} s) is longer than the "
+              f"largest allowed duration ({tb[1]:g} s): no feasible trajectory exists")
+    print("task OK")
+    return 0
+
+
+def _print_evaluation(ev, row: int = 0) -> None:
+    from .problem import UTILISATIONS
+
+    t, e, j = ev.objectives_out[row]
+    print(f"duration        {t:.4f} s")
+    print(f"energy          {ev.energies[row, 0]:.2f} J absolute, {ev.energies[row, 1]:.2f} J net, "
+          f"{ev.energies[row, 2]:.2f} J regenerative")
+    print(f"max leg jerk    {j:.6g} mm/s^3")
+    print("utilisation     " + ", ".join(f"{n} {u:.3f}" for n, u in zip(UTILISATIONS, ev.utilisation[row])))
+    worst = int(np.argmax(ev.utilisation[row]))
+    status = "feasible" if ev.feasible[row] else "INFEASIBLE"
+    print(f"{status}; binding limit: {UTILISATIONS[worst]} ({ev.utilisation[row, worst]:.3f})")
+
+
+def cmd_evaluate(args) -> int:
+    from .io import TRAJECTORY_COLUMNS, read_solution, trajectory_table, write_csv
+    from .problem import make_problem
+
+    config, mech = _load(args)
+    problem = make_problem(config, mech)
+    x = read_solution(args.solution, problem.layout)
+    table, ev = trajectory_table(problem, x, args.rate)
+    out = Path(args.out) if args.out else Path(args.solution).with_suffix(".csv")
+    write_csv(out, TRAJECTORY_COLUMNS, table, fmt="%.9g")
+    print(f"{len(table)} samples at {args.rate:g} Hz -> {out}")
+    _print_evaluation(ev)
+    return 0
+
+
+def cmd_plan(args) -> int:
+    from .optimize.run import plan_command
+
+    return plan_command(args)
+
+
+# ---------------------------------------------------------------------------------------------
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="hexaplan", description="Multi-objective trajectory planning for "
+                     "6-DOF parallel manipulators. With no --config, the paper's machine and task.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    p = sub.add_parser("config", help="print the default config, to copy and edit")
+    p.set_defaults(func=cmd_config)
+
+    p = sub.add_parser("check", help="validate a config and its task; print what it demands")
+    p.add_argument("--config", help="TOML config (default: the embedded paper case)")
+    p.set_defaults(func=cmd_check)
+
+    p = sub.add_parser("evaluate", help="sample one trajectory densely and score it")
+    p.add_argument("solution", help="solution JSON")
+    p.add_argument("--config")
+    p.add_argument("--rate", type=_positive_float, default=1000.0, help="samples per second (1000)")
+    p.add_argument("--out", help="trajectory CSV (default: the solution's name with .csv)")
+    p.set_defaults(func=cmd_evaluate)
+
+    p = sub.add_parser("plan", help="optimise: find the Pareto front and write it to a folder")
+    p.add_argument("--config")
+    p.add_argument("--out", default="hexaplan-out", help="output folder (hexaplan-out)")
+    p.add_argument("--algorithm", choices=ALGORITHMS)
+    p.add_argument("--population", type=_int_at_least(4))
+    p.add_argument("--generations", type=_int_at_least(0))
+    p.add_argument("--seed", type=_int_at_least(0))
+    p.add_argument("--no-refine", action="store_true", help="the paper's pure algorithm")
+    p.add_argument("--resume", action="store_true", help="continue from the folder's checkpoint")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_plan)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        return args.func(args)
+    except UserError as exc:
+        print(f"hexaplan: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("hexaplan: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,313 @@
+"""Decision vector <-> clamped rest-to-rest B-spline in pose space, and its sampling.
+
+The motion is a clamped B-spline of degree ``k`` (default 5) in pose space (paper eqs. 9-16)::
+
+    P(t) = sum_i d_i N_{i,k}(t),   knots = (0 x (k+1), t_1 .. t_m, t_f x (k+1))
+
+Rest to rest: the first three control points equal the start and the last three the goal, so
+velocity and acceleration vanish at both ends. The decision vector ``x`` holds the free control
+points row by row (``x, y, z, alpha, beta, gamma``; SI) and then ``m + 1`` time values; decoding
+sorts the time values, the largest is ``t_f`` and the others are ``t_1 .. t_m``.
+
+Derivatives are B-splines of lower degree whose control points are differences of the original
+ones (paper eq. 15)::
+
+    d'_i = k (d_{i+1} - d_i) / (t_{i+k+1} - t_{i+1}),   knots without their first and last entry
+
+and every spline is evaluated by de Boor's algorithm, batched over a population whose members
+have different knot vectors. scipy's :class:`~scipy.interpolate.BSpline` evaluates one curve at
+a time; the population-wide evaluation is why this module has its own (tested against scipy).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import Config
+from .units import pose_to_si
+
+__all__ = ["Layout", "Spline", "make_layout", "decode", "encode", "evaluate",
+           "interval_samples", "uniform_samples", "Samples", "REST_POINTS"]
+
+REST_POINTS = 3
+"""Control points fixed at each end: ``d_0 = d_1 = d_2`` (zero velocity and acceleration)."""
+
+
+@dataclass(frozen=True, eq=False)
+class Layout:
+    """How a decision vector maps to a spline for one task (SI).
+
+    Attributes
+    ----------
+    degree : int
+        Spline degree ``k``.
+    n_free : int
+        Free control points (default 5: ``d_3 .. d_7``).
+    start, goal : (6,) arrays
+        End poses.
+    lower, upper : (n_var,) arrays
+        Bounds of the decision vector.
+    """
+
+    degree: int
+    n_free: int
+    start: np.ndarray
+    goal: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+
+    @property
+    def n_control(self) -> int:
+        return self.n_free + 2 * REST_POINTS
+
+    @property
+    def n_times(self) -> int:
+        """Time values in the decision vector: interior knots plus ``t_f``."""
+        return self.n_control - self.degree
+
+    @property
+    def n_intervals(self) -> int:
+        """Knot intervals of the spline (one more than its interior knots)."""
+        return self.n_times
+
+    @property
+    def n_var(self) -> int:
+        return 6 * self.n_free + self.n_times
+
+
+def make_layout(config: Config) -> Layout:
+    """The decision-vector layout and bounds of a config's task (paper IV.A)."""
+    tr = config.trajectory
+    start, goal = pose_to_si(config.task.start), pose_to_si(config.task.goal)
+    margin = tr.control_margin * np.abs(goal - start)
+    lo_c = np.minimum(start, goal) - margin
+    hi_c = np.maximum(start, goal) + margin
+    n_times = tr.free_control_points + 2 * REST_POINTS - tr.degree
+    lower = np.concatenate([np.tile(lo_c, tr.free_control_points), np.full(n_times, tr.time_bounds[0])])
+    upper = np.concatenate([np.tile(hi_c, tr.free_control_points), np.full(n_times, tr.time_bounds[1])])
+    for a in (start, goal, lower, upper):
+        a.setflags(write=False)
+    return Layout(degree=tr.degree, n_free=tr.free_control_points, start=start, goal=goal,
+                  lower=lower, upper=upper)
+
+
+@dataclass(frozen=True, eq=False)
+class Spline:
+    """A batch of clamped B-splines in pose space: knots ``(n, m)``, control ``(n, c, 6)``."""
+
+    knots: np.ndarray
+    control: np.ndarray
+    degree: int
+
+    @property
+    def duration(self) -> np.ndarray:
+        """``t_f`` of each member, ``(n,)``."""
+        return self.knots[:, -1]
+
+    @property
+    def smooth(self) -> np.ndarray:
+        """``(n,)`` bool: the acceleration is continuous, so the jerk is bounded.
+
+        A knot of multiplicity ``r`` leaves the curve ``C^(k-r)`` there; the jerk stays finite
+        only where ``k - r >= 2``. An interior knot equal to ``t_f`` breaks the clamping.
+        """
+        k = self.degree
+        interior = self.knots[:, k + 1:-(k + 1)]
+        tf = self.knots[:, -1:]
+        if interior.shape[1] == 0:
+            return np.ones(len(self.knots), dtype=bool)
+        ok = interior[:, -1] < tf[:, 0]
+        max_run = k - 2
+        if interior.shape[1] > max_run:
+            same = np.diff(interior, axis=1) == 0
+            # a run of `max_run` equal consecutive differences means multiplicity > max_run
+            window = np.lib.stride_tricks.sliding_window_view(same, max_run, axis=1)
+            ok &= ~window.all(axis=-1).any(axis=-1)
+        return ok
+
+
+def decode(layout: Layout, X) -> Spline:
+    """Decode decision vectors ``X (n, n_var)`` (SI) into splines."""
+    X = np.atleast_2d(np.asarray(X, dtype=float))
+    n = len(X)
+    k = layout.degree
+    free = X[:, : 6 * layout.n_free].reshape(n, layout.n_free, 6)
+    times = np.sort(X[:, 6 * layout.n_free:], axis=1)
+    control = np.concatenate([np.broadcast_to(layout.start, (n, REST_POINTS, 6)), free,
+                              np.broadcast_to(layout.goal, (n, REST_POINTS, 6))], axis=1)
+    tf = times[:, -1:]
+    knots = np.concatenate([np.zeros((n, k + 1)), times[:, :-1], np.repeat(tf, k + 1, axis=1)], axis=1)
+    return Spline(knots=knots, control=control, degree=k)
+
+
+def encode(layout: Layout, control_points, knots, duration) -> np.ndarray:
+    """Decision vector ``(n_var,)`` from free control points ``(n_free, 6)``, interior knots
+    ``(n_times - 1,)`` and the duration (SI)."""
+    control_points = np.asarray(control_points, dtype=float).reshape(layout.n_free * 6)
+    return np.concatenate([control_points, np.asarray(knots, dtype=float).ravel(), [duration]])
+
+
+def _safe_divide(num, den):
+    return np.divide(num, den, out=np.zeros(np.broadcast_shapes(num.shape, den.shape)),
+                     where=den != 0)
+
+
+def _basis_derivatives(kk: np.ndarray, u: np.ndarray, p: int, order: int) -> np.ndarray:
+    """Non-zero B-spline basis functions and their derivatives at ``u``, batched.
+
+    The Piegl-Tiller scheme (The NURBS Book, 2nd ed., algorithm A2.3), with every scalar
+    replaced by an array over the ``N`` samples (batch-last layout), so one call serves a whole
+    population whose members have different knots.
+
+    Parameters
+    ----------
+    kk : (2p, N) array
+        The knots ``t[mu-p+1 .. mu+p]`` around each sample's span ``mu``.
+    u : (N,) array
+        Parameters, ``t[mu] <= u <= t[mu+1]``.
+    p : int
+        Degree.
+    order : int
+        Highest derivative.
+
+    Returns
+    -------
+    (order+1, p+1, N) array
+        ``[q, j]`` is the q-th derivative of ``N_{mu-p+j, p}`` at ``u``.
+    """
+    left = [None] + [u - kk[p - j] for j in range(1, p + 1)]
+    right = [None] + [kk[p - 1 + j] - u for j in range(1, p + 1)]
+    ndu = [[None] * (p + 1) for _ in range(p + 1)]
+    ndu[0][0] = np.ones_like(u)
+    for j in range(1, p + 1):
+        saved = np.zeros_like(u)
+        for r in range(j):
+            ndu[j][r] = right[r + 1] + left[j - r]          # knot differences
+            temp = _safe_divide(ndu[r][j - 1], ndu[j][r])
+            ndu[r][j] = saved + right[r + 1] * temp          # basis functions
+            saved = left[j - r] * temp
+        ndu[j][j] = saved
+    ders = np.zeros((order + 1, p + 1) + u.shape)
+    for j in range(p + 1):
+        ders[0, j] = ndu[j][p]
+    for r in range(p + 1):
+        a_prev = [np.ones_like(u)] + [None] * p
+        for k in range(1, order + 1):
+            a_next = [None] * (p + 1)
+            d = np.zeros_like(u)
+            rk, pk = r - k, p - k
+            if r >= k:
+                a_next[0] = _safe_divide(a_prev[0], ndu[pk + 1][rk])
+                d = a_next[0] * ndu[rk][pk]
+            j1 = 1 if rk >= -1 else -rk
+            j2 = k - 1 if r - 1 <= pk else p - r
+            for j in range(j1, j2 + 1):
+                a_next[j] = _safe_divide(a_prev[j] - a_prev[j - 1], ndu[pk + 1][rk + j])
+                d = d + a_next[j] * ndu[rk + j][pk]
+            if r <= pk:
+                a_next[k] = _safe_divide(-a_prev[k - 1], ndu[pk + 1][r])
+                d = d + a_next[k] * ndu[r][pk]
+            ders[k, r] = d
+            a_prev = a_next
+    factor = p
+    for k in range(1, order + 1):
+        ders[k] *= factor
+        factor *= p - k
+    return ders
+
+
+def _evaluate_t(spline: Spline, t, span, order: int = 3) -> np.ndarray:
+    """Pose derivatives in the batch-last layout: ``(6, order+1, n * s)``."""
+    t = np.asarray(t, dtype=float)
+    span = np.asarray(span)
+    knots, control, p = spline.knots, spline.control, spline.degree
+    n, n_samples = t.shape
+    rows = np.repeat(np.arange(n), n_samples)[:, None]
+    mu = span.reshape(-1, 1)
+    kk = np.ascontiguousarray(knots[rows, mu - p + 1 + np.arange(2 * p)].T)     # (2p, N)
+    basis = _basis_derivatives(kk, t.reshape(-1), p, order)                     # (q, p+1, N)
+    local = np.ascontiguousarray(np.moveaxis(control[rows, mu - p + np.arange(p + 1)], 0, -1))
+    out = np.empty((control.shape[-1], order + 1, t.size))
+    for q in range(order + 1):
+        out[:, q] = (basis[q][:, None] * local).sum(axis=0)
+    return out
+
+
+def evaluate(spline: Spline, t, span, order: int = 3) -> np.ndarray:
+    """Pose and its first ``order`` time derivatives at times ``t`` in knot spans ``span``.
+
+    Parameters
+    ----------
+    spline : Spline
+        A batch of ``n`` splines.
+    t, span : (n, s) arrays
+        Sample times and, for each, the index ``mu`` of its knot span
+        (``knots[mu] <= t <= knots[mu+1]``, ``k <= mu < c``). At a knot, the span chosen decides
+        which side's limit is returned.
+    order : int
+        Highest derivative (3: jerk).
+
+    Returns
+    -------
+    (n, s, order+1, 6) array
+    """
+    t = np.asarray(t, dtype=float)
+    out = _evaluate_t(spline, t, span, order)
+    return out.transpose(2, 1, 0).reshape(t.shape + (order + 1, out.shape[0]))
+
+
+@dataclass(frozen=True)
+class Samples:
+    """Sample times of a batch with the knot span of each, quadrature weights and a mask."""
+
+    t: np.ndarray
+    """(n, s) sample times (s)."""
+    span: np.ndarray
+    """(n, s) knot span of each sample."""
+    weights: np.ndarray
+    """(n, s) quadrature weights: ``sum(w * f)`` approximates the integral over [0, t_f]."""
+    valid: np.ndarray
+    """(n, s) bool: the sample lies in an interval of positive length."""
+
+
+def interval_samples(spline: Spline, per_interval: int) -> Samples:
+    """A fixed number of samples in each knot interval, both ends included.
+
+    Short intervals get as many samples as long ones, so a peak in a short piece is not
+    missed. Weights follow Simpson's rule in each interval (``per_interval`` odd).
+    """
+    k = spline.degree
+    n_int = spline.control.shape[1] - k
+    a = spline.knots[:, k:k + n_int]
+    b = spline.knots[:, k + 1:k + 1 + n_int]
+    frac = np.linspace(0.0, 1.0, per_interval)
+    h = (b - a)[..., None]
+    t = (a[..., None] + frac * h).reshape(len(a), -1)
+    span = np.broadcast_to((k + np.arange(n_int))[:, None], (len(a), n_int, per_interval))
+    simpson = np.ones(per_interval)
+    simpson[1:-1:2], simpson[2:-1:2] = 4.0, 2.0
+    weights = (h * simpson / (3.0 * (per_interval - 1))).reshape(len(a), -1)
+    valid = np.broadcast_to((h > 0), h.shape[:-1] + (per_interval,)).reshape(len(a), -1)
+    return Samples(t=t, span=span.reshape(len(a), -1), weights=weights, valid=valid)
+
+
+def uniform_samples(spline: Spline, rate: float, min_samples: int = 2) -> Samples:
+    """Samples of one spline at ``rate`` Hz from 0 to ``t_f``, both ends included.
+
+    The number of samples is ``max(ceil(t_f * rate) + 1, min_samples)``, evenly spaced;
+    weights follow the trapezoidal rule.
+    """
+    if len(spline.knots) != 1:
+        raise ValueError("uniform_samples takes a batch of one spline")
+    k = spline.degree
+    knots = spline.knots[0]
+    tf = float(knots[-1])
+    count = max(int(np.ceil(tf * rate - 1e-9)) + 1, min_samples)
+    t = np.linspace(0.0, tf, count)
+    span = np.searchsorted(knots, t, side="right") - 1
+    span = np.clip(span, k, spline.control.shape[1] - 1)
+    w = np.full(count, tf / (count - 1))
+    w[[0, -1]] *= 0.5
+    return Samples(t=t[None], span=span[None], weights=w[None], valid=np.ones((1, count), bool))
