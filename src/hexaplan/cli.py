@@ -121,11 +121,12 @@ def cmd_evaluate(args) -> int:
     config, mech = _load(args)
     problem = make_problem(config, mech)
     x = read_solution(args.solution, problem.layout)
-    table, ev = trajectory_table(problem, x, args.rate)
+    table, _ = trajectory_table(problem, x, args.rate)
     out = Path(args.out) if args.out else Path(args.solution).with_suffix(".csv")
     write_csv(out, TRAJECTORY_COLUMNS, table, fmt="%.9g")
     print(f"{len(table)} samples at {args.rate:g} Hz -> {out}")
-    _print_evaluation(ev)
+    # the summary is scored on the dense check grid (>= 1 kHz, >= 2000 samples) whatever --rate
+    _print_evaluation(problem.evaluate_dense(x, rate=max(args.rate, 1000.0)))
     return 0
 
 

@@ -33,6 +33,8 @@ __all__ = [
     "Objectives",
     "OptimizerSettings",
     "default_config_text",
+    "config_to_toml",
+    "config_digest",
     "load_config",
     "parse_config",
     "EULER_SEQUENCES",
@@ -410,6 +412,56 @@ def parse_config(text: str, source: str = "config") -> Config:
         text=text,
     )
     return config
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        return repr(value)
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    raise TypeError(f"cannot write {type(value).__name__} to TOML")
+
+
+def config_to_toml(config: Config) -> str:
+    """The resolved config as TOML text that :func:`parse_config` reads back to an equal
+    :class:`Config` (comments are not kept)."""
+    from dataclasses import asdict
+
+    data = asdict(config)
+    data.pop("source"), data.pop("text")
+    mech = data.pop("mechanism")
+    lines: list[str] = []
+
+    def table(name: str, values: dict) -> None:
+        lines.append(f"[{name}]")
+        lines.extend(f"{k} = {_toml_value(v)}" for k, v in values.items() if v is not None)
+        lines.append("")
+
+    nested = {k: mech.pop(k) for k in ("platform", "lower_segment", "upper_segment", "payload")}
+    table("mechanism", mech)
+    for key, values in nested.items():
+        if values is not None:
+            table(f"mechanism.{key}", values)
+    for section, values in data.items():
+        table(section, values)
+    return "\n".join(lines)
+
+
+def config_digest(config: Config, ignore: tuple[str, ...] = ()) -> str:
+    """SHA-256 of the resolved config, leaving out ``optimizer`` keys named in ``ignore``."""
+    import hashlib
+    import json
+    from dataclasses import asdict
+
+    data = asdict(config)
+    data.pop("source"), data.pop("text")
+    for key in ignore:
+        data["optimizer"].pop(key, None)
+    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
 
 
 def default_config_text() -> str:

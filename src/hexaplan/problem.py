@@ -93,18 +93,26 @@ class Profile:
         return self.force * self.lengths[..., 1, :]
 
 
-def profile(problem: Problem, spline: Spline, samples: Samples) -> Profile:
-    """Sample the splines and compute leg motion and actuator forces at every sample."""
-    shape = samples.t.shape
-    pose = _evaluate_t(spline, samples.t, samples.span, order=3)        # (6, 4, n*s)
-    motion = _leg_motion_t(problem.mechanism, pose)
-    force = _forces_t(problem.mechanism, motion)                        # (6, n*s)
-    return Profile(
-        samples=samples,
-        pose=pose.transpose(2, 1, 0).reshape(shape + (4, 6)),
-        lengths=np.moveaxis(motion.lengths, -1, 0).reshape(shape + (4, 6)),
-        force=force.T.reshape(shape + (6,)),
-    )
+def profile(problem: Problem, spline: Spline, samples: Samples, block: int = 8192) -> Profile:
+    """Sample the splines and compute leg motion and actuator forces at every sample.
+
+    Work proceeds in blocks of about ``block`` samples so that the temporaries stay in cache
+    (a 60 s motion at 1 kHz is 60,000 samples).
+    """
+    n, s = samples.t.shape
+    step = max(1, block // n)
+    lengths = np.empty((n, s, 4, 6))
+    force = np.empty((n, s, 6))
+    pose = np.empty((n, s, 4, 6))
+    for a in range(0, s, step):
+        b = min(s, a + step)
+        p = _evaluate_t(spline, samples.t[:, a:b], samples.span[:, a:b], order=3)  # (6, 4, n*m)
+        motion = _leg_motion_t(problem.mechanism, p)
+        f = _forces_t(problem.mechanism, motion)                                   # (6, n*m)
+        pose[:, a:b] = p.transpose(2, 1, 0).reshape(n, b - a, 4, 6)
+        lengths[:, a:b] = np.moveaxis(motion.lengths, -1, 0).reshape(n, b - a, 4, 6)
+        force[:, a:b] = f.T.reshape(n, b - a, 6)
+    return Profile(samples=samples, pose=pose, lengths=lengths, force=force)
 
 
 @dataclass(frozen=True)

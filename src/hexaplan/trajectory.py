@@ -29,7 +29,8 @@ from .config import Config
 from .units import pose_to_si
 
 __all__ = ["Layout", "Spline", "make_layout", "decode", "encode", "evaluate",
-           "interval_samples", "uniform_samples", "Samples", "REST_POINTS"]
+           "interval_samples", "uniform_samples", "Samples", "REST_POINTS", "time_scaled",
+           "in_bounds"]
 
 REST_POINTS = 3
 """Control points fixed at each end: ``d_0 = d_1 = d_2`` (zero velocity and acceleration)."""
@@ -307,7 +308,27 @@ def uniform_samples(spline: Spline, rate: float, min_samples: int = 2) -> Sample
     count = max(int(np.ceil(tf * rate - 1e-9)) + 1, min_samples)
     t = np.linspace(0.0, tf, count)
     span = np.searchsorted(knots, t, side="right") - 1
-    span = np.clip(span, k, spline.control.shape[1] - 1)
+    # never a span of zero length: at t_f, or where an interior knot ties with t_f, evaluate
+    # in the last span of positive length (the left limit)
+    last = int(np.flatnonzero(np.diff(knots) > 0)[-1]) if tf > 0 else k
+    span = np.clip(span, k, min(spline.control.shape[1] - 1, last))
     w = np.full(count, tf / (count - 1))
     w[[0, -1]] *= 0.5
     return Samples(t=t[None], span=span[None], weights=w[None], valid=np.ones((1, count), bool))
+
+
+def time_scaled(layout: Layout, X, factors) -> np.ndarray:
+    """Decision vectors with every time value multiplied by ``factors (n,)``.
+
+    The path is unchanged; leg velocity, acceleration and jerk scale by ``1/f``, ``1/f^2`` and
+    ``1/f^3``. Rows may leave the time bounds: see :func:`in_bounds`.
+    """
+    X = np.array(np.atleast_2d(X), dtype=float)
+    X[:, -layout.n_times:] *= np.asarray(factors, dtype=float).reshape(-1, 1)
+    return X
+
+
+def in_bounds(layout: Layout, X) -> np.ndarray:
+    """``(n,)`` bool: every value of the row lies within the decision bounds."""
+    X = np.atleast_2d(X)
+    return np.all((X >= layout.lower - 1e-12) & (X <= layout.upper + 1e-12), axis=1)

@@ -1,0 +1,104 @@
+"""Evaluation on both cores: a small process pool that holds the problem.
+
+Work is split into fixed chunks in a fixed order and the results are put back in that order,
+so a parallel run gives exactly the numbers of a serial one. With ``workers = 1`` everything
+runs in the calling process.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from ..problem import Evaluation, Problem
+
+__all__ = ["Pool", "default_workers"]
+
+_PROBLEM: Problem | None = None
+
+
+def default_workers() -> int:
+    """Processes to use: the cores this process may run on, at most 2."""
+    try:
+        n = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - non-Linux
+        n = os.cpu_count() or 1
+    return max(1, min(n, 2))
+
+
+def _init(problem: Problem) -> None:
+    global _PROBLEM
+    _PROBLEM = problem
+    _single_thread()
+
+
+def _single_thread():
+    """Pin BLAS to one thread: the hot path's small matrix products gain nothing from more,
+    and two processes with several BLAS threads each fight over two cores."""
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=1)
+
+
+def _evaluate(X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    ev = _PROBLEM.evaluate(X)
+    return ev.F, ev.utilisation, ev.energies
+
+
+def _call(task: tuple[Callable, tuple]) -> Any:
+    fn, args = task
+    return fn(_PROBLEM, *args)
+
+
+class Pool:
+    """``workers`` forked processes, each holding the problem."""
+
+    def __init__(self, problem: Problem, workers: int | None = None):
+        self.problem = problem
+        self.workers = default_workers() if workers is None else max(1, workers)
+        self._pool = None
+        if self.workers > 1:
+            ctx = mp.get_context("fork")
+            # as many processes as workers: map() hands them everything while the caller
+            # waits; evaluate() keeps one chunk in the caller and leaves one process idle
+            self._pool = ctx.Pool(self.workers, initializer=_init, initargs=(problem,))
+        global _PROBLEM
+        _PROBLEM = problem
+        self._limits = _single_thread()
+
+    def evaluate(self, X: np.ndarray) -> Evaluation:
+        """:meth:`Problem.evaluate` of ``X``, split across the processes."""
+        X = np.atleast_2d(X)
+        if self._pool is None or len(X) < 8:
+            return self.problem.evaluate(X)
+        chunks = np.array_split(X, self.workers)
+        pending = self._pool.map_async(_evaluate, chunks[1:])
+        first = _evaluate(chunks[0])
+        parts = [first] + pending.get()
+        F, U, E = (np.concatenate([p[i] for p in parts]) for i in range(3))
+        return Evaluation(F=F, utilisation=U, energies=E)
+
+    def map(self, fn: Callable, arg_list: Sequence[tuple]) -> list:
+        """``[fn(problem, *args) for args in arg_list]``, in order, across the processes."""
+        tasks = [(fn, tuple(args)) for args in arg_list]
+        if self._pool is None or len(tasks) < 2:
+            return [_call(t) for t in tasks]
+        return self._pool.map(_call, tasks, chunksize=1)
+
+    def close(self) -> None:
+        if self._limits is not None:
+            self._limits.restore_original_limits()
+            self._limits = None
+        if self._pool is not None:
+            self._pool.terminate()
+            self._pool.join()
+            self._pool = None
+
+    def __enter__(self) -> "Pool":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

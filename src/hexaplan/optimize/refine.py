@@ -1,0 +1,323 @@
+"""Gradient-based refinement of front members (scipy SLSQP) on smooth sub-problems.
+
+An evolutionary search stops short of the physical limits: its fastest motion is seconds
+slower than the jerk-limited floor and its smoothest an order of magnitude above the jerk
+floor. Refinement closes that gap by local optimisation of single trajectories, seeded from
+the front:
+
+* **fastest**: ``min t_f`` subject to every limit;
+* **smoothest at a duration** (epsilon-constraint on time): ``min e`` subject to
+  ``|l_i'''(t_s)| <= e`` at every sample, ``t_f <= T`` and every limit;
+* **least energy at a duration**: ``min E`` subject to ``t_f <= T`` and every limit.
+
+Each sub-problem is written on the unit box ``z = (x - lower) / (upper - lower)`` with the
+time values kept in order by linear constraints (so decoding never re-sorts and the problem
+stays smooth), and every limit is one smooth inequality per leg and sample,
+``1 - (value / limit)^2 >= 0`` (with a small safety margin), on a denser grid than the search
+uses. Gradients are forward differences, computed for all variables in one batched population
+evaluation. A refined point is kept only if it is feasible on the dense check (see
+:mod:`hexaplan.optimize.certify`); nothing infeasible leaves this module.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import minimize
+
+from ..problem import Problem, profile
+from ..trajectory import decode, interval_samples
+
+__all__ = ["Refined", "SmoothModel", "canonical", "refine_min_time", "refine_min_jerk",
+           "refine_min_energy"]
+
+
+def canonical(problem: Problem, x) -> np.ndarray:
+    """The decision vector with its time values sorted (the form decoding would give)."""
+    x = np.array(x, dtype=float)
+    nt = problem.layout.n_times
+    x[..., -nt:] = np.sort(x[..., -nt:], axis=-1)
+    return x
+
+
+@dataclass(frozen=True)
+class Refined:
+    """The outcome of one local refinement."""
+
+    x: np.ndarray
+    """(n_var,) refined decision vector (SI, time values sorted)."""
+    success: bool
+    message: str
+    iterations: int
+    evaluations: int
+    """Trajectories evaluated (each finite-difference gradient counts n_var + 1)."""
+
+
+class SmoothModel:
+    """Smooth objective and constraint values of decision vectors on a fixed-per-interval grid.
+
+    Parameters
+    ----------
+    problem : Problem
+    per_interval : int
+        Samples per knot interval (odd).
+    margin : float
+        Limits are tightened to ``(1 - margin) * limit`` so that the dense re-check passes.
+    """
+
+    def __init__(self, problem: Problem, per_interval: int = 17, margin: float = 0.003):
+        self.problem = problem
+        self.per_interval = per_interval
+        self.limits = problem.limits * (1.0 - margin)
+        lay = problem.layout
+        self.lower = lay.lower
+        self.span = lay.upper - lay.lower
+        self.n_times = lay.n_times
+        self.evaluations = 0
+
+    def x_of(self, z):
+        return self.lower + np.asarray(z) * self.span
+
+    def z_of(self, x):
+        span = np.where(self.span > 0, self.span, 1.0)
+        return np.clip((np.asarray(x) - self.lower) / span, 0.0, 1.0)
+
+    def values(self, Z):
+        """For unit-box points ``Z (n, n_var)``: ``(F (n, 3), jerk (n, m), limits (n, k))``.
+
+        ``jerk`` is the signed leg jerk at every sample (m/s^3); ``limits`` holds
+        ``1 - (value / limit)^2`` for stroke, velocity, acceleration, jerk and force at every
+        sample and leg (``>= 0`` feasible).
+        """
+        X = self.x_of(np.atleast_2d(Z))
+        self.evaluations += len(X)
+        spline = decode(self.problem.layout, X)
+        samples = interval_samples(spline, self.per_interval)
+        prof = profile(self.problem, spline, samples)
+        n = len(X)
+        lengths = prof.lengths
+        stroke = lengths[..., 0, :] - self.problem.mechanism.stroke_zero
+        lim = self.limits
+        parts = [stroke / lim[0], lengths[..., 1, :] / lim[1], lengths[..., 2, :] / lim[2],
+                 lengths[..., 3, :] / lim[3], prof.force / lim[4]]
+        cons = 1.0 - np.concatenate([p.reshape(n, -1) ** 2 for p in parts], axis=1)
+        power = prof.force * lengths[..., 1, :]
+        w = samples.weights
+        energy = {
+            "absolute": np.einsum("ns,nsi->n", w, np.abs(power)),
+            "net": np.einsum("ns,ns->n", w, np.abs(power.sum(-1))),
+            "regenerative": np.einsum("ns,nsi->n", w, np.maximum(power, 0.0)),
+        }[self.problem.energy]
+        jerk = lengths[..., 3, :].reshape(n, -1)
+        F = np.stack([spline.duration, energy, np.abs(jerk).max(axis=1)], axis=1)
+        return F, jerk, cons
+
+    def order_constraints(self, n_extra: int = 0, gap: float = 1e-3):
+        """Linear constraints keeping the time values in order, ``A z - b >= 0``."""
+        nv = len(self.lower) + n_extra
+        nt = self.n_times
+        first = len(self.lower) - nt
+        scale = self.span[first]
+        A = np.zeros((nt - 1, nv))
+        for i in range(nt - 1):
+            A[i, first + i] = -1.0
+            A[i, first + i + 1] = 1.0
+        b = np.full(nt - 1, gap / scale)
+        return {"type": "ineq", "fun": lambda z: A @ z - b, "jac": lambda z: A}
+
+
+class _Cache:
+    """Values and forward-difference Jacobians of a smooth function of ``z``, computed in one
+    batched call and reused by SLSQP's separate objective/constraint/gradient requests."""
+
+    def __init__(self, fn, step: float = 1e-7):
+        self.fn = fn
+        self.step = step
+        self._key = self._jkey = None
+
+    def value(self, z):
+        key = z.tobytes()
+        if key != self._key:
+            self._key, self._val = key, self.fn(z[None])[0]
+        return self._val
+
+    def jac(self, z):
+        key = z.tobytes()
+        if key != self._jkey:
+            h = self.step
+            Z = np.vstack([z, z + h * np.eye(len(z))])
+            vals = self.fn(Z)
+            self._jkey, self._jac = key, (vals[1:] - vals[0]).T / h
+            self._key, self._val = key, vals[0]
+        return self._jac
+
+
+def _run(model: SmoothModel, fn, objective_index, z0, bounds, extra_cons, maxiter):
+    """SLSQP on ``fn(Z) -> (n, 1 + m)`` (objective first, then constraints ``>= 0``)."""
+    cache = _Cache(fn)
+    # SLSQP writes into the arrays it is given: hand it copies, never the cache's own
+    cons = [{"type": "ineq", "fun": lambda z: cache.value(z)[1:].copy(),
+             "jac": lambda z: cache.jac(z)[1:].copy()}]
+    cons += extra_cons
+    res = minimize(lambda z: float(cache.value(z)[0]), z0, jac=lambda z: cache.jac(z)[0].copy(),
+                   bounds=bounds,
+                   constraints=cons, method="SLSQP", options={"maxiter": maxiter, "ftol": 1e-10})
+    return res
+
+
+def _ordered(model: SmoothModel, x0):
+    return model.z_of(canonical(model.problem, x0))
+
+
+def refine_min_time(problem: Problem, x0, *, maxiter: int = 150, model: SmoothModel | None = None) -> Refined:
+    """Fastest motion near ``x0``: ``min t_f`` subject to every limit."""
+    model = model or SmoothModel(problem)
+    start = model.evaluations
+    tf_scale = model.span[-1]
+
+    def fn(Z):
+        F, _, cons = model.values(Z)
+        return np.concatenate([F[:, :1] / tf_scale, cons], axis=1)
+
+    z0 = _ordered(model, x0)
+    res = _run(model, fn, 0, z0, [(0.0, 1.0)] * len(z0), [model.order_constraints()], maxiter)
+    return Refined(x=model.x_of(np.clip(res.x, 0, 1)), success=bool(res.success), message=str(res.message),
+                   iterations=int(res.nit), evaluations=model.evaluations - start)
+
+
+def _with_duration(model: SmoothModel, z, duration):
+    """Scale the time values of ``z`` so that ``t_f = duration`` (shape kept)."""
+    x = model.x_of(z)
+    nt = model.n_times
+    x[-nt:] *= duration / x[-1]
+    return model.z_of(x)
+
+
+def refine_min_jerk(problem: Problem, x0, duration: float, *, maxiter: int = 150,
+                    model: SmoothModel | None = None) -> Refined:
+    """Smoothest motion of at most ``duration`` near ``x0`` (epsilon-constraint on time)."""
+    model = model or SmoothModel(problem)
+    start = model.evaluations
+    z0 = _with_duration(model, _ordered(model, x0), duration)
+    tf_max = (duration - model.lower[-1]) / model.span[-1]
+    _, jerk0, _ = model.values(z0[None])
+    scale = max(np.abs(jerk0).max(), 1e-12)
+
+    def fn(Z):
+        e = Z[:, -1:]
+        F, jerk, cons = model.values(Z[:, :-1])
+        jn = jerk / scale
+        tcons = tf_max - Z[:, -2:-1]
+        return np.concatenate([e, e - jn, e + jn, cons, tcons], axis=1)
+
+    z = np.append(z0, 1.0)
+    bounds = [(0.0, 1.0)] * len(z0) + [(0.0, None)]
+    res = _run(model, fn, 0, z, bounds, [model.order_constraints(n_extra=1)], maxiter)
+    return Refined(x=model.x_of(np.clip(res.x[:-1], 0, 1)), success=bool(res.success),
+                   message=str(res.message), iterations=int(res.nit),
+                   evaluations=model.evaluations - start)
+
+
+def refine_min_energy(problem: Problem, x0, duration: float, *, maxiter: int = 100,
+                      model: SmoothModel | None = None) -> Refined:
+    """Least-energy motion of at most ``duration`` near ``x0``."""
+    model = model or SmoothModel(problem)
+    start = model.evaluations
+    z0 = _ordered(model, x0)
+    if model.x_of(z0)[-1] > duration:
+        z0 = _with_duration(model, z0, duration)
+    tf_max = (duration - model.lower[-1]) / model.span[-1]
+    F0, _, _ = model.values(z0[None])
+    scale = max(F0[0, 1], 1.0)
+
+    def fn(Z):
+        F, _, cons = model.values(Z)
+        return np.concatenate([F[:, 1:2] / scale, cons, tf_max - Z[:, -1:]], axis=1)
+
+    res = _run(model, fn, 0, z0, [(0.0, 1.0)] * len(z0), [model.order_constraints()], maxiter)
+    return Refined(x=model.x_of(np.clip(res.x, 0, 1)), success=bool(res.success), message=str(res.message),
+                   iterations=int(res.nit), evaluations=model.evaluations - start)
+
+
+# ---------------------------------------------------------------------------------------------
+# refining a whole front
+
+
+@dataclass(frozen=True)
+class RefineSettings:
+    """How the front is refined (durations are multiples of the task's lower bound on time)."""
+
+    per_interval: int = 13
+    maxiter: int = 60
+    margin: float = 0.002
+    jerk_durations: tuple[float, ...] = (1.12, 1.3, 1.5, 1.8)
+    """Epsilon-constraint durations (x the time lower bound) for the smoothest-motion solves,
+    besides the longest allowed duration."""
+    energy_durations: tuple[float, ...] = (2.0, 4.0)
+    sweep: int = 48
+    """Durations in the time-stretch sweep of every refined and front shape."""
+
+
+def straight_line(problem: Problem, duration: float) -> np.ndarray:
+    """Decision vector of the straight-line move with evenly spaced control points and knots."""
+    lay = problem.layout
+    ctrl = np.linspace(lay.start, lay.goal, lay.n_free + 2)[1:-1]
+    times = duration * np.arange(1, lay.n_times + 1) / lay.n_times
+    return np.concatenate([ctrl.ravel(), times])
+
+
+def _task_time(problem, x0, s: RefineSettings):
+    model = SmoothModel(problem, s.per_interval, s.margin)
+    return refine_min_time(problem, x0, maxiter=s.maxiter, model=model)
+
+
+def _task_jerk(problem, x0, duration, s: RefineSettings):
+    model = SmoothModel(problem, s.per_interval, s.margin)
+    return refine_min_jerk(problem, x0, duration, maxiter=s.maxiter, model=model)
+
+
+def _task_energy(problem, x0, duration, s: RefineSettings):
+    model = SmoothModel(problem, s.per_interval, s.margin)
+    return refine_min_energy(problem, x0, duration, maxiter=s.maxiter, model=model)
+
+
+def refinement_tasks(problem: Problem, X, F, t_lower: float, s: RefineSettings) -> list:
+    """The sub-problems seeded from a front ``X (n, n_var)`` with objectives ``F (n, 3)``:
+    ``(function, args)`` pairs for :meth:`Pool.map`, in a fixed order."""
+    t_max = float(problem.layout.upper[-1])
+    X = canonical(problem, X)
+    tasks = [(_task_time, (straight_line(problem, min(1.5 * t_lower, t_max)), s))]
+    if len(X):
+        tasks.append((_task_time, (X[np.argmin(F[:, 0])], s)))
+        tasks.append((_task_jerk, (X[np.argmin(F[:, 2])], t_max, s)))
+    else:
+        tasks.append((_task_jerk, (straight_line(problem, t_max), t_max, s)))
+    for k in s.jerk_durations:
+        T = min(k * t_lower, t_max)
+        seed = X[np.argmin(np.abs(F[:, 0] - T))] if len(X) else straight_line(problem, T)
+        tasks.append((_task_jerk, (seed, T, s)))
+    for k in s.energy_durations:
+        T = min(k * t_lower, t_max)
+        if len(X):
+            ok = np.flatnonzero(F[:, 0] <= T)
+            seed = X[ok[np.argmin(F[ok, 1])]] if len(ok) else X[np.argmin(F[:, 0])]
+        else:
+            seed = straight_line(problem, T)
+        tasks.append((_task_energy, (seed, T, s)))
+    return tasks
+
+
+def sweep(problem: Problem, X, t_lower: float, count: int) -> np.ndarray:
+    """Time-stretched copies of every row of ``X`` at ``count`` durations spaced
+    geometrically from ``t_lower`` to the largest allowed duration (in-bounds rows only)."""
+    from ..trajectory import in_bounds, time_scaled
+
+    X = canonical(problem, np.atleast_2d(X))
+    if len(X) == 0 or count <= 0:
+        return X[:0]
+    lay = problem.layout
+    durations = np.geomspace(t_lower, lay.upper[-1], count)
+    factors = (durations[None, :] / X[:, -1:]).reshape(-1)
+    out = time_scaled(lay, np.repeat(X, count, axis=0), factors)
+    return out[in_bounds(lay, out)]

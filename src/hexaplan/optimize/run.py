@@ -1,0 +1,224 @@
+"""One planning run: search (AIA or NSGA-II), refinement, dense certification.
+
+The loop owns progress, checkpoints and interruption; the algorithms are steppers with
+``start``, ``step``, ``front``, ``state`` and ``restore``. The same config and seed give the
+same front bit for bit, whether the run was interrupted and resumed or not: the state saved is
+the state at the end of a generation (group, memory and the random generator's state), and
+every later stage is deterministic.
+"""
+
+from __future__ import annotations
+
+import signal
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ..config import Config, config_digest
+from ..errors import UserError
+from ..mechanism import build_mechanism
+from ..problem import Evaluation, Problem, make_problem
+from ..task import TaskReport, analyse_task, validate_task
+from . import checkpoint
+from .certify import certify
+from .immune import ImmuneAlgorithm, ImmuneParameters
+from .nsga2 import NSGA2Stepper
+from .parallel import Pool
+from .pareto import epsilon_screen, nondominated, search_objectives
+from .refine import RefineSettings, canonical, refinement_tasks, sweep
+
+__all__ = ["RunResult", "Interrupted", "plan", "make_algorithm"]
+
+FRONT_LIMIT = 160
+"""Largest certified front kept (crowding truncation beyond it)."""
+FINAL_SCREEN = 0.01
+"""Relative epsilon-box width used to thin near-duplicate candidates before certification."""
+
+
+class Interrupted(Exception):
+    """The run was stopped (SIGINT/SIGTERM); its last checkpoint is valid."""
+
+    def __init__(self, generation: int, path: Path | None):
+        super().__init__(generation, path)
+        self.generation = generation
+        self.path = path
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """Everything a run found and how."""
+
+    X: np.ndarray
+    """(n, n_var) certified Pareto solutions (SI decision vectors, times sorted)."""
+    evaluation: Evaluation
+    """Their dense-check evaluation."""
+    search_X: np.ndarray
+    search_evaluation: Evaluation
+    """The search's own front (coarse grid), before refinement and certification."""
+    history: list[dict]
+    config: Config
+    seed: int
+    algorithm: str
+    evaluations: int
+    timings: dict
+    task: TaskReport
+    refined: int
+    """Refinement sub-problems that produced a certified point."""
+    problem: Problem = field(repr=False)
+
+
+def make_algorithm(problem: Problem, config: Config, rng: np.random.Generator, pool: Pool):
+    opt = config.optimizer
+    if opt.algorithm == "aia":
+        params = ImmuneParameters(population=opt.population, crossover=opt.crossover,
+                                  mutation=opt.mutation, similarity_threshold=opt.similarity_threshold,
+                                  screening_threshold=opt.screening_threshold, bits=opt.bits)
+        return ImmuneAlgorithm(problem, params, rng, evaluate=pool.evaluate)
+    return NSGA2Stepper(problem, opt.population, rng, evaluate=pool.evaluate)
+
+
+def _identity(config: Config) -> dict:
+    opt = config.optimizer
+    return {"config": config_digest(config, ignore=("generations", "refine", "checkpoint_every")),
+            "algorithm": opt.algorithm, "seed": opt.seed, "population": opt.population}
+
+
+def _record(alg) -> dict:
+    X, ev = alg.front()
+    F = ev.objectives_out[ev.feasible] if ev.feasible.any() else np.full((1, 3), np.nan)
+    return {"generation": alg.generation, "evaluations": alg.evaluations,
+            "front": int(ev.feasible.sum()), "best_time_s": float(F[:, 0].min()),
+            "best_energy_J": float(F[:, 1].min()), "best_jerk_mm_s3": float(F[:, 2].min())}
+
+
+class _Signals:
+    """Turn SIGTERM into KeyboardInterrupt for the duration of a run."""
+
+    def __enter__(self):
+        def handler(signum, frame):
+            raise KeyboardInterrupt
+        try:
+            self._old = signal.signal(signal.SIGTERM, handler)
+        except ValueError:  # not the main thread
+            self._old = None
+        return self
+
+    def __exit__(self, *exc):
+        if self._old is not None:
+            signal.signal(signal.SIGTERM, self._old)
+
+
+def plan(config: Config, out_dir: str | Path | None = None, *, resume: bool = False,
+         progress: Callable[[dict], None] | None = None, workers: int | None = None) -> RunResult:
+    """Run the whole study of ``config``: search, refinement, certification.
+
+    Parameters
+    ----------
+    config : Config
+        Resolved config (the optimiser section gives algorithm, budget and seed).
+    out_dir : path, optional
+        Folder for the checkpoint (``checkpoint.bin``); None: no checkpoints.
+    resume : bool
+        Continue from the checkpoint in ``out_dir``.
+    progress : callable, optional
+        Called with the history record after every generation and with
+        ``{"stage": ...}`` records at the later stages.
+    workers : int, optional
+        Processes (default: up to 2 cores).
+
+    Raises
+    ------
+    Interrupted
+        On SIGINT/SIGTERM; the checkpoint holds the last completed generation.
+    """
+    t0 = time.perf_counter()
+    mech = build_mechanism(config)
+    validate_task(config, mech)
+    problem = make_problem(config, mech)
+    task = analyse_task(config, mech)
+    opt = config.optimizer
+    ckpt = Path(out_dir) / checkpoint.FILENAME if out_dir is not None else None
+    identity = _identity(config)
+    notify = progress or (lambda record: None)
+
+    with Pool(problem, workers) as pool, _Signals():
+        rng = np.random.default_rng(opt.seed)
+        alg = make_algorithm(problem, config, rng, pool)
+        history: list[dict] = []
+        if resume:
+            if ckpt is None:
+                raise UserError("--resume needs an output folder")
+            payload = checkpoint.load(ckpt, identity)
+            alg.restore(payload["state"])
+            history = payload["history"]
+        else:
+            alg.start()
+            history.append(_record(alg))
+        last = {"state": alg.state(), "history": list(history)}
+        notify(history[-1] | {"target": opt.generations})
+        try:
+            while alg.generation < opt.generations:
+                alg.step()
+                history.append(_record(alg))
+                last = {"state": alg.state(), "history": list(history)}
+                if ckpt is not None and (alg.generation % opt.checkpoint_every == 0
+                                         or alg.generation == opt.generations):
+                    checkpoint.save(ckpt, identity, alg.generation, last)
+                notify(history[-1] | {"target": opt.generations})
+        except KeyboardInterrupt:
+            if ckpt is not None:
+                checkpoint.save(ckpt, identity, last["state"]["generation"], last)
+            raise Interrupted(last["state"]["generation"], ckpt) from None
+        if ckpt is not None and not ckpt.exists():
+            checkpoint.save(ckpt, identity, alg.generation, last)
+        t_search = time.perf_counter()
+        search_X, search_ev = alg.front()
+
+        candidates = [canonical(problem, search_X)]
+        feasible = search_ev.feasible
+        refined_count = 0
+        if opt.refine:
+            notify({"stage": "refine"})
+            settings = RefineSettings()
+            tasks = refinement_tasks(problem, search_X[feasible], search_ev.F[feasible],
+                                     task.min_time, settings)
+            refined = np.array([r.x for r in pool.map(_apply, tasks)])
+            refined_count = len(refined)
+            candidates.append(sweep(problem, np.vstack([refined, search_X[feasible]]),
+                                    task.min_time, settings.sweep))
+        t_refine = time.perf_counter()
+
+        notify({"stage": "certify"})
+        X = np.vstack(candidates)
+        ev = pool.evaluate(X)
+        X, F = X[ev.feasible], ev.F[ev.feasible]
+        if opt.refine:
+            # refined points go to the dense check whatever the coarse grid says: it repairs
+            # small excesses by stretching time, and drops what it cannot repair
+            ref_ev = pool.evaluate(refined)
+            X, F = np.vstack([X, refined]), np.vstack([F, ref_ev.F])
+        S = search_objectives(F)
+        keep = nondominated(S)
+        keep = keep[epsilon_screen(S[keep], FINAL_SCREEN, FRONT_LIMIT + FRONT_LIMIT // 4)]
+        Xc, dense = certify(problem, X[keep], pool)
+        S = search_objectives(dense.F)
+        keep = nondominated(S)
+        keep = keep[epsilon_screen(S[keep], 0.0, FRONT_LIMIT)]
+        order = keep[np.lexsort((dense.F[keep, 2], dense.F[keep, 0]))]
+        t_end = time.perf_counter()
+
+    timings = {"search_s": t_search - t0, "refine_s": t_refine - t_search,
+               "certify_s": t_end - t_refine, "total_s": t_end - t0}
+    front_ev = Evaluation(F=dense.F[order], utilisation=dense.utilisation[order],
+                          energies=dense.energies[order])
+    return RunResult(X=Xc[order], evaluation=front_ev, search_X=search_X, search_evaluation=search_ev,
+                     history=history, config=config, seed=opt.seed, algorithm=opt.algorithm,
+                     evaluations=alg.evaluations, timings=timings, task=task,
+                     refined=refined_count, problem=problem)
+
+
+def _apply(problem: Problem, fn, args):
+    return fn(problem, *args)

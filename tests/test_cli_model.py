@@ -1,0 +1,303 @@
+"""End-to-end tests of the ``hexaplan`` command line, run as a user runs it: in a subprocess.
+
+Covers ``hexaplan config`` (round trip through TOML), ``hexaplan check`` (SPEC's reference
+figures), ``hexaplan evaluate`` (the trajectory CSV of a straight-line solution) and bad input
+(SPEC "Command line": exit status 2, one line on stderr naming the problem, no traceback, no
+output file left behind).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import re
+import shutil
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hexaplan.config import default_config_text, load_config, parse_config
+from hexaplan.io import TRAJECTORY_COLUMNS
+
+START_MM = [0.0, 1005.07, 0.0, 0.0, 0.0, 0.0]
+GOAL_MM = [103.26, 1028.47, -6.18, 4.36, -2.58, 3.24]
+START_LEGS = ["1312.99", "1312.90", "1312.90", "1312.99", "1312.73", "1312.73"]
+GOAL_LEGS = ["1367.63", "1371.03", "1300.16", "1445.92", "1269.20", "1244.05"]
+
+
+def hexaplan(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "hexaplan.cli", *map(str, args)], cwd=cwd,
+                          capture_output=True, text=True, timeout=120)
+
+
+def straight_line_solution(duration: float) -> dict:
+    """SPEC solution record (mm, deg, s): five control points evenly spaced on the segment from
+    start to goal, five evenly spaced interior knots."""
+    ctrl = np.linspace(START_MM, GOAL_MM, 7)[1:-1]
+    return {"control_points": ctrl.tolist(),
+            "knots": [duration * i / 6 for i in range(1, 6)],
+            "duration": duration}
+
+
+def write_solution(folder: Path, duration: float = 30.0, name: str = "solution.json") -> Path:
+    path = folder / name
+    path.write_text(json.dumps(straight_line_solution(duration)), encoding="utf-8")
+    return path
+
+
+def config_with(line_pattern: str, replacement: str) -> str:
+    """The default config with exactly one line (matched from its start) replaced."""
+    text, count = re.subn(rf"(?m)^{line_pattern}", replacement, default_config_text())
+    assert count == 1, f"pattern {line_pattern!r} matched {count} lines"
+    return text
+
+
+def files_in(folder: Path) -> set[str]:
+    return {str(p.relative_to(folder)) for p in folder.rglob("*")}
+
+
+# ---------------------------------------------------------------------------------------------
+# hexaplan config
+
+
+def test_config_prints_toml_that_reloads_to_the_default(tmp_path):
+    proc = hexaplan("config", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr == ""
+    data = tomllib.loads(proc.stdout)
+    assert {"mechanism", "limits", "task", "trajectory", "objectives", "optimizer"} <= set(data)
+    assert data["limits"]["velocity"] == 15.0
+    assert parse_config(proc.stdout, "printed.toml") == load_config()
+
+
+def test_printed_config_is_accepted_as_a_config_file(tmp_path):
+    path = tmp_path / "copy.toml"
+    path.write_text(hexaplan("config", cwd=tmp_path).stdout, encoding="utf-8")
+    proc = hexaplan("check", "--config", path, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert "copy.toml" in proc.stdout
+
+
+@pytest.mark.skipif(shutil.which("hexaplan") is None, reason="console script not on PATH")
+def test_console_script_is_the_same_command(tmp_path):
+    proc = subprocess.run(["hexaplan", "config"], cwd=tmp_path, capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout == default_config_text()
+
+
+# ---------------------------------------------------------------------------------------------
+# hexaplan check
+
+
+def test_check_prints_the_reference_figures(tmp_path):
+    proc = hexaplan("check", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    out = proc.stdout
+    for value in START_LEGS + GOAL_LEGS:
+        assert value in out
+    leg4 = next(line for line in out.splitlines() if line.split()[:1] == ["4"])
+    assert leg4.split()[1:4] == ["1312.99", "1445.92", "132.93"]
+    assert re.search(r"lower bound on time: 9\.74\d s", out), out
+    assert "0.0197 mm/s^3" in out
+    assert "task OK" in out
+
+
+# ---------------------------------------------------------------------------------------------
+# hexaplan evaluate
+
+
+def read_csv(path: Path) -> tuple[list[str], np.ndarray]:
+    with path.open(newline="", encoding="utf-8") as fh:
+        rows = list(csv.reader(fh))
+    return rows[0], np.array(rows[1:], dtype=float)
+
+
+@pytest.mark.parametrize("duration", [30.0, 17.3333])
+def test_evaluate_writes_the_trajectory_csv(tmp_path, duration):
+    rate = 200
+    sol = write_solution(tmp_path, duration)
+    out = tmp_path / "traj.csv"
+    proc = hexaplan("evaluate", sol, "--rate", rate, "--out", out, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr == ""
+
+    header, rows = read_csv(out)
+    assert header == TRAJECTORY_COLUMNS
+    assert rows.shape == (math.ceil(duration * rate) + 1, len(TRAJECTORY_COLUMNS))
+    t = rows[:, 0]
+    assert t[0] == 0.0
+    assert t[-1] == pytest.approx(duration, abs=1e-9)
+    assert np.all(np.diff(t) > 0) and np.diff(t).max() <= 1.0 / rate + 1e-9
+    np.testing.assert_allclose(rows[0, 1:7], START_MM, atol=1e-6)
+    np.testing.assert_allclose(rows[-1, 1:7], GOAL_MM, atol=1e-6)
+    len4 = rows[:, TRAJECTORY_COLUMNS.index("len4_mm")]
+    assert len4[0] == pytest.approx(1312.99, abs=0.01)
+    assert len4[-1] == pytest.approx(1445.92, abs=0.01)
+    # rest to rest: every leg starts and ends with zero velocity
+    vel = rows[:, [TRAJECTORY_COLUMNS.index(f"vel{i}_mm_s") for i in range(1, 7)]]
+    np.testing.assert_allclose(vel[[0, -1]], 0.0, atol=1e-9)
+
+    summary = proc.stdout
+    assert f"{len(rows)} samples at {rate} Hz" in summary
+    assert str(out) in summary
+    assert re.search(rf"duration\s+{duration:.4f} s", summary), summary
+    assert re.search(r"energy\s+[\d.]+ J absolute, [\d.]+ J net, [\d.]+ J regenerative", summary)
+    assert re.search(r"utilisation\s+stroke [\d.]+, velocity [\d.]+, acceleration [\d.]+, "
+                     r"jerk [\d.]+, force [\d.]+", summary), summary
+    assert re.search(r"^(feasible|INFEASIBLE); binding limit: \w+", summary, re.M), summary
+    # the summary describes the exported samples: its max leg jerk is the CSV's
+    jerk = rows[:, [TRAJECTORY_COLUMNS.index(f"jerk{i}_mm_s3") for i in range(1, 7)]]
+    printed = float(re.search(r"max leg jerk\s+(\S+) mm/s\^3", summary).group(1))
+    assert printed == pytest.approx(np.abs(jerk).max(), rel=1e-5)
+
+
+def test_evaluate_default_output_is_next_to_the_solution(tmp_path):
+    sol = write_solution(tmp_path, 20.0, "move.json")
+    proc = hexaplan("evaluate", sol.name, "--rate", 50, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    header, rows = read_csv(tmp_path / "move.csv")
+    assert header == TRAJECTORY_COLUMNS and len(rows) == 20 * 50 + 1
+    assert files_in(tmp_path) == {"move.json", "move.csv"}
+
+
+# ---------------------------------------------------------------------------------------------
+# bad input: status 2, one line on stderr naming the problem, no traceback, nothing written
+
+
+def _setup_missing(tmp):
+    return ["evaluate", "missing.json"], r"missing\.json: .*no such"
+
+
+def _setup_malformed(tmp):
+    (tmp / "broken.json").write_text('{"control_points": [[0, 1005.07, 0, 0, 0', encoding="utf-8")
+    return ["evaluate", "broken.json"], r"broken\.json: .*not valid JSON"
+
+
+def _setup_four_rows(tmp):
+    sol = straight_line_solution(30.0)
+    sol["control_points"] = sol["control_points"][:4]
+    (tmp / "four.json").write_text(json.dumps(sol), encoding="utf-8")
+    return ["evaluate", "four.json"], r"four\.json: control_points must be .*5 rows"
+
+
+def _setup_nan_duration(tmp):
+    text = json.dumps(straight_line_solution(30.0)).replace('"duration": 30.0', '"duration": NaN')
+    (tmp / "nan.json").write_text(text, encoding="utf-8")
+    return ["evaluate", "nan.json"], r"nan\.json: duration .*nan"
+
+
+def _setup_unsorted_knots(tmp):
+    sol = straight_line_solution(30.0)
+    sol["knots"] = [5.0, 4.0, 15.0, 20.0, 25.0]
+    (tmp / "unsorted.json").write_text(json.dumps(sol), encoding="utf-8")
+    return ["evaluate", "unsorted.json"], r"unsorted\.json: knots must satisfy"
+
+
+def _config_case(name, pattern, replacement, message):
+    def setup(tmp):
+        write_solution(tmp)
+        (tmp / name).write_text(config_with(pattern, replacement), encoding="utf-8")
+        return ["evaluate", "solution.json", "--config", name], message
+    return setup
+
+
+def _setup_negative_rate(tmp):
+    write_solution(tmp)
+    return ["evaluate", "solution.json", "--rate", "-5"], r"--rate: .*positive.*-5"
+
+
+BAD_INPUT = {
+    "missing solution file": _setup_missing,
+    "malformed JSON": _setup_malformed,
+    "4 control-point rows": _setup_four_rows,
+    "NaN duration in JSON": _setup_nan_duration,
+    "unsorted knots": _setup_unsorted_knots,
+    "NaN in a config value": _config_case(
+        "nan.toml", r"velocity = 15\.0", "velocity = nan",
+        r"nan\.toml: limits\.velocity must be a positive number, got nan$"),
+    "NaN in a config vector": _config_case(
+        "nanpose.toml", r"goal = \[103\.26", "goal = [nan",
+        r"nanpose\.toml: task\.goal must be .*finite.*nan"),
+    "unknown config key": _config_case(
+        "typo.toml", r"velocity = 15\.0", "velocty = 15.0",
+        r"typo\.toml: unknown key limits\.velocty \(did you mean limits\.velocity\?\)$"),
+    "unknown config table": _config_case(
+        "typo_table.toml", r"\[mechanism\.platform\]", "[mechanism.platfrom]",
+        r"typo_table\.toml: unknown key mechanism\.platfrom .*mechanism\.platform\b"),
+    "negative limit": _config_case(
+        "negative.toml", r"velocity = 15\.0", "velocity = -15",
+        r"negative\.toml: limits\.velocity must be a positive number, got -15$"),
+    "zero limit": _config_case(
+        "zero.toml", r"jerk = 150\.0", "jerk = 0",
+        r"zero\.toml: limits\.jerk must be a positive number, got 0$"),
+    "negative rate": _setup_negative_rate,
+}
+
+
+def assert_clean_failure(proc: subprocess.CompletedProcess, message: str) -> None:
+    assert proc.returncode == 2, (proc.returncode, proc.stdout, proc.stderr)
+    assert "Traceback" not in proc.stderr and "Traceback" not in proc.stdout
+    lines = proc.stderr.splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert re.search(message, lines[0]), lines[0]
+
+
+@pytest.mark.parametrize("case", list(BAD_INPUT))
+def test_bad_input_fails_cleanly(tmp_path, case):
+    args, message = BAD_INPUT[case](tmp_path)
+    before = files_in(tmp_path)
+    proc = hexaplan(*args, "--out", "out.csv", cwd=tmp_path)
+    assert_clean_failure(proc, message)
+    assert files_in(tmp_path) == before, "output left behind"
+
+
+@pytest.mark.parametrize("case", [c for c in BAD_INPUT if "config" in c or "limit" in c])
+def test_check_rejects_bad_config(tmp_path, case):
+    args, message = BAD_INPUT[case](tmp_path)
+    config = args[args.index("--config") + 1]
+    before = files_in(tmp_path)
+    proc = hexaplan("check", "--config", config, cwd=tmp_path)
+    assert_clean_failure(proc, message)
+    assert proc.stdout == ""
+    assert files_in(tmp_path) == before
+
+
+def test_negative_limit_message_is_exact(tmp_path):
+    (tmp_path / "pap.toml").write_text(config_with(r"velocity = 15\.0", "velocity = -15"),
+                                       encoding="utf-8")
+    proc = hexaplan("check", "--config", "pap.toml", cwd=tmp_path)
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == ("hexaplan: error: pap.toml: limits.velocity must be a positive "
+                                   "number, got -15")
+
+
+def test_missing_config_file(tmp_path):
+    proc = hexaplan("check", "--config", "nowhere.toml", cwd=tmp_path)
+    assert_clean_failure(proc, r"nowhere\.toml: no such config file")
+
+
+@pytest.mark.parametrize("kind", ["existing folder", "parent is a file"])
+def test_unwritable_output_fails_cleanly(tmp_path, kind):
+    """An --out that cannot be written is bad input too (SPEC: exit 2, one line, no traceback).
+
+    Fails at the time of writing: ``atomic_write``'s ``OSError`` (IsADirectoryError from
+    ``os.replace``, FileExistsError from ``mkdir``) is not turned into a ``UserError``, so the
+    command dies with a traceback and status 1.
+    """
+    write_solution(tmp_path)
+    if kind == "existing folder":
+        (tmp_path / "out").mkdir()
+        target = "out"
+    else:
+        (tmp_path / "afile").write_text("x", encoding="utf-8")
+        target = "afile/out.csv"
+    before = files_in(tmp_path)
+    proc = hexaplan("evaluate", "solution.json", "--rate", 10, "--out", target, cwd=tmp_path)
+    assert_clean_failure(proc, r"out")
+    assert files_in(tmp_path) == before
