@@ -131,9 +131,92 @@ def cmd_evaluate(args) -> int:
 
 
 def cmd_plan(args) -> int:
-    from .optimize.run import plan_command
+    from .optimize.run import Interrupted, plan
+    from .output import write_run
+    from .progress import RunProgress
 
-    return plan_command(args)
+    config = load_config(args.config)
+    changes = {k: v for k, v in (("algorithm", args.algorithm), ("population", args.population),
+                                 ("generations", args.generations), ("seed", args.seed))
+               if v is not None}
+    if args.no_refine:
+        changes["refine"] = False
+    config = config.with_optimizer(**changes)
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise UserError(f"{out}: --out must be a folder, and this is a file")
+    opt = config.optimizer
+    print(f"hexaplan plan: {config.mechanism.name}; {opt.algorithm}, population {opt.population}, "
+          f"{opt.generations} generations, seed {opt.seed}, refine {'on' if opt.refine else 'off'}"
+          f" -> {out}/", flush=True)
+    try:
+        with RunProgress(enabled=not args.quiet) as progress:
+            result = plan(config, out, resume=args.resume, progress=progress)
+    except Interrupted as exc:
+        print(f"hexaplan: interrupted after generation {exc.generation}; the checkpoint "
+              f"{exc.path} is valid: continue with the same command and --resume", file=sys.stderr)
+        return 130
+    info = write_run(result, out)
+    _print_plan_summary(result, info, out)
+    _build_report(out)
+    return 0
+
+
+def _build_report(out: Path) -> None:
+    """Figures and report.html of a run folder (hexaplan.report), if that layer is present."""
+    try:
+        from .report import build_report
+    except ImportError:
+        return
+    written = build_report(out)
+    print(f"wrote {len(written)} figure and report files to {out}/")
+
+
+def cmd_report(args) -> int:
+    from .report import build_report
+
+    out = Path(args.dir)
+    if not (out / "front.json").is_file() or not (out / "summary.json").is_file():
+        raise UserError(f"{out}: not a hexaplan run folder (front.json and summary.json are missing)")
+    written = build_report(out)
+    print(f"wrote {len(written)} files to {out}/")
+    return 0
+
+
+def _print_plan_summary(result, info: dict, out: Path) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    from .output import table_rows
+
+    console = Console(highlight=False)
+    table = Table(title="Paper Table III beside hexaplan: for each paper solution, the front member "
+                  "that matches or beats it on time and jerk (least energy among them)")
+    for col in ("sol", "paper t (s)", "paper E (J)", "paper jerk (mm/s^3)", "ours t (s)", "ours E (J)",
+                "ours jerk (mm/s^3)"):
+        table.add_column(col, justify="right")
+    for label, paper, ours in table_rows(result):
+        cells = [f"{paper[0]:.3f}", f"{paper[1]:.1f}", f"{paper[2]:.4g}"]
+        cells += ["-", "-", "-"] if ours is None else [f"{ours[0]:.3f}", f"{ours[1]:.1f}", f"{ours[2]:.4g}"]
+        table.add_row(label, *cells)
+    console.print(table)
+    ext = Table(title="Extremes of the certified front (1 kHz check)")
+    for col in ("solution", "t (s)", "E (J)", "max jerk (mm/s^3)", "binding limit"):
+        ext.add_column(col, justify="right")
+    ev = result.evaluation
+    for name, entry in info["extremes"].items():
+        i = entry["index"]
+        ext.add_row(name, f"{entry['time_s']:.3f}", f"{entry['energy_J']:.1f}",
+                    f"{entry['max_jerk_mm_s3']:.4g}",
+                    f"{ev.binding()[i]} {ev.utilisation[i].max():.3f}")
+    console.print(ext)
+    lb = info["lower_bounds"]
+    console.print(f"front: {info['front_size']} certified Pareto solutions; hypervolume "
+                  f"{info['hypervolume']:.4f}; floors: time {lb['time_s']:.3f} s, jerk "
+                  f"{lb['max_jerk_mm_s3']:.4f} mm/s^3; {info['evaluations']} evaluations in "
+                  f"{info['timings_s']['total']:.1f} s")
+    console.print(f"wrote {out}/front.csv, front.json, summary.json, config.toml, history.csv, "
+                  f"trajectories/")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -169,6 +252,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="continue from the folder's checkpoint")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_plan)
+
+    p = sub.add_parser("report", help="rebuild the figures and report.html of a saved run")
+    p.add_argument("dir", help="run folder written by hexaplan plan")
+    p.set_defaults(func=cmd_report)
     return parser
 
 

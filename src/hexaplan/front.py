@@ -1,0 +1,64 @@
+"""Choosing one solution from a Pareto front.
+
+Objectives are taken in interface units ``(time_s, energy_J, max_jerk_mm_s3)``; jerk, which
+spans several decades along a front, is compared on a log10 scale.
+
+* ``min-time``, ``min-energy``, ``min-jerk``: the extreme of that objective (ties broken by the
+  next objectives).
+* ``knee``: the member nearest the ideal point once each objective is normalised to ``[0, 1]``
+  over the front (time, energy, log10 jerk): the compromise solution of Zeleny's
+  compromise programming, a common practical reading of the knee of a front.
+* ``weights=W1,W2,W3``: the member minimising ``sum_k W_k f_k`` over the same normalised
+  objectives (weights are non-negative and need not sum to 1).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import UserError
+
+__all__ = ["normalised", "choose", "parse_choice", "CHOICES"]
+
+CHOICES = ("min-time", "min-energy", "min-jerk", "knee")
+
+
+def normalised(F_out: np.ndarray) -> np.ndarray:
+    """``(n, 3)`` objectives -> each column scaled to [0, 1] over the rows (jerk in log10)."""
+    F = np.asarray(F_out, dtype=float).copy()
+    F[:, 2] = np.log10(np.maximum(F[:, 2], 1e-300))
+    lo, hi = F.min(axis=0), F.max(axis=0)
+    return (F - lo) / np.where(hi > lo, hi - lo, 1.0)
+
+
+def parse_choice(text: str) -> tuple[str, np.ndarray | None]:
+    """``"min-time"`` ... ``"knee"`` or ``"weights=W1,W2,W3"`` -> (kind, weights)."""
+    if text in CHOICES:
+        return text, None
+    if text.startswith("weights="):
+        parts = text[len("weights="):].split(",")
+        try:
+            w = np.array([float(p) for p in parts])
+        except ValueError:
+            w = None
+        if w is None or len(w) != 3 or not np.all(np.isfinite(w)) or np.any(w < 0) or w.sum() == 0:
+            raise UserError(f"--by weights= needs three non-negative numbers, not all zero, got {text!r}")
+        return "weights", w
+    raise UserError(f"--by must be one of {', '.join(CHOICES)} or weights=W1,W2,W3, got {text!r}")
+
+
+def choose(F_out: np.ndarray, kind: str, weights: np.ndarray | None = None) -> int:
+    """Index of the chosen member of a front with objectives ``F_out (n, 3)``."""
+    F = np.asarray(F_out, dtype=float)
+    if len(F) == 0:
+        raise UserError("the front is empty: there is nothing to choose from")
+    if kind in ("min-time", "min-energy", "min-jerk"):
+        k = ("min-time", "min-energy", "min-jerk").index(kind)
+        keys = [F[:, j] for j in reversed([k] + [j for j in range(3) if j != k])]
+        return int(np.lexsort(keys)[0])
+    N = normalised(F)
+    if kind == "knee":
+        return int(np.argmin(np.linalg.norm(N, axis=1)))
+    if kind == "weights":
+        return int(np.argmin(N @ np.asarray(weights, dtype=float)))
+    raise ValueError(kind)
