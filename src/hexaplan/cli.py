@@ -172,6 +172,68 @@ def _build_report(out: Path) -> None:
     print(f"wrote {len(written)} figure and report files to {out}/")
 
 
+def _run_folder(path: str) -> tuple[Path, list, Config]:
+    """A saved run folder's front (list of solution records) and resolved config."""
+    import json
+
+    out = Path(path)
+    front_file, config_file = out / "front.json", out / "config.toml"
+    if not front_file.is_file() or not config_file.is_file():
+        raise UserError(f"{out}: not a hexaplan run folder (front.json or config.toml is missing)")
+    try:
+        front = json.loads(front_file.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise UserError(f"{front_file}: cannot read the front: {exc}") from None
+    if not isinstance(front, list):
+        raise UserError(f"{front_file}: must hold a list of solutions")
+    return out, front, load_config(config_file)
+
+
+def cmd_select(args) -> int:
+    from .export import certify_or_refuse
+    from .front import choose, parse_choice
+    from .io import solution_from_dict, solution_to_dict, write_json
+    from .mechanism import build_mechanism
+    from .problem import OBJECTIVES, make_problem
+
+    kind, weights = parse_choice(args.by)
+    out_dir, front, config = _run_folder(args.dir)
+    problem = make_problem(config, build_mechanism(config))
+    X, F = [], []
+    for i, rec in enumerate(front):
+        where = f"{out_dir / 'front.json'}[{i}]"
+        X.append(solution_from_dict(problem.layout, rec, where))
+        obj = rec.get("objectives") if isinstance(rec, dict) else None
+        if not isinstance(obj, dict) or any(not isinstance(obj.get(k), (int, float)) for k in OBJECTIVES):
+            raise UserError(f"{where}: objectives must give {', '.join(OBJECTIVES)}")
+        F.append([float(obj[k]) for k in OBJECTIVES])
+    i = choose(np.array(F).reshape(-1, 3), kind, weights)
+    cert = certify_or_refuse(problem, X[i], f"front member {i}")
+    target = Path(args.out) if args.out else out_dir / f"selected-{kind}.json"
+    write_json(target, solution_to_dict(problem.layout, X[i], cert.evaluation, 0,
+                                        extra={"front_index": i, "selected_by": args.by,
+                                               "certification": cert.to_dict()}))
+    print(f"selected front member {i} by {args.by} -> {target}")
+    _print_evaluation(cert.evaluation)
+    return 0
+
+
+def cmd_export(args) -> int:
+    from .export import write_setpoints
+    from .io import read_solution
+    from .problem import make_problem
+
+    config, mech = _load(args)
+    problem = make_problem(config, mech)
+    x = read_solution(args.solution, problem.layout)
+    suffix = ".setpoints.json" if args.format == "json" else ".setpoints.csv"
+    out = Path(args.out) if args.out else Path(args.solution).with_suffix(suffix)
+    n, cert = write_setpoints(out, problem, config, x, args.rate, args.format, Path(args.solution).name)
+    print(f"{n} setpoints at {args.rate:g} Hz -> {out} (certified at {cert.rate_hz:g} Hz on "
+          f"{cert.samples} samples; highest certified utilisation {cert.bound.max():.4f})")
+    return 0
+
+
 def cmd_report(args) -> int:
     from .report import build_report
 
@@ -252,6 +314,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="continue from the folder's checkpoint")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_plan)
+
+    p = sub.add_parser("select", help="choose one solution from a saved front")
+    p.add_argument("dir", help="run folder written by hexaplan plan")
+    p.add_argument("--by", required=True,
+                   help="min-time | min-energy | min-jerk | knee | weights=W1,W2,W3")
+    p.add_argument("--out", help="solution JSON (default DIR/selected-KIND.json)")
+    p.set_defaults(func=cmd_select)
+
+    p = sub.add_parser("export", help="actuator setpoints at a controller rate, certified")
+    p.add_argument("solution", help="solution JSON")
+    p.add_argument("--config")
+    p.add_argument("--rate", type=_positive_float, required=True, help="controller rate (Hz)")
+    p.add_argument("--format", choices=("csv", "json"), default="csv")
+    p.add_argument("--out", help="output file (default: the solution's name with .setpoints.csv/.json)")
+    p.set_defaults(func=cmd_export)
 
     p = sub.add_parser("report", help="rebuild the figures and report.html of a saved run")
     p.add_argument("dir", help="run folder written by hexaplan plan")

@@ -29,7 +29,7 @@ from .config import Config
 from .units import pose_to_si
 
 __all__ = ["Layout", "Spline", "make_layout", "decode", "encode", "evaluate",
-           "interval_samples", "uniform_samples", "Samples", "REST_POINTS", "time_scaled",
+           "interval_samples", "uniform_samples", "samples_at", "Samples", "REST_POINTS", "time_scaled",
            "in_bounds"]
 
 REST_POINTS = 3
@@ -300,21 +300,30 @@ def uniform_samples(spline: Spline, rate: float, min_samples: int = 2) -> Sample
     The number of samples is ``max(ceil(t_f * rate) + 1, min_samples)``, evenly spaced;
     weights follow the trapezoidal rule.
     """
+    tf = float(spline.knots[0, -1])
+    count = max(int(np.ceil(tf * rate - 1e-9)) + 1, min_samples)
+    return samples_at(spline, np.linspace(0.0, tf, count))
+
+
+def samples_at(spline: Spline, t) -> Samples:
+    """Samples of one spline at the given non-decreasing times in ``[0, t_f]`` (trapezoidal
+    weights)."""
     if len(spline.knots) != 1:
-        raise ValueError("uniform_samples takes a batch of one spline")
+        raise ValueError("samples_at takes a batch of one spline")
     k = spline.degree
     knots = spline.knots[0]
     tf = float(knots[-1])
-    count = max(int(np.ceil(tf * rate - 1e-9)) + 1, min_samples)
-    t = np.linspace(0.0, tf, count)
+    t = np.clip(np.asarray(t, dtype=float), 0.0, tf)
     span = np.searchsorted(knots, t, side="right") - 1
     # never a span of zero length: at t_f, or where an interior knot ties with t_f, evaluate
     # in the last span of positive length (the left limit)
     last = int(np.flatnonzero(np.diff(knots) > 0)[-1]) if tf > 0 else k
     span = np.clip(span, k, min(spline.control.shape[1] - 1, last))
-    w = np.full(count, tf / (count - 1))
-    w[[0, -1]] *= 0.5
-    return Samples(t=t[None], span=span[None], weights=w[None], valid=np.ones((1, count), bool))
+    dt = np.diff(t)
+    w = np.zeros(len(t))
+    w[:-1] += 0.5 * dt
+    w[1:] += 0.5 * dt
+    return Samples(t=t[None], span=span[None], weights=w[None], valid=np.ones((1, len(t)), bool))
 
 
 def time_scaled(layout: Layout, X, factors) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""The dense re-check that every returned solution passes, with a time-stretch repair.
+"""The dense re-check that every returned or exported solution passes, with a time-stretch repair.
 
 The search and the refinement score motions on a coarse grid (a fixed number of samples per
 knot interval); a peak between two samples can exceed a limit. Every solution a run returns is
@@ -10,25 +10,84 @@ stretching time: replacing ``t`` by ``lambda t`` (``lambda >= 1``) divides the l
 ``lambda``, the acceleration by ``lambda^2`` and the jerk by ``lambda^3`` without changing the
 path, so ``lambda = max(u_v, u_a^(1/2), u_j^(1/3))`` brings each back to its limit. The
 stretched motion is checked again and kept only if it passes.
+
+**Between samples.** A grid of spacing ``h`` can step over a peak. Between two samples a
+quantity ``q`` can exceed the larger of its two sampled values by at most ``(h / 2) max |q'|``
+on that interval; at 1 kHz the derivative is estimated to ``O(h)`` by the largest sampled
+difference ``max |q_{k+1} - q_k| / h``, and hexaplan doubles that estimate for safety. So each
+quantity gets the margin ``max_k |q_{k+1} - q_k|`` and a motion is certified only when
+``(max |q| + margin) / limit <= 1`` for stroke, velocity, acceleration, jerk and force. The
+margins and these bound utilisations are recorded in every exported file.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from ..problem import Evaluation, Problem
-from ..trajectory import time_scaled
+from ..problem import Evaluation, Problem, UTILISATIONS, profile, score
+from ..trajectory import decode, time_scaled, uniform_samples
+from ..units import MM
 
-__all__ = ["dense_check", "certify", "stretch_factor"]
+__all__ = ["Certificate", "certificate", "dense_check", "certify", "stretch_factor"]
+
+
+@dataclass(frozen=True)
+class Certificate:
+    """The dense check of one motion, with the between-sample margins."""
+
+    rate_hz: float
+    samples: int
+    spacing_s: float
+    evaluation: Evaluation
+    """One-row evaluation on the dense grid (sampled peaks)."""
+    margin: np.ndarray
+    """(5,) between-sample margin of stroke, velocity, acceleration, jerk (SI) and force (N)."""
+    bound: np.ndarray
+    """(5,) certified utilisation ``(sampled peak + margin) / limit``."""
+
+    @property
+    def passed(self) -> bool:
+        return bool(np.all(self.bound <= 1.0))
+
+    def to_dict(self) -> dict:
+        """Interface units: margins in mm, mm/s, mm/s^2, mm/s^3 and N."""
+        scale = np.array([MM, MM, MM, MM, 1.0])
+        return {"rate_hz": self.rate_hz, "samples": self.samples, "spacing_s": self.spacing_s,
+                "method": "peak + max sampled difference (twice the derivative bound times h/2)",
+                "sampled_utilisation": dict(zip(UTILISATIONS, map(float, self.evaluation.utilisation[0]))),
+                "margin": dict(zip(UTILISATIONS, map(float, self.margin / scale))),
+                "certified_utilisation": dict(zip(UTILISATIONS, map(float, self.bound))),
+                "passed": self.passed}
+
+
+def certificate(problem: Problem, x, rate: float = 1000.0, min_samples: int = 2000) -> Certificate:
+    """Dense check of decision vector ``x`` at ``rate`` Hz (at least ``min_samples``)."""
+    spline = decode(problem.layout, x)
+    samples = uniform_samples(spline, rate, min_samples)
+    prof = profile(problem, spline, samples)
+    ev = score(problem, prof, spline)
+    L = prof.lengths[0]                                               # (s, 4, 6)
+    series = [L[:, 0] - problem.mechanism.stroke_zero, L[:, 1], L[:, 2], L[:, 3], prof.force[0]]
+    margin = np.array([np.abs(np.diff(q, axis=0)).max() if len(q) > 1 else 0.0 for q in series])
+    peaks = ev.utilisation[0] * problem.limits
+    bound = (peaks + margin) / problem.limits
+    t = samples.t[0]
+    return Certificate(rate_hz=float(rate), samples=int(len(t)),
+                       spacing_s=float(t[1] - t[0]) if len(t) > 1 else 0.0,
+                       evaluation=ev, margin=margin, bound=bound)
 
 _STRETCH_SLACK = 1.0005
 """Stretch a little beyond the exact factor, so the repaired motion has some margin."""
 
 
 def dense_check(problem: Problem, x, rate: float = 1000.0, min_samples: int = 2000) -> tuple:
-    """Dense evaluation of one decision vector: ``(F, utilisation, energies)`` rows."""
-    ev = problem.evaluate_dense(x, rate=rate, min_samples=min_samples)
-    return ev.F[0], ev.utilisation[0], ev.energies[0]
+    """Dense check of one decision vector: ``(F, utilisation, energies, bound)`` rows, where
+    ``bound`` is the certified utilisation including the between-sample margins."""
+    cert = certificate(problem, x, rate, min_samples)
+    ev = cert.evaluation
+    return ev.F[0], ev.utilisation[0], ev.energies[0], cert.bound
 
 
 def stretch_factor(utilisation: np.ndarray) -> float:
@@ -43,16 +102,16 @@ def stretch_factor(utilisation: np.ndarray) -> float:
 
 def _check_and_repair(problem: Problem, x, rate: float, min_samples: int):
     """Dense check of ``x``; a stretch repair if needed. Returns (x, F, U, E) or None."""
-    f, u, e = dense_check(problem, x, rate, min_samples)
-    if np.all(u <= 1.0):
+    f, u, e, b = dense_check(problem, x, rate, min_samples)
+    if np.all(b <= 1.0):
         return x, f, u, e
-    lam = stretch_factor(u)
+    lam = stretch_factor(b)
     t_max = problem.layout.upper[-1]
     if not np.isfinite(lam) or x[-problem.layout.n_times:].max() * lam > t_max:
         return None
     x2 = time_scaled(problem.layout, x[None], np.array([lam]))[0]
-    f, u, e = dense_check(problem, x2, rate, min_samples)
-    if np.all(u <= 1.0):
+    f, u, e, b = dense_check(problem, x2, rate, min_samples)
+    if np.all(b <= 1.0):
         return x2, f, u, e
     return None
 

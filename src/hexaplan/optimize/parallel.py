@@ -30,8 +30,12 @@ def default_workers() -> int:
 
 
 def _init(problem: Problem) -> None:
+    import signal
+
     global _PROBLEM
     _PROBLEM = problem
+    # Ctrl-C is the parent's to handle (it checkpoints and stops the pool)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     _single_thread()
 
 
