@@ -21,6 +21,9 @@ EXPECTED = {
         r"max leg jerk\s+\d", r"utilisation\s+stroke 0\.532",
         r"wrote 3001 samples", r"1312\.99 mm at t = 0 -> 1445\.92 mm",
     ],
+    "03_plan_paper_case.py": [
+        r"certified Pareto solutions", r"min-time:", r"min-jerk:", r"matched or beaten",
+    ],
 }
 
 

@@ -134,6 +134,7 @@ class OptimizerSettings:
     seed: int = 1
     bits: int = 16
     refine: bool = True
+    refine_iterations: int = 60
     checkpoint_every: int = 25
 
 
@@ -324,6 +325,7 @@ _SCHEMA: dict[str, dict[str, tuple[Check, bool]]] = {
         "seed": (lambda v, p, s: _integer(v, p, s, lo=0), False),
         "bits": (lambda v, p, s: _integer(v, p, s, lo=4, hi=52), False),
         "refine": (_boolean, False),
+        "refine_iterations": (lambda v, p, s: _integer(v, p, s, lo=1), False),
         "checkpoint_every": (lambda v, p, s: _integer(v, p, s, lo=1), False),
     },
 }

@@ -82,7 +82,8 @@ def make_algorithm(problem: Problem, config: Config, rng: np.random.Generator, p
 
 def _identity(config: Config) -> dict:
     opt = config.optimizer
-    return {"config": config_digest(config, ignore=("generations", "refine", "checkpoint_every")),
+    return {"config": config_digest(config, ignore=("generations", "refine", "refine_iterations",
+                                                    "checkpoint_every")),
             "algorithm": opt.algorithm, "seed": opt.seed, "population": opt.population}
 
 
@@ -172,44 +173,54 @@ def plan(config: Config, out_dir: str | Path | None = None, *, resume: bool = Fa
             if ckpt is not None:
                 checkpoint.save(ckpt, identity, last["state"]["generation"], last)
             raise Interrupted(last["state"]["generation"], ckpt) from None
-        if ckpt is not None and not ckpt.exists():
+        if ckpt is not None and (not ckpt.exists() or alg.generation % opt.checkpoint_every):
             checkpoint.save(ckpt, identity, alg.generation, last)
-        t_search = time.perf_counter()
-        search_X, search_ev = alg.front()
+        try:
+            return _finish(problem, config, task, alg, history, pool, notify, t0)
+        except KeyboardInterrupt:
+            # the search is complete and checkpointed: --resume redoes only what follows
+            raise Interrupted(alg.generation, ckpt) from None
 
-        candidates = [canonical(problem, search_X)]
-        feasible = search_ev.feasible
-        refined_count = 0
-        if opt.refine:
-            notify({"stage": "refine"})
-            settings = RefineSettings()
-            tasks = refinement_tasks(problem, search_X[feasible], search_ev.F[feasible],
-                                     task.min_time, settings)
-            refined = np.array([r.x for r in pool.map(_apply, tasks)])
-            refined_count = len(refined)
-            candidates.append(sweep(problem, np.vstack([refined, search_X[feasible]]),
-                                    task.min_time, settings.sweep))
-        t_refine = time.perf_counter()
 
-        notify({"stage": "certify"})
-        X = np.vstack(candidates)
-        ev = pool.evaluate(X)
-        X, F = X[ev.feasible], ev.F[ev.feasible]
-        if opt.refine:
-            # refined points go to the dense check whatever the coarse grid says: it repairs
-            # small excesses by stretching time, and drops what it cannot repair
-            ref_ev = pool.evaluate(refined)
-            X, F = np.vstack([X, refined]), np.vstack([F, ref_ev.F])
-        S = search_objectives(F)
-        keep = nondominated(S)
-        keep = keep[epsilon_screen(S[keep], FINAL_SCREEN, FRONT_LIMIT + FRONT_LIMIT // 4)]
-        Xc, dense = certify(problem, X[keep], pool)
-        S = search_objectives(dense.F)
-        keep = nondominated(S)
-        keep = keep[epsilon_screen(S[keep], 0.0, FRONT_LIMIT)]
-        order = keep[np.lexsort((dense.F[keep, 2], dense.F[keep, 0]))]
-        t_end = time.perf_counter()
+def _finish(problem: Problem, config: Config, task: TaskReport, alg, history, pool: Pool,
+            notify, t0: float) -> RunResult:
+    """Refine the search front, certify it, and assemble the result."""
+    opt = config.optimizer
+    t_search = time.perf_counter()
+    search_X, search_ev = alg.front()
 
+    candidates = [canonical(problem, search_X)]
+    feasible = search_ev.feasible
+    refined_count = 0
+    if opt.refine:
+        notify({"stage": "refine"})
+        settings = RefineSettings(maxiter=opt.refine_iterations)
+        tasks = refinement_tasks(problem, search_X[feasible], search_ev.F[feasible],
+                                 task.min_time, settings)
+        refined = np.array([r.x for r in pool.map(_apply, tasks)])
+        refined_count = len(refined)
+        candidates.append(sweep(problem, np.vstack([refined, search_X[feasible]]),
+                                task.min_time, settings.sweep))
+    t_refine = time.perf_counter()
+
+    notify({"stage": "certify"})
+    X = np.vstack(candidates)
+    ev = pool.evaluate(X)
+    X, F = X[ev.feasible], ev.F[ev.feasible]
+    if opt.refine:
+        # refined points go to the dense check whatever the coarse grid says: it repairs
+        # small excesses by stretching time, and drops what it cannot repair
+        ref_ev = pool.evaluate(refined)
+        X, F = np.vstack([X, refined]), np.vstack([F, ref_ev.F])
+    S = search_objectives(F)
+    keep = nondominated(S)
+    keep = keep[epsilon_screen(S[keep], FINAL_SCREEN, FRONT_LIMIT + FRONT_LIMIT // 4)]
+    Xc, dense = certify(problem, X[keep], pool)
+    S = search_objectives(dense.F)
+    keep = nondominated(S)
+    keep = keep[epsilon_screen(S[keep], 0.0, FRONT_LIMIT)]
+    order = keep[np.lexsort((dense.F[keep, 2], dense.F[keep, 0]))]
+    t_end = time.perf_counter()
     timings = {"search_s": t_search - t0, "refine_s": t_refine - t_search,
                "certify_s": t_end - t_refine, "total_s": t_end - t0}
     front_ev = Evaluation(F=dense.F[order], utilisation=dense.utilisation[order],
