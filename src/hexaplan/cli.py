@@ -153,8 +153,13 @@ def cmd_plan(args) -> int:
         with RunProgress(enabled=not args.quiet) as progress:
             result = plan(config, out, resume=args.resume, progress=progress)
     except Interrupted as exc:
-        print(f"hexaplan: interrupted after generation {exc.generation}; the checkpoint "
-              f"{exc.path} is valid: continue with the same command and --resume", file=sys.stderr)
+        if exc.path is None:
+            print("hexaplan: interrupted before the first generation was complete; nothing to "
+                  "resume", file=sys.stderr)
+        else:
+            print(f"hexaplan: interrupted after generation {exc.generation}; the checkpoint "
+                  f"{exc.path} is valid: continue with the same command and --resume",
+                  file=sys.stderr)
         return 130
     info = write_run(result, out)
     _print_plan_summary(result, info, out)

@@ -71,12 +71,17 @@ class NSGA2Stepper:
         return X[best].copy(), Evaluation(F=F[best], utilisation=U[best], energies=E[best])
 
     def state(self) -> dict:
+        """A snapshot: the pymoo algorithm (with its random generator) pickled now, since the
+        live object keeps changing."""
+        import pickle
+
         return {"generation": self.generation, "evaluations": self.evaluations,
-                "algorithm": self.algorithm, "rng": self.rng.bit_generator.state}
+                "algorithm": pickle.dumps(self.algorithm, protocol=pickle.HIGHEST_PROTOCOL)}
 
     def restore(self, state: dict) -> None:
-        self.algorithm = state["algorithm"]
+        import pickle
+
+        self.algorithm = pickle.loads(state["algorithm"])
         self.rng = self.algorithm.random_state
-        self.rng.bit_generator.state = state["rng"]
         self.generation = int(state["generation"])
         self.evaluations = int(state["evaluations"])

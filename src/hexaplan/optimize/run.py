@@ -156,11 +156,14 @@ def plan(config: Config, out_dir: str | Path | None = None, *, resume: bool = Fa
             alg.restore(payload["state"])
             history = payload["history"]
         else:
-            alg.start()
+            try:
+                alg.start()
+            except KeyboardInterrupt:
+                raise Interrupted(-1, None) from None
             history.append(_record(alg))
         last = {"state": alg.state(), "history": list(history)}
-        notify(history[-1] | {"target": opt.generations})
         try:
+            notify(history[-1] | {"target": opt.generations})
             while alg.generation < opt.generations:
                 alg.step()
                 history.append(_record(alg))
