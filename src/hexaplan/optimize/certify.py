@@ -12,12 +12,15 @@ path, so ``lambda = max(u_v, u_a^(1/2), u_j^(1/3))`` brings each back to its lim
 stretched motion is checked again and kept only if it passes.
 
 **Between samples.** A grid of spacing ``h`` can step over a peak. Between two samples a
-quantity ``q`` can exceed the larger of its two sampled values by at most ``(h / 2) max |q'|``
-on that interval; at 1 kHz the derivative is estimated to ``O(h)`` by the largest sampled
-difference ``max |q_{k+1} - q_k| / h``, and hexaplan doubles that estimate for safety. So each
-quantity gets the margin ``max_k |q_{k+1} - q_k|`` and a motion is certified only when
-``(max |q| + margin) / limit <= 1`` for stroke, velocity, acceleration, jerk and force. The
-margins and these bound utilisations are recorded in every exported file.
+smooth quantity ``q`` differs from the straight line through them by at most
+``(h^2 / 8) max |q''|`` (the linear-interpolation error bound), so it can exceed the larger of
+the two sampled values by at most that much. hexaplan estimates ``max |q''|`` from the largest
+second difference ``max |q_{k+1} - 2 q_k + q_{k-1}| / h^2`` and doubles the estimate for
+safety: each quantity gets the margin ``max_k |q_{k+1} - 2 q_k + q_{k-1}| / 4``, and a motion is
+certified only when ``(max |q| + margin) / limit <= 1`` for stroke, velocity, acceleration, jerk
+and force. Where ``q`` has a kink (a jerk jump at a knot of multiplicity 3) the second
+difference is large and the margin grows accordingly. The margins and these bound utilisations
+are recorded in every exported file.
 """
 
 from __future__ import annotations
@@ -55,7 +58,7 @@ class Certificate:
         """Interface units: margins in mm, mm/s, mm/s^2, mm/s^3 and N."""
         scale = np.array([MM, MM, MM, MM, 1.0])
         return {"rate_hz": self.rate_hz, "samples": self.samples, "spacing_s": self.spacing_s,
-                "method": "peak + max sampled difference (twice the derivative bound times h/2)",
+                "method": "peak + h^2/8 * twice the largest second-difference estimate of |q''|",
                 "sampled_utilisation": dict(zip(UTILISATIONS, map(float, self.evaluation.utilisation[0]))),
                 "margin": dict(zip(UTILISATIONS, map(float, self.margin / scale))),
                 "certified_utilisation": dict(zip(UTILISATIONS, map(float, self.bound))),
@@ -70,7 +73,8 @@ def certificate(problem: Problem, x, rate: float = 1000.0, min_samples: int = 20
     ev = score(problem, prof, spline)
     L = prof.lengths[0]                                               # (s, 4, 6)
     series = [L[:, 0] - problem.mechanism.stroke_zero, L[:, 1], L[:, 2], L[:, 3], prof.force[0]]
-    margin = np.array([np.abs(np.diff(q, axis=0)).max() if len(q) > 1 else 0.0 for q in series])
+    margin = np.array([np.abs(np.diff(q, n=2, axis=0)).max() / 4.0 if len(q) > 2 else 0.0
+                       for q in series])
     peaks = ev.utilisation[0] * problem.limits
     bound = (peaks + margin) / problem.limits
     t = samples.t[0]
