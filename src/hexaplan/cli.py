@@ -179,16 +179,13 @@ def _build_report(out: Path) -> None:
 
 def _run_folder(path: str) -> tuple[Path, list, Config]:
     """A saved run folder's front (list of solution records) and resolved config."""
-    import json
+    from .io import read_json
 
     out = Path(path)
     front_file, config_file = out / "front.json", out / "config.toml"
     if not front_file.is_file() or not config_file.is_file():
         raise UserError(f"{out}: not a hexaplan run folder (front.json or config.toml is missing)")
-    try:
-        front = json.loads(front_file.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise UserError(f"{front_file}: cannot read the front: {exc}") from None
+    front = read_json(front_file)
     if not isinstance(front, list):
         raise UserError(f"{front_file}: must hold a list of solutions")
     return out, front, load_config(config_file)

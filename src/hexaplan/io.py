@@ -19,7 +19,7 @@ from .problem import ENERGIES, OBJECTIVES, UTILISATIONS, Evaluation, Problem, pr
 from .trajectory import Layout, decode, uniform_samples
 from .units import MM, POSE_SCALE
 
-__all__ = ["atomic_write", "write_json", "write_csv", "solution_to_dict", "read_solution",
+__all__ = ["atomic_write", "write_json", "write_csv", "solution_to_dict", "read_solution", "read_json",
            "solution_from_dict", "decision_to_interface", "decision_from_interface",
            "trajectory_table", "TRAJECTORY_COLUMNS", "front_header", "format_rows"]
 
@@ -141,18 +141,24 @@ def solution_from_dict(layout: Layout, data: Any, where: str) -> np.ndarray:
     return np.concatenate([(ctrl * POSE_SCALE).ravel(), knots, [duration]])
 
 
-def read_solution(path: str | Path, layout: Layout) -> np.ndarray:
-    """Read a solution JSON file; returns its decision vector (SI)."""
+def read_json(path: str | Path, missing: str = "no such file") -> Any:
+    """Parse a JSON file; a missing, unreadable or malformed file is a :class:`UserError`
+    that names it (``missing`` says what a missing file means)."""
     path = Path(path)
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
+        return json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
-        raise UserError(f"{path}: no such solution file") from None
+        raise UserError(f"{path}: {missing}") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise UserError(f"{path}: cannot read: {exc}") from None
     except json.JSONDecodeError as exc:
         raise UserError(f"{path}: not valid JSON: {exc.msg} at line {exc.lineno}") from None
-    return solution_from_dict(layout, data, path.name)
+
+
+def read_solution(path: str | Path, layout: Layout) -> np.ndarray:
+    """Read a solution JSON file; returns its decision vector (SI)."""
+    data = read_json(path, "no such solution file")
+    return solution_from_dict(layout, data, Path(path).name)
 
 
 # ---------------------------------------------------------------------------------------------
