@@ -131,7 +131,7 @@ def cmd_evaluate(args) -> int:
 
 
 def cmd_plan(args) -> int:
-    from .optimize.run import Interrupted, plan
+    from .optimize.run import Interrupted, plan, terminate_as_interrupt
     from .output import write_run
     from .progress import RunProgress
 
@@ -150,8 +150,16 @@ def cmd_plan(args) -> int:
           f"{opt.generations} generations, seed {opt.seed}, refine {'on' if opt.refine else 'off'}"
           f" -> {out}/", flush=True)
     try:
-        with RunProgress(enabled=not args.quiet) as progress:
-            result = plan(config, out, resume=args.resume, progress=progress)
+        with terminate_as_interrupt():
+            with RunProgress(enabled=not args.quiet) as progress:
+                result = plan(config, out, resume=args.resume, progress=progress)
+            try:
+                info = write_run(result, out)
+                _print_plan_summary(result, info, out)
+                _build_report(out)
+            except KeyboardInterrupt:
+                # every file is written whole or not at all; the checkpoint holds the search
+                raise Interrupted(result.history[-1]["generation"], out / "checkpoint.bin") from None
     except Interrupted as exc:
         if exc.path is None:
             print("hexaplan: interrupted before the first generation was complete; nothing to "
@@ -161,9 +169,6 @@ def cmd_plan(args) -> int:
                   f"{exc.path} is valid: continue with the same command and --resume",
                   file=sys.stderr)
         return 130
-    info = write_run(result, out)
-    _print_plan_summary(result, info, out)
-    _build_report(out)
     return 0
 
 

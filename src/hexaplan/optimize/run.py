@@ -30,7 +30,7 @@ from .parallel import Pool
 from .pareto import epsilon_screen, nondominated, search_objectives
 from .refine import RefineSettings, canonical, refinement_tasks, sweep
 
-__all__ = ["RunResult", "Interrupted", "plan", "make_algorithm"]
+__all__ = ["RunResult", "Interrupted", "plan", "make_algorithm", "terminate_as_interrupt"]
 
 FRONT_LIMIT = 160
 """Largest certified front kept (crowding truncation beyond it)."""
@@ -95,8 +95,9 @@ def _record(alg) -> dict:
             "best_energy_J": float(F[:, 1].min()), "best_jerk_mm_s3": float(F[:, 2].min())}
 
 
-class _Signals:
-    """Turn SIGTERM into KeyboardInterrupt for the duration of a run."""
+class terminate_as_interrupt:
+    """Context manager: SIGTERM raises KeyboardInterrupt (like Ctrl-C) while it is active, so
+    a terminated run checkpoints and stops cleanly; re-entrant."""
 
     def __enter__(self):
         def handler(signum, frame):
@@ -145,7 +146,7 @@ def plan(config: Config, out_dir: str | Path | None = None, *, resume: bool = Fa
     identity = _identity(config)
     notify = progress or (lambda record: None)
 
-    with Pool(problem, workers) as pool, _Signals():
+    with Pool(problem, workers) as pool, terminate_as_interrupt():
         rng = np.random.default_rng(opt.seed)
         alg = make_algorithm(problem, config, rng, pool)
         history: list[dict] = []

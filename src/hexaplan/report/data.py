@@ -122,13 +122,20 @@ def _front_arrays(front: Any, path: Path) -> tuple[np.ndarray, np.ndarray]:
     F = np.zeros((len(front), 3))
     U = np.zeros((len(front), 5))
     for i, sol in enumerate(front):
+        if not isinstance(sol, dict):
+            raise UserError(f"{path}: solution {i} must be a JSON object")
+        missing = [k for k in ("objectives", "utilisation", "control_points", "knots", "duration")
+                   if k not in sol]
+        if missing:
+            raise UserError(f"{path}: solution {i} has no {missing[0]}")
         try:
             F[i] = [float(sol["objectives"][k]) for k in OBJECTIVE_KEYS]
             U[i] = [float(sol["utilisation"][k]) for k in UTILISATION_KEYS]
-            for key in ("control_points", "knots", "duration"):
-                sol[key]  # noqa: B018 - presence check
-        except (KeyError, TypeError, ValueError) as exc:
-            raise UserError(f"{path}: solution {i} is missing or has a bad {exc}") from None
+        except KeyError as exc:
+            raise UserError(f"{path}: solution {i} has no {exc.args[0]}") from None
+        except (TypeError, ValueError):
+            raise UserError(f"{path}: solution {i}: objectives and utilisations must be "
+                            "numbers") from None
     if not (np.isfinite(F).all() and np.isfinite(U).all()):
         raise UserError(f"{path}: objectives and utilisations must be finite numbers")
     return F, U

@@ -42,6 +42,8 @@ def rc() -> dict:
         "axes.spines.top": False, "axes.spines.right": False, "lines.linewidth": 1.5,
         "svg.fonttype": "none", "svg.hashsalt": "hexaplan", "figure.dpi": DPI,
         "path.simplify": True,
+        # a fixed title position: matplotlib then skips its (slow) search for overlapping ticks
+        "axes.titley": 1.0, "axes.titlepad": 6.0,
     }
 
 

@@ -1,0 +1,49 @@
+"""Figures and a self-contained HTML report of a run folder, from its files alone.
+
+``build_report(run_dir)`` reads ``front.json``, ``summary.json``, ``config.toml`` and
+``trajectories/*.csv`` (the layout of :mod:`hexaplan.output`), then writes::
+
+    run_dir/figures/pareto.{png,svg}            the front in 3-D and its three projections
+    run_dir/figures/pose.{png,svg}              platform pose over time, three extremes
+    run_dir/figures/legs_<extreme>.{png,svg}    leg stroke and jerk over time
+    run_dir/figures/limits_<extreme>.{png,svg}  leg velocity, acceleration, force vs limits
+    run_dir/report.html                         one page, no network needed
+
+Every file is written atomically (a temporary name in the same folder, then a rename). All
+inputs are read and checked before the first file is written, so a bad folder raises one
+:class:`~hexaplan.errors.UserError` and leaves nothing behind. ``hexaplan report DIR`` calls this.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+__all__ = ["build_report"]
+
+
+def build_report(run_dir: str | Path) -> list[Path]:
+    """Write the figures and ``report.html`` of a run folder.
+
+    Parameters
+    ----------
+    run_dir : str or Path
+        A folder written by ``hexaplan plan``.
+
+    Returns
+    -------
+    list of Path
+        The files written: each figure's PNG and SVG, then ``report.html``.
+
+    Raises
+    ------
+    hexaplan.errors.UserError
+        When a file of the folder is missing or malformed (the message names it).
+    """
+    from .data import load_run
+    from .figures import make_figures
+    from .html import write_html
+
+    run = load_run(run_dir)
+    figures = make_figures(run, run.run_dir / "figures")
+    page = write_html(run, figures)
+    return [p for fig in figures for p in fig.paths] + [page]

@@ -1,0 +1,176 @@
+/* hexaplan report: the trajectory model in the browser (no dependencies).
+ *
+ * A solution is a clamped B-spline in pose space (x, y, z in mm; alpha, beta, gamma in deg):
+ * control points [start x REST, free..., goal x REST], knots [0 x (k+1), t_1..t_m, t_f x (k+1)],
+ * evaluated by de Boor's algorithm. Leg i is L_i = p + R b_i - a_i with R from the configured
+ * Euler convention (scipy's names: "xyz" is R = Rz(gamma) Ry(beta) Rx(alpha), fixed axes;
+ * upper case is moving axes). This mirrors hexaplan.trajectory and hexaplan.kinematics, and the
+ * page checks itself against the exported trajectories (HexaModel.selfCheck).
+ */
+"use strict";
+
+const HexaModel = (function () {
+  const DEG = Math.PI / 180;
+  const PLANE = [[1, 2], [2, 0], [0, 1]];
+  const AXIS = { x: 0, y: 1, z: 2 };
+
+  /** Index mu with knots[mu] <= t < knots[mu+1] (the last non-empty span at t >= t_f). */
+  function findSpan(knots, k, nCtrl, t) {
+    const tf = knots[knots.length - 1];
+    if (t >= tf) {
+      let mu = nCtrl - 1;
+      while (mu > k && knots[mu] >= tf) mu -= 1;
+      return mu;
+    }
+    let lo = k, hi = nCtrl;
+    if (t <= knots[k]) t = knots[k];
+    while (hi - lo > 1) {
+      const mid = (lo + hi) >> 1;
+      if (t < knots[mid]) hi = mid; else lo = mid;
+    }
+    return lo;
+  }
+
+  /** de Boor: the point of the spline (knots, ctrl rows, degree k) at time t. */
+  function deBoor(knots, ctrl, k, t) {
+    const mu = findSpan(knots, k, ctrl.length, t);
+    const dim = ctrl[0].length;
+    const d = [];
+    for (let j = 0; j <= k; j++) d.push(ctrl[mu - k + j].slice());
+    for (let r = 1; r <= k; r++) {
+      for (let j = k; j >= r; j--) {
+        const left = knots[j + mu - k], right = knots[j + 1 + mu - r];
+        const alpha = right > left ? (t - left) / (right - left) : 0;
+        for (let c = 0; c < dim; c++) d[j][c] = (1 - alpha) * d[j - 1][c] + alpha * d[j][c];
+      }
+    }
+    return d[k];
+  }
+
+  /** The full spline of one front member: {knots, ctrl, k, tf}. */
+  function spline(mech, sol) {
+    const k = mech.degree, rest = mech.rest_points, tf = sol.duration;
+    const ctrl = [];
+    for (let i = 0; i < rest; i++) ctrl.push(mech.start.slice());
+    for (const row of sol.control_points) ctrl.push(row.slice());
+    for (let i = 0; i < rest; i++) ctrl.push(mech.goal.slice());
+    const knots = [];
+    for (let i = 0; i <= k; i++) knots.push(0);
+    for (const t of sol.knots) knots.push(t);
+    for (let i = 0; i <= k; i++) knots.push(tf);
+    return { knots, ctrl, k, tf };
+  }
+
+  function matmul(a, b) {
+    const out = [[0, 0, 0], [0, 0, 0], [0, 0, 0]];
+    for (let i = 0; i < 3; i++)
+      for (let j = 0; j < 3; j++)
+        out[i][j] = a[i][0] * b[0][j] + a[i][1] * b[1][j] + a[i][2] * b[2][j];
+    return out;
+  }
+
+  function elementary(axis, angle) {
+    const m = [[1, 0, 0], [0, 1, 0], [0, 0, 1]];
+    const [i, j] = PLANE[axis];
+    const c = Math.cos(angle), s = Math.sin(angle);
+    m[i][i] = c; m[j][j] = c; m[i][j] = -s; m[j][i] = s;
+    return m;
+  }
+
+  /** Rotation matrix from Euler angles (rad) in scipy's convention `euler`. */
+  function rotation(euler, angles) {
+    let factors = euler.split("").map((ch, i) => [AXIS[ch.toLowerCase()], i]);
+    if (euler === euler.toLowerCase()) factors = factors.reverse();
+    let r = [[1, 0, 0], [0, 1, 0], [0, 0, 1]];
+    for (const [axis, idx] of factors) r = matmul(r, elementary(axis, angles[idx]));
+    return r;
+  }
+
+  /** Leg lengths (mm) at a pose (mm, deg). */
+  function legLengths(mech, pose) {
+    const r = rotation(mech.euler, [pose[3] * DEG, pose[4] * DEG, pose[5] * DEG]);
+    const out = [];
+    for (let i = 0; i < 6; i++) {
+      const b = mech.platform_joints[i], a = mech.base_joints[i];
+      let q = 0;
+      for (let c = 0; c < 3; c++) {
+        const v = pose[c] + r[c][0] * b[0] + r[c][1] * b[1] + r[c][2] * b[2] - a[c];
+        q += v * v;
+      }
+      out.push(Math.sqrt(q));
+    }
+    return out;
+  }
+
+  /** n uniform samples of a member: {t, pose (n x 6), len (n x 6)}. */
+  function sample(mech, sol, n) {
+    const sp = spline(mech, sol);
+    const t = [], pose = [], len = [];
+    for (let s = 0; s < n; s++) {
+      const ts = (sp.tf * s) / (n - 1);
+      const p = deBoor(sp.knots, sp.ctrl, sp.k, ts);
+      t.push(ts); pose.push(p); len.push(legLengths(mech, p));
+    }
+    return { t, pose, len };
+  }
+
+  /** Largest |difference| of pose and leg length between this model and reference samples. */
+  function selfCheck(mech, front, check) {
+    let pose = 0, len = 0, count = 0;
+    for (const name of Object.keys(check)) {
+      const ref = check[name];
+      const sp = spline(mech, front[ref.index]);
+      ref.t.forEach((ts, s) => {
+        const p = deBoor(sp.knots, sp.ctrl, sp.k, ts);
+        const l = legLengths(mech, p);
+        for (let c = 0; c < 6; c++) {
+          pose = Math.max(pose, Math.abs(p[c] - ref.pose[s][c]));
+          len = Math.max(len, Math.abs(l[c] - ref.len[s][c]));
+        }
+        count += 1;
+      });
+    }
+    return { pose, len, count };
+  }
+
+  // viridis, 9 stops
+  const VIRIDIS = ["#440154", "#472d7b", "#3b528b", "#2c728e", "#21918c", "#28ae80", "#5ec962",
+    "#addc30", "#fde725"].map((h) => [1, 3, 5].map((i) => parseInt(h.slice(i, i + 2), 16)));
+
+  /** viridis colour of u in [0, 1]. */
+  function viridis(u) {
+    const x = Math.min(1, Math.max(0, u)) * (VIRIDIS.length - 1);
+    const i = Math.min(VIRIDIS.length - 2, Math.floor(x)), f = x - i;
+    const c = VIRIDIS[i].map((v, k) => Math.round(v + f * (VIRIDIS[i + 1][k] - v)));
+    return `rgb(${c[0]},${c[1]},${c[2]})`;
+  }
+
+  /** About n "nice" ticks covering [lo, hi]. */
+  function niceTicks(lo, hi, n) {
+    if (!(hi > lo)) { hi = lo + 1; lo -= 1; }
+    const raw = (hi - lo) / Math.max(1, n);
+    const mag = Math.pow(10, Math.floor(Math.log10(raw)));
+    const step = [1, 2, 2.5, 5, 10].map((m) => m * mag).find((s) => s >= raw) || 10 * mag;
+    const out = [];
+    for (let v = Math.ceil(lo / step - 1e-9) * step; v <= hi + step * 1e-9; v += step)
+      out.push(Math.abs(v) < step * 1e-9 ? 0 : v);
+    return out;
+  }
+
+  /** A number with `digits` significant digits, without trailing noise. */
+  function fmt(v, digits = 4) {
+    if (v === null || v === undefined || !isFinite(v)) return "–";
+    if (v === 0) return "0";
+    const a = Math.abs(v);
+    if (a >= 1e5 || a < 1e-3) return v.toExponential(Math.max(0, digits - 1));
+    return String(Number(v.toPrecision(digits)));
+  }
+
+  const SUP = { "-": "⁻", 0: "⁰", 1: "¹", 2: "²", 3: "³", 4: "⁴", 5: "⁵", 6: "⁶", 7: "⁷", 8: "⁸", 9: "⁹" };
+  /** "10⁻²" for a decade exponent. */
+  function decade(e) {
+    return "10" + String(e).split("").map((c) => SUP[c] || c).join("");
+  }
+
+  return { deBoor, spline, rotation, legLengths, sample, selfCheck, viridis, niceTicks, fmt, decade };
+})();

@@ -1,0 +1,252 @@
+"""hexaplan.report: figures and report.html from a run folder's files alone, and the page in a
+real headless browser (skipped when no chromium is installed)."""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+import subprocess
+from html.parser import HTMLParser
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hexaplan.cli import main
+from hexaplan.report import build_report
+
+STEMS = ["pareto", "pose"] + [f"{kind}_{name}" for name in ("min_time", "min_energy", "min_jerk")
+                              for kind in ("legs", "limits")]
+ARTIFACTS = Path(__file__).parent / "artifacts"
+
+
+@pytest.fixture(scope="module")
+def planned(tmp_path_factory) -> Path:
+    """A small real run folder, planned once for the module (about 15 s: the 1 kHz export of
+    the 60 s min-jerk trajectory dominates; refinement is off to keep it short). The plan's own
+    report step is skipped: the fixtures below build it explicitly."""
+    import hexaplan.cli
+
+    out = tmp_path_factory.mktemp("report") / "run"
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(hexaplan.cli, "_build_report", lambda out: None)
+        assert main(["plan", "--out", str(out), "--generations", "3", "--population", "20",
+                     "--no-refine", "--quiet"]) == 0
+    assert not (out / "report.html").exists()
+    return out
+
+
+@pytest.fixture(scope="module")
+def built(planned) -> tuple[Path, list[Path]]:
+    """The run folder after ``build_report``, and what it returned."""
+    return planned, build_report(planned)
+
+
+@pytest.fixture(scope="module")
+def run_dir(built) -> Path:
+    """A run folder with its figures and report.html."""
+    return built[0]
+
+
+def _copy(run_dir: Path, dest: Path) -> Path:
+    """The run folder's inputs, without any report output."""
+    shutil.copytree(run_dir, dest, ignore=shutil.ignore_patterns("figures", "report.html",
+                                                                  "checkpoint.bin"))
+    return dest
+
+
+def _leftovers(folder: Path) -> list[Path]:
+    return [p for p in folder.rglob(".*.tmp")]
+
+
+# ---------------------------------------------------------------------------------------------
+
+
+def test_build_report_writes_png_svg_and_html(built):
+    run, written = built
+    figs = run / "figures"
+    expected = {figs / f"{s}.{ext}" for s in STEMS for ext in ("png", "svg")} | {run / "report.html"}
+    assert set(written) == expected
+    for stem in STEMS:
+        assert (figs / f"{stem}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert "<svg" in (figs / f"{stem}.svg").read_text(encoding="utf-8")[:2000]
+    assert not _leftovers(run)
+
+
+def test_report_html_is_self_contained(run_dir):
+    page = (run_dir / "report.html").read_text(encoding="utf-8")
+
+    class Refs(HTMLParser):
+        def __init__(self):
+            super().__init__()
+            self.refs: list[tuple[str, str, str]] = []
+
+        def handle_starttag(self, tag, attrs):
+            for key, value in attrs:
+                if key in ("src", "href", "srcset", "data", "poster") and value:
+                    self.refs.append((tag, key, value))
+
+    parser = Refs()
+    parser.feed(page)
+    external = [r for r in parser.refs if re.match(r"^\s*(https?:)?//", r[2], re.I)]
+    assert external == []
+    assert "http://" not in page and "https://" not in page
+    assert not re.search(r"<link\b", page, re.I)
+    assert not re.search(r"<script[^>]*\bsrc=", page, re.I)
+    imgs = [v for tag, key, v in parser.refs if tag == "img"]
+    assert len(imgs) == len(STEMS) and all(v.startswith("data:image/png;base64,") for v in imgs)
+    # the embedded data: the whole front, with what the page needs to draw trajectories
+    blob = re.search(r'<script type="application/json" id="hexaplan-data">(.*?)</script>', page, re.S)
+    data = json.loads(blob.group(1))
+    front = json.loads((run_dir / "front.json").read_text())
+    assert len(data["front"]) == len(front) > 0
+    assert {"control_points", "knots", "duration"} <= set(data["front"][0])
+    assert len(data["mechanism"]["base_joints"]) == 6
+
+
+def test_stroke_is_measured_from_the_home_pose(run_dir, tmp_path):
+    """With home != start the stroke does not start at zero: it is l - l(home)."""
+    from hexaplan.config import parse_config
+    from hexaplan.kinematics import leg_lengths
+    from hexaplan.mechanism import build_mechanism
+    from hexaplan.report.data import load_run
+    from hexaplan.units import MM, pose_to_si
+
+    run = _copy(run_dir, tmp_path / "run")
+    text = (run / "config.toml").read_text()
+    home = [10.0, 1010.0, 5.0, 1.0, -0.5, 0.5]
+    text, n = re.subn(r"(?m)^home = .*$", f"home = {home}", text)
+    assert n == 1
+    (run / "config.toml").write_text(text)
+    data = load_run(run)
+    mech = build_mechanism(parse_config(text))
+    zero = leg_lengths(mech, pose_to_si(home)) / MM
+    np.testing.assert_allclose(data.stroke_zero_mm, zero, atol=1e-9)
+    tr = data.trajectories["min_time"]
+    np.testing.assert_allclose(tr.legs["stroke"], tr.legs["len"] - zero, atol=1e-9)
+    assert np.abs(tr.legs["stroke"][0]).max() > 1.0      # start is not home any more
+
+
+def test_cli_report_rebuilds(run_dir, tmp_path, capsys):
+    run = _copy(run_dir, tmp_path / "run")
+    assert main(["report", str(run)]) == 0
+    assert (run / "report.html").is_file()
+    assert len(list((run / "figures").glob("*.png"))) == len(STEMS)
+    assert "wrote" in capsys.readouterr().out
+
+
+def test_cli_report_rejects_a_folder_that_is_not_a_run(tmp_path, capsys):
+    (tmp_path / "notes.txt").write_text("hello")
+    assert main(["report", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "not a hexaplan run folder" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]
+    assert main(["report", str(tmp_path / "missing")]) == 2
+
+
+def test_cli_report_names_a_malformed_file_and_writes_nothing(run_dir, tmp_path, capsys):
+    run = _copy(run_dir, tmp_path / "run")
+    (run / "summary.json").write_text("{not json")
+    assert main(["report", str(run)]) == 2
+    err = capsys.readouterr().err
+    assert "summary.json" in err and "Traceback" not in err
+    assert not (run / "report.html").exists() and not (run / "figures").exists()
+    run2 = _copy(run_dir, tmp_path / "run2")
+    (run2 / "trajectories" / "min_jerk.csv").unlink()
+    assert main(["report", str(run2)]) == 2
+    assert "min_jerk.csv" in capsys.readouterr().err
+    assert not (run2 / "report.html").exists()
+
+
+def test_report_of_an_empty_front(run_dir, tmp_path):
+    run = _copy(run_dir, tmp_path / "run")
+    shutil.rmtree(run / "trajectories")
+    (run / "front.json").write_text("[]\n")
+    summary = json.loads((run / "summary.json").read_text())
+    summary["extremes"] = {}
+    (run / "summary.json").write_text(json.dumps(summary))
+    written = build_report(run)
+    assert {p.name for p in written} == {"pareto.png", "pareto.svg", "report.html"}
+    assert "front is empty" in (run / "report.html").read_text()
+
+
+# ---------------------------------------------------------------------------------------------
+# a real browser
+
+
+def _chromium() -> str:
+    for name in ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable"):
+        path = shutil.which(name)
+        if path:
+            return path
+    pytest.skip("no chromium on PATH (install it, e.g. apt-get install chromium, to run the "
+                "browser test of report.html)")
+
+
+def _browser(tmp_path: Path, *args: str) -> subprocess.CompletedProcess:
+    profile = tmp_path / f"profile{len(list(tmp_path.glob('profile*')))}"
+    cmd = [_chromium(), "--headless", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
+           "--disable-background-networking", "--disable-component-update", "--disable-sync",
+           "--no-first-run", f"--user-data-dir={profile}", *args]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=180)
+
+
+def _page_errors(stderr: str, page: str) -> list[str]:
+    """Console messages and uncaught errors that come from the page."""
+    return [line for line in stderr.splitlines()
+            if "Uncaught" in line or ("CONSOLE" in line and page in line)]
+
+
+def test_browser_draws_the_front_without_errors(run_dir, tmp_path):
+    page = run_dir / "report.html"
+    proc = _browser(tmp_path, "--enable-logging=stderr", "--v=0", "--virtual-time-budget=5000",
+                    "--dump-dom", page.as_uri())
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    dom = proc.stdout
+    plotted = re.search(r'data-plotted="(\d+)"', dom)
+    assert plotted, "the 3-D plot was never drawn (no data-plotted on <body>)"
+    n_front = len(json.loads((run_dir / "front.json").read_text()))
+    assert int(plotted.group(1)) == n_front > 0
+    assert _page_errors(proc.stderr, page.name) == []
+    assert '<div id="errors"></div>' in dom, "the page reported a script error"
+    # the page's own spline + kinematics agree with the exported 1 kHz trajectories
+    check = re.search(r'data-selfcheck="([^"]+)"', dom)
+    assert check and float(check.group(1)) < 1e-3
+    # the selection panel and the tables are filled
+    assert re.search(r'<h3 id="sel-title">Front member #\d+', dom)
+    assert dom.count('<tr data-index=') >= 3
+
+
+def test_browser_picks_the_clicked_member(run_dir, tmp_path):
+    page = run_dir / "report.html"
+    summary = json.loads((run_dir / "summary.json").read_text())
+    target = summary["extremes"]["min_jerk"]["index"]
+    proc = _browser(tmp_path, "--enable-logging=stderr", "--v=0", "--virtual-time-budget=5000",
+                    "--dump-dom", page.as_uri() + f"#pick={target}")
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    selected = re.search(r'data-selected="(\d+)"', proc.stdout)
+    assert selected
+    F = np.array([[s["objectives"][k] for k in ("time_s", "energy_J", "max_jerk_mm_s3")]
+                  for s in json.loads((run_dir / "front.json").read_text())])
+    F[:, 2] = np.log10(F[:, 2])
+    scale = np.ptp(F, axis=0) + 1e-12
+    # the nearest point on screen: the target itself, or one drawn on top of it
+    assert np.abs((F[int(selected.group(1))] - F[target]) / scale).max() < 0.02
+    assert _page_errors(proc.stderr, page.name) == []
+
+
+def test_browser_screenshot(run_dir, tmp_path):
+    shot = tmp_path / "report.png"
+    proc = _browser(tmp_path, "--hide-scrollbars", "--virtual-time-budget=5000",
+                    f"--screenshot={shot}", "--window-size=1400,2000", (run_dir / "report.html").as_uri())
+    assert proc.returncode == 0 and shot.is_file(), proc.stderr[-2000:]
+    ARTIFACTS.mkdir(exist_ok=True)
+    shutil.copyfile(shot, ARTIFACTS / "report.png")
+    from PIL import Image
+
+    with Image.open(shot) as im:
+        assert im.size == (1400, 2000)
+        # the 3-D canvas region is drawn (viridis points, axes), not a blank page
+        colours = im.convert("RGB").crop((40, 500, 820, 1150)).getcolors(maxcolors=1 << 20)
+    assert colours is not None and len(colours) > 200
