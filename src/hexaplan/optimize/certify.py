@@ -113,7 +113,8 @@ def _check_and_repair(problem: Problem, x, rate: float, min_samples: int):
     t_max = problem.layout.upper[-1]
     if not np.isfinite(lam) or x[-problem.layout.n_times:].max() * lam > t_max:
         return None
-    x2 = time_scaled(problem.layout, x[None], np.array([lam]))[0]
+    lay = problem.layout
+    x2 = np.clip(time_scaled(lay, x[None], np.array([lam]))[0], lay.lower, lay.upper)
     f, u, e, b = dense_check(problem, x2, rate, min_samples)
     if np.all(b <= 1.0):
         return x2, f, u, e

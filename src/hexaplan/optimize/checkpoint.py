@@ -55,12 +55,18 @@ def load(path: str | Path, identity: dict) -> dict:
                         f"(expected {VERSION})")
     if hashlib.sha256(body).hexdigest() != header.get("payload_sha256"):
         raise UserError(f"{path}: checkpoint is damaged (its contents do not match its digest)")
-    theirs = header.get("identity", {})
+    theirs = header.get("identity")
+    if not isinstance(theirs, dict) or not isinstance(header.get("generation"), int):
+        raise UserError(f"{path}: checkpoint header is malformed (no run identity)")
     diff = sorted(k for k in set(identity) | set(theirs) if identity.get(k) != theirs.get(k))
     if diff:
         raise UserError(f"{path}: checkpoint belongs to a different run ({', '.join(diff)} "
                         "differ); use another --out folder or run without --resume")
     try:
-        return pickle.loads(body)
+        payload = pickle.loads(body)
     except Exception as exc:  # a digest-matching payload that does not unpickle
         raise UserError(f"{path}: checkpoint payload cannot be read: {exc}") from None
+    if (not isinstance(payload, dict) or not isinstance(payload.get("state"), dict)
+            or not isinstance(payload.get("history"), list)):
+        raise UserError(f"{path}: checkpoint payload is not a hexaplan search state")
+    return payload

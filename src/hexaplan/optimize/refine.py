@@ -320,4 +320,5 @@ def sweep(problem: Problem, X, t_lower: float, count: int) -> np.ndarray:
     durations = np.geomspace(t_lower, lay.upper[-1], count)
     factors = (durations[None, :] / X[:, -1:]).reshape(-1)
     out = time_scaled(lay, np.repeat(X, count, axis=0), factors)
-    return out[in_bounds(lay, out)]
+    # rows within rounding of the bounds are kept and put exactly inside them
+    return np.clip(out[in_bounds(lay, out)], lay.lower, lay.upper)

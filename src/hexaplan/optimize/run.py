@@ -154,7 +154,11 @@ def plan(config: Config, out_dir: str | Path | None = None, *, resume: bool = Fa
             if ckpt is None:
                 raise UserError("--resume needs an output folder")
             payload = checkpoint.load(ckpt, identity)
-            alg.restore(payload["state"])
+            try:
+                alg.restore(payload["state"])
+            except (KeyError, TypeError, ValueError, AttributeError) as exc:
+                raise UserError(f"{ckpt}: checkpoint state does not fit this {opt.algorithm} run "
+                                f"({type(exc).__name__}: {exc})") from None
             history = payload["history"]
         else:
             try:

@@ -1,0 +1,684 @@
+"""Contract tests of a planning run (hexaplan.optimize.run.plan and ``hexaplan plan``).
+
+Small budgets (population 20, a few generations) on the paper's task. What every run must
+give, whatever the budget:
+
+* the front is non-dominated and every member passes the dense 1 kHz check with the objectives
+  the result reports;
+* the same config and seed give the same front bit for bit, with one worker or two, and whether
+  the run was interrupted and resumed or not (AIA and NSGA-II);
+* a damaged, foreign or foreign-run checkpoint is refused with a UserError that says why;
+* refinement never returns an infeasible or dominated point, and never loses hypervolume
+  against the pure search;
+* the command writes its run folder, and ``front.csv`` is byte-identical between two runs.
+
+Refinement with its full settings costs ~45 s even on these budgets (its time-stretch sweep
+sends ~150 long motions to the dense check), so the fast tests shrink the sweep and the
+sub-problem list (``cheap_refinement``); the full settings run in the ``slow`` tests, with the
+default-budget regression against the paper.
+"""
+
+from __future__ import annotations
+
+import csv
+import functools
+import json
+import os
+import pickle
+import shutil
+import signal
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import hexaplan.optimize.run as run_module
+from hexaplan.cli import main
+from hexaplan.config import load_config
+from hexaplan.errors import UserError
+from hexaplan.front import CHOICES, choose, parse_choice
+from hexaplan.io import TRAJECTORY_COLUMNS, front_header
+from hexaplan.optimize import checkpoint, pareto
+from hexaplan.optimize.refine import RefineSettings
+from hexaplan.optimize.run import Interrupted, plan
+from hexaplan.paper import TABLE_III, dominating_members
+from hexaplan.problem import make_problem
+
+POP, GENS, SEED = 20, 4, 3
+INTERRUPT_AT = 2
+
+CHEAP_REFINE = {"maxiter": 10, "jerk_durations": (1.3,), "energy_durations": (2.0,), "sweep": 4}
+
+
+def cheap_settings(**kw):
+    """RefineSettings with a short sweep and few sub-problems (whatever run.py asks for)."""
+    return RefineSettings(**(kw | CHEAP_REFINE))
+
+
+@pytest.fixture
+def cheap_refinement(monkeypatch):
+    monkeypatch.setattr(run_module, "RefineSettings", cheap_settings)
+
+
+def small(algorithm="aia", refine=False, **kw):
+    return load_config().with_optimizer(algorithm=algorithm, population=POP, generations=GENS,
+                                        seed=SEED, refine=refine, **kw)
+
+
+_RUNS: dict = {}
+
+
+def cached_plan(key, config, workers, cheap=False):
+    """One plan() per key for the whole module (several tests look at the same run)."""
+    if key not in _RUNS:
+        if cheap:
+            with pytest.MonkeyPatch.context() as mp:
+                mp.setattr(run_module, "RefineSettings", cheap_settings)
+                _RUNS[key] = plan(config, None, workers=workers)
+        else:
+            _RUNS[key] = plan(config, None, workers=workers)
+    return _RUNS[key]
+
+
+@pytest.fixture(scope="module")
+def aia_w1():
+    return cached_plan("aia_w1", small("aia"), workers=1)
+
+
+@pytest.fixture(scope="module")
+def aia_w2():
+    return cached_plan("aia_w2", small("aia"), workers=2)
+
+
+@pytest.fixture(scope="module")
+def nsga2_w2():
+    return cached_plan("nsga2_w2", small("nsga2"), workers=2)
+
+
+@pytest.fixture(scope="module")
+def aia_refined():
+    return cached_plan("aia_refined", small("aia", refine=True, refine_iterations=10), workers=2,
+                       cheap=True)
+
+
+def assert_same_result(a, b):
+    np.testing.assert_array_equal(a.X, b.X)
+    np.testing.assert_array_equal(a.evaluation.F, b.evaluation.F)
+    np.testing.assert_array_equal(a.evaluation.utilisation, b.evaluation.utilisation)
+    np.testing.assert_array_equal(a.evaluation.energies, b.evaluation.energies)
+    np.testing.assert_array_equal(a.search_X, b.search_X)
+    np.testing.assert_array_equal(a.search_evaluation.F, b.search_evaluation.F)
+    assert a.evaluations == b.evaluations
+    assert a.history == b.history
+
+
+def assert_front_contract(result):
+    """Non-dominated, feasible on the dense check, objectives as reported, sorted by time."""
+    F = result.evaluation.F
+    assert len(result.X) == len(F) > 0
+    S = pareto.search_objectives(F)
+    np.testing.assert_array_equal(pareto.nondominated(S), np.arange(len(F)))
+    assert result.evaluation.feasible.all()
+    assert np.all(np.diff(F[:, 0]) >= 0)
+    lay = result.problem.layout
+    assert np.all(np.diff(result.X[:, -lay.n_times:], axis=1) >= 0)     # times sorted
+
+
+def assert_in_bounds(result):
+    """SPEC: every decision value within its bounds (times in [0.1, 60] s), exactly."""
+    lay = result.problem.layout
+    low = np.argwhere(result.X < lay.lower)
+    high = np.argwhere(result.X > lay.upper)
+    assert len(low) == 0 and len(high) == 0, (
+        f"members outside the bounds: {[(int(i), int(j), float(result.X[i, j])) for i, j in np.vstack([low, high])]}")
+
+
+def assert_dense_feasible(result):
+    problem = result.problem
+    for i, x in enumerate(result.X):
+        ev = problem.evaluate_dense(x, rate=1000.0, min_samples=2000)
+        assert ev.utilisation.max() <= 1.0, f"member {i} exceeds a limit: {ev.utilisation[0]}"
+        np.testing.assert_array_equal(ev.F[0], result.evaluation.F[i])
+        np.testing.assert_array_equal(ev.utilisation[0], result.evaluation.utilisation[i])
+
+
+# ---------------------------------------------------------------------------------------------
+# the front
+
+
+@pytest.mark.parametrize("name", ["aia_w1", "nsga2_w2", "aia_refined"])
+def test_front_is_nondominated_and_feasible(name, request):
+    result = request.getfixturevalue(name)
+    assert_front_contract(result)
+    assert result.algorithm == name.split("_")[0]
+    assert result.evaluations >= POP * (GENS + 1) * (0.5 if result.algorithm == "nsga2" else 1)
+
+
+@pytest.mark.parametrize("name", ["aia_w1", "nsga2_w2", "aia_refined"])
+def test_every_member_is_within_the_decision_bounds(name, request):
+    assert_in_bounds(request.getfixturevalue(name))
+
+
+@pytest.mark.parametrize("name", ["aia_w1", "aia_refined"])
+def test_every_member_passes_the_dense_check(name, request):
+    assert_dense_feasible(request.getfixturevalue(name))
+
+
+def test_same_seed_same_front_with_one_or_two_workers(aia_w1, aia_w2):
+    assert_same_result(aia_w1, aia_w2)
+
+
+def test_another_seed_gives_another_search(aia_w1):
+    other = plan(small("aia").with_optimizer(seed=SEED + 1, generations=0), None, workers=1)
+    assert not np.array_equal(other.search_X, aia_w1.search_X)
+
+
+# ---------------------------------------------------------------------------------------------
+# interruption and resume
+
+
+def interrupt_at(generation):
+    def progress(record):
+        if record.get("generation") == generation and "stage" not in record:
+            raise KeyboardInterrupt
+    return progress
+
+
+@pytest.mark.parametrize("algorithm, workers, baseline", [("aia", (1, 2), "aia_w1"),
+                                                          ("nsga2", (2, 1), "nsga2_w2")])
+def test_interrupted_and_resumed_equals_uninterrupted(algorithm, workers, baseline, tmp_path,
+                                                      request):
+    config = small(algorithm)
+    with pytest.raises(Interrupted) as info:
+        plan(config, tmp_path, progress=interrupt_at(INTERRUPT_AT), workers=workers[0])
+    assert info.value.generation == INTERRUPT_AT
+    assert info.value.path == tmp_path / checkpoint.FILENAME
+    header = json.loads((tmp_path / checkpoint.FILENAME).read_bytes().partition(b"\n")[0])
+    assert header["generation"] == INTERRUPT_AT
+    seen = []
+    resumed = plan(config, tmp_path, resume=True, progress=seen.append, workers=workers[1])
+    gens = [r["generation"] for r in seen if "stage" not in r]
+    assert gens == list(range(INTERRUPT_AT, GENS + 1))      # continues, does not start over
+    assert_same_result(resumed, request.getfixturevalue(baseline))
+
+
+class _InterruptingPool(run_module.Pool):
+    """A Pool whose evaluate() raises KeyboardInterrupt once, in the middle of a generation
+    (as a Ctrl-C during evaluation would)."""
+
+    armed = False
+
+    def evaluate(self, X):
+        if _InterruptingPool.armed:
+            _InterruptingPool.armed = False
+            raise KeyboardInterrupt
+        return super().evaluate(X)
+
+
+def stop_before_refinement(record):
+    if "stage" in record:
+        raise KeyboardInterrupt
+
+
+def search_state(path):
+    """(generation, payload) of a checkpoint file, read without identity checks."""
+    header, _, body = Path(path).read_bytes().partition(b"\n")
+    payload = pickle.loads(body)
+    state = payload["state"]
+    if "algorithm" in state and isinstance(state["algorithm"], bytes):
+        alg = pickle.loads(state["algorithm"])
+        state = {"generation": state["generation"], "evaluations": state["evaluations"],
+                 "X": alg.pop.get("X"), "F": alg.pop.get("F"),
+                 "rng": alg.random_state.bit_generator.state}
+    return json.loads(header)["generation"], state, payload["history"]
+
+
+def assert_same_state(a, b):
+    assert a[0] == b[0]
+    sa, sb = a[1], b[1]
+    assert sa.keys() == sb.keys()
+    for k in sa:
+        if isinstance(sa[k], np.ndarray):
+            np.testing.assert_array_equal(sa[k], sb[k])
+        else:
+            assert sa[k] == sb[k], k
+    assert a[2] == b[2]
+
+
+@pytest.mark.parametrize("algorithm", ["aia", "nsga2"])
+def test_interrupt_in_the_middle_of_a_generation_resumes_exactly(algorithm, tmp_path,
+                                                                  monkeypatch):
+    """Ctrl-C inside an evaluation (not between generations): the checkpoint holds the last
+    completed generation, and the resumed search ends in the uninterrupted search's state.
+    (Both runs stop at the refinement stage: the search state is what is compared.)"""
+    config = small(algorithm)
+    fresh, cut = tmp_path / "fresh", tmp_path / "cut"
+    with pytest.raises(Interrupted):
+        plan(config, fresh, progress=stop_before_refinement, workers=1)
+
+    monkeypatch.setattr(run_module, "Pool", _InterruptingPool)
+
+    def arm(record):
+        if record.get("generation") == INTERRUPT_AT:
+            _InterruptingPool.armed = True      # the next evaluation (generation 3) fails
+    with pytest.raises(Interrupted) as info:
+        plan(config, cut, progress=arm, workers=1)
+    assert info.value.generation == INTERRUPT_AT
+    assert search_state(cut / checkpoint.FILENAME)[0] == INTERRUPT_AT
+    with pytest.raises(Interrupted):
+        plan(config, cut, resume=True, progress=stop_before_refinement, workers=1)
+    assert_same_state(search_state(cut / checkpoint.FILENAME),
+                      search_state(fresh / checkpoint.FILENAME))
+
+
+def test_interrupt_during_certification_resumes_to_the_same_front(tmp_path, aia_w1):
+    def progress(record):
+        if record.get("stage") == "certify":
+            raise KeyboardInterrupt
+    with pytest.raises(Interrupted) as info:
+        plan(small("aia"), tmp_path, progress=progress, workers=1)
+    assert info.value.generation == GENS          # the search was complete and checkpointed
+    seen = []
+    resumed = plan(small("aia"), tmp_path, resume=True, progress=seen.append, workers=1)
+    assert [r["generation"] for r in seen if "stage" not in r] == [GENS]   # no search redone
+    assert_same_result(resumed, aia_w1)
+
+
+def test_a_finished_run_extended_by_resume_equals_the_longer_run(tmp_path, aia_w1):
+    plan(small("aia").with_optimizer(generations=GENS - 2), tmp_path, workers=2)
+    longer = plan(small("aia"), tmp_path, resume=True, workers=1)
+    assert_same_result(longer, aia_w1)
+
+
+def test_sigterm_stops_the_run_with_a_valid_checkpoint(tmp_path):
+    def progress(record):
+        if record.get("generation") == 1 and "stage" not in record:
+            os.kill(os.getpid(), signal.SIGTERM)
+    before = signal.getsignal(signal.SIGTERM)
+    with pytest.raises(Interrupted) as info:
+        plan(small("aia"), tmp_path, progress=progress, workers=2)
+    assert info.value.generation == 1
+    assert signal.getsignal(signal.SIGTERM) is before        # the handler is put back
+    gen, state, history = search_state(tmp_path / checkpoint.FILENAME)
+    assert gen == 1 and [h["generation"] for h in history] == [0, 1]
+
+
+def test_interrupt_at_generation_zero_is_an_interruption(tmp_path):
+    with pytest.raises(Interrupted):
+        plan(small("aia"), tmp_path, progress=interrupt_at(0), workers=1)
+
+
+# ---------------------------------------------------------------------------------------------
+# checkpoints that must be refused
+
+
+@pytest.fixture(scope="module")
+def saved_checkpoint(tmp_path_factory):
+    """A valid checkpoint of the small AIA run, interrupted at generation 1."""
+    folder = tmp_path_factory.mktemp("ckpt")
+    with pytest.raises(Interrupted):
+        plan(small("aia"), folder, progress=interrupt_at(1), workers=1)
+    return (folder / checkpoint.FILENAME).read_bytes()
+
+
+def with_checkpoint(folder: Path, data: bytes) -> Path:
+    path = folder / checkpoint.FILENAME
+    path.write_bytes(data)
+    return path
+
+
+def refused(config, folder, *needles):
+    path = folder / checkpoint.FILENAME
+    before = path.read_bytes() if path.exists() else None
+    with pytest.raises(UserError) as info:
+        plan(config, folder, resume=True, workers=1)
+    message = str(info.value)
+    for needle in needles:
+        assert needle in message, f"{needle!r} not in {message!r}"
+    assert "\n" not in message
+    if before is not None:
+        assert path.read_bytes() == before, "a refused checkpoint was overwritten"
+    return message
+
+
+def test_a_valid_checkpoint_is_accepted(saved_checkpoint, tmp_path):
+    with_checkpoint(tmp_path, saved_checkpoint)
+    # generations, refine and checkpoint_every may change between the run and its resume
+    config = small("aia").with_optimizer(generations=2, checkpoint_every=7)
+    with pytest.raises(Interrupted) as info:
+        plan(config, tmp_path, resume=True, progress=stop_before_refinement, workers=1)
+    assert info.value.generation == 2
+
+
+def test_damaged_checkpoint_is_refused(saved_checkpoint, tmp_path):
+    data = bytearray(saved_checkpoint)
+    at = data.index(b"\n") + 1 + (len(data) - data.index(b"\n")) // 2
+    data[at] ^= 0x01
+    with_checkpoint(tmp_path, bytes(data))
+    msg = refused(small("aia"), tmp_path, "damaged", str(tmp_path / checkpoint.FILENAME))
+    assert "digest" in msg
+
+
+def test_truncated_checkpoint_is_refused(saved_checkpoint, tmp_path):
+    with_checkpoint(tmp_path, saved_checkpoint[:-100])
+    refused(small("aia"), tmp_path, "damaged")
+
+
+@pytest.mark.parametrize("content", [b"", b"hello world\n", b"PK\x03\x04\x14\x00\x00\x00",
+                                     b'{"magic": "something-else"}\n\x80\x05',
+                                     b"\xff\xfe\x00garbage\nmore"])
+def test_foreign_file_is_refused(content, tmp_path):
+    with_checkpoint(tmp_path, content)
+    refused(small("aia"), tmp_path, "not a hexaplan checkpoint")
+
+
+def test_unsupported_checkpoint_version_is_refused(saved_checkpoint, tmp_path):
+    line, _, body = saved_checkpoint.partition(b"\n")
+    header = json.loads(line)
+    header["version"] = 999
+    with_checkpoint(tmp_path, json.dumps(header).encode() + b"\n" + body)
+    refused(small("aia"), tmp_path, "format", "999")
+
+
+def rewritten(saved: bytes, header_changes: dict | None = None, payload=None) -> bytes:
+    """A checkpoint rebuilt with some header fields or its payload replaced, and a digest that
+    matches (as a hand-edited file, or one from another program, would have)."""
+    import hashlib
+
+    line, _, body = saved.partition(b"\n")
+    if payload is not None:
+        body = pickle.dumps(payload)
+    header = json.loads(line) | {"payload_sha256": hashlib.sha256(body).hexdigest()}
+    header |= header_changes or {}
+    return json.dumps(header).encode() + b"\n" + body
+
+
+@pytest.mark.parametrize("identity", [[1, 2], "aia", None, 7])
+def test_checkpoint_with_a_malformed_header_is_refused(identity, saved_checkpoint, tmp_path):
+    """A well-formed JSON header whose identity is not an object: refused, not a traceback."""
+    with_checkpoint(tmp_path, rewritten(saved_checkpoint, {"identity": identity}))
+    refused(small("aia"), tmp_path, str(tmp_path / checkpoint.FILENAME))
+
+
+@pytest.mark.parametrize("payload", [[1, 2, 3], {"history": []}, "state"])
+def test_checkpoint_with_a_payload_of_the_wrong_shape_is_refused(payload, saved_checkpoint,
+                                                                  tmp_path):
+    with_checkpoint(tmp_path, rewritten(saved_checkpoint, payload=payload))
+    refused(small("aia"), tmp_path, str(tmp_path / checkpoint.FILENAME))
+
+
+@pytest.mark.parametrize("change, needle", [({"seed": SEED + 1}, "seed"),
+                                            ({"population": POP + 2}, "population"),
+                                            ({"algorithm": "nsga2"}, "algorithm"),
+                                            ({"mutation": 0.3}, "config")])
+def test_checkpoint_of_another_run_is_refused(change, needle, saved_checkpoint, tmp_path):
+    with_checkpoint(tmp_path, saved_checkpoint)
+    refused(small("aia").with_optimizer(**change), tmp_path, "different run", needle)
+
+
+def test_checkpoint_of_another_task_is_refused(saved_checkpoint, tmp_path):
+    import dataclasses
+
+    with_checkpoint(tmp_path, saved_checkpoint)
+    config = small("aia")
+    config = dataclasses.replace(config, limits=dataclasses.replace(config.limits, force=3400.0))
+    refused(config, tmp_path, "different run", "config")
+
+
+def test_missing_checkpoint_is_refused(tmp_path):
+    refused(small("aia"), tmp_path, "no checkpoint")
+    with pytest.raises(UserError, match="output folder"):
+        plan(small("aia"), None, resume=True, workers=1)
+
+
+# ---------------------------------------------------------------------------------------------
+# refinement
+
+
+def test_refinement_returns_only_feasible_nondominated_points(aia_refined):
+    assert aia_refined.refined > 0
+    assert_front_contract(aia_refined)       # non-dominated; the dense check is tested above
+
+
+def test_refinement_is_the_same_with_one_or_two_workers(aia_refined, cheap_refinement):
+    again = plan(small("aia", refine=True, refine_iterations=10), None, workers=1)
+    assert_same_result(again, aia_refined)
+    assert again.refined == aia_refined.refined
+
+
+def test_time_stretch_sweep_stays_within_the_time_bounds(problem):
+    """refine.sweep stretches every shape to durations up to the largest allowed one (60 s);
+    none of its rows may end past 60 s, not even by rounding (they are exported as is)."""
+    from hexaplan.optimize.refine import sweep
+
+    lay = problem.layout
+    rng = np.random.default_rng(0)
+    X = lay.lower + rng.random((200, problem.n_var)) * (lay.upper - lay.lower)
+    out = sweep(problem, X, 9.745, 48)
+    assert len(out) > 0
+    over = out[:, -lay.n_times:] > lay.upper[-1]
+    assert not over.any(), (f"{int(over.any(axis=1).sum())} of {len(out)} swept rows end past "
+                            f"{lay.upper[-1]:g} s, e.g. at {out[over.any(axis=1)][0, -1]!r} s")
+    assert np.all(out >= lay.lower)
+
+
+def test_refinement_never_loses_hypervolume(aia_refined, aia_w1):
+    hv_refined = pareto.hypervolume(aia_refined.evaluation.objectives_out)
+    hv_search = pareto.hypervolume(aia_w1.evaluation.objectives_out)
+    np.testing.assert_array_equal(aia_refined.search_X, aia_w1.search_X)   # same search
+    assert hv_refined >= hv_search
+    # and it moves the extremes towards the floors
+    F, G = aia_refined.evaluation.objectives_out, aia_w1.evaluation.objectives_out
+    assert F[:, 0].min() <= G[:, 0].min() and F[:, 2].min() <= G[:, 2].min()
+
+
+# ---------------------------------------------------------------------------------------------
+# the command
+
+
+def cli_plan(out: Path) -> int:
+    return main(["plan", "--out", str(out), "--generations", "3", "--population", "20",
+                 "--quiet"])
+
+
+@pytest.fixture(scope="module")
+def cli_runs(tmp_path_factory):
+    """Two identical ``hexaplan plan`` runs. The second skips the figures and report.html
+    (~10 s; only its front files are looked at)."""
+    import hexaplan.cli
+
+    outs = []
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(run_module, "RefineSettings", cheap_settings)
+        for k in range(2):
+            if k == 1:
+                mp.setattr(hexaplan.cli, "_build_report", lambda out: None)
+            out = tmp_path_factory.mktemp(f"cli{k}") / "run"
+            assert cli_plan(out) == 0
+            outs.append(out)
+    return outs
+
+
+def test_cli_plan_writes_the_run_folder(cli_runs):
+    out = cli_runs[0]
+    for name in ("front.csv", "front.json", "summary.json", "config.toml", "history.csv",
+                 "checkpoint.bin"):
+        assert (out / name).is_file(), name
+    for stem in ("min_time", "min_energy", "min_jerk"):
+        for ext in ("csv", "json"):
+            assert (out / "trajectories" / f"{stem}.{ext}").is_file(), f"{stem}.{ext}"
+    assert not list(out.rglob("*.tmp")), "a temporary file was left behind"
+
+    problem = make_problem(load_config())
+    with open(out / "front.csv", newline="") as fh:
+        rows = list(csv.reader(fh))
+    assert rows[0] == front_header(problem.layout)
+    body = np.array(rows[1:], dtype=float)
+    front = json.loads((out / "front.json").read_text())
+    assert len(body) == len(front) > 0
+    F = body[:, :3]
+    np.testing.assert_array_equal(pareto.nondominated(pareto.search_objectives(F)),
+                                  np.arange(len(F)))
+    assert np.all(body[:, 3:8] <= 1.0)
+    np.testing.assert_allclose(F[:, 0], [s["duration"] for s in front], rtol=1e-12)
+
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["population"] == 20 and summary["generations"] == 3
+    assert summary["algorithm"] == "aia" and summary["front_size"] == len(front)
+    assert summary["hypervolume"] == pytest.approx(pareto.hypervolume(F), rel=1e-12)
+    assert len(summary["paper_table_iii"]) == len(TABLE_III)
+    assert summary["extremes"]["min_time"]["time_s"] == pytest.approx(F[:, 0].min())
+
+    config = load_config(out / "config.toml")
+    assert config.optimizer.generations == 3 and config.optimizer.population == 20
+    assert config == load_config().with_optimizer(generations=3, population=20)
+
+    for stem, k in (("min_time", 0), ("min_energy", 1), ("min_jerk", 2)):
+        with open(out / "trajectories" / f"{stem}.csv", newline="") as fh:
+            reader = csv.reader(fh)
+            assert next(reader) == TRAJECTORY_COLUMNS
+            table = np.array(list(reader), dtype=float)
+        sol = json.loads((out / "trajectories" / f"{stem}.json").read_text())
+        assert sol["objectives"][["time_s", "energy_J", "max_jerk_mm_s3"][k]] == pytest.approx(
+            F[:, k].min(), rel=1e-9)
+        assert table[-1, 0] == pytest.approx(sol["duration"], abs=1e-3)
+        assert len(table) >= 2000
+
+
+def test_cli_front_is_byte_identical_across_runs(cli_runs):
+    a, b = cli_runs
+    assert (a / "front.csv").read_bytes() == (b / "front.csv").read_bytes()
+    assert (a / "front.json").read_bytes() == (b / "front.json").read_bytes()
+
+
+@pytest.mark.parametrize("extra, needle", [([], "damaged"), (["--seed", "9"], "seed")])
+def test_cli_refuses_a_bad_checkpoint_with_status_2(extra, needle, saved_checkpoint, tmp_path,
+                                                    capsys):
+    data = bytearray(saved_checkpoint)
+    if needle == "damaged":
+        data[-1] ^= 0xFF
+    with_checkpoint(tmp_path, bytes(data))
+    args = ["plan", "--out", str(tmp_path), "--population", str(POP), "--seed", str(SEED),
+            "--generations", str(GENS), "--no-refine", "--resume", "--quiet"]
+    capsys.readouterr()
+    assert main(args + extra) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("hexaplan: error: ") and err.count("\n") == 1, err
+    assert needle in err and "Traceback" not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == [checkpoint.FILENAME]   # nothing written
+
+
+# ---------------------------------------------------------------------------------------------
+# choosing a member of the front
+
+
+FRONT = np.array([[10.0, 700.0, 100.0],
+                  [12.0, 560.0, 10.0],
+                  [20.0, 540.0, 1.0],
+                  [40.0, 600.0, 0.05],
+                  [10.0, 650.0, 120.0]])
+
+
+@pytest.mark.parametrize("kind, expected", [("min-time", 4), ("min-energy", 2), ("min-jerk", 3)])
+def test_choose_extremes(kind, expected):
+    assert choose(FRONT, kind) == expected
+
+
+def test_choose_extreme_ties_are_broken_by_the_next_objectives():
+    F = np.array([[10.0, 600.0, 5.0], [10.0, 600.0, 4.0], [10.0, 590.0, 9.0]])
+    assert choose(F, "min-time") == 2
+    F = np.array([[10.0, 600.0, 5.0], [10.0, 600.0, 4.0]])
+    assert choose(F, "min-time") == 1
+    assert choose(F, "min-energy") == 1
+
+
+def test_choose_knee_is_nearest_the_normalised_ideal_point():
+    i = choose(FRONT, "knee")
+    # normalised (t, E, log10 jerk): member 1 (0.07, 0.13, 0.67), distance 0.69; member 2
+    # (0.33, 0, 0.38), distance 0.51; the others are farther
+    assert i == 2
+    # by hand: normalise time, energy and log10 jerk over the front
+    N = FRONT.copy()
+    N[:, 2] = np.log10(N[:, 2])
+    N = (N - N.min(0)) / (N.max(0) - N.min(0))
+    assert i == int(np.argmin(np.linalg.norm(N, axis=1)))
+
+
+def test_choose_weights():
+    kind, w = parse_choice("weights=1,0,0")
+    assert kind == "weights"
+    np.testing.assert_array_equal(w, [1.0, 0.0, 0.0])
+    assert FRONT[choose(FRONT, kind, w), 0] == FRONT[:, 0].min()
+    assert choose(FRONT, *parse_choice("weights=0,1,0")) == 2
+    assert choose(FRONT, *parse_choice("weights=0,0,2.5")) == 3
+    # weights need not sum to one: scaling them changes nothing
+    assert choose(FRONT, *parse_choice("weights=1,2,3")) == choose(FRONT, *parse_choice("weights=2,4,6"))
+
+
+def test_choose_on_a_single_member_and_an_empty_front():
+    one = FRONT[:1]
+    for kind in CHOICES:
+        assert choose(one, kind) == 0
+    assert choose(one, *parse_choice("weights=1,1,1")) == 0
+    with pytest.raises(UserError, match="empty"):
+        choose(np.zeros((0, 3)), "knee")
+
+
+def test_parse_choice_accepts_every_named_choice():
+    for kind in CHOICES:
+        assert parse_choice(kind) == (kind, None)
+    assert set(CHOICES) == {"min-time", "min-energy", "min-jerk", "knee"}
+
+
+@pytest.mark.parametrize("text", ["", "fastest", "MIN-TIME", " min-time", "min_time", "knee ",
+                                  "weights=", "weights=1,2", "weights=1,2,3,4", "weights=a,b,c",
+                                  "weights=-1,1,1", "weights=0,0,0", "weights=nan,1,1",
+                                  "weights=inf,1,1", "weight=1,1,1"])
+def test_parse_choice_rejects_bad_input(text):
+    with pytest.raises(UserError) as info:
+        parse_choice(text)
+    message = str(info.value)
+    assert "--by" in message and repr(text) in message
+
+
+# ---------------------------------------------------------------------------------------------
+# slow: full refinement settings, and the default-budget regression against the paper
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("algorithm", ["aia", "nsga2"])
+def test_full_refinement_is_feasible_and_never_loses_hypervolume(algorithm, aia_w1, nsga2_w2):
+    refined = cached_plan(f"{algorithm}_full_refine", small(algorithm, refine=True), workers=2)
+    pure = aia_w1 if algorithm == "aia" else nsga2_w2
+    assert_front_contract(refined)
+    assert_dense_feasible(refined)
+    assert pareto.hypervolume(refined.evaluation.objectives_out) >= pareto.hypervolume(
+        pure.evaluation.objectives_out)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("algorithm", ["aia", "nsga2"])
+def test_full_refinement_stays_within_the_decision_bounds(algorithm):
+    assert_in_bounds(cached_plan(f"{algorithm}_full_refine", small(algorithm, refine=True),
+                                 workers=2))
+
+
+@pytest.mark.slow
+def test_default_plan_matches_the_paper(tmp_path):
+    out = tmp_path / "run"
+    assert main(["plan", "--out", str(out), "--quiet"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["population"] == 180 and summary["generations"] == 500
+    with open(out / "front.csv", newline="") as fh:
+        body = np.array(list(csv.reader(fh))[1:], dtype=float)
+    F = body[:, :3]
+    assert np.all(body[:, 3:8] <= 1.0)
+    np.testing.assert_array_equal(pareto.nondominated(pareto.search_objectives(F)),
+                                  np.arange(len(F)))
+    assert len(F) >= 100
+    assert F[:, 0].min() <= 10.0
+    assert F[:, 2].min() <= 0.025
+    matches = dominating_members(F)
+    assert all(m is not None for m in matches), [i + 1 for i, m in enumerate(matches) if m is None]
+    assert all(entry["matched_by"] is not None for entry in summary["paper_table_iii"])
