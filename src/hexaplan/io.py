@@ -63,7 +63,9 @@ def write_json(path: str | Path, obj: Any) -> Path:
 
 
 def format_rows(rows: np.ndarray, fmt: str = "%.10g") -> str:
-    return "\n".join(",".join(fmt % v for v in row) for row in np.atleast_2d(rows)) + "\n"
+    rows = np.atleast_2d(rows)
+    line = ",".join([fmt] * rows.shape[1])
+    return "\n".join(line % tuple(row) for row in rows.tolist()) + "\n"
 
 
 def write_csv(path: str | Path, header: list[str], rows: np.ndarray, fmt: str = "%.10g") -> Path:

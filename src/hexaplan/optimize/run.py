@@ -32,7 +32,7 @@ from .refine import RefineSettings, canonical, refinement_tasks, sweep
 
 __all__ = ["RunResult", "Interrupted", "plan", "make_algorithm", "terminate_as_interrupt"]
 
-FRONT_LIMIT = 160
+FRONT_LIMIT = 140
 """Largest certified front kept (crowding truncation beyond it)."""
 FINAL_SCREEN = 0.01
 """Relative epsilon-box width used to thin near-duplicate candidates before certification."""

@@ -382,8 +382,35 @@ def make_figures(run: RunData, folder: Path) -> list[Figure]:
         jobs.append((f"limits_{name}", f"Velocity, acceleration, force: {label}",
                      f"Each actuator's velocity, acceleration and force against its limit, "
                      f"{label} solution.", lambda n=name: limits_figure(run, n)))
-    out = []
+    global _JOBS
+    _JOBS = [(stem, draw, folder) for stem, _, _, draw in jobs]
+    try:
+        if len(jobs) > 1 and _workers() > 1:
+            # matplotlib draws one figure per process at a time: use both cores (forked
+            # children inherit the jobs, so nothing needs pickling but the index)
+            import multiprocessing as mp
+
+            with mp.get_context("fork").Pool(_workers()) as pool:
+                paths = pool.map(_render, range(len(jobs)), chunksize=1)
+        else:
+            paths = [_render(i) for i in range(len(jobs))]
+    finally:
+        _JOBS = []
+    return [Figure(stem, title, caption, p) for (stem, title, caption, _), p in zip(jobs, paths)]
+
+
+_JOBS: list = []
+
+
+def _workers() -> int:
+    from ..optimize.parallel import default_workers
+
+    return default_workers()
+
+
+def _render(i: int):
+    import matplotlib
+
+    stem, draw, folder = _JOBS[i]
     with matplotlib.rc_context(rc()):
-        for stem, title, caption, draw in jobs:
-            out.append(Figure(stem, title, caption, save_figure(draw(), folder, stem)))
-    return out
+        return save_figure(draw(), folder, stem)
