@@ -100,6 +100,20 @@ def cmd_check(args) -> int:
     return 0
 
 
+MAX_SAMPLES = 50_000_000
+"""Largest number of samples a command will compute for one trajectory (about 20 GB of work
+arrays would be needed well before this; a typo in --rate or a solution's duration should be
+an error, not an out-of-memory crash)."""
+
+
+def _check_samples(x, rate: float, what: str) -> None:
+    duration = float(x[-1])
+    count = duration * rate
+    if not np.isfinite(count) or count > MAX_SAMPLES:
+        raise UserError(f"{what}: duration {duration:g} s at --rate {rate:g} Hz would need "
+                        f"{count:.3g} samples; at most {MAX_SAMPLES:.0e} are allowed")
+
+
 def _print_evaluation(ev, row: int = 0) -> None:
     from .problem import UTILISATIONS
 
@@ -121,6 +135,7 @@ def cmd_evaluate(args) -> int:
     config, mech = _load(args)
     problem = make_problem(config, mech)
     x = read_solution(args.solution, problem.layout)
+    _check_samples(x, max(args.rate, 1000.0), args.solution)
     table, _ = trajectory_table(problem, x, args.rate)
     out = Path(args.out) if args.out else Path(args.solution).with_suffix(".csv")
     write_csv(out, TRAJECTORY_COLUMNS, table, fmt="%.9g")
@@ -233,6 +248,7 @@ def cmd_export(args) -> int:
     config, mech = _load(args)
     problem = make_problem(config, mech)
     x = read_solution(args.solution, problem.layout)
+    _check_samples(x, max(args.rate, 1000.0), args.solution)
     suffix = ".setpoints.json" if args.format == "json" else ".setpoints.csv"
     out = Path(args.out) if args.out else Path(args.solution).with_suffix(suffix)
     n, cert = write_setpoints(out, problem, config, x, args.rate, args.format, Path(args.solution).name)

@@ -13,6 +13,7 @@ An unknown key is an error that names the closest valid key. The embedded defaul
 from __future__ import annotations
 
 import difflib
+import json
 import math
 import tomllib
 from dataclasses import dataclass, field, fields, replace
@@ -214,6 +215,13 @@ def _vector(value, path, source, n, *, positive=False):
     return tuple(float(v) for v in value)
 
 
+def _inertia3(value, path, source):
+    expected = "a list of 3 non-negative numbers (kg m^2)"
+    if not isinstance(value, list) or len(value) != 3 or not all(_is_number(v) and v >= 0 for v in value):
+        raise _fail(source, path, expected, value)
+    return tuple(float(v) for v in value)
+
+
 def _points(value, path, source, n):
     if not isinstance(value, list) or len(value) != n:
         raise _fail(source, path, f"a list of {n} points [x, y, z]", value)
@@ -282,7 +290,7 @@ def _body_schema() -> dict[str, tuple[Check, bool]]:
     return {
         "mass": (_nonneg, True),
         "center_of_mass": (_vec3, True),
-        "inertia": (lambda v, p, s: _vector(v, p, s, 3), True),
+        "inertia": (_inertia3, True),
     }
 
 
@@ -370,6 +378,8 @@ def _section(sections: dict[str, dict], name: str, source: str) -> dict[str, Any
     clean = {}
     for key, value in raw.items():
         if key not in schema:
+            if f"{name}.{key}" in _SCHEMA:
+                raise _fail(source, f"{name}.{key}", "a table", value)
             raise _unknown(source, f"{name}.{key}")
         clean[key] = schema[key][0](value, f"{name}.{key}", source)
     for key, (_, required) in schema.items():
@@ -422,7 +432,7 @@ def _toml_value(value: Any) -> str:
     if isinstance(value, (int, float)):
         return repr(value)
     if isinstance(value, str):
-        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        return json.dumps(value, ensure_ascii=False).replace("\x7f", "\\u007f")
     if isinstance(value, (list, tuple)):
         return "[" + ", ".join(_toml_value(v) for v in value) + "]"
     raise TypeError(f"cannot write {type(value).__name__} to TOML")

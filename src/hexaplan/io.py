@@ -111,12 +111,21 @@ def solution_to_dict(layout: Layout, x, evaluation: Evaluation | None = None, ro
     return out
 
 
+def _all_numbers(value) -> bool:
+    """True for a number or nested lists of numbers (no strings, no booleans)."""
+    if isinstance(value, list):
+        return all(_all_numbers(v) for v in value)
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
 def _numbers(value, path: str, where: str, shape: tuple[int, ...]) -> np.ndarray:
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        arr = None
-    if arr is None or arr.shape != shape or isinstance(value, (str, bytes)) or not np.isfinite(arr).all():
+    arr = None
+    if _all_numbers(value):
+        try:
+            arr = np.array(value, dtype=float)
+        except (TypeError, ValueError, OverflowError):
+            arr = None
+    if arr is None or arr.shape != shape or not np.isfinite(arr).all():
         want = (f"a list of {shape[0]} rows of {shape[1]} finite numbers" if len(shape) == 2
                 else f"a list of {shape[0]} finite numbers" if shape else "a finite number")
         raise UserError(f"{where}: {path} must be {want}, got {_brief(value)}")

@@ -34,8 +34,10 @@ def _init(problem: Problem) -> None:
 
     global _PROBLEM
     _PROBLEM = problem
-    # Ctrl-C is the parent's to handle (it checkpoints and stops the pool)
+    # Ctrl-C and SIGTERM are the parent's to handle (it checkpoints and stops the pool); a
+    # worker forked while the parent turns SIGTERM into KeyboardInterrupt must not inherit that
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     _single_thread()
 
 

@@ -146,14 +146,17 @@ def plan(config: Config, out_dir: str | Path | None = None, *, resume: bool = Fa
     identity = _identity(config)
     notify = progress or (lambda record: None)
 
+    payload = None
+    if resume:
+        if ckpt is None:
+            raise UserError("--resume needs an output folder")
+        payload = checkpoint.load(ckpt, identity)     # refused before any process starts
+
     with Pool(problem, workers) as pool, terminate_as_interrupt():
         rng = np.random.default_rng(opt.seed)
         alg = make_algorithm(problem, config, rng, pool)
         history: list[dict] = []
-        if resume:
-            if ckpt is None:
-                raise UserError("--resume needs an output folder")
-            payload = checkpoint.load(ckpt, identity)
+        if payload is not None:
             try:
                 alg.restore(payload["state"])
             except (KeyError, TypeError, ValueError, AttributeError) as exc:
