@@ -8,13 +8,15 @@ from __future__ import annotations
 
 import argparse
 import math
+import signal
 import sys
 from pathlib import Path
 
-import numpy as np
-
 from .config import ALGORITHMS, Config, default_config_text, load_config
 from .errors import UserError
+
+# numpy and the model are imported inside the commands, so that the process is ready to
+# handle SIGTERM (as an interrupt) within a few tens of milliseconds of starting
 
 __all__ = ["main"]
 
@@ -67,6 +69,8 @@ def cmd_config(args) -> int:
 
 
 def cmd_check(args) -> int:
+    import numpy as np
+
     from .task import analyse_task
     from .units import MM
 
@@ -92,10 +96,6 @@ def cmd_check(args) -> int:
           f"{lim.acceleration:g} mm/s^2, {lim.jerk:g} mm/s^3)")
     print(f"lower bound on max leg jerk within {rep.max_duration:g} s: "
           f"{rep.min_jerk / MM:.4f} mm/s^3 (32 * {rep.travel.max() / MM:.2f} / {rep.max_duration:g}^3)")
-    tb = config.trajectory.time_bounds
-    if rep.min_time > tb[1]:
-        print(f"warning: the fastest possible motion ({rep.min_time:.2f} s) is longer than the "
-              f"largest allowed duration ({tb[1]:g} s): no feasible trajectory exists")
     print("task OK")
     return 0
 
@@ -107,6 +107,8 @@ an error, not an out-of-memory crash)."""
 
 
 def _check_samples(x, rate: float, what: str) -> None:
+    import numpy as np
+
     duration = float(x[-1])
     count = duration * rate
     if not np.isfinite(count) or count > MAX_SAMPLES:
@@ -115,6 +117,8 @@ def _check_samples(x, rate: float, what: str) -> None:
 
 
 def _print_evaluation(ev, row: int = 0) -> None:
+    import numpy as np
+
     from .problem import UTILISATIONS
 
     t, e, j = ev.objectives_out[row]
@@ -175,16 +179,26 @@ def cmd_plan(args) -> int:
             except KeyboardInterrupt:
                 # every file is written whole or not at all; the checkpoint holds the search
                 raise Interrupted(result.history[-1]["generation"], out / "checkpoint.bin") from None
+    except KeyboardInterrupt:          # before the search began or while setting it up
+        exc = Interrupted(-1, out / "checkpoint.bin" if (out / "checkpoint.bin").exists() else None)
+        return _report_interrupt(exc)
     except Interrupted as exc:
-        if exc.path is None:
-            print("hexaplan: interrupted before the first generation was complete; nothing to "
-                  "resume", file=sys.stderr)
-        else:
-            print(f"hexaplan: interrupted after generation {exc.generation}; the checkpoint "
-                  f"{exc.path} is valid: continue with the same command and --resume",
-                  file=sys.stderr)
-        return 130
+        return _report_interrupt(exc)
     return 0
+
+
+def _report_interrupt(exc) -> int:
+    if exc.path is None:
+        print("hexaplan: interrupted before the first generation was complete; nothing to "
+              "resume", file=sys.stderr)
+    elif exc.generation < 0:
+        print(f"hexaplan: interrupted while starting; the checkpoint {exc.path} is unchanged: "
+              "continue with the same command and --resume", file=sys.stderr)
+    else:
+        print(f"hexaplan: interrupted after generation {exc.generation}; the checkpoint "
+              f"{exc.path} is valid: continue with the same command and --resume",
+              file=sys.stderr)
+    return 130
 
 
 def _build_report(out: Path) -> None:
@@ -212,6 +226,8 @@ def _run_folder(path: str) -> tuple[Path, list, Config]:
 
 
 def cmd_select(args) -> int:
+    import numpy as np
+
     from .export import certify_or_refuse
     from .front import choose, parse_choice
     from .io import solution_from_dict, solution_to_dict, write_json
@@ -359,7 +375,15 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _terminate(signum, frame):
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> int:
+    try:
+        previous = signal.signal(signal.SIGTERM, _terminate)     # SIGTERM stops like Ctrl-C
+    except ValueError:                                          # not the main thread
+        previous = None
     try:
         args = build_parser().parse_args(argv)
         return args.func(args)
@@ -371,6 +395,9 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     except BrokenPipeError:
         return 0
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

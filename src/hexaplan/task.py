@@ -97,7 +97,7 @@ def validate_task(config: Config, mech: Mechanism) -> None:
 
     Checks: six distinct base joints and six distinct platform joints; at home, start and goal
     every leg has positive length and the Jacobian is not singular; start and goal lie within
-    the stroke limit; a time window that admits the fastest possible motion.
+    the stroke limit; a largest allowed duration no shorter than the fastest possible motion.
     """
     src = config.source
     for name, pts in (("mechanism.base_joints", mech.base), ("mechanism.platform_joints",
@@ -121,3 +121,13 @@ def validate_task(config: Config, mech: Mechanism) -> None:
             if stroke[worst] > config.limits.stroke:
                 raise UserError(f"{src}: task.{label} needs {stroke[worst]:.1f} mm of stroke on "
                                 f"leg {worst + 1}; the limit is {config.limits.stroke:g}")
+    lim = config.limits
+    travel = np.abs(leg_lengths(mech, pose_to_si(config.task.goal))
+                    - leg_lengths(mech, pose_to_si(config.task.start))) / MM
+    worst = int(np.argmax(travel))
+    fastest = rest_to_rest_time(travel[worst], lim.velocity, lim.acceleration, lim.jerk)
+    t_max = config.trajectory.time_bounds[1]
+    if fastest > t_max:
+        raise UserError(f"{src}: trajectory.time_bounds allow at most {t_max:g} s, but leg "
+                        f"{worst + 1} needs at least {fastest:.3f} s to travel {travel[worst]:.2f} mm "
+                        f"under the velocity, acceleration and jerk limits")

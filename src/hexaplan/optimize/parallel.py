@@ -34,10 +34,12 @@ def _init(problem: Problem) -> None:
 
     global _PROBLEM
     _PROBLEM = problem
-    # Ctrl-C and SIGTERM are the parent's to handle (it checkpoints and stops the pool); a
-    # worker forked while the parent turns SIGTERM into KeyboardInterrupt must not inherit that
+    # Ctrl-C and SIGTERM are the parent's to handle (it checkpoints and stops the workers).
+    # The parent forks with SIGTERM blocked, so a worker never runs the parent's handler;
+    # here it takes the default action back, then unblocks (a pending SIGTERM ends it).
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGTERM})
     _single_thread()
 
 
@@ -60,17 +62,29 @@ def _call(task: tuple[Callable, tuple]) -> Any:
 
 
 class Pool:
-    """``workers`` forked processes, each holding the problem."""
+    """``workers`` forked processes, each holding the problem.
+
+    Built on :class:`concurrent.futures.ProcessPoolExecutor`, which notices a worker that dies
+    (for example when a whole process group is sent SIGTERM) instead of waiting on it forever.
+    """
 
     def __init__(self, problem: Problem, workers: int | None = None):
+        import signal
+        from concurrent.futures import ProcessPoolExecutor
+
         self.problem = problem
         self.workers = default_workers() if workers is None else max(1, workers)
         self._pool = None
         if self.workers > 1:
-            ctx = mp.get_context("fork")
-            # as many processes as workers: map() hands them everything while the caller
-            # waits; evaluate() keeps one chunk in the caller and leaves one process idle
-            self._pool = ctx.Pool(self.workers, initializer=_init, initargs=(problem,))
+            blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM})
+            try:
+                self._pool = ProcessPoolExecutor(self.workers, mp_context=mp.get_context("fork"),
+                                                 initializer=_init, initargs=(problem,))
+                # start the workers now, while SIGTERM is blocked
+                for f in [self._pool.submit(os.getpid) for _ in range(self.workers)]:
+                    f.result()
+            finally:
+                signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
         global _PROBLEM
         _PROBLEM = problem
         self._limits = _single_thread()
@@ -81,9 +95,8 @@ class Pool:
         if self._pool is None or len(X) < 8:
             return self.problem.evaluate(X)
         chunks = np.array_split(X, self.workers)
-        pending = self._pool.map_async(_evaluate, chunks[1:])
-        first = _evaluate(chunks[0])
-        parts = [first] + pending.get()
+        pending = [self._pool.submit(_evaluate, c) for c in chunks[1:]]
+        parts = [_evaluate(chunks[0])] + [f.result() for f in pending]
         F, U, E = (np.concatenate([p[i] for p in parts]) for i in range(3))
         return Evaluation(F=F, utilisation=U, energies=E)
 
@@ -92,16 +105,21 @@ class Pool:
         tasks = [(fn, tuple(args)) for args in arg_list]
         if self._pool is None or len(tasks) < 2:
             return [_call(t) for t in tasks]
-        return self._pool.map(_call, tasks, chunksize=1)
+        return list(self._pool.map(_call, tasks))
 
     def close(self) -> None:
         if self._limits is not None:
             self._limits.restore_original_limits()
             self._limits = None
         if self._pool is not None:
-            self._pool.terminate()
-            self._pool.join()
-            self._pool = None
+            pool, self._pool = self._pool, None
+            processes = list(getattr(pool, "_processes", {}).values())
+            pool.shutdown(wait=False, cancel_futures=True)
+            for proc in processes:          # do not wait on work nobody needs any more
+                if proc.is_alive():
+                    proc.kill()
+            for proc in processes:
+                proc.join(timeout=5)
 
     def __enter__(self) -> "Pool":
         return self

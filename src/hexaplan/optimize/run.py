@@ -82,8 +82,10 @@ def make_algorithm(problem: Problem, config: Config, rng: np.random.Generator, p
 
 def _identity(config: Config) -> dict:
     opt = config.optimizer
+    # seed, algorithm and population are compared on their own, so a message can name them
     return {"config": config_digest(config, ignore=("generations", "refine", "refine_iterations",
-                                                    "checkpoint_every")),
+                                                    "checkpoint_every", "seed", "algorithm",
+                                                    "population")),
             "algorithm": opt.algorithm, "seed": opt.seed, "population": opt.population}
 
 
