@@ -150,6 +150,17 @@ def cmd_evaluate(args) -> int:
 
 
 def cmd_plan(args) -> int:
+    out = Path(args.out)
+    try:
+        return _plan(args, out)
+    except KeyboardInterrupt:          # while starting, before plan() could take it over
+        from .optimize.run import Interrupted
+
+        ckpt = out / "checkpoint.bin"
+        return _report_interrupt(Interrupted(-1, ckpt if ckpt.exists() else None))
+
+
+def _plan(args, out: Path) -> int:
     from .optimize.run import Interrupted, plan, terminate_as_interrupt
     from .output import write_run
     from .progress import RunProgress
@@ -161,7 +172,6 @@ def cmd_plan(args) -> int:
     if args.no_refine:
         changes["refine"] = False
     config = config.with_optimizer(**changes)
-    out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise UserError(f"{out}: --out must be a folder, and this is a file")
     opt = config.optimizer
@@ -179,9 +189,6 @@ def cmd_plan(args) -> int:
             except KeyboardInterrupt:
                 # every file is written whole or not at all; the checkpoint holds the search
                 raise Interrupted(result.history[-1]["generation"], out / "checkpoint.bin") from None
-    except KeyboardInterrupt:          # before the search began or while setting it up
-        exc = Interrupted(-1, out / "checkpoint.bin" if (out / "checkpoint.bin").exists() else None)
-        return _report_interrupt(exc)
     except Interrupted as exc:
         return _report_interrupt(exc)
     return 0

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..problem import Evaluation, Problem
 
-__all__ = ["Pool", "default_workers"]
+__all__ = ["Pool", "default_workers", "fork_pool", "stop_pool"]
 
 _PROBLEM: Problem | None = None
 
@@ -29,17 +29,50 @@ def default_workers() -> int:
     return max(1, min(n, 2))
 
 
-def _init(problem: Problem) -> None:
+def _quiet_worker(init=None, *args) -> None:
+    """Worker start-up: Ctrl-C and SIGTERM are the parent's to handle (it checkpoints and stops
+    the workers). The parent forks with SIGTERM blocked, so a worker never runs the parent's
+    handler; here it takes the default action back, then unblocks (a pending SIGTERM ends it)."""
     import signal
 
-    global _PROBLEM
-    _PROBLEM = problem
-    # Ctrl-C and SIGTERM are the parent's to handle (it checkpoints and stops the workers).
-    # The parent forks with SIGTERM blocked, so a worker never runs the parent's handler;
-    # here it takes the default action back, then unblocks (a pending SIGTERM ends it).
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGTERM})
+    if init is not None:
+        init(*args)
+
+
+def fork_pool(workers: int, init=None, args: tuple = ()):
+    """A started :class:`~concurrent.futures.ProcessPoolExecutor` of ``workers`` forked
+    processes that leave SIGINT and SIGTERM to the parent (see :func:`_quiet_worker`)."""
+    import signal
+    from concurrent.futures import ProcessPoolExecutor
+
+    blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM})
+    try:
+        pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("fork"),
+                                   initializer=_quiet_worker, initargs=(init, *args))
+        for f in [pool.submit(os.getpid) for _ in range(workers)]:   # fork them all now
+            f.result()
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
+    return pool
+
+
+def stop_pool(pool) -> None:
+    """Shut a :func:`fork_pool` down at once: pending work is cancelled, workers are killed."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in procs:                  # do not wait on work nobody needs any more
+        if proc.is_alive():
+            proc.kill()
+    for proc in procs:
+        proc.join(timeout=5)
+
+
+def _init(problem: Problem) -> None:
+    global _PROBLEM
+    _PROBLEM = problem
     _single_thread()
 
 
@@ -69,22 +102,9 @@ class Pool:
     """
 
     def __init__(self, problem: Problem, workers: int | None = None):
-        import signal
-        from concurrent.futures import ProcessPoolExecutor
-
         self.problem = problem
         self.workers = default_workers() if workers is None else max(1, workers)
-        self._pool = None
-        if self.workers > 1:
-            blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM})
-            try:
-                self._pool = ProcessPoolExecutor(self.workers, mp_context=mp.get_context("fork"),
-                                                 initializer=_init, initargs=(problem,))
-                # start the workers now, while SIGTERM is blocked
-                for f in [self._pool.submit(os.getpid) for _ in range(self.workers)]:
-                    f.result()
-            finally:
-                signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
+        self._pool = fork_pool(self.workers, _init, (problem,)) if self.workers > 1 else None
         global _PROBLEM
         _PROBLEM = problem
         self._limits = _single_thread()
@@ -113,13 +133,7 @@ class Pool:
             self._limits = None
         if self._pool is not None:
             pool, self._pool = self._pool, None
-            processes = list(getattr(pool, "_processes", {}).values())
-            pool.shutdown(wait=False, cancel_futures=True)
-            for proc in processes:          # do not wait on work nobody needs any more
-                if proc.is_alive():
-                    proc.kill()
-            for proc in processes:
-                proc.join(timeout=5)
+            stop_pool(pool)
 
     def __enter__(self) -> "Pool":
         return self

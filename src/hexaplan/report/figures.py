@@ -388,10 +388,13 @@ def make_figures(run: RunData, folder: Path) -> list[Figure]:
         if len(jobs) > 1 and _workers() > 1:
             # matplotlib draws one figure per process at a time: use both cores (forked
             # children inherit the jobs, so nothing needs pickling but the index)
-            import multiprocessing as mp
+            from ..optimize.parallel import fork_pool, stop_pool
 
-            with mp.get_context("fork").Pool(_workers()) as pool:
-                paths = pool.map(_render, range(len(jobs)), chunksize=1)
+            pool = fork_pool(_workers())
+            try:
+                paths = list(pool.map(_render, range(len(jobs))))
+            finally:
+                stop_pool(pool)
         else:
             paths = [_render(i) for i in range(len(jobs))]
     finally:
