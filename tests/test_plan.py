@@ -21,13 +21,10 @@ default-budget regression against the paper.
 from __future__ import annotations
 
 import csv
-import functools
 import json
 import os
 import pickle
-import shutil
 import signal
-import tomllib
 from pathlib import Path
 
 import numpy as np

@@ -28,7 +28,7 @@ from .io import (TRAJECTORY_COLUMNS, decision_to_interface, front_header, soluti
 from .optimize.pareto import HV_BOUNDS, hypervolume
 from .optimize.run import RunResult
 from .paper import TABLE_III, dominating_members
-from .problem import Evaluation, OBJECTIVES, UTILISATIONS
+from .problem import OBJECTIVES
 from .units import MM
 
 __all__ = ["write_run", "summary", "EXTREMES", "versions", "front_rows"]

@@ -7,13 +7,13 @@ naming the file and leaves nothing half-built behind.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ..io import read_json
 from ..errors import UserError
 from ..io import TRAJECTORY_COLUMNS
 
@@ -106,14 +106,7 @@ class RunData:
 
 
 def _read_json(path: Path) -> Any:
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise UserError(f"{path}: missing (not a complete hexaplan run folder)") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise UserError(f"{path}: cannot read: {exc}") from None
-    except json.JSONDecodeError as exc:
-        raise UserError(f"{path}: not valid JSON: {exc.msg} at line {exc.lineno}") from None
+    return read_json(path, "missing (not a complete hexaplan run folder)")
 
 
 def _front_arrays(front: Any, path: Path) -> tuple[np.ndarray, np.ndarray]:

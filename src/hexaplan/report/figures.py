@@ -360,8 +360,6 @@ def make_figures(run: RunData, folder: Path) -> list[Figure]:
     -------
     list of Figure
     """
-    import matplotlib
-
     jobs = [("pareto", "Pareto front",
              "The certified front in objective space and its three projections, each coloured "
              "by the third objective (jerk on a log scale); the extremes are marked and the "
