@@ -28,7 +28,7 @@ from .trajectory import (Layout, Samples, Spline, _evaluate_t, decode, interval_
                          uniform_samples)
 from .units import MM
 
-__all__ = ["Problem", "Profile", "Evaluation", "make_problem", "profile", "score",
+__all__ = ["Problem", "Profile", "Evaluation", "make_problem", "profile", "score", "energy_integrals",
            "UTILISATIONS", "OBJECTIVES", "ENERGIES"]
 
 UTILISATIONS = ("stroke", "velocity", "acceleration", "jerk", "force")
@@ -150,6 +150,16 @@ class Evaluation:
         return [UTILISATIONS[i] for i in np.argmax(self.utilisation, axis=1)]
 
 
+def energy_integrals(power: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """Energy ``(n, 3)`` under the absolute, net and regenerative definitions (J), from actuator
+    power ``(n, s, 6)`` (W) and quadrature weights ``(n, s)`` (s)."""
+    return np.stack([
+        np.einsum("ns,nsi->n", weights, np.abs(power)),
+        np.einsum("ns,ns->n", weights, np.abs(power.sum(-1))),
+        np.einsum("ns,nsi->n", weights, np.maximum(power, 0.0)),
+    ], axis=1)
+
+
 def score(problem: Problem, prof: Profile, spline: Spline) -> Evaluation:
     """Objectives and utilisations from a profile; masked samples (zero-length intervals) are
     ignored, and a spline whose jerk is unbounded (see :attr:`Spline.smooth`) scores ``inf``."""
@@ -158,11 +168,7 @@ def score(problem: Problem, prof: Profile, spline: Spline) -> Evaluation:
     lengths = np.where(valid[..., None, :], prof.lengths, 0.0)
     force = np.where(valid, prof.force, 0.0)
     power = force * lengths[..., 1, :]
-    energies = np.stack([
-        np.einsum("ns,nsi->n", w, np.abs(power)),
-        np.einsum("ns,ns->n", w, np.abs(power.sum(-1))),
-        np.einsum("ns,nsi->n", w, np.maximum(power, 0.0)),
-    ], axis=1)
+    energies = energy_integrals(power, w)
     stroke = np.where(valid, prof.lengths[..., 0, :] - problem.mechanism.stroke_zero, 0.0)
     peaks = np.stack([
         np.abs(stroke).max(axis=(1, 2)),

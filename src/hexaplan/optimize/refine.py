@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize
 
-from ..problem import Problem, profile
+from ..problem import ENERGIES, Problem, energy_integrals, profile
 from ..trajectory import decode, interval_samples
 
 __all__ = ["Refined", "SmoothModel", "canonical", "refine_min_time", "refine_min_jerk",
@@ -102,13 +102,7 @@ class SmoothModel:
         parts = [stroke / lim[0], lengths[..., 1, :] / lim[1], lengths[..., 2, :] / lim[2],
                  lengths[..., 3, :] / lim[3], prof.force / lim[4]]
         cons = 1.0 - np.concatenate([p.reshape(n, -1) ** 2 for p in parts], axis=1)
-        power = prof.force * lengths[..., 1, :]
-        w = samples.weights
-        energy = {
-            "absolute": np.einsum("ns,nsi->n", w, np.abs(power)),
-            "net": np.einsum("ns,ns->n", w, np.abs(power.sum(-1))),
-            "regenerative": np.einsum("ns,nsi->n", w, np.maximum(power, 0.0)),
-        }[self.problem.energy]
+        energy = energy_integrals(prof.power, samples.weights)[:, ENERGIES.index(self.problem.energy)]
         jerk = lengths[..., 3, :].reshape(n, -1)
         F = np.stack([spline.duration, energy, np.abs(jerk).max(axis=1)], axis=1)
         return F, jerk, cons
@@ -153,7 +147,7 @@ class _Cache:
         return self._jac
 
 
-def _run(model: SmoothModel, fn, objective_index, z0, bounds, extra_cons, maxiter):
+def _run(fn, z0, bounds, extra_cons, maxiter):
     """SLSQP on ``fn(Z) -> (n, 1 + m)`` (objective first, then constraints ``>= 0``)."""
     cache = _Cache(fn)
     # SLSQP writes into the arrays it is given: hand it copies, never the cache's own
@@ -181,7 +175,7 @@ def refine_min_time(problem: Problem, x0, *, maxiter: int = 150, model: SmoothMo
         return np.concatenate([F[:, :1] / tf_scale, cons], axis=1)
 
     z0 = _ordered(model, x0)
-    res = _run(model, fn, 0, z0, [(0.0, 1.0)] * len(z0), [model.order_constraints()], maxiter)
+    res = _run(fn, z0, [(0.0, 1.0)] * len(z0), [model.order_constraints()], maxiter)
     return Refined(x=model.x_of(np.clip(res.x, 0, 1)), success=bool(res.success), message=str(res.message),
                    iterations=int(res.nit), evaluations=model.evaluations - start)
 
@@ -213,7 +207,7 @@ def refine_min_jerk(problem: Problem, x0, duration: float, *, maxiter: int = 150
 
     z = np.append(z0, 1.0)
     bounds = [(0.0, 1.0)] * len(z0) + [(0.0, None)]
-    res = _run(model, fn, 0, z, bounds, [model.order_constraints(n_extra=1)], maxiter)
+    res = _run(fn, z, bounds, [model.order_constraints(n_extra=1)], maxiter)
     return Refined(x=model.x_of(np.clip(res.x[:-1], 0, 1)), success=bool(res.success),
                    message=str(res.message), iterations=int(res.nit),
                    evaluations=model.evaluations - start)
@@ -235,7 +229,7 @@ def refine_min_energy(problem: Problem, x0, duration: float, *, maxiter: int = 1
         F, _, cons = model.values(Z)
         return np.concatenate([F[:, 1:2] / scale, cons, tf_max - Z[:, -1:]], axis=1)
 
-    res = _run(model, fn, 0, z0, [(0.0, 1.0)] * len(z0), [model.order_constraints()], maxiter)
+    res = _run(fn, z0, [(0.0, 1.0)] * len(z0), [model.order_constraints()], maxiter)
     return Refined(x=model.x_of(np.clip(res.x, 0, 1)), success=bool(res.success), message=str(res.message),
                    iterations=int(res.nit), evaluations=model.evaluations - start)
 
