@@ -3,10 +3,10 @@
 This example builds the simplest rest-to-rest motion between the paper's start and goal poses
 -- the five free control points evenly spaced on the straight segment from start to goal,
 evenly spaced knots -- encodes it as the optimiser's 36-value decision vector
-(``hexaplan.encode``), scores it on a dense 1 kHz grid (``Problem.evaluate_dense``: duration,
-energy under the three definitions, largest leg jerk, and the five utilisations, where a
-trajectory is feasible when all are at most 1), and writes its trajectory CSV with
-``hexaplan.io.trajectory_table`` + ``write_csv``.
+(``hexaplan.encode``), certifies it (``hexaplan.certify.certify_x``: duration, energy under
+the three definitions, largest leg jerk, and one utilisation per constraint, bounded at every
+instant; a trajectory is feasible when all are at most 1), and writes its trajectory CSV with
+``hexaplan.io.write_trajectory``.
 
 Run: ``python examples/02_evaluate_trajectory.py [OUTPUT_FOLDER] [--duration SECONDS]``
 (without a folder the CSV goes to a temporary folder that is removed at the end).
@@ -19,8 +19,10 @@ from pathlib import Path
 import numpy as np
 
 import hexaplan as hp
-from hexaplan.io import TRAJECTORY_COLUMNS, trajectory_table, write_csv
-from hexaplan.problem import ENERGIES, UTILISATIONS
+from hexaplan.certify import certify_x
+from hexaplan.io import TRAJECTORY_COLUMNS, write_trajectory
+from hexaplan.objectives import ENERGIES
+from hexaplan.trajectory import decode, uniform_samples
 
 
 def main() -> None:
@@ -45,22 +47,24 @@ def main() -> None:
     print(f"decision vector: {x.size} values ({layout.n_free} control points x 6, "
           f"{layout.n_times - 1} knots, t_f)")
 
-    ev = problem.evaluate_dense(x, rate=1000.0)
+    cert = certify_x(problem, x)
+    ev = cert.evaluation
     duration, _, max_jerk = ev.objectives_out[0]
     print(f"duration      {duration:.3f} s")
     print("energy        " + ", ".join(f"{name} {e:.1f} J" for name, e in zip(ENERGIES, ev.energies[0])))
     print(f"max leg jerk  {max_jerk:.4f} mm/s^3")
-    print("utilisation   " + ", ".join(f"{n} {u:.3f}" for n, u in zip(UTILISATIONS, ev.utilisation[0])))
-    verdict = "feasible" if ev.feasible[0] else "INFEASIBLE"
-    print(f"{verdict}: binding limit {ev.binding()[0]}")
+    print("certified     " + ", ".join(f"{n} {u:.3f}" for n, u in zip(ev.names, cert.bound)))
+    name, worst = cert.worst()
+    print(f"{'feasible' if cert.passed else 'INFEASIBLE'}: largest utilisation {name} {worst:.3f}")
 
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(args.folder) if args.folder else Path(tmp)
-        table, _ = trajectory_table(problem, x, rate=100.0)
-        path = write_csv(folder / "straight_line.csv", TRAJECTORY_COLUMNS, table, fmt="%.9g")
-        lines = path.read_text().splitlines()
+        spline = decode(layout, x)
+        path = folder / "straight_line.csv"
+        rows = write_trajectory(path, problem, spline, uniform_samples(spline, 100.0))
+        table = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
         where = path if args.folder else f"{path} (temporary; pass a folder to keep it)"
-        print(f"wrote {len(lines) - 1} samples at 100 Hz, {len(TRAJECTORY_COLUMNS)} columns -> {where}")
+        print(f"wrote {rows} samples at 100 Hz, {len(TRAJECTORY_COLUMNS)} columns -> {where}")
         col = TRAJECTORY_COLUMNS.index("len4_mm")
         print(f"leg 4 length: {table[0, col]:.2f} mm at t = 0 -> {table[-1, col]:.2f} mm at "
               f"t = {table[-1, 0]:.2f} s")

@@ -150,7 +150,9 @@ def test_evaluate_writes_the_trajectory_csv(tmp_path, duration):
     assert re.search(r"energy\s+[\d.]+ J absolute, [\d.]+ J net, [\d.]+ J regenerative", summary)
     assert re.search(r"utilisation\s+stroke [\d.]+, velocity [\d.]+, acceleration [\d.]+, "
                      r"jerk [\d.]+, force [\d.]+", summary), summary
-    assert re.search(r"^(feasible|INFEASIBLE); binding limit: \w+", summary, re.M), summary
+    assert re.search(r"^(feasible \(certified\); (binding limit: \w+|no limit binds)|INFEASIBLE: \w+"
+                     r"|NOT CERTIFIED: )", summary, re.M), summary
+    assert re.search(r"certified\s+stroke [\d.]+, velocity [\d.]+", summary), summary
     # the summary describes the exported samples: its max leg jerk is the CSV's
     jerk = rows[:, [TRAJECTORY_COLUMNS.index(f"jerk{i}_mm_s3") for i in range(1, 7)]]
     printed = float(re.search(r"max leg jerk\s+(\S+) mm/s\^3", summary).group(1))

@@ -18,7 +18,7 @@ EXPECTED = {
     "02_evaluate_trajectory.py": [
         r"duration\s+30\.000 s",
         r"absolute \d+\.\d J, net \d+\.\d J, regenerative \d+\.\d J",
-        r"max leg jerk\s+\d", r"utilisation\s+stroke 0\.532",
+        r"max leg jerk\s+\d", r"certified\s+stroke 0\.532",
         r"wrote 3001 samples", r"1312\.99 mm at t = 0 -> 1445\.92 mm",
     ],
     "03_plan_paper_case.py": [

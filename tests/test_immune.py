@@ -9,7 +9,6 @@ the stepper's checkpoint round trip.
 from __future__ import annotations
 
 import copy
-import pickle
 
 import numpy as np
 import pytest
@@ -493,7 +492,10 @@ def test_state_restore_round_trip_gives_identical_generations(problem):
     alg.start()
     for _ in range(2):
         alg.step()
-    state = pickle.loads(pickle.dumps(alg.state()))        # as a checkpoint stores it
+    from hexaplan.optimize import checkpoint
+
+    # as a checkpoint stores it: arrays and JSON
+    state = checkpoint.unpack(checkpoint.pack({"state": alg.state(), "history": []}))["state"]
     before = snapshot(alg)
     after = []
     for _ in range(3):

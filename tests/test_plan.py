@@ -3,8 +3,8 @@
 Small budgets (population 20, a few generations) on the paper's task. What every run must
 give, whatever the budget:
 
-* the front is non-dominated and every member passes the dense 1 kHz check with the objectives
-  the result reports;
+* the front is non-dominated and every member passes the certification (every instant within
+  every limit) with the objectives the result reports, and a sampled 1 kHz check agrees;
 * the same config and seed give the same front bit for bit, with one worker or two, and whether
   the run was interrupted and resumed or not (AIA and NSGA-II);
 * a damaged, foreign or foreign-run checkpoint is refused with a UserError that says why;
@@ -23,7 +23,6 @@ from __future__ import annotations
 import csv
 import json
 import os
-import pickle
 import signal
 from pathlib import Path
 
@@ -39,8 +38,9 @@ from hexaplan.io import TRAJECTORY_COLUMNS, front_header
 from hexaplan.optimize import checkpoint, pareto
 from hexaplan.optimize.refine import RefineSettings
 from hexaplan.optimize.run import Interrupted, plan
-from hexaplan.paper import TABLE_III, dominating_members
+from hexaplan.certify import certify_x
 from hexaplan.problem import make_problem
+from hexaplan.reference import dominating_members, reference_points
 
 POP, GENS, SEED = 20, 4, 3
 INTERRUPT_AT = 2
@@ -104,6 +104,7 @@ def assert_same_result(a, b):
     np.testing.assert_array_equal(a.evaluation.F, b.evaluation.F)
     np.testing.assert_array_equal(a.evaluation.utilisation, b.evaluation.utilisation)
     np.testing.assert_array_equal(a.evaluation.energies, b.evaluation.energies)
+    np.testing.assert_array_equal(a.certified, b.certified)
     np.testing.assert_array_equal(a.search_X, b.search_X)
     np.testing.assert_array_equal(a.search_evaluation.F, b.search_evaluation.F)
     assert a.evaluations == b.evaluations
@@ -132,12 +133,17 @@ def assert_in_bounds(result):
 
 
 def assert_dense_feasible(result):
+    """Every member certified with the numbers the result reports, and a plain 1 kHz sampling
+    (independent of the certification grid) finds no limit exceeded."""
     problem = result.problem
     for i, x in enumerate(result.X):
+        cert = certify_x(problem, x)
+        assert cert.passed, f"member {i} is not certified: {cert.bound}"
+        np.testing.assert_array_equal(cert.evaluation.F[0], result.evaluation.F[i])
+        np.testing.assert_array_equal(cert.evaluation.utilisation[0], result.evaluation.utilisation[i])
+        np.testing.assert_array_equal(cert.bound, result.certified[i])
         ev = problem.evaluate_dense(x, rate=1000.0, min_samples=2000)
-        assert ev.utilisation.max() <= 1.0, f"member {i} exceeds a limit: {ev.utilisation[0]}"
-        np.testing.assert_array_equal(ev.F[0], result.evaluation.F[i])
-        np.testing.assert_array_equal(ev.utilisation[0], result.evaluation.utilisation[i])
+        assert np.all(ev.utilisation[0] <= cert.bound * (1 + 1e-12)), (i, ev.utilisation, cert.bound)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -219,16 +225,10 @@ def stop_before_refinement(record):
 
 
 def search_state(path):
-    """(generation, payload) of a checkpoint file, read without identity checks."""
+    """(generation, state, history) of a checkpoint file, read without identity checks."""
     header, _, body = Path(path).read_bytes().partition(b"\n")
-    payload = pickle.loads(body)
-    state = payload["state"]
-    if "algorithm" in state and isinstance(state["algorithm"], bytes):
-        alg = pickle.loads(state["algorithm"])
-        state = {"generation": state["generation"], "evaluations": state["evaluations"],
-                 "X": alg.pop.get("X"), "F": alg.pop.get("F"),
-                 "rng": alg.random_state.bit_generator.state}
-    return json.loads(header)["generation"], state, payload["history"]
+    payload = checkpoint.unpack(body)
+    return json.loads(header)["generation"], payload["state"], payload["history"]
 
 
 def assert_same_state(a, b):
@@ -385,7 +385,7 @@ def rewritten(saved: bytes, header_changes: dict | None = None, payload=None) ->
 
     line, _, body = saved.partition(b"\n")
     if payload is not None:
-        body = pickle.dumps(payload)
+        body = payload if isinstance(payload, bytes) else json.dumps(payload).encode()
     header = json.loads(line) | {"payload_sha256": hashlib.sha256(body).hexdigest()}
     header |= header_changes or {}
     return json.dumps(header).encode() + b"\n" + body
@@ -398,7 +398,8 @@ def test_checkpoint_with_a_malformed_header_is_refused(identity, saved_checkpoin
     refused(small("aia"), tmp_path, str(tmp_path / checkpoint.FILENAME))
 
 
-@pytest.mark.parametrize("payload", [[1, 2, 3], {"history": []}, "state"])
+@pytest.mark.parametrize("payload", [[1, 2, 3], {"history": []}, "state", b"PK\x03\x04junk",
+                                     b"\x93NUMPY\x01\x00"])
 def test_checkpoint_with_a_payload_of_the_wrong_shape_is_refused(payload, saved_checkpoint,
                                                                   tmp_path):
     with_checkpoint(tmp_path, rewritten(saved_checkpoint, payload=payload))
@@ -461,8 +462,9 @@ def test_time_stretch_sweep_stays_within_the_time_bounds(problem):
 
 
 def test_refinement_never_loses_hypervolume(aia_refined, aia_w1):
-    hv_refined = pareto.hypervolume(aia_refined.evaluation.objectives_out)
-    hv_search = pareto.hypervolume(aia_w1.evaluation.objectives_out)
+    hv_refined = pareto.hypervolume(aia_refined.evaluation.objectives_out, aia_refined.box)
+    hv_search = pareto.hypervolume(aia_w1.evaluation.objectives_out, aia_w1.box)
+    assert aia_refined.box == aia_w1.box and 0.0 <= hv_search <= hv_refined <= 1.0
     np.testing.assert_array_equal(aia_refined.search_X, aia_w1.search_X)   # same search
     assert hv_refined >= hv_search
     # and it moves the extremes towards the floors
@@ -510,21 +512,25 @@ def test_cli_plan_writes_the_run_folder(cli_runs):
     problem = make_problem(load_config())
     with open(out / "front.csv", newline="") as fh:
         rows = list(csv.reader(fh))
-    assert rows[0] == front_header(problem.layout)
+    assert rows[0] == front_header(problem)
+    n_util = len(problem.constraints)
     body = np.array(rows[1:], dtype=float)
     front = json.loads((out / "front.json").read_text())
     assert len(body) == len(front) > 0
     F = body[:, :3]
     np.testing.assert_array_equal(pareto.nondominated(pareto.search_objectives(F)),
                                   np.arange(len(F)))
-    assert np.all(body[:, 3:8] <= 1.0)
+    assert np.all(body[:, 3:3 + n_util] <= 1.0)
+    assert all(max(s["certified_utilisation"].values()) <= 1.0 for s in front)
     np.testing.assert_allclose(F[:, 0], [s["duration"] for s in front], rtol=1e-12)
 
     summary = json.loads((out / "summary.json").read_text())
     assert summary["population"] == 20 and summary["generations"] == 3
     assert summary["algorithm"] == "aia" and summary["front_size"] == len(front)
-    assert summary["hypervolume"] == pytest.approx(pareto.hypervolume(F), rel=1e-12)
-    assert len(summary["paper_table_iii"]) == len(TABLE_III)
+    box = summary["hypervolume_box"]
+    assert summary["hypervolume"] == pytest.approx(pareto.hypervolume(F, box), rel=1e-12)
+    assert 0.0 <= summary["hypervolume"] <= 1.0
+    assert len(summary["reference"]["points"]) == len(reference_points(load_config()))
     assert summary["extremes"]["min_time"]["time_s"] == pytest.approx(F[:, 0].min())
 
     config = load_config(out / "config.toml")
@@ -539,6 +545,9 @@ def test_cli_plan_writes_the_run_folder(cli_runs):
         sol = json.loads((out / "trajectories" / f"{stem}.json").read_text())
         assert sol["objectives"][["time_s", "energy_J", "max_jerk_mm_s3"][k]] == pytest.approx(
             F[:, k].min(), rel=1e-9)
+        assert load_config(out / "config.toml") == load_config().with_optimizer(
+            generations=3, population=20)
+        assert "config" in sol and len(sol["config_digest"]) == 64
         assert table[-1, 0] == pytest.approx(sol["duration"], abs=1e-3)
         assert len(table) >= 2000
 
@@ -650,8 +659,8 @@ def test_full_refinement_is_feasible_and_never_loses_hypervolume(algorithm, aia_
     pure = aia_w1 if algorithm == "aia" else nsga2_w2
     assert_front_contract(refined)
     assert_dense_feasible(refined)
-    assert pareto.hypervolume(refined.evaluation.objectives_out) >= pareto.hypervolume(
-        pure.evaluation.objectives_out)
+    assert pareto.hypervolume(refined.evaluation.objectives_out, refined.box) >= pareto.hypervolume(
+        pure.evaluation.objectives_out, pure.box)
 
 
 @pytest.mark.slow
@@ -670,12 +679,13 @@ def test_default_plan_matches_the_paper(tmp_path):
     with open(out / "front.csv", newline="") as fh:
         body = np.array(list(csv.reader(fh))[1:], dtype=float)
     F = body[:, :3]
-    assert np.all(body[:, 3:8] <= 1.0)
+    n_util = len(summary["constraints"])
+    assert np.all(body[:, 3:3 + n_util] <= 1.0)
     np.testing.assert_array_equal(pareto.nondominated(pareto.search_objectives(F)),
                                   np.arange(len(F)))
     assert len(F) >= 100
     assert F[:, 0].min() <= 10.0
     assert F[:, 2].min() <= 0.025
-    matches = dominating_members(F)
+    matches = dominating_members(F, reference_points(load_config()))
     assert all(m is not None for m in matches), [i + 1 for i, m in enumerate(matches) if m is None]
-    assert all(entry["matched_by"] is not None for entry in summary["paper_table_iii"])
+    assert all(entry["matched_by"] is not None for entry in summary["reference"]["points"])

@@ -32,7 +32,7 @@ from hypothesis import strategies as st
 from hexaplan.config import (ALGORITHMS, ENERGY_DEFINITIONS, EULER_SEQUENCES, Config,
                              config_to_toml, default_config_text, parse_config)
 from hexaplan.errors import UserError
-from hexaplan.trajectory import REST_POINTS, decode
+from hexaplan.trajectory import REST_POINTS, decode, spaced_knots
 
 DEFAULT = tomllib.loads(default_config_text())
 PAYLOAD = {"mass": 1200.0, "center_of_mass": [0.0, 500.0, 0.0], "inertia": [300.0, 250.0, 300.0]}
@@ -107,32 +107,44 @@ KINDS: dict[str, str] = {
     "mechanism.platform_joints": "points",
     "mechanism.external_force": "vec3",
     "mechanism.external_moment": "vec3",
+    "mechanism.leg_diameter": "nonnegative",
+    "mechanism.base_joint_axes": "axes",
+    "mechanism.platform_joint_axes": "axes",
+    "mechanism.characteristic_length": "positive",
     "limits.stroke": "positive",
     "limits.velocity": "positive",
     "limits.acceleration": "positive",
     "limits.jerk": "positive",
     "limits.force": "positive",
+    "limits.leg_length": "range",
+    "limits.base_joint_angle": "angle",
+    "limits.platform_joint_angle": "angle",
+    "limits.leg_clearance": "nonnegative",
+    "limits.condition_number": "above_one",
     "task.home": "pose",
     "task.start": "pose",
     "task.goal": "pose",
     "trajectory.degree": "int:3:9",
     "trajectory.free_control_points": "int:1:30",
     "trajectory.time_bounds": "time_bounds",
-    "trajectory.control_margin": "nonnegative",
+    "trajectory.control_margin": "fraction:0:100",
     "trajectory.samples_per_interval": "odd:3:1001",
+    "trajectory.min_knot_spacing": "fraction:1e-6:0.01",
     "objectives.energy": "energy",
     "optimizer.algorithm": "algorithm",
-    "optimizer.population": "int:4:",
-    "optimizer.generations": "int:0:",
+    "optimizer.population": "int:4:20000",
+    "optimizer.generations": "int:0:10000000",
     "optimizer.crossover": "probability",
     "optimizer.mutation": "probability",
     "optimizer.similarity_threshold": "probability",
-    "optimizer.screening_threshold": "nonnegative",
+    "optimizer.screening_threshold": "fraction:0:10",
     "optimizer.seed": "int:0:",
     "optimizer.bits": "int:4:52",
     "optimizer.refine": "bool",
-    "optimizer.refine_iterations": "int:1:",
+    "optimizer.refine_iterations": "int:1:100000",
     "optimizer.checkpoint_every": "int:1:",
+    "reference.label": "string",
+    "reference.points": "ref_points",
 }
 for _body in ("platform", "payload"):
     KINDS[f"mechanism.{_body}.mass"] = "nonnegative"
@@ -146,14 +158,15 @@ for _seg in ("lower_segment", "upper_segment"):
 def _leaf_paths() -> list[str]:
     """Every leaf of the Config dataclasses, as a dotted path."""
     import hexaplan.config as hc
+    from hexaplan.constraints import limit_specs
 
     nested = {"platform": hc.BodyConfig, "payload": hc.BodyConfig,
               "lower_segment": hc.SegmentConfig, "upper_segment": hc.SegmentConfig}
-    sections = {"mechanism": hc.MechanismConfig, "limits": hc.Limits, "task": hc.Task,
+    sections = {"mechanism": hc.MechanismConfig, "task": hc.Task,
                 "trajectory": hc.TrajectorySettings, "objectives": hc.Objectives,
-                "optimizer": hc.OptimizerSettings}
-    assert {f.name for f in dataclasses.fields(Config)} == set(sections) | {"source", "text"}
-    out = []
+                "optimizer": hc.OptimizerSettings, "reference": hc.Reference}
+    assert {f.name for f in dataclasses.fields(Config)} == set(sections) | {"source", "text", "limits"}
+    out = [f"limits.{key}" for key in limit_specs()]
     for name, cls in sections.items():
         for f in dataclasses.fields(cls):
             if name == "mechanism" and f.name in nested:
@@ -172,9 +185,9 @@ def test_the_key_catalogue_covers_every_config_field():
 # strategies: valid values
 
 finite = st.floats(allow_nan=False, allow_infinity=False, min_value=-1e12, max_value=1e12)
-positive = st.one_of(st.floats(min_value=0.0, exclude_min=True, max_value=1e15),
+positive = st.one_of(st.floats(min_value=1e-9, max_value=1e12),
                      st.integers(min_value=1, max_value=10**9))
-nonnegative = st.one_of(st.floats(min_value=0.0, max_value=1e15),
+nonnegative = st.one_of(st.floats(min_value=0.0, max_value=1e12),
                         st.integers(min_value=0, max_value=10**9))
 probability = st.one_of(st.floats(min_value=0.0, max_value=1.0), st.sampled_from([0, 1]))
 INT63 = 2**63 - 1
@@ -204,6 +217,24 @@ def valid_value(path: str, data: dict):
         return positive
     if kind == "nonnegative":
         return nonnegative
+    if kind == "axes":
+        unit = st.lists(st.floats(-1.0, 1.0), min_size=3, max_size=3).filter(
+            lambda v: sum(c * c for c in v) > 0.01).map(
+            lambda v: [c / math.sqrt(sum(x * x for x in v)) for c in v])
+        return st.lists(unit, min_size=6, max_size=6)
+    if kind == "range":
+        return st.tuples(st.floats(1.0, 1e4), st.floats(1.0, 1e4)).filter(
+            lambda b: b[0] < b[1]).map(list)
+    if kind == "angle":
+        return st.floats(0.01, 179.9)
+    if kind == "above_one":
+        return st.floats(1.001, 1e9)
+    if kind.startswith("fraction:"):
+        lo, hi = (float(v) for v in kind.split(":")[1:])
+        return st.floats(lo, hi)
+    if kind == "ref_points":
+        return st.lists(st.lists(st.floats(1e-3, 1e6), min_size=3, max_size=3), min_size=1,
+                        max_size=12)
     if kind == "inertia":
         return st.lists(st.floats(min_value=0.0, max_value=1e6), min_size=3, max_size=3)
     if kind == "probability":
@@ -257,6 +288,8 @@ def _set(data: dict, path: str, value) -> None:
 
 
 def config_value(config: Config, path: str):
+    if path.startswith("limits."):
+        return config.limits.get(path.split(".", 1)[1])
     node = config
     for part in path.split("."):
         node = getattr(node, part)
@@ -363,9 +396,26 @@ def invalid_value(path: str):
         return bad_points()
     if kind == "positive":
         return st.one_of(negative, st.just(0), st.just(0.0), st.just(-0.0), nan, infinite,
-                         not_a_number)
+                         not_a_number, st.just(1e308), st.just(1e-300), st.just(1e13))
     if kind == "nonnegative":
-        return st.one_of(negative, nan, infinite, not_a_number)
+        return st.one_of(negative, nan, infinite, not_a_number, st.just(1e13))
+    if kind == "axes":
+        return st.one_of(bad_points(), st.just([[0.0, 0.0, 0.0]] * 6))
+    if kind == "range":
+        return st.one_of(st.tuples(st.floats(-1e3, 1e3), st.floats(-1e3, 1e3)).filter(
+            lambda b: not 0 < b[0] < b[1]).map(list), bad_vector(2))
+    if kind == "angle":
+        return st.one_of(st.floats(180.0, 1e6), negative, st.just(0), nan, infinite, not_a_number)
+    if kind == "above_one":
+        return st.one_of(st.floats(-1e3, 1.0), nan, infinite, not_a_number)
+    if kind.startswith("fraction:"):
+        lo, hi = (float(v) for v in kind.split(":")[1:])
+        return st.one_of(st.floats(hi, 1e9, exclude_min=True), st.floats(-1e9, lo, exclude_max=True),
+                         nan, infinite, not_a_number)
+    if kind == "ref_points":
+        return st.one_of(st.just([]), st.lists(bad_vector(3), min_size=1, max_size=3),
+                         st.lists(st.lists(st.floats(-1e3, 0.0), min_size=3, max_size=3),
+                                  min_size=1, max_size=2), a_string)
     if kind == "probability":
         return st.one_of(st.floats(min_value=1.0, exclude_min=True, max_value=1e9),
                          st.floats(max_value=0.0, exclude_max=True, min_value=-1e9),
@@ -381,7 +431,7 @@ def invalid_value(path: str):
         lo, hi = (int(v) if v else None for v in kind.split(":")[1:])
         outside = [st.integers(min_value=-10**6, max_value=lo - 1)]
         if hi is not None:
-            outside.append(st.integers(min_value=hi + 1, max_value=10**6))
+            outside.append(st.integers(min_value=hi + 1, max_value=max(10**6, 2 * hi)))
         if kind.startswith("odd:"):
             outside.append(st.integers(lo // 2 + 1, hi // 2).map(lambda n: 2 * n))
         return st.one_of(*outside, st.floats(allow_nan=True), st.booleans(), a_string,
@@ -486,7 +536,9 @@ def test_any_x_in_the_bounds_decodes_to_a_rest_to_rest_spline(problem, data):
     assert np.all(np.diff(knots) >= 0), knots
     assert np.all(knots[:k + 1] == 0.0)
     assert np.all(knots[-(k + 1):] == tf)
-    np.testing.assert_array_equal(knots[k + 1:-(k + 1)], times[:-1])
+    np.testing.assert_array_equal(knots[k + 1:-(k + 1)], spaced_knots(times[None], lay.min_gap)[0])
+    # the decoding rule: every knot interval lasts at least min_gap * t_f
+    assert np.all(np.diff(knots[k:-k]) >= lay.min_gap * tf * (1 - 1e-12)), knots
     assert spline.duration[0] == tf
 
     control = spline.control[0]
@@ -502,19 +554,15 @@ def test_any_x_in_the_bounds_decodes_to_a_rest_to_rest_spline(problem, data):
     np.testing.assert_allclose(box_lo[0], np.minimum(lay.start, lay.goal))
     np.testing.assert_allclose(box_hi[0], np.maximum(lay.start, lay.goal))
 
-    smooth = bool(spline.smooth[0])
-    event("smooth" if smooth else "not smooth (jerk unbounded)")
+    # every decoded spline is smooth (ties are spaced by the rule); with the times taken as
+    # knots exactly, it would not always be
+    assert bool(spline.smooth[0])
+    event("raw knots smooth" if _expected_smooth(times, k) else "raw knots not smooth")
     event(f"{len(np.unique(times))} distinct time values")
-    assert smooth == _expected_smooth(times, k), (times, smooth)
 
     ev = problem.evaluate(x[None])
     F, U, E = ev.F[0], ev.utilisation[0], ev.energies[0]
     assert F[0] == tf
-    assert np.isfinite(F[1]) and np.all(np.isfinite(E)), (x.tolist(), F, E)
-    assert not np.any(np.isnan(U)), (x.tolist(), U)
-    if smooth:
-        assert np.isfinite(F[2]) and np.all(np.isfinite(U)), (x.tolist(), F, U)
-    else:
-        assert F[2] == np.inf and U[3] == np.inf, (x.tolist(), F, U)
-        assert np.all(np.isfinite(np.delete(U, 3))), (x.tolist(), U)
+    assert np.all(np.isfinite(F)) and np.all(np.isfinite(E)), (x.tolist(), F, E)
+    assert np.all(np.isfinite(U)), (x.tolist(), U)
     assert np.all(U >= 0) and F[1] >= 0 and F[2] >= 0

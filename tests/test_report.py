@@ -17,7 +17,7 @@ from hexaplan.cli import main
 from hexaplan.report import build_report
 
 STEMS = ["pareto", "pose"] + [f"{kind}_{name}" for name in ("min_time", "min_energy", "min_jerk")
-                              for kind in ("legs", "limits")]
+                              for kind in ("legs", "limits", "safety")]
 ARTIFACTS = Path(__file__).parent / "artifacts"
 
 

@@ -7,7 +7,7 @@ import pytest
 from scipy.interpolate import BSpline
 
 from hexaplan.trajectory import (REST_POINTS, Spline, decode, encode, evaluate, interval_samples,
-                                 uniform_samples)
+                                 make_spline, spaced_knots, uniform_samples)
 
 
 def random_decision_vectors(layout, rng, n):
@@ -19,6 +19,16 @@ def with_times(layout, X, times):
     X = np.array(X, dtype=float, copy=True)
     X[..., 6 * layout.n_free:] = times
     return X
+
+
+def raw_spline(layout, X):
+    """The splines of ``X`` with its sorted time values as knots exactly (no decoding rule:
+    repeated knots stay repeated, as a solution file may give them)."""
+    X = np.atleast_2d(X)
+    nf = 6 * layout.n_free
+    times = np.sort(X[:, nf:], axis=1)
+    return make_spline(layout, X[:, :nf].reshape(len(X), layout.n_free, 6), times[:, :-1],
+                       times[:, -1])
 
 
 def repeated_knot_vectors(layout, rng):
@@ -143,7 +153,7 @@ def test_interval_samples_evaluation_matches_scipy_with_repeated_knots(problem):
     the sample closing a span must return the left limit, the one opening it the right one."""
     rng = np.random.default_rng(202)
     layout = problem.layout
-    spline = decode(layout, repeated_knot_vectors(layout, rng))
+    spline = raw_spline(layout, repeated_knot_vectors(layout, rng))
     samples = interval_samples(spline, 7)
     assert not samples.valid.all()          # zero-length intervals are masked
     assert _check_against_scipy(spline, samples) > 0
@@ -325,7 +335,7 @@ def test_decode_layout_and_sorting(problem):
     times = X[:, 30:]
     np.testing.assert_array_equal(spline.duration, times.max(axis=1))
     np.testing.assert_array_equal(spline.knots[:, :6], 0.0)
-    np.testing.assert_array_equal(spline.knots[:, 6:11], np.sort(times, axis=1)[:, :5])
+    np.testing.assert_array_equal(spline.knots[:, 6:11], spaced_knots(times, layout.min_gap))
     np.testing.assert_array_equal(spline.knots[:, 11:], np.repeat(times.max(axis=1)[:, None], 6, 1))
     np.testing.assert_array_equal(spline.control[:, :REST_POINTS], np.broadcast_to(layout.start, (50, 3, 6)))
     np.testing.assert_array_equal(spline.control[:, -REST_POINTS:], np.broadcast_to(layout.goal, (50, 3, 6)))
@@ -341,6 +351,27 @@ def test_decode_layout_and_sorting(problem):
     assert decode(layout, X[0]).knots.shape == (1, 17)
 
 
+def test_decoding_rule_keeps_separated_knots_and_spaces_close_ones(problem):
+    """The decoding rule: values already min_gap * t_f apart are the knots exactly; closer
+    ones (ties included) are pushed apart, every interval at least min_gap * t_f."""
+    layout = problem.layout
+    g = layout.min_gap
+    rng = np.random.default_rng(212)
+    # well separated: identity
+    sep = np.sort(rng.uniform(1.0, 50.0, (200, 6)), axis=1)
+    sep = sep[(np.diff(sep, axis=1) > 0.1).all(axis=1)]
+    np.testing.assert_array_equal(spaced_knots(sep, g), sep[:, :5])
+    # anything: every interval at least g * t_f, in order, inside (0, t_f)
+    cases = np.vstack([rng.uniform(0.1, 60.0, (500, 6)),
+                       np.full((1, 6), 0.1), np.full((1, 6), 60.0),
+                       [[60.0, 60.0, 0.1, 0.1, 30.0, 30.0]],
+                       np.round(rng.uniform(0.1, 3.0, (300, 6)), 1)])
+    knots = spaced_knots(cases, g)
+    tf = cases.max(axis=1, keepdims=True)
+    full = np.concatenate([np.zeros_like(tf), knots, tf], axis=1)
+    assert (np.diff(full, axis=1) >= g * tf * (1 - 1e-12)).all()
+
+
 def test_encode_decode_round_trip(problem):
     rng = np.random.default_rng(209)
     layout = problem.layout
@@ -349,7 +380,8 @@ def test_encode_decode_round_trip(problem):
         back = encode(layout, spline.control[0, 3:8], spline.knots[0, 6:11], spline.duration[0])
         assert back.shape == (36,)
         np.testing.assert_array_equal(back[:30], x[:30])
-        np.testing.assert_array_equal(back[30:], np.sort(x[30:]))
+        np.testing.assert_array_equal(back[30:35], spaced_knots(x[None, 30:], layout.min_gap)[0])
+        np.testing.assert_array_equal(back[35], x[30:].max())
         again = decode(layout, back)
         np.testing.assert_array_equal(again.knots, spline.knots)
         np.testing.assert_array_equal(again.control, spline.control)
@@ -390,7 +422,7 @@ def test_simpson_weights_integrate_cubics_exactly(problem):
 def test_interval_samples_layout(problem):
     layout = problem.layout
     x = with_times(layout, layout.lower, [1.0, 3.0, 3.0, 6.0, 10.0, 15.0])
-    spline = decode(layout, x)
+    spline = raw_spline(layout, x)
     s = interval_samples(spline, 5)
     t = s.t[0].reshape(6, 5)
     np.testing.assert_allclose(t[:, 0], [0, 1, 3, 3, 6, 10])
@@ -420,24 +452,26 @@ def test_interval_samples_layout(problem):
     ([60.0, 0.1, 30.0, 0.1, 0.1, 45.0], True),       # unsorted: triple at 0.1 only
 ])
 def test_smooth_flag(problem, times, smooth):
+    """Knots given exactly (a solution file): the flag says whether the jerk is bounded.
+    Decoded, every one of these is smooth (the decoding rule spaces the knots)."""
     layout = problem.layout
-    spline = decode(layout, with_times(layout, layout.upper, times))
-    assert spline.smooth.tolist() == [smooth]
+    x = with_times(layout, layout.upper, times)
+    assert raw_spline(layout, x).smooth.tolist() == [smooth]
+    assert decode(layout, x).smooth.tolist() == [True]
 
 
 def test_smooth_flag_is_batched(problem):
     layout = problem.layout
     X = with_times(layout, np.tile(layout.lower, (3, 1)),
                    [[1, 2, 3, 4, 5, 6], [2, 2, 2, 2, 5, 6], [1, 2, 3, 4, 6, 6]])
-    assert decode(layout, X).smooth.tolist() == [True, False, False]
-    # random in-bounds vectors have distinct time values: all smooth
+    assert raw_spline(layout, X).smooth.tolist() == [True, False, False]
+    assert raw_spline(layout, X).continuity.tolist() == [4, 1, -1]
+    # every decoded vector is smooth
     rng = np.random.default_rng(211)
     assert decode(layout, random_decision_vectors(layout, rng, 500)).smooth.all()
+    assert decode(layout, X).smooth.all()
 
 
-@pytest.mark.xfail(strict=True, reason="known limitation (see report): when the largest time "
-                   "value is tied (t_5 == t_f) the decoded spline does not reach the goal; "
-                   "Spline.smooth flags it False, so the problem scores it infeasible")
 def test_tied_duration_still_reaches_goal(problem):
     layout = problem.layout
     spline = decode(layout, with_times(layout, layout.lower, [0.1] * 6))

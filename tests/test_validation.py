@@ -294,7 +294,7 @@ CASES: dict[str, Case] = {
         [r"objectives\.energy must be one of 'absolute', 'net', 'regenerative', got 'foo'$"]),
     # --- configs: optimiser values
     "population 0": cfg_case("plan", config_with(line("population", "0")),
-        [r"optimizer\.population must be an integer >= 4, got 0$"]),
+        [r"optimizer\.population must be an integer in \[4, 20000\], got 0$"]),
     "crossover 1.5": cfg_case("check", config_with(line("crossover", "1.5")),
         [r"optimizer\.crossover must be a number in \[0, 1\], got 1\.5$"]),
     "mutation negative": cfg_case("check", config_with(line("mutation", "-0.2")),
@@ -331,7 +331,7 @@ CASES: dict[str, Case] = {
     "duplicate TOML key": cfg_case("plan", config_with(
         (r"^velocity = 15\.0", "velocity = 15.0\nvelocity = 16.0")), [r"not valid TOML"]),
     "config not UTF-8": cfg_case("check", b"\xff\xfe[limits]\n", [r"cannot read config"]),
-    "config path is a folder": Case(["check", "--config", "conf"], [r"conf: cannot read config"],
+    "config path is a folder": Case(["check", "--config", "conf"], [r"conf: is a folder, not a config file"],
                                     {"conf": None}),
     # --- solution files
     "solution: empty file": sol_case("evaluate", "", [r"not valid JSON"], subprocess=True),
@@ -383,7 +383,7 @@ CASES: dict[str, Case] = {
     "solution: a boolean in the knots": sol_case("export", solution_text(
         knots=[True, 10.0, 15.0, 20.0, 25.0]), [r"knots must be a list of 5 finite numbers"]),
     "solution: duration 1e300": sol_case("evaluate", solution_text(
-        duration=1e300, knots=[1e299, 2e299, 3e299, 4e299, 5e299]), [r"duration"],
+        duration=1e300, knots=[1e299, 2e299, 3e299, 4e299, 5e299]), [r"at most 1e\+09 in magnitude"],
         subprocess=True),
     "solution: file missing (export)": sol_case("export", _DROP, [r"no such solution file$"]),
     "solution: not UTF-8": sol_case("evaluate", b'{"knots": "\xff\xfe"}', [r"cannot read"]),

@@ -1,7 +1,9 @@
 """The ``hexaplan`` command: a thin layer over the library.
 
-Every user error (a bad file, value or argument) ends with one line on stderr and exit status
-2, with no traceback and no partial output; a bug keeps its traceback (status 1).
+Exit status: 0 success; 1 a bug (the traceback is kept); 2 bad input (one line on stderr that
+names the problem, no traceback, nothing half-written); 3 ``plan`` found no feasible motion
+(the line names the limit the best candidates exceed); 130 interrupted (SIGINT or SIGTERM;
+the line names the checkpoint to ``--resume`` from).
 """
 
 from __future__ import annotations
@@ -12,13 +14,17 @@ import signal
 import sys
 from pathlib import Path
 
-from .config import ALGORITHMS, Config, default_config_text, load_config
+from .config import ALGORITHMS, Config, load_config, shipped_config_text, shipped_configs
 from .errors import UserError
+from .text import printable, sig
 
 # numpy and the model are imported inside the commands, so that the process is ready to
 # handle SIGTERM (as an interrupt) within a few tens of milliseconds of starting
 
-__all__ = ["main"]
+__all__ = ["main", "build_parser", "NOTHING_FEASIBLE"]
+
+NOTHING_FEASIBLE = 3
+"""Exit status of ``plan`` when no feasible motion was found (2 is bad input)."""
 
 
 def _positive_float(text: str) -> float:
@@ -31,7 +37,7 @@ def _positive_float(text: str) -> float:
     return value
 
 
-def _int_at_least(lo: int):
+def _int_at_least(lo: int, hi: int | None = None):
     def parse(text: str) -> int:
         try:
             value = int(text)
@@ -39,8 +45,16 @@ def _int_at_least(lo: int):
             raise argparse.ArgumentTypeError(f"must be an integer >= {lo}, got {text!r}") from None
         if value < lo:
             raise argparse.ArgumentTypeError(f"must be an integer >= {lo}, got {text!r}")
+        if hi is not None and value > hi:
+            raise argparse.ArgumentTypeError(f"must be an integer <= {hi}, got {text!r}")
         return value
     return parse
+
+
+def _path(text: str) -> str:
+    if text.strip() == "":
+        raise argparse.ArgumentTypeError("must not be empty")
+    return text
 
 
 class _Parser(argparse.ArgumentParser):
@@ -48,6 +62,10 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message: str):  # noqa: D401
         raise UserError(f"{self.prog}: {message}")
+
+
+def _note(text: str) -> None:
+    print(f"hexaplan: note: {text}", file=sys.stderr)
 
 
 def _load(args) -> tuple[Config, "object"]:
@@ -60,24 +78,55 @@ def _load(args) -> tuple[Config, "object"]:
     return config, mech
 
 
+def _solution(args):
+    """The solution file of ``args.solution`` and the config to judge it on: its own
+    (embedded) config unless ``--config`` names another, which is then said on stderr."""
+    from .io import config_differences, read_solution
+    from .mechanism import build_mechanism
+    from .problem import make_problem
+    from .task import validate_task
+
+    sol = read_solution(args.solution)
+    if args.config is not None:
+        config = load_config(args.config)
+        if sol.config is not None:
+            diff = config_differences(sol.config, config)
+            if diff:
+                _note(f"{sol.where} was planned for another config than {config.source} "
+                      f"(differs in {', '.join(diff)}); judging it on {config.source}")
+    elif sol.config is not None:
+        config = sol.config
+    else:
+        config = load_config(None)
+    mech = build_mechanism(config)
+    validate_task(config, mech)
+    problem = make_problem(config, mech)
+    return sol, config, problem, sol.spline(problem.layout)
+
+
 # ---------------------------------------------------------------------------------------------
 
 
 def cmd_config(args) -> int:
-    sys.stdout.write(default_config_text())
+    if args.list:
+        for name, first in shipped_configs().items():
+            print(f"{name:<12} {first}")
+        return 0
+    sys.stdout.write(shipped_config_text(args.name or "pap"))
     return 0
 
 
 def cmd_check(args) -> int:
     import numpy as np
 
+    from .constraints import CONSTRAINT_TYPES
     from .task import analyse_task
     from .units import MM
 
     config, mech = _load(args)
     rep = analyse_task(config, mech)
     lim = config.limits
-    print(f"{config.mechanism.name}  ({config.source})")
+    print(f"{printable(config.mechanism.name)}  ({printable(config.source)})")
     print(f"euler convention: {config.mechanism.euler}; gravity {list(config.mechanism.gravity)} m/s^2")
     print()
     print("leg   start_mm    goal_mm   travel_mm  stroke_start  stroke_goal   F_start_N   F_goal_N")
@@ -91,61 +140,90 @@ def cmd_check(args) -> int:
     print()
     print(f"stroke use at the ends: {stroke_use:.1%} of {lim.stroke:g} mm; "
           f"static force use: {force_use:.1%} of {lim.force:g} N")
+    from .problem import make_problem
+
+    problem = make_problem(config, mech)
+    labels = {c.key: c for c in problem.constraints}
+    if rep.path_peaks:
+        parts = []
+        for key, (u, k, value) in rep.path_peaks.items():
+            c = labels[key]
+            parts.append(f"{c.label} {sig(value, 4)} {c.unit}".rstrip()
+                         + f" ({c.component_labels()[k]}, {u:.1%})")
+        print("straight path peaks: " + "; ".join(parts))
+        over = [k for k, (u, _, _) in rep.path_peaks.items() if u > 1.0]
+        if over:
+            print("  note: the straight path itself exceeds " + ", ".join(over)
+                  + "; a planned motion must go around")
+    unset = [c.key for c in CONSTRAINT_TYPES if lim.get(c.key) is None]
+    if unset:
+        print("not checked (no limit set): " + ", ".join(unset))
     print(f"lower bound on time: {rep.min_time:.3f} s (leg {rep.min_time_leg + 1} must travel "
           f"{rep.travel[rep.min_time_leg] / MM:.2f} mm under {lim.velocity:g} mm/s, "
           f"{lim.acceleration:g} mm/s^2, {lim.jerk:g} mm/s^3)")
     print(f"lower bound on max leg jerk within {rep.max_duration:g} s: "
-          f"{rep.min_jerk / MM:.4f} mm/s^3 (32 * {rep.travel.max() / MM:.2f} / {rep.max_duration:g}^3)")
+          f"{sig(rep.min_jerk / MM, 3)} mm/s^3 (32 * {rep.travel.max() / MM:.2f} / {rep.max_duration:g}^3)")
+    if getattr(args, "workspace", False):
+        from .workspace import workspace_report
+
+        for line in workspace_report(config, mech, args):
+            print(line)
     print("task OK")
     return 0
 
 
-MAX_SAMPLES = 50_000_000
-"""Largest number of samples a command will compute for one trajectory (about 20 GB of work
-arrays would be needed well before this; a typo in --rate or a solution's duration should be
-an error, not an out-of-memory crash)."""
+def _check_samples(spline, rate: float, what: str) -> None:
+    from .certify import MAX_SAMPLES, estimate_samples
 
-
-def _check_samples(x, rate: float, what: str) -> None:
-    import numpy as np
-
-    duration = float(x[-1])
-    count = duration * rate
-    if not np.isfinite(count) or count > MAX_SAMPLES:
+    count = max(estimate_samples(spline), float(spline.duration[0]) * rate)
+    duration = float(spline.duration[0])
+    if not math.isfinite(count) or count > MAX_SAMPLES:
         raise UserError(f"{what}: duration {duration:g} s at --rate {rate:g} Hz would need "
                         f"{count:.3g} samples; at most {MAX_SAMPLES:.0e} are allowed")
 
 
-def _print_evaluation(ev, row: int = 0) -> None:
-    import numpy as np
+def _print_evaluation(problem, cert) -> None:
+    ev = cert.evaluation
+    t, e, j = ev.objectives_out[0]
+    en = ev.energies[0]
+    print(f"duration        {sig(t, 6)} s")
+    print(f"energy          {sig(en[0])} J absolute, {sig(en[1])} J net, {sig(en[2])} J regenerative")
+    print(f"max leg jerk    {sig(j, 6)} mm/s^3")
+    print("utilisation     " + ", ".join(f"{n} {u:.3f}" for n, u in zip(ev.names, ev.utilisation[0]))
+          + " (peak on the grid)")
+    print("certified       " + ", ".join(f"{n} {u:.3f}" for n, u in zip(ev.names, cert.bound))
+          + f" (every instant; {cert.samples} samples)")
+    print(_status(cert))
 
-    from .problem import UTILISATIONS
 
-    t, e, j = ev.objectives_out[row]
-    print(f"duration        {t:.4f} s")
-    print(f"energy          {ev.energies[row, 0]:.2f} J absolute, {ev.energies[row, 1]:.2f} J net, "
-          f"{ev.energies[row, 2]:.2f} J regenerative")
-    print(f"max leg jerk    {j:.6g} mm/s^3")
-    print("utilisation     " + ", ".join(f"{n} {u:.3f}" for n, u in zip(UTILISATIONS, ev.utilisation[row])))
-    worst = int(np.argmax(ev.utilisation[row]))
-    status = "feasible" if ev.feasible[row] else "INFEASIBLE"
-    print(f"{status}; binding limit: {UTILISATIONS[worst]} ({ev.utilisation[row, worst]:.3f})")
+def _status(cert) -> str:
+    from .problem import BINDING
+
+    name, bound = cert.worst()
+    sampled = float(cert.evaluation.utilisation[0].max())
+    if cert.passed:
+        bind = (f"binding limit: {name} ({bound:.3f})" if bound >= BINDING
+                else f"no limit binds (largest: {name} {bound:.3f} < {BINDING})")
+        return f"feasible (certified); {bind}"
+    if sampled > 1.0:
+        worst = cert.evaluation.worst()[0]
+        return f"INFEASIBLE: {worst[0]} reaches {worst[1]:.3f} of its limit"
+    return (f"NOT CERTIFIED: between samples {name} may reach {bound:.4f} of its limit "
+            f"(sampled peak {sampled:.4f})")
 
 
 def cmd_evaluate(args) -> int:
-    from .io import TRAJECTORY_COLUMNS, read_solution, trajectory_table, write_csv
-    from .problem import make_problem
+    from .certify import certify_spline
+    from .io import write_trajectory
+    from .trajectory import uniform_samples
 
-    config, mech = _load(args)
-    problem = make_problem(config, mech)
-    x = read_solution(args.solution, problem.layout)
-    _check_samples(x, max(args.rate, 1000.0), args.solution)
-    table, _ = trajectory_table(problem, x, args.rate)
+    sol, config, problem, spline = _solution(args)
+    _check_samples(spline, args.rate, sol.where)
     out = Path(args.out) if args.out else Path(args.solution).with_suffix(".csv")
-    write_csv(out, TRAJECTORY_COLUMNS, table, fmt="%.9g")
-    print(f"{len(table)} samples at {args.rate:g} Hz -> {out}")
-    # the summary is scored on the dense check grid (>= 1 kHz, >= 2000 samples) whatever --rate
-    _print_evaluation(problem.evaluate_dense(x, rate=max(args.rate, 1000.0)))
+    rows = write_trajectory(out, problem, spline, uniform_samples(spline, args.rate, 2))
+    print(f"{rows} samples at {args.rate:g} Hz -> {out}")
+    # the summary is certified (every instant), whatever --rate
+    _print_evaluation(problem, certify_spline(problem, spline, what=sol.where))
     return 0
 
 
@@ -175,15 +253,17 @@ def _plan(args, out: Path) -> int:
     if out.exists() and not out.is_dir():
         raise UserError(f"{out}: --out must be a folder, and this is a file")
     opt = config.optimizer
-    print(f"hexaplan plan: {config.mechanism.name}; {opt.algorithm}, population {opt.population}, "
-          f"{opt.generations} generations, seed {opt.seed}, refine {'on' if opt.refine else 'off'}"
-          f" -> {out}/", flush=True)
+    print(f"hexaplan plan: {printable(config.mechanism.name)}; {opt.algorithm}, population "
+          f"{opt.population}, {opt.generations} generations, seed {opt.seed}, refine "
+          f"{'on' if opt.refine else 'off'} -> {out}/", flush=True)
     try:
         with terminate_as_interrupt():
             with RunProgress(enabled=not args.quiet) as progress:
                 result = plan(config, out, resume=args.resume, progress=progress)
             try:
                 info = write_run(result, out)
+                if result.empty:
+                    return _report_nothing(result, info, out)
                 _print_plan_summary(result, info, out)
                 _build_report(out)
             except KeyboardInterrupt:
@@ -192,6 +272,19 @@ def _plan(args, out: Path) -> int:
     except Interrupted as exc:
         return _report_interrupt(exc)
     return 0
+
+
+def _report_nothing(result, info: dict, out: Path) -> int:
+    miss = info.get("nothing_feasible") or {}
+    if miss.get("constraint"):
+        why = (f"the least-violating candidates exceed {miss['constraint']} "
+               f"(utilisation {miss['utilisation']:.3g})")
+    else:
+        why = "the search's feasible candidates all failed the certification"
+    print(f"hexaplan: no feasible motion found: {why}; wrote {out}/front.csv (empty), "
+          "summary.json, config.toml, history.csv; try a longer duration "
+          "(trajectory.time_bounds), a larger budget or other limits", file=sys.stderr)
+    return NOTHING_FEASIBLE
 
 
 def _report_interrupt(exc) -> int:
@@ -218,12 +311,14 @@ def _build_report(out: Path) -> None:
     print(f"wrote {len(written)} figure and report files to {out}/")
 
 
-def _run_folder(path: str) -> tuple[Path, list, Config]:
+def _run_folder(path: str):
     """A saved run folder's front (list of solution records) and resolved config."""
     from .io import read_json
 
     out = Path(path)
     front_file, config_file = out / "front.json", out / "config.toml"
+    if not out.is_dir():
+        raise UserError(f"{out}: not a hexaplan run folder (no such folder)")
     if not front_file.is_file() or not config_file.is_file():
         raise UserError(f"{out}: not a hexaplan run folder (front.json or config.toml is missing)")
     front = read_json(front_file)
@@ -239,44 +334,49 @@ def cmd_select(args) -> int:
     from .front import choose, parse_choice
     from .io import solution_from_dict, solution_to_dict, write_json
     from .mechanism import build_mechanism
-    from .problem import OBJECTIVES, make_problem
+    from .problem import make_problem
+    from .trajectory import decode
 
     kind, weights = parse_choice(args.by)
     out_dir, front, config = _run_folder(args.dir)
     problem = make_problem(config, build_mechanism(config))
+    names = problem.objective_names
     X, F = [], []
     for i, rec in enumerate(front):
         where = f"{out_dir / 'front.json'}[{i}]"
         X.append(solution_from_dict(problem.layout, rec, where))
         obj = rec.get("objectives") if isinstance(rec, dict) else None
-        if not isinstance(obj, dict) or any(not isinstance(obj.get(k), (int, float)) for k in OBJECTIVES):
-            raise UserError(f"{where}: objectives must give {', '.join(OBJECTIVES)}")
-        F.append([float(obj[k]) for k in OBJECTIVES])
-    i = choose(np.array(F).reshape(-1, 3), kind, weights)
-    cert = certify_or_refuse(problem, X[i], f"front member {i}")
+        if not isinstance(obj, dict) or any(
+                not isinstance(obj.get(k), (int, float)) or isinstance(obj.get(k), bool)
+                for k in names):
+            raise UserError(f"{where}: objectives must give {', '.join(names)}")
+        values = [float(obj[k]) for k in names]
+        if not all(math.isfinite(v) for v in values):
+            raise UserError(f"{where}: objectives must be finite numbers, got {values}")
+        F.append(values)
+    i = choose(np.array(F).reshape(-1, len(names)), kind, weights)
+    spline = decode(problem.layout, X[i])
+    cert = certify_or_refuse(problem, spline, f"front member {i}")
     target = Path(args.out) if args.out else out_dir / f"selected-{kind}.json"
-    write_json(target, solution_to_dict(problem.layout, X[i], cert.evaluation, 0,
+    write_json(target, solution_to_dict(problem, X[i], cert.evaluation, 0, config=config,
+                                        certified=cert.bound,
                                         extra={"front_index": i, "selected_by": args.by,
                                                "certification": cert.to_dict()}))
     print(f"selected front member {i} by {args.by} -> {target}")
-    _print_evaluation(cert.evaluation)
+    _print_evaluation(problem, cert)
     return 0
 
 
 def cmd_export(args) -> int:
     from .export import write_setpoints
-    from .io import read_solution
-    from .problem import make_problem
 
-    config, mech = _load(args)
-    problem = make_problem(config, mech)
-    x = read_solution(args.solution, problem.layout)
-    _check_samples(x, max(args.rate, 1000.0), args.solution)
+    sol, config, problem, spline = _solution(args)
+    _check_samples(spline, args.rate, sol.where)
     suffix = ".setpoints.json" if args.format == "json" else ".setpoints.csv"
     out = Path(args.out) if args.out else Path(args.solution).with_suffix(suffix)
-    n, cert = write_setpoints(out, problem, config, x, args.rate, args.format, Path(args.solution).name)
-    print(f"{n} setpoints at {args.rate:g} Hz -> {out} (certified at {cert.rate_hz:g} Hz on "
-          f"{cert.samples} samples; highest certified utilisation {cert.bound.max():.4f})")
+    n, cert = write_setpoints(out, problem, config, spline, args.rate, args.format, sol.where)
+    print(f"{n} setpoints at {args.rate:g} Hz -> {out} (certified on {cert.samples} samples, "
+          f"every instant; highest certified utilisation {cert.bound.max():.4f})")
     return 0
 
 
@@ -298,30 +398,35 @@ def _print_plan_summary(result, info: dict, out: Path) -> None:
     from .output import table_rows
 
     console = Console(highlight=False)
-    table = Table(title="Paper Table III beside hexaplan: for each paper solution, the front member "
-                  "that matches or beats it on time and jerk (least energy among them)")
-    for col in ("sol", "paper t (s)", "paper E (J)", "paper jerk (mm/s^3)", "ours t (s)", "ours E (J)",
-                "ours jerk (mm/s^3)"):
-        table.add_column(col, justify="right")
-    for label, paper, ours in table_rows(result):
-        cells = [f"{paper[0]:.3f}", f"{paper[1]:.1f}", f"{paper[2]:.4g}"]
-        cells += ["-", "-", "-"] if ours is None else [f"{ours[0]:.3f}", f"{ours[1]:.1f}", f"{ours[2]:.4g}"]
-        table.add_row(label, *cells)
-    console.print(table)
-    ext = Table(title="Extremes of the certified front (1 kHz check)")
+    rows = table_rows(result)
+    if rows:
+        label = printable(result.config.reference.label)
+        table = Table(title=f"{label} beside hexaplan: for each reference solution, the front "
+                      "member that matches or beats it on time and jerk (least energy among them)")
+        for col in ("ref", "ref t (s)", "ref E (J)", "ref jerk (mm/s^3)", "ours t (s)",
+                    "ours E (J)", "ours jerk (mm/s^3)"):
+            table.add_column(col, justify="right")
+        for k, ref, ours in rows:
+            cells = [sig(ref[0]), sig(ref[1]), sig(ref[2], 4)]
+            cells += ["-", "-", "-"] if ours is None else [sig(ours[0]), sig(ours[1]), sig(ours[2], 4)]
+            table.add_row(k, *cells)
+        console.print(table)
+    ext = Table(title="Extremes of the certified front")
     for col in ("solution", "t (s)", "E (J)", "max jerk (mm/s^3)", "binding limit"):
         ext.add_column(col, justify="right")
     ev = result.evaluation
     for name, entry in info["extremes"].items():
         i = entry["index"]
-        ext.add_row(name, f"{entry['time_s']:.3f}", f"{entry['energy_J']:.1f}",
-                    f"{entry['max_jerk_mm_s3']:.4g}",
-                    f"{ev.binding()[i]} {ev.utilisation[i].max():.3f}")
+        bind = entry.get("binding")
+        worst, u = ev.worst()[i]
+        ext.add_row(name, sig(entry["time_s"]), sig(entry["energy_J"]),
+                    sig(entry["max_jerk_mm_s3"], 4),
+                    f"{bind} {result.certified[i].max():.3f}" if bind else f"none ({worst} {u:.3f})")
     console.print(ext)
     lb = info["lower_bounds"]
     console.print(f"front: {info['front_size']} certified Pareto solutions; hypervolume "
-                  f"{info['hypervolume']:.4f}; floors: time {lb['time_s']:.3f} s, jerk "
-                  f"{lb['max_jerk_mm_s3']:.4f} mm/s^3; {info['evaluations']} evaluations in "
+                  f"{info['hypervolume']:.4f} (task box); floors: time {lb['time_s']:.3f} s, jerk "
+                  f"{sig(lb['max_jerk_mm_s3'], 3)} mm/s^3; {info['evaluations']} evaluations in "
                   f"{info['timings_s']['total']:.1f} s")
     console.print(f"wrote {out}/front.csv, front.json, summary.json, config.toml, history.csv, "
                   f"trajectories/")
@@ -330,72 +435,108 @@ def _print_plan_summary(result, info: dict, out: Path) -> None:
 # ---------------------------------------------------------------------------------------------
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="hexaplan", description="Multi-objective trajectory planning for "
-                     "6-DOF parallel manipulators. With no --config, the paper's machine and task.")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Help that shows every default."""
 
-    p = sub.add_parser("config", help="print the default config, to copy and edit")
+
+def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
+
+    parser = _Parser(prog="hexaplan", formatter_class=_Formatter,
+                     description="Multi-objective trajectory planning for 6-DOF parallel "
+                     "manipulators. With no --config, the paper's machine and task.")
+    parser.add_argument("--version", action="version", version=f"hexaplan {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    config_help = ("TOML config file, or the name of a shipped config (hexaplan config --list); "
+                   "default: the paper's machine and task")
+
+    def add(name, help_text):
+        return sub.add_parser(name, help=help_text, description=help_text,
+                              formatter_class=_Formatter)
+
+    p = add("config", "print a shipped config (default: the paper's), to copy and edit")
+    p.add_argument("name", nargs="?", default=None, help="shipped config name (default: pap)")
+    p.add_argument("--list", action="store_true", help="list the shipped configs")
     p.set_defaults(func=cmd_config)
 
-    p = sub.add_parser("check", help="validate a config and its task; print what it demands")
-    p.add_argument("--config", help="TOML config (default: the embedded paper case)")
+    p = add("check", "validate a config and its task; print what it demands")
+    p.add_argument("--config", help=config_help)
+    p.add_argument("--workspace", action="store_true",
+                   help="also map the reachable region around the goal and draw it")
+    p.add_argument("--workspace-out", type=_path, default="workspace.png",
+                   help="figure of the workspace map")
+    p.add_argument("--workspace-span", type=_positive_float, default=None,
+                   help="half-width of the position grid (mm; default: from the task)")
     p.set_defaults(func=cmd_check)
 
-    p = sub.add_parser("evaluate", help="sample one trajectory densely and score it")
+    p = add("evaluate", "sample one trajectory densely, write it as CSV and certify it")
     p.add_argument("solution", help="solution JSON")
-    p.add_argument("--config")
-    p.add_argument("--rate", type=_positive_float, default=1000.0, help="samples per second (1000)")
-    p.add_argument("--out", help="trajectory CSV (default: the solution's name with .csv)")
+    p.add_argument("--config", help="judge it on this config instead of its own "
+                   "(default: the config it records, else the paper's)")
+    p.add_argument("--rate", type=_positive_float, default=1000.0, help="samples per second")
+    p.add_argument("--out", type=_path, help="trajectory CSV (default: the solution's name with .csv)")
     p.set_defaults(func=cmd_evaluate)
 
-    p = sub.add_parser("plan", help="optimise: find the Pareto front and write it to a folder")
-    p.add_argument("--config")
-    p.add_argument("--out", default="hexaplan-out", help="output folder (hexaplan-out)")
-    p.add_argument("--algorithm", choices=ALGORITHMS)
-    p.add_argument("--population", type=_int_at_least(4))
-    p.add_argument("--generations", type=_int_at_least(0))
-    p.add_argument("--seed", type=_int_at_least(0))
+    p = add("plan", "optimise: find the Pareto front and write it to a folder")
+    p.add_argument("--config", help=config_help)
+    p.add_argument("--out", type=_path, default="hexaplan-out", help="output folder")
+    p.add_argument("--algorithm", choices=ALGORITHMS, help="search algorithm (default: the config's)")
+    p.add_argument("--population", type=_int_at_least(4, 20_000), help="population (default: the config's)")
+    p.add_argument("--generations", type=_int_at_least(0, 10**7), help="generations (default: the config's)")
+    p.add_argument("--seed", type=_int_at_least(0, 2**63 - 1), help="random seed (default: the config's)")
     p.add_argument("--no-refine", action="store_true", help="the paper's pure algorithm")
     p.add_argument("--resume", action="store_true", help="continue from the folder's checkpoint")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_plan)
 
-    p = sub.add_parser("select", help="choose one solution from a saved front")
+    p = add("select", "choose one solution from a saved front")
     p.add_argument("dir", help="run folder written by hexaplan plan")
     p.add_argument("--by", required=True,
                    help="min-time | min-energy | min-jerk | knee | weights=W1,W2,W3")
-    p.add_argument("--out", help="solution JSON (default DIR/selected-KIND.json)")
+    p.add_argument("--out", type=_path, help="solution JSON (default DIR/selected-KIND.json)")
     p.set_defaults(func=cmd_select)
 
-    p = sub.add_parser("export", help="actuator setpoints at a controller rate, certified")
+    p = add("export", "actuator setpoints at a controller rate, certified")
     p.add_argument("solution", help="solution JSON")
-    p.add_argument("--config")
+    p.add_argument("--config", help="judge it on this config instead of its own")
     p.add_argument("--rate", type=_positive_float, required=True, help="controller rate (Hz)")
-    p.add_argument("--format", choices=("csv", "json"), default="csv")
-    p.add_argument("--out", help="output file (default: the solution's name with .setpoints.csv/.json)")
+    p.add_argument("--format", choices=("csv", "json"), default="csv", help="file format")
+    p.add_argument("--out", type=_path, help="output file (default: the solution's name with "
+                   ".setpoints.csv/.json)")
     p.set_defaults(func=cmd_export)
 
-    p = sub.add_parser("report", help="rebuild the figures and report.html of a saved run")
+    p = add("report", "rebuild the figures and report.html of a saved run")
     p.add_argument("dir", help="run folder written by hexaplan plan")
     p.set_defaults(func=cmd_report)
     return parser
 
 
-def _terminate(signum, frame):
-    raise KeyboardInterrupt
+class _Signals:
+    """SIGTERM stops like Ctrl-C, once: the first signal raises KeyboardInterrupt, later ones
+    are ignored while the command cleans up and exits 130 (two signals 30 ms apart must not
+    kill the process halfway)."""
+
+    def __init__(self):
+        self.fired = False
+
+    def handler(self, signum, frame):
+        if self.fired:
+            return
+        self.fired = True
+        raise KeyboardInterrupt
 
 
 def main(argv: list[str] | None = None) -> int:
+    signals = _Signals()
     try:
-        previous = signal.signal(signal.SIGTERM, _terminate)     # SIGTERM stops like Ctrl-C
+        previous = signal.signal(signal.SIGTERM, signals.handler)
     except ValueError:                                          # not the main thread
         previous = None
     try:
         args = build_parser().parse_args(argv)
         return args.func(args)
     except UserError as exc:
-        print(f"hexaplan: error: {exc}", file=sys.stderr)
+        print(f"hexaplan: error: {printable(str(exc))}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("hexaplan: interrupted", file=sys.stderr)
@@ -404,7 +545,12 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     finally:
         if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+            if signals.fired:
+                # a late second signal is ignored, not fatal, until the process has exited
+                signal.signal(signal.SIGTERM, signal.SIG_IGN)
+                signal.signal(signal.SIGINT, signal.SIG_IGN)
+            else:
+                signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

@@ -6,8 +6,14 @@ expected and what was found, for example::
 
     pap.toml: limits.velocity must be a positive number, got -15
 
-An unknown key is an error that names the closest valid key. The embedded default
-(``data/pap.toml``) is the paper's machine and task; ``hexaplan config`` prints it.
+An unknown key is an error that names the closest valid key. Numbers must be finite and of a
+physical size (magnitudes at most 1e12, positive values at least 1e-9), so that a typo such as
+``jerk = 1e308`` is refused here rather than breaking a computation later.
+
+The ``[limits]`` keys are those of the constraints (:mod:`hexaplan.constraints`): the five
+actuator limits are required, the mechanism-safety limits optional. Shipped configs
+(``data/*.toml``: the paper's machine and example machines) are known by name:
+:func:`shipped_configs`, :func:`load_config` accepts a name or a path.
 """
 
 from __future__ import annotations
@@ -22,6 +28,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from .errors import UserError
+from .text import printable
 
 __all__ = [
     "Config",
@@ -33,7 +40,11 @@ __all__ = [
     "TrajectorySettings",
     "Objectives",
     "OptimizerSettings",
+    "Reference",
     "default_config_text",
+    "shipped_configs",
+    "shipped_config_text",
+    "config_dict",
     "config_to_toml",
     "config_digest",
     "load_config",
@@ -87,17 +98,55 @@ class MechanismConfig:
     payload: BodyConfig | None = None
     external_force: tuple[float, float, float] = (0.0, 0.0, 0.0)
     external_moment: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    leg_diameter: float = 0.0
+    """Diameter of a leg (mm), for the leg-clearance constraint."""
+    base_joint_axes: tuple[tuple[float, float, float], ...] | None = None
+    """Neutral axes of the base joints (unit vectors in {S}); default: the legs at home."""
+    platform_joint_axes: tuple[tuple[float, float, float], ...] | None = None
+    """Neutral axes of the platform joints (unit vectors in {M}); default: the legs at home."""
+    characteristic_length: float | None = None
+    """Length (mm) that scales the Jacobian's angular part; default: the RMS distance of the
+    platform joints from their centroid."""
 
 
 @dataclass(frozen=True)
 class Limits:
-    """Actuator limits (mm, mm/s, mm/s^2, mm/s^3, N), paper Table II."""
+    """Actuator limits (mm, mm/s, mm/s^2, mm/s^3, N), paper Table II, and the optional
+    mechanism-safety limits of the constraints (``optional``: ``(key, value)`` pairs in the
+    constraints' order; :meth:`get` reads any key)."""
 
     stroke: float
     velocity: float
     acceleration: float
     jerk: float
     force: float
+    optional: tuple[tuple[str, Any], ...] = ()
+
+    def get(self, key: str, default: Any = None) -> Any:
+        """The value of ``[limits] key`` in interface units, or ``default`` when not set."""
+        if key in _ACTUATOR_LIMITS:
+            return getattr(self, key)
+        return dict(self.optional).get(key, default)
+
+    def items(self) -> list[tuple[str, Any]]:
+        """Every set limit, required ones first."""
+        return [(k, getattr(self, k)) for k in _ACTUATOR_LIMITS] + list(self.optional)
+
+    def replaced(self, **changes: Any) -> "Limits":
+        """A copy with some limits set (None: removed); values must already be valid."""
+        values = dict(self.items()) | changes
+        return _make_limits({k: v for k, v in values.items() if v is not None})
+
+
+_ACTUATOR_LIMITS = ("stroke", "velocity", "acceleration", "jerk", "force")
+
+
+def _make_limits(values: dict[str, Any]) -> "Limits":
+    from .constraints import limit_specs
+
+    order = list(limit_specs())
+    optional = tuple((k, values[k]) for k in order if k in values and k not in _ACTUATOR_LIMITS)
+    return Limits(**{k: values[k] for k in _ACTUATOR_LIMITS}, optional=optional)
 
 
 @dataclass(frozen=True)
@@ -116,6 +165,17 @@ class TrajectorySettings:
     time_bounds: tuple[float, float] = (0.1, 60.0)
     control_margin: float = 0.0
     samples_per_interval: int = 9
+    min_knot_spacing: float = 1e-3
+    """Smallest knot interval, as a fraction of the duration (the decoding rule)."""
+
+
+@dataclass(frozen=True)
+class Reference:
+    """Reference solutions to compare a front with (the paper's Table III on the default):
+    ``points`` rows of (time s, energy J, max leg jerk mm/s^3)."""
+
+    label: str = "reference"
+    points: tuple[tuple[float, float, float], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -149,6 +209,7 @@ class Config:
     trajectory: TrajectorySettings
     objectives: Objectives
     optimizer: OptimizerSettings
+    reference: Reference | None = None
     source: str = field(default="pap.toml", compare=False)
     text: str = field(default="", compare=False, repr=False)
 
@@ -160,20 +221,29 @@ class Config:
 # ---------------------------------------------------------------------------------------------
 # Value checks: each takes (value, path, source) and returns the clean value or raises.
 
+MAX_MAGNITUDE = 1e12
+"""Largest magnitude of any number in a config (interface units: 1e12 mm is 1e6 km)."""
+MIN_POSITIVE = 1e-9
+"""Smallest positive value of a quantity that must be positive."""
+
 
 def _fail(source: str, path: str, expected: str, value: Any) -> UserError:
     return UserError(f"{source}: {path} must be {expected}, got {_show(value)}")
 
 
 def _show(value: Any) -> str:
-    text = repr(value) if isinstance(value, str) else str(value)
     if isinstance(value, bool):
-        text = "true" if value else "false"
+        return "true" if value else "false"
+    if isinstance(value, int) and abs(value) > 10**18:
+        return f"an integer of {len(str(abs(value)))} digits"
+    text = repr(value) if isinstance(value, str) else str(value)
+    text = printable(text)
     return text if len(text) <= 60 else text[:57] + "..."
 
 
 def _is_number(value: Any) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    return (isinstance(value, (int, float)) and not isinstance(value, bool)
+            and abs(value) < 1e300 and math.isfinite(value))
 
 
 def _number(value, path, source, *, positive=False, nonnegative=False, lo=None, hi=None):
@@ -181,8 +251,6 @@ def _number(value, path, source, *, positive=False, nonnegative=False, lo=None, 
         expected = "a positive number"
     elif nonnegative:
         expected = "a non-negative number"
-    elif lo is not None and hi is not None:
-        expected = f"a number in [{lo:g}, {hi:g}]"
     else:
         expected = "a finite number"
     if not _is_number(value):
@@ -191,24 +259,34 @@ def _number(value, path, source, *, positive=False, nonnegative=False, lo=None, 
     if (positive and value <= 0) or (nonnegative and value < 0):
         raise _fail(source, path, expected, _tidy(value))
     if (lo is not None and value < lo) or (hi is not None and value > hi):
-        raise _fail(source, path, expected, _tidy(value))
+        bound = (f"a number in [{lo:g}, {hi:g}]" if lo is not None and hi is not None else
+                 f"{expected} of at most {hi:g}" if hi is not None else f"a number >= {lo:g}")
+        raise _fail(source, path, bound, _tidy(value))
+    if abs(value) > MAX_MAGNITUDE:
+        raise _fail(source, path, f"{expected} of at most {MAX_MAGNITUDE:g} in magnitude", value)
+    if positive and value < MIN_POSITIVE:
+        raise _fail(source, path, f"{expected} of at least {MIN_POSITIVE:g}", value)
     return value
 
 
 def _tidy(value: float) -> float | int:
-    return int(value) if float(value).is_integer() else value
+    return int(value) if float(value).is_integer() and abs(value) < 1e18 else value
 
 
 def _integer(value, path, source, *, lo=1, hi=None):
     expected = f"an integer >= {lo}" if hi is None else f"an integer in [{lo}, {hi}]"
-    if isinstance(value, bool) or not isinstance(value, int) or value < lo or (hi and value > hi):
+    if (isinstance(value, bool) or not isinstance(value, int) or value < lo
+            or (hi is not None and value > hi)):
         raise _fail(source, path, expected, value)
+    if value >= 2**63:
+        raise _fail(source, path, f"an integer below 2^63", value)
     return int(value)
 
 
 def _vector(value, path, source, n, *, positive=False):
     expected = f"a list of {n} {'positive' if positive else 'finite'} numbers"
-    if not isinstance(value, list) or len(value) != n or not all(_is_number(v) for v in value):
+    if (not isinstance(value, list) or len(value) != n
+            or not all(_is_number(v) and abs(v) <= MAX_MAGNITUDE for v in value)):
         raise _fail(source, path, expected, value)
     if positive and any(v <= 0 for v in value):
         raise _fail(source, path, expected, value)
@@ -217,7 +295,8 @@ def _vector(value, path, source, n, *, positive=False):
 
 def _inertia3(value, path, source):
     expected = "a list of 3 non-negative numbers (kg m^2)"
-    if not isinstance(value, list) or len(value) != 3 or not all(_is_number(v) and v >= 0 for v in value):
+    if not isinstance(value, list) or len(value) != 3 or not all(
+            _is_number(v) and 0 <= v <= MAX_MAGNITUDE for v in value):
         raise _fail(source, path, expected, value)
     return tuple(float(v) for v in value)
 
@@ -226,6 +305,15 @@ def _points(value, path, source, n):
     if not isinstance(value, list) or len(value) != n:
         raise _fail(source, path, f"a list of {n} points [x, y, z]", value)
     return tuple(_vector(p, f"{path}[{i}]", source, 3) for i, p in enumerate(value))
+
+
+def _axes(value, path, source):
+    """Six direction vectors (a zero vector is refused; the mechanism normalises them)."""
+    points = _points(value, path, source, 6)
+    for i, p in enumerate(points):
+        if math.sqrt(sum(c * c for c in p)) < 1e-9:
+            raise _fail(source, f"{path}[{i}]", "a non-zero direction", list(p))
+    return points
 
 
 def _choice(value, path, source, options):
@@ -254,6 +342,8 @@ def _time_bounds(value, path, source):
     lo, hi = _vector(value, path, source, 2)
     if not 0 < lo < hi:
         raise _fail(source, path, "[lo, hi] with 0 < lo < hi (s)", value)
+    if lo < 1e-6 or hi > 1e6:
+        raise _fail(source, path, "[lo, hi] within [1e-06, 1e+06] s", value)
     return (lo, hi)
 
 
@@ -262,6 +352,37 @@ def _samples(value, path, source):
     if n % 2 == 0:
         raise _fail(source, path, "an odd integer >= 3 (Simpson's rule)", value)
     return n
+
+
+def _range(value, path, source):
+    lo, hi = _vector(value, path, source, 2)
+    if not 0 < lo < hi:
+        raise _fail(source, path, "a pair [min, max] with 0 < min < max", value)
+    return (lo, hi)
+
+
+def _angle(value, path, source):
+    v = _number(value, path, source, positive=True)
+    if v >= 180.0:
+        raise _fail(source, path, "an angle in (0, 180) degrees", _tidy(v))
+    return v
+
+
+def _above_one(value, path, source):
+    v = _number(value, path, source, positive=True)
+    if v <= 1.0:
+        raise _fail(source, path, "a number greater than 1", _tidy(v))
+    return v
+
+
+def _reference_points(value, path, source):
+    expected = "a list of [time_s, energy_J, max_jerk_mm_s3] rows of positive numbers"
+    if not isinstance(value, list) or not value:
+        raise _fail(source, path, expected, value)
+    rows = []
+    for i, row in enumerate(value):
+        rows.append(_vector(row, f"{path}[{i}]", source, 3, positive=True))
+    return tuple(rows)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -286,6 +407,11 @@ def _pose(v, p, s):
     return _vector(v, p, s, 6)
 
 
+LIMIT_CHECKS: dict[str, Check] = {"positive": _pos, "range": _range, "angle": _angle,
+                                  "nonnegative": _nonneg, "above_one": _above_one}
+"""The check of each constraint ``kind`` (:data:`hexaplan.constraints.LIMIT_KINDS`)."""
+
+
 def _body_schema() -> dict[str, tuple[Check, bool]]:
     return {
         "mass": (_nonneg, True),
@@ -298,6 +424,13 @@ def _segment_schema() -> dict[str, tuple[Check, bool]]:
     return {"mass": (_nonneg, True), "center_of_mass": (_nonneg, True), "inertia": (_nonneg, True)}
 
 
+def _limits_schema() -> dict[str, tuple[Check, bool]]:
+    """``[limits]``: one key per constraint (:mod:`hexaplan.constraints`), checked by kind."""
+    from .constraints import REQUIRED, limit_specs
+
+    return {key: (LIMIT_CHECKS[kind], key in REQUIRED) for key, (kind, _) in limit_specs().items()}
+
+
 _SCHEMA: dict[str, dict[str, tuple[Check, bool]]] = {
     "mechanism": {
         "name": (_string, True),
@@ -307,52 +440,73 @@ _SCHEMA: dict[str, dict[str, tuple[Check, bool]]] = {
         "platform_joints": (lambda v, p, s: _points(v, p, s, 6), True),
         "external_force": (_vec3, False),
         "external_moment": (_vec3, False),
+        "leg_diameter": (_nonneg, False),
+        "base_joint_axes": (_axes, False),
+        "platform_joint_axes": (_axes, False),
+        "characteristic_length": (_pos, False),
     },
     "mechanism.platform": _body_schema(),
     "mechanism.lower_segment": _segment_schema(),
     "mechanism.upper_segment": _segment_schema(),
     "mechanism.payload": _body_schema(),
-    "limits": {name: (_pos, True) for name in ("stroke", "velocity", "acceleration", "jerk", "force")},
-    "task": {name: (_pose, True) for name in ("home", "start", "goal")},
+    "limits": {},          # filled from the constraints on first use, see _schema()
+    "task": {"home": (_pose, False), "start": (_pose, True), "goal": (_pose, True)},
     "trajectory": {
         "degree": (lambda v, p, s: _integer(v, p, s, lo=3, hi=9), False),
         "free_control_points": (lambda v, p, s: _integer(v, p, s, lo=1, hi=30), False),
         "time_bounds": (_time_bounds, False),
-        "control_margin": (_nonneg, False),
+        "control_margin": (lambda v, p, s: _number(v, p, s, nonnegative=True, hi=100.0), False),
         "samples_per_interval": (_samples, False),
+        "min_knot_spacing": (lambda v, p, s: _number(v, p, s, lo=1e-6, hi=0.01), False),
     },
     "objectives": {"energy": (lambda v, p, s: _choice(v, p, s, ENERGY_DEFINITIONS), False)},
     "optimizer": {
         "algorithm": (lambda v, p, s: _choice(v, p, s, ALGORITHMS), False),
-        "population": (lambda v, p, s: _integer(v, p, s, lo=4), False),
-        "generations": (lambda v, p, s: _integer(v, p, s, lo=0), False),
+        "population": (lambda v, p, s: _integer(v, p, s, lo=4, hi=MAX_POPULATION), False),
+        "generations": (lambda v, p, s: _integer(v, p, s, lo=0, hi=10**7), False),
         "crossover": (_probability, False),
         "mutation": (_probability, False),
         "similarity_threshold": (_probability, False),
-        "screening_threshold": (_nonneg, False),
+        "screening_threshold": (lambda v, p, s: _number(v, p, s, nonnegative=True, hi=10.0), False),
         "seed": (lambda v, p, s: _integer(v, p, s, lo=0), False),
         "bits": (lambda v, p, s: _integer(v, p, s, lo=4, hi=52), False),
         "refine": (_boolean, False),
-        "refine_iterations": (lambda v, p, s: _integer(v, p, s, lo=1), False),
+        "refine_iterations": (lambda v, p, s: _integer(v, p, s, lo=1, hi=100_000), False),
         "checkpoint_every": (lambda v, p, s: _integer(v, p, s, lo=1), False),
     },
+    "reference": {"label": (_string, False), "points": (_reference_points, True)},
 }
 _REQUIRED_SECTIONS = ("mechanism", "mechanism.platform", "mechanism.lower_segment",
                       "mechanism.upper_segment", "limits", "task")
-_ALL_PATHS = [f"{sec}.{key}" for sec, keys in _SCHEMA.items() for key in keys] + list(_SCHEMA)
+
+MAX_POPULATION = 20_000
+"""Largest population: the immune algorithm's similarity matrix of group and memory is
+``(population + memory)^2`` numbers, about 3.5 GB at this size."""
+
+
+def _schema() -> dict[str, dict[str, tuple[Check, bool]]]:
+    if not _SCHEMA["limits"]:
+        _SCHEMA["limits"].update(_limits_schema())
+    return _SCHEMA
+
+
+def _all_paths() -> list[str]:
+    schema = _schema()
+    return [f"{sec}.{key}" for sec, keys in schema.items() for key in keys] + list(schema)
 
 
 def _unknown(source: str, path: str) -> UserError:
-    close = difflib.get_close_matches(path, _ALL_PATHS, n=1, cutoff=0.6)
+    close = difflib.get_close_matches(path, _all_paths(), n=1, cutoff=0.6)
     hint = f" (did you mean {close[0]}?)" if close else ""
-    return UserError(f"{source}: unknown key {path}{hint}")
+    return UserError(f"{source}: unknown key {printable(path)}{hint}")
 
 
 def _split_sections(data: dict, source: str) -> dict[str, dict]:
     """Flatten ``{"mechanism": {"platform": {...}}}`` into ``{"mechanism.platform": {...}}``."""
+    schema = _schema()
     out: dict[str, dict] = {}
     for name, value in data.items():
-        if name not in _SCHEMA:
+        if name not in schema:
             raise _unknown(source, name)
         if not isinstance(value, dict):
             raise _fail(source, name, "a table", value)
@@ -360,7 +514,7 @@ def _split_sections(data: dict, source: str) -> dict[str, dict]:
         for key, item in value.items():
             sub = f"{name}.{key}"
             if isinstance(item, dict):
-                if sub not in _SCHEMA:
+                if sub not in schema:
                     raise _unknown(source, sub)
                 out[sub] = item
             else:
@@ -374,11 +528,11 @@ def _section(sections: dict[str, dict], name: str, source: str) -> dict[str, Any
         if name in _REQUIRED_SECTIONS:
             raise UserError(f"{source}: missing section [{name}]")
         return {}
-    schema = _SCHEMA[name]
+    schema = _schema()[name]
     clean = {}
     for key, value in raw.items():
         if key not in schema:
-            if f"{name}.{key}" in _SCHEMA:
+            if f"{name}.{key}" in _schema():
                 raise _fail(source, f"{name}.{key}", "a table", value)
             raise _unknown(source, f"{name}.{key}")
         clean[key] = schema[key][0](value, f"{name}.{key}", source)
@@ -388,15 +542,26 @@ def _section(sections: dict[str, dict], name: str, source: str) -> dict[str, Any
     return clean
 
 
-def parse_config(text: str, source: str = "config") -> Config:
-    """Parse and validate TOML text; ``source`` names it in error messages."""
+def _loads(text: str, source: str) -> dict:
+    """TOML text -> data, every failure of the parser a one-line :class:`UserError`."""
     try:
-        data = tomllib.loads(text)
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise UserError(f"{source}: not valid TOML: {exc}") from None
-    sections = _split_sections(data, source)
+    except RecursionError:
+        raise UserError(f"{source}: not valid TOML: nested too deeply") from None
+    except ValueError as exc:          # e.g. an integer of more than 4300 digits
+        raise UserError(f"{source}: not valid TOML: {str(exc).split(':')[0]}") from None
+
+
+def parse_config(text: str, source: str = "config") -> Config:
+    """Parse and validate TOML text; ``source`` names it in error messages."""
+    sections = _split_sections(_loads(text, source), source)
     mech = _section(sections, "mechanism", source)
     payload = _section(sections, "mechanism.payload", source)
+    if payload and len(payload) != 3:
+        missing = sorted({f.name for f in fields(BodyConfig)} - set(payload))
+        raise UserError(f"{source}: missing key mechanism.payload.{missing[0]}")
     mechanism = MechanismConfig(
         platform=BodyConfig(**_section(sections, "mechanism.platform", source)),
         lower_segment=SegmentConfig(**_section(sections, "mechanism.lower_segment", source)),
@@ -404,22 +569,23 @@ def parse_config(text: str, source: str = "config") -> Config:
         payload=BodyConfig(**payload) if payload else None,
         **mech,
     )
-    if payload and len(payload) != 3:
-        missing = sorted({f.name for f in fields(BodyConfig)} - set(payload))
-        raise UserError(f"{source}: missing key mechanism.payload.{missing[0]}")
     trajectory = TrajectorySettings(**_section(sections, "trajectory", source))
     if trajectory.free_control_points + 6 < trajectory.degree + 1:
         raise UserError(
             f"{source}: trajectory.free_control_points must be at least {trajectory.degree - 5} "
             f"for degree {trajectory.degree}, got {trajectory.free_control_points}"
         )
+    task = _section(sections, "task", source)
+    task.setdefault("home", task["start"])
+    ref = _section(sections, "reference", source)
     config = Config(
         mechanism=mechanism,
-        limits=Limits(**_section(sections, "limits", source)),
-        task=Task(**_section(sections, "task", source)),
+        limits=_make_limits(_section(sections, "limits", source)),
+        task=Task(**task),
         trajectory=trajectory,
         objectives=Objectives(**_section(sections, "objectives", source)),
         optimizer=OptimizerSettings(**_section(sections, "optimizer", source)),
+        reference=Reference(**ref) if ref else None,
         source=source,
         text=text,
     )
@@ -438,13 +604,28 @@ def _toml_value(value: Any) -> str:
     raise TypeError(f"cannot write {type(value).__name__} to TOML")
 
 
-def config_to_toml(config: Config) -> str:
-    """The resolved config as TOML text that :func:`parse_config` reads back to an equal
-    :class:`Config` (comments are not kept)."""
+def config_dict(config: Config) -> dict[str, Any]:
+    """The resolved config as plain data (the TOML layout; unset optional values left out)."""
     from dataclasses import asdict
 
     data = asdict(config)
     data.pop("source"), data.pop("text")
+    limits = data.pop("limits")
+    optional = limits.pop("optional")
+    data["limits"] = limits | {k: v for k, v in optional}
+    if data.get("reference") is None:
+        data.pop("reference", None)
+    mech = data["mechanism"]
+    for key in [k for k, v in mech.items() if v is None]:
+        mech.pop(key)
+    order = ["mechanism", "limits", "task", "trajectory", "objectives", "optimizer", "reference"]
+    return {k: data[k] for k in order if k in data}
+
+
+def config_to_toml(config: Config) -> str:
+    """The resolved config as TOML text that :func:`parse_config` reads back to an equal
+    :class:`Config` (comments are not kept)."""
+    data = config_dict(config)
     mech = data.pop("mechanism")
     lines: list[str] = []
 
@@ -453,7 +634,8 @@ def config_to_toml(config: Config) -> str:
         lines.extend(f"{k} = {_toml_value(v)}" for k, v in values.items() if v is not None)
         lines.append("")
 
-    nested = {k: mech.pop(k) for k in ("platform", "lower_segment", "upper_segment", "payload")}
+    nested = {k: mech.pop(k) for k in ("platform", "lower_segment", "upper_segment", "payload")
+              if k in mech}
     table("mechanism", mech)
     for key, values in nested.items():
         if values is not None:
@@ -466,30 +648,66 @@ def config_to_toml(config: Config) -> str:
 def config_digest(config: Config, ignore: tuple[str, ...] = ()) -> str:
     """SHA-256 of the resolved config, leaving out ``optimizer`` keys named in ``ignore``."""
     import hashlib
-    import json
-    from dataclasses import asdict
 
-    data = asdict(config)
-    data.pop("source"), data.pop("text")
+    data = config_dict(config)
     for key in ignore:
         data["optimizer"].pop(key, None)
     return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
 
 
+# ---------------------------------------------------------------------------------------------
+# shipped configs
+
+DEFAULT_NAME = "pap"
+
+
+def shipped_configs() -> dict[str, str]:
+    """``{name: first comment line}`` of every config shipped in ``hexaplan/data``."""
+    out = {}
+    for entry in sorted(resources.files("hexaplan").joinpath("data").iterdir(), key=lambda p: p.name):
+        if entry.name.endswith(".toml"):
+            first = entry.read_text(encoding="utf-8").splitlines()[0].lstrip("# ").strip()
+            out[entry.name[:-5]] = first
+    return out
+
+
+def shipped_config_text(name: str = DEFAULT_NAME) -> str:
+    """The text of a shipped config, by name (``pap``, ``simulator``, ``precision``)."""
+    name = name[:-5] if name.endswith(".toml") else name
+    if name not in shipped_configs():
+        raise UserError(f"no shipped config named {printable(name)!r}; shipped: "
+                        + ", ".join(shipped_configs()))
+    return resources.files("hexaplan").joinpath(f"data/{name}.toml").read_text(encoding="utf-8")
+
+
 def default_config_text() -> str:
     """The embedded default config (the paper's machine and task), as TOML text."""
-    return resources.files("hexaplan").joinpath("data/pap.toml").read_text(encoding="utf-8")
+    return shipped_config_text(DEFAULT_NAME)
 
 
 def load_config(path: str | Path | None = None) -> Config:
-    """Load a config file, or the embedded default when ``path`` is None."""
+    """Load a config file, a shipped config by name, or the embedded default (None).
+
+    A path that names an existing file is read; otherwise a name such as ``simulator`` (or
+    ``simulator.toml``) is looked up among :func:`shipped_configs`.
+    """
     if path is None:
-        return parse_config(default_config_text(), "pap.toml")
+        return parse_config(default_config_text(), f"{DEFAULT_NAME}.toml")
+    text_path = str(path)
+    if text_path == "":
+        raise UserError("--config needs a file or a shipped config name, got ''")
     path = Path(path)
+    stem = text_path[:-5] if text_path.endswith(".toml") else text_path
+    if not path.exists() and "/" not in text_path and stem in shipped_configs():
+        return parse_config(shipped_config_text(stem), f"{stem}.toml")
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise UserError(f"{path}: no such config file") from None
+        hint = ("; shipped configs: " + ", ".join(shipped_configs())
+                if "/" not in text_path and not text_path.endswith(".toml") else "")
+        raise UserError(f"{path}: no such config file{hint}") from None
+    except IsADirectoryError:
+        raise UserError(f"{path}: is a folder, not a config file") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise UserError(f"{path}: cannot read config: {exc}") from None
     return parse_config(text, path.name)

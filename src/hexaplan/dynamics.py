@@ -18,16 +18,25 @@ the motion requires:
 
 ``tau_i`` is the axial force of actuator i, positive when it pushes the platform away from the
 base. Every quantity is SI; inputs carry any leading batch dimensions.
+
+At a singular or near-singular pose (``|det J|`` below ``SINGULAR`` times Hadamard's bound,
+the product of its row norms) the forces are infinite: the motion is infeasible, and no
+evaluation raises.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .kinematics import _from_last, _leg_motion_t, _MotionT, _to_last
+from ._layout import from_last, to_last
+from .kinematics import Motion, motion
 from .mechanism import Mechanism
 
-__all__ = ["inverse_dynamics", "static_forces", "required_wrench"]
+__all__ = ["inverse_dynamics", "static_forces", "required_wrench", "actuator_forces",
+           "wrench", "SINGULAR"]
+
+SINGULAR = 1e-10
+"""A Jacobian with ``|det J| < SINGULAR * prod_i |row_i|`` is treated as singular."""
 
 
 def _dot(a, b):
@@ -45,8 +54,8 @@ def _matvec(m, v):
     return m[:, 0] * v[0] + m[:, 1] * v[1] + m[:, 2] * v[2]
 
 
-def _wrench_t(mech: Mechanism, m: _MotionT) -> np.ndarray:
-    """Required wrench ``(6, M)`` in the batch-last layout."""
+def wrench(mech: Mechanism, m: Motion) -> np.ndarray:
+    """Required wrench ``(6, M)`` in the batch-last layout (force; moment about the origin)."""
     g = mech.gravity[:, None]
     R, dR, ddR = (m.rotation[:, :, k] for k in range(3))           # (3, 3, M)
     # [w]x = R' R^T,  [w']x = R'' R^T + R' R'^T
@@ -89,27 +98,35 @@ def _wrench_t(mech: Mechanism, m: _MotionT) -> np.ndarray:
     return np.concatenate([force, moment]) - mech.external_wrench[:, None]
 
 
-def _forces_t(mech: Mechanism, m: _MotionT) -> np.ndarray:
-    """Actuator forces ``(6, M)``: solve ``J^T tau = W`` at every sample."""
+def actuator_forces(mech: Mechanism, m: Motion) -> np.ndarray:
+    """Actuator forces ``(6, M)``: solve ``J^T tau = W`` at every sample (``inf`` where the
+    Jacobian is singular or a leg has no length)."""
     L = m.legs[:, :, 0]
-    s = L / m.lengths[0]
-    rb = L + mech.base.T[:, :, None] - m.pose[:3, 0, None]
-    jt = np.concatenate([s, _cross(rb, s)])                        # (6 rows, 6 legs, M)
-    wrench = _wrench_t(mech, m)
-    tau = np.linalg.solve(np.moveaxis(jt, -1, 0), np.moveaxis(wrench, -1, 0)[..., None])
-    return np.moveaxis(tau[..., 0], 0, -1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = L / m.lengths[0]
+        rb = L + mech.base.T[:, :, None] - m.pose[:3, 0, None]
+        jt = np.moveaxis(np.concatenate([s, _cross(rb, s)]), -1, 0)   # (M, 6 rows, 6 legs)
+        w = np.moveaxis(wrench(mech, m), -1, 0)[..., None]
+    finite = np.isfinite(jt).all(axis=(1, 2)) & np.isfinite(w[..., 0]).all(axis=1)
+    jt = np.where(finite[:, None, None], jt, np.eye(6))
+    hadamard = np.prod(np.linalg.norm(jt, axis=2), axis=1)
+    regular = finite & (np.abs(np.linalg.det(jt)) > SINGULAR * hadamard)
+    jt = np.where(regular[:, None, None], jt, np.eye(6))
+    tau = np.linalg.solve(jt, np.where(regular[:, None, None], w, 0.0))[..., 0]
+    tau[~regular] = np.inf
+    return tau.T
 
 
-def _motion_t(mech: Mechanism, pose_derivs) -> tuple[_MotionT, tuple[int, ...]]:
-    pose, lead = _to_last(np.swapaxes(np.asarray(pose_derivs, dtype=float), -1, -2), 2)
-    return _leg_motion_t(mech, pose), lead
+def _motion_t(mech: Mechanism, pose_derivs) -> tuple[Motion, tuple[int, ...]]:
+    pose, lead = to_last(np.swapaxes(np.asarray(pose_derivs, dtype=float), -1, -2), 2)
+    return motion(mech, pose), lead
 
 
 def required_wrench(mech: Mechanism, pose_derivs) -> np.ndarray:
     """Wrench ``W (..., 6)`` (force; moment about the platform origin; {S}) that the actuators
     must exert on the platform to follow ``pose_derivs (..., K+1, 6)`` (K >= 2)."""
     m, lead = _motion_t(mech, pose_derivs)
-    return _from_last(_wrench_t(mech, m), lead)
+    return from_last(wrench(mech, m), lead)
 
 
 def inverse_dynamics(mech: Mechanism, pose_derivs) -> np.ndarray:
@@ -127,7 +144,7 @@ def inverse_dynamics(mech: Mechanism, pose_derivs) -> np.ndarray:
         Solves ``J^T tau = W`` (paper eq. 5) at every sample.
     """
     m, lead = _motion_t(mech, np.asarray(pose_derivs)[..., :3, :])
-    return _from_last(_forces_t(mech, m), lead)
+    return from_last(actuator_forces(mech, m), lead)
 
 
 def static_forces(mech: Mechanism, poses) -> np.ndarray:

@@ -4,8 +4,9 @@ A servo controller plays leg setpoints at its own rate: sample ``k`` is at ``t_k
 for ``k = 0 .. ceil(t_f * rate)`` (a last sample past ``t_f`` holds the goal at rest). Each row
 gives, for every leg, the length, the stroke displacement from the home pose, the velocity and
 acceleration feed-forward, and the force. Before anything is written the motion is certified
-on a grid of at least 1 kHz and 2,000 samples, whatever the export rate
-(:func:`hexaplan.optimize.certify.certificate`); a motion that fails is not written.
+(:mod:`hexaplan.certify`: every instant, not only the samples, within every limit); a motion
+that fails is not written. Rows are computed and written block by block, so memory stays
+bounded whatever the duration and rate.
 """
 
 from __future__ import annotations
@@ -15,73 +16,108 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import Config, config_to_toml
+from .certify import Certificate, certify_spline
+from .config import Config, config_digest, config_to_toml
 from .errors import UserError
-from .io import atomic_write, format_rows
-from .optimize.certify import Certificate, certificate
-from .problem import Problem, profile
-from .trajectory import decode, samples_at
+from .io import atomic_writer, format_rows
+from .problem import Problem
+from .profile import profile_blocks
+from .trajectory import Spline, samples_at
 from .units import MM
 
-__all__ = ["setpoints", "export_columns", "write_setpoints", "certify_or_refuse"]
+__all__ = ["setpoints", "export_columns", "write_setpoints", "certify_or_refuse",
+           "setpoint_count", "MAX_SETPOINTS"]
+
+MAX_SETPOINTS = 50_000_000
+"""Most rows an export may hold."""
 
 
-def export_columns() -> list[str]:
+def export_columns(n_legs: int = 6) -> list[str]:
     cols = ["t_s"]
-    for i in range(1, 7):
+    for i in range(1, n_legs + 1):
         cols += [f"len{i}_mm", f"stroke{i}_mm", f"vel{i}_mm_s", f"acc{i}_mm_s2", f"force{i}_N"]
     return cols
 
 
-def setpoints(problem: Problem, x, rate: float) -> np.ndarray:
-    """Setpoint table ``(n, 31)`` of decision vector ``x`` at ``rate`` Hz (interface units)."""
-    spline = decode(problem.layout, x)
+def setpoint_count(duration: float, rate: float) -> int:
+    """Rows of an export: ``ceil(t_f * rate) + 1``."""
+    return int(np.ceil(duration * rate - 1e-9)) + 1
+
+
+def _times(spline: Spline, rate: float):
     tf = float(spline.duration[0])
-    n = int(np.ceil(tf * rate - 1e-9)) + 1
+    n = setpoint_count(tf, rate)
     t = np.arange(n) / rate
-    prof = profile(problem, spline, samples_at(spline, np.minimum(t, tf)))
+    return t, samples_at(spline, np.minimum(t, tf))
+
+
+def _rows(problem: Problem, prof, t) -> np.ndarray:
     L = prof.lengths[0]
-    stroke = L[:, 0] - problem.mechanism.stroke_zero
+    stroke = L[:, 0] - problem.machine.home_lengths
     per_leg = np.stack([L[:, 0] / MM, stroke / MM, L[:, 1] / MM, L[:, 2] / MM, prof.force[0]], axis=-1)
-    return np.column_stack([t, per_leg.reshape(n, -1)])
+    return np.column_stack([t, per_leg.reshape(len(t), -1)])
 
 
-def certify_or_refuse(problem: Problem, x, what: str, rate: float = 1000.0) -> Certificate:
-    """Certify ``x`` on a dense grid (at least ``rate`` Hz and 2,000 samples) or raise."""
-    cert = certificate(problem, x, rate=max(rate, 1000.0), min_samples=2000)
+def setpoints(problem: Problem, spline: Spline, rate: float) -> np.ndarray:
+    """Setpoint table ``(n, 31)`` of one spline at ``rate`` Hz (interface units), in memory."""
+    t, samples = _times(spline, rate)
+    return _rows(problem, problem.profile(spline, samples), t)
+
+
+def certify_or_refuse(problem: Problem, spline: Spline, what: str) -> Certificate:
+    """Certify a motion (:mod:`hexaplan.certify`) or raise a one-line UserError."""
+    cert = certify_spline(problem, spline, what=what)
     if not cert.passed:
-        from .problem import UTILISATIONS
-
-        worst = int(np.argmax(cert.bound))
-        raise UserError(f"{what} fails the dense check: {UTILISATIONS[worst]} reaches "
-                        f"{cert.bound[worst]:.4f} of its limit (certified bound); nothing written")
+        name, bound = cert.worst()
+        sampled = float(cert.evaluation.utilisation[0][problem.names.index(name)])
+        raise UserError(f"{what} is not certified: {name} reaches {bound:.4f} of its limit "
+                        f"(sampled peak {sampled:.4f}); nothing written")
     return cert
 
 
-def write_setpoints(path: str | Path, problem: Problem, config: Config, x, rate: float,
-                    fmt: str, source: str) -> tuple[int, Certificate]:
-    """Certify, then write the setpoints of ``x`` as CSV (``#`` header lines) or JSON."""
-    cert = certify_or_refuse(problem, x, source, rate)
-    table = setpoints(problem, x, rate)
-    lim = config.limits
+def write_setpoints(path: str | Path, problem: Problem, config: Config, spline: Spline,
+                    rate: float, fmt: str, source: str) -> tuple[int, Certificate]:
+    """Certify, then write the setpoints of one spline as CSV (``#`` header lines) or JSON."""
+    duration = float(spline.duration[0])
+    n = setpoint_count(duration, rate)
+    if n < 2:
+        raise UserError(f"--rate {rate:g} Hz gives {n} setpoint over {duration:g} s; a controller "
+                        "needs at least two")
+    if n > MAX_SETPOINTS:
+        raise UserError(f"{source}: {duration:g} s at --rate {rate:g} Hz would be {n:.3g} "
+                        f"setpoints; at most {MAX_SETPOINTS:.0e} are allowed")
+    cert = certify_or_refuse(problem, spline, source)
     meta = {
-        "hexaplan": "export", "solution": source, "rate_hz": rate, "samples": int(len(table)),
-        "duration_s": float(decode(problem.layout, x).duration[0]),
-        "limits": {"stroke_mm": lim.stroke, "velocity_mm_s": lim.velocity,
-                   "acceleration_mm_s2": lim.acceleration, "jerk_mm_s3": lim.jerk,
-                   "force_N": lim.force},
-        "home_leg_lengths_mm": (problem.mechanism.stroke_zero / MM).tolist(),
+        "hexaplan": "export", "solution": source, "rate_hz": rate, "samples": n,
+        "duration_s": duration,
+        "limits": {c.key: {"value": c.setting, "unit": c.unit} for c in problem.constraints},
+        "home_leg_lengths_mm": (problem.machine.home_lengths / MM).tolist(),
         "certification": cert.to_dict(),
         "config_source": config.source,
+        "config_digest": config_digest(config),
     }
     cols = export_columns()
-    if fmt == "json":
-        meta["config"] = config_to_toml(config)
-        body = json.dumps({"metadata": meta, "columns": cols, "samples": table.tolist()},
-                          allow_nan=False) + "\n"
-    else:
-        lines = ["# " + json.dumps(meta, allow_nan=False)]
-        lines += ["# config: " + line for line in config_to_toml(config).splitlines() if line]
-        body = "\n".join(lines) + "\n" + ",".join(cols) + "\n" + format_rows(table, "%.9g")
-    atomic_write(path, body)
-    return len(table), cert
+    t, samples = _times(spline, rate)
+    with atomic_writer(path) as fh:
+        if fmt == "json":
+            meta["config"] = config_to_toml(config)
+            fh.write('{"metadata": ' + json.dumps(meta, allow_nan=False) + ', "columns": '
+                     + json.dumps(cols) + ', "samples": [')
+        else:
+            fh.write("# " + json.dumps(meta, allow_nan=False) + "\n")
+            fh.write("".join("# config: " + line + "\n" for line in config_to_toml(config).splitlines() if line))
+            fh.write(",".join(cols) + "\n")
+        first = True
+        for part, prof in profile_blocks(problem.machine, spline, samples):
+            rows = _rows(problem, prof, t[part])
+            if part.start > 0:
+                rows = rows[1:]
+            if fmt == "json":
+                text = ",".join(json.dumps(r) for r in rows.tolist())
+                fh.write(("" if first else ",") + text)
+            else:
+                fh.write(format_rows(rows, "%.9g"))
+            first = False
+        if fmt == "json":
+            fh.write("]}\n")
+    return n, cert

@@ -1,55 +1,53 @@
 """Solution, trajectory and front files (SPEC "Files"), all in interface units, all written
 atomically: to a temporary name in the same folder, then renamed, so a reader or an
 interruption never sees half a file.
+
+A solution file written by hexaplan carries the resolved config it was planned for (as TOML
+text) and that config's digest, so that ``evaluate``, ``select`` and ``export`` judge it on its
+own machine; :func:`read_solution` returns the spline data and that config.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator
 
 import numpy as np
 
+from .config import Config, config_dict, config_digest, config_to_toml, parse_config, printable
 from .errors import UserError
-from .problem import ENERGIES, OBJECTIVES, UTILISATIONS, Evaluation, Problem, profile
-from .trajectory import Layout, decode, uniform_samples
+from .problem import Evaluation, Problem
+from .trajectory import Layout, Spline, decode, make_spline
 from .units import MM, POSE_SCALE
 
-__all__ = ["atomic_write", "write_json", "write_csv", "solution_to_dict", "read_solution", "read_json",
-           "solution_from_dict", "decision_to_interface", "decision_from_interface",
-           "trajectory_table", "TRAJECTORY_COLUMNS", "front_header", "format_rows"]
+__all__ = ["atomic_write", "atomic_writer", "write_json", "write_csv", "solution_to_dict",
+           "read_solution", "read_json", "solution_from_dict", "decision_to_interface",
+           "decision_from_interface", "trajectory_columns", "TRAJECTORY_COLUMNS", "front_header",
+           "format_rows", "write_trajectory", "SolutionFile", "config_differences",
+           "spline_to_dict", "MAX_JSON_DEPTH"]
 
 POSE_COLUMNS = ["t_s", "x_mm", "y_mm", "z_mm", "alpha_deg", "beta_deg", "gamma_deg"]
 LEG_QUANTITIES = ["len{i}_mm", "vel{i}_mm_s", "acc{i}_mm_s2", "jerk{i}_mm_s3", "force{i}_N",
                   "power{i}_W"]
-TRAJECTORY_COLUMNS = POSE_COLUMNS + [q.format(i=i) for i in range(1, 7) for q in LEG_QUANTITIES]
+SAFETY_COLUMNS = ["min_clearance_mm", "condition_number"]
 
 
-def atomic_write(path: str | Path, data: str | bytes) -> Path:
-    """Write ``data`` to ``path`` through a temporary file and a rename."""
-    path = Path(path)
-    mode = "wb" if isinstance(data, bytes) else "w"
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    except OSError as exc:
-        raise UserError(f"{path}: cannot write: {exc.strerror or exc}") from None
-    try:
-        with os.fdopen(fd, mode, **({} if mode == "wb" else {"encoding": "utf-8", "newline": ""})) as fh:
-            fh.write(data)
-        os.chmod(tmp, 0o666 & ~_umask())          # mkstemp makes 0600; give the usual mode
-        os.replace(tmp, path)
-    except OSError as exc:
-        Path(tmp).unlink(missing_ok=True)
-        raise UserError(f"{path}: cannot write: {exc.strerror or exc}") from None
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+def trajectory_columns(n_legs: int = 6) -> list[str]:
+    """SPEC's trajectory CSV columns: time and pose; per leg length, velocity, acceleration,
+    jerk, force and power; per leg the base and platform joint angles; the smallest pair
+    clearance and the condition number."""
+    legs = [q.format(i=i) for i in range(1, n_legs + 1) for q in LEG_QUANTITIES]
+    angles = [f"{w}_angle{i}_deg" for i in range(1, n_legs + 1) for w in ("base", "platform")]
+    return POSE_COLUMNS + legs + angles + SAFETY_COLUMNS
+
+
+TRAJECTORY_COLUMNS = trajectory_columns()
 
 
 def _umask() -> int:
@@ -58,18 +56,102 @@ def _umask() -> int:
     return mask
 
 
+@contextlib.contextmanager
+def atomic_writer(path: str | Path, binary: bool = False) -> Iterator[Any]:
+    """A file handle to write ``path`` through a temporary file renamed into place when the
+    block ends without an exception (otherwise the temporary file is removed)."""
+    path = Path(path)
+    if str(path) in ("", "."):
+        raise UserError("an output file name is empty")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as exc:
+        raise UserError(f"{path}: cannot write: {exc.strerror or exc}") from None
+    try:
+        kwargs = {} if binary else {"encoding": "utf-8", "newline": ""}
+        with os.fdopen(fd, "wb" if binary else "w", **kwargs) as fh:
+            yield fh
+        os.chmod(tmp, 0o666 & ~_umask())          # mkstemp makes 0600; give the usual mode
+        os.replace(tmp, path)
+    except OSError as exc:
+        Path(tmp).unlink(missing_ok=True)
+        raise UserError(f"{path}: cannot write: {exc.strerror or exc}") from None
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def atomic_write(path: str | Path, data: str | bytes) -> Path:
+    """Write ``data`` to ``path`` through a temporary file and a rename."""
+    with atomic_writer(path, binary=isinstance(data, bytes)) as fh:
+        fh.write(data)
+    return Path(path)
+
+
 def write_json(path: str | Path, obj: Any) -> Path:
     return atomic_write(path, json.dumps(obj, indent=2, allow_nan=False) + "\n")
 
 
 def format_rows(rows: np.ndarray, fmt: str = "%.10g") -> str:
     rows = np.atleast_2d(rows)
+    if rows.size == 0:
+        return ""
     line = ",".join([fmt] * rows.shape[1])
     return "\n".join(line % tuple(row) for row in rows.tolist()) + "\n"
 
 
 def write_csv(path: str | Path, header: list[str], rows: np.ndarray, fmt: str = "%.10g") -> Path:
     return atomic_write(path, ",".join(header) + "\n" + (format_rows(rows, fmt) if len(rows) else ""))
+
+
+MAX_JSON_DEPTH = 64
+"""Deepest nesting accepted in a JSON input file."""
+
+
+def _depth_ok(text: str, limit: int = MAX_JSON_DEPTH) -> bool:
+    """True when brackets outside strings nest at most ``limit`` deep (checked before
+    parsing, so that a hostile file cannot exhaust the parser's recursion)."""
+    depth, in_string, escape = 0, False, False
+    for ch in text:
+        if in_string:
+            if escape:
+                escape = False
+            elif ch == "\\":
+                escape = True
+            elif ch == '"':
+                in_string = False
+        elif ch == '"':
+            in_string = True
+        elif ch in "[{":
+            depth += 1
+            if depth > limit:
+                return False
+        elif ch in "]}":
+            depth -= 1
+    return True
+
+
+def read_json(path: str | Path, missing: str = "no such file") -> Any:
+    """Parse a JSON file; a missing, unreadable, malformed or too deeply nested file is a
+    :class:`UserError` that names it (``missing`` says what a missing file means)."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise UserError(f"{path}: {missing}") from None
+    except IsADirectoryError:
+        raise UserError(f"{path}: is a folder, not a file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UserError(f"{path}: cannot read: {exc}") from None
+    if not _depth_ok(text):
+        raise UserError(f"{path}: not valid JSON: nested more than {MAX_JSON_DEPTH} deep")
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise UserError(f"{path}: not valid JSON: {exc.msg} at line {exc.lineno}") from None
+    except (RecursionError, ValueError) as exc:
+        raise UserError(f"{path}: not valid JSON: {str(exc)[:80]}") from None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -90,24 +172,35 @@ def decision_from_interface(layout: Layout, x) -> np.ndarray:
     return np.asarray(x, dtype=float) * _scale(layout)
 
 
-def solution_to_dict(layout: Layout, x, evaluation: Evaluation | None = None, row: int = 0,
-                     extra: dict | None = None) -> dict:
-    """The SPEC solution record of decision vector ``x`` (SI), in mm/deg/s."""
-    spline = decode(layout, x)
+def spline_to_dict(layout: Layout, spline: Spline, row: int = 0) -> dict:
+    """The SPEC solution record (control points, knots, duration) of one spline, mm/deg/s."""
     k = layout.degree
-    free = spline.control[0, 3:3 + layout.n_free] / POSE_SCALE
-    out: dict[str, Any] = {
-        "control_points": free.tolist(),
-        "knots": spline.knots[0, k + 1:-(k + 1)].tolist(),
-        "duration": float(spline.duration[0]),
-    }
+    free = spline.control[row, 3:3 + layout.n_free] / POSE_SCALE
+    return {"control_points": free.tolist(),
+            "knots": spline.knots[row, k + 1:-(k + 1)].tolist(),
+            "duration": float(spline.duration[row])}
+
+
+def solution_to_dict(problem: Problem, x, evaluation: Evaluation | None = None, row: int = 0,
+                     extra: dict | None = None, config: Config | None = None,
+                     certified: np.ndarray | None = None) -> dict:
+    """The SPEC solution record of decision vector ``x`` (SI), in mm/deg/s, with its
+    objectives and utilisations, and the resolved config it was planned for."""
+    out: dict[str, Any] = spline_to_dict(problem.layout, decode(problem.layout, x))
     if evaluation is not None:
-        out["objectives"] = dict(zip(OBJECTIVES, map(float, evaluation.objectives_out[row])))
-        out["utilisation"] = dict(zip(UTILISATIONS, map(float, evaluation.utilisation[row])))
-        out["energies_J"] = dict(zip(ENERGIES, map(float, evaluation.energies[row])))
+        out["objectives"] = dict(zip(problem.objective_names,
+                                     map(float, evaluation.objectives_out[row])))
+        out["utilisation"] = evaluation.utilisation_dict(row)
+        out["energies_J"] = dict(zip(("absolute", "net", "regenerative"),
+                                     map(float, evaluation.energies[row])))
         out["feasible"] = bool(evaluation.feasible[row])
+    if certified is not None:
+        out["certified_utilisation"] = dict(zip(problem.names, map(float, certified)))
     if extra:
         out.update(extra)
+    if config is not None:
+        out["config"] = config_to_toml(config)
+        out["config_digest"] = config_digest(config)
     return out
 
 
@@ -118,6 +211,10 @@ def _all_numbers(value) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
+MAX_COORDINATE = 1e9
+"""Largest magnitude of a control-point coordinate (mm or deg) or a time (s) in a file."""
+
+
 def _numbers(value, path: str, where: str, shape: tuple[int, ...]) -> np.ndarray:
     arr = None
     if _all_numbers(value):
@@ -125,16 +222,48 @@ def _numbers(value, path: str, where: str, shape: tuple[int, ...]) -> np.ndarray
             arr = np.array(value, dtype=float)
         except (TypeError, ValueError, OverflowError):
             arr = None
+    want = (f"a list of {shape[0]} rows of {shape[1]} finite numbers" if len(shape) == 2
+            else f"a list of {shape[0]} finite numbers" if shape else "a finite number")
     if arr is None or arr.shape != shape or not np.isfinite(arr).all():
-        want = (f"a list of {shape[0]} rows of {shape[1]} finite numbers" if len(shape) == 2
-                else f"a list of {shape[0]} finite numbers" if shape else "a finite number")
         raise UserError(f"{where}: {path} must be {want}, got {_brief(value)}")
+    if np.abs(arr).max(initial=0.0) > MAX_COORDINATE:
+        raise UserError(f"{where}: {path} must be at most {MAX_COORDINATE:g} in magnitude "
+                        f"(mm, deg or s), got {_brief(value)}")
     return arr
 
 
 def _brief(value) -> str:
-    text = json.dumps(value) if not isinstance(value, float) or math.isfinite(value) else str(value)
+    try:
+        text = json.dumps(value) if not isinstance(value, float) or math.isfinite(value) else str(value)
+    except (ValueError, RecursionError):
+        text = str(type(value).__name__)
+    text = printable(text)
     return text if len(text) <= 60 else text[:57] + "..."
+
+
+@dataclass(frozen=True)
+class SolutionFile:
+    """A solution record read back: its motion (interface units) and, when hexaplan wrote
+    it, the resolved config it was planned for."""
+
+    data: dict
+    where: str
+    config: Config | None
+
+    def spline(self, layout: Layout) -> Spline:
+        """The motion exactly as the file gives it (its own knots), checked against
+        ``layout`` (the machine and task it is judged on)."""
+        return _spline_of(layout, self.data, self.where)
+
+    def x(self, layout: Layout) -> np.ndarray:
+        """The decision vector (SI) of the file's motion."""
+        return solution_from_dict(layout, self.data, self.where)
+
+
+def _spline_of(layout: Layout, data: Any, where: str) -> Spline:
+    x = solution_from_dict(layout, data, where)
+    nf = 6 * layout.n_free
+    return make_spline(layout, x[None, :nf].reshape(1, layout.n_free, 6), x[None, nf:-1], x[-1:])
 
 
 def solution_from_dict(layout: Layout, data: Any, where: str) -> np.ndarray:
@@ -159,51 +288,101 @@ def solution_from_dict(layout: Layout, data: Any, where: str) -> np.ndarray:
     return np.concatenate([(ctrl * POSE_SCALE).ravel(), knots, [duration]])
 
 
-def read_json(path: str | Path, missing: str = "no such file") -> Any:
-    """Parse a JSON file; a missing, unreadable or malformed file is a :class:`UserError`
-    that names it (``missing`` says what a missing file means)."""
-    path = Path(path)
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise UserError(f"{path}: {missing}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise UserError(f"{path}: cannot read: {exc}") from None
-    except json.JSONDecodeError as exc:
-        raise UserError(f"{path}: not valid JSON: {exc.msg} at line {exc.lineno}") from None
+def read_solution(path: str | Path, layout: Layout | None = None):
+    """Read a solution JSON file.
 
-
-def read_solution(path: str | Path, layout: Layout) -> np.ndarray:
-    """Read a solution JSON file; returns its decision vector (SI)."""
+    Returns a :class:`SolutionFile` (with ``layout`` given: its decision vector, SI, for
+    compatibility). The embedded config, if any, is parsed and its digest checked.
+    """
     data = read_json(path, "no such solution file")
-    return solution_from_dict(layout, data, Path(path).name)
+    where = Path(path).name
+    if not isinstance(data, dict):
+        raise UserError(f"{where}: a solution must be a JSON object with control_points, knots "
+                        "and duration")
+    config = None
+    if "config" in data:
+        text = data["config"]
+        if not isinstance(text, str):
+            raise UserError(f"{where}: config must be the TOML text of the planned-for config")
+        config = parse_config(text, f"{where} (its config)")
+        digest = data.get("config_digest")
+        if digest is not None and digest != config_digest(config):
+            raise UserError(f"{where}: the embedded config does not match its config_digest "
+                            "(the file was edited or damaged)")
+    sol = SolutionFile(data=data, where=where, config=config)
+    if layout is not None:
+        return sol.x(layout)
+    return sol
+
+
+def config_differences(a: Config, b: Config, limit: int = 4) -> list[str]:
+    """Dotted keys in which two configs differ as machines and tasks (the optimiser settings
+    and the reference points do not count); at most ``limit`` of them, then ``...``."""
+    da, db = config_dict(a), config_dict(b)
+    out: list[str] = []
+
+    def walk(x, y, path):
+        if isinstance(x, dict) and isinstance(y, dict):
+            for key in list(x) + [k for k in y if k not in x]:
+                walk(x.get(key), y.get(key), f"{path}.{key}" if path else key)
+        elif x != y:
+            out.append(path)
+
+    for section in ("mechanism", "limits", "task", "trajectory", "objectives"):
+        walk(da.get(section), db.get(section), section)
+    return out[:limit] + (["..."] if len(out) > limit else [])
 
 
 # ---------------------------------------------------------------------------------------------
 # trajectories and fronts
 
 
-def trajectory_table(problem: Problem, x, rate: float, min_samples: int = 2) -> tuple[np.ndarray, Evaluation]:
-    """The SPEC trajectory table of one solution sampled at ``rate`` Hz (interface units),
-    and its evaluation on the same grid."""
-    from .problem import score
+def trajectory_rows(problem: Problem, prof) -> np.ndarray:
+    """Rows of the trajectory CSV (interface units) of a one-motion profile."""
+    from .constraints.clearance import pair_distances
+    from .constraints.conditioning import condition_numbers
+    from .constraints.joint_angles import joint_angles
+    from .units import DEG
 
-    spline = decode(problem.layout, x)
-    samples = uniform_samples(spline, rate, min_samples)
-    prof = profile(problem, spline, samples)
+    mech = problem.mechanism
     pose = prof.pose[0, :, 0, :] / POSE_SCALE
     legs = prof.lengths[0] / MM                                    # (s, 4, 6)
     force = prof.force[0]
     power = force * prof.lengths[0, :, 1, :]
     per_leg = np.stack([legs[:, 0], legs[:, 1], legs[:, 2], legs[:, 3], force, power], axis=-1)
-    table = np.concatenate([samples.t[0][:, None], pose, per_leg.reshape(len(pose), -1)], axis=1)
-    return table, score(problem, prof, spline)
+    angles = np.stack([joint_angles(prof, mech, "base")[0], joint_angles(prof, mech, "platform")[0]],
+                      axis=-1) / DEG
+    clearance = (pair_distances(prof, mech)[0].min(axis=1) - mech.leg_diameter) / MM
+    cond = condition_numbers(prof, mech)[0]
+    n = len(pose)
+    return np.concatenate([prof.t[0][:, None], pose, per_leg.reshape(n, -1),
+                           angles.reshape(n, -1), clearance[:, None], cond[:, None]], axis=1)
 
 
-def front_header(layout: Layout) -> list[str]:
-    """Front CSV columns: objectives, utilisations, then the decision values (mm, deg, s)."""
+def write_trajectory(path: str | Path, problem: Problem, spline: Spline, samples,
+                     fmt: str = "%.9g") -> int:
+    """Write the SPEC trajectory CSV of one spline at ``samples``, block by block (bounded
+    memory); returns the number of rows."""
+    from .profile import profile_blocks
+
+    rows = 0
+    with atomic_writer(path) as fh:
+        fh.write(",".join(TRAJECTORY_COLUMNS) + "\n")
+        for part, prof in profile_blocks(problem.machine, spline, samples):
+            table = trajectory_rows(problem, prof)
+            if part.start > 0:
+                table = table[1:]                  # blocks overlap by one sample
+            fh.write(format_rows(table, fmt))
+            rows += len(table)
+    return rows
+
+
+def front_header(problem: Problem) -> list[str]:
+    """Front CSV columns: objectives, one utilisation per constraint, then the decision
+    values (mm, deg, s)."""
+    layout = problem.layout
     names = ["x", "y", "z", "alpha", "beta", "gamma"]
     units = ["mm", "mm", "mm", "deg", "deg", "deg"]
     ctrl = [f"d{i + 3}_{n}_{u}" for i in range(layout.n_free) for n, u in zip(names, units)]
     times = [f"time{i + 1}_s" for i in range(layout.n_times)]
-    return list(OBJECTIVES) + [f"util_{u}" for u in UTILISATIONS] + ctrl + times
+    return list(problem.objective_names) + [f"util_{u}" for u in problem.names] + ctrl + times

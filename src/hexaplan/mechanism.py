@@ -2,6 +2,8 @@
 
 A :class:`Mechanism` is built once from a :class:`~hexaplan.config.Config` and then passed,
 unchanged, to the pure functions of :mod:`hexaplan.kinematics` and :mod:`hexaplan.dynamics`.
+It depends on the config and on :mod:`hexaplan.rotations` only (the kinematics build on it,
+not the other way round).
 
 Mass model (SPEC, Tsai's virtual-work formulation): the platform (plus an optional payload,
 rigidly attached) is one rigid body; each leg is a lower segment (cylinder block, universal
@@ -18,6 +20,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .config import BodyConfig, Config
+from .rotations import rotation_matrix
 from .units import MM, pose_to_si
 
 __all__ = ["Mechanism", "build_mechanism", "combine_bodies"]
@@ -56,6 +59,17 @@ class Mechanism:
         acting on the platform.
     stroke_zero : (6,) array
         Leg lengths at the home pose (m): stroke ``d_i = l_i - stroke_zero_i``.
+    home : (6,) array
+        The home pose (m, rad).
+    base_axes, platform_axes : (6, 3) arrays
+        Neutral axes of the base joints (unit vectors in {S}) and of the platform joints (in
+        {M}); by default the leg directions at the home pose (SPEC "Mechanism safety").
+    leg_diameter : float
+        Diameter of a leg (m), for the clearance between legs.
+    joint_centroid : (3,) array
+        Centroid ``c`` of the platform joints in {M} (m).
+    characteristic_length : float
+        ``L_c`` (m), scaling the angular part of the conditioning Jacobian.
     """
 
     name: str
@@ -74,6 +88,16 @@ class Mechanism:
     upper_inertia: float
     external_wrench: np.ndarray
     stroke_zero: np.ndarray
+    home: np.ndarray = None
+    base_axes: np.ndarray = None
+    platform_axes: np.ndarray = None
+    leg_diameter: float = 0.0
+    joint_centroid: np.ndarray = None
+    characteristic_length: float = 1.0
+
+    @property
+    def n_legs(self) -> int:
+        return len(self.base)
 
     def with_legs(self, *, lower_mass=None, upper_mass=None, lower_inertia=None,
                   upper_inertia=None) -> "Mechanism":
@@ -104,10 +128,14 @@ def _body(body: BodyConfig):
     return body.mass, np.asarray(body.center_of_mass) * MM, np.diag(body.inertia)
 
 
+def home_legs(base: np.ndarray, platform: np.ndarray, pose: np.ndarray, euler: str) -> np.ndarray:
+    """Leg vectors ``(6, 3)`` at one pose: ``L_i = p + R B_i - A_i`` (SI)."""
+    rot = rotation_matrix(pose[3:], euler)
+    return pose[:3] + platform @ rot.T - base
+
+
 def build_mechanism(config: Config) -> Mechanism:
     """Build the SI mechanism from a validated config (home pose from ``config.task``)."""
-    from .kinematics import leg_lengths
-
     mc = config.mechanism
     bodies = [_body(mc.platform)] + ([_body(mc.payload)] if mc.payload else [])
     mass, com, inertia = combine_bodies(bodies)
@@ -129,5 +157,23 @@ def build_mechanism(config: Config) -> Mechanism:
         external_wrench=_frozen(np.concatenate([mc.external_force, mc.external_moment])),
         stroke_zero=_frozen(np.zeros(6)),
     )
-    zero = leg_lengths(mech, pose_to_si(config.task.home))
-    return replace(mech, stroke_zero=_frozen(zero))
+    home = pose_to_si(config.task.home)
+    legs = home_legs(mech.base, mech.platform, home, mech.euler)
+    lengths = np.linalg.norm(legs, axis=-1)
+    s_home = legs / np.where(lengths > 0, lengths, 1.0)[:, None]
+    rot = rotation_matrix(home[3:], mech.euler)
+    def unit(rows):
+        rows = np.asarray(rows, dtype=float)
+        return rows / np.linalg.norm(rows, axis=1, keepdims=True)
+
+    base_axes = unit(mc.base_joint_axes) if mc.base_joint_axes else s_home
+    platform_axes = unit(mc.platform_joint_axes) if mc.platform_joint_axes else s_home @ rot
+    centroid = mech.platform.mean(axis=0)
+    if mc.characteristic_length:
+        lc = mc.characteristic_length * MM
+    else:
+        lc = float(np.sqrt(np.mean(np.sum((mech.platform - centroid) ** 2, axis=1))))
+    return replace(mech, stroke_zero=_frozen(lengths), home=_frozen(home),
+                   base_axes=_frozen(base_axes), platform_axes=_frozen(platform_axes),
+                   leg_diameter=mc.leg_diameter * MM, joint_centroid=_frozen(centroid),
+                   characteristic_length=lc if lc > 0 else 1.0)

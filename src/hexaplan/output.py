@@ -6,11 +6,15 @@
       front.csv            one row a Pareto solution (SPEC): objectives, utilisations, decision values
       front.json           the same solutions in SPEC's solution form, with objectives and utilisations
       summary.json         resolved config, seed, versions, algorithm, evaluations, timings,
-                           extremes, hypervolume, lower bounds, the paper comparison
+                           extremes, hypervolume and its box, lower bounds, the reference comparison
       config.toml          the resolved config (re-run with ``hexaplan plan --config DIR/config.toml``)
       history.csv          per generation: evaluations, front size, best of each objective
-      trajectories/        min_time, min_energy, min_jerk: .json solution and 1 kHz .csv trajectory
+      trajectories/        min_time, min_energy, min_jerk: .json solution (with its config and
+                           certificate) and 1 kHz .csv trajectory
       checkpoint.bin       the search state (``--resume``)
+
+An empty front (nothing feasible found) writes front.csv, front.json (empty), summary.json,
+config.toml and history.csv, and no trajectories.
 """
 
 from __future__ import annotations
@@ -23,15 +27,15 @@ import numpy as np
 
 from .config import config_to_toml
 from .front import choose
-from .io import (TRAJECTORY_COLUMNS, decision_to_interface, front_header, solution_to_dict,
-                 trajectory_table, write_csv, write_json, atomic_write)
-from .optimize.pareto import HV_BOUNDS, hypervolume
+from .io import (decision_to_interface, front_header, solution_to_dict, write_csv, write_json,
+                 atomic_write, write_trajectory)
+from .optimize.pareto import hypervolume
 from .optimize.run import RunResult
-from .paper import TABLE_III, dominating_members
-from .problem import OBJECTIVES
+from .reference import comparison
+from .trajectory import decode, uniform_samples
 from .units import MM
 
-__all__ = ["write_run", "summary", "EXTREMES", "versions", "front_rows"]
+__all__ = ["write_run", "summary", "EXTREMES", "versions", "front_rows", "TRAJECTORY_RATE"]
 
 EXTREMES = ("min_time", "min_energy", "min_jerk")
 TRAJECTORY_RATE = 1000.0
@@ -39,7 +43,7 @@ TRAJECTORY_RATE = 1000.0
 
 def versions() -> dict:
     out = {"python": platform.python_version()}
-    for pkg in ("hexaplan", "numpy", "scipy", "pymoo", "ruckig", "matplotlib", "rich"):
+    for pkg in ("hexaplan", "numpy", "scipy", "pymoo", "ruckig", "matplotlib", "rich", "numba"):
         try:
             out[pkg] = metadata.version(pkg)
         except metadata.PackageNotFoundError:
@@ -58,14 +62,16 @@ def summary(result: RunResult) -> dict:
     ev = result.evaluation
     F = ev.objectives_out
     task = result.task
+    names = result.problem.objective_names
     extremes = {}
     for name in EXTREMES:
         if len(F):
             i = choose(F, name.replace("_", "-"))
-            extremes[name] = {"index": i, **dict(zip(OBJECTIVES, map(float, F[i])))}
-    matches = dominating_members(F) if len(F) else [None] * len(TABLE_III)
-    return {
+            extremes[name] = {"index": i, **dict(zip(names, map(float, F[i]))),
+                              "binding": ev.binding()[i]}
+    out = {
         "hexaplan": "plan",
+        "mechanism": result.config.mechanism.name,
         "algorithm": result.algorithm,
         "seed": result.seed,
         "refine": result.config.optimizer.refine,
@@ -75,21 +81,25 @@ def summary(result: RunResult) -> dict:
         "refinement_subproblems": result.refined,
         "front_size": int(len(F)),
         "search_front_size": int(result.search_evaluation.feasible.sum()),
+        "constraints": list(result.problem.names),
         "timings_s": {k.replace("_s", ""): round(v, 3) for k, v in result.timings.items()},
         "extremes": extremes,
-        "hypervolume": hypervolume(F) if len(F) else 0.0,
-        "hypervolume_space": {"time_s": HV_BOUNDS["time_s"], "energy_J": HV_BOUNDS["energy_J"],
-                              "log10_jerk_mm_s3": [float(v) for v in HV_BOUNDS["log10_jerk"]],
-                              "reference_point": [1.0, 1.0, 1.0]},
+        "hypervolume": hypervolume(F, result.box) if len(F) else 0.0,
+        "hypervolume_box": result.box,
         "lower_bounds": {"time_s": task.min_time, "time_leg": task.min_time_leg + 1,
                          "max_jerk_mm_s3": task.min_jerk / MM},
-        "paper_table_iii": [
-            {"paper": dict(zip(OBJECTIVES, map(float, row))),
-             "matched_by": None if m is None else {"index": m, **dict(zip(OBJECTIVES, map(float, F[m])))}}
-            for row, m in zip(TABLE_III, matches)],
+        "energy_scale_J": task.energy_scale,
         "versions": versions(),
         "config_source": result.config.source,
     }
+    ref = comparison(result.config, F)
+    if ref is not None:
+        out["reference"] = ref
+    if result.empty:
+        miss = result.closest_miss()
+        out["nothing_feasible"] = ({"constraint": miss[0], "utilisation": miss[1]}
+                                   if miss else {"constraint": None, "utilisation": None})
+    return out
 
 
 def write_run(result: RunResult, out_dir: str | Path) -> dict:
@@ -97,37 +107,44 @@ def write_run(result: RunResult, out_dir: str | Path) -> dict:
     out = Path(out_dir)
     problem = result.problem
     ev = result.evaluation
-    write_csv(out / "front.csv", front_header(problem.layout), front_rows(result), fmt="%.17g")
-    write_json(out / "front.json", [solution_to_dict(problem.layout, x, ev, i)
+    write_csv(out / "front.csv", front_header(problem), front_rows(result), fmt="%.17g")
+    write_json(out / "front.json", [solution_to_dict(problem, x, ev, i, certified=result.certified[i])
                                     for i, x in enumerate(result.X)])
     atomic_write(out / "config.toml", config_to_toml(result.config))
-    hist_keys = list(result.history[0]) if result.history else []
+    hist_keys = list(dict.fromkeys(k for h in result.history for k in h if k != "closest_miss"))
     write_csv(out / "history.csv", hist_keys,
-              np.array([[h[k] for k in hist_keys] for h in result.history]), fmt="%.10g")
+              np.array([[h.get(k, np.nan) for k in hist_keys] for h in result.history]),
+              fmt="%.10g")
     info = summary(result)
     for name, entry in info["extremes"].items():
         i = entry["index"]
         x = result.X[i]
-        table, dense = trajectory_table(problem, x, TRAJECTORY_RATE, min_samples=2000)
-        write_csv(out / "trajectories" / f"{name}.csv", TRAJECTORY_COLUMNS, table, fmt="%.9g")
+        spline = decode(problem.layout, x)
+        samples = uniform_samples(spline, TRAJECTORY_RATE, min_samples=2000)
+        rows = write_trajectory(out / "trajectories" / f"{name}.csv", problem, spline, samples)
         write_json(out / "trajectories" / f"{name}.json", solution_to_dict(
-            problem.layout, x, dense, 0, extra={"certified": {
-                "rate_hz": TRAJECTORY_RATE, "samples": int(len(table)),
-                "max_utilisation": float(dense.utilisation.max())}}))
+            problem, x, ev, i, certified=result.certified[i], config=result.config,
+            extra={"front_index": i, "trajectory_csv": {"rate_hz": TRAJECTORY_RATE,
+                                                        "samples": rows}}))
     write_json(out / "summary.json", info | {"config": _config_dict(result)})
     return info
 
 
 def _config_dict(result: RunResult) -> dict:
-    import tomllib
+    from .config import config_dict
 
-    return tomllib.loads(config_to_toml(result.config))
+    return config_dict(result.config)
 
 
 def table_rows(result: RunResult) -> list[tuple]:
-    """Rows for a Table III-style comparison: (label, paper objectives, ours)."""
-    F = result.evaluation.objectives_out
+    """Rows of the reference comparison: (label, reference objectives, ours or None)."""
+    ref = comparison(result.config, result.evaluation.objectives_out)
+    if ref is None:
+        return []
     rows = []
-    for k, (row, m) in enumerate(zip(TABLE_III, dominating_members(F) if len(F) else [None] * 10)):
-        rows.append((f"{k + 1}", row, None if m is None else F[m]))
+    for k, row in enumerate(ref["points"]):
+        r = row["reference"]
+        m = row["matched_by"]
+        rows.append((f"{k + 1}", [r["time_s"], r["energy_J"], r["max_jerk_mm_s3"]],
+                     None if m is None else [m["time_s"], m["energy_J"], m["max_jerk_mm_s3"]]))
     return rows

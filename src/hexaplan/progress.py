@@ -1,25 +1,35 @@
-"""Progress of a planning run on the terminal (rich), or plain lines when not a terminal."""
+"""Progress of a planning run on the terminal (rich), or plain lines when not a terminal.
+
+:class:`RunProgress` is the ``progress`` callback of :func:`hexaplan.optimize.run.plan`. It
+receives the history record after every generation (``generation``, ``target``, ``front`` and
+the best of each objective) and stage records ``{"stage": "refine" | "certify", "done": k,
+"total": n}``; each stage gets its own bar, named, with its own time left (from the rate of
+that stage so far), so the display never sits frozen on a finished search.
+"""
 
 from __future__ import annotations
 
 import sys
 import time
 
-__all__ = ["RunProgress"]
+from .text import sig
+
+__all__ = ["RunProgress", "STAGE_LABELS"]
+
+STAGE_LABELS = {"search": "search", "refine": "refine (SLSQP sub-problems)",
+                "certify": "certify (members)"}
 
 
 class RunProgress:
-    """Callable progress sink for :func:`hexaplan.optimize.run.plan`: a live bar with the
-    generation, front size, best of each objective and the time left."""
+    """Callable progress sink: a live bar per stage, or plain lines at every tenth."""
 
     def __init__(self, enabled: bool = True, stream=None):
         self.enabled = enabled
         self.stream = stream or sys.stderr
         self._bar = None
-        self._task = None
-        self._last_line = 0.0
-        self._t0 = time.perf_counter()
-        self._start_gen = None
+        self._tasks: dict[str, int] = {}
+        self._started: dict[str, tuple[float, int]] = {}
+        self._last: dict[str, int] = {}
 
     def __enter__(self):
         if self.enabled and self.stream.isatty():
@@ -27,7 +37,7 @@ class RunProgress:
             from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn,
                                        TimeElapsedColumn, TimeRemainingColumn)
 
-            self._bar = Progress(TextColumn("[bold]{task.description}"), BarColumn(),
+            self._bar = Progress(TextColumn("[bold]{task.description:<28}"), BarColumn(),
                                  MofNCompleteColumn(), TextColumn("{task.fields[stats]}"),
                                  TimeElapsedColumn(), TextColumn("left"), TimeRemainingColumn(),
                                  console=Console(file=self.stream), transient=False)
@@ -40,33 +50,44 @@ class RunProgress:
 
     @staticmethod
     def _stats(rec: dict) -> str:
-        return (f"front {rec['front']:>3}  t {rec['best_time_s']:.3f} s  "
-                f"E {rec['best_energy_J']:.1f} J  jerk {rec['best_jerk_mm_s3']:.4g} mm/s^3")
+        if "best_time_s" not in rec:
+            return ""
+        text = (f"front {rec['front']:>3}  t {sig(rec['best_time_s'], 5)} s  "
+                f"E {sig(rec['best_energy_J'], 4)} J  jerk {sig(rec['best_max_jerk_mm_s3'], 4)} mm/s^3")
+        if rec.get("closest_miss"):
+            text += f"  (none feasible yet: {rec['closest_miss']})"
+        return text
 
     def __call__(self, rec: dict) -> None:
         if not self.enabled:
             return
         if "stage" in rec:
-            msg = {"refine": "refining the front (SLSQP sub-problems, time-stretch sweep)",
-                   "certify": "certifying the front at 1 kHz"}.get(rec["stage"], rec["stage"])
-            if self._bar is not None:
-                self._bar.console.print(msg)
-            else:
-                print(msg, file=self.stream, flush=True)
-            return
-        gen, target = rec["generation"], rec["target"]
+            stage, done, total = rec["stage"], int(rec.get("done", 0)), int(rec.get("total", 0))
+            stats = ""
+        else:
+            stage, done, total = "search", int(rec["generation"]), int(rec["target"])
+            stats = self._stats(rec)
+        self._show(stage, done, total, stats)
+
+    def _show(self, stage: str, done: int, total: int, stats: str) -> None:
+        now = time.perf_counter()
+        if stage not in self._started:
+            self._started[stage] = (now, done)
         if self._bar is not None:
-            if self._task is None:
-                self._task = self._bar.add_task("search", total=target, completed=gen,
-                                                stats=self._stats(rec))
-            self._bar.update(self._task, completed=gen, stats=self._stats(rec))
+            if stage not in self._tasks:
+                self._tasks[stage] = self._bar.add_task(STAGE_LABELS.get(stage, stage),
+                                                        total=max(total, 1), completed=done,
+                                                        stats=stats)
+            self._bar.update(self._tasks[stage], completed=done, total=max(total, 1), stats=stats)
             return
-        if self._start_gen is None:
-            self._start_gen = gen
-        step = max(1, target // 10)
-        if gen % step == 0 or gen == target:
-            done = gen - self._start_gen
-            elapsed = time.perf_counter() - self._t0
-            left = elapsed / done * (target - gen) if done else float("nan")
-            print(f"generation {gen}/{target}  {self._stats(rec)}  {elapsed:.0f} s elapsed, "
-                  f"~{left:.0f} s left", file=self.stream, flush=True)
+        step = max(1, total // 10)
+        last = self._last.get(stage)
+        if last is not None and done - last < step and done != total:
+            return
+        self._last[stage] = done
+        t0, d0 = self._started[stage]
+        elapsed = now - t0
+        left = elapsed / (done - d0) * (total - done) if done > d0 else float("nan")
+        left_text = f"~{left:.0f} s left" if left == left else "time left unknown"
+        print(f"{STAGE_LABELS.get(stage, stage)} {done}/{total}  {stats}  {elapsed:.0f} s elapsed, "
+              f"{left_text}".replace("   ", " "), file=self.stream, flush=True)

@@ -1,5 +1,21 @@
-"""What a task demands of the machine, before any trajectory: reachability, stroke, statics and
-the lower bounds on motion time and on leg jerk.
+"""What a task demands of the machine, before any trajectory, and whether it can be done.
+
+:func:`validate_task` refuses (with a one-line :class:`~hexaplan.errors.UserError` that says
+which pose, which leg or joint, and by how much) a task that no motion can do:
+
+* a mechanism whose base or platform joints coincide;
+* an end pose (home, start, goal) where a leg has no length, the Jacobian is singular, the
+  static actuator force exceeds the force limit or is not finite, or any active constraint
+  (stroke, leg length, joint angles, clearance, conditioning) is violated;
+* a goal in another assembly mode: on the straight path from the start (a line in pose
+  coordinates) a platform joint crosses the plane of the base joints or a base joint crosses
+  the plane of the platform joints, relative to the side it is on at home;
+* a straight path that crosses a singular pose (the Jacobian's determinant changes sign, or
+  it becomes singular);
+* a largest allowed duration shorter than the fastest possible motion.
+
+:func:`analyse_task` reports the demands: leg lengths, stroke and statics at both ends, every
+constraint's peak along the straight path, and the lower bounds:
 
 * **Time.** Every leg must travel ``|dl_i|`` from rest to rest. Under the velocity,
   acceleration and jerk limits the fastest such 1-DOF move takes ``T_i`` (computed with ruckig,
@@ -9,6 +25,9 @@ the lower bounds on motion time and on leg jerk.
   ``32 D / T^3`` somewhere (the bang-bang jerk profile ``+j, -j, -j, +j`` in four equal
   quarters reaches ``D = j T^3 / 32``); at the largest allowed duration this bounds the
   smoothest possible motion (0.0197 mm/s^3 on the paper's task).
+* **Energy scale.** The quasi-static work of the straight path, ``sum_i int |tau_i| |dl_i|``
+  with the static forces: the energy a slow motion along it spends. The hypervolume box
+  (:func:`hypervolume_box`) uses ``[0, 2 x`` this ``]``.
 """
 
 from __future__ import annotations
@@ -17,14 +36,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .config import Config
+from .config import Config, printable
+from .constraints import build_constraints
 from .dynamics import static_forces
 from .errors import UserError
 from .kinematics import jacobian, leg_lengths
 from .mechanism import Mechanism
 from .units import MM, pose_to_si
 
-__all__ = ["TaskReport", "analyse_task", "rest_to_rest_time", "validate_task"]
+__all__ = ["TaskReport", "analyse_task", "rest_to_rest_time", "validate_task", "hypervolume_box",
+           "straight_path", "PATH_SAMPLES"]
+
+PATH_SAMPLES = 401
+"""Poses on the straight path at which ``check`` judges it."""
 
 
 def rest_to_rest_time(distance: float, velocity: float, acceleration: float, jerk: float) -> float:
@@ -43,10 +67,21 @@ def rest_to_rest_time(distance: float, velocity: float, acceleration: float, jer
     inp.max_acceleration = [acceleration]
     inp.max_jerk = [jerk]
     traj = Trajectory(1)
-    result = Ruckig(1).calculate(inp, traj)
+    try:
+        result = Ruckig(1).calculate(inp, traj)
+    except RuntimeError as exc:
+        result = exc
     if result not in (Result.Working, Result.Finished):
-        raise RuntimeError(f"ruckig failed: {result}")
+        raise UserError(f"limits: ruckig cannot find the fastest move of {abs(distance):g} mm "
+                        f"under {velocity:g} mm/s, {acceleration:g} mm/s^2, {jerk:g} mm/s^3 "
+                        f"({result})")
     return float(traj.duration)
+
+
+def straight_path(start: np.ndarray, goal: np.ndarray, n: int = PATH_SAMPLES) -> np.ndarray:
+    """``(n, 6)`` poses on the line from ``start`` to ``goal`` in pose coordinates (SI)."""
+    s = np.linspace(0.0, 1.0, n)[:, None]
+    return start + s * (goal - start)
 
 
 @dataclass(frozen=True)
@@ -72,10 +107,50 @@ class TaskReport:
     min_jerk: float
     """No motion within the longest allowed duration is smoother (max leg jerk, m/s^3)."""
     max_duration: float
+    energy_scale: float
+    """Quasi-static work of the straight path (J)."""
+    path_peaks: dict
+    """``{constraint key: (peak |ratio| on the straight path, component index, value in
+    interface units at that peak)}`` of every active geometric constraint (those a slow
+    motion along the straight path must respect whatever its timing)."""
+
+
+def _static_work(mech: Mechanism, poses: np.ndarray) -> float:
+    """``sum_i int |tau_i| |dl_i|`` along ``poses`` (trapezoidal), static forces."""
+    tau = static_forces(mech, poses)
+    lengths = leg_lengths(mech, poses)
+    dl = np.abs(np.diff(lengths, axis=0))
+    mean = 0.5 * (np.abs(tau[1:]) + np.abs(tau[:-1]))
+    work = float((mean * dl).sum())
+    return work if np.isfinite(work) else float("inf")
+
+
+def _path_profile(mech: Mechanism, poses: np.ndarray):
+    """A static profile (no motion) of ``poses``, for the geometric constraints."""
+    from .kinematics import motion
+    from .profile import Profile
+    from .trajectory import Samples
+
+    n = len(poses)
+    pose = np.zeros((6, 4, n))
+    pose[:, 0] = poses.T
+    m = motion(mech, pose)
+    lengths = np.moveaxis(m.lengths, -1, 0)[None]
+    return Profile(samples=Samples(t=np.zeros((1, n)), span=np.zeros((1, n), int),
+                                   weights=np.zeros((1, n)), valid=np.ones((1, n), bool)),
+                   pose=np.moveaxis(pose, -1, 0).transpose(0, 2, 1)[None], lengths=lengths,
+                   force=static_forces(mech, poses)[None],
+                   legs=np.transpose(m.legs[:, :, 0], (2, 1, 0))[None],
+                   rotation=np.transpose(m.rotation[:, :, 0], (2, 0, 1))[None])
+
+
+def _geometric(config: Config, mech: Mechanism):
+    """The active constraints that do not depend on timing (all but rates and the force)."""
+    return [c for c in build_constraints(config, mech) if c.time_exponent == 0]
 
 
 def analyse_task(config: Config, mech: Mechanism) -> TaskReport:
-    """Leg lengths, stroke, statics and lower bounds of ``config``'s task."""
+    """Leg lengths, stroke, statics, straight-path peaks and lower bounds of the task."""
     start, goal = pose_to_si(config.task.start), pose_to_si(config.task.goal)
     ls, lg = leg_lengths(mech, start), leg_lengths(mech, goal)
     travel = np.abs(lg - ls)
@@ -83,22 +158,99 @@ def analyse_task(config: Config, mech: Mechanism) -> TaskReport:
     times = np.array([rest_to_rest_time(d / MM, lim.velocity, lim.acceleration, lim.jerk)
                       for d in travel])
     t_max = config.trajectory.time_bounds[1]
+    path = straight_path(start, goal)
+    prof = _path_profile(mech, path)
+    peaks = {}
+    for c in _geometric(config, mech):
+        r = np.abs(c.ratio(prof)[0])
+        r = np.where(np.isnan(r), np.inf, r)
+        s, k = np.unravel_index(int(np.argmax(r)), r.shape)
+        peaks[c.key] = (float(r[s, k]), int(k), float(c.values(prof)[0, s, k]))
     return TaskReport(
         start_lengths=ls, goal_lengths=lg, travel=travel,
         stroke_start=ls - mech.stroke_zero, stroke_goal=lg - mech.stroke_zero,
         static_start=static_forces(mech, start), static_goal=static_forces(mech, goal),
         leg_min_times=times, min_time=float(times.max()), min_time_leg=int(times.argmax()),
         min_jerk=float(32.0 * travel.max() / t_max**3), max_duration=t_max,
+        energy_scale=_static_work(mech, path), path_peaks=peaks,
     )
 
 
-def validate_task(config: Config, mech: Mechanism) -> None:
-    """Refuse a mechanism or task that cannot work, naming why (raises :class:`UserError`).
+def hypervolume_box(report: TaskReport, config: Config) -> list[dict]:
+    """The task's own normalisation box of the hypervolume (interface units), one entry per
+    objective (time, energy, max jerk): time from its lower bound to the largest duration,
+    energy from 0 to twice the quasi-static work of the straight path, log10 jerk from the
+    jerk floor to the jerk limit."""
+    t_lo, t_hi = report.min_time, report.max_duration
+    j_hi = config.limits.jerk
+    j_lo = min(max(report.min_jerk / MM, j_hi * 1e-9), 0.5 * j_hi)
+    e_hi = 2.0 * report.energy_scale if np.isfinite(report.energy_scale) else 1.0
+    return [{"name": "time_s", "lo": t_lo, "hi": t_hi, "log": False},
+            {"name": "energy_J", "lo": 0.0, "hi": max(e_hi, 1e-9), "log": False},
+            {"name": "max_jerk_mm_s3", "lo": j_lo, "hi": j_hi, "log": True}]
 
-    Checks: six distinct base joints and six distinct platform joints; at home, start and goal
-    every leg has positive length and the Jacobian is not singular; start and goal lie within
-    the stroke limit; a largest allowed duration no shorter than the fastest possible motion.
-    """
+
+def _plane(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Centroid and unit normal of the best-fit plane of ``points (n, 3)``."""
+    centre = points.mean(axis=0)
+    return centre, np.linalg.svd(points - centre)[2][-1]
+
+
+def _percent(x: float) -> str:
+    return f"{100 * x:.0f}%"
+
+
+def _assembly_mode(config: Config, mech: Mechanism, path: np.ndarray, home: np.ndarray) -> None:
+    """Refuse a straight path on which a joint crosses the other end's joint plane, or the
+    Jacobian's determinant changes sign (a singular pose between start and goal)."""
+    from .rotations import rotation_matrix
+
+    src = config.source
+    a0, nb = _plane(mech.base)
+    b0, npl = _plane(mech.platform)
+    scale = max(np.ptp(mech.base, axis=0).max(), np.ptp(mech.platform, axis=0).max(), 1e-9)
+
+    def platform_in_base(poses):
+        rot = rotation_matrix(poses[..., 3:], mech.euler)
+        joints = poses[..., None, :3] + np.einsum("...ab,ib->...ia", rot, mech.platform)
+        return (joints - a0) @ nb                       # (..., 6) signed distances
+
+    def base_in_platform(poses):
+        rot = rotation_matrix(poses[..., 3:], mech.euler)
+        rel = mech.base - poses[..., None, :3]
+        local = np.einsum("...ba,...ib->...ia", rot, rel)
+        return (local - b0) @ npl
+
+    for what, side, plane in ((f"platform joint", platform_in_base, "the plane of the base joints"),
+                              (f"base joint", base_in_platform, "the plane of the platform joints")):
+        ref = side(home)
+        along = side(path)
+        clear = np.abs(ref) > 1e-6 * scale
+        crossed = (np.sign(along) != np.sign(ref)) & clear
+        if crossed.any():
+            s, i = np.argwhere(crossed)[0]
+            raise UserError(f"{src}: task.goal is in another assembly mode: on the straight path "
+                            f"from the start, {what} {i + 1} crosses {plane} at "
+                            f"{_percent(s / (len(path) - 1))} of the way (relative to the home "
+                            "pose)")
+    J = jacobian(mech, path)
+    rows = np.prod(np.linalg.norm(J, axis=-1), axis=-1)
+    det = np.linalg.det(J) / np.where(rows > 0, rows, 1.0)
+    sign = np.sign(det)
+    bad = np.flatnonzero((sign != sign[0]) | (np.abs(det) < 1e-10) | ~np.isfinite(det))
+    if len(bad):
+        s = int(bad[0])
+        sv = np.linalg.svd(J[s], compute_uv=False)
+        cond = sv[0] / sv[-1] if sv[-1] > 0 else np.inf
+        raise UserError(f"{src}: the straight path from task.start to task.goal crosses a "
+                        f"singular pose at {_percent(s / (len(path) - 1))} of the way (the "
+                        f"Jacobian's determinant changes sign; condition number {cond:.3g} "
+                        "there)")
+
+
+def validate_task(config: Config, mech: Mechanism) -> None:
+    """Refuse a mechanism or task that cannot work, naming why (raises :class:`UserError`);
+    see the module docstring for the checks."""
     src = config.source
     for name, pts in (("mechanism.base_joints", mech.base), ("mechanism.platform_joints",
                                                                mech.platform)):
@@ -106,6 +258,8 @@ def validate_task(config: Config, mech: Mechanism) -> None:
         if (gaps < 1e-6).any():
             i, j = np.argwhere(gaps < 1e-6)[0]
             raise UserError(f"{src}: {name}: joints {i + 1} and {j + 1} coincide")
+    lim = config.limits
+    geometric = _geometric(config, mech)
     for label in ("home", "start", "goal"):
         pose = pose_to_si(getattr(config.task, label))
         lengths = leg_lengths(mech, pose)
@@ -115,15 +269,39 @@ def validate_task(config: Config, mech: Mechanism) -> None:
         if sv[-1] < 1e-9 * sv[0]:
             raise UserError(f"{src}: task.{label}: the mechanism is singular at this pose "
                             f"(Jacobian condition number {sv[0] / max(sv[-1], 1e-300):.3g})")
-        if label != "home":
-            stroke = np.abs(lengths - mech.stroke_zero) / MM
-            worst = int(np.argmax(stroke))
-            if stroke[worst] > config.limits.stroke:
-                raise UserError(f"{src}: task.{label} needs {stroke[worst]:.1f} mm of stroke on "
-                                f"leg {worst + 1}; the limit is {config.limits.stroke:g}")
-    lim = config.limits
-    travel = np.abs(leg_lengths(mech, pose_to_si(config.task.goal))
-                    - leg_lengths(mech, pose_to_si(config.task.start))) / MM
+        if label == "home":
+            continue
+        stroke = np.abs(lengths - mech.stroke_zero) / MM
+        worst = int(np.argmax(stroke))
+        if stroke[worst] > lim.stroke:
+            raise UserError(f"{src}: task.{label} needs {stroke[worst]:.1f} mm of stroke on "
+                            f"leg {worst + 1}; the limit is {lim.stroke:g}")
+        tau = static_forces(mech, pose)
+        if not np.isfinite(tau).all():
+            raise UserError(f"{src}: task.{label}: the static actuator forces are not finite "
+                            "(check the masses, loads and gravity)")
+        k = int(np.argmax(np.abs(tau)))
+        if abs(tau[k]) > lim.force:
+            raise UserError(f"{src}: task.{label} needs a static force of {abs(tau[k]):.6g} N on "
+                            f"actuator {k + 1}, {100 * abs(tau[k]) / lim.force:.1f}% of the force "
+                            f"limit {lim.force:g} N")
+        prof = _path_profile(mech, pose[None])
+        for c in geometric:
+            if c.key == "stroke":
+                continue
+            r = np.abs(c.ratio(prof)[0, 0])
+            r = np.where(np.isnan(r), np.inf, r)
+            j = int(np.argmax(r))
+            if r[j] > 1.0:
+                value = float(c.values(prof)[0, 0, j])
+                which = c.component_labels()[j]
+                raise UserError(f"{src}: task.{label}: {c.label} of {which} is {value:.4g} "
+                                f"{c.unit}".rstrip() + f"; the limit is {_limit_text(c)} "
+                                f"(utilisation {r[j]:.3f})")
+    home = pose_to_si(config.task.home)
+    start, goal = pose_to_si(config.task.start), pose_to_si(config.task.goal)
+    _assembly_mode(config, mech, straight_path(start, goal), home)
+    travel = np.abs(leg_lengths(mech, goal) - leg_lengths(mech, start)) / MM
     worst = int(np.argmax(travel))
     fastest = rest_to_rest_time(travel[worst], lim.velocity, lim.acceleration, lim.jerk)
     t_max = config.trajectory.time_bounds[1]
@@ -131,3 +309,17 @@ def validate_task(config: Config, mech: Mechanism) -> None:
         raise UserError(f"{src}: trajectory.time_bounds allow at most {t_max:g} s, but leg "
                         f"{worst + 1} needs at least {fastest:.3f} s to travel {travel[worst]:.2f} mm "
                         f"under the velocity, acceleration and jerk limits")
+
+
+def _limit_text(c) -> str:
+    if c.kind == "range":
+        lo, hi = c.setting
+        return f"[{lo:g}, {hi:g}] {c.unit}"
+    if c.key == "leg_clearance":
+        return f"at least {c.setting:g} {c.unit}"
+    return f"{c.setting:g} {c.unit}".rstrip()
+
+
+def describe_mechanism(config: Config) -> str:
+    """The mechanism's name, safe to print (control characters escaped)."""
+    return printable(config.mechanism.name)

@@ -6,8 +6,19 @@ The motion is a clamped B-spline of degree ``k`` (default 5) in pose space (pape
 
 Rest to rest: the first three control points equal the start and the last three the goal, so
 velocity and acceleration vanish at both ends. The decision vector ``x`` holds the free control
-points row by row (``x, y, z, alpha, beta, gamma``; SI) and then ``m + 1`` time values; decoding
-sorts the time values, the largest is ``t_f`` and the others are ``t_1 .. t_m``.
+points row by row (``x, y, z, alpha, beta, gamma``; SI) and then ``m + 1`` time values.
+
+**Decoding rule.** The time values are sorted; the largest is ``t_f`` and the others become the
+interior knots ``t_1 .. t_m``, kept at least ``delta = g t_f`` apart and from both ends (``g``
+is ``trajectory.min_knot_spacing``, 0.001 by default)::
+
+    forward:   t_j = max(v_j, t_{j-1} + delta),   j = 1..m,  t_0 = 0   (sorted v_1 <= ... <= v_m)
+    backward:  t_j = min(t_j, t_{j+1} - delta),   j = m..1,  t_{m+1} = t_f
+
+Values already ``delta`` apart are kept exactly; closer ones (ties, all values equal) are
+pushed apart. So every decision vector in the bounds decodes to a valid rest-to-rest spline
+whose every knot interval lasts at least ``delta``: no degenerate spline, no zero-length
+interval, and the jerk stays finite.
 
 Derivatives are B-splines of lower degree whose control points are differences of the original
 ones (paper eq. 15)::
@@ -28,8 +39,9 @@ import numpy as np
 from .config import Config
 from .units import pose_to_si
 
-__all__ = ["Layout", "Spline", "make_layout", "decode", "encode", "evaluate",
-           "interval_samples", "uniform_samples", "samples_at", "Samples", "REST_POINTS", "time_scaled",
+__all__ = ["Layout", "Spline", "make_layout", "decode", "encode", "evaluate", "make_spline",
+           "spaced_knots",
+           "interval_samples", "uniform_samples", "samples_at", "Samples", "REST_POINTS", "time_scaled", "evaluate_t",
            "in_bounds"]
 
 REST_POINTS = 3
@@ -58,6 +70,8 @@ class Layout:
     goal: np.ndarray
     lower: np.ndarray
     upper: np.ndarray
+    min_gap: float = 1e-3
+    """Smallest knot interval as a fraction of the duration (the decoding rule)."""
 
     @property
     def n_control(self) -> int:
@@ -91,7 +105,7 @@ def make_layout(config: Config) -> Layout:
     for a in (start, goal, lower, upper):
         a.setflags(write=False)
     return Layout(degree=tr.degree, n_free=tr.free_control_points, start=start, goal=goal,
-                  lower=lower, upper=upper)
+                  lower=lower, upper=upper, min_gap=tr.min_knot_spacing)
 
 
 @dataclass(frozen=True, eq=False)
@@ -106,6 +120,22 @@ class Spline:
     def duration(self) -> np.ndarray:
         """``t_f`` of each member, ``(n,)``."""
         return self.knots[:, -1]
+
+    @property
+    def continuity(self) -> np.ndarray:
+        """``(n,)`` the spline is ``C^c`` on ``[0, t_f]``: ``c = degree - r`` with ``r`` the
+        largest multiplicity of an interior knot (``degree`` without interior knots). Its
+        ``d``-th derivative is bounded exactly when ``d <= c + 1``."""
+        k = self.degree
+        interior = self.knots[:, k + 1:-(k + 1)]
+        out = np.full(len(self.knots), k)
+        if interior.shape[1] == 0:
+            return out
+        for row, knots in enumerate(interior):
+            _, counts = np.unique(knots, return_counts=True)
+            out[row] = k - counts.max()
+        out[interior[:, -1] >= self.knots[:, -1]] = -1
+        return out
 
     @property
     def smooth(self) -> np.ndarray:
@@ -129,18 +159,45 @@ class Spline:
         return ok
 
 
+def spaced_knots(times: np.ndarray, gap: float) -> np.ndarray:
+    """Interior knots ``(n, m)`` from time values ``(n, m + 1)`` by the decoding rule (module
+    docstring): sorted, the largest is ``t_f``, every interval at least ``gap * t_f``."""
+    v = np.sort(np.asarray(times, dtype=float), axis=1)
+    tf, out = v[:, -1], v[:, :-1].copy()
+    m = out.shape[1]
+    delta = gap * tf
+    prev = np.zeros_like(tf)
+    for j in range(m):                       # values already apart are kept exactly
+        out[:, j] = prev = np.maximum(out[:, j], prev + delta)
+    nxt = tf
+    for j in range(m - 1, -1, -1):
+        out[:, j] = nxt = np.minimum(out[:, j], nxt - delta)
+    return out
+
+
 def decode(layout: Layout, X) -> Spline:
-    """Decode decision vectors ``X (n, n_var)`` (SI) into splines."""
+    """Decode decision vectors ``X (n, n_var)`` (SI) into splines (the decoding rule of the
+    module docstring)."""
     X = np.atleast_2d(np.asarray(X, dtype=float))
     n = len(X)
-    k = layout.degree
     free = X[:, : 6 * layout.n_free].reshape(n, layout.n_free, 6)
-    times = np.sort(X[:, 6 * layout.n_free:], axis=1)
+    times = X[:, 6 * layout.n_free:]
+    tf = times.max(axis=1)
+    return make_spline(layout, free, spaced_knots(times, layout.min_gap), tf)
+
+
+def make_spline(layout: Layout, free, knots, duration) -> Spline:
+    """Splines from free control points ``(n, n_free, 6)``, interior knots ``(n, m)`` and
+    durations ``(n,)`` exactly as given (SI; no decoding rule: a solution file's own knots)."""
+    free = np.asarray(free, dtype=float).reshape(-1, layout.n_free, 6)
+    n = len(free)
+    k = layout.degree
+    tf = np.asarray(duration, dtype=float).reshape(n, 1)
     control = np.concatenate([np.broadcast_to(layout.start, (n, REST_POINTS, 6)), free,
                               np.broadcast_to(layout.goal, (n, REST_POINTS, 6))], axis=1)
-    tf = times[:, -1:]
-    knots = np.concatenate([np.zeros((n, k + 1)), times[:, :-1], np.repeat(tf, k + 1, axis=1)], axis=1)
-    return Spline(knots=knots, control=control, degree=k)
+    inner = np.asarray(knots, dtype=float).reshape(n, -1)
+    full = np.concatenate([np.zeros((n, k + 1)), inner, np.repeat(tf, k + 1, axis=1)], axis=1)
+    return Spline(knots=full, control=control, degree=k)
 
 
 def encode(layout: Layout, control_points, knots, duration) -> np.ndarray:
@@ -219,7 +276,7 @@ def _basis_derivatives(kk: np.ndarray, u: np.ndarray, p: int, order: int) -> np.
     return ders
 
 
-def _evaluate_t(spline: Spline, t, span, order: int = 3) -> np.ndarray:
+def evaluate_t(spline: Spline, t, span, order: int = 3) -> np.ndarray:
     """Pose derivatives in the batch-last layout: ``(6, order+1, n * s)``."""
     t = np.asarray(t, dtype=float)
     span = np.asarray(span)
@@ -255,7 +312,7 @@ def evaluate(spline: Spline, t, span, order: int = 3) -> np.ndarray:
     (n, s, order+1, 6) array
     """
     t = np.asarray(t, dtype=float)
-    out = _evaluate_t(spline, t, span, order)
+    out = evaluate_t(spline, t, span, order)
     return out.transpose(2, 1, 0).reshape(t.shape + (order + 1, out.shape[0]))
 
 

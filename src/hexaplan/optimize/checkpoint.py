@@ -1,35 +1,73 @@
-"""Checkpoints of a running search: written atomically, verified before they are loaded.
+"""Checkpoints of a running search: data only, written atomically, verified before use.
 
-A checkpoint file is one line of JSON (the header) followed by a pickled payload. The header
-names the format, the algorithm, a digest of the resolved config and seed, the generation,
-and the SHA-256 of the payload. :func:`load` refuses, with a message that says why, a file
-that is not a hexaplan checkpoint, one whose payload does not match its digest (damaged), and
-one written by a different run (another config, seed, algorithm or population); only then is
-the payload unpickled.
+A checkpoint file is one line of JSON (the header) followed by a NumPy ``.npz`` archive (the
+payload). The header names the format, the algorithm, a digest of the resolved config and
+seed, the generation, and the SHA-256 of the payload. The payload holds arrays (the search
+state) and one JSON document (the history, the random generator's state, counters); it is
+read with ``numpy.load(..., allow_pickle=False)`` and ``json.loads``, neither of which can
+execute anything, so a checkpoint from someone else cannot run code on ``--resume``.
+
+:func:`load` refuses, with a message that says why, a file that is not a hexaplan checkpoint,
+one in an older format (format 1 was a pickle, which could run code), one whose payload does
+not match its digest (damaged), and one written by a different run (another config, seed,
+algorithm or population).
 """
 
 from __future__ import annotations
 
 import hashlib
+import io
 import json
-import pickle
+import zipfile
 from pathlib import Path
+from typing import Any
+
+import numpy as np
 
 from ..errors import UserError
 from ..io import atomic_write
 
-__all__ = ["save", "load", "MAGIC", "FILENAME"]
+__all__ = ["save", "load", "MAGIC", "FILENAME", "VERSION", "pack", "unpack"]
 
 MAGIC = "hexaplan-checkpoint"
-VERSION = 1
+VERSION = 2
 FILENAME = "checkpoint.bin"
+_META = "meta.json"
+
+
+def pack(payload: dict) -> bytes:
+    """``{"state": {...}, "history": [...]}`` -> npz bytes: arrays of ``state`` as entries,
+    everything else as one JSON document."""
+    arrays, meta = {}, {}
+    for key, value in payload["state"].items():
+        if isinstance(value, np.ndarray):
+            arrays[f"state.{key}"] = value
+        else:
+            meta[key] = value
+    doc = json.dumps({"state": meta, "history": payload["history"]}, allow_nan=True).encode()
+    buf = io.BytesIO()
+    np.savez(buf, **arrays, **{_META: np.frombuffer(doc, dtype=np.uint8)})
+    return buf.getvalue()
+
+
+def unpack(body: bytes) -> dict:
+    """Inverse of :func:`pack`; never unpickles."""
+    with np.load(io.BytesIO(body), allow_pickle=False) as npz:
+        doc = json.loads(bytes(npz[_META]).decode("utf-8"))
+        state = dict(doc["state"])
+        for name in npz.files:
+            if name.startswith("state."):
+                state[name[len("state."):]] = npz[name]
+    return {"state": state, "history": doc["history"]}
 
 
 def save(path: str | Path, identity: dict, generation: int, payload: dict) -> Path:
-    """Write a checkpoint: ``identity`` must match on load; ``payload`` is the search state."""
-    body = pickle.dumps(payload, protocol=pickle.HIGHEST_PROTOCOL)
+    """Write a checkpoint: ``identity`` must match on load; ``payload`` is the search state
+    (``{"state": dict of arrays and JSON values, "history": list of records}``)."""
+    body = pack(payload)
     header = {"magic": MAGIC, "version": VERSION, "generation": int(generation),
-              "identity": identity, "payload_sha256": hashlib.sha256(body).hexdigest()}
+              "identity": identity, "payload_sha256": hashlib.sha256(body).hexdigest(),
+              "payload": "npz"}
     return atomic_write(path, json.dumps(header, sort_keys=True).encode() + b"\n" + body)
 
 
@@ -40,16 +78,21 @@ def load(path: str | Path, identity: dict) -> dict:
         raw = path.read_bytes()
     except FileNotFoundError:
         raise UserError(f"{path}: no checkpoint to resume from (run without --resume)") from None
+    except IsADirectoryError:
+        raise UserError(f"{path}: is a folder, not a checkpoint") from None
     except OSError as exc:
         raise UserError(f"{path}: cannot read checkpoint: {exc.strerror}") from None
     line, sep, body = raw.partition(b"\n")
     try:
-        header = json.loads(line.decode("utf-8"))
+        header = json.loads(line.decode("utf-8")) if len(line) < 100_000 else None
         ok = sep and isinstance(header, dict) and header.get("magic") == MAGIC
-    except (UnicodeDecodeError, json.JSONDecodeError):
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError):
         ok = False
     if not ok:
         raise UserError(f"{path}: not a hexaplan checkpoint")
+    if header.get("version") == 1:
+        raise UserError(f"{path}: checkpoint format 1 (a pickle, which could run code) is no "
+                        "longer read; run again without --resume")
     if header.get("version") != VERSION:
         raise UserError(f"{path}: checkpoint format {header.get('version')} is not supported "
                         f"(expected {VERSION})")
@@ -63,10 +106,20 @@ def load(path: str | Path, identity: dict) -> dict:
         raise UserError(f"{path}: checkpoint belongs to a different run ({', '.join(diff)} "
                         "differ); use another --out folder or run without --resume")
     try:
-        payload = pickle.loads(body)
-    except Exception as exc:  # a digest-matching payload that does not unpickle
-        raise UserError(f"{path}: checkpoint payload cannot be read: {exc}") from None
+        payload = unpack(body)
+    except (ValueError, KeyError, OSError, zipfile.BadZipFile, UnicodeDecodeError,
+            json.JSONDecodeError, RecursionError, EOFError) as exc:
+        raise UserError(f"{path}: checkpoint payload cannot be read: {type(exc).__name__}") from None
     if (not isinstance(payload, dict) or not isinstance(payload.get("state"), dict)
             or not isinstance(payload.get("history"), list)):
         raise UserError(f"{path}: checkpoint payload is not a hexaplan search state")
     return payload
+
+
+def rng_state(rng: np.random.Generator) -> dict[str, Any]:
+    """The random generator's state as JSON data."""
+    return rng.bit_generator.state
+
+
+def set_rng_state(rng: np.random.Generator, state: dict) -> None:
+    rng.bit_generator.state = state

@@ -221,9 +221,10 @@ class ImmuneAlgorithm:
         rows = np.ascontiguousarray(packed).view(np.dtype((np.void, packed.shape[1])))[:, 0]
         _, unique = np.unique(rows, return_index=True)
         pool = pool.take(np.sort(unique))
-        ranks = constrained_ranks(pool.F, pool.violation())
+        ranks = constrained_ranks(pool.F, pool.violation(), self.problem.log_objectives)
         best = pool.take(np.flatnonzero(ranks == 0))
-        keep = epsilon_screen(search_objectives(best.F), self.params.screening_threshold,
+        keep = epsilon_screen(search_objectives(best.F, self.problem.log_objectives),
+                              self.params.screening_threshold,
                               self.params.memory_limit)
         return best.take(keep)
 
@@ -231,7 +232,7 @@ class ImmuneAlgorithm:
     def step(self) -> None:
         p, rng = self.params, self.rng
         pool = _Group.join(self.group, self.memory)
-        ranks = constrained_ranks(pool.F, pool.violation())
+        ranks = constrained_ranks(pool.F, pool.violation(), self.problem.log_objectives)
         affinity = 1.0 / (1.0 + ranks)
         conc = concentration(similarity(pool.bits), p.similarity_threshold)
         rate = reproduction_rate(affinity, conc, p.alpha)
@@ -247,7 +248,7 @@ class ImmuneAlgorithm:
     def front(self) -> tuple[np.ndarray, Evaluation]:
         """The memory set: decision vectors and their (coarse-grid) evaluation."""
         m = self.memory
-        return m.X.copy(), Evaluation(F=m.F.copy(), utilisation=m.U.copy(), energies=m.E.copy())
+        return m.X.copy(), self.problem.evaluation(m.F.copy(), m.U.copy(), m.E.copy())
 
     def state(self) -> dict:
         return {"generation": self.generation, "evaluations": self.evaluations,

@@ -31,7 +31,8 @@ class NSGA2Stepper:
         self.rng = rng
         self.generation = 0
         self.evaluations = 0
-        self._pproblem = PymooProblem(n_var=lay.n_var, n_obj=3, n_ieq_constr=5,
+        self._pproblem = PymooProblem(n_var=lay.n_var, n_obj=len(problem.objectives),
+                                      n_ieq_constr=len(problem.constraints),
                                       xl=np.array(lay.lower), xu=np.array(lay.upper))
         self.algorithm = NSGA2(pop_size=population, eliminate_duplicates=True)
         self._archive: tuple[np.ndarray, Evaluation] | None = None
@@ -40,15 +41,18 @@ class NSGA2Stepper:
         X = pop.get("X")
         ev = self._evaluate(X)
         self.evaluations += len(X)
-        pop.set("F", search_objectives(ev.F), "G", ev.G)
+        pop.set("F", search_objectives(ev.F, self.problem.log_objectives), "G", ev.G)
         # keep the true objectives beside pymoo's population
         for ind, f, u, e in zip(pop, ev.F, ev.utilisation, ev.energies):
             ind.data["true"] = (f, u, e)
         self.algorithm.tell(infills=pop)
 
-    def start(self) -> None:
+    def start_setup(self) -> None:
         self.algorithm.setup(self._pproblem, seed=0, verbose=False)
         self.algorithm.random_state = self.rng     # one generator for the whole run
+
+    def start(self) -> None:
+        self.start_setup()
         self._tell(self.algorithm.ask())
         self.generation = 0
 
@@ -64,24 +68,51 @@ class NSGA2Stepper:
         F = np.array([t[0] for t in true])
         U = np.array([t[1] for t in true])
         E = np.array([t[2] for t in true])
-        ev = Evaluation(F=F, utilisation=U, energies=E)
+        ev = self.problem.evaluation(F, U, E)
         from .pareto import constrained_ranks
 
-        best = np.flatnonzero(constrained_ranks(F, ev.violation) == 0)
-        return X[best].copy(), Evaluation(F=F[best], utilisation=U[best], energies=E[best])
+        best = np.flatnonzero(constrained_ranks(F, ev.violation, self.problem.log_objectives) == 0)
+        return X[best].copy(), ev.take(best)
 
     def state(self) -> dict:
-        """A snapshot: the pymoo algorithm (with its random generator) pickled now, since the
-        live object keeps changing."""
-        import pickle
-
+        """A snapshot as data: the population's arrays (decision vectors, what pymoo's
+        selection reads: objectives, constraints, violation, rank, crowding) and the random
+        generator's state; :meth:`restore` rebuilds the pymoo algorithm from it."""
+        pop = self.algorithm.pop
+        true = [ind.data["true"] for ind in pop]
         return {"generation": self.generation, "evaluations": self.evaluations,
-                "algorithm": pickle.dumps(self.algorithm, protocol=pickle.HIGHEST_PROTOCOL)}
+                "n_iter": int(self.algorithm.n_iter),
+                "rng": self.rng.bit_generator.state,
+                "X": pop.get("X"), "F": pop.get("F"), "G": pop.get("G"), "CV": pop.get("CV"),
+                "rank": pop.get("rank").astype(float), "crowding": pop.get("crowding").astype(float),
+                "ind_n_gen": pop.get("n_gen").astype(float),
+                "true_F": np.array([t[0] for t in true]), "true_U": np.array([t[1] for t in true]),
+                "true_E": np.array([t[2] for t in true])}
 
     def restore(self, state: dict) -> None:
-        import pickle
+        from pymoo.core.population import Population
 
-        self.algorithm = pickle.loads(state["algorithm"])
-        self.rng = self.algorithm.random_state
+        self.start_setup()
+        self.rng.bit_generator.state = state["rng"]
+        self.algorithm.random_state = self.rng
+        X = np.asarray(state["X"], dtype=float)
+        if X.ndim != 2 or X.shape[1] != self.problem.n_var:
+            raise ValueError(f"population of shape {X.shape}")
+        pop = Population.new(X=X)
+        pop.set("F", np.asarray(state["F"]), "G", np.asarray(state["G"]),
+                "CV", np.asarray(state["CV"]))
+        rank = np.asarray(state["rank"])
+        pop.set("rank", rank.astype(int) if np.all(np.isfinite(rank)) else rank,
+                "crowding", np.asarray(state["crowding"]))
+        n_gen = np.asarray(state["ind_n_gen"])
+        pop.set("n_gen", n_gen.astype(int), "n_iter", n_gen.astype(int))
+        for ind, f, u, e in zip(pop, state["true_F"], state["true_U"], state["true_E"]):
+            ind.data["true"] = (np.asarray(f), np.asarray(u), np.asarray(e))
+            ind.evaluated = {"F", "G", "H"}
+        alg = self.algorithm
+        alg.pop = pop
+        alg.off = None
+        alg.n_iter = int(state["n_iter"])
+        alg.is_initialized = True
         self.generation = int(state["generation"])
         self.evaluations = int(state["evaluations"])

@@ -118,7 +118,7 @@ class Pool:
         pending = [self._pool.submit(_evaluate, c) for c in chunks[1:]]
         parts = [_evaluate(chunks[0])] + [f.result() for f in pending]
         F, U, E = (np.concatenate([p[i] for p in parts]) for i in range(3))
-        return Evaluation(F=F, utilisation=U, energies=E)
+        return self.problem.evaluation(F, U, E)
 
     def map(self, fn: Callable, arg_list: Sequence[tuple]) -> list:
         """``[fn(problem, *args) for args in arg_list]``, in order, across the processes."""
@@ -126,6 +126,18 @@ class Pool:
         if self._pool is None or len(tasks) < 2:
             return [_call(t) for t in tasks]
         return list(self._pool.map(_call, tasks))
+
+    def imap(self, fn: Callable, arg_list: Sequence[tuple]):
+        """Like :meth:`map`, yielding each result as soon as it (and those before it) are
+        done, so that a caller can report progress."""
+        tasks = [(fn, tuple(args)) for args in arg_list]
+        if self._pool is None or len(tasks) < 2:
+            for t in tasks:
+                yield _call(t)
+            return
+        futures = [self._pool.submit(_call, t) for t in tasks]
+        for f in futures:
+            yield f.result()
 
     def close(self) -> None:
         if self._limits is not None:

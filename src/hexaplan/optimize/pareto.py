@@ -11,19 +11,20 @@ import numpy as np
 from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
 
 __all__ = ["search_objectives", "constrained_ranks", "nondominated", "epsilon_screen",
-           "crowding_distance", "hypervolume", "HV_BOUNDS"]
+           "crowding_distance", "hypervolume", "LOG_OBJECTIVES"]
 
-HV_BOUNDS = {"time_s": (9.74, 60.0), "energy_J": (400.0, 1000.0), "log10_jerk": (np.log10(0.0197), np.log10(150.0))}
-"""Fixed normalisation of the hypervolume (SPEC floors at the lower ends; the energy range
-covers every feasible motion seen on the paper's task). The reference point is the upper
-corner."""
+LOG_OBJECTIVES = (False, False, True)
+"""Which of the three objectives (time, energy, jerk) the search sees on a log10 scale."""
 
 
-def search_objectives(F: np.ndarray) -> np.ndarray:
-    """``(n, 3)`` SI objectives -> ``(t_f, E, log10 jerk)``, finite for infinite jerk."""
+def search_objectives(F: np.ndarray, log=LOG_OBJECTIVES) -> np.ndarray:
+    """``(n, m)`` objectives -> the search's objectives: log10 of those flagged in ``log``,
+    every value finite (infinite jerk becomes 1e300 before the logarithm)."""
     F = np.asarray(F, dtype=float)
-    out = F.copy()
-    out[:, 2] = np.log10(np.clip(F[:, 2], 1e-300, 1e300))
+    out = np.clip(F, -1e300, 1e300)
+    for j, flag in enumerate(log):
+        if flag:
+            out[:, j] = np.log10(np.clip(F[:, j], 1e-300, 1e300))
     return out
 
 
@@ -35,7 +36,7 @@ def nondominated(S: np.ndarray) -> np.ndarray:
     return np.sort(np.asarray(front, dtype=int))
 
 
-def constrained_ranks(F: np.ndarray, violation: np.ndarray) -> np.ndarray:
+def constrained_ranks(F: np.ndarray, violation: np.ndarray, log=LOG_OBJECTIVES) -> np.ndarray:
     """Rank ``(n,)`` by Deb's feasibility rules: feasible rows by non-dominated sorting (0 is
     the first front), then infeasible rows after them, ordered by total violation."""
     n = len(F)
@@ -44,13 +45,13 @@ def constrained_ranks(F: np.ndarray, violation: np.ndarray) -> np.ndarray:
     idx = np.flatnonzero(feasible)
     top = 0
     if len(idx):
-        fronts = NonDominatedSorting().do(search_objectives(F[idx]))
+        fronts = NonDominatedSorting().do(search_objectives(F[idx], log))
         for r, members in enumerate(fronts):
             ranks[idx[members]] = r
         top = len(fronts)
     bad = np.flatnonzero(~feasible)
     if len(bad):
-        levels = np.unique(violation[bad], return_inverse=True)[1]
+        levels = np.unique(np.nan_to_num(violation[bad], nan=np.inf), return_inverse=True)[1]
         ranks[bad] = top + levels
     return ranks
 
@@ -104,20 +105,24 @@ def _extremes(S: np.ndarray) -> np.ndarray:
     return np.unique(np.argmin(S, axis=0))
 
 
-def hypervolume(F_out: np.ndarray) -> float:
-    """Hypervolume of objectives in interface units ``(time_s, energy_J, max_jerk_mm_s3)``
-    in the fixed normalised space of :data:`HV_BOUNDS` (jerk on a log10 scale), with the
-    reference point at the upper corner ``(1, 1, 1)``; the unit cube has volume 1."""
+def hypervolume(F_out: np.ndarray, box: list[dict]) -> float:
+    """Hypervolume of objectives in interface units, normalised in ``box`` (one entry per
+    objective: ``{"lo", "hi", "log"}``; a log entry's ``lo``/``hi`` are the values, compared on
+    a log10 scale), with the reference point at the upper corner ``(1, .., 1)``. Points are
+    clipped into the box, so the result is always in [0, 1]."""
     from pymoo.indicators.hv import HV
 
     F_out = np.atleast_2d(np.asarray(F_out, dtype=float))
-    if len(F_out) == 0:
+    if len(F_out) == 0 or not np.isfinite(F_out).all():
         return 0.0
-    lo = np.array([HV_BOUNDS["time_s"][0], HV_BOUNDS["energy_J"][0], HV_BOUNDS["log10_jerk"][0]])
-    hi = np.array([HV_BOUNDS["time_s"][1], HV_BOUNDS["energy_J"][1], HV_BOUNDS["log10_jerk"][1]])
-    pts = np.column_stack([F_out[:, 0], F_out[:, 1], np.log10(np.maximum(F_out[:, 2], 1e-300))])
-    norm = (pts - lo) / (hi - lo)
+    cols = []
+    for j, b in enumerate(box):
+        v, lo, hi = F_out[:, j], float(b["lo"]), float(b["hi"])
+        if b.get("log"):
+            v, lo, hi = np.log10(np.maximum(v, 1e-300)), np.log10(lo), np.log10(hi)
+        cols.append((v - lo) / (hi - lo) if hi > lo else np.zeros_like(v))
+    norm = np.clip(np.column_stack(cols), 0.0, 1.0)
     norm = norm[np.all(norm < 1.0, axis=1)]
     if len(norm) == 0:
         return 0.0
-    return float(HV(ref_point=np.ones(3))(norm))
+    return float(min(1.0, max(0.0, HV(ref_point=np.ones(len(box)))(norm))))

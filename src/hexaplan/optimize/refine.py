@@ -12,11 +12,11 @@ the front:
 
 Each sub-problem is written on the unit box ``z = (x - lower) / (upper - lower)`` with the
 time values kept in order by linear constraints (so decoding never re-sorts and the problem
-stays smooth), and every limit is one smooth inequality per leg and sample,
-``1 - (value / limit)^2 >= 0`` (with a small safety margin), on a denser grid than the search
-uses. Gradients are forward differences, computed for all variables in one batched population
+stays smooth), and every constraint of the problem (:mod:`hexaplan.constraints`) is one
+smooth inequality per component and sample, ``1 - (ratio / (1 - margin))^2 >= 0``, on a
+denser grid than the search uses. Gradients are forward differences, computed for all variables in one batched population
 evaluation. A refined point is kept only if it is feasible on the dense check (see
-:mod:`hexaplan.optimize.certify`); nothing infeasible leaves this module.
+:mod:`hexaplan.certify`); nothing infeasible leaves this module.
 """
 
 from __future__ import annotations
@@ -26,19 +26,26 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize
 
-from ..problem import ENERGIES, Problem, energy_integrals, profile
-from ..trajectory import decode, interval_samples
+from ..objectives import energy_integrals
+from ..problem import Problem
+from ..trajectory import decode, interval_samples, spaced_knots
 
 __all__ = ["Refined", "SmoothModel", "canonical", "refine_min_time", "refine_min_jerk",
            "refine_min_energy"]
 
 
 def canonical(problem: Problem, x) -> np.ndarray:
-    """The decision vector with its time values sorted (the form decoding would give)."""
+    """The decision vector whose time values are its decoded knots and duration (sorted and
+    spaced by the decoding rule): it decodes to the same spline, and decoding leaves it as
+    it is."""
     x = np.array(x, dtype=float)
-    nt = problem.layout.n_times
-    x[..., -nt:] = np.sort(x[..., -nt:], axis=-1)
-    return x
+    lay = problem.layout
+    nt = lay.n_times
+    flat = x.reshape(-1, x.shape[-1])
+    times = flat[:, -nt:].copy()
+    flat[:, -nt:-1] = spaced_knots(times, lay.min_gap)
+    flat[:, -1] = times.max(axis=1)
+    return flat.reshape(x.shape)
 
 
 @dataclass(frozen=True)
@@ -69,7 +76,7 @@ class SmoothModel:
     def __init__(self, problem: Problem, per_interval: int = 17, margin: float = 0.003):
         self.problem = problem
         self.per_interval = per_interval
-        self.limits = problem.limits * (1.0 - margin)
+        self.scale = 1.0 / (1.0 - margin)
         lay = problem.layout
         self.lower = lay.lower
         self.span = lay.upper - lay.lower
@@ -87,24 +94,26 @@ class SmoothModel:
         """For unit-box points ``Z (n, n_var)``: ``(F (n, 3), jerk (n, m), limits (n, k))``.
 
         ``jerk`` is the signed leg jerk at every sample (m/s^3); ``limits`` holds
-        ``1 - (value / limit)^2`` for stroke, velocity, acceleration, jerk and force at every
-        sample and leg (``>= 0`` feasible).
+        ``1 - (ratio / (1 - margin))^2`` of every constraint at every sample and component
+        (``>= 0`` feasible; a non-finite ratio gives a large negative value).
         """
         X = self.x_of(np.atleast_2d(Z))
         self.evaluations += len(X)
-        spline = decode(self.problem.layout, X)
+        problem = self.problem
+        spline = decode(problem.layout, X)
         samples = interval_samples(spline, self.per_interval)
-        prof = profile(self.problem, spline, samples)
+        prof = problem.profile(spline, samples)
         n = len(X)
-        lengths = prof.lengths
-        stroke = lengths[..., 0, :] - self.problem.mechanism.stroke_zero
-        lim = self.limits
-        parts = [stroke / lim[0], lengths[..., 1, :] / lim[1], lengths[..., 2, :] / lim[2],
-                 lengths[..., 3, :] / lim[3], prof.force / lim[4]]
-        cons = 1.0 - np.concatenate([p.reshape(n, -1) ** 2 for p in parts], axis=1)
-        energy = energy_integrals(prof.power, samples.weights)[:, ENERGIES.index(self.problem.energy)]
-        jerk = lengths[..., 3, :].reshape(n, -1)
-        F = np.stack([spline.duration, energy, np.abs(jerk).max(axis=1)], axis=1)
+        with np.errstate(invalid="ignore", over="ignore"):
+            parts = [(c.ratio(prof) * self.scale).reshape(n, -1) for c in problem.constraints]
+            cons = 1.0 - np.concatenate(parts, axis=1) ** 2
+            energies = energy_integrals(prof.power, samples.weights)
+        cons = np.nan_to_num(cons, nan=-1e6, neginf=-1e6, posinf=1.0)
+        F = np.stack([o.value(prof, spline.duration, energies, samples.valid)
+                      for o in problem.objectives], axis=1)
+        F = np.nan_to_num(F, nan=1e300, posinf=1e300)
+        jerk = np.nan_to_num(prof.lengths[..., 3, :].reshape(n, -1), nan=1e300, posinf=1e300,
+                             neginf=-1e300)
         return F, jerk, cons
 
     def order_constraints(self, n_extra: int = 0, gap: float = 1e-3):
@@ -172,7 +181,8 @@ def refine_min_time(problem: Problem, x0, *, maxiter: int = 150, model: SmoothMo
 
     def fn(Z):
         F, _, cons = model.values(Z)
-        return np.concatenate([F[:, :1] / tf_scale, cons], axis=1)
+        t = problem.objective_index("time_s")
+        return np.concatenate([F[:, t:t + 1] / tf_scale, cons], axis=1)
 
     z0 = _ordered(model, x0)
     res = _run(fn, z0, [(0.0, 1.0)] * len(z0), [model.order_constraints()], maxiter)
@@ -223,11 +233,12 @@ def refine_min_energy(problem: Problem, x0, duration: float, *, maxiter: int = 1
         z0 = _with_duration(model, z0, duration)
     tf_max = (duration - model.lower[-1]) / model.span[-1]
     F0, _, _ = model.values(z0[None])
-    scale = max(F0[0, 1], 1.0)
+    e = problem.objective_index("energy_J")
+    scale = max(F0[0, e], 1e-9 * max(abs(F0[0, e]), 1.0), 1e-12)
 
     def fn(Z):
         F, _, cons = model.values(Z)
-        return np.concatenate([F[:, 1:2] / scale, cons, tf_max - Z[:, -1:]], axis=1)
+        return np.concatenate([F[:, e:e + 1] / scale, cons, tf_max - Z[:, -1:]], axis=1)
 
     res = _run(fn, z0, [(0.0, 1.0)] * len(z0), [model.order_constraints()], maxiter)
     return Refined(x=model.x_of(np.clip(res.x, 0, 1)), success=bool(res.success), message=str(res.message),
@@ -281,21 +292,24 @@ def refinement_tasks(problem: Problem, X, F, t_lower: float, s: RefineSettings) 
     ``(function, args)`` pairs for :meth:`Pool.map`, in a fixed order."""
     t_max = float(problem.layout.upper[-1])
     X = canonical(problem, X)
+    F = np.asarray(F)
+    time, energy, jerk = (F[:, problem.objective_index(n)] if len(F) else np.zeros(0)
+                          for n in ("time_s", "energy_J", "max_jerk_mm_s3"))
     tasks = [(_task_time, (straight_line(problem, min(1.5 * t_lower, t_max)), s))]
     if len(X):
-        tasks.append((_task_time, (X[np.argmin(F[:, 0])], s)))
-        tasks.append((_task_jerk, (X[np.argmin(F[:, 2])], t_max, s)))
+        tasks.append((_task_time, (X[np.argmin(time)], s)))
+        tasks.append((_task_jerk, (X[np.argmin(jerk)], t_max, s)))
     else:
         tasks.append((_task_jerk, (straight_line(problem, t_max), t_max, s)))
     for k in s.jerk_durations:
         T = min(k * t_lower, t_max)
-        seed = X[np.argmin(np.abs(F[:, 0] - T))] if len(X) else straight_line(problem, T)
+        seed = X[np.argmin(np.abs(time - T))] if len(X) else straight_line(problem, T)
         tasks.append((_task_jerk, (seed, T, s)))
     for k in s.energy_durations:
         T = min(k * t_lower, t_max)
         if len(X):
-            ok = np.flatnonzero(F[:, 0] <= T)
-            seed = X[ok[np.argmin(F[ok, 1])]] if len(ok) else X[np.argmin(F[:, 0])]
+            ok = np.flatnonzero(time <= T)
+            seed = X[ok[np.argmin(energy[ok])]] if len(ok) else X[np.argmin(time)]
         else:
             seed = straight_line(problem, T)
         tasks.append((_task_energy, (seed, T, s)))

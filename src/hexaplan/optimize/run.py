@@ -21,9 +21,9 @@ from ..config import Config, config_digest
 from ..errors import UserError
 from ..mechanism import build_mechanism
 from ..problem import Evaluation, Problem, make_problem
-from ..task import TaskReport, analyse_task, validate_task
+from ..certify import certify_front
+from ..task import TaskReport, analyse_task, hypervolume_box, validate_task
 from . import checkpoint
-from .certify import certify
 from .immune import ImmuneAlgorithm, ImmuneParameters
 from .nsga2 import NSGA2Stepper
 from .parallel import Pool
@@ -54,7 +54,9 @@ class RunResult:
     X: np.ndarray
     """(n, n_var) certified Pareto solutions (SI decision vectors, times sorted)."""
     evaluation: Evaluation
-    """Their dense-check evaluation."""
+    """Their evaluation on the certification grid (sampled peaks)."""
+    certified: np.ndarray
+    """(n, n_con) certified utilisations: no instant of a member's motion exceeds them."""
     search_X: np.ndarray
     search_evaluation: Evaluation
     """The search's own front (coarse grid), before refinement and certification."""
@@ -66,8 +68,25 @@ class RunResult:
     timings: dict
     task: TaskReport
     refined: int
-    """Refinement sub-problems that produced a certified point."""
+    """Refinement sub-problems solved."""
     problem: Problem = field(repr=False)
+    box: list = field(default_factory=list)
+    """The hypervolume box of the task (:func:`hexaplan.task.hypervolume_box`)."""
+
+    @property
+    def empty(self) -> bool:
+        return len(self.X) == 0
+
+    def closest_miss(self) -> tuple[str, float] | None:
+        """For an empty front: the constraint the least-violating search candidate exceeds
+        most, and its utilisation (None when the search had feasible candidates)."""
+        ev = self.search_evaluation
+        if len(ev.F) == 0:
+            return None
+        if ev.feasible.any():
+            return None
+        best = int(np.argmin(ev.violation))
+        return ev.worst()[best]
 
 
 def make_algorithm(problem: Problem, config: Config, rng: np.random.Generator, pool: Pool):
@@ -91,10 +110,15 @@ def _identity(config: Config) -> dict:
 
 def _record(alg) -> dict:
     X, ev = alg.front()
-    F = ev.objectives_out[ev.feasible] if ev.feasible.any() else np.full((1, 3), np.nan)
-    return {"generation": alg.generation, "evaluations": alg.evaluations,
-            "front": int(ev.feasible.sum()), "best_time_s": float(F[:, 0].min()),
-            "best_energy_J": float(F[:, 1].min()), "best_jerk_mm_s3": float(F[:, 2].min())}
+    names = alg.problem.objective_names
+    F = ev.objectives_out[ev.feasible] if ev.feasible.any() else np.full((1, len(names)), np.nan)
+    out = {"generation": alg.generation, "evaluations": alg.evaluations,
+           "front": int(ev.feasible.sum())}
+    out.update({f"best_{n}": float(F[:, j].min()) for j, n in enumerate(names)})
+    if not ev.feasible.any() and len(ev.F):
+        name, u = ev.worst()[int(np.argmin(ev.violation))]
+        out["closest_miss"] = f"{name} {u:.3g}"
+    return out
 
 
 class terminate_as_interrupt:
@@ -201,47 +225,55 @@ def _finish(problem: Problem, config: Config, task: TaskReport, alg, history, po
     opt = config.optimizer
     t_search = time.perf_counter()
     search_X, search_ev = alg.front()
+    log = problem.log_objectives
 
     candidates = [canonical(problem, search_X)]
     feasible = search_ev.feasible
     refined_count = 0
+    refined = np.zeros((0, problem.n_var))
     if opt.refine:
-        notify({"stage": "refine"})
         settings = RefineSettings(maxiter=opt.refine_iterations)
         tasks = refinement_tasks(problem, search_X[feasible], search_ev.F[feasible],
                                  task.min_time, settings)
-        refined = np.array([r.x for r in pool.map(_apply, tasks)])
+        notify({"stage": "refine", "done": 0, "total": len(tasks)})
+        results = []
+        for r in pool.imap(_apply, tasks):
+            results.append(r)
+            notify({"stage": "refine", "done": len(results), "total": len(tasks)})
+        refined = np.array([r.x for r in results])
         refined_count = len(refined)
         candidates.append(sweep(problem, np.vstack([refined, search_X[feasible]]),
                                 task.min_time, settings.sweep))
     t_refine = time.perf_counter()
 
-    notify({"stage": "certify"})
     X = np.vstack(candidates)
     ev = pool.evaluate(X)
     X, F = X[ev.feasible], ev.F[ev.feasible]
-    if opt.refine:
-        # refined points go to the dense check whatever the coarse grid says: it repairs
+    if opt.refine and len(refined):
+        # refined points go to the certification whatever the coarse grid says: it repairs
         # small excesses by stretching time, and drops what it cannot repair
         ref_ev = pool.evaluate(refined)
         X, F = np.vstack([X, refined]), np.vstack([F, ref_ev.F])
-    S = search_objectives(F)
+    S = search_objectives(F, log)
     keep = nondominated(S)
     keep = keep[epsilon_screen(S[keep], FINAL_SCREEN, FRONT_LIMIT + FRONT_LIMIT // 4)]
-    Xc, dense = certify(problem, X[keep], pool)
-    S = search_objectives(dense.F)
+    notify({"stage": "certify", "done": 0, "total": len(keep)})
+    Xc, dense, bounds = certify_front(
+        problem, X[keep], pool,
+        progress=lambda done, total: notify({"stage": "certify", "done": done, "total": total}))
+    S = search_objectives(dense.F, log)
     keep = nondominated(S)
     keep = keep[epsilon_screen(S[keep], 0.0, FRONT_LIMIT)]
-    order = keep[np.lexsort((dense.F[keep, 2], dense.F[keep, 0]))]
+    t_col, j_col = problem.objective_index("time_s"), problem.objective_index("max_jerk_mm_s3")
+    order = keep[np.lexsort((dense.F[keep, j_col], dense.F[keep, t_col]))]
     t_end = time.perf_counter()
     timings = {"search_s": t_search - t0, "refine_s": t_refine - t_search,
                "certify_s": t_end - t_refine, "total_s": t_end - t0}
-    front_ev = Evaluation(F=dense.F[order], utilisation=dense.utilisation[order],
-                          energies=dense.energies[order])
-    return RunResult(X=Xc[order], evaluation=front_ev, search_X=search_X, search_evaluation=search_ev,
+    return RunResult(X=Xc[order], evaluation=dense.take(order), certified=bounds[order],
+                     search_X=search_X, search_evaluation=search_ev,
                      history=history, config=config, seed=opt.seed, algorithm=opt.algorithm,
                      evaluations=alg.evaluations, timings=timings, task=task,
-                     refined=refined_count, problem=problem)
+                     refined=refined_count, problem=problem, box=hypervolume_box(task, config))
 
 
 def _apply(problem: Problem, fn, args):

@@ -18,12 +18,13 @@ from ..errors import UserError
 from ..io import TRAJECTORY_COLUMNS
 
 __all__ = ["RunData", "Trajectory", "load_run", "downsample", "EXTREMES", "OBJECTIVE_KEYS",
-           "UTILISATION_KEYS", "MAX_PLOT_POINTS"]
+           "ACTUATOR_KEYS", "MAX_PLOT_POINTS", "LimitInfo"]
 
 EXTREMES = ("min_time", "min_energy", "min_jerk")
 """The three extreme solutions, in the order the report shows them."""
 OBJECTIVE_KEYS = ("time_s", "energy_J", "max_jerk_mm_s3")
-UTILISATION_KEYS = ("stroke", "velocity", "acceleration", "jerk", "force")
+ACTUATOR_KEYS = ("stroke", "velocity", "acceleration", "jerk", "force")
+"""The paper's five actuator limits, always present."""
 MAX_PLOT_POINTS = 2000
 """Samples kept per trajectory for plotting (the CSVs are 1 kHz)."""
 
@@ -84,6 +85,12 @@ class RunData:
         Front index of each extreme present.
     trajectories : dict of str to Trajectory
         The exported trajectories of the extremes.
+    util_keys : tuple of str
+        The constraints of the run, one utilisation column each.
+    limit_info : dict of str to LimitInfo
+        Each constraint's setting, unit and label.
+    reference : (k, 3) array
+        The config's reference points (empty without any).
     """
 
     run_dir: Path
@@ -96,24 +103,42 @@ class RunData:
     stroke_zero_mm: np.ndarray
     extremes: dict[str, int] = field(default_factory=dict)
     trajectories: dict[str, Trajectory] = field(default_factory=dict)
+    util_keys: tuple = ACTUATOR_KEYS
+    limit_info: dict = field(default_factory=dict)
+    reference: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
 
     @property
     def limits(self) -> dict[str, float]:
-        """Actuator limits (mm, mm/s, mm/s^2, mm/s^3, N) keyed like the utilisations."""
-        lim = self.config.limits
-        return {"stroke": lim.stroke, "velocity": lim.velocity, "acceleration": lim.acceleration,
-                "jerk": lim.jerk, "force": lim.force}
+        """The limits' settings (interface units) keyed like the utilisations."""
+        return {k: v.setting for k, v in self.limit_info.items()}
+
+    @property
+    def reference_label(self) -> str:
+        ref = self.config.reference
+        return ref.label if ref is not None else "reference"
+
+
+@dataclass(frozen=True)
+class LimitInfo:
+    """A constraint as the report shows it."""
+
+    key: str
+    label: str
+    unit: str
+    setting: object
+    text: str
+    """The limit in words (``leg velocity <= 15 mm/s``)."""
 
 
 def _read_json(path: Path) -> Any:
     return read_json(path, "missing (not a complete hexaplan run folder)")
 
 
-def _front_arrays(front: Any, path: Path) -> tuple[np.ndarray, np.ndarray]:
+def _front_arrays(front: Any, path: Path, keys) -> tuple[np.ndarray, np.ndarray]:
     if not isinstance(front, list):
         raise UserError(f"{path}: must be a list of solutions")
     F = np.zeros((len(front), 3))
-    U = np.zeros((len(front), 5))
+    U = np.zeros((len(front), len(keys)))
     for i, sol in enumerate(front):
         if not isinstance(sol, dict):
             raise UserError(f"{path}: solution {i} must be a JSON object")
@@ -123,7 +148,7 @@ def _front_arrays(front: Any, path: Path) -> tuple[np.ndarray, np.ndarray]:
             raise UserError(f"{path}: solution {i} has no {missing[0]}")
         try:
             F[i] = [float(sol["objectives"][k]) for k in OBJECTIVE_KEYS]
-            U[i] = [float(sol["utilisation"][k]) for k in UTILISATION_KEYS]
+            U[i] = [float(sol["utilisation"][k]) for k in keys]
         except KeyError as exc:
             raise UserError(f"{path}: solution {i} has no {exc.args[0]}") from None
         except (TypeError, ValueError):
@@ -163,7 +188,10 @@ def _read_trajectory(path: Path, name: str, stroke_zero_mm: np.ndarray) -> Traje
 
     full = {"len": block("len{i}_mm"), "vel": block("vel{i}_mm_s"), "acc": block("acc{i}_mm_s2"),
             "jerk": block("jerk{i}_mm_s3"), "force": block("force{i}_N"),
-            "power": block("power{i}_W")}
+            "power": block("power{i}_W"), "base_angle": block("base_angle{i}_deg"),
+            "platform_angle": block("platform_angle{i}_deg"),
+            "clearance": table[:, [col["min_clearance_mm"]]],
+            "condition": table[:, [col["condition_number"]]]}
     full["stroke"] = full["len"] - stroke_zero_mm
     peaks = {k: np.abs(v).max(axis=0) for k, v in full.items()}
     keep = downsample(len(table))
@@ -199,7 +227,6 @@ def load_run(run_dir: str | Path) -> RunData:
         raise UserError(f"{run_dir}: not a folder")
     front_path, summary_path = run_dir / "front.json", run_dir / "summary.json"
     front = _read_json(front_path)
-    F, U = _front_arrays(front, front_path)
     summary = _read_json(summary_path)
     if not isinstance(summary, dict):
         raise UserError(f"{summary_path}: must be a JSON object")
@@ -213,6 +240,13 @@ def load_run(run_dir: str | Path) -> RunData:
     config = parse_config(config_text, str(cfg_path))
     mech = build_mechanism(config)
     stroke_zero_mm = np.asarray(mech.stroke_zero) / MM
+    from ..constraints import build_constraints
+    from ..reference import reference_points
+
+    constraints = build_constraints(config, mech)
+    keys = tuple(c.key for c in constraints)
+    info = {c.key: LimitInfo(c.key, c.label, c.unit, c.setting, c.describe()) for c in constraints}
+    F, U = _front_arrays(front, front_path, keys)
 
     extremes: dict[str, int] = {}
     for name in EXTREMES:
@@ -228,4 +262,5 @@ def load_run(run_dir: str | Path) -> RunData:
                                            stroke_zero_mm) for name in extremes}
     return RunData(run_dir=run_dir, front=front, F=F, U=U, summary=summary,
                    config_text=config_text, config=config, stroke_zero_mm=stroke_zero_mm,
-                   extremes=extremes, trajectories=trajectories)
+                   extremes=extremes, trajectories=trajectories, util_keys=keys,
+                   limit_info=info, reference=reference_points(config))

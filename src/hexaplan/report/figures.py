@@ -1,10 +1,13 @@
 """The report's figures (matplotlib, Agg), each written as PNG and SVG.
 
 - ``pareto``: the front in 3-D with its three 2-D projections, coloured by the third
-  objective (jerk on a log axis), the extremes and the paper's Table III marked.
+  objective (jerk on a log axis), the extremes and the config's reference points (the paper's
+  Table III on the default) marked.
 - ``pose``: platform position and orientation over time for the three extremes (paper Figs. 4-6).
 - ``legs_<extreme>``: leg displacement (stroke from the home pose) and leg jerk (Figs. 7-9).
 - ``limits_<extreme>``: leg velocity, acceleration and force against their limits.
+- ``safety_<extreme>``: joint angles, the smallest clearance between legs and the condition
+  number against their limits (where set).
 """
 
 from __future__ import annotations
@@ -15,7 +18,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..paper import TABLE_III
 from .data import EXTREMES, RunData, Trajectory
 from .style import (COORD_STYLES, FRONT_CMAP, LEG_COLOURS, PAPER_STYLE, SOLUTION_COLOURS,
                     SOLUTION_LABELS, SOLUTION_MARKERS, rc, save_figure)
@@ -24,7 +26,7 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure as MplFigure
 
 __all__ = ["Figure", "make_figures", "pareto_figure", "pose_figure", "legs_figure",
-           "limits_figure"]
+           "limits_figure", "safety_figure"]
 
 LIMIT_STYLE = {"color": "#222222", "linestyle": (0, (6, 3)), "linewidth": 1.2}
 OFF_SCALE = 0.25
@@ -53,8 +55,10 @@ def _new_figure(figsize: tuple[float, float]) -> "MplFigure":
 
 
 def _solution_title(run: RunData, name: str) -> str:
+    from ..text import sig
+
     t, e, j = run.F[run.extremes[name]]
-    return f"{SOLUTION_LABELS[name]}: t_f = {t:.2f} s, E = {e:.1f} J, max jerk = {j:.4g} mm/s³"
+    return f"{SOLUTION_LABELS[name]}: t_f = {sig(t, 5)} s, E = {sig(e, 4)} J, max jerk = {sig(j, 4)} mm/s³"
 
 
 # ---------------------------------------------------------------------------------------------
@@ -70,6 +74,10 @@ def _log_ticks(ax, axis: str, lo: float, hi: float) -> None:
     getattr(ax, f"{axis}axis").set_major_formatter(FuncFormatter(lambda v, _: f"$10^{{{int(round(v))}}}$"))
 
 
+def _ref_style(run: RunData) -> dict:
+    return PAPER_STYLE | {"label": run.reference_label}
+
+
 def _halo():
     from matplotlib import patheffects
 
@@ -77,7 +85,7 @@ def _halo():
 
 
 def _mark_extremes_2d(ax, run: RunData, i: int, j: int) -> None:
-    xs = np.concatenate([run.F[:, i], TABLE_III[:, i]])
+    xs = np.concatenate([run.F[:, i], run.reference[:, i]])
     mid = 0.5 * (xs.min() + xs.max())
     for name, k in run.extremes.items():
         x, y = run.F[k, i], run.F[k, j]
@@ -132,7 +140,8 @@ def _projection(fig, ax, run: RunData, i: int, j: int, c: int, norm, cmap, label
     if len(F):
         ax.scatter(F[:, i], F[:, j], c=F[:, c], cmap=cmap, norm=norm, s=22,
                    edgecolors="none", alpha=0.9, zorder=3, label="hexaplan front")
-    ax.scatter(TABLE_III[:, i], TABLE_III[:, j], **PAPER_STYLE)
+    if len(run.reference):
+        ax.scatter(run.reference[:, i], run.reference[:, j], **_ref_style(run))
     _mark_extremes_2d(ax, run, i, j)
     lb = run.summary.get("lower_bounds") or {}
     bounds = {0: lb.get("time_s"), 2: lb.get("max_jerk_mm_s3")}
@@ -166,7 +175,8 @@ def pareto_figure(run: RunData) -> "MplFigure":
     from matplotlib.colors import LogNorm, Normalize
 
     F = run.F
-    allF = np.vstack([F, TABLE_III]) if len(F) else TABLE_III
+    ref = run.reference
+    allF = np.vstack([F, ref]) if len(F) else (ref if len(ref) else np.ones((1, 3)))
     labels = ("time (s)", "energy (J)", "max leg jerk (mm/s³)")
     cmap = matplotlib.colormaps[FRONT_CMAP]
     norms = (Normalize(allF[:, 0].min(), allF[:, 0].max()),
@@ -178,8 +188,9 @@ def pareto_figure(run: RunData) -> "MplFigure":
     if len(F):
         ax3.scatter(F[:, 0], F[:, 1], logj, c=F[:, 2], cmap=cmap, norm=norms[2], s=16,
                     depthshade=False, alpha=0.9, label="hexaplan front")
-    ax3.scatter(TABLE_III[:, 0], TABLE_III[:, 1], np.log10(TABLE_III[:, 2]),
-                **{k: v for k, v in PAPER_STYLE.items() if k != "zorder"}, depthshade=False)
+    if len(ref):
+        ax3.scatter(ref[:, 0], ref[:, 1], np.log10(ref[:, 2]),
+                    **{k: v for k, v in _ref_style(run).items() if k != "zorder"}, depthshade=False)
     for name, k in run.extremes.items():
         p = (F[k, 0], F[k, 1], np.log10(F[k, 2]))
         ax3.scatter(*[[v] for v in p], s=150, marker=SOLUTION_MARKERS[name],
@@ -212,7 +223,7 @@ def pareto_figure(run: RunData) -> "MplFigure":
     hv = run.summary.get("hypervolume")
     fig.suptitle(f"Pareto front: {len(F)} certified solutions"
                  + (f", hypervolume {hv:.4f}" if isinstance(hv, (int, float)) else "")
-                 + " — crosses: the paper's Table III")
+                 + (f" — crosses: {run.reference_label}" if len(ref) else ""))
     fig.subplots_adjust(left=0.06, right=0.96, bottom=0.09, top=0.93, wspace=0.28, hspace=0.3)
     ax3.set_position((0.0, 0.49, 0.47, 0.43))
     _label_extremes_3d(ax3, run)
@@ -344,6 +355,52 @@ def limits_figure(run: RunData, name: str) -> "MplFigure":
     return fig
 
 
+SAFETY_PANELS = (
+    ("base_angle", "base_joint_angle", "base joint angle (deg)", "deg", "angle between leg and base joint axis"),
+    ("platform_angle", "platform_joint_angle", "platform joint angle (deg)", "deg",
+     "angle between leg and platform joint axis"),
+    ("clearance", "leg_clearance", "smallest leg clearance (mm)", "mm", "closest pair of legs"),
+    ("condition", "condition_number", "condition number", "", "scaled Jacobian"),
+)
+
+
+def safety_figure(run: RunData, name: str) -> "MplFigure":
+    """Joint angles, the smallest clearance between legs and the condition number along the
+    motion, each against its limit where one is set (SPEC "Mechanism safety")."""
+    tr = run.trajectories[name]
+    fig, axes = _history_axes(len(SAFETY_PANELS), 12.0)
+    for ax, (key, lkey, ylabel, unit, what) in zip(axes, SAFETY_PANELS):
+        data = tr.legs[key]
+        if data.shape[1] == 6:
+            _legs(ax, tr, key)
+        else:
+            ax.plot(tr.t, data[:, 0], color="#333333", lw=1.6)
+            ax.set_xlim(tr.t[0], tr.t[-1])
+        info = run.limit_info.get(lkey)
+        if info is not None:
+            limit = float(info.setting)
+            ax.axhline(limit, **LIMIT_STYLE, zorder=2)
+            worst = tr.peaks[key].max() if key != "clearance" else tr.legs[key].min()
+            use = (worst / limit if key != "clearance" else
+                   (limit / worst if worst > 0 else float("inf")))
+            ax.text(1.0, 1.02, f"{what}: limit {limit:g} {unit}".rstrip() +
+                    f"; {'peak' if key != 'clearance' else 'least'} {worst:.4g} {unit}".rstrip(),
+                    transform=ax.transAxes, ha="right", va="bottom", fontsize=9,
+                    color="#b00000" if use > 0.98 else "#333333")
+        else:
+            ax.text(1.0, 1.02, f"{what}: no limit set", transform=ax.transAxes, ha="right",
+                    va="bottom", fontsize=9, color="#777777")
+        ax.set_ylabel(ylabel)
+    axes[-1].set_xlabel("time (s)")
+    from matplotlib.lines import Line2D
+
+    _legend_legs(fig, [Line2D([], [], **LIMIT_STYLE, label="limit")])
+    fig.suptitle(f"Mechanism safety — {_solution_title(run, name)}", color=SOLUTION_COLOURS[name],
+                 fontweight="bold")
+    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.05, top=0.9, hspace=0.35)
+    return fig
+
+
 # ---------------------------------------------------------------------------------------------
 
 
@@ -362,8 +419,9 @@ def make_figures(run: RunData, folder: Path) -> list[Figure]:
     """
     jobs = [("pareto", "Pareto front",
              "The certified front in objective space and its three projections, each coloured "
-             "by the third objective (jerk on a log scale); the extremes are marked and the "
-             "paper's Table III solutions shown as black crosses; dotted lines: lower bounds.",
+             "by the third objective (jerk on a log scale); the extremes are marked"
+             + (f" and the {run.reference_label} solutions shown as black crosses" if len(run.reference) else "")
+             + "; dotted lines: lower bounds.",
              lambda: pareto_figure(run))]
     if run.trajectories:
         jobs.append(("pose", "Platform pose over time",
@@ -380,6 +438,10 @@ def make_figures(run: RunData, folder: Path) -> list[Figure]:
         jobs.append((f"limits_{name}", f"Velocity, acceleration, force: {label}",
                      f"Each actuator's velocity, acceleration and force against its limit, "
                      f"{label} solution.", lambda n=name: limits_figure(run, n)))
+        jobs.append((f"safety_{name}", f"Joint angles, clearance, conditioning: {label}",
+                     f"Base and platform joint angles, the smallest clearance between two legs "
+                     f"and the condition number of the scaled Jacobian against their limits, "
+                     f"{label} solution.", lambda n=name: safety_figure(run, n)))
     global _JOBS
     _JOBS = [(stem, draw, folder) for stem, _, _, draw in jobs]
     try:

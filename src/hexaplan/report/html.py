@@ -18,8 +18,7 @@ from typing import Any
 import numpy as np
 
 from ..io import atomic_write
-from ..paper import TABLE_III
-from .data import UTILISATION_KEYS, RunData
+from .data import RunData
 from .figures import Figure
 from .style import (COORD_STYLES, LEG_COLOURS, SOLUTION_COLOURS, SOLUTION_LABELS,
                     SOLUTION_MARKERS)
@@ -28,8 +27,8 @@ __all__ = ["render_html", "write_html", "report_data"]
 
 CHECK_SAMPLES = 25
 """Samples per extreme with which the page checks its own spline and kinematics."""
-LIMIT_UNITS = {"stroke": "mm", "velocity": "mm/s", "acceleration": "mm/s²", "jerk": "mm/s³",
-               "force": "N"}
+def _unit(unit: str) -> str:
+    return unit.replace("^2", "²").replace("^3", "³")
 _DASHES = {"-": [], "--": [7, 4], "-.": [8, 3, 2, 3]}
 
 
@@ -80,19 +79,21 @@ def report_data(run: RunData) -> dict:
                     for k in ("absolute", "net", "regenerative")] if "energies_J" in sol else [],
               "control_points": sol["control_points"], "knots": sol["knots"],
               "duration": sol["duration"]} for i, sol in enumerate(run.front)]
-    table3 = [{"index": (row.get("matched_by") or {}).get("index")}
-              for row in run.summary.get("paper_table_iii") or []]
+    ref = run.summary.get("reference") or {}
+    matches = [{"index": (row.get("matched_by") or {}).get("index")} for row in ref.get("points") or []]
     return {
         "front": front,
         "extremes": run.extremes,
-        "paper": TABLE_III.tolist(),
-        "table3": table3,
+        "reference": run.reference.tolist(),
+        "reference_label": run.reference_label,
+        "reference_matches": matches,
+        "util_keys": list(run.util_keys),
+        "limit_text": {k: f"{_limit_value(v.setting)} {_unit(v.unit)}".strip()
+                       for k, v in run.limit_info.items()},
         "labels": SOLUTION_LABELS,
         "markers": SOLUTION_MARKERS,
         "colours": {"legs": list(LEG_COLOURS), "solutions": SOLUTION_COLOURS,
                     "coords": [[c, _DASHES[d]] for c, d in COORD_STYLES]},
-        "limits": run.limits,
-        "limit_units": LIMIT_UNITS,
         "mechanism": {"degree": cfg.trajectory.degree, "rest_points": 3,
                       "euler": cfg.mechanism.euler, "start": list(cfg.task.start),
                       "goal": list(cfg.task.goal), "home": list(cfg.task.home),
@@ -132,7 +133,6 @@ def _metadata(run: RunData) -> str:
     s = run.summary
     tm = s.get("timings_s") or {}
     lb = s.get("lower_bounds") or {}
-    hvs = s.get("hypervolume_space") or {}
     search = [("algorithm", _e(s.get("algorithm", "–"))), ("seed", _e(s.get("seed", "–"))),
               ("population", _e(s.get("population", "–"))),
               ("generations", _e(s.get("generations", "–"))),
@@ -144,11 +144,11 @@ def _metadata(run: RunData) -> str:
                + (" (" + ", ".join(f"{_e(k)} {_fixed(v, 1)} s" for k, v in tm.items()
                                    if k != "total") + ")" if len(tm) > 1 else ""))]
     hv_note = ""
-    if hvs:
-        hv_note = (f'<br><span class="muted">in [{_num(hvs.get("time_s", [None])[0])}, '
-                   f'{_num(hvs.get("time_s", [None, None])[-1])}] s × '
-                   f'[{_num(hvs.get("energy_J", [None])[0])}, '
-                   f'{_num(hvs.get("energy_J", [None, None])[-1])}] J × log₁₀ jerk, normalised</span>')
+    box = s.get("hypervolume_box") or []
+    if box:
+        parts = [f"{'log₁₀ ' if b.get('log') else ''}{_e(b.get('name', ''))} in "
+                 f"[{_num(b.get('lo'))}, {_num(b.get('hi'))}]" for b in box]
+        hv_note = f'<br><span class="muted">normalised in the task box: {"; ".join(parts)}</span>'
     result = [("front", f"{len(run.front)} certified solutions"
                + (f" (search front {_e(s['search_front_size'])})" if "search_front_size" in s else "")),
               ("hypervolume", _num(s.get("hypervolume"), 5) + hv_note),
@@ -170,17 +170,34 @@ def _select_buttons(run: RunData) -> str:
         for n, i in run.extremes.items())
 
 
-def _table3(run: RunData) -> str:
-    rows = run.summary.get("paper_table_iii") or []
-    head = ("<tr><th rowspan=2>paper #</th><th colspan=3>paper Table III</th>"
-            "<th colspan=4>matched front member</th><th colspan=2>ours vs paper</th></tr>"
+def _limit_value(setting) -> str:
+    if isinstance(setting, (list, tuple)):
+        return "[" + ", ".join(f"{v:g}" for v in setting) + "]"
+    return f"{setting:g}"
+
+
+def _reference_section(run: RunData) -> str:
+    """The reference comparison (the paper's Table III on the default), or nothing."""
+    rows = (run.summary.get("reference") or {}).get("points") or []
+    if not rows:
+        return ""
+    label = _e(run.reference_label)
+    return (f"<h2>{label} beside this front</h2>\n<p class=\"note\">For each reference solution, "
+            "the front member that matches or beats it on both time and jerk (the one of least "
+            "energy among them). Energies depend on mass properties a reference may not share, "
+            "so compare energies loosely and times and jerks exactly.</p>\n" + _table3(run, rows))
+
+
+def _table3(run: RunData, rows: list) -> str:
+    head = ("<tr><th rowspan=2>ref #</th><th colspan=3>reference</th>"
+            "<th colspan=4>matched front member</th><th colspan=2>ours vs reference</th></tr>"
             "<tr><th>time (s)</th><th>energy (J)</th><th>max jerk (mm/s³)</th><th>#</th>"
             "<th>time (s)</th><th>energy (J)</th><th>max jerk (mm/s³)</th><th>Δ time (s)<br>"
             "<span class=muted>− : ours faster</span></th><th>jerk ratio<br>"
-            "<span class=muted>ours / paper</span></th></tr>")
+            "<span class=muted>ours / reference</span></th></tr>")
     body = []
     for k, row in enumerate(rows):
-        p, m = row.get("paper") or {}, row.get("matched_by")
+        p, m = row.get("reference") or {}, row.get("matched_by")
         cells = [f"{k + 1}", _fixed(p.get("time_s"), 3), _fixed(p.get("energy_J"), 1),
                  _num(p.get("max_jerk_mm_s3"), 4)]
         if m:
@@ -193,8 +210,6 @@ def _table3(run: RunData) -> str:
             cells += ["none"] + ["–"] * 5
             attr = ""
         body.append(f"<tr{attr}>" + "".join(f"<td>{c}</td>" for c in cells) + "</tr>")
-    if not body:
-        return '<p class="note">summary.json has no Table III comparison.</p>'
     return f'<div class="scroll"><table id="table3">{head}{"".join(body)}</table></div>'
 
 
@@ -203,8 +218,9 @@ def _extremes(run: RunData) -> str:
         return '<p class="note">The front is empty: no feasible trajectory was found.</p>'
     head = ("<tr><th class=l>solution</th><th>#</th><th>time (s)</th><th>energy (J)</th>"
             "<th>max jerk (mm/s³)</th>"
-            + "".join(f"<th>{u}<br><span class=muted>of {run.limits[u]:g} {LIMIT_UNITS[u]}</span></th>"
-                      for u in UTILISATION_KEYS)
+            + "".join(f"<th>{_e(u.replace('_', ' '))}<br><span class=muted>of "
+                      f"{_e(_limit_value(run.limit_info[u].setting))} {_e(_unit(run.limit_info[u].unit))}</span></th>"
+                      for u in run.util_keys)
             + "<th class=l>binding limit</th><th>samples<br><span class=muted>at 1 kHz</span></th></tr>")
     body = []
     for name, i in run.extremes.items():
@@ -212,12 +228,14 @@ def _extremes(run: RunData) -> str:
         util = run.U[i]
         cells = "".join(f'<td class="{"hot" if u > 0.98 else ""}">{_pct(u)}</td>' for u in util)
         tr = run.trajectories.get(name)
-        binding = UTILISATION_KEYS[int(np.argmax(util))]
+        binding = run.util_keys[int(np.argmax(util))]
+        binding_text = (f"{binding} ({_pct(util.max())})" if util.max() >= 0.98 else
+                        f"none (largest: {binding} {_pct(util.max())})")
         body.append(
             f'<tr data-index="{i}"><td class=l><span class="swatch" style="background:'
             f'{SOLUTION_COLOURS[name]}"></span>{SOLUTION_LABELS[name]}</td><td>{i}</td>'
-            f"<td>{t:.3f}</td><td>{e:.1f}</td><td>{_num(j, 4)}</td>{cells}"
-            f"<td class=l>{binding} ({_pct(util.max())})</td>"
+            f"<td>{_num(t, 5)}</td><td>{_num(e, 4)}</td><td>{_num(j, 4)}</td>{cells}"
+            f"<td class=l>{binding_text}</td>"
             f"<td>{tr.samples if tr else '–'}</td></tr>")
     return f'<div class="scroll"><table id="extremes">{head}{"".join(body)}</table></div>'
 
@@ -259,7 +277,7 @@ def render_html(run: RunData, figures: list[Figure]) -> str:
         "degree": str(run.config.trajectory.degree),
         "euler": _e(run.config.mechanism.euler),
         "select_buttons": _select_buttons(run),
-        "table3": _table3(run),
+        "reference": _reference_section(run),
         "extremes": _extremes(run),
         "figures": _figures(figures, run.run_dir),
         "config": _e(run.config_text),

@@ -66,7 +66,7 @@
       this.selected = null; this.hover = null; this.drag = null; this.pending = false;
       this.persp = true;
       this.reset(false);
-      const pts = FRONT.map((f) => f.o).concat(D.paper);
+      const pts = FRONT.map((f) => f.o).concat(D.reference);
       const lo = [0, 1, 2].map((i) => Math.min(...pts.map((p) => (i === 2 ? LOG(p[i]) : p[i]))));
       const hi = [0, 1, 2].map((i) => Math.max(...pts.map((p) => (i === 2 ? LOG(p[i]) : p[i]))));
       lo[2] = Math.floor(lo[2]); hi[2] = Math.ceil(hi[2]);
@@ -171,7 +171,7 @@
       this.frame(ctx);
       const items = [];
       FRONT.forEach((f, i) => items.push({ kind: "front", i, p: this.project(this.unit(f.o)) }));
-      D.paper.forEach((row, i) => items.push({ kind: "paper", i, p: this.project(this.unit(row)) }));
+      D.reference.forEach((row, i) => items.push({ kind: "paper", i, p: this.project(this.unit(row)) }));
       items.sort((a, b) => b.p.depth - a.p.depth);
       const extreme = {};
       for (const [name, i] of Object.entries(D.extremes)) extreme[i] = extreme[i] || name;
@@ -241,7 +241,7 @@
 
     legend(ctx) {
       const rows = [["o", M.viridis(0.55), "#444", `hexaplan front (${FRONT.length})`],
-        ["x", null, "#000", "paper Table III"]];
+        ["x", null, "#000", D.reference_label]].filter((e) => e[3] !== D.reference_label || D.reference.length);
       for (const name of Object.keys(D.extremes)) rows.push([D.markers[name], C.solutions[name], "#000", D.labels[name]]);
       rows.push(["ring", null, "#000", "selected"]);
       ctx.font = "12px system-ui, sans-serif"; ctx.textAlign = "left"; ctx.textBaseline = "middle";
@@ -356,7 +356,7 @@
   // -------------------------------------------------------------------------------------------
   // the selection panel
 
-  const UTIL = ["stroke", "velocity", "acceleration", "jerk", "force"];
+  const UTIL = D.util_keys;
   /** A utilisation as a percentage: one decimal, or two significant digits below 1 %. */
   const pctText = (v) => (100 * v >= 1 ? (100 * v).toFixed(1) : (100 * v).toPrecision(2)) + " %";
 
@@ -364,9 +364,9 @@
     plot.selected = i; plot.request();
     const f = FRONT[i], mech = D.mechanism;
     const names = Object.entries(D.extremes).filter(([, k]) => k === i).map(([n]) => n);
-    const paper = D.table3.map((r, k) => (r.index === i ? k + 1 : null)).filter((k) => k !== null);
+    const paper = D.reference_matches.map((r, k) => (r.index === i ? k + 1 : null)).filter((k) => k !== null);
     const badges = names.map((n) => `<span class="badge" style="background:${C.solutions[n]}">${D.labels[n]}</span>`);
-    if (paper.length) badges.push(`<span class="badge paper">matches paper ${paper.map((k) => "#" + k).join(", ")}</span>`);
+    if (paper.length) badges.push(`<span class="badge paper">matches ${D.reference_label} ${paper.map((k) => "#" + k).join(", ")}</span>`);
     document.getElementById("sel-title").innerHTML = `Front member #${i} ${badges.join(" ")}`;
     const e = f.e || [];
     document.getElementById("sel-objectives").innerHTML =
@@ -377,8 +377,8 @@
     document.getElementById("sel-util").innerHTML = UTIL.map((u, k) => {
       const v = f.u[k], pct = Math.min(100, 100 * v);
       const cls = v > 0.98 ? "hot" : v > 0.8 ? "warm" : "";
-      return `<div class="util"><span class="ulabel">${u}</span><span class="ubar"><span class="${cls}" style="width:${pct}%"></span></span>` +
-        `<span class="uval">${pctText(v)} of ${M.fmt(D.limits[u], 4)} ${D.limit_units[u]}</span></div>`;
+      return `<div class="util"><span class="ulabel">${u.replace(/_/g, " ")}</span><span class="ubar"><span class="${cls}" style="width:${pct}%"></span></span>` +
+        `<span class="uval">${pctText(v)} of ${D.limit_text[u]}</span></div>`;
     }).join("");
     const s = M.sample(mech, f, 400);
     const coord = (lo, labels, offset) => labels.map((lab, k) => ({

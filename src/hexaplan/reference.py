@@ -1,0 +1,48 @@
+"""Reference solutions to compare a front with: a config's optional ``[reference]`` points.
+
+The embedded default carries the paper's Table III (ten solutions: time, energy, max leg jerk);
+any config may carry its own. Nothing paper-specific is printed or plotted for a config
+without references. A reference point is *matched* by the front member that is at least as
+fast and at least as smooth (time and jerk; energies depend on mass properties a reference
+may not share), the one of least energy among them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .config import Config
+
+__all__ = ["reference_points", "dominating_members", "comparison"]
+
+
+def reference_points(config: Config) -> np.ndarray:
+    """``(k, 3)`` reference points (s, J, mm/s^3) of a config (``(0, 3)`` without any)."""
+    ref = config.reference
+    return np.array(ref.points, dtype=float).reshape(-1, 3) if ref else np.zeros((0, 3))
+
+
+def dominating_members(front_out: np.ndarray, table: np.ndarray) -> list[int | None]:
+    """For each row of ``table``, the index of a front member (interface units) that matches or
+    beats it on both time and jerk (the one of least energy among them), or None."""
+    out: list[int | None] = []
+    front_out = np.asarray(front_out, dtype=float).reshape(-1, 3)
+    for t, _, j in np.asarray(table).reshape(-1, 3):
+        ok = np.flatnonzero((front_out[:, 0] <= t) & (front_out[:, 2] <= j))
+        out.append(int(ok[np.argmin(front_out[ok, 1])]) if len(ok) else None)
+    return out
+
+
+def comparison(config: Config, front_out: np.ndarray) -> dict | None:
+    """The comparison of a front with the config's references, for ``summary.json``: label
+    and one entry per point with the member that matches it (None without references)."""
+    table = reference_points(config)
+    if len(table) == 0:
+        return None
+    keys = ("time_s", "energy_J", "max_jerk_mm_s3")
+    matches = dominating_members(front_out, table) if len(front_out) else [None] * len(table)
+    rows = [{"reference": dict(zip(keys, map(float, row))),
+             "matched_by": None if m is None else {"index": m, **dict(zip(keys, map(float, front_out[m])))}}
+            for row, m in zip(table, matches)]
+    return {"label": config.reference.label, "points": rows,
+            "matched": int(sum(m is not None for m in matches))}

@@ -1,0 +1,34 @@
+"""Text for people: numbers with enough significant digits, names safe to print.
+
+A 5 kg precision hexapod spends 0.4 J and a simulator 40 kJ; a fixed number of decimals is
+wrong for one of them. :func:`sig` keeps a fixed number of significant digits instead.
+"""
+
+from __future__ import annotations
+
+import math
+
+__all__ = ["sig", "printable"]
+
+
+def sig(value: float, digits: int = 5) -> str:
+    """``value`` with ``digits`` significant digits (no exponent between 1e-4 and 1e9)."""
+    if value is None:
+        return "-"
+    value = float(value)
+    if not math.isfinite(value):
+        return "inf" if value > 0 else ("-inf" if value < 0 else "nan")
+    if value == 0:
+        return "0"
+    mag = math.floor(math.log10(abs(value)))
+    if -4 <= mag < 9:
+        decimals = max(digits - 1 - mag, 0)
+        return f"{value:.{decimals}f}"
+    return f"{value:.{digits - 1}e}"
+
+
+def printable(text: str) -> str:
+    """``text`` with control characters (ANSI escapes, newlines, ...) shown escaped, so that
+    a name or a value echoed to a terminal cannot drive it."""
+    return "".join(ch if ch.isprintable() or ch == " " else ch.encode("unicode_escape").decode("ascii")
+                   for ch in str(text))
