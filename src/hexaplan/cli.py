@@ -12,6 +12,7 @@ import argparse
 import math
 import signal
 import sys
+from importlib import import_module
 from pathlib import Path
 
 from .config import ALGORITHMS, Config, load_config, shipped_config_text, shipped_configs
@@ -81,27 +82,10 @@ def _load(args) -> tuple[Config, "object"]:
 def _solution(args):
     """The solution file of ``args.solution`` and the config to judge it on: its own
     (embedded) config unless ``--config`` names another, which is then said on stderr."""
-    from .io import config_differences, read_solution
-    from .mechanism import build_mechanism
-    from .problem import make_problem
-    from .task import validate_task
+    from .solutions import open_solution
 
-    sol = read_solution(args.solution)
-    if args.config is not None:
-        config = load_config(args.config)
-        if sol.config is not None:
-            diff = config_differences(sol.config, config)
-            if diff:
-                _note(f"{sol.where} was planned for another config than {config.source} "
-                      f"(differs in {', '.join(diff)}); judging it on {config.source}")
-    elif sol.config is not None:
-        config = sol.config
-    else:
-        config = load_config(None)
-    mech = build_mechanism(config)
-    validate_task(config, mech)
-    problem = make_problem(config, mech)
-    return sol, config, problem, sol.spline(problem.layout)
+    opened = open_solution(args.solution, args.config, note=_note)
+    return opened.file, opened.config, opened.problem, opened.spline
 
 
 # ---------------------------------------------------------------------------------------------
@@ -508,7 +492,29 @@ def build_parser() -> argparse.ArgumentParser:
     p = add("report", "rebuild the figures and report.html of a saved run")
     p.add_argument("dir", help="run folder written by hexaplan plan")
     p.set_defaults(func=cmd_report)
+
+    for name, (module, help_text) in EXTRA_COMMANDS.items():
+        try:
+            command = import_module(module)
+        except ImportError:             # the module is not part of this installation
+            continue
+        p = add(name, help_text)
+        command.add_arguments(p, config_help)
+        p.set_defaults(func=command.run)
     return parser
+
+
+EXTRA_COMMANDS = {
+    "simulate": ("hexaplan.sim.command", "run a solution on a MuJoCo model of its machine under "
+                 "a tracking controller"),
+    "plot": ("hexaplan.report.plot_command", "draw the pose, leg and limit figures of one solution"),
+    "animate": ("hexaplan.report.animate_command", "render the machine playing a solution to "
+                "MP4 or GIF"),
+    "batch": ("hexaplan.batch.command", "plan many tasks (a CSV or a grid) on a Dask cluster"),
+}
+"""Commands whose code lives in their own package: ``{name: (module, help)}``. A module gives
+``add_arguments(parser, config_help)`` and ``run(args) -> exit status``, and imports nothing
+heavy at import time (the parser is built at every start)."""
 
 
 class _Signals:

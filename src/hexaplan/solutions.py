@@ -1,0 +1,73 @@
+"""Opening a solution file on the machine it belongs to.
+
+A solution written by hexaplan records the resolved config it was planned for;
+:func:`open_solution` judges it on that config by default. Another config may be named (a
+file or a shipped name): the solution is then judged on it, and ``note`` is told in one line
+what differs (machine, limits, task ...). A plain solution without a config uses the named
+config or the embedded default.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+from .config import Config, load_config
+from .io import SolutionFile, config_differences, read_solution
+from .mechanism import Mechanism, build_mechanism
+from .problem import Problem, make_problem
+from .task import validate_task
+from .trajectory import Spline
+
+__all__ = ["OpenSolution", "open_solution"]
+
+
+def _stderr_note(text: str) -> None:
+    print(f"hexaplan: note: {text}", file=sys.stderr)
+
+
+@dataclass(frozen=True)
+class OpenSolution:
+    """A solution file and everything needed to judge it."""
+
+    file: SolutionFile
+    config: Config
+    mechanism: Mechanism
+    problem: Problem
+    spline: Spline
+    """The motion exactly as the file gives it (a batch of one)."""
+    differs: tuple[str, ...] = ()
+    """Config keys in which the named config differs from the solution's own (empty: same)."""
+
+
+def open_solution(path: str | Path, config: str | Path | Config | None = None,
+                  note: Callable[[str], None] = _stderr_note) -> OpenSolution:
+    """Read a solution file and build the problem it is judged on.
+
+    Parameters
+    ----------
+    path : path
+        Solution JSON.
+    config : path, shipped name, Config or None
+        Judge it on this config instead of its own (None: its own, else the default).
+    note : callable
+        Receives one line when the named config differs from the solution's own.
+    """
+    sol = read_solution(path)
+    differs: list[str] = []
+    if config is not None:
+        cfg = config if isinstance(config, Config) else load_config(config)
+        if sol.config is not None:
+            differs = config_differences(sol.config, cfg)
+            if differs:
+                note(f"{sol.where} was planned for another config than {cfg.source} "
+                     f"(differs in {', '.join(differs)}); judging it on {cfg.source}")
+    else:
+        cfg = sol.config if sol.config is not None else load_config(None)
+    mech = build_mechanism(cfg)
+    validate_task(cfg, mech)
+    problem = make_problem(cfg, mech)
+    return OpenSolution(file=sol, config=cfg, mechanism=mech, problem=problem,
+                        spline=sol.spline(problem.layout), differs=tuple(differs))
