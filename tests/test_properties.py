@@ -132,7 +132,7 @@ KINDS: dict[str, str] = {
     "trajectory.min_knot_spacing": "fraction:1e-6:0.01",
     "objectives.energy": "energy",
     "optimizer.algorithm": "algorithm",
-    "optimizer.population": "int:4:20000",
+    "optimizer.population": "int:4:5000",
     "optimizer.generations": "int:0:10000000",
     "optimizer.crossover": "probability",
     "optimizer.mutation": "probability",

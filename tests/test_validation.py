@@ -146,8 +146,16 @@ def sol_case(command: str, text: str | bytes | None, expect: list[str], *,
 
 
 def fake_run(front: str) -> dict[str, str | None]:
-    """A folder that looks like a run: front.json (given) and the default config.toml."""
-    return {"run": None, "run/front.json": front, "run/config.toml": default_config_text()}
+    """A folder that looks like a complete run: front.json (given), the default config.toml,
+    a summary.json and the manifest that lists them (so select reads front.json itself)."""
+    import hashlib
+
+    files = {"front.json": front, "config.toml": default_config_text(), "summary.json": "{}"}
+    manifest = {"hexaplan": "test", "complete": True, "files": {
+        name: {"bytes": len(text.encode()), "sha256": hashlib.sha256(text.encode()).hexdigest()}
+        for name, text in files.items()}}
+    return {"run": None, **{f"run/{k}": v for k, v in files.items()},
+            "run/manifest.json": json.dumps(manifest)}
 
 
 NUM = r"-?[\d.]+"
@@ -294,7 +302,7 @@ CASES: dict[str, Case] = {
         [r"objectives\.energy must be one of 'absolute', 'net', 'regenerative', got 'foo'$"]),
     # --- configs: optimiser values
     "population 0": cfg_case("plan", config_with(line("population", "0")),
-        [r"optimizer\.population must be an integer in \[4, 20000\], got 0$"]),
+        [r"optimizer\.population must be an integer in \[4, 5000\], got 0$"]),
     "crossover 1.5": cfg_case("check", config_with(line("crossover", "1.5")),
         [r"optimizer\.crossover must be a number in \[0, 1\], got 1\.5$"]),
     "mutation negative": cfg_case("check", config_with(line("mutation", "-0.2")),

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import signal
 import sys
 from importlib import import_module
 from pathlib import Path
@@ -223,9 +222,9 @@ def cmd_plan(args) -> int:
 
 
 def _plan(args, out: Path) -> int:
-    from .optimize.run import Interrupted, plan, terminate_as_interrupt
-    from .output import write_run
-    from .progress import RunProgress
+    from .mechanism import build_mechanism
+    from .rundir import RunLock
+    from .task import validate_task
 
     config = load_config(args.config)
     changes = {k: v for k, v in (("algorithm", args.algorithm), ("population", args.population),
@@ -236,6 +235,16 @@ def _plan(args, out: Path) -> int:
     config = config.with_optimizer(**changes)
     if out.exists() and not out.is_dir():
         raise UserError(f"{out}: --out must be a folder, and this is a file")
+    validate_task(config, build_mechanism(config))      # bad input is refused before any file
+    with RunLock(out, what="hexaplan plan", notice=_note):
+        return _plan_locked(args, out, config)
+
+
+def _plan_locked(args, out: Path, config) -> int:
+    from .optimize.run import Interrupted, plan, terminate_as_interrupt
+    from .output import write_run
+    from .progress import RunProgress
+
     opt = config.optimizer
     print(f"hexaplan plan: {printable(config.mechanism.name)}; {opt.algorithm}, population "
           f"{opt.population}, {opt.generations} generations, seed {opt.seed}, refine "
@@ -296,15 +305,13 @@ def _build_report(out: Path) -> None:
 
 
 def _run_folder(path: str):
-    """A saved run folder's front (list of solution records) and resolved config."""
+    """A saved, complete run folder's front (list of solution records) and resolved config."""
     from .io import read_json
+    from .rundir import check_complete
 
     out = Path(path)
     front_file, config_file = out / "front.json", out / "config.toml"
-    if not out.is_dir():
-        raise UserError(f"{out}: not a hexaplan run folder (no such folder)")
-    if not front_file.is_file() or not config_file.is_file():
-        raise UserError(f"{out}: not a hexaplan run folder (front.json or config.toml is missing)")
+    check_complete(out)
     front = read_json(front_file)
     if not isinstance(front, list):
         raise UserError(f"{front_file}: must hold a list of solutions")
@@ -366,10 +373,10 @@ def cmd_export(args) -> int:
 
 def cmd_report(args) -> int:
     from .report import build_report
+    from .rundir import check_complete
 
     out = Path(args.dir)
-    if not (out / "front.json").is_file() or not (out / "summary.json").is_file():
-        raise UserError(f"{out}: not a hexaplan run folder (front.json and summary.json are missing)")
+    check_complete(out)
     written = build_report(out)
     print(f"wrote {len(written)} files to {out}/")
     return 0
@@ -465,7 +472,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--config", help=config_help)
     p.add_argument("--out", type=_path, default="hexaplan-out", help="output folder")
     p.add_argument("--algorithm", choices=ALGORITHMS, help="search algorithm (default: the config's)")
-    p.add_argument("--population", type=_int_at_least(4, 20_000), help="population (default: the config's)")
+    p.add_argument("--population", type=_int_at_least(4, 5_000), help="population (default: the config's)")
     p.add_argument("--generations", type=_int_at_least(0, 10**7), help="generations (default: the config's)")
     p.add_argument("--seed", type=_int_at_least(0, 2**63 - 1), help="random seed (default: the config's)")
     p.add_argument("--no-refine", action="store_true", help="the paper's pure algorithm")
@@ -517,46 +524,23 @@ EXTRA_COMMANDS = {
 heavy at import time (the parser is built at every start)."""
 
 
-class _Signals:
-    """SIGTERM stops like Ctrl-C, once: the first signal raises KeyboardInterrupt, later ones
-    are ignored while the command cleans up and exits 130 (two signals 30 ms apart must not
-    kill the process halfway)."""
-
-    def __init__(self):
-        self.fired = False
-
-    def handler(self, signum, frame):
-        if self.fired:
-            return
-        self.fired = True
-        raise KeyboardInterrupt
-
-
 def main(argv: list[str] | None = None) -> int:
-    signals = _Signals()
-    try:
-        previous = signal.signal(signal.SIGTERM, signals.handler)
-    except ValueError:                                          # not the main thread
-        previous = None
-    try:
-        args = build_parser().parse_args(argv)
-        return args.func(args)
-    except UserError as exc:
-        print(f"hexaplan: error: {printable(str(exc))}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("hexaplan: interrupted", file=sys.stderr)
-        return 130
-    except BrokenPipeError:
-        return 0
-    finally:
-        if previous is not None:
-            if signals.fired:
-                # a late second signal is ignored, not fatal, until the process has exited
-                signal.signal(signal.SIGTERM, signal.SIG_IGN)
-                signal.signal(signal.SIGINT, signal.SIG_IGN)
-            else:
-                signal.signal(signal.SIGTERM, previous)
+    """Run one command; returns the exit status. Called without ``argv`` (the console
+    script), a second SIGINT/SIGTERM after the first stays ignored until the process exits."""
+    from .signals import interruptible
+
+    with interruptible(final=argv is None, fresh=True):
+        try:
+            args = build_parser().parse_args(argv)
+            return args.func(args)
+        except UserError as exc:
+            print(f"hexaplan: error: {printable(str(exc))}", file=sys.stderr)
+            return 2
+        except KeyboardInterrupt:
+            print("hexaplan: interrupted", file=sys.stderr)
+            return 130
+        except BrokenPipeError:
+            return 0
 
 
 if __name__ == "__main__":

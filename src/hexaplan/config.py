@@ -479,9 +479,10 @@ _SCHEMA: dict[str, dict[str, tuple[Check, bool]]] = {
 _REQUIRED_SECTIONS = ("mechanism", "mechanism.platform", "mechanism.lower_segment",
                       "mechanism.upper_segment", "limits", "task")
 
-MAX_POPULATION = 20_000
+MAX_POPULATION = 5_000
 """Largest population: the immune algorithm's similarity matrix of group and memory is
-``(population + memory)^2`` numbers, about 3.5 GB at this size."""
+``(population + memory)^2`` numbers, about 230 MB at this size; the largest population
+is refused before anything is allocated."""
 
 
 def _schema() -> dict[str, dict[str, tuple[Check, bool]]]:

@@ -12,6 +12,8 @@
       trajectories/        min_time, min_energy, min_jerk: .json solution (with its config and
                            certificate) and 1 kHz .csv trajectory
       checkpoint.bin       the search state (``--resume``)
+      manifest.json        written last: every data file with its size and SHA-256
+                           (:mod:`hexaplan.rundir`); without it the folder is incomplete
 
 An empty front (nothing feasible found) writes front.csv, front.json (empty), summary.json,
 config.toml and history.csv, and no trajectories.
@@ -103,10 +105,14 @@ def summary(result: RunResult) -> dict:
 
 
 def write_run(result: RunResult, out_dir: str | Path) -> dict:
-    """Write the run folder; returns the summary."""
+    """Write the run folder, the manifest last; returns the summary."""
+    from .rundir import clear_manifest, write_manifest
+
     out = Path(out_dir)
+    clear_manifest(out)
     problem = result.problem
     ev = result.evaluation
+    files = ["front.csv", "front.json", "config.toml", "history.csv"]
     write_csv(out / "front.csv", front_header(problem), front_rows(result), fmt="%.17g")
     write_json(out / "front.json", [solution_to_dict(problem, x, ev, i, certified=result.certified[i])
                                     for i, x in enumerate(result.X)])
@@ -126,7 +132,9 @@ def write_run(result: RunResult, out_dir: str | Path) -> dict:
             problem, x, ev, i, certified=result.certified[i], config=result.config,
             extra={"front_index": i, "trajectory_csv": {"rate_hz": TRAJECTORY_RATE,
                                                         "samples": rows}}))
+        files += [f"trajectories/{name}.csv", f"trajectories/{name}.json"]
     write_json(out / "summary.json", info | {"config": _config_dict(result)})
+    write_manifest(out, files + ["summary.json"], {"front_size": info["front_size"]})
     return info
 
 

@@ -18,6 +18,8 @@ from ..problem import Evaluation, Problem
 __all__ = ["Pool", "default_workers", "fork_pool", "stop_pool"]
 
 _PROBLEM: Problem | None = None
+BLOCK_ROWS = 2048
+"""Decision vectors one process evaluates at a time (about 100 MB of work arrays)."""
 
 
 def default_workers() -> int:
@@ -29,15 +31,32 @@ def default_workers() -> int:
     return max(1, min(n, 2))
 
 
-def _quiet_worker(init=None, *args) -> None:
-    """Worker start-up: Ctrl-C and SIGTERM are the parent's to handle (it checkpoints and stops
-    the workers). The parent forks with SIGTERM blocked, so a worker never runs the parent's
-    handler; here it takes the default action back, then unblocks (a pending SIGTERM ends it)."""
+def _die_with_parent(parent: int) -> None:
+    """Ask the kernel to kill this worker when its parent dies (Linux ``PR_SET_PDEATHSIG``), so
+    that a parent killed outright (SIGKILL, the OOM killer) leaves no worker behind."""
+    import ctypes
     import signal
 
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)          # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):                        # pragma: no cover - not Linux
+        return
+    if os.getppid() != parent:                               # the parent died meanwhile
+        os._exit(1)
+
+
+def _quiet_worker(parent: int, init=None, *args) -> None:
+    """Worker start-up: Ctrl-C and SIGTERM are the parent's to handle (it checkpoints and stops
+    the workers). The parent forks with SIGTERM blocked, so a worker never runs the parent's
+    handler; here it takes the default action back, then unblocks (a pending SIGTERM ends it).
+    A worker dies with its parent."""
+    import signal
+
+    _die_with_parent(parent)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGTERM})
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGTERM, signal.SIGINT})
     if init is not None:
         init(*args)
 
@@ -48,10 +67,10 @@ def fork_pool(workers: int, init=None, args: tuple = ()):
     import signal
     from concurrent.futures import ProcessPoolExecutor
 
-    blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM})
+    blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM, signal.SIGINT})
     try:
         pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("fork"),
-                                   initializer=_quiet_worker, initargs=(init, *args))
+                                   initializer=_quiet_worker, initargs=(os.getpid(), init, *args))
         for f in [pool.submit(os.getpid) for _ in range(workers)]:   # fork them all now
             f.result()
     finally:
@@ -110,8 +129,15 @@ class Pool:
         self._limits = _single_thread()
 
     def evaluate(self, X: np.ndarray) -> Evaluation:
-        """:meth:`Problem.evaluate` of ``X``, split across the processes."""
+        """:meth:`Problem.evaluate` of ``X``, split across the processes (and in blocks of at
+        most ``BLOCK_ROWS`` rows, so memory stays bounded whatever the population)."""
         X = np.atleast_2d(X)
+        if len(X) > BLOCK_ROWS * self.workers:
+            parts = [self.evaluate(X[a:a + BLOCK_ROWS * self.workers])
+                     for a in range(0, len(X), BLOCK_ROWS * self.workers)]
+            return self.problem.evaluation(np.vstack([p.F for p in parts]),
+                                           np.vstack([p.utilisation for p in parts]),
+                                           np.vstack([p.energies for p in parts]))
         if self._pool is None or len(X) < 8:
             return self.problem.evaluate(X)
         chunks = np.array_split(X, self.workers)

@@ -9,7 +9,6 @@ every later stage is deterministic.
 
 from __future__ import annotations
 
-import signal
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,6 +21,7 @@ from ..errors import UserError
 from ..mechanism import build_mechanism
 from ..problem import Evaluation, Problem, make_problem
 from ..certify import certify_front
+from ..signals import interruptible
 from ..task import TaskReport, analyse_task, hypervolume_box, validate_task
 from . import checkpoint
 from .immune import ImmuneAlgorithm, ImmuneParameters
@@ -121,22 +121,10 @@ def _record(alg) -> dict:
     return out
 
 
-class terminate_as_interrupt:
-    """Context manager: SIGTERM raises KeyboardInterrupt (like Ctrl-C) while it is active, so
-    a terminated run checkpoints and stops cleanly; re-entrant."""
-
-    def __enter__(self):
-        def handler(signum, frame):
-            raise KeyboardInterrupt
-        try:
-            self._old = signal.signal(signal.SIGTERM, handler)
-        except ValueError:  # not the main thread
-            self._old = None
-        return self
-
-    def __exit__(self, *exc):
-        if self._old is not None:
-            signal.signal(signal.SIGTERM, self._old)
+def terminate_as_interrupt():
+    """Context manager: SIGINT and SIGTERM raise KeyboardInterrupt, once (see
+    :mod:`hexaplan.signals`), so a terminated run checkpoints and stops cleanly."""
+    return interruptible()
 
 
 def plan(config: Config, out_dir: str | Path | None = None, *, resume: bool = False,
@@ -178,7 +166,7 @@ def plan(config: Config, out_dir: str | Path | None = None, *, resume: bool = Fa
             raise UserError("--resume needs an output folder")
         payload = checkpoint.load(ckpt, identity)     # refused before any process starts
 
-    with Pool(problem, workers) as pool, terminate_as_interrupt():
+    with Pool(problem, workers) as pool, interruptible(fresh=True):
         rng = np.random.default_rng(opt.seed)
         alg = make_algorithm(problem, config, rng, pool)
         history: list[dict] = []

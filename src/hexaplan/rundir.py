@@ -1,0 +1,169 @@
+"""A run folder's integrity: one run at a time, and complete or marked incomplete.
+
+* **Lock.** ``plan`` holds ``DIR/.hexaplan.lock`` for as long as it runs: an advisory lock
+  (``fcntl.flock``) on that file, which the operating system releases when the process ends,
+  however it ends. A second ``plan`` into the same folder is refused in one line that names
+  the process holding it; a lock file left by a process that no longer runs is taken over
+  with a notice.
+* **Manifest.** ``DIR/manifest.json`` is written last, after every data file, and lists each
+  one with its size and SHA-256; it is removed before a run starts writing. ``select``,
+  ``report``, ``simulate`` and ``batch --resume`` check it (:func:`check_complete`) and refuse
+  a folder without one (an interrupted write, a full disk, a run still going) or whose files
+  do not match it, naming what is missing.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import socket
+import sys
+import time
+from pathlib import Path
+
+from .errors import UserError
+from .io import read_json, write_json
+
+__all__ = ["RunLock", "write_manifest", "check_complete", "clear_manifest", "MANIFEST", "LOCK"]
+
+MANIFEST = "manifest.json"
+LOCK = ".hexaplan.lock"
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+class RunLock:
+    """Context manager holding the lock of a run folder (created if needed)."""
+
+    def __init__(self, folder: str | Path, what: str = "hexaplan plan",
+                 notice=lambda text: print(f"hexaplan: note: {text}", file=sys.stderr)):
+        self.folder = Path(folder)
+        self.what = what
+        self.notice = notice
+        self._fd: int | None = None
+
+    def __enter__(self) -> "RunLock":
+        import fcntl
+
+        try:
+            self._created = not self.folder.exists()
+            self.folder.mkdir(parents=True, exist_ok=True)
+            fd = os.open(self.folder / LOCK, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as exc:
+            raise UserError(f"{self.folder}: cannot lock the run folder: {exc.strerror or exc}") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = self._read(fd)
+            os.close(fd)
+            who = (f"{holder.get('command', 'another run')} (pid {holder.get('pid', '?')} on "
+                   f"{holder.get('host', '?')}, since {holder.get('started', '?')})"
+                   if holder else "another process")
+            raise UserError(f"{self.folder}: is in use by {who}; wait for it to finish or use "
+                            "another --out folder") from None
+        old = self._read(fd)
+        if old and old.get("pid") not in (None, os.getpid()):
+            same_host = old.get("host") == socket.gethostname()
+            state = "no longer running" if not same_host or not _alive(int(old["pid"])) else "gone"
+            self.notice(f"{self.folder}: taking over the lock of {old.get('command', 'a run')} "
+                        f"(pid {old['pid']}, {state})")
+        record = {"pid": os.getpid(), "host": socket.gethostname(), "command": self.what,
+                  "started": time.strftime("%Y-%m-%d %H:%M:%S")}
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, json.dumps(record).encode(), 0)
+        self._fd = fd
+        return self
+
+    @staticmethod
+    def _read(fd: int) -> dict:
+        try:
+            data = os.pread(fd, 4096, 0)
+            value = json.loads(data.decode("utf-8")) if data else {}
+            return value if isinstance(value, dict) else {}
+        except (OSError, ValueError):
+            return {}
+
+    def __exit__(self, *exc) -> None:
+        if self._fd is not None:
+            try:
+                os.ftruncate(self._fd, 0)
+                (self.folder / LOCK).unlink(missing_ok=True)
+            except OSError:
+                pass
+            os.close(self._fd)             # releases the flock
+            self._fd = None
+            if self._created:
+                try:
+                    self.folder.rmdir()        # a folder this run made and left empty
+                except OSError:
+                    pass
+
+
+def _digest(path: Path) -> str:
+    h = hashlib.sha256()
+    with path.open("rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def clear_manifest(folder: str | Path) -> None:
+    """Mark a folder incomplete before its files are (re)written."""
+    try:
+        (Path(folder) / MANIFEST).unlink(missing_ok=True)
+    except OSError as exc:
+        raise UserError(f"{folder}: cannot write: {exc.strerror or exc}") from None
+
+
+def write_manifest(folder: str | Path, files: list[str], info: dict | None = None) -> Path:
+    """Write ``manifest.json`` listing ``files`` (paths relative to ``folder``)."""
+    folder = Path(folder)
+    entries = {}
+    for name in files:
+        p = folder / name
+        entries[name] = {"bytes": p.stat().st_size, "sha256": _digest(p)}
+    from . import __version__
+
+    return write_json(folder / MANIFEST, {"hexaplan": __version__, "complete": True,
+                                          "files": entries, **(info or {})})
+
+
+def check_complete(folder: str | Path, needed: tuple[str, ...] = ("front.json", "config.toml",
+                                                                     "summary.json")) -> dict:
+    """The manifest of a complete run folder, or a one-line UserError saying what is wrong."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise UserError(f"{folder}: not a hexaplan run folder (no such folder)")
+    path = folder / MANIFEST
+    if not path.is_file():
+        missing = [n for n in needed if not (folder / n).is_file()]
+        if not any((folder / n).exists() for n in needed):
+            raise UserError(f"{folder}: not a hexaplan run folder (front.json, config.toml and "
+                            "summary.json are missing)")
+        tail = f"; missing: {', '.join(missing)}" if missing else ""
+        raise UserError(f"{folder}: the run folder is incomplete (no {MANIFEST}: its run was "
+                        f"interrupted while writing, ran out of disk, or is still running){tail}")
+    manifest = read_json(path)
+    files = manifest.get("files") if isinstance(manifest, dict) else None
+    if not isinstance(files, dict):
+        raise UserError(f"{path}: not a hexaplan manifest")
+    bad = []
+    for name, entry in files.items():
+        p = folder / name
+        if not p.is_file():
+            bad.append(f"{name} is missing")
+        elif not isinstance(entry, dict) or p.stat().st_size != entry.get("bytes"):
+            bad.append(f"{name} has changed")
+    if bad:
+        raise UserError(f"{folder}: the run folder is incomplete or was changed: "
+                        + "; ".join(bad[:4]) + ("; ..." if len(bad) > 4 else ""))
+    return manifest
