@@ -1,0 +1,159 @@
+"""The reachable region around a task: ``hexaplan check --workspace``.
+
+Four slices through the goal pose are sampled on a grid: positions in the horizontal plane
+(x, z) and in the vertical plane (x, y) at the goal's orientation, and orientations (alpha,
+beta) and (beta, gamma) at the goal's position. At every pose, the machine standing still
+there is judged on every limit that does not depend on timing: the stroke, the leg-length
+range, the joint cones, the clearance between legs, the conditioning and the static actuator
+force. A pose is *reachable* when every one of them is within its limit; otherwise the limit
+with the largest utilisation is the one that ends the region there. The figure shows each
+slice coloured by that limit, with the task's start, goal and straight path on it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .config import Config
+from .constraints import build_constraints
+from .mechanism import Mechanism
+from .task import _path_profile, straight_path
+from .units import DEG, MM, pose_to_si
+
+__all__ = ["WorkspaceSlice", "workspace_slices", "workspace_figure", "workspace_report"]
+
+GRID = 61
+"""Points per axis of each slice."""
+LABELS = ("x", "y", "z", "alpha", "beta", "gamma")
+UNITS = ("mm", "mm", "mm", "deg", "deg", "deg")
+
+
+@dataclass(frozen=True)
+class WorkspaceSlice:
+    """One 2-D slice of the pose space around the goal (interface units)."""
+
+    axes: tuple[int, int]
+    """Pose coordinates varied (indices into x, y, z, alpha, beta, gamma)."""
+    u: np.ndarray
+    v: np.ndarray
+    """(GRID,) the two coordinates' values."""
+    limiting: np.ndarray
+    """(GRID, GRID) index into :attr:`names` of the limit that ends the region (-1: reachable)."""
+    utilisation: np.ndarray
+    """(GRID, GRID) the largest utilisation there."""
+    names: tuple[str, ...]
+
+
+def _judges(config: Config, mech: Mechanism):
+    """The pose-only limits: geometric constraints and the force (static)."""
+    return [c for c in build_constraints(config, mech) if c.time_exponent == 0 or c.key == "force"]
+
+
+def _evaluate(config: Config, mech: Mechanism, poses: np.ndarray):
+    judges = _judges(config, mech)
+    prof = _path_profile(mech, poses)
+    util = []
+    for c in judges:
+        r = np.abs(c.ratio(prof)[0])
+        r = np.where(np.isnan(r), np.inf, r)
+        util.append(r.max(axis=-1))
+    util = np.stack(util, axis=-1)                   # (n, n_judges)
+    worst = np.argmax(util, axis=-1)
+    top = util[np.arange(len(util)), worst]
+    return np.where(top > 1.0, worst, -1), top, tuple(c.key for c in judges)
+
+
+def workspace_slices(config: Config, mech: Mechanism, span_mm: float | None = None,
+                     span_deg: float | None = None, grid: int = GRID) -> list[WorkspaceSlice]:
+    """The four slices through the goal (see the module docstring).
+
+    ``span_mm`` and ``span_deg`` are the half-widths of the position and orientation grids;
+    by default three times the task's own motion, at least 1.5 times the stroke limit and 10
+    degrees.
+    """
+    start, goal = np.asarray(config.task.start, float), np.asarray(config.task.goal, float)
+    move = np.abs(goal - start)
+    if span_mm is None:
+        span_mm = max(3.0 * move[:3].max(), 1.5 * config.limits.stroke)
+    if span_deg is None:
+        span_deg = max(3.0 * move[3:].max(), 10.0)
+    out = []
+    for axes in ((0, 2), (0, 1), (3, 4), (4, 5)):
+        half = span_mm if axes[0] < 3 else span_deg
+        u = goal[axes[0]] + np.linspace(-half, half, grid)
+        v = goal[axes[1]] + np.linspace(-half, half, grid)
+        uu, vv = np.meshgrid(u, v, indexing="ij")
+        poses = np.tile(goal, (grid * grid, 1))
+        poses[:, axes[0]] = uu.ravel()
+        poses[:, axes[1]] = vv.ravel()
+        limiting, top, names = _evaluate(config, mech, pose_to_si(poses))
+        out.append(WorkspaceSlice(axes=axes, u=u, v=v, limiting=limiting.reshape(grid, grid),
+                                  utilisation=top.reshape(grid, grid), names=names))
+    return out
+
+
+def workspace_figure(config: Config, slices: list[WorkspaceSlice], path: str | Path) -> Path:
+    """Draw the slices (PNG, atomically) with the task's start, goal and straight path."""
+    import io
+
+    import matplotlib
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.colors import ListedColormap
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Patch
+
+    from .io import atomic_write
+
+    names = slices[0].names
+    palette = matplotlib.colormaps["tab10"].colors
+    colours = ["#e8f5e9"] + [palette[k % 10] for k in range(len(names))]
+    cmap = ListedColormap(colours)
+    fig = Figure(figsize=(13, 11))
+    FigureCanvasAgg(fig)
+    start, goal = np.asarray(config.task.start, float), np.asarray(config.task.goal, float)
+    path_poses = straight_path(start, goal, 50)
+    for k, sl in enumerate(slices):
+        ax = fig.add_subplot(2, 2, k + 1)
+        i, j = sl.axes
+        ax.pcolormesh(sl.u, sl.v, (sl.limiting + 1).T, cmap=cmap, vmin=-0.5,
+                      vmax=len(names) + 0.5, shading="nearest")
+        ax.contour(sl.u, sl.v, sl.utilisation.T, levels=[1.0], colors="#333333", linewidths=1.0)
+        ax.plot(path_poses[:, i], path_poses[:, j], color="black", lw=1.6, label="straight path")
+        ax.plot(*start[[i, j]], "o", color="white", mec="black", ms=8, label="start")
+        ax.plot(*goal[[i, j]], "*", color="gold", mec="black", ms=13, label="goal")
+        ax.set_xlabel(f"{LABELS[i]} ({UNITS[i]})")
+        ax.set_ylabel(f"{LABELS[j]} ({UNITS[j]})")
+        reach = 100.0 * float((sl.limiting < 0).mean())
+        ax.set_title(f"{LABELS[i]}-{LABELS[j]} through the goal: {reach:.0f} % reachable",
+                     fontsize=11)
+    handles = [Patch(color=colours[0], label="reachable")]
+    handles += [Patch(color=colours[k + 1], label=f"ends by {n.replace('_', ' ')}")
+                for k, n in enumerate(names)]
+    fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 4), frameon=False)
+    fig.suptitle(f"Workspace around the goal, standing still: {config.mechanism.name}")
+    fig.subplots_adjust(left=0.07, right=0.98, top=0.93, bottom=0.13, hspace=0.3, wspace=0.22)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=90)
+    return atomic_write(path, buf.getvalue())
+
+
+def workspace_report(config: Config, mech: Mechanism, args) -> list[str]:
+    """Lines for ``hexaplan check --workspace``; writes the figure."""
+    slices = workspace_slices(config, mech, span_mm=getattr(args, "workspace_span", None))
+    out = workspace_figure(config, slices, getattr(args, "workspace_out", "workspace.png"))
+    lines = ["workspace around the goal (standing still, every pose-only limit):"]
+    names = slices[0].names
+    for sl in slices:
+        i, j = sl.axes
+        counts = np.bincount(sl.limiting.ravel() + 1, minlength=len(names) + 1)
+        total = counts.sum()
+        ends = ", ".join(f"{names[k - 1]} {100 * counts[k] / total:.0f}%"
+                         for k in np.argsort(-counts) if k > 0 and counts[k])
+        lines.append(f"  {LABELS[i]}-{LABELS[j]} slice [{sl.u[0]:.4g}, {sl.u[-1]:.4g}] x "
+                     f"[{sl.v[0]:.4g}, {sl.v[-1]:.4g}] {UNITS[i]}: {100 * counts[0] / total:.0f}% "
+                     f"reachable" + (f"; ended by {ends}" if ends else ""))
+    lines.append(f"  figure -> {out}")
+    return lines
