@@ -107,10 +107,33 @@ def cmd_check(args) -> int:
     from .units import MM
 
     config, mech = _load(args)
-    rep = analyse_task(config, mech)
-    lim = config.limits
     print(f"{printable(config.mechanism.name)}  ({printable(config.source)})")
     print(f"euler convention: {config.mechanism.euler}; gravity {list(config.mechanism.gravity)} m/s^2")
+    if config.is_sequence:
+        from .config import stage_configs
+
+        for k, (st, cfg) in enumerate(zip(config.task.stages, stage_configs(config))):
+            print(f"\nstage {k + 1} of {len(config.task.stages)}: {printable(st.name)}"
+                  + (f" (then {st.dwell:g} s at rest)" if st.dwell else "")
+                  + (f"; limits overridden: {', '.join(f'{a} = {b}' for a, b in st.limits)}"
+                     if st.limits else ""))
+            _check_task(cfg, mech, args)
+    else:
+        _check_task(config, mech, args)
+    print("task OK")
+    return 0
+
+
+def _check_task(config, mech, args) -> None:
+    """The demands of one single-move task, printed."""
+    import numpy as np
+
+    from .constraints import CONSTRAINT_TYPES
+    from .task import analyse_task
+    from .units import MM
+
+    rep = analyse_task(config, mech)
+    lim = config.limits
     print()
     print("leg   start_mm    goal_mm   travel_mm  stroke_start  stroke_goal   F_start_N   F_goal_N")
     for i in range(6):
@@ -151,8 +174,6 @@ def cmd_check(args) -> int:
 
         for line in workspace_report(config, mech, args):
             print(line)
-    print("task OK")
-    return 0
 
 
 def _check_samples(spline, rate: float, what: str) -> None:
@@ -195,11 +216,23 @@ def _status(cert) -> str:
             f"(sampled peak {sampled:.4f})")
 
 
+def _sequence_data(args):
+    """The JSON of ``args.solution`` when it is a sequence solution, else None."""
+    from .io import read_json
+    from .sequences import is_sequence_file
+
+    data = read_json(args.solution, "no such solution file")
+    return data if is_sequence_file(data) else None
+
+
 def cmd_evaluate(args) -> int:
     from .certify import certify_spline
     from .io import write_trajectory
     from .trajectory import uniform_samples
 
+    data = _sequence_data(args)
+    if data is not None:
+        return _evaluate_sequence(args, data)
     sol, config, problem, spline = _solution(args)
     _check_samples(spline, args.rate, sol.where)
     out = Path(args.out) if args.out else Path(args.solution).with_suffix(".csv")
@@ -249,6 +282,8 @@ def _plan_locked(args, out: Path, config) -> int:
     print(f"hexaplan plan: {printable(config.mechanism.name)}; {opt.algorithm}, population "
           f"{opt.population}, {opt.generations} generations, seed {opt.seed}, refine "
           f"{'on' if opt.refine else 'off'} -> {out}/", flush=True)
+    if config.is_sequence:
+        return _plan_sequence(args, out, config)
     try:
         with terminate_as_interrupt():
             with RunProgress(enabled=not args.quiet) as progress:
@@ -265,6 +300,60 @@ def _plan_locked(args, out: Path, config) -> int:
     except Interrupted as exc:
         return _report_interrupt(exc)
     return 0
+
+
+def _plan_sequence(args, out: Path, config) -> int:
+    from .optimize.run import Interrupted, terminate_as_interrupt
+    from .optimize.sequence import plan_sequence, stage_folder
+    from .progress import RunProgress
+    from .sequences import write_sequence_run
+
+    names = [s.name for s in config.task.stages]
+    print(f"a sequence of {len(names)} stages: " + " -> ".join(printable(n) for n in names),
+          flush=True)
+    try:
+        with terminate_as_interrupt():
+            with RunProgress(enabled=not args.quiet) as progress:
+                result = plan_sequence(config, out, resume=args.resume, progress=progress)
+            try:
+                info = write_sequence_run(result, out)
+                if result.empty:
+                    empty = ", ".join(info["nothing_feasible"]["stages_without_front"]) or "none"
+                    print(f"hexaplan: no feasible sequence found: stages without a front: "
+                          f"{printable(empty)}; see {out}/stages/*/summary.json", file=sys.stderr)
+                    return NOTHING_FEASIBLE
+                for k, name in enumerate(names):
+                    _build_report(out / stage_folder(k, name))
+                _print_sequence_summary(result, info, out)
+            except KeyboardInterrupt:
+                raise Interrupted(0, out) from None
+    except Interrupted as exc:
+        return _report_interrupt(exc)
+    return 0
+
+
+def _print_sequence_summary(result, info: dict, out: Path) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    console = Console(highlight=False)
+    table = Table(title="Stages of the sequence")
+    for col in ("stage", "dwell (s)", "front", "time floor (s)", "limits overridden"):
+        table.add_column(col, justify="right")
+    for s in info["stages"]:
+        table.add_row(printable(s["name"]), sig(s["dwell_s"], 4), str(s["front_size"]),
+                      sig(s["lower_bounds"]["time_s"]),
+                      ", ".join(f"{k} {v}" for k, v in s["limits_overridden"].items()) or "-")
+    console.print(table)
+    ext = Table(title="Extremes of the front of whole sequences")
+    for col in ("solution", "t (s)", "E (J)", "max jerk (mm/s^3)"):
+        ext.add_column(col, justify="right")
+    for name, e in info["extremes"].items():
+        ext.add_row(name, sig(e["time_s"]), sig(e["energy_J"]), sig(e["max_jerk_mm_s3"], 4))
+    console.print(ext)
+    console.print(f"front: {info['front_size']} whole sequences (time and energy add over the "
+                  f"stages and dwells, jerk is the largest); hypervolume {info['hypervolume']:.4f}; "
+                  f"wrote {out}/front.csv, front.json, summary.json, trajectories/, stages/")
 
 
 def _report_nothing(result, info: dict, out: Path) -> int:
@@ -330,6 +419,8 @@ def cmd_select(args) -> int:
 
     kind, weights = parse_choice(args.by)
     out_dir, front, config = _run_folder(args.dir)
+    if config.is_sequence:
+        return _select_sequence(args, out_dir, front, config, kind, weights)
     problem = make_problem(config, build_mechanism(config))
     names = problem.objective_names
     X, F = [], []
@@ -358,9 +449,101 @@ def cmd_select(args) -> int:
     return 0
 
 
+def _front_objectives(front: list, where_of, names) -> "object":
+    import numpy as np
+
+    F = []
+    for i, rec in enumerate(front):
+        obj = rec.get("objectives") if isinstance(rec, dict) else None
+        if not isinstance(obj, dict) or any(
+                not isinstance(obj.get(k), (int, float)) or isinstance(obj.get(k), bool)
+                for k in names):
+            raise UserError(f"{where_of(i)}: objectives must give {', '.join(names)}")
+        values = [float(obj[k]) for k in names]
+        if not all(math.isfinite(v) for v in values):
+            raise UserError(f"{where_of(i)}: objectives must be finite numbers, got {values}")
+        F.append(values)
+    return np.array(F).reshape(-1, len(names))
+
+
+def _select_sequence(args, out_dir: Path, front: list, config, kind, weights) -> int:
+    from .config import config_digest, config_to_toml, stage_configs
+    from .export import certify_or_refuse
+    from .front import choose
+    from .io import read_json, solution_from_dict, write_json
+    from .mechanism import build_mechanism
+    from .optimize.sequence import stage_folder
+    from .problem import make_problem
+    from .trajectory import decode
+
+    names = ("time_s", "energy_J", "max_jerk_mm_s3")
+    F = _front_objectives(front, lambda i: f"{out_dir / 'front.json'}[{i}]", names)
+    i = choose(F, kind, weights)
+    members = front[i].get("members")
+    if not isinstance(members, list) or len(members) != len(config.task.stages):
+        raise UserError(f"{out_dir / 'front.json'}[{i}]: members must list one index per stage")
+    mech = build_mechanism(config)
+    stages = []
+    for k, (st, cfg, m) in enumerate(zip(config.task.stages, stage_configs(config), members)):
+        folder = out_dir / stage_folder(k, st.name)
+        stage_front = read_json(folder / "front.json")
+        if not isinstance(stage_front, list) or not isinstance(m, int) or not 0 <= m < len(stage_front):
+            raise UserError(f"{folder / 'front.json'}: has no member {m}")
+        problem = make_problem(cfg, mech)
+        x = solution_from_dict(problem.layout, stage_front[m], f"{folder / 'front.json'}[{m}]")
+        cert = certify_or_refuse(problem, decode(problem.layout, x), f"stage {k + 1} member {m}")
+        rec = {k2: v for k2, v in stage_front[m].items() if k2 not in ("config", "config_digest")}
+        stages.append({"name": st.name, "dwell": st.dwell, "front_index": m, **rec,
+                       "certified_utilisation": dict(zip(problem.names, map(float, cert.bound)))})
+    target = Path(args.out) if args.out else out_dir / f"selected-{kind}.json"
+    sol = {"sequence": stages, "objectives": dict(zip(names, map(float, F[i]))),
+           "front_index": i, "selected_by": args.by, "config": config_to_toml(config),
+           "config_digest": config_digest(config)}
+    write_json(target, sol)
+    t, e, j = F[i]
+    print(f"selected sequence {i} by {args.by} -> {target}")
+    print(f"duration        {sig(t, 6)} s ({len(stages)} stages, dwells included)")
+    print(f"energy          {sig(e)} J")
+    print(f"max leg jerk    {sig(j, 6)} mm/s^3")
+    print("feasible (certified, every stage within its own limits)")
+    return 0
+
+
+def _evaluate_sequence(args, data) -> int:
+    from .certify import certify_spline
+    from .sequences import open_sequence, write_sequence_trajectory
+
+    seq = open_sequence(args.solution, data)
+    if args.config is not None:
+        _note(f"{seq.where} is a sequence: it is judged on its own config, --config is ignored")
+    out = Path(args.out) if args.out else Path(args.solution).with_suffix(".csv")
+    rows = write_sequence_trajectory(out, seq, rate=args.rate)
+    print(f"{rows} samples at {args.rate:g} Hz -> {out} (the whole sequence, dwells included)")
+    ok = True
+    for k, (p, sp) in enumerate(zip(seq.problems, seq.splines)):
+        cert = certify_spline(p, sp, what=f"stage {k + 1}")
+        ok &= cert.passed
+        print(f"stage {k + 1} ({printable(seq.names[k])}): {sig(float(sp.duration[0]), 6)} s, "
+              f"then {sig(seq.dwell[k], 4)} s at rest; {_status(cert)}")
+    print(f"sequence        {sig(seq.duration, 6)} s; "
+          + ("feasible (every stage certified)" if ok else "NOT feasible (a stage is not certified)"))
+    return 0
+
+
 def cmd_export(args) -> int:
     from .export import write_setpoints
 
+    data = _sequence_data(args)
+    if data is not None:
+        from .sequences import open_sequence, write_sequence_setpoints
+
+        seq = open_sequence(args.solution, data)
+        suffix = ".setpoints.json" if args.format == "json" else ".setpoints.csv"
+        out = Path(args.out) if args.out else Path(args.solution).with_suffix(suffix)
+        n, certs = write_sequence_setpoints(out, seq, args.rate, args.format)
+        print(f"{n} setpoints at {args.rate:g} Hz -> {out} (one continuous file: "
+              f"{len(certs)} stages, each certified, at rest during its dwell)")
+        return 0
     sol, config, problem, spline = _solution(args)
     _check_samples(spline, args.rate, sol.where)
     suffix = ".setpoints.json" if args.format == "json" else ".setpoints.csv"

@@ -41,6 +41,8 @@ __all__ = [
     "Objectives",
     "OptimizerSettings",
     "Reference",
+    "Stage",
+    "stage_configs",
     "default_config_text",
     "shipped_configs",
     "shipped_config_text",
@@ -150,12 +152,27 @@ def _make_limits(values: dict[str, Any]) -> "Limits":
 
 
 @dataclass(frozen=True)
+class Stage:
+    """One rest-to-rest motion of a sequence: to ``pose``, then at rest for ``dwell`` seconds;
+    ``limits`` overrides some ``[limits]`` for this stage (for example a slower insertion),
+    ``time_bounds`` the trajectory's time bounds."""
+
+    pose: tuple[float, ...]
+    name: str = ""
+    dwell: float = 0.0
+    limits: tuple[tuple[str, Any], ...] = ()
+    time_bounds: tuple[float, float] | None = None
+
+
+@dataclass(frozen=True)
 class Task:
-    """Home, start and goal poses (x, y, z in mm; alpha, beta, gamma in degrees)."""
+    """Home, start and goal poses (x, y, z in mm; alpha, beta, gamma in degrees), and the
+    optional stages of a sequence (way-poses; the goal is the last stage's pose)."""
 
     home: tuple[float, ...]
     start: tuple[float, ...]
     goal: tuple[float, ...]
+    stages: tuple[Stage, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -212,6 +229,11 @@ class Config:
     reference: Reference | None = None
     source: str = field(default="pap.toml", compare=False)
     text: str = field(default="", compare=False, repr=False)
+
+    @property
+    def is_sequence(self) -> bool:
+        """True when the task is a sequence of stages."""
+        return bool(self.task.stages)
 
     def with_optimizer(self, **changes: Any) -> "Config":
         """A copy with some optimiser settings replaced (values already validated)."""
@@ -375,6 +397,44 @@ def _above_one(value, path, source):
     return v
 
 
+def _stages(value, path, source):
+    """``[[task.stages]]``: a list of tables with ``pose`` and optional ``name``, ``dwell``,
+    ``limits`` (a table of [limits] overrides) and ``time_bounds``."""
+    if not isinstance(value, list) or not value or not all(isinstance(v, dict) for v in value):
+        raise _fail(source, path, "a list of [[task.stages]] tables", value)
+    if len(value) > 50:
+        raise _fail(source, path, "at most 50 stages", f"{len(value)} stages")
+    limits_schema = _schema()["limits"]
+    out = []
+    for k, raw in enumerate(value):
+        where = f"{path}[{k}]"
+        for key in raw:
+            if key not in ("pose", "name", "dwell", "limits", "time_bounds"):
+                close = difflib.get_close_matches(key, ["pose", "name", "dwell", "limits",
+                                                        "time_bounds"], n=1)
+                hint = f" (did you mean {where}.{close[0]}?)" if close else ""
+                raise UserError(f"{source}: unknown key {where}.{printable(key)}{hint}")
+        if "pose" not in raw:
+            raise UserError(f"{source}: missing key {where}.pose")
+        limits = raw.get("limits", {})
+        if not isinstance(limits, dict):
+            raise _fail(source, f"{where}.limits", "a table of [limits] values", limits)
+        clean = []
+        for key, v in limits.items():
+            if key not in limits_schema:
+                raise UserError(f"{source}: unknown key {where}.limits.{printable(key)}")
+            clean.append((key, limits_schema[key][0](v, f"{where}.limits.{key}", source)))
+        out.append(Stage(
+            pose=_pose(raw["pose"], f"{where}.pose", source),
+            name=_string(raw.get("name", f"stage {k + 1}"), f"{where}.name", source),
+            dwell=_number(raw.get("dwell", 0.0), f"{where}.dwell", source, nonnegative=True,
+                          hi=1e6),
+            limits=tuple(clean),
+            time_bounds=(_time_bounds(raw["time_bounds"], f"{where}.time_bounds", source)
+                         if "time_bounds" in raw else None)))
+    return tuple(out)
+
+
 def _reference_points(value, path, source):
     expected = "a list of [time_s, energy_J, max_jerk_mm_s3] rows of positive numbers"
     if not isinstance(value, list) or not value:
@@ -450,7 +510,8 @@ _SCHEMA: dict[str, dict[str, tuple[Check, bool]]] = {
     "mechanism.upper_segment": _segment_schema(),
     "mechanism.payload": _body_schema(),
     "limits": {},          # filled from the constraints on first use, see _schema()
-    "task": {"home": (_pose, False), "start": (_pose, True), "goal": (_pose, True)},
+    "task": {"home": (_pose, False), "start": (_pose, True), "goal": (_pose, False),
+             "stages": (lambda v, p, s: _stages(v, p, s), False)},
     "trajectory": {
         "degree": (lambda v, p, s: _integer(v, p, s, lo=3, hi=9), False),
         "free_control_points": (lambda v, p, s: _integer(v, p, s, lo=1, hi=30), False),
@@ -578,6 +639,15 @@ def parse_config(text: str, source: str = "config") -> Config:
         )
     task = _section(sections, "task", source)
     task.setdefault("home", task["start"])
+    stages = task.get("stages", ())
+    if stages:
+        last = stages[-1].pose
+        if "goal" in task and tuple(task["goal"]) != tuple(last):
+            raise UserError(f"{source}: task.goal must equal the last stage's pose "
+                            f"(task.stages[{len(stages) - 1}].pose) or be left out")
+        task["goal"] = last
+    elif "goal" not in task:
+        raise UserError(f"{source}: missing key task.goal")
     ref = _section(sections, "reference", source)
     config = Config(
         mechanism=mechanism,
@@ -616,6 +686,8 @@ def config_dict(config: Config) -> dict[str, Any]:
     data["limits"] = limits | {k: v for k, v in optional}
     if data.get("reference") is None:
         data.pop("reference", None)
+    if not data["task"].get("stages"):
+        data["task"].pop("stages", None)
     mech = data["mechanism"]
     for key in [k for k, v in mech.items() if v is None]:
         mech.pop(key)
@@ -642,7 +714,19 @@ def config_to_toml(config: Config) -> str:
         if values is not None:
             table(f"mechanism.{key}", values)
     for section, values in data.items():
+        stages = values.pop("stages", None) if section == "task" else None
         table(section, values)
+        for stage in stages or ():
+            lines.append("[[task.stages]]")
+            for k, v in stage.items():
+                if v is None or (k == "limits" and not v):
+                    continue
+                if k == "limits":
+                    body = ", ".join(f"{key} = {_toml_value(val)}" for key, val in v)
+                    lines.append(f"limits = {{{body}}}")
+                else:
+                    lines.append(f"{k} = {_toml_value(v)}")
+            lines.append("")
     return "\n".join(lines)
 
 
@@ -654,6 +738,26 @@ def config_digest(config: Config, ignore: tuple[str, ...] = ()) -> str:
     for key in ignore:
         data["optimizer"].pop(key, None)
     return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
+
+
+def stage_configs(config: Config) -> list[Config]:
+    """The single-move config of each stage of a sequence (the config itself without stages):
+    the same machine and home, the stage's start (the previous pose) and goal, the limits
+    with the stage's overrides, its time bounds, and the seed plus the stage's index."""
+    if not config.task.stages:
+        return [config]
+    out = []
+    start = config.task.start
+    for k, st in enumerate(config.task.stages):
+        limits = config.limits.replaced(**dict(st.limits)) if st.limits else config.limits
+        traj = (replace(config.trajectory, time_bounds=st.time_bounds)
+                if st.time_bounds else config.trajectory)
+        task = Task(home=config.task.home, start=start, goal=st.pose)
+        out.append(replace(config, task=task, limits=limits, trajectory=traj,
+                           optimizer=replace(config.optimizer, seed=config.optimizer.seed + k),
+                           reference=None, source=f"{config.source} [{st.name}]"))
+        start = st.pose
+    return out
 
 
 # ---------------------------------------------------------------------------------------------

@@ -150,7 +150,8 @@ def _geometric(config: Config, mech: Mechanism):
 
 
 def analyse_task(config: Config, mech: Mechanism) -> TaskReport:
-    """Leg lengths, stroke, statics, straight-path peaks and lower bounds of the task."""
+    """Leg lengths, stroke, statics, straight-path peaks and lower bounds of the task (a
+    single move: for a sequence, analyse each of :func:`hexaplan.config.stage_configs`)."""
     start, goal = pose_to_si(config.task.start), pose_to_si(config.task.goal)
     ls, lg = leg_lengths(mech, start), leg_lengths(mech, goal)
     travel = np.abs(lg - ls)
@@ -250,7 +251,14 @@ def _assembly_mode(config: Config, mech: Mechanism, path: np.ndarray, home: np.n
 
 def validate_task(config: Config, mech: Mechanism) -> None:
     """Refuse a mechanism or task that cannot work, naming why (raises :class:`UserError`);
-    see the module docstring for the checks."""
+    see the module docstring for the checks. A sequence is valid when every stage is (each
+    named in the message by its stage)."""
+    if config.task.stages:
+        from .config import stage_configs
+
+        for stage in stage_configs(config):
+            validate_task(stage, mech)
+        return
     src = config.source
     for name, pts in (("mechanism.base_joints", mech.base), ("mechanism.platform_joints",
                                                                mech.platform)):

@@ -7,7 +7,13 @@
     run_dir/figures/pose.{png,svg}              platform pose over time, three extremes
     run_dir/figures/legs_<extreme>.{png,svg}    leg stroke and jerk over time
     run_dir/figures/limits_<extreme>.{png,svg}  leg velocity, acceleration, force vs limits
-    run_dir/report.html                         one page, no network needed
+    run_dir/figures/safety_<extreme>.{png,svg}  joint angles, clearance, conditioning vs limits
+    run_dir/figures/{pose,legs,limits,safety}_selected-<kind>.{png,svg}
+                                                the same for each solution saved into the folder
+                                                by ``hexaplan select`` (evaluated at 1 kHz)
+    run_dir/report.html                         one page, no network needed: the figures,
+                                                each simulation's simulations/<name>/tracking.png,
+                                                and an interactive front and machine view
 
 Every file is written atomically (a temporary name in the same folder, then a rename). All
 inputs are read and checked before the first file is written, so a bad folder raises one
@@ -32,7 +38,7 @@ def build_report(run_dir: str | Path) -> list[Path]:
     Returns
     -------
     list of Path
-        The files written: each figure's PNG and SVG, then ``report.html``.
+        The files written: each drawn figure's PNG and SVG, then ``report.html``.
 
     Raises
     ------
@@ -46,4 +52,4 @@ def build_report(run_dir: str | Path) -> list[Path]:
     run = load_run(run_dir)
     figures = make_figures(run, run.run_dir / "figures")
     page = write_html(run, figures)
-    return [p for fig in figures for p in fig.paths] + [page]
+    return [p for fig in figures if not fig.external for p in fig.paths] + [page]

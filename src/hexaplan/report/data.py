@@ -2,7 +2,10 @@
 
 Everything the report needs is loaded and checked here, before a single output file is
 written, so that a bad or incomplete folder ends with one :class:`~hexaplan.errors.UserError`
-naming the file and leaves nothing half-built behind.
+naming the file and leaves nothing half-built behind. Besides what ``plan`` writes, a run
+folder may hold solutions chosen with ``hexaplan select`` (``selected-*.json``, evaluated here
+at 1 kHz on their own machine) and simulations (``simulations/<name>/tracking.png`` with its
+``simulation.json``); both are optional.
 """
 
 from __future__ import annotations
@@ -13,49 +16,41 @@ from typing import Any
 
 import numpy as np
 
-from ..io import read_json
 from ..errors import UserError
-from ..io import TRAJECTORY_COLUMNS
+from ..io import read_json
+from .records import (MAX_PLOT_POINTS, LimitInfo, Trajectory, downsample, evaluate_record,
+                      limit_info, read_trajectory_csv)
+from .style import SELECTED_COLOUR, SOLUTION_COLOURS, SOLUTION_LABELS
 
-__all__ = ["RunData", "Trajectory", "load_run", "downsample", "EXTREMES", "OBJECTIVE_KEYS",
-           "ACTUATOR_KEYS", "MAX_PLOT_POINTS", "LimitInfo"]
+__all__ = ["RunData", "Trajectory", "Simulation", "load_run", "downsample", "EXTREMES",
+           "OBJECTIVE_KEYS", "ACTUATOR_KEYS", "MAX_PLOT_POINTS", "LimitInfo", "load_selected",
+           "load_simulations"]
 
 EXTREMES = ("min_time", "min_energy", "min_jerk")
 """The three extreme solutions, in the order the report shows them."""
 OBJECTIVE_KEYS = ("time_s", "energy_J", "max_jerk_mm_s3")
 ACTUATOR_KEYS = ("stroke", "velocity", "acceleration", "jerk", "force")
 """The paper's five actuator limits, always present."""
-MAX_PLOT_POINTS = 2000
-"""Samples kept per trajectory for plotting (the CSVs are 1 kHz)."""
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
-@dataclass
-class Trajectory:
-    """One exported trajectory, downsampled for plotting (interface units).
+@dataclass(frozen=True)
+class Simulation:
+    """A simulation found in a run folder: its tracking figure and what it measured.
 
     Attributes
     ----------
     name : str
-        ``min_time``, ``min_energy`` or ``min_jerk``.
-    t : (n,) array
-        Time (s).
-    pose : (n, 6) array
-        ``x, y, z`` (mm) and ``alpha, beta, gamma`` (deg).
-    legs : dict of str to (n, 6) array
-        ``len`` (mm), ``stroke`` (mm, from the home pose), ``vel`` (mm/s), ``acc`` (mm/s^2),
-        ``jerk`` (mm/s^3), ``force`` (N), ``power`` (W), one column per leg.
-    peaks : dict of str to (6,) array
-        ``max |value|`` of each leg quantity over the full-rate file (not the downsample).
-    samples : int
-        Rows of the full-rate file.
+        The folder name under ``simulations/``.
+    png : Path
+        ``tracking.png``.
+    info : dict
+        ``simulation.json`` (empty when there is none).
     """
 
     name: str
-    t: np.ndarray
-    pose: np.ndarray
-    legs: dict[str, np.ndarray]
-    peaks: dict[str, np.ndarray]
-    samples: int
+    png: Path
+    info: dict
 
 
 @dataclass
@@ -85,6 +80,10 @@ class RunData:
         Front index of each extreme present.
     trajectories : dict of str to Trajectory
         The exported trajectories of the extremes.
+    selected : dict of str to Trajectory
+        Solutions saved by ``hexaplan select`` into the folder, by name (``selected-knee``).
+    simulations : list of Simulation
+        Simulations found under ``simulations/``.
     util_keys : tuple of str
         The constraints of the run, one utilisation column each.
     limit_info : dict of str to LimitInfo
@@ -106,6 +105,8 @@ class RunData:
     util_keys: tuple = ACTUATOR_KEYS
     limit_info: dict = field(default_factory=dict)
     reference: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    selected: dict[str, Trajectory] = field(default_factory=dict)
+    simulations: list[Simulation] = field(default_factory=list)
 
     @property
     def limits(self) -> dict[str, float]:
@@ -116,18 +117,6 @@ class RunData:
     def reference_label(self) -> str:
         ref = self.config.reference
         return ref.label if ref is not None else "reference"
-
-
-@dataclass(frozen=True)
-class LimitInfo:
-    """A constraint as the report shows it."""
-
-    key: str
-    label: str
-    unit: str
-    setting: object
-    text: str
-    """The limit in words (``leg velocity <= 15 mm/s``)."""
 
 
 def _read_json(path: Path) -> Any:
@@ -157,48 +146,6 @@ def _front_arrays(front: Any, path: Path, keys) -> tuple[np.ndarray, np.ndarray]
     if not (np.isfinite(F).all() and np.isfinite(U).all()):
         raise UserError(f"{path}: objectives and utilisations must be finite numbers")
     return F, U
-
-
-def downsample(n: int, target: int = MAX_PLOT_POINTS) -> np.ndarray:
-    """Row indices that thin ``n`` samples to about ``target``, keeping the first and last."""
-    if n <= target:
-        return np.arange(n)
-    idx = np.unique(np.linspace(0, n - 1, target).round().astype(int))
-    return idx
-
-
-def _read_trajectory(path: Path, name: str, stroke_zero_mm: np.ndarray) -> Trajectory:
-    try:
-        with path.open(encoding="utf-8") as fh:
-            header = fh.readline().strip().split(",")
-            table = np.loadtxt(fh, delimiter=",", ndmin=2)
-    except FileNotFoundError:
-        raise UserError(f"{path}: missing (the run folder lists {name} among its extremes)") from None
-    except (OSError, UnicodeDecodeError, ValueError) as exc:
-        raise UserError(f"{path}: not a trajectory CSV: {exc}") from None
-    missing = [c for c in TRAJECTORY_COLUMNS if c not in header]
-    if missing:
-        raise UserError(f"{path}: missing column {missing[0]}")
-    if table.shape[1] != len(header) or len(table) < 2 or not np.isfinite(table).all():
-        raise UserError(f"{path}: needs at least two rows of {len(header)} finite numbers")
-    col = {c: j for j, c in enumerate(header)}
-
-    def block(pattern: str) -> np.ndarray:
-        return table[:, [col[pattern.format(i=i)] for i in range(1, 7)]]
-
-    full = {"len": block("len{i}_mm"), "vel": block("vel{i}_mm_s"), "acc": block("acc{i}_mm_s2"),
-            "jerk": block("jerk{i}_mm_s3"), "force": block("force{i}_N"),
-            "power": block("power{i}_W"), "base_angle": block("base_angle{i}_deg"),
-            "platform_angle": block("platform_angle{i}_deg"),
-            "clearance": table[:, [col["min_clearance_mm"]]],
-            "condition": table[:, [col["condition_number"]]]}
-    full["stroke"] = full["len"] - stroke_zero_mm
-    peaks = {k: np.abs(v).max(axis=0) for k, v in full.items()}
-    keep = downsample(len(table))
-    pose_cols = [col[c] for c in TRAJECTORY_COLUMNS[1:7]]
-    return Trajectory(name=name, t=table[keep, col["t_s"]], pose=table[np.ix_(keep, pose_cols)],
-                      legs={k: v[keep] for k, v in full.items()}, peaks=peaks,
-                      samples=len(table))
 
 
 def load_run(run_dir: str | Path) -> RunData:
@@ -245,7 +192,7 @@ def load_run(run_dir: str | Path) -> RunData:
 
     constraints = build_constraints(config, mech)
     keys = tuple(c.key for c in constraints)
-    info = {c.key: LimitInfo(c.key, c.label, c.unit, c.setting, c.describe()) for c in constraints}
+    info = limit_info(constraints)
     F, U = _front_arrays(front, front_path, keys)
 
     extremes: dict[str, int] = {}
@@ -258,9 +205,95 @@ def load_run(run_dir: str | Path) -> RunData:
             raise UserError(f"{summary_path}: extremes.{name}.index must be an index into "
                             f"front.json (0..{len(front) - 1}), got {i!r}")
         extremes[name] = i
-    trajectories = {name: _read_trajectory(run_dir / "trajectories" / f"{name}.csv", name,
-                                           stroke_zero_mm) for name in extremes}
+    context = {"limit_info": info, "start": tuple(config.task.start),
+               "euler": config.mechanism.euler}
+    trajectories = {name: read_trajectory_csv(
+        run_dir / "trajectories" / f"{name}.csv", name, stroke_zero_mm,
+        label=SOLUTION_LABELS[name], colour=SOLUTION_COLOURS[name],
+        objectives=tuple(float(v) for v in F[i]), front_index=i, **context)
+        for name, i in extremes.items()}
     return RunData(run_dir=run_dir, front=front, F=F, U=U, summary=summary,
                    config_text=config_text, config=config, stroke_zero_mm=stroke_zero_mm,
                    extremes=extremes, trajectories=trajectories, util_keys=keys,
-                   limit_info=info, reference=reference_points(config))
+                   limit_info=info, reference=reference_points(config),
+                   selected=load_selected(run_dir, config, len(front)),
+                   simulations=load_simulations(run_dir))
+
+
+def load_selected(run_dir: Path, config, front_size: int | None = None) -> dict[str, Trajectory]:
+    """The solutions saved into a run folder by ``hexaplan select`` (``selected-*.json``),
+    each evaluated at 1 kHz on its own machine (the config it records, else the run's).
+
+    Parameters
+    ----------
+    run_dir : Path
+    config : hexaplan.config.Config
+        The run's config, for a solution file that records none.
+    front_size : int or None
+        A ``front_index`` outside ``0..front_size - 1`` is dropped (the file then stands alone).
+
+    Returns
+    -------
+    dict of str to Trajectory
+        By file stem, in name order.
+
+    Raises
+    ------
+    UserError
+        When a file is not a valid solution (the message names it).
+    """
+    from ..io import read_solution
+    from ..solutions import open_solution
+
+    out: dict[str, Trajectory] = {}
+    for path in sorted(run_dir.glob("selected-*.json")):
+        if not path.is_file():
+            continue
+        own = read_solution(path).config
+        opened = open_solution(path, None if own is not None else config, note=lambda _: None)
+        data = opened.file.data
+        by = data.get("selected_by") if isinstance(data.get("selected_by"), str) else None
+        kind = path.stem[len("selected-"):]
+        index = data.get("front_index")
+        if not isinstance(index, int) or isinstance(index, bool) or (
+                front_size is not None and not 0 <= index < front_size):
+            index = None
+        out[path.stem] = evaluate_record(
+            opened.config, opened.problem, opened.spline, path.stem,
+            label=f"selected ({by or kind})", colour=SELECTED_COLOUR, source=path.name,
+            front_index=index)
+    return out
+
+
+def load_simulations(run_dir: Path) -> list[Simulation]:
+    """The simulations of a run folder: ``simulations/<name>/tracking.png`` and, when present,
+    its ``simulation.json`` (a folder without ``tracking.png`` is skipped).
+
+    Raises
+    ------
+    UserError
+        When a ``tracking.png`` is not a PNG or a ``simulation.json`` is not a JSON object.
+    """
+    folder = run_dir / "simulations"
+    if not folder.is_dir():
+        return []
+    out = []
+    for sub in sorted(p for p in folder.iterdir() if p.is_dir()):
+        png = sub / "tracking.png"
+        if not png.is_file():
+            continue
+        try:
+            with png.open("rb") as fh:
+                head = fh.read(len(PNG_SIGNATURE))
+        except OSError as exc:
+            raise UserError(f"{png}: cannot read: {exc.strerror or exc}") from None
+        if head != PNG_SIGNATURE:
+            raise UserError(f"{png}: not a PNG image")
+        info: Any = {}
+        meta = sub / "simulation.json"
+        if meta.exists():
+            info = read_json(meta)
+            if not isinstance(info, dict):
+                raise UserError(f"{meta}: must be a JSON object")
+        out.append(Simulation(name=sub.name, png=png, info=info))
+    return out

@@ -4,61 +4,46 @@
   objective (jerk on a log axis), the extremes and the config's reference points (the paper's
   Table III on the default) marked.
 - ``pose``: platform position and orientation over time for the three extremes (paper Figs. 4-6).
-- ``legs_<extreme>``: leg displacement (stroke from the home pose) and leg jerk (Figs. 7-9).
-- ``limits_<extreme>``: leg velocity, acceleration and force against their limits.
-- ``safety_<extreme>``: joint angles, the smallest clearance between legs and the condition
-  number against their limits (where set).
+- ``legs_<name>``, ``limits_<name>``, ``safety_<name>``: the time histories of each extreme and
+  of each solution saved by ``hexaplan select`` (:mod:`hexaplan.report.histories`, which
+  ``hexaplan plot`` draws too); a selected solution also gets ``pose_<name>``.
+- ``simulation_<name>``: a simulation's tracking figure, as it was saved (PNG only).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .data import EXTREMES, RunData, Trajectory
-from .style import (COORD_STYLES, FRONT_CMAP, LEG_COLOURS, PAPER_STYLE, SOLUTION_COLOURS,
-                    SOLUTION_LABELS, SOLUTION_MARKERS, rc, save_figure)
+from .data import EXTREMES, RunData
+from .histories import (legs_figure, limits_figure, pose_figure, pose_job, safety_figure,
+                        solution_jobs)
+from .style import (FRONT_CMAP, PAPER_STYLE, SOLUTION_COLOURS, SOLUTION_LABELS,
+                    SOLUTION_MARKERS, new_figure, rc, save_figure)
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure as MplFigure
 
-__all__ = ["Figure", "make_figures", "pareto_figure", "pose_figure", "legs_figure",
-           "limits_figure", "safety_figure"]
-
-LIMIT_STYLE = {"color": "#222222", "linestyle": (0, (6, 3)), "linewidth": 1.2}
-OFF_SCALE = 0.25
-"""A limit line is drawn only when the peak reaches this fraction of it (else it is noted)."""
+__all__ = ["Figure", "make_figures", "render_jobs", "pareto_figure", "pose_figure",
+           "legs_figure", "limits_figure", "safety_figure", "simulation_caption"]
 
 
 @dataclass
 class Figure:
-    """A written figure: its stem, title, caption and files (PNG first)."""
+    """A figure of the report: its stem, title, caption and files (PNG first).
+
+    ``external`` figures were not drawn by the report (a simulation's own PNG): they are shown
+    but not among the files it writes.
+    """
 
     stem: str
     title: str
     caption: str
     paths: list[Path]
-
-
-def _new_figure(figsize: tuple[float, float]) -> "MplFigure":
-    """A figure on its own Agg canvas: no pyplot, so no global backend switch, no figure
-    manager, nothing to show or close (safe inside notebooks and servers)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure as MplFigure
-
-    fig = MplFigure(figsize=figsize)
-    FigureCanvasAgg(fig)
-    return fig
-
-
-def _solution_title(run: RunData, name: str) -> str:
-    from ..text import sig
-
-    t, e, j = run.F[run.extremes[name]]
-    return f"{SOLUTION_LABELS[name]}: t_f = {sig(t, 5)} s, E = {sig(e, 4)} J, max jerk = {sig(j, 4)} mm/s³"
+    external: bool = field(default=False)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -182,7 +167,7 @@ def pareto_figure(run: RunData) -> "MplFigure":
     norms = (Normalize(allF[:, 0].min(), allF[:, 0].max()),
              Normalize(allF[:, 1].min(), allF[:, 1].max()),
              LogNorm(allF[:, 2].min(), allF[:, 2].max()))
-    fig = _new_figure((15, 11.5))
+    fig = new_figure((15, 11.5))
     ax3 = fig.add_subplot(2, 2, 1, projection="3d")
     logj = np.log10(F[:, 2]) if len(F) else np.zeros(0)
     if len(F):
@@ -231,177 +216,52 @@ def pareto_figure(run: RunData) -> "MplFigure":
     return fig
 
 
-# ---------------------------------------------------------------------------------------------
-# Time histories
+def simulation_caption(sim) -> str:
+    """A simulation's caption from its ``simulation.json``: the controller, the largest
+    position error, the feedback ratio, then any other plain values it records."""
+    from ..text import printable, sig
+
+    info = sim.info
+    known = {"controller": None, "max_position_error_mm": ("largest position error", "mm"),
+             "feedback_ratio": ("feedback ratio", "")}
+    parts = []
+    ctrl = info.get("controller")
+    if isinstance(ctrl, dict):
+        ctrl = ctrl.get("name") or ctrl.get("kind") or ", ".join(
+            f"{k} {v}" for k, v in ctrl.items() if isinstance(v, (str, int, float)))
+    if isinstance(ctrl, (str, int, float)) and not isinstance(ctrl, bool):
+        parts.append(f"controller {ctrl}")
+    for key, (what, unit) in ((k, v) for k, v in known.items() if v is not None):
+        v = info.get(key)
+        if isinstance(v, (int, float)) and not isinstance(v, bool):
+            parts.append(f"{what} {sig(v, 4)} {unit}".rstrip())
+    for key, v in info.items():
+        if key in known or len(parts) >= 10:
+            continue
+        if isinstance(v, (int, float)) and not isinstance(v, bool):
+            parts.append(f"{_words(key)} {sig(v, 4)}{_unit_of(key)}")
+        elif isinstance(v, str) and len(v) <= 60:
+            parts.append(f"{_words(key)} {v}")
+    body = "; ".join(printable(p) for p in parts) if parts else "no simulation.json beside it"
+    return f"Tracking of the simulation in simulations/{printable(sim.name)}/: {body}."
 
 
-def _legend_legs(fig, extra: list | None = None) -> None:
-    from matplotlib.lines import Line2D
-
-    handles = [Line2D([], [], color=c, lw=2, label=f"leg {i + 1}") for i, c in enumerate(LEG_COLOURS)]
-    handles += extra or []
-    fig.legend(handles=handles, loc="upper center", ncol=len(handles), frameon=False,
-               bbox_to_anchor=(0.5, 0.955))
+_UNITS = (("_mm_s2", " mm/s²"), ("_mm_s", " mm/s"), ("_mm", " mm"), ("_deg", " deg"),
+          ("_hz", " Hz"), ("_s", " s"), ("_n", " N"), ("_j", " J"), ("_w", " W"))
 
 
-def _limit(ax, limit: float, peak: float, unit: str, what: str) -> None:
-    """Dashed +-limit lines, or a note when the signal is too small to share the scale.
-
-    The peak is taken from the full-rate file, so it is the certified value, not the
-    downsampled one; the note sits above the axes, clear of the curves.
-    """
-    share = peak / limit if limit > 0 else float("inf")
-    if share >= OFF_SCALE:
-        for s in (1, -1):
-            ax.axhline(s * limit, **LIMIT_STYLE, zorder=2)
-        ax.set_ylim(-1.12 * limit, 1.12 * limit)
-        note = "dashed"
-    else:
-        note = "off scale"
-    ax.text(1.0, 1.02, f"peak |{what}| {peak:.4g} {unit} = {100 * share:.3g} % of the limit "
-            f"±{limit:g} {unit} ({note})", transform=ax.transAxes, ha="right", va="bottom",
-            fontsize=9, color="#b00000" if share > 0.98 else "#333333")
+def _unit_of(key: str) -> str:
+    low = key.lower()
+    return next((u for suffix, u in _UNITS if low.endswith(suffix)), "")
 
 
-def _legs(ax, traj: Trajectory, key: str) -> None:
-    for i, c in enumerate(LEG_COLOURS):
-        ax.plot(traj.t, traj.legs[key][:, i], color=c, lw=1.4)
-    ax.set_xlim(traj.t[0], traj.t[-1])
-
-
-def _history_axes(rows: int, height: float) -> tuple["MplFigure", list]:
-    # not sharex: shared axes make every draw measure the tick labels of all siblings
-    fig = _new_figure((11, height))
-    axes = fig.subplots(rows, 1, squeeze=False)
-    return fig, axes[:, 0]
-
-
-def pose_figure(run: RunData) -> "MplFigure":
-    """Platform position and orientation over time, one row per extreme (paper Figs. 4-6).
-
-    Positions are drawn relative to the start pose (its value is in the legend) so that a
-    20 mm motion of y is not flattened by its 1000 mm offset.
-    """
-    names = [n for n in EXTREMES if n in run.trajectories]
-    fig = _new_figure((14, 3.3 * len(names) + 1.0))
-    axes = fig.subplots(len(names), 2, squeeze=False)
-    start = np.asarray(run.config.task.start, dtype=float)
-    for r, name in enumerate(names):
-        tr = run.trajectories[name]
-        for c, (lo, unit, coords) in enumerate(((0, "mm", "xyz"), (3, "deg", "αβγ"))):
-            ax = axes[r, c]
-            for k, ch in enumerate(coords):
-                colour, ls = COORD_STYLES[k]
-                values = tr.pose[:, lo + k] - (start[k] if c == 0 else 0.0)
-                label = (f"{ch} − {start[k]:g} mm" if c == 0 and start[k] else f"{ch}")
-                ax.plot(tr.t, values, color=colour, linestyle=ls, lw=1.8, label=label)
-            ax.set_xlim(tr.t[0], tr.t[-1])
-            ax.set_ylabel("position from start (mm)" if c == 0 else "orientation (deg)")
-            ax.set_xlabel("time (s)")
-            ax.legend(loc="upper left", ncol=3, fontsize=8.5)
-            kind = "position" if c == 0 else "orientation"
-            ax.set_title(f"{SOLUTION_LABELS[name]}: platform {kind}", color=SOLUTION_COLOURS[name],
-                         fontweight="bold")
-        axes[r, 0].annotate(_solution_title(run, name), (0, 1.2), xycoords="axes fraction",
-                            fontsize=9, color="#333333")
-    fig.suptitle("Platform pose over time for the three extremes (x, y, z of {M} in {S}; "
-                 "R = Rz(γ) Ry(β) Rx(α))" if run.config.mechanism.euler == "xyz" else
-                 f"Platform pose over time (Euler '{run.config.mechanism.euler}')")
-    fig.subplots_adjust(left=0.06, right=0.98, bottom=0.06, top=0.9, wspace=0.18, hspace=0.62)
-    return fig
-
-
-def legs_figure(run: RunData, name: str) -> "MplFigure":
-    """Leg displacement from the home pose and leg jerk over time (paper Figs. 7-9)."""
-    tr = run.trajectories[name]
-    lim = run.limits
-    fig, (a1, a2) = _history_axes(2, 7.5)
-    _legs(a1, tr, "stroke")
-    _limit(a1, lim["stroke"], tr.peaks["stroke"].max(), "mm", "stroke")
-    a1.set_ylabel("leg displacement d_i (mm)")
-    a1.set_title("stroke: d_i = l_i − l_i(home)", loc="left")
-    _legs(a2, tr, "jerk")
-    _limit(a2, lim["jerk"], tr.peaks["jerk"].max(), "mm/s³", "jerk")
-    a2.set_ylabel("leg jerk d³l_i/dt³ (mm/s³)")
-    a2.set_xlabel("time (s)")
-    a2.set_title("actuator jerk d³l_i/dt³", loc="left")
-    _legend_legs(fig)
-    fig.suptitle(f"Leg displacement and jerk — {_solution_title(run, name)}",
-                 color=SOLUTION_COLOURS[name], fontweight="bold")
-    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.08, top=0.86, hspace=0.3)
-    return fig
-
-
-def limits_figure(run: RunData, name: str) -> "MplFigure":
-    """Leg velocity, acceleration and force against their limits (dashed)."""
-    tr = run.trajectories[name]
-    lim = run.limits
-    fig, axes = _history_axes(3, 9.5)
-    rows = (("vel", "velocity", "leg velocity (mm/s)", "mm/s"),
-            ("acc", "acceleration", "leg acceleration (mm/s²)", "mm/s²"),
-            ("force", "force", "actuator force τ_i (N)", "N"))
-    for ax, (key, lkey, ylabel, unit) in zip(axes, rows):
-        _legs(ax, tr, key)
-        _limit(ax, lim[lkey], tr.peaks[key].max(), unit, lkey)
-        ax.set_ylabel(ylabel)
-        ax.set_title(f"actuator {lkey}", loc="left")
-    axes[-1].set_xlabel("time (s)")
-    from matplotlib.lines import Line2D
-
-    _legend_legs(fig, [Line2D([], [], **LIMIT_STYLE, label="±limit")])
-    fig.suptitle(f"Actuator velocity, acceleration and force — {_solution_title(run, name)}",
-                 color=SOLUTION_COLOURS[name], fontweight="bold")
-    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.06, top=0.89, hspace=0.3)
-    return fig
-
-
-SAFETY_PANELS = (
-    ("base_angle", "base_joint_angle", "base joint angle (deg)", "deg", "angle between leg and base joint axis"),
-    ("platform_angle", "platform_joint_angle", "platform joint angle (deg)", "deg",
-     "angle between leg and platform joint axis"),
-    ("clearance", "leg_clearance", "smallest leg clearance (mm)", "mm", "closest pair of legs"),
-    ("condition", "condition_number", "condition number", "", "scaled Jacobian"),
-)
-
-
-def safety_figure(run: RunData, name: str) -> "MplFigure":
-    """Joint angles, the smallest clearance between legs and the condition number along the
-    motion, each against its limit where one is set (SPEC "Mechanism safety")."""
-    tr = run.trajectories[name]
-    fig, axes = _history_axes(len(SAFETY_PANELS), 12.0)
-    for ax, (key, lkey, ylabel, unit, what) in zip(axes, SAFETY_PANELS):
-        data = tr.legs[key]
-        if data.shape[1] == 6:
-            _legs(ax, tr, key)
-        else:
-            ax.plot(tr.t, data[:, 0], color="#333333", lw=1.6)
-            ax.set_xlim(tr.t[0], tr.t[-1])
-        info = run.limit_info.get(lkey)
-        if info is not None:
-            limit = float(info.setting)
-            ax.axhline(limit, **LIMIT_STYLE, zorder=2)
-            worst = tr.peaks[key].max() if key != "clearance" else tr.legs[key].min()
-            use = (worst / limit if key != "clearance" else
-                   (limit / worst if worst > 0 else float("inf")))
-            ax.text(1.0, 1.02, f"{what}: limit {limit:g} {unit}".rstrip() +
-                    f"; {'peak' if key != 'clearance' else 'least'} {worst:.4g} {unit}".rstrip(),
-                    transform=ax.transAxes, ha="right", va="bottom", fontsize=9,
-                    color="#b00000" if use > 0.98 else "#333333")
-        else:
-            ax.text(1.0, 1.02, f"{what}: no limit set", transform=ax.transAxes, ha="right",
-                    va="bottom", fontsize=9, color="#777777")
-        ax.set_ylabel(ylabel)
-    axes[-1].set_xlabel("time (s)")
-    from matplotlib.lines import Line2D
-
-    _legend_legs(fig, [Line2D([], [], **LIMIT_STYLE, label="limit")])
-    fig.suptitle(f"Mechanism safety — {_solution_title(run, name)}", color=SOLUTION_COLOURS[name],
-                 fontweight="bold")
-    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.05, top=0.9, hspace=0.35)
-    return fig
-
-
-# ---------------------------------------------------------------------------------------------
+def _words(key: str) -> str:
+    low = key.lower()
+    for suffix, _ in _UNITS:
+        if low.endswith(suffix):
+            key = key[:-len(suffix)]
+            break
+    return key.replace("_", " ")
 
 
 def make_figures(run: RunData, folder: Path) -> list[Figure]:
@@ -416,6 +276,7 @@ def make_figures(run: RunData, folder: Path) -> list[Figure]:
     Returns
     -------
     list of Figure
+        The drawn figures, then the simulations' (``external``).
     """
     jobs = [("pareto", "Pareto front",
              "The certified front in objective space and its three projections, each coloured "
@@ -423,31 +284,38 @@ def make_figures(run: RunData, folder: Path) -> list[Figure]:
              + (f" and the {run.reference_label} solutions shown as black crosses" if len(run.reference) else "")
              + "; dotted lines: lower bounds.",
              lambda: pareto_figure(run))]
-    if run.trajectories:
-        jobs.append(("pose", "Platform pose over time",
-                     "Position (relative to the start pose) and orientation of the platform for "
-                     "the three extremes (paper Figs. 4-6).", lambda: pose_figure(run)))
-    for name in EXTREMES:
-        if name not in run.trajectories:
-            continue
-        label = SOLUTION_LABELS[name]
-        jobs.append((f"legs_{name}", f"Leg displacement and jerk: {label}",
-                     f"Stroke from the home pose and actuator jerk of the six legs, {label} "
-                     "solution (paper Figs. 7-9), from the 1 kHz certified trajectory.",
-                     lambda n=name: legs_figure(run, n)))
-        jobs.append((f"limits_{name}", f"Velocity, acceleration, force: {label}",
-                     f"Each actuator's velocity, acceleration and force against its limit, "
-                     f"{label} solution.", lambda n=name: limits_figure(run, n)))
-        jobs.append((f"safety_{name}", f"Joint angles, clearance, conditioning: {label}",
-                     f"Base and platform joint angles, the smallest clearance between two legs "
-                     f"and the condition number of the scaled Jacobian against their limits, "
-                     f"{label} solution.", lambda n=name: safety_figure(run, n)))
+    extremes = [run.trajectories[n] for n in EXTREMES if n in run.trajectories]
+    if extremes:
+        jobs.append(pose_job(extremes))
+    for tr in extremes:
+        jobs += solution_jobs(tr, tr.name)
+    for name, tr in run.selected.items():
+        jobs += solution_jobs(tr, name, pose=True)
+    figures = render_jobs(jobs, folder)
+    figures += [Figure(f"simulation_{sim.name}", f"Simulation: {sim.name}", simulation_caption(sim),
+                       [sim.png], external=True) for sim in run.simulations]
+    return figures
+
+
+def render_jobs(jobs: list, folder: Path) -> list[Figure]:
+    """Draw ``(stem, title, caption, draw)`` jobs and write each as PNG and SVG in ``folder``,
+    on both cores when there are several (matplotlib draws one figure per process at a time).
+
+    Parameters
+    ----------
+    jobs : list of tuple
+        ``draw()`` returns a matplotlib figure.
+    folder : Path
+
+    Returns
+    -------
+    list of Figure
+    """
     global _JOBS
     _JOBS = [(stem, draw, folder) for stem, _, _, draw in jobs]
     try:
         if len(jobs) > 1 and _workers() > 1:
-            # matplotlib draws one figure per process at a time: use both cores (forked
-            # children inherit the jobs, so nothing needs pickling but the index)
+            # forked children inherit the jobs, so nothing needs pickling but the index
             from ..optimize.parallel import fork_pool, stop_pool
 
             pool = fork_pool(_workers())

@@ -1,8 +1,9 @@
 """``report.html``: one self-contained page (no network: no CDN, no external JS, CSS or fonts).
 
 The run's data travel as JSON in a ``<script type="application/json">`` tag, the figures as
-base64 PNG data URIs, and the interactive 3-D front and trajectory plots are drawn by the two
-plain JavaScript files next to this module (``model.js``, ``viewer.js``), inlined.
+base64 PNG data URIs, and the interactive 3-D front, trajectory plots and machine view are
+drawn by the plain JavaScript files next to this module (``model.js``: the spline and leg
+model; ``machine.js``: the machine moving; ``viewer.js``: the front and the selection), inlined.
 """
 
 from __future__ import annotations
@@ -17,18 +18,29 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import UserError
 from ..io import atomic_write
 from .data import RunData
 from .figures import Figure
-from .style import (COORD_STYLES, LEG_COLOURS, SOLUTION_COLOURS, SOLUTION_LABELS,
-                    SOLUTION_MARKERS)
+from .records import downsample
+from .style import (COORD_STYLES, LEG_COLOURS, SELECTED_COLOUR, SOLUTION_COLOURS,
+                    SOLUTION_LABELS, SOLUTION_MARKERS, UTIL_STOPS)
 
 __all__ = ["render_html", "write_html", "report_data"]
 
 CHECK_SAMPLES = 25
 """Samples per extreme with which the page checks its own spline and kinematics."""
+FORCE_SAMPLES = 400
+"""Samples of the actuator forces embedded per extreme (and selected solution) for the
+machine view's colours (the browser has no dynamics model)."""
+SPEEDS = (0.25, 0.5, 1, 2, 5, 10)
+"""Playback speeds offered by the machine view."""
+
+
 def _unit(unit: str) -> str:
     return unit.replace("^2", "²").replace("^3", "³")
+
+
 _DASHES = {"-": [], "--": [7, 4], "-.": [8, 3, 2, 3]}
 
 
@@ -71,6 +83,26 @@ def _check(run: RunData) -> dict:
     return out
 
 
+def _forces(run: RunData) -> dict:
+    """Sampled actuator forces (N) of the front members the folder has trajectories of."""
+    out = {}
+    for tr in list(run.trajectories.values()) + list(run.selected.values()):
+        if tr.front_index is None or str(tr.front_index) in out:
+            continue
+        idx = downsample(len(tr.t), FORCE_SAMPLES)
+        out[str(tr.front_index)] = {"t": [round(float(v), 6) for v in tr.t[idx]],
+                                    "force": [[float(f"{v:.6g}") for v in row]
+                                              for row in tr.legs["force"][idx]]}
+    return out
+
+
+def _limit_settings(run: RunData) -> dict:
+    """The limits the machine view colours by (interface units)."""
+    keys = ("stroke", "velocity", "acceleration", "jerk", "force", "leg_length")
+    return {k: (list(map(float, v.setting)) if isinstance(v.setting, (list, tuple)) else float(v.setting))
+            for k, v in run.limit_info.items() if k in keys}
+
+
 def report_data(run: RunData) -> dict:
     """Everything ``viewer.js`` reads, in interface units (mm, deg, s, J, N)."""
     cfg = run.config
@@ -101,6 +133,9 @@ def report_data(run: RunData) -> dict:
                       "platform_joints": [list(b) for b in cfg.mechanism.platform_joints],
                       "stroke_zero": run.stroke_zero_mm.tolist()},
         "check": _check(run),
+        "limits": _limit_settings(run),
+        "util_stops": [list(stop) for stop in UTIL_STOPS],
+        "force": _forces(run),
     }
 
 
@@ -164,10 +199,32 @@ def _metadata(run: RunData) -> str:
 
 
 def _select_buttons(run: RunData) -> str:
-    return "".join(
-        f'<button type="button" data-select="{i}"><span class="swatch" '
-        f'style="background:{SOLUTION_COLOURS[n]}"></span>{SOLUTION_LABELS[n]}</button>'
-        for n, i in run.extremes.items())
+    """A button per extreme and per selected solution that is a member of this front."""
+    buttons = [(i, SOLUTION_COLOURS[n], SOLUTION_LABELS[n]) for n, i in run.extremes.items()]
+    buttons += [(tr.front_index, SELECTED_COLOUR, tr.label) for tr in run.selected.values()
+                if tr.front_index is not None]
+    return "".join(f'<button type="button" data-select="{i}"><span class="swatch" '
+                   f'style="background:{c}"></span>{_e(label)}</button>' for i, c, label in buttons)
+
+
+def _machine(run: RunData) -> str:
+    """The machine view: a canvas, its controls and a table of the legs at the instant shown."""
+    if not run.front:
+        return ""
+    speeds = "".join(f'<option value="{v:g}"{" selected" if v == 1 else ""}>{v:g}×</option>'
+                     for v in SPEEDS)
+    return (
+        '<div class="card machine"><h3>The machine moving</h3>'
+        '<canvas id="machine" data-w="730" data-h="500" '
+        'aria-label="3-D view of the base, the platform and the six legs"></canvas>'
+        '<div class="toolbar"><button id="mv-play" type="button">▶ play</button>'
+        '<input id="mv-time" type="range" min="0" max="1000" step="1" value="0" '
+        'aria-label="time in the motion">'
+        '<span id="mv-clock"></span><label>speed <select id="mv-speed">'
+        f'{speeds}</select></label></div>'
+        '<p class="note" id="mv-note"></p><div class="scroll"><table id="mv-legs"></table></div>'
+        '<p class="note">Drag to turn the view, double-click to reset it. Positions are to scale '
+        '(mm, the real motion: often small beside the machine).</p></div>')
 
 
 def _limit_value(setting) -> str:
@@ -243,12 +300,18 @@ def _extremes(run: RunData) -> str:
 def _figures(figures: list[Figure], run_dir: Path) -> str:
     out = []
     for fig in figures:
-        png, svg = fig.paths[0], fig.paths[1]
-        data = base64.b64encode(png.read_bytes()).decode("ascii")
-        rel = svg.relative_to(run_dir).as_posix() if svg.is_relative_to(run_dir) else svg.name
+        png = fig.paths[0]
+        try:
+            data = base64.b64encode(png.read_bytes()).decode("ascii")
+        except OSError as exc:
+            raise UserError(f"{png}: cannot read: {exc.strerror or exc}") from None
+        links = []
+        for path in fig.paths[1:]:
+            rel = path.relative_to(run_dir).as_posix() if path.is_relative_to(run_dir) else path.name
+            links.append(f'<a href="{_e(rel)}">{_e(path.suffix[1:].upper())}</a>')
         out.append(f'<figure id="fig-{_e(fig.stem)}"><img src="data:image/png;base64,{data}" '
                    f'alt="{_e(fig.title)}"><figcaption><b>{_e(fig.title)}.</b> {_e(fig.caption)} '
-                   f'<a href="{_e(rel)}">SVG</a></figcaption></figure>')
+                   f'{" ".join(links)}</figcaption></figure>')
     return "\n".join(out) or '<p class="note">No figures.</p>'
 
 
@@ -282,7 +345,9 @@ def render_html(run: RunData, figures: list[Figure]) -> str:
         "figures": _figures(figures, run.run_dir),
         "config": _e(run.config_text),
         "data": _script_json(report_data(run)),
+        "machine": _machine(run),
         "model_js": _asset("model.js"),
+        "machine_js": _asset("machine.js"),
         "viewer_js": _asset("viewer.js"),
     }
     return re.sub(r"\{\{(\w+)\}\}", lambda m: parts[m.group(1)], _asset("template.html"))

@@ -6,6 +6,11 @@
  * Euler convention (scipy's names: "xyz" is R = Rz(gamma) Ry(beta) Rx(alpha), fixed axes;
  * upper case is moving axes). This mirrors hexaplan.trajectory and hexaplan.kinematics, and the
  * page checks itself against the exported trajectories (HexaModel.selfCheck).
+ *
+ * Leg velocity, acceleration and jerk are exact too (HexaModel.legMotion): the pose derivatives
+ * come from the derivative splines, those of R from the chain rule on each elementary rotation
+ * and Leibniz's rule on their product, and those of l_i = |L_i| from q = L.L:
+ *   l' = q'/(2l),  l'' = (q''/2 - l'^2)/l,  l''' = (q'''/2 - 3 l' l'')/l.
  */
 "use strict";
 
@@ -133,6 +138,98 @@ const HexaModel = (function () {
     return { pose, len, count };
   }
 
+  /** The spline and its derivative splines up to `order`: [sp, sp', ...] (each {knots, ctrl, k}).
+   * A derivative's control points are k (d_{i+1} - d_i) / (u_{i+k+1} - u_{i+1}), zero over an
+   * empty interval; its knots drop the first and the last. */
+  function derivatives(sp, order) {
+    const out = [sp];
+    let cur = sp;
+    for (let r = 1; r <= order && cur.k > 0; r++) {
+      const { knots, ctrl, k } = cur, q = [];
+      for (let i = 0; i + 1 < ctrl.length; i++) {
+        const den = knots[i + k + 1] - knots[i + 1];
+        q.push(ctrl[i].map((c, d) => (den > 0 ? (k * (ctrl[i + 1][d] - c)) / den : 0)));
+      }
+      cur = { knots: knots.slice(1, -1), ctrl: q, k: k - 1, tf: sp.tf };
+      out.push(cur);
+    }
+    return out;
+  }
+
+  /** Pose and its first three time derivatives at t (mm and deg, per s^n), from derivatives(). */
+  function poseDerivs(derivs, t) {
+    const out = derivs.slice(0, 4).map((d) => deBoor(d.knots, d.ctrl, d.k, t));
+    while (out.length < 4) out.push([0, 0, 0, 0, 0, 0]);
+    return out;
+  }
+
+  const ZERO3 = () => [[0, 0, 0], [0, 0, 0], [0, 0, 0]];
+  /** sum of w_k m_k over pairs [w, m] of 3 x 3 matrices */
+  function combine(pairs) {
+    const out = ZERO3();
+    for (const [w, m] of pairs)
+      for (let i = 0; i < 3; i++) for (let j = 0; j < 3; j++) out[i][j] += w * m[i][j];
+    return out;
+  }
+
+  /** Time derivatives [E, E', E'', E'''] of an elementary rotation about `axis` by th[0] (rad)
+   * moving at th[1..3]: d^n/dth^n turns the plane block by n pi/2 and clears the axis. */
+  function elementaryDerivs(axis, th) {
+    const E = (n) => {
+      const m = ZERO3();
+      if (n === 0) m[axis][axis] = 1;
+      const [i, j] = PLANE[axis], a = th[0] + (n * Math.PI) / 2;
+      const c = Math.cos(a), s = Math.sin(a);
+      m[i][i] = c; m[j][j] = c; m[i][j] = -s; m[j][i] = s;
+      return m;
+    };
+    const e1 = E(1), e2 = E(2), e3 = E(3), w1 = th[1], w2 = th[2], w3 = th[3];
+    return [E(0), combine([[w1, e1]]), combine([[w1 * w1, e2], [w2, e1]]),
+      combine([[w1 * w1 * w1, e3], [3 * w1 * w2, e2], [w3, e1]])];
+  }
+
+  const FACT = [1, 1, 2, 6];
+  /** [R, R', R'', R'''] from pose derivatives P (angles in deg, deg/s^n), Leibniz's rule on the
+   * product of the three elementary rotations of `euler` (same order as rotation()). */
+  function rotationDerivs(euler, P) {
+    let factors = euler.split("").map((ch, i) => [AXIS[ch.toLowerCase()], i]);
+    if (euler === euler.toLowerCase()) factors = factors.reverse();
+    const F = factors.map(([axis, idx]) => elementaryDerivs(axis, [0, 1, 2, 3].map((n) => P[n][3 + idx] * DEG)));
+    const out = [];
+    for (let n = 0; n <= 3; n++) {
+      const terms = [];
+      for (let a = 0; a <= n; a++)
+        for (let b = 0; a + b <= n; b++) {
+          const c = n - a - b;
+          terms.push([FACT[n] / (FACT[a] * FACT[b] * FACT[c]), matmul(matmul(F[0][a], F[1][b]), F[2][c])]);
+        }
+      out.push(combine(terms));
+    }
+    return out;
+  }
+
+  /** The six legs at pose derivatives P = [P, P', P'', P''']: length, velocity, acceleration
+   * and jerk (mm, mm/s, mm/s^2, mm/s^3) and the joint centres in {S} (mm): base a_i and
+   * top p + R b_i. */
+  function legMotion(mech, P) {
+    const R = rotationDerivs(mech.euler, P);
+    const dot = (u, v) => u[0] * v[0] + u[1] * v[1] + u[2] * v[2];
+    const out = { len: [], vel: [], acc: [], jerk: [], base: [], top: [] };
+    for (let i = 0; i < 6; i++) {
+      const b = mech.platform_joints[i], a = mech.base_joints[i];
+      const L = [0, 1, 2, 3].map((n) => [0, 1, 2].map((c) =>
+        P[n][c] + R[n][c][0] * b[0] + R[n][c][1] * b[1] + R[n][c][2] * b[2] - (n === 0 ? a[c] : 0)));
+      const q1 = 2 * dot(L[0], L[1]), q2 = 2 * (dot(L[1], L[1]) + dot(L[0], L[2]));
+      const q3 = 2 * (3 * dot(L[1], L[2]) + dot(L[0], L[3]));
+      const l = Math.sqrt(dot(L[0], L[0])), l1 = q1 / (2 * l);
+      const l2 = (q2 / 2 - l1 * l1) / l, l3 = (q3 / 2 - 3 * l1 * l2) / l;
+      out.len.push(l); out.vel.push(l1); out.acc.push(l2); out.jerk.push(l3);
+      out.base.push(a.slice());
+      out.top.push([0, 1, 2].map((c) => L[0][c] + a[c]));
+    }
+    return out;
+  }
+
   // viridis, 9 stops
   const VIRIDIS = ["#440154", "#472d7b", "#3b528b", "#2c728e", "#21918c", "#28ae80", "#5ec962",
     "#addc30", "#fde725"].map((h) => [1, 3, 5].map((i) => parseInt(h.slice(i, i + 2), 16)));
@@ -172,5 +269,6 @@ const HexaModel = (function () {
     return "10" + String(e).split("").map((c) => SUP[c] || c).join("");
   }
 
-  return { deBoor, spline, rotation, legLengths, sample, selfCheck, viridis, niceTicks, fmt, decade };
+  return { deBoor, spline, rotation, legLengths, sample, selfCheck, viridis, niceTicks, fmt, decade,
+    derivatives, poseDerivs, rotationDerivs, legMotion };
 })();

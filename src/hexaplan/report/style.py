@@ -12,7 +12,8 @@ from pathlib import Path
 from ..io import atomic_write
 
 __all__ = ["LEG_COLOURS", "SOLUTION_COLOURS", "SOLUTION_LABELS", "SOLUTION_MARKERS",
-           "PAPER_STYLE", "COORD_STYLES", "FRONT_CMAP", "DPI", "rc", "save_figure"]
+           "SELECTED_COLOUR", "UTIL_STOPS", "PAPER_STYLE", "COORD_STYLES", "FRONT_CMAP", "DPI",
+           "rc", "save_figure", "utilisation_cmap", "new_figure", "fit_header", "overflow"]
 
 LEG_COLOURS = ("#1f77b4", "#2ca02c", "#9467bd", "#8c564b", "#17becf", "#bcbd22")
 """Legs 1..6 (blue, green, purple, brown, cyan, olive): none of them is a solution colour."""
@@ -20,6 +21,14 @@ LEG_COLOURS = ("#1f77b4", "#2ca02c", "#9467bd", "#8c564b", "#17becf", "#bcbd22")
 SOLUTION_COLOURS = {"min_time": "#d62728", "min_energy": "#ff7f0e", "min_jerk": "#c51b8a"}
 SOLUTION_LABELS = {"min_time": "min time", "min_energy": "min energy", "min_jerk": "min jerk"}
 SOLUTION_MARKERS = {"min_time": "^", "min_energy": "s", "min_jerk": "o"}
+SELECTED_COLOUR = "#2c5d8f"
+"""Titles of a solution that is not an extreme (chosen with ``hexaplan select``, or plotted)."""
+
+UTIL_STOPS = ((0.0, "#3b6fb6"), (0.5, "#55a868"), (0.8, "#e6b000"), (0.95, "#f07c00"),
+              (1.0, "#c62828"), (1.25, "#6d0000"))
+"""Colour of a leg's utilisation (its largest ratio to a limit at one instant), the same in
+the page's machine view and in ``hexaplan animate``: calm blue, green, amber near the limits,
+red at them, dark red past them (clipped at the last stop)."""
 
 PAPER_STYLE = {"marker": "X", "s": 70, "c": "black", "edgecolors": "white", "linewidths": 0.8,
                "label": "paper Table III", "zorder": 5}
@@ -45,6 +54,63 @@ def rc() -> dict:
         # a fixed title position: matplotlib then skips its (slow) search for overlapping ticks
         "axes.titley": 1.0, "axes.titlepad": 6.0,
     }
+
+
+def new_figure(figsize: tuple[float, float]):
+    """A figure on its own Agg canvas: no pyplot, so no global backend switch, no figure
+    manager, nothing to show or close (safe inside notebooks and servers)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=figsize)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+HEADER_MARGIN_PX = 8.0
+"""Least distance between a figure's title lines and its left and right edges."""
+
+
+def fit_header(fig, min_size: float = 7.0) -> None:
+    """Shrink the figure-level texts (its title, subtitle ...) until each fits the figure's
+    width, so that no label or number is cut off at its edge.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+    min_size : float
+        Smallest font size (pt) a title may shrink to.
+    """
+    renderer = fig.canvas.get_renderer()
+    room = fig.bbox.width - 2 * HEADER_MARGIN_PX * fig.dpi / 100.0
+    for text in fig.texts:                  # fig.suptitle is one of them
+        size = text.get_fontsize()
+        width = text.get_window_extent(renderer).width
+        if width > room:
+            text.set_fontsize(max(min_size, size * room / width * 0.99))
+            if text.get_window_extent(renderer).width > room:
+                text.set_wrap(True)         # the last resort: more lines, none cut off
+
+
+def overflow(fig) -> dict[str, float]:
+    """How far (px) what the figure draws reaches past each edge: ``{"left": ..., "right":
+    ..., "bottom": ..., "top": ...}``, 0 where nothing is cut off. Draws the figure once."""
+    renderer = fig.canvas.get_renderer()
+    fig.canvas.draw()
+    box = fig.get_tightbbox(renderer).transformed(fig.dpi_scale_trans)
+    full = fig.bbox
+    return {"left": max(0.0, float(full.x0 - box.x0)), "right": max(0.0, float(box.x1 - full.x1)),
+            "bottom": max(0.0, float(full.y0 - box.y0)), "top": max(0.0, float(box.y1 - full.y1))}
+
+
+def utilisation_cmap():
+    """:data:`UTIL_STOPS` as a matplotlib colormap over ``[0, UTIL_STOPS[-1][0]]`` (with its
+    ``Normalize``): ``(cmap, norm)``."""
+    from matplotlib.colors import LinearSegmentedColormap, Normalize
+
+    top = UTIL_STOPS[-1][0]
+    cmap = LinearSegmentedColormap.from_list("hexaplan_util", [(u / top, c) for u, c in UTIL_STOPS])
+    return cmap, Normalize(0.0, top, clip=True)
 
 
 def save_figure(fig, folder: Path, stem: str) -> list[Path]:

@@ -3,8 +3,10 @@
  * Reads the JSON in <script id="hexaplan-data">. Drag the 3-D plot to rotate it, double-click
  * to reset the view, click a point (or a table row) to select that front member; its pose and
  * leg lengths over time are computed here from its control points, knots and duration
- * (HexaModel). When the first frame is drawn: window.hexaplanReady = true and
- * document.body.dataset.plotted = the number of front points drawn.
+ * (HexaModel), and the machine view plays its motion (HexaMachine). When the first frame is
+ * drawn: window.hexaplanReady = true and document.body.dataset.plotted = the number of front
+ * points drawn. window.hexaplanViewer = {select(i), selected(), machine} (the machine view:
+ * setTime(t) -> its state at t, play(), pause(), setSpeed(f), snapshot()).
  */
 "use strict";
 
@@ -394,10 +396,18 @@
     });
     document.querySelectorAll("tr[data-index]").forEach((tr) => tr.classList.toggle("current", Number(tr.dataset.index) === i));
     document.body.dataset.selected = String(i);
+    current = i;
+    if (machine) machine.setMember(i);
   }
 
   // -------------------------------------------------------------------------------------------
 
+  let current = null;
+  const byId = (id) => document.getElementById(id);
+  const machine = FRONT.length && byId("machine") ? HexaMachine.create(D, {
+    canvas: byId("machine"), play: byId("mv-play"), slider: byId("mv-time"), speed: byId("mv-speed"),
+    clock: byId("mv-clock"), table: byId("mv-legs"), note: byId("mv-note"),
+  }) : null;
   const plot = new Plot3D(document.getElementById("plot3d"), select);
   document.getElementById("btn-reset").addEventListener("click", () => plot.reset());
   const proj = document.getElementById("btn-proj");
@@ -438,5 +448,6 @@
     for (const type of ["pointerdown", "pointerup"])
       plot.canvas.dispatchEvent(new PointerEvent(type, { clientX: r.left + p.x, clientY: r.top + p.y, pointerId: 1, bubbles: true }));
   }
+  window.hexaplanViewer = { select, selected: () => current, machine };
   window.hexaplanReady = true;
 })();

@@ -1,0 +1,546 @@
+"""Many planning tasks on a Dask cluster, each written as it finishes.
+
+:func:`plan_batch` plans every task of a batch (a start and a goal on one machine, see
+:mod:`hexaplan.batch.tasks`) as one Dask task, on a :class:`distributed.LocalCluster` of its
+own (worker processes with one thread each, BLAS pinned to one thread) or on an existing
+cluster (``scheduler``). Each Dask task runs :func:`run_task`: the same
+:func:`~hexaplan.optimize.run.plan` as ``hexaplan plan``, in the worker's own process
+(``workers=1``, so that no second level of processes is stacked on the Dask workers), and
+writes the task's run folder ``OUT/ID/`` with :func:`~hexaplan.output.write_run` (the data
+files and the manifest; no report figures, which ``hexaplan report OUT/ID`` draws afterwards).
+The front of a task is the front of ``hexaplan plan`` of the same config, start, goal and seed,
+byte for byte.
+
+The client keeps ``OUT/batch.csv``, one row per finished task in the task file's order,
+rewritten atomically after every finished task:
+
+``id, status, time_s, energy_J, max_jerk_mm_s3, front_size, binding, wall_s, reason,
+task_digest``
+
+* ``status``: ``ok`` (a certified front), ``refused`` (:func:`~hexaplan.task.validate_task`
+  refused the task; ``reason`` is its one-line message; no run folder), ``nothing-feasible``
+  (the run folder holds the empty front; ``reason`` names the limit the best candidates
+  exceed), or ``error`` (the task failed for another reason: a bug, a worker that died
+  three times running it, a run folder in use; ``reason`` says which; ``--resume`` redoes it);
+* ``time_s``, ``energy_J``, ``max_jerk_mm_s3``: the extremes of the front (least time, least
+  energy, least jerk, each over the whole front); ``front_size``;
+* ``binding``: the limit that binds the fastest motion (utilisation >= 0.98), empty if none;
+* ``wall_s``: the task's wall time on its worker (planning and writing);
+* ``task_digest``: the first 16 hex digits of the task's resolved config digest (machine,
+  limits, start, goal, optimiser settings and seed): how ``--resume`` knows that a row or a
+  folder belongs to the same task.
+
+A task that fails does not stop the others. A worker that dies (killed, out of memory) loses
+no task: the scheduler gives its tasks to another worker (the nanny of a LocalCluster starts a
+new worker process), up to Dask's ``distributed.scheduler.allowed-failures`` (3) deaths per
+task. SIGINT or SIGTERM stops the batch cleanly: pending tasks are cancelled, the cluster is
+closed, ``batch.csv`` keeps every finished task and :class:`BatchInterrupted` is raised.
+
+Resume: with ``resume=True`` a task is skipped, and nothing of it rewritten, when its run
+folder is complete (:func:`~hexaplan.rundir.check_complete`) and was planned for the same
+resolved config, or when its ``batch.csv`` row says ``refused`` or ``nothing-feasible`` with
+the same ``task_digest``. Everything else is planned again from the start (a task's run is
+not checkpointed: a batch task is meant to be short).
+
+The run folders are written by the workers and ``batch.csv`` by the client: on a cluster of
+several machines ``OUT`` must be on a file system that all of them see at the same path.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import io
+import json
+import logging
+import math
+import os
+import socket
+import sys
+import time
+import uuid
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Iterable
+
+from ..config import Config, config_dict, config_digest
+from ..errors import UserError
+from ..io import atomic_write, read_json
+from ..rundir import RunLock, check_complete
+from ..text import printable
+from .tasks import BatchTask, check_id, read_tasks, task_config
+
+__all__ = ["BatchResult", "BatchInterrupted", "plan_batch", "run_task", "summary_row",
+           "read_batch_csv", "batch_csv_text", "task_digest", "BATCH_COLUMNS", "STATUSES",
+           "BLAS_ENV", "BATCH_CSV", "TASK_RETRIES"]
+
+BATCH_CSV = "batch.csv"
+BATCH_COLUMNS = ("id", "status", "time_s", "energy_J", "max_jerk_mm_s3", "front_size",
+                 "binding", "wall_s", "reason", "task_digest")
+STATUSES = ("ok", "refused", "nothing-feasible", "error")
+BLAS_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+            "NUMBA_NUM_THREADS": "1"}
+"""Environment of a LocalCluster's worker processes: one BLAS (and numba) thread each."""
+TASK_RETRIES = 1
+"""Dask retries of a task that raised (a worker's death is handled by the scheduler apart)."""
+POLL_S = 0.2
+"""How often the client looks for finished tasks (it sleeps in between, so that a signal is
+taken at once)."""
+
+
+class BatchInterrupted(Exception):
+    """The batch was stopped (SIGINT/SIGTERM); ``batch.csv`` holds the finished tasks."""
+
+    def __init__(self, done: int, total: int, path: Path | None):
+        super().__init__(done, total, path)
+        self.done = done
+        self.total = total
+        self.path = path
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """What a batch did: one row per task (the ``batch.csv`` row, with typed values)."""
+
+    out_dir: Path
+    tasks: tuple[BatchTask, ...]
+    rows: tuple[dict, ...]
+    """In task order. Rows of tasks planned by this call also hold ``worker``: ``{"host",
+    "pid", "peak_rss_mb"}`` of the process that ran it."""
+    ran: tuple[str, ...]
+    """Ids planned by this call."""
+    skipped: tuple[str, ...]
+    """Ids kept from an earlier batch (``resume``)."""
+    wall_s: float
+    workers: int
+    """Workers the cluster had when the batch started."""
+    overhead: dict = field(default_factory=dict)
+    """``{"cluster_start_s": ..., "tasks_wall_s": ...}``: time to start (or reach) the
+    cluster and the sum of the tasks' own wall times."""
+
+    @property
+    def path(self) -> Path:
+        """``OUT/batch.csv``."""
+        return self.out_dir / BATCH_CSV
+
+    def counts(self) -> dict[str, int]:
+        """``{status: number of tasks}`` for the statuses that occur."""
+        out: dict[str, int] = {}
+        for row in self.rows:
+            out[row["status"]] = out.get(row["status"], 0) + 1
+        return out
+
+    def row(self, task_id: str) -> dict:
+        """The row of one task."""
+        for r in self.rows:
+            if r["id"] == task_id:
+                return r
+        raise KeyError(task_id)
+
+
+# ---------------------------------------------------------------------------------------------
+# rows
+
+
+def task_digest(config: Config) -> str:
+    """First 16 hex digits of the resolved task config's digest."""
+    return config_digest(config)[:16]
+
+
+def _one_line(text: str, limit: int = 400) -> str:
+    text = printable(" ".join(str(text).split()))
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def _empty_row(task_id: str, status: str, reason: str = "") -> dict:
+    return {"id": task_id, "status": status, "time_s": None, "energy_J": None,
+            "max_jerk_mm_s3": None, "front_size": None, "binding": "", "wall_s": None,
+            "reason": _one_line(reason), "task_digest": ""}
+
+
+def summary_row(task_id: str, info: dict) -> dict:
+    """The ``batch.csv`` row of a run folder's summary (``write_run``'s return value or
+    ``summary.json``): ``ok`` with the extremes of the front, or ``nothing-feasible``."""
+    size = int(info.get("front_size", 0))
+    if size == 0:
+        miss = info.get("nothing_feasible") or {}
+        if miss.get("constraint"):
+            why = (f"no feasible motion found: the least-violating candidates exceed "
+                   f"{miss['constraint']} (utilisation {float(miss['utilisation']):.3g})")
+        else:
+            why = "no feasible motion found: the feasible candidates all failed the certification"
+        row = _empty_row(task_id, "nothing-feasible", why)
+        row["front_size"] = 0
+        return row
+    ext = info["extremes"]
+    row = _empty_row(task_id, "ok")
+    row.update(time_s=float(ext["min_time"]["time_s"]),
+               energy_J=float(ext["min_energy"]["energy_J"]),
+               max_jerk_mm_s3=float(ext["min_jerk"]["max_jerk_mm_s3"]),
+               front_size=size, binding=ext["min_time"].get("binding") or "")
+    return row
+
+
+def _fmt(value) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, float):
+        return "" if not math.isfinite(value) else format(value, ".10g")
+    return str(value)
+
+
+def batch_csv_text(rows: Iterable[dict]) -> str:
+    """``batch.csv`` text of ``rows`` (in the order given)."""
+    buf = io.StringIO()
+    out = csv.writer(buf, lineterminator="\n")
+    out.writerow(BATCH_COLUMNS)
+    for row in rows:
+        out.writerow([_fmt(row.get(c)) for c in BATCH_COLUMNS])
+    return buf.getvalue()
+
+
+def _parse_row(raw: dict) -> dict:
+    def number(key, kind=float):
+        text = (raw.get(key) or "").strip()
+        if text == "":
+            return None
+        value = kind(text)
+        if kind is float and not math.isfinite(value):
+            raise ValueError(key)
+        return value
+
+    row = {"id": raw["id"], "status": raw["status"], "binding": raw.get("binding") or "",
+           "reason": raw.get("reason") or "", "task_digest": raw.get("task_digest") or ""}
+    for key in ("time_s", "energy_J", "max_jerk_mm_s3", "wall_s"):
+        row[key] = number(key)
+    row["front_size"] = number("front_size", int)
+    if row["status"] not in STATUSES:
+        raise ValueError("status")
+    return row
+
+
+def read_batch_csv(path: str | Path, note: Callable[[str], None] | None = None) -> dict[str, dict]:
+    """``{id: row}`` of a ``batch.csv``; {} when there is none. A damaged file (or row) is
+    passed over with a ``note``: resuming then relies on the run folders alone."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        return {}
+    except (OSError, UnicodeDecodeError) as exc:
+        if note:
+            note(f"{path}: cannot read ({exc}); resuming from the run folders alone")
+        return {}
+    out: dict[str, dict] = {}
+    try:
+        reader = csv.DictReader(io.StringIO(text, newline=""))
+        if reader.fieldnames is None or not {"id", "status"} <= set(reader.fieldnames):
+            raise ValueError("header")
+        for raw in reader:
+            try:
+                row = _parse_row(raw)
+            except (KeyError, ValueError, TypeError):
+                if note:
+                    note(f"{path}: line {reader.line_num} is damaged; that task is judged by "
+                         "its run folder alone")
+                continue
+            out[row["id"]] = row
+    except (csv.Error, ValueError):
+        if note:
+            note(f"{path}: not a batch.csv; resuming from the run folders alone")
+        return {}
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# the task, on a worker
+
+
+def _peak_rss_mb() -> float:
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def run_task(config: Config, task_id: str, out_dir: str) -> dict:
+    """Plan one task and write its run folder ``out_dir/task_id`` (runs on a Dask worker).
+
+    Returns
+    -------
+    dict
+        Its ``batch.csv`` row (without ``task_digest``) and ``worker`` (host, pid, peak RSS).
+        A refusal of :func:`~hexaplan.task.validate_task` is the row ``refused``; any other
+        :class:`UserError` (the folder in use, a disk that is full) the row ``error``. Other
+        exceptions propagate (Dask retries the task, then the client records ``error``).
+    """
+    from ..mechanism import build_mechanism
+    from ..optimize.run import plan
+    from ..output import write_run
+    from ..task import validate_task
+
+    t0 = time.perf_counter()
+    folder = Path(out_dir) / task_id
+    worker = {"host": socket.gethostname(), "pid": os.getpid()}
+    try:
+        validate_task(config, build_mechanism(config))
+    except UserError as exc:
+        row = _empty_row(task_id, "refused", str(exc))
+    else:
+        try:
+            with RunLock(folder, what=f"hexaplan batch (task {task_id})", notice=lambda text: None):
+                result = plan(config, None, workers=1)
+                info = write_run(result, folder)
+            row = summary_row(task_id, info)
+        except UserError as exc:
+            row = _empty_row(task_id, "error", str(exc))
+    row["wall_s"] = time.perf_counter() - t0
+    row["worker"] = worker | {"peak_rss_mb": _peak_rss_mb()}
+    return row
+
+
+# ---------------------------------------------------------------------------------------------
+# the client
+
+
+def _note(text: str) -> None:
+    print(f"hexaplan: note: {printable(text)}", file=sys.stderr)
+
+
+def _same_config(summary: dict, config: Config) -> bool:
+    recorded = summary.get("config") if isinstance(summary, dict) else None
+    return recorded == json.loads(json.dumps(config_dict(config)))
+
+
+def _complete_folder(folder: Path, config: Config) -> dict | None:
+    """The summary of a complete run folder planned for ``config``, else None."""
+    if not folder.is_dir():
+        return None
+    try:
+        check_complete(folder)
+        summary = read_json(folder / "summary.json")
+    except UserError:
+        return None
+    return summary if _same_config(summary, config) else None
+
+
+def _kept_rows(out: Path, tasks: list[BatchTask], configs: dict, digests: dict,
+               note: Callable[[str], None]) -> dict[str, dict]:
+    """Rows of the tasks an earlier batch completed (see the module docstring)."""
+    old = read_batch_csv(out / BATCH_CSV, note)
+    kept: dict[str, dict] = {}
+    for t in tasks:
+        prev = old.get(t.id)
+        same = prev is not None and prev["task_digest"] == digests[t.id]
+        summary = _complete_folder(out / t.id, configs[t.id])
+        if summary is not None:
+            row = summary_row(t.id, summary)
+            if same and prev["status"] == row["status"]:
+                row = prev                       # its own wall time and reason
+            else:
+                row["wall_s"] = (summary.get("timings_s") or {}).get("total")
+            kept[t.id] = row | {"task_digest": digests[t.id]}
+        elif same and prev["status"] in ("refused", "nothing-feasible"):
+            kept[t.id] = prev
+    return kept
+
+
+@contextlib.contextmanager
+def _client(scheduler: str | None, workers: int):
+    """A distributed Client: on the cluster at ``scheduler``, or on a LocalCluster of
+    ``workers`` processes made (and closed) here."""
+    from distributed import Client, LocalCluster
+
+    if scheduler:
+        try:
+            client = Client(scheduler, timeout="20s", set_as_default=False)
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise UserError(f"--scheduler {printable(scheduler)}: cannot reach a Dask scheduler "
+                            f"there ({type(exc).__name__}: {_one_line(exc, 160)})") from None
+        try:
+            yield client
+        finally:
+            with contextlib.suppress(Exception):
+                client.close(timeout=10)
+        return
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                           host="127.0.0.1", dashboard_address=None,
+                           silence_logs=logging.WARNING, env=dict(BLAS_ENV))
+    try:
+        client = Client(cluster, set_as_default=False)
+        try:
+            yield client
+        finally:
+            with contextlib.suppress(Exception):
+                client.close(timeout=10)
+    finally:
+        with contextlib.suppress(Exception):
+            cluster.close(timeout=15)
+
+
+def _failure_row(task_id: str, future) -> dict:
+    from distributed import KilledWorker
+
+    if future.status == "cancelled":
+        return _empty_row(task_id, "error", "the task was cancelled")
+    exc = future.exception()
+    if isinstance(exc, KilledWorker):
+        return _empty_row(task_id, "error", "its worker died each time it ran it (KilledWorker: "
+                          "out of memory, or killed); see the Dask worker logs")
+    where = ""
+    tb = future.traceback()
+    if tb is not None:
+        import traceback
+
+        frames = traceback.extract_tb(tb)
+        if frames:
+            where = f" (at {Path(frames[-1].filename).name}:{frames[-1].lineno})"
+    return _empty_row(task_id, "error", f"{type(exc).__name__}: {exc}{where}")
+
+
+def _check_tasks(tasks: list[BatchTask]) -> None:
+    seen: dict[str, str] = {}
+    for t in tasks:
+        check_id(t.id, "tasks")
+        if t.id.lower() in seen:
+            raise UserError(f"tasks: duplicate id {t.id!r} (ids may not differ only in case)")
+        seen[t.id.lower()] = t.id
+
+
+def plan_batch(config: Config, tasks: list[BatchTask] | str | Path, out_dir: str | Path,
+               scheduler: str | None = None, workers: int = 2, resume: bool = False,
+               progress: Callable[[dict], None] | None = None, *, lock: bool = True,
+               note: Callable[[str], None] = _note) -> BatchResult:
+    """Plan every task on a Dask cluster; write ``OUT/ID/`` and ``OUT/batch.csv``.
+
+    Parameters
+    ----------
+    config : Config
+        The machine, limits, trajectory and optimiser settings of every task; each task
+        replaces its start and goal (home stays the config's) and, if it has one, its seed.
+    tasks : list of BatchTask, or a path
+        The tasks (a path is read with :func:`~hexaplan.batch.tasks.read_tasks`).
+    out_dir : path
+        Batch folder.
+    scheduler : str, optional
+        Address of an existing Dask scheduler (``tcp://host:8786``); None: a LocalCluster of
+        ``workers`` processes on this machine.
+    workers : int
+        Worker processes of the LocalCluster (one thread each).
+    resume : bool
+        Skip the tasks an earlier batch into ``out_dir`` completed (module docstring).
+    progress : callable, optional
+        Called with ``{"event": "start", "done", "total", "skipped", "workers"}`` once the
+        cluster is up and ``{"event": "task", "done", "total", "row"}`` after each task.
+    lock : bool
+        Hold ``out_dir``'s run lock (False: the caller holds it).
+    note : callable
+        Where notices go (default: stderr).
+
+    Returns
+    -------
+    BatchResult
+
+    Raises
+    ------
+    UserError
+        Bad tasks, an unusable folder or an unreachable scheduler, before any task runs.
+    BatchInterrupted
+        On SIGINT/SIGTERM; ``batch.csv`` holds the tasks that finished.
+    """
+    from ..signals import interruptible
+
+    t_start = time.perf_counter()
+    out = Path(out_dir)
+    if not isinstance(tasks, (list, tuple)):
+        tasks = read_tasks(tasks)
+    tasks = list(tasks)
+    if not tasks:
+        raise UserError("tasks: there are no tasks")
+    _check_tasks(tasks)
+    if out.exists() and not out.is_dir():
+        raise UserError(f"{out}: the batch folder must be a folder, and this is a file")
+    if scheduler is None and workers < 1:
+        raise UserError(f"workers must be at least 1, got {workers}")
+    configs = {t.id: task_config(config, t) for t in tasks}
+    digests = {t_id: task_digest(c) for t_id, c in configs.items()}
+    notify = progress or (lambda record: None)
+    order = {t.id: k for k, t in enumerate(tasks)}
+
+    with (RunLock(out, what="hexaplan batch", notice=note) if lock else contextlib.nullcontext()):
+        rows = _kept_rows(out, tasks, configs, digests, note) if resume else {}
+        skipped = tuple(t.id for t in tasks if t.id in rows)
+        todo = [t for t in tasks if t.id not in rows]
+        ran: list[str] = []
+
+        def save() -> None:
+            atomic_write(out / BATCH_CSV, batch_csv_text(
+                sorted(rows.values(), key=lambda r: order[r["id"]])))
+
+        def finish(row: dict) -> None:
+            row["task_digest"] = digests[row["id"]]
+            rows[row["id"]] = row
+            ran.append(row["id"])
+            save()
+            notify({"event": "task", "done": len(rows), "total": len(tasks), "row": row})
+
+        save()
+        n_workers = 0
+        overhead = {"cluster_start_s": 0.0, "tasks_wall_s": 0.0}
+        with interruptible(fresh=True):
+            try:
+                if not todo:
+                    notify({"event": "start", "done": len(rows), "total": len(tasks),
+                            "skipped": len(skipped), "workers": 0})
+                else:
+                    t_cluster = time.perf_counter()
+                    with _client(scheduler, workers) as client:
+                        n_workers = len(client.scheduler_info().get("workers", {}))
+                        overhead["cluster_start_s"] = time.perf_counter() - t_cluster
+                        if n_workers == 0:
+                            note(f"the Dask scheduler {scheduler} has no workers yet; the tasks "
+                                 "wait for them")
+                        notify({"event": "start", "done": len(rows), "total": len(tasks),
+                                "skipped": len(skipped), "workers": n_workers})
+                        _run_all(client, todo, configs, out, finish)
+            except KeyboardInterrupt:
+                save()
+                raise BatchInterrupted(len(rows), len(tasks), out / BATCH_CSV) from None
+    overhead["tasks_wall_s"] = sum(rows[i]["wall_s"] or 0.0 for i in ran)
+    return BatchResult(out_dir=out, tasks=tuple(tasks),
+                       rows=tuple(sorted(rows.values(), key=lambda r: order[r["id"]])),
+                       ran=tuple(ran), skipped=skipped, wall_s=time.perf_counter() - t_start,
+                       workers=n_workers, overhead=overhead)
+
+
+def _run_all(client, todo: list[BatchTask], configs: dict, out: Path, finish) -> None:
+    """Submit ``todo`` in order and hand each finished task's row to ``finish``."""
+    tag = uuid.uuid4().hex[:8]
+    target = str(out.resolve())
+    futures = {}
+    try:
+        for t in todo:
+            f = client.submit(run_task, configs[t.id], t.id, target, key=f"hexaplan-{t.id}-{tag}",
+                              retries=TASK_RETRIES, pure=False)
+            futures[f] = t.id
+        pending = dict(futures)
+        while pending:
+            ready = [f for f in pending if f.done()]
+            if not ready:
+                time.sleep(POLL_S)
+                continue
+            for f in ready:
+                task_id = pending.pop(f)
+                if f.status == "finished":
+                    try:
+                        row = f.result()
+                    except Exception:                 # pragma: no cover - lost in transit
+                        row = _failure_row(task_id, f)
+                else:
+                    row = _failure_row(task_id, f)
+                f.release()
+                finish(row)
+    finally:
+        remaining = [f for f in futures if not f.done()]
+        if remaining:
+            with contextlib.suppress(Exception):
+                client.cancel(remaining)

@@ -1,0 +1,132 @@
+"""Planning a sequence of stages: way-poses, each reached at rest, with dwells between.
+
+A task with ``[[task.stages]]`` is planned stage by stage: each stage is a rest-to-rest motion
+from the previous pose (the task's start for the first) to the stage's pose, under the
+config's limits with the stage's overrides (:func:`hexaplan.config.stage_configs`), with its
+own search, refinement and certification (:func:`hexaplan.optimize.run.plan`). The stage
+fronts are then combined into a front of whole sequences:
+
+* time: the sum of the stages' durations plus the dwells;
+* energy: the sum of the stages' energies (a dwell at rest does no mechanical work);
+* max leg jerk: the largest of the stages'.
+
+The combination is built stage by stage, keeping the non-dominated partial sequences
+(thinned by epsilon boxes to at most ``PARTIAL_LIMIT``), so it never enumerates the full
+product of the fronts. The result is non-dominated among the combinations it keeps, and every
+member is made of certified stage motions, so the whole sequence is certified: each stage
+within its own limits at every instant, continuous, at rest at every way-pose.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ..config import Config, stage_configs
+from .pareto import epsilon_screen, nondominated, search_objectives
+from .run import FRONT_LIMIT, RunResult, plan
+
+__all__ = ["SequenceResult", "plan_sequence", "combine_fronts", "stage_folder", "PARTIAL_LIMIT"]
+
+PARTIAL_LIMIT = 2000
+"""Partial sequences kept between two stages of the combination."""
+
+
+def stage_folder(k: int, name: str) -> str:
+    """The run folder of stage ``k`` (0-based) inside a sequence's folder."""
+    slug = "".join(ch if ch.isalnum() or ch in "-_" else "-" for ch in name.lower()).strip("-")
+    return f"stages/{k + 1:02d}-{slug or 'stage'}"
+
+
+def combine_fronts(fronts: list[np.ndarray], dwell: float = 0.0,
+                   limit: int = FRONT_LIMIT) -> tuple[np.ndarray, np.ndarray]:
+    """Combine stage fronts ``[(n_k, 3) (time s, energy J, jerk)]`` into sequences.
+
+    Returns ``(members (n, k), F (n, 3))``: for each kept sequence the index of its member in
+    every stage's front, and its objectives (time and energy summed plus ``dwell`` seconds,
+    jerk the maximum), non-dominated, at most ``limit`` of them (extremes always kept).
+    """
+    if any(len(f) == 0 for f in fronts):
+        return np.zeros((0, len(fronts)), dtype=int), np.zeros((0, 3))
+    members = np.arange(len(fronts[0]))[:, None]
+    F = np.asarray(fronts[0], dtype=float)
+    for k, nxt in enumerate(fronts[1:], start=1):
+        nxt = np.asarray(nxt, dtype=float)
+        i, j = np.meshgrid(np.arange(len(F)), np.arange(len(nxt)), indexing="ij")
+        i, j = i.ravel(), j.ravel()
+        cand = np.column_stack([F[i, 0] + nxt[j, 0], F[i, 1] + nxt[j, 1],
+                                np.maximum(F[i, 2], nxt[j, 2])])
+        S = search_objectives(cand)
+        keep = nondominated(S)
+        last = k == len(fronts) - 1
+        keep = keep[epsilon_screen(S[keep], 0.0 if last else 0.002,
+                                   limit if last else PARTIAL_LIMIT)]
+        members = np.column_stack([members[i[keep]], j[keep]])
+        F = cand[keep]
+    if len(fronts) == 1:
+        S = search_objectives(F)
+        keep = nondominated(S)
+        keep = keep[epsilon_screen(S[keep], 0.0, limit)]
+        members, F = members[keep], F[keep]
+    F = F.copy()
+    F[:, 0] += dwell
+    order = np.lexsort((F[:, 2], F[:, 0]))
+    return members[order], F[order]
+
+
+@dataclass(frozen=True)
+class SequenceResult:
+    """A planned sequence: each stage's run and the combined front of whole sequences."""
+
+    config: Config
+    stages: list[RunResult]
+    members: np.ndarray
+    """(n, k) index into each stage's front of every member of the combined front."""
+    F: np.ndarray
+    """(n, 3) objectives of the whole sequences: time (s), energy (J), max jerk (m/s^3)."""
+    dwell: tuple[float, ...]
+    timings: dict = field(default_factory=dict)
+
+    @property
+    def empty(self) -> bool:
+        return len(self.F) == 0
+
+    @property
+    def objectives_out(self) -> np.ndarray:
+        return self.F * np.array([1.0, 1.0, 1000.0])
+
+    @property
+    def names(self) -> list[str]:
+        return [s.name for s in self.config.task.stages]
+
+
+def plan_sequence(config: Config, out_dir: str | Path | None = None, *, resume: bool = False,
+                  progress: Callable[[dict], None] | None = None,
+                  workers: int | None = None) -> SequenceResult:
+    """Plan every stage of ``config``'s sequence and combine their fronts.
+
+    Each stage's checkpoint lives in its own folder ``out_dir/stages/NN-name/`` (so
+    ``--resume`` continues the stage that was interrupted and redoes the later ones).
+    ``progress`` receives the stages' records with ``"sequence_stage": k`` added.
+    """
+    t0 = time.perf_counter()
+    results = []
+    for k, (stage, cfg) in enumerate(zip(config.task.stages, stage_configs(config))):
+        notify = None
+        if progress is not None:
+            def notify(rec, k=k):
+                progress(rec | {"sequence_stage": k, "sequence_stages": len(config.task.stages),
+                                "stage_name": config.task.stages[k].name})
+        folder = None if out_dir is None else Path(out_dir) / stage_folder(k, stage.name)
+        has_ckpt = folder is not None and (folder / "checkpoint.bin").exists()
+        results.append(plan(cfg, folder, resume=resume and has_ckpt, progress=notify,
+                            workers=workers))
+    fronts = [np.asarray(r.evaluation.F) for r in results]
+    dwell = tuple(float(s.dwell) for s in config.task.stages)
+    members, F = combine_fronts(fronts, sum(dwell))
+    return SequenceResult(config=config, stages=results, members=members, F=F, dwell=dwell,
+                          timings={"total_s": time.perf_counter() - t0})

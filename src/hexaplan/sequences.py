@@ -1,0 +1,287 @@
+"""Sequences on disk: the run folder of a sequence, sequence solutions, their setpoints.
+
+A sequence's run folder holds one ordinary run folder per stage (``stages/NN-name/``, each
+with its own front, report and checkpoint) and, at the top, the front of whole sequences::
+
+    DIR/
+      front.csv            time_s, energy_J, max_jerk_mm_s3 of each whole sequence, then the
+                           index of its member in every stage's front
+      front.json           the same, as records {"objectives", "members"}
+      summary.json         kind "sequence", the stages, the extremes, the hypervolume
+      config.toml          the resolved config with its [[task.stages]]
+      trajectories/        min_time, min_energy, min_jerk: sequence solutions (.json) and their
+                           whole 1 kHz trajectory (.csv, dwells included)
+      stages/NN-name/      a complete run folder per stage
+      manifest.json        written last
+
+A *sequence solution* is a JSON object ``{"sequence": [stage records], "config": ...,
+"config_digest": ...}`` whose stage records are ordinary solution records (control points,
+knots, duration, objectives) plus ``name`` and ``dwell``. ``select`` writes one, ``evaluate``
+and ``export`` read one: its stages are judged on the stage configs of its own config, and
+``export`` writes one continuous setpoint file, at rest at each way-pose during its dwell.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .config import Config, config_digest, config_to_toml, stage_configs
+from .errors import UserError
+from .io import (atomic_writer, format_rows, read_json, solution_to_dict, spline_to_dict,
+                 trajectory_rows, write_csv, write_json, TRAJECTORY_COLUMNS)
+from .mechanism import build_mechanism
+from .problem import make_problem
+from .profile import profile_blocks
+from .trajectory import Samples, samples_at, uniform_samples
+
+__all__ = ["write_sequence_run", "sequence_solution", "open_sequence", "OpenSequence",
+           "sequence_rows", "write_sequence_trajectory", "write_sequence_setpoints",
+           "is_sequence_file"]
+
+
+def _stage_problems(config: Config):
+    mech = build_mechanism(config)
+    return [make_problem(cfg, mech) for cfg in stage_configs(config)], mech
+
+
+def sequence_solution(result, i: int) -> dict:
+    """The sequence solution record of member ``i`` of a planned sequence."""
+    stages = []
+    for k, (run, stage) in enumerate(zip(result.stages, result.config.task.stages)):
+        m = int(result.members[i, k])
+        rec = solution_to_dict(run.problem, run.X[m], run.evaluation, m,
+                               certified=run.certified[m])
+        stages.append({"name": stage.name, "dwell": stage.dwell, "front_index": m, **rec})
+    F = result.objectives_out[i]
+    return {"sequence": stages,
+            "objectives": dict(zip(("time_s", "energy_J", "max_jerk_mm_s3"), map(float, F))),
+            "config": config_to_toml(result.config), "config_digest": config_digest(result.config)}
+
+
+def write_sequence_run(result, out_dir: str | Path) -> dict:
+    """Write the run folder of a planned sequence (see the module docstring); returns its
+    summary."""
+    from .front import choose
+    from .optimize.pareto import hypervolume
+    from .optimize.sequence import stage_folder
+    from .output import EXTREMES, TRAJECTORY_RATE, summary as run_summary, versions, write_run
+    from .rundir import clear_manifest, write_manifest
+
+    out = Path(out_dir)
+    clear_manifest(out)
+    files = []
+    stage_info = []
+    for k, (run, stage) in enumerate(zip(result.stages, result.config.task.stages)):
+        folder = stage_folder(k, stage.name)
+        write_run(run, out / folder)
+        s = run_summary(run)
+        stage_info.append({"name": stage.name, "folder": folder, "dwell_s": stage.dwell,
+                           "front_size": s["front_size"], "lower_bounds": s["lower_bounds"],
+                           "limits_overridden": dict(stage.limits)})
+    F = result.objectives_out
+    k_cols = [f"stage{k + 1}_index" for k in range(len(result.stages))]
+    write_csv(out / "front.csv", ["time_s", "energy_J", "max_jerk_mm_s3"] + k_cols,
+              np.hstack([F, result.members]) if len(F) else np.zeros((0, 3 + len(k_cols))),
+              fmt="%.17g")
+    write_json(out / "front.json", [{"objectives": dict(zip(("time_s", "energy_J", "max_jerk_mm_s3"),
+                                                             map(float, f))),
+                                     "members": [int(v) for v in m]}
+                                    for f, m in zip(F, result.members)])
+    from .config import config_dict
+    from .io import atomic_write
+
+    atomic_write(out / "config.toml", config_to_toml(result.config))
+    files += ["front.csv", "front.json", "config.toml"]
+    extremes = {}
+    problems, _ = _stage_problems(result.config)
+    for name in EXTREMES:
+        if not len(F):
+            break
+        i = choose(F, name.replace("_", "-"))
+        extremes[name] = {"index": i, **dict(zip(("time_s", "energy_J", "max_jerk_mm_s3"),
+                                                 map(float, F[i])))}
+        sol = sequence_solution(result, i)
+        write_json(out / "trajectories" / f"{name}.json", sol)
+        write_sequence_trajectory(out / "trajectories" / f"{name}.csv", sol, problems,
+                                  TRAJECTORY_RATE)
+        files += [f"trajectories/{name}.json", f"trajectories/{name}.csv"]
+    t_floor = sum(s["lower_bounds"]["time_s"] for s in stage_info) + sum(result.dwell)
+    t_max = sum(p.layout.upper[-1] for p in problems) + sum(result.dwell)
+    jerk_limit = min(float(r.config.limits.jerk) for r in result.stages)
+    j_floor = max(s["lower_bounds"]["max_jerk_mm_s3"] for s in stage_info)
+    e_hi = sum(2.0 * r.task.energy_scale for r in result.stages)
+    box = [{"name": "time_s", "lo": t_floor, "hi": t_max, "log": False},
+           {"name": "energy_J", "lo": 0.0, "hi": max(e_hi, 1e-9), "log": False},
+           {"name": "max_jerk_mm_s3", "lo": min(max(j_floor, jerk_limit * 1e-9), 0.5 * jerk_limit),
+            "hi": jerk_limit, "log": True}]
+    info = {"hexaplan": "plan", "kind": "sequence", "mechanism": result.config.mechanism.name,
+            "stages": stage_info, "front_size": int(len(F)), "extremes": extremes,
+            "hypervolume": hypervolume(F, box) if len(F) else 0.0, "hypervolume_box": box,
+            "lower_bounds": {"time_s": t_floor, "max_jerk_mm_s3": j_floor},
+            "dwell_s": list(result.dwell), "timings_s": {k.replace("_s", ""): round(v, 3)
+                                                         for k, v in result.timings.items()},
+            "versions": versions(), "config_source": result.config.source,
+            "config": config_dict(result.config)}
+    if result.empty:
+        info["nothing_feasible"] = {"stages_without_front": [
+            s["name"] for s in stage_info if s["front_size"] == 0]}
+    write_json(out / "summary.json", info)
+    stage_files = [f"{s['folder']}/manifest.json" for s in stage_info]
+    write_manifest(out, files + stage_files + ["summary.json"], {"kind": "sequence"})
+    return info
+
+
+def is_sequence_file(data) -> bool:
+    return isinstance(data, dict) and "sequence" in data
+
+
+@dataclass(frozen=True)
+class OpenSequence:
+    """A sequence solution and what judges it: one problem and spline per stage."""
+
+    where: str
+    config: Config
+    problems: list
+    splines: list
+    dwell: list[float]
+    names: list[str]
+
+    @property
+    def duration(self) -> float:
+        return float(sum(float(s.duration[0]) for s in self.splines) + sum(self.dwell))
+
+
+def open_sequence(path: str | Path, data: dict | None = None) -> OpenSequence:
+    """Read a sequence solution file (its own config decides the machine and the stages)."""
+    from .config import parse_config
+    from .io import solution_from_dict
+    from .trajectory import make_spline
+
+    where = Path(path).name
+    data = read_json(path, "no such solution file") if data is None else data
+    if not is_sequence_file(data) or not isinstance(data.get("sequence"), list):
+        raise UserError(f"{where}: not a sequence solution (no \"sequence\" list)")
+    if not isinstance(data.get("config"), str):
+        raise UserError(f"{where}: a sequence solution must carry its config (the TOML text)")
+    config = parse_config(data["config"], f"{where} (its config)")
+    if data.get("config_digest") not in (None, config_digest(config)):
+        raise UserError(f"{where}: the embedded config does not match its config_digest")
+    stages = data["sequence"]
+    if len(stages) != len(config.task.stages):
+        raise UserError(f"{where}: {len(stages)} stages, but its config has "
+                        f"{len(config.task.stages)}")
+    problems, _ = _stage_problems(config)
+    splines, dwell, names = [], [], []
+    for k, (rec, problem, st) in enumerate(zip(stages, problems, config.task.stages)):
+        x = solution_from_dict(problem.layout, rec, f"{where}: sequence[{k}]")
+        nf = 6 * problem.layout.n_free
+        splines.append(make_spline(problem.layout, x[None, :nf].reshape(1, -1, 6),
+                                   x[None, nf:-1], x[-1:]))
+        dwell.append(float(st.dwell))
+        names.append(st.name)
+    return OpenSequence(where=where, config=config, problems=problems, splines=splines,
+                        dwell=dwell, names=names)
+
+
+def _segments(seq: OpenSequence):
+    """``(start time, kind, k)``: motion k then dwell k, in order."""
+    t = 0.0
+    out = []
+    for k, sp in enumerate(seq.splines):
+        out.append((t, "motion", k))
+        t += float(sp.duration[0])
+        if seq.dwell[k] > 0:
+            out.append((t, "dwell", k))
+            t += seq.dwell[k]
+    return out, t
+
+
+def sequence_rows(seq: OpenSequence, times: np.ndarray, rows_of) -> "Iterator[np.ndarray]":
+    """Rows at global ``times`` (sorted), segment by segment: ``rows_of(problem, prof, t)``
+    turns one stage's profile at local times into rows whose first column is replaced by the
+    global time. During a dwell, and past the end, the motion's last sample (at rest at the
+    way-pose: zero rates, static force) repeats."""
+    segments, total = _segments(seq)
+    bounds = [s[0] for s in segments[1:]] + [np.inf]
+    at = np.minimum(times, total)
+    for (t0, kind, k), t1 in zip(segments, bounds):
+        mask = (at >= t0) & (at < t1)
+        if not mask.any():
+            continue
+        tg = times[mask]
+        sp, problem = seq.splines[k], seq.problems[k]
+        tf = float(sp.duration[0])
+        local = np.clip(at[mask] - t0, 0.0, tf) if kind == "motion" else np.full(len(tg), tf)
+        for part, prof in profile_blocks(problem.machine, sp, samples_at(sp, local)):
+            rows = rows_of(problem, prof, local[part])
+            rows[:, 0] = tg[part]
+            yield rows[1:] if part.start > 0 else rows
+
+
+def write_sequence_trajectory(path: str | Path, sol: dict | OpenSequence, problems=None,
+                              rate: float = 1000.0) -> int:
+    """The whole sequence's trajectory CSV (SPEC columns) at ``rate`` Hz, dwells included."""
+    seq = sol if isinstance(sol, OpenSequence) else open_sequence(path, sol)
+    _, total = _segments(seq)
+    n = max(int(np.ceil(total * rate - 1e-9)) + 1, 2)
+    times = np.linspace(0.0, total, n)
+    count = 0
+    with atomic_writer(path) as fh:
+        fh.write(",".join(TRAJECTORY_COLUMNS) + "\n")
+        for rows in sequence_rows(seq, times, lambda p, prof, t: trajectory_rows(p, prof)):
+            fh.write(format_rows(rows, "%.9g"))
+            count += len(rows)
+    return count
+
+
+def write_sequence_setpoints(path: str | Path, seq: OpenSequence, rate: float, fmt: str) -> tuple[int, list]:
+    """Certify every stage, then write one continuous setpoint file (CSV or JSON) at
+    ``t_k = k / rate``; returns the rows and the stage certificates."""
+    from .export import MAX_SETPOINTS, _rows, certify_or_refuse, export_columns, setpoint_count
+
+    certs = [certify_or_refuse(p, sp, f"{seq.where}: stage {k + 1} ({seq.names[k]})")
+             for k, (p, sp) in enumerate(zip(seq.problems, seq.splines))]
+    total = seq.duration
+    n = setpoint_count(total, rate)
+    if n < 2:
+        raise UserError(f"--rate {rate:g} Hz gives {n} setpoint over {total:g} s; a controller "
+                        "needs at least two")
+    if n > MAX_SETPOINTS:
+        raise UserError(f"{seq.where}: {total:g} s at --rate {rate:g} Hz would be {n:.3g} "
+                        f"setpoints; at most {MAX_SETPOINTS:.0e} are allowed")
+    times = np.arange(n) / rate
+    meta = {"hexaplan": "export", "solution": seq.where, "kind": "sequence", "rate_hz": rate,
+            "samples": n, "duration_s": total,
+            "stages": [{"name": name, "duration_s": float(sp.duration[0]), "dwell_s": d,
+                        "limits": {c.key: {"value": c.setting, "unit": c.unit}
+                                   for c in p.constraints},
+                        "certification": c.to_dict()}
+                       for name, sp, d, p, c in zip(seq.names, seq.splines, seq.dwell,
+                                                    seq.problems, certs)],
+            "home_leg_lengths_mm": (seq.problems[0].machine.home_lengths * 1000.0).tolist(),
+            "config_source": seq.config.source, "config_digest": config_digest(seq.config)}
+    cols = export_columns()
+    first = True
+    with atomic_writer(path) as fh:
+        if fmt == "json":
+            meta["config"] = config_to_toml(seq.config)
+            fh.write('{"metadata": ' + json.dumps(meta, allow_nan=False) + ', "columns": '
+                     + json.dumps(cols) + ', "samples": [')
+        else:
+            fh.write("# " + json.dumps(meta, allow_nan=False) + "\n")
+            fh.write("".join("# config: " + line + "\n"
+                             for line in config_to_toml(seq.config).splitlines() if line))
+            fh.write(",".join(cols) + "\n")
+        for rows in sequence_rows(seq, times, _rows):
+            if fmt == "json":
+                fh.write(("" if first else ",") + ",".join(json.dumps(r) for r in rows.tolist()))
+            else:
+                fh.write(format_rows(rows, "%.9g"))
+            first = False
+        if fmt == "json":
+            fh.write("]}\n")
+    return n, certs

@@ -1,0 +1,134 @@
+"""``hexaplan simulate``: run a solution on a MuJoCo model of its machine.
+
+``hexaplan simulate SOLUTION.json [--config FILE] [--controller feedforward-pd|pd]
+[--mass-error F] [--force-noise N] [--rate HZ] [--bandwidth HZ] [--hold S] [--out DIR]
+[--model-out FILE] [--model-only] [--seed N] [--quiet]``
+
+Writes ``DIR/simulation.csv``, ``DIR/simulation.json`` and ``DIR/tracking.png`` (default
+``DIR``: ``<solution stem>.sim/`` next to the solution) and, with ``--model-out``, the MJCF of
+the simulated machine. Nothing heavy is imported until :func:`run` (the parser is built at
+every start of ``hexaplan``); without MuJoCo, ``simulate`` says so in one line (exit 2).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+__all__ = ["add_arguments", "run"]
+
+
+def _number(kind: str):
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        ok = math.isfinite(value) and {"positive": value > 0, "nonnegative": value >= 0,
+                                        "fraction": value > -1}[kind]
+        if not ok:
+            want = {"positive": "a positive number", "nonnegative": "a non-negative number",
+                    "fraction": "a number greater than -1"}[kind]
+            raise argparse.ArgumentTypeError(f"must be {want}, got {text!r}")
+        return value
+    return parse
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if not 0 <= value < 2**63:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}")
+    return value
+
+
+def _path(text: str) -> str:
+    if text.strip() == "":
+        raise argparse.ArgumentTypeError("must not be empty")
+    return text
+
+
+def add_arguments(parser: argparse.ArgumentParser, config_help: str) -> None:
+    """The options of ``hexaplan simulate``."""
+    parser.add_argument("solution", help="solution JSON")
+    parser.add_argument("--config", help="simulate it on this config's machine instead of the "
+                        "one it records (" + config_help + ")")
+    parser.add_argument("--controller", choices=("feedforward-pd", "pd"),
+                        default="feedforward-pd",
+                        help="computed-torque feed-forward plus joint-space PD, or PD alone")
+    parser.add_argument("--mass-error", type=_number("fraction"), default=0.0,
+                        help="the simulated payload (platform, without one) is this fraction "
+                        "heavier than planned (0.1: 10%% heavier)")
+    parser.add_argument("--force-noise", type=_number("nonnegative"), default=0.0,
+                        help="standard deviation of Gaussian noise on every force command (N)")
+    parser.add_argument("--rate", type=_number("positive"), default=1000.0,
+                        help="controller rate (Hz), at most 2000 (the 0.5 ms time step)")
+    parser.add_argument("--bandwidth", type=_number("positive"), default=None,
+                        help="PD bandwidth (Hz; default min(20, rate/50))")
+    parser.add_argument("--hold", type=_number("nonnegative"), default=0.0,
+                        help="seconds simulated after the motion, holding the goal")
+    parser.add_argument("--out", type=_path, help="output folder (default: <solution>.sim/ "
+                        "next to the solution)")
+    parser.add_argument("--model-out", type=_path, help="also write the MuJoCo model (MJCF)")
+    parser.add_argument("--model-only", action="store_true",
+                        help="write the model (--model-out) and do not simulate")
+    parser.add_argument("--seed", type=_seed, default=0, help="seed of the force noise")
+    parser.add_argument("--quiet", action="store_true", help="no progress")
+
+
+def _note(text: str) -> None:
+    print(f"hexaplan: note: {text}", file=sys.stderr)
+
+
+def run(args) -> int:
+    """Run ``hexaplan simulate``; returns the exit status (bad input raises UserError)."""
+    from ..errors import UserError
+    from .model import require_mujoco
+
+    require_mujoco()
+    from ..io import atomic_write
+    from ..progress import RunProgress
+    from ..solutions import open_solution
+    from .model import build_model
+    from .output import write_simulation
+    from .run import simulate
+
+    if args.model_only and not args.model_out:
+        raise UserError("simulate: --model-only needs --model-out FILE")
+    opened = open_solution(args.solution, args.config, note=_note)
+    if args.model_only:
+        machine = build_model(opened.config, mass_error=args.mass_error)
+        atomic_write(args.model_out, machine.xml)
+        print(f"wrote the MuJoCo model of {opened.config.mechanism.name} -> {args.model_out}")
+        return 0
+    out = Path(args.out) if args.out else Path(args.solution).with_suffix(".sim")
+    with RunProgress(enabled=not args.quiet) as bar:
+        result = simulate(opened, controller=args.controller, mass_error=args.mass_error,
+                          force_noise=args.force_noise, rate=args.rate, seed=args.seed,
+                          bandwidth=args.bandwidth, hold=args.hold,
+                          progress=lambda done, total: bar({"stage": "simulate", "done": done,
+                                                            "total": total}))
+    extra = {"model_xml": str(args.model_out)} if args.model_out else {}
+    if args.model_out:
+        atomic_write(args.model_out, result.machine.xml)
+    write_simulation(result, out, extra)
+    s = result.summary()
+    ratio = s["feedback_ratio"]
+    print(f"simulated {s['simulated_s']:.3f} s in {s['wall_s']:.2f} s wall ({args.controller}"
+          + (f", mass error {args.mass_error:+g}" if args.mass_error else "")
+          + (f", force noise {args.force_noise:g} N" if args.force_noise else "") + ")")
+    print(f"max error: position {s['max_position_error_mm']:.3g} mm, angle "
+          f"{s['max_angle_error_deg']:.3g} deg, leg {s['max_leg_error_mm']:.3g} mm; feedback "
+          f"ratio {ratio if ratio is not None else float('nan'):.3g}; peak force "
+          f"{s['peak_force_N']:.4g} N of {s['force_limit_N']:g}; energy {s['energy_J']:.5g} J "
+          f"(plan {s['plan_energy_J']:.5g} J); loop gap {s['max_loop_gap_mm']:.2g} mm")
+    if result.diverged:
+        print("hexaplan: warning: the simulation went unstable and was stopped at "
+              f"t = {result.t[-1]:.3f} s", file=sys.stderr)
+    print(f"wrote {out}/simulation.csv, simulation.json, tracking.png"
+          + (f"; model {args.model_out}" if args.model_out else ""))
+    return 0

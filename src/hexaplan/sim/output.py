@@ -1,0 +1,129 @@
+"""Files of a simulated run: ``simulation.csv``, ``simulation.json``, ``tracking.png``.
+
+All three are written atomically (:mod:`hexaplan.io`), in interface units (mm, deg, N, J, s).
+
+``simulation.csv``, one row per control instant: ``t_s``; the planned pose
+``plan_x_mm .. plan_gamma_deg``; the simulated pose ``sim_x_mm .. sim_gamma_deg``; for each
+leg ``plan_len{i}_mm, sim_len{i}_mm, ff{i}_N, fb{i}_N, force{i}_N`` (feed-forward, feedback,
+applied force); then ``position_error_mm, angle_error_deg, loop_gap_mm``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..io import atomic_writer, write_csv, write_json
+from ..units import DEG, MM, POSE_SCALE
+from .run import SimulationResult
+
+__all__ = ["simulation_columns", "simulation_rows", "write_simulation", "tracking_figure",
+           "FILES"]
+
+FILES = ("simulation.csv", "simulation.json", "tracking.png")
+"""The files :func:`write_simulation` writes into its folder."""
+
+_POSE = ("x_mm", "y_mm", "z_mm", "alpha_deg", "beta_deg", "gamma_deg")
+
+
+def simulation_columns() -> list[str]:
+    """The header of ``simulation.csv``."""
+    legs = [f"{q}{i}_{u}" for i in range(1, 7)
+            for q, u in (("plan_len", "mm"), ("sim_len", "mm"), ("ff", "N"), ("fb", "N"),
+                         ("force", "N"))]
+    return (["t_s"] + [f"plan_{c}" for c in _POSE] + [f"sim_{c}" for c in _POSE] + legs
+            + ["position_error_mm", "angle_error_deg", "loop_gap_mm"])
+
+
+def simulation_rows(result: SimulationResult) -> np.ndarray:
+    """Rows ``(n, 51)`` of ``simulation.csv`` (interface units)."""
+    per_leg = np.stack([result.plan_lengths / MM, result.sim_lengths / MM, result.feedforward,
+                        result.feedback, result.force], axis=-1)          # (n, 6, 5)
+    n = len(result.t)
+    return np.concatenate([result.t[:, None], result.plan_pose / POSE_SCALE,
+                           result.sim_pose / POSE_SCALE, per_leg.reshape(n, -1),
+                           (result.position_error / MM)[:, None],
+                           (result.angle_error / DEG)[:, None], (result.loop_gap / MM)[:, None]],
+                          axis=1)
+
+
+def tracking_figure(result: SimulationResult, path: str | Path) -> Path:
+    """Draw the tracking error and the forces over time to ``path`` (PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = result.t
+    fig, axes = plt.subplots(4, 1, figsize=(9, 10), sharex=True, constrained_layout=True)
+    s = result.summary()
+    fig.suptitle(f"{result.machine.mechanism.name}: {result.controller}"
+                 + (f", mass error {result.mass_error:+.0%}" if result.mass_error else "")
+                 + (f", force noise {result.force_noise:g} N" if result.force_noise else "")
+                 + f"\nmax position error {s['max_position_error_mm']:.3g} mm, "
+                 f"angle {s['max_angle_error_deg']:.3g} deg, feedback ratio "
+                 f"{s['feedback_ratio'] if s['feedback_ratio'] is not None else float('nan'):.3g}",
+                 fontsize=10)
+    ax = axes[0]
+    ax.plot(t, result.position_error / MM, color="C0", label="position error (mm)")
+    ax.set_ylabel("position error (mm)", color="C0")
+    twin = ax.twinx()
+    twin.plot(t, result.angle_error / DEG, color="C3", label="angle error (deg)")
+    twin.set_ylabel("angle error (deg)", color="C3")
+    ax.set_title("platform tracking error", fontsize=9)
+    ax = axes[1]
+    for i in range(6):
+        ax.plot(t, result.leg_error[:, i] / MM, lw=1, label=f"leg {i + 1}")
+    ax.set_ylabel("leg length error (mm)")
+    ax.set_title("simulated minus planned leg length", fontsize=9)
+    ax.legend(ncol=6, fontsize=7, loc="upper right")
+    ax = axes[2]
+    for i in range(6):
+        ax.plot(t, result.force[:, i], lw=1, label=f"leg {i + 1}")
+    if result.force_limit and np.abs(result.force).max(initial=0.0) >= 0.8 * result.force_limit:
+        for sign in (-1, 1):
+            ax.axhline(sign * result.force_limit, color="k", ls=":", lw=0.8)
+    ax.set_ylabel("applied force (N)")
+    ax.set_title("actuator forces (feed-forward + feedback + noise)", fontsize=9)
+    ax = axes[3]
+    floor = 1e-9 * max(np.abs(result.force).max(initial=0.0), 1e-30)
+    for i in range(6):
+        ax.plot(t, np.maximum(np.abs(result.feedback[:, i]), floor), lw=1, label=f"|fb {i + 1}|")
+    ax.plot(t, np.maximum(np.abs(result.dynamic_force).max(axis=1), floor), color="k", lw=1.2,
+            ls="--", label="largest |dynamic part| of the plan's force")
+    ax.set_yscale("log")
+    ax.set_ylabel("force (N)")
+    ax.set_title("feedback force per leg against the plan's dynamic force (log scale)",
+                 fontsize=9)
+    ax.legend(fontsize=7, ncol=4, loc="lower center")
+    ax.set_xlabel("time (s)")
+    with atomic_writer(path, binary=True) as fh:
+        fig.savefig(fh, format="png", dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def write_simulation(result: SimulationResult, out_dir: str | Path,
+                     extra: dict | None = None) -> list[Path]:
+    """Write ``simulation.csv``, ``simulation.json`` and ``tracking.png`` into ``out_dir``.
+
+    Parameters
+    ----------
+    result : SimulationResult
+    out_dir : path
+        Folder (created if needed).
+    extra : dict, optional
+        More keys for ``simulation.json``.
+
+    Returns
+    -------
+    list of Path
+        The files written.
+    """
+    out = Path(out_dir)
+    csv = write_csv(out / "simulation.csv", simulation_columns(), simulation_rows(result))
+    summary = result.summary() | (extra or {})
+    js = write_json(out / "simulation.json", summary)
+    png = tracking_figure(result, out / "tracking.png")
+    return [csv, js, png]

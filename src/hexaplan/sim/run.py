@@ -1,0 +1,450 @@
+"""Run a planned motion on the MuJoCo model of its machine under a tracking controller.
+
+:func:`simulate` starts the model at rest at the plan's start pose (loops closed exactly),
+then every control period reads the six leg lengths and rates, commands the forces of
+:mod:`hexaplan.sim.controller` (held for the period) and steps MuJoCo. The plan, the
+simulated state and the forces are recorded at every control instant in a
+:class:`SimulationResult`; :mod:`hexaplan.sim.output` writes it to files.
+
+The simulated machine may differ from the planned one (``mass_error``): the controller always
+uses the planned machine's model, as a real controller would.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Mapping
+
+import numpy as np
+
+from ..config import Config
+from ..dynamics import inverse_dynamics, static_forces
+from ..errors import UserError
+from ..problem import Problem, make_problem
+from ..rotations import rotation_matrix, vee
+from ..trajectory import Spline, evaluate, samples_at
+from ..units import DEG, MM
+from .controller import BANDWIDTH, CONTROLLERS, DAMPING, Gains, pd_gains
+from .model import MachineModel, build_model, joint_state, loop_gaps, platform_state, require_mujoco
+
+__all__ = ["SimulationResult", "simulate", "simulate_run_folder", "RUN_NAMES",
+           "DEFAULT_RATE", "MAX_STEPS"]
+
+DEFAULT_RATE = 1000.0
+"""Default controller rate (Hz)."""
+RUN_NAMES = ("min_time", "min_energy", "min_jerk")
+"""The trajectories of a run folder that :func:`simulate_run_folder` simulates."""
+MAX_STEPS = 50_000_000
+"""Most simulation steps one run may take (about 7 hours of simulated time)."""
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """One simulated run: the plan and the simulated machine at every control instant (SI).
+
+    ``n`` is the number of control instants (both ends included).
+    """
+
+    t: np.ndarray
+    """(n,) time (s)."""
+    plan_pose: np.ndarray
+    """(n, 6) planned pose (m, rad)."""
+    sim_pose: np.ndarray
+    """(n, 6) simulated platform pose (m, rad; the angles unwrapped next to the plan's)."""
+    plan_lengths: np.ndarray
+    """(n, 6) planned leg lengths (m)."""
+    sim_lengths: np.ndarray
+    """(n, 6) simulated leg lengths (m), ``l(home)`` plus the slide position."""
+    feedforward: np.ndarray
+    """(n, 6) feed-forward force commanded for the hold interval that starts here (N; zero
+    for ``pd``)."""
+    planned_force: np.ndarray
+    """(n, 6) hexaplan's computed-torque force of the plan at the middle of that interval (N)."""
+    static_force: np.ndarray
+    """(n, 6) hexaplan's static force at the same pose (N)."""
+    feedback: np.ndarray
+    """(n, 6) PD force computed at this instant (N)."""
+    force: np.ndarray
+    """(n, 6) force applied over the interval: feed-forward, feedback and noise, clipped to
+    the force limit (N)."""
+    position_error: np.ndarray
+    """(n,) distance between the planned and the simulated platform origin (m)."""
+    angle_error: np.ndarray
+    """(n,) angle of the rotation from the planned to the simulated orientation (rad)."""
+    loop_gap: np.ndarray
+    """(n,) largest gap of the six loop equalities (m)."""
+    base_angle: np.ndarray
+    """(n, 6) simulated base joint angles (rad, from the neutral axes)."""
+    platform_angle: np.ndarray
+    """(n, 6) simulated platform joint angles (rad)."""
+    energy: float
+    """``sum_i int |tau_i l_i'| dt`` of the applied forces and simulated leg rates (J)."""
+    plan_energy: float
+    """The plan's energy under the same (absolute) definition, hexaplan's evaluation (J)."""
+    controller: str
+    gains: Gains
+    mass_error: float
+    force_noise: float
+    seed: int
+    rate: float
+    """Controller rate (Hz, the control period a whole number of time steps)."""
+    timestep: float
+    duration: float
+    """The plan's duration ``t_f`` (s)."""
+    hold: float
+    """Time simulated after ``t_f`` holding the goal (s)."""
+    wall_s: float
+    """Wall time of the run (s)."""
+    diverged: bool
+    """The simulation went unstable (MuJoCo reported a bad state) and was stopped."""
+    machine: MachineModel = field(repr=False)
+    force_limit: float = 0.0
+    """The config's force limit (N)."""
+    limits: Mapping[str, float | None] = field(default_factory=dict)
+    """Joint-angle limits (deg) of the config, None when not set."""
+    names: Mapping[str, str] = field(default_factory=dict)
+    """Provenance: machine name, config source, solution."""
+
+    @property
+    def leg_error(self) -> np.ndarray:
+        """(n, 6) simulated minus planned leg length (m)."""
+        return self.sim_lengths - self.plan_lengths
+
+    @property
+    def dynamic_force(self) -> np.ndarray:
+        """(n, 6) dynamic part of the planned force: planned minus static (N)."""
+        return self.planned_force - self.static_force
+
+    @property
+    def feedback_ratio(self) -> float:
+        """Largest |feedback| over the largest |dynamic part of the planned force|."""
+        dyn = float(np.abs(self.dynamic_force).max(initial=0.0))
+        fb = float(np.abs(self.feedback).max(initial=0.0))
+        return fb / dyn if dyn > 0 else math.inf
+
+    def summary(self) -> dict:
+        """The ``simulation.json`` record (mm, deg, N, J, s)."""
+        import mujoco
+
+        from .. import __version__
+
+        sim_seconds = float(self.t[-1] - self.t[0]) if len(self.t) > 1 else 0.0
+        limit = self.force_limit
+        peak = float(np.abs(self.force).max(initial=0.0))
+        rel = (self.energy - self.plan_energy) / self.plan_energy if self.plan_energy else math.nan
+        out = {
+            "max_position_error_mm": float(self.position_error.max() / MM),
+            "max_angle_error_deg": float(self.angle_error.max() / DEG),
+            "max_leg_error_mm": float(np.abs(self.leg_error).max() / MM),
+            "final_position_error_mm": float(self.position_error[-1] / MM),
+            "final_angle_error_deg": float(self.angle_error[-1] / DEG),
+            "feedback_ratio": _finite(self.feedback_ratio),
+            "max_feedback_N": float(np.abs(self.feedback).max()),
+            "max_dynamic_force_N": float(np.abs(self.dynamic_force).max()),
+            "peak_force_N": peak,
+            "force_limit_N": limit,
+            "force_utilisation": peak / limit if limit else None,
+            "saturated": bool(peak >= limit * (1 - 1e-12)) if limit else False,
+            "energy_J": float(self.energy),
+            "plan_energy_J": float(self.plan_energy),
+            "energy_relative_difference": _finite(rel),
+            "max_loop_gap_mm": float(self.loop_gap.max() / MM),
+            "max_base_joint_angle_deg": float(self.base_angle.max() / DEG),
+            "max_platform_joint_angle_deg": float(self.platform_angle.max() / DEG),
+            "base_joint_angle_limit_deg": self.limits.get("base_joint_angle"),
+            "platform_joint_angle_limit_deg": self.limits.get("platform_joint_angle"),
+            "timestep_s": self.timestep,
+            "rate_Hz": self.rate,
+            "duration_s": self.duration,
+            "hold_s": self.hold,
+            "simulated_s": sim_seconds,
+            "wall_s": self.wall_s,
+            "wall_per_simulated_s": self.wall_s / sim_seconds if sim_seconds > 0 else None,
+            "diverged": self.diverged,
+            "controller": self.controller,
+            "gains": self.gains.to_dict(),
+            "mass_error": self.mass_error,
+            "force_noise_N": self.force_noise,
+            "seed": self.seed,
+            "samples": int(len(self.t)),
+            "machine": self.names.get("machine", self.machine.mechanism.name),
+            "config": self.names.get("config"),
+            "solution": self.names.get("solution"),
+            "versions": {"hexaplan": __version__, "mujoco": mujoco.__version__,
+                         "numpy": np.__version__},
+        }
+        return out
+
+
+def _finite(value: float):
+    return float(value) if math.isfinite(value) else None
+
+
+def _check(value, name: str, *, positive=False, nonnegative=False, above=None) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise UserError(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(v) or (positive and v <= 0) or (nonnegative and v < 0) or (
+            above is not None and v <= above):
+        want = ("a positive number" if positive else "a non-negative number" if nonnegative
+                else f"a number greater than {above:g}" if above is not None else "a finite number")
+        raise UserError(f"{name} must be {want}, got {value!r}")
+    return v
+
+
+def _unwrap_near(angles: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    return ref + (angles - ref + np.pi) % (2 * np.pi) - np.pi
+
+
+def _euler(rot: np.ndarray, euler: str) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_matrix(rot.reshape(-1, 3, 3)).as_euler(euler).reshape(rot.shape[:-2] + (3,))
+
+
+def _angles(mech, pos: np.ndarray, rot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Base and platform joint angles ``(n, 6)`` (rad) at simulated poses."""
+    legs = pos[:, None, :] + np.einsum("nab,ib->nia", rot, mech.platform) - mech.base
+    s = legs / np.linalg.norm(legs, axis=-1, keepdims=True)
+    base = np.arccos(np.clip(np.einsum("nia,ia->ni", s, mech.base_axes), -1.0, 1.0))
+    local = np.einsum("nab,nia->nib", rot, s)                     # R^T s
+    plat = np.arccos(np.clip(np.einsum("nib,ib->ni", local, mech.platform_axes), -1.0, 1.0))
+    return base, plat
+
+
+def simulate(solution, spline: Spline | None = None, *, controller: str = "feedforward-pd",
+             mass_error: float = 0.0, force_noise: float = 0.0, rate: float = DEFAULT_RATE,
+             seed: int = 0, bandwidth: float | None = None, damping: float = DAMPING,
+             hold: float = 0.0, problem: Problem | None = None,
+             progress: Callable[[int, int], None] | None = None) -> SimulationResult:
+    """Simulate a planned motion on the MuJoCo model of its machine.
+
+    Parameters
+    ----------
+    solution : OpenSolution or Config
+        An opened solution (:func:`hexaplan.solutions.open_solution`: its config, problem and
+        spline), or a config, with ``spline`` given.
+    spline : Spline, optional
+        A batch of one spline (required with a config; overrides the solution's).
+    controller : {"feedforward-pd", "pd"}
+        Computed-torque feed-forward plus PD, or PD alone (:mod:`hexaplan.sim.controller`).
+    mass_error : float
+        The simulated payload (or platform, without a payload) is ``1 + mass_error`` times as
+        heavy as planned (mass and inertia).
+    force_noise : float
+        Standard deviation (N) of Gaussian noise added to every commanded force at every
+        update, independently per leg.
+    rate : float
+        Controller rate (Hz), at most ``1 / timestep``; the control period is rounded to a
+        whole number of time steps.
+    seed : int
+        Seed of the noise generator (``numpy.random.default_rng``).
+    bandwidth : float, optional
+        PD bandwidth ``f`` (Hz); default ``min(20, rate / 50)``.
+    damping : float
+        PD damping ratio.
+    hold : float
+        Time (s) simulated after the end of the motion, holding the goal.
+    problem : Problem, optional
+        The planned machine's problem (default: the solution's, else built from the config).
+    progress : callable, optional
+        ``progress(done, total)`` in control periods, about a hundred times per run.
+
+    Returns
+    -------
+    SimulationResult
+    """
+    mujoco = require_mujoco()
+    from ..solutions import OpenSolution
+
+    names: dict[str, str] = {}
+    if isinstance(solution, OpenSolution):
+        config = solution.config
+        problem = problem or solution.problem
+        spline = spline if spline is not None else solution.spline
+        names["solution"] = solution.file.where
+    elif isinstance(solution, Config):
+        config = solution
+        if spline is None:
+            raise UserError("simulate: a config needs a spline to simulate")
+    else:
+        raise UserError("simulate: give an opened solution or a config and a spline")
+    if len(spline.knots) != 1:
+        raise UserError("simulate: the spline must be a batch of one")
+    problem = problem or make_problem(config)
+    names["config"] = config.source
+    if controller not in CONTROLLERS:
+        raise UserError(f"the controller must be one of {', '.join(CONTROLLERS)}, got {controller!r}")
+    mass_error = _check(mass_error, "the mass error", above=-1.0)
+    force_noise = _check(force_noise, "the force noise", nonnegative=True)
+    rate = _check(rate, "the controller rate", positive=True)
+    hold = _check(hold, "the hold time", nonnegative=True)
+    damping = _check(damping, "the damping ratio", positive=True)
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise UserError(f"the seed must be a non-negative integer, got {seed!r}")
+    wall0 = time.perf_counter()
+
+    plan_mech = problem.mechanism
+    machine = build_model(config, mass_error=mass_error)
+    model = machine.model
+    mech = machine.mechanism
+    dt = machine.timestep
+    if rate > (1.0 + 1e-9) / dt:
+        raise UserError(f"the controller rate must be at most {1.0 / dt:g} Hz (the simulation "
+                        f"time step is {dt * 1e3:g} ms), got {rate:g}")
+    sub = max(1, int(round(1.0 / (rate * dt))))
+    period = sub * dt
+    rate_used = 1.0 / period
+    f_bw = _check(bandwidth, "the bandwidth", positive=True) if bandwidth is not None else min(
+        BANDWIDTH, rate_used / 50.0)
+    tf = float(spline.duration[0])
+    t_end = tf + hold
+    n = max(1, int(math.ceil(t_end / period - 1e-9)))
+    if n * sub > MAX_STEPS:
+        raise UserError(f"the motion is too long to simulate: {n * sub} time steps of "
+                        f"{dt * 1e3:g} ms (at most {MAX_STEPS})")
+    t = np.arange(n + 1) * period
+
+    # the plan at the control instants and at the middle of each hold interval
+    samples = samples_at(spline, t)
+    prof = problem.profile(spline, samples)
+    plan_pose = prof.pose[0, :, 0]
+    plan_len, plan_rate = prof.lengths[0, :, 0], prof.lengths[0, :, 1]
+    mid = samples_at(spline, np.minimum(t + 0.5 * period, tf))
+    pd_mid = evaluate(spline, mid.t, mid.span, order=2)[0]            # (n+1, 3, 6)
+    planned_force = inverse_dynamics(plan_mech, pd_mid)
+    static = static_forces(plan_mech, pd_mid[:, 0])
+    if not (np.isfinite(planned_force).all() and np.isfinite(plan_len).all()):
+        raise UserError("the plan passes a singular pose: its forces are not finite")
+    feedforward = planned_force if controller == "feedforward-pd" else np.zeros_like(planned_force)
+    plan_energy = float(problem.score(prof, spline).energies[0, 0])
+    gains = pd_gains(plan_mech, plan_pose[0], f_bw, damping)
+    rng = np.random.default_rng(int(seed))
+    noise = rng.normal(0.0, force_noise, (n + 1, 6)) if force_noise > 0 else np.zeros((n + 1, 6))
+
+    # start at rest, loops closed exactly
+    data = mujoco.MjData(model)
+    data.qpos[:] = joint_state(machine, plan_pose[0][None, None, :]).qpos[0]
+    data.qvel[:] = 0.0
+    mujoco.mj_forward(model, data)
+
+    qs, ds = machine.qpos_slide, machine.dof_slide
+    fa = machine.qpos_free
+    zero = mech.stroke_zero
+    kp, kd = gains.kp, gains.kd
+    limit = float(config.limits.force)
+    free_q = np.empty((n + 1, 7))
+    sim_len = np.empty((n + 1, 6))
+    feedback = np.empty((n + 1, 6))
+    applied = np.empty((n + 1, 6))
+    gap = np.empty(n + 1)
+    energy = 0.0
+    diverged = False
+    bad = int(mujoco.mjtWarning.mjWARN_BADQACC)
+    every = max(1, n // 100)
+    last = n
+    for k in range(n + 1):
+        length = data.qpos[qs] + zero
+        fb = kp * (plan_len[k] - length) + kd * (plan_rate[k] - data.qvel[ds])
+        u = np.clip(feedforward[k] + fb + noise[k], -limit, limit)
+        free_q[k] = data.qpos[fa:fa + 7]
+        sim_len[k] = length
+        feedback[k] = fb
+        applied[k] = u
+        gap[k] = loop_gaps(machine, data).max()
+        if k == n:
+            break
+        data.ctrl[:6] = u
+        for _ in range(sub):
+            before = data.qpos[qs].copy()
+            mujoco.mj_step(model, data)
+            # the force is constant over a step: int |tau l'| dt = |tau| |delta l| unless the
+            # leg reverses within the step
+            energy += float(np.abs(u) @ np.abs(data.qpos[qs] - before))
+        if data.warning[bad].number > 0 or not np.isfinite(data.qpos).all():
+            diverged = True
+            last = k + 1
+            break
+        if progress is not None and (k + 1) % every == 0 and k + 1 < n:
+            progress(k + 1, n)
+    if progress is not None:
+        progress(last, n)
+    keep = slice(0, last + 1)
+    t, plan_pose, plan_len = t[keep], plan_pose[keep], plan_len[keep]
+    pos, rot = platform_state(machine, _free_qpos(machine, free_q[keep]))
+    angles = _unwrap_near(_euler(rot, mech.euler), plan_pose[:, 3:])
+    sim_pose = np.concatenate([pos, angles], axis=1)
+    plan_rot = rotation_matrix(plan_pose[:, 3:], mech.euler)
+    rel = np.einsum("nba,nbc->nac", plan_rot, rot)
+    # rotation angle, accurate for small angles: sin from the skew part, cos from the trace
+    sin = np.linalg.norm(vee(rel), axis=-1)
+    cos = (np.trace(rel, axis1=1, axis2=2) - 1.0) / 2.0
+    base_angle, plat_angle = _angles(mech, pos, rot)
+    wall = time.perf_counter() - wall0
+    names["machine"] = mech.name
+    return SimulationResult(
+        t=t, plan_pose=plan_pose, sim_pose=sim_pose, plan_lengths=plan_len,
+        sim_lengths=sim_len[keep], feedforward=feedforward[keep],
+        planned_force=planned_force[keep], static_force=static[keep], feedback=feedback[keep],
+        force=applied[keep], position_error=np.linalg.norm(pos - plan_pose[:, :3], axis=1),
+        angle_error=np.arctan2(sin, cos), loop_gap=gap[keep], base_angle=base_angle,
+        platform_angle=plat_angle, energy=energy, plan_energy=plan_energy,
+        controller=controller, gains=gains, mass_error=mass_error, force_noise=force_noise,
+        seed=int(seed), rate=rate_used, timestep=dt, duration=tf, hold=hold, wall_s=wall,
+        diverged=diverged, machine=machine, force_limit=limit,
+        limits={k: config.limits.get(k) for k in ("base_joint_angle", "platform_joint_angle")},
+        names=names)
+
+
+def _free_qpos(machine: MachineModel, free: np.ndarray) -> np.ndarray:
+    q = np.zeros((len(free), machine.model.nq))
+    q[:, machine.qpos_free:machine.qpos_free + 7] = free
+    return q
+
+
+def simulate_run_folder(run_dir: str | Path, names: tuple[str, ...] = RUN_NAMES,
+                        progress: Callable[[str, int, int], None] | None = None,
+                        **options) -> dict[str, SimulationResult]:
+    """Simulate a run folder's exported trajectories.
+
+    Each ``run_dir/trajectories/<name>.json`` that exists is simulated (on the config it
+    records) and written to ``run_dir/simulations/<name>/`` (``simulation.csv``,
+    ``simulation.json``, ``tracking.png``; :func:`hexaplan.sim.output.write_simulation`).
+
+    Parameters
+    ----------
+    run_dir : path
+        A folder written by ``hexaplan plan``.
+    names : tuple of str
+        Trajectory names (default: the three extremes).
+    progress : callable, optional
+        ``progress(name, done, total)``.
+    **options
+        Passed to :func:`simulate` (controller, mass_error, ...).
+
+    Returns
+    -------
+    dict
+        ``{name: SimulationResult}`` of the trajectories simulated, in ``names`` order.
+    """
+    from ..solutions import open_solution
+    from .output import write_simulation
+
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise UserError(f"{run_dir}: not a hexaplan run folder (no such folder)")
+    out: dict[str, SimulationResult] = {}
+    for name in names:
+        path = run_dir / "trajectories" / f"{name}.json"
+        if not path.is_file():
+            continue
+        opened = open_solution(path, note=lambda text: None)
+        step = None if progress is None else (lambda d, t, _n=name: progress(_n, d, t))
+        result = simulate(opened, progress=step, **options)
+        write_simulation(result, run_dir / "simulations" / name)
+        out[name] = result
+    return out

@@ -1,0 +1,157 @@
+"""Sequences of stages (way-poses, per-stage limits, dwells): the issue "Assembly sequences".
+
+Evidence: a two-stage docking on the default machine plans; the whole sequence is continuous,
+rests at its way-pose during the dwell, and each stage keeps its own limits (the insertion's
+slower velocity included) at every sample of a 1 kHz trajectory and in its certificate; the
+combined front is non-dominated, and its extremes are those of the stage fronts; select,
+evaluate and export work on the whole sequence; the one-stage config is unchanged.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from hexaplan.cli import main
+from hexaplan.config import default_config_text, load_config, parse_config, stage_configs
+from hexaplan.optimize import pareto
+from hexaplan.optimize.sequence import combine_fronts
+from hexaplan.io import TRAJECTORY_COLUMNS
+
+WAY = [80.0, 1040.0, -5.0, 4.36, -2.58, 3.24]
+GOAL = [103.26, 1028.47, -6.18, 4.36, -2.58, 3.24]
+DWELL = 2.0
+SLOW = 5.0
+
+
+def sequence_text() -> str:
+    text = default_config_text().replace("goal = [103.26, 1028.47, -6.18, 4.36, -2.58, 3.24]\n", "")
+    return text + f"""
+[[task.stages]]
+name = "pre-insertion"
+pose = {WAY}
+dwell = {DWELL}
+
+[[task.stages]]
+name = "insertion"
+pose = {GOAL}
+limits = {{velocity = {SLOW}, acceleration = 8.0}}
+"""
+
+
+def test_stage_configs_chain_the_poses_and_override_the_limits():
+    config = parse_config(sequence_text(), "seq.toml")
+    assert config.is_sequence and tuple(config.task.goal) == tuple(GOAL)
+    a, b = stage_configs(config)
+    assert tuple(a.task.start) == tuple(config.task.start) and tuple(a.task.goal) == tuple(WAY)
+    assert tuple(b.task.start) == tuple(WAY) and tuple(b.task.goal) == tuple(GOAL)
+    assert a.limits.velocity == 15.0 and b.limits.velocity == SLOW and b.limits.acceleration == 8.0
+    assert b.limits.jerk == config.limits.jerk
+    assert not a.is_sequence and a.task.home == config.task.home
+    assert parse_config(__import__("hexaplan.config", fromlist=["x"]).config_to_toml(config)) == config
+    # the single move is the one-stage case, unchanged
+    single = load_config()
+    assert stage_configs(single) == [single] and not single.is_sequence
+
+
+def test_a_goal_that_is_not_the_last_stage_is_refused():
+    text = sequence_text().replace("\nstart = ", "\ngoal = [1.0, 1000.0, 0.0, 0.0, 0.0, 0.0]\nstart = ", 1)
+    from hexaplan.errors import UserError
+
+    with pytest.raises(UserError, match="last stage"):
+        parse_config(text, "seq.toml")
+
+
+def test_combined_front_is_nondominated_with_the_stage_extremes():
+    rng = np.random.default_rng(5)
+
+    def front(n):
+        t = np.sort(rng.uniform(5, 20, n))
+        return np.column_stack([t, 600 + 1000 / t + rng.uniform(0, 5, n), 500 / t**3])
+
+    fa, fb = front(30), front(25)
+    members, F = combine_fronts([fa, fb], dwell=DWELL)
+    np.testing.assert_array_equal(pareto.nondominated(pareto.search_objectives(F)), np.arange(len(F)))
+    np.testing.assert_allclose(F[:, 0], fa[members[:, 0], 0] + fb[members[:, 1], 0] + DWELL)
+    np.testing.assert_allclose(F[:, 1], fa[members[:, 0], 1] + fb[members[:, 1], 1])
+    np.testing.assert_allclose(F[:, 2], np.maximum(fa[members[:, 0], 2], fb[members[:, 1], 2]))
+    assert F[:, 0].min() == pytest.approx(fa[:, 0].min() + fb[:, 0].min() + DWELL)
+    assert F[:, 1].min() == pytest.approx(fa[:, 1].min() + fb[:, 1].min())
+    assert F[:, 2].min() == pytest.approx(max(fa[:, 2].min(), fb[:, 2].min()))
+
+
+@pytest.fixture(scope="module")
+def planned(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("seq")
+    cfg = folder / "seq.toml"
+    cfg.write_text(sequence_text())
+    out = folder / "run"
+    import hexaplan.cli
+    import hexaplan.optimize.run as run_module
+    from hexaplan.optimize.refine import RefineSettings
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(run_module, "RefineSettings", lambda **kw: RefineSettings(
+            **(kw | {"maxiter": 10, "jerk_durations": (1.3,), "energy_durations": (2.0,), "sweep": 4})))
+        mp.setattr(hexaplan.cli, "_build_report", lambda out: None)
+        assert main(["plan", "--config", str(cfg), "--out", str(out), "--population", "16",
+                     "--generations", "3", "--quiet"]) == 0
+    return folder, out
+
+
+def read_csv(path):
+    with open(path, newline="") as fh:
+        rows = [r for r in csv.reader(fh) if r and not r[0].startswith("#")]
+    return rows[0], np.array(rows[1:], dtype=float)
+
+
+def test_the_sequence_run_folder(planned):
+    folder, out = planned
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["kind"] == "sequence" and [s["name"] for s in summary["stages"]] == [
+        "pre-insertion", "insertion"]
+    for s in summary["stages"]:
+        assert (out / s["folder"] / "manifest.json").is_file()
+    assert (out / "manifest.json").is_file()
+    header, body = read_csv(out / "front.csv")
+    assert header[:3] == ["time_s", "energy_J", "max_jerk_mm_s3"] and len(body) > 0
+    F = body[:, :3]
+    np.testing.assert_array_equal(pareto.nondominated(pareto.search_objectives(F)), np.arange(len(F)))
+    assert 0.0 <= summary["hypervolume"] <= 1.0
+    assert F[:, 0].min() >= summary["lower_bounds"]["time_s"] - 1e-9
+
+
+def test_the_whole_sequence_is_continuous_rests_at_the_way_pose_and_keeps_each_stage_limits(planned):
+    folder, out = planned
+    sol = out / "sel.json"
+    assert main(["select", str(out), "--by", "knee", "--out", str(sol)]) == 0
+    data = json.loads(sol.read_text())
+    assert [s["name"] for s in data["sequence"]] == ["pre-insertion", "insertion"]
+    traj = folder / "whole.csv"
+    assert main(["evaluate", str(sol), "--rate", "1000", "--out", str(traj)]) == 0
+    header, rows = read_csv(traj)
+    assert header == TRAJECTORY_COLUMNS
+    t = rows[:, 0]
+    pose = rows[:, 1:7]
+    t1 = data["sequence"][0]["duration"]
+    t2 = data["sequence"][1]["duration"]
+    assert t[-1] == pytest.approx(t1 + DWELL + t2, abs=1e-6)      # %.9g in the CSV
+    # continuous: no jump between consecutive 1 kHz samples beyond what the speed allows
+    assert np.abs(np.diff(pose[:, :3], axis=0)).max() < 15.0 * 1e-3 * 2
+    vel = rows[:, [header.index(f"vel{i}_mm_s") for i in range(1, 7)]]
+    acc = rows[:, [header.index(f"acc{i}_mm_s2") for i in range(1, 7)]]
+    dwell = (t >= t1 + 1e-6) & (t <= t1 + DWELL - 1e-6)
+    assert dwell.sum() > 1000
+    np.testing.assert_allclose(pose[dwell], np.broadcast_to(WAY, pose[dwell].shape), atol=1e-6)
+    assert np.abs(vel[dwell]).max() < 1e-9 and np.abs(acc[dwell]).max() < 1e-9
+    first, second = t < t1, t > t1 + DWELL
+    assert np.abs(vel[first]).max() <= 15.0 and np.abs(vel[second]).max() <= SLOW
+    assert np.abs(acc[second]).max() <= 8.0
+    sp = folder / "whole.setpoints.csv"
+    assert main(["export", str(sol), "--rate", "100", "--out", str(sp)]) == 0
+    header, rows = read_csv(sp)
+    assert rows[0, 0] == 0.0 and rows[-1, 0] >= t[-1] - 1e-9
+    np.testing.assert_allclose(np.diff(rows[:, 0]), 0.01, atol=1e-12)

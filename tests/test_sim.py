@@ -1,0 +1,439 @@
+"""hexaplan.sim: the MuJoCo model of a machine against hexaplan's own model, and the
+``simulate`` command.
+
+Evidence by kind: statics (MuJoCo's actuator forces at rest against ``static_forces``, by
+inverse dynamics and by a forward hold), dynamics (MuJoCo's inverse dynamics with the loops
+closed against hexaplan's virtual work along a fast motion, and a 1 % change of an inertia is
+detected), replay (tracking under the two controllers and a wrong mass), energy, the files
+and the command line.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+mujoco = pytest.importorskip("mujoco")
+
+from hexaplan.cli import main  # noqa: E402
+from hexaplan.config import load_config, parse_config, shipped_config_text  # noqa: E402
+from hexaplan.dynamics import inverse_dynamics, static_forces  # noqa: E402
+from hexaplan.io import solution_to_dict, write_json  # noqa: E402
+from hexaplan.optimize.refine import straight_line  # noqa: E402
+from hexaplan.problem import make_problem  # noqa: E402
+from hexaplan.solutions import open_solution  # noqa: E402
+from hexaplan.trajectory import decode, samples_at, time_scaled  # noqa: E402
+from hexaplan.units import DEG, MM, pose_to_si  # noqa: E402
+from hexaplan.sim import (build_model, joint_state, mujoco_inverse_dynamics,  # noqa: E402
+                          pd_gains, simulate, simulate_run_folder)
+from hexaplan.sim.model import loop_gaps  # noqa: E402
+from hexaplan.sim.output import FILES, simulation_columns  # noqa: E402
+
+REPLAY_DURATION = 3.0
+"""s: the default task's straight line in 3 s, 3.3 times faster than its 9.74 s floor."""
+
+
+def _config_with(text_changes: dict[str, str]) -> "object":
+    text = shipped_config_text("pap")
+    for old, new in text_changes.items():
+        assert old in text
+        text = text.replace(old, new)
+    return parse_config(text, "test.toml")
+
+
+def _exotic_config():
+    """The default machine with a payload off the platform origin, an external wrench, a
+    moving-axes Euler convention and a leg-length limit."""
+    return _config_with({
+        'euler = "xyz"': 'euler = "ZYX"',
+        "leg_diameter = 120.0": "leg_diameter = 120.0\nexternal_force = [120.0, -300.0, 50.0]\n"
+                                "external_moment = [40.0, -25.0, 80.0]",
+        "[mechanism.lower_segment]": "[mechanism.payload]\nmass = 200.0\n"
+                                     "center_of_mass = [50.0, 300.0, -20.0]\n"
+                                     "inertia = [20.0, 30.0, 25.0]\n\n[mechanism.lower_segment]",
+        "force = 3500.0": "force = 3500.0\nleg_length = [1150.0, 1500.0]",
+    })
+
+
+def _fast_motion(problem, duration: float = 10.0, factor: float = 0.2, rng=None):
+    """A plan's motion with its time scaled by ``factor``: the straight line, or (with
+    ``rng``) a random in-bounds decision vector."""
+    lay = problem.layout
+    if rng is None:
+        x = straight_line(problem, duration)
+    else:
+        x = lay.lower + rng.random(lay.n_var) * (lay.upper - lay.lower)
+        x[-lay.n_times:] = np.sort(rng.uniform(0.1, 1.0, lay.n_times)) * duration
+    return decode(lay, time_scaled(lay, x, [factor]))
+
+
+def _pose_derivs(problem, spline, count: int = 151):
+    samples = samples_at(spline, np.linspace(0.0, float(spline.duration[0]), count))
+    return problem.profile(spline, samples).pose[0][:, :3]
+
+
+# ---------------------------------------------------------------------------------------------
+# the model
+
+
+def test_model_parts_follow_the_config(config):
+    machine = build_model(config)
+    m = machine.model
+    mech = machine.mechanism
+    assert m.opt.timestep == pytest.approx(5e-4)
+    assert m.opt.solver == mujoco.mjtSolver.mjSOL_NEWTON
+    assert m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CONTACT
+    np.testing.assert_allclose(m.opt.gravity, mech.gravity)
+    assert m.neq == 6 and all(t == mujoco.mjtEq.mjEQ_CONNECT for t in m.eq_type)
+    assert m.nu == 6                                             # no external wrench here
+    np.testing.assert_allclose(m.actuator_forcerange[:6], [[-3500.0, 3500.0]] * 6)
+    # slides: the stroke limit; hinges: the 30 degree base cone
+    np.testing.assert_allclose(m.jnt_range[_joint_ids(m, "slide")],
+                               [[-0.25, 0.25]] * 6)
+    hinges = _joint_ids(m, "base_")
+    assert m.jnt_limited[hinges].all()
+    np.testing.assert_allclose(m.jnt_range[hinges], [[-30 * DEG, 30 * DEG]] * 12)
+    # the SPEC mass model: total mass, and the leg's transverse and axial inertia
+    assert m.body_mass[1:].sum() == pytest.approx(mech.platform_mass
+                                                  + 6 * (mech.lower_mass + mech.upper_mass))
+    lower = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "leg1_lower")
+    np.testing.assert_allclose(m.body_ipos[lower], [0, 0, 0.4])
+    inertia = np.sort(m.body_inertia[lower])
+    assert inertia[1:] == pytest.approx([6.85, 6.85]) and 0 < inertia[0] < 1e-5
+
+
+def _joint_ids(m, part: str) -> np.ndarray:
+    return np.array([j for j in range(m.njnt) if part in mujoco.mj_id2name(
+        m, mujoco.mjtObj.mjOBJ_JOINT, j)])
+
+
+def test_limits_without_settings_do_not_interfere():
+    config = _config_with({"base_joint_angle = 30.0": "", "platform_joint_angle = 30.0": ""})
+    machine = build_model(config)
+    assert not machine.model.jnt_limited[_joint_ids(machine.model, "base_")].any()
+    assert machine.hinge_limit is None
+
+
+def test_leg_length_limit_narrows_the_slides():
+    config = _exotic_config()
+    machine = build_model(config)
+    zero = machine.mechanism.stroke_zero
+    expected = np.stack([np.maximum(1.15 - zero, -0.25), np.minimum(1.5 - zero, 0.25)], axis=1)
+    np.testing.assert_allclose(machine.slide_range, expected)
+    np.testing.assert_allclose(machine.model.jnt_range[_joint_ids(machine.model, "slide")],
+                               expected)
+    assert machine.model.nu == 7                                  # the external wrench
+
+
+def test_mass_error_scales_the_payload_else_the_platform():
+    sim = load_config("simulator")                               # 1500 kg platform, 2000 kg cabin
+    base = build_model(sim).mechanism.platform_mass
+    heavier = build_model(sim, mass_error=0.1).mechanism.platform_mass
+    assert heavier - base == pytest.approx(200.0)
+    pap = load_config()
+    assert (build_model(pap, mass_error=0.1).mechanism.platform_mass
+            == pytest.approx(1.1 * 447.92))
+
+
+def test_joint_state_closes_the_loops(config, problem):
+    machine = build_model(config)
+    pd = _pose_derivs(problem, _fast_motion(problem), 9)
+    state = joint_state(machine, pd)
+    data = mujoco.MjData(machine.model)
+    jp1, jp2 = np.zeros((3, machine.model.nv)), np.zeros((3, machine.model.nv))
+    for k in range(len(pd)):
+        data.qpos[:] = state.qpos[k]
+        mujoco.mj_forward(machine.model, data)
+        assert loop_gaps(machine, data).max() < 1e-12
+        for i in range(6):                                        # velocity closure
+            mujoco.mj_jacSite(machine.model, data, jp1, None, int(machine.tip_sites[i]))
+            mujoco.mj_jacSite(machine.model, data, jp2, None, int(machine.platform_sites[i]))
+            assert np.abs((jp1 - jp2) @ state.qvel[k]).max() < 1e-12
+
+
+# ---------------------------------------------------------------------------------------------
+# statics
+
+
+@pytest.mark.parametrize("name", [None, "simulator", "precision"])
+def test_static_forces_match_hexaplan(name):
+    config = load_config(name)
+    machine = build_model(config)
+    mech = machine.mechanism
+    poses = np.stack([mech.home, pose_to_si(config.task.start), pose_to_si(config.task.goal)])
+    derivs = np.zeros((3, 3, 6))
+    derivs[:, 0] = poses
+    tau = mujoco_inverse_dynamics(machine, derivs)
+    expected = static_forces(mech, poses)
+    assert np.abs(tau - expected).max() < 1e-3
+    if name is None:
+        assert expected[0] == pytest.approx(np.full(6, 1824.0), abs=1.0)
+
+
+@pytest.mark.parametrize("name", [None, "simulator"])
+def test_a_forward_hold_settles_on_the_static_forces(name):
+    """Forward dynamics: held at home by the static forces plus PD for 0.5 s, the simulated
+    actuators carry hexaplan's static forces to 1e-3 N."""
+    config = load_config(name)
+    machine = build_model(config)
+    mech = machine.mechanism
+    static = static_forces(mech, mech.home)
+    gains = pd_gains(mech, mech.home)
+    data = mujoco.MjData(machine.model)
+    data.qpos[:] = joint_state(machine, mech.home[None, None]).qpos[0]
+    mujoco.mj_forward(machine.model, data)
+    hold = data.qpos[machine.qpos_slide].copy()
+    for _ in range(1000):
+        fb = gains.kp * (hold - data.qpos[machine.qpos_slide]) - gains.kd * data.qvel[machine.dof_slide]
+        data.ctrl[:6] = static + fb
+        mujoco.mj_step(machine.model, data)
+    assert np.abs(data.actuator_force[:6] - static).max() < 1e-3
+
+
+# ---------------------------------------------------------------------------------------------
+# dynamics
+
+
+def test_inverse_dynamics_agree_along_a_fast_motion(config, problem, mech):
+    """A plan's motion 5 times faster: MuJoCo's forces with the loops closed match hexaplan's
+    to 0.1 % of the dynamic part at every sample; a 1 % error in hexaplan's platform inertia
+    does not."""
+    machine = build_model(config)
+    pd = _pose_derivs(problem, _fast_motion(problem))
+    tau = mujoco_inverse_dynamics(machine, pd)
+    ours = inverse_dynamics(mech, pd)
+    dynamic = np.abs(ours - static_forces(mech, pd[:, 0])).max()
+    assert dynamic > 50.0                                          # inertia matters
+    assert np.abs(tau - ours).max() < 1e-3 * dynamic
+    wrong = dataclasses.replace(mech, platform_inertia=mech.platform_inertia * 1.01)
+    assert np.abs(tau - inverse_dynamics(wrong, pd)).max() > 1e-3 * dynamic
+
+
+@pytest.mark.parametrize("which", ["simulator", "exotic"])
+def test_inverse_dynamics_agree_on_other_machines(which, rng):
+    """A payload off the origin, an external wrench, moving Euler axes, random paths."""
+    config = load_config("simulator") if which == "simulator" else _exotic_config()
+    problem = make_problem(config)
+    machine = build_model(config)
+    mech = machine.mechanism
+    pd = _pose_derivs(problem, _fast_motion(problem, 2.0, 1.0, rng), 61)
+    tau = mujoco_inverse_dynamics(machine, pd)
+    ours = inverse_dynamics(mech, pd)
+    dynamic = np.abs(ours - static_forces(mech, pd[:, 0])).max()
+    assert np.abs(tau - ours).max() < 1e-3 * dynamic
+
+
+# ---------------------------------------------------------------------------------------------
+# replay
+
+
+@pytest.fixture(scope="module")
+def replay():
+    """The default task's straight line in 3 s, under each controller and a 10 % heavier
+    platform."""
+    config = load_config()
+    problem = make_problem(config)
+    spline = decode(problem.layout, straight_line(problem, REPLAY_DURATION))
+    run = {}
+    for key, options in {"ffpd": {}, "pd": {"controller": "pd"},
+                         "mass": {"mass_error": 0.1}}.items():
+        run[key] = simulate(config, spline, problem=problem, **options)
+    return problem, spline, run
+
+
+def test_feedforward_pd_tracks_the_plan(replay):
+    _, _, run = replay
+    s = run["ffpd"].summary()
+    print(f"\nfeedforward-pd: position {s['max_position_error_mm']:.3g} mm, angle "
+          f"{s['max_angle_error_deg']:.3g} deg, leg {s['max_leg_error_mm']:.3g} mm, feedback "
+          f"ratio {s['feedback_ratio']:.3g}, loop gap {s['max_loop_gap_mm']:.3g} mm, "
+          f"wall {s['wall_per_simulated_s']:.3g} s per simulated s")
+    assert s["max_position_error_mm"] < 0.01
+    assert s["max_leg_error_mm"] < 0.01
+    assert s["feedback_ratio"] < 0.01
+    assert not s["diverged"] and not s["saturated"]
+    assert s["max_loop_gap_mm"] < 1e-3
+
+
+def test_pd_alone_tracks_much_worse(replay):
+    _, _, run = replay
+    ff, pd = run["ffpd"].summary(), run["pd"].summary()
+    factor = pd["max_position_error_mm"] / ff["max_position_error_mm"]
+    print(f"\npd alone: position {pd['max_position_error_mm']:.3g} mm, {factor:.3g} times "
+          f"feedforward-pd's; feedback ratio {pd['feedback_ratio']:.3g}")
+    assert factor > 100
+    assert pd["max_position_error_mm"] > 0.1
+
+
+def test_a_heavier_machine_tracks_worse(replay):
+    _, _, run = replay
+    ff, heavy = run["ffpd"].summary(), run["mass"].summary()
+    print(f"\nmass error +10 %: position {heavy['max_position_error_mm']:.3g} mm")
+    assert heavy["max_position_error_mm"] > 10 * ff["max_position_error_mm"]
+    assert heavy["mass_error"] == 0.1
+
+
+def test_simulated_energy_matches_the_plan(replay):
+    problem, spline, run = replay
+    # the plan's energy from hexaplan's problem, independently of the simulation's sampling
+    plan = problem.evaluate_dense(straight_line(problem, REPLAY_DURATION), rate=2000.0)
+    e_plan = float(plan.energies[0, 0])
+    e_sim = run["ffpd"].energy
+    print(f"\nenergy: simulated {e_sim:.6g} J, plan {e_plan:.6g} J")
+    assert abs(e_sim - e_plan) < 1e-3 * e_plan
+    assert run["ffpd"].plan_energy == pytest.approx(e_plan, rel=1e-4)
+
+
+def test_force_noise_is_seeded(config, problem):
+    spline = decode(problem.layout, straight_line(problem, 1.0))
+    a, b, c = (simulate(config, spline, problem=problem, force_noise=5.0, seed=s)
+               for s in (7, 7, 8))
+    np.testing.assert_array_equal(a.force, b.force)
+    assert np.abs(a.force - c.force).max() > 1.0
+    quiet = simulate(config, spline, problem=problem)
+    assert a.position_error.max() > quiet.position_error.max()
+
+
+def test_rate_and_bad_options(config, problem):
+    from hexaplan.errors import UserError
+
+    spline = decode(problem.layout, straight_line(problem, 1.0))
+    slow = simulate(config, spline, problem=problem, rate=250.0)
+    assert slow.rate == pytest.approx(250.0) and len(slow.t) == 251
+    assert slow.summary()["max_position_error_mm"] < 0.01
+    for bad in ({"rate": 5000.0}, {"mass_error": -1.0}, {"force_noise": -1.0},
+                {"controller": "pid"}, {"seed": -3}):
+        with pytest.raises(UserError):
+            simulate(config, spline, problem=problem, **bad)
+
+
+# ---------------------------------------------------------------------------------------------
+# files and the command line
+
+
+@pytest.fixture
+def solution_file(tmp_path, config, problem):
+    path = tmp_path / "fast.json"
+    write_json(path, solution_to_dict(problem, straight_line(problem, 1.0), config=config))
+    return path
+
+
+def test_cli_writes_the_files(solution_file, tmp_path, capsys):
+    model = tmp_path / "machine.xml"
+    assert main(["simulate", str(solution_file), "--model-out", str(model), "--quiet"]) == 0
+    out = solution_file.with_suffix(".sim")
+    assert sorted(p.name for p in out.iterdir()) == sorted(FILES)
+    summary = json.loads((out / "simulation.json").read_text())
+    for key in ("max_position_error_mm", "max_angle_error_deg", "max_leg_error_mm",
+                "feedback_ratio", "peak_force_N", "force_limit_N", "energy_J", "plan_energy_J",
+                "max_loop_gap_mm", "timestep_s", "wall_s", "controller", "gains", "mass_error",
+                "force_noise_N", "seed"):
+        assert key in summary, key
+    assert summary["controller"] == "feedforward-pd" and summary["force_limit_N"] == 3500.0
+    assert "formula" in summary["gains"]
+    lines = (out / "simulation.csv").read_text().splitlines()
+    assert lines[0].split(",") == simulation_columns()
+    assert len(lines) == 1 + 1001
+    loaded = mujoco.MjModel.from_xml_path(str(model))
+    assert loaded.nu == 6 and loaded.neq == 6
+    assert "wrote" in capsys.readouterr().out
+
+
+def test_cli_options_reach_the_run(solution_file, tmp_path):
+    out = tmp_path / "pd"
+    assert main(["simulate", str(solution_file), "--controller", "pd", "--mass-error", "0.1",
+                 "--force-noise", "1.5", "--seed", "3", "--rate", "500", "--out", str(out),
+                 "--quiet"]) == 0
+    s = json.loads((out / "simulation.json").read_text())
+    assert (s["controller"], s["mass_error"], s["force_noise_N"], s["seed"], s["rate_Hz"]) == (
+        "pd", 0.1, 1.5, 3, 500.0)
+
+
+@pytest.mark.parametrize("args", [
+    ["--rate", "5000"], ["--rate", "-1"], ["--mass-error", "-1"], ["--force-noise", "-2"],
+    ["--controller", "pid"], ["--seed", "x"], ["--model-only"], ["--config", "nosuch.toml"]])
+def test_cli_bad_input_exits_2_with_one_line(solution_file, tmp_path, capsys, args):
+    out = tmp_path / "never"
+    assert main(["simulate", str(solution_file), "--out", str(out), "--quiet"] + args) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("hexaplan: error:") and len(err.splitlines()) == 1, err
+    assert not out.exists()
+
+
+def test_cli_missing_solution(tmp_path, capsys):
+    assert main(["simulate", str(tmp_path / "nope.json")]) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+def test_model_only(solution_file, tmp_path):
+    model = tmp_path / "m.xml"
+    assert main(["simulate", str(solution_file), "--model-out", str(model), "--model-only"]) == 0
+    assert mujoco.MjModel.from_xml_path(str(model)).neq == 6
+    assert not solution_file.with_suffix(".sim").exists()
+
+
+def test_without_mujoco_simulate_says_so_and_the_rest_works(solution_file, monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "mujoco", None)               # import mujoco fails
+    assert main(["simulate", str(solution_file)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "mujoco" in err and len(err.splitlines()) == 1
+    assert main(["config", "--list"]) == 0
+
+
+def test_the_command_module_imports_nothing_heavy():
+    code = ("import sys, hexaplan.sim.command, hexaplan.sim; "
+            "print(any(m in sys.modules for m in ('mujoco', 'numpy', 'matplotlib')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
+
+
+def test_simulate_run_folder(tmp_path, config, problem):
+    run_dir = tmp_path / "run"
+    write_json(run_dir / "trajectories" / "min_time.json",
+               solution_to_dict(problem, straight_line(problem, 1.0), config=config))
+    done = simulate_run_folder(run_dir)
+    assert list(done) == ["min_time"]                              # the others are absent
+    folder = run_dir / "simulations" / "min_time"
+    assert sorted(p.name for p in folder.iterdir()) == sorted(FILES)
+    assert json.loads((folder / "simulation.json").read_text())["solution"] == "min_time.json"
+
+
+def test_open_solution_is_accepted(solution_file):
+    result = simulate(open_solution(solution_file), rate=500.0)
+    assert result.names["solution"] == solution_file.name
+    assert result.duration == pytest.approx(1.0)
+
+
+# ---------------------------------------------------------------------------------------------
+# longer runs
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name,duration", [("simulator", 2.0), ("precision", 0.5)])
+def test_replay_on_example_machines(name, duration):
+    config = load_config(name)
+    problem = make_problem(config)
+    spline = decode(problem.layout, straight_line(problem, duration))
+    ff = simulate(config, spline, problem=problem).summary()
+    pd = simulate(config, spline, problem=problem, controller="pd").summary()
+    scale = float(np.abs(np.asarray(config.task.goal) - np.asarray(config.task.start))[:3].max())
+    print(f"\n{name}: feedforward-pd {ff['max_position_error_mm']:.3g} mm, feedback ratio "
+          f"{ff['feedback_ratio']:.3g}; pd {pd['max_position_error_mm']:.3g} mm")
+    assert ff["max_position_error_mm"] < 1e-5 * scale * 100       # 0.001 % of the travel
+    assert pd["max_position_error_mm"] > 100 * ff["max_position_error_mm"]
+    assert abs(ff["energy_relative_difference"]) < 1e-3
+
+
+@pytest.mark.slow
+def test_replay_of_a_paper_length_motion(config, problem):
+    """The default task at its lower time bound, 10 s: millimetre-scale motion, micrometre
+    errors."""
+    spline = decode(problem.layout, straight_line(problem, 10.0))
+    s = simulate(config, spline, problem=problem).summary()
+    assert s["max_position_error_mm"] < 1e-3
+    assert abs(s["energy_relative_difference"]) < 1e-4
