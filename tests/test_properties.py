@@ -124,6 +124,7 @@ KINDS: dict[str, str] = {
     "task.home": "pose",
     "task.start": "pose",
     "task.goal": "pose",
+    "task.stages": "stages",
     "trajectory.degree": "int:3:9",
     "trajectory.free_control_points": "int:1:30",
     "trajectory.time_bounds": "time_bounds",
@@ -235,6 +236,12 @@ def valid_value(path: str, data: dict):
     if kind == "ref_points":
         return st.lists(st.lists(st.floats(1e-3, 1e6), min_size=3, max_size=3), min_size=1,
                         max_size=12)
+    if kind == "stages":          # the last stage's pose must be the goal
+        goal = list(data["task"]["goal"])
+        stage = st.fixed_dictionaries({"pose": near(goal, [20.0, 20.0, 20.0, 2.0, 2.0, 2.0]),
+                                       "dwell": st.floats(0.0, 100.0)})
+        return st.lists(stage, min_size=0, max_size=3).map(
+            lambda rows: rows + [{"pose": goal, "dwell": 0.0}])
     if kind == "inertia":
         return st.lists(st.floats(min_value=0.0, max_value=1e6), min_size=3, max_size=3)
     if kind == "probability":
@@ -288,6 +295,8 @@ def _set(data: dict, path: str, value) -> None:
 
 
 def config_value(config: Config, path: str):
+    if path == "task.stages":
+        return [{"pose": list(s.pose), "dwell": s.dwell} for s in config.task.stages]
     if path.startswith("limits."):
         return config.limits.get(path.split(".", 1)[1])
     node = config
@@ -314,6 +323,8 @@ def valid_edits(draw):
         value = draw(valid_value(path, data))
         _set(data, path, value)
         edits[path] = value
+    if "stages" in data["task"]:           # the goal may have been edited after the stages
+        data["task"]["stages"][-1]["pose"] = list(data["task"]["goal"])
     return data, edits
 
 
@@ -412,6 +423,11 @@ def invalid_value(path: str):
         lo, hi = (float(v) for v in kind.split(":")[1:])
         return st.one_of(st.floats(hi, 1e9, exclude_min=True), st.floats(-1e9, lo, exclude_max=True),
                          nan, infinite, not_a_number)
+    if kind == "stages":
+        return st.one_of(st.just([]), st.just([{"pose": [1.0, 2.0]}]), st.just([{"dwell": 1.0}]),
+                         st.just([{"pose": [0.0] * 6, "dwel": 1.0}]),
+                         st.just([{"pose": [0.0] * 6, "dwell": -1.0}]), a_string,
+                         st.just([{"pose": [0.0] * 6, "limits": {"velocity": -1.0}}]))
     if kind == "ref_points":
         return st.one_of(st.just([]), st.lists(bad_vector(3), min_size=1, max_size=3),
                          st.lists(st.lists(st.floats(-1e3, 0.0), min_size=3, max_size=3),

@@ -209,9 +209,17 @@ def test_inverse_dynamics_agree_along_a_fast_motion(config, problem, mech):
     ours = inverse_dynamics(mech, pd)
     dynamic = np.abs(ours - static_forces(mech, pd[:, 0])).max()
     assert dynamic > 50.0                                          # inertia matters
-    assert np.abs(tau - ours).max() < 1e-3 * dynamic
+    gap = np.abs(tau - ours).max() / dynamic
     wrong = dataclasses.replace(mech, platform_inertia=mech.platform_inertia * 1.01)
-    assert np.abs(tau - inverse_dynamics(wrong, pd)).max() > 1e-3 * dynamic
+    detected = np.abs(tau - inverse_dynamics(wrong, pd)).max() / dynamic
+    print(f"\ndynamics: MuJoCo - hexaplan {gap:.3g} of the dynamic part ({dynamic:.4g} N); "
+          f"with the platform inertia 1 % off {detected:.3g}")
+    assert gap < 1e-3
+    assert detected > 1e-3
+    # the agreement is far tighter than the test needs: even a 1 % error in the lower
+    # segment's transverse inertia, a few 1e-4 of the dynamic part, stands out
+    legs = mech.with_legs(lower_inertia=mech.lower_inertia * 1.01)
+    assert np.abs(tau - inverse_dynamics(legs, pd)).max() / dynamic > 1e3 * gap
 
 
 @pytest.mark.parametrize("which", ["simulator", "exotic"])
@@ -421,10 +429,10 @@ def test_replay_on_example_machines(name, duration):
     spline = decode(problem.layout, straight_line(problem, duration))
     ff = simulate(config, spline, problem=problem).summary()
     pd = simulate(config, spline, problem=problem, controller="pd").summary()
-    scale = float(np.abs(np.asarray(config.task.goal) - np.asarray(config.task.start))[:3].max())
     print(f"\n{name}: feedforward-pd {ff['max_position_error_mm']:.3g} mm, feedback ratio "
           f"{ff['feedback_ratio']:.3g}; pd {pd['max_position_error_mm']:.3g} mm")
-    assert ff["max_position_error_mm"] < 1e-5 * scale * 100       # 0.001 % of the travel
+    assert ff["max_position_error_mm"] < 1e-3
+    assert ff["feedback_ratio"] < 0.01
     assert pd["max_position_error_mm"] > 100 * ff["max_position_error_mm"]
     assert abs(ff["energy_relative_difference"]) < 1e-3
 

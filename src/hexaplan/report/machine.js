@@ -62,7 +62,7 @@ const HexaMachine = (function () {
       this.bind();
     }
 
-    /** Centre and size of the scene: the base and the platform at both ends of the task. */
+    /** The scene: the base and the platform at both ends of the task (mm in {S}). */
     fitScene() {
       const pts = this.mech.base_joints.slice();
       for (const pose of [this.mech.start, this.mech.goal]) {
@@ -72,22 +72,36 @@ const HexaMachine = (function () {
       }
       const lo = [0, 1, 2].map((k) => Math.min(...pts.map((p) => p[k])));
       const hi = [0, 1, 2].map((k) => Math.max(...pts.map((p) => p[k])));
+      this.scene = pts;
       this.centre = lo.map((v, k) => (v + hi[k]) / 2);
       this.radius = 0.5 * Math.hypot(hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]) || 1;
+      this.reach = 0.6 * Math.max(hi[0] - lo[0], hi[2] - lo[2]) || this.radius;
       this.floor = lo[1];
     }
 
-    resetView(redraw = true) { this.yaw = 0.6; this.pitch = 0.32; if (redraw) this.draw(); }
+    /** Reset the camera and fit the scene into the drawing area (below the text, above the
+     * colour scale) at that view. */
+    resetView(redraw = true) {
+      this.yaw = 0.6; this.pitch = 0.32;
+      this.scale = 1; this.cx = 0; this.cy = 0;
+      const q = this.scene.map((p) => this.project(p));
+      const x0 = Math.min(...q.map((p) => p.x)), x1 = Math.max(...q.map((p) => p.x));
+      const y0 = Math.min(...q.map((p) => p.y)), y1 = Math.max(...q.map((p) => p.y));
+      const top = 62, bottom = this.h - 62, margin = 30;
+      this.scale = Math.min((this.w - 2 * margin) / (x1 - x0 || 1), (bottom - top - 2 * margin) / (y1 - y0 || 1));
+      this.cx = this.w / 2 - (this.scale * (x0 + x1)) / 2;
+      this.cy = (top + bottom) / 2 - (this.scale * (y0 + y1)) / 2;
+      if (redraw) this.draw();
+    }
 
-    /** {S} point (mm) -> screen {x, y, depth}; Y is up, the camera orbits about it. */
+    /** {S} point (mm) -> screen {x, y, depth}; Y is up, the camera orbits about the scene. */
     project(p) {
       const x = p[0] - this.centre[0], y = p[1] - this.centre[1], z = p[2] - this.centre[2];
       const cy = Math.cos(this.yaw), sy = Math.sin(this.yaw), cp = Math.cos(this.pitch), sp = Math.sin(this.pitch);
       const xr = x * cy - z * sy, zr = x * sy + z * cy;
       const up = y * cp - zr * sp, depth = zr * cp + y * sp;
       const f = 4.5 / (4.5 - depth / this.radius);
-      const s = (Math.min(this.w, this.h - 60) * 0.46) / this.radius;
-      return { x: this.w * 0.5 + s * xr * f, y: (this.h - 60) * 0.52 - s * up * f, depth };
+      return { x: this.cx + this.scale * xr * f, y: this.cy - this.scale * up * f, depth };
     }
 
     setMember(i) {
@@ -179,7 +193,7 @@ const HexaMachine = (function () {
     }
 
     floorGrid() {
-      const c = this.ctx, r = this.radius, y = this.floor;
+      const c = this.ctx, r = this.reach, y = this.floor;
       const step = M.niceTicks(0, 2 * r, 8);
       const d = step.length > 1 ? step[1] - step[0] : r / 4;
       const n = Math.ceil(r / d);

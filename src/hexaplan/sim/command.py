@@ -1,7 +1,8 @@
 """``hexaplan simulate``: run a solution on a MuJoCo model of its machine.
 
 ``hexaplan simulate SOLUTION.json [--config FILE] [--controller feedforward-pd|pd]
-[--mass-error F] [--force-noise N] [--rate HZ] [--bandwidth HZ] [--hold S] [--out DIR]
+[--mass-error F] [--force-noise N] [--rate HZ] [--bandwidth HZ] [--hold S] [--settle S]
+[--out DIR]
 [--model-out FILE] [--model-only] [--seed N] [--quiet]``
 
 Writes ``DIR/simulation.csv``, ``DIR/simulation.json`` and ``DIR/tracking.png`` (default
@@ -71,6 +72,9 @@ def add_arguments(parser: argparse.ArgumentParser, config_help: str) -> None:
                         help="PD bandwidth (Hz; default min(20, rate/50))")
     parser.add_argument("--hold", type=_number("nonnegative"), default=0.0,
                         help="seconds simulated after the motion, holding the goal")
+    parser.add_argument("--settle", type=_number("nonnegative"), default=0.2,
+                        help="seconds the machine holds the start pose under the controller "
+                        "before the motion starts")
     parser.add_argument("--out", type=_path, help="output folder (default: <solution>.sim/ "
                         "next to the solution)")
     parser.add_argument("--model-out", type=_path, help="also write the MuJoCo model (MJCF)")
@@ -109,7 +113,7 @@ def run(args) -> int:
     with RunProgress(enabled=not args.quiet) as bar:
         result = simulate(opened, controller=args.controller, mass_error=args.mass_error,
                           force_noise=args.force_noise, rate=args.rate, seed=args.seed,
-                          bandwidth=args.bandwidth, hold=args.hold,
+                          bandwidth=args.bandwidth, hold=args.hold, settle=args.settle,
                           progress=lambda done, total: bar({"stage": "simulate", "done": done,
                                                             "total": total}))
     extra = {"model_xml": str(args.model_out)} if args.model_out else {}

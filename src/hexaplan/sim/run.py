@@ -1,7 +1,8 @@
 """Run a planned motion on the MuJoCo model of its machine under a tracking controller.
 
 :func:`simulate` starts the model at rest at the plan's start pose (loops closed exactly),
-then every control period reads the six leg lengths and rates, commands the forces of
+lets it settle there under the controller (``settle``, 0.2 s by default), then, from
+``t = 0``, every control period reads the six leg lengths and rates, commands the forces of
 :mod:`hexaplan.sim.controller` (held for the period) and steps MuJoCo. The plan, the
 simulated state and the forces are recorded at every control instant in a
 :class:`SimulationResult`; :mod:`hexaplan.sim.output` writes it to files.
@@ -31,12 +32,14 @@ from .controller import BANDWIDTH, CONTROLLERS, DAMPING, Gains, pd_gains
 from .model import MachineModel, build_model, joint_state, loop_gaps, platform_state, require_mujoco
 
 __all__ = ["SimulationResult", "simulate", "simulate_run_folder", "RUN_NAMES",
-           "DEFAULT_RATE", "MAX_STEPS"]
+           "DEFAULT_RATE", "SETTLE", "MAX_STEPS"]
 
 DEFAULT_RATE = 1000.0
 """Default controller rate (Hz)."""
 RUN_NAMES = ("min_time", "min_energy", "min_jerk")
 """The trajectories of a run folder that :func:`simulate_run_folder` simulates."""
+SETTLE = 0.2
+"""Default settling time before the motion (s)."""
 MAX_STEPS = 50_000_000
 """Most simulation steps one run may take (about 7 hours of simulated time)."""
 
@@ -96,6 +99,8 @@ class SimulationResult:
     """The plan's duration ``t_f`` (s)."""
     hold: float
     """Time simulated after ``t_f`` holding the goal (s)."""
+    settle: float
+    """Time (s) the machine held the start pose under the controller before ``t = 0``."""
     wall_s: float
     """Wall time of the run (s)."""
     diverged: bool
@@ -160,6 +165,7 @@ class SimulationResult:
             "rate_Hz": self.rate,
             "duration_s": self.duration,
             "hold_s": self.hold,
+            "settle_s": self.settle,
             "simulated_s": sim_seconds,
             "wall_s": self.wall_s,
             "wall_per_simulated_s": self.wall_s / sim_seconds if sim_seconds > 0 else None,
@@ -219,7 +225,7 @@ def _angles(mech, pos: np.ndarray, rot: np.ndarray) -> tuple[np.ndarray, np.ndar
 def simulate(solution, spline: Spline | None = None, *, controller: str = "feedforward-pd",
              mass_error: float = 0.0, force_noise: float = 0.0, rate: float = DEFAULT_RATE,
              seed: int = 0, bandwidth: float | None = None, damping: float = DAMPING,
-             hold: float = 0.0, problem: Problem | None = None,
+             hold: float = 0.0, settle: float = SETTLE, problem: Problem | None = None,
              progress: Callable[[int, int], None] | None = None) -> SimulationResult:
     """Simulate a planned motion on the MuJoCo model of its machine.
 
@@ -249,6 +255,11 @@ def simulate(solution, spline: Spline | None = None, *, controller: str = "feedf
         PD damping ratio.
     hold : float
         Time (s) simulated after the end of the motion, holding the goal.
+    settle : float
+        Time (s) the machine holds the start pose under the controller (static feed-forward
+        and PD, no noise) before the motion starts at ``t = 0``: the soft loop equalities and,
+        with ``pd``, the controller take up the load, as on a machine that is switched on
+        before it moves. 0: the motion starts from the exactly closed, unloaded state.
     problem : Problem, optional
         The planned machine's problem (default: the solution's, else built from the config).
     progress : callable, optional
@@ -283,6 +294,7 @@ def simulate(solution, spline: Spline | None = None, *, controller: str = "feedf
     force_noise = _check(force_noise, "the force noise", nonnegative=True)
     rate = _check(rate, "the controller rate", positive=True)
     hold = _check(hold, "the hold time", nonnegative=True)
+    settle = _check(settle, "the settling time", nonnegative=True)
     damping = _check(damping, "the damping ratio", positive=True)
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise UserError(f"the seed must be a non-negative integer, got {seed!r}")
@@ -326,7 +338,7 @@ def simulate(solution, spline: Spline | None = None, *, controller: str = "feedf
     rng = np.random.default_rng(int(seed))
     noise = rng.normal(0.0, force_noise, (n + 1, 6)) if force_noise > 0 else np.zeros((n + 1, 6))
 
-    # start at rest, loops closed exactly
+    # at rest at the start pose, loops closed exactly; then settled under the controller
     data = mujoco.MjData(model)
     data.qpos[:] = joint_state(machine, plan_pose[0][None, None, :]).qpos[0]
     data.qvel[:] = 0.0
@@ -337,6 +349,14 @@ def simulate(solution, spline: Spline | None = None, *, controller: str = "feedf
     zero = mech.stroke_zero
     kp, kd = gains.kp, gains.kd
     limit = float(config.limits.force)
+    hold_force = (static_forces(plan_mech, plan_pose[0]) if controller == "feedforward-pd"
+                  else np.zeros(6))
+    for _ in range(int(math.ceil(settle / period - 1e-9))):
+        fb = kp * (plan_len[0] - data.qpos[qs] - zero) - kd * data.qvel[ds]
+        data.ctrl[:6] = np.clip(hold_force + fb, -limit, limit)
+        for _ in range(sub):
+            mujoco.mj_step(model, data)
+    data.time = 0.0
     free_q = np.empty((n + 1, 7))
     sim_len = np.empty((n + 1, 6))
     feedback = np.empty((n + 1, 6))
@@ -367,7 +387,7 @@ def simulate(solution, spline: Spline | None = None, *, controller: str = "feedf
             energy += float(np.abs(u) @ np.abs(data.qpos[qs] - before))
         if data.warning[bad].number > 0 or not np.isfinite(data.qpos).all():
             diverged = True
-            last = k + 1
+            last = k                       # the state after this interval is not usable
             break
         if progress is not None and (k + 1) % every == 0 and k + 1 < n:
             progress(k + 1, n)
@@ -394,7 +414,8 @@ def simulate(solution, spline: Spline | None = None, *, controller: str = "feedf
         angle_error=np.arctan2(sin, cos), loop_gap=gap[keep], base_angle=base_angle,
         platform_angle=plat_angle, energy=energy, plan_energy=plan_energy,
         controller=controller, gains=gains, mass_error=mass_error, force_noise=force_noise,
-        seed=int(seed), rate=rate_used, timestep=dt, duration=tf, hold=hold, wall_s=wall,
+        seed=int(seed), rate=rate_used, timestep=dt, duration=tf, hold=hold, settle=settle,
+        wall_s=wall,
         diverged=diverged, machine=machine, force_limit=limit,
         limits={k: config.limits.get(k) for k in ("base_joint_angle", "platform_joint_angle")},
         names=names)

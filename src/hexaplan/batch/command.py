@@ -1,0 +1,184 @@
+"""``hexaplan batch``: plan many tasks (a task file or a grid of goals) on a Dask cluster.
+
+::
+
+    hexaplan batch TASKS.csv [--config FILE] [--out DIR] [--scheduler ADDRESS] [--workers N]
+                   [--resume]
+    hexaplan batch --grid [--grid-x MIN:MAX:STEP] ... [--grid-gamma MIN:MAX:STEP] [...]
+
+Exit status: 0 every task has its result and at least one found a motion; 2 bad input (the
+task file, the grid, the config, the scheduler address), refused before any work; 3 no task
+found a feasible motion (each is refused or nothing-feasible); 1 some task failed with an
+error (its ``batch.csv`` row says why; ``--resume`` plans it again); 130 interrupted
+(``batch.csv`` keeps the finished tasks; ``--resume`` goes on).
+
+This module imports nothing heavy: the parser is built at every start of ``hexaplan``.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+__all__ = ["add_arguments", "run", "DEFAULT_OUT", "DEFAULT_WORKERS"]
+
+DEFAULT_OUT = "hexaplan-batch"
+DEFAULT_WORKERS = 2
+_COORDS = ("x", "y", "z", "alpha", "beta", "gamma")
+_UNITS = ("mm", "mm", "mm", "deg", "deg", "deg")
+TABLE_ROWS = 30
+"""Batches up to this size get a table of their rows at the end."""
+
+
+def add_arguments(parser, config_help: str) -> None:
+    """The options of ``hexaplan batch``."""
+    from ..cli import ALGORITHMS, _int_at_least, _path
+
+    parser.add_argument("tasks", nargs="?", default=None,
+                        help="task CSV: id, start_x_mm .. start_gamma_deg, goal_x_mm .. "
+                        "goal_gamma_deg, optional seed (one row a task)")
+    parser.add_argument("--config", help=config_help + "; each task replaces its start and goal")
+    parser.add_argument("--out", type=_path, default=DEFAULT_OUT,
+                        help="batch folder: batch.csv and a run folder per task")
+    parser.add_argument("--scheduler", default=None,
+                        help="address of an existing Dask scheduler (tcp://HOST:8786); default: "
+                        "a local cluster of --workers processes")
+    parser.add_argument("--workers", type=_int_at_least(1, 1024), default=None,
+                        help=f"worker processes of the local cluster, one thread each "
+                        f"(default {DEFAULT_WORKERS})")
+    parser.add_argument("--resume", action="store_true",
+                        help="skip the tasks an earlier batch into --out completed")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--algorithm", choices=ALGORITHMS, help="search algorithm (default: the config's)")
+    parser.add_argument("--population", type=_int_at_least(4, 5_000),
+                        help="population (default: the config's)")
+    parser.add_argument("--generations", type=_int_at_least(0, 10**7),
+                        help="generations (default: the config's)")
+    parser.add_argument("--seed", type=_int_at_least(0, 2**63 - 1),
+                        help="seed of the tasks without one of their own (default: the config's)")
+    parser.add_argument("--no-refine", action="store_true", help="the paper's pure algorithm")
+    parser.add_argument("--grid", action="store_true",
+                        help="plan a grid of goals around the config's goal instead of a task "
+                        "file (writes DIR/tasks.csv and DIR/map.png)")
+    for name, unit in zip(_COORDS, _UNITS):
+        parser.add_argument(f"--grid-{name}", metavar="MIN:MAX:STEP", default=None,
+                            help=f"offsets of the goal's {name} ({unit}, relative to the config's "
+                            "goal); default: the goal's value only")
+
+
+def _note(text: str) -> None:
+    from ..text import printable
+
+    print(f"hexaplan: note: {printable(text)}", file=sys.stderr)
+
+
+def _config(args):
+    from ..config import load_config
+
+    config = load_config(args.config)
+    changes = {k: v for k, v in (("algorithm", args.algorithm), ("population", args.population),
+                                 ("generations", args.generations), ("seed", args.seed))
+               if v is not None}
+    if args.no_refine:
+        changes["refine"] = False
+    return config.with_optimizer(**changes) if changes else config
+
+
+def _tasks(args, config):
+    from ..errors import UserError
+    from .tasks import build_grid, read_tasks
+
+    axes = {n: getattr(args, f"grid_{n}") for n in _COORDS}
+    given = [f"--grid-{n}" for n, v in axes.items() if v is not None]
+    if args.grid:
+        if args.tasks is not None:
+            raise UserError("hexaplan batch: give a task file or --grid, not both")
+        return build_grid(config, axes)
+    if given:
+        raise UserError(f"hexaplan batch: {given[0]} needs --grid")
+    if args.tasks is None:
+        raise UserError("hexaplan batch: give a task file (TASKS.csv) or --grid")
+    return None, read_tasks(args.tasks)
+
+
+def _table(result) -> None:
+    from ..text import printable, sig
+
+    print(f"{'id':<12} {'status':<16} {'time_s':>9} {'energy_J':>10} {'jerk_mm_s3':>11} "
+          f"{'front':>5}  binding")
+    for row in result.rows:
+        cells = [sig(row[k]) if row[k] is not None else "-"
+                 for k in ("time_s", "energy_J", "max_jerk_mm_s3")]
+        front = "-" if row["front_size"] is None else str(row["front_size"])
+        tail = row["binding"] or ("-" if row["status"] == "ok" else printable(row["reason"])[:70])
+        print(f"{printable(row['id']):<12} {row['status']:<16} {cells[0]:>9} {cells[1]:>10} "
+              f"{cells[2]:>11} {front:>5}  {tail}")
+
+
+def run(args) -> int:
+    """Run ``hexaplan batch``; returns the exit status."""
+    from ..errors import UserError
+    from ..rundir import RunLock
+    from ..text import printable
+    from .progress import BatchProgress
+    from .run import BatchInterrupted, plan_batch
+    from .tasks import write_tasks
+
+    out = Path(args.out)
+    config = _config(args)
+    grid, tasks = _tasks(args, config)
+    if out.exists() and not out.is_dir():
+        raise UserError(f"{out}: --out must be a folder, and this is a file")
+    if args.scheduler is not None and args.workers is not None:
+        _note("--workers is for the local cluster; with --scheduler the cluster's own workers run "
+              "the tasks")
+    workers = DEFAULT_WORKERS if args.workers is None else args.workers
+    opt = config.optimizer
+    where = (f"the Dask scheduler at {printable(args.scheduler)}" if args.scheduler else
+             f"a local Dask cluster of {workers} worker process{'es' if workers != 1 else ''}")
+    print(f"hexaplan batch: {len(tasks)} task{'s' if len(tasks) != 1 else ''} on "
+          f"{printable(config.mechanism.name)}; {opt.algorithm}, population {opt.population}, "
+          f"{opt.generations} generations, refine {'on' if opt.refine else 'off'}, seed "
+          f"{opt.seed} unless a task has its own; on {where} -> {out}/", flush=True)
+    try:
+        with RunLock(out, what="hexaplan batch", notice=_note):
+            if grid is not None:
+                write_tasks(tasks, out / "tasks.csv")
+            with BatchProgress(enabled=not args.quiet) as progress:
+                result = plan_batch(config, tasks, out, scheduler=args.scheduler,
+                                    workers=workers, resume=args.resume, progress=progress,
+                                    lock=False, note=_note)
+            if grid is not None:
+                from .map import draw_map
+
+                draw_map(grid, list(result.rows), out / "map.png",
+                         title=printable(config.mechanism.name))
+    except BatchInterrupted as exc:
+        print(f"hexaplan: interrupted after {exc.done} of {exc.total} tasks; {exc.path} keeps "
+              "the finished ones: continue with the same command and --resume", file=sys.stderr)
+        return 130
+    if len(result.rows) <= TABLE_ROWS:
+        _table(result)
+    counts = result.counts()
+    tally = ", ".join(f"{counts[s]} {s}" for s in ("ok", "refused", "nothing-feasible", "error")
+                      if s in counts)
+    kept = f"; {len(result.skipped)} kept from before" if result.skipped else ""
+    files = [f"{out}/batch.csv", f"{out}/ID/ (a run folder per planned task)"]
+    if grid is not None:
+        files = [f"{out}/tasks.csv"] + files + [f"{out}/map.png"]
+    print(f"batch: {len(result.rows)} tasks: {tally}{kept}; {result.wall_s:.1f} s"
+          + (f" on {result.workers} workers" if result.workers else "")
+          + f"; wrote {', '.join(files)}")
+    if counts.get("error"):
+        failed = [r["id"] for r in result.rows if r["status"] == "error"]
+        print(f"hexaplan: {len(failed)} task{'s' if len(failed) != 1 else ''} failed with an "
+              f"error ({', '.join(failed[:5])}{', ...' if len(failed) > 5 else ''}); batch.csv "
+              "gives the reason; --resume plans them again", file=sys.stderr)
+        return 1
+    if not counts.get("ok"):
+        from ..cli import NOTHING_FEASIBLE
+
+        print("hexaplan: no task found a feasible motion (see the reason column of batch.csv)",
+              file=sys.stderr)
+        return NOTHING_FEASIBLE
+    return 0
