@@ -4,6 +4,7 @@ Each kernel has a plain numpy twin in the module that uses it; the tests check t
 the same numbers. Kernels are compiled on first use and cached on disk (``cache=True``), so
 only the first run on a machine pays the compile time. ``HEXAPLAN_NO_NUMBA=1`` in the
 environment selects the numpy twins (the reference path of ``benchmarks/bench_speed.py``).
+This module imports numba; the modules that use it import it only when they need it.
 """
 
 from __future__ import annotations
@@ -27,26 +28,11 @@ def enabled() -> bool:
     return True
 
 
-_COMPILED: dict = {}
-
-
 def _jit(fn):
-    """Compile ``fn`` with numba on first call (cached on disk); numpy twins stay importable
-    without numba."""
-    name = fn.__name__
+    """numba's ``njit``, compiled lazily on first call and cached on disk."""
+    from numba import njit
 
-    def call(*args):
-        kernel = _COMPILED.get(name)
-        if kernel is None:
-            from numba import njit
-
-            kernel = _COMPILED[name] = njit(cache=True, nogil=True, fastmath=False)(fn)
-        return kernel(*args)
-
-    call.__name__ = name
-    call.__doc__ = fn.__doc__
-    call.py = fn
-    return call
+    return njit(cache=True, nogil=True)(fn)
 
 
 @_jit
@@ -167,3 +153,352 @@ def singular_extremes(mats: np.ndarray) -> np.ndarray:
     out = np.empty((len(flat), 2))
     _singular_extremes(flat, out)
     return out.reshape(lead + (2,))
+
+
+# ---------------------------------------------------------------------------------------------
+# the sampled motion: spline -> pose derivatives -> leg motion -> virtual-work forces
+
+
+@_jit
+def _basis(knots, mu, u, p, order, ndu, a, ders, left, right):
+    """Piegl-Tiller A2.3 for one parameter: ``ders[k, j]`` the k-th derivative of
+    ``N_{mu-p+j, p}(u)``; zero-length knot differences contribute nothing."""
+    ndu[0, 0] = 1.0
+    for j in range(1, p + 1):
+        left[j] = u - knots[mu + 1 - j]
+        right[j] = knots[mu + j] - u
+        saved = 0.0
+        for r in range(j):
+            ndu[j, r] = right[r + 1] + left[j - r]
+            temp = ndu[r, j - 1] / ndu[j, r] if ndu[j, r] != 0.0 else 0.0
+            ndu[r, j] = saved + right[r + 1] * temp
+            saved = left[j - r] * temp
+        ndu[j, j] = saved
+    for j in range(p + 1):
+        ders[0, j] = ndu[j, p]
+    for r in range(p + 1):
+        s1, s2 = 0, 1
+        a[0, 0] = 1.0
+        for k in range(1, order + 1):
+            d = 0.0
+            rk, pk = r - k, p - k
+            if r >= k:
+                den = ndu[pk + 1, rk]
+                a[s2, 0] = a[s1, 0] / den if den != 0.0 else 0.0
+                d = a[s2, 0] * ndu[rk, pk]
+            j1 = 1 if rk >= -1 else -rk
+            j2 = k - 1 if r - 1 <= pk else p - r
+            for j in range(j1, j2 + 1):
+                den = ndu[pk + 1, rk + j]
+                a[s2, j] = (a[s1, j] - a[s1, j - 1]) / den if den != 0.0 else 0.0
+                d += a[s2, j] * ndu[rk + j, pk]
+            if r <= pk:
+                den = ndu[pk + 1, r]
+                a[s2, k] = -a[s1, k - 1] / den if den != 0.0 else 0.0
+                d += a[s2, k] * ndu[r, pk]
+            ders[k, r] = d
+            s1, s2 = s2, s1
+    factor = p
+    for k in range(1, order + 1):
+        for j in range(p + 1):
+            ders[k, j] *= factor
+        factor *= p - k
+
+
+@_jit
+def _elementary_derivs(axis, th, out):
+    """``out[n]`` = d^n/dt^n of the elementary rotation about ``axis`` by ``th(t)``, n = 0..3,
+    from the angle derivatives ``th[0..3]`` (chain rule)."""
+    c, s = math.cos(th[0]), math.sin(th[0])
+    d1, d2, d3 = th[1], th[2], th[3]
+    cs = ((c, s), (-s * d1, c * d1), (-c * d1 * d1 - s * d2, -s * d1 * d1 + c * d2),
+          (s * d1 ** 3 - 3 * c * d1 * d2 - s * d3, -c * d1 ** 3 - 3 * s * d1 * d2 + c * d3))
+    i = (axis + 1) % 3
+    j = (axis + 2) % 3
+    for n in range(4):
+        for r in range(3):
+            for q in range(3):
+                out[n, r, q] = 0.0
+        cn, sn = cs[n]
+        out[n, i, i] = cn
+        out[n, j, j] = cn
+        out[n, i, j] = -sn
+        out[n, j, i] = sn
+        if n == 0:
+            out[n, axis, axis] = 1.0
+
+
+@_jit
+def _leibniz(A, B, out):
+    """``out[n] = sum_k C(n, k) A[k] B[n - k]`` for n = 0..3 (3x3 matrices)."""
+    binom = ((1.0, 0.0, 0.0, 0.0), (1.0, 1.0, 0.0, 0.0), (1.0, 2.0, 1.0, 0.0), (1.0, 3.0, 3.0, 1.0))
+    for n in range(4):
+        for r in range(3):
+            for q in range(3):
+                acc = 0.0
+                for k in range(n + 1):
+                    w = binom[n][k]
+                    for m in range(3):
+                        acc += w * A[k, r, m] * B[n - k, m, q]
+                out[n, r, q] = acc
+
+
+@_jit
+def _profile(knots, control, degree, t, span, axes, angle_idx, base, platform, gravity,
+             mass, com, inertia, m1, e1, i1, m2, e2, i2, wext, singular,
+             pose_out, len_out, force_out, legs_out, rot_out):
+    n, s = t.shape
+    p = degree
+    ndu = np.zeros((p + 1, p + 1))
+    aa = np.zeros((2, p + 1))
+    ders = np.zeros((4, p + 1))
+    left = np.zeros(p + 1)
+    right = np.zeros(p + 1)
+    P = np.zeros((4, 6))
+    Q = np.zeros((3, 4, 3, 3))
+    M = np.zeros((4, 3, 3))
+    R = np.zeros((4, 3, 3))
+    L = np.zeros((4, 6, 3))
+    th = np.zeros(4)
+    jt = np.zeros((6, 6))
+    w6 = np.zeros(6)
+    wv = np.zeros(3)
+    dwv = np.zeros(3)
+    rc = np.zeros(3)
+    ac = np.zeros(3)
+    Iw_dw = np.zeros(3)
+    Iw_w = np.zeros(3)
+    bt = np.zeros(3)
+    ib = np.zeros(3)
+    gx, gy, gz = gravity[0], gravity[1], gravity[2]
+    for b in range(n):
+        for q in range(s):
+            mu = span[b, q]
+            _basis(knots[b], mu, t[b, q], p, 3, ndu, aa, ders, left, right)
+            for k in range(4):
+                for c in range(6):
+                    acc = 0.0
+                    for j in range(p + 1):
+                        acc += ders[k, j] * control[b, mu - p + j, c]
+                    P[k, c] = acc
+                    pose_out[b, q, k, c] = acc
+            for f in range(3):
+                for k in range(4):
+                    th[k] = P[k, 3 + angle_idx[f]]
+                _elementary_derivs(axes[f], th, Q[f])
+            _leibniz(Q[0], Q[1], M)
+            _leibniz(M, Q[2], R)
+            for r in range(3):
+                for c in range(3):
+                    rot_out[b, q, r, c] = R[0, r, c]
+            # legs: L^(k) = p^(k) + R^(k) B_i (- A_i at k = 0)
+            for i in range(6):
+                for k in range(4):
+                    for c in range(3):
+                        acc = P[k, c]
+                        for m in range(3):
+                            acc += R[k, c, m] * platform[i, m]
+                        if k == 0:
+                            acc -= base[i, c]
+                        L[k, i, c] = acc
+                for c in range(3):
+                    legs_out[b, q, i, c] = L[0, i, c]
+                q00 = L[0, i, 0] ** 2 + L[0, i, 1] ** 2 + L[0, i, 2] ** 2
+                l0 = math.sqrt(q00)
+                d01 = L[0, i, 0] * L[1, i, 0] + L[0, i, 1] * L[1, i, 1] + L[0, i, 2] * L[1, i, 2]
+                d11 = L[1, i, 0] ** 2 + L[1, i, 1] ** 2 + L[1, i, 2] ** 2
+                d02 = L[0, i, 0] * L[2, i, 0] + L[0, i, 1] * L[2, i, 1] + L[0, i, 2] * L[2, i, 2]
+                d12 = L[1, i, 0] * L[2, i, 0] + L[1, i, 1] * L[2, i, 1] + L[1, i, 2] * L[2, i, 2]
+                d03 = L[0, i, 0] * L[3, i, 0] + L[0, i, 1] * L[3, i, 1] + L[0, i, 2] * L[3, i, 2]
+                l1 = d01 / l0
+                l2 = (d11 + d02 - l1 * l1) / l0
+                l3 = (3.0 * d12 + d03 - 3.0 * l1 * l2) / l0
+                len_out[b, q, 0, i] = l0
+                len_out[b, q, 1, i] = l1
+                len_out[b, q, 2, i] = l2
+                len_out[b, q, 3, i] = l3
+            # the required wrench (hexaplan.dynamics.wrench, sample by sample)
+            for a_ in range(3):
+                ii = (2, 0, 1)[a_]
+                jj = (1, 2, 0)[a_]
+                e10 = 0.0
+                e01 = 0.0
+                f20 = 0.0
+                f02 = 0.0
+                h10 = 0.0
+                h01 = 0.0
+                for m in range(3):
+                    e10 += R[1, ii, m] * R[0, jj, m]
+                    e01 += R[1, jj, m] * R[0, ii, m]
+                    f20 += R[2, ii, m] * R[0, jj, m]
+                    f02 += R[2, jj, m] * R[0, ii, m]
+                    h10 += R[1, ii, m] * R[1, jj, m]
+                    h01 += R[1, jj, m] * R[1, ii, m]
+                wv[a_] = 0.5 * (e10 - e01)
+                dwv[a_] = 0.5 * (f20 - f02) + 0.5 * (h10 - h01)
+            for c in range(3):
+                acc = 0.0
+                acc2 = 0.0
+                for m in range(3):
+                    acc += R[0, c, m] * com[m]
+                    acc2 += R[2, c, m] * com[m]
+                rc[c] = acc
+                ac[c] = P[2, c] + acc2
+            F0 = mass * (ac[0] - gx)
+            F1 = mass * (ac[1] - gy)
+            F2 = mass * (ac[2] - gz)
+            # I_w v = R (I (R^T v))
+            for which in range(2):
+                vec = dwv if which == 0 else wv
+                out = Iw_dw if which == 0 else Iw_w
+                for c in range(3):
+                    acc = 0.0
+                    for m in range(3):
+                        acc += R[0, m, c] * vec[m]
+                    bt[c] = acc
+                for c in range(3):
+                    acc = 0.0
+                    for m in range(3):
+                        acc += inertia[c, m] * bt[m]
+                    ib[c] = acc
+                for c in range(3):
+                    acc = 0.0
+                    for m in range(3):
+                        acc += R[0, c, m] * ib[m]
+                    out[c] = acc
+            M0 = Iw_dw[0] + (wv[1] * Iw_w[2] - wv[2] * Iw_w[1]) + (rc[1] * F2 - rc[2] * F1)
+            M1 = Iw_dw[1] + (wv[2] * Iw_w[0] - wv[0] * Iw_w[2]) + (rc[2] * F0 - rc[0] * F2)
+            M2 = Iw_dw[2] + (wv[0] * Iw_w[1] - wv[1] * Iw_w[0]) + (rc[0] * F1 - rc[1] * F0)
+            finite = True
+            for i in range(6):
+                l0 = len_out[b, q, 0, i]
+                dl = len_out[b, q, 1, i]
+                ddl = len_out[b, q, 2, i]
+                sx = L[0, i, 0] / l0
+                sy = L[0, i, 1] / l0
+                sz = L[0, i, 2] / l0
+                dsx = (L[1, i, 0] - dl * sx) / l0
+                dsy = (L[1, i, 1] - dl * sy) / l0
+                dsz = (L[1, i, 2] - dl * sz) / l0
+                ddsx = (L[2, i, 0] - ddl * sx - 2.0 * dl * dsx) / l0
+                ddsy = (L[2, i, 1] - ddl * sy - 2.0 * dl * dsy) / l0
+                ddsz = (L[2, i, 2] - ddl * sz - 2.0 * dl * dsz) / l0
+                f1x = m1 * (e1 * ddsx - gx)
+                f1y = m1 * (e1 * ddsy - gy)
+                f1z = m1 * (e1 * ddsz - gz)
+                f2x = m2 * (ddl * sx + 2.0 * dl * dsx + (l0 - e2) * ddsx - gx)
+                f2y = m2 * (ddl * sy + 2.0 * dl * dsy + (l0 - e2) * ddsy - gy)
+                f2z = m2 * (ddl * sz + 2.0 * dl * dsz + (l0 - e2) * ddsz - gz)
+                it = i1 + i2
+                tx = it * (sy * ddsz - sz * ddsy)
+                ty = it * (sz * ddsx - sx * ddsz)
+                tz = it * (sx * ddsy - sy * ddsx)
+                a1 = sx * f1x + sy * f1y + sz * f1z
+                a2 = sx * f2x + sy * f2y + sz * f2z
+                k1 = e1 / l0
+                k2 = (l0 - e2) / l0
+                fx = k1 * (f1x - sx * a1) + sx * a2 + k2 * (f2x - sx * a2) + (ty * sz - tz * sy) / l0
+                fy = k1 * (f1y - sy * a1) + sy * a2 + k2 * (f2y - sy * a2) + (tz * sx - tx * sz) / l0
+                fz = k1 * (f1z - sz * a1) + sz * a2 + k2 * (f2z - sz * a2) + (tx * sy - ty * sx) / l0
+                rbx = L[0, i, 0] + base[i, 0] - P[0, 0]
+                rby = L[0, i, 1] + base[i, 1] - P[0, 1]
+                rbz = L[0, i, 2] + base[i, 2] - P[0, 2]
+                F0 += fx
+                F1 += fy
+                F2 += fz
+                M0 += rby * fz - rbz * fy
+                M1 += rbz * fx - rbx * fz
+                M2 += rbx * fy - rby * fx
+                jt[0, i] = sx
+                jt[1, i] = sy
+                jt[2, i] = sz
+                jt[3, i] = rby * sz - rbz * sy
+                jt[4, i] = rbz * sx - rbx * sz
+                jt[5, i] = rbx * sy - rby * sx
+            w6[0] = F0 - wext[0]
+            w6[1] = F1 - wext[1]
+            w6[2] = F2 - wext[2]
+            w6[3] = M0 - wext[3]
+            w6[4] = M1 - wext[4]
+            w6[5] = M2 - wext[5]
+            hadamard = 1.0
+            for r in range(6):
+                nr = 0.0
+                for c in range(6):
+                    v = jt[r, c]
+                    if not math.isfinite(v):
+                        finite = False
+                    nr += v * v
+                hadamard *= math.sqrt(nr)
+                if not math.isfinite(w6[r]):
+                    finite = False
+            if not finite:
+                for i in range(6):
+                    force_out[b, q, i] = math.inf
+                continue
+            # Gaussian elimination with partial pivoting; det = product of the pivots
+            det = 1.0
+            for col in range(6):
+                piv = col
+                big = abs(jt[col, col])
+                for r in range(col + 1, 6):
+                    if abs(jt[r, col]) > big:
+                        big = abs(jt[r, col])
+                        piv = r
+                if piv != col:
+                    for c in range(6):
+                        tmp = jt[col, c]
+                        jt[col, c] = jt[piv, c]
+                        jt[piv, c] = tmp
+                    tmp = w6[col]
+                    w6[col] = w6[piv]
+                    w6[piv] = tmp
+                    det = -det
+                pv = jt[col, col]
+                det *= pv
+                if pv == 0.0:
+                    break
+                for r in range(col + 1, 6):
+                    fac = jt[r, col] / pv
+                    if fac != 0.0:
+                        for c in range(col, 6):
+                            jt[r, c] -= fac * jt[col, c]
+                        w6[r] -= fac * w6[col]
+            if not (abs(det) > singular * hadamard):
+                for i in range(6):
+                    force_out[b, q, i] = math.inf
+                continue
+            for r in range(5, -1, -1):
+                acc = w6[r]
+                for c in range(r + 1, 6):
+                    acc -= jt[r, c] * w6[c]
+                w6[r] = acc / jt[r, r]
+            for i in range(6):
+                force_out[b, q, i] = w6[i]
+
+
+def sample_profile_arrays(mech, spline, t: np.ndarray, span: np.ndarray):
+    """Pose (n, s, 4, 6), leg lengths (n, s, 4, 6), forces (n, s, 6), leg vectors (n, s, 6, 3)
+    and rotations (n, s, 3, 3) of splines at their samples: the compiled twin of
+    :func:`hexaplan.profile.sample_profile`'s numpy path (same formulas, sample by sample)."""
+    from .dynamics import SINGULAR
+    from .rotations import factor_axes
+
+    n, s = t.shape
+    factors = factor_axes(mech.euler)
+    axes = np.array([a for a, _ in factors], dtype=np.int64)
+    idx = np.array([i for _, i in factors], dtype=np.int64)
+    pose = np.empty((n, s, 4, 6))
+    lengths = np.empty((n, s, 4, 6))
+    force = np.empty((n, s, 6))
+    legs = np.empty((n, s, 6, 3))
+    rot = np.empty((n, s, 3, 3))
+    f64 = lambda a: np.ascontiguousarray(a, dtype=np.float64)  # noqa: E731
+    _profile(f64(spline.knots), f64(spline.control), int(spline.degree), f64(t),
+             np.ascontiguousarray(span, dtype=np.int64), axes, idx, f64(mech.base),
+             f64(mech.platform), f64(mech.gravity), float(mech.platform_mass),
+             f64(mech.platform_com), f64(mech.platform_inertia), float(mech.lower_mass),
+             float(mech.lower_com), float(mech.lower_inertia), float(mech.upper_mass),
+             float(mech.upper_com), float(mech.upper_inertia), f64(mech.external_wrench),
+             float(SINGULAR), pose, lengths, force, legs, rot)
+    return pose, lengths, force, legs, rot

@@ -4,7 +4,8 @@ The problem never reaches into a mechanism's internals: it asks a :class:`Machin
 actuator motion along sampled pose derivatives and for the actuator forces of that motion.
 :class:`Hexapod` is the machine of a 6-6 parallel manipulator (Stewart-Gough, 6-UPU, 6-UPS),
 built on :mod:`hexaplan.kinematics` and :mod:`hexaplan.dynamics`; another mechanism type is
-another class with the same three members.
+another class with the same three members (and, optionally, a ``sample`` method that
+computes a whole sampled motion at once, faster).
 
 Arrays are in the batch-last layout of the hot path (components first, ``M`` samples last):
 poses ``(6, K+1, M)``, leg lengths ``(K+1, n_actuators, M)``, forces ``(n_actuators, M)``; SI.
@@ -61,3 +62,13 @@ class Hexapod:
 
     def actuator_forces(self, m: Motion) -> np.ndarray:
         return actuator_forces(self.mechanism, m)
+
+    def sample(self, spline, t: np.ndarray, span: np.ndarray):
+        """The whole sampled motion at once (compiled, :mod:`hexaplan.kernels`): pose, leg
+        lengths, forces, leg vectors and rotations in the batch-first layout of
+        :class:`hexaplan.profile.Profile`; None when the compiled path is switched off."""
+        from . import kernels
+
+        if not kernels.enabled():
+            return None
+        return kernels.sample_profile_arrays(self.mechanism, spline, t, span)

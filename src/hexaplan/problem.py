@@ -23,7 +23,8 @@ from .machine import Hexapod, Machine
 from .mechanism import Mechanism, build_mechanism
 from .objectives import ENERGIES, Objective, energy_integrals, make_objectives
 from .profile import Profile, sample_profile
-from .trajectory import Layout, Samples, Spline, decode, interval_samples, make_layout, uniform_samples
+from .trajectory import (Layout, Samples, Spline, coarse_subset, decode, interval_samples,
+                         make_layout, uniform_samples)
 
 __all__ = ["Problem", "Profile", "Evaluation", "make_problem", "score", "energy_integrals",
            "ENERGIES", "BINDING", "UTILISATIONS", "OBJECTIVES"]
@@ -151,8 +152,9 @@ class Problem:
         """Objectives and utilisations of decision vectors ``X (n, n_var)`` on the coarse grid
         (``samples_per_interval`` samples in every knot interval)."""
         spline = decode(self.layout, X)
-        return self.score(self.profile(spline, interval_samples(spline, self.samples_per_interval)),
-                          spline)
+        prof = self.profile(spline, interval_samples(spline, self.samples_per_interval))
+        return self.score(prof, spline, coarse_subset(self.layout.n_intervals,
+                                                      self.samples_per_interval))
 
     def evaluate_dense(self, x, rate: float = 1000.0, min_samples: int = 2000) -> Evaluation:
         """Objectives and utilisations of one decision vector on a uniform grid at ``rate`` Hz
@@ -161,15 +163,18 @@ class Problem:
         spline = decode(self.layout, x)
         return self.score(self.profile(spline, uniform_samples(spline, rate, min_samples)), spline)
 
-    def score(self, prof: Profile, spline: Spline) -> Evaluation:
+    def score(self, prof: Profile, spline: Spline, coarse: np.ndarray | None = None) -> Evaluation:
         """Objectives and utilisations from a profile; samples in zero-length intervals are
         ignored, a spline whose jerk is unbounded (:attr:`Spline.smooth`) scores ``inf``
-        jerk, and anything non-finite scores ``inf``."""
+        jerk, and anything non-finite scores ``inf``. With ``coarse`` (sample indices), the
+        costly pose-only constraints (:attr:`Constraint.coarse`) are judged there only."""
         valid = prof.samples.valid
+        sub = prof.take(coarse) if coarse is not None else prof
         with np.errstate(invalid="ignore", over="ignore"):
             power = np.where(valid[..., None], prof.power, 0.0)
             energies = energy_integrals(power, prof.samples.weights)
-            util = np.stack([_peak(c.ratio(prof), valid) for c in self.constraints], axis=1)
+            util = np.stack([_peak(c.ratio(sub), sub.samples.valid) if c.coarse else
+                             _peak(c.ratio(prof), valid) for c in self.constraints], axis=1)
         rough = ~spline.smooth
         if rough.any():
             for k, c in enumerate(self.constraints):

@@ -48,6 +48,15 @@ class Profile:
             self.cache[key] = compute()
         return self.cache[key]
 
+    def take(self, idx: np.ndarray) -> "Profile":
+        """The samples ``idx`` (along the sample axis) of every motion."""
+        s = self.samples
+        return Profile(samples=Samples(t=s.t[:, idx], span=s.span[:, idx],
+                                       weights=s.weights[:, idx], valid=s.valid[:, idx]),
+                       pose=self.pose[:, idx], lengths=self.lengths[:, idx],
+                       force=self.force[:, idx], legs=self.legs[:, idx],
+                       rotation=self.rotation[:, idx])
+
     def with_weights(self, weights: np.ndarray) -> "Profile":
         """The same profile with other quadrature weights ``(n, s)``."""
         s = self.samples
@@ -67,7 +76,15 @@ class Profile:
 
 def sample_profile(machine: Machine, spline: Spline, samples: Samples,
                    block: int = BLOCK) -> Profile:
-    """Sample the splines and compute the actuator motion and forces at every sample."""
+    """Sample the splines and compute the actuator motion and forces at every sample (the
+    machine's compiled ``sample`` when it has one, else block by block in numpy)."""
+    fast = getattr(machine, "sample", None)
+    if fast is not None:
+        arrays = fast(spline, samples.t, samples.span)
+        if arrays is not None:
+            pose, lengths, force, legs, rotation = arrays
+            return Profile(samples=samples, pose=pose, lengths=lengths, force=force, legs=legs,
+                           rotation=rotation)
     n, s = samples.t.shape
     step = max(1, block // max(n, 1))
     n_act = len(machine.home_lengths)

@@ -41,7 +41,7 @@ from .units import pose_to_si
 
 __all__ = ["Layout", "Spline", "make_layout", "decode", "encode", "evaluate", "make_spline",
            "spaced_knots",
-           "interval_samples", "uniform_samples", "samples_at", "Samples", "REST_POINTS", "time_scaled", "evaluate_t",
+           "interval_samples", "coarse_subset", "uniform_samples", "samples_at", "Samples", "REST_POINTS", "time_scaled", "evaluate_t",
            "in_bounds"]
 
 REST_POINTS = 3
@@ -349,6 +349,14 @@ def interval_samples(spline: Spline, per_interval: int) -> Samples:
     weights = (h * simpson / (3.0 * (per_interval - 1))).reshape(len(a), -1)
     valid = np.broadcast_to((h > 0), h.shape[:-1] + (per_interval,)).reshape(len(a), -1)
     return Samples(t=t, span=span.reshape(len(a), -1), weights=weights, valid=valid)
+
+
+def coarse_subset(n_intervals: int, per_interval: int) -> np.ndarray:
+    """Indices, into :func:`interval_samples` of ``per_interval`` per interval, of the two ends
+    and the middle of every interval (where the costly pose-only constraints are judged in the
+    search)."""
+    local = np.unique([0, (per_interval - 1) // 2, per_interval - 1])
+    return (np.arange(n_intervals)[:, None] * per_interval + local).ravel()
 
 
 def uniform_samples(spline: Spline, rate: float, min_samples: int = 2) -> Samples:

@@ -82,6 +82,10 @@ class Constraint:
     """
 
     key: ClassVar[str] = ""
+    coarse: ClassVar[bool] = False
+    """True for a costly constraint of the pose alone: the search and the refinement evaluate
+    it at the two ends and the middle of every knot interval only (it varies slowly along a
+    motion); the certification evaluates it everywhere, with its rigorous bounds."""
     kind: ClassVar[str] = "positive"
     unit: ClassVar[str] = ""
     label: ClassVar[str] = ""

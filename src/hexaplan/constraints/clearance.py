@@ -64,6 +64,7 @@ def pair_distances(prof, mechanism) -> np.ndarray:
 class LegClearance(Constraint):
     key, kind, unit, label, per, time_exponent = ("leg_clearance", "nonnegative", "mm",
                                                  "leg clearance", "pair", 0)
+    coarse = True
 
     def __init__(self, setting, mechanism):
         super().__init__(setting, mechanism)

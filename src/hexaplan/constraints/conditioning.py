@@ -55,6 +55,7 @@ def condition_numbers(prof, mechanism) -> np.ndarray:
 class Conditioning(Constraint):
     key, kind, unit, label, per, time_exponent = ("condition_number", "above_one", "",
                                                  "condition number", "pose", 0)
+    coarse = True
 
     def __init__(self, setting, mechanism):
         super().__init__(setting, mechanism)

@@ -44,6 +44,7 @@ def joint_angles(prof, mechanism, where: str) -> np.ndarray:
 
 class _JointAngle(Constraint):
     kind, unit, time_exponent = "angle", "deg", 0
+    coarse = True
     where = "base"
 
     def __init__(self, setting, mechanism):

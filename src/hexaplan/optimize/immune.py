@@ -100,10 +100,15 @@ def decode_bits(B, lower, upper, bits: int) -> np.ndarray:
 
 
 def similarity(B: np.ndarray) -> np.ndarray:
-    """Allelic similarity ``(n, n)``: the fraction of bit positions where two antibodies agree."""
-    b = B.astype(np.float64)
-    agree = b @ b.T + (1.0 - b) @ (1.0 - b).T
-    return agree / B.shape[1]
+    """Allelic similarity ``(n, n)``: the fraction of bit positions where two antibodies agree.
+
+    With ``c = 2 b - 1`` (bits as +-1), ``c_i . c_j`` counts agreements minus disagreements, so
+    one matrix product gives every count; in float32 it is exact (the counts are integers far
+    below 2^24)."""
+    c = B.astype(np.float32) * 2.0 - 1.0
+    length = B.shape[1]
+    agree = (c @ c.T + length) * 0.5
+    return agree.astype(np.float64) / length
 
 
 def concentration(S: np.ndarray, threshold: float) -> np.ndarray:

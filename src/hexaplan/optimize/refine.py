@@ -28,7 +28,7 @@ from scipy.optimize import minimize
 
 from ..objectives import energy_integrals
 from ..problem import Problem
-from ..trajectory import decode, interval_samples, spaced_knots
+from ..trajectory import coarse_subset, decode, interval_samples, spaced_knots
 
 __all__ = ["Refined", "SmoothModel", "canonical", "refine_min_time", "refine_min_jerk",
            "refine_min_energy"]
@@ -73,10 +73,20 @@ class SmoothModel:
         Limits are tightened to ``(1 - margin) * limit`` so that the dense re-check passes.
     """
 
+    ACTIVE = 0.7
+    """A constraint whose largest ratio (after the expected change of timing) exceeds this at
+    the start keeps rows for its samples near that ratio (see :meth:`prepare`)."""
+    NEAR = 0.6
+    """Samples with a ratio of at least this fraction of the constraint's largest keep rows."""
+    RHO = 40.0
+    """Sharpness of the Kreisselmeier-Steinhauser aggregate (over-estimates the largest
+    squared ratio by at most ``ln(samples) / RHO``: conservative)."""
+
     def __init__(self, problem: Problem, per_interval: int = 17, margin: float = 0.003):
         self.problem = problem
         self.per_interval = per_interval
-        self.scale = 1.0 / (1.0 - margin)
+        self.scales = np.full(len(problem.constraints), 1.0 / (1.0 - margin))
+        self._rows: list[np.ndarray] | None = None
         lay = problem.layout
         self.lower = lay.lower
         self.span = lay.upper - lay.lower
@@ -90,23 +100,73 @@ class SmoothModel:
         span = np.where(self.span > 0, self.span, 1.0)
         return np.clip((np.asarray(x) - self.lower) / span, 0.0, 1.0)
 
+    def prepare(self, z0, time_factor: float = 1.0) -> None:
+        """Choose the inequality rows of the sub-problem from its starting point ``z0``.
+
+        SLSQP's work grows with the square of the number of rows, and most samples of most
+        components are far from their limit; so rows are kept one per sample only where it
+        matters and the rest of each component is folded into one smooth, conservative
+        aggregate (the Kreisselmeier-Steinhauser function of its squared ratios, which
+        over-estimates their largest by at most ``ln(samples) / RHO``). Every limit is kept.
+        Judged on each ratio as it would be after the sub-problem changes the timing by
+        ``time_factor`` (a ratio scaling with ``lambda ** -e`` in time is multiplied by
+        ``time_factor ** e``): a constraint whose largest such ratio is below :attr:`ACTIVE`
+        gets only its aggregates; otherwise its samples within :attr:`NEAR` of that largest
+        ratio get their own rows.
+        """
+        self._rows = None
+        ratios = self._ratios(np.atleast_2d(z0))[0]
+        rows = []
+        for r, c in zip(ratios, self.problem.constraints):
+            a = np.nan_to_num(np.abs(r[0]), nan=1e6, posinf=1e6)            # (s, components)
+            a = a * time_factor ** (c.time_exponent or 0)
+            top = a.max(initial=0.0)
+            rows.append(a >= self.NEAR * top if top >= self.ACTIVE else np.zeros_like(a, bool))
+        self._rows = rows
+
+    def _ratios(self, Z):
+        X = self.x_of(np.atleast_2d(Z))
+        problem = self.problem
+        spline = decode(problem.layout, X)
+        samples = interval_samples(spline, self.per_interval)
+        prof = problem.profile(spline, samples)
+        sub = prof.take(coarse_subset(problem.layout.n_intervals, self.per_interval))
+        with np.errstate(invalid="ignore", over="ignore"):
+            ratios = [c.ratio(sub if c.coarse else prof) * scale
+                      for c, scale in zip(problem.constraints, self.scales)]
+        return ratios, spline, samples, prof
+
     def values(self, Z):
         """For unit-box points ``Z (n, n_var)``: ``(F (n, 3), jerk (n, m), limits (n, k))``.
 
         ``jerk`` is the signed leg jerk at every sample (m/s^3); ``limits`` holds
         ``1 - (ratio / (1 - margin))^2`` of every constraint at every sample and component
-        (``>= 0`` feasible; a non-finite ratio gives a large negative value).
+        (``>= 0`` feasible; a non-finite ratio gives a large negative value), the inactive
+        components aggregated once :meth:`prepare` was called.
         """
-        X = self.x_of(np.atleast_2d(Z))
-        self.evaluations += len(X)
+        Z = np.atleast_2d(Z)
+        self.evaluations += len(Z)
         problem = self.problem
-        spline = decode(problem.layout, X)
-        samples = interval_samples(spline, self.per_interval)
-        prof = problem.profile(spline, samples)
-        n = len(X)
+        n = len(Z)
+        ratios, spline, samples, prof = self._ratios(Z)
         with np.errstate(invalid="ignore", over="ignore"):
-            parts = [(c.ratio(prof) * self.scale).reshape(n, -1) for c in problem.constraints]
-            cons = 1.0 - np.concatenate(parts, axis=1) ** 2
+            parts = []
+            for k, r in enumerate(ratios):
+                h = r**2                                           # (n, s, components)
+                if self._rows is None:
+                    parts.append(1.0 - h.reshape(n, -1))
+                    continue
+                keep = self._rows[k]
+                if keep.any():
+                    parts.append(1.0 - h[:, keep])
+                rest = np.nan_to_num(np.where(keep, -np.inf, h), nan=1e6, posinf=1e6)
+                has_rest = (~keep).any(axis=0)
+                if has_rest.any():
+                    rest = rest[..., has_rest]
+                    top = rest.max(axis=1, keepdims=True)
+                    ks = top[:, 0] + np.log(np.exp(self.RHO * (rest - top)).sum(axis=1)) / self.RHO
+                    parts.append(1.0 - ks)
+            cons = np.concatenate(parts, axis=1)
             energies = energy_integrals(prof.power, samples.weights)
         cons = np.nan_to_num(cons, nan=-1e6, neginf=-1e6, posinf=1.0)
         F = np.stack([o.value(prof, spline.duration, energies, samples.valid)
@@ -115,6 +175,12 @@ class SmoothModel:
         jerk = np.nan_to_num(prof.lengths[..., 3, :].reshape(n, -1), nan=1e300, posinf=1e300,
                              neginf=-1e300)
         return F, jerk, cons
+
+    def tighten(self, bound: np.ndarray) -> None:
+        """Tighten every constraint whose certified utilisation ``bound`` exceeds 1 by that
+        excess (a peak between the sub-problem's samples), with a little to spare."""
+        over = np.asarray(bound) > 1.0
+        self.scales = np.where(over, self.scales * np.asarray(bound) * 1.0002, self.scales)
 
     def order_constraints(self, n_extra: int = 0, gap: float = 1e-3):
         """Linear constraints keeping the time values in order, ``A z - b >= 0``."""
@@ -173,6 +239,26 @@ def _ordered(model: SmoothModel, x0):
     return model.z_of(canonical(model.problem, x0))
 
 
+TIGHTEN_ROUNDS = 2
+"""Re-solves of a sub-problem whose solution fails the certification only between samples."""
+
+
+def _certified_solve(model: SmoothModel, solve, z, strip=lambda z: z):
+    """``solve(z) -> result``; while the solution's motion exceeds a limit between the
+    sub-problem's samples (its certificate's bound is above 1), tighten those limits by the
+    excess and solve again from that solution (so the refined motion needs no time stretch)."""
+    from ..certify import certify_x
+
+    res = solve(z)
+    for _ in range(TIGHTEN_ROUNDS):
+        cert = certify_x(model.problem, model.x_of(np.clip(strip(res.x), 0.0, 1.0)))
+        if cert.passed or np.any(cert.evaluation.utilisation[0] > 1.02):
+            break
+        model.tighten(cert.bound)
+        res = solve(res.x)
+    return res
+
+
 def refine_min_time(problem: Problem, x0, *, maxiter: int = 150, model: SmoothModel | None = None) -> Refined:
     """Fastest motion near ``x0``: ``min t_f`` subject to every limit."""
     model = model or SmoothModel(problem)
@@ -185,9 +271,16 @@ def refine_min_time(problem: Problem, x0, *, maxiter: int = 150, model: SmoothMo
         return np.concatenate([F[:, t:t + 1] / tf_scale, cons], axis=1)
 
     z0 = _ordered(model, x0)
-    res = _run(fn, z0, [(0.0, 1.0)] * len(z0), [model.order_constraints()], maxiter)
+    model.prepare(z0, time_factor=MIN_TIME_FACTOR)
+    res = _certified_solve(model, lambda z: _run(fn, z, [(0.0, 1.0)] * len(z0),
+                                                 [model.order_constraints()], maxiter), z0)
     return Refined(x=model.x_of(np.clip(res.x, 0, 1)), success=bool(res.success), message=str(res.message),
                    iterations=int(res.nit), evaluations=model.evaluations - start)
+
+
+MIN_TIME_FACTOR = 1.6
+"""How much faster the fastest-motion sub-problem is expected to make its start (its rows are
+chosen for the rates it will reach, see :meth:`SmoothModel.prepare`)."""
 
 
 def _with_duration(model: SmoothModel, z, duration):
@@ -204,6 +297,7 @@ def refine_min_jerk(problem: Problem, x0, duration: float, *, maxiter: int = 150
     model = model or SmoothModel(problem)
     start = model.evaluations
     z0 = _with_duration(model, _ordered(model, x0), duration)
+    model.prepare(z0)
     tf_max = (duration - model.lower[-1]) / model.span[-1]
     _, jerk0, _ = model.values(z0[None])
     scale = max(np.abs(jerk0).max(), 1e-12)
@@ -217,7 +311,8 @@ def refine_min_jerk(problem: Problem, x0, duration: float, *, maxiter: int = 150
 
     z = np.append(z0, 1.0)
     bounds = [(0.0, 1.0)] * len(z0) + [(0.0, None)]
-    res = _run(fn, z, bounds, [model.order_constraints(n_extra=1)], maxiter)
+    res = _certified_solve(model, lambda z: _run(fn, z, bounds, [model.order_constraints(n_extra=1)],
+                                                 maxiter), z, strip=lambda z: z[:-1])
     return Refined(x=model.x_of(np.clip(res.x[:-1], 0, 1)), success=bool(res.success),
                    message=str(res.message), iterations=int(res.nit),
                    evaluations=model.evaluations - start)
@@ -231,6 +326,7 @@ def refine_min_energy(problem: Problem, x0, duration: float, *, maxiter: int = 1
     z0 = _ordered(model, x0)
     if model.x_of(z0)[-1] > duration:
         z0 = _with_duration(model, z0, duration)
+    model.prepare(z0)
     tf_max = (duration - model.lower[-1]) / model.span[-1]
     F0, _, _ = model.values(z0[None])
     e = problem.objective_index("energy_J")
@@ -240,7 +336,8 @@ def refine_min_energy(problem: Problem, x0, duration: float, *, maxiter: int = 1
         F, _, cons = model.values(Z)
         return np.concatenate([F[:, e:e + 1] / scale, cons, tf_max - Z[:, -1:]], axis=1)
 
-    res = _run(fn, z0, [(0.0, 1.0)] * len(z0), [model.order_constraints()], maxiter)
+    res = _certified_solve(model, lambda z: _run(fn, z, [(0.0, 1.0)] * len(z0),
+                                                 [model.order_constraints()], maxiter), z0)
     return Refined(x=model.x_of(np.clip(res.x, 0, 1)), success=bool(res.success), message=str(res.message),
                    iterations=int(res.nit), evaluations=model.evaluations - start)
 
