@@ -28,7 +28,7 @@ from hexaplan.optimize.refine import straight_line  # noqa: E402
 from hexaplan.problem import make_problem  # noqa: E402
 from hexaplan.solutions import open_solution  # noqa: E402
 from hexaplan.trajectory import decode, samples_at, time_scaled  # noqa: E402
-from hexaplan.units import DEG, MM, pose_to_si  # noqa: E402
+from hexaplan.units import DEG, pose_to_si  # noqa: E402
 from hexaplan.sim import (build_model, joint_state, mujoco_inverse_dynamics,  # noqa: E402
                           pd_gains, simulate, simulate_run_folder)
 from hexaplan.sim.model import loop_gaps  # noqa: E402
@@ -170,6 +170,8 @@ def test_static_forces_match_hexaplan(name):
     derivs[:, 0] = poses
     tau = mujoco_inverse_dynamics(machine, derivs)
     expected = static_forces(mech, poses)
+    print(f"\n{name or 'pap'}: static forces, MuJoCo - hexaplan <= "
+          f"{np.abs(tau - expected).max():.3g} N")
     assert np.abs(tau - expected).max() < 1e-3
     if name is None:
         assert expected[0] == pytest.approx(np.full(6, 1824.0), abs=1.0)
@@ -189,10 +191,13 @@ def test_a_forward_hold_settles_on_the_static_forces(name):
     mujoco.mj_forward(machine.model, data)
     hold = data.qpos[machine.qpos_slide].copy()
     for _ in range(1000):
-        fb = gains.kp * (hold - data.qpos[machine.qpos_slide]) - gains.kd * data.qvel[machine.dof_slide]
+        fb = (gains.kp * (hold - data.qpos[machine.qpos_slide])
+              - gains.kd * data.qvel[machine.dof_slide])
         data.ctrl[:6] = static + fb
         mujoco.mj_step(machine.model, data)
-    assert np.abs(data.actuator_force[:6] - static).max() < 1e-3
+    error = np.abs(data.actuator_force[:6] - static).max()
+    print(f"\n{name or 'pap'}: held 0.5 s, |actuator force - static force| <= {error:.3g} N")
+    assert error < 1e-3
 
 
 # ---------------------------------------------------------------------------------------------
@@ -295,6 +300,18 @@ def test_simulated_energy_matches_the_plan(replay):
     print(f"\nenergy: simulated {e_sim:.6g} J, plan {e_plan:.6g} J")
     assert abs(e_sim - e_plan) < 1e-3 * e_plan
     assert run["ffpd"].plan_energy == pytest.approx(e_plan, rel=1e-4)
+
+
+def test_replay_with_a_payload_an_external_wrench_and_moving_axes():
+    config = _exotic_config()
+    problem = make_problem(config)
+    spline = decode(problem.layout, straight_line(problem, 1.5))
+    result = simulate(config, spline, problem=problem)
+    s = result.summary()
+    assert s["max_position_error_mm"] < 0.01 and s["feedback_ratio"] < 0.01
+    assert abs(s["energy_relative_difference"]) < 1e-3
+    # the external wrench is the seventh actuator of the model
+    assert result.machine.model.nu == 7
 
 
 def test_force_noise_is_seeded(config, problem):
@@ -409,6 +426,18 @@ def test_simulate_run_folder(tmp_path, config, problem):
     folder = run_dir / "simulations" / "min_time"
     assert sorted(p.name for p in folder.iterdir()) == sorted(FILES)
     assert json.loads((folder / "simulation.json").read_text())["solution"] == "min_time.json"
+
+
+def test_sequence_solutions_are_refused_in_one_line_and_skipped_in_run_folders(
+        tmp_path, config, problem, capsys):
+    record = solution_to_dict(problem, straight_line(problem, 1.0), config=config)
+    sequence = {"sequence": [dict(record, name="a", dwell=0.0)], "config": record["config"],
+                "config_digest": record["config_digest"]}
+    path = write_json(tmp_path / "run" / "trajectories" / "min_time.json", sequence)
+    assert main(["simulate", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "sequence" in err and len(err.splitlines()) == 1
+    assert simulate_run_folder(tmp_path / "run") == {}
 
 
 def test_open_solution_is_accepted(solution_file):

@@ -293,6 +293,8 @@ def _plan_locked(args, out: Path, config) -> int:
                 if result.empty:
                     return _report_nothing(result, info, out)
                 _print_plan_summary(result, info, out)
+                if args.simulate:
+                    _simulate_extremes(out, quiet=args.quiet)
                 _build_report(out)
             except KeyboardInterrupt:
                 # every file is written whole or not at all; the checkpoint holds the search
@@ -354,6 +356,21 @@ def _print_sequence_summary(result, info: dict, out: Path) -> None:
     console.print(f"front: {info['front_size']} whole sequences (time and energy add over the "
                   f"stages and dwells, jerk is the largest); hypervolume {info['hypervolume']:.4f}; "
                   f"wrote {out}/front.csv, front.json, summary.json, trajectories/, stages/")
+
+
+def _simulate_extremes(out: Path, quiet: bool = False) -> None:
+    """``plan --simulate``: the three extremes on the MuJoCo model (hexaplan.sim)."""
+    from .progress import RunProgress
+    from .sim import simulate_run_folder
+
+    with RunProgress(enabled=not quiet) as progress:
+        written = simulate_run_folder(
+            out, progress=lambda name, done, total: progress(
+                {"stage": "simulate", "done": done, "total": total}))
+    for name, result in written.items():
+        summary = result.summary()
+        print(f"simulated {name}: max position error {sig(summary['max_position_error_mm'], 3)} mm, "
+              f"feedback ratio {sig(summary['feedback_ratio'], 3)} -> {out}/simulations/{name}/")
 
 
 def _report_nothing(result, info: dict, out: Path) -> int:
@@ -661,6 +678,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-refine", action="store_true", help="the paper's pure algorithm")
     p.add_argument("--resume", action="store_true", help="continue from the folder's checkpoint")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--simulate", action="store_true",
+                   help="also run the three extremes on a MuJoCo model of the machine "
+                   "(DIR/simulations/), shown in the report")
     p.set_defaults(func=cmd_plan)
 
     p = add("select", "choose one solution from a saved front")

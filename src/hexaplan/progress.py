@@ -17,7 +17,7 @@ from .text import sig
 __all__ = ["RunProgress", "STAGE_LABELS"]
 
 STAGE_LABELS = {"search": "search", "refine": "refine (SLSQP sub-problems)",
-                "certify": "certify (members)"}
+                "certify": "certify (members)", "simulate": "simulate (control periods)"}
 
 
 class RunProgress:

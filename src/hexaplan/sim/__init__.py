@@ -16,7 +16,7 @@ from importlib import import_module
 
 _EXPORTS = {
     "simulate": "run", "simulate_run_folder": "run", "SimulationResult": "run",
-    "RUN_NAMES": "run",
+    "RUN_NAMES": "run", "is_sequence_solution": "run",
     "MachineModel": "model", "build_model": "model", "model_xml": "model",
     "simulated_mechanism": "model", "joint_state": "model",
     "mujoco_inverse_dynamics": "model",

@@ -54,10 +54,11 @@ def _path(text: str) -> str:
 
 
 def add_arguments(parser: argparse.ArgumentParser, config_help: str) -> None:
-    """The options of ``hexaplan simulate``."""
+    """The options of ``hexaplan simulate`` (``config_help``: the CLI's text for a config
+    option, unused: here ``--config`` replaces the solution's own config)."""
     parser.add_argument("solution", help="solution JSON")
-    parser.add_argument("--config", help="simulate it on this config's machine instead of the "
-                        "one it records (" + config_help + ")")
+    parser.add_argument("--config", help="simulate it on the machine of this config (a TOML "
+                        "file or a shipped name) instead of the config it records")
     parser.add_argument("--controller", choices=("feedforward-pd", "pd"),
                         default="feedforward-pd",
                         help="computed-torque feed-forward plus joint-space PD, or PD alone")
@@ -99,10 +100,13 @@ def run(args) -> int:
     from ..solutions import open_solution
     from .model import build_model
     from .output import write_simulation
-    from .run import simulate
+    from .run import is_sequence_solution, simulate
 
     if args.model_only and not args.model_out:
         raise UserError("simulate: --model-only needs --model-out FILE")
+    if is_sequence_solution(args.solution):
+        raise UserError(f"{Path(args.solution).name}: a sequence solution; simulate runs one "
+                        "move: give one stage's solution (stages/NN-name/trajectories/*.json)")
     opened = open_solution(args.solution, args.config, note=_note)
     if args.model_only:
         machine = build_model(opened.config, mass_error=args.mass_error)

@@ -53,8 +53,8 @@ from ..units import DEG, MM
 
 __all__ = ["MachineModel", "JointState", "build_model", "simulated_mechanism", "model_xml",
            "joint_state", "mujoco_inverse_dynamics", "platform_state", "loop_gaps",
-           "require_mujoco", "slide_ranges", "TIMESTEP", "LOOP_SOLREF", "LOOP_SOLIMP", "AXIAL_INERTIA",
-           "SOLVER_TOLERANCE"]
+           "require_mujoco", "slide_ranges", "TIMESTEP", "LOOP_SOLREF", "LOOP_SOLIMP",
+           "AXIAL_INERTIA", "SOLVER_TOLERANCE", "MIN_MASS", "MIN_INERTIA"]
 
 TIMESTEP = 5e-4
 """Simulation time step (s)."""
@@ -293,8 +293,8 @@ def model_xml(mech: Mechanism, limits, name: str | None = None) -> tuple[str, np
             f'      <joint name="leg{k}_base_x" type="hinge" axis="1 0 0" {hinge}/>',
             f'      <joint name="leg{k}_base_y" type="hinge" axis="0 1 0" {hinge}/>',
             f'      <geom type="sphere" size="{_num(1.2 * radius)}" rgba="0.3 0.3 0.3 1"/>',
-            f'      <geom type="capsule" fromto="0 0 0 0 0 {_num(0.55 * l0)}" size="{_num(radius)}" '
-            'rgba="0.25 0.45 0.7 1"/>',
+            f'      <geom type="capsule" fromto="0 0 0 0 0 {_num(0.55 * l0)}" '
+            f'size="{_num(radius)}" rgba="0.25 0.45 0.7 1"/>',
             f'      <body name="leg{k}_upper" pos="0 0 {_num(l0)}">',
             f'        <inertial pos="0 0 {_num(-mech.upper_com)}" mass="{_num(m_upper)}" '
             f'diaginertia="{_fmt(i_upper)}"/>',
@@ -547,7 +547,8 @@ def mujoco_inverse_dynamics(machine: MachineModel, pose_derivs,
 
 
 def platform_state(machine: MachineModel, qpos) -> tuple[np.ndarray, np.ndarray]:
-    """Platform position ``(..., 3)`` (m) and orientation ``(..., 3, 3)`` from ``qpos (..., nq)``."""
+    """Platform position ``(..., 3)`` (m) and orientation ``(..., 3, 3)`` from joint positions
+    ``qpos (..., nq)``."""
     from scipy.spatial.transform import Rotation
 
     qpos = np.asarray(qpos, dtype=float)
@@ -560,5 +561,5 @@ def platform_state(machine: MachineModel, qpos) -> tuple[np.ndarray, np.ndarray]
 def loop_gaps(machine: MachineModel, data) -> np.ndarray:
     """``(6,)`` distance (m) between the two ends of each loop equality in ``data`` (after
     ``mj_forward`` or a step)."""
-    return np.linalg.norm(data.site_xpos[machine.tip_sites] - data.site_xpos[machine.platform_sites],
-                          axis=1)
+    tips = data.site_xpos[machine.tip_sites]
+    return np.linalg.norm(tips - data.site_xpos[machine.platform_sites], axis=1)

@@ -96,7 +96,7 @@ def tracking_figure(result: SimulationResult, path: str | Path) -> Path:
     ax.set_ylabel("force (N)")
     ax.set_title("feedback force per leg against the plan's dynamic force (log scale)",
                  fontsize=9)
-    ax.legend(fontsize=7, ncol=4, loc="lower center")
+    ax.legend(fontsize=7, ncol=7, loc="upper center", bbox_to_anchor=(0.5, -0.32))
     ax.set_xlabel("time (s)")
     with atomic_writer(path, binary=True) as fh:
         fig.savefig(fh, format="png", dpi=110)

@@ -31,7 +31,8 @@ from ..units import DEG, MM
 from .controller import BANDWIDTH, CONTROLLERS, DAMPING, Gains, pd_gains
 from .model import MachineModel, build_model, joint_state, loop_gaps, platform_state, require_mujoco
 
-__all__ = ["SimulationResult", "simulate", "simulate_run_folder", "RUN_NAMES",
+__all__ = ["SimulationResult", "simulate", "simulate_run_folder", "is_sequence_solution",
+           "RUN_NAMES",
            "DEFAULT_RATE", "SETTLE", "MAX_STEPS"]
 
 DEFAULT_RATE = 1000.0
@@ -209,7 +210,8 @@ def _unwrap_near(angles: np.ndarray, ref: np.ndarray) -> np.ndarray:
 def _euler(rot: np.ndarray, euler: str) -> np.ndarray:
     from scipy.spatial.transform import Rotation
 
-    return Rotation.from_matrix(rot.reshape(-1, 3, 3)).as_euler(euler).reshape(rot.shape[:-2] + (3,))
+    angles = Rotation.from_matrix(rot.reshape(-1, 3, 3)).as_euler(euler)
+    return angles.reshape(rot.shape[:-2] + (3,))
 
 
 def _angles(mech, pos: np.ndarray, rot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -289,7 +291,8 @@ def simulate(solution, spline: Spline | None = None, *, controller: str = "feedf
     problem = problem or make_problem(config)
     names["config"] = config.source
     if controller not in CONTROLLERS:
-        raise UserError(f"the controller must be one of {', '.join(CONTROLLERS)}, got {controller!r}")
+        raise UserError(f"the controller must be one of {', '.join(CONTROLLERS)}, "
+                        f"got {controller!r}")
     mass_error = _check(mass_error, "the mass error", above=-1.0)
     force_noise = _check(force_noise, "the force noise", nonnegative=True)
     rate = _check(rate, "the controller rate", positive=True)
@@ -427,6 +430,15 @@ def _free_qpos(machine: MachineModel, free: np.ndarray) -> np.ndarray:
     return q
 
 
+def is_sequence_solution(path: str | Path) -> bool:
+    """Whether ``path`` holds a sequence solution (``{"sequence": [...]}``, several moves),
+    which :func:`simulate` does not run (a missing or malformed file raises UserError)."""
+    from ..io import read_json
+
+    data = read_json(path, "no such solution file")
+    return isinstance(data, dict) and "sequence" in data
+
+
 def simulate_run_folder(run_dir: str | Path, names: tuple[str, ...] = RUN_NAMES,
                         progress: Callable[[str, int, int], None] | None = None,
                         **options) -> dict[str, SimulationResult]:
@@ -435,6 +447,8 @@ def simulate_run_folder(run_dir: str | Path, names: tuple[str, ...] = RUN_NAMES,
     Each ``run_dir/trajectories/<name>.json`` that exists is simulated (on the config it
     records) and written to ``run_dir/simulations/<name>/`` (``simulation.csv``,
     ``simulation.json``, ``tracking.png``; :func:`hexaplan.sim.output.write_simulation`).
+    Absent names and sequence solutions (a sequence's run folder; its stages are run folders of
+    their own under ``stages/``) are skipped.
 
     Parameters
     ----------
@@ -461,7 +475,7 @@ def simulate_run_folder(run_dir: str | Path, names: tuple[str, ...] = RUN_NAMES,
     out: dict[str, SimulationResult] = {}
     for name in names:
         path = run_dir / "trajectories" / f"{name}.json"
-        if not path.is_file():
+        if not path.is_file() or is_sequence_solution(path):
             continue
         opened = open_solution(path, note=lambda text: None)
         step = None if progress is None else (lambda d, t, _n=name: progress(_n, d, t))
