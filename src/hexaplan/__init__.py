@@ -5,22 +5,30 @@ The layers, each a module, data flowing one way::
     config -> mechanism -> kinematics -> trajectory -> dynamics -> problem -> optimize -> front
            -> io / report -> cli
 
-Quick start::
+Quick start (interface units: mm, degrees, s, kg, N, J)::
 
     >>> import hexaplan as hp
     >>> config = hp.load_config()                      # the paper's machine and task
-    >>> mech = hp.build_mechanism(config)
-    >>> lengths = hp.leg_lengths(mech, hp.pose_to_si(config.task.goal))
+    >>> result = hp.plan(config, generations=20)       # doctest: +SKIP
+    >>> result.select("knee").export("knee.csv", rate=250)   # doctest: +SKIP
+
+The model itself speaks SI (:mod:`hexaplan.kinematics`, :mod:`hexaplan.dynamics`); the
+:mod:`hexaplan.mm` functions are its millimetre/degree edge.
 """
 
 from importlib import import_module
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 # The public API, imported lazily (PEP 562) so that ``import hexaplan`` runs no code of its
 # own and the command line starts quickly.
 _EXPORTS = {
     "Config": "config", "load_config": "config", "parse_config": "config",
+    "Machine": "config", "Body": "config", "Segment": "config", "Task": "config",
+    "Limits": "config", "Stage": "config", "TrajectorySettings": "config",
+    "OptimizerSettings": "config", "Objectives": "config", "Reference": "config",
+    "plan": "api", "make_config": "api", "limits": "api", "PlanResult": "api",
+    "Solution": "api", "load_solution": "api",
     "Mechanism": "mechanism", "build_mechanism": "mechanism",
     "leg_lengths": "kinematics", "leg_motion": "kinematics", "jacobian": "kinematics",
     "pose_jacobian": "kinematics", "forward_kinematics": "kinematics",
@@ -47,6 +55,9 @@ def __dir__():
 
 
 __all__ = [
+    "plan", "make_config", "limits", "PlanResult", "Solution", "load_solution",
+    "Machine", "Body", "Segment", "Task", "Limits", "Stage", "TrajectorySettings",
+    "OptimizerSettings", "Objectives", "Reference",
     "Config", "load_config", "parse_config", "Mechanism", "build_mechanism",
     "leg_lengths", "leg_motion", "jacobian", "pose_jacobian", "forward_kinematics",
     "rotation_matrix", "inverse_dynamics", "static_forces", "make_layout", "decode", "encode",

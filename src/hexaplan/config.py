@@ -42,6 +42,9 @@ __all__ = [
     "OptimizerSettings",
     "Reference",
     "Stage",
+    "Machine",
+    "Body",
+    "Segment",
     "stage_configs",
     "default_config_text",
     "shipped_configs",
@@ -89,14 +92,20 @@ class SegmentConfig:
 
 @dataclass(frozen=True)
 class MechanismConfig:
+    """A 6-6 parallel manipulator, in interface units: joint centres ``base_joints`` (``A_i``
+    in {S}) and ``platform_joints`` (``B_i`` in {M}) in mm, masses in kg, centres of mass in mm,
+    inertias in kg m^2, gravity in m/s^2, forces in N and moments in N m. Build one in Python
+    (``hexaplan.Machine(...)``) or from the ``[mechanism]`` section of a TOML file; both are
+    checked the same way by :func:`make_config`."""
+
     name: str
-    euler: str
-    gravity: tuple[float, float, float]
     base_joints: tuple[tuple[float, float, float], ...]
     platform_joints: tuple[tuple[float, float, float], ...]
     platform: BodyConfig
     lower_segment: SegmentConfig
     upper_segment: SegmentConfig
+    euler: str = "xyz"
+    gravity: tuple[float, float, float] = (0.0, -9.81, 0.0)
     payload: BodyConfig | None = None
     external_force: tuple[float, float, float] = (0.0, 0.0, 0.0)
     external_moment: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -109,6 +118,14 @@ class MechanismConfig:
     characteristic_length: float | None = None
     """Length (mm) that scales the Jacobian's angular part; default: the RMS distance of the
     platform joints from their centroid."""
+
+
+Machine = MechanismConfig
+"""A machine described in Python (interface units): ``hexaplan.Machine(name=..., base_joints=...,
+platform_joints=..., platform=hexaplan.Body(...), lower_segment=hexaplan.Segment(...),
+upper_segment=hexaplan.Segment(...))``."""
+Body = BodyConfig
+Segment = SegmentConfig
 
 
 @dataclass(frozen=True)
@@ -166,12 +183,13 @@ class Stage:
 
 @dataclass(frozen=True)
 class Task:
-    """Home, start and goal poses (x, y, z in mm; alpha, beta, gamma in degrees), and the
-    optional stages of a sequence (way-poses; the goal is the last stage's pose)."""
+    """Start, goal and home poses (x, y, z in mm; alpha, beta, gamma in degrees; the home, from
+    which the stroke is measured, defaults to the start), and the optional stages of a
+    sequence (way-poses; the goal is the last stage's pose)."""
 
-    home: tuple[float, ...]
     start: tuple[float, ...]
     goal: tuple[float, ...]
+    home: tuple[float, ...] | None = None
     stages: tuple[Stage, ...] = ()
 
 
@@ -494,8 +512,8 @@ def _limits_schema() -> dict[str, tuple[Check, bool]]:
 _SCHEMA: dict[str, dict[str, tuple[Check, bool]]] = {
     "mechanism": {
         "name": (_string, True),
-        "euler": (lambda v, p, s: _choice(v, p, s, EULER_SEQUENCES), True),
-        "gravity": (_vec3, True),
+        "euler": (lambda v, p, s: _choice(v, p, s, EULER_SEQUENCES), False),
+        "gravity": (_vec3, False),
         "base_joints": (lambda v, p, s: _points(v, p, s, 6), True),
         "platform_joints": (lambda v, p, s: _points(v, p, s, 6), True),
         "external_force": (_vec3, False),
@@ -752,7 +770,7 @@ def stage_configs(config: Config) -> list[Config]:
         limits = config.limits.replaced(**dict(st.limits)) if st.limits else config.limits
         traj = (replace(config.trajectory, time_bounds=st.time_bounds)
                 if st.time_bounds else config.trajectory)
-        task = Task(home=config.task.home, start=start, goal=st.pose)
+        task = Task(start=start, goal=st.pose, home=config.task.home)
         out.append(replace(config, task=task, limits=limits, trajectory=traj,
                            optimizer=replace(config.optimizer, seed=config.optimizer.seed + k),
                            reference=None, source=f"{config.source} [{st.name}]"))

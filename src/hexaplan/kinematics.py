@@ -171,7 +171,7 @@ class Motion:
     """The actuator motion of ``M`` samples in the batch-last layout of the hot path.
 
     This is what a mechanism hands to the dynamics and to the problem (see
-    :class:`hexaplan.machine.Machine`): components first, samples last.
+    :class:`hexaplan.machine.MechanismModel`): components first, samples last.
     """
 
     pose: np.ndarray

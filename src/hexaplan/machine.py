@@ -1,7 +1,8 @@
 """The interface between a mechanism and the planning problem.
 
-The problem never reaches into a mechanism's internals: it asks a :class:`Machine` for the
-actuator motion along sampled pose derivatives and for the actuator forces of that motion.
+The problem never reaches into a mechanism's internals: it asks a :class:`MechanismModel` for the
+actuator motion along sampled pose derivatives and for the actuator forces of that motion
+(:class:`MechanismModel`).
 :class:`Hexapod` is the machine of a 6-6 parallel manipulator (Stewart-Gough, 6-UPU, 6-UPS),
 built on :mod:`hexaplan.kinematics` and :mod:`hexaplan.dynamics`; another mechanism type is
 another class with the same three members (and, optionally, a ``sample`` method that
@@ -22,11 +23,11 @@ from .dynamics import actuator_forces
 from .kinematics import Motion, motion
 from .mechanism import Mechanism
 
-__all__ = ["Machine", "Hexapod"]
+__all__ = ["MechanismModel", "Hexapod"]
 
 
 @runtime_checkable
-class Machine(Protocol):
+class MechanismModel(Protocol):
     """What the planning problem needs of a mechanism."""
 
     name: str
@@ -45,7 +46,7 @@ class Machine(Protocol):
 
 @dataclass(frozen=True, eq=False)
 class Hexapod:
-    """A 6-6 parallel manipulator as a :class:`Machine` (virtual-work dynamics)."""
+    """A 6-6 parallel manipulator as a :class:`MechanismModel` (virtual-work dynamics)."""
 
     mechanism: Mechanism
 

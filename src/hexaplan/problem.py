@@ -1,6 +1,6 @@
 """The trajectory-planning problem: objectives and constraints for a whole population.
 
-A :class:`Problem` holds a machine (:class:`~hexaplan.machine.Machine`), the decision-vector
+A :class:`Problem` holds a machine (:class:`~hexaplan.machine.MechanismModel`), the decision-vector
 layout of its task (:class:`~hexaplan.trajectory.Layout`), a tuple of constraint objects
 (:mod:`hexaplan.constraints`) and a tuple of objective objects (:mod:`hexaplan.objectives`).
 For each decision vector it gives the objectives (SPEC: ``f1 = t_f``, ``f2`` = energy,
@@ -19,7 +19,7 @@ import numpy as np
 
 from .config import Config
 from .constraints import Constraint, build_constraints
-from .machine import Hexapod, Machine
+from .machine import Hexapod, MechanismModel
 from .mechanism import Mechanism, build_mechanism
 from .objectives import ENERGIES, Objective, energy_integrals, make_objectives
 from .profile import Profile, sample_profile
@@ -94,7 +94,7 @@ class Evaluation:
 class Problem:
     """The constant data of one planning problem (SI)."""
 
-    machine: Machine
+    machine: MechanismModel
     layout: Layout
     constraints: tuple[Constraint, ...]
     objectives: tuple[Objective, ...]

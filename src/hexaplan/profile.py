@@ -14,7 +14,7 @@ from typing import Any, Callable, Iterator
 
 import numpy as np
 
-from .machine import Machine
+from .machine import MechanismModel
 from .trajectory import Samples, Spline, evaluate_t
 
 __all__ = ["Profile", "sample_profile", "profile_blocks", "BLOCK"]
@@ -74,7 +74,7 @@ class Profile:
         return self.samples.t
 
 
-def sample_profile(machine: Machine, spline: Spline, samples: Samples,
+def sample_profile(machine: MechanismModel, spline: Spline, samples: Samples,
                    block: int = BLOCK) -> Profile:
     """Sample the splines and compute the actuator motion and forces at every sample (the
     machine's compiled ``sample`` when it has one, else block by block in numpy)."""
@@ -109,7 +109,7 @@ def sample_profile(machine: Machine, spline: Spline, samples: Samples,
                    rotation=rotation)
 
 
-def profile_blocks(machine: Machine, spline: Spline, samples: Samples,
+def profile_blocks(machine: MechanismModel, spline: Spline, samples: Samples,
                    block: int = 65536) -> Iterator[tuple[slice, Profile]]:
     """The profile of one spline, ``block`` samples at a time: ``(slice, Profile)`` pairs.
 

@@ -1,0 +1,305 @@
+"""The Python interface: plan, choose, judge and export motions in a few lines.
+
+Like pymoo's ``minimize``, :func:`plan` is a small front door that returns a result object::
+
+    >>> import hexaplan as hp
+    >>> config = hp.load_config()                        # or hp.make_config(machine, limits, task)
+    >>> result = hp.plan(config, generations=20)         # doctest: +SKIP
+    >>> knee = result.select("knee")                     # doctest: +SKIP
+    >>> knee.export("knee.csv", rate=250)                # doctest: +SKIP
+
+Units: every argument and every value a user meets here is in interface units -- mm, degrees,
+s, kg, N, J (inertias kg m^2) -- as in the TOML files; SI is inside only. A machine, its
+limits and a task can be built in Python (:class:`~hexaplan.config.MechanismConfig` as
+``hexaplan.Machine``, :func:`limits`, :class:`~hexaplan.config.Task`) and turned into a checked
+config by :func:`make_config`, which validates them exactly as the TOML loader does (the
+result equals the config loaded from the equivalent file).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from .config import (Config, Limits, MechanismConfig, Objectives, OptimizerSettings, Reference,
+                     Task, TrajectorySettings, config_to_toml, load_config, parse_config)
+
+__all__ = ["plan", "make_config", "limits", "PlanResult", "Solution", "load_solution"]
+
+
+def limits(stroke: float, velocity: float, acceleration: float, jerk: float, force: float,
+           **optional: Any) -> Limits:
+    """The limits of a machine (the ``[limits]`` section), interface units.
+
+    Parameters
+    ----------
+    stroke : float
+        Largest ``|l_i - l_i(home)|`` (mm).
+    velocity, acceleration, jerk : float
+        Largest leg rates (mm/s, mm/s^2, mm/s^3).
+    force : float
+        Largest actuator force (N).
+    **optional
+        Mechanism-safety limits: ``leg_length=(min, max)`` (mm), ``base_joint_angle``,
+        ``platform_joint_angle`` (cone half-angles, deg), ``leg_clearance`` (mm),
+        ``condition_number``; checked by :func:`make_config`.
+    """
+    from .config import _make_limits
+
+    return _make_limits({"stroke": stroke, "velocity": velocity, "acceleration": acceleration,
+                         "jerk": jerk, "force": force} | optional)
+
+
+def make_config(machine: MechanismConfig, limits: Limits, task: Task, *,
+                trajectory: TrajectorySettings | None = None,
+                objectives: Objectives | None = None,
+                optimizer: OptimizerSettings | None = None,
+                reference: Reference | None = None, source: str = "python") -> Config:
+    """A checked config from Python objects (interface units).
+
+    The objects are written out as the TOML text they stand for and read back by the same
+    loader as a file (:func:`hexaplan.config.parse_config`): every value is checked, and a
+    bad one raises :class:`~hexaplan.errors.UserError` naming it. The result equals the config
+    loaded from the equivalent TOML file.
+    """
+    draft = Config(mechanism=machine, limits=limits, task=task,
+                   trajectory=trajectory or TrajectorySettings(),
+                   objectives=objectives or Objectives(),
+                   optimizer=optimizer or OptimizerSettings(), reference=reference)
+    try:
+        text = config_to_toml(draft)
+    except (TypeError, AttributeError) as exc:
+        from .errors import UserError
+
+        raise UserError(f"{source}: cannot describe this config: {exc}") from None
+    return parse_config(text, source)
+
+
+@dataclass(frozen=True, eq=False)
+class Solution:
+    """One motion on its machine: a planned front member, a selection, or a file.
+
+    Attributes
+    ----------
+    config : Config
+        The machine, limits and task it is judged on.
+    objectives : dict
+        ``time_s``, ``energy_J``, ``max_jerk_mm_s3`` (certified grid; interface units).
+    """
+
+    config: Config
+    problem: Any = field(repr=False)
+    spline: Any = field(repr=False)
+    objectives: dict = field(default_factory=dict)
+    index: int | None = None
+    """Its index in the front it came from, if any."""
+
+    # -- what it is ------------------------------------------------------------------------
+    @property
+    def duration(self) -> float:
+        """t_f (s)."""
+        return float(self.spline.duration[0])
+
+    def certify(self):
+        """The certificate (:class:`hexaplan.certify.Certificate`): the bound of every
+        limit at every instant, and whether it passed."""
+        from .certify import certify_spline
+
+        return certify_spline(self.problem, self.spline)
+
+    def trajectory(self, rate: float = 1000.0) -> dict[str, np.ndarray]:
+        """The motion sampled at ``rate`` Hz as columns of the trajectory CSV (interface
+        units: ``t_s``, ``x_mm`` ... ``len1_mm``, ``vel1_mm_s`` ... ``condition_number``)."""
+        from .io import TRAJECTORY_COLUMNS, trajectory_rows
+        from .trajectory import uniform_samples
+
+        prof = self.problem.profile(self.spline, uniform_samples(self.spline, rate, 2))
+        rows = trajectory_rows(self.problem, prof)
+        return {name: rows[:, k] for k, name in enumerate(TRAJECTORY_COLUMNS)}
+
+    def record(self) -> dict:
+        """The solution record (SPEC's JSON form) with its config, as hexaplan writes it."""
+        from .io import solution_to_dict, spline_to_dict
+        from .config import config_digest
+
+        out = spline_to_dict(self.problem.layout, self.spline)
+        if self.objectives:
+            out["objectives"] = dict(self.objectives)
+        out["config"] = config_to_toml(self.config)
+        out["config_digest"] = config_digest(self.config)
+        return out
+
+    # -- writing ---------------------------------------------------------------------------
+    def save(self, path: str | Path) -> Path:
+        """Write the solution JSON (with its config), atomically."""
+        from .io import write_json
+
+        return write_json(path, self.record())
+
+    def export(self, path: str | Path, rate: float, fmt: str | None = None) -> Path:
+        """Certify, then write controller setpoints at ``rate`` Hz (CSV, or JSON when
+        ``fmt="json"`` or the path ends in ``.json``); a motion that fails is not written
+        (:class:`~hexaplan.errors.UserError`)."""
+        from .export import write_setpoints
+
+        fmt = fmt or ("json" if str(path).endswith(".json") else "csv")
+        write_setpoints(path, self.problem, self.config, self.spline, rate, fmt, Path(path).name)
+        return Path(path)
+
+
+def load_solution(path: str | Path, config: Config | str | None = None) -> Solution:
+    """A solution file on its own machine (or on ``config``, a Config, file or shipped name)."""
+    from .solutions import open_solution
+
+    opened = open_solution(path, config)
+    obj = opened.file.data.get("objectives") if isinstance(opened.file.data, dict) else None
+    return Solution(config=opened.config, problem=opened.problem, spline=opened.spline,
+                    objectives=dict(obj) if isinstance(obj, dict) else {})
+
+
+@dataclass(frozen=True, eq=False)
+class PlanResult:
+    """What :func:`plan` found (interface units throughout).
+
+    Attributes
+    ----------
+    config : Config
+        The resolved config of the run.
+    front : (n, 3) array
+        Objectives of the certified Pareto solutions: time (s), energy (J), max leg jerk
+        (mm/s^3), sorted by time.
+    certified : (n, n_constraints) array
+        Certified utilisation of every limit (``constraints`` names them).
+    history : list of dict
+        Per generation: evaluations, front size, best of each objective.
+    timings : dict
+        Wall time of each stage (s).
+    lower_bounds : dict
+        ``time_s`` and ``max_jerk_mm_s3`` no motion can beat.
+    hypervolume : float
+        In the task's own box, in [0, 1].
+    """
+
+    run: Any = field(repr=False)
+
+    @property
+    def config(self) -> Config:
+        return self.run.config
+
+    @property
+    def front(self) -> np.ndarray:
+        return self.run.evaluation.objectives_out
+
+    @property
+    def certified(self) -> np.ndarray:
+        return self.run.certified
+
+    @property
+    def constraints(self) -> tuple[str, ...]:
+        return self.run.problem.names
+
+    @property
+    def history(self) -> list[dict]:
+        return self.run.history
+
+    @property
+    def timings(self) -> dict:
+        return {k.replace("_s", ""): v for k, v in self.run.timings.items()}
+
+    @property
+    def lower_bounds(self) -> dict:
+        from .units import MM
+
+        return {"time_s": self.run.task.min_time, "max_jerk_mm_s3": self.run.task.min_jerk / MM}
+
+    @property
+    def hypervolume(self) -> float:
+        from .optimize.pareto import hypervolume
+
+        return hypervolume(self.front, self.run.box) if len(self) else 0.0
+
+    def __len__(self) -> int:
+        return len(self.run.X)
+
+    def __getitem__(self, i: int) -> Solution:
+        """Front member ``i`` as a :class:`Solution`."""
+        from .trajectory import decode
+
+        if not -len(self) <= i < len(self):
+            raise IndexError(f"the front has {len(self)} members")
+        i = i % len(self)
+        names = self.run.problem.objective_names
+        return Solution(config=self.config, problem=self.run.problem,
+                        spline=decode(self.run.problem.layout, self.run.X[i]),
+                        objectives=dict(zip(names, map(float, self.front[i]))), index=i)
+
+    @property
+    def extremes(self) -> dict[str, Solution]:
+        """``min_time``, ``min_energy`` and ``min_jerk`` members."""
+        return {name: self.select(name.replace("_", "-")) for name in
+                ("min_time", "min_energy", "min_jerk")} if len(self) else {}
+
+    def select(self, by: str = "knee", weights=None) -> Solution:
+        """One member: ``"min-time"``, ``"min-energy"``, ``"min-jerk"``, ``"knee"`` or
+        ``"weights"`` with ``weights=(w_time, w_energy, w_jerk)`` (or ``"weights=1,0,2"``);
+        see :mod:`hexaplan.front`."""
+        from .front import choose, parse_choice
+
+        if weights is not None:
+            kind, w = "weights", np.asarray(weights, dtype=float)
+        else:
+            kind, w = parse_choice(by)
+        return self[choose(self.front, kind, w)]
+
+    def save(self, folder: str | Path, report: bool = True) -> Path:
+        """Write the run folder (as ``hexaplan plan`` does: front, summary, trajectories,
+        manifest; and the figures and report.html unless ``report=False``)."""
+        from .output import write_run
+
+        folder = Path(folder)
+        write_run(self.run, folder)
+        if report and len(self):
+            from .report import build_report
+
+            build_report(folder)
+        return folder
+
+
+def plan(config: Config | str | Path | None = None, *, out: str | Path | None = None,
+         algorithm: str | None = None, population: int | None = None,
+         generations: int | None = None, seed: int | None = None, refine: bool | None = None,
+         resume: bool = False, progress: Callable[[dict], None] | None = None,
+         workers: int | None = None) -> PlanResult:
+    """Plan a task: search, refine, certify (:func:`hexaplan.optimize.run.plan`).
+
+    Parameters
+    ----------
+    config : Config, path, shipped name or None
+        The machine, limits, task and settings (None: the paper's case).
+    out : path, optional
+        Folder for the checkpoint (``--resume``); :meth:`PlanResult.save` writes the rest.
+    algorithm, population, generations, seed, refine
+        Override the config's optimiser settings.
+    progress : callable, optional
+        Called with a record after every generation (``generation``, ``target``, ``front``,
+        ``best_time_s`` ...) and with ``{"stage": "refine" | "certify", "done", "total"}``.
+    workers : int, optional
+        Processes (default: up to 2 cores).
+    """
+    from .optimize.run import plan as run_plan
+
+    if not isinstance(config, Config):
+        config = load_config(config)
+    changes = {k: v for k, v in (("algorithm", algorithm), ("population", population),
+                                 ("generations", generations), ("seed", seed),
+                                 ("refine", refine)) if v is not None}
+    if changes:
+        config = parse_config(config_to_toml(config.with_optimizer(**changes)), config.source)
+    if config.is_sequence:
+        from .errors import UserError
+
+        raise UserError(f"{config.source}: a sequence: use hexaplan.optimize.sequence.plan_sequence")
+    return PlanResult(run=run_plan(config, out, resume=resume, progress=progress, workers=workers))

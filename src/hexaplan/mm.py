@@ -1,0 +1,75 @@
+"""The millimetre/degree edge of the model: kinematics and statics in interface units.
+
+The model's functions (:mod:`hexaplan.kinematics`, :mod:`hexaplan.dynamics`) speak SI and take
+a :class:`~hexaplan.mechanism.Mechanism`; these take a config (or a shipped name or file) and
+poses in mm and degrees, and return mm, degrees and N, batched over leading dimensions::
+
+    >>> import hexaplan.mm as hm
+    >>> hm.leg_lengths("pap", [0, 1005.07, 0, 0, 0, 0]).round(2)
+    array([1312.99, 1312.9 , 1312.9 , 1312.99, 1312.73, 1312.73])
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+
+from .config import Config, load_config
+from .units import MM, pose_from_si, pose_to_si
+
+__all__ = ["leg_lengths", "static_forces", "forward_kinematics", "stroke"]
+
+
+@lru_cache(maxsize=16)
+def _mechanism_of_name(name):
+    from .mechanism import build_mechanism
+
+    return build_mechanism(load_config(name))
+
+
+def _mechanism(config):
+    from .mechanism import build_mechanism
+
+    if isinstance(config, Config):
+        return build_mechanism(config)
+    return _mechanism_of_name(None if config is None else str(config))
+
+
+def leg_lengths(config: Config | str | None, poses) -> np.ndarray:
+    """Leg lengths ``(..., 6)`` (mm) at poses ``(..., 6)`` (mm, deg)."""
+    from .kinematics import leg_lengths as ik
+
+    return ik(_mechanism(config), pose_to_si(poses)) / MM
+
+
+def stroke(config: Config | str | None, poses) -> np.ndarray:
+    """Stroke ``l_i - l_i(home)`` ``(..., 6)`` (mm) at poses ``(..., 6)`` (mm, deg)."""
+    mech = _mechanism(config)
+    from .kinematics import leg_lengths as ik
+
+    return (ik(mech, pose_to_si(poses)) - mech.stroke_zero) / MM
+
+
+def static_forces(config: Config | str | None, poses) -> np.ndarray:
+    """Actuator forces ``(..., 6)`` (N, positive extending) holding the platform still at
+    poses ``(..., 6)`` (mm, deg)."""
+    from .dynamics import static_forces as statics
+
+    return statics(_mechanism(config), pose_to_si(poses))
+
+
+def forward_kinematics(config: Config | str | None, lengths_mm, guess=None) -> np.ndarray:
+    """The pose ``(..., 6)`` (mm, deg) with leg lengths ``(..., 6)`` (mm), by Newton's method
+    from ``guess`` (mm, deg; default the config's home pose). Raises ValueError where it does
+    not converge."""
+    from .kinematics import forward_kinematics as fk
+
+    mech = _mechanism(config)
+    lengths = np.asarray(lengths_mm, dtype=float) * MM
+    start = mech.home if guess is None else pose_to_si(guess)
+    result = fk(mech, lengths, np.broadcast_to(start, lengths.shape[:-1] + (6,)))
+    if not np.all(result.converged):
+        raise ValueError(f"forward kinematics did not converge (largest residual "
+                         f"{np.max(result.residual) / MM:.3g} mm)")
+    return pose_from_si(result.pose)

@@ -1,0 +1,89 @@
+"""The Python interface (hexaplan.plan, make_config, Machine/Task objects, hexaplan.mm).
+
+Evidence: a machine, limits and task built in Python give a config equal to the one loaded
+from TOML; a bad value is refused naming it; the interface plans, selects and exports the
+paper case with the same front as the CLI (bit for bit); the mm/deg edge agrees with the SI
+model.
+"""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pytest
+
+import hexaplan as hp
+import hexaplan.mm as hm
+from hexaplan.cli import main
+from hexaplan.errors import UserError
+
+BUDGET = {"population": 16, "generations": 2, "refine": False}
+
+
+def python_built_default():
+    c = hp.load_config()
+    m = c.mechanism
+    machine = hp.Machine(
+        name=m.name, base_joints=m.base_joints, platform_joints=m.platform_joints,
+        platform=hp.Body(mass=447.92, center_of_mass=(0.0, 0.0, 0.0), inertia=(73.2, 143.3, 73.2)),
+        lower_segment=hp.Segment(mass=99.12, center_of_mass=400.0, inertia=6.85),
+        upper_segment=hp.Segment(mass=17.99, center_of_mass=350.0, inertia=0.964),
+        leg_diameter=120.0)
+    limits = hp.limits(250.0, 15.0, 20.0, 150.0, 3500.0, base_joint_angle=30.0,
+                       platform_joint_angle=30.0, leg_clearance=20.0, condition_number=10.0)
+    task = hp.Task(start=c.task.start, goal=c.task.goal)
+    return hp.make_config(machine, limits, task, optimizer=c.optimizer, reference=c.reference)
+
+
+def test_a_machine_built_in_python_equals_the_one_from_toml():
+    assert python_built_default() == hp.load_config()
+
+
+def test_make_config_checks_like_the_loader():
+    c = hp.load_config()
+    with pytest.raises(UserError, match="limits.velocity must be a positive number"):
+        hp.make_config(c.mechanism, hp.limits(250, -15, 20, 150, 3500), c.task)
+    with pytest.raises(UserError, match="limits.base_joint_angle"):
+        hp.make_config(c.mechanism, hp.limits(250, 15, 20, 150, 3500, base_joint_angle=200), c.task)
+
+
+def test_the_interface_gives_the_cli_front(tmp_path):
+    result = hp.plan(python_built_default(), **BUDGET)
+    out = tmp_path / "cli"
+    assert main(["plan", "--out", str(out), "--population", "16", "--generations", "2",
+                 "--no-refine", "--quiet"]) == 0
+    with open(out / "front.csv", newline="") as fh:
+        body = np.array(list(csv.reader(fh))[1:], dtype=float)
+    np.testing.assert_array_equal(result.front, body[:, :3])
+    assert 0.0 <= result.hypervolume <= 1.0
+    assert set(result.extremes) == {"min_time", "min_energy", "min_jerk"}
+    knee = result.select("knee")
+    assert knee.certify().passed and knee.index is not None
+    assert result.select("weights", weights=(1, 0, 0)).duration == pytest.approx(result.front[:, 0].min())
+    knee.export(tmp_path / "knee.csv", rate=50)
+    again = hp.load_solution(knee.save(tmp_path / "knee.json"))
+    assert again.objectives == knee.objectives and again.config == knee.config
+    saved = result.save(tmp_path / "saved", report=False)
+    assert (saved / "manifest.json").is_file()
+    with open(saved / "front.csv", newline="") as fh:
+        assert np.array_equal(np.array(list(csv.reader(fh))[1:], dtype=float)[:, :3], result.front)
+
+
+def test_plan_refuses_bad_overrides():
+    with pytest.raises(UserError, match="optimizer.generations"):
+        hp.plan(generations=-1)
+
+
+def test_the_mm_edge_agrees_with_the_si_model(mech, config):
+    from hexaplan.dynamics import static_forces
+    from hexaplan.kinematics import leg_lengths
+    from hexaplan.units import pose_to_si
+
+    poses = np.array([config.task.start, config.task.goal])
+    np.testing.assert_allclose(hm.leg_lengths(config, poses),
+                               leg_lengths(mech, pose_to_si(poses)) * 1000.0)
+    np.testing.assert_allclose(hm.static_forces(None, poses), static_forces(mech, pose_to_si(poses)))
+    np.testing.assert_allclose(hm.stroke("pap", config.task.home), 0.0, atol=1e-9)
+    back = hm.forward_kinematics(config, hm.leg_lengths(config, poses))
+    np.testing.assert_allclose(back, poses, atol=1e-7)
