@@ -37,6 +37,16 @@ def _positive_float(text: str) -> float:
     return value
 
 
+def _nonnegative_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a non-negative number, got {text!r}") from None
+    if not math.isfinite(value) or value < 0:
+        raise argparse.ArgumentTypeError(f"must be a non-negative number, got {text!r}")
+    return value
+
+
 def _int_at_least(lo: int, hi: int | None = None):
     def parse(text: str) -> int:
         try:
@@ -225,11 +235,63 @@ def _sequence_data(args):
     return data if is_sequence_file(data) else None
 
 
+def _evaluate_measured(args) -> int:
+    """``evaluate --poses`` / ``--legs``: a sampled motion of one's own (hexaplan.measured)."""
+    import numpy as np
+
+    from .io import TRAJECTORY_COLUMNS, atomic_writer, format_rows, trajectory_rows
+    from .measured import fit_pose, measured_profile, read_leg_csv, read_pose_csv
+    from .problem import make_problem
+
+    config, mech = _load(args)
+    problem = make_problem(config, mech)
+    path = args.poses or args.legs
+    motion = read_pose_csv(path) if args.poses else read_leg_csv(path, mech)
+    t = motion.t
+    if motion.derivs is not None:
+        how = "derivatives as given in the file"
+        at_samples = motion.derivs
+        grid, derivs = t, motion.derivs
+    else:
+        fitted = fit_pose(t, motion.poses, args.smooth, motion.source)
+        how = ("a quintic smoothing spline (RMS residual about "
+               f"{args.smooth:g} mm/deg)" if args.smooth > 0 else "an interpolating quintic spline")
+        at_samples = fitted(t)
+        n = int(min(max((t[-1] - t[0]) * 1000.0, 1.0), 5e6))
+        grid = np.union1d(t, np.linspace(t[0], t[-1], n + 1))
+        derivs = fitted(grid)
+    prof = measured_profile(problem.machine, grid - t[0], derivs)
+    ev = problem.score_motion(prof, [t[-1] - t[0]])
+    out = Path(args.out) if args.out else Path(path).with_suffix(".evaluated.csv")
+    rows = trajectory_rows(problem, measured_profile(problem.machine, t, at_samples))
+    with atomic_writer(out) as fh:
+        fh.write(",".join(TRAJECTORY_COLUMNS) + "\n")
+        fh.write(format_rows(rows, "%.9g"))
+    print(f"{len(rows)} samples from {motion.source} -> {out} ({how})")
+    tt, e, j = ev.objectives_out[0]
+    en = ev.energies[0]
+    print(f"duration        {sig(tt, 6)} s")
+    print(f"energy          {sig(en[0])} J absolute, {sig(en[1])} J net, {sig(en[2])} J regenerative")
+    print(f"max leg jerk    {sig(j, 6)} mm/s^3")
+    print("utilisation     " + ", ".join(f"{n} {u:.3f}" for n, u in zip(ev.names, ev.utilisation[0]))
+          + f" (peak on {len(grid)} samples; sampled, not certified)")
+    name, u = ev.worst()[0]
+    print(("within every limit at the samples" if u <= 1.0 else f"INFEASIBLE: {name} reaches {u:.3f}")
+          + f"; largest utilisation {name} {u:.3f}")
+    return 0
+
+
 def cmd_evaluate(args) -> int:
     from .certify import certify_spline
     from .io import write_trajectory
     from .trajectory import uniform_samples
 
+    if args.poses or args.legs:
+        if args.solution:
+            raise UserError("evaluate takes a SOLUTION.json or --poses/--legs, not both")
+        return _evaluate_measured(args)
+    if not args.solution:
+        raise UserError("evaluate needs a SOLUTION.json, or --poses FILE.csv or --legs FILE.csv")
     data = _sequence_data(args)
     if data is not None:
         return _evaluate_sequence(args, data)
@@ -661,7 +723,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_check)
 
     p = add("evaluate", "sample one trajectory densely, write it as CSV and certify it")
-    p.add_argument("solution", help="solution JSON")
+    p.add_argument("solution", nargs="?", default=None, help="solution JSON")
+    group = p.add_mutually_exclusive_group()
+    group.add_argument("--poses", type=_path, help="a sampled pose trajectory CSV (t_s, x_mm, ... "
+                       "gamma_deg; optional derivative columns) instead of a solution")
+    group.add_argument("--legs", type=_path, help="a sampled leg-length trajectory CSV (t_s, "
+                       "len1_mm .. len6_mm), poses by forward kinematics")
+    p.add_argument("--smooth", type=_nonnegative_float, default=0.0,
+                   help="with --poses/--legs: RMS noise of the samples (mm, deg) for a "
+                   "smoothing spline; 0 interpolates")
     p.add_argument("--config", help="judge it on this config instead of its own "
                    "(default: the config it records, else the paper's)")
     p.add_argument("--rate", type=_positive_float, default=1000.0, help="samples per second")

@@ -168,6 +168,14 @@ class Problem:
         ignored, a spline whose jerk is unbounded (:attr:`Spline.smooth`) scores ``inf``
         jerk, and anything non-finite scores ``inf``. With ``coarse`` (sample indices), the
         costly pose-only constraints (:attr:`Constraint.coarse`) are judged there only."""
+        return self.score_motion(prof, spline.duration, ~spline.smooth, coarse)
+
+    def score_motion(self, prof: Profile, duration, rough=None,
+                     coarse: np.ndarray | None = None) -> Evaluation:
+        """:meth:`score` of motions given by their profile and durations ``(n,)`` alone (a
+        measured motion); ``rough (n,)`` marks motions whose jerk is unbounded."""
+        duration = np.atleast_1d(np.asarray(duration, dtype=float))
+        rough = np.zeros(len(duration), bool) if rough is None else np.asarray(rough)
         valid = prof.samples.valid
         sub = prof.take(coarse) if coarse is not None else prof
         with np.errstate(invalid="ignore", over="ignore"):
@@ -175,13 +183,11 @@ class Problem:
             energies = energy_integrals(power, prof.samples.weights)
             util = np.stack([_peak(c.ratio(sub), sub.samples.valid) if c.coarse else
                              _peak(c.ratio(prof), valid) for c in self.constraints], axis=1)
-        rough = ~spline.smooth
         if rough.any():
             for k, c in enumerate(self.constraints):
                 if c.time_exponent is not None and c.time_exponent >= 3:
                     util[rough, k] = np.inf
         energies[~np.isfinite(energies)] = np.inf
-        duration = spline.duration
         F = np.stack([o.value(prof, duration, energies, valid) for o in self.objectives], axis=1)
         if rough.any():
             F[rough, self.objective_index("max_jerk_mm_s3")] = np.inf

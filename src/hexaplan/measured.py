@@ -1,0 +1,189 @@
+"""Your own trajectories: a motion given as sampled poses or leg lengths, judged like a plan.
+
+``hexaplan evaluate --poses FILE.csv`` reads a pose trajectory: columns ``t_s, x_mm, y_mm,
+z_mm, alpha_deg, beta_deg, gamma_deg`` (times increasing, spacing free), optionally with its
+time derivatives as columns ``x_mm_s, ..., gamma_deg_s`` (first), ``x_mm_s2, ...`` (second)
+and ``x_mm_s3, ...`` (third). ``--legs FILE.csv`` reads leg lengths ``t_s, len1_mm ..
+len6_mm`` instead; each sample's pose comes from forward kinematics (Newton's method, started
+from the previous sample's pose, the first from the home pose).
+
+**Derivatives.** Given columns are used as they are. Otherwise each pose coordinate is fitted
+with a quintic B-spline (scipy's ``make_splrep``, ``k = 5``): an interpolating one by default
+(exact for a sampled polynomial motion up to degree 5 between samples, and accurate to
+about ``h^(6-k) |p^(6)|`` for the k-th derivative of a smooth one), or, with ``--smooth S``, a
+smoothing one whose residuals have an RMS of about ``S`` (mm and deg: the measurement noise),
+scipy's ``s = n S^2``. Its derivatives up to the third give the leg velocities,
+accelerations, jerks and the forces at every sample.
+
+The result is judged at the file's samples (and, with a fitted spline, on a 1 kHz grid
+between them): the summary reports the peaks found there, *sampled, not certified* (a motion
+known only at samples has no rigorous bound between them).
+"""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import UserError
+from .units import MM, POSE_SCALE
+
+__all__ = ["MeasuredMotion", "read_pose_csv", "read_leg_csv", "fit_pose", "measured_profile",
+           "POSE_NAMES"]
+
+POSE_NAMES = ["x_mm", "y_mm", "z_mm", "alpha_deg", "beta_deg", "gamma_deg"]
+_DERIV_SUFFIX = ("_s", "_s2", "_s3")
+MAX_ROWS = 5_000_000
+
+
+@dataclass(frozen=True)
+class MeasuredMotion:
+    """A sampled motion: times ``t (n,)`` (s) and poses with derivatives ``(n, 4, 6)`` (SI), or
+    poses only (``derivs`` None) to be fitted."""
+
+    t: np.ndarray
+    poses: np.ndarray
+    """(n, 6) SI."""
+    derivs: np.ndarray | None
+    """(n, 4, 6) SI: pose and three time derivatives, when the file gives them."""
+    source: str
+
+
+def _read(path: str | Path, what: str) -> tuple[list[str], np.ndarray]:
+    path = Path(path)
+    try:
+        with path.open(newline="", encoding="utf-8") as fh:
+            rows = [r for r in csv.reader(fh) if r and not r[0].lstrip().startswith("#")]
+    except FileNotFoundError:
+        raise UserError(f"{path}: no such {what} file") from None
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
+        raise UserError(f"{path}: cannot read: {exc}") from None
+    if len(rows) < 3:
+        raise UserError(f"{path}: needs a header row and at least two samples")
+    if len(rows) > MAX_ROWS:
+        raise UserError(f"{path}: {len(rows) - 1} samples; at most {MAX_ROWS} are read")
+    header = [h.strip() for h in rows[0]]
+    body = np.empty((len(rows) - 1, len(header)))
+    for i, row in enumerate(rows[1:], start=2):
+        if len(row) != len(header):
+            raise UserError(f"{path}: row {i} has {len(row)} values, the header {len(header)}")
+        try:
+            body[i - 2] = [float(v) for v in row]
+        except ValueError:
+            bad = next(v for v in row if not _is_float(v))
+            raise UserError(f"{path}: row {i}: {bad!r} is not a number") from None
+    if not np.isfinite(body).all():
+        i, j = np.argwhere(~np.isfinite(body))[0]
+        raise UserError(f"{path}: row {i + 2}, column {header[j]}: not a finite number")
+    return header, body
+
+
+def _is_float(text: str) -> bool:
+    try:
+        float(text)
+        return True
+    except ValueError:
+        return False
+
+
+def _times(path, header, body) -> np.ndarray:
+    if "t_s" not in header:
+        raise UserError(f"{path}: missing column t_s")
+    t = body[:, header.index("t_s")]
+    bad = np.flatnonzero(np.diff(t) <= 0)
+    if len(bad):
+        raise UserError(f"{path}: times must increase, but row {bad[0] + 3} (t = {t[bad[0] + 1]:g} s) "
+                        f"does not come after row {bad[0] + 2} (t = {t[bad[0]]:g} s)")
+    return t
+
+
+def read_pose_csv(path: str | Path) -> MeasuredMotion:
+    """A pose trajectory file (see the module docstring)."""
+    header, body = _read(path, "pose trajectory")
+    missing = [c for c in ["t_s"] + POSE_NAMES if c not in header]
+    if missing:
+        raise UserError(f"{path}: missing column {missing[0]} (a pose file has t_s, "
+                        + ", ".join(POSE_NAMES) + ")")
+    t = _times(path, header, body)
+    poses = body[:, [header.index(c) for c in POSE_NAMES]] * POSE_SCALE
+    names = [[c + suffix for c in POSE_NAMES] for suffix in _DERIV_SUFFIX]
+    given = [all(c in header for c in group) for group in names]
+    partial = [any(c in header for c in group) and not g for group, g in zip(names, given)]
+    if any(partial):
+        group = names[partial.index(True)]
+        raise UserError(f"{path}: derivative columns must come in full sets; missing "
+                        f"{next(c for c in group if c not in header)}")
+    derivs = None
+    if all(given):
+        derivs = np.empty((len(t), 4, 6))
+        derivs[:, 0] = poses
+        for k, group in enumerate(names, start=1):
+            derivs[:, k] = body[:, [header.index(c) for c in group]] * POSE_SCALE
+    elif any(given):
+        raise UserError(f"{path}: give all three derivative sets (_s, _s2, _s3) or none")
+    return MeasuredMotion(t=t, poses=poses, derivs=derivs, source=Path(path).name)
+
+
+def read_leg_csv(path: str | Path, mechanism) -> MeasuredMotion:
+    """A leg-length trajectory file; poses by forward kinematics, sample after sample."""
+    from .kinematics import forward_kinematics
+
+    header, body = _read(path, "leg trajectory")
+    names = [f"len{i}_mm" for i in range(1, 7)]
+    missing = [c for c in ["t_s"] + names if c not in header]
+    if missing:
+        raise UserError(f"{path}: missing column {missing[0]} (a leg file has t_s, len1_mm .. len6_mm)")
+    t = _times(path, header, body)
+    lengths = body[:, [header.index(c) for c in names]] * MM
+    poses = np.empty((len(t), 6))
+    guess = np.asarray(mechanism.home, dtype=float)
+    for i, row in enumerate(lengths):
+        fk = forward_kinematics(mechanism, row, guess)
+        if not bool(fk.converged):
+            raise UserError(f"{path}: row {i + 2} (t = {t[i]:g} s): no pose has these leg lengths "
+                            f"near the previous one (residual {float(fk.residual) / MM:.3g} mm)")
+        poses[i] = guess = fk.pose
+    return MeasuredMotion(t=t, poses=poses, derivs=None, source=Path(path).name)
+
+
+def fit_pose(t: np.ndarray, poses: np.ndarray, smooth: float = 0.0, source: str = "a motion"):
+    """Quintic B-splines through (or, with ``smooth`` > 0, near) the poses; returns a callable
+    ``f(times) -> (m, 4, 6)`` pose and three derivatives (SI)."""
+    from scipy.interpolate import make_interp_spline, make_splrep
+
+    if len(t) < 6:
+        raise UserError(f"{source}: fitting a quintic spline needs at least 6 samples, got "
+                        f"{len(t)}; give the derivative columns instead")
+    if smooth > 0:
+        scale = POSE_SCALE
+        splines = [make_splrep(t, poses[:, c] / scale[c], k=5, s=len(t) * smooth**2)
+                   for c in range(6)]
+        return lambda times: np.stack([np.stack([s(times, nu=k) * scale[c] for c, s in enumerate(splines)],
+                                                axis=-1) for k in range(4)], axis=1)
+    spline = make_interp_spline(t, poses, k=5)
+    return lambda times: np.stack([spline(times, nu=k) for k in range(4)], axis=1)
+
+
+def measured_profile(machine, t: np.ndarray, derivs: np.ndarray):
+    """The :class:`~hexaplan.profile.Profile` of one motion given by its pose derivatives
+    ``(n, 4, 6)`` at times ``t`` (trapezoidal weights)."""
+    from .profile import Profile
+    from .trajectory import Samples
+
+    n = len(t)
+    pose = np.ascontiguousarray(np.transpose(derivs, (2, 1, 0)))         # (6, 4, n)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        m = machine.actuator_motion(pose)
+        f = machine.actuator_forces(m)
+    w = np.zeros(n)
+    dt = np.diff(t)
+    w[:-1] += 0.5 * dt
+    w[1:] += 0.5 * dt
+    samples = Samples(t=t[None], span=np.zeros((1, n), int), weights=w[None],
+                      valid=np.ones((1, n), bool))
+    return Profile(samples=samples, pose=derivs[None], lengths=np.moveaxis(m.lengths, -1, 0)[None],
+                   force=f.T[None], legs=np.transpose(m.legs[:, :, 0], (2, 1, 0))[None],
+                   rotation=np.transpose(m.rotation[:, :, 0], (2, 0, 1))[None])

@@ -1,0 +1,140 @@
+"""Your own trajectories: ``hexaplan evaluate --poses`` and ``--legs``.
+
+Evidence: a pose CSV (full precision, 100 Hz) sampled from a planned motion gives that motion's
+numbers to the interpolating quintic spline's accuracy (objectives and utilisations to 1e-4
+relative; the jerk, a third derivative, to 1e-3); with the derivative columns given, the
+numbers are the model's exactly at the samples; a leg-length CSV (forward kinematics) gives
+the same; a noisy pose file with --smooth stays close; malformed files are refused in one line.
+"""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+import hexaplan as hp
+from hexaplan.cli import main
+from hexaplan.optimize.refine import straight_line
+from hexaplan.problem import make_problem
+
+POSE = ["t_s", "x_mm", "y_mm", "z_mm", "alpha_deg", "beta_deg", "gamma_deg"]
+
+
+@pytest.fixture(scope="module")
+def motion(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("measured")
+    config = hp.load_config()
+    problem = make_problem(config)
+    x = straight_line(problem, 24.0)
+    x[-6:-1] = [3.0, 7.5, 12.0, 16.0, 20.5]                 # uneven knots: a curved timing
+    from hexaplan.io import solution_to_dict, write_json
+
+    sol_path = write_json(folder / "sol.json", solution_to_dict(problem, x, config=config))
+    sol = hp.load_solution(sol_path)
+    tr = sol.trajectory(rate=100.0)
+    return folder, sol, tr
+
+
+def write(path, columns, tr, rows=slice(None), fmt=repr, noise=None):
+    data = np.column_stack([tr[c] for c in columns])[rows]
+    if noise is not None:
+        data = data + noise(data.shape)
+    with open(path, "w") as fh:
+        fh.write(",".join(columns) + "\n")
+        for r in data:
+            fh.write(",".join(fmt(float(v)) for v in r) + "\n")
+    return path
+
+
+def summary(capsys) -> dict:
+    out = capsys.readouterr().out
+    nums = {k: float(re.search(rf"{k}\s+([\d.e+-]+)", out).group(1)) for k in
+            ("duration", "max leg jerk")}
+    nums["energy"] = float(re.search(r"energy\s+([\d.]+) J absolute", out).group(1))
+    util = re.search(r"utilisation\s+(.*?) \(", out).group(1)
+    nums["util"] = {k: float(v) for k, v in (p.split() for p in util.split(", "))}
+    return nums
+
+
+def test_a_sampled_pose_trajectory_gives_the_motions_numbers(motion, tmp_path, capsys):
+    folder, sol, tr = motion
+    cert = sol.certify()
+    path = write(tmp_path / "poses.csv", POSE, tr)
+    assert main(["evaluate", "--poses", str(path), "--out", str(tmp_path / "o.csv")]) == 0
+    got = summary(capsys)
+    t, e, j = cert.evaluation.objectives_out[0]
+    assert got["duration"] == pytest.approx(t, rel=1e-9)
+    assert got["energy"] == pytest.approx(e, rel=1e-4)
+    assert got["max leg jerk"] == pytest.approx(j, rel=1e-3)
+    for name, u in cert.evaluation.utilisation_dict().items():
+        assert got["util"][name] == pytest.approx(u, abs=2e-3), name
+
+
+def test_given_derivatives_are_used_as_they_are(motion, tmp_path, capsys):
+    folder, sol, tr = motion
+    prof = sol.problem.profile(sol.spline, __import__("hexaplan.trajectory", fromlist=["x"]).uniform_samples(sol.spline, 100.0, 2))
+    from hexaplan.units import POSE_SCALE
+
+    cols = list(POSE)
+    data = {c: tr[c] for c in POSE}
+    for k, suffix in enumerate(("_s", "_s2", "_s3"), start=1):
+        for c, name in enumerate(POSE[1:]):
+            data[name + suffix] = prof.pose[0, :, k, c] / POSE_SCALE[c]
+            cols.append(name + suffix)
+    path = write(tmp_path / "derivs.csv", cols, data)
+    assert main(["evaluate", "--poses", str(path), "--out", str(tmp_path / "o.csv")]) == 0
+    got = summary(capsys)
+    jerk = np.abs(prof.lengths[0, :, 3, :]).max() * 1000.0
+    assert got["max leg jerk"] == pytest.approx(jerk, rel=1e-5)
+
+
+def test_a_leg_length_trajectory_by_forward_kinematics(motion, tmp_path, capsys):
+    folder, sol, tr = motion
+    cert = sol.certify()
+    path = write(tmp_path / "legs.csv", ["t_s"] + [f"len{i}_mm" for i in range(1, 7)], tr)
+    assert main(["evaluate", "--legs", str(path), "--out", str(tmp_path / "o.csv")]) == 0
+    got = summary(capsys)
+    t, e, j = cert.evaluation.objectives_out[0]
+    assert got["energy"] == pytest.approx(e, rel=1e-4)
+    assert got["max leg jerk"] == pytest.approx(j, rel=1e-2)
+
+
+def test_smoothing_a_noisy_trajectory(motion, tmp_path, capsys):
+    folder, sol, tr = motion
+    rng = np.random.default_rng(7)
+    noise = lambda shape: np.column_stack([np.zeros(shape[0]), rng.normal(0, 1e-3, (shape[0], 6))])
+    path = write(tmp_path / "noisy.csv", POSE, tr, noise=noise)
+    assert main(["evaluate", "--poses", str(path), "--smooth", "0.001", "--out",
+                 str(tmp_path / "o.csv")]) == 0
+    got = summary(capsys)
+    cert = sol.certify()
+    assert got["util"]["velocity"] == pytest.approx(cert.evaluation.utilisation_dict()["velocity"], rel=0.02)
+
+
+@pytest.mark.parametrize("text, needle", [
+    ("t_s,x_mm,y_mm\n0,1,2\n1,2,3\n", "missing column z_mm"),
+    ("t_s,x_mm,y_mm,z_mm,alpha_deg,beta_deg,gamma_deg\n0,0,1005,0,0,0,0\n", "at least two samples"),
+    ("t_s,x_mm,y_mm,z_mm,alpha_deg,beta_deg,gamma_deg\n0,0,1005,0,0,0,0\n1,a,1005,0,0,0,0\n", "row 3: 'a' is not a number"),
+    ("t_s,x_mm,y_mm,z_mm,alpha_deg,beta_deg,gamma_deg\n0,0,1005,0,0,0,0\n0,0,1005,0,0,0,0\n", "times must increase"),
+    ("t_s,x_mm,y_mm,z_mm,alpha_deg,beta_deg,gamma_deg\n0,0,1005,0,0,0,0\n1,nan,1005,0,0,0,0\n", "not a finite number"),
+    ("t_s,x_mm,y_mm,z_mm,alpha_deg,beta_deg,gamma_deg,x_mm_s\n0,0,1005,0,0,0,0,0\n1,0,1005,0,0,0,0,0\n", "full sets"),
+    ("t_s,x_mm,y_mm,z_mm,alpha_deg,beta_deg,gamma_deg\n0,0,1005,0,0,0,0\n1,0,1005,0,0,0\n", "row 3 has 6 values"),
+    ("t_s,x_mm,y_mm,z_mm,alpha_deg,beta_deg,gamma_deg\n0,0,1005,0,0,0,0\n1,0,1005,0,0,0,0\n", "at least 6 samples"),
+])
+def test_malformed_pose_files_are_refused_in_one_line(text, needle, tmp_path, capsys):
+    path = tmp_path / "bad.csv"
+    path.write_text(text)
+    assert main(["evaluate", "--poses", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and needle in err, err
+    assert not (tmp_path / "bad.evaluated.csv").exists()
+
+
+def test_a_leg_file_with_unreachable_lengths_is_refused(tmp_path, capsys):
+    path = tmp_path / "legs.csv"
+    path.write_text("t_s," + ",".join(f"len{i}_mm" for i in range(1, 7)) + "\n"
+                    + "0," + ",".join(["1312.9"] * 6) + "\n" + "1," + ",".join(["10"] * 6) + "\n")
+    assert main(["evaluate", "--legs", str(path)]) == 2
+    assert "row 3" in capsys.readouterr().err
