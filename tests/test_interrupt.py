@@ -12,16 +12,19 @@ Every run here is a subprocess::
                                 --seed 3 --quiet [--resume]
 
 ``fast.toml`` is the default config with ``refine_iterations = 8``: refinement stays on, but a
-whole run takes about half a minute instead of one and a half. A reference run, uninterrupted,
-is made first; its timings (header line, search, refinement, certification) place the signals.
+whole run is short. A reference run, uninterrupted, is made first.
 
-* SIGTERM at three seeded-random moments between 0.5 s and the expected search duration
-  (counted from the header line ``hexaplan plan: ...``, printed just before the search is set
-  up), each time resuming; the final resume's front.csv (and front.json, history.csv) equal the
-  reference's byte for byte. Resuming a finished run gives the same files again.
+Every signal is placed deterministically, never by the clock: the command's test hook
+(``HEXAPLAN_TEST_SIGNAL=SIGNAL@EVENT``, :mod:`hexaplan.testhooks`) makes the run send the
+signal to itself (or its process group) at a chosen generation, progress step of refinement
+or certification, or file of the run folder; the signal then takes the same path as a user's.
+
+* SIGTERM after three seeded-random generations, each time resuming; the final resume's
+  front.csv (and front.json, history.csv) equal the reference's byte for byte. Resuming a
+  finished run gives the same files again.
 * Late SIGTERM: during refinement, during certification, while the run folder is written: exit
-  130 (or 0), a checkpoint with the whole search, and a resume that gives the reference front.
-* Early SIGTERM: 0.5 s after launch and just after the header line (nothing to save yet).
+  130, a checkpoint with the whole search, and a resume that gives the reference front.
+* Early SIGTERM: as the command starts and just after the header line (nothing to save yet).
 * SIGINT and SIGTERM to the whole process group (workers included) during the search.
 * A checkpoint with one byte flipped is refused as damaged; one from a run with another seed is
   refused naming the seed.
@@ -94,11 +97,16 @@ class Finished:
 
 class Run:
     """A ``hexaplan plan`` subprocess in its own session (so that its workers can be reached,
-    and so that a hung one can always be cleaned up)."""
+    and so that a hung one can always be cleaned up); ``at`` places a signal with the test hook
+    (``"SIGTERM@generation=40"``)."""
 
-    def __init__(self, argv: list[str], cwd: Path):
+    def __init__(self, argv: list[str], cwd: Path, at: str | None = None):
         self.t0 = time.monotonic()
-        self.proc = subprocess.Popen(argv, cwd=cwd, stdout=subprocess.PIPE,
+        env = dict(os.environ)
+        env.pop("HEXAPLAN_TEST_SIGNAL", None)
+        if at is not None:
+            env["HEXAPLAN_TEST_SIGNAL"] = at
+        self.proc = subprocess.Popen(argv, cwd=cwd, stdout=subprocess.PIPE, env=env,
                                      stderr=subprocess.PIPE, text=True, start_new_session=True)
         self.header = ""
         self.header_s = float("nan")
@@ -139,24 +147,12 @@ class Run:
             pass
 
 
-def run_to_end(argv: list[str], cwd: Path) -> Finished:
-    run = Run(argv, cwd)
+def run_to_end(argv: list[str], cwd: Path, at: str | None = None) -> Finished:
+    """Launch and wait for the end (``at``: a signal the run sends itself, see Run)."""
+    run = Run(argv, cwd, at)
     try:
         run.wait_header()
         return run.finish(RUN_TIMEOUT)
-    finally:
-        run.kill()
-
-
-def run_and_signal(argv: list[str], cwd: Path, after_header: float,
-                   sig: int = signal.SIGTERM) -> Finished:
-    """Launch, wait for the header line, wait ``after_header`` s more, signal the process."""
-    run = Run(argv, cwd)
-    try:
-        run.wait_header()
-        time.sleep(max(0.0, after_header))
-        run.send(sig)
-        return run.finish(STOP_TIMEOUT)
     finally:
         run.kill()
 
@@ -249,18 +245,13 @@ def test_interrupted_and_resumed_run_gives_the_same_front(reference, tmp_path):
     ref = reference
     folder = tmp_path / "run"
     rng = np.random.default_rng(RNG_SEED)
-    delays = rng.uniform(0.5, max(ref.search_s, 1.0), size=3)
-    generations = []
-    for delay in delays:
-        resume = (folder / CKPT).exists()
-        done = run_and_signal(plan_argv(ref.config, folder, resume=resume), tmp_path, delay)
+    stops = np.sort(rng.choice(np.arange(1, GENERATIONS), size=3, replace=False))
+    for k, stop in enumerate(stops):
+        done = run_to_end(plan_argv(ref.config, folder, resume=k > 0), tmp_path,
+                          at=f"SIGTERM@generation={int(stop)}")
         generation = assert_clean_interrupt(done, folder, ref.identity)
         assert done.stdout.count("\n") <= 1, "an interrupted run printed a summary"
-        if generation is not None:
-            assert not generations or generation >= generations[-1], (generations, generation)
-            generations.append(generation)
-    assert generations, "no interruption left a checkpoint"
-    assert generations[0] < GENERATIONS, (delays, generations)
+        assert generation == stop, (stop, generation)
 
     done = run_to_end(plan_argv(ref.config, folder, resume=True), tmp_path)
     assert done.returncode == 0, done.stderr
@@ -286,36 +277,15 @@ def test_resuming_a_finished_run_gives_the_same_front(reference, tmp_path):
 # late signals: after the search
 
 
-def signal_late(argv: list[str], cwd: Path, folder: Path, after_header: float | None) -> Finished:
-    """Launch; SIGTERM ``after_header`` s after the header line, or (None) as soon as the run
-    folder's first file, front.csv, appears (after certification, while the folder is written)."""
-    run = Run(argv, cwd)
-    try:
-        run.wait_header()
-        if after_header is None:
-            deadline = time.monotonic() + RUN_TIMEOUT
-            while not (folder / "front.csv").exists() and run.proc.poll() is None:
-                assert time.monotonic() < deadline
-                time.sleep(0.005)
-        else:
-            time.sleep(after_header)
-        run.send(signal.SIGTERM)
-        return run.finish(STOP_TIMEOUT)
-    finally:
-        run.kill()
-
-
 def assert_clean_late_stop(done: Finished, folder: Path, ref: Reference, phase: str) -> None:
     """After the search a signal may stop the run (130, the complete search checkpointed) or
     come too late to matter (0); either way the checkpoint holds the whole search."""
     assert "Traceback" not in done.stderr, done.stderr
-    assert done.returncode in (0, 130), (phase, done.returncode, done.signal_s, done.stderr)
-    if done.returncode == 130:
-        generation = assert_clean_interrupt(done, folder, ref.identity)
-        assert generation == GENERATIONS, "the search was complete when the signal came"
-    else:
-        assert done.stderr == ""
+    assert done.returncode == 130, (phase, done.returncode, done.stderr)
+    generation = assert_clean_interrupt(done, folder, ref.identity)
+    assert generation == GENERATIONS, "the search was complete when the signal came"
     assert checkpoint_header(folder / CKPT)["generation"] == GENERATIONS
+    assert not (folder / "manifest.json").exists(), "an interrupted folder claims to be complete"
 
 
 def test_sigterm_in_refinement_and_in_certification_then_resume(reference, tmp_path):
@@ -323,88 +293,68 @@ def test_sigterm_in_refinement_and_in_certification_then_resume(reference, tmp_p
     next resume finishes with the reference front."""
     ref = reference
     folder = tmp_path / "late"
-    u = np.random.default_rng([RNG_SEED, 1]).uniform(0.25, 0.75, size=2)
-    # a resumed run skips the search: it reaches refinement about as soon as a fresh run
-    # has set its search up
-    setup = min(ref.search_s, 0.5)
-    done = signal_late(plan_argv(ref.config, folder), tmp_path, folder,
-                       ref.search_s + u[0] * ref.refine_s)
+    k = np.random.default_rng([RNG_SEED, 1]).integers(1, 5, size=2)
+    done = run_to_end(plan_argv(ref.config, folder), tmp_path, at=f"SIGTERM@stage=refine:{k[0]}")
     assert_clean_late_stop(done, folder, ref, "refinement")
-    done = signal_late(plan_argv(ref.config, folder, resume=True), tmp_path, folder,
-                       setup + ref.refine_s + u[1] * ref.certify_s)
+    done = run_to_end(plan_argv(ref.config, folder, resume=True), tmp_path,
+                      at=f"SIGTERM@stage=certify:{k[1]}")
     assert_clean_late_stop(done, folder, ref, "certification")
     done = run_to_end(plan_argv(ref.config, folder, resume=True), tmp_path)
     assert done.returncode == 0, done.stderr
     assert_same_results(folder, ref)
 
 
-def test_sigterm_while_the_run_folder_is_written_then_resume(reference, tmp_path):
+@pytest.mark.parametrize("name", ["front.csv", "summary.json"])
+def test_sigterm_while_the_run_folder_is_written_then_resume(reference, tmp_path, name):
     ref = reference
     folder = tmp_path / "writing"
-    done = signal_late(plan_argv(ref.config, folder), tmp_path, folder, None)
+    done = run_to_end(plan_argv(ref.config, folder), tmp_path, at=f"SIGTERM@file={name}")
     assert_clean_late_stop(done, folder, ref, "writing")
     done = run_to_end(plan_argv(ref.config, folder, resume=True), tmp_path)
     assert done.returncode == 0, done.stderr
     assert_same_results(folder, ref)
+    assert (folder / "manifest.json").is_file()
 
 
 # ---------------------------------------------------------------------------------------------
 # early signals: before the search
 
 
-@pytest.mark.parametrize("moment", ["0.5 s after launch", "just after the header line"])
+@pytest.mark.parametrize("moment", ["launch", "header"])
 def test_sigterm_before_the_search_stops_cleanly(reference, tmp_path, moment):
     """'At any moment': also while the command starts and sets the search up. There is nothing
     to save yet; the run must still end with status 130 and one line."""
     folder = tmp_path / "early"
-    run = Run(plan_argv(reference.config, folder), tmp_path)
+    run = Run(plan_argv(reference.config, folder), tmp_path, at=f"SIGTERM@{moment}")
     try:
-        if moment == "0.5 s after launch":
-            time.sleep(0.5)
-        else:
-            run.wait_header()
-            time.sleep(0.02)
-        run.send(signal.SIGTERM)
         done = run.finish(STOP_TIMEOUT)
     finally:
         run.kill()
-    assert done.returncode == 130, (moment, done.returncode, done.signal_s, done.stderr)
-    assert_clean_interrupt(done, folder, reference.identity)
+    assert done.returncode == 130, (moment, done.returncode, done.stderr)
+    lines = done.stderr.splitlines()
+    assert len(lines) == 1 and "Traceback" not in done.stderr, done.stderr
+    assert "nothing to resume" in lines[0] or "interrupted" in lines[0], lines[0]
+    assert not (folder / CKPT).exists()
 
 
 # ---------------------------------------------------------------------------------------------
 # signals to the whole process group (Ctrl-C in a terminal; a service manager stopping a job)
 
 
-def wait_for_checkpoint(run: Run, folder: Path) -> None:
-    deadline = time.monotonic() + RUN_TIMEOUT
-    while not (folder / CKPT).exists():
-        assert run.proc.poll() is None, "the run ended before its first checkpoint"
-        assert time.monotonic() < deadline
-        time.sleep(0.01)
-
-
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
 def test_signal_to_the_process_group_during_the_search(reference, tmp_path, sig):
     """Ctrl-C sends SIGINT to every process of the foreground group, the pool's workers too;
     ``kill -TERM -PGID``, systemd and ``docker stop`` do the same with SIGTERM. Either way the
-    run must stop within seconds with status 130 and a valid checkpoint. Whether a worker dies
-    holding the pool's task-queue lock is a race, so the signal is sent in three runs, at
-    seeded moments after the first periodic checkpoint."""
-    offsets = np.random.default_rng([RNG_SEED, int(sig)]).uniform(0.0, 0.5, size=3)
-    for k, offset in enumerate(offsets):
+    run must stop with status 130 and a valid checkpoint of the generation it reached. Sent at
+    three seeded generations (whether a worker dies holding the pool's task-queue lock depends
+    on where the workers are, so several points are tried)."""
+    stops = np.random.default_rng([RNG_SEED, len(sig)]).integers(26, GENERATIONS, size=3)
+    for k, stop in enumerate(stops):
         folder = tmp_path / f"group{k}"
-        run = Run(plan_argv(reference.config, folder), tmp_path)
-        try:
-            run.wait_header()
-            wait_for_checkpoint(run, folder)        # in the search: generation 25 is saved
-            time.sleep(offset)
-            run.send(sig, group=True)
-            done = run.finish(20)
-        finally:
-            run.kill()
+        done = run_to_end(plan_argv(reference.config, folder), tmp_path,
+                          at=f"{sig}@generation={int(stop)}@group")
         generation = assert_clean_interrupt(done, folder, reference.identity)
-        assert generation is not None and generation >= 25
+        assert generation == stop
 
 
 # ---------------------------------------------------------------------------------------------
@@ -441,14 +391,8 @@ def test_a_damaged_checkpoint_is_refused(reference, tmp_path, where):
 
 def test_a_checkpoint_from_another_seed_is_refused(reference, tmp_path):
     other = tmp_path / "seed4"
-    run = Run(plan_argv(reference.config, other, seed=SEED + 1), tmp_path)
-    try:
-        run.wait_header()
-        wait_for_checkpoint(run, other)
-        run.send(signal.SIGTERM)
-        done = run.finish(STOP_TIMEOUT)
-    finally:
-        run.kill()
+    done = run_to_end(plan_argv(reference.config, other, seed=SEED + 1), tmp_path,
+                      at="SIGTERM@generation=30")
     assert done.returncode == 130, done.stderr
     assert checkpoint_header(other / CKPT)["identity"]["seed"] == SEED + 1
 

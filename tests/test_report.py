@@ -250,3 +250,103 @@ def test_browser_screenshot(run_dir, tmp_path):
         # the 3-D canvas region is drawn (viridis points, axes), not a blank page
         colours = im.convert("RGB").crop((40, 500, 820, 1150)).getcolors(maxcolors=1 << 20)
     assert colours is not None and len(colours) > 200
+
+
+# ---------------------------------------------------------------------------------------------
+# selected solutions, simulations, figures shared with `hexaplan plot`
+
+
+def _png(path: Path, size=(320, 200)) -> Path:
+    from PIL import Image
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    Image.new("RGB", size, "#dde4ee").save(path)
+    return path
+
+
+def test_report_draws_selected_solutions_and_simulations(run_dir, tmp_path):
+    run = _copy(run_dir, tmp_path / "run")
+    assert main(["select", str(run), "--by", "knee"]) == 0
+    sims = run / "simulations"
+    _png(sims / "pd" / "tracking.png")
+    (sims / "pd" / "simulation.json").write_text(json.dumps(
+        {"controller": "pd", "max_position_error_mm": 1.25, "feedback_ratio": 0.5,
+         "rms_position_error_mm": 0.4, "nested": {"ignored": True}}))
+    _png(sims / "no-metrics" / "tracking.png")        # no simulation.json: a plain caption
+    (sims / "unfinished").mkdir()                    # no tracking.png: left out
+    written = build_report(run)
+    figs = run / "figures"
+    for stem in ("pose", "legs", "limits", "safety"):
+        assert figs / f"{stem}_selected-knee.png" in written
+        assert figs / f"{stem}_selected-knee.svg" in written
+    assert not any("simulations" in p.parts for p in written)    # shown, not written
+    page = (run / "report.html").read_text(encoding="utf-8")
+    assert page.count('<img src="data:image/png;base64,') == len(STEMS) + 4 + 2
+    caption = re.search(r'<figure id="fig-simulation_pd">.*?<figcaption>(.*?)</figcaption>', page, re.S)
+    text = re.sub(r"<[^>]+>", "", caption.group(1))
+    assert "controller pd" in text and "largest position error 1.250 mm" in text
+    assert "feedback ratio 0.5000" in text and "rms position error 0.4000 mm" in text
+    assert "ignored" not in text
+    assert "no simulation.json" in page and "unfinished" not in page
+    # the selected solution is a member of the front: a button selects it in the page
+    knee = json.loads((run / "selected-knee.json").read_text())
+    assert f'data-select="{knee["front_index"]}"' in page and "selected (knee)" in page
+    blob = re.search(r'<script type="application/json" id="hexaplan-data">(.*?)</script>', page, re.S)
+    data = json.loads(blob.group(1))
+    assert str(knee["front_index"]) in data["force"]          # its forces, for the machine view
+    assert not _leftovers(run)
+
+
+def test_report_refuses_a_bad_simulation(run_dir, tmp_path, capsys):
+    run = _copy(run_dir, tmp_path / "run")
+    _png(run / "simulations" / "a" / "tracking.png")
+    (run / "simulations" / "a" / "simulation.json").write_text("[1, 2")
+    assert main(["report", str(run)]) == 2
+    err = capsys.readouterr().err
+    assert "simulation.json" in err and len(err.strip().splitlines()) == 1
+    assert not (run / "report.html").exists() and not (run / "figures").exists()
+    (run / "simulations" / "a" / "simulation.json").unlink()
+    (run / "simulations" / "a" / "tracking.png").write_text("not a picture")
+    assert main(["report", str(run)]) == 2
+    assert "tracking.png: not a PNG" in capsys.readouterr().err
+    assert not (run / "report.html").exists()
+
+
+def test_plot_and_report_draw_the_same_record(run_dir):
+    """``hexaplan plot`` evaluates a solution at 1 kHz; the report reads the run folder's 1 kHz
+    CSV of the same solution: one record, drawn by one set of figure functions."""
+    from hexaplan.report.data import load_run
+    from hexaplan.report.records import solution_record
+
+    csv = load_run(run_dir).trajectories["min_time"]
+    plot = solution_record(run_dir / "trajectories" / "min_time.json")
+    assert (plot.name, plot.label, plot.colour, plot.front_index) == \
+        (csv.name, csv.label, csv.colour, csv.front_index)
+    assert plot.samples == csv.samples and plot.limit_info == csv.limit_info
+    np.testing.assert_allclose(plot.t, csv.t, atol=1e-9)
+    for key in ("len", "stroke", "vel", "acc", "jerk", "force", "base_angle", "clearance"):
+        # the CSV keeps 9 significant digits: 1312.99186 mm is within 5e-6 mm
+        np.testing.assert_allclose(plot.legs[key], csv.legs[key], rtol=1e-8, atol=2e-5, err_msg=key)
+        np.testing.assert_allclose(plot.peaks[key], csv.peaks[key], rtol=1e-8, atol=2e-5, err_msg=key)
+    np.testing.assert_allclose(plot.objectives, csv.objectives, rtol=1e-6)
+
+
+def test_no_report_figure_cuts_off_text(run_dir):
+    """Every figure of the report: nothing drawn reaches past the figure's edge (the title of
+    limits_* used to run off its right edge)."""
+    import matplotlib
+
+    from hexaplan.report.data import load_run
+    from hexaplan.report.figures import pareto_figure
+    from hexaplan.report.histories import legs_figure, limits_figure, pose_figure, safety_figure
+    from hexaplan.report.style import overflow, rc
+
+    run = load_run(run_dir)
+    records = list(run.trajectories.values())
+    draws = [("pareto", lambda: pareto_figure(run)), ("pose", lambda: pose_figure(records))]
+    draws += [(f"{f.__name__}:{r.name}", lambda f=f, r=r: f(r)) for r in records
+              for f in (legs_figure, limits_figure, safety_figure)]
+    with matplotlib.rc_context(rc()):
+        for name, draw in draws:
+            cut = {side: px for side, px in overflow(draw()).items() if px > 0.5}
+            assert cut == {}, (name, cut)

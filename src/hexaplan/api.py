@@ -18,7 +18,7 @@ result equals the config loaded from the equivalent file).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
@@ -122,7 +122,7 @@ class Solution:
 
     def record(self) -> dict:
         """The solution record (SPEC's JSON form) with its config, as hexaplan writes it."""
-        from .io import solution_to_dict, spline_to_dict
+        from .io import spline_to_dict
         from .config import config_digest
 
         out = spline_to_dict(self.problem.layout, self.spline)

@@ -110,12 +110,6 @@ def cmd_config(args) -> int:
 
 
 def cmd_check(args) -> int:
-    import numpy as np
-
-    from .constraints import CONSTRAINT_TYPES
-    from .task import analyse_task
-    from .units import MM
-
     config, mech = _load(args)
     print(f"{printable(config.mechanism.name)}  ({printable(config.source)})")
     print(f"euler convention: {config.mechanism.euler}; gravity {list(config.mechanism.gravity)} m/s^2")
@@ -306,8 +300,11 @@ def cmd_evaluate(args) -> int:
 
 
 def cmd_plan(args) -> int:
+    from .testhooks import signal_hook
+
     out = Path(args.out)
     try:
+        signal_hook()({"launch": True})
         return _plan(args, out)
     except KeyboardInterrupt:          # while starting, before plan() could take it over
         from .optimize.run import Interrupted
@@ -339,7 +336,9 @@ def _plan_locked(args, out: Path, config) -> int:
     from .optimize.run import Interrupted, plan, terminate_as_interrupt
     from .output import write_run
     from .progress import RunProgress
+    from .testhooks import signal_hook
 
+    hook = signal_hook()
     opt = config.optimizer
     print(f"hexaplan plan: {printable(config.mechanism.name)}; {opt.algorithm}, population "
           f"{opt.population}, {opt.generations} generations, seed {opt.seed}, refine "
@@ -348,10 +347,14 @@ def _plan_locked(args, out: Path, config) -> int:
         return _plan_sequence(args, out, config)
     try:
         with terminate_as_interrupt():
-            with RunProgress(enabled=not args.quiet) as progress:
+            hook({"header": True})
+            with RunProgress(enabled=not args.quiet) as bar:
+                def progress(rec):
+                    bar(rec)
+                    hook(rec)
                 result = plan(config, out, resume=args.resume, progress=progress)
             try:
-                info = write_run(result, out)
+                info = write_run(result, out, on_file=lambda name: hook({"file": name}))
                 if result.empty:
                     return _report_nothing(result, info, out)
                 _print_plan_summary(result, info, out)
@@ -787,7 +790,8 @@ def build_parser() -> argparse.ArgumentParser:
 EXTRA_COMMANDS = {
     "simulate": ("hexaplan.sim.command", "run a solution on a MuJoCo model of its machine under "
                  "a tracking controller"),
-    "plot": ("hexaplan.report.plot_command", "draw the pose, leg and limit figures of one solution"),
+    "plot": ("hexaplan.report.plot_command", "draw the pose, leg, limit and safety figures of one "
+             "solution"),
     "animate": ("hexaplan.report.animate_command", "render the machine playing a solution to "
                 "MP4 or GIF"),
     "batch": ("hexaplan.batch.command", "plan many tasks (a CSV or a grid) on a Dask cluster"),

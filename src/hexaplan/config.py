@@ -319,7 +319,7 @@ def _integer(value, path, source, *, lo=1, hi=None):
             or (hi is not None and value > hi)):
         raise _fail(source, path, expected, value)
     if value >= 2**63:
-        raise _fail(source, path, f"an integer below 2^63", value)
+        raise _fail(source, path, "an integer below 2^63", value)
     return int(value)
 
 

@@ -22,7 +22,7 @@ def enabled() -> bool:
     if os.environ.get("HEXAPLAN_NO_NUMBA"):
         return False
     try:
-        import numba  # noqa: F401
+        import numba  # noqa: F401 (installed?)
     except ImportError:  # pragma: no cover - numba is a dependency
         return False
     return True

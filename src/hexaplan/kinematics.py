@@ -23,8 +23,8 @@ import numpy as np
 from ._layout import from_last as _from_last
 from ._layout import to_last as _to_last
 from .mechanism import Mechanism
-from .rotations import (angular_velocity, euler_rate_matrix, rotation_derivatives,
-                        rotation_matrix, rotation_t, vee)
+from .rotations import (angular_velocity, euler_rate_matrix, rotation_derivatives,  # noqa: F401
+                        rotation_matrix, rotation_t)
 
 __all__ = [
     "Motion",

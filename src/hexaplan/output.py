@@ -104,8 +104,10 @@ def summary(result: RunResult) -> dict:
     return out
 
 
-def write_run(result: RunResult, out_dir: str | Path) -> dict:
-    """Write the run folder, the manifest last; returns the summary."""
+def write_run(result: RunResult, out_dir: str | Path, on_file=None) -> dict:
+    """Write the run folder, the manifest last; returns the summary. ``on_file(name)`` is
+    called after each file is written (a test hook)."""
+    done = on_file or (lambda name: None)
     from .rundir import clear_manifest, write_manifest
 
     out = Path(out_dir)
@@ -114,6 +116,7 @@ def write_run(result: RunResult, out_dir: str | Path) -> dict:
     ev = result.evaluation
     files = ["front.csv", "front.json", "config.toml", "history.csv"]
     write_csv(out / "front.csv", front_header(problem), front_rows(result), fmt="%.17g")
+    done("front.csv")
     write_json(out / "front.json", [solution_to_dict(problem, x, ev, i, certified=result.certified[i])
                                     for i, x in enumerate(result.X)])
     atomic_write(out / "config.toml", config_to_toml(result.config))
@@ -134,7 +137,9 @@ def write_run(result: RunResult, out_dir: str | Path) -> dict:
                                                         "samples": rows}}))
         files += [f"trajectories/{name}.csv", f"trajectories/{name}.json"]
     write_json(out / "summary.json", info | {"config": _config_dict(result)})
+    done("summary.json")
     write_manifest(out, files + ["summary.json"], {"front_size": info["front_size"]})
+    done("manifest.json")
     return info
 
 

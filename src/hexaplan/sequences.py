@@ -26,17 +26,18 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Iterator
 
 import numpy as np
 
 from .config import Config, config_digest, config_to_toml, stage_configs
 from .errors import UserError
-from .io import (atomic_writer, format_rows, read_json, solution_to_dict, spline_to_dict,
-                 trajectory_rows, write_csv, write_json, TRAJECTORY_COLUMNS)
+from .io import (atomic_writer, format_rows, read_json, solution_to_dict, trajectory_rows,
+                 write_csv, write_json, TRAJECTORY_COLUMNS)
 from .mechanism import build_mechanism
 from .problem import make_problem
 from .profile import profile_blocks
-from .trajectory import Samples, samples_at, uniform_samples
+from .trajectory import samples_at
 
 __all__ = ["write_sequence_run", "sequence_solution", "open_sequence", "OpenSequence",
            "sequence_rows", "write_sequence_trajectory", "write_sequence_setpoints",
@@ -200,7 +201,7 @@ def _segments(seq: OpenSequence):
     return out, t
 
 
-def sequence_rows(seq: OpenSequence, times: np.ndarray, rows_of) -> "Iterator[np.ndarray]":
+def sequence_rows(seq: OpenSequence, times: np.ndarray, rows_of) -> Iterator[np.ndarray]:
     """Rows at global ``times`` (sorted), segment by segment: ``rows_of(problem, prof, t)``
     turns one stage's profile at local times into rows whose first column is replaced by the
     global time. During a dwell, and past the end, the motion's last sample (at rest at the

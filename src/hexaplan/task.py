@@ -222,8 +222,8 @@ def _assembly_mode(config: Config, mech: Mechanism, path: np.ndarray, home: np.n
         local = np.einsum("...ba,...ib->...ia", rot, rel)
         return (local - b0) @ npl
 
-    for what, side, plane in ((f"platform joint", platform_in_base, "the plane of the base joints"),
-                              (f"base joint", base_in_platform, "the plane of the platform joints")):
+    for what, side, plane in (("platform joint", platform_in_base, "the plane of the base joints"),
+                              ("base joint", base_in_platform, "the plane of the platform joints")):
         ref = side(home)
         along = side(path)
         clear = np.abs(ref) > 1e-6 * scale

@@ -21,7 +21,7 @@ from .config import Config
 from .constraints import build_constraints
 from .mechanism import Mechanism
 from .task import _path_profile, straight_path
-from .units import DEG, MM, pose_to_si
+from .units import pose_to_si
 
 __all__ = ["WorkspaceSlice", "workspace_slices", "workspace_figure", "workspace_report"]
 

@@ -32,7 +32,7 @@ a hundred times finer (``tests/test_certify.py``).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from math import comb, factorial
+from math import factorial
 
 import numpy as np
 
@@ -254,7 +254,6 @@ class IntervalBounds:
         S3 = (L[:, 3] + l3 + 3 * l2 * s1 + 3 * l1 * S2) / lmin
         s = _B(1.0, s1)
         dds = _B(S2, S3)
-        length = _B(lmax, l1)
         dl, ddl = _B(l1, l2), _B(l2, l3)
         inv_l = _B(1.0 / lmin, l1 / lmin**2)
         proj = _B(1.0, 2 * s1)

@@ -116,9 +116,8 @@ def plan_sequence(config: Config, out_dir: str | Path | None = None, *, resume: 
     t0 = time.perf_counter()
     results = []
     for k, (stage, cfg) in enumerate(zip(config.task.stages, stage_configs(config))):
-        notify = None
-        if progress is not None:
-            def notify(rec, k=k):
+        def notify(rec, k=k):
+            if progress is not None:
                 progress(rec | {"sequence_stage": k, "sequence_stages": len(config.task.stages),
                                 "stage_name": config.task.stages[k].name})
         folder = None if out_dir is None else Path(out_dir) / stage_folder(k, stage.name)

@@ -18,6 +18,11 @@
 Every file is written atomically (a temporary name in the same folder, then a rename). All
 inputs are read and checked before the first file is written, so a bad folder raises one
 :class:`~hexaplan.errors.UserError` and leaves nothing behind. ``hexaplan report DIR`` calls this.
+
+The single-solution figures are functions of a trajectory record (:mod:`.records`,
+:mod:`.histories`), which ``hexaplan plot SOLUTION.json`` (:mod:`.plot_command`) draws for any
+solution file; ``hexaplan animate`` (:mod:`.animate_command`, :mod:`.motion`) renders the
+machine moving to a GIF or MP4.
 """
 
 from __future__ import annotations

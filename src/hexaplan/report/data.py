@@ -18,9 +18,9 @@ import numpy as np
 
 from ..errors import UserError
 from ..io import read_json
-from .records import (MAX_PLOT_POINTS, LimitInfo, Trajectory, downsample, evaluate_record,
-                      limit_info, read_trajectory_csv)
-from .style import SELECTED_COLOUR, SOLUTION_COLOURS, SOLUTION_LABELS
+from .records import (MAX_PLOT_POINTS, LimitInfo, Trajectory, downsample, limit_info,
+                      read_trajectory_csv, solution_record)
+from .style import SOLUTION_COLOURS, SOLUTION_LABELS
 
 __all__ = ["RunData", "Trajectory", "Simulation", "load_run", "downsample", "EXTREMES",
            "OBJECTIVE_KEYS", "ACTUATOR_KEYS", "MAX_PLOT_POINTS", "LimitInfo", "load_selected",
@@ -242,26 +242,15 @@ def load_selected(run_dir: Path, config, front_size: int | None = None) -> dict[
     UserError
         When a file is not a valid solution (the message names it).
     """
-    from ..io import read_solution
-    from ..solutions import open_solution
-
     out: dict[str, Trajectory] = {}
     for path in sorted(run_dir.glob("selected-*.json")):
         if not path.is_file():
             continue
-        own = read_solution(path).config
-        opened = open_solution(path, None if own is not None else config, note=lambda _: None)
-        data = opened.file.data
-        by = data.get("selected_by") if isinstance(data.get("selected_by"), str) else None
-        kind = path.stem[len("selected-"):]
-        index = data.get("front_index")
-        if not isinstance(index, int) or isinstance(index, bool) or (
-                front_size is not None and not 0 <= index < front_size):
-            index = None
-        out[path.stem] = evaluate_record(
-            opened.config, opened.problem, opened.spline, path.stem,
-            label=f"selected ({by or kind})", colour=SELECTED_COLOUR, source=path.name,
-            front_index=index)
+        record = solution_record(path, fallback=config)
+        if record.front_index is not None and front_size is not None and \
+                not 0 <= record.front_index < front_size:
+            record.front_index = None
+        out[path.stem] = record
     return out
 
 

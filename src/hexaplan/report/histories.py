@@ -25,6 +25,7 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure as MplFigure
 
 __all__ = ["pose_figure", "legs_figure", "limits_figure", "safety_figure", "solution_title",
+           "objectives_text",
            "solution_jobs", "pose_job", "euler_text", "SAFETY_PANELS", "LIMIT_STYLE"]
 
 LIMIT_STYLE = {"color": "#222222", "linestyle": (0, (6, 3)), "linewidth": 1.2}
@@ -34,14 +35,17 @@ Job = tuple[str, str, str, Callable[[], "MplFigure"]]
 """A figure to draw: ``(stem, title, caption, draw)``."""
 
 
-def solution_title(tr: Trajectory) -> str:
-    """``"min time: t_f = 9.9745 s, E = 655.2 J, max jerk = 127.2 mm/s³"``."""
+def objectives_text(objectives) -> str:
+    """``"t_f = 9.9745 s, E = 655.2 J, max leg jerk = 127.2 mm/s³"``."""
     from ..text import sig
 
-    if tr.objectives is None:
-        return tr.label
-    t, e, j = tr.objectives
-    return f"{tr.label}: t_f = {sig(t, 5)} s, E = {sig(e, 4)} J, max jerk = {sig(j, 4)} mm/s³"
+    t, e, j = objectives
+    return f"t_f = {sig(t, 5)} s, E = {sig(e, 4)} J, max leg jerk = {sig(j, 4)} mm/s³"
+
+
+def solution_title(tr: Trajectory) -> str:
+    """``"min time: t_f = 9.9745 s, E = 655.2 J, max leg jerk = 127.2 mm/s³"``."""
+    return tr.label if tr.objectives is None else f"{tr.label}: {objectives_text(tr.objectives)}"
 
 
 def euler_text(euler: str) -> str:
@@ -138,16 +142,12 @@ def pose_figure(records: list[Trajectory]) -> "MplFigure":
 def _header(fig, tr: Trajectory, what: str, extra: list | None = None) -> float:
     """Title (the record's label and ``what``), its objectives below, the legend of the legs;
     returns the figure fraction where the axes may begin."""
-    from ..text import sig
-
     height = fig.get_figheight() * fig.dpi
     fig.suptitle(f"{what} — {tr.label}", color=tr.colour, fontweight="bold",
                  y=1 - 8 / height, va="top")
     if tr.objectives is not None:
-        t, e, j = tr.objectives
-        fig.text(0.5, 1 - 34 / height, f"t_f = {sig(t, 5)} s, E = {sig(e, 4)} J, max leg jerk = "
-                 f"{sig(j, 4)} mm/s³", ha="center", va="top", fontsize=10, color="#333333",
-                 gid="subtitle")
+        fig.text(0.5, 1 - 34 / height, objectives_text(tr.objectives), ha="center", va="top",
+                 fontsize=10, color="#333333", gid="subtitle")
     fig.legend(handles=_legend_handles(extra), loc="upper center", ncol=len(_legend_handles(extra)),
                frameon=False, bbox_to_anchor=(0.5, 1 - 52 / height))
     return 1 - 110 / height
@@ -264,8 +264,8 @@ def solution_jobs(tr: Trajectory, suffix: str | None = None, pose: bool = False)
     """
     name = f"_{suffix}" if suffix else ""
     label = tr.label
-    rate = f"from the {tr.samples}-sample certified trajectory" if not tr.source.endswith(".json") \
-        else f"evaluated at 1 kHz ({tr.samples} samples) from {tr.source}"
+    rate = (f"evaluated at 1 kHz from {tr.source}" if tr.source.endswith(".json") else
+            "from the 1 kHz certified trajectory")
     jobs = [pose_job([tr], f"pose{name}")] if pose else []
     jobs += [
         (f"legs{name}", f"Leg displacement and jerk: {label}",

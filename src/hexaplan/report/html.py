@@ -215,7 +215,7 @@ def _machine(run: RunData) -> str:
                      for v in SPEEDS)
     return (
         '<div class="card machine"><h3>The machine moving</h3>'
-        '<canvas id="machine" data-w="730" data-h="500" '
+        '<canvas id="machine" data-w="730" data-h="500" tabindex="0" '
         'aria-label="3-D view of the base, the platform and the six legs"></canvas>'
         '<div class="toolbar"><button id="mv-play" type="button">▶ play</button>'
         '<input id="mv-time" type="range" min="0" max="1000" step="1" value="0" '
@@ -223,8 +223,10 @@ def _machine(run: RunData) -> str:
         '<span id="mv-clock"></span><label>speed <select id="mv-speed">'
         f'{speeds}</select></label></div>'
         '<p class="note" id="mv-note"></p><div class="scroll"><table id="mv-legs"></table></div>'
-        '<p class="note">Drag to turn the view, double-click to reset it. Positions are to scale '
-        '(mm, the real motion: often small beside the machine).</p></div>')
+        '<p class="note">The selected front member, computed in this page from its spline. Drag '
+        'to turn the view, double-click to reset it; with the view focused, space plays or '
+        'pauses and the arrow keys step. Everything is to scale (mm): the motion is often '
+        'small beside the machine.</p></div>')
 
 
 def _limit_value(setting) -> str:

@@ -337,6 +337,12 @@ const HexaMachine = (function () {
       });
       canvas.addEventListener("pointerup", () => { drag = null; });
       canvas.addEventListener("dblclick", () => this.resetView());
+      // keyboard: space plays or pauses, the arrows step by 1 % of the motion
+      canvas.addEventListener("keydown", (e) => {
+        if (e.key === " ") { e.preventDefault(); if (this.playing) this.pause(); else this.play(); }
+        const step = { ArrowLeft: -0.01, ArrowRight: 0.01 }[e.key];
+        if (step) { e.preventDefault(); this.pause(); this.setTime(this.t + step * this.tf); }
+      });
     }
   }
 

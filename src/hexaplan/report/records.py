@@ -20,7 +20,7 @@ from ..errors import UserError
 from ..io import TRAJECTORY_COLUMNS
 
 __all__ = ["Trajectory", "LimitInfo", "limit_info", "read_trajectory_csv", "evaluate_record", "evaluate_table",
-           "table_blocks", "downsample", "MAX_PLOT_POINTS", "RATE_HZ", "LEG_COLUMNS",
+           "table_blocks", "solution_record", "solution_label", "downsample", "MAX_PLOT_POINTS", "RATE_HZ", "LEG_COLUMNS",
            "leg_quantities"]
 
 MAX_PLOT_POINTS = 2000
@@ -117,6 +117,7 @@ class Trajectory:
 
     @property
     def duration(self) -> float:
+        """``t_f`` (s)."""
         return float(self.t[-1])
 
 
@@ -292,3 +293,51 @@ def evaluate_record(config, problem, spline, name: str, rate: float = RATE_HZ,
                   float(reducer.peaks["jerk"].max()))
     return reducer.record(name, objectives=objectives, limit_info=limit_info(problem.constraints),
                           start=tuple(config.task.start), euler=config.mechanism.euler, **info)
+
+
+def solution_label(stem: str, data: dict) -> tuple[str, str]:
+    """``(label, colour)`` of a solution file: what chose it (``selected (knee)``), else an
+    extreme's name (``min time``, for ``trajectories/min_time.json``), else its file stem."""
+    from .style import SELECTED_COLOUR, SOLUTION_COLOURS, SOLUTION_LABELS
+
+    by = data.get("selected_by")
+    if isinstance(by, str):
+        return f"selected ({by})", SELECTED_COLOUR
+    if stem in SOLUTION_LABELS:
+        return SOLUTION_LABELS[stem], SOLUTION_COLOURS[stem]
+    return stem, SELECTED_COLOUR
+
+
+def solution_record(path: str | Path, config=None, fallback=None, note=None) -> Trajectory:
+    """A solution file evaluated at 1 kHz on its own machine, as a figure record.
+
+    Parameters
+    ----------
+    path : path
+        Solution JSON.
+    config : path, shipped name, Config or None
+        Judge it on this config instead of the one it records.
+    fallback : Config or None
+        The config of a file that records none (None: the embedded default).
+    note : callable or None
+        Told in one line when ``config`` differs from the solution's own.
+
+    Returns
+    -------
+    Trajectory
+        Named by the file's stem, labelled by what chose it (``selected (knee)``), an
+        extreme's name or the file's stem; ``front_index`` as the file records it.
+    """
+    from ..io import read_solution
+    from ..solutions import open_solution
+
+    path = Path(path)
+    if config is None and fallback is not None and read_solution(path).config is None:
+        config = fallback
+    opened = open_solution(path, config, note=note or (lambda _: None))
+    data, stem = opened.file.data, path.stem
+    label, colour = solution_label(stem, data)
+    index = data.get("front_index")
+    index = index if isinstance(index, int) and not isinstance(index, bool) else None
+    return evaluate_record(opened.config, opened.problem, opened.spline, stem, label=label,
+                           colour=colour, source=path.name, front_index=index)

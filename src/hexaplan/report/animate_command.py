@@ -1,0 +1,312 @@
+"""``hexaplan animate SOLUTION.json --out motion.mp4|motion.gif [--config FILE] [--fps N]
+[--speed F]``: the machine playing a solution, rendered with matplotlib.
+
+The base, the platform and the six legs are drawn in 3-D (Y up, to scale, in mm), each leg
+coloured by its largest utilisation at that instant (:func:`hexaplan.report.motion.leg_utilisation`,
+the colours of the report's machine view), with the path of the platform origin, the time and
+the worst leg. A frame is drawn every ``speed / fps`` seconds of motion, evaluated with the
+Python model at that instant. A GIF is written with Pillow (frames kept as palette images, so a
+long motion does not hold megabytes per frame), an MP4 with ffmpeg (matplotlib's
+``FFMpegWriter``, H.264); without ffmpeg an MP4 is refused with a one-line error. The file is
+written atomically. Nothing heavy is imported until the command runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+__all__ = ["add_arguments", "run", "render", "FORMATS", "SIZE_IN", "DPI"]
+
+FORMATS = (".gif", ".mp4")
+SIZE_IN = (8.0, 6.0)
+DPI = 100
+"""Frames of 800 x 600 pixels (even sizes, as H.264 needs)."""
+MAX_FRAMES = 20_000
+"""Most frames a video may have (about 22 minutes at 15 fps)."""
+
+
+def _positive(kind):
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}") from None
+        if not math.isfinite(value) or value <= 0:
+            raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}")
+        return value
+    return parse
+
+
+def _path(text: str) -> str:
+    if text.strip() == "":
+        raise argparse.ArgumentTypeError("must not be empty")
+    return text
+
+
+def add_arguments(parser: argparse.ArgumentParser, config_help: str) -> None:
+    """The options of ``hexaplan animate`` (``config_help``, the CLI's text for a config
+    option, does not fit here: a solution plays on the machine it records by default)."""
+    parser.add_argument("solution", help="solution JSON")
+    parser.add_argument("--out", type=_path, required=True,
+                        help="the video: NAME.gif (Pillow) or NAME.mp4 (needs ffmpeg)")
+    parser.add_argument("--config", help="play it on this config's machine (a TOML file or the "
+                        "name of a shipped config) instead of the one it records")
+    parser.add_argument("--fps", type=_positive(int), default=15, help="frames per second")
+    parser.add_argument("--speed", type=_positive(float), default=1.0,
+                        help="playback speed: seconds of motion per second of video")
+
+
+def _note(text: str) -> None:
+    print(f"hexaplan: note: {text}", file=sys.stderr)
+
+
+def _writer(suffix: str, fps: int):
+    """The movie writer of a file type; an MP4 without ffmpeg is a :class:`UserError`."""
+    from ..errors import UserError
+
+    if suffix == ".gif":
+        return _palette_gif_writer()(fps=fps)
+    from matplotlib.animation import FFMpegWriter
+
+    if not FFMpegWriter.isAvailable():
+        raise UserError("an .mp4 needs ffmpeg, which is not installed: install it (apt-get "
+                        "install ffmpeg) or write a .gif")
+    return FFMpegWriter(fps=fps, codec="h264", bitrate=-1,
+                        extra_args=["-pix_fmt", "yuv420p", "-movflags", "+faststart"])
+
+
+def _palette_gif_writer():
+    """A matplotlib movie writer that keeps each frame as a palette image and writes an
+    animated GIF with Pillow when it finishes (``AbstractMovieWriter`` is matplotlib's
+    extension point for writers; its ``PillowWriter`` keeps full RGBA frames)."""
+    from matplotlib.animation import AbstractMovieWriter
+
+    class PaletteGifWriter(AbstractMovieWriter):
+        def setup(self, fig, outfile, dpi=None):
+            super().setup(fig, outfile, dpi=dpi)
+            self.frames = []
+
+        def grab_frame(self, **savefig_kwargs):
+            import numpy as np
+            from PIL import Image
+
+            self.fig.canvas.draw()
+            rgb = np.asarray(self.fig.canvas.buffer_rgba())[..., :3]
+            self.frames.append(Image.fromarray(rgb).quantize(
+                colors=256, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE))
+
+        def finish(self):
+            import io
+
+            from ..io import atomic_write
+
+            buf = io.BytesIO()
+            self.frames[0].save(buf, format="GIF", save_all=True, append_images=self.frames[1:],
+                                duration=round(1000 / self.fps), loop=0, disposal=1)
+            atomic_write(self.outfile, buf.getvalue())
+
+    return PaletteGifWriter
+
+
+def render(config, problem, spline, out: Path, fps: int = 15, speed: float = 1.0,
+           title: str = "", progress=None) -> int:
+    """Render the machine playing ``spline`` into ``out`` (``.gif`` or ``.mp4``).
+
+    Parameters
+    ----------
+    config : hexaplan.config.Config
+    problem : hexaplan.problem.Problem
+    spline : hexaplan.trajectory.Spline
+        A batch of one.
+    out : Path
+    fps : int
+    speed : float
+        Seconds of motion per second of video.
+    title : str
+        The video's title line.
+    progress : callable or None
+        Called with ``(frame, frames)`` after each frame.
+
+    Returns
+    -------
+    int
+        Frames written.
+    """
+    import matplotlib
+
+    from ..errors import UserError
+    from .motion import frame_times, machine_frames
+    from .style import rc
+
+    suffix = out.suffix.lower()
+    if suffix not in FORMATS:
+        raise UserError(f"{out}: --out must end in .gif or .mp4")
+    duration = float(spline.duration[0])
+    count = duration / speed * fps
+    if not math.isfinite(count) or count > MAX_FRAMES:
+        raise UserError(f"{out}: {duration:g} s at --speed {speed:g} and --fps {fps} would need "
+                        f"{count:.3g} frames; at most {MAX_FRAMES} are allowed (raise --speed)")
+    writer = _writer(suffix, fps)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"{out}: cannot write: {exc.strerror or exc}") from None
+    frames = machine_frames(problem, spline, frame_times(duration, fps, speed))
+    with matplotlib.rc_context(rc() | {"axes.grid": False}):
+        fig, update = _scene(frames, title, config.mechanism.name, speed)
+        if suffix == ".gif":
+            # not writer.saving(): it finishes (writes) even when interrupted halfway
+            writer.setup(fig, str(out), DPI)
+            for k in range(len(frames.t)):
+                update(k)
+                writer.grab_frame()
+                if progress:
+                    progress(k + 1, len(frames.t))
+            writer.finish()
+        else:
+            _write_via_ffmpeg(writer, fig, update, len(frames.t), out, progress)
+    return len(frames.t)
+
+
+def _write_via_ffmpeg(writer, fig, update, n: int, out: Path, progress) -> None:
+    """ffmpeg writes into a private folder; the finished file is then moved into place
+    atomically (a reader never sees half a video)."""
+    import tempfile
+
+    from ..io import atomic_write
+
+    with tempfile.TemporaryDirectory(prefix=".hexaplan-animate-") as tmp:
+        part = Path(tmp) / f"video{out.suffix.lower()}"
+        with writer.saving(fig, str(part), DPI):
+            for k in range(n):
+                update(k)
+                writer.grab_frame()
+                if progress:
+                    progress(k + 1, n)
+        atomic_write(out, part.read_bytes())
+
+
+def _scene(frames, title: str, machine: str, speed: float):
+    """The figure and a function that moves it to frame ``k``.
+
+    Plot axes are (x, z, y) of {S} with the z axis reversed, so that Y is up and the view is
+    not mirrored.
+    """
+    import numpy as np
+    from matplotlib.cm import ScalarMappable
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    from .style import UTIL_STOPS, new_figure, utilisation_cmap
+
+    cmap, norm = utilisation_cmap()
+    P = lambda a: np.asarray(a)[..., [0, 2, 1]]          # noqa: E731 - {S} -> plot axes
+    fig = new_figure(SIZE_IN)
+    ax = fig.add_axes((0.03, 0.08, 0.77, 0.8), projection="3d")
+    pts = np.concatenate([frames.base, frames.top.reshape(-1, 3), frames.trace])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    mid, half = (lo + hi) / 2, 0.52 * max(hi[0] - lo[0], hi[2] - lo[2], 1e-9)
+    pad = 0.04 * (hi[1] - lo[1]) + 1e-9
+    ax.set_xlim(mid[0] - half, mid[0] + half)
+    ax.set_ylim(mid[2] + half, mid[2] - half)                # reversed: a right-handed view
+    ax.set_zlim(lo[1] - pad, hi[1] + pad)
+    ax.set_box_aspect((2 * half, 2 * half, hi[1] - lo[1] + 2 * pad), zoom=1.2)  # one scale
+    ax.set_xlabel("x (mm)", labelpad=6)
+    ax.set_ylabel("z (mm)", labelpad=6)
+    ax.set_zlabel("y (mm), up", labelpad=6)
+    ax.tick_params(labelsize=8)
+    from matplotlib.ticker import MaxNLocator
+
+    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+        axis.set_major_locator(MaxNLocator(5))
+    ax.view_init(elev=18, azim=-58)
+    ring = _ring(frames.base), _ring(frames.top[0])
+    ax.add_collection3d(Poly3DCollection([P(frames.base[ring[0]])], facecolors=(0.47, 0.51, 0.57, 0.22),
+                                         edgecolors="#7b8594", linewidths=1.2))
+    ax.plot(*P(frames.trace).T, color="#9aa3ad", lw=1.0, ls=(0, (4, 3)))
+    platform = Poly3DCollection([P(frames.top[0][ring[1]])], facecolors=(0.27, 0.43, 0.63, 0.30),
+                                edgecolors="#3d5f86", linewidths=1.4)
+    ax.add_collection3d(platform)
+    legs = [ax.plot([], [], [], lw=5, solid_capstyle="round")[0] for _ in range(6)]
+    labels = [ax.text(0, 0, 0, str(i + 1), fontsize=9, fontweight="bold", ha="center") for i in range(6)]
+    origin = ax.plot([], [], [], "o", color="#3d5f86", ms=4)[0]
+    fig.suptitle(title, fontsize=11, fontweight="bold", y=0.975, va="top")
+    fig.text(0.5, 0.925, machine, ha="center", va="top", fontsize=9, color="#444444", gid="subtitle")
+    clock = fig.text(0.02, 0.045, "", fontsize=10, family="monospace")
+    worst = fig.text(0.02, 0.015, "", fontsize=9, color="#333333")
+    bar = fig.add_axes((0.895, 0.2, 0.022, 0.6))
+    fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), cax=bar,
+                 ticks=[u for u, _ in UTIL_STOPS if u in (0.0, 0.5, 0.8, 1.0, 1.25)])
+    bar.set_yticklabels([f"{100 * u:.0f} %" for u, _ in UTIL_STOPS if u in (0.0, 0.5, 0.8, 1.0, 1.25)])
+    bar.set_title("leg\nutilisation", fontsize=8.5)
+    from .style import fit_header
+
+    fit_header(fig)
+
+    def update(k: int) -> None:
+        top = frames.top[k]
+        for i, line in enumerate(legs):
+            seg = P(np.stack([frames.base[i], top[i]]))
+            line.set_data_3d(seg[:, 0], seg[:, 1], seg[:, 2])
+            line.set_color(cmap(norm(frames.util[k, i])))
+            tip = P(frames.base[i] + 0.58 * (top[i] - frames.base[i]))
+            labels[i].set_position_3d(tip)
+        platform.set_verts([P(top[ring[1]])])
+        o = P(frames.origin[k])
+        origin.set_data_3d([o[0]], [o[1]], [o[2]])
+        i = int(np.argmax(frames.util[k]))
+        clock.set_text(f"t = {frames.t[k]:8.3f} s of {frames.t[-1]:.3f} s   ({speed:g}× speed)")
+        worst.set_text(f"worst: leg {i + 1}, {str(frames.by[k, i]).replace('_', ' ')} "
+                       f"{100 * frames.util[k, i]:.1f} % of its limit")
+
+    return fig, update
+
+
+def _ring(points):
+    """Order of points around their centroid, in the plane across their smallest spread."""
+    import numpy as np
+
+    p = np.asarray(points, dtype=float)
+    c = p.mean(axis=0)
+    normal = int(np.argmin(np.ptp(p, axis=0)))
+    u, v = [(1, 2), (2, 0), (0, 1)][normal]
+    return np.argsort(np.arctan2(p[:, v] - c[v], p[:, u] - c[u]))
+
+
+def run(args) -> int:
+    """Render the video; returns the exit status (0)."""
+    import time
+
+    from ..errors import UserError
+    from ..solutions import open_solution
+    from ..text import sig
+    from .histories import objectives_text
+    from .records import solution_label
+
+    out = Path(args.out)
+    if out.suffix.lower() not in FORMATS:
+        raise UserError(f"{out}: --out must end in .gif or .mp4")
+    if out.is_dir():
+        raise UserError(f"{out}: --out must be a file, and this is a folder")
+    if out.suffix.lower() == ".mp4":
+        _writer(".mp4", args.fps)              # refuse before any work when ffmpeg is missing
+    opened = open_solution(args.solution, args.config, note=_note)
+    title = solution_label(Path(args.solution).stem, opened.file.data)[0]
+    obj = opened.file.data.get("objectives")
+    if isinstance(obj, dict) and not opened.differs:       # its numbers hold on its own machine
+        try:
+            title += ": " + objectives_text([float(obj[k]) for k in
+                                             ("time_s", "energy_J", "max_jerk_mm_s3")])
+        except (KeyError, TypeError, ValueError):
+            pass
+    frames = float(opened.spline.duration[0]) / args.speed * args.fps
+    if out.suffix.lower() == ".gif" and 600 < frames <= MAX_FRAMES:
+        _note(f"a GIF of {frames:.0f} frames keeps them all in memory (about 0.5 MB each) and "
+              "makes a large file; an .mp4 streams, or raise --speed")
+    start = time.perf_counter()
+    n = render(opened.config, opened.problem, opened.spline, out, args.fps, args.speed, title)
+    print(f"{n} frames at {args.fps} fps ({sig(float(opened.spline.duration[0]), 5)} s of motion "
+          f"at {args.speed:g}× speed) -> {out} in {time.perf_counter() - start:.1f} s")
+    return 0

@@ -1,0 +1,62 @@
+"""``hexaplan plot SOLUTION.json [--config FILE] [--out DIR]``: the figures of one solution.
+
+The solution is opened on its own machine (the config it records; ``--config`` judges it on
+another), evaluated at 1 kHz like a run folder's trajectories, and drawn with the report's own
+figure functions (:mod:`hexaplan.report.histories`)::
+
+    DIR/pose.{png,svg}     platform position and orientation over time
+    DIR/legs.{png,svg}     leg stroke and jerk
+    DIR/limits.{png,svg}   leg velocity, acceleration and force against their limits
+    DIR/safety.{png,svg}   joint angles, clearance and conditioning against their limits
+
+Nothing heavy is imported until the command runs (the parser is built at every start).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+__all__ = ["add_arguments", "run", "STEMS"]
+
+STEMS = ("pose", "legs", "limits", "safety")
+"""The figures written, in order."""
+
+
+def _path(text: str) -> str:
+    if text.strip() == "":
+        raise argparse.ArgumentTypeError("must not be empty")
+    return text
+
+
+def add_arguments(parser: argparse.ArgumentParser, config_help: str) -> None:
+    """The options of ``hexaplan plot`` (``config_help``, the CLI's text for a config option,
+    does not fit here: a solution is judged on the machine it records by default)."""
+    parser.add_argument("solution", help="solution JSON (written by plan, select or by hand)")
+    parser.add_argument("--config", help="judge it on this config (a TOML file or the name of "
+                        "a shipped config) instead of the one it records")
+    parser.add_argument("--out", type=_path, help="output folder (default: "
+                        "<solution>-figures/ next to the solution)")
+
+
+def _note(text: str) -> None:
+    print(f"hexaplan: note: {text}", file=sys.stderr)
+
+
+def run(args) -> int:
+    """Draw and write the four figures; returns the exit status (0)."""
+    from ..errors import UserError
+    from .figures import render_jobs
+    from .histories import solution_jobs
+    from .records import solution_record
+
+    out = Path(args.out) if args.out else Path(args.solution).with_name(
+        Path(args.solution).stem + "-figures")
+    if out.exists() and not out.is_dir():
+        raise UserError(f"{out}: --out must be a folder, and this is a file")
+    record = solution_record(args.solution, args.config, note=_note)
+    figures = render_jobs(solution_jobs(record, pose=True), out)
+    print(f"{record.samples} samples at 1 kHz; wrote {2 * len(figures)} files to {out}/ ("
+          + ", ".join(f.stem for f in figures) + ", PNG and SVG)")
+    return 0

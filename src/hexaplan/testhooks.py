@@ -1,0 +1,71 @@
+"""A test hook: interrupt ``hexaplan plan`` at a chosen point, deterministically.
+
+Signals sent "at a random moment" from outside land wherever the machine's load puts them;
+tests of interruption need a chosen point instead. With the environment variable
+``HEXAPLAN_TEST_SIGNAL=SIGNAL@EVENT[@group]`` the ``plan`` command sends itself (or, with
+``@group``, its whole process group, workers included) ``SIGNAL`` (``SIGTERM`` or ``SIGINT``)
+when ``EVENT`` happens:
+
+* ``launch``: as the command starts, before it has read its config;
+* ``header``: just after the header line (before the search is set up);
+* ``generation=N``: after generation ``N`` has been reported (its checkpoint, if it is a
+  checkpoint generation, written);
+* ``stage=NAME:K``: at the ``K``-th progress report of stage ``NAME`` (``refine``,
+  ``certify``; ``K = 0`` is the stage's start);
+* ``file=NAME``: just after the run-folder file ``NAME`` (e.g. ``front.csv``) is written.
+
+The signal then takes the same path as one from a user or a service manager. The variable
+has no effect when unset; it is meant for tests only.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+from typing import Callable
+
+__all__ = ["ENV", "signal_hook"]
+
+ENV = "HEXAPLAN_TEST_SIGNAL"
+
+
+def signal_hook() -> Callable[[dict], None]:
+    """A callable ``hook(event)`` that sends the configured signal once when ``event`` (a
+    progress record, ``{"header": True}`` or ``{"file": name}``) matches; a no-op when the
+    variable is not set."""
+    spec = os.environ.get(ENV)
+    if not spec:
+        return lambda event: None
+    parts = spec.split("@")
+    sig = getattr(signal, parts[0])
+    event = parts[1] if len(parts) > 1 else "header"
+    group = len(parts) > 2 and parts[2] == "group"
+    key, _, value = event.partition("=")
+    state = {"sent": False, "count": {}}
+
+    def matches(rec: dict) -> bool:
+        if key in ("header", "launch"):
+            return bool(rec.get(key))
+        if key == "generation":
+            return "stage" not in rec and rec.get("generation") == int(value)
+        if key == "stage":
+            name, _, k = value.partition(":")
+            if rec.get("stage") != name:
+                return False
+            seen = state["count"].get(name, 0)
+            state["count"][name] = seen + 1
+            return seen == int(k or 0)
+        if key == "file":
+            return rec.get("file") == value
+        return False
+
+    def hook(rec: dict) -> None:
+        if state["sent"] or not matches(rec):
+            return
+        state["sent"] = True
+        if group:
+            os.killpg(os.getpgrp(), sig)
+        else:
+            os.kill(os.getpid(), sig)
+
+    return hook

@@ -1,0 +1,247 @@
+"""``hexaplan plot`` and ``hexaplan animate``: the figures of any solution and the machine
+moving, on the solution's own machine; no text cut off at a figure's edge."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hexaplan.cli import main
+
+ARTIFACTS = Path(__file__).parent / "artifacts"
+
+
+def _solution(path: Path, duration: float = 10.0, config=None, extra: dict | None = None) -> Path:
+    """A smooth rest-to-rest solution file (free control points spread from start to goal),
+    written the way hexaplan writes one: with its config."""
+    from hexaplan.config import load_config
+    from hexaplan.io import solution_to_dict, write_json
+    from hexaplan.problem import make_problem
+    from hexaplan.trajectory import encode
+
+    config = config or load_config()
+    problem = make_problem(config)
+    lay = problem.layout
+    frac = np.linspace(0.15, 0.85, lay.n_free)[:, None]
+    ctrl = lay.start + frac * (lay.goal - lay.start)
+    knots = duration * np.linspace(0.2, 0.8, lay.n_times - 1)
+    x = encode(lay, ctrl, knots, duration)
+    write_json(path, solution_to_dict(problem, x, problem.evaluate(x[None]), config=config,
+                                      extra=extra))
+    return path
+
+
+@pytest.fixture(scope="module")
+def solution(tmp_path_factory) -> Path:
+    return _solution(tmp_path_factory.mktemp("plot") / "solution.json")
+
+
+def _leftovers(folder: Path) -> list[Path]:
+    return list(folder.rglob(".*.tmp*"))
+
+
+def _one_line_error(capsys) -> str:
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+    return err
+
+
+# ---------------------------------------------------------------------------------------------
+# plot
+
+
+def test_plot_writes_the_four_figures(solution, tmp_path, capsys):
+    out = tmp_path / "figs"
+    assert main(["plot", str(solution), "--out", str(out)]) == 0
+    assert "10001 samples at 1 kHz" in capsys.readouterr().out
+    for stem in ("pose", "legs", "limits", "safety"):
+        assert (out / f"{stem}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert "<svg" in (out / f"{stem}.svg").read_text(encoding="utf-8")[:2000]
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        f"{s}.{e}" for s in ("pose", "legs", "limits", "safety") for e in ("png", "svg"))
+    assert not _leftovers(out)
+
+
+def test_plot_default_folder_and_bad_input(solution, tmp_path, capsys):
+    sol = shutil.copyfile(solution, tmp_path / "mine.json")
+    assert main(["plot", str(sol)]) == 0
+    assert (tmp_path / "mine-figures" / "limits.png").is_file()
+    capsys.readouterr()
+    assert main(["plot", str(tmp_path / "missing.json")]) == 2
+    assert "missing.json" in _one_line_error(capsys)
+    (tmp_path / "bad.json").write_text("{not json")
+    assert main(["plot", str(tmp_path / "bad.json"), "--out", str(tmp_path / "x")]) == 2
+    assert "bad.json" in _one_line_error(capsys)
+    assert not (tmp_path / "x").exists()
+    (tmp_path / "afile").write_text("")
+    assert main(["plot", str(sol), "--out", str(tmp_path / "afile")]) == 2
+    assert "must be a folder" in _one_line_error(capsys)
+
+
+def test_plot_record_is_the_solution_on_its_machine(solution):
+    """The record plot draws: 1 kHz samples of the spline, its peaks the Python model's over
+    every sample, its energy the problem's own definition."""
+    from hexaplan.report.records import solution_record
+    from hexaplan.solutions import open_solution
+
+    rec = solution_record(solution)
+    opened = open_solution(solution)
+    assert rec.samples == 10001 and rec.t[-1] == pytest.approx(10.0)
+    ev = opened.problem.evaluate_dense(opened.file.x(opened.problem.layout), rate=1000.0)
+    t, e, j = ev.objectives_out[0]
+    assert rec.objectives[0] == pytest.approx(t)
+    assert rec.objectives[1] == pytest.approx(e, rel=1e-9)
+    assert rec.objectives[2] == pytest.approx(j, rel=1e-9)
+    util = dict(zip(ev.names, ev.utilisation[0]))
+    assert rec.peaks["vel"].max() / rec.limits["velocity"] == pytest.approx(util["velocity"], rel=1e-9)
+    assert rec.peaks["force"].max() / rec.limits["force"] == pytest.approx(util["force"], rel=1e-9)
+    assert rec.label == "solution" and rec.euler == opened.config.mechanism.euler
+
+
+def test_no_figure_cuts_off_text(solution):
+    """Every single-solution figure, with long labels and large numbers, and the animation's
+    frame: nothing drawn reaches past an edge."""
+    import matplotlib
+
+    from hexaplan.report.histories import (legs_figure, limits_figure, pose_figure,
+                                           safety_figure)
+    from hexaplan.report.records import solution_record
+    from hexaplan.report.style import overflow, rc
+
+    rec = solution_record(solution)
+    rec.label = "selected (weights=0.3333333,0.3333333,0.3333334)"
+    rec.objectives = (12345.678, 98765.4321, 0.000123456)
+    with matplotlib.rc_context(rc()):
+        for draw in (legs_figure, limits_figure, safety_figure, lambda r: pose_figure([r])):
+            fig = draw(rec)
+            cut = {side: px for side, px in overflow(fig).items() if px > 0.5}
+            assert cut == {}, (getattr(draw, "__name__", "pose"), cut)
+
+
+# ---------------------------------------------------------------------------------------------
+# animate
+
+
+def test_frame_times_and_utilisation():
+    from hexaplan.report.motion import frame_times, leg_utilisation
+
+    t = frame_times(10.0, 15, 1.0)
+    assert len(t) == 151 and t[0] == 0 and t[-1] == 10.0
+    t = frame_times(10.05, 10, 2.0)            # the last instant is always a frame
+    assert t[-1] == 10.05 and np.allclose(np.diff(t[:-1]), 0.2)
+    legs = {"stroke": np.array([[10.0, -200.0]]), "vel": np.array([[3.0, 1.0]]),
+            "acc": np.array([[-19.0, 0.0]]), "jerk": np.array([[0.0, 0.0]]),
+            "force": np.array([[100.0, 3000.0]]), "len": np.array([[1300.0, 1390.0]])}
+    limits = {"stroke": 250, "velocity": 15, "acceleration": 20, "jerk": 150, "force": 3500}
+    util, by = leg_utilisation(legs, limits)
+    np.testing.assert_allclose(util, [[0.95, 3000 / 3500]])
+    assert by.tolist() == [["acceleration", "force"]]
+    util, by = leg_utilisation(legs, limits | {"leg_length": [1200.0, 1400.0]})
+    np.testing.assert_allclose(util, [[0.95, 0.9]])
+    assert by.tolist() == [["acceleration", "leg_length"]]
+
+
+def test_animation_frames_are_the_python_model(solution):
+    from hexaplan.kinematics import leg_lengths
+    from hexaplan.report.motion import machine_frames
+    from hexaplan.solutions import open_solution
+    from hexaplan.trajectory import evaluate_t, samples_at
+    from hexaplan.units import MM
+
+    opened = open_solution(solution)
+    t = np.array([0.0, 2.5, 7.25, 10.0])
+    fr = machine_frames(opened.problem, opened.spline, t)
+    s = samples_at(opened.spline, t)
+    pose = evaluate_t(opened.spline, s.t, s.span, order=0)[:, 0, :].T
+    want = leg_lengths(opened.mechanism, pose) / MM
+    np.testing.assert_allclose(fr.lengths, want, atol=1e-9)
+    np.testing.assert_allclose(np.linalg.norm(fr.top - fr.base, axis=-1), want, atol=1e-9)
+    assert fr.util.shape == (4, 6) and (fr.util > 0).all()
+    # at rest at home (the start) a leg has no stroke and no motion: its force is what counts
+    assert fr.by[0].tolist() == ["force"] * 6
+
+
+def test_animate_gif(solution, tmp_path, capsys):
+    """A 10 s motion at 15 fps: 151 frames, well under a minute; the legs change colour."""
+    from PIL import Image
+
+    out = tmp_path / "motion.gif"
+    start = time.perf_counter()
+    assert main(["animate", str(solution), "--out", str(out), "--fps", "15"]) == 0
+    elapsed = time.perf_counter() - start
+    assert "151 frames" in capsys.readouterr().out
+    assert elapsed < 60, f"{elapsed:.1f} s"
+    with Image.open(out) as im:
+        assert im.format == "GIF" and im.n_frames == 151 and im.size == (800, 600)
+        frames = []
+        for k in (0, 75, 150):
+            im.seek(k)
+            frames.append(np.asarray(im.convert("RGB"), dtype=int))
+        im.seek(75)
+        ARTIFACTS.mkdir(exist_ok=True)
+        im.convert("RGB").save(ARTIFACTS / "animate-frame.png")
+    scene = (slice(70, 520), slice(0, 700))                 # the 3-D view, not the clock
+    assert np.abs(frames[1][scene] - frames[0][scene]).max() > 0      # the machine moved
+    assert not _leftovers(tmp_path)
+
+
+def test_animate_mp4(solution, tmp_path, capsys):
+    if not shutil.which("ffmpeg"):
+        pytest.skip("no ffmpeg on PATH (install it, e.g. apt-get install ffmpeg, to test MP4 output)")
+    out = tmp_path / "motion.mp4"
+    assert main(["animate", str(solution), "--out", str(out), "--speed", "2", "--fps", "12"]) == 0
+    assert "61 frames" in capsys.readouterr().out
+    data = out.read_bytes()
+    assert data[4:8] == b"ftyp" and len(data) > 1000
+    if shutil.which("ffprobe"):
+        probe = json.loads(subprocess.run(
+            ["ffprobe", "-v", "error", "-count_frames", "-select_streams", "v:0", "-show_entries",
+             "stream=codec_name,width,height,nb_read_frames", "-of", "json", str(out)],
+            capture_output=True, text=True, check=True).stdout)["streams"][0]
+        assert probe["codec_name"] == "h264" and (probe["width"], probe["height"]) == (800, 600)
+        assert int(probe["nb_read_frames"]) == 61
+    assert not _leftovers(tmp_path)
+
+
+def test_animate_refuses_cleanly(solution, tmp_path, capsys, monkeypatch):
+    import matplotlib
+
+    out = tmp_path / "motion.mp4"
+    monkeypatch.setitem(matplotlib.rcParams, "animation.ffmpeg_path", str(tmp_path / "no-ffmpeg"))
+    assert main(["animate", str(solution), "--out", str(out)]) == 2
+    err = _one_line_error(capsys)
+    assert "ffmpeg" in err and ".gif" in err
+    assert not out.exists()
+    assert main(["animate", str(solution), "--out", str(tmp_path / "motion.avi")]) == 2
+    assert ".gif or .mp4" in _one_line_error(capsys)
+    assert main(["animate", str(solution), "--out", str(tmp_path / "m.gif"), "--fps", "0"]) == 2
+    assert "--fps" in _one_line_error(capsys)
+    assert main(["animate", str(solution), "--out", str(tmp_path / "m.gif"), "--speed", "0.0001"]) == 2
+    assert "frames" in _one_line_error(capsys)
+    assert main(["animate", str(solution)]) == 2          # --out is required
+    _one_line_error(capsys)
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
+
+
+def test_an_interrupted_animation_leaves_nothing(solution, tmp_path, monkeypatch, capsys):
+    from hexaplan.report import animate_command
+
+    make = animate_command._palette_gif_writer
+
+    def interrupted():
+        class Writer(make()):
+            def grab_frame(self, **kw):
+                super().grab_frame(**kw)
+                if len(self.frames) == 3:
+                    raise KeyboardInterrupt
+        return Writer
+
+    monkeypatch.setattr(animate_command, "_palette_gif_writer", interrupted)
+    assert main(["animate", str(solution), "--out", str(tmp_path / "m.gif"), "--speed", "5"]) == 130
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
