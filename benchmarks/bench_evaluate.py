@@ -97,8 +97,20 @@ def main(argv: list[str] | None = None) -> int:
     def full():
         return problem.evaluate(X)
 
+    def full_numpy():
+        os.environ["HEXAPLAN_NO_NUMBA"] = "1"
+        try:
+            return problem.evaluate(X)
+        finally:
+            os.environ.pop("HEXAPLAN_NO_NUMBA", None)
+
     def dense():
         return problem.evaluate_dense(X[0], rate=DENSE_RATE)
+
+    def certification():
+        from hexaplan.certify import certify_x
+
+        return certify_x(problem, X[0])
 
     n_coarse = interval_samples(decode(layout, X), per_interval).t.size
     dense_samples = max(int(np.ceil(float(decode(layout, X[0]).duration[0]) * DENSE_RATE - 1e-9)) + 1,
@@ -116,9 +128,11 @@ def main(argv: list[str] | None = None) -> int:
     try:
         for label, fn, n_traj, n_samples, per_gen in (
             ("(a) spline sampling", spline_only, args.population, n_coarse, True),
-            ("(b) + kinematics", kinematics, args.population, n_coarse, True),
-            ("(c) + dynamics, energy", full, args.population, n_coarse, True),
-            ("(d) dense 1 kHz, one traj.", dense, 1, dense_samples, False),
+            ("(b) + kinematics (numpy)", kinematics, args.population, n_coarse, True),
+            ("(c) whole evaluation", full, args.population, n_coarse, True),
+            ("(c') the same, numpy path", full_numpy, args.population, n_coarse, True),
+            ("(d) 1 kHz sampling, 1 traj.", dense, 1, dense_samples, False),
+            ("(e) certification, 1 traj.", certification, 1, dense_samples, False),
         ):
             ms = _median_ms(fn, args.repeats)
             rows.append((label, ms, n_traj, n_samples, per_gen))
@@ -147,7 +161,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{label:<28}{ms:>11.2f}{us_traj:>12.1f}{rate:>12.3g}{gens}")
     print()
     print(f"'{GENERATIONS} gens' = {GENERATIONS} x one population evaluation (the evaluation "
-          "cost alone, without the optimiser's own work).")
+          "cost alone, without the optimiser's own work). (c) is what the search calls: the "
+          "compiled sampled motion (hexaplan.kernels) and every constraint of the default "
+          f"config ({', '.join(problem.names)}); (c') the same with HEXAPLAN_NO_NUMBA=1.")
     return 0
 
 

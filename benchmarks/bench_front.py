@@ -4,14 +4,18 @@ Every variant runs :func:`hexaplan.optimize.run.plan` on the paper's task with t
 population and generations (so the search evaluates the same number of trajectories), for
 several seeds, and the table gives, as medians over the seeds:
 
-* the hypervolume of the certified front (:func:`hexaplan.optimize.pareto.hypervolume`):
-  time normalised over [9.74, 60] s, energy over [400, 1000] J, log10 jerk over
-  [log10 0.0197, log10 150] (mm/s^3); reference point at the upper corner, unit cube = 1;
+* the hypervolume of the certified front (:func:`hexaplan.optimize.pareto.hypervolume`) in the
+  task's own box (:func:`hexaplan.task.hypervolume_box`: time from its lower bound to the
+  largest duration, energy from 0 to twice the quasi-static work of the straight path, log10
+  jerk from its floor to the jerk limit; reference point at the upper corner, unit cube = 1);
 * the extremes of the front: fastest time, least energy, smallest max leg jerk;
 * the front size;
-* how many of the paper's ten Table III solutions are matched or beaten on time and jerk by
-  some member (:func:`hexaplan.paper.dominating_members`);
-* the wall time of the whole run (search, refinement, dense certification).
+* how many of the config's reference solutions (the paper's Table III) are matched or beaten
+  on time and jerk by some member (:func:`hexaplan.reference.dominating_members`);
+* the wall time of the whole run (search, refinement, certification).
+
+``--free-control-points N`` sets ``trajectory.free_control_points`` (the paper's 5 by default);
+``--free-control-points 5,8`` runs both and reports each.
 
 Refinement's SLSQP sub-problems evaluate trajectories on top of the search budget; the
 "search evals" column counts the search only.
@@ -43,10 +47,12 @@ import numpy as np  # noqa: E402
 
 import hexaplan  # noqa: E402
 from hexaplan.config import load_config  # noqa: E402
-from hexaplan.optimize.pareto import HV_BOUNDS, hypervolume  # noqa: E402
+from dataclasses import replace  # noqa: E402
+
+from hexaplan.optimize.pareto import hypervolume  # noqa: E402
 from hexaplan.optimize.parallel import default_workers  # noqa: E402
 from hexaplan.optimize.run import plan  # noqa: E402
-from hexaplan.paper import TABLE_III, dominating_members  # noqa: E402
+from hexaplan.reference import dominating_members, reference_points  # noqa: E402
 
 VARIANTS = {
     "aia": ("aia", False),
@@ -56,17 +62,20 @@ VARIANTS = {
 }
 
 
-def run_one(variant: str, seed: int, population: int, generations: int, workers: int) -> dict:
+def run_one(variant: str, seed: int, population: int, generations: int, workers: int,
+            free: int = 5) -> dict:
     algorithm, refine = VARIANTS[variant]
     config = load_config().with_optimizer(algorithm=algorithm, refine=refine, seed=seed,
                                           population=population, generations=generations)
+    config = replace(config, trajectory=replace(config.trajectory, free_control_points=free))
     t0 = time.perf_counter()
     result = plan(config, None, workers=workers)
     wall = time.perf_counter() - t0
     F = result.evaluation.objectives_out
-    matches = dominating_members(F) if len(F) else [None] * len(TABLE_III)
-    return {"variant": variant, "seed": seed, "evaluations": result.evaluations,
-            "hv": hypervolume(F) if len(F) else 0.0,
+    table = reference_points(config)
+    matches = dominating_members(F, table) if len(F) else [None] * len(table)
+    return {"variant": f"{variant}/{free}cp", "seed": seed, "evaluations": result.evaluations,
+            "hv": hypervolume(F, result.box) if len(F) else 0.0, "box": result.box,
             "t_min": float(F[:, 0].min()) if len(F) else np.nan,
             "e_min": float(F[:, 1].min()) if len(F) else np.nan,
             "j_min": float(F[:, 2].min()) if len(F) else np.nan,
@@ -79,14 +88,13 @@ def median(rows, key):
 
 
 def print_table(results: list[dict], variants: list[str], args) -> None:
-    lo_j, hi_j = HV_BOUNDS["log10_jerk"]
+    box = results[0]["box"]
     print()
     print(f"Equal search budget: population {args.population} x {args.generations} generations, "
           f"seeds {args.seed_list}, {args.workers} worker(s)")
-    print(f"Hypervolume space: time [{HV_BOUNDS['time_s'][0]:g}, {HV_BOUNDS['time_s'][1]:g}] s, "
-          f"energy [{HV_BOUNDS['energy_J'][0]:g}, {HV_BOUNDS['energy_J'][1]:g}] J, "
-          f"log10 jerk [{lo_j:.4f}, {hi_j:.4f}] (= [log10 0.0197, log10 150] mm/s^3); "
-          "reference point = upper corner, unit cube = 1")
+    print("Hypervolume in the task's box: " + ", ".join(
+        f"{'log10 ' if b['log'] else ''}{b['name']} [{b['lo']:.4g}, {b['hi']:.4g}]" for b in box)
+        + "; reference point = upper corner, unit cube = 1")
     print("Medians over seeds. Table III: paper solutions matched or beaten on time and jerk "
           "(of 10). Refinement's own evaluations are not in 'search evals'.")
     print()
@@ -94,7 +102,7 @@ def print_table(results: list[dict], variants: list[str], args) -> None:
             f"{'min jerk':>11}{'size':>7}{'TabIII':>8}{'wall s':>9}")
     print(head)
     print("-" * len(head))
-    for v in variants:
+    for v in dict.fromkeys(r["variant"] for r in results):
         rows = [r for r in results if r["variant"] == v]
         if not rows:
             continue
@@ -126,6 +134,8 @@ def main(argv=None) -> int:
                         help=f"comma-separated subset of {', '.join(VARIANTS)}")
     parser.add_argument("--workers", type=int, default=None, help="processes (default: up to 2)")
     parser.add_argument("--quick", action="store_true", help="60 generations, 2 seeds")
+    parser.add_argument("--free-control-points", default="5",
+                        help="comma-separated counts of free control points (5: the paper's)")
     args = parser.parse_args(argv)
     if args.seeds is None:
         args.seeds = 2 if args.quick else 3
@@ -143,14 +153,16 @@ def main(argv=None) -> int:
           f"{os.cpu_count()} cpus", flush=True)
     results = []
     t0 = time.perf_counter()
+    frees = [int(v) for v in str(args.free_control_points).split(",") if v.strip()]
     for seed in args.seed_list:
         for v in variants:
-            r = run_one(v, seed, args.population, args.generations, args.workers)
-            results.append(r)
-            print(f"  {v:<13} seed {seed}: HV {r['hv']:.4f}, fastest {r['t_min']:.3f} s, "
-                  f"least E {r['e_min']:.1f} J, min jerk {r['j_min']:.4g} mm/s^3, "
-                  f"{r['size']} members, Table III {r['matched']}/10, {r['wall']:.1f} s",
-                  flush=True)
+            for free in frees:
+                r = run_one(v, seed, args.population, args.generations, args.workers, free)
+                results.append(r)
+                print(f"  {r['variant']:<16} seed {seed}: HV {r['hv']:.4f}, fastest {r['t_min']:.3f} s, "
+                      f"least E {r['e_min']:.1f} J, min jerk {r['j_min']:.4g} mm/s^3, "
+                      f"{r['size']} members, reference {r['matched']}, {r['wall']:.1f} s",
+                      flush=True)
     print_table(results, variants, args)
     print(f"total wall time {time.perf_counter() - t0:.0f} s")
     return 0

@@ -81,12 +81,17 @@ def fork_pool(workers: int, init=None, args: tuple = ()):
 def stop_pool(pool) -> None:
     """Shut a :func:`fork_pool` down at once: pending work is cancelled, workers are killed."""
     procs = list((getattr(pool, "_processes", None) or {}).values())
+    manager = getattr(pool, "_executor_manager_thread", None)
     pool.shutdown(wait=False, cancel_futures=True)
     for proc in procs:                  # do not wait on work nobody needs any more
         if proc.is_alive():
             proc.kill()
     for proc in procs:
         proc.join(timeout=5)
+    # let the executor's manager thread see its dead workers and close its wake-up pipe now:
+    # left running, it races the interpreter's exit hook, which then writes to a closed pipe
+    if manager is not None and manager.is_alive():
+        manager.join(timeout=5)
 
 
 def _init(problem: Problem) -> None:
