@@ -4,7 +4,8 @@ certifies really stays within every limit.
 * **The derivative bounds.** On each sub-interval ``[t_j, t_{j+1}]`` of a knot span the
   certification uses, for every constraint, ``D1 >= |r'|`` (``rate_bound``) and, where given,
   ``D2 >= |r''|`` (``curvature_bound``). For random fast motions (0.5-4 s) on the default
-  machine, the two example machines, other Euler conventions and other spline degrees, every
+  machine, the two example machines, other Euler conventions, other spline degrees, a Gough
+  platform close to a singular pose and the numpy (not compiled) path, every
   secant slope and every second difference of the ratio on a grid 100 times finer inside each
   sub-interval is compared with them: by the mean value theorem a secant slope is a value of
   ``r'`` and a second difference over ``dt^2`` a value of ``r''`` somewhere in the window, so
@@ -21,6 +22,13 @@ certifies really stays within every limit.
   beyond the limit inside the cluster: ``hexaplan export`` refuses it and writes nothing. With
   four knots 1 us apart, ``hexaplan evaluate --rate 537.8`` does not call feasible a motion
   whose own CSV shows a limit exceeded.
+
+The fine checks evaluate the splines with an evaluator of their own
+(:func:`stable_pose_derivatives`: derivative control points first, then de Boor), checked
+against exact rational arithmetic; the package's own evaluation is checked against the same
+exact arithmetic in knot spans a microsecond long
+(``test_spline_derivatives_are_accurate_in_microsecond_spans``); the kinematics and dynamics
+are the machine's own.
 """
 
 from __future__ import annotations
@@ -37,12 +45,13 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 from scipy.interpolate import BSpline
 
-from hexaplan.certify import certify_spline, certify_x
+from hexaplan.certify import certify_spline
 from hexaplan.certify.bounds import IntervalBounds, pose_derivative_bounds
 from hexaplan.cli import main
 from hexaplan.config import load_config, parse_config, shipped_config_text
 from hexaplan.mechanism import build_mechanism
 from hexaplan.problem import make_problem
+from hexaplan.profile import Profile
 from hexaplan.task import analyse_task
 from hexaplan.trajectory import Samples, decode, make_spline, samples_at
 
@@ -75,6 +84,47 @@ def samples_of(t, span) -> Samples:
     t, span = np.asarray(t, dtype=float), np.asarray(span)
     n = len(t)
     return Samples(t=t[None], span=span[None], weights=np.zeros((1, n)), valid=np.ones((1, n), bool))
+
+
+def stable_pose_derivatives(spline, t, span, order: int = 3) -> np.ndarray:
+    """``(len(t), order + 1, 6)`` pose derivatives of a one-spline batch, evaluated here
+    independently of hexaplan.trajectory: the k-th derivative's control points are formed
+    first (differences of the control points over knot differences, NURBS Book eq. 3.8), then
+    de Boor's algorithm runs on them in span ``span`` (from its side at a knot). Differencing
+    first keeps the rounding small in spans a microsecond long, where a sum of huge basis
+    derivatives against control points of a metre cancels badly."""
+    knots, p = spline.knots[0], spline.degree
+    t, span = np.asarray(t, dtype=float), np.asarray(span)
+    q = np.array(spline.control[0], dtype=float)
+    out = np.zeros((len(t), order + 1, q.shape[1]))
+    for k in range(order + 1):
+        if k > 0:
+            den = knots[p + 1: p + len(q)] - knots[k: k + len(q) - 1]
+            q = np.where(den[:, None] > 0,
+                         (p - k + 1) * np.diff(q, axis=0) / np.where(den > 0, den, 1.0)[:, None], 0.0)
+        kk, deg, m = knots[k: len(knots) - k], p - k, span - k
+        d = np.stack([q[m - deg + j] for j in range(deg + 1)], axis=1)       # (N, deg + 1, 6)
+        for r in range(1, deg + 1):
+            for j in range(deg, r - 1, -1):
+                i = j + m - deg
+                alpha = ((t - kk[i]) / (kk[i + 1 + deg - r] - kk[i]))[:, None]
+                d[:, j] = (1.0 - alpha) * d[:, j - 1] + alpha * d[:, j]
+        out[:, k] = d[:, deg]
+    return out
+
+
+def stable_profile(problem, spline, t, span) -> Profile:
+    """The problem's profile of ``spline`` at ``(t, span)`` with the pose derivatives of
+    :func:`stable_pose_derivatives` (kinematics and dynamics: the machine's own)."""
+    pose = np.transpose(stable_pose_derivatives(spline, t, span), (2, 1, 0))   # (6, 4, M)
+    machine = problem.machine
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        motion = machine.actuator_motion(pose)
+        force = machine.actuator_forces(motion)
+    return Profile(samples=samples_of(t, span), pose=pose.transpose(2, 1, 0)[None],
+                   lengths=np.moveaxis(motion.lengths, -1, 0)[None], force=force.T[None],
+                   legs=np.transpose(motion.legs[:, :, 0], (2, 1, 0))[None],
+                   rotation=np.transpose(motion.rotation[:, :, 0], (2, 0, 1))[None])
 
 
 def span_grid(spline, per: int):
@@ -110,7 +160,7 @@ def check_derivative_bounds(problem, spline, per=16):
     frac = np.linspace(0.0, 1.0, FINE + 1)
     t0, h = t[:-1][wide], ib.h[wide]
     tf = (t0[:, None] + h[:, None] * frac).ravel()
-    fine = problem.profile(spline, samples_of(tf, np.repeat(span[:-1][wide], FINE + 1)))
+    fine = stable_profile(problem, spline, tf, np.repeat(span[:-1][wide], FINE + 1))
     dt = (h / FINE)[:, None]
     worst = {}
     for c in problem.constraints:
@@ -134,6 +184,35 @@ def check_derivative_bounds(problem, spline, per=16):
     return worst
 
 
+def near_singular_gough():
+    """The symmetric 6-6 Gough platform (both joint sets planar) moving from 70 to 88 degrees
+    about its normal, towards Fichter's singular pose at 90 degrees: the force and the
+    conditioning bounds must hold where the Jacobian is nearly singular."""
+    def ring(r, angles):
+        a = np.radians(angles)
+        return [[float(r * np.cos(t)), 0.0, float(r * np.sin(t))] for t in a]
+
+    text = shipped_config_text("simulator")
+    data = tomllib.loads(text)
+    mech = data["mechanism"]
+    lines = ["[mechanism]", "name = 'Gough near singular'", "euler = 'xyz'",
+             "gravity = [0.0, -9.81, 0.0]",
+             f"base_joints = {ring(1000.0, [-10, 10, 110, 130, 230, 250])}",
+             f"platform_joints = {ring(600.0, [-50, 50, 70, 170, 190, 290])}",
+             "leg_diameter = 100.0", ""]
+    for body in ("platform", "payload", "lower_segment", "upper_segment"):
+        lines.append(f"[mechanism.{body}]")
+        lines += [f"{k} = {v}" for k, v in mech[body].items()] + [""]
+    lines += ["[limits]", "stroke = 2000.0", "velocity = 600.0", "acceleration = 6000.0",
+              "jerk = 60000.0", "force = 1e9", "base_joint_angle = 80.0",
+              "platform_joint_angle = 80.0", "condition_number = 1000.0", "",
+              "[task]", "home = [0.0, 1000.0, 0.0, 0.0, 0.0, 0.0]",
+              "start = [0.0, 1000.0, 0.0, 0.0, 70.0, 0.0]",
+              "goal = [30.0, 1050.0, -20.0, 2.0, 88.0, 1.0]", ""]
+    config = parse_config("\n".join(lines), "gough.toml")
+    return make_problem(config, build_mechanism(config))
+
+
 # ---------------------------------------------------------------------------------------------
 # the derivative bounds
 
@@ -147,6 +226,7 @@ MACHINES = {
     "precision": lambda: problem_of("precision"),
     "pap-degree-4": lambda: problem_with_degree(4, 6),
     "pap-degree-3": lambda: problem_with_degree(3, 5),
+    "gough-near-singular": near_singular_gough,
 }
 
 
@@ -165,6 +245,15 @@ def test_rate_and_curvature_bounds_bound_the_derivatives(name):
     for key in ("stroke", "velocity", "acceleration", "jerk", "base_joint_angle",
                 "platform_joint_angle"):
         assert seen[key][0] > 0.05, (key, seen[key])
+
+
+def test_bounds_hold_on_the_numpy_path(monkeypatch):
+    """The same check with the compiled kernels switched off (numpy sampling, SVD, distances)."""
+    monkeypatch.setenv("HEXAPLAN_NO_NUMBA", "1")
+    problem = problem_of(None)
+    rng = np.random.default_rng(41)
+    for duration in (0.7, 3.0):
+        check_derivative_bounds(problem, decode(problem.layout, fast_x(problem.layout, rng, duration)))
 
 
 def test_bounds_hold_with_knots_a_microsecond_apart(problem):
@@ -211,11 +300,14 @@ def fine_peaks(problem, spline, rate: float, per_span: int = 64, cap: int = 50_0
     that span (so both one-sided values at each knot)."""
     tf = float(spline.duration[0])
     n = int(min(cap, max(2, np.ceil(tf * rate) + 1)))
-    uniform = samples_at(spline, np.linspace(0.0, tf, n))
+    knots = spline.knots[0]
+    t_uniform = np.linspace(0.0, tf, n)
+    last = int(np.flatnonzero(np.diff(knots) > 0)[-1])                  # the last real span
+    s_uniform = np.clip(np.searchsorted(knots, t_uniform, side="right") - 1, spline.degree, last)
     t_span, s_span = span_grid(spline, per_span)
-    t = np.concatenate([uniform.t[0], t_span])
-    span = np.concatenate([uniform.span[0], s_span])
-    prof = problem.profile(spline, samples_of(t, span))
+    t = np.concatenate([t_uniform, t_span])
+    span = np.concatenate([s_uniform, s_span])
+    prof = stable_profile(problem, spline, t, span)
     out = []
     for c in problem.constraints:
         with np.errstate(invalid="ignore"):
@@ -243,7 +335,7 @@ def test_smooth_curve_with_clustered_knots_is_certified(problem):
     sees passing cases), while a perturbation of one control point by 1 um is not."""
     lay = problem.layout
     tf = 40.0
-    knots = 25.0004 + 1e-6 * np.arange(5)
+    knots = 25.0004 + 1e-6 * np.arange(lay.n_free)
     free = smooth_spline_control(lay, knots, tf)
     spline = make_spline(lay, free[None], knots[None], [tf])
     quintic = BSpline(np.array([0.0] * 6 + [tf] * 6), np.array([lay.start] * 3 + [lay.goal] * 3), 5)
@@ -260,15 +352,76 @@ def test_smooth_curve_with_clustered_knots_is_certified(problem):
     assert not cert.passed and peaks.max() > 1.0
 
 
+def exact_pose_derivative(spline, t: float, span: int, order: int) -> np.ndarray:
+    """The ``order``-th pose derivative of the spline its floating-point knots and control
+    points define, in exact rational arithmetic (derivative control points, then de Boor)."""
+    from fractions import Fraction
+
+    p = spline.degree
+    K = [Fraction(float(v)) for v in spline.knots[0]]
+    q = [[Fraction(float(v)) for v in row] for row in spline.control[0]]
+    for k in range(1, order + 1):
+        q = [[(p - k + 1) * (q[i + 1][c] - q[i][c]) / (K[i + p + 1] - K[i + k])
+              if K[i + p + 1] != K[i + k] else Fraction(0) for c in range(6)]
+             for i in range(len(q) - 1)]
+    kk, deg, m, T = K[order: len(K) - order], p - order, span - order, Fraction(float(t))
+    d = [list(q[m - deg + j]) for j in range(deg + 1)]
+    for r in range(1, deg + 1):
+        for j in range(deg, r - 1, -1):
+            i = j + m - deg
+            a = (T - kk[i]) / (kk[i + 1 + deg - r] - kk[i])
+            d[j] = [(1 - a) * d[j - 1][c] + a * d[j][c] for c in range(6)]
+    return np.array([float(v) for v in d[deg]])
+
+
+def test_independent_evaluator_is_exact_in_microsecond_spans(problem):
+    """The fine checks of this file evaluate the spline by :func:`stable_pose_derivatives`:
+    within rounding of the exact value, also inside a cluster of knots 1 us apart."""
+    lay = problem.layout
+    knots = 25.0004 + 1e-6 * np.arange(lay.n_free)
+    spline = make_spline(lay, smooth_spline_control(lay, knots, 40.0)[None], knots[None], [40.0])
+    jerk_scale = np.abs(stable_pose_derivatives(spline, *span_grid(spline, 8))[:, 3]).max()
+    for mu in range(6, 10):                                   # the four spans inside the cluster
+        a, b = spline.knots[0, mu], spline.knots[0, mu + 1]
+        for t in (a, a + 0.37 * (b - a), b):
+            got = stable_pose_derivatives(spline, [t], [mu])[0]
+            for order in range(4):
+                exact = exact_pose_derivative(spline, t, mu, order)
+                assert np.abs(got[order] - exact).max() <= 1e-2 * jerk_scale
+
+
+def test_spline_derivatives_are_accurate_in_microsecond_spans(problem):
+    from hexaplan.trajectory import evaluate
+
+    lay = problem.layout
+    knots = 25.0004 + 1e-6 * np.arange(lay.n_free)
+    spline = make_spline(lay, smooth_spline_control(lay, knots, 40.0)[None], knots[None], [40.0])
+    jerk_scale = np.abs(stable_pose_derivatives(spline, *span_grid(spline, 8))[:, 3]).max()
+    worst = {"evaluate": 0.0, "profile": 0.0}
+    for mu in range(6, 10):
+        a, b = spline.knots[0, mu], spline.knots[0, mu + 1]
+        for t in (a, a + 0.37 * (b - a), b):
+            direct = evaluate(spline, np.array([[t]]), np.array([[mu]]), order=3)[0, 0]
+            sampled = problem.profile(spline, samples_of([t], [mu])).pose[0, 0]
+            for order in range(4):
+                exact = exact_pose_derivative(spline, t, mu, order)
+                worst["evaluate"] = max(worst["evaluate"], float(np.abs(direct[order] - exact).max()))
+                worst["profile"] = max(worst["profile"], float(np.abs(sampled[order] - exact).max()))
+    # before the fix the error was as large as the jerk itself; now it is far below both the
+    # jerk here and the jerk limit (1e-5 of it)
+    assert max(worst.values()) <= 1e-2 * jerk_scale, (worst, jerk_scale)
+    assert max(worst.values()) <= 1e-5 * problem.constraint("jerk").limit, worst
+
+
 RATES = st.floats(3.0, 300.0).map(lambda r: round(r, 1) + 0.03)
 
 
 @st.composite
-def clustered_knots(draw, duration):
-    """Five interior knots with every gap 1e-6 .. 1e-2 s, or a cluster and some wide gaps."""
+def clustered_knots(draw, duration, count):
+    """``count`` interior knots with every gap 1e-6 .. 1e-2 s, or a cluster and some wide gaps."""
     start = draw(st.floats(0.02, 0.9)) * duration
     gaps = []
-    for _ in range(4):
+    for _ in range(count - 1):
         if draw(st.integers(0, 3)) == 0:
             gaps.append(draw(st.floats(0.01, 0.2)) * duration)
         else:
@@ -279,9 +432,11 @@ def clustered_knots(draw, duration):
     return knots
 
 
+MODES = ("smooth", "smooth-perturbed", "random", "decoded")
+
+
 @st.composite
-def motions(draw, layout, min_time):
-    mode = draw(st.sampled_from(["smooth", "smooth-perturbed", "random", "decoded"]))
+def motions(draw, layout, min_time, mode):
     duration = min(layout.upper[-1], min_time * 10.0 ** draw(st.floats(-0.3, 0.8)))
     if mode == "decoded":
         values = np.array(draw(st.lists(st.floats(0.0, 1.0), min_size=layout.n_var,
@@ -289,37 +444,49 @@ def motions(draw, layout, min_time):
         x = layout.lower + values * (layout.upper - layout.lower)
         times = x[-layout.n_times:]
         x[-layout.n_times:] = np.maximum(times * duration / times.max(), layout.lower[-1])
-        return mode, decode(layout, x)
-    knots = draw(clustered_knots(duration))
+        return decode(layout, x)
+    n_free = layout.n_free
+    size = 6 * n_free
+    knots = draw(clustered_knots(duration, n_free))
+    lower = layout.lower[:size].reshape(n_free, 6)
+    upper = layout.upper[:size].reshape(n_free, 6)
     if mode == "random":
-        values = np.array(draw(st.lists(st.floats(0.0, 1.0), min_size=30, max_size=30)))
-        free = (layout.lower[:30] + values * (layout.upper[:30] - layout.lower[:30])).reshape(5, 6)
+        values = np.array(draw(st.lists(st.floats(0.0, 1.0), min_size=size, max_size=size)))
+        free = lower + values.reshape(n_free, 6) * (upper - lower)
     else:
         free = smooth_spline_control(layout, knots, duration)
         if mode == "smooth-perturbed":
             amp = 10.0 ** draw(st.floats(-10.0, -4.0))
-            noise = np.array(draw(st.lists(st.floats(-1.0, 1.0), min_size=30, max_size=30)))
+            noise = np.array(draw(st.lists(st.floats(-1.0, 1.0), min_size=size, max_size=size)))
             span = np.abs(layout.goal - layout.start)
-            free = free + amp * noise.reshape(5, 6) * span
-            free = np.clip(free, layout.lower[:30].reshape(5, 6), layout.upper[:30].reshape(5, 6))
-    return mode, make_spline(layout, free[None], knots[None], [duration])
+            free = np.clip(free + amp * noise.reshape(n_free, 6) * span, lower, upper)
+    return make_spline(layout, free[None], knots[None], [duration])
 
 
+_PROBLEMS: dict = {}
+
+
+def machine_and_floor(name):
+    """(problem, lower bound on time) of a shipped machine, built once."""
+    if name not in _PROBLEMS:
+        config = load_config(None if name == "pap" else name)
+        mech = build_mechanism(config)
+        _PROBLEMS[name] = (make_problem(config, mech), analyse_task(config, mech).min_time)
+    return _PROBLEMS[name]
+
+
+@pytest.mark.parametrize("mode", MODES)
 @pytest.mark.parametrize("name", ["pap", "precision"])
-def test_certified_means_within_every_limit_everywhere(name):
-    problem = problem_of(None if name == "pap" else name)
-    config = load_config(None if name == "pap" else name)
-    min_time = analyse_task(config, problem.mechanism).min_time
-
-    @settings(max_examples=14, derandomize=True, deadline=None, database=None,
-              suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
-    @given(motion=motions(problem.layout, min_time), rate=RATES)
-    def check(motion, rate):
-        mode, spline = motion
-        cert, _ = assert_certificate_sound(problem, spline, rate)
-        event(f"{mode}: {'certified' if cert.passed else 'refused'}")
-
-    check()
+@settings(max_examples=10, derandomize=True, deadline=None, database=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
+                                 HealthCheck.function_scoped_fixture])
+@given(data=st.data())
+def test_certified_means_within_every_limit_everywhere(name, mode, data):
+    problem, min_time = machine_and_floor(name)
+    spline = data.draw(motions(problem.layout, min_time, mode), label="motion")
+    rate = data.draw(RATES, label="rate")
+    cert, _ = assert_certificate_sound(problem, spline, rate)
+    event(f"{mode}: {'certified' if cert.passed else 'refused'}")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -351,7 +518,7 @@ def read_solution_spline(problem, path):
 
 def test_export_refuses_five_knots_a_microsecond_apart(tmp_path, problem, capsys):
     lay = problem.layout
-    knots = 25.0004 + 1e-6 * np.arange(5)
+    knots = 25.0004 + 1e-6 * np.arange(lay.n_free)
     free = cluster_solution(lay, knots, 60.0, np.array([0.3e-3, 0.0, -0.2e-3, 0.0, 0.0, 0.0]))
     sol = write_solution(tmp_path / "cluster5.json", lay, free, knots, 60.0)
     spline = read_solution_spline(problem, sol)
@@ -395,9 +562,11 @@ def csv_exceedances(path: Path, limits) -> dict:
 
 
 def test_evaluate_does_not_call_a_four_knot_cluster_feasible(tmp_path, problem, config, capsys):
+    """Four knots 1 us apart around t = 25 s, where a 537.8 Hz sample falls (25 * 537.8 is a
+    whole number): the CSV row there lies inside the cluster and shows its jerk."""
     lay = problem.layout
-    knots = np.concatenate([25.0004 + 1e-6 * np.arange(4), [41.3]])
-    free = cluster_solution(lay, knots, 60.0, np.array([2e-3, 1e-3, -1e-3, 0.0, 0.0, 0.0]))
+    knots = np.concatenate([25.0 + 1e-6 * np.array([-1.5, -0.5, 0.5, 1.5]), [41.3]])
+    free = cluster_solution(lay, knots, 60.0, np.array([1e-3, 0.0, 0.0, 0.0, 0.0, 0.0]))
     sol = write_solution(tmp_path / "cluster4.json", lay, free, knots, 60.0)
     out_csv = tmp_path / "cluster4.csv"
     rc = main(["evaluate", str(sol), "--rate", "537.8", "--out", str(out_csv)])
@@ -414,7 +583,7 @@ def test_evaluate_does_not_call_a_four_knot_cluster_feasible(tmp_path, problem, 
 def test_evaluate_says_feasible_only_when_its_csv_agrees(tmp_path, problem, config, capsys):
     """The same smooth quintic without the kink: feasible, and its CSV shows nothing exceeded."""
     lay = problem.layout
-    knots = np.concatenate([25.0004 + 1e-6 * np.arange(4), [41.3]])
+    knots = np.concatenate([25.0 + 1e-6 * np.array([-1.5, -0.5, 0.5, 1.5]), [41.3]])
     free = cluster_solution(lay, knots, 60.0, np.zeros(6))
     sol = write_solution(tmp_path / "smooth4.json", lay, free, knots, 60.0)
     out_csv = tmp_path / "smooth4.csv"

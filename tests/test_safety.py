@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import json
 import tomllib
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -303,13 +302,7 @@ def test_segment_distance_special_cases(scale):
         assert float(segment_distance(q2, p2, q1, p1)) == pytest.approx(dn, rel=1e-9, abs=tol), name
 
 
-@pytest.mark.xfail(strict=True, reason="segment_distance and kernels.segment_distances treat "
-                   "lines within ~1e-7 rad of parallel as parallel and take the closest point to "
-                   "the first segment's start (s = 0): when the segments diverge the distance is "
-                   "overestimated by up to length * 1e-7 (here 1e-8 m on 10 m segments); the "
-                   "exact answer in that branch is the least of the four endpoint-to-segment "
-                   "distances. The kernel is outside the files this helper may change.")
-@pytest.mark.parametrize("numba", [False, True])
+@pytest.mark.parametrize("numba", [False, True], ids=["numpy", "numba"])
 def test_segment_distance_nearly_parallel_in_either_order(numba):
     u = np.array([1.0, 0.3, -0.2])
     u /= np.linalg.norm(u)
@@ -348,7 +341,9 @@ def test_segment_distance_random_against_brute_force(scale):
     ends = np.array([[seg for p1, q1, p2, q2 in pairs[:10] for seg in (q1, q2)]])
     out = np.empty((1, 10))
     i = np.arange(0, 20, 2)
-    kernels._segment_distances.py(base, ends, i, i + 1, out)
+    kernel = kernels._segment_distances
+    twin = getattr(kernel, "py_func", None) or getattr(kernel, "py")     # numba's Python original
+    twin(base, ends, i, i + 1, out)
     np.testing.assert_allclose(out[0], brute[:10], rtol=1e-9, atol=1e-10 * scale)
 
 

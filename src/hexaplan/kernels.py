@@ -36,6 +36,18 @@ def _jit(fn):
 
 
 @_jit
+def _point_segment(px, py, pz, ax, ay, az, dx, dy, dz):
+    """Distance from the point p to the segment a + s d, s in [0, 1]."""
+    dd = max(dx * dx + dy * dy + dz * dz, 1e-300)
+    s = ((px - ax) * dx + (py - ay) * dy + (pz - az) * dz) / dd
+    s = min(max(s, 0.0), 1.0)
+    gx = px - (ax + dx * s)
+    gy = py - (ay + dy * s)
+    gz = pz - (az + dz * s)
+    return math.sqrt(gx * gx + gy * gy + gz * gz)
+
+
+@_jit
 def _segment_distances(base, ends, pi, pj, out):
     n = ends.shape[0]
     for s in range(n):
@@ -74,7 +86,15 @@ def _segment_distances(base, ends, pi, pj, out):
             gx = rx + d1x * t_s - d2x * t_t
             gy = ry + d1y * t_s - d2y * t_t
             gz = rz + d1z * t_s - d2z * t_t
-            out[s, k] = math.sqrt(gx * gx + gy * gy + gz * gz)
+            best = math.sqrt(gx * gx + gy * gy + gz * gz)
+            # an end of one segment against the other (hexaplan.constraints.clearance)
+            ax, ay, az = base[i, 0], base[i, 1], base[i, 2]
+            bx, by, bz = base[j, 0], base[j, 1], base[j, 2]
+            best = min(best, _point_segment(ax, ay, az, bx, by, bz, d2x, d2y, d2z))
+            best = min(best, _point_segment(ax + d1x, ay + d1y, az + d1z, bx, by, bz, d2x, d2y, d2z))
+            best = min(best, _point_segment(bx, by, bz, ax, ay, az, d1x, d1y, d1z))
+            best = min(best, _point_segment(bx + d2x, by + d2y, bz + d2z, ax, ay, az, d1x, d1y, d1z))
+            out[s, k] = best
 
 
 def segment_distances(base: np.ndarray, ends: np.ndarray, pi: np.ndarray, pj: np.ndarray) -> np.ndarray:
@@ -160,49 +180,42 @@ def singular_extremes(mats: np.ndarray) -> np.ndarray:
 
 
 @_jit
-def _basis(knots, mu, u, p, order, ndu, a, ders, left, right):
-    """Piegl-Tiller A2.3 for one parameter: ``ders[k, j]`` the k-th derivative of
-    ``N_{mu-p+j, p}(u)``; zero-length knot differences contribute nothing."""
+def _basis_table(knots, mu, u, p, ndu, left, right):
+    """Piegl-Tiller A2.2 for one parameter: ``ndu[j, r]`` (``j <= r``) is the basis function
+    ``N_{mu-r+j, r}(u)`` of every degree ``r <= p``; zero-length knot spans contribute nothing."""
     ndu[0, 0] = 1.0
     for j in range(1, p + 1):
         left[j] = u - knots[mu + 1 - j]
         right[j] = knots[mu + j] - u
         saved = 0.0
         for r in range(j):
-            ndu[j, r] = right[r + 1] + left[j - r]
-            temp = ndu[r, j - 1] / ndu[j, r] if ndu[j, r] != 0.0 else 0.0
+            den = right[r + 1] + left[j - r]
+            temp = ndu[r, j - 1] / den if den != 0.0 else 0.0
             ndu[r, j] = saved + right[r + 1] * temp
             saved = left[j - r] * temp
         ndu[j, j] = saved
-    for j in range(p + 1):
-        ders[0, j] = ndu[j, p]
-    for r in range(p + 1):
-        s1, s2 = 0, 1
-        a[0, 0] = 1.0
-        for k in range(1, order + 1):
-            d = 0.0
-            rk, pk = r - k, p - k
-            if r >= k:
-                den = ndu[pk + 1, rk]
-                a[s2, 0] = a[s1, 0] / den if den != 0.0 else 0.0
-                d = a[s2, 0] * ndu[rk, pk]
-            j1 = 1 if rk >= -1 else -rk
-            j2 = k - 1 if r - 1 <= pk else p - r
-            for j in range(j1, j2 + 1):
-                den = ndu[pk + 1, rk + j]
-                a[s2, j] = (a[s1, j] - a[s1, j - 1]) / den if den != 0.0 else 0.0
-                d += a[s2, j] * ndu[rk + j, pk]
-            if r <= pk:
-                den = ndu[pk + 1, r]
-                a[s2, k] = -a[s1, k - 1] / den if den != 0.0 else 0.0
-                d += a[s2, k] * ndu[r, pk]
-            ders[k, r] = d
-            s1, s2 = s2, s1
-    factor = p
-    for k in range(1, order + 1):
+
+
+@_jit
+def _pose_derivatives(knots, control, mu, p, ndu, qv, P):
+    """``P[k, c]``, k = 0..3: the k-th derivative as the degree ``p - k`` B-spline of the
+    derivative control points (differences over knot spans, NURBS Book eq. 3.8), accurate
+    when knots cluster (see :func:`hexaplan.trajectory.evaluate_t`)."""
+    for c in range(control.shape[1]):
         for j in range(p + 1):
-            ders[k, j] *= factor
-        factor *= p - k
+            qv[j] = control[mu - p + j, c]
+        for k in range(4):
+            if k > p:
+                P[k, c] = 0.0
+                continue
+            if k > 0:
+                for j in range(p - k + 1):
+                    den = knots[mu + j + 1] - knots[mu - p + j + k]
+                    qv[j] = (p - k + 1) * (qv[j + 1] - qv[j]) / den if den != 0.0 else 0.0
+            acc = 0.0
+            for j in range(p - k + 1):
+                acc += ndu[j, p - k] * qv[j]
+            P[k, c] = acc
 
 
 @_jit
@@ -250,8 +263,7 @@ def _profile(knots, control, degree, t, span, axes, angle_idx, base, platform, g
     n, s = t.shape
     p = degree
     ndu = np.zeros((p + 1, p + 1))
-    aa = np.zeros((2, p + 1))
-    ders = np.zeros((4, p + 1))
+    qv = np.zeros(p + 1)
     left = np.zeros(p + 1)
     right = np.zeros(p + 1)
     P = np.zeros((4, 6))
@@ -274,14 +286,11 @@ def _profile(knots, control, degree, t, span, axes, angle_idx, base, platform, g
     for b in range(n):
         for q in range(s):
             mu = span[b, q]
-            _basis(knots[b], mu, t[b, q], p, 3, ndu, aa, ders, left, right)
+            _basis_table(knots[b], mu, t[b, q], p, ndu, left, right)
+            _pose_derivatives(knots[b], control[b], mu, p, ndu, qv, P)
             for k in range(4):
                 for c in range(6):
-                    acc = 0.0
-                    for j in range(p + 1):
-                        acc += ders[k, j] * control[b, mu - p + j, c]
-                    P[k, c] = acc
-                    pose_out[b, q, k, c] = acc
+                    pose_out[b, q, k, c] = P[k, c]
             for f in range(3):
                 for k in range(4):
                     th[k] = P[k, 3 + angle_idx[f]]

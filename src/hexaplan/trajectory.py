@@ -212,29 +212,9 @@ def _safe_divide(num, den):
                      where=den != 0)
 
 
-def _basis_derivatives(kk: np.ndarray, u: np.ndarray, p: int, order: int) -> np.ndarray:
-    """Non-zero B-spline basis functions and their derivatives at ``u``, batched.
-
-    The Piegl-Tiller scheme (The NURBS Book, 2nd ed., algorithm A2.3), with every scalar
-    replaced by an array over the ``N`` samples (batch-last layout), so one call serves a whole
-    population whose members have different knots.
-
-    Parameters
-    ----------
-    kk : (2p, N) array
-        The knots ``t[mu-p+1 .. mu+p]`` around each sample's span ``mu``.
-    u : (N,) array
-        Parameters, ``t[mu] <= u <= t[mu+1]``.
-    p : int
-        Degree.
-    order : int
-        Highest derivative.
-
-    Returns
-    -------
-    (order+1, p+1, N) array
-        ``[q, j]`` is the q-th derivative of ``N_{mu-p+j, p}`` at ``u``.
-    """
+def _basis_table(kk: np.ndarray, u: np.ndarray, p: int) -> list[list[np.ndarray]]:
+    """The triangle of non-zero basis functions of every degree at ``u`` (Piegl-Tiller A2.2,
+    batched): ``table[j][r]`` (``j <= r``) is ``N_{mu-r+j, r}(u)``."""
     left = [None] + [u - kk[p - j] for j in range(1, p + 1)]
     right = [None] + [kk[p - 1 + j] - u for j in range(1, p + 1)]
     ndu = [[None] * (p + 1) for _ in range(p + 1)]
@@ -242,42 +222,23 @@ def _basis_derivatives(kk: np.ndarray, u: np.ndarray, p: int, order: int) -> np.
     for j in range(1, p + 1):
         saved = np.zeros_like(u)
         for r in range(j):
-            ndu[j][r] = right[r + 1] + left[j - r]          # knot differences
-            temp = _safe_divide(ndu[r][j - 1], ndu[j][r])
-            ndu[r][j] = saved + right[r + 1] * temp          # basis functions
+            den = right[r + 1] + left[j - r]
+            temp = _safe_divide(ndu[r][j - 1], den)
+            ndu[r][j] = saved + right[r + 1] * temp
             saved = left[j - r] * temp
         ndu[j][j] = saved
-    ders = np.zeros((order + 1, p + 1) + u.shape)
-    for j in range(p + 1):
-        ders[0, j] = ndu[j][p]
-    for r in range(p + 1):
-        a_prev = [np.ones_like(u)] + [None] * p
-        for k in range(1, order + 1):
-            a_next = [None] * (p + 1)
-            d = np.zeros_like(u)
-            rk, pk = r - k, p - k
-            if r >= k:
-                a_next[0] = _safe_divide(a_prev[0], ndu[pk + 1][rk])
-                d = a_next[0] * ndu[rk][pk]
-            j1 = 1 if rk >= -1 else -rk
-            j2 = k - 1 if r - 1 <= pk else p - r
-            for j in range(j1, j2 + 1):
-                a_next[j] = _safe_divide(a_prev[j] - a_prev[j - 1], ndu[pk + 1][rk + j])
-                d = d + a_next[j] * ndu[rk + j][pk]
-            if r <= pk:
-                a_next[k] = _safe_divide(-a_prev[k - 1], ndu[pk + 1][r])
-                d = d + a_next[k] * ndu[r][pk]
-            ders[k, r] = d
-            a_prev = a_next
-    factor = p
-    for k in range(1, order + 1):
-        ders[k] *= factor
-        factor *= p - k
-    return ders
+    return ndu
 
 
 def evaluate_t(spline: Spline, t, span, order: int = 3) -> np.ndarray:
-    """Pose derivatives in the batch-last layout: ``(6, order+1, n * s)``."""
+    """Pose derivatives in the batch-last layout: ``(6, order+1, n * s)``.
+
+    The k-th derivative is evaluated as the B-spline of degree ``p - k`` whose control points
+    are differences of the local control points over their knot spans (NURBS Book eq. 3.8),
+    ``Q^(k)_j = (p-k+1) (Q^(k-1)_{j+1} - Q^(k-1)_j) / (t_{i+p+1} - t_{i+k})``: a convex
+    combination of those, so it stays accurate when knots cluster microseconds apart (the
+    basis functions' own derivatives, summed against the control points, would cancel
+    catastrophically there)."""
     t = np.asarray(t, dtype=float)
     span = np.asarray(span)
     knots, control, p = spline.knots, spline.control, spline.degree
@@ -285,11 +246,19 @@ def evaluate_t(spline: Spline, t, span, order: int = 3) -> np.ndarray:
     rows = np.repeat(np.arange(n), n_samples)[:, None]
     mu = span.reshape(-1, 1)
     kk = np.ascontiguousarray(knots[rows, mu - p + 1 + np.arange(2 * p)].T)     # (2p, N)
-    basis = _basis_derivatives(kk, t.reshape(-1), p, order)                     # (q, p+1, N)
+    table = _basis_table(kk, t.reshape(-1), p)
     local = np.ascontiguousarray(np.moveaxis(control[rows, mu - p + np.arange(p + 1)], 0, -1))
-    out = np.empty((control.shape[-1], order + 1, t.size))
-    for q in range(order + 1):
-        out[:, q] = (basis[q][:, None] * local).sum(axis=0)
+    out = np.zeros((control.shape[-1], order + 1, t.size))
+    q = [local[j] for j in range(p + 1)]                                        # each (6, N)
+    for k in range(order + 1):
+        if k > p:
+            break
+        if k > 0:
+            # global index of local point j is i = mu - p + j: span t_{i+p+1} - t_{i+k}
+            q = [(p - k + 1) * _safe_divide(q[j + 1] - q[j], kk[p + j] - kk[j + k - 1])
+                 for j in range(p - k + 1)]
+        for j in range(p - k + 1):
+            out[:, k] += table[j][p - k] * q[j]
     return out
 
 

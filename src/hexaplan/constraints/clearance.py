@@ -19,15 +19,30 @@ import numpy as np
 from ..units import MM
 from .base import Constraint, pair_indices
 
-__all__ = ["LegClearance", "segment_distance", "pair_distances"]
+__all__ = ["LegClearance", "segment_distance", "point_segment_distance", "pair_distances"]
 
 
 def _dot(a, b):
     return (a * b).sum(-1)
 
 
+def point_segment_distance(x, p, q) -> np.ndarray:
+    """Distance from points ``x`` to the segments ``p q`` (arrays ``(..., 3)``)."""
+    d = q - p
+    dd = np.maximum(_dot(d, d), 1e-300)
+    s = np.clip(_dot(x - p, d) / dd, 0.0, 1.0)
+    gap = x - (p + d * s[..., None])
+    return np.sqrt(_dot(gap, gap))
+
+
 def segment_distance(p1, q1, p2, q2) -> np.ndarray:
-    """Shortest distance between the segments ``p1 q1`` and ``p2 q2`` (arrays ``(..., 3)``)."""
+    """Shortest distance between the segments ``p1 q1`` and ``p2 q2`` (arrays ``(..., 3)``).
+
+    The closest points are either interior to both segments (then the general solution below
+    gives them) or at an end of one of them (then an end-to-segment distance does); the
+    result is the smallest of these candidates, each a distance between two real points of
+    the segments, so nearly parallel segments (where the general solution is ill-conditioned)
+    are measured as exactly as parallel ones, in either order."""
     d1, d2, r = q1 - p1, q2 - p2, p1 - p2
     tiny = 1e-300
     a, e = _dot(d1, d1), _dot(d2, d2)
@@ -44,7 +59,10 @@ def segment_distance(p1, q1, p2, q2) -> np.ndarray:
     s = np.where(below, np.clip(-c / a_safe, 0.0, 1.0), np.where(above, np.clip((b - c) / a_safe, 0.0, 1.0), s))
     t = np.clip(t, 0.0, 1.0)
     gap = (p1 + d1 * s[..., None]) - (p2 + d2 * t[..., None])
-    return np.sqrt(_dot(gap, gap))
+    best = np.sqrt(_dot(gap, gap))
+    for point, a, b in ((p1, p2, q2), (q1, p2, q2), (p2, p1, q1), (q2, p1, q1)):
+        best = np.minimum(best, point_segment_distance(point, a, b))
+    return best
 
 
 def pair_distances(prof, mechanism) -> np.ndarray:
