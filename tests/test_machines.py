@@ -1,0 +1,415 @@
+"""Other machines, end to end (SPEC "Other machines": any machine, any task).
+
+* ``plan``, ``select``, ``export``, ``evaluate`` and ``report`` run through
+  :func:`hexaplan.cli.main` without a traceback on both shipped example machines
+  (``simulator``, ``precision``) and on three machines generated here, with the platform joints
+  in the platform frame's plane (y = 0 in {M}) at 0.3 m, 3 m and 10 m base radius (limits and
+  masses to match), on small budgets (population 24, 6 generations);
+* the fastest certified motion of each run is within 5 % of ``check``'s lower bound on time;
+* the hypervolume is in [0, 1]; the reference (Table III) comparison appears only for a config
+  with ``[reference]`` (the default), in summary.json, report.html and the printed tables;
+* random in-bounds decision vectors (ties, equal time values, values at the bounds) on a
+  machine with planar joints never make ``problem.evaluate`` raise and never score NaN;
+* a solution evaluated on another machine says so in one line on stderr; evaluated on its own
+  machine it gives the run folder's numbers;
+* ``plan`` that finds nothing feasible exits 3, names the violated constraint, writes
+  summary.json with ``nothing_feasible`` and no ``trajectories/``.
+
+The runs are shared by the tests of this module (one per machine); the 0.3 m and 10 m machines
+are ``slow``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import re
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from hexaplan.cli import NOTHING_FEASIBLE, main
+from hexaplan.config import load_config, parse_config, shipped_config_text
+from hexaplan.dynamics import static_forces
+from hexaplan.io import solution_to_dict
+from hexaplan.kinematics import leg_lengths
+from hexaplan.mechanism import build_mechanism
+from hexaplan.problem import make_problem
+from hexaplan.task import analyse_task
+from hexaplan.units import pose_to_si
+
+POPULATION, GENERATIONS = 24, 6
+TIME_GAP = 0.05
+"""The fastest certified motion may be at most this much slower than the lower bound."""
+
+
+# ---------------------------------------------------------------------------------------------
+# machines
+
+
+def toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(float(v)) if isinstance(v, float) else str(v)
+    if isinstance(v, str):
+        return json.dumps(v)
+    return "[" + ", ".join(toml_value(x) for x in v) + "]"
+
+
+def toml_text(data: dict, prefix: str = "") -> str:
+    plain = [f"{k} = {toml_value(v)}" for k, v in data.items() if not isinstance(v, dict)]
+    out = ([f"[{prefix}]"] if prefix and plain else []) + plain + [""]
+    for k, v in data.items():
+        if isinstance(v, dict):
+            out.append(toml_text(v, f"{prefix}.{k}" if prefix else k))
+    return "\n".join(out)
+
+
+def ring(radius_mm: float, angles_deg, y: float = 0.0) -> list[list[float]]:
+    a = np.radians(np.asarray(angles_deg, dtype=float))
+    return [[float(radius_mm * np.cos(t)), y, float(radius_mm * np.sin(t))] for t in a]
+
+
+def planar_machine(r: float) -> dict:
+    """A 6-6 machine of base radius ``r`` (m), both joint sets in their frame's plane (the
+    platform frame's origin at the centre of its joints, so y = 0 for every B_i): platform
+    radius 0.6 r, home 1.1 r above the base; masses grow as r^3 (8 kg at 0.3 m, 300 t at
+    10 m), speeds as sqrt(r), accelerations stay at 0.25 g, jerks fall as 1/sqrt(r); the force
+    limit is 8 times the static force at home, the longest duration 8 times the task's
+    lower bound on time."""
+    R, m, h = 1000.0 * r, 300.0 * r**3, 1100.0 * r
+    data = {
+        "mechanism": {
+            "name": f"planar 6-6, {r:g} m base radius",
+            "euler": "xyz",
+            "gravity": [0.0, -9.81, 0.0],
+            "base_joints": ring(R, [-12, 12, 108, 132, 228, 252]),
+            "platform_joints": ring(0.6 * R, [-48, 48, 72, 168, 192, 288]),
+            "leg_diameter": 0.05 * R,
+            "platform": {"mass": m, "center_of_mass": [0.0, 0.1 * R, 0.0],
+                         "inertia": [m * (0.6 * r) ** 2 / 4, m * (0.6 * r) ** 2 / 2,
+                                     m * (0.6 * r) ** 2 / 4]},
+            "lower_segment": {"mass": 0.04 * m, "center_of_mass": 0.3 * h,
+                              "inertia": 0.04 * m * (0.6 * r) ** 2 / 12},
+            "upper_segment": {"mass": 0.015 * m, "center_of_mass": 0.25 * h,
+                              "inertia": 0.015 * m * (0.5 * r) ** 2 / 12},
+        },
+        "limits": {"stroke": 0.2 * R, "velocity": 250.0 * np.sqrt(r), "acceleration": 2500.0,
+                   "jerk": 25000.0 / np.sqrt(r), "force": 1e11, "base_joint_angle": 45.0,
+                   "platform_joint_angle": 45.0, "leg_clearance": 0.01 * R,
+                   "condition_number": 20.0},
+        "task": {"home": [0.0, h, 0.0, 0.0, 0.0, 0.0], "start": [0.0, h, 0.0, 0.0, 0.0, 0.0],
+                 "goal": [0.06 * R, h + 0.04 * R, -0.04 * R, 3.0, -2.0, 5.0]},
+        "trajectory": {"time_bounds": [0.05, 1000.0]},
+    }
+    config = parse_config(toml_text(data), "planar.toml")
+    mech = build_mechanism(config)
+    home = pose_to_si(data["task"]["home"])
+    lengths = leg_lengths(mech, home) * 1000.0
+    data["limits"]["leg_length"] = [float(0.75 * lengths.min()), float(1.25 * lengths.max())]
+    data["limits"]["force"] = float(8.0 * np.abs(static_forces(mech, home)).max())
+    data["trajectory"]["time_bounds"] = [0.05, round(8.0 * analyse_task(config, mech).min_time, 3)]
+    return data
+
+
+MACHINES = {
+    "simulator": None,
+    "precision": None,
+    "planar-3m": 3.0,
+    "planar-0.3m": 0.3,
+    "planar-10m": 10.0,
+}
+SLOW = {"planar-0.3m", "planar-10m"}
+
+
+def machine_params():
+    return [pytest.param(name, marks=pytest.mark.slow) if name in SLOW else name
+            for name in MACHINES]
+
+
+def config_argument(name: str, folder: Path) -> str:
+    """``--config`` for a machine: a shipped name, or a config file written here."""
+    r = MACHINES[name]
+    if r is None:
+        return name
+    path = folder / f"{name}.toml"
+    path.write_text(toml_text(planar_machine(r)), encoding="utf-8")
+    return str(path)
+
+
+def cli(*argv) -> tuple[int, str, str]:
+    """Run ``hexaplan`` in this process: (exit status, stdout, stderr)."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        rc = main([str(a) for a in argv])
+    return rc, out.getvalue(), err.getvalue()
+
+
+def assert_clean(rc, out, err, status=0):
+    assert "Traceback" not in out + err, out + err
+    assert rc == status, (rc, out, err)
+
+
+_RUNS: dict = {}
+
+
+@pytest.fixture(scope="module")
+def workdir(tmp_path_factory):
+    return tmp_path_factory.mktemp("machines")
+
+
+def planned(name: str, workdir: Path) -> dict:
+    """Plan, select, export, evaluate and report on one machine (once per module)."""
+    if name in _RUNS:
+        return _RUNS[name]
+    folder = workdir / name
+    folder.mkdir()
+    config = config_argument(name, folder)
+    run = folder / "run"
+    steps = {"plan": cli("plan", "--config", config, "--out", run, "--population", POPULATION,
+                         "--generations", GENERATIONS, "--quiet")}
+    selected = folder / "selected.json"
+    steps["select"] = cli("select", run, "--by", "min-time", "--out", selected)
+    steps["export"] = cli("export", selected, "--rate", 250, "--out", folder / "setpoints.csv")
+    steps["evaluate"] = cli("evaluate", selected, "--rate", 500, "--out", folder / "selected.csv")
+    steps["report"] = cli("report", run)
+    _RUNS[name] = {"config": config, "run": run, "folder": folder, "steps": steps,
+                   "summary": json.loads((run / "summary.json").read_text())}
+    return _RUNS[name]
+
+
+# ---------------------------------------------------------------------------------------------
+# end to end
+
+
+def test_every_machine_has_planar_platform_joints_and_passes_check(tmp_path):
+    for name, r in MACHINES.items():
+        data = planar_machine(r) if r is not None else tomllib.loads(shipped_config_text(name))
+        B = np.asarray(data["mechanism"]["platform_joints"])
+        assert np.all(B[:, 1] == 0.0), name
+        assert np.allclose(B.mean(axis=0), 0.0, atol=1e-3), name        # {M} at their centre
+        rc, out, err = cli("check", "--config", config_argument(name, tmp_path))
+        assert_clean(rc, out, err)
+        assert "task OK" in out
+
+
+@pytest.mark.parametrize("name", machine_params())
+def test_every_command_runs_end_to_end(name, workdir):
+    result = planned(name, workdir)
+    for step, (rc, out, err) in result["steps"].items():
+        assert "Traceback" not in out + err, (step, out, err)
+        assert rc == 0, (step, rc, out, err)
+    run, folder = result["run"], result["folder"]
+    for item in ("front.csv", "front.json", "summary.json", "config.toml", "history.csv",
+                 "report.html", "trajectories/min_time.json", "trajectories/min_time.csv"):
+        assert (run / item).exists(), item
+    assert (folder / "setpoints.csv").stat().st_size > 0
+    assert (folder / "selected.csv").stat().st_size > 0
+    assert "feasible (certified)" in result["steps"]["evaluate"][1]
+    assert result["summary"]["front_size"] > 0
+
+
+GAP_XFAIL: dict[str, str] = {}
+"""Machines expected to miss the 5 % (none: the shipped example machines use 8 free control
+points, which bring their fastest motion within about 2 % of the floor)."""
+
+
+def gap_params():
+    out = []
+    for name in MACHINES:
+        marks = [pytest.mark.slow] if name in SLOW else []
+        if name in GAP_XFAIL:
+            marks.append(pytest.mark.xfail(strict=True, reason=GAP_XFAIL[name]))
+        out.append(pytest.param(name, marks=marks))
+    return out
+
+
+@pytest.mark.parametrize("name", gap_params())
+def test_fastest_certified_motion_is_near_the_lower_bound(name, workdir):
+    summary = planned(name, workdir)["summary"]
+    floor = summary["lower_bounds"]["time_s"]
+    fastest = summary["extremes"]["min_time"]["time_s"]
+    assert fastest >= floor * (1 - 1e-9)                      # nothing beats the lower bound
+    assert fastest <= (1 + TIME_GAP) * floor, (
+        f"{name}: fastest certified motion {fastest:.4f} s is {100 * (fastest / floor - 1):.1f} % "
+        f"above the lower bound {floor:.4f} s at population {POPULATION}, {GENERATIONS} generations")
+
+
+@pytest.mark.parametrize("name", machine_params())
+def test_hypervolume_in_unit_interval_and_no_reference_without_one(name, workdir):
+    result = planned(name, workdir)
+    summary = result["summary"]
+    assert 0.0 <= summary["hypervolume"] <= 1.0
+    assert summary["hypervolume"] > 0.0
+    assert "reference" not in summary
+    assert "reference" not in summary["config"]
+    html = (result["run"] / "report.html").read_text(encoding="utf-8")
+    assert "beside this front" not in html and "Table III" not in html
+    printed = result["steps"]["plan"][1]
+    assert "beside hexaplan" not in printed and "Table III" not in printed
+
+
+def test_reference_comparison_present_for_the_default(tmp_path):
+    """The default config carries the paper's ten Table III points (a tiny budget: only the
+    presence of the comparison is in question here)."""
+    run = tmp_path / "run"
+    rc, out, err = cli("plan", "--out", run, "--population", 8, "--generations", 1,
+                       "--no-refine", "--quiet")
+    assert_clean(rc, out, err)
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["reference"]["label"] == "paper Table III"
+    assert len(summary["reference"]["points"]) == 10
+    assert 0.0 <= summary["hypervolume"] <= 1.0
+    html = (run / "report.html").read_text(encoding="utf-8")
+    assert "paper Table III beside this front" in html
+    assert "paper Table III beside hexaplan" in out
+
+
+# ---------------------------------------------------------------------------------------------
+# a solution on its own machine and on another
+
+
+def test_solution_on_its_own_machine_gives_the_run_folders_numbers(workdir):
+    result = planned("simulator", workdir)
+    sol = result["run"] / "trajectories" / "min_time.json"
+    record = json.loads(sol.read_text())
+    rc, out, err = cli("evaluate", sol, "--out", result["folder"] / "own.csv")
+    assert_clean(rc, out, err)
+    assert "note:" not in err                                # its own machine: nothing to say
+    values = dict(re.findall(r"^(duration|max leg jerk)\s+(\S+)", out, flags=re.M))
+    energy = re.search(r"^energy\s+(\S+) J absolute", out, flags=re.M).group(1)
+    obj = record["objectives"]
+    assert float(values["duration"]) == pytest.approx(obj["time_s"], rel=1e-5)
+    assert float(values["max leg jerk"]) == pytest.approx(obj["max_jerk_mm_s3"], rel=1e-5)
+    assert float(energy) == pytest.approx(obj["energy_J"], rel=1e-4)
+    line = next(l for l in out.splitlines() if l.startswith("certified "))
+    certified = dict(re.findall(r"(\w+) (\d+\.\d+|inf)", line))
+    for key, value in record["certified_utilisation"].items():
+        assert float(certified[key]) == pytest.approx(value, abs=6e-4), key
+    # the same member in front.json
+    front = json.loads((result["run"] / "front.json").read_text())
+    member = front[record["front_index"]]
+    assert member["objectives"] == record["objectives"]
+
+
+def test_solution_on_another_machine_says_so(tmp_path, config):
+    """A solution planned for the default machine, judged on the precision hexapod."""
+    problem = make_problem(config, build_mechanism(config))
+    lay = problem.layout
+    free = lay.start + np.linspace(0.2, 0.8, lay.n_free)[:, None] * (lay.goal - lay.start)
+    x = np.concatenate([free.ravel(), np.linspace(10.0, 60.0, lay.n_times)])
+    sol = tmp_path / "default.json"
+    sol.write_text(json.dumps(solution_to_dict(problem, x, config=config)), encoding="utf-8")
+    # the precision hexapod, with the default's spline size so the solution's shape fits it
+    text = shipped_config_text("precision")
+    text = re.sub(r"(?m)^free_control_points = \d+", f"free_control_points = {lay.n_free}", text)
+    other = tmp_path / "precision.toml"
+    other.write_text(text, encoding="utf-8")
+    rc, out, err = cli("evaluate", sol, "--config", other, "--out", tmp_path / "other.csv")
+    assert_clean(rc, out, err)
+    notes = [line for line in err.splitlines() if line]
+    assert len(notes) == 1, err
+    note = notes[0]
+    assert note.startswith("hexaplan: note: default.json was planned for another config than "
+                           "precision.toml")
+    differs = re.search(r"differs in (.*)\); judging it on precision.toml", note).group(1)
+    keys = [k for k in differs.split(", ") if k != "..."]
+    assert keys and all(re.fullmatch(r"[a-z_]+(\.[a-z_]+)+", k) for k in keys), keys
+    assert "mechanism.name" in keys
+    # and on its own machine, nothing is said
+    rc, out, err = cli("evaluate", sol, "--out", tmp_path / "own.csv")
+    assert_clean(rc, out, err)
+    assert err == ""
+
+
+# ---------------------------------------------------------------------------------------------
+# random decision vectors on a machine with planar joints
+
+
+_PLANAR: dict = {}
+
+
+def planar_problem():
+    if "p" not in _PLANAR:
+        config = parse_config(toml_text(planar_machine(3.0)), "planar-3m.toml")
+        _PLANAR["p"] = make_problem(config, build_mechanism(config))
+    return _PLANAR["p"]
+
+
+@st.composite
+def decision_rows(draw, layout):
+    """Rows within the bounds: each value at a bound, in the middle or anywhere between; the
+    time values sometimes all equal or tied in pairs."""
+    lo, hi = layout.lower, layout.upper
+    n = layout.n_var
+    where = draw(st.lists(st.sampled_from(["lo", "hi", "mid", "any"]), min_size=n, max_size=n))
+    frac = draw(st.lists(st.floats(0.0, 1.0), min_size=n, max_size=n))
+    x = np.array([lo[i] if w == "lo" else hi[i] if w == "hi" else 0.5 * (lo[i] + hi[i]) if w == "mid"
+                  else lo[i] + f * (hi[i] - lo[i]) for i, (w, f) in enumerate(zip(where, frac))])
+    times = slice(n - layout.n_times, n)
+    tie = draw(st.sampled_from(["none", "all", "pairs", "all-at-lower", "all-at-upper"]))
+    if tie == "all":
+        x[times] = x[n - 1]
+    elif tie == "pairs":
+        t = x[times].copy()
+        t[1::2] = t[0::2][: len(t[1::2])]
+        x[times] = t
+    elif tie == "all-at-lower":
+        x[times] = lo[n - 1]
+    elif tie == "all-at-upper":
+        x[times] = hi[n - 1]
+    return x
+
+
+@settings(max_examples=60, derandomize=True, deadline=None, database=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(data=st.data())
+def test_random_decision_vectors_never_raise_or_score_nan(data):
+    problem = planar_problem()
+    X = np.array([data.draw(decision_rows(problem.layout)) for _ in range(4)])
+    assert np.all((X >= problem.layout.lower) & (X <= problem.layout.upper))
+    ev = problem.evaluate(X)
+    assert not np.isnan(ev.F).any() and not np.isnan(ev.utilisation).any()
+    assert not np.isnan(ev.energies).any()
+    for F, u in zip(ev.F, ev.utilisation):
+        if not (np.isfinite(F).all() and np.isfinite(u).all()):
+            assert u.max() > 1.0, (F, u)            # anything infinite is infeasible
+    assert np.all(ev.F[:, 0] > 0)
+
+
+# ---------------------------------------------------------------------------------------------
+# nothing feasible
+
+
+@pytest.mark.parametrize("name", ["pap", "precision"])
+def test_plan_that_finds_nothing_feasible_exits_3(name, tmp_path):
+    """The longest allowed duration 2 % above the lower bound on time: check passes, but no
+    spline of a tiny search reaches that time within the limits."""
+    config = load_config(None if name == "pap" else name)
+    floor = analyse_task(config, build_mechanism(config)).min_time
+    data = tomllib.loads(shipped_config_text(name))
+    data.setdefault("trajectory", {})["time_bounds"] = [0.9 * floor, round(1.02 * floor, 4)]
+    path = tmp_path / f"{name}-tight.toml"
+    path.write_text(toml_text(data), encoding="utf-8")
+    rc, out, err = cli("check", "--config", path)
+    assert_clean(rc, out, err)
+    run = tmp_path / "run"
+    rc, out, err = cli("plan", "--config", path, "--out", run, "--population", 8,
+                       "--generations", 1, "--no-refine", "--quiet")
+    assert_clean(rc, out, err, status=NOTHING_FEASIBLE)
+    lines = [line for line in err.splitlines() if line]
+    assert len(lines) == 1, err
+    summary = json.loads((run / "summary.json").read_text())
+    miss = summary["nothing_feasible"]
+    assert miss["constraint"] in summary["constraints"]
+    assert miss["utilisation"] > 1.0
+    assert f"exceed {miss['constraint']} (utilisation {miss['utilisation']:.3g})" in lines[0]
+    assert summary["front_size"] == 0 and summary["hypervolume"] == 0.0
+    assert not (run / "trajectories").exists()
+    assert json.loads((run / "front.json").read_text()) == []
