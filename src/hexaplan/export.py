@@ -28,7 +28,7 @@ from .units import MM
 __all__ = ["setpoints", "export_columns", "write_setpoints", "certify_or_refuse",
            "setpoint_count", "MAX_SETPOINTS"]
 
-MAX_SETPOINTS = 50_000_000
+MAX_SETPOINTS = 10_000_000
 """Most rows an export may hold."""
 
 

@@ -104,9 +104,12 @@ def summary(result: RunResult) -> dict:
     return out
 
 
-def write_run(result: RunResult, out_dir: str | Path, on_file=None) -> dict:
+def write_run(result: RunResult, out_dir: str | Path, on_file=None,
+              trajectories: bool = True) -> dict:
     """Write the run folder, the manifest last; returns the summary. ``on_file(name)`` is
-    called after each file is written (a test hook)."""
+    called after each file is written (a test hook); ``trajectories=False`` leaves out the
+    1 kHz trajectory CSVs (their solution JSONs are still written; a batch of many tasks
+    saves most of its disk that way)."""
     done = on_file or (lambda name: None)
     from .rundir import clear_manifest, write_manifest
 
@@ -129,13 +132,15 @@ def write_run(result: RunResult, out_dir: str | Path, on_file=None) -> dict:
         i = entry["index"]
         x = result.X[i]
         spline = decode(problem.layout, x)
-        samples = uniform_samples(spline, TRAJECTORY_RATE, min_samples=2000)
-        rows = write_trajectory(out / "trajectories" / f"{name}.csv", problem, spline, samples)
+        extra = {"front_index": i}
+        if trajectories:
+            samples = uniform_samples(spline, TRAJECTORY_RATE, min_samples=2000)
+            rows = write_trajectory(out / "trajectories" / f"{name}.csv", problem, spline, samples)
+            extra["trajectory_csv"] = {"rate_hz": TRAJECTORY_RATE, "samples": rows}
+            files.append(f"trajectories/{name}.csv")
         write_json(out / "trajectories" / f"{name}.json", solution_to_dict(
-            problem, x, ev, i, certified=result.certified[i], config=result.config,
-            extra={"front_index": i, "trajectory_csv": {"rate_hz": TRAJECTORY_RATE,
-                                                        "samples": rows}}))
-        files += [f"trajectories/{name}.csv", f"trajectories/{name}.json"]
+            problem, x, ev, i, certified=result.certified[i], config=result.config, extra=extra))
+        files.append(f"trajectories/{name}.json")
     write_json(out / "summary.json", info | {"config": _config_dict(result)})
     done("summary.json")
     write_manifest(out, files + ["summary.json"], {"front_size": info["front_size"]})

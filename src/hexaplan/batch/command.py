@@ -17,6 +17,8 @@ This module imports nothing heavy: the parser is built at every start of ``hexap
 
 from __future__ import annotations
 
+import argparse
+import re
 import sys
 from pathlib import Path
 
@@ -34,36 +36,48 @@ def add_arguments(parser, config_help: str) -> None:
     """The options of ``hexaplan batch``."""
     from ..cli import ALGORITHMS, _int_at_least, _path
 
-    parser.add_argument("tasks", nargs="?", default=None,
+    none = argparse.SUPPRESS          # "not given" (read with getattr): no "(default: None)"
+    parser.add_argument("tasks", nargs="?", default=none,
                         help="task CSV: id, start_x_mm .. start_gamma_deg, goal_x_mm .. "
                         "goal_gamma_deg, optional seed (one row a task)")
-    parser.add_argument("--config", help=config_help + "; each task replaces its start and goal")
+    parser.add_argument("--config", default=none,
+                        help=config_help + "; each task replaces its start and goal")
     parser.add_argument("--out", type=_path, default=DEFAULT_OUT,
                         help="batch folder: batch.csv and a run folder per task")
-    parser.add_argument("--scheduler", default=None,
+    parser.add_argument("--scheduler", default=none,
                         help="address of an existing Dask scheduler (tcp://HOST:8786); default: "
                         "a local cluster of --workers processes")
-    parser.add_argument("--workers", type=_int_at_least(1, 1024), default=None,
+    parser.add_argument("--workers", type=_int_at_least(1, 1024), default=none,
                         help=f"worker processes of the local cluster, one thread each "
                         f"(default {DEFAULT_WORKERS})")
     parser.add_argument("--resume", action="store_true",
                         help="skip the tasks an earlier batch into --out completed")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
-    parser.add_argument("--algorithm", choices=ALGORITHMS, help="search algorithm (default: the config's)")
-    parser.add_argument("--population", type=_int_at_least(4, 5_000),
+    parser.add_argument("--algorithm", choices=ALGORITHMS, default=none,
+                        help="search algorithm (default: the config's)")
+    parser.add_argument("--population", type=_int_at_least(4, 5_000), default=none,
                         help="population (default: the config's)")
-    parser.add_argument("--generations", type=_int_at_least(0, 10**7),
+    parser.add_argument("--generations", type=_int_at_least(0, 10**7), default=none,
                         help="generations (default: the config's)")
-    parser.add_argument("--seed", type=_int_at_least(0, 2**63 - 1),
+    parser.add_argument("--seed", type=_int_at_least(0, 2**63 - 1), default=none,
                         help="seed of the tasks without one of their own (default: the config's)")
     parser.add_argument("--no-refine", action="store_true", help="the paper's pure algorithm")
     parser.add_argument("--grid", action="store_true",
                         help="plan a grid of goals around the config's goal instead of a task "
                         "file (writes DIR/tasks.csv and DIR/map.png)")
+    if hasattr(parser, "_negative_number_matcher"):
+        # so that "--grid-x -50:50:25" reads -50:50:25 as the value ("--grid-x=-50:50:25"
+        # works with any argparse)
+        parser._negative_number_matcher = re.compile(r"^-\d+$|^-\d*\.\d+$|^-[0-9.]+(e[-+]?\d+)?:")
     for name, unit in zip(_COORDS, _UNITS):
-        parser.add_argument(f"--grid-{name}", metavar="MIN:MAX:STEP", default=None,
+        parser.add_argument(f"--grid-{name}", metavar="MIN:MAX:STEP", default=none,
                             help=f"offsets of the goal's {name} ({unit}, relative to the config's "
                             "goal); default: the goal's value only")
+
+
+def _get(args, name: str):
+    """An option's value, None when it was not given (options default to SUPPRESS)."""
+    return getattr(args, name, None)
 
 
 def _note(text: str) -> None:
@@ -75,10 +89,9 @@ def _note(text: str) -> None:
 def _config(args):
     from ..config import load_config
 
-    config = load_config(args.config)
-    changes = {k: v for k, v in (("algorithm", args.algorithm), ("population", args.population),
-                                 ("generations", args.generations), ("seed", args.seed))
-               if v is not None}
+    config = load_config(_get(args, "config"))
+    changes = {k: _get(args, k) for k in ("algorithm", "population", "generations", "seed")
+               if _get(args, k) is not None}
     if args.no_refine:
         changes["refine"] = False
     return config.with_optimizer(**changes) if changes else config
@@ -88,15 +101,15 @@ def _tasks(args, config):
     from ..errors import UserError
     from .tasks import build_grid, read_tasks
 
-    axes = {n: getattr(args, f"grid_{n}") for n in _COORDS}
+    axes = {n: _get(args, f"grid_{n}") for n in _COORDS}
     given = [f"--grid-{n}" for n, v in axes.items() if v is not None]
     if args.grid:
-        if args.tasks is not None:
+        if _get(args, "tasks") is not None:
             raise UserError("hexaplan batch: give a task file or --grid, not both")
         return build_grid(config, axes)
     if given:
         raise UserError(f"hexaplan batch: {given[0]} needs --grid")
-    if args.tasks is None:
+    if _get(args, "tasks") is None:
         raise UserError("hexaplan batch: give a task file (TASKS.csv) or --grid")
     return None, read_tasks(args.tasks)
 
@@ -122,19 +135,21 @@ def run(args) -> int:
     from ..text import printable
     from .progress import BatchProgress
     from .run import BatchInterrupted, plan_batch
-    from .tasks import write_tasks
+    from .tasks import task_config, write_tasks
 
     out = Path(args.out)
     config = _config(args)
     grid, tasks = _tasks(args, config)
+    task_config(config, tasks[0])         # a config the tasks cannot use is refused here
     if out.exists() and not out.is_dir():
         raise UserError(f"{out}: --out must be a folder, and this is a file")
-    if args.scheduler is not None and args.workers is not None:
+    scheduler, given_workers = _get(args, "scheduler"), _get(args, "workers")
+    if scheduler is not None and given_workers is not None:
         _note("--workers is for the local cluster; with --scheduler the cluster's own workers run "
               "the tasks")
-    workers = DEFAULT_WORKERS if args.workers is None else args.workers
+    workers = DEFAULT_WORKERS if given_workers is None else given_workers
     opt = config.optimizer
-    where = (f"the Dask scheduler at {printable(args.scheduler)}" if args.scheduler else
+    where = (f"the Dask scheduler at {printable(scheduler)}" if scheduler else
              f"a local Dask cluster of {workers} worker process{'es' if workers != 1 else ''}")
     print(f"hexaplan batch: {len(tasks)} task{'s' if len(tasks) != 1 else ''} on "
           f"{printable(config.mechanism.name)}; {opt.algorithm}, population {opt.population}, "
@@ -145,7 +160,7 @@ def run(args) -> int:
             if grid is not None:
                 write_tasks(tasks, out / "tasks.csv")
             with BatchProgress(enabled=not args.quiet) as progress:
-                result = plan_batch(config, tasks, out, scheduler=args.scheduler,
+                result = plan_batch(config, tasks, out, scheduler=scheduler,
                                     workers=workers, resume=args.resume, progress=progress,
                                     lock=False, note=_note)
             if grid is not None:

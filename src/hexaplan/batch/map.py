@@ -133,8 +133,8 @@ def draw_map(grid: Grid, rows: dict[str, dict] | list[dict], path: str | Path,
     if cells["fixed"]:
         kept = ", ".join(f"{POSE_NAMES[k]} offset {v:g} {POSE_UNITS[k]}"
                          for k, v in cells["fixed"].items())
-        notes.append(f"showing the first two varying coordinates at {kept} (their first "
-                     f"values); {cells['hidden']} of {grid.size} tasks not shown")
+        notes.append(f"showing the first two varying coordinates, with {kept} (the first "
+                     f"value); {cells['hidden']} of {grid.size} tasks not shown")
 
     if len(axes) == 2:
         fig = Figure(figsize=(13.5, 5.8))
@@ -167,7 +167,7 @@ def draw_map(grid: Grid, rows: dict[str, dict] | list[dict], path: str | Path,
         ax_b.set_title("binding limit of the fastest motion, or the status")
         ax_b.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8,
                     frameon=False)
-        fig.subplots_adjust(left=0.06, right=0.84, bottom=0.12, top=0.83, wspace=0.25)
+        fig.subplots_adjust(left=0.06, right=0.84, bottom=0.12, top=0.80, wspace=0.25)
     else:
         fig = Figure(figsize=(10, 6.2))
         FigureCanvasAgg(fig)
@@ -175,7 +175,8 @@ def draw_map(grid: Grid, rows: dict[str, dict] | list[dict], path: str | Path,
         ax_b = fig.add_axes((0.09, 0.17, 0.66, 0.07), sharex=ax_t)
         (u,) = values
         finite = np.isfinite(time_s)
-        ax_t.plot(u[finite], time_s[finite], "-o", color="#1f77b4", ms=4, label="ok")
+        ax_t.plot(u, time_s, "-o", color="#1f77b4", ms=4, label="ok")      # gaps break the line
+        ax_t.margins(y=0.2)
         trans = ax_t.get_xaxis_transform()
         for status in statuses:
             (i,) = np.nonzero(category == status)
@@ -184,7 +185,7 @@ def draw_map(grid: Grid, rows: dict[str, dict] | list[dict], path: str | Path,
         ax_t.set_ylabel("fastest certified time (s)")
         ax_t.set_title("fastest certified motion to each goal")
         ax_t.grid(alpha=0.3)
-        ax_t.legend(loc="upper right", fontsize=8)
+        ax_t.legend(loc="best", fontsize=8)
         ax_t.tick_params(labelbottom=False)
         step = float(np.min(np.diff(u))) if len(u) > 1 else 1.0
         edges = np.concatenate([u - step / 2, [u[-1] + step / 2]]) if len(u) > 1 else \
@@ -198,7 +199,7 @@ def draw_map(grid: Grid, rows: dict[str, dict] | list[dict], path: str | Path,
             ax_t.set_xlim(edges)
         ax_b.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8,
                     frameon=False)
-    fig.suptitle(head + "workspace map of the batch\n" + "; ".join(notes), fontsize=11)
+    fig.suptitle(head + "workspace map of the batch\n" + "\n".join(notes), fontsize=10.5)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=90)
     return atomic_write(path, buf.getvalue())

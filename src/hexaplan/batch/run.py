@@ -12,7 +12,8 @@ The front of a task is the front of ``hexaplan plan`` of the same config, start,
 byte for byte.
 
 The client keeps ``OUT/batch.csv``, one row per finished task in the task file's order,
-rewritten atomically after every finished task:
+rewritten atomically after every finished task (once for the tasks that finish
+within the same 0.2 s):
 
 ``id, status, time_s, energy_J, max_jerk_mm_s3, front_size, binding, wall_s, reason,
 task_digest``
@@ -57,6 +58,7 @@ import math
 import os
 import socket
 import sys
+import threading
 import time
 import uuid
 from dataclasses import dataclass, field
@@ -106,7 +108,8 @@ class BatchResult:
     tasks: tuple[BatchTask, ...]
     rows: tuple[dict, ...]
     """In task order. Rows of tasks planned by this call also hold ``worker``: ``{"host",
-    "pid", "peak_rss_mb"}`` of the process that ran it."""
+    "pid", "peak_rss_mb", "cpu_s"}`` of the process that ran it (absent when the task
+    failed on the worker)."""
     ran: tuple[str, ...]
     """Ids planned by this call."""
     skipped: tuple[str, ...]
@@ -256,6 +259,13 @@ def read_batch_csv(path: str | Path, note: Callable[[str], None] | None = None) 
 # the task, on a worker
 
 
+_PLAN_LOCK = threading.Lock()
+"""One plan at a time in a process: :class:`~hexaplan.optimize.parallel.Pool` keeps the problem
+in a module global and pins BLAS process-wide, so two plans in two threads of one Dask worker
+would disturb each other. On a worker with several threads the tasks therefore take turns
+(give workers one thread each: ``dask worker --nthreads 1``)."""
+
+
 def _peak_rss_mb() -> float:
     import resource
 
@@ -268,7 +278,8 @@ def run_task(config: Config, task_id: str, out_dir: str) -> dict:
     Returns
     -------
     dict
-        Its ``batch.csv`` row (without ``task_digest``) and ``worker`` (host, pid, peak RSS).
+        Its ``batch.csv`` row (without ``task_digest``) and ``worker``: host, pid, the
+        process's peak RSS (MB) and the task's CPU time (s, its own thread).
         A refusal of :func:`~hexaplan.task.validate_task` is the row ``refused``; any other
         :class:`UserError` (the folder in use, a disk that is full) the row ``error``. Other
         exceptions propagate (Dask retries the task, then the client records ``error``).
@@ -278,7 +289,7 @@ def run_task(config: Config, task_id: str, out_dir: str) -> dict:
     from ..output import write_run
     from ..task import validate_task
 
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.thread_time()
     folder = Path(out_dir) / task_id
     worker = {"host": socket.gethostname(), "pid": os.getpid()}
     try:
@@ -287,14 +298,16 @@ def run_task(config: Config, task_id: str, out_dir: str) -> dict:
         row = _empty_row(task_id, "refused", str(exc))
     else:
         try:
-            with RunLock(folder, what=f"hexaplan batch (task {task_id})", notice=lambda text: None):
+            with _PLAN_LOCK, RunLock(folder, what=f"hexaplan batch (task {task_id})",
+                                     notice=lambda text: None):
                 result = plan(config, None, workers=1)
                 info = write_run(result, folder)
             row = summary_row(task_id, info)
         except UserError as exc:
             row = _empty_row(task_id, "error", str(exc))
-    row["wall_s"] = time.perf_counter() - t0
-    row["worker"] = worker | {"peak_rss_mb": _peak_rss_mb()}
+    row["wall_s"] = round(time.perf_counter() - t0, 3)
+    row["worker"] = worker | {"peak_rss_mb": _peak_rss_mb(),
+                              "cpu_s": round(time.thread_time() - cpu0, 3)}
     return row
 
 
@@ -363,8 +376,9 @@ def _client(scheduler: str | None, workers: int):
                 client.close(timeout=10)
         return
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           host="127.0.0.1", dashboard_address=None,
-                           silence_logs=logging.WARNING, env=dict(BLAS_ENV))
+                           host="127.0.0.1", dashboard_address=":0",
+                           silence_logs=logging.ERROR, env=dict(BLAS_ENV),
+                           preload=["hexaplan.batch.worker"])
     try:
         client = Client(cluster, set_as_default=False)
         try:
@@ -382,12 +396,20 @@ def _failure_row(task_id: str, future) -> dict:
 
     if future.status == "cancelled":
         return _empty_row(task_id, "error", "the task was cancelled")
-    exc = future.exception()
+    try:
+        exc = future.exception(timeout=10)
+    except Exception as lost:                          # pragma: no cover - a lost future
+        exc = lost
+    if exc is None:                                     # pragma: no cover
+        return _empty_row(task_id, "error", f"the task ended as {future.status!r}")
     if isinstance(exc, KilledWorker):
         return _empty_row(task_id, "error", "its worker died each time it ran it (KilledWorker: "
                           "out of memory, or killed); see the Dask worker logs")
     where = ""
-    tb = future.traceback()
+    try:
+        tb = future.traceback(timeout=10)
+    except Exception:                                   # pragma: no cover
+        tb = None
     if tb is not None:
         import traceback
 
@@ -476,12 +498,18 @@ def plan_batch(config: Config, tasks: list[BatchTask] | str | Path, out_dir: str
             atomic_write(out / BATCH_CSV, batch_csv_text(
                 sorted(rows.values(), key=lambda r: order[r["id"]])))
 
-        def finish(row: dict) -> None:
-            row["task_digest"] = digests[row["id"]]
-            rows[row["id"]] = row
-            ran.append(row["id"])
+        def finish(finished: list[dict]) -> None:
+            # one rewrite for all the tasks that finished since the last look (at most one
+            # every POLL_S), so that a big cluster does not make the client a bottleneck
+            for row in finished:
+                row["task_digest"] = digests[row["id"]]
+                rows[row["id"]] = row
+                ran.append(row["id"])
             save()
-            notify({"event": "task", "done": len(rows), "total": len(tasks), "row": row})
+            done = len(rows) - len(finished)
+            for row in finished:
+                done += 1
+                notify({"event": "task", "done": done, "total": len(tasks), "row": row})
 
         save()
         n_workers = 0
@@ -494,7 +522,13 @@ def plan_batch(config: Config, tasks: list[BatchTask] | str | Path, out_dir: str
                 else:
                     t_cluster = time.perf_counter()
                     with _client(scheduler, workers) as client:
-                        n_workers = len(client.scheduler_info().get("workers", {}))
+                        nthreads = client.nthreads()          # {worker address: threads}
+                        n_workers = len(nthreads)
+                        threads = sorted({int(n) for n in nthreads.values()})
+                        if threads and threads[-1] > 1:
+                            note(f"some Dask workers have {threads[-1]} threads; the tasks of one "
+                                 "worker process take turns (start workers with --nthreads 1 "
+                                 "and one process per core)")
                         overhead["cluster_start_s"] = time.perf_counter() - t_cluster
                         if n_workers == 0:
                             note(f"the Dask scheduler {scheduler} has no workers yet; the tasks "
@@ -513,9 +547,11 @@ def plan_batch(config: Config, tasks: list[BatchTask] | str | Path, out_dir: str
 
 
 def _run_all(client, todo: list[BatchTask], configs: dict, out: Path, finish) -> None:
-    """Submit ``todo`` in order and hand each finished task's row to ``finish``."""
+    """Submit ``todo`` in order; hand the rows of the tasks found finished at each look to
+    ``finish`` (a list, in task order)."""
     tag = uuid.uuid4().hex[:8]
     target = str(out.resolve())
+    order = {t.id: k for k, t in enumerate(todo)}
     futures = {}
     try:
         for t in todo:
@@ -528,7 +564,8 @@ def _run_all(client, todo: list[BatchTask], configs: dict, out: Path, finish) ->
             if not ready:
                 time.sleep(POLL_S)
                 continue
-            for f in ready:
+            finished = []
+            for f in sorted(ready, key=lambda f: order[pending[f]]):
                 task_id = pending.pop(f)
                 if f.status == "finished":
                     try:
@@ -538,7 +575,8 @@ def _run_all(client, todo: list[BatchTask], configs: dict, out: Path, finish) ->
                 else:
                     row = _failure_row(task_id, f)
                 f.release()
-                finish(row)
+                finished.append(row)
+            finish(finished)
     finally:
         remaining = [f for f in futures if not f.done()]
         if remaining:

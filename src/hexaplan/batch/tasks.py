@@ -177,6 +177,9 @@ def parse_tasks(text: str, source: str = "tasks.csv") -> list[BatchTask]:
         raise UserError(f"{source}: the task file is empty; it needs a header row ("
                         + ", ".join(TASK_COLUMNS) + ", optional seed) and a row per task")
     header_line, header = rows[0]
+    if not any(c in header for c in TASK_COLUMNS):
+        raise UserError(f"{source}: line {header_line}: no header row: the first row must "
+                        "name the columns " + ", ".join(TASK_COLUMNS) + " (optional seed)")
     seen: dict[str, int] = {}
     for k, name in enumerate(header):
         if name in seen:
@@ -184,9 +187,6 @@ def parse_tasks(text: str, source: str = "tasks.csv") -> list[BatchTask]:
         seen[name] = k
     missing = [c for c in TASK_COLUMNS if c not in seen]
     if missing:
-        if not any(c in seen for c in TASK_COLUMNS):
-            raise UserError(f"{source}: line {header_line}: no header row: the first row must "
-                            "name the columns " + ", ".join(TASK_COLUMNS) + " (optional seed)")
         raise UserError(f"{source}: line {header_line}: missing column"
                         f"{'s' if len(missing) > 1 else ''} {', '.join(missing)}")
     unknown = [c for c in header if c not in TASK_COLUMNS and c != "seed"]

@@ -54,8 +54,9 @@ MIN_SAMPLES = 400
 """Fewest samples of a certification grid."""
 MIN_PER_INTERVAL = 16
 """Fewest sub-intervals of each knot interval."""
-MAX_SAMPLES = 50_000_000
-"""Most samples one certification may use (about 10 minutes of work); more is refused."""
+MAX_SAMPLES = 10_000_000
+"""Most samples one certification (or one trajectory file) may have (about two minutes of
+work, a 6 GB CSV); more is refused before anything is allocated, with the estimate."""
 MAX_ROUNDS = 3
 """Refinements of the grid where a bound, but no sample, exceeds a limit."""
 REFINE_FACTOR = 8

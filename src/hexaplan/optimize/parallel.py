@@ -155,7 +155,7 @@ class Pool:
         """``[fn(problem, *args) for args in arg_list]``, in order, across the processes."""
         tasks = [(fn, tuple(args)) for args in arg_list]
         if self._pool is None or len(tasks) < 2:
-            return [_call(t) for t in tasks]
+            return [fn(self.problem, *args) for fn, args in tasks]
         return list(self._pool.map(_call, tasks))
 
     def imap(self, fn: Callable, arg_list: Sequence[tuple]):
@@ -163,8 +163,8 @@ class Pool:
         done, so that a caller can report progress."""
         tasks = [(fn, tuple(args)) for args in arg_list]
         if self._pool is None or len(tasks) < 2:
-            for t in tasks:
-                yield _call(t)
+            for fn_, args in tasks:          # in this process: this pool's own problem
+                yield fn_(self.problem, *args)
             return
         futures = [self._pool.submit(_call, t) for t in tasks]
         for f in futures:

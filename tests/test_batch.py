@@ -1,0 +1,486 @@
+"""Batch planning on Dask (hexaplan.batch and ``hexaplan batch``).
+
+Tiny budgets (population 12, 2 generations, no refinement, motions of at most 20 s so that the
+1 kHz trajectory files stay small) on the paper's machine, with goals near its start. One
+local Dask cluster of two worker processes serves the library-level tests (``scheduler=`` its
+address, which is also the ``--scheduler`` path of the command); the interruption test starts
+the command in a process of its own, with its own local cluster. What must hold:
+
+* every task's front is byte for byte the front of a plain ``plan`` of the same task and seed
+  (front.csv digests), on two workers, with a worker killed under it, and after a resume;
+* a task whose goal the machine cannot reach is ``refused`` with validate_task's reason, one
+  with nothing feasible is ``nothing-feasible``, and the others finish;
+* a worker killed (SIGKILL) while it runs a task loses no task;
+* ``--resume`` after SIGTERM (exit 130) redoes nothing that was complete;
+* bad task files and grid specs are refused in one line naming the row and column (exit 2)
+  before any work (no folder is made);
+* the grid builds the right tasks and draws the map.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hexaplan.batch import BatchTask, build_grid, parse_tasks, plan_batch, read_tasks, write_tasks
+from hexaplan.batch.map import draw_map, map_cells
+from hexaplan.batch.run import (BATCH_COLUMNS, BLAS_ENV, read_batch_csv, run_task, task_digest)
+from hexaplan.batch.tasks import TASK_COLUMNS, parse_axis, task_config
+from hexaplan.cli import main
+from hexaplan.config import config_to_toml, load_config
+from hexaplan.errors import UserError
+from hexaplan.optimize.run import plan
+from hexaplan.output import write_run
+from hexaplan.rundir import check_complete
+
+START = (0.0, 1005.07, 0.0, 0.0, 0.0, 0.0)
+NEAR = (40.0, 1015.0, 0.0, 1.0, 0.0, 0.0)           # reachable; a feasible front at this budget
+UNREACHABLE = (0.0, 1500.0, 0.0, 0.0, 0.0, 0.0)     # 340 mm of stroke on leg 5: refused
+PAPER_GOAL = (103.26, 1028.47, -6.18, 4.36, -2.58, 3.24)   # nothing feasible within 20 s here
+
+
+def small_config():
+    c = load_config()
+    return replace(c, trajectory=replace(c.trajectory, time_bounds=(0.1, 20.0)),
+                   task=replace(c.task, goal=NEAR)).with_optimizer(
+        population=12, generations=2, refine=False, seed=3)
+
+
+@pytest.fixture(scope="module")
+def config():
+    return small_config()
+
+
+@pytest.fixture(scope="module")
+def config_file(tmp_path_factory, config):
+    path = tmp_path_factory.mktemp("cfg") / "small.toml"
+    path.write_text(config_to_toml(config), encoding="utf-8")
+    return path
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """A local Dask cluster of two worker processes (one thread each) for the module."""
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=":0", env=dict(BLAS_ENV)) as c:
+        yield c.scheduler_address
+
+
+def task(task_id, goal, seed=None):
+    return BatchTask(task_id, START, tuple(goal), seed)
+
+
+def front_digest(folder: Path) -> str:
+    return hashlib.sha256((Path(folder) / "front.csv").read_bytes()).hexdigest()
+
+
+def plain_plan_digest(config, t: BatchTask, folder: Path) -> str:
+    """front.csv digest of a plain plan (the library call ``hexaplan plan`` makes) of a task."""
+    result = plan(task_config(config, t), None, workers=1)
+    write_run(result, folder)
+    return front_digest(folder)
+
+
+def batch_rows(folder: Path) -> list[dict]:
+    with (Path(folder) / "batch.csv").open(newline="", encoding="utf-8") as fh:
+        return list(csv.DictReader(fh))
+
+
+HEADER = ",".join(TASK_COLUMNS)
+ROW_A = "a,0,1005.07,0,0,0,0,40,1015,0,1,0,0"
+
+
+# ---------------------------------------------------------------------------------------------
+# task files and grids (no Dask)
+
+
+def test_a_task_file_round_trips(tmp_path):
+    tasks = [task("a", NEAR, 3), task("b-2.x_y", PAPER_GOAL), task("C", UNREACHABLE, 2**63 - 1)]
+    path = write_tasks(tasks, tmp_path / "t.csv")
+    back = read_tasks(path)
+    assert [(t.id, t.start, t.goal, t.seed) for t in back] == \
+        [(t.id, t.start, t.goal, t.seed) for t in tasks]
+    assert [t.line for t in back] == [2, 3, 4]
+    # blank lines are passed over, a BOM and spaces around cells are accepted, seed optional
+    text = "\ufeff" + HEADER + "\n\n" + " a , 0,1005.07,0,0,0,0,40,1015,0,1,0,0\n"
+    (one,) = parse_tasks(text, "x.csv")
+    assert one.id == "a" and one.seed is None and one.line == 3 and one.goal == NEAR
+
+
+BAD_FILES = {
+    "empty": ("", r"^t\.csv: the task file is empty"),
+    "blank lines only": ("\n\n  \n", r"^t\.csv: the task file is empty"),
+    "header only": (HEADER + "\n", r"^t\.csv: no tasks"),
+    "no header": (ROW_A + "\n", r"^t\.csv: line 1: no header row"),
+    "missing column": (HEADER.replace(",goal_z_mm", "") + "\na,0,1005.07,0,0,0,0,40,1015,1,0,0\n",
+                       r"^t\.csv: line 1: missing column goal_z_mm$"),
+    "missing columns": (HEADER.replace(",goal_z_mm", "").replace(",start_x_mm", "") + "\n",
+                        r"^t\.csv: line 1: missing columns start_x_mm, goal_z_mm$"),
+    "unknown column": (HEADER + ",speed\n" + ROW_A + ",1\n", r"line 1: unknown column 'speed'"),
+    "column twice": (HEADER + ",id\n", r"line 1: column 'id' appears twice"),
+    "short row": (HEADER + "\n" + ROW_A + "\nb,1,2\n", r"^t\.csv: line 3: 3 fields, the header has 13$"),
+    "not a number": (HEADER + "\n" + ROW_A + "\nb,0,1005.07,0,0,0,0,40,abc,0,1,0,0\n",
+                     r"^t\.csv: line 3 \(id b\), column goal_y_mm: not a number: 'abc'$"),
+    "empty cell": (HEADER + "\n" + ROW_A.replace(",40,", ",,") + "\n",
+                   r"line 2 \(id a\), column goal_x_mm: not a number: ''"),
+    "nan": (HEADER + "\n" + ROW_A.replace(",40,", ",nan,") + "\n",
+            r"^t\.csv: line 2 \(id a\), column goal_x_mm: must be a finite number, got 'nan'$"),
+    "inf": (HEADER + "\n" + ROW_A.replace("a,0,", "a,-inf,") + "\n",
+            r"column start_x_mm: must be a finite number, got '-inf'"),
+    "huge": (HEADER + "\n" + ROW_A.replace(",40,", ",1e300,") + "\n",
+             r"column goal_x_mm: must be at most 1e\+12 in magnitude"),
+    "duplicate id": (HEADER + "\n" + ROW_A + "\n" + ROW_A + "\n",
+                     r"^t\.csv: line 3, column id: duplicate id 'a', first on line 2$"),
+    "ids differing in case": (HEADER + "\n" + ROW_A + "\n" + ROW_A.replace("a,", "A,", 1) + "\n",
+                              r"line 3, column id: duplicate id 'A', first on line 2 \(as 'a'"),
+    "id with a slash": (HEADER + "\n" + ROW_A.replace("a,", "../x,", 1) + "\n",
+                        r"^t\.csv: line 2, column id: id '\.\./x' is not a safe folder name: it "
+                        r"must start with a letter or a digit$"),
+    "id with a space": (HEADER + "\n" + ROW_A.replace("a,", "a b,", 1) + "\n",
+                        r"id 'a b' is not a safe folder name: it may hold only letters"),
+    "empty id": (HEADER + "\n" + ROW_A.replace("a,", ",", 1) + "\n",
+                 r"line 2, column id: id '' is not a safe folder name: it is empty"),
+    "dot id": (HEADER + "\n" + ROW_A.replace("a,", "..,", 1) + "\n", r"id '\.\.' is not a safe"),
+    "long id": (HEADER + "\n" + ROW_A.replace("a,", "a" * 65 + ",", 1) + "\n",
+                r"has 65 characters \(at most 64\)"),
+    "reserved id": (HEADER + "\n" + ROW_A.replace("a,", "batch.csv,", 1) + "\n",
+                    r"id 'batch.csv' is not allowed"),
+    "bad seed": (HEADER + ",seed\n" + ROW_A + ",1.5\n",
+                 r"line 2 \(id a\), column seed: seed must be an integer in \[0, 2\*\*63 - 1\]"),
+    "negative seed": (HEADER + ",seed\n" + ROW_A + ",-1\n", r"column seed: seed must be an integer"),
+    "bad csv": (HEADER + "\n" + 'a,"0,1005\n', r"^t\.csv: line \d+: not valid CSV"),
+}
+
+
+@pytest.mark.parametrize("name", list(BAD_FILES))
+def test_bad_task_files_are_refused_in_one_line(name):
+    text, pattern = BAD_FILES[name]
+    with pytest.raises(UserError, match=pattern) as info:
+        parse_tasks(text, "t.csv")
+    assert "\n" not in str(info.value)
+
+
+def test_the_command_refuses_a_bad_task_file_before_any_work(tmp_path, capsys):
+    bad = tmp_path / "bad.csv"
+    bad.write_text(HEADER + "\n" + ROW_A + "\n" + ROW_A.replace(",40,", ",inf,", 1)
+                   .replace("a,", "b,", 1) + "\n", encoding="utf-8")
+    out = tmp_path / "out"
+    assert main(["batch", str(bad), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (f"hexaplan: error: {bad}: line 3 (id b), column goal_x_mm: must be a finite "
+                   "number, got 'inf'")
+    assert not out.exists()
+    assert main(["batch", str(tmp_path / "none.csv"), "--out", str(out)]) == 2
+    assert "no such task file" in capsys.readouterr().err
+    assert main(["batch", "--out", str(out)]) == 2
+    assert "give a task file (TASKS.csv) or --grid" in capsys.readouterr().err
+    assert main(["batch", str(bad), "--grid", "--out", str(out)]) == 2
+    assert "not both" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_grid_axes():
+    assert parse_axis("-50:50:25", "--grid-x") == (-50.0, -25.0, 0.0, 25.0, 50.0)
+    assert parse_axis("0:1:0.1", "--grid-x")[-1] == 1.0
+    assert len(parse_axis("0:1:0.1", "--grid-x")) == 11
+    assert parse_axis("0:0.95:0.5", "--grid-x") == (0.0, 0.5)
+    assert parse_axis("3:3:1", "--grid-x") == (3.0,)
+
+
+@pytest.mark.parametrize("spec, pattern", [
+    ("1:2", r"--grid-x: must be MIN:MAX:STEP"),
+    ("a:2:1", r"--grid-x: MIN is not a number: 'a'"),
+    ("0:nan:1", r"--grid-x: MAX must be a finite number"),
+    ("2:1:1", r"--grid-x: MAX \(1\) is below MIN \(2\)"),
+    ("0:1:0", r"--grid-x: STEP must be positive, got 0"),
+    ("0:1:-1", r"--grid-x: STEP must be positive"),
+    ("0:1e6:1", r"--grid-x: 1000001 values; at most 1000 per axis"),
+])
+def test_bad_grid_specs_are_refused(spec, pattern):
+    with pytest.raises(UserError, match=pattern):
+        parse_axis(spec, "--grid-x")
+
+
+def test_the_command_refuses_a_bad_grid_before_any_work(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["batch", "--grid", "--grid-y", "5:1:1", "--out", str(out)]) == 2
+    assert capsys.readouterr().err.strip() == "hexaplan: error: --grid-y: MAX (1) is below MIN (5)"
+    assert main(["batch", "--grid-x", "0:1:1", "--out", str(out)]) == 2
+    assert "--grid-x needs --grid" in capsys.readouterr().err
+    assert main(["batch", "--grid", "--grid-x", "0:999:1", "--grid-y", "0:999:1",
+                 "--out", str(out)]) == 2
+    assert "1000000 tasks; at most 100000" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_the_grid_builds_goals_relative_to_the_config_goal(config):
+    grid, tasks = build_grid(config, {"x": "-40:40:40", "gamma": "0:2:2"})
+    assert grid.varying == (0, 5) and grid.shape == (3, 1, 1, 1, 1, 2)
+    assert [t.id for t in tasks] == ["g0001", "g0002", "g0003", "g0004", "g0005", "g0006"]
+    assert all(t.start == config.task.start and t.seed is None for t in tasks)
+    gx, gy, gz, ga, gb, gg = config.task.goal
+    assert [t.goal for t in tasks] == [(gx + dx, gy, gz, ga, gb, gg + dg)
+                                       for dx in (-40, 0, 40) for dg in (0, 2)]
+    grid1, (only,) = build_grid(config, {})
+    assert only.goal == tuple(config.task.goal) and grid1.varying == ()
+    with pytest.raises(UserError, match="unknown coordinate 'w'"):
+        build_grid(config, {"w": "0:1:1"})
+
+
+def test_the_map_shows_time_binding_and_status(config, tmp_path):
+    grid, tasks = build_grid(config, {"x": "-10:10:10", "y": "0:10:10", "z": "0:5:5"})
+    rows = {}
+    for k, t in enumerate(tasks):
+        status = ["ok", "refused", "nothing-feasible", "ok"][k % 4]
+        rows[t.id] = {"id": t.id, "status": status, "time_s": 10.0 + k if status == "ok" else None,
+                      "binding": "velocity" if k % 3 == 0 else ""}
+    del rows["g0009"]
+    cells = map_cells(grid, rows)
+    assert cells["axes"] == (0, 1) and cells["fixed"] == {2: 0.0} and cells["hidden"] == 6
+    # shown: z index 0, i.e. tasks 1, 3, 5, ... (z is the fastest of the three)
+    assert cells["category"][0, 0] == "velocity" and cells["time"][0, 0] == 10.0
+    assert cells["category"][0, 1] == "nothing-feasible" and np.isnan(cells["time"][0, 1])
+    assert cells["category"][2, 0] == "not run"                        # g0009 has no row
+    for name, spec in (("two", {"x": "-10:10:10", "y": "0:10:10"}), ("one", {"x": "-10:10:5"}),
+                       ("none", {}), ("three", {"x": "-10:10:10", "y": "0:10:10", "z": "0:5:5"})):
+        g, ts = build_grid(config, spec)
+        path = draw_map(g, [rows[t.id] for t in ts if t.id in rows], tmp_path / f"{name}.png",
+                        title="test")
+        assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_a_config_with_stages_is_refused(config, tmp_path):
+    try:
+        from hexaplan.config import Stage
+    except ImportError:                      # pragma: no cover - sequences not in this tree
+        pytest.skip("no task stages in this version")
+    staged = replace(config, task=replace(config.task, stages=(Stage(pose=NEAR),)))
+    with pytest.raises(UserError, match=r"task\.stages: a batch task is one rest-to-rest move"):
+        plan_batch(staged, [task("a", NEAR)], tmp_path / "out")
+    assert not (tmp_path / "out").exists()
+
+
+def test_task_rows_of_a_refused_and_an_empty_task(config, tmp_path):
+    """run_task on its own: refused (no folder) and nothing-feasible (an empty run folder)."""
+    row = run_task(task_config(config, task("far", UNREACHABLE)), "far", str(tmp_path))
+    assert row["status"] == "refused" and "stroke on leg 5" in row["reason"]
+    assert not (tmp_path / "far").exists()
+    row = run_task(task_config(config, task("nf", PAPER_GOAL)), "nf", str(tmp_path))
+    assert row["status"] == "nothing-feasible" and row["front_size"] == 0
+    assert row["reason"].startswith("no feasible motion found: the least-violating candidates "
+                                    "exceed ")
+    check_complete(tmp_path / "nf")
+
+
+# ---------------------------------------------------------------------------------------------
+# on Dask
+
+
+def test_batch_on_two_workers_matches_plain_plans(cluster, config, tmp_path):
+    tasks = [task("a", NEAR, 3), task("far", UNREACHABLE), task("b", (20.0, 1020.0, 5.0, 0.0, 1.0, 0.0), 7),
+             task("nf", PAPER_GOAL), task("c", (-30.0, 1010.0, 0.0, 0.0, 0.0, 2.0))]
+    out = tmp_path / "batch"
+    seen = []
+    result = plan_batch(config, tasks, out, scheduler=cluster, progress=seen.append)
+    assert [r["id"] for r in result.rows] == ["a", "far", "b", "nf", "c"]
+    status = {r["id"]: r["status"] for r in result.rows}
+    assert status == {"a": "ok", "far": "refused", "b": "ok", "nf": "nothing-feasible", "c": "ok"}
+    assert set(result.ran) == {t.id for t in tasks} and result.skipped == ()
+    assert seen[0]["event"] == "start" and seen[0]["workers"] == 2
+    assert [s["done"] for s in seen[1:]] == [1, 2, 3, 4, 5]
+    # batch.csv: the columns, the task file's order, the reasons, the extremes of each front
+    rows = batch_rows(out)
+    assert list(rows[0]) == list(BATCH_COLUMNS)
+    assert [r["id"] for r in rows] == ["a", "far", "b", "nf", "c"]
+    far = rows[1]
+    assert far["status"] == "refused" and "task.goal needs 340.1 mm of stroke on leg 5" in far["reason"]
+    assert not (out / "far").exists()
+    assert rows[3]["front_size"] == "0" and rows[3]["reason"].startswith("no feasible motion")
+    for r in rows:
+        assert r["task_digest"] == task_digest(task_config(config, tasks[[t.id for t in tasks].index(r["id"])]))
+        if r["status"] == "ok":
+            front = np.loadtxt(out / r["id"] / "front.csv", delimiter=",", skiprows=1, ndmin=2)
+            assert float(r["time_s"]) == pytest.approx(front[:, 0].min(), rel=1e-9)
+            assert float(r["energy_J"]) == pytest.approx(front[:, 1].min(), rel=1e-9)
+            assert float(r["max_jerk_mm_s3"]) == pytest.approx(front[:, 2].min(), rel=1e-9)
+            assert int(r["front_size"]) == len(front)
+            assert float(r["wall_s"]) > 0 and r["reason"] == ""
+            check_complete(out / r["id"])
+    # the same fronts as plain plans of the same tasks and seeds
+    for t in tasks:
+        if status[t.id] in ("ok", "nothing-feasible"):
+            assert front_digest(out / t.id) == plain_plan_digest(config, t, tmp_path / "plain" / t.id), t.id
+    # resuming a finished batch starts no cluster (the scheduler given is not there) and
+    # rewrites nothing
+    before = read_batch_csv(out / "batch.csv")
+    text = (out / "batch.csv").read_bytes()
+    stamp = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file() and p.name != "batch.csv"}
+    again = plan_batch(config, tasks, out, scheduler="tcp://127.0.0.1:1", resume=True)
+    assert again.ran == () and set(again.skipped) == {t.id for t in tasks}
+    assert again.rows == tuple(before.values())
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("*")
+            if p.is_file() and p.name != "batch.csv"} == stamp
+    assert (out / "batch.csv").read_bytes() == text
+
+
+def _lock_holder(folder: Path) -> tuple[int, str] | None:
+    for lock in folder.glob("*/.hexaplan.lock"):
+        try:
+            record = json.loads(lock.read_text() or "{}")
+        except (OSError, ValueError):
+            continue
+        if record.get("pid") and record["pid"] != os.getpid():
+            return int(record["pid"]), lock.parent.name
+    return None
+
+
+def test_a_worker_killed_mid_task_loses_no_task(cluster, config, tmp_path):
+    """SIGKILL the worker process that runs the first task to start (its pid is in the task
+    folder's lock); the scheduler gives the task to another worker; all tasks end ok, and the
+    killed task's front is still the plain plan's."""
+    tasks = [task("k1", NEAR, 3), task("k2", (20.0, 1020.0, 5.0, 0.0, 1.0, 0.0), 7),
+             task("k3", (-30.0, 1010.0, 0.0, 0.0, 0.0, 2.0), 5)]
+    out = tmp_path / "batch"
+    killed = {}
+
+    def killer():
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            holder = _lock_holder(out) if out.exists() else None
+            if holder:
+                pid, task_id = holder
+                os.kill(pid, signal.SIGKILL)
+                killed.update(pid=pid, task=task_id)
+                return
+            time.sleep(0.02)
+
+    thread = threading.Thread(target=killer, daemon=True)
+    thread.start()
+    result = plan_batch(config, tasks, out, scheduler=cluster)
+    thread.join(timeout=5)
+    assert killed, "no task was seen starting"
+    assert {r["id"]: r["status"] for r in result.rows} == {"k1": "ok", "k2": "ok", "k3": "ok"}
+    row = result.row(killed["task"])
+    assert row["worker"]["pid"] != killed["pid"]             # finished by another process
+    for t in tasks:
+        check_complete(out / t.id)
+    t = next(t for t in tasks if t.id == killed["task"])
+    assert front_digest(out / t.id) == plain_plan_digest(config, t, tmp_path / "plain")
+
+
+def _wait_for_rows(path: Path, count: int, proc, timeout: float) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            return
+        try:
+            if len(read_batch_csv(path)) >= count:
+                return
+        except UserError:
+            pass
+        time.sleep(0.05)
+    raise AssertionError(f"no {count} finished tasks in {timeout} s")
+
+
+def test_sigterm_then_resume_redoes_nothing_complete(config, config_file, tmp_path, capsys):
+    """``hexaplan batch`` in its own process with its own local cluster: SIGTERM after the
+    first finished task -> exit 130, batch.csv keeps the finished tasks; ``--resume`` plans
+    only the others and leaves every complete folder untouched."""
+    goals = [NEAR, (20.0, 1020.0, 5.0, 0.0, 1.0, 0.0), (-30.0, 1010.0, 0.0, 0.0, 0.0, 2.0),
+             (10.0, 1012.0, -5.0, 0.0, 0.0, 1.0), (30.0, 1008.0, 0.0, 1.0, 1.0, 0.0),
+             (-10.0, 1018.0, 5.0, 1.0, 0.0, 0.0)]
+    tasks = [task(f"t{k}", g, k + 1) for k, g in enumerate(goals)] + [task("far", UNREACHABLE)]
+    tasks_file = write_tasks(tasks, tmp_path / "tasks.csv")
+    out = tmp_path / "batch"
+    argv = ["batch", str(tasks_file), "--config", str(config_file), "--out", str(out),
+            "--workers", "2"]
+    env = os.environ | {"PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen([sys.executable, "-m", "hexaplan.cli", *argv], cwd=tmp_path,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        _wait_for_rows(out / "batch.csv", 2, proc, timeout=120)
+        proc.send_signal(signal.SIGTERM)
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, (stdout, stderr)
+    assert "hexaplan: interrupted after" in stderr and "--resume" in stderr
+    first = read_batch_csv(out / "batch.csv")
+    assert 2 <= len(first) < len(tasks), first
+    complete = {}
+    for t in tasks:
+        try:
+            check_complete(out / t.id)
+        except UserError:
+            continue
+        complete[t.id] = {p: p.stat().st_mtime_ns for p in (out / t.id).rglob("*") if p.is_file()}
+    for task_id, row in first.items():          # every finished row is complete on disk
+        assert row["status"] == "refused" or task_id in complete
+    assert len(complete) < len(goals), "every task was complete before the signal"
+
+    capsys.readouterr()
+    assert main(argv + ["--resume", "--quiet"]) == 0
+    text = capsys.readouterr().out
+    assert f"{len(set(complete) | set(first))} kept from before" in text
+    final = read_batch_csv(out / "batch.csv")
+    assert [r for r in final] == [t.id for t in tasks]
+    assert all(final[t.id]["status"] == "ok" for t in tasks[:-1]) and final["far"]["status"] == "refused"
+    for task_id, stamps in complete.items():
+        now = {p: p.stat().st_mtime_ns for p in (out / task_id).rglob("*") if p.is_file()}
+        assert now == stamps, f"{task_id} was written again"
+    for task_id, row in first.items():          # its row too (the task's own wall time)
+        assert final[task_id] == row
+    for t in tasks[:-1]:
+        check_complete(out / t.id)
+    t = tasks[-2]
+    assert front_digest(out / t.id) == plain_plan_digest(config, t, tmp_path / "plain")
+
+
+def test_the_grid_command_plans_and_maps(cluster, config_file, config, tmp_path, capsys):
+    out = tmp_path / "grid"
+    argv = ["batch", "--grid", "--config", str(config_file), "--out", str(out), "--scheduler",
+            cluster, "--grid-x", "-40:0:40", "--grid-y", "0:500:500", "--quiet"]
+    assert main(argv) == 0
+    text = capsys.readouterr().out
+    assert "4 tasks: 2 ok, 2 refused" in text
+    grid, tasks = build_grid(config, {"x": "-40:0:40", "y": "0:500:500"})
+    assert [(t.id, t.goal) for t in read_tasks(out / "tasks.csv")] == [(t.id, t.goal) for t in tasks]
+    rows = read_batch_csv(out / "batch.csv")
+    assert {k: r["status"] for k, r in rows.items()} == {
+        "g0001": "ok", "g0002": "refused", "g0003": "ok", "g0004": "refused"}
+    assert (out / "map.png").read_bytes()[:4] == b"\x89PNG"
+    assert map_cells(grid, rows)["category"][0, 1] == "refused"
+
+
+@pytest.mark.slow
+def test_a_batch_with_refinement_matches_the_plan_command(config, tmp_path, capsys):
+    """With refinement on and the default local cluster: the batch's fronts are those of
+    ``hexaplan plan`` (the command, report and all) of the same task and seed."""
+    cfg = config.with_optimizer(refine=True, refine_iterations=15, population=16, generations=3)
+    cfg_file = tmp_path / "refine.toml"
+    cfg_file.write_text(config_to_toml(cfg), encoding="utf-8")
+    tasks = [task("r1", NEAR, 4), task("r2", (20.0, 1020.0, 5.0, 0.0, 1.0, 0.0))]
+    write_tasks(tasks, tmp_path / "tasks.csv")
+    assert main(["batch", str(tmp_path / "tasks.csv"), "--config", str(cfg_file), "--out",
+                 str(tmp_path / "b"), "--quiet"]) == 0
+    for t in tasks:
+        one = tmp_path / f"one-{t.id}.toml"
+        one.write_text(config_to_toml(task_config(cfg, t)), encoding="utf-8")
+        assert main(["plan", "--config", str(one), "--out", str(tmp_path / "p" / t.id),
+                     "--quiet"]) == 0
+        assert front_digest(tmp_path / "b" / t.id) == front_digest(tmp_path / "p" / t.id)

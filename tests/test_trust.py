@@ -1,0 +1,334 @@
+"""Trust, round two (the issue of that name): what a hostile or careless user can do.
+
+Evidence, each case of the issue as a test:
+
+* checkpoints hold data only: a file in the old pickle format, or one whose payload would run
+  a command, is refused and the command does not run;
+* one run per folder: a second ``plan`` into a folder in use is refused naming the process,
+  the first's folder is intact; a stale lock is taken over with a notice;
+* a run folder is complete or says it is not: a folder without its manifest, or with a file
+  missing or changed, is refused by select and report naming what is missing; a full disk (a
+  small tmpfs, where mounting is allowed) leaves the folder marked incomplete;
+* bounded memory and depth: deeply nested JSON and TOML, a 5000-digit integer, 1e308 and
+  1e-300 limits, control points of 1e300, a margin of 1e308, a 40,000 s solution and a
+  population of ten million are each refused in one line;
+* workers die with their parent: after SIGKILL of the parent alone its pool workers are gone
+  within a second; two SIGTERMs 30 ms apart still exit 130 with the checkpoint line;
+* no silent nonsense: a NaN objective in a front is refused naming the member; a rate that
+  gives one setpoint and ``--out ""`` are refused; ``check`` refuses a 60 kN external load;
+  a name with ANSI escape sequences is printed escaped.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pickle
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hexaplan.cli import main
+from hexaplan.config import default_config_text
+from hexaplan.optimize import checkpoint
+
+SMALL = ["--population", "12", "--generations", "2", "--no-refine", "--quiet"]
+
+
+def one_line_error(capsys, code, *needles):
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert err.startswith("hexaplan: error: ") and err.count("\n") == 1, err
+    assert "Traceback" not in err
+    for needle in needles:
+        assert needle in err, (needle, err)
+    return err
+
+
+def config_file(tmp_path, text=None, **replace):
+    text = text or default_config_text()
+    for old, new in replace.items():
+        assert old in text, old
+        text = text.replace(old, new)
+    path = tmp_path / "c.toml"
+    path.write_text(text)
+    return str(path)
+
+
+# ---------------------------------------------------------------------------------------------
+# checkpoints: data, not code
+
+
+class _Boom:
+    def __reduce__(self):
+        return (os.system, (f"touch {os.environ['BOOM_MARKER']}",))
+
+
+@pytest.mark.parametrize("fmt", ["old pickle format", "new format, pickle payload"])
+def test_a_checkpoint_that_would_run_code_is_refused_and_runs_nothing(tmp_path, capsys,
+                                                                       monkeypatch, fmt):
+    import hashlib
+
+    marker = tmp_path / "ran"
+    monkeypatch.setenv("BOOM_MARKER", str(marker))
+    body = pickle.dumps({"state": {"x": _Boom()}, "history": []})
+    version = 1 if fmt == "old pickle format" else checkpoint.VERSION
+    header = {"magic": checkpoint.MAGIC, "version": version, "generation": 1,
+              "identity": {}, "payload_sha256": hashlib.sha256(body).hexdigest()}
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / checkpoint.FILENAME).write_bytes(json.dumps(header).encode() + b"\n" + body)
+    code = main(["plan", "--out", str(out), "--resume"] + SMALL)
+    err = capsys.readouterr().err
+    assert code == 2 and "checkpoint" in err and err.count("\n") == 1, err
+    assert not marker.exists(), "the checkpoint's payload ran a command"
+
+
+# ---------------------------------------------------------------------------------------------
+# one run per folder
+
+
+def test_a_second_plan_into_a_folder_in_use_is_refused(tmp_path):
+    out = tmp_path / "run"
+    env = dict(os.environ, HEXAPLAN_TEST_SIGNAL="SIGSTOP@generation=1")
+    argv = [sys.executable, "-m", "hexaplan.cli", "plan", "--out", str(out), "--population",
+            "12", "--generations", "3", "--no-refine", "--quiet"]
+    first = subprocess.Popen(argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while not (out / ".hexaplan.lock").exists() or first.poll() is None and _state(first.pid) != "T":
+            assert time.monotonic() < deadline and first.poll() is None
+            time.sleep(0.05)
+        second = subprocess.run(argv, capture_output=True, text=True)
+        assert second.returncode == 2, second.stderr
+        assert "is in use by hexaplan plan" in second.stderr and f"pid {first.pid}" in second.stderr
+        assert second.stderr.count("\n") == 1
+    finally:
+        first.send_signal(signal.SIGCONT)
+        out_, err = first.communicate(timeout=300)
+    assert first.returncode == 0, err
+    assert (out / "manifest.json").is_file() and not (out / ".hexaplan.lock").exists()
+    assert main(["select", str(out), "--by", "knee", "--out", str(tmp_path / "k.json")]) == 0
+
+
+def _state(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split()[2]
+    except OSError:
+        return "?"
+
+
+def test_a_stale_lock_is_taken_over_with_a_notice(tmp_path, capsys):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / ".hexaplan.lock").write_text(json.dumps({"pid": 999999, "host": os.uname().nodename,
+                                                   "command": "hexaplan plan"}))
+    assert main(["plan", "--out", str(out)] + SMALL) == 0
+    err = capsys.readouterr().err
+    assert "taking over the lock" in err and "999999" in err
+
+
+# ---------------------------------------------------------------------------------------------
+# complete or marked incomplete
+
+
+@pytest.fixture(scope="module")
+def run_folder(tmp_path_factory):
+    out = tmp_path_factory.mktemp("trust") / "run"
+    assert main(["plan", "--out", str(out)] + SMALL) == 0
+    return out
+
+
+def copy(src: Path, dst: Path) -> Path:
+    import shutil
+
+    shutil.copytree(src, dst)
+    return dst
+
+
+@pytest.mark.parametrize("damage, needle", [
+    (lambda d: (d / "manifest.json").unlink(), "incomplete (no manifest.json"),
+    (lambda d: (d / "summary.json").unlink(), "summary.json is missing"),
+    (lambda d: (d / "front.json").write_text("[]"), "front.json has changed"),
+])
+@pytest.mark.parametrize("command", ["select", "report"])
+def test_an_incomplete_folder_is_refused_naming_what_is_missing(run_folder, tmp_path, capsys,
+                                                                 damage, needle, command):
+    folder = copy(run_folder, tmp_path / "copy")
+    damage(folder)
+    argv = [command, str(folder)] + (["--by", "knee", "--out", str(tmp_path / "k.json")]
+                                     if command == "select" else [])
+    one_line_error(capsys, main(argv), needle)
+    assert not (tmp_path / "k.json").exists()
+
+
+def test_a_full_disk_leaves_the_folder_marked_incomplete(tmp_path, capsys):
+    if os.geteuid() != 0:
+        pytest.skip("mounting a tmpfs needs root")
+    mnt = tmp_path / "small"
+    mnt.mkdir()
+    proc = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=600k", "tmpfs", str(mnt)],
+                          capture_output=True, text=True)
+    if proc.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here: {proc.stderr.strip()}")
+    try:
+        out = mnt / "run"
+        code = main(["plan", "--out", str(out)] + SMALL)
+        err = capsys.readouterr().err
+        assert code == 2 and "cannot write" in err and err.count("\n") == 1, err
+        assert not (out / "manifest.json").exists()
+        assert not list(out.rglob("*.tmp")), "a temporary file was left behind"
+        code = main(["select", str(out), "--by", "knee", "--out", str(tmp_path / "k.json")])
+        one_line_error(capsys, code, "incomplete")
+    finally:
+        subprocess.run(["umount", str(mnt)], capture_output=True)
+
+
+# ---------------------------------------------------------------------------------------------
+# bounded memory and depth
+
+
+@pytest.mark.parametrize("edit, needle", [
+    ({"jerk = 150.0": "jerk = 1e308"}, "limits.jerk"),
+    ({"velocity = 15.0": "velocity = 1e-300"}, "limits.velocity"),
+    ({"control_margin = 0.0": "control_margin = 1e308"}, "trajectory.control_margin"),
+    ({"mass = 447.92": "mass = 1e308"}, "mechanism.platform.mass"),
+    ({"seed = 1": "seed = " + "9" * 5000}, "not valid TOML"),
+    ({"population = 180": "population = 10000000"}, "optimizer.population"),
+    ({"name = ": "deep = " + "[" * 100000 + "]" * 100000 + "\nname = "}, "not valid TOML"),
+])
+def test_huge_and_deep_configs_are_refused_in_one_line(tmp_path, capsys, edit, needle):
+    path = config_file(tmp_path, **edit)
+    one_line_error(capsys, main(["check", "--config", path]), needle)
+
+
+def test_population_of_ten_million_on_the_command_line(capsys):
+    one_line_error(capsys, main(["plan", "--population", "10000000", "--out", "/tmp/never"]),
+                   "--population")
+
+
+def solution(tmp_path, **changes):
+    sol = {"control_points": [[50.0, 1010.0, -3.0, 2.0, -1.0, 1.5]] * 5,
+           "knots": [5.0, 10.0, 15.0, 20.0, 25.0], "duration": 30.0} | changes
+    path = tmp_path / "sol.json"
+    path.write_text(json.dumps(sol))
+    return str(path)
+
+
+@pytest.mark.parametrize("changes, needle", [
+    ({"control_points": [[1e300] * 6] * 5}, "at most 1e+09 in magnitude"),
+    ({"duration": 40000.0}, "samples"),
+])
+def test_huge_solutions_are_refused_before_allocating(tmp_path, capsys, changes, needle):
+    path = solution(tmp_path, **changes)
+    one_line_error(capsys, main(["evaluate", path, "--rate", "1000"]), needle)
+
+
+def test_deeply_nested_json_is_refused(tmp_path, capsys):
+    path = tmp_path / "deep.json"
+    path.write_text("[" * 100000 + "]" * 100000)
+    one_line_error(capsys, main(["evaluate", str(path)]), "nested more than")
+
+
+# ---------------------------------------------------------------------------------------------
+# workers die with their parent; signals
+
+
+def _children(pid: int) -> list[int]:
+    try:
+        return [int(p) for p in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
+    except OSError:
+        return []
+
+
+def test_sigkill_of_the_parent_takes_its_workers(tmp_path):
+    out = tmp_path / "run"
+    argv = [sys.executable, "-m", "hexaplan.cli", "plan", "--out", str(out), "--population",
+            "40", "--generations", "400", "--quiet"]
+    env = dict(os.environ, HEXAPLAN_TEST_SIGNAL="SIGSTOP@generation=2")
+    proc = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 120
+        while _state(proc.pid) != "T":
+            assert time.monotonic() < deadline and proc.poll() is None
+            time.sleep(0.05)
+        workers = _children(proc.pid)
+        assert len(workers) >= 1, "no pool workers to watch"
+        proc.kill()                       # SIGKILL to the parent alone, as the OOM killer does
+        proc.wait(timeout=10)
+        deadline = time.monotonic() + 1.0
+        alive = workers
+        while alive and time.monotonic() < deadline:
+            alive = [w for w in alive if _state(w) not in ("?", "Z")]
+            time.sleep(0.02)
+        assert not alive, f"workers {alive} outlived their parent"
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
+def test_two_sigterms_30_ms_apart_exit_130_with_the_checkpoint_line(tmp_path):
+    out = tmp_path / "run"
+    argv = [sys.executable, "-m", "hexaplan.cli", "plan", "--out", str(out), "--population",
+            "40", "--generations", "400", "--quiet"]
+    env = dict(os.environ, HEXAPLAN_TEST_SIGNAL="SIGSTOP@generation=3")
+    proc = subprocess.Popen(argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while _state(proc.pid) != "T":
+        assert time.monotonic() < deadline and proc.poll() is None
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGCONT)
+    proc.send_signal(signal.SIGTERM)
+    time.sleep(0.03)
+    proc.send_signal(signal.SIGTERM)
+    out_, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, (proc.returncode, err)
+    assert err.count("\n") == 1 and "checkpoint" in err and "--resume" in err, err
+
+
+# ---------------------------------------------------------------------------------------------
+# no silent nonsense
+
+
+def test_a_nan_objective_in_a_front_is_refused_naming_the_member(run_folder, tmp_path, capsys):
+    import hashlib
+
+    folder = copy(run_folder, tmp_path / "nan")
+    front = json.loads((folder / "front.json").read_text())
+    front[2]["objectives"]["energy_J"] = float("nan")
+    text = json.dumps(front)
+    (folder / "front.json").write_text(text)
+    manifest = json.loads((folder / "manifest.json").read_text())
+    manifest["files"]["front.json"] = {"bytes": len(text.encode()),
+                                       "sha256": hashlib.sha256(text.encode()).hexdigest()}
+    (folder / "manifest.json").write_text(json.dumps(manifest))
+    one_line_error(capsys, main(["select", str(folder), "--by", "knee"]), "front.json[2]",
+                   "finite")
+
+
+def test_silly_rates_and_empty_outputs_are_refused(run_folder, tmp_path, capsys):
+    sol = str(run_folder / "trajectories" / "min_time.json")
+    one_line_error(capsys, main(["export", sol, "--rate", "1e-300", "--out", str(tmp_path / "x.csv")]),
+                   "setpoint")
+    assert not (tmp_path / "x.csv").exists()
+    one_line_error(capsys, main(["export", sol, "--rate", "100", "--out", ""]), "--out")
+    one_line_error(capsys, main(["plan", "--out", ""] + SMALL), "--out")
+
+
+def test_check_refuses_an_external_load_beyond_the_force_limit(tmp_path, capsys):
+    path = config_file(tmp_path, **{"[mechanism.platform]":
+                                    "external_force = [0.0, -60000.0, 0.0]\n\n[mechanism.platform]"})
+    one_line_error(capsys, main(["check", "--config", path]), "static force", "actuator")
+
+
+def test_control_characters_in_a_name_are_printed_escaped(tmp_path, capsys):
+    path = config_file(tmp_path, **{'name = "PAP: 6-UPU cabin assembly platform"':
+                                    'name = "evil\\u001b[31mred\\u001b[0m"'})
+    assert main(["check", "--config", path]) == 0
+    out = capsys.readouterr().out
+    assert "\x1b" not in out and "\\x1b" in out
