@@ -103,7 +103,7 @@ class ForwardKinematics:
     converged: np.ndarray
     """(...) bool: the leg-length residual fell below the tolerance."""
     residual: np.ndarray
-    """(...) largest |leg length error| (m) at ``pose``."""
+    """(...) largest ``|leg length error|`` (m) at ``pose``."""
     iterations: int
     """Newton iterations done (the batch iterates together)."""
 

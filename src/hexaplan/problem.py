@@ -41,7 +41,7 @@ class Evaluation:
     """Scores of a batch of motions (SI inside; ``objectives_out`` in interface units)."""
 
     F: np.ndarray
-    """(n, n_obj) objectives: t_f (s), energy (J, the problem's definition), max |jerk| (m/s^3)."""
+    """(n, n_obj) objectives: t_f (s), energy (J, the problem's definition), max ``|jerk|`` (m/s^3)."""
     utilisation: np.ndarray
     """(n, n_con) ``max |ratio|`` of each constraint, in :attr:`names` order."""
     energies: np.ndarray

@@ -61,10 +61,11 @@ def component_labels(per: str, n_legs: int = 6) -> list[str]:
 
 
 class Constraint:
-    """A limit of the machine (abstract base class).
+    """A limit of the machine (abstract base class); each subclass sets the class
+    attributes below.
 
-    Class attributes
-    ----------------
+    Attributes
+    ----------
     key : str
         Config key under ``[limits]``; also the constraint's name in files (``util_<key>``).
     kind : str

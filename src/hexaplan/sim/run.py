@@ -126,7 +126,7 @@ class SimulationResult:
 
     @property
     def feedback_ratio(self) -> float:
-        """Largest |feedback| over the largest |dynamic part of the planned force|."""
+        """Largest ``|feedback|`` over the largest ``|dynamic part of the planned force|``."""
         dyn = float(np.abs(self.dynamic_force).max(initial=0.0))
         fb = float(np.abs(self.feedback).max(initial=0.0))
         return fb / dyn if dyn > 0 else math.inf
