@@ -109,20 +109,33 @@ def segment_distances(base: np.ndarray, ends: np.ndarray, pi: np.ndarray, pj: np
 
 @_jit
 def _singular_extremes(mats, out):
-    n, m = mats.shape[0], mats.shape[2]
-    a = np.empty((mats.shape[1], m))
+    n, rows, m = mats.shape[0], mats.shape[1], mats.shape[2]
+    a = np.empty((rows, m))
+    v = np.eye(m)                    # right singular vectors of the previous matrix
+    w = np.empty((m, m))
     for s in range(n):
         finite = True
-        for r in range(mats.shape[1]):
+        for r in range(rows):
             for c in range(m):
-                v = mats[s, r, c]
-                a[r, c] = v
-                if not math.isfinite(v):
+                if not math.isfinite(mats[s, r, c]):
                     finite = False
         if not finite:
             out[s, 0] = 0.0
             out[s, 1] = 0.0
+            v[:, :] = np.eye(m)
             continue
+        # warm start: consecutive samples of a motion have nearly the same matrix, so its
+        # columns rotated by the previous right singular vectors are nearly orthogonal
+        # already (A V has the singular values of A for any orthogonal V)
+        for r in range(rows):
+            for c in range(m):
+                acc = 0.0
+                for k in range(m):
+                    acc += mats[s, r, k] * v[k, c]
+                a[r, c] = acc
+        for r in range(m):
+            for c in range(m):
+                w[r, c] = v[r, c]
         # one-sided Jacobi (Hestenes): rotate column pairs until all are orthogonal; the
         # singular values are then the column norms
         for sweep in range(60):
@@ -132,7 +145,7 @@ def _singular_extremes(mats, out):
                     alpha = 0.0
                     beta = 0.0
                     gamma = 0.0
-                    for r in range(a.shape[0]):
+                    for r in range(rows):
                         alpha += a[r, p] * a[r, p]
                         beta += a[r, q] * a[r, q]
                         gamma += a[r, p] * a[r, q]
@@ -146,23 +159,45 @@ def _singular_extremes(mats, out):
                     t = (1.0 if zeta >= 0 else -1.0) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
                     cs = 1.0 / math.sqrt(1.0 + t * t)
                     sn = cs * t
-                    for r in range(a.shape[0]):
+                    for r in range(rows):
                         x, y = a[r, p], a[r, q]
                         a[r, p] = cs * x - sn * y
                         a[r, q] = sn * x + cs * y
+                    for r in range(m):
+                        x, y = w[r, p], w[r, q]
+                        w[r, p] = cs * x - sn * y
+                        w[r, q] = sn * x + cs * y
             if off < 1e-15:
                 break
         hi = 0.0
         lo = math.inf
         for c in range(m):
             norm = 0.0
-            for r in range(a.shape[0]):
+            for r in range(rows):
                 norm += a[r, c] * a[r, c]
             norm = math.sqrt(norm)
             hi = max(hi, norm)
             lo = min(lo, norm)
         out[s, 0] = hi
         out[s, 1] = lo
+        # re-orthonormalise the accumulated rotations now and then (they drift by rounding)
+        if s % 8 == 7:
+            for c in range(m):
+                for k in range(c):
+                    dot = 0.0
+                    for r in range(m):
+                        dot += w[r, c] * w[r, k]
+                    for r in range(m):
+                        w[r, c] -= dot * w[r, k]
+                norm = 0.0
+                for r in range(m):
+                    norm += w[r, c] * w[r, c]
+                norm = math.sqrt(norm)
+                for r in range(m):
+                    w[r, c] /= norm
+        for r in range(m):
+            for c in range(m):
+                v[r, c] = w[r, c]
 
 
 def singular_extremes(mats: np.ndarray) -> np.ndarray:

@@ -6,7 +6,7 @@ that ``select`` and ``export`` write, ``evaluate``'s "feasible") has passed this
 
 1. **The grid.** Every knot interval of positive length is sampled on its own, both of its
    ends included (at a knot both one-sided limits are sampled, so a jump of the jerk is seen
-   from both sides), at least at ``rate`` (``CERT_RATE``, 200 Hz, by default), with at least
+   from both sides), at least at ``rate`` (``CERT_RATE``, 50 Hz, by default), with at least
    ``MIN_PER_INTERVAL`` sub-intervals per knot interval and ``MIN_SAMPLES`` samples in all. A feature narrower than the spacing cannot hide
    between samples: it lies inside some knot interval, and the bound below covers it.
 2. **Between samples.** On each sub-interval ``[t_j, t_{j+1}]`` (width ``h``) of one knot
@@ -46,7 +46,7 @@ __all__ = ["Certificate", "certify_spline", "certify_x", "stretch_factor", "chec
            "certify_front", "MAX_SAMPLES", "MAX_ROUNDS", "CERT_RATE", "STRETCH_SLACK", "grid_counts",
            "estimate_samples"]
 
-CERT_RATE = 200.0
+CERT_RATE = 50.0
 """Default sampling rate of the certification grid (Hz). The bounds between samples are
 rigorous whatever the spacing; a denser grid only makes them tighter (and where a bound, but no
 sample, exceeds a limit, the grid is refined there)."""

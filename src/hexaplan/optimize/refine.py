@@ -241,6 +241,10 @@ def _ordered(model: SmoothModel, x0):
 
 TIGHTEN_ROUNDS = 2
 """Re-solves of a sub-problem whose solution fails the certification only between samples."""
+TIGHTEN_RATE = 400.0
+"""Certification rate (Hz) of a refined motion before it is tightened: denser than the
+front's (:data:`hexaplan.certify.CERT_RATE`), so that the tightening is by the true excess
+between samples and not by the looseness of a coarse grid (one motion: cheap)."""
 
 
 def _certified_solve(model: SmoothModel, solve, z, strip=lambda z: z):
@@ -251,7 +255,8 @@ def _certified_solve(model: SmoothModel, solve, z, strip=lambda z: z):
 
     res = solve(z)
     for _ in range(TIGHTEN_ROUNDS):
-        cert = certify_x(model.problem, model.x_of(np.clip(strip(res.x), 0.0, 1.0)))
+        cert = certify_x(model.problem, model.x_of(np.clip(strip(res.x), 0.0, 1.0)),
+                         rate=TIGHTEN_RATE)
         if cert.passed or np.any(cert.evaluation.utilisation[0] > 1.02):
             break
         model.tighten(cert.bound)
