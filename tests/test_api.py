@@ -52,7 +52,7 @@ def test_the_interface_gives_the_cli_front(tmp_path):
     result = hp.plan(python_built_default(), **BUDGET)
     out = tmp_path / "cli"
     assert main(["plan", "--out", str(out), "--population", "16", "--generations", "2",
-                 "--no-refine", "--quiet"]) == 0
+                 "--no-refine", "--quiet", "--no-report"]) == 0
     with open(out / "front.csv", newline="") as fh:
         body = np.array(list(csv.reader(fh))[1:], dtype=float)
     np.testing.assert_array_equal(result.front, body[:, :3])

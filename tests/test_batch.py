@@ -290,6 +290,7 @@ def test_task_rows_of_a_refused_and_an_empty_task(config, tmp_path):
 # on Dask
 
 
+@pytest.mark.slow
 def test_batch_on_two_workers_matches_plain_plans(cluster, config, tmp_path):
     tasks = [task("a", NEAR, 3), task("far", UNREACHABLE), task("b", (20.0, 1020.0, 5.0, 0.0, 1.0, 0.0), 7),
              task("nf", PAPER_GOAL), task("c", (-30.0, 1010.0, 0.0, 0.0, 0.0, 2.0))]
@@ -348,6 +349,7 @@ def _lock_holder(folder: Path) -> tuple[int, str] | None:
     return None
 
 
+@pytest.mark.slow
 def test_a_worker_killed_mid_task_loses_no_task(cluster, config, tmp_path):
     """SIGKILL the worker process that runs the first task to start (its pid is in the task
     folder's lock); the scheduler gives the task to another worker; all tasks end ok, and the
@@ -396,6 +398,7 @@ def _wait_for_rows(path: Path, count: int, proc, timeout: float) -> None:
     raise AssertionError(f"no {count} finished tasks in {timeout} s")
 
 
+@pytest.mark.slow
 def test_sigterm_then_resume_redoes_nothing_complete(config, config_file, tmp_path, capsys):
     """``hexaplan batch`` in its own process with its own local cluster: SIGTERM after the
     first finished task -> exit 130, batch.csv keeps the finished tasks; ``--resume`` plans

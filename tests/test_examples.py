@@ -38,7 +38,12 @@ def test_every_example_is_listed():
     assert set(EXPECTED) <= set(found)
 
 
-@pytest.mark.parametrize("name", sorted(p.name for p in EXAMPLES.glob("*.py")))
+SLOW_EXAMPLES = {"03_plan_paper_case.py"}       # a real plan: in the slow suite
+
+
+@pytest.mark.parametrize("name", [pytest.param(p.name, marks=pytest.mark.slow)
+                                  if p.name in SLOW_EXAMPLES else p.name
+                                  for p in sorted(EXAMPLES.glob("*.py"))])
 def test_example_runs(name, tmp_path):
     script = EXAMPLES / name
     proc = _run(script, cwd=tmp_path)

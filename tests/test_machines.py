@@ -125,7 +125,7 @@ MACHINES = {
     "planar-0.3m": 0.3,
     "planar-10m": 10.0,
 }
-SLOW = {"planar-0.3m", "planar-10m"}
+SLOW = {"planar-0.3m", "planar-10m", "precision", "simulator"}   # the fast suite keeps one
 
 
 def machine_params():
@@ -276,7 +276,7 @@ def test_reference_comparison_present_for_the_default(tmp_path):
 
 
 def test_solution_on_its_own_machine_gives_the_run_folders_numbers(workdir):
-    result = planned("simulator", workdir)
+    result = planned("planar-3m", workdir)           # planned by the end-to-end test already
     sol = result["run"] / "trajectories" / "min_time.json"
     record = json.loads(sol.read_text())
     rc, out, err = cli("evaluate", sol, "--out", result["folder"] / "own.csv")

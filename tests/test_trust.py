@@ -37,7 +37,7 @@ from hexaplan.cli import main
 from hexaplan.config import default_config_text
 from hexaplan.optimize import checkpoint
 
-SMALL = ["--population", "12", "--generations", "2", "--no-refine", "--quiet"]
+SMALL = ["--population", "12", "--generations", "2", "--no-refine", "--quiet", "--no-report"]
 
 
 def one_line_error(capsys, code, *needles):
@@ -97,7 +97,7 @@ def test_a_second_plan_into_a_folder_in_use_is_refused(tmp_path):
     out = tmp_path / "run"
     env = dict(os.environ, HEXAPLAN_TEST_SIGNAL="SIGSTOP@generation=1")
     argv = [sys.executable, "-m", "hexaplan.cli", "plan", "--out", str(out), "--population",
-            "12", "--generations", "3", "--no-refine", "--quiet"]
+            "12", "--generations", "3", "--no-refine", "--quiet", "--no-report"]
     first = subprocess.Popen(argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 120

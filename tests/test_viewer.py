@@ -287,15 +287,16 @@ def _convention_folder(run_dir: Path, dest: Path, euler: str) -> Path:
     return dest
 
 
-def test_machine_view_leg_lengths_for_every_euler_convention(run_dir, browser, tmp_path):
-    from hexaplan.config import EULER_SEQUENCES, parse_config
+def _viewer_legs_per_convention(run_dir, browser, tmp_path, conventions) -> dict:
+    """The viewer's leg lengths at three instants, checked against Python's, per convention."""
+    from hexaplan.config import parse_config
     from hexaplan.report.data import load_run
     from hexaplan.report.html import write_html
 
     front = _front(run_dir)
     member = max(range(len(front)), key=lambda k: front[k]["duration"])
     seen = {}
-    for euler in EULER_SEQUENCES:
+    for euler in conventions:
         folder = _convention_folder(run_dir, tmp_path / euler, euler)
         page = write_html(load_run(folder), [])
         config = parse_config((folder / "config.toml").read_text())
@@ -312,7 +313,22 @@ def test_machine_view_leg_lengths_for_every_euler_convention(run_dir, browser, t
     assert browser.errors() == []
     # the conventions really differ here (the test could not pass by ignoring the setting)
     others = [np.abs(v - seen["xyz"]).max() for k, v in seen.items() if k != "xyz"]
-    assert len(seen) == 24 and min(others) > 0.1
+    assert min(others) > 0.1
+    return seen
+
+
+def test_machine_view_leg_lengths_for_extrinsic_intrinsic_and_proper_euler(run_dir, browser, tmp_path):
+    """One of each family (extrinsic Tait-Bryan, intrinsic, proper Euler), quickly."""
+    seen = _viewer_legs_per_convention(run_dir, browser, tmp_path, ("xyz", "zyx", "ZYX", "zxz", "XZX"))
+    assert len(seen) == 5
+
+
+@pytest.mark.slow
+def test_machine_view_leg_lengths_for_every_euler_convention(run_dir, browser, tmp_path):
+    from hexaplan.config import EULER_SEQUENCES
+
+    seen = _viewer_legs_per_convention(run_dir, browser, tmp_path, EULER_SEQUENCES)
+    assert len(seen) == 24
 
 
 def test_no_horizontal_scrolling_at_1400_px(run_dir, tmp_path):

@@ -360,7 +360,8 @@ def _plan_locked(args, out: Path, config) -> int:
                 _print_plan_summary(result, info, out)
                 if args.simulate:
                     _simulate_extremes(out, quiet=args.quiet)
-                _build_report(out)
+                if not args.no_report:
+                    _build_report(out)
             except KeyboardInterrupt:
                 # every file is written whole or not at all; the checkpoint holds the search
                 raise Interrupted(result.history[-1]["generation"], out / "checkpoint.bin") from None
@@ -390,7 +391,8 @@ def _plan_sequence(args, out: Path, config) -> int:
                           f"{printable(empty)}; see {out}/stages/*/summary.json", file=sys.stderr)
                     return NOTHING_FEASIBLE
                 for k, name in enumerate(names):
-                    _build_report(out / stage_folder(k, name))
+                    if not args.no_report:
+                        _build_report(out / stage_folder(k, name))
                 _print_sequence_summary(result, info, out)
             except KeyboardInterrupt:
                 raise Interrupted(0, out) from None
@@ -692,7 +694,13 @@ def _print_plan_summary(result, info: dict, out: Path) -> None:
 
 
 class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
-    """Help that shows every default."""
+    """Help that shows every default (once: a help text that states its own is left alone)."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if "default" in text or action.default in (None, False, argparse.SUPPRESS):
+            return text
+        return super()._get_help_string(action)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -754,6 +762,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--simulate", action="store_true",
                    help="also run the three extremes on a MuJoCo model of the machine "
                    "(DIR/simulations/), shown in the report")
+    p.add_argument("--no-report", action="store_true",
+                   help="skip the figures and report.html (hexaplan report DIR builds them later)")
     p.set_defaults(func=cmd_plan)
 
     p = add("select", "choose one solution from a saved front")
