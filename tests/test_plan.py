@@ -31,7 +31,7 @@ import pytest
 
 import hexaplan.optimize.run as run_module
 from hexaplan.cli import main
-from hexaplan.config import load_config
+from hexaplan.config import load_config, shipped_config_text
 from hexaplan.errors import UserError
 from hexaplan.front import CHOICES, choose, parse_choice
 from hexaplan.io import TRAJECTORY_COLUMNS, front_header
@@ -461,6 +461,42 @@ def test_time_stretch_sweep_stays_within_the_time_bounds(problem):
     assert np.all(out >= lay.lower)
 
 
+def test_jerk_limited_seed_is_the_timed_straight_path(problem):
+    """The fastest-motion seed: in the bounds, rest to rest, on the straight path, as long as
+    ruckig's profile of the most demanding leg (at least the floor), and nearly that fast: its
+    leg velocity reaches the limit and none exceeds it by much."""
+    from hexaplan.optimize.refine import jerk_limited_seed
+    from hexaplan.task import analyse_task
+    from hexaplan.trajectory import decode, uniform_samples
+
+    lay = problem.layout
+    floor = analyse_task(load_config(), problem.mechanism).min_time
+    x = jerk_limited_seed(problem, float(lay.upper[-1]))
+    assert x is not None and np.all(x >= lay.lower) and np.all(x <= lay.upper)
+    assert floor <= x[-1] <= 1.05 * floor
+    spline = decode(lay, x)
+    prof = problem.profile(spline, uniform_samples(spline, 200.0))
+    pose = prof.pose[0, :, 0, :]
+    np.testing.assert_allclose(pose[0], lay.start, atol=1e-12)
+    np.testing.assert_allclose(pose[-1], lay.goal, atol=1e-12)
+    # on the straight line: every pose is start + u (goal - start) for one u
+    delta = lay.goal - lay.start
+    u = (pose - lay.start) @ delta / (delta @ delta)
+    assert np.abs(pose - lay.start - u[:, None] * delta).max() <= 1e-3 * np.abs(delta).max()
+    speed = np.abs(prof.lengths[0, :, 1, :]).max() / problem.constraint("velocity").limit
+    assert 0.95 <= speed <= 1.1
+
+
+def test_jerk_limited_seed_needs_the_rate_limits(problem):
+    from dataclasses import replace as dc_replace
+
+    from hexaplan.optimize.refine import jerk_limited_seed
+
+    no_jerk = dc_replace(problem, constraints=tuple(c for c in problem.constraints if c.key != "jerk"))
+    assert jerk_limited_seed(no_jerk, 60.0) is None
+    assert jerk_limited_seed(problem, 1.0) is None            # longer than the largest duration
+
+
 def test_refinement_never_loses_hypervolume(aia_refined, aia_w1):
     hv_refined = pareto.hypervolume(aia_refined.evaluation.objectives_out, aia_refined.box)
     hv_search = pareto.hypervolume(aia_w1.evaluation.objectives_out, aia_w1.box)
@@ -684,8 +720,23 @@ def test_default_plan_matches_the_paper(tmp_path):
     np.testing.assert_array_equal(pareto.nondominated(pareto.search_objectives(F)),
                                   np.arange(len(F)))
     assert len(F) >= 100
-    assert F[:, 0].min() <= 10.0
-    assert F[:, 2].min() <= 0.025
+    assert F[:, 0].min() <= 9.94                      # within 2 % of the 9.745 s floor
+    assert F[:, 2].min() <= 0.0215
     matches = dominating_members(F, reference_points(load_config()))
     assert all(m is not None for m in matches), [i + 1 for i, m in enumerate(matches) if m is None]
     assert all(entry["matched_by"] is not None for entry in summary["reference"]["points"])
+
+
+@pytest.mark.slow
+def test_default_study_with_eight_free_control_points_comes_within_1_percent(tmp_path):
+    """More free control points reach closer to the floor: within 1 % (9.84 s) with 8."""
+    text = shipped_config_text().replace("free_control_points = 5", "free_control_points = 8")
+    assert "free_control_points = 8" in text
+    cfg = tmp_path / "eight.toml"
+    cfg.write_text(text, encoding="utf-8")
+    out = tmp_path / "run"
+    assert main(["plan", "--config", str(cfg), "--out", str(out), "--quiet", "--no-report"]) == 0
+    with open(out / "front.csv", newline="") as fh:
+        F = np.array(list(csv.reader(fh))[1:], dtype=float)[:, :3]
+    assert F[:, 0].min() <= 9.84
+    assert F[:, 2].min() <= 0.0215

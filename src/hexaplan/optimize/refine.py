@@ -30,7 +30,7 @@ from ..objectives import energy_integrals
 from ..problem import Problem
 from ..trajectory import coarse_subset, decode, interval_samples, spaced_knots
 
-__all__ = ["Refined", "SmoothModel", "canonical", "refine_min_time", "refine_min_jerk",
+__all__ = ["Refined", "SmoothModel", "canonical", "refine_min_time", "refine_min_jerk", "jerk_limited_seed",
            "refine_min_energy"]
 
 
@@ -357,7 +357,7 @@ class RefineSettings:
 
     per_interval: int = 13
     maxiter: int = 60
-    margin: float = 0.002
+    margin: float = 0.0003
     jerk_durations: tuple[float, ...] = (1.12, 1.3, 1.5, 1.8)
     """Epsilon-constraint durations (x the time lower bound) for the smoothest-motion solves,
     besides the longest allowed duration."""
@@ -372,6 +372,67 @@ def straight_line(problem: Problem, duration: float) -> np.ndarray:
     ctrl = np.linspace(lay.start, lay.goal, lay.n_free + 2)[1:-1]
     times = duration * np.arange(1, lay.n_times + 1) / lay.n_times
     return np.concatenate([ctrl.ravel(), times])
+
+
+def jerk_limited_seed(problem: Problem, t_max: float) -> np.ndarray | None:
+    """Decision vector of the straight path timed by the fastest jerk-limited rest-to-rest
+    profile of its most demanding leg, fitted by the spline: the fastest-motion sub-problem's
+    best start (None when the problem has no velocity, acceleration and jerk limits, or the
+    profile is longer than ``t_max``).
+
+    The path parameter ``u`` runs from 0 (start) to 1 (goal) along the straight line in pose
+    space; with ``g = max_i max_u |dl_i/du|`` every leg keeps its limits when ``u(t)`` keeps
+    ``v/g, a/g, j/g`` (up to the path's curvature), and ruckig gives the fastest such ``u(t)``:
+    a speed-up ramp, a cruise, a slow-down ramp. Half of the interior knots are spread over
+    each ramp (and one in the middle if their number is odd), where the jerk is, and the free
+    control points are the least-squares fit of the timed path.
+    """
+    from ruckig import InputParameter, Result, Ruckig, Trajectory
+    from scipy.interpolate import BSpline
+
+    from ..trajectory import REST_POINTS
+
+    limits = {c.key: getattr(c, "limit", None) for c in problem.constraints}
+    if any(not limits.get(k) for k in ("velocity", "acceleration", "jerk")):
+        return None
+    lay = problem.layout
+    u = np.linspace(0.0, 1.0, 401)
+    pose = np.zeros((6, 2, len(u)))
+    pose[:, 0] = (lay.start[:, None] + u * (lay.goal - lay.start)[:, None])
+    pose[:, 1] = (lay.goal - lay.start)[:, None]
+    g = float(np.abs(problem.machine.actuator_motion(pose).lengths[1]).max())
+    if not np.isfinite(g) or g <= 0:
+        return None
+    inp = InputParameter(1)
+    inp.current_position, inp.target_position = [0.0], [1.0]
+    inp.max_velocity = [limits["velocity"] / g]
+    inp.max_acceleration = [limits["acceleration"] / g]
+    inp.max_jerk = [limits["jerk"] / g]
+    traj = Trajectory(1)
+    if Ruckig(1).calculate(inp, traj) not in (Result.Working, Result.Finished):
+        return None
+    T = float(traj.duration)
+    if not 0 < T <= t_max:
+        return None
+    t = np.linspace(0.0, T, 2001)
+    state = [traj.at_time(float(ti)) for ti in t]
+    pos = np.array([st[0][0] for st in state])
+    vel = np.array([st[1][0] for st in state])
+    ramp = float(t[np.argmax(vel >= (1 - 1e-4) * vel.max())])
+    m = lay.n_times - 1                                       # interior knots
+    per = m // 2
+    width = min(ramp * (1 + 1 / per), 0.45 * T) if per else 0.0
+    left = list(np.linspace(0.0, width, per + 2)[1:-1])
+    knots = np.array(left + ([0.5 * T] if m % 2 else []) + [T - k for k in reversed(left)])
+    k = lay.degree
+    full = np.concatenate([np.zeros(k + 1), knots, np.full(k + 1, T)])
+    basis = BSpline.design_matrix(np.minimum(t, T * (1 - 1e-12)), full, k).toarray()
+    fixed = np.zeros((basis.shape[1], 6))
+    fixed[:REST_POINTS], fixed[-REST_POINTS:] = lay.start, lay.goal
+    target = lay.start + pos[:, None] * (lay.goal - lay.start) - basis @ fixed
+    free = np.linalg.lstsq(basis[:, REST_POINTS:-REST_POINTS], target, rcond=None)[0]
+    x = np.concatenate([free.ravel(), knots, [T]])
+    return np.clip(x, lay.lower, lay.upper)
 
 
 def _task_time(problem, x0, s: RefineSettings):
@@ -398,6 +459,9 @@ def refinement_tasks(problem: Problem, X, F, t_lower: float, s: RefineSettings) 
     time, energy, jerk = (F[:, problem.objective_index(n)] if len(F) else np.zeros(0)
                           for n in ("time_s", "energy_J", "max_jerk_mm_s3"))
     tasks = [(_task_time, (straight_line(problem, min(1.5 * t_lower, t_max)), s))]
+    seed = jerk_limited_seed(problem, t_max)
+    if seed is not None:
+        tasks.append((_task_time, (seed, s)))
     if len(X):
         tasks.append((_task_time, (X[np.argmin(time)], s)))
         tasks.append((_task_jerk, (X[np.argmin(jerk)], t_max, s)))
