@@ -16,13 +16,14 @@ is writing the run folder, the figures and the report). Side by side, in the sam
   skip it).
 
 Then the ratio of each stage and of the total, and the fronts' quality in the task's own
-hypervolume box (so that both are measured the same way), fastest time and smallest jerk.
+hypervolume box (so that both are measured the same way), fastest time and smallest jerk; with
+``--seeds N`` (default 3) also this release's and 0.1.0's fronts on seeds 2..N (untimed).
 Machines are shared: run it on a quiet machine and repeat (``--repeats``) to see the spread;
 the medians are printed.
 
 Usage::
 
-    python benchmarks/bench_speed.py [--repeats 1] [--numpy] [--no-baseline]
+    python benchmarks/bench_speed.py [--repeats 1] [--numpy] [--no-baseline] [--seeds 3]
                                      [--baseline-python PATH] [--generations 500]
 """
 
@@ -75,6 +76,23 @@ def quality(folder: Path, box) -> dict:
             "j_min": float(F[:, 2].min()), "e_min": float(F[:, 1].min()), "size": len(F)}
 
 
+def uncertified(folder: Path) -> int:
+    """Members of a saved front that this release's rigorous certification rejects (0.1.0
+    checked its fronts on a 1 kHz grid only)."""
+    import numpy as np
+
+    from hexaplan.certify import certify_x
+    from hexaplan.config import load_config
+    from hexaplan.io import solution_from_dict
+    from hexaplan.problem import make_problem
+
+    problem = make_problem(load_config())
+    members = json.loads((folder / "front.json").read_text())
+    keys = ("control_points", "knots", "duration")
+    X = [solution_from_dict(problem.layout, {k: m[k] for k in keys}, str(folder)) for m in members]
+    return sum(not certify_x(problem, np.asarray(x)).passed for x in X)
+
+
 def baseline_python(args) -> str | None:
     if args.no_baseline:
         return None
@@ -110,6 +128,8 @@ def main(argv=None) -> int:
     parser.add_argument("--baseline-python")
     parser.add_argument("--generations", type=int, default=None,
                         help="override the default 500 (all variants alike)")
+    parser.add_argument("--seeds", type=int, default=3,
+                        help="front quality of this release and 0.1.0 on seeds 1..N (default 3)")
     args = parser.parse_args(argv)
     OUT.mkdir(parents=True, exist_ok=True)
     extra = ["--generations", str(args.generations)] if args.generations else []
@@ -169,6 +189,31 @@ def main(argv=None) -> int:
         q = quality(runs[name][0]["folder"], box)
         print(f"{name:<18}{q['hv']:>9.4f}{q['t_min']:>11.4f}{q['j_min']:>11.5f}{q['e_min']:>11.2f}"
               f"{q['size']:>6d}")
+    if base and args.seeds > 1:
+        print()
+        print(f"front quality on seeds 1..{args.seeds}, this release against 0.1.0 (same box)")
+        print(f"{'seed':<6}{'variant':<10}{'HV':>9}{'fastest s':>11}{'min jerk':>11}{'least E J':>11}"
+              f"{'size':>6}")
+        for seed in range(1, args.seeds + 1):
+            q = {}
+            for name in ("this", "0.1.0"):
+                folder = runs[name][0]["folder"] if seed == 1 else OUT / f"{name}-seed{seed}"
+                if seed > 1:
+                    python, more, env = variants[name]
+                    run_plan(python, folder, more + extra + ["--seed", str(seed)], env)
+                q[name] = quality(folder, box)
+                print(f"{seed:<6}{name:<10}{q[name]['hv']:>9.4f}{q[name]['t_min']:>11.4f}"
+                      f"{q[name]['j_min']:>11.5f}{q[name]['e_min']:>11.2f}{q[name]['size']:>6d}",
+                      flush=True)
+            better = {key: q["this"][key] >= q["0.1.0"][key] if key == "hv" else
+                      q["this"][key] <= q["0.1.0"][key] for key in ("hv", "t_min", "j_min")}
+            words = {"hv": "hypervolume", "t_min": "fastest", "j_min": "smoothest"}
+            print(f"{'':<6}this release equals or beats 0.1.0 on: "
+                  + (", ".join(words[k] for k, v in better.items() if v) or "none")
+                  + "; not on: " + (", ".join(words[k] for k, v in better.items() if not v) or "none")
+                  + f"; 0.1.0 members that fail this release's rigorous certification: "
+                  f"{uncertified(runs['0.1.0'][0]['folder'] if seed == 1 else OUT / f'0.1.0-seed{seed}')}",
+                  flush=True)
     return 0
 
 

@@ -487,6 +487,24 @@ def test_jerk_limited_seed_is_the_timed_straight_path(problem):
     assert 0.95 <= speed <= 1.1
 
 
+def test_smoothest_seed_is_the_bang_bang_move_on_the_straight_path(problem):
+    """The smallest-jerk seed: rest to rest, on the straight path, and its peak leg jerk close
+    to the bang-bang bound 32 D / T^3 of the longest leg travel."""
+    from hexaplan.optimize.refine import smoothest_seed
+    from hexaplan.trajectory import decode, uniform_samples
+
+    lay = problem.layout
+    x = smoothest_seed(problem, 60.0)
+    assert np.all(x >= lay.lower) and np.all(x <= lay.upper) and x[-1] == 60.0
+    spline = decode(lay, x)
+    prof = problem.profile(spline, uniform_samples(spline, 50.0))
+    np.testing.assert_allclose(prof.pose[0, [0, -1], 0, :], [lay.start, lay.goal], atol=1e-12)
+    travel = np.abs(prof.lengths[0, -1, 0, :] - prof.lengths[0, 0, 0, :]).max()
+    floor = 32 * travel / 60.0 ** 3
+    jerk = np.abs(prof.lengths[0, :, 3, :]).max()
+    assert floor <= jerk <= 1.6 * floor
+
+
 def test_jerk_limited_seed_needs_the_rate_limits(problem):
     from dataclasses import replace as dc_replace
 

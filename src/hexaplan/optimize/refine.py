@@ -30,7 +30,7 @@ from ..objectives import energy_integrals
 from ..problem import Problem
 from ..trajectory import coarse_subset, decode, interval_samples, spaced_knots
 
-__all__ = ["Refined", "SmoothModel", "canonical", "refine_min_time", "refine_min_jerk", "jerk_limited_seed",
+__all__ = ["Refined", "SmoothModel", "canonical", "refine_min_time", "refine_min_jerk", "jerk_limited_seed", "smoothest_seed",
            "refine_min_energy"]
 
 
@@ -388,9 +388,6 @@ def jerk_limited_seed(problem: Problem, t_max: float) -> np.ndarray | None:
     control points are the least-squares fit of the timed path.
     """
     from ruckig import InputParameter, Result, Ruckig, Trajectory
-    from scipy.interpolate import BSpline
-
-    from ..trajectory import REST_POINTS
 
     limits = {c.key: getattr(c, "limit", None) for c in problem.constraints}
     if any(not limits.get(k) for k in ("velocity", "acceleration", "jerk")):
@@ -424,6 +421,39 @@ def jerk_limited_seed(problem: Problem, t_max: float) -> np.ndarray | None:
     width = min(ramp * (1 + 1 / per), 0.45 * T) if per else 0.0
     left = list(np.linspace(0.0, width, per + 2)[1:-1])
     knots = np.array(left + ([0.5 * T] if m % 2 else []) + [T - k for k in reversed(left)])
+    return _fit_timed_path(problem, t, pos, knots)
+
+
+def smoothest_seed(problem: Problem, duration: float) -> np.ndarray:
+    """Decision vector of the straight path timed by the smoothest rest-to-rest profile of
+    ``duration``, fitted by the spline with evenly spaced knots: the smallest-jerk solve's
+    start besides the front's smoothest member.
+
+    Along a fixed path, the rest-to-rest profile of least peak jerk is bang-bang: jerk ``+j``,
+    ``-j``, ``-j``, ``+j`` in four equal quarters (``j = 32 / T^3`` for the unit move), the
+    profile behind the jerk floor of :mod:`hexaplan.task`.
+    """
+    T = float(duration)
+    t = np.linspace(0.0, T, 2001)
+    u = t / T
+    # the unit bang-bang move (jerk 32), piecewise cubic: 16 u^3 / 3 up to u = 1/4, then
+    # 1/2 - 2 w + 16 w^3 / 3 with w = 1/2 - u (speed 2 at the middle), odd about the middle
+    w = 0.5 - u
+    half = np.where(u <= 0.25, 16.0 * u ** 3 / 3.0, 0.5 - 2.0 * w + 16.0 * w ** 3 / 3.0)
+    pos = np.where(u <= 0.5, half, 1.0 - half[::-1])
+    knots = T * np.arange(1, problem.layout.n_times) / problem.layout.n_times
+    return _fit_timed_path(problem, t, pos, knots)
+
+
+def _fit_timed_path(problem: Problem, t: np.ndarray, pos: np.ndarray, knots: np.ndarray) -> np.ndarray:
+    """The decision vector whose spline (interior ``knots``, duration ``t[-1]``) fits, in the
+    least-squares sense, the straight path at the fractions ``pos`` of the way at times ``t``."""
+    from scipy.interpolate import BSpline
+
+    from ..trajectory import REST_POINTS
+
+    lay = problem.layout
+    T = float(t[-1])
     k = lay.degree
     full = np.concatenate([np.zeros(k + 1), knots, np.full(k + 1, T)])
     basis = BSpline.design_matrix(np.minimum(t, T * (1 - 1e-12)), full, k).toarray()
@@ -465,8 +495,7 @@ def refinement_tasks(problem: Problem, X, F, t_lower: float, s: RefineSettings) 
     if len(X):
         tasks.append((_task_time, (X[np.argmin(time)], s)))
         tasks.append((_task_jerk, (X[np.argmin(jerk)], t_max, s)))
-    else:
-        tasks.append((_task_jerk, (straight_line(problem, t_max), t_max, s)))
+    tasks.append((_task_jerk, (smoothest_seed(problem, t_max), t_max, s)))
     for k in s.jerk_durations:
         T = min(k * t_lower, t_max)
         seed = X[np.argmin(np.abs(time - T))] if len(X) else straight_line(problem, T)
