@@ -1,0 +1,107 @@
+"""The compiled hot path (hexaplan.kernels) against the numpy formulation it replaces.
+
+The search, the refinement and the certification sample motions through the machine's
+compiled ``sample`` (numba: spline -> pose derivatives -> leg motion -> virtual-work forces in
+one pass); the numpy path (``HEXAPLAN_NO_NUMBA=1``) computes the same from
+:func:`hexaplan.trajectory.evaluate_t`, :mod:`hexaplan.kinematics` and
+:mod:`hexaplan.dynamics`, whose derivatives and dynamics the other test files check against
+finite differences and independent formulations. Here the two must agree to rounding, on the
+paper's machine and on the shipped examples, for random in-bounds motions (the search's
+samples) and for dense uniform grids; and the compiled singular values and segment distances
+must agree with LAPACK and with a brute-force search.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hexaplan import kernels
+from hexaplan.config import load_config
+from hexaplan.mechanism import build_mechanism
+from hexaplan.problem import make_problem
+from hexaplan.profile import sample_profile
+from hexaplan.trajectory import decode, interval_samples, uniform_samples
+
+FIELDS = ("pose", "lengths", "force", "legs", "rotation")
+
+
+def _numpy_profile(problem, spline, samples, monkeypatch):
+    with monkeypatch.context() as mp:
+        mp.setenv("HEXAPLAN_NO_NUMBA", "1")
+        assert not kernels.enabled()
+        return sample_profile(problem.machine, spline, samples)
+
+
+def _assert_same(fast, slow):
+    for name in FIELDS:
+        a, b = getattr(fast, name), getattr(slow, name)
+        assert a.shape == b.shape, name
+        scale = np.maximum(np.abs(b).max(axis=tuple(range(b.ndim - 1)), keepdims=True), 1e-300)
+        err = np.abs(a - b) / scale
+        assert err.max() <= 1e-9, (name, float(err.max()))
+
+
+@pytest.mark.parametrize("name", [None, "precision", "simulator"], ids=["pap", "precision", "simulator"])
+def test_compiled_profile_equals_the_numpy_path(name, monkeypatch):
+    assert kernels.enabled()
+    config = load_config(name)
+    problem = make_problem(config, build_mechanism(config))
+    lay = problem.layout
+    rng = np.random.default_rng(7)
+    X = lay.lower + rng.random((40, lay.n_var)) * (lay.upper - lay.lower)
+    spline = decode(lay, X)
+    samples = interval_samples(spline, 9)
+    fast = sample_profile(problem.machine, spline, samples)
+    _assert_same(fast, _numpy_profile(problem, spline, samples, monkeypatch))
+    # and the scores built on them
+    ev_fast = problem.score(fast, spline)
+    ev_slow = problem.score(_numpy_profile(problem, spline, samples, monkeypatch), spline)
+    np.testing.assert_allclose(ev_fast.F, ev_slow.F, rtol=1e-9)
+    np.testing.assert_allclose(ev_fast.utilisation, ev_slow.utilisation, rtol=1e-9, atol=1e-12)
+
+
+def test_compiled_profile_on_a_dense_grid(problem, monkeypatch):
+    lay = problem.layout
+    x = lay.lower + np.random.default_rng(3).random(lay.n_var) * (lay.upper - lay.lower)
+    spline = decode(lay, x)
+    samples = uniform_samples(spline, 400.0)
+    _assert_same(sample_profile(problem.machine, spline, samples),
+                 _numpy_profile(problem, spline, samples, monkeypatch))
+
+
+def test_singular_extremes_agree_with_lapack():
+    rng = np.random.default_rng(5)
+    # smooth sequences (the warm start's case), unrelated matrices and near-singular ones
+    base = rng.normal(size=(6, 6))
+    drift = np.cumsum(rng.normal(scale=1e-3, size=(500, 6, 6)), axis=0)
+    mats = np.concatenate([base + drift, rng.normal(size=(500, 6, 6)),
+                           np.linalg.qr(rng.normal(size=(6, 6)))[0] @ np.diag([1, 1, 1, 1, 1, 1e-6])[None]
+                           + 0 * rng.normal(size=(10, 6, 6))])
+    got = kernels.singular_extremes(mats)
+    sv = np.linalg.svd(mats, compute_uv=False)
+    np.testing.assert_allclose(got[:, 0], sv[:, 0], rtol=1e-12)
+    np.testing.assert_allclose(got[:, 1], sv[:, -1], rtol=1e-8, atol=1e-14 * sv[:, 0].max())
+    bad = mats[:3].copy()
+    bad[1, 2, 3] = np.nan
+    assert np.all(kernels.singular_extremes(bad)[1] == 0.0)
+    np.testing.assert_allclose(kernels.singular_extremes(bad)[2], sv[2, [0, -1]], rtol=1e-12)
+
+
+def test_segment_distances_agree_with_a_brute_force_search():
+    rng = np.random.default_rng(11)
+    n = 6
+    base = rng.normal(size=(n, 3))
+    ends = rng.normal(size=(50, n, 3))
+    ends[0, 1] = ends[0, 0] + (base[1] - base[0])            # two parallel segments
+    ends[1, 3] = base[3] + 1e-9 * rng.normal(size=3)          # a segment of almost no length
+    pi, pj = np.triu_indices(n, 1)
+    got = kernels.segment_distances(base, ends, pi, pj)
+    u = np.linspace(0.0, 1.0, 401)
+    for k in range(len(ends)):
+        for m, (i, j) in enumerate(zip(pi, pj)):
+            a = base[i] + u[:, None] * (ends[k, i] - base[i])
+            b = base[j] + u[:, None] * (ends[k, j] - base[j])
+            brute = np.linalg.norm(a[:, None] - b[None], axis=-1).min()
+            assert got[k, m] <= brute + 1e-12
+            assert got[k, m] >= brute - 1e-2 * np.linalg.norm(ends[k, i] - base[i]) - 1e-12
