@@ -334,6 +334,6 @@ def build_grid(config: Config, axes: dict[str, str | None]) -> tuple[Grid, list[
                         f"{MAX_TASKS}")
     start = tuple(float(v) for v in config.task.start)
     tasks = [BatchTask(task_id, start,
-                       tuple(g + d for g, d in zip(grid.goal, off)))
+                       tuple(float(round(g + d, 9)) for g, d in zip(grid.goal, off)))
              for task_id, (_, off) in zip(grid.ids(), grid.points())]
     return grid, tasks

@@ -103,8 +103,9 @@ def load(path: str | Path, identity: dict) -> dict:
         raise UserError(f"{path}: checkpoint header is malformed (no run identity)")
     diff = sorted(k for k in set(identity) | set(theirs) if identity.get(k) != theirs.get(k))
     if diff:
+        verb = "differs" if len(diff) == 1 else "differ"
         raise UserError(f"{path}: checkpoint belongs to a different run ({', '.join(diff)} "
-                        "differ); use another --out folder or run without --resume")
+                        f"{verb}); use another --out folder or run without --resume")
     try:
         payload = unpack(body)
     except (ValueError, KeyError, OSError, zipfile.BadZipFile, UnicodeDecodeError,
