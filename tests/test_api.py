@@ -40,6 +40,25 @@ def test_a_machine_built_in_python_equals_the_one_from_toml():
     assert python_built_default() == hp.load_config()
 
 
+def test_numpy_numbers_and_arrays_build_the_same_config():
+    """Joints computed with numpy (arrays, float64 and int64 scalars) are plain numbers."""
+    c = hp.load_config()
+    m = c.mechanism
+    machine = hp.Machine(
+        name=m.name, base_joints=np.array(m.base_joints), platform_joints=np.array(m.platform_joints),
+        platform=hp.Body(mass=np.float64(447.92), center_of_mass=np.zeros(3),
+                         inertia=np.array([73.2, 143.3, 73.2])),
+        lower_segment=hp.Segment(mass=np.float64(99.12), center_of_mass=np.float64(400.0),
+                                 inertia=6.85),
+        upper_segment=hp.Segment(mass=17.99, center_of_mass=350.0, inertia=np.float64(0.964)),
+        leg_diameter=np.int64(120))
+    limits = hp.limits(np.float64(250.0), 15.0, 20.0, 150.0, 3500.0, base_joint_angle=30.0,
+                       platform_joint_angle=30.0, leg_clearance=20.0, condition_number=10.0)
+    task = hp.Task(start=np.array(c.task.start), goal=np.array(c.task.goal))
+    built = hp.make_config(machine, limits, task, optimizer=c.optimizer, reference=c.reference)
+    assert built == python_built_default()
+
+
 def test_make_config_checks_like_the_loader():
     c = hp.load_config()
     with pytest.raises(UserError, match="limits.velocity must be a positive number"):

@@ -434,6 +434,10 @@ def test_sigterm_then_resume_redoes_nothing_complete(config, config_file, tmp_pa
         complete[t.id] = {p: p.stat().st_mtime_ns for p in (out / t.id).rglob("*") if p.is_file()}
     for task_id, row in first.items():          # every finished row is complete on disk
         assert row["status"] == "refused" or task_id in complete
+    # and every complete folder is a row (a worker may finish a task the client has not
+    # collected yet when the signal comes), and the message counts them
+    assert set(complete) <= set(first), (sorted(complete), sorted(first))
+    assert f"interrupted after {len(first)} of {len(tasks)} tasks" in stderr, stderr
     assert len(complete) < len(goals), "every task was complete before the signal"
 
     capsys.readouterr()

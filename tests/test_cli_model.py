@@ -185,7 +185,8 @@ def _setup_four_rows(tmp):
     sol = straight_line_solution(30.0)
     sol["control_points"] = sol["control_points"][:4]
     (tmp / "four.json").write_text(json.dumps(sol), encoding="utf-8")
-    return ["evaluate", "four.json"], r"four\.json: control_points must be .*5 rows"
+    return ["evaluate", "four.json"], (r"four\.json: has 4 free control points, the config it "
+                                       r"is judged on 5 \(trajectory\.free_control_points\)")
 
 
 def _setup_nan_duration(tmp):

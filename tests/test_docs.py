@@ -270,6 +270,7 @@ print(json.dumps(out))
 """
 
 
+@pytest.mark.slow
 def test_the_guide_s_new_constraint_is_enforced(tmp_path):
     pkg = _package_with_the_constraint(tmp_path / "pkg")
     work = tmp_path / "work"

@@ -34,7 +34,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from hexaplan.cli import NOTHING_FEASIBLE, main
-from hexaplan.config import load_config, parse_config, shipped_config_text
+from hexaplan.config import default_config_text, load_config, parse_config, shipped_config_text
 from hexaplan.dynamics import static_forces
 from hexaplan.io import solution_to_dict
 from hexaplan.kinematics import leg_lengths
@@ -255,6 +255,7 @@ def test_hypervolume_in_unit_interval_and_no_reference_without_one(name, workdir
     assert "beside hexaplan" not in printed and "Table III" not in printed
 
 
+@pytest.mark.slow
 def test_reference_comparison_present_for_the_default(tmp_path):
     """The default config carries the paper's ten Table III points (a tiny budget: only the
     presence of the comparison is in question here)."""
@@ -299,17 +300,18 @@ def test_solution_on_its_own_machine_gives_the_run_folders_numbers(workdir):
 
 
 def test_solution_on_another_machine_says_so(tmp_path, config):
-    """A solution planned for the default machine, judged on the precision hexapod."""
+    """A solution planned for the default machine, judged on a heavier variant of it (a note
+    names what differs), and on the precision hexapod, whose task differs (refused: the same
+    control points would be another motion there)."""
     problem = make_problem(config, build_mechanism(config))
     lay = problem.layout
     free = lay.start + np.linspace(0.2, 0.8, lay.n_free)[:, None] * (lay.goal - lay.start)
     x = np.concatenate([free.ravel(), np.linspace(10.0, 60.0, lay.n_times)])
     sol = tmp_path / "default.json"
     sol.write_text(json.dumps(solution_to_dict(problem, x, config=config)), encoding="utf-8")
-    # the precision hexapod, with the default's spline size so the solution's shape fits it
-    text = shipped_config_text("precision")
-    text = re.sub(r"(?m)^free_control_points = \d+", f"free_control_points = {lay.n_free}", text)
-    other = tmp_path / "precision.toml"
+    text = default_config_text().replace("mass = 447.92", "mass = 600.0", 1)
+    text = re.sub(r'(?m)^name = ".*"', 'name = "PAP, heavier cabin"', text, count=1)
+    other = tmp_path / "heavier.toml"
     other.write_text(text, encoding="utf-8")
     rc, out, err = cli("evaluate", sol, "--config", other, "--out", tmp_path / "other.csv")
     assert_clean(rc, out, err)
@@ -317,11 +319,30 @@ def test_solution_on_another_machine_says_so(tmp_path, config):
     assert len(notes) == 1, err
     note = notes[0]
     assert note.startswith("hexaplan: note: default.json was planned for another config than "
-                           "precision.toml")
-    differs = re.search(r"differs in (.*)\); judging it on precision.toml", note).group(1)
+                           "heavier.toml")
+    differs = re.search(r"differs in (.*)\); judging it on heavier.toml", note).group(1)
     keys = [k for k in differs.split(", ") if k != "..."]
     assert keys and all(re.fullmatch(r"[a-z_]+(\.[a-z_]+)+", k) for k in keys), keys
-    assert "mechanism.name" in keys
+    assert "mechanism.name" in keys and "mechanism.platform.mass" in keys
+    # the precision hexapod (with the default's spline size): another task, refused
+    text = shipped_config_text("precision")
+    text = re.sub(r"(?m)^free_control_points = \d+", f"free_control_points = {lay.n_free}", text)
+    precision = tmp_path / "precision.toml"
+    precision.write_text(text, encoding="utf-8")
+    rc, out, err = cli("evaluate", sol, "--config", precision, "--out", tmp_path / "p.csv")
+    assert rc == 2 and err.count("\n") == 1 and "Traceback" not in err, err
+    assert "task.start is" in err and "another motion" in err, err
+    assert not (tmp_path / "p.csv").exists()
+    # the same machine with another goal: the file's control points would end elsewhere
+    moved = tmp_path / "moved.toml"
+    moved.write_text(re.sub(r"(?m)^goal = \[[^,]+", "goal = [93.26", default_config_text(), count=1),
+                     encoding="utf-8")
+    for command in ("evaluate", "export"):
+        rate = ["--rate", "100"] if command == "export" else []
+        rc, out, err = cli(command, sol, "--config", moved, "--out", tmp_path / f"m-{command}.csv",
+                           *rate)
+        assert rc == 2 and "task.goal is [" in err and "93.26" in err, err
+        assert not (tmp_path / f"m-{command}.csv").exists()
     # and on its own machine, nothing is said
     rc, out, err = cli("evaluate", sol, "--out", tmp_path / "own.csv")
     assert_clean(rc, out, err)

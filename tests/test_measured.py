@@ -50,6 +50,8 @@ def write(path, columns, tr, rows=slice(None), fmt=repr, noise=None):
 
 def summary(capsys) -> dict:
     out = capsys.readouterr().out
+    assert re.search(r"(?m)^machine\s+PAP: .*\(the embedded default; --config names another\)$",
+                     out), out
     nums = {k: float(re.search(rf"{k}\s+([\d.e+-]+)", out).group(1)) for k in
             ("duration", "max leg jerk")}
     nums["energy"] = float(re.search(r"energy\s+([\d.]+) J absolute", out).group(1))

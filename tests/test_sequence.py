@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import csv
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -155,3 +156,23 @@ def test_the_whole_sequence_is_continuous_rests_at_the_way_pose_and_keeps_each_s
     header, rows = read_csv(sp)
     assert rows[0, 0] == 0.0 and rows[-1, 0] >= t[-1] - 1e-9
     np.testing.assert_allclose(np.diff(rows[:, 0]), 0.01, atol=1e-12)
+
+
+def test_report_of_a_sequence_builds_each_stage_and_one_move_commands_refuse_it(planned, capsys,
+                                                                                 monkeypatch):
+    folder, out = planned
+    import hexaplan.report
+
+    built = []
+    monkeypatch.setattr(hexaplan.report, "build_report", lambda d: built.append(Path(d)) or [])
+    assert main(["report", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert built == [out / s["folder"] for s in summary["stages"]]
+    capsys.readouterr()
+    for argv in (["plot", str(out / "trajectories" / "min_time.json"), "--out", str(folder / "p")],
+                 ["animate", str(out / "trajectories" / "min_time.json"), "--out",
+                  str(folder / "a.gif")]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "a sequence solution" in err and "stages/" in err, err
+    assert not (folder / "p").exists() and not (folder / "a.gif").exists()

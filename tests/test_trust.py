@@ -189,6 +189,23 @@ def test_a_full_disk_leaves_the_folder_marked_incomplete(tmp_path, capsys):
         subprocess.run(["umount", str(mnt)], capture_output=True)
 
 
+def test_a_plan_into_an_earlier_runs_folder_leaves_none_of_its_outputs(tmp_path, capsys):
+    out = tmp_path / "run"
+    stale = {"figures/legs_min_time.png": "old", "simulations/min_time/simulation.json": "{}",
+             "report.html": "<html>old</html>", "trajectories/min_time.sim/tracking.png": "old",
+             "front.json": "[]", "summary.json": "{}"}
+    for name, text in stale.items():
+        (out / name).parent.mkdir(parents=True, exist_ok=True)
+        (out / name).write_text(text)
+    (out / "notes.txt").write_text("the user's own file")
+    assert main(["plan", "--out", str(out)] + SMALL) == 0, capsys.readouterr().err
+    for name in ("figures", "simulations", "report.html", "trajectories/min_time.sim"):
+        assert not (out / name).exists(), f"{name} of the earlier run is still there"
+    assert (out / "notes.txt").read_text() == "the user's own file"
+    assert json.loads((out / "front.json").read_text()), "the new front was not written"
+    assert main(["select", str(out), "--by", "knee", "--out", str(tmp_path / "k.json")]) == 0
+
+
 # ---------------------------------------------------------------------------------------------
 # bounded memory and depth
 
@@ -318,6 +335,10 @@ def test_silly_rates_and_empty_outputs_are_refused(run_folder, tmp_path, capsys)
     assert not (tmp_path / "x.csv").exists()
     one_line_error(capsys, main(["export", sol, "--rate", "100", "--out", ""]), "--out")
     one_line_error(capsys, main(["plan", "--out", ""] + SMALL), "--out")
+    (tmp_path / "afile").write_text("")
+    one_line_error(capsys, main(["export", sol, "--rate", "100", "--out",
+                                 str(tmp_path / "afile" / "deeper" / "x.csv")]),
+                   f"{tmp_path / 'afile'} is a file, not a folder")
 
 
 def test_check_refuses_an_external_load_beyond_the_force_limit(tmp_path, capsys):

@@ -353,7 +353,7 @@ CASES: dict[str, Case] = {
         [r"missing key duration$"]),
     "solution: 6 control-point rows": sol_case("evaluate", solution_text(
         control_points=straight_line()["control_points"] + [START_MM]),
-        [r"control_points must be a list of 5 rows of 6 finite numbers"]),
+        [r"has 6 free control points, the config it is judged on 5"]),
     "solution: a row of 5 values": sol_case("export", solution_text(
         control_points=[START_MM[:5]] + straight_line()["control_points"][1:]),
         [r"control_points must be a list of 5 rows of 6 finite numbers"]),

@@ -262,6 +262,9 @@ def _evaluate_measured(args) -> int:
         fh.write(",".join(TRAJECTORY_COLUMNS) + "\n")
         fh.write(format_rows(rows, "%.9g"))
     print(f"{len(rows)} samples from {motion.source} -> {out} ({how})")
+    where = ("the embedded default; --config names another" if args.config is None
+             else str(config.source))
+    print(f"machine         {printable(config.mechanism.name)} ({printable(where)})")
     tt, e, j = ev.objectives_out[0]
     en = ev.energies[0]
     print(f"duration        {sig(tt, 6)} s")
@@ -395,7 +398,9 @@ def _plan_sequence(args, out: Path, config) -> int:
                         _build_report(out / stage_folder(k, name))
                 _print_sequence_summary(result, info, out)
             except KeyboardInterrupt:
-                raise Interrupted(0, out) from None
+                raise Interrupted(0, out, message=(
+                    f"interrupted while writing {out}/; every stage's checkpoint is kept "
+                    f"(under {out}/stages/): continue with the same command and --resume")) from None
     except Interrupted as exc:
         return _report_interrupt(exc)
     return 0
@@ -454,7 +459,9 @@ def _report_nothing(result, info: dict, out: Path) -> int:
 
 
 def _report_interrupt(exc) -> int:
-    if exc.path is None:
+    if getattr(exc, "message", None):
+        print(f"hexaplan: {exc.message}", file=sys.stderr)
+    elif exc.path is None:
         print("hexaplan: interrupted before the first generation was complete; nothing to "
               "resume", file=sys.stderr)
     elif exc.generation < 0:
@@ -639,17 +646,32 @@ def cmd_export(args) -> int:
 
 
 def cmd_report(args) -> int:
+    from .io import read_json
     from .report import build_report
     from .rundir import check_complete
 
     out = Path(args.dir)
     check_complete(out)
+    summary = read_json(out / "summary.json")
+    if isinstance(summary, dict) and summary.get("kind") == "sequence":
+        # a sequence's figures and reports are its stages'
+        for stage in summary.get("stages", []):
+            name = str(stage.get("folder", "")) if isinstance(stage, dict) else ""
+            if not name.startswith("stages/") or ".." in Path(name).parts:
+                raise UserError(f"{out}/summary.json: a stage folder must be under stages/, "
+                                f"got {printable(repr(name))}")
+            folder = out / name
+            check_complete(folder)
+            written = build_report(folder)
+            print(f"wrote {len(written)} files to {folder}/")
+        return 0
     written = build_report(out)
     print(f"wrote {len(written)} files to {out}/")
     return 0
 
 
 def _print_plan_summary(result, info: dict, out: Path) -> None:
+    import numpy as np
     from rich.console import Console
     from rich.table import Table
 
@@ -670,16 +692,17 @@ def _print_plan_summary(result, info: dict, out: Path) -> None:
             table.add_row(k, *cells)
         console.print(table)
     ext = Table(title="Extremes of the certified front")
-    for col in ("solution", "t (s)", "E (J)", "max jerk (mm/s^3)", "binding limit"):
+    for col in ("solution", "t (s)", "E (J)", "max jerk (mm/s^3)", "binding (certified)"):
         ext.add_column(col, justify="right")
-    ev = result.evaluation
+    names = result.problem.names
     for name, entry in info["extremes"].items():
         i = entry["index"]
         bind = entry.get("binding")
-        worst, u = ev.worst()[i]
+        bound = result.certified[i]
+        worst = names[int(np.argmax(bound))]
         ext.add_row(name, sig(entry["time_s"]), sig(entry["energy_J"]),
                     sig(entry["max_jerk_mm_s3"], 4),
-                    f"{bind} {result.certified[i].max():.3f}" if bind else f"none ({worst} {u:.3f})")
+                    f"{bind} {bound.max():.3f}" if bind else f"none ({worst} {bound.max():.3f})")
     console.print(ext)
     lb = info["lower_bounds"]
     console.print(f"front: {info['front_size']} certified Pareto solutions; hypervolume "

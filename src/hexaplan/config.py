@@ -682,14 +682,21 @@ def parse_config(text: str, source: str = "config") -> Config:
 
 
 def _toml_value(value: Any) -> str:
-    if isinstance(value, bool):
+    """TOML text of a value; numpy scalars and arrays are written as the numbers they hold."""
+    import numbers
+
+    if isinstance(value, bool) or type(value).__name__ == "bool_":
         return "true" if value else "false"
-    if isinstance(value, (int, float)):
-        return repr(value)
+    if isinstance(value, numbers.Integral):
+        return repr(int(value))
+    if isinstance(value, numbers.Real):
+        return repr(float(value))
     if isinstance(value, str):
         return json.dumps(value, ensure_ascii=False).replace("\x7f", "\\u007f")
     if isinstance(value, (list, tuple)):
         return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    if hasattr(value, "tolist") and hasattr(value, "shape"):          # a numpy array
+        return _toml_value(value.tolist())
     raise TypeError(f"cannot write {type(value).__name__} to TOML")
 
 

@@ -66,6 +66,10 @@ def atomic_writer(path: str | Path, binary: bool = False) -> Iterator[Any]:
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except (FileExistsError, NotADirectoryError):
+        blocker = next((p for p in [path.parent, *path.parent.parents]
+                        if p.exists() and not p.is_dir()), path.parent)
+        raise UserError(f"{path}: cannot write: {blocker} is a file, not a folder") from None
     except OSError as exc:
         raise UserError(f"{path}: cannot write: {exc.strerror or exc}") from None
     try:
@@ -271,11 +275,20 @@ def solution_from_dict(layout: Layout, data: Any, where: str) -> np.ndarray:
     if not isinstance(data, dict):
         raise UserError(f"{where}: a solution must be a JSON object with control_points, knots "
                         "and duration")
+    if "sequence" in data and "control_points" not in data:
+        raise UserError(f"{where}: a sequence solution; this command works on one move: give one "
+                        "stage's solution (DIR/stages/NN-name/trajectories/*.json)")
     for key in ("control_points", "knots", "duration"):
         if key not in data:
             raise UserError(f"{where}: missing key {key}")
     n_knots = layout.n_times - 1
-    ctrl = _numbers(data["control_points"], "control_points", where, (layout.n_free, 6))
+    rows = data["control_points"]
+    if (isinstance(rows, list) and rows and len(rows) != layout.n_free
+            and all(isinstance(r, list) and len(r) == 6 for r in rows)):
+        raise UserError(f"{where}: has {len(rows)} free control points, the config it is judged "
+                        f"on {layout.n_free} (trajectory.free_control_points): judge it on the "
+                        "config it was planned for")
+    ctrl = _numbers(rows, "control_points", where, (layout.n_free, 6))
     knots = _numbers(data["knots"], "knots", where, (n_knots,))
     if isinstance(data["duration"], bool):
         raise UserError(f"{where}: duration must be a positive number (s), got {_brief(data['duration'])}")

@@ -111,10 +111,10 @@ def write_run(result: RunResult, out_dir: str | Path, on_file=None,
     1 kHz trajectory CSVs (their solution JSONs are still written; a batch of many tasks
     saves most of its disk that way)."""
     done = on_file or (lambda name: None)
-    from .rundir import clear_manifest, write_manifest
+    from .rundir import clear_run, write_manifest
 
     out = Path(out_dir)
-    clear_manifest(out)
+    clear_run(out)
     problem = result.problem
     ev = result.evaluation
     files = ["front.csv", "front.json", "config.toml", "history.csv"]

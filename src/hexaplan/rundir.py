@@ -10,6 +10,10 @@
   ``report``, ``simulate`` and ``batch --resume`` check it (:func:`check_complete`) and refuse
   a folder without one (an interrupted write, a full disk, a run still going) or whose files
   do not match it, naming what is missing.
+* **No leftovers.** When a run writes its results into a folder that holds an earlier run's,
+  the earlier run's outputs (:data:`RUN_FILES`, :data:`RUN_FOLDERS`: its front, trajectories,
+  figures, report and simulations) are removed first (:func:`clear_run`), so that a report
+  never shows another run's figures or simulations. Files of other names are left alone.
 """
 
 from __future__ import annotations
@@ -25,10 +29,16 @@ from pathlib import Path
 from .errors import UserError
 from .io import read_json, write_json
 
-__all__ = ["RunLock", "write_manifest", "check_complete", "clear_manifest", "MANIFEST", "LOCK"]
+__all__ = ["RunLock", "write_manifest", "check_complete", "clear_manifest", "clear_run",
+           "MANIFEST", "LOCK", "RUN_FILES", "RUN_FOLDERS"]
 
 MANIFEST = "manifest.json"
 LOCK = ".hexaplan.lock"
+RUN_FILES = ("front.csv", "front.json", "config.toml", "history.csv", "summary.json",
+             "report.html")
+"""The files a run folder's writers make (besides the manifest and the checkpoint)."""
+RUN_FOLDERS = ("trajectories", "figures", "simulations")
+"""The folders they make (a sequence's ``stages/`` is cleared stage by stage)."""
 
 
 def _alive(pid: int) -> bool:
@@ -122,6 +132,30 @@ def clear_manifest(folder: str | Path) -> None:
         (Path(folder) / MANIFEST).unlink(missing_ok=True)
     except OSError as exc:
         raise UserError(f"{folder}: cannot write: {exc.strerror or exc}") from None
+
+
+def clear_run(folder: str | Path) -> None:
+    """Mark ``folder`` incomplete and, when it holds an earlier run (a manifest, a summary or a
+    front), remove that run's outputs (:data:`RUN_FILES`, :data:`RUN_FOLDERS`) before new ones
+    are written; the checkpoint and files of other names stay."""
+    import shutil
+
+    folder = Path(folder)
+    earlier = any((folder / n).is_file() for n in (MANIFEST, "summary.json", "front.json"))
+    clear_manifest(folder)
+    if not earlier:
+        return
+    try:
+        for name in RUN_FILES:
+            (folder / name).unlink(missing_ok=True)
+        for name in RUN_FOLDERS:
+            if (folder / name).is_dir() and not (folder / name).is_symlink():
+                shutil.rmtree(folder / name)
+            elif (folder / name).is_symlink():
+                (folder / name).unlink()
+    except OSError as exc:
+        raise UserError(f"{folder}: cannot clear the earlier run's files: "
+                        f"{exc.strerror or exc}") from None
 
 
 def write_manifest(folder: str | Path, files: list[str], info: dict | None = None) -> Path:

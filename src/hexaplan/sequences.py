@@ -70,10 +70,10 @@ def write_sequence_run(result, out_dir: str | Path) -> dict:
     from .optimize.pareto import hypervolume
     from .optimize.sequence import stage_folder
     from .output import EXTREMES, TRAJECTORY_RATE, summary as run_summary, versions, write_run
-    from .rundir import clear_manifest, write_manifest
+    from .rundir import clear_run, write_manifest
 
     out = Path(out_dir)
-    clear_manifest(out)
+    clear_run(out)
     files = []
     stage_info = []
     for k, (run, stage) in enumerate(zip(result.stages, result.config.task.stages)):

@@ -3,8 +3,10 @@
 A solution written by hexaplan records the resolved config it was planned for;
 :func:`open_solution` judges it on that config by default. Another config may be named (a
 file or a shipped name): the solution is then judged on it, and ``note`` is told in one line
-what differs (machine, limits, task ...). A plain solution without a config uses the named
-config or the embedded default.
+what differs (machine, limits ...). A config that differs in what defines the motion
+(:data:`MOTION_KEYS`: the task's start, goal or stages, the spline's degree or size) is
+refused, since the file's control points would be another motion there. A plain solution
+without a config uses the named config or the embedded default.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from pathlib import Path
 from typing import Callable
 
 from .config import Config, load_config
+from .errors import UserError
 from .io import SolutionFile, config_differences, read_solution
 from .mechanism import Mechanism, build_mechanism
 from .problem import Problem, make_problem
@@ -42,6 +45,28 @@ class OpenSolution:
     """Config keys in which the named config differs from the solution's own (empty: same)."""
 
 
+MOTION_KEYS = ("task.start", "task.goal", "task.stages", "trajectory.degree",
+               "trajectory.free_control_points")
+"""Config keys that, with the file's control points and times, define the motion itself: a
+solution is never judged on a config that differs in one (it would be another motion)."""
+
+
+def _same_motion(sol, cfg: Config) -> None:
+    """Refuse to judge ``sol`` on ``cfg`` when ``cfg`` would rebuild another motion from it."""
+    keys = [k for k in config_differences(sol.config, cfg, limit=10 ** 6)
+            if k.startswith(MOTION_KEYS)]
+    if keys:
+        first = keys[0].split(".")[:2]
+        def value(c):
+            v = getattr(getattr(c, first[0]), first[1], None)
+            return "none" if v is None or v == () else (
+                "[" + ", ".join(f"{float(x):g}" for x in v) + "]" if first[1] in ("start", "goal")
+                else str(v) if not isinstance(v, tuple) else f"{len(v)} stages")
+        raise UserError(f"{sol.where}: {'.'.join(first)} is {value(sol.config)} in the config it "
+                        f"was planned for and {value(cfg)} in {cfg.source}: the same control "
+                        "points would give another motion there; plan the task on that config")
+
+
 def open_solution(path: str | Path, config: str | Path | Config | None = None,
                   note: Callable[[str], None] = _stderr_note) -> OpenSolution:
     """Read a solution file and build the problem it is judged on.
@@ -60,6 +85,7 @@ def open_solution(path: str | Path, config: str | Path | Config | None = None,
     if config is not None:
         cfg = config if isinstance(config, Config) else load_config(config)
         if sol.config is not None:
+            _same_motion(sol, cfg)
             differs = config_differences(sol.config, cfg)
             if differs:
                 note(f"{sol.where} was planned for another config than {cfg.source} "

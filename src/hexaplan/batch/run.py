@@ -537,6 +537,11 @@ def plan_batch(config: Config, tasks: list[BatchTask] | str | Path, out_dir: str
                                 "skipped": len(skipped), "workers": n_workers})
                         _run_all(client, todo, configs, out, finish)
             except KeyboardInterrupt:
+                # tasks whose folders a worker completed before the client collected them
+                # count as finished, as --resume will find them
+                with contextlib.suppress(Exception):
+                    rows.update(_kept_rows(out, [t for t in todo if t.id not in rows], configs,
+                                           digests, lambda text: None))
                 save()
                 raise BatchInterrupted(len(rows), len(tasks), out / BATCH_CSV) from None
     overhead["tasks_wall_s"] = sum(rows[i]["wall_s"] or 0.0 for i in ran)

@@ -41,10 +41,12 @@ FINAL_SCREEN = 0.01
 class Interrupted(Exception):
     """The run was stopped (SIGINT/SIGTERM); its last checkpoint is valid."""
 
-    def __init__(self, generation: int, path: Path | None):
+    def __init__(self, generation: int, path: Path | None, message: str | None = None):
         super().__init__(generation, path)
         self.generation = generation
         self.path = path
+        self.message = message
+        """What to tell the user instead of the generation and the checkpoint, if given."""
 
 
 @dataclass(frozen=True)

@@ -247,8 +247,8 @@ def pose_job(records: list[Trajectory], stem: str = "pose") -> Job:
     """The pose figure of several records (the run's extremes: paper Figs. 4-6)."""
     labels = ", ".join(tr.label for tr in records)
     return (stem, "Platform pose over time" + (f": {records[0].label}" if len(records) == 1 else ""),
-            f"Position (relative to the start pose) and orientation of the platform ({labels}; "
-            "paper Figs. 4-6).", lambda: pose_figure(records))
+            f"Position (relative to the start pose) and orientation of the platform ({labels}).",
+            lambda: pose_figure(records))
 
 
 def solution_jobs(tr: Trajectory, suffix: str | None = None, pose: bool = False) -> list[Job]:
@@ -269,8 +269,8 @@ def solution_jobs(tr: Trajectory, suffix: str | None = None, pose: bool = False)
     jobs = [pose_job([tr], f"pose{name}")] if pose else []
     jobs += [
         (f"legs{name}", f"Leg displacement and jerk: {label}",
-         f"Stroke from the home pose and actuator jerk of the six legs, {label} solution "
-         f"(paper Figs. 7-9), {rate}.", lambda: legs_figure(tr)),
+         f"Stroke from the home pose and actuator jerk of the six legs, {label} solution, "
+         f"{rate}.", lambda: legs_figure(tr)),
         (f"limits{name}", f"Velocity, acceleration, force: {label}",
          f"Each actuator's velocity, acceleration and force against its limit, {label} "
          "solution.", lambda: limits_figure(tr)),

@@ -55,6 +55,8 @@ def tracking_figure(result: SimulationResult, path: str | Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from ..report.style import LEG_COLOURS
+
     t = result.t
     fig, axes = plt.subplots(4, 1, figsize=(9, 10), sharex=True, constrained_layout=True)
     s = result.summary()
@@ -74,22 +76,26 @@ def tracking_figure(result: SimulationResult, path: str | Path) -> Path:
     ax.set_title("platform tracking error", fontsize=9)
     ax = axes[1]
     for i in range(6):
-        ax.plot(t, result.leg_error[:, i] / MM, lw=1, label=f"leg {i + 1}")
+        ax.plot(t, result.leg_error[:, i] / MM, lw=1, color=LEG_COLOURS[i], label=f"leg {i + 1}")
     ax.set_ylabel("leg length error (mm)")
     ax.set_title("simulated minus planned leg length", fontsize=9)
     ax.legend(ncol=6, fontsize=7, loc="upper right")
     ax = axes[2]
     for i in range(6):
-        ax.plot(t, result.force[:, i], lw=1, label=f"leg {i + 1}")
+        ax.plot(t, result.force[:, i], lw=1, color=LEG_COLOURS[i], label=f"leg {i + 1}")
     if result.force_limit and np.abs(result.force).max(initial=0.0) >= 0.8 * result.force_limit:
         for sign in (-1, 1):
             ax.axhline(sign * result.force_limit, color="k", ls=":", lw=0.8)
     ax.set_ylabel("applied force (N)")
-    ax.set_title("actuator forces (feed-forward + feedback + noise)", fontsize=9)
+    peak = np.abs(result.force).max(initial=0.0)
+    limit_text = (f"; peak {peak:.4g} N, {peak / result.force_limit:.0%} of the "
+                  f"{result.force_limit:g} N limit" if result.force_limit else "")
+    ax.set_title(f"actuator forces (feed-forward + feedback + noise){limit_text}", fontsize=9)
     ax = axes[3]
     floor = 1e-9 * max(np.abs(result.force).max(initial=0.0), 1e-30)
     for i in range(6):
-        ax.plot(t, np.maximum(np.abs(result.feedback[:, i]), floor), lw=1, label=f"|fb {i + 1}|")
+        ax.plot(t, np.maximum(np.abs(result.feedback[:, i]), floor), lw=1, color=LEG_COLOURS[i],
+                label=f"|fb {i + 1}|")
     ax.plot(t, np.maximum(np.abs(result.dynamic_force).max(axis=1), floor), color="k", lw=1.2,
             ls="--", label="largest |dynamic part| of the plan's force")
     ax.set_yscale("log")
