@@ -331,6 +331,7 @@ def test_plot_and_report_draw_the_same_record(run_dir):
     np.testing.assert_allclose(plot.objectives, csv.objectives, rtol=1e-6)
 
 
+@pytest.mark.slow
 def test_no_report_figure_cuts_off_text(run_dir):
     """Every figure of the report: nothing drawn reaches past the figure's edge (the title of
     limits_* used to run off its right edge)."""

@@ -339,6 +339,13 @@ def test_silly_rates_and_empty_outputs_are_refused(run_folder, tmp_path, capsys)
     one_line_error(capsys, main(["export", sol, "--rate", "100", "--out",
                                  str(tmp_path / "afile" / "deeper" / "x.csv")]),
                    f"{tmp_path / 'afile'} is a file, not a folder")
+    # refused before the work, not after it: nothing printed on stdout
+    for argv in (["simulate", sol, "--out", str(tmp_path / "afile" / "sim")],
+                 ["check", "--workspace", "--workspace-out", str(tmp_path / "afile" / "w.png")]):
+        capsys.readouterr()
+        code = main(argv)
+        out = capsys.readouterr()
+        assert code == 2 and out.out == "" and "is a file, not a folder" in out.err, (argv, out)
 
 
 def test_check_refuses_an_external_load_beyond_the_force_limit(tmp_path, capsys):

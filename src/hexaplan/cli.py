@@ -111,6 +111,10 @@ def cmd_config(args) -> int:
 
 def cmd_check(args) -> int:
     config, mech = _load(args)
+    if getattr(args, "workspace", False):
+        from .io import ensure_writable
+
+        ensure_writable(args.workspace_out)           # before any output, not after the maps
     print(f"{printable(config.mechanism.name)}  ({printable(config.source)})")
     print(f"euler convention: {config.mechanism.euler}; gravity {list(config.mechanism.gravity)} m/s^2")
     if config.is_sequence:

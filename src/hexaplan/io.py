@@ -56,6 +56,20 @@ def _umask() -> int:
     return mask
 
 
+def _temporary_beside(path: Path) -> tuple[int, str]:
+    """A new temporary file in ``path``'s folder (made if needed): ``(fd, name)``; a
+    one-line UserError naming ``path`` when the folder cannot be made or written."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        return tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except (FileExistsError, NotADirectoryError):
+        blocker = next((p for p in [path.parent, *path.parent.parents]
+                        if p.exists() and not p.is_dir()), path.parent)
+        raise UserError(f"{path}: cannot write: {blocker} is a file, not a folder") from None
+    except OSError as exc:
+        raise UserError(f"{path}: cannot write: {exc.strerror or exc}") from None
+
+
 @contextlib.contextmanager
 def atomic_writer(path: str | Path, binary: bool = False) -> Iterator[Any]:
     """A file handle to write ``path`` through a temporary file renamed into place when the
@@ -63,15 +77,7 @@ def atomic_writer(path: str | Path, binary: bool = False) -> Iterator[Any]:
     path = Path(path)
     if str(path) in ("", "."):
         raise UserError("an output file name is empty")
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    except (FileExistsError, NotADirectoryError):
-        blocker = next((p for p in [path.parent, *path.parent.parents]
-                        if p.exists() and not p.is_dir()), path.parent)
-        raise UserError(f"{path}: cannot write: {blocker} is a file, not a folder") from None
-    except OSError as exc:
-        raise UserError(f"{path}: cannot write: {exc.strerror or exc}") from None
+    fd, tmp = _temporary_beside(path)
     try:
         kwargs = {} if binary else {"encoding": "utf-8", "newline": ""}
         with os.fdopen(fd, "wb" if binary else "w", **kwargs) as fh:
@@ -84,6 +90,15 @@ def atomic_writer(path: str | Path, binary: bool = False) -> Iterator[Any]:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def ensure_writable(path: str | Path) -> None:
+    """Fail early, with :func:`atomic_writer`'s one-line error, when ``path`` could not be
+    written (its folder cannot be made or is not writable), before a long computation whose
+    result would then be lost. Makes the folder; writes nothing at ``path``."""
+    fd, tmp = _temporary_beside(Path(path))
+    os.close(fd)
+    os.unlink(tmp)
 
 
 def atomic_write(path: str | Path, data: str | bytes) -> Path:

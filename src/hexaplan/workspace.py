@@ -45,6 +45,8 @@ class WorkspaceSlice:
     utilisation: np.ndarray
     """(GRID, GRID) the largest utilisation there."""
     names: tuple[str, ...]
+    limits: tuple[str, ...] = ()
+    """Each of :attr:`names`' limit in words, interface units (``"leg velocity <= 15 mm/s"``)."""
 
 
 def _judges(config: Config, mech: Mechanism):
@@ -63,7 +65,8 @@ def _evaluate(config: Config, mech: Mechanism, poses: np.ndarray):
     util = np.stack(util, axis=-1)                   # (n, n_judges)
     worst = np.argmax(util, axis=-1)
     top = util[np.arange(len(util)), worst]
-    return np.where(top > 1.0, worst, -1), top, tuple(c.key for c in judges)
+    return (np.where(top > 1.0, worst, -1), top, tuple(c.key for c in judges),
+            tuple(c.describe().split(" (")[0] for c in judges))
 
 
 def workspace_slices(config: Config, mech: Mechanism, span_mm: float | None = None,
@@ -89,9 +92,10 @@ def workspace_slices(config: Config, mech: Mechanism, span_mm: float | None = No
         poses = np.tile(goal, (grid * grid, 1))
         poses[:, axes[0]] = uu.ravel()
         poses[:, axes[1]] = vv.ravel()
-        limiting, top, names = _evaluate(config, mech, pose_to_si(poses))
+        limiting, top, names, limits = _evaluate(config, mech, pose_to_si(poses))
         out.append(WorkspaceSlice(axes=axes, u=u, v=v, limiting=limiting.reshape(grid, grid),
-                                  utilisation=top.reshape(grid, grid), names=names))
+                                  utilisation=top.reshape(grid, grid), names=names,
+                                  limits=limits))
     return out
 
 
@@ -130,9 +134,11 @@ def workspace_figure(config: Config, slices: list[WorkspaceSlice], path: str | P
         ax.set_title(f"{LABELS[i]}-{LABELS[j]} through the goal: {reach:.0f} % reachable",
                      fontsize=11)
     handles = [Patch(color=colours[0], label="reachable")]
-    handles += [Patch(color=colours[k + 1], label=f"ends by {n.replace('_', ' ')}")
-                for k, n in enumerate(names)]
-    fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 4), frameon=False)
+    limits = slices[0].limits or tuple(n.replace("_", " ") for n in names)
+    handles += [Patch(color=colours[k + 1], label=f"ends by {text}")
+                for k, text in enumerate(limits)]
+    fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 3), frameon=False,
+               fontsize=9)
     fig.suptitle(f"Workspace around the goal, standing still: {config.mechanism.name}")
     fig.subplots_adjust(left=0.07, right=0.98, top=0.93, bottom=0.13, hspace=0.3, wspace=0.22)
     buf = io.BytesIO()

@@ -95,7 +95,7 @@ def run(args) -> int:
     from .model import require_mujoco
 
     require_mujoco()
-    from ..io import atomic_write
+    from ..io import atomic_write, ensure_writable
     from ..progress import RunProgress
     from ..solutions import open_solution
     from .model import build_model
@@ -114,6 +114,8 @@ def run(args) -> int:
         print(f"wrote the MuJoCo model of {opened.config.mechanism.name} -> {args.model_out}")
         return 0
     out = Path(args.out) if args.out else Path(args.solution).with_suffix(".sim")
+    for target in [out / "simulation.csv"] + ([Path(args.model_out)] if args.model_out else []):
+        ensure_writable(target)                 # before the simulation, not after it
     with RunProgress(enabled=not args.quiet) as bar:
         result = simulate(opened, controller=args.controller, mass_error=args.mass_error,
                           force_noise=args.force_noise, rate=args.rate, seed=args.seed,
