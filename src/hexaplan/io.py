@@ -95,10 +95,15 @@ def atomic_writer(path: str | Path, binary: bool = False) -> Iterator[Any]:
 def ensure_writable(path: str | Path) -> None:
     """Fail early, with :func:`atomic_writer`'s one-line error, when ``path`` could not be
     written (its folder cannot be made or is not writable), before a long computation whose
-    result would then be lost. Makes the folder; writes nothing at ``path``."""
-    fd, tmp = _temporary_beside(Path(path))
+    result would then be lost. Leaves nothing behind (folders it had to make are removed)."""
+    path = Path(path)
+    made = [p for p in [path.parent, *path.parent.parents] if not p.exists()]
+    fd, tmp = _temporary_beside(path)
     os.close(fd)
     os.unlink(tmp)
+    for folder in made:                                   # deepest first
+        with contextlib.suppress(OSError):
+            folder.rmdir()
 
 
 def atomic_write(path: str | Path, data: str | bytes) -> Path:
