@@ -375,20 +375,29 @@ def _client(scheduler: str | None, workers: int):
             with contextlib.suppress(Exception):
                 client.close(timeout=10)
         return
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           host="127.0.0.1", dashboard_address=":0",
-                           silence_logs=logging.ERROR, env=dict(BLAS_ENV),
-                           preload=["hexaplan.batch.worker"])
+    from .worker import QUIET_LOGGERS
+
+    levels = {name: logging.getLogger(name).level for name in QUIET_LOGGERS}
+    for name in QUIET_LOGGERS:            # the scheduler and nannies live in this process
+        logging.getLogger(name).setLevel(logging.CRITICAL)
     try:
-        client = Client(cluster, set_as_default=False)
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               host="127.0.0.1", dashboard_address=":0",
+                               silence_logs=logging.CRITICAL, env=dict(BLAS_ENV),
+                               preload=["hexaplan.batch.worker"])
         try:
-            yield client
+            client = Client(cluster, set_as_default=False)
+            try:
+                yield client
+            finally:
+                with contextlib.suppress(Exception):
+                    client.close(timeout=10)
         finally:
             with contextlib.suppress(Exception):
-                client.close(timeout=10)
+                cluster.close(timeout=15)
     finally:
-        with contextlib.suppress(Exception):
-            cluster.close(timeout=15)
+        for name, level in levels.items():
+            logging.getLogger(name).setLevel(level)
 
 
 def _failure_row(task_id: str, future) -> dict:
