@@ -360,3 +360,15 @@ def test_control_characters_in_a_name_are_printed_escaped(tmp_path, capsys):
     assert main(["check", "--config", path]) == 0
     out = capsys.readouterr().out
     assert "\x1b" not in out and "\\x1b" in out
+
+
+def test_a_task_whose_goal_is_its_start_is_refused_before_any_work(tmp_path, capsys):
+    text = default_config_text()
+    start = next(line for line in text.splitlines() if line.startswith("start = "))
+    goal = next(line for line in text.splitlines() if line.startswith("goal = "))
+    path = config_file(tmp_path, **{goal: "goal = " + start.split("=", 1)[1].strip()})
+    one_line_error(capsys, main(["check", "--config", path]), "task.goal equals task.start")
+    out = tmp_path / "run"
+    one_line_error(capsys, main(["plan", "--config", path, "--out", str(out)] + SMALL),
+                   "task.goal equals task.start")
+    assert not out.exists()

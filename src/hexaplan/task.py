@@ -267,6 +267,11 @@ def validate_task(config: Config, mech: Mechanism) -> None:
             i, j = np.argwhere(gaps < 1e-6)[0]
             raise UserError(f"{src}: {name}: joints {i + 1} and {j + 1} coincide")
     lim = config.limits
+    travel = np.abs(leg_lengths(mech, pose_to_si(config.task.goal))
+                    - leg_lengths(mech, pose_to_si(config.task.start)))
+    if travel.max() < 1e-12:                                 # m: no leg moves
+        raise UserError(f"{src}: task.goal equals task.start: there is no motion to plan "
+                        "(a wait at a pose is a stage's dwell)")
     geometric = _geometric(config, mech)
     for label in ("home", "start", "goal"):
         pose = pose_to_si(getattr(config.task, label))
