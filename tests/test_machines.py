@@ -43,6 +43,8 @@ from hexaplan.problem import make_problem
 from hexaplan.task import analyse_task
 from hexaplan.units import pose_to_si
 
+from tomltext import toml_text
+
 POPULATION, GENERATIONS = 24, 6
 TIME_GAP = 0.05
 """The fastest certified motion may be at most this much slower than the lower bound."""
@@ -50,25 +52,6 @@ TIME_GAP = 0.05
 
 # ---------------------------------------------------------------------------------------------
 # machines
-
-
-def toml_value(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        return repr(float(v)) if isinstance(v, float) else str(v)
-    if isinstance(v, str):
-        return json.dumps(v)
-    return "[" + ", ".join(toml_value(x) for x in v) + "]"
-
-
-def toml_text(data: dict, prefix: str = "") -> str:
-    plain = [f"{k} = {toml_value(v)}" for k, v in data.items() if not isinstance(v, dict)]
-    out = ([f"[{prefix}]"] if prefix and plain else []) + plain + [""]
-    for k, v in data.items():
-        if isinstance(v, dict):
-            out.append(toml_text(v, f"{prefix}.{k}" if prefix else k))
-    return "\n".join(out)
 
 
 def ring(radius_mm: float, angles_deg, y: float = 0.0) -> list[list[float]]:

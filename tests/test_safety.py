@@ -24,7 +24,6 @@ independent computation written here:
 
 from __future__ import annotations
 
-import json
 import tomllib
 
 import numpy as np
@@ -46,32 +45,14 @@ from hexaplan.profile import Profile
 from hexaplan.trajectory import Samples
 from hexaplan.units import pose_to_si
 
+from tomltext import toml_text
+
 HOME_MM_DEG = [0.0, 1005.07, 0.0, 0.0, 0.0, 0.0]
 GOAL_MM_DEG = [103.26, 1028.47, -6.18, 4.36, -2.58, 3.24]
 
 
 # ---------------------------------------------------------------------------------------------
 # helpers: configs as data, written by a small emitter of our own
-
-
-def toml_value(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        return repr(float(v)) if isinstance(v, float) else str(v)
-    if isinstance(v, str):
-        return json.dumps(v)
-    return "[" + ", ".join(toml_value(x) for x in v) + "]"
-
-
-def toml_text(data: dict, prefix: str = "") -> str:
-    """TOML of nested dicts (tables after the plain keys of each level)."""
-    plain = [f"{k} = {toml_value(v)}" for k, v in data.items() if not isinstance(v, dict)]
-    out = ([f"[{prefix}]"] if prefix and plain else []) + plain + [""]
-    for k, v in data.items():
-        if isinstance(v, dict):
-            out.append(toml_text(v, f"{prefix}.{k}" if prefix else k))
-    return "\n".join(out)
 
 
 def shipped(name: str = "pap") -> dict:

@@ -212,14 +212,13 @@ def _status(cert) -> str:
     from .problem import BINDING
 
     name, bound = cert.worst()
-    names = list(cert.evaluation.names)
-    sampled = float(cert.evaluation.utilisation[0][names.index(name)]
-                    if name in names else cert.evaluation.utilisation[0].max())
+    util = cert.evaluation.utilisation[0]
+    sampled = float(util[list(cert.evaluation.names).index(name)])
     if cert.passed:
         bind = (f"binding limit: {name} ({bound:.3f})" if bound >= BINDING
                 else f"no limit binds (largest: {name} {bound:.3f} < {BINDING})")
         return f"feasible (certified); {bind}"
-    if float(cert.evaluation.utilisation[0].max()) > 1.0:
+    if float(util.max()) > 1.0:
         worst = cert.evaluation.worst()[0]
         return f"INFEASIBLE: {worst[0]} reaches {worst[1]:.3f} of its limit"
     return (f"NOT CERTIFIED: between samples {name} may reach {bound:.4f} of its limit "

@@ -149,10 +149,11 @@ def clear_run(folder: str | Path) -> None:
         for name in RUN_FILES:
             (folder / name).unlink(missing_ok=True)
         for name in RUN_FOLDERS:
-            if (folder / name).is_dir() and not (folder / name).is_symlink():
-                shutil.rmtree(folder / name)
-            elif (folder / name).is_symlink():
-                (folder / name).unlink()
+            path = folder / name
+            if path.is_symlink():
+                path.unlink()
+            elif path.is_dir():
+                shutil.rmtree(path)
     except OSError as exc:
         raise UserError(f"{folder}: cannot clear the earlier run's files: "
                         f"{exc.strerror or exc}") from None

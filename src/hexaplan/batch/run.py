@@ -515,9 +515,7 @@ def plan_batch(config: Config, tasks: list[BatchTask] | str | Path, out_dir: str
                 rows[row["id"]] = row
                 ran.append(row["id"])
             save()
-            done = len(rows) - len(finished)
-            for row in finished:
-                done += 1
+            for done, row in enumerate(finished, start=len(rows) - len(finished) + 1):
                 notify({"event": "task", "done": done, "total": len(tasks), "row": row})
 
         save()
