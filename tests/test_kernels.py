@@ -20,7 +20,7 @@ from hexaplan import kernels
 from hexaplan.config import load_config
 from hexaplan.mechanism import build_mechanism
 from hexaplan.problem import make_problem
-from hexaplan.profile import sample_profile
+from hexaplan.profile import Profile, sample_profile
 from hexaplan.trajectory import decode, interval_samples, uniform_samples
 
 FIELDS = ("pose", "lengths", "force", "legs", "rotation")
@@ -105,3 +105,41 @@ def test_segment_distances_agree_with_a_brute_force_search():
             brute = np.linalg.norm(a[:, None] - b[None], axis=-1).min()
             assert got[k, m] <= brute + 1e-12
             assert got[k, m] >= brute - 1e-2 * np.linalg.norm(ends[k, i] - base[i]) - 1e-12
+
+
+@pytest.mark.parametrize("name", [None, "precision", "simulator"], ids=["pap", "precision", "simulator"])
+def test_compiled_joint_angles_and_conditioning_equal_the_numpy_path(name, monkeypatch):
+    """The pose-only safety limits: the compiled joint angles and the compiled scaled-Jacobian
+    singular values (built sample by sample) against their numpy formulation, on the same
+    profile, including a sample whose leg vectors are not finite."""
+    from hexaplan.constraints.conditioning import scaled_singular_values
+    from hexaplan.constraints.joint_angles import joint_angles
+
+    config = load_config(name)
+    problem = make_problem(config, build_mechanism(config))
+    lay = problem.layout
+    X = lay.lower + np.random.default_rng(17).random((30, lay.n_var)) * (lay.upper - lay.lower)
+    spline = decode(lay, X)
+    prof = sample_profile(problem.machine, spline, interval_samples(spline, 9))
+    prof.legs[3, 5, 2] = np.nan
+    mech = problem.mechanism
+
+    def fresh():                       # the same arrays, nothing cached
+        return Profile(samples=prof.samples, pose=prof.pose, lengths=prof.lengths,
+                       force=prof.force, legs=prof.legs, rotation=prof.rotation)
+
+    fast = fresh()
+    got = {w: joint_angles(fast, mech, w) for w in ("base", "platform")}
+    got_sv = scaled_singular_values(fast, mech)
+    with monkeypatch.context() as mp:
+        mp.setenv("HEXAPLAN_NO_NUMBA", "1")
+        slow = fresh()
+        want = {w: joint_angles(slow, mech, w) for w in ("base", "platform")}
+        want_sv = scaled_singular_values(slow, mech)
+    for w in want:
+        assert got[w].shape == want[w].shape == prof.lengths[..., 0, :].shape
+        np.testing.assert_allclose(got[w], want[w], rtol=0, atol=1e-14, equal_nan=True)
+        assert np.isnan(got[w][3, 5]).any()
+    ok = np.isfinite(prof.legs).all(axis=(-1, -2))
+    np.testing.assert_allclose(got_sv[ok], want_sv[ok], rtol=1e-10)
+    assert np.all(got_sv[3, 5] == 0.0)                       # not finite: zeros, like LAPACK's path

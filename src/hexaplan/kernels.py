@@ -14,7 +14,8 @@ import os
 
 import numpy as np
 
-__all__ = ["enabled", "segment_distances", "singular_extremes"]
+__all__ = ["enabled", "joint_angles", "scaled_singular_extremes", "segment_distances",
+           "singular_extremes"]
 
 
 def enabled() -> bool:
@@ -108,96 +109,188 @@ def segment_distances(base: np.ndarray, ends: np.ndarray, pi: np.ndarray, pj: np
 
 
 @_jit
+def _extremes_one(mat, v, w, a, out):
+    """Largest and smallest singular value of one matrix ``mat (rows, m)`` into ``out[0:2]``,
+    warm-started from ``v`` (the right singular vectors of the matrix before: consecutive
+    samples of a motion have nearly the same matrix, so the columns of ``mat v`` are nearly
+    orthogonal already, and ``mat v`` has the singular values of ``mat`` for any orthogonal
+    ``v``); ``v`` is updated for the next. ``w`` and ``a`` are work arrays."""
+    rows, m = mat.shape[0], mat.shape[1]
+    for r in range(rows):
+        for c in range(m):
+            if not math.isfinite(mat[r, c]):
+                out[0] = 0.0
+                out[1] = 0.0
+                v[:, :] = np.eye(m)
+                return
+    for r in range(rows):
+        for c in range(m):
+            acc = 0.0
+            for k in range(m):
+                acc += mat[r, k] * v[k, c]
+            a[r, c] = acc
+    for r in range(m):
+        for c in range(m):
+            w[r, c] = v[r, c]
+    # one-sided Jacobi (Hestenes): rotate column pairs until all are orthogonal; the
+    # singular values are then the column norms
+    for sweep in range(60):
+        off = 0.0
+        for p in range(m - 1):
+            for q in range(p + 1, m):
+                alpha = 0.0
+                beta = 0.0
+                gamma = 0.0
+                for r in range(rows):
+                    alpha += a[r, p] * a[r, p]
+                    beta += a[r, q] * a[r, q]
+                    gamma += a[r, p] * a[r, q]
+                if gamma == 0.0:
+                    continue
+                rel = abs(gamma) / math.sqrt(alpha * beta) if alpha * beta > 0 else 0.0
+                off = max(off, rel)
+                if rel < 1e-15:
+                    continue
+                zeta = (beta - alpha) / (2.0 * gamma)
+                t = (1.0 if zeta >= 0 else -1.0) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
+                cs = 1.0 / math.sqrt(1.0 + t * t)
+                sn = cs * t
+                for r in range(rows):
+                    x, y = a[r, p], a[r, q]
+                    a[r, p] = cs * x - sn * y
+                    a[r, q] = sn * x + cs * y
+                for r in range(m):
+                    x, y = w[r, p], w[r, q]
+                    w[r, p] = cs * x - sn * y
+                    w[r, q] = sn * x + cs * y
+        if off < 1e-15:
+            break
+    hi = 0.0
+    lo = math.inf
+    for c in range(m):
+        norm = 0.0
+        for r in range(rows):
+            norm += a[r, c] * a[r, c]
+        norm = math.sqrt(norm)
+        hi = max(hi, norm)
+        lo = min(lo, norm)
+    out[0] = hi
+    out[1] = lo
+    for r in range(m):
+        for c in range(m):
+            v[r, c] = w[r, c]
+
+
+@_jit
+def _reorthonormalise(v):
+    """Gram-Schmidt on the columns of ``v`` (the accumulated rotations drift by rounding)."""
+    m = v.shape[0]
+    for c in range(m):
+        for k in range(c):
+            dot = 0.0
+            for r in range(m):
+                dot += v[r, c] * v[r, k]
+            for r in range(m):
+                v[r, c] -= dot * v[r, k]
+        norm = 0.0
+        for r in range(m):
+            norm += v[r, c] * v[r, c]
+        norm = math.sqrt(norm)
+        for r in range(m):
+            v[r, c] /= norm
+
+
+@_jit
 def _singular_extremes(mats, out):
     n, rows, m = mats.shape[0], mats.shape[1], mats.shape[2]
     a = np.empty((rows, m))
-    v = np.eye(m)                    # right singular vectors of the previous matrix
+    v = np.eye(m)
     w = np.empty((m, m))
     for s in range(n):
-        finite = True
-        for r in range(rows):
-            for c in range(m):
-                if not math.isfinite(mats[s, r, c]):
-                    finite = False
-        if not finite:
-            out[s, 0] = 0.0
-            out[s, 1] = 0.0
-            v[:, :] = np.eye(m)
-            continue
-        # warm start: consecutive samples of a motion have nearly the same matrix, so its
-        # columns rotated by the previous right singular vectors are nearly orthogonal
-        # already (A V has the singular values of A for any orthogonal V)
-        for r in range(rows):
-            for c in range(m):
-                acc = 0.0
-                for k in range(m):
-                    acc += mats[s, r, k] * v[k, c]
-                a[r, c] = acc
-        for r in range(m):
-            for c in range(m):
-                w[r, c] = v[r, c]
-        # one-sided Jacobi (Hestenes): rotate column pairs until all are orthogonal; the
-        # singular values are then the column norms
-        for sweep in range(60):
-            off = 0.0
-            for p in range(m - 1):
-                for q in range(p + 1, m):
-                    alpha = 0.0
-                    beta = 0.0
-                    gamma = 0.0
-                    for r in range(rows):
-                        alpha += a[r, p] * a[r, p]
-                        beta += a[r, q] * a[r, q]
-                        gamma += a[r, p] * a[r, q]
-                    if gamma == 0.0:
-                        continue
-                    rel = abs(gamma) / math.sqrt(alpha * beta) if alpha * beta > 0 else 0.0
-                    off = max(off, rel)
-                    if rel < 1e-15:
-                        continue
-                    zeta = (beta - alpha) / (2.0 * gamma)
-                    t = (1.0 if zeta >= 0 else -1.0) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
-                    cs = 1.0 / math.sqrt(1.0 + t * t)
-                    sn = cs * t
-                    for r in range(rows):
-                        x, y = a[r, p], a[r, q]
-                        a[r, p] = cs * x - sn * y
-                        a[r, q] = sn * x + cs * y
-                    for r in range(m):
-                        x, y = w[r, p], w[r, q]
-                        w[r, p] = cs * x - sn * y
-                        w[r, q] = sn * x + cs * y
-            if off < 1e-15:
-                break
-        hi = 0.0
-        lo = math.inf
-        for c in range(m):
-            norm = 0.0
-            for r in range(rows):
-                norm += a[r, c] * a[r, c]
-            norm = math.sqrt(norm)
-            hi = max(hi, norm)
-            lo = min(lo, norm)
-        out[s, 0] = hi
-        out[s, 1] = lo
-        # re-orthonormalise the accumulated rotations now and then (they drift by rounding)
+        _extremes_one(mats[s], v, w, a, out[s])
         if s % 8 == 7:
-            for c in range(m):
-                for k in range(c):
-                    dot = 0.0
-                    for r in range(m):
-                        dot += w[r, c] * w[r, k]
-                    for r in range(m):
-                        w[r, c] -= dot * w[r, k]
-                norm = 0.0
-                for r in range(m):
-                    norm += w[r, c] * w[r, c]
-                norm = math.sqrt(norm)
-                for r in range(m):
-                    w[r, c] /= norm
-        for r in range(m):
-            for c in range(m):
-                v[r, c] = w[r, c]
+            _reorthonormalise(v)
+
+
+@_jit
+def _scaled_singular_extremes(legs, l0, rot, arm, lc, out):
+    """:func:`_singular_extremes` of the scaled Jacobians (rows ``[s_i, (R arm_i) x s_i /
+    lc]``, :mod:`hexaplan.constraints.conditioning`) built sample by sample from the leg
+    vectors ``legs (N, k, 3)``, lengths ``l0 (N, k)`` and rotations ``rot (N, 3, 3)``."""
+    n, k = l0.shape
+    mat = np.empty((k, 6))
+    a = np.empty((k, 6))
+    v = np.eye(6)
+    w = np.empty((6, 6))
+    for s in range(n):
+        for i in range(k):
+            ux = legs[s, i, 0] / l0[s, i]
+            uy = legs[s, i, 1] / l0[s, i]
+            uz = legs[s, i, 2] / l0[s, i]
+            ax = rot[s, 0, 0] * arm[i, 0] + rot[s, 0, 1] * arm[i, 1] + rot[s, 0, 2] * arm[i, 2]
+            ay = rot[s, 1, 0] * arm[i, 0] + rot[s, 1, 1] * arm[i, 1] + rot[s, 1, 2] * arm[i, 2]
+            az = rot[s, 2, 0] * arm[i, 0] + rot[s, 2, 1] * arm[i, 1] + rot[s, 2, 2] * arm[i, 2]
+            mat[i, 0] = ux
+            mat[i, 1] = uy
+            mat[i, 2] = uz
+            mat[i, 3] = (ay * uz - az * uy) / lc
+            mat[i, 4] = (az * ux - ax * uz) / lc
+            mat[i, 5] = (ax * uy - ay * ux) / lc
+        _extremes_one(mat, v, w, a, out[s])
+        if s % 8 == 7:
+            _reorthonormalise(v)
+
+
+def scaled_singular_extremes(legs, l0, rot, arm, lc: float) -> np.ndarray:
+    """``(..., 2)`` largest and smallest singular value of the scaled Jacobian at every
+    sample of leg vectors ``legs (..., k, 3)``, lengths ``l0 (..., k)`` and rotations
+    ``rot (..., 3, 3)``; ``arm (k, 3)`` are the platform joints about the joint centroid in
+    {M} and ``lc`` the characteristic length (zeros where a value is not finite)."""
+    lead = l0.shape[:-1]
+    f64 = lambda x, *shape: np.ascontiguousarray(np.reshape(x, shape), dtype=np.float64)  # noqa: E731
+    k = l0.shape[-1]
+    out = np.empty((int(np.prod(lead, dtype=np.int64)), 2))
+    _scaled_singular_extremes(f64(legs, -1, k, 3), f64(l0, -1, k), f64(rot, -1, 3, 3),
+                              f64(arm, k, 3), float(lc), out)
+    return out.reshape(lead + (2,))
+
+
+@_jit
+def _joint_angles(legs, l0, rot, base_axes, platform_axes, out):
+    """``out[0]``: angle between each leg axis and its base joint's neutral axis;
+    ``out[1]``: and its platform joint's axis carried by the platform (``R b_i``), as
+    ``atan2(|s x a|, s . a)`` (:mod:`hexaplan.constraints.joint_angles`)."""
+    n, k = l0.shape
+    for s in range(n):
+        for i in range(k):
+            ux = legs[s, i, 0] / l0[s, i]
+            uy = legs[s, i, 1] / l0[s, i]
+            uz = legs[s, i, 2] / l0[s, i]
+            for where in range(2):
+                if where == 0:
+                    ax, ay, az = base_axes[i, 0], base_axes[i, 1], base_axes[i, 2]
+                else:
+                    b0, b1, b2 = platform_axes[i, 0], platform_axes[i, 1], platform_axes[i, 2]
+                    ax = rot[s, 0, 0] * b0 + rot[s, 0, 1] * b1 + rot[s, 0, 2] * b2
+                    ay = rot[s, 1, 0] * b0 + rot[s, 1, 1] * b1 + rot[s, 1, 2] * b2
+                    az = rot[s, 2, 0] * b0 + rot[s, 2, 1] * b1 + rot[s, 2, 2] * b2
+                cx = uy * az - uz * ay
+                cy = uz * ax - ux * az
+                cz = ux * ay - uy * ax
+                out[where, s, i] = math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz),
+                                              ux * ax + uy * ay + uz * az)
+
+
+def joint_angles(legs, l0, rot, base_axes, platform_axes) -> np.ndarray:
+    """``(2, ..., k)`` base and platform joint angles (rad) at every sample of leg vectors
+    ``legs (..., k, 3)``, lengths ``l0 (..., k)`` and rotations ``rot (..., 3, 3)``."""
+    lead = l0.shape[:-1]
+    k = l0.shape[-1]
+    f64 = lambda x, *shape: np.ascontiguousarray(np.reshape(x, shape), dtype=np.float64)  # noqa: E731
+    out = np.empty((2, int(np.prod(lead, dtype=np.int64)), k))
+    _joint_angles(f64(legs, -1, k, 3), f64(l0, -1, k), f64(rot, -1, 3, 3),
+                  f64(base_axes, k, 3), f64(platform_axes, k, 3), out)
+    return out.reshape((2,) + lead + (k,))
 
 
 def singular_extremes(mats: np.ndarray) -> np.ndarray:

@@ -40,8 +40,17 @@ def singular_values(J: np.ndarray) -> np.ndarray:
 
 
 def scaled_singular_values(prof, mechanism) -> np.ndarray:
-    """``(n, s, 2)`` extreme singular values of the scaled Jacobian (cached)."""
-    return prof.cached("scaled_sv", lambda: singular_values(scaled_jacobian(prof, mechanism)))
+    """``(n, s, 2)`` extreme singular values of the scaled Jacobian (cached; the compiled
+    kernel builds each Jacobian as it goes)."""
+    from .. import kernels
+
+    def compute():
+        if kernels.enabled():
+            return kernels.scaled_singular_extremes(
+                prof.legs, prof.lengths[..., 0, :], prof.rotation,
+                mechanism.platform - mechanism.joint_centroid, mechanism.characteristic_length)
+        return singular_values(scaled_jacobian(prof, mechanism))
+    return prof.cached("scaled_sv", compute)
 
 
 def condition_numbers(prof, mechanism) -> np.ndarray:

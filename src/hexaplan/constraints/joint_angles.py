@@ -32,6 +32,14 @@ def _angle(u: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 def joint_angles(prof, mechanism, where: str) -> np.ndarray:
     """``(n, s, 6)`` joint angles (rad) at the ``"base"`` or the ``"platform"`` joints."""
+    from .. import kernels
+
+    if kernels.enabled():
+        both = prof.cached("joint_angles", lambda: kernels.joint_angles(
+            prof.legs, prof.lengths[..., 0, :], prof.rotation, mechanism.base_axes,
+            mechanism.platform_axes))
+        return both[0 if where == "base" else 1]
+
     def compute():
         s = prof.cached("unit_legs", lambda: _unit_legs(prof))
         if where == "base":
