@@ -758,3 +758,20 @@ def test_default_study_with_eight_free_control_points_comes_within_1_percent(tmp
         F = np.array(list(csv.reader(fh))[1:], dtype=float)[:, :3]
     assert F[:, 0].min() <= 9.84
     assert F[:, 2].min() <= 0.0215
+
+
+def test_fork_map_gives_the_serial_results_in_order_and_passes_errors_on():
+    from hexaplan.optimize.parallel import fork_map
+
+    data = np.arange(7.0)
+    square = lambda i: float(data[i]) ** 2  # noqa: E731 (a closure: it could not be pickled)
+    assert fork_map(square, range(7), workers=2) == fork_map(square, range(7), workers=1) \
+        == [float(i) ** 2 for i in range(7)]
+
+    def fail(i):
+        if i == 3:
+            raise UserError("item 3 is bad")
+        return i
+
+    with pytest.raises(UserError, match="item 3 is bad"):
+        fork_map(fail, range(5), workers=2)

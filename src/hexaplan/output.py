@@ -105,11 +105,12 @@ def summary(result: RunResult) -> dict:
 
 
 def write_run(result: RunResult, out_dir: str | Path, on_file=None,
-              trajectories: bool = True) -> dict:
+              trajectories: bool = True, workers: int | None = None) -> dict:
     """Write the run folder, the manifest last; returns the summary. ``on_file(name)`` is
     called after each file is written (a test hook); ``trajectories=False`` leaves out the
     1 kHz trajectory CSVs (their solution JSONs are still written; a batch of many tasks
-    saves most of its disk that way)."""
+    saves most of its disk that way); ``workers`` processes write them (default: up to 2
+    cores)."""
     done = on_file or (lambda name: None)
     from .rundir import clear_run, write_manifest
 
@@ -128,15 +129,15 @@ def write_run(result: RunResult, out_dir: str | Path, on_file=None,
               np.array([[h.get(k, np.nan) for k in hist_keys] for h in result.history]),
               fmt="%.10g")
     info = summary(result)
-    for name, entry in info["extremes"].items():
-        i = entry["index"]
+    extremes = {name: (entry["index"], decode(problem.layout, result.X[entry["index"]]))
+                for name, entry in info["extremes"].items()}
+    rows = (_write_trajectories(out / "trajectories", problem, extremes, workers)
+            if trajectories else {})
+    for name, (i, spline) in extremes.items():
         x = result.X[i]
-        spline = decode(problem.layout, x)
         extra = {"front_index": i}
         if trajectories:
-            samples = uniform_samples(spline, TRAJECTORY_RATE, min_samples=2000)
-            rows = write_trajectory(out / "trajectories" / f"{name}.csv", problem, spline, samples)
-            extra["trajectory_csv"] = {"rate_hz": TRAJECTORY_RATE, "samples": rows}
+            extra["trajectory_csv"] = {"rate_hz": TRAJECTORY_RATE, "samples": rows[name]}
             files.append(f"trajectories/{name}.csv")
         write_json(out / "trajectories" / f"{name}.json", solution_to_dict(
             problem, x, ev, i, certified=result.certified[i], config=result.config, extra=extra))
@@ -146,6 +147,30 @@ def write_run(result: RunResult, out_dir: str | Path, on_file=None,
     write_manifest(out, files + ["summary.json"], {"front_size": info["front_size"]})
     done("manifest.json")
     return info
+
+
+def _write_trajectories(folder: Path, problem, splines: dict, workers: int | None) -> dict[str, int]:
+    """Write ``folder/<name>.csv`` of each ``name: (index, spline)`` at ``TRAJECTORY_RATE``,
+    the files on both cores (formatting a million numbers is the slow part); returns the rows
+    of each. If the work is interrupted, no temporary file of it is left behind."""
+    from .optimize.parallel import fork_map
+
+    def write(item):
+        name, (_, spline) = item
+        samples = uniform_samples(spline, TRAJECTORY_RATE, min_samples=2000)
+        return write_trajectory(folder / f"{name}.csv", problem, spline, samples)
+
+    # longest first: the processes then finish at about the same time
+    items = sorted(splines.items(), key=lambda item: -float(item[1][1].duration[0]))
+    try:
+        counts = fork_map(write, items, workers)
+    except BaseException:
+        # a process killed while writing leaves its temporary file (io.atomic_writer)
+        for name in splines:
+            for tmp in folder.glob(f".{name}.csv.*.tmp"):
+                tmp.unlink(missing_ok=True)
+        raise
+    return {name: n for (name, _), n in zip(items, counts)}
 
 
 def _config_dict(result: RunResult) -> dict:

@@ -301,7 +301,7 @@ def run_task(config: Config, task_id: str, out_dir: str) -> dict:
             with _PLAN_LOCK, RunLock(folder, what=f"hexaplan batch (task {task_id})",
                                      notice=lambda text: None):
                 result = plan(config, None, workers=1)
-                info = write_run(result, folder)
+                info = write_run(result, folder, workers=1)
             row = summary_row(task_id, info)
         except UserError as exc:
             row = _empty_row(task_id, "error", str(exc))

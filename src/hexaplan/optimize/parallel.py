@@ -15,7 +15,7 @@ import numpy as np
 
 from ..problem import Evaluation, Problem
 
-__all__ = ["Pool", "default_workers", "fork_pool", "stop_pool"]
+__all__ = ["Pool", "default_workers", "fork_map", "fork_pool", "stop_pool"]
 
 _PROBLEM: Problem | None = None
 BLOCK_ROWS = 2048
@@ -92,6 +92,41 @@ def stop_pool(pool) -> None:
     # left running, it races the interpreter's exit hook, which then writes to a closed pipe
     if manager is not None and manager.is_alive():
         manager.join(timeout=5)
+
+
+_FORKED: tuple = ()
+"""``(fn, items)`` of the running :func:`fork_map`, inherited by its forked processes."""
+
+
+def _forked(i: int):
+    fn, items = _FORKED
+    return fn(items[i])
+
+
+def fork_map(fn: Callable, items: Sequence, workers: int | None = None) -> list:
+    """``[fn(item) for item in items]``, in order, on up to ``workers`` forked processes
+    (default: :func:`default_workers`) when there are several items.
+
+    The processes inherit ``fn`` and the items, so nothing is pickled but an index and the
+    results: for work on data that pickles badly or slowly (figures to draw, splines to
+    write). Ctrl-C and SIGTERM stay the caller's (:func:`fork_pool`); the processes are
+    killed when the work is done or abandoned. In a daemonic process (a Dask or
+    multiprocessing worker, which may not have children) the work is done in this process.
+    """
+    global _FORKED
+    items = list(items)
+    workers = default_workers() if workers is None else max(1, workers)
+    if len(items) < 2 or workers < 2 or mp.current_process().daemon:
+        return [fn(item) for item in items]
+    _FORKED = (fn, items)
+    try:
+        pool = fork_pool(min(workers, len(items)))
+        try:
+            return list(pool.map(_forked, range(len(items))))
+        finally:
+            stop_pool(pool)
+    finally:
+        _FORKED = ()
 
 
 def _init(problem: Problem) -> None:

@@ -311,26 +311,11 @@ def render_jobs(jobs: list, folder: Path) -> list[Figure]:
     -------
     list of Figure
     """
-    global _JOBS
-    _JOBS = [(stem, draw, folder) for stem, _, _, draw in jobs]
-    try:
-        if len(jobs) > 1 and _workers() > 1:
-            # forked children inherit the jobs, so nothing needs pickling but the index
-            from ..optimize.parallel import fork_pool, stop_pool
+    from ..optimize.parallel import fork_map
 
-            pool = fork_pool(_workers())
-            try:
-                paths = list(pool.map(_render, range(len(jobs))))
-            finally:
-                stop_pool(pool)
-        else:
-            paths = [_render(i) for i in range(len(jobs))]
-    finally:
-        _JOBS = []
+    _warm_matplotlib()
+    paths = fork_map(lambda job: _render(job[0], job[3], folder), jobs, _workers())
     return [Figure(stem, title, caption, p) for (stem, title, caption, _), p in zip(jobs, paths)]
-
-
-_JOBS: list = []
 
 
 def _workers() -> int:
@@ -339,9 +324,18 @@ def _workers() -> int:
     return default_workers()
 
 
-def _render(i: int):
+def _warm_matplotlib() -> None:
+    """Import what drawing needs and load the font list once, before the processes fork, so
+    that each of them does not pay for it again."""
+    from matplotlib import font_manager
+    from matplotlib.backends import backend_agg, backend_svg  # noqa: F401
+    from matplotlib.figure import Figure as _Figure  # noqa: F401
+
+    font_manager.findfont(font_manager.FontProperties())
+
+
+def _render(stem: str, draw, folder: Path):
     import matplotlib
 
-    stem, draw, folder = _JOBS[i]
     with matplotlib.rc_context(rc()):
         return save_figure(draw(), folder, stem)
