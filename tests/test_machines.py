@@ -417,3 +417,58 @@ def test_plan_that_finds_nothing_feasible_exits_3(name, tmp_path):
     assert summary["front_size"] == 0 and summary["hypervolume"] == 0.0
     assert not (run / "trajectories").exists()
     assert json.loads((run / "front.json").read_text()) == []
+
+
+def _goal_at_stroke_use(fraction: float) -> str:
+    """The precision machine's config with its goal a pure lift from the start, the lift
+    chosen (by bisection) so that the most-used leg uses ``fraction`` of its stroke (and
+    without its leg-length range, which such a lift leaves first)."""
+    config = load_config("precision")
+    mech = build_mechanism(config)
+    start = np.array(config.task.start, dtype=float)
+
+    def use(lift):
+        pose = start + np.array([0.0, lift, 0.0, 0.0, 0.0, 0.0])
+        stroke = np.abs(leg_lengths(mech, pose_to_si(pose)) - mech.stroke_zero) / 1e-3
+        return stroke.max() / config.limits.stroke
+
+    lo, hi = 0.0, 100.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if use(mid) < fraction else (lo, mid)
+    data = tomllib.loads(shipped_config_text("precision"))
+    data["limits"].pop("leg_length", None)
+    data["task"]["goal"] = [float(v) for v in start + np.array([0.0, lo, 0.0, 0.0, 0.0, 0.0])]
+    assert abs(use(lo) - fraction) < 1e-13
+    return toml_text(data)
+
+
+def test_a_goal_exactly_on_the_stroke_limit_is_refused_by_check(tmp_path):
+    """A motion that ends on a limit cannot be certified within it (check used to say "task
+    OK" and plan then certified nothing)."""
+    path = tmp_path / "full-stroke.toml"
+    path.write_text(_goal_at_stroke_use(1.0 - 1e-14), encoding="utf-8")
+    rc, out, err = cli("check", "--config", path)
+    assert rc == 2 and out == "" and err.count("\n") == 1, (rc, out, err)
+    assert "task.goal puts leg" in err and "full stroke" in err and "move task.goal inside" in err
+
+
+def test_a_front_lost_in_the_certification_names_the_limit(tmp_path, monkeypatch, capsys):
+    """When every candidate the search found feasible fails the certification, the summary
+    and the one-line message name the limit the closest one exceeds and its certified bound
+    (here a goal within 1e-11 of the full stroke, let past check's refusal)."""
+    import hexaplan.task
+
+    monkeypatch.setattr(hexaplan.task, "ON_LIMIT", 0.0)
+    path = tmp_path / "almost-full-stroke.toml"
+    path.write_text(_goal_at_stroke_use(1.0 - 1e-11), encoding="utf-8")
+    run = tmp_path / "run"
+    rc = main(["plan", "--config", str(path), "--out", str(run), "--population", "12",
+               "--generations", "3", "--no-refine", "--quiet", "--no-report"])
+    err = capsys.readouterr().err
+    assert rc == NOTHING_FEASIBLE, err
+    miss = json.loads((run / "summary.json").read_text())["nothing_feasible"]
+    assert miss["stage"] == "certification" and miss["constraint"] == "stroke", miss
+    assert 1.0 < miss["utilisation"] < 1.0 + 1e-6
+    assert err.count("\n") == 1 and "failed the certification, the closest on stroke" in err, err
+    assert re.search(r"certified bound 1\.0+[1-9]\d* of the limit", err), err

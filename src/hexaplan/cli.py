@@ -451,13 +451,9 @@ def _simulate_extremes(out: Path, quiet: bool = False) -> None:
 
 
 def _report_nothing(result, info: dict, out: Path) -> int:
-    miss = info.get("nothing_feasible") or {}
-    if miss.get("constraint"):
-        why = (f"the least-violating candidates exceed {miss['constraint']} "
-               f"(utilisation {miss['utilisation']:.3g})")
-    else:
-        why = "the search's feasible candidates all failed the certification"
-    print(f"hexaplan: no feasible motion found: {why}; wrote {out}/front.csv (empty), "
+    from .output import nothing_found
+
+    print(f"hexaplan: {nothing_found(info)}; wrote {out}/front.csv (empty), "
           "summary.json, config.toml, history.csv; try a longer duration "
           "(trajectory.time_bounds), a larger budget or other limits", file=sys.stderr)
     return NOTHING_FEASIBLE

@@ -98,9 +98,12 @@ def summary(result: RunResult) -> dict:
     if ref is not None:
         out["reference"] = ref
     if result.empty:
-        miss = result.closest_miss()
-        out["nothing_feasible"] = ({"constraint": miss[0], "utilisation": miss[1]}
-                                   if miss else {"constraint": None, "utilisation": None})
+        miss, stage = result.closest_miss(), "search"
+        if miss is None and result.certification_miss is not None:
+            miss, stage = result.certification_miss, "certification"
+        out["nothing_feasible"] = ({"constraint": miss[0], "utilisation": miss[1], "stage": stage}
+                                   if miss else {"constraint": None, "utilisation": None,
+                                                 "stage": None})
     return out
 
 
@@ -171,6 +174,31 @@ def _write_trajectories(folder: Path, problem, splines: dict, workers: int | Non
                 tmp.unlink(missing_ok=True)
         raise
     return {name: n for (name, _), n in zip(items, counts)}
+
+
+def nothing_found(info: dict) -> str:
+    """Why a run found no certified motion, from its summary's ``nothing_feasible``:
+    ``"no feasible motion found: ..."`` naming the limit that stopped it and where."""
+    miss = info.get("nothing_feasible") or {}
+    if miss.get("constraint") and miss.get("stage") == "certification":
+        why = (f"the search's feasible candidates all failed the certification, the closest on "
+               f"{miss['constraint']} (certified bound {_above_one(float(miss['utilisation']))}"
+               " of the limit)")
+    elif miss.get("constraint"):
+        why = (f"the least-violating candidates exceed {miss['constraint']} "
+               f"(utilisation {float(miss['utilisation']):.3g})")
+    else:
+        why = "the search's feasible candidates all failed the certification"
+    return f"no feasible motion found: {why}"
+
+
+def _above_one(u: float) -> str:
+    """``u > 1`` with as many digits as it takes to show that it is above 1 (at least 4)."""
+    for digits in range(4, 17):
+        text = f"{u:.{digits}g}"
+        if float(text) > 1.0:
+            return text
+    return repr(u)
 
 
 def _config_dict(result: RunResult) -> dict:

@@ -6,7 +6,8 @@ which pose, which leg or joint, and by how much) a task that no motion can do:
 * a mechanism whose base or platform joints coincide;
 * an end pose (home, start, goal) where a leg has no length, the Jacobian is singular, the
   static actuator force exceeds the force limit or is not finite, or any active constraint
-  (stroke, leg length, joint angles, clearance, conditioning) is violated;
+  (stroke, leg length, joint angles, clearance, conditioning) is violated or used to within
+  :data:`ON_LIMIT` of the limit (no motion that rests on a limit can be certified within it);
 * a goal in another assembly mode: on the straight path from the start (a line in pose
   coordinates) a platform joint crosses the plane of the base joints or a base joint crosses
   the plane of the platform joints, relative to the side it is on at home;
@@ -289,6 +290,9 @@ def validate_task(config: Config, mech: Mechanism) -> None:
         if stroke[worst] > lim.stroke:
             raise UserError(f"{src}: task.{label} needs {stroke[worst]:.1f} mm of stroke on "
                             f"leg {worst + 1}; the limit is {lim.stroke:g}")
+        if stroke[worst] >= lim.stroke * (1.0 - ON_LIMIT):
+            raise _on_limit(src, label, f"leg {worst + 1} at its full stroke "
+                                        f"({stroke[worst]:.10g} mm of {lim.stroke:g})")
         tau = static_forces(mech, pose)
         if not np.isfinite(tau).all():
             raise UserError(f"{src}: task.{label}: the static actuator forces are not finite "
@@ -298,6 +302,9 @@ def validate_task(config: Config, mech: Mechanism) -> None:
             raise UserError(f"{src}: task.{label} needs a static force of {abs(tau[k]):.6g} N on "
                             f"actuator {k + 1}, {100 * abs(tau[k]) / lim.force:.1f}% of the force "
                             f"limit {lim.force:g} N")
+        if abs(tau[k]) >= lim.force * (1.0 - ON_LIMIT):
+            raise _on_limit(src, label, f"actuator {k + 1} at the force limit "
+                                        f"({abs(tau[k]):.6g} N of {lim.force:g}) at rest")
         prof = _path_profile(mech, pose[None])
         for c in geometric:
             if c.key == "stroke":
@@ -305,9 +312,12 @@ def validate_task(config: Config, mech: Mechanism) -> None:
             r = np.abs(c.ratio(prof)[0, 0])
             r = np.where(np.isnan(r), np.inf, r)
             j = int(np.argmax(r))
-            if r[j] > 1.0:
+            if r[j] >= 1.0 - ON_LIMIT:
                 value = float(c.values(prof)[0, 0, j])
                 which = c.component_labels()[j]
+                if r[j] <= 1.0:
+                    raise _on_limit(src, label, f"the {c.label} of {which} on its limit "
+                                                f"({value:.6g} {c.unit}".rstrip() + ")")
                 raise UserError(f"{src}: task.{label}: {c.label} of {which} is {value:.4g} "
                                 f"{c.unit}".rstrip() + f"; the limit is {_limit_text(c)} "
                                 f"(utilisation {r[j]:.3f})")
@@ -322,6 +332,17 @@ def validate_task(config: Config, mech: Mechanism) -> None:
         raise UserError(f"{src}: trajectory.time_bounds allow at most {t_max:g} s, but leg "
                         f"{worst + 1} needs at least {fastest:.3f} s to travel {travel[worst]:.2f} mm "
                         f"under the velocity, acceleration and jerk limits")
+
+
+ON_LIMIT = 1e-10
+"""An end pose whose use of a limit is within this fraction of it is *on* the limit: no motion
+that starts or ends there can be certified within it (the certificate bounds each stretch
+between two samples by the larger end value plus a positive term), so the task is refused."""
+
+
+def _on_limit(src: str, label: str, what: str) -> UserError:
+    return UserError(f"{src}: task.{label} puts {what}: a motion cannot start or end exactly on "
+                     f"a limit and be certified within it; move task.{label} inside the limit")
 
 
 def _limit_text(c) -> str:

@@ -166,13 +166,9 @@ def summary_row(task_id: str, info: dict) -> dict:
     ``summary.json``): ``ok`` with the extremes of the front, or ``nothing-feasible``."""
     size = int(info.get("front_size", 0))
     if size == 0:
-        miss = info.get("nothing_feasible") or {}
-        if miss.get("constraint"):
-            why = (f"no feasible motion found: the least-violating candidates exceed "
-                   f"{miss['constraint']} (utilisation {float(miss['utilisation']):.3g})")
-        else:
-            why = "no feasible motion found: the feasible candidates all failed the certification"
-        row = _empty_row(task_id, "nothing-feasible", why)
+        from ..output import nothing_found
+
+        row = _empty_row(task_id, "nothing-feasible", nothing_found(info))
         row["front_size"] = 0
         return row
     ext = info["extremes"]

@@ -43,7 +43,7 @@ from ..trajectory import Samples, Spline, decode, in_bounds, time_scaled
 from .bounds import IntervalBounds, pose_derivative_bounds
 
 __all__ = ["Certificate", "certify_spline", "certify_x", "stretch_factor", "check_and_repair",
-           "certify_front", "MAX_SAMPLES", "MAX_ROUNDS", "CERT_RATE", "STRETCH_SLACK", "grid_counts",
+           "certify_front", "closest_failure", "MAX_SAMPLES", "MAX_ROUNDS", "CERT_RATE", "STRETCH_SLACK", "grid_counts",
            "estimate_samples"]
 
 CERT_RATE = 50.0
@@ -281,30 +281,49 @@ def check_and_repair(problem: Problem, x, rate: float = None, min_samples: int =
 
     Returns ``(x, Certificate)`` of the certified motion, or None.
     """
+    x, cert = _attempt(problem, x, rate, min_samples)
+    return None if x is None else (x, cert)
+
+
+def _attempt(problem: Problem, x, rate, min_samples):
+    """:func:`check_and_repair`, returning ``(None, the failed certificate)`` on failure."""
     cert = certify_x(problem, x, rate, min_samples)
     if cert.passed:
         return x, cert
     lam = stretch_factor(problem, cert.bound)
     lay = problem.layout
     if not np.isfinite(lam) or x[-lay.n_times:].max() * lam > lay.upper[-1] * (1 + 1e-12):
-        return None
+        return None, cert
     x2 = np.clip(time_scaled(lay, x[None], np.array([lam]))[0], lay.lower, lay.upper)
     if not in_bounds(lay, x2[None])[0]:
-        return None
-    cert = certify_x(problem, x2, rate, min_samples)
-    return (x2, cert) if cert.passed else None
+        return None, cert
+    cert2 = certify_x(problem, x2, rate, min_samples)
+    return (x2, cert2) if cert2.passed else (None, cert2)
 
 
 def _chunk(problem: Problem, X, rate, min_samples):
-    return [check_and_repair(problem, x, rate, min_samples) for x in X]
+    return [_attempt(problem, x, rate, min_samples) for x in X]
+
+
+def closest_failure(problem: Problem, bounds) -> tuple[str, float] | None:
+    """Of failed certificates' bounds ``(n, n_con)``: the limit that the least-failing one
+    exceeds most, and its certified bound (None when there are none)."""
+    bounds = np.atleast_2d(np.asarray(bounds, dtype=float))
+    if bounds.size == 0:
+        return None
+    excess = np.where(np.isnan(bounds), np.inf, bounds)
+    best = int(np.argmin(excess.max(axis=1)))
+    k = int(np.argmax(excess[best]))
+    return problem.names[k], float(excess[best, k])
 
 
 def certify_front(problem: Problem, X, pool=None, rate: float = None, min_samples: int = None,
-                  progress=None) -> tuple[np.ndarray, Evaluation, np.ndarray]:
+                  progress=None, failed: list | None = None) -> tuple[np.ndarray, Evaluation, np.ndarray]:
     """Certify (and if needed repair) every row of ``X``; keep the certified ones in their
     order. Returns ``(X, evaluation on the grid, certified bounds (n, n_con))``.
 
-    ``progress(done, total)`` is called as members are certified.
+    ``progress(done, total)`` is called as members are certified; the bounds of the rows that
+    fail are appended to ``failed`` when it is given (see :func:`closest_failure`).
     """
     X = np.atleast_2d(X)
     results = []
@@ -317,7 +336,9 @@ def certify_front(problem: Problem, X, pool=None, rate: float = None, min_sample
             done += len(part)
             if progress is not None:
                 progress(done, len(X))
-    kept = [r for r in results if r is not None]
+    kept = [r for r in results if r[0] is not None]
+    if failed is not None:
+        failed.extend(r[1].bound for r in results if r[0] is None)
     if not kept:
         return np.zeros((0, problem.n_var)), problem.empty(), np.zeros((0, len(problem.constraints)))
     Xk = np.array([r[0] for r in kept])

@@ -20,7 +20,7 @@ from ..config import Config, config_digest
 from ..errors import UserError
 from ..mechanism import build_mechanism
 from ..problem import Evaluation, Problem, make_problem
-from ..certify import certify_front
+from ..certify import certify_front, closest_failure
 from ..signals import interruptible
 from ..task import TaskReport, analyse_task, hypervolume_box, validate_task
 from . import checkpoint
@@ -74,6 +74,10 @@ class RunResult:
     problem: Problem = field(repr=False)
     box: list = field(default_factory=list)
     """The hypervolume box of the task (:func:`hexaplan.task.hypervolume_box`)."""
+    certification_miss: tuple[str, float] | None = None
+    """For an empty front whose search had feasible candidates: the limit the least-failing
+    candidate's certificate exceeds most, and its certified bound
+    (:func:`hexaplan.certify.closest_failure`)."""
 
     @property
     def empty(self) -> bool:
@@ -81,7 +85,8 @@ class RunResult:
 
     def closest_miss(self) -> tuple[str, float] | None:
         """For an empty front: the constraint the least-violating search candidate exceeds
-        most, and its utilisation (None when the search had feasible candidates)."""
+        most, and its utilisation (None when the search had feasible candidates; see
+        :attr:`certification_miss` for why those failed)."""
         ev = self.search_evaluation
         if len(ev.F) == 0:
             return None
@@ -248,9 +253,11 @@ def _finish(problem: Problem, config: Config, task: TaskReport, alg, history, po
     keep = nondominated(S)
     keep = keep[epsilon_screen(S[keep], FINAL_SCREEN, FRONT_LIMIT + FRONT_LIMIT // 4)]
     notify({"stage": "certify", "done": 0, "total": len(keep)})
+    failed: list = []
     Xc, dense, bounds = certify_front(
         problem, X[keep], pool,
-        progress=lambda done, total: notify({"stage": "certify", "done": done, "total": total}))
+        progress=lambda done, total: notify({"stage": "certify", "done": done, "total": total}),
+        failed=failed)
     S = search_objectives(dense.F, log)
     keep = nondominated(S)
     keep = keep[epsilon_screen(S[keep], 0.0, FRONT_LIMIT)]
@@ -263,7 +270,8 @@ def _finish(problem: Problem, config: Config, task: TaskReport, alg, history, po
                      search_X=search_X, search_evaluation=search_ev,
                      history=history, config=config, seed=opt.seed, algorithm=opt.algorithm,
                      evaluations=alg.evaluations, timings=timings, task=task,
-                     refined=refined_count, problem=problem, box=hypervolume_box(task, config))
+                     refined=refined_count, problem=problem, box=hypervolume_box(task, config),
+                     certification_miss=closest_failure(problem, failed) if len(Xc) == 0 else None)
 
 
 def _apply(problem: Problem, fn, args):
