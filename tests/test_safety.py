@@ -594,6 +594,19 @@ def test_check_refuses_a_goal_in_another_assembly_mode(tmp_path, capsys):
                    "platform joint", "crosses the plane of the base joints")
 
 
+def test_check_refuses_a_start_in_another_assembly_mode_naming_the_start(tmp_path, capsys):
+    """Start and goal both mirrored below the base: the start, not the goal, is in another
+    mode than the home pose, and the message says so."""
+    d = shipped("pap")
+    d["task"]["start"] = [0.0, -d["task"]["home"][1], 0.0, 0.0, 0.0, 0.0]
+    d["task"]["goal"][1] = -d["task"]["goal"][1]
+    d["limits"]["stroke"] = 5000.0
+    for key in ("base_joint_angle", "platform_joint_angle", "leg_clearance", "condition_number"):
+        d["limits"].pop(key)
+    assert_refused(*run_check(tmp_path, d, capsys), "task.start is in another assembly mode",
+                   "than the home pose", "platform joint", "the plane of the base joints")
+
+
 def test_check_refuses_a_straight_path_through_a_singularity(tmp_path, capsys):
     """The Gough platform turned from 0 to 120 degrees about its normal passes Fichter's
     singular pose at 90 degrees: 75 % of the way."""

@@ -231,6 +231,9 @@ def _assembly_mode(config: Config, mech: Mechanism, path: np.ndarray, home: np.n
         crossed = (np.sign(along) != np.sign(ref)) & clear
         if crossed.any():
             s, i = np.argwhere(crossed)[0]
+            if s == 0:
+                raise UserError(f"{src}: task.start is in another assembly mode than the home "
+                                f"pose: {what} {i + 1} is on the other side of {plane}")
             raise UserError(f"{src}: task.goal is in another assembly mode: on the straight path "
                             f"from the start, {what} {i + 1} crosses {plane} at "
                             f"{_percent(s / (len(path) - 1))} of the way (relative to the home "
