@@ -472,3 +472,4 @@ def test_a_front_lost_in_the_certification_names_the_limit(tmp_path, monkeypatch
     assert 1.0 < miss["utilisation"] < 1.0 + 1e-6
     assert err.count("\n") == 1 and "failed the certification, the closest on stroke" in err, err
     assert re.search(r"certified bound 1\.0+[1-9]\d* of the limit", err), err
+    assert "leg stroke is a limit of the pose" in err and "move task.start or task.goal" in err

@@ -453,9 +453,15 @@ def _simulate_extremes(out: Path, quiet: bool = False) -> None:
 def _report_nothing(result, info: dict, out: Path) -> int:
     from .output import nothing_found
 
+    miss = info.get("nothing_feasible") or {}
+    limit = result.problem.constraint(miss.get("constraint") or "")
+    if miss.get("stage") == "certification" and limit is not None and limit.time_exponent == 0:
+        advice = (f"{limit.label} is a limit of the pose, which a longer duration does not "
+                  "relax: move task.start or task.goal away from it, or relax the limit")
+    else:
+        advice = "try a longer duration (trajectory.time_bounds), a larger budget or other limits"
     print(f"hexaplan: {nothing_found(info)}; wrote {out}/front.csv (empty), "
-          "summary.json, config.toml, history.csv; try a longer duration "
-          "(trajectory.time_bounds), a larger budget or other limits", file=sys.stderr)
+          f"summary.json, config.toml, history.csv; {advice}", file=sys.stderr)
     return NOTHING_FEASIBLE
 
 
