@@ -29,6 +29,13 @@ def enabled() -> bool:
     return True
 
 
+def _f64(x, *shape) -> np.ndarray:
+    """``x`` as a C-contiguous float64 array (reshaped to ``shape`` when given), as the compiled
+    kernels take it."""
+    x = np.reshape(x, shape) if shape else x
+    return np.ascontiguousarray(x, dtype=np.float64)
+
+
 def _jit(fn):
     """numba's ``njit``, compiled lazily on first call and cached on disk."""
     from numba import njit
@@ -101,9 +108,9 @@ def _segment_distances(base, ends, pi, pj, out):
 def segment_distances(base: np.ndarray, ends: np.ndarray, pi: np.ndarray, pj: np.ndarray) -> np.ndarray:
     """``(N, P)`` distances between segments ``base[i] ends[:, i]`` and ``base[j] ends[:, j]``
     for the pairs ``(pi[k], pj[k])``; ``ends (N, n, 3)``."""
-    ends = np.ascontiguousarray(ends.reshape(-1, ends.shape[-2], 3), dtype=np.float64)
+    ends = _f64(ends, -1, ends.shape[-2], 3)
     out = np.empty((len(ends), len(pi)))
-    _segment_distances(np.ascontiguousarray(base, dtype=np.float64), ends,
+    _segment_distances(_f64(base), ends,
                        np.ascontiguousarray(pi, dtype=np.int64), np.ascontiguousarray(pj, dtype=np.int64), out)
     return out
 
@@ -247,11 +254,10 @@ def scaled_singular_extremes(legs, l0, rot, arm, lc: float) -> np.ndarray:
     ``rot (..., 3, 3)``; ``arm (k, 3)`` are the platform joints about the joint centroid in
     {M} and ``lc`` the characteristic length (zeros where a value is not finite)."""
     lead = l0.shape[:-1]
-    f64 = lambda x, *shape: np.ascontiguousarray(np.reshape(x, shape), dtype=np.float64)  # noqa: E731
     k = l0.shape[-1]
     out = np.empty((int(np.prod(lead, dtype=np.int64)), 2))
-    _scaled_singular_extremes(f64(legs, -1, k, 3), f64(l0, -1, k), f64(rot, -1, 3, 3),
-                              f64(arm, k, 3), float(lc), out)
+    _scaled_singular_extremes(_f64(legs, -1, k, 3), _f64(l0, -1, k), _f64(rot, -1, 3, 3),
+                              _f64(arm, k, 3), float(lc), out)
     return out.reshape(lead + (2,))
 
 
@@ -286,10 +292,9 @@ def joint_angles(legs, l0, rot, base_axes, platform_axes) -> np.ndarray:
     ``legs (..., k, 3)``, lengths ``l0 (..., k)`` and rotations ``rot (..., 3, 3)``."""
     lead = l0.shape[:-1]
     k = l0.shape[-1]
-    f64 = lambda x, *shape: np.ascontiguousarray(np.reshape(x, shape), dtype=np.float64)  # noqa: E731
     out = np.empty((2, int(np.prod(lead, dtype=np.int64)), k))
-    _joint_angles(f64(legs, -1, k, 3), f64(l0, -1, k), f64(rot, -1, 3, 3),
-                  f64(base_axes, k, 3), f64(platform_axes, k, 3), out)
+    _joint_angles(_f64(legs, -1, k, 3), _f64(l0, -1, k), _f64(rot, -1, 3, 3),
+                  _f64(base_axes, k, 3), _f64(platform_axes, k, 3), out)
     return out.reshape((2,) + lead + (k,))
 
 
@@ -297,7 +302,7 @@ def singular_extremes(mats: np.ndarray) -> np.ndarray:
     """``(..., 2)`` largest and smallest singular value of square matrices ``(..., m, m)``
     (zeros for a non-finite matrix)."""
     lead = mats.shape[:-2]
-    flat = np.ascontiguousarray(mats.reshape((-1,) + mats.shape[-2:]), dtype=np.float64)
+    flat = _f64(mats, -1, *mats.shape[-2:])
     out = np.empty((len(flat), 2))
     _singular_extremes(flat, out)
     return out.reshape(lead + (2,))
@@ -630,12 +635,11 @@ def sample_profile_arrays(mech, spline, t: np.ndarray, span: np.ndarray):
     force = np.empty((n, s, 6))
     legs = np.empty((n, s, 6, 3))
     rot = np.empty((n, s, 3, 3))
-    f64 = lambda a: np.ascontiguousarray(a, dtype=np.float64)  # noqa: E731
-    _profile(f64(spline.knots), f64(spline.control), int(spline.degree), f64(t),
-             np.ascontiguousarray(span, dtype=np.int64), axes, idx, f64(mech.base),
-             f64(mech.platform), f64(mech.gravity), float(mech.platform_mass),
-             f64(mech.platform_com), f64(mech.platform_inertia), float(mech.lower_mass),
+    _profile(_f64(spline.knots), _f64(spline.control), int(spline.degree), _f64(t),
+             np.ascontiguousarray(span, dtype=np.int64), axes, idx, _f64(mech.base),
+             _f64(mech.platform), _f64(mech.gravity), float(mech.platform_mass),
+             _f64(mech.platform_com), _f64(mech.platform_inertia), float(mech.lower_mass),
              float(mech.lower_com), float(mech.lower_inertia), float(mech.upper_mass),
-             float(mech.upper_com), float(mech.upper_inertia), f64(mech.external_wrench),
+             float(mech.upper_com), float(mech.upper_inertia), _f64(mech.external_wrench),
              float(SINGULAR), pose, lengths, force, legs, rot)
     return pose, lengths, force, legs, rot

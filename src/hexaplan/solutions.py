@@ -56,15 +56,23 @@ def _same_motion(sol, cfg: Config) -> None:
     keys = [k for k in config_differences(sol.config, cfg, limit=10 ** 6)
             if k.startswith(MOTION_KEYS)]
     if keys:
-        first = keys[0].split(".")[:2]
-        def value(c):
-            v = getattr(getattr(c, first[0]), first[1], None)
-            return "none" if v is None or v == () else (
-                "[" + ", ".join(f"{float(x):g}" for x in v) + "]" if first[1] in ("start", "goal")
-                else str(v) if not isinstance(v, tuple) else f"{len(v)} stages")
-        raise UserError(f"{sol.where}: {'.'.join(first)} is {value(sol.config)} in the config it "
-                        f"was planned for and {value(cfg)} in {cfg.source}: the same control "
-                        "points would give another motion there; plan the task on that config")
+        section, key = keys[0].split(".")[:2]
+        shown = [_motion_value(getattr(getattr(c, section), key, None), key)
+                 for c in (sol.config, cfg)]
+        raise UserError(f"{sol.where}: {section}.{key} is {shown[0]} in the config it was "
+                        f"planned for and {shown[1]} in {cfg.source}: the same control points "
+                        "would give another motion there; plan the task on that config")
+
+
+def _motion_value(value, key: str) -> str:
+    """A :data:`MOTION_KEYS` value as the refusal shows it."""
+    if value is None or value == ():
+        return "none"
+    if key in ("start", "goal"):
+        return "[" + ", ".join(f"{float(x):g}" for x in value) + "]"
+    if isinstance(value, tuple):
+        return f"{len(value)} stages"
+    return str(value)
 
 
 def open_solution(path: str | Path, config: str | Path | Config | None = None,

@@ -272,8 +272,8 @@ def validate_task(config: Config, mech: Mechanism) -> None:
             raise UserError(f"{src}: {name}: joints {i + 1} and {j + 1} coincide")
     lim = config.limits
     travel = np.abs(leg_lengths(mech, pose_to_si(config.task.goal))
-                    - leg_lengths(mech, pose_to_si(config.task.start)))
-    if travel.max() < 1e-12:                                 # m: no leg moves
+                    - leg_lengths(mech, pose_to_si(config.task.start))) / MM
+    if travel.max() < 1e-9:                                  # mm: no leg moves
         raise UserError(f"{src}: task.goal equals task.start: there is no motion to plan "
                         "(a wait at a pose is a stage's dwell)")
     geometric = _geometric(config, mech)
@@ -327,7 +327,6 @@ def validate_task(config: Config, mech: Mechanism) -> None:
     home = pose_to_si(config.task.home)
     start, goal = pose_to_si(config.task.start), pose_to_si(config.task.goal)
     _assembly_mode(config, mech, straight_path(start, goal), home)
-    travel = np.abs(leg_lengths(mech, goal) - leg_lengths(mech, start)) / MM
     worst = int(np.argmax(travel))
     fastest = rest_to_rest_time(travel[worst], lim.velocity, lim.acceleration, lim.jerk)
     t_max = config.trajectory.time_bounds[1]

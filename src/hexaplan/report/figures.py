@@ -314,14 +314,8 @@ def render_jobs(jobs: list, folder: Path) -> list[Figure]:
     from ..optimize.parallel import fork_map
 
     _warm_matplotlib()
-    paths = fork_map(lambda job: _render(job[0], job[3], folder), jobs, _workers())
+    paths = fork_map(lambda job: _render(job[0], job[3], folder), jobs)
     return [Figure(stem, title, caption, p) for (stem, title, caption, _), p in zip(jobs, paths)]
-
-
-def _workers() -> int:
-    from ..optimize.parallel import default_workers
-
-    return default_workers()
 
 
 def _warm_matplotlib() -> None:
