@@ -336,3 +336,26 @@ def test_the_installed_package_does_not_know_the_example_constraint():
 
     with pytest.raises(UserError, match="unknown key limits.platform_tilt"):
         parse_config(_tilt_config_text(), "tilt.toml")
+
+
+def test_a_constraint_registered_after_a_config_was_read_is_a_valid_key(monkeypatch):
+    """The page's way of trying a constraint without editing the package: add it to
+    ``CONSTRAINT_TYPES`` in a script. The loader reads its ``[limits]`` keys at every load, so
+    the order does not matter: a config read before the registration does not freeze them."""
+    import types
+
+    import hexaplan.constraints as hc
+    from hexaplan.config import parse_config
+    from hexaplan.errors import UserError
+
+    text = _tilt_config_text()
+    with pytest.raises(UserError, match="unknown key limits.platform_tilt"):
+        parse_config(text, "tilt.toml")                  # read once before: not yet known
+    module = types.ModuleType("platform_tilt")
+    exec(compile(_module_from_the_page(), "platform_tilt.py", "exec"), module.__dict__)
+    monkeypatch.setattr(hc, "CONSTRAINT_TYPES", hc.CONSTRAINT_TYPES + (module.PlatformTilt,))
+    config = parse_config(text, "tilt.toml")
+    assert dict(config.limits.items())["platform_tilt"] == pytest.approx(LIMIT_DEG)
+    monkeypatch.undo()
+    with pytest.raises(UserError, match="unknown key limits.platform_tilt"):
+        parse_config(text, "tilt.toml")                  # and gone again with it

@@ -565,8 +565,9 @@ is refused before anything is allocated."""
 
 
 def _schema() -> dict[str, dict[str, tuple[Check, bool]]]:
-    if not _SCHEMA["limits"]:
-        _SCHEMA["limits"].update(_limits_schema())
+    """The whole schema, its ``[limits]`` keys read from :data:`CONSTRAINT_TYPES` each time
+    (a constraint registered at run time, after a config was read, is a valid key at once)."""
+    _SCHEMA["limits"] = _limits_schema()
     return _SCHEMA
 
 
