@@ -314,6 +314,122 @@ def test_replay_with_a_payload_an_external_wrench_and_moving_axes():
     assert result.machine.model.nu == 7
 
 
+WALL_MACHINE = """
+[mechanism]
+name = "wall-mounted asymmetric tool hexapod"
+euler = "yzx"
+gravity = [0.0, 0.0, -9.81]
+base_joints = [[420.0, 0.0, -60.0], [380.0, 30.0, 140.0], [-120.0, -20.0, 400.0],
+               [-330.0, 10.0, 230.0], [-300.0, 0.0, -260.0], [-40.0, 25.0, -410.0]]
+platform_joints = [[230.0, -100.0, -150.0], [210.0, -90.0, 120.0], [40.0, -110.0, 260.0],
+                   [-250.0, -100.0, 110.0], [-230.0, -95.0, -140.0], [60.0, -105.0, -250.0]]
+leg_diameter = 40.0
+external_force = [0.0, -300.0, 0.0]
+
+[mechanism.platform]
+mass = 8.0
+center_of_mass = [0.0, -60.0, 0.0]
+inertia = [0.12, 0.2, 0.12]
+
+[mechanism.payload]
+mass = 20.0
+center_of_mass = [30.0, -40.0, 20.0]
+inertia = [0.3, 0.2, 0.3]
+
+[mechanism.lower_segment]
+mass = 2.0
+center_of_mass = 120.0
+inertia = 0.02
+
+[mechanism.upper_segment]
+mass = 1.0
+center_of_mass = 100.0
+inertia = 0.008
+
+[limits]
+stroke = 200.0
+velocity = 100.0
+acceleration = 800.0
+jerk = 20000.0
+force = 1500.0
+
+[task]
+home = [0.0, 600.0, 0.0, 0.0, 0.0, 0.0]
+start = [0.0, 600.0, 0.0, 0.0, 0.0, 0.0]
+goal = [40.0, 640.0, -30.0, 35.0, 5.0, -4.0]
+
+[trajectory]
+time_bounds = [0.05, 5.0]
+"""
+"""A machine whose joint-space inertia spreads 120 times (3.5 kg to 430 kg at the start): with
+one PD gain for all legs from ``trace / 6``, its lightest mode is unstable at 1 kHz and 20 Hz."""
+
+
+def _sampled_pd_radius(kp: float, kd: float, mass: float, period: float) -> float:
+    """Spectral radius of a PD loop on a point mass sampled every ``period`` with a zero-order
+    hold (the exact discretisation: position and velocity after one constant force)."""
+    a = np.array([[1.0 - kp * period ** 2 / (2 * mass), period - kd * period ** 2 / (2 * mass)],
+                  [-kp * period / mass, 1.0 - kd * period / mass]])
+    return float(np.abs(np.linalg.eigvals(a)).max())
+
+
+@pytest.mark.parametrize("name", [None, "precision", "simulator", "wall"])
+def test_default_gains_keep_every_joint_space_mode_stable(name):
+    """Each mode of the joint-space inertia, under the default gains sampled at 1 kHz, is a
+    stable discrete loop (checked on the exact discretisation, not on the rule's bound); the
+    shipped machines keep the 20 Hz bandwidth, the wall machine's is lowered."""
+    from hexaplan.mechanism import build_mechanism
+    from hexaplan.sim.controller import KD_MARGIN, joint_space_inertia
+
+    config = parse_config(WALL_MACHINE, "wall.toml") if name == "wall" else load_config(name)
+    mech = build_mechanism(config)
+    pose = pose_to_si(config.task.start)
+    period = 1e-3
+    gains = pd_gains(mech, pose, 20.0, period=period, stable=True)
+    masses = np.linalg.eigvalsh(joint_space_inertia(mech, pose))
+    assert gains.lightest_mass == pytest.approx(masses.min())
+    radius = max(_sampled_pd_radius(gains.kp, gains.kd, m, period) for m in masses)
+    assert radius < 1.0
+    assert gains.kd * period <= KD_MARGIN * masses.min() * (1 + 1e-9)
+    if name == "wall":
+        assert gains.bandwidth < 10.0 and gains.stable
+        fixed = pd_gains(mech, pose, 20.0, period=period)            # as asked: unstable
+        assert not fixed.stable
+        assert max(_sampled_pd_radius(fixed.kp, fixed.kd, m, period) for m in masses) > 1.0
+    else:
+        assert gains.bandwidth == 20.0
+
+
+def test_a_machine_with_a_light_mode_tracks_with_the_default_gains():
+    """The wall machine's straight line in 2 s: tracked to micrometres with the default gains;
+    at the 20 Hz that the other machines use, the loop oscillates against the force limit."""
+    config = parse_config(WALL_MACHINE, "wall.toml")
+    problem = make_problem(config)
+    spline = decode(problem.layout, straight_line(problem, 2.0))
+    s = simulate(config, spline, problem=problem).summary()
+    assert s["gains"]["bandwidth_Hz"] < 10.0
+    assert s["max_position_error_mm"] < 0.01 and not s["saturated"]
+    assert abs(s["energy_relative_difference"]) < 1e-3
+    forced = simulate(config, spline, problem=problem, bandwidth=20.0).summary()
+    assert forced["max_position_error_mm"] > 1.0 or forced["saturated"] or forced["diverged"]
+
+
+def test_cli_says_when_it_lowers_the_bandwidth_and_warns_on_a_forced_one(tmp_path, capsys):
+    config = parse_config(WALL_MACHINE, "wall.toml")
+    problem = make_problem(config)
+    path = tmp_path / "wall.json"
+    write_json(path, solution_to_dict(problem, straight_line(problem, 2.0), config=config))
+    assert main(["simulate", str(path), "--quiet"]) == 0
+    out = capsys.readouterr()
+    assert "PD bandwidth lowered to" in out.out and "lightest joint-space mode" in out.out
+    assert out.err == ""
+    assert main(["simulate", str(path), "--quiet", "--bandwidth", "20", "--out",
+                 str(tmp_path / "forced")]) == 0
+    err = capsys.readouterr().err
+    assert "--bandwidth 20 Hz is above the stable" in err
+    assert "reached the force limit" in err or "went unstable" in err
+
+
 def test_force_noise_is_seeded(config, problem):
     spline = decode(problem.layout, straight_line(problem, 1.0))
     a, b, c = (simulate(config, spline, problem=problem, force_noise=5.0, seed=s)

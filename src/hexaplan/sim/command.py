@@ -100,6 +100,7 @@ def run(args) -> int:
     from ..solutions import open_solution
     from .model import build_model
     from .output import write_simulation
+    from .controller import BANDWIDTH
     from .run import is_sequence_solution, simulate
 
     if args.model_only and not args.model_out:
@@ -136,6 +137,20 @@ def run(args) -> int:
           f"ratio {ratio if ratio is not None else float('nan'):.3g}; peak force "
           f"{s['peak_force_N']:.4g} N of {s['force_limit_N']:g}; energy {s['energy_J']:.5g} J "
           f"(plan {s['plan_energy_J']:.5g} J); loop gap {s['max_loop_gap_mm']:.2g} mm")
+    gains = result.gains
+    if args.bandwidth is None and gains.bandwidth < min(BANDWIDTH, result.rate / 50.0) * (1 - 1e-9):
+        print(f"note: PD bandwidth lowered to {gains.bandwidth:.3g} Hz (from "
+              f"{min(BANDWIDTH, result.rate / 50.0):g}): the machine's lightest joint-space mode "
+              f"({gains.lightest_mass:.3g} kg, against m_eff {gains.effective_mass:.3g} kg) "
+              f"needs it for a stable loop at {result.rate:g} Hz")
+    elif not gains.stable:
+        print(f"hexaplan: warning: --bandwidth {gains.bandwidth:g} Hz is above the stable "
+              f"{gains.stable_bandwidth:.3g} Hz for the machine's lightest joint-space mode "
+              f"({gains.lightest_mass:.3g} kg) at {result.rate:g} Hz: the loop may oscillate "
+              "or diverge", file=sys.stderr)
+    if s["saturated"] and not result.diverged:
+        print(f"hexaplan: warning: the commanded force reached the force limit "
+              f"({s['force_limit_N']:g} N): the motion was not tracked as planned", file=sys.stderr)
     if result.diverged:
         print("hexaplan: warning: the simulation went unstable and was stopped at "
               f"t = {result.t[-1]:.3f} s", file=sys.stderr)

@@ -18,6 +18,15 @@ start pose,
 
 with ``M_l`` the joint-space inertia (``tau - tau_static = M_l l''`` at rest), ``f`` the
 bandwidth (default 20 Hz) and ``zeta`` the damping ratio (default 1).
+
+One gain for all legs fits the modes of ``M_l`` differently: a mode lighter than ``m_eff`` sees a
+stiffer, more damped loop. Sampled every ``T`` with a zero-order hold, a PD loop on a mass
+``m`` goes unstable as ``kd T / m`` nears 2 (its fast pole, ``1 - kd T / m``, leaves the unit
+circle). So the default bandwidth is lowered where needed to keep
+``kd T <= KD_MARGIN * lambda_min(M_l)`` (:func:`stable_bandwidth`); a machine whose joint-space
+inertia spreads widely (a light mode of a few kg beside modes of hundreds) gets a slower but
+stable loop. A bandwidth the user asks for is used as given (``Gains.stable_bandwidth`` tells
+how high it may go).
 """
 
 from __future__ import annotations
@@ -30,7 +39,8 @@ from ..dynamics import inverse_dynamics, static_forces
 from ..kinematics import pose_jacobian
 from ..mechanism import Mechanism
 
-__all__ = ["Gains", "joint_space_inertia", "pd_gains", "CONTROLLERS", "BANDWIDTH", "DAMPING"]
+__all__ = ["Gains", "joint_space_inertia", "pd_gains", "stable_bandwidth", "CONTROLLERS",
+           "BANDWIDTH", "DAMPING", "KD_MARGIN"]
 
 CONTROLLERS = ("feedforward-pd", "pd")
 """Controller names: feed-forward plus PD, or PD alone."""
@@ -38,6 +48,9 @@ BANDWIDTH = 20.0
 """Default closed-loop bandwidth ``f`` (Hz)."""
 DAMPING = 1.0
 """Default damping ratio ``zeta``."""
+KD_MARGIN = 1.5
+"""Largest ``kd T / lambda_min(M_l)`` of the default gains: the lightest mode's fast pole stays at
+``1 - kd T / m >= -0.5``, well inside the unit circle (it leaves it at 2)."""
 
 
 @dataclass(frozen=True)
@@ -54,15 +67,29 @@ class Gains:
     """``f`` (Hz)."""
     damping: float
     """``zeta``."""
+    lightest_mass: float = float("nan")
+    """``lambda_min(M_l)`` (kg): the lightest joint-space mode."""
+    stable_bandwidth: float = float("inf")
+    """The largest ``f`` with ``kd T <= KD_MARGIN * lambda_min(M_l)`` at the control period
+    (Hz; ``inf`` when no period was given)."""
+
+    @property
+    def stable(self) -> bool:
+        """False when the bandwidth is above :attr:`stable_bandwidth` (the loop on the lightest
+        mode is then near or past instability)."""
+        return self.bandwidth <= self.stable_bandwidth * (1 + 1e-9)
 
     def to_dict(self) -> dict:
         """Interface units: N/mm and N s/mm would hide the SI formula, so SI is kept."""
         return {"kp_N_per_m": self.kp, "kd_N_s_per_m": self.kd,
                 "effective_mass_kg": self.effective_mass, "bandwidth_Hz": self.bandwidth,
-                "damping_ratio": self.damping,
+                "damping_ratio": self.damping, "lightest_mode_kg": self.lightest_mass,
+                "stable_bandwidth_Hz": (self.stable_bandwidth
+                                        if np.isfinite(self.stable_bandwidth) else None),
                 "formula": "m_eff = trace(M_l)/6 at the start pose (M_l: joint-space inertia, "
                            "tau - tau_static = M_l l'' at rest); kp = m_eff (2 pi f)^2; "
-                           "kd = 2 zeta m_eff (2 pi f)"}
+                           "kd = 2 zeta m_eff (2 pi f); the default f is lowered to keep "
+                           f"kd T <= {KD_MARGIN} lambda_min(M_l) (T: control period)"}
 
 
 def joint_space_inertia(mech: Mechanism, poses) -> np.ndarray:
@@ -80,10 +107,31 @@ def joint_space_inertia(mech: Mechanism, poses) -> np.ndarray:
     return np.swapaxes(tau, -1, -2) - static_forces(mech, poses)[..., :, None]
 
 
-def pd_gains(mech: Mechanism, pose, bandwidth: float = BANDWIDTH,
-             damping: float = DAMPING) -> Gains:
-    """The PD gains of the module docstring at ``pose (6,)`` (SI)."""
-    m_eff = float(np.trace(joint_space_inertia(mech, pose))) / 6.0
+def stable_bandwidth(inertia: np.ndarray, period: float, damping: float = DAMPING) -> float:
+    """The largest bandwidth ``f`` (Hz) whose gains keep ``kd T <= KD_MARGIN lambda_min`` for
+    the joint-space inertia ``inertia (6, 6)`` and control period ``T`` (s)."""
+    lightest, m_eff = _masses(inertia)
+    return KD_MARGIN * lightest / (2.0 * damping * m_eff * period * 2.0 * np.pi)
+
+
+def _masses(inertia: np.ndarray) -> tuple[float, float]:
+    """``(lambda_min, trace / 6)`` of a joint-space inertia (its symmetric part)."""
+    inertia = np.asarray(inertia, dtype=float)
+    lightest = float(np.linalg.eigvalsh(0.5 * (inertia + inertia.T)).min())
+    return lightest, float(np.trace(inertia)) / 6.0
+
+
+def pd_gains(mech: Mechanism, pose, bandwidth: float = BANDWIDTH, damping: float = DAMPING,
+             period: float | None = None, stable: bool = False) -> Gains:
+    """The PD gains of the module docstring at ``pose (6,)`` (SI). With the control ``period``
+    (s), :attr:`Gains.stable_bandwidth` is computed, and ``stable=True`` lowers ``bandwidth``
+    to it where it is higher (the default gains of :func:`hexaplan.sim.simulate`)."""
+    inertia = joint_space_inertia(mech, pose)
+    lightest, m_eff = _masses(inertia)
+    f_max = stable_bandwidth(inertia, period, damping) if period else float("inf")
+    if stable:
+        bandwidth = min(bandwidth, f_max)
     omega = 2.0 * np.pi * bandwidth
     return Gains(kp=m_eff * omega ** 2, kd=2.0 * damping * m_eff * omega,
-                 effective_mass=m_eff, bandwidth=float(bandwidth), damping=float(damping))
+                 effective_mass=m_eff, bandwidth=float(bandwidth), damping=float(damping),
+                 lightest_mass=lightest, stable_bandwidth=float(f_max))

@@ -252,7 +252,9 @@ def simulate(solution, spline: Spline | None = None, *, controller: str = "feedf
     seed : int
         Seed of the noise generator (``numpy.random.default_rng``).
     bandwidth : float, optional
-        PD bandwidth ``f`` (Hz); default ``min(20, rate / 50)``.
+        PD bandwidth ``f`` (Hz); default ``min(20, rate / 50)``, lowered where the lightest
+        joint-space mode of the machine needs it to keep the sampled loop stable
+        (:func:`hexaplan.sim.controller.stable_bandwidth`).
     damping : float
         PD damping ratio.
     hold : float
@@ -337,7 +339,9 @@ def simulate(solution, spline: Spline | None = None, *, controller: str = "feedf
         raise UserError("the plan passes a singular pose: its forces are not finite")
     feedforward = planned_force if controller == "feedforward-pd" else np.zeros_like(planned_force)
     plan_energy = float(problem.score(prof, spline).energies[0, 0])
-    gains = pd_gains(plan_mech, plan_pose[0], f_bw, damping)
+    # the default bandwidth is lowered where the lightest joint-space mode needs it; one the
+    # user gives is used as given (the command warns when it is above the stable one)
+    gains = pd_gains(plan_mech, plan_pose[0], f_bw, damping, period, stable=bandwidth is None)
     rng = np.random.default_rng(int(seed))
     noise = rng.normal(0.0, force_noise, (n + 1, 6)) if force_noise > 0 else np.zeros((n + 1, 6))
 
