@@ -594,6 +594,28 @@ def test_check_refuses_a_goal_in_another_assembly_mode(tmp_path, capsys):
                    "platform joint", "crosses the plane of the base joints")
 
 
+def test_a_goal_with_the_start_s_leg_lengths_is_named_for_what_it_is(tmp_path, capsys):
+    """Leg lengths equal to the start's do not make the goal the start: the start's platform
+    joints mirrored through the base's plane (the same lengths) is another assembly mode, and the
+    start's pose turned by 360 degrees is the same pose, which no hexapod reaches by turning."""
+    d = shipped("pap")
+    offset = d["mechanism"]["platform_joints"][0][1]       # the platform joints' plane in {M}
+    d["task"]["goal"] = [0.0, -d["task"]["start"][1] - 2 * offset] + list(d["task"]["start"][2:])
+    d["limits"]["stroke"] = 5000.0
+    for key in ("base_joint_angle", "platform_joint_angle", "leg_clearance", "condition_number"):
+        d["limits"].pop(key)
+    mech = build_mechanism(config_of(d))
+    assert np.allclose(leg_lengths(mech, pose_to_si(d["task"]["goal"])),
+                       leg_lengths(mech, pose_to_si(d["task"]["start"])), atol=1e-12)
+    assert_refused(*run_check(tmp_path, d, capsys), "task.goal is in another assembly mode")
+    d = shipped("pap")
+    d["task"]["goal"] = list(d["task"]["start"])
+    d["task"]["goal"][4] += 360.0
+    assert_refused(*run_check(tmp_path, d, capsys), "turned by whole revolutions")
+    d["task"]["goal"] = list(d["task"]["start"])
+    assert_refused(*run_check(tmp_path, d, capsys), "task.goal equals task.start")
+
+
 def test_check_refuses_a_start_in_another_assembly_mode_naming_the_start(tmp_path, capsys):
     """Start and goal both mirrored below the base: the start, not the goal, is in another
     mode than the home pose, and the message says so."""

@@ -4,6 +4,9 @@
 which pose, which leg or joint, and by how much) a task that no motion can do:
 
 * a mechanism whose base or platform joints coincide;
+* a goal whose leg lengths are the start's: the start itself (no motion), the start's pose
+  with an angle turned by whole revolutions (no hexapod turns its platform a full turn), or
+  another pose with the same leg lengths (another assembly mode);
 * an end pose (home, start, goal) where a leg has no length, the Jacobian is singular, the
   static actuator force exceeds the force limit or is not finite, or any active constraint
   (stroke, leg length, joint angles, clearance, conditioning) is violated or used to within
@@ -274,8 +277,7 @@ def validate_task(config: Config, mech: Mechanism) -> None:
     travel = np.abs(leg_lengths(mech, pose_to_si(config.task.goal))
                     - leg_lengths(mech, pose_to_si(config.task.start))) / MM
     if travel.max() < 1e-9:                                  # mm: no leg moves
-        raise UserError(f"{src}: task.goal equals task.start: there is no motion to plan "
-                        "(a wait at a pose is a stage's dwell)")
+        _same_legs(config, mech)
     geometric = _geometric(config, mech)
     for label in ("home", "start", "goal"):
         pose = pose_to_si(getattr(config.task, label))
@@ -334,6 +336,31 @@ def validate_task(config: Config, mech: Mechanism) -> None:
         raise UserError(f"{src}: trajectory.time_bounds allow at most {t_max:g} s, but leg "
                         f"{worst + 1} needs at least {fastest:.3f} s to travel {travel[worst]:.2f} mm "
                         f"under the velocity, acceleration and jerk limits")
+
+
+def _same_legs(config: Config, mech: Mechanism) -> None:
+    """Refuse a goal whose leg lengths are the start's, naming which case it is: the same pose
+    (no motion), the same pose with an angle turned by whole revolutions, or another pose
+    with the same leg lengths (another assembly mode of the mechanism)."""
+    from .rotations import rotation_matrix
+
+    src = config.source
+    start, goal = pose_to_si(config.task.start), pose_to_si(config.task.goal)
+    same_place = np.abs(goal[:3] - start[:3]).max() / MM < 1e-9
+    same_turn = np.abs(rotation_matrix(goal[3:], mech.euler)
+                       - rotation_matrix(start[3:], mech.euler)).max() < 1e-12
+    if same_place and same_turn:
+        if np.abs(goal[3:] - start[3:]).max() < 1e-12:
+            raise UserError(f"{src}: task.goal equals task.start: there is no motion to plan "
+                            "(a wait at a pose is a stage's dwell)")
+        raise UserError(f"{src}: task.goal is task.start's pose with its angles turned by whole "
+                        "revolutions: every leg ends at its start length, and a hexapod cannot "
+                        "turn its platform a full revolution; give the goal's angles within half "
+                        "a turn of the start's")
+    _assembly_mode(config, mech, straight_path(start, goal), pose_to_si(config.task.home))
+    raise UserError(f"{src}: task.goal is another pose with the leg lengths of task.start "
+                    "(another assembly mode of the mechanism): the legs cannot take the "
+                    "platform from one to the other")
 
 
 ON_LIMIT = 1e-10
