@@ -430,6 +430,48 @@ def test_cli_says_when_it_lowers_the_bandwidth_and_warns_on_a_forced_one(tmp_pat
     assert "reached the force limit" in err or "went unstable" in err
 
 
+def _zxz_config():
+    """The default machine with its angles in the proper Euler convention ``"ZXZ"``, whose
+    middle angle is 0 at the home pose: singular there (only alpha + gamma is defined)."""
+    return _config_with({'euler = "xyz"': 'euler = "ZXZ"'})
+
+
+def test_joint_space_inertia_does_not_depend_on_how_angles_are_written():
+    """The same rotations in ``"xyz"`` and in ``"ZXZ"`` (singular at the default's start):
+    the same joint-space inertia, positive definite."""
+    from scipy.spatial.transform import Rotation
+
+    from hexaplan.mechanism import build_mechanism
+    from hexaplan.sim.controller import joint_space_inertia
+
+    xyz = build_mechanism(load_config())
+    zxz = build_mechanism(_zxz_config())
+    rng = np.random.default_rng(3)
+    poses = np.tile(xyz.home, (4, 1))
+    poses[1:, :3] += rng.normal(0.0, 0.02, (3, 3))
+    poses[1:, 3:] = rng.normal(0.0, 0.1, (3, 3))
+    other = poses.copy()
+    other[1:, 3:] = Rotation.from_euler("xyz", poses[1:, 3:]).as_euler("ZXZ")
+    other[0, 3:] = 0.0                                # the home pose: ZXZ's singular angles
+    a, b = joint_space_inertia(xyz, poses), joint_space_inertia(zxz, other)
+    np.testing.assert_allclose(b, a, rtol=1e-9, atol=1e-9 * np.abs(a).max())
+    assert np.linalg.eigvalsh(0.5 * (b + np.swapaxes(b, -1, -2))).min() > 0
+
+
+def test_simulated_angles_follow_the_plan_where_the_convention_is_singular(recwarn):
+    """A ZXZ machine starting at its singular angles: no gimbal-lock warning, and the
+    simulated angles are written next to the plan's (the same split of alpha and gamma)."""
+    config = _zxz_config()
+    problem = make_problem(config)
+    spline = decode(problem.layout, straight_line(problem, 1.5))
+    result = simulate(config, spline, problem=problem)
+    assert not [w for w in recwarn if "Gimbal" in str(w.message)]
+    s = result.summary()
+    assert s["max_angle_error_deg"] < 1e-3
+    assert np.abs(result.sim_pose[:, 3:] - result.plan_pose[:, 3:]).max() < np.radians(0.05)
+    assert s["gains"]["bandwidth_Hz"] == 20.0
+
+
 def test_force_noise_is_seeded(config, problem):
     spline = decode(problem.layout, straight_line(problem, 1.0))
     a, b, c = (simulate(config, spline, problem=problem, force_noise=5.0, seed=s)

@@ -31,6 +31,7 @@ how high it may go).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,6 +39,7 @@ import numpy as np
 from ..dynamics import inverse_dynamics, static_forces
 from ..kinematics import pose_jacobian
 from ..mechanism import Mechanism
+from ..rotations import rotation_matrix
 
 __all__ = ["Gains", "joint_space_inertia", "pd_gains", "stable_bandwidth", "CONTROLLERS",
            "BANDWIDTH", "DAMPING", "KD_MARGIN"]
@@ -96,9 +98,45 @@ def joint_space_inertia(mech: Mechanism, poses) -> np.ndarray:
     """Joint-space inertia ``M_l (..., 6, 6)`` (kg) at rest at ``poses (..., 6)`` (SI).
 
     At zero velocity ``l'' = (dl/dP) P''``, so column ``j`` is the inverse-dynamics force of
-    the pose acceleration ``P'' = (dl/dP)^-1 e_j`` minus the static force.
+    the pose acceleration ``P'' = (dl/dP)^-1 e_j`` minus the static force. ``M_l`` is a
+    property of the machine, not of how its orientation is written: the angles are first
+    rewritten in a convention that is regular at each pose (``"xyz"``, or ``"yzx"`` where the
+    former's middle angle is nearer 90 degrees), since ``dl/dP`` has no inverse where the
+    config's own convention is singular (``"ZXZ"`` with its middle angle at 0).
     """
     poses = np.asarray(poses, dtype=float)
+    flat = poses.reshape(-1, 6)
+    out = np.empty((len(flat), 6, 6))
+    for euler, rows, regular in _regular_angles(flat, mech.euler):
+        if len(rows):
+            out[rows] = _inertia(dataclasses.replace(mech, euler=euler), regular)
+    return out.reshape(poses.shape[:-1] + (6, 6))
+
+
+def _regular_angles(poses: np.ndarray, euler: str):
+    """``(convention, rows, poses)``: the poses ``(n, 6)`` with their angles rewritten in
+    ``"xyz"`` where its middle angle is within 60 degrees of 0, else in ``"yzx"`` (whose middle
+    angle is then small: the two are not singular together)."""
+    import warnings
+
+    from scipy.spatial.transform import Rotation
+
+    rot = Rotation.from_matrix(rotation_matrix(poses[:, 3:], euler))
+    out = []
+    rest = np.arange(len(poses))
+    for i, seq in enumerate(("xyz", "yzx")):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)
+            angles = rot[rest].as_euler(seq) if len(rest) else np.zeros((0, 3))
+        ok = np.abs(angles[:, 1]) <= np.radians(60.0) if i == 0 else np.ones(len(rest), bool)
+        if seq == euler:                     # already in it: the config's angles as they are
+            angles = poses[rest, 3:]
+        out.append((seq, rest[ok], np.concatenate([poses[rest[ok], :3], angles[ok]], axis=1)))
+        rest = rest[~ok]
+    return out
+
+
+def _inertia(mech: Mechanism, poses: np.ndarray) -> np.ndarray:
     inv = np.linalg.inv(pose_jacobian(mech, poses))                 # (..., 6 pose, 6 legs)
     derivs = np.zeros(poses.shape[:-1] + (6, 3, 6))
     derivs[..., 0, :] = poses[..., None, :]
@@ -111,6 +149,8 @@ def stable_bandwidth(inertia: np.ndarray, period: float, damping: float = DAMPIN
     """The largest bandwidth ``f`` (Hz) whose gains keep ``kd T <= KD_MARGIN lambda_min`` for
     the joint-space inertia ``inertia (6, 6)`` and control period ``T`` (s)."""
     lightest, m_eff = _masses(inertia)
+    if not (lightest > 0 and m_eff > 0):           # not a mass matrix: nothing to judge by
+        return float("inf")
     return KD_MARGIN * lightest / (2.0 * damping * m_eff * period * 2.0 * np.pi)
 
 
