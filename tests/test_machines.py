@@ -196,6 +196,13 @@ def test_every_command_runs_end_to_end(name, workdir):
     assert (folder / "selected.csv").stat().st_size > 0
     assert "feasible (certified)" in result["steps"]["evaluate"][1]
     assert result["summary"]["front_size"] > 0
+    # each extreme's file carries its certificate: the grid, the sampled peaks, the bounds
+    for extreme in ("min_time", "min_energy", "min_jerk"):
+        record = json.loads((run / "trajectories" / f"{extreme}.json").read_text())
+        cert = record["certification"]
+        assert cert["passed"] is True and cert["samples"] >= 2 and cert["max_spacing_s"] > 0
+        assert cert["certified_utilisation"] == record["certified_utilisation"]
+        assert max(cert["certified_utilisation"].values()) <= 1.0
 
 
 GAP_XFAIL: dict[str, str] = {}

@@ -58,7 +58,7 @@ def _one_line_error(capsys) -> str:
 def test_plot_writes_the_four_figures(solution, tmp_path, capsys):
     out = tmp_path / "figs"
     assert main(["plot", str(solution), "--out", str(out)]) == 0
-    assert "10001 samples at 1 kHz" in capsys.readouterr().out
+    assert "10001 samples (1 kHz, at least 2000)" in capsys.readouterr().out
     for stem in ("pose", "legs", "limits", "safety"):
         assert (out / f"{stem}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
         assert "<svg" in (out / f"{stem}.svg").read_text(encoding="utf-8")[:2000]

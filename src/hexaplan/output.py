@@ -10,7 +10,8 @@
       config.toml          the resolved config (re-run with ``hexaplan plan --config DIR/config.toml``)
       history.csv          per generation: evaluations, front size, best of each objective
       trajectories/        min_time, min_energy, min_jerk: .json solution (with its config and
-                           certificate) and 1 kHz .csv trajectory
+                           certificate) and .csv trajectory at 1 kHz (at least 2000
+                           samples)
       checkpoint.bin       the search state (``--resume``)
       manifest.json        written last: every data file with its size and SHA-256
                            (:mod:`hexaplan.rundir`); without it the folder is incomplete
@@ -139,6 +140,8 @@ def write_run(result: RunResult, out_dir: str | Path, on_file=None,
     for name, (i, spline) in extremes.items():
         x = result.X[i]
         extra = {"front_index": i}
+        if result.certificates:
+            extra["certification"] = result.certificates[i]
         if trajectories:
             extra["trajectory_csv"] = {"rate_hz": TRAJECTORY_RATE, "samples": rows[name]}
             files.append(f"trajectories/{name}.csv")

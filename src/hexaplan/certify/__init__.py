@@ -318,12 +318,15 @@ def closest_failure(problem: Problem, bounds) -> tuple[str, float] | None:
 
 
 def certify_front(problem: Problem, X, pool=None, rate: float = None, min_samples: int = None,
-                  progress=None, failed: list | None = None) -> tuple[np.ndarray, Evaluation, np.ndarray]:
+                  progress=None, failed: list | None = None,
+                  records: list | None = None) -> tuple[np.ndarray, Evaluation, np.ndarray]:
     """Certify (and if needed repair) every row of ``X``; keep the certified ones in their
     order. Returns ``(X, evaluation on the grid, certified bounds (n, n_con))``.
 
     ``progress(done, total)`` is called as members are certified; the bounds of the rows that
-    fail are appended to ``failed`` when it is given (see :func:`closest_failure`).
+    fail are appended to ``failed`` when it is given (see :func:`closest_failure`), and the
+    certificate records (:meth:`Certificate.to_dict`: grid, sampled peaks, bounds) of the
+    rows kept to ``records``, in the order of the rows returned.
     """
     X = np.atleast_2d(X)
     results = []
@@ -343,6 +346,8 @@ def certify_front(problem: Problem, X, pool=None, rate: float = None, min_sample
         return np.zeros((0, problem.n_var)), problem.empty(), np.zeros((0, len(problem.constraints)))
     Xk = np.array([r[0] for r in kept])
     certs = [r[1] for r in kept]
+    if records is not None:
+        records.extend(c.to_dict() for c in certs)
     ev = problem.evaluation(np.vstack([c.evaluation.F for c in certs]),
                             np.vstack([c.evaluation.utilisation for c in certs]),
                             np.vstack([c.evaluation.energies for c in certs]))

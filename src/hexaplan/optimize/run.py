@@ -74,6 +74,9 @@ class RunResult:
     problem: Problem = field(repr=False)
     box: list = field(default_factory=list)
     """The hypervolume box of the task (:func:`hexaplan.task.hypervolume_box`)."""
+    certificates: list = field(default_factory=list, repr=False)
+    """The certificate record of each member (:meth:`hexaplan.certify.Certificate.to_dict`:
+    its grid, sampled peaks and bounds), in the order of :attr:`X`."""
     certification_miss: tuple[str, float] | None = None
     """For an empty front whose search had feasible candidates: the limit the least-failing
     candidate's certificate exceeds most, and its certified bound
@@ -254,10 +257,11 @@ def _finish(problem: Problem, config: Config, task: TaskReport, alg, history, po
     keep = keep[epsilon_screen(S[keep], FINAL_SCREEN, FRONT_LIMIT + FRONT_LIMIT // 4)]
     notify({"stage": "certify", "done": 0, "total": len(keep)})
     failed: list = []
+    records: list = []
     Xc, dense, bounds = certify_front(
         problem, X[keep], pool,
         progress=lambda done, total: notify({"stage": "certify", "done": done, "total": total}),
-        failed=failed)
+        failed=failed, records=records)
     S = search_objectives(dense.F, log)
     keep = nondominated(S)
     keep = keep[epsilon_screen(S[keep], 0.0, FRONT_LIMIT)]
@@ -271,6 +275,7 @@ def _finish(problem: Problem, config: Config, task: TaskReport, alg, history, po
                      history=history, config=config, seed=opt.seed, algorithm=opt.algorithm,
                      evaluations=alg.evaluations, timings=timings, task=task,
                      refined=refined_count, problem=problem, box=hypervolume_box(task, config),
+                     certificates=[records[i] for i in order],
                      certification_miss=closest_failure(problem, failed) if len(Xc) == 0 else None)
 
 

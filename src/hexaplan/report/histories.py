@@ -264,8 +264,9 @@ def solution_jobs(tr: Trajectory, suffix: str | None = None, pose: bool = False)
     """
     name = f"_{suffix}" if suffix else ""
     label = tr.label
-    rate = (f"evaluated at 1 kHz from {tr.source}" if tr.source.endswith(".json") else
-            "from the 1 kHz certified trajectory")
+    rate = (f"evaluated at 1 kHz (at least 2000 samples) from {tr.source}"
+            if tr.source.endswith(".json") else
+            "from the certified trajectory at 1 kHz (at least 2000 samples)")
     jobs = [pose_job([tr], f"pose{name}")] if pose else []
     jobs += [
         (f"legs{name}", f"Leg displacement and jerk: {label}",

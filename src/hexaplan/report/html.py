@@ -281,7 +281,7 @@ def _extremes(run: RunData) -> str:
                       f"{_e(_limit_value(run.limit_info[u].setting))} {_e(_unit(run.limit_info[u].unit))}</span></th>"
                       for u in run.util_keys)
             + "<th class=l>binding limit<br><span class=muted>sampled peak</span></th>"
-            "<th>samples<br><span class=muted>at 1 kHz</span></th></tr>")
+            "<th>samples<br><span class=muted>1 kHz, at least 2000</span></th></tr>")
     body = []
     for name, i in run.extremes.items():
         t, e, j = run.F[i]

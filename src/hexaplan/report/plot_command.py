@@ -57,6 +57,6 @@ def run(args) -> int:
         raise UserError(f"{out}: --out must be a folder, and this is a file")
     record = solution_record(args.solution, args.config, note=_note)
     figures = render_jobs(solution_jobs(record, pose=True), out)
-    print(f"{record.samples} samples at 1 kHz; wrote {2 * len(figures)} files to {out}/ ("
+    print(f"{record.samples} samples (1 kHz, at least 2000); wrote {2 * len(figures)} files to {out}/ ("
           + ", ".join(f.stem for f in figures) + ", PNG and SVG)")
     return 0
