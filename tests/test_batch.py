@@ -263,6 +263,21 @@ def test_the_map_shows_time_binding_and_status(config, tmp_path):
         assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+@pytest.mark.parametrize("address", ["nonsense", "tcp://host", "tcp://host:0", "host:99999",
+                                     "inproc://x"])
+def test_a_scheduler_that_is_not_an_address_is_refused_at_once(tmp_path, capsys, address):
+    """Dask tried 'nonsense' for 20 s, then printed a traceback while closing and waited 40 s
+    more; the folder was made with a header-only batch.csv. Now: one line, nothing made."""
+    good = tmp_path / "tasks.csv"
+    good.write_text(HEADER + "\n" + ROW_A + "\n", encoding="utf-8")
+    out = tmp_path / "out"
+    assert main(["batch", str(good), "--out", str(out), "--scheduler", address]) == 2
+    err = capsys.readouterr().err
+    assert err.splitlines() == [f"hexaplan: error: --scheduler {address}: not a Dask scheduler "
+                                "address; give PROTOCOL://HOST:PORT, such as tcp://10.0.0.5:8786"]
+    assert not out.exists()                  # refused before any folder, any connection
+
+
 def test_a_config_with_stages_is_refused(config, tmp_path):
     try:
         from hexaplan.config import Stage

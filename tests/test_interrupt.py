@@ -316,6 +316,37 @@ def test_sigterm_while_the_run_folder_is_written_then_resume(reference, tmp_path
     assert (folder / "manifest.json").is_file()
 
 
+def test_sigterm_after_the_manifest_says_the_folder_is_complete(reference, tmp_path):
+    """Once manifest.json is written the run is complete: a signal while the figures are
+    drawn stops with 130 and says so (not "--resume"), and the folder opens as it is."""
+    ref = reference
+    folder = tmp_path / "late"
+    done = run_to_end(plan_argv(ref.config, folder), tmp_path, at="SIGTERM@file=manifest.json")
+    assert done.returncode == 130, done.stderr
+    lines = done.stderr.splitlines()
+    assert len(lines) == 1 and "is complete" in lines[0] and "hexaplan report" in lines[0], lines
+    assert_same_results(folder, ref)
+    assert main_status(["select", str(folder), "--by", "knee", "--out",
+                        str(tmp_path / "knee.json")]) == 0
+
+
+@pytest.mark.parametrize("sig", ["SIGTERM", "SIGINT"])
+def test_a_signal_when_everything_is_written_changes_nothing(reference, tmp_path, sig):
+    """After the last line is printed the work is done: a signal then (the interpreter is on
+    its way out) must neither kill the process silently nor be reported as an interruption."""
+    folder = tmp_path / "done"
+    done = run_to_end(plan_argv(reference.config, folder), tmp_path, at=f"{sig}@finished")
+    assert done.returncode == 0, (done.returncode, done.stderr)
+    assert "interrupted" not in done.stderr and "Traceback" not in done.stderr, done.stderr
+    assert_same_results(folder, reference)
+
+
+def main_status(argv: list[str]) -> int:
+    proc = subprocess.run([sys.executable, "-m", "hexaplan.cli", *argv], capture_output=True,
+                          text=True)
+    return proc.returncode
+
+
 # ---------------------------------------------------------------------------------------------
 # early signals: before the search
 

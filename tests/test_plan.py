@@ -288,6 +288,17 @@ def test_a_finished_run_extended_by_resume_equals_the_longer_run(tmp_path, aia_w
     assert_same_result(longer, aia_w1)
 
 
+def test_resuming_with_fewer_generations_than_the_checkpoint_is_refused(tmp_path):
+    """The folder would record a budget of 2 generations beside a front searched for 4: the
+    config it writes would not reproduce it. Refused in one line, the checkpoint untouched."""
+    plan(small("aia").with_optimizer(generations=4), tmp_path, workers=1)
+    ckpt = tmp_path / checkpoint.FILENAME
+    before = ckpt.read_bytes()
+    with pytest.raises(UserError, match="at generation 4, past the 2 generations asked for"):
+        plan(small("aia").with_optimizer(generations=2), tmp_path, resume=True, workers=1)
+    assert ckpt.read_bytes() == before
+
+
 def test_sigterm_stops_the_run_with_a_valid_checkpoint(tmp_path):
     def progress(record):
         if record.get("generation") == 1 and "stage" not in record:

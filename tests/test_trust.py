@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import json
 import os
+import stat
 import pickle
 import signal
 import subprocess
@@ -131,6 +132,22 @@ def test_a_stale_lock_is_taken_over_with_a_notice(tmp_path, capsys):
     assert main(["plan", "--out", str(out)] + SMALL) == 0
     err = capsys.readouterr().err
     assert "taking over the lock" in err and "999999" in err
+
+
+@pytest.mark.parametrize("pid", ["abc", 10 ** 20, [1], True, -5])
+def test_a_lock_file_with_a_pid_that_names_no_process_is_taken_over(tmp_path, capsys, pid):
+    """The lock file is data: a pid that is a string, a list or past any pid is no process
+    (it crashed plan with a traceback, every time, so the folder stayed unusable)."""
+    from hexaplan.rundir import RunLock
+
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / ".hexaplan.lock").write_text(json.dumps({"pid": pid, "host": os.uname().nodename,
+                                                   "command": "hexaplan plan"}))
+    notes = []
+    with RunLock(out, what="test", notice=notes.append):
+        pass
+    assert len(notes) == 1 and "taking over the lock" in notes[0] and "no longer running" in notes[0]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -346,6 +363,56 @@ def test_silly_rates_and_empty_outputs_are_refused(run_folder, tmp_path, capsys)
         code = main(argv)
         out = capsys.readouterr()
         assert code == 2 and out.out == "" and "is a file, not a folder" in out.err, (argv, out)
+
+
+def test_an_output_never_replaces_its_input_or_a_run_folder_s_file(run_folder, tmp_path,
+                                                                    capsys):
+    """``--out`` onto the solution itself, onto a file a run's manifest lists (evaluate's
+    default next to a run's trajectory is its 1 kHz CSV) or onto front.json: refused in one
+    line, the files untouched, and the run folder still opens."""
+    run = copy(run_folder, tmp_path / "run")
+    sol = run / "trajectories" / "min_time.json"
+    before = {p: p.read_bytes() for p in run.rglob("*") if p.is_file()}
+    for argv, needle in (
+            (["export", str(sol), "--rate", "50", "--out", str(sol)], "is the input file itself"),
+            (["evaluate", str(sol), "--rate", "50", "--out", str(sol)], "is the input file itself"),
+            (["evaluate", str(sol), "--rate", "50"], "is a file of the run folder"),
+            (["select", str(run), "--by", "knee", "--out", str(run / "front.json")],
+             "is a file of the run folder")):
+        one_line_error(capsys, main(argv), needle)
+    assert {p: p.read_bytes() for p in run.rglob("*") if p.is_file()} == before
+    assert main(["select", str(run), "--by", "knee"]) == 0          # the run still opens
+
+
+def test_outputs_write_through_links_and_refuse_pipes(tmp_path):
+    """The atomic rename would replace a symbolic link or a named pipe by a plain file: a link
+    is written through to its file, a pipe (or a device) is refused."""
+    from hexaplan.errors import UserError
+    from hexaplan.io import atomic_write
+
+    (tmp_path / "target.csv").write_text("old")
+    (tmp_path / "link.csv").symlink_to("target.csv")
+    atomic_write(tmp_path / "link.csv", "new")
+    assert (tmp_path / "link.csv").is_symlink() and (tmp_path / "target.csv").read_text() == "new"
+    os.mkfifo(tmp_path / "pipe.csv")
+    with pytest.raises(UserError, match="is not a regular file"):
+        atomic_write(tmp_path / "pipe.csv", "x")
+    assert stat.S_ISFIFO(os.lstat(tmp_path / "pipe.csv").st_mode)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["link.csv", "pipe.csv", "target.csv"]
+
+
+@pytest.mark.skipif(not (os.path.exists("/dev/full") and stat.S_ISCHR(os.stat("/dev/full").st_mode)),
+                    reason="needs /dev/full")
+@pytest.mark.parametrize("command", [["config"], ["check"]])
+def test_a_full_standard_output_is_one_line_and_status_2(command):
+    """Writing the output to a full disk: one line on stderr naming it, status 2, no traceback
+    (it was a traceback and status 1; only a closed pipe was handled)."""
+    with open("/dev/full", "w") as full:
+        proc = subprocess.run([sys.executable, "-m", "hexaplan.cli", *command], stdout=full,
+                              stderr=subprocess.PIPE, text=True)
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.splitlines() == ["hexaplan: error: cannot write the output: "
+                                        "No space left on device"]
 
 
 def test_check_refuses_an_external_load_beyond_the_force_limit(tmp_path, capsys):

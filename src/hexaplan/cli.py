@@ -9,7 +9,9 @@ the line names the checkpoint to ``--resume`` from).
 from __future__ import annotations
 
 import argparse
+import errno
 import math
+import os
 import sys
 from importlib import import_module
 from pathlib import Path
@@ -261,7 +263,7 @@ def _evaluate_measured(args) -> int:
         derivs = fitted(grid)
     prof = measured_profile(problem.machine, grid - t[0], derivs)
     ev = problem.score_motion(prof, [t[-1] - t[0]])
-    out = Path(args.out) if args.out else Path(path).with_suffix(".evaluated.csv")
+    out = _output(args.out, Path(path).with_suffix(".evaluated.csv"), path)
     rows = trajectory_rows(problem, measured_profile(problem.machine, t, at_samples))
     with atomic_writer(out) as fh:
         fh.write(",".join(TRAJECTORY_COLUMNS) + "\n")
@@ -299,7 +301,7 @@ def cmd_evaluate(args) -> int:
         return _evaluate_sequence(args, data)
     sol, config, problem, spline = _solution(args)
     _check_samples(spline, args.rate, sol.where)
-    out = Path(args.out) if args.out else Path(args.solution).with_suffix(".csv")
+    out = _output(args.out, Path(args.solution).with_suffix(".csv"), args.solution)
     rows = write_trajectory(out, problem, spline, uniform_samples(spline, args.rate, 2))
     print(f"{rows} samples at {args.rate:g} Hz -> {out}")
     # the summary is certified (every instant), whatever --rate
@@ -344,6 +346,7 @@ def _plan_locked(args, out: Path, config) -> int:
     from .optimize.run import Interrupted, plan, terminate_as_interrupt
     from .output import write_run
     from .progress import RunProgress
+    from .signals import finished
     from .testhooks import signal_hook
 
     hook = signal_hook()
@@ -364,13 +367,24 @@ def _plan_locked(args, out: Path, config) -> int:
             try:
                 info = write_run(result, out, on_file=lambda name: hook({"file": name}))
                 if result.empty:
-                    return _report_nothing(result, info, out)
+                    code = _report_nothing(result, info, out)
+                    finished()
+                    return code
                 _print_plan_summary(result, info, out)
                 if args.simulate:
                     _simulate_extremes(out, quiet=args.quiet)
                 if not args.no_report:
                     _build_report(out)
+                finished()
+                hook({"finished": True})
             except KeyboardInterrupt:
+                # write_run clears an earlier manifest first and writes its own last: with
+                # one, the run folder is complete, and only figures and reports are lost
+                if (out / "manifest.json").is_file():
+                    raise Interrupted(result.history[-1]["generation"], out, message=(
+                        f"interrupted after the run was written: {out}/ is complete (its "
+                        f"manifest lists every file); `hexaplan report {out}` draws its figures "
+                        "and report")) from None
                 # every file is written whole or not at all; the checkpoint holds the search
                 raise Interrupted(result.history[-1]["generation"], out / "checkpoint.bin") from None
     except Interrupted as exc:
@@ -383,6 +397,7 @@ def _plan_sequence(args, out: Path, config) -> int:
     from .optimize.sequence import plan_sequence, stage_folder
     from .progress import RunProgress
     from .sequences import write_sequence_run
+    from .signals import finished
 
     names = [s.name for s in config.task.stages]
     print(f"a sequence of {len(names)} stages: " + " -> ".join(printable(n) for n in names),
@@ -402,6 +417,7 @@ def _plan_sequence(args, out: Path, config) -> int:
                     if not args.no_report:
                         _build_report(out / stage_folder(k, name))
                 _print_sequence_summary(result, info, out)
+                finished()
             except KeyboardInterrupt:
                 raise Interrupted(0, out, message=(
                     f"interrupted while writing {out}/; every stage's checkpoint is kept "
@@ -491,6 +507,14 @@ def _build_report(out: Path) -> None:
     print(f"wrote {len(written)} figure and report files to {out}/")
 
 
+def _output(given: str | None, default: Path, *inputs) -> Path:
+    """The output file of a command: ``--out`` or ``default``, refused when it is an input
+    or a file of a run folder (:func:`hexaplan.rundir.refuse_overwrite`)."""
+    from .rundir import refuse_overwrite
+
+    return refuse_overwrite(Path(given) if given else default, *inputs)
+
+
 def _run_folder(path: str):
     """A saved, complete run folder's front (list of solution records) and resolved config."""
     from .io import read_json
@@ -537,7 +561,7 @@ def cmd_select(args) -> int:
     i = choose(np.array(F).reshape(-1, len(names)), kind, weights)
     spline = decode(problem.layout, X[i])
     cert = certify_or_refuse(problem, spline, f"front member {i}")
-    target = Path(args.out) if args.out else out_dir / f"selected-{kind}.json"
+    target = _output(args.out, out_dir / f"selected-{kind}.json")
     write_json(target, solution_to_dict(problem, X[i], cert.evaluation, 0, config=config,
                                         certified=cert.bound,
                                         extra={"front_index": i, "selected_by": args.by,
@@ -593,7 +617,7 @@ def _select_sequence(args, out_dir: Path, front: list, config, kind, weights) ->
         rec = {k2: v for k2, v in stage_front[m].items() if k2 not in ("config", "config_digest")}
         stages.append({"name": st.name, "dwell": st.dwell, "front_index": m, **rec,
                        "certified_utilisation": dict(zip(problem.names, map(float, cert.bound)))})
-    target = Path(args.out) if args.out else out_dir / f"selected-{kind}.json"
+    target = _output(args.out, out_dir / f"selected-{kind}.json")
     sol = {"sequence": stages, "objectives": dict(zip(names, map(float, F[i]))),
            "front_index": i, "selected_by": args.by, "config": config_to_toml(config),
            "config_digest": config_digest(config)}
@@ -614,7 +638,7 @@ def _evaluate_sequence(args, data) -> int:
     seq = open_sequence(args.solution, data)
     if args.config is not None:
         _note(f"{seq.where} is a sequence: it is judged on its own config, --config is ignored")
-    out = Path(args.out) if args.out else Path(args.solution).with_suffix(".csv")
+    out = _output(args.out, Path(args.solution).with_suffix(".csv"), args.solution)
     rows = write_sequence_trajectory(out, seq, rate=args.rate)
     print(f"{rows} samples at {args.rate:g} Hz -> {out} (the whole sequence, dwells included)")
     ok = True
@@ -637,7 +661,7 @@ def cmd_export(args) -> int:
 
         seq = open_sequence(args.solution, data)
         suffix = ".setpoints.json" if args.format == "json" else ".setpoints.csv"
-        out = Path(args.out) if args.out else Path(args.solution).with_suffix(suffix)
+        out = _output(args.out, Path(args.solution).with_suffix(suffix), args.solution)
         n, certs = write_sequence_setpoints(out, seq, args.rate, args.format)
         print(f"{n} setpoints at {args.rate:g} Hz -> {out} (one continuous file: "
               f"{len(certs)} stages, each certified, at rest during its dwell)")
@@ -645,7 +669,7 @@ def cmd_export(args) -> int:
     sol, config, problem, spline = _solution(args)
     _check_samples(spline, args.rate, sol.where)
     suffix = ".setpoints.json" if args.format == "json" else ".setpoints.csv"
-    out = Path(args.out) if args.out else Path(args.solution).with_suffix(suffix)
+    out = _output(args.out, Path(args.solution).with_suffix(suffix), args.solution)
     n, cert = write_setpoints(out, problem, config, spline, args.rate, args.format, sol.where)
     print(f"{n} setpoints at {args.rate:g} Hz -> {out} (certified on {cert.samples} samples, "
           f"every instant; highest certified utilisation {cert.bound.max():.4f})")
@@ -849,7 +873,9 @@ def main(argv: list[str] | None = None) -> int:
     with interruptible(final=argv is None, fresh=True):
         try:
             args = build_parser().parse_args(argv)
-            return args.func(args)
+            code = args.func(args)
+            sys.stdout.flush()                 # a full disk behind stdout is seen here
+            return code
         except UserError as exc:
             print(f"hexaplan: error: {printable(str(exc))}", file=sys.stderr)
             return 2
@@ -858,6 +884,29 @@ def main(argv: list[str] | None = None) -> int:
             return 130
         except BrokenPipeError:
             return 0
+        except OSError as exc:
+            # files are written through hexaplan.io (a named UserError); a write error with
+            # no file name is the standard output's: a full disk or a failing device
+            if exc.filename is not None or exc.errno not in _OUTPUT_ERRORS:
+                raise
+            _drop_stdout()
+            print(f"hexaplan: error: cannot write the output: {exc.strerror or exc}",
+                  file=sys.stderr)
+            return 2
+
+
+_OUTPUT_ERRORS = {errno.ENOSPC, errno.EDQUOT, errno.EIO, errno.EFBIG, errno.EROFS}
+
+
+def _drop_stdout() -> None:
+    """Point the standard output at the null device, so that the exit's flush of what is
+    still pending does not fail again."""
+    try:
+        null = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(null, sys.stdout.fileno())
+        os.close(null)
+    except (OSError, ValueError, AttributeError):
+        pass
 
 
 if __name__ == "__main__":

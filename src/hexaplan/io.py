@@ -74,9 +74,7 @@ def _temporary_beside(path: Path) -> tuple[int, str]:
 def atomic_writer(path: str | Path, binary: bool = False) -> Iterator[Any]:
     """A file handle to write ``path`` through a temporary file renamed into place when the
     block ends without an exception (otherwise the temporary file is removed)."""
-    path = Path(path)
-    if str(path) in ("", "."):
-        raise UserError("an output file name is empty")
+    path = _output_target(path)
     fd, tmp = _temporary_beside(path)
     try:
         kwargs = {} if binary else {"encoding": "utf-8", "newline": ""}
@@ -92,11 +90,26 @@ def atomic_writer(path: str | Path, binary: bool = False) -> Iterator[Any]:
         raise
 
 
+def _output_target(path: str | Path) -> Path:
+    """The file an output named ``path`` is written to: through a symbolic link to the file
+    it names (the rename would replace the link itself), and refused when it is not a
+    regular file (a named pipe or a device would be replaced by a plain file)."""
+    path = Path(path)
+    if str(path) in ("", "."):
+        raise UserError("an output file name is empty")
+    if path.is_symlink():
+        path = Path(os.path.realpath(path))
+    if path.exists() and not path.is_file() and not path.is_dir():
+        raise UserError(f"{path}: is not a regular file (a pipe, a socket or a device); hexaplan "
+                        "writes its outputs to files: give a file name")
+    return path
+
+
 def ensure_writable(path: str | Path) -> None:
     """Fail early, with :func:`atomic_writer`'s one-line error, when ``path`` could not be
     written (its folder cannot be made or is not writable), before a long computation whose
     result would then be lost. Leaves nothing behind (folders it had to make are removed)."""
-    path = Path(path)
+    path = _output_target(path)
     made = [p for p in [path.parent, *path.parent.parents] if not p.exists()]
     fd, tmp = _temporary_beside(path)
     os.close(fd)

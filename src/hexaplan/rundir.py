@@ -30,7 +30,7 @@ from .errors import UserError
 from .io import read_json, write_json
 
 __all__ = ["RunLock", "write_manifest", "check_complete", "clear_manifest", "clear_run",
-           "MANIFEST", "LOCK", "RUN_FILES", "RUN_FOLDERS"]
+           "MANIFEST", "LOCK", "RUN_FILES", "RUN_FOLDERS", "refuse_overwrite"]
 
 MANIFEST = "manifest.json"
 LOCK = ".hexaplan.lock"
@@ -81,11 +81,16 @@ class RunLock:
             raise UserError(f"{self.folder}: is in use by {who}; wait for it to finish or use "
                             "another --out folder") from None
         old = self._read(fd)
-        if old and old.get("pid") not in (None, os.getpid()):
+        pid = old.get("pid")
+        if pid is not None and pid != os.getpid():
+            # a lock file is data another process wrote: a pid that is not a plausible one
+            # (a string, a list, a number past any pid) names no process
+            valid = isinstance(pid, int) and not isinstance(pid, bool) and 0 < pid < 2 ** 31
             same_host = old.get("host") == socket.gethostname()
-            state = "no longer running" if not same_host or not _alive(int(old["pid"])) else "gone"
-            self.notice(f"{self.folder}: taking over the lock of {old.get('command', 'a run')} "
-                        f"(pid {old['pid']}, {state})")
+            state = ("no longer running" if not valid or not same_host or not _alive(pid)
+                     else "no longer holding it")
+            self.notice(f"{self.folder}: taking over the lock of "
+                        f"{str(old.get('command', 'a run'))[:80]} (pid {str(pid)[:40]}, {state})")
         record = {"pid": os.getpid(), "host": socket.gethostname(), "command": self.what,
                   "started": time.strftime("%Y-%m-%d %H:%M:%S")}
         os.ftruncate(fd, 0)
@@ -170,6 +175,30 @@ def write_manifest(folder: str | Path, files: list[str], info: dict | None = Non
 
     return write_json(folder / MANIFEST, {"hexaplan": __version__, "complete": True,
                                           "files": entries, **(info or {})})
+
+
+def refuse_overwrite(target: str | Path, *inputs: str | Path) -> Path:
+    """``target`` as a Path, refused (one-line :class:`UserError`) when it is one of the
+    ``inputs`` or a file that a run folder's manifest lists (its own folder's or the one
+    above: ``run/trajectories/min_time.csv``): writing it would destroy what the command reads,
+    or leave a run that no longer matches its manifest."""
+    target = Path(target)
+    here = Path(os.path.realpath(target))
+    for given in inputs:
+        if given is not None and Path(os.path.realpath(given)) == here:
+            raise UserError(f"{target}: is the input file itself; give another --out")
+    for folder in (here.parent, here.parent.parent):
+        manifest = folder / MANIFEST
+        if not manifest.is_file():
+            continue
+        try:
+            files = json.loads(manifest.read_text(encoding="utf-8")).get("files") or {}
+        except (OSError, ValueError, AttributeError):
+            continue
+        if isinstance(files, dict) and here.relative_to(folder).as_posix() in files:
+            raise UserError(f"{target}: is a file of the run folder {folder} (its manifest lists "
+                            "it); writing it would break that run: give another --out")
+    return target
 
 
 def check_complete(folder: str | Path, needed: tuple[str, ...] = ("front.json", "config.toml",

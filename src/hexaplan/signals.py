@@ -4,7 +4,8 @@ The first SIGINT or SIGTERM raises :class:`KeyboardInterrupt` in the main thread
 that catches it saves the checkpoint, names it and exits with status 130. Every later signal
 is ignored: a second signal a few milliseconds after the first (a process manager sending
 SIGTERM twice, a user pressing Ctrl-C twice) must not kill the process halfway through its
-clean-up, which would leave a status of -15 and no message.
+clean-up, which would leave a status of -15 and no message. So is a signal after the work is
+written (:func:`finished`) and while the command line's process exits.
 """
 
 from __future__ import annotations
@@ -12,16 +13,22 @@ from __future__ import annotations
 import signal
 import threading
 
-__all__ = ["interruptible", "fired", "reset"]
+__all__ = ["interruptible", "fired", "finished", "reset"]
 
-_STATE = {"fired": False}
+_STATE = {"fired": False, "finished": False}
 
 
 def _handler(signum, frame):
-    if _STATE["fired"]:
+    if _STATE["fired"] or _STATE["finished"]:
         return
     _STATE["fired"] = True
     raise KeyboardInterrupt
+
+
+def finished() -> None:
+    """The command's work is done and written: a signal from now on has nothing to stop, and
+    must neither kill the process on its way out nor be reported as an interruption."""
+    _STATE["finished"] = True
 
 
 def fired() -> bool:
@@ -32,14 +39,15 @@ def fired() -> bool:
 def reset() -> None:
     """Forget an earlier signal (a library caller that handled the interruption and goes on)."""
     _STATE["fired"] = False
+    _STATE["finished"] = False
 
 
 class interruptible:
     """Context manager: SIGINT and SIGTERM raise KeyboardInterrupt once while it is active.
 
     On leaving, the previous handlers come back; with ``final=True`` (the command line's
-    outermost level) they stay ignored after a signal instead, because the process is on its
-    way out. ``fresh=True`` forgets an earlier signal on entry (a library call). Re-entrant;
+    outermost level) signals are ignored instead, because the process is on its way out (its
+    status is decided: a signal during the interpreter's shutdown would kill it silently). ``fresh=True`` forgets an earlier signal on entry (a library call). Re-entrant;
     outside the main thread it does nothing.
     """
 
@@ -60,5 +68,5 @@ class interruptible:
         if self._old is None:
             return False
         for s, old in self._old.items():
-            signal.signal(s, signal.SIG_IGN if (self.final and _STATE["fired"]) else old)
+            signal.signal(s, signal.SIG_IGN if self.final else old)
         return False

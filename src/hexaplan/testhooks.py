@@ -12,7 +12,8 @@ when ``EVENT`` happens:
   checkpoint generation, written);
 * ``stage=NAME:K``: at the ``K``-th progress report of stage ``NAME`` (``refine``,
   ``certify``; ``K = 0`` is the stage's start);
-* ``file=NAME``: just after the run-folder file ``NAME`` (e.g. ``front.csv``) is written.
+* ``file=NAME``: just after the run-folder file ``NAME`` (e.g. ``front.csv``) is written;
+* ``finished``: when everything is written and printed, just before the command returns.
 
 The signal then takes the same path as one from a user or a service manager. The variable
 has no effect when unset; it is meant for tests only.
@@ -44,7 +45,7 @@ def signal_hook() -> Callable[[dict], None]:
     state = {"sent": False, "count": {}}
 
     def matches(rec: dict) -> bool:
-        if key in ("header", "launch"):
+        if key in ("header", "launch", "finished"):
             return bool(rec.get(key))
         if key == "generation":
             return "stage" not in rec and rec.get("generation") == int(value)

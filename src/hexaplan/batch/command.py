@@ -144,6 +144,10 @@ def run(args) -> int:
     if out.exists() and not out.is_dir():
         raise UserError(f"{out}: --out must be a folder, and this is a file")
     scheduler, given_workers = _get(args, "scheduler"), _get(args, "workers")
+    if scheduler is not None:
+        from .run import check_scheduler
+
+        check_scheduler(scheduler)             # before the folder is made
     if scheduler is not None and given_workers is not None:
         _note("--workers is for the local cluster; with --scheduler the cluster's own workers run "
               "the tasks")

@@ -56,6 +56,7 @@ import json
 import logging
 import math
 import os
+import re
 import socket
 import sys
 import threading
@@ -353,6 +354,19 @@ def _kept_rows(out: Path, tasks: list[BatchTask], configs: dict, digests: dict,
     return kept
 
 
+_ADDRESS = re.compile(r"^(?:(?:tcp|tls|ws|wss|ucx)://)?(?:\[[0-9A-Fa-f:.]+\]|[^\s:/\[\]]+):(\d{1,5})/?$")
+"""A Dask scheduler address: ``[PROTOCOL://]HOST:PORT`` (an IPv6 host in brackets)."""
+
+
+def check_scheduler(scheduler: str) -> None:
+    """Refuse (one-line :class:`UserError`) a ``--scheduler`` that is not an address, before
+    any folder is made: Dask would try to reach it for 20 s and then fail while closing."""
+    match = _ADDRESS.match(scheduler) if isinstance(scheduler, str) else None
+    if match is None or not 0 < int(match.group(1)) < 65536:
+        raise UserError(f"--scheduler {printable(str(scheduler))}: not a Dask scheduler address; "
+                        "give PROTOCOL://HOST:PORT, such as tcp://10.0.0.5:8786")
+
+
 @contextlib.contextmanager
 def _client(scheduler: str | None, workers: int):
     """A distributed Client: on the cluster at ``scheduler``, or on a LocalCluster of
@@ -488,6 +502,8 @@ def plan_batch(config: Config, tasks: list[BatchTask] | str | Path, out_dir: str
         raise UserError(f"{out}: the batch folder must be a folder, and this is a file")
     if scheduler is None and workers < 1:
         raise UserError(f"workers must be at least 1, got {workers}")
+    if scheduler is not None:
+        check_scheduler(scheduler)
     configs = {t.id: task_config(config, t) for t in tasks}
     digests = {t_id: task_digest(c) for t_id, c in configs.items()}
     notify = progress or (lambda record: None)

@@ -175,6 +175,12 @@ def plan(config: Config, out_dir: str | Path | None = None, *, resume: bool = Fa
         if ckpt is None:
             raise UserError("--resume needs an output folder")
         payload = checkpoint.load(ckpt, identity)     # refused before any process starts
+        done = payload.get("state", {}).get("generation") if isinstance(payload, dict) else None
+        if isinstance(done, int) and done > opt.generations:
+            # the folder would record a budget its front did not have
+            raise UserError(f"{ckpt}: the checkpoint is at generation {done}, past the "
+                            f"{opt.generations} generations asked for; resume with "
+                            f"--generations {done} or more, or plan afresh into another --out")
 
     with Pool(problem, workers) as pool, interruptible(fresh=True):
         rng = np.random.default_rng(opt.seed)
