@@ -365,6 +365,18 @@ def test_silly_rates_and_empty_outputs_are_refused(run_folder, tmp_path, capsys)
         assert code == 2 and out.out == "" and "is a file, not a folder" in out.err, (argv, out)
 
 
+def test_a_rate_whose_period_outlasts_the_motion_is_refused(run_folder, tmp_path, capsys):
+    """At 1e-9 Hz export wrote its second setpoint 1e9 s after the start; at 0.001 Hz simulate
+    ran 1000 s of a motion of seconds. Both are one line now, nothing written."""
+    pytest.importorskip("mujoco")
+    sol = str(run_folder / "trajectories" / "min_time.json")
+    one_line_error(capsys, main(["export", sol, "--rate", "1e-9", "--out", str(tmp_path / "x.csv")]),
+                   "longer than the motion")
+    one_line_error(capsys, main(["simulate", sol, "--rate", "0.001", "--out", str(tmp_path / "s"),
+                                 "--quiet"]), "longer than the motion")
+    assert not (tmp_path / "x.csv").exists() and not (tmp_path / "s").exists()
+
+
 def test_an_output_never_replaces_its_input_or_a_run_folder_s_file(run_folder, tmp_path,
                                                                     capsys):
     """``--out`` onto the solution itself, onto a file a run's manifest lists (evaluate's

@@ -44,6 +44,21 @@ def setpoint_count(duration: float, rate: float) -> int:
     return int(np.ceil(duration * rate - 1e-9)) + 1
 
 
+def check_setpoint_rate(duration: float, rate: float, source: str) -> int:
+    """The rows of an export of ``duration`` s at ``rate`` Hz, refused (one-line UserError)
+    when its period is longer than the motion (the second setpoint would come after the
+    motion's end: at 1e-9 Hz, 1e9 s after its start) or when there are too many."""
+    n = setpoint_count(duration, rate)
+    if n < 2 or not 1.0 / rate <= duration:
+        raise UserError(f"--rate {rate:g} Hz: a setpoint period of {1.0 / rate:g} s is longer "
+                        f"than the motion ({duration:g} s); a controller needs at least two "
+                        "setpoints within it")
+    if n > MAX_SETPOINTS:
+        raise UserError(f"{source}: {duration:g} s at --rate {rate:g} Hz would be {n:.3g} "
+                        f"setpoints; at most {MAX_SETPOINTS:.0e} are allowed")
+    return n
+
+
 def _times(spline: Spline, rate: float):
     tf = float(spline.duration[0])
     n = setpoint_count(tf, rate)
@@ -79,13 +94,7 @@ def write_setpoints(path: str | Path, problem: Problem, config: Config, spline: 
                     rate: float, fmt: str, source: str) -> tuple[int, Certificate]:
     """Certify, then write the setpoints of one spline as CSV (``#`` header lines) or JSON."""
     duration = float(spline.duration[0])
-    n = setpoint_count(duration, rate)
-    if n < 2:
-        raise UserError(f"--rate {rate:g} Hz gives {n} setpoint over {duration:g} s; a controller "
-                        "needs at least two")
-    if n > MAX_SETPOINTS:
-        raise UserError(f"{source}: {duration:g} s at --rate {rate:g} Hz would be {n:.3g} "
-                        f"setpoints; at most {MAX_SETPOINTS:.0e} are allowed")
+    n = check_setpoint_rate(duration, rate, source)
     cert = certify_or_refuse(problem, spline, source)
     meta = {
         "hexaplan": "export", "solution": source, "rate_hz": rate, "samples": n,

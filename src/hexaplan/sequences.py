@@ -242,18 +242,12 @@ def write_sequence_trajectory(path: str | Path, sol: dict | OpenSequence, proble
 def write_sequence_setpoints(path: str | Path, seq: OpenSequence, rate: float, fmt: str) -> tuple[int, list]:
     """Certify every stage, then write one continuous setpoint file (CSV or JSON) at
     ``t_k = k / rate``; returns the rows and the stage certificates."""
-    from .export import MAX_SETPOINTS, _rows, certify_or_refuse, export_columns, setpoint_count
+    from .export import _rows, certify_or_refuse, check_setpoint_rate, export_columns
 
+    total = seq.duration
+    n = check_setpoint_rate(total, rate, seq.where)
     certs = [certify_or_refuse(p, sp, f"{seq.where}: stage {k + 1} ({seq.names[k]})")
              for k, (p, sp) in enumerate(zip(seq.problems, seq.splines))]
-    total = seq.duration
-    n = setpoint_count(total, rate)
-    if n < 2:
-        raise UserError(f"--rate {rate:g} Hz gives {n} setpoint over {total:g} s; a controller "
-                        "needs at least two")
-    if n > MAX_SETPOINTS:
-        raise UserError(f"{seq.where}: {total:g} s at --rate {rate:g} Hz would be {n:.3g} "
-                        f"setpoints; at most {MAX_SETPOINTS:.0e} are allowed")
     times = np.arange(n) / rate
     meta = {"hexaplan": "export", "solution": seq.where, "kind": "sequence", "rate_hz": rate,
             "samples": n, "duration_s": total,

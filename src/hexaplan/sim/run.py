@@ -349,6 +349,9 @@ def simulate(solution, spline: Spline | None = None, *, controller: str = "feedf
     f_bw = _check(bandwidth, "the bandwidth", positive=True) if bandwidth is not None else min(
         BANDWIDTH, rate_used / 50.0)
     tf = float(spline.duration[0])
+    if period > tf:
+        raise UserError(f"the controller rate {rate:g} Hz gives a period of {period:g} s, longer "
+                        f"than the motion ({tf:g} s): the controller would not see it")
     t_end = tf + hold
     n = max(1, int(math.ceil(t_end / period - 1e-9)))
     if n * sub > MAX_STEPS:
