@@ -24,6 +24,7 @@ import csv
 import json
 import os
 import signal
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -685,6 +686,11 @@ def test_choose_weights():
     assert choose(FRONT, *parse_choice("weights=0,0,2.5")) == 3
     # weights need not sum to one: scaling them changes nothing
     assert choose(FRONT, *parse_choice("weights=1,2,3")) == choose(FRONT, *parse_choice("weights=2,4,6"))
+    # nor does the largest finite scale (it overflowed, with numpy warnings on stderr)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert choose(FRONT, *parse_choice("weights=1e308,1e308,1e308")) == \
+            choose(FRONT, *parse_choice("weights=1,1,1"))
 
 
 def test_choose_on_a_single_member_and_an_empty_front():

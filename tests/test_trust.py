@@ -210,13 +210,14 @@ def test_a_plan_into_an_earlier_runs_folder_leaves_none_of_its_outputs(tmp_path,
     out = tmp_path / "run"
     stale = {"figures/legs_min_time.png": "old", "simulations/min_time/simulation.json": "{}",
              "report.html": "<html>old</html>", "trajectories/min_time.sim/tracking.png": "old",
-             "front.json": "[]", "summary.json": "{}"}
+             "front.json": "[]", "summary.json": "{}", "selected-knee.json": "{}"}
     for name, text in stale.items():
         (out / name).parent.mkdir(parents=True, exist_ok=True)
         (out / name).write_text(text)
     (out / "notes.txt").write_text("the user's own file")
     assert main(["plan", "--out", str(out)] + SMALL) == 0, capsys.readouterr().err
-    for name in ("figures", "simulations", "report.html", "trajectories/min_time.sim"):
+    for name in ("figures", "simulations", "report.html", "trajectories/min_time.sim",
+                 "selected-knee.json"):
         assert not (out / name).exists(), f"{name} of the earlier run is still there"
     assert (out / "notes.txt").read_text() == "the user's own file"
     assert json.loads((out / "front.json").read_text()), "the new front was not written"
@@ -363,6 +364,21 @@ def test_silly_rates_and_empty_outputs_are_refused(run_folder, tmp_path, capsys)
         code = main(argv)
         out = capsys.readouterr()
         assert code == 2 and out.out == "" and "is a file, not a folder" in out.err, (argv, out)
+
+
+def test_a_config_saved_with_a_byte_order_mark_is_read(tmp_path, capsys):
+    """Some Windows editors start a UTF-8 file with a BOM, which TOML does not allow: it was
+    refused as 'Invalid statement (line 1, column 1)'."""
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + default_config_text().encode("utf-8"))
+    assert main(["check", "--config", str(path)]) == 0
+    assert "task OK" in capsys.readouterr().out
+
+
+def test_select_given_a_file_says_it_is_not_a_folder(tmp_path, capsys):
+    (tmp_path / "pap.toml").write_text(default_config_text())
+    one_line_error(capsys, main(["select", str(tmp_path / "pap.toml"), "--by", "knee"]),
+                   "a file, not a hexaplan run folder")
 
 
 def test_a_rate_whose_period_outlasts_the_motion_is_refused(run_folder, tmp_path, capsys):

@@ -832,7 +832,7 @@ def load_config(path: str | Path | None = None) -> Config:
     if not path.exists() and "/" not in text_path and stem in shipped_configs():
         return parse_config(shipped_config_text(stem), f"{stem}.toml")
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")      # a BOM (some editors write one) is not TOML
     except FileNotFoundError:
         hint = ("; shipped configs: " + ", ".join(shipped_configs())
                 if "/" not in text_path and not text_path.endswith(".toml") else "")

@@ -41,9 +41,9 @@ def parse_choice(text: str) -> tuple[str, np.ndarray | None]:
             w = np.array([float(p) for p in parts])
         except ValueError:
             w = None
-        if w is None or len(w) != 3 or not np.all(np.isfinite(w)) or np.any(w < 0) or w.sum() == 0:
+        if w is None or len(w) != 3 or not np.all(np.isfinite(w)) or np.any(w < 0) or not np.any(w > 0):
             raise UserError(f"--by weights= needs three non-negative numbers, not all zero, got {text!r}")
-        return "weights", w
+        return "weights", w / w.max()        # the same choice; no overflow at 1e308
     raise UserError(f"--by must be one of {', '.join(CHOICES)} or weights=W1,W2,W3, got {text!r}")
 
 

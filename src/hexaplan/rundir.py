@@ -39,6 +39,9 @@ RUN_FILES = ("front.csv", "front.json", "config.toml", "history.csv", "summary.j
 """The files a run folder's writers make (besides the manifest and the checkpoint)."""
 RUN_FOLDERS = ("trajectories", "figures", "simulations")
 """The folders they make (a sequence's ``stages/`` is cleared stage by stage)."""
+RUN_PATTERNS = ("selected-*.json",)
+"""Files that commands add to a run folder (``hexaplan select``'s default output): they
+belong to that run's front and go with it."""
 
 
 def _alive(pid: int) -> bool:
@@ -141,8 +144,9 @@ def clear_manifest(folder: str | Path) -> None:
 
 def clear_run(folder: str | Path) -> None:
     """Mark ``folder`` incomplete and, when it holds an earlier run (a manifest, a summary or a
-    front), remove that run's outputs (:data:`RUN_FILES`, :data:`RUN_FOLDERS`) before new ones
-    are written; the checkpoint and files of other names stay."""
+    front), remove that run's outputs (:data:`RUN_FILES`, :data:`RUN_FOLDERS`,
+    :data:`RUN_PATTERNS`: a solution selected from the old front is not on the new one)
+    before new ones are written; the checkpoint and files of other names stay."""
     import shutil
 
     folder = Path(folder)
@@ -153,6 +157,9 @@ def clear_run(folder: str | Path) -> None:
     try:
         for name in RUN_FILES:
             (folder / name).unlink(missing_ok=True)
+        for pattern in RUN_PATTERNS:
+            for path in folder.glob(pattern):
+                path.unlink(missing_ok=True)
         for name in RUN_FOLDERS:
             path = folder / name
             if path.is_symlink():
@@ -205,6 +212,9 @@ def check_complete(folder: str | Path, needed: tuple[str, ...] = ("front.json", 
                                                                      "summary.json")) -> dict:
     """The manifest of a complete run folder, or a one-line UserError saying what is wrong."""
     folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise UserError(f"{folder}: a file, not a hexaplan run folder (give the folder that "
+                        "plan wrote)")
     if not folder.is_dir():
         raise UserError(f"{folder}: not a hexaplan run folder (no such folder)")
     path = folder / MANIFEST
