@@ -229,7 +229,7 @@ def test_a_plan_into_an_earlier_runs_folder_leaves_none_of_its_outputs(tmp_path,
 
 
 @pytest.mark.parametrize("edit, needle", [
-    ({"jerk = 150.0": "jerk = 1e308"}, "limits.jerk"),
+    ({"jerk = 150.0": "jerk = 1e308"}, "limits.jerk must be a positive number of at most 1e+12"),
     ({"velocity = 15.0": "velocity = 1e-300"}, "limits.velocity"),
     ({"control_margin = 0.0": "control_margin = 1e308"}, "trajectory.control_margin"),
     ({"mass = 447.92": "mass = 1e308"}, "mechanism.platform.mass"),
@@ -364,6 +364,19 @@ def test_silly_rates_and_empty_outputs_are_refused(run_folder, tmp_path, capsys)
         code = main(argv)
         out = capsys.readouterr()
         assert code == 2 and out.out == "" and "is a file, not a folder" in out.err, (argv, out)
+
+
+def test_options_that_would_be_ignored_are_refused(run_folder, tmp_path, capsys):
+    """An option the command would silently ignore, or an output it would misname, is one
+    line: --smooth with a solution (already a spline), config --list with a name, a workspace
+    map that is a PNG under another suffix."""
+    sol = str(run_folder / "trajectories" / "min_time.json")
+    one_line_error(capsys, main(["evaluate", sol, "--smooth", "0.1", "--out",
+                                 str(tmp_path / "x.csv")]), "--smooth")
+    one_line_error(capsys, main(["config", "--list", "pap"]), "--list")
+    one_line_error(capsys, main(["check", "--workspace", "--workspace-out",
+                                 str(tmp_path / "w.xyz")]), "ending in .png")
+    assert not list(tmp_path.iterdir())
 
 
 def test_a_config_saved_with_a_byte_order_mark_is_read(tmp_path, capsys):

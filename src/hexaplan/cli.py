@@ -103,6 +103,9 @@ def _solution(args):
 
 
 def cmd_config(args) -> int:
+    if args.list and args.name:
+        raise UserError(f"config: --list lists the shipped configs; give it no name (or drop "
+                        f"--list to print {args.name!r})")
     if args.list:
         for name, first in shipped_configs().items():
             print(f"{name:<12} {first}")
@@ -116,6 +119,9 @@ def cmd_check(args) -> int:
     if getattr(args, "workspace", False):
         from .io import ensure_writable
 
+        if Path(args.workspace_out).suffix.lower() != ".png":
+            raise UserError(f"--workspace-out {args.workspace_out}: the workspace map is a PNG "
+                            "image; give a name ending in .png")
         ensure_writable(args.workspace_out)           # before any output, not after the maps
     print(f"{printable(config.mechanism.name)}  ({printable(config.source)})")
     print(f"euler convention: {config.mechanism.euler}; gravity {list(config.mechanism.gravity)} m/s^2")
@@ -296,6 +302,9 @@ def cmd_evaluate(args) -> int:
         return _evaluate_measured(args)
     if not args.solution:
         raise UserError("evaluate needs a SOLUTION.json, or --poses FILE.csv or --legs FILE.csv")
+    if args.smooth:
+        raise UserError("--smooth fits a spline to --poses or --legs; a SOLUTION.json is "
+                        "already a spline")
     data = _sequence_data(args)
     if data is not None:
         return _evaluate_sequence(args, data)

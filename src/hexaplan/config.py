@@ -294,6 +294,10 @@ def _number(value, path, source, *, positive=False, nonnegative=False, lo=None, 
     else:
         expected = "a finite number"
     if not _is_number(value):
+        real = isinstance(value, int) or (isinstance(value, float) and math.isfinite(value))
+        if real and not isinstance(value, bool):           # a number, only far too large
+            raise _fail(source, path, f"{expected} of at most {MAX_MAGNITUDE:g} in magnitude",
+                        value)
         raise _fail(source, path, expected, value)
     value = float(value)
     if (positive and value <= 0) or (nonnegative and value < 0):
