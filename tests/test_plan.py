@@ -37,7 +37,7 @@ from hexaplan.errors import UserError
 from hexaplan.front import CHOICES, choose, parse_choice
 from hexaplan.io import TRAJECTORY_COLUMNS, front_header
 from hexaplan.optimize import checkpoint, pareto
-from hexaplan.optimize.refine import RefineSettings
+from hexaplan.optimize.refine import RefineSettings, refinement_tasks
 from hexaplan.optimize.run import Interrupted, plan
 from hexaplan.certify import certify_x
 from hexaplan.problem import make_problem
@@ -281,6 +281,37 @@ def test_interrupt_during_certification_resumes_to_the_same_front(tmp_path, aia_
     resumed = plan(small("aia"), tmp_path, resume=True, progress=seen.append, workers=1)
     assert [r["generation"] for r in seen if "stage" not in r] == [GENS]   # no search redone
     assert_same_result(resumed, aia_w1)
+
+
+def test_an_interrupted_refinement_keeps_its_finished_sub_problems(tmp_path, aia_refined,
+                                                                   cheap_refinement):
+    """Interrupted after 2 refinement sub-problems: the checkpoint keeps them, --resume starts
+    the refinement at 2 of its total (nothing redone) and ends on the uninterrupted front."""
+    config = small("aia", refine=True, refine_iterations=10)
+
+    def progress(record):
+        if record.get("stage") == "refine" and record.get("done") == 2:
+            raise KeyboardInterrupt
+    with pytest.raises(Interrupted) as info:
+        plan(config, tmp_path, progress=progress, workers=2)
+    assert info.value.generation == GENS
+    seen = []
+    resumed = plan(config, tmp_path, resume=True, progress=seen.append, workers=1)
+    refine = [r for r in seen if r.get("stage") == "refine"]
+    assert refine[0]["done"] == 2 and refine[-1]["done"] == refine[-1]["total"] > 2
+    assert resumed.refined == aia_refined.refined
+    assert_same_result(resumed, aia_refined)
+    # stored sub-problems serve only the same sub-problems (their digest): another seed
+    # motion, duration or setting is another key
+    tasks = refinement_tasks(resumed.problem, resumed.search_X[:3],
+                             resumed.search_evaluation.F[:3], resumed.task.min_time,
+                             RefineSettings(maxiter=10))
+    key = run_module._refinement_key(tasks)
+    nudged = [(fn, tuple(a + 1e-12 if isinstance(a, np.ndarray) else a for a in args))
+              for fn, args in tasks]
+    assert run_module._refinement_key(nudged) != key
+    assert run_module._refinement_key(tasks[:-1]) != key
+    assert run_module._refinement_key(list(tasks)) == key
 
 
 def test_a_finished_run_extended_by_resume_equals_the_longer_run(tmp_path, aia_w1):

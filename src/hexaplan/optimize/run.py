@@ -9,6 +9,7 @@ every later stage is deterministic.
 
 from __future__ import annotations
 
+import hashlib
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -216,16 +217,45 @@ def plan(config: Config, out_dir: str | Path | None = None, *, resume: bool = Fa
             raise Interrupted(last["state"]["generation"], ckpt) from None
         if ckpt is not None and (not ckpt.exists() or alg.generation % opt.checkpoint_every):
             checkpoint.save(ckpt, identity, alg.generation, last)
+
+        def save_refined(key: str, X: np.ndarray) -> None:
+            # each finished refinement sub-problem is kept: --resume redoes only the others
+            if ckpt is not None:
+                state = last["state"] | {REFINED_KEY: key, REFINED_X: X}
+                checkpoint.save(ckpt, identity, alg.generation,
+                                {"state": state, "history": last["history"]})
+        stored = payload["state"] if payload is not None else {}
         try:
-            return _finish(problem, config, task, alg, history, pool, notify, t0)
+            return _finish(problem, config, task, alg, history, pool, notify, t0,
+                           stored=(stored.get(REFINED_KEY), stored.get(REFINED_X)),
+                           save_refined=save_refined)
         except KeyboardInterrupt:
             # the search is complete and checkpointed: --resume redoes only what follows
             raise Interrupted(alg.generation, ckpt) from None
 
 
+REFINED_KEY, REFINED_X = "refined_key", "refined_x"
+"""Checkpoint state entries of the refinement sub-problems finished so far: the digest of the
+sub-problems (:func:`_refinement_key`) and their refined decision vectors, in order."""
+
+
+def _refinement_key(tasks: list) -> str:
+    """A digest of the refinement sub-problems (their kind, seeds, durations and settings): the
+    stored results of an interrupted refinement are used only for the same sub-problems."""
+    h = hashlib.sha256()
+    for fn, args in tasks:
+        h.update(fn.__name__.encode())
+        for a in args:
+            h.update(np.ascontiguousarray(a, dtype=float).tobytes() if isinstance(a, np.ndarray)
+                     else repr(a).encode())
+    return h.hexdigest()
+
+
 def _finish(problem: Problem, config: Config, task: TaskReport, alg, history, pool: Pool,
-            notify, t0: float) -> RunResult:
-    """Refine the search front, certify it, and assemble the result."""
+            notify, t0: float, stored=(None, None), save_refined=None) -> RunResult:
+    """Refine the search front, certify it, and assemble the result. ``stored`` is the
+    checkpoint's ``(key, refined X)`` of an interrupted refinement; ``save_refined(key, X)``
+    keeps each finished sub-problem."""
     opt = config.optimizer
     t_search = time.perf_counter()
     search_X, search_ev = alg.front()
@@ -239,12 +269,17 @@ def _finish(problem: Problem, config: Config, task: TaskReport, alg, history, po
         settings = RefineSettings(maxiter=opt.refine_iterations)
         tasks = refinement_tasks(problem, search_X[feasible], search_ev.F[feasible],
                                  task.min_time, settings)
-        notify({"stage": "refine", "done": 0, "total": len(tasks)})
+        key = _refinement_key(tasks)
         results = []
-        for r in pool.imap(_apply, tasks):
-            results.append(r)
+        if stored[0] == key and stored[1] is not None:
+            results = [np.asarray(x, dtype=float) for x in np.atleast_2d(stored[1])][:len(tasks)]
+        notify({"stage": "refine", "done": len(results), "total": len(tasks)})
+        for r in pool.imap(_apply, tasks[len(results):]):
+            results.append(r.x)
+            if save_refined is not None:
+                save_refined(key, np.array(results))
             notify({"stage": "refine", "done": len(results), "total": len(tasks)})
-        refined = np.array([r.x for r in results])
+        refined = np.array(results).reshape(-1, problem.n_var)
         refined_count = len(refined)
         candidates.append(sweep(problem, np.vstack([refined, search_X[feasible]]),
                                 task.min_time, settings.sweep))
