@@ -550,6 +550,9 @@ def cmd_select(args) -> int:
 
     kind, weights = parse_choice(args.by)
     out_dir, front, config = _run_folder(args.dir)
+    if not front:
+        raise UserError(f"{out_dir}: the front is empty (its run found no feasible motion): "
+                        "there is nothing to choose from")
     if config.is_sequence:
         return _select_sequence(args, out_dir, front, config, kind, weights)
     problem = make_problem(config, build_mechanism(config))
