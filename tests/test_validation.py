@@ -457,7 +457,7 @@ CASES: dict[str, Case] = {
     "select on a front that is not JSON": Case(["select", "run", "--by", "knee", "--out",
         "pick.json"], [r"front\.json: (not valid JSON|cannot read)"], fake_run("[{")),
     "select on an empty front": Case(["select", "run", "--by", "min-time", "--out", "pick.json"],
-        [r"^run: the front is empty"], fake_run("[]")),
+        [r"error: run: the front is empty"], fake_run("[]")),
     "select on a front member with a bad record": Case(["select", "run", "--by", "knee", "--out",
         "pick.json"], [r"front\.json\[0\]: missing key knots$"],
         fake_run(json.dumps([{"control_points": straight_line()["control_points"],
