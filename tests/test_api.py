@@ -9,6 +9,8 @@ model.
 from __future__ import annotations
 
 import csv
+import json
+import re
 
 import numpy as np
 import pytest
@@ -92,6 +94,47 @@ def test_the_interface_gives_the_cli_front(tmp_path):
 def test_plan_refuses_bad_overrides():
     with pytest.raises(UserError, match="optimizer.generations"):
         hp.plan(generations=-1)
+
+
+@pytest.fixture(scope="module")
+def small_result():
+    return hp.plan(python_built_default(), **BUDGET)
+
+
+@pytest.mark.parametrize("call, needle", [
+    (lambda r, d: r.select("knee").export(d / "x.csv", rate=0), "rate must be a positive number"),
+    (lambda r, d: r.select("knee").export(d / "x.csv", rate=-100), "rate must be a positive"),
+    (lambda r, d: r.select("knee").export(d / "x.csv", rate=True), "rate must be a positive"),
+    (lambda r, d: r.select("knee").export(d / "x.csv", rate="100"), "rate must be a positive"),
+    (lambda r, d: r.select("knee").export(d / "x.out", rate=50, fmt="xml"), "fmt must be"),
+    (lambda r, d: r.select("knee").trajectory(rate=0), "rate must be a positive number"),
+    (lambda r, d: r.select("knee").trajectory(rate=float("nan")), "rate must be a positive"),
+    (lambda r, d: r.select("knee").trajectory(rate=1e8), "at most 1e+07 are allowed"),
+    (lambda r, d: r.select(3), "by must be one of"),
+    (lambda r, d: r.select("weights", weights=(1, 2)), "weights must be three"),
+    (lambda r, d: r.select("weights", weights="1,0,2"), "weights must be three"),
+    (lambda r, d: r.select("weights", weights=(0, 0, 0)), "weights must be three"),
+    (lambda r, d: r.select("weights", weights=(-1, 0, 0)), "weights must be three"),
+    (lambda r, d: r.select("weights", weights=(float("nan"), 1, 1)), "weights must be three"),
+    (lambda r, d: r.select("min-time", weights=(1, 0, 0)), "weights go with by='weights'"),
+    (lambda r, d: hp.plan(python_built_default(), progress=5, **BUDGET), "progress must be"),
+    (lambda r, d: hp.plan(python_built_default(), workers=0, **BUDGET), "workers must be"),
+    (lambda r, d: hp.plan({"a": 1}), "config must be a Config"),
+])
+def test_the_python_interface_checks_its_arguments(small_result, tmp_path, call, needle):
+    """What the command line refuses in one line, the Python interface refuses with a
+    UserError naming the argument (it raised ZeroDivisionError, TypeError, a numpy error or a
+    3.5 GiB allocation, or wrote CSV for fmt="xml"), before writing anything."""
+    with pytest.raises(UserError, match=re.escape(needle)):
+        call(small_result, tmp_path)
+    assert not list(tmp_path.iterdir())
+
+
+def test_python_export_metadata_names_the_solution_not_the_output(small_result, tmp_path):
+    knee = small_result.select("knee")
+    path = knee.export(tmp_path / "knee.json", rate=50, fmt="JSON")
+    meta = json.loads(path.read_text())
+    assert meta["metadata"]["solution"] == f"front member {knee.index}"
 
 
 def test_the_mm_edge_agrees_with_the_si_model(mech, config):

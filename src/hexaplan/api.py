@@ -18,6 +18,7 @@ result equals the config loaded from the equivalent file).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
@@ -26,6 +27,7 @@ import numpy as np
 
 from .config import (Config, Limits, MechanismConfig, Objectives, OptimizerSettings, Reference,
                      Task, TrajectorySettings, config_to_toml, load_config, parse_config)
+from .errors import UserError
 
 __all__ = ["plan", "make_config", "limits", "PlanResult", "Solution", "load_solution"]
 
@@ -72,8 +74,6 @@ def make_config(machine: MechanismConfig, limits: Limits, task: Task, *,
     try:
         text = config_to_toml(draft)
     except (TypeError, AttributeError) as exc:
-        from .errors import UserError
-
         raise UserError(f"{source}: cannot describe this config: {exc}") from None
     return parse_config(text, source)
 
@@ -113,9 +113,12 @@ class Solution:
     def trajectory(self, rate: float = 1000.0) -> dict[str, np.ndarray]:
         """The motion sampled at ``rate`` Hz as columns of the trajectory CSV (interface
         units: ``t_s``, ``x_mm`` ... ``len1_mm``, ``vel1_mm_s`` ... ``condition_number``)."""
+        from .certify import check_sample_count
         from .io import TRAJECTORY_COLUMNS, trajectory_rows
         from .trajectory import uniform_samples
 
+        rate = _rate(rate)
+        check_sample_count(self.spline, rate, self._name)
         prof = self.problem.profile(self.spline, uniform_samples(self.spline, rate, 2))
         rows = trajectory_rows(self.problem, prof)
         return {name: rows[:, k] for k, name in enumerate(TRAJECTORY_COLUMNS)}
@@ -145,9 +148,25 @@ class Solution:
         (:class:`~hexaplan.errors.UserError`)."""
         from .export import write_setpoints
 
-        fmt = fmt or ("json" if str(path).endswith(".json") else "csv")
-        write_setpoints(path, self.problem, self.config, self.spline, rate, fmt, Path(path).name)
+        rate = _rate(rate)
+        if fmt is not None and (not isinstance(fmt, str) or fmt.lower() not in ("csv", "json")):
+            raise UserError(f"fmt must be 'csv' or 'json', got {fmt!r}")
+        fmt = fmt.lower() if fmt else ("json" if str(path).endswith(".json") else "csv")
+        write_setpoints(path, self.problem, self.config, self.spline, rate, fmt, self._name)
         return Path(path)
+
+    @property
+    def _name(self) -> str:
+        """How messages and export metadata name this solution."""
+        return f"front member {self.index}" if self.index is not None else "solution"
+
+
+def _rate(rate) -> float:
+    """A sampling or setpoint rate (Hz) given in Python, checked as the command line does."""
+    real = isinstance(rate, (int, float, np.integer, np.floating)) and not isinstance(rate, bool)
+    if not real or not math.isfinite(rate) or rate <= 0:
+        raise UserError(f"rate must be a positive number (Hz), got {rate!r}")
+    return float(rate)
 
 
 def load_solution(path: str | Path, config: Config | str | None = None) -> Solution:
@@ -246,10 +265,22 @@ class PlanResult:
         """One member: ``"min-time"``, ``"min-energy"``, ``"min-jerk"``, ``"knee"`` or
         ``"weights"`` with ``weights=(w_time, w_energy, w_jerk)`` (or ``"weights=1,0,2"``);
         see :mod:`hexaplan.front`."""
-        from .front import choose, parse_choice
+        from .front import CHOICES, choose, parse_choice
 
+        if not isinstance(by, str):
+            raise UserError(f"by must be one of {', '.join(CHOICES)} or 'weights', got {by!r}")
         if weights is not None:
-            kind, w = "weights", np.asarray(weights, dtype=float)
+            if by not in ("knee", "weights"):
+                raise UserError(f"weights go with by='weights', not by={by!r}")
+            try:
+                w = np.asarray(weights, dtype=float)
+            except (TypeError, ValueError):
+                w = None
+            if (w is None or w.shape != (3,) or not np.all(np.isfinite(w)) or np.any(w < 0)
+                    or not np.any(w > 0)):
+                raise UserError("weights must be three non-negative numbers (time, energy, "
+                                f"jerk), not all zero, got {weights!r}")
+            kind, w = "weights", w / w.max()
         else:
             kind, w = parse_choice(by)
         return self[choose(self.front, kind, w)]
@@ -291,6 +322,14 @@ def plan(config: Config | str | Path | None = None, *, out: str | Path | None = 
     """
     from .optimize.run import plan as run_plan
 
+    if not isinstance(config, (Config, str, Path)) and config is not None:
+        raise UserError(f"config must be a Config, a file, a shipped config's name or None, got "
+                        f"{type(config).__name__}")
+    if progress is not None and not callable(progress):
+        raise UserError(f"progress must be a function of one record, got {progress!r}")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
+                                or workers < 1):
+        raise UserError(f"workers must be a positive whole number, got {workers!r}")
     if not isinstance(config, Config):
         config = load_config(config)
     changes = {k: v for k, v in (("algorithm", algorithm), ("population", population),
@@ -299,7 +338,5 @@ def plan(config: Config | str | Path | None = None, *, out: str | Path | None = 
     if changes:
         config = parse_config(config_to_toml(config.with_optimizer(**changes)), config.source)
     if config.is_sequence:
-        from .errors import UserError
-
         raise UserError(f"{config.source}: a sequence: use hexaplan.optimize.sequence.plan_sequence")
     return PlanResult(run=run_plan(config, out, resume=resume, progress=progress, workers=workers))

@@ -193,13 +193,9 @@ def _check_task(config, mech, args) -> None:
 
 
 def _check_samples(spline, rate: float, what: str) -> None:
-    from .certify import MAX_SAMPLES, estimate_samples
+    from .certify import check_sample_count
 
-    count = max(estimate_samples(spline), float(spline.duration[0]) * rate)
-    duration = float(spline.duration[0])
-    if not math.isfinite(count) or count > MAX_SAMPLES:
-        raise UserError(f"{what}: duration {duration:g} s at --rate {rate:g} Hz would need "
-                        f"{count:.3g} samples; at most {MAX_SAMPLES:.0e} are allowed")
+    check_sample_count(spline, rate, what)
 
 
 def _print_evaluation(problem, cert) -> None:

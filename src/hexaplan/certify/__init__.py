@@ -31,6 +31,7 @@ done in blocks of samples, so memory stays bounded whatever the duration.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Iterator
 
@@ -44,7 +45,7 @@ from .bounds import IntervalBounds, pose_derivative_bounds
 
 __all__ = ["Certificate", "certify_spline", "certify_x", "stretch_factor", "check_and_repair",
            "certify_front", "closest_failure", "MAX_SAMPLES", "MAX_ROUNDS", "CERT_RATE", "STRETCH_SLACK", "grid_counts",
-           "estimate_samples"]
+           "estimate_samples", "check_sample_count"]
 
 CERT_RATE = 50.0
 """Default sampling rate of the certification grid (Hz). The bounds between samples are
@@ -254,6 +255,16 @@ def certify_spline(problem: Problem, spline: Spline, rate: float | None = None,
     ev = problem.evaluation(F[None], peak[None], energies[None])
     return Certificate(rate_hz=float(rate), samples=int(counts.sum()), max_spacing_s=spacing,
                        evaluation=ev, bound=bound, rounds=rounds)
+
+
+def check_sample_count(spline: Spline, rate: float, what: str) -> None:
+    """Refuse (one-line UserError) sampling ``spline`` at ``rate`` Hz, or certifying it, when
+    that would need more than :data:`MAX_SAMPLES` samples: before anything is allocated."""
+    duration = float(spline.duration[0])
+    count = max(estimate_samples(spline), duration * rate)
+    if not math.isfinite(count) or count > MAX_SAMPLES:
+        raise UserError(f"{what}: duration {duration:g} s at --rate {rate:g} Hz would need "
+                        f"{count:.3g} samples; at most {MAX_SAMPLES:.0e} are allowed")
 
 
 def certify_x(problem: Problem, x, rate: float = None, min_samples: int = None,
