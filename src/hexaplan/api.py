@@ -265,22 +265,17 @@ class PlanResult:
         """One member: ``"min-time"``, ``"min-energy"``, ``"min-jerk"``, ``"knee"`` or
         ``"weights"`` with ``weights=(w_time, w_energy, w_jerk)`` (or ``"weights=1,0,2"``);
         see :mod:`hexaplan.front`."""
-        from .front import CHOICES, choose, parse_choice
+        from .front import CHOICES, check_weights, choose, parse_choice
 
         if not isinstance(by, str):
             raise UserError(f"by must be one of {', '.join(CHOICES)} or 'weights', got {by!r}")
         if weights is not None:
             if by not in ("knee", "weights"):
                 raise UserError(f"weights go with by='weights', not by={by!r}")
-            try:
-                w = np.asarray(weights, dtype=float)
-            except (TypeError, ValueError):
-                w = None
-            if (w is None or w.shape != (3,) or not np.all(np.isfinite(w)) or np.any(w < 0)
-                    or not np.any(w > 0)):
-                raise UserError("weights must be three non-negative numbers (time, energy, "
-                                f"jerk), not all zero, got {weights!r}")
-            kind, w = "weights", w / w.max()
+            values = [weights] if isinstance(weights, str) else weights
+            kind, w = "weights", check_weights(
+                values, weights, "weights must be three non-negative numbers (time, energy, "
+                                 "jerk), not all zero")
         else:
             kind, w = parse_choice(by)
         return self[choose(self.front, kind, w)]

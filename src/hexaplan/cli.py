@@ -192,12 +192,6 @@ def _check_task(config, mech, args) -> None:
             print(line)
 
 
-def _check_samples(spline, rate: float, what: str) -> None:
-    from .certify import check_sample_count
-
-    check_sample_count(spline, rate, what)
-
-
 def _print_evaluation(problem, cert) -> None:
     ev = cert.evaluation
     t, e, j = ev.objectives_out[0]
@@ -288,7 +282,7 @@ def _evaluate_measured(args) -> int:
 
 
 def cmd_evaluate(args) -> int:
-    from .certify import certify_spline
+    from .certify import certify_spline, check_sample_count
     from .io import write_trajectory
     from .trajectory import uniform_samples
 
@@ -305,7 +299,7 @@ def cmd_evaluate(args) -> int:
     if data is not None:
         return _evaluate_sequence(args, data)
     sol, config, problem, spline = _solution(args)
-    _check_samples(spline, args.rate, sol.where)
+    check_sample_count(spline, args.rate, sol.where)
     out = _output(args.out, Path(args.solution).with_suffix(".csv"), args.solution)
     rows = write_trajectory(out, problem, spline, uniform_samples(spline, args.rate, 2))
     print(f"{rows} samples at {args.rate:g} Hz -> {out}")
@@ -661,6 +655,7 @@ def _evaluate_sequence(args, data) -> int:
 
 
 def cmd_export(args) -> int:
+    from .certify import check_sample_count
     from .export import write_setpoints
 
     data = _sequence_data(args)
@@ -675,7 +670,7 @@ def cmd_export(args) -> int:
               f"{len(certs)} stages, each certified, at rest during its dwell)")
         return 0
     sol, config, problem, spline = _solution(args)
-    _check_samples(spline, args.rate, sol.where)
+    check_sample_count(spline, args.rate, sol.where)
     suffix = ".setpoints.json" if args.format == "json" else ".setpoints.csv"
     out = _output(args.out, Path(args.solution).with_suffix(suffix), args.solution)
     n, cert = write_setpoints(out, problem, config, spline, args.rate, args.format, sol.where)

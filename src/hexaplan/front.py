@@ -36,15 +36,22 @@ def parse_choice(text: str) -> tuple[str, np.ndarray | None]:
     if text in CHOICES:
         return text, None
     if text.startswith("weights="):
-        parts = text[len("weights="):].split(",")
-        try:
-            w = np.array([float(p) for p in parts])
-        except ValueError:
-            w = None
-        if w is None or len(w) != 3 or not np.all(np.isfinite(w)) or np.any(w < 0) or not np.any(w > 0):
-            raise UserError(f"--by weights= needs three non-negative numbers, not all zero, got {text!r}")
-        return "weights", w / w.max()        # the same choice; no overflow at 1e308
+        return "weights", check_weights(text[len("weights="):].split(","), text,
+                                        "--by weights= needs three non-negative numbers, not all zero")
     raise UserError(f"--by must be one of {', '.join(CHOICES)} or weights=W1,W2,W3, got {text!r}")
+
+
+def check_weights(values, shown, message: str) -> np.ndarray:
+    """Three non-negative weights, not all zero, scaled to a largest of 1 (the same choice; no
+    overflow at 1e308); else a UserError ``"{message}, got {shown!r}"``."""
+    try:
+        w = np.asarray([float(v) for v in values], dtype=float)
+    except (TypeError, ValueError):
+        w = None
+    if w is None or w.shape != (3,) or not np.all(np.isfinite(w)) or np.any(w < 0) \
+            or not np.any(w > 0):
+        raise UserError(f"{message}, got {shown!r}")
+    return w / w.max()
 
 
 def choose(F_out: np.ndarray, kind: str, weights: np.ndarray | None = None) -> int:

@@ -199,9 +199,10 @@ def refuse_overwrite(target: str | Path, *inputs: str | Path) -> Path:
         if not manifest.is_file():
             continue
         try:
-            files = json.loads(manifest.read_text(encoding="utf-8")).get("files") or {}
-        except (OSError, ValueError, AttributeError):
+            data = read_json(manifest)
+        except UserError:                  # a damaged manifest protects nothing
             continue
+        files = data.get("files") if isinstance(data, dict) else None
         if isinstance(files, dict) and here.relative_to(folder).as_posix() in files:
             raise UserError(f"{target}: is a file of the run folder {folder} (its manifest lists "
                             "it); writing it would break that run: give another --out")

@@ -176,7 +176,7 @@ def plan(config: Config, out_dir: str | Path | None = None, *, resume: bool = Fa
         if ckpt is None:
             raise UserError("--resume needs an output folder")
         payload = checkpoint.load(ckpt, identity)     # refused before any process starts
-        done = payload.get("state", {}).get("generation") if isinstance(payload, dict) else None
+        done = payload["state"].get("generation")        # load() checked the payload's form
         if isinstance(done, int) and done > opt.generations:
             # the folder would record a budget its front did not have
             raise UserError(f"{ckpt}: the checkpoint is at generation {done}, past the "
@@ -224,10 +224,9 @@ def plan(config: Config, out_dir: str | Path | None = None, *, resume: bool = Fa
                 state = last["state"] | {REFINED_KEY: key, REFINED_X: X}
                 checkpoint.save(ckpt, identity, alg.generation,
                                 {"state": state, "history": last["history"]})
-        stored = payload["state"] if payload is not None else {}
         try:
             return _finish(problem, config, task, alg, history, pool, notify, t0,
-                           stored=(stored.get(REFINED_KEY), stored.get(REFINED_X)),
+                           stored=payload["state"] if payload is not None else {},
                            save_refined=save_refined)
         except KeyboardInterrupt:
             # the search is complete and checkpointed: --resume redoes only what follows
@@ -252,10 +251,10 @@ def _refinement_key(tasks: list) -> str:
 
 
 def _finish(problem: Problem, config: Config, task: TaskReport, alg, history, pool: Pool,
-            notify, t0: float, stored=(None, None), save_refined=None) -> RunResult:
+            notify, t0: float, stored: dict | None = None, save_refined=None) -> RunResult:
     """Refine the search front, certify it, and assemble the result. ``stored`` is the
-    checkpoint's ``(key, refined X)`` of an interrupted refinement; ``save_refined(key, X)``
-    keeps each finished sub-problem."""
+    checkpoint's state (its :data:`REFINED_KEY` and :data:`REFINED_X`: an interrupted
+    refinement's finished sub-problems); ``save_refined(key, X)`` keeps each one."""
     opt = config.optimizer
     t_search = time.perf_counter()
     search_X, search_ev = alg.front()
@@ -271,8 +270,9 @@ def _finish(problem: Problem, config: Config, task: TaskReport, alg, history, po
                                  task.min_time, settings)
         key = _refinement_key(tasks)
         results = []
-        if stored[0] == key and stored[1] is not None:
-            results = [np.asarray(x, dtype=float) for x in np.atleast_2d(stored[1])][:len(tasks)]
+        stored = stored or {}
+        if stored.get(REFINED_KEY) == key and stored.get(REFINED_X) is not None:
+            results = list(np.atleast_2d(np.asarray(stored[REFINED_X], dtype=float)))[:len(tasks)]
         notify({"stage": "refine", "done": len(results), "total": len(tasks)})
         for r in pool.imap(_apply, tasks[len(results):]):
             results.append(r.x)

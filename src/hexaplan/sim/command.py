@@ -100,7 +100,7 @@ def run(args) -> int:
     from ..solutions import open_solution
     from .model import build_model
     from .output import write_simulation
-    from .controller import BANDWIDTH
+    from .controller import default_bandwidth
     from .run import is_sequence_solution, simulate
 
     if args.model_only and not args.model_out:
@@ -137,10 +137,10 @@ def run(args) -> int:
           f"ratio {ratio if ratio is not None else float('nan'):.3g}; peak force "
           f"{s['peak_force_N']:.4g} N of {s['force_limit_N']:g}; energy {s['energy_J']:.5g} J "
           f"(plan {s['plan_energy_J']:.5g} J); loop gap {s['max_loop_gap_mm']:.2g} mm")
-    gains = result.gains
-    if args.bandwidth is None and gains.bandwidth < min(BANDWIDTH, result.rate / 50.0) * (1 - 1e-9):
-        print(f"note: PD bandwidth lowered to {gains.bandwidth:.3g} Hz (from "
-              f"{min(BANDWIDTH, result.rate / 50.0):g}): the machine's lightest joint-space mode "
+    gains, usual = result.gains, default_bandwidth(result.rate)
+    if args.bandwidth is None and gains.bandwidth < usual * (1 - 1e-9):
+        print(f"note: PD bandwidth lowered to {gains.bandwidth:.3g} Hz (from {usual:g}): the "
+              f"machine's lightest joint-space mode "
               f"({gains.lightest_mass:.3g} kg, against m_eff {gains.effective_mass:.3g} kg) "
               f"needs it for a stable loop at {result.rate:g} Hz")
     elif not gains.stable:

@@ -41,7 +41,8 @@ from ..kinematics import pose_jacobian
 from ..mechanism import Mechanism
 from ..rotations import rotation_matrix
 
-__all__ = ["Gains", "joint_space_inertia", "pd_gains", "stable_bandwidth", "CONTROLLERS",
+__all__ = ["Gains", "joint_space_inertia", "pd_gains", "default_bandwidth", "stable_bandwidth",
+           "CONTROLLERS",
            "BANDWIDTH", "DAMPING", "KD_MARGIN"]
 
 CONTROLLERS = ("feedforward-pd", "pd")
@@ -143,6 +144,12 @@ def _inertia(mech: Mechanism, poses: np.ndarray) -> np.ndarray:
     derivs[..., 2, :] = np.swapaxes(inv, -1, -2)                    # [..., j] = column j
     tau = inverse_dynamics(mech, derivs)                            # (..., j, i)
     return np.swapaxes(tau, -1, -2) - static_forces(mech, poses)[..., :, None]
+
+
+def default_bandwidth(rate: float) -> float:
+    """The default bandwidth at a controller ``rate`` (Hz), before the stability rule:
+    ``min(BANDWIDTH, rate / 50)``."""
+    return min(BANDWIDTH, rate / 50.0)
 
 
 def stable_bandwidth(inertia: np.ndarray, period: float, damping: float = DAMPING) -> float:

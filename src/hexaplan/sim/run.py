@@ -28,7 +28,7 @@ from ..problem import Problem, make_problem
 from ..rotations import rotation_matrix, vee
 from ..trajectory import Spline, evaluate, samples_at
 from ..units import DEG, MM
-from .controller import BANDWIDTH, CONTROLLERS, DAMPING, Gains, pd_gains
+from .controller import CONTROLLERS, DAMPING, Gains, default_bandwidth, pd_gains
 from .model import MachineModel, build_model, joint_state, loop_gaps, platform_state, require_mujoco
 
 __all__ = ["SimulationResult", "simulate", "simulate_run_folder", "is_sequence_solution",
@@ -346,8 +346,8 @@ def simulate(solution, spline: Spline | None = None, *, controller: str = "feedf
     sub = max(1, int(round(1.0 / (rate * dt))))
     period = sub * dt
     rate_used = 1.0 / period
-    f_bw = _check(bandwidth, "the bandwidth", positive=True) if bandwidth is not None else min(
-        BANDWIDTH, rate_used / 50.0)
+    f_bw = (_check(bandwidth, "the bandwidth", positive=True) if bandwidth is not None
+            else default_bandwidth(rate_used))
     tf = float(spline.duration[0])
     if period > tf:
         raise UserError(f"the controller rate {rate:g} Hz gives a period of {period:g} s, longer "
