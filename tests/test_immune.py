@@ -537,3 +537,32 @@ def test_a_generation_keeps_the_population_and_counts_evaluations(problem):
         if ev.feasible.any():
             assert ev.feasible.all()
             assert len(pareto.nondominated(search_objectives(ev.F))) == len(ev.F)
+
+
+def test_a_clone_equal_to_a_scored_antibody_is_not_scored_again(problem):
+    """Unchanged clones (and repeats within a generation) take the scores they already have:
+    fewer rows go to the evaluator, and every antibody's scores are exactly those of scoring
+    it afresh."""
+    scored = []
+
+    def evaluate(X):
+        scored.append(len(X))
+        return problem.evaluate(X)
+
+    params = ImmuneParameters(population=40, mutation=0.05, crossover=0.3)
+    alg = ImmuneAlgorithm(problem, params, np.random.default_rng(3), evaluate=evaluate)
+    alg.start()
+    for _ in range(4):
+        alg.step()
+    assert scored[0] == 40 and min(scored[1:]) < 40          # low rates: many unchanged clones
+    assert alg.evaluations == 40 * 5                         # antibodies scored, cached or not
+    fresh = problem.evaluate(alg.group.X)
+    np.testing.assert_array_equal(alg.group.F, fresh.F)
+    np.testing.assert_array_equal(alg.group.U, fresh.utilisation)
+    np.testing.assert_array_equal(alg.group.E, fresh.energies)
+    repeated = np.vstack([alg.group.bits[:3], alg.group.bits[:3]])
+    before = len(scored)
+    alg.group = alg.memory = None
+    again = alg._evaluate(repeated)                          # no group: only in-batch repeats
+    assert scored[before:] == [3]
+    np.testing.assert_array_equal(again.F[:3], again.F[3:])

@@ -208,19 +208,21 @@ def _reorthonormalise(v):
 
 
 @_jit
-def _singular_extremes(mats, out):
+def _singular_extremes(mats, run, out):
     n, rows, m = mats.shape[0], mats.shape[1], mats.shape[2]
     a = np.empty((rows, m))
     v = np.eye(m)
     w = np.empty((m, m))
     for s in range(n):
+        if s % run == 0:
+            v[:, :] = np.eye(m)
         _extremes_one(mats[s], v, w, a, out[s])
-        if s % 8 == 7:
+        if s % run % 8 == 7:
             _reorthonormalise(v)
 
 
 @_jit
-def _scaled_singular_extremes(legs, l0, rot, arm, lc, out):
+def _scaled_singular_extremes(legs, l0, rot, arm, lc, run, out):
     """:func:`_singular_extremes` of the scaled Jacobians (rows ``[s_i, (R arm_i) x s_i /
     lc]``, :mod:`hexaplan.constraints.conditioning`) built sample by sample from the leg
     vectors ``legs (N, k, 3)``, lengths ``l0 (N, k)`` and rotations ``rot (N, 3, 3)``."""
@@ -230,6 +232,8 @@ def _scaled_singular_extremes(legs, l0, rot, arm, lc, out):
     v = np.eye(6)
     w = np.empty((6, 6))
     for s in range(n):
+        if s % run == 0:
+            v[:, :] = np.eye(6)
         for i in range(k):
             ux = legs[s, i, 0] / l0[s, i]
             uy = legs[s, i, 1] / l0[s, i]
@@ -244,8 +248,16 @@ def _scaled_singular_extremes(legs, l0, rot, arm, lc, out):
             mat[i, 4] = (az * ux - ax * uz) / lc
             mat[i, 5] = (ax * uy - ay * ux) / lc
         _extremes_one(mat, v, w, a, out[s])
-        if s % 8 == 7:
+        if s % run % 8 == 7:
             _reorthonormalise(v)
+
+
+def _run(lead: tuple) -> int:
+    """Samples of one motion in arrays of leading shape ``lead`` (the last axis; 1 for a
+    single matrix): the singular-value kernels warm-start from the sample before only within
+    one motion, so each motion's values are the same whatever else is in the batch (a cached
+    or a split evaluation gives the same bits)."""
+    return max(int(lead[-1]), 1) if lead else 1
 
 
 def scaled_singular_extremes(legs, l0, rot, arm, lc: float) -> np.ndarray:
@@ -257,7 +269,7 @@ def scaled_singular_extremes(legs, l0, rot, arm, lc: float) -> np.ndarray:
     k = l0.shape[-1]
     out = np.empty((int(np.prod(lead, dtype=np.int64)), 2))
     _scaled_singular_extremes(_f64(legs, -1, k, 3), _f64(l0, -1, k), _f64(rot, -1, 3, 3),
-                              _f64(arm, k, 3), float(lc), out)
+                              _f64(arm, k, 3), float(lc), _run(lead), out)
     return out.reshape(lead + (2,))
 
 
@@ -304,7 +316,7 @@ def singular_extremes(mats: np.ndarray) -> np.ndarray:
     lead = mats.shape[:-2]
     flat = _f64(mats, -1, *mats.shape[-2:])
     out = np.empty((len(flat), 2))
-    _singular_extremes(flat, out)
+    _singular_extremes(flat, _run(lead), out)
     return out.reshape(lead + (2,))
 
 

@@ -154,6 +154,12 @@ def mutate(B: np.ndarray, rate: float, bits: int, rng: np.random.Generator) -> n
 # the algorithm
 
 
+def _keys(bits: np.ndarray) -> list[bytes]:
+    """One hashable key per antibody (its packed bits)."""
+    packed = np.packbits(bits, axis=1)
+    return [row.tobytes() for row in packed]
+
+
 @dataclass
 class _Group:
     """Antibodies with their decision vectors and evaluation."""
@@ -206,9 +212,29 @@ class ImmuneAlgorithm:
 
     # -- evaluation
     def _evaluate(self, bits: np.ndarray) -> _Group:
+        """The group of antibodies ``bits``, scored. An antibody equal to one of the current
+        group or memory (a clone that neither crossed with another nor mutated, about one in
+        six) or to an earlier one of ``bits`` takes that one's scores instead of being scored
+        again: an evaluation depends on the antibody alone, so the numbers are the same."""
         X = decode_bits(bits, self.lower, self.upper, self.params.bits)
         self.evaluations += len(X)
-        return _Group.of(bits, X, self._evaluate_X(X))
+        known = [g for g in (self.group, self.memory) if g is not None and len(g)]
+        lookup = {row: (g, i) for g in known for i, row in enumerate(_keys(g.bits))}
+        fresh, first = [], {}
+        for i, row in enumerate(_keys(bits)):
+            if row not in lookup and row not in first:
+                first[row] = len(fresh)
+                fresh.append(i)
+        ev = self._evaluate_X(X[fresh]) if fresh else self.problem.empty()
+        F, U, E = (np.empty((len(X),) + a.shape[1:]) for a in (ev.F, ev.utilisation, ev.energies))
+        for i, row in enumerate(_keys(bits)):
+            if row in first:
+                j = first[row]
+                F[i], U[i], E[i] = ev.F[j], ev.utilisation[j], ev.energies[j]
+            else:
+                g, j = lookup[row]
+                F[i], U[i], E[i] = g.F[j], g.U[j], g.E[j]
+        return _Group(bits, X, F, U, E)
 
     # -- steps 1-3
     def start(self) -> None:

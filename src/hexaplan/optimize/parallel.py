@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import time
 from typing import Any, Callable, Sequence
 
 import numpy as np
@@ -148,6 +149,117 @@ def _evaluate(X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return ev.F, ev.utilisation, ev.energies
 
 
+def _serve(parent: int, conn, problem: Problem) -> None:
+    """An evaluation worker: rows in, their evaluation and the seconds it took out, until the
+    pipe closes (the parent is done or gone)."""
+    _quiet_worker(parent, _init, problem)
+    while True:
+        try:
+            X = conn.recv()
+        except (EOFError, OSError):
+            os._exit(0)
+        t0 = time.perf_counter()             # CLOCK_MONOTONIC: one clock for all processes
+        try:
+            out = _evaluate(X)
+        except Exception as exc:                 # the parent raises it
+            conn.send((None, exc))
+            continue
+        conn.send((out, (t0, time.perf_counter())))
+
+
+class _Evaluators:
+    """Forked processes that each hold the problem and evaluate the rows sent down their own
+    pipe: the caller's thread sends and receives, so a worker starts at once (work handed to a
+    process pool waits for the pool's helper threads, which wait for the interpreter lock
+    while the caller computes its own share: 4 ms a batch on this problem)."""
+
+    def __init__(self, problem: Problem, count: int):
+        import signal
+
+        ctx = mp.get_context("fork")
+        self.conns, self.procs = [], []
+        blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM, signal.SIGINT})
+        try:
+            for _ in range(count):
+                mine, theirs = ctx.Pipe()
+                proc = ctx.Process(target=_serve, args=(os.getpid(), theirs, problem),
+                                   daemon=True)
+                proc.start()
+                theirs.close()
+                self.conns.append(mine)
+                self.procs.append(proc)
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
+
+    DIED = "an evaluation process died (killed by a signal or out of memory?)"
+
+    def send(self, k: int, X: np.ndarray) -> None:
+        try:
+            self.conns[k].send(X)
+        except OSError:                          # BrokenPipeError: nobody reads any more
+            raise RuntimeError(self.DIED) from None
+
+    def receive(self, k: int):
+        """The result of worker ``k``: ``(F, U, E)`` and when its work began and ended
+        (:func:`time.perf_counter`)."""
+        try:
+            out, info = self.conns[k].recv()
+        except (EOFError, OSError):
+            raise RuntimeError(self.DIED) from None
+        if out is None:
+            raise info
+        return out, info
+
+    def close(self) -> None:
+        for conn in self.conns:
+            conn.close()
+        for proc in self.procs:
+            if proc.is_alive():
+                proc.kill()
+        for proc in self.procs:
+            proc.join(timeout=5)
+        self.conns, self.procs = [], []
+
+
+class _Balance:
+    """How many rows of a batch this process evaluates itself while the workers do the rest.
+
+    Each process's cost per row and a worker's delays (from the send to the start of its work,
+    and from its end to its result's arrival) are measured on every batch (smoothed), and the
+    next batch is split so that all finish together. An evaluation depends on its row alone,
+    so the split changes only when the numbers are ready, never what they are."""
+
+    SMOOTH = 0.3
+
+    def __init__(self, workers: int):
+        self.workers = workers
+        self.own = self.other = None        # seconds per row, here and in a worker
+        self.start = self.back = None       # a worker's delays before and after its work
+
+    def rows_here(self, n: int) -> int:
+        """Rows of an ``n``-row batch for this process (the rest shared by the workers)."""
+        if self.own is None:
+            return int(np.ceil(n / self.workers))
+        others = self.workers - 1
+        # own * r = delays + other * (n - r) / others
+        r = (((self.start or 0.0) + (self.back or 0.0) + self.other * n / others)
+             / (self.own + self.other / others))
+        return int(min(max(round(r), 1), n - others))
+
+    def measured(self, sent: float, rows_here: int, done_here: float, rows_there: int,
+                 began: float, ended: float, arrived: float) -> None:
+        """One batch: sent at ``sent``, this process's rows done at ``done_here``; the slowest
+        worker's rows began and ended at ``began``, ``ended`` and arrived at ``arrived``."""
+        def mix(old, new):
+            return new if old is None else (1 - self.SMOOTH) * old + self.SMOOTH * new
+
+        self.own = mix(self.own, (done_here - sent) / max(rows_here, 1))
+        self.other = mix(self.other, (ended - began) / max(rows_there, 1))
+        self.start = mix(self.start, max(began - sent, 0.0))
+        if ended > done_here:                   # this process was waiting for it
+            self.back = mix(self.back, max(arrived - ended, 0.0))
+
+
 def _call(task: tuple[Callable, tuple]) -> Any:
     fn, args = task
     return fn(_PROBLEM, *args)
@@ -164,6 +276,8 @@ class Pool:
         self.problem = problem
         self.workers = default_workers() if workers is None else max(1, workers)
         self._pool = fork_pool(self.workers, _init, (problem,)) if self.workers > 1 else None
+        self._evaluators = _Evaluators(problem, self.workers - 1) if self.workers > 1 else None
+        self._balance = _Balance(self.workers)
         global _PROBLEM
         _PROBLEM = problem
         self._limits = _single_thread()
@@ -178,11 +292,27 @@ class Pool:
             return self.problem.evaluation(np.vstack([p.F for p in parts]),
                                            np.vstack([p.utilisation for p in parts]),
                                            np.vstack([p.energies for p in parts]))
-        if self._pool is None or len(X) < 8:
+        if self._evaluators is None or len(X) < 8:
             return self.problem.evaluate(X)
-        chunks = np.array_split(X, self.workers)
-        pending = [self._pool.submit(_evaluate, c) for c in chunks[1:]]
-        parts = [_evaluate(chunks[0])] + [f.result() for f in pending]
+        here = self._balance.rows_here(len(X))
+        chunks = [X[:here]] + np.array_split(X[here:], self.workers - 1)
+        try:
+            t0 = time.perf_counter()
+            for k, c in enumerate(chunks[1:]):
+                self._evaluators.send(k, c)
+            parts = [_evaluate(chunks[0])]
+            t1 = time.perf_counter()
+            done = [self._evaluators.receive(k) for k in range(len(chunks) - 1)]
+            t2 = time.perf_counter()
+        except BaseException:
+            # a result may still be on its way: these pipes are not to be trusted again, and
+            # what follows (if anything) is evaluated here
+            self._evaluators.close()
+            self._evaluators = None
+            raise
+        slowest = max(range(len(done)), key=lambda k: done[k][1][1])
+        self._balance.measured(t0, here, t1, len(chunks[1 + slowest]), *done[slowest][1], t2)
+        parts += [d[0] for d in done]
         F, U, E = (np.concatenate([p[i] for p in parts]) for i in range(3))
         return self.problem.evaluation(F, U, E)
 
@@ -209,6 +339,9 @@ class Pool:
         if self._limits is not None:
             self._limits.restore_original_limits()
             self._limits = None
+        if self._evaluators is not None:
+            evaluators, self._evaluators = self._evaluators, None
+            evaluators.close()
         if self._pool is not None:
             pool, self._pool = self._pool, None
             stop_pool(pool)

@@ -247,20 +247,26 @@ front's (:data:`hexaplan.certify.CERT_RATE`), so that the tightening is by the t
 between samples and not by the looseness of a coarse grid (one motion: cheap)."""
 
 
-def _certified_solve(model: SmoothModel, solve, z, strip=lambda z: z):
-    """``solve(z) -> result``; while the solution's motion exceeds a limit between the
+RESOLVE_SHARE = 0.25
+"""Iterations of a tightened re-solve, as a share of the sub-problem's own: it starts from the
+solution, and its first steps take back the small excess between samples (on the default
+study's seeds 1-3, a quarter gave the same fronts as the full count at 1.5 s less)."""
+
+
+def _certified_solve(model: SmoothModel, solve, z, maxiter: int, strip=lambda z: z):
+    """``solve(z, maxiter) -> result``; while the solution's motion exceeds a limit between the
     sub-problem's samples (its certificate's bound is above 1), tighten those limits by the
     excess and solve again from that solution (so the refined motion needs no time stretch)."""
     from ..certify import certify_x
 
-    res = solve(z)
+    res = solve(z, maxiter)
     for _ in range(TIGHTEN_ROUNDS):
         cert = certify_x(model.problem, model.x_of(np.clip(strip(res.x), 0.0, 1.0)),
                          rate=TIGHTEN_RATE)
         if cert.passed or np.any(cert.evaluation.utilisation[0] > 1.02):
             break
         model.tighten(cert.bound)
-        res = solve(res.x)
+        res = solve(res.x, max(1, int(round(maxiter * RESOLVE_SHARE))))
     return res
 
 
@@ -277,8 +283,8 @@ def refine_min_time(problem: Problem, x0, *, maxiter: int = 150, model: SmoothMo
 
     z0 = _ordered(model, x0)
     model.prepare(z0, time_factor=MIN_TIME_FACTOR)
-    res = _certified_solve(model, lambda z: _run(fn, z, [(0.0, 1.0)] * len(z0),
-                                                 [model.order_constraints()], maxiter), z0)
+    res = _certified_solve(model, lambda z, m: _run(fn, z, [(0.0, 1.0)] * len(z0),
+                                                    [model.order_constraints()], m), z0, maxiter)
     return Refined(x=model.x_of(np.clip(res.x, 0, 1)), success=bool(res.success), message=str(res.message),
                    iterations=int(res.nit), evaluations=model.evaluations - start)
 
@@ -316,8 +322,9 @@ def refine_min_jerk(problem: Problem, x0, duration: float, *, maxiter: int = 150
 
     z = np.append(z0, 1.0)
     bounds = [(0.0, 1.0)] * len(z0) + [(0.0, None)]
-    res = _certified_solve(model, lambda z: _run(fn, z, bounds, [model.order_constraints(n_extra=1)],
-                                                 maxiter), z, strip=lambda z: z[:-1])
+    res = _certified_solve(model, lambda z, m: _run(fn, z, bounds,
+                                                    [model.order_constraints(n_extra=1)], m),
+                           z, maxiter, strip=lambda z: z[:-1])
     return Refined(x=model.x_of(np.clip(res.x[:-1], 0, 1)), success=bool(res.success),
                    message=str(res.message), iterations=int(res.nit),
                    evaluations=model.evaluations - start)
@@ -341,8 +348,8 @@ def refine_min_energy(problem: Problem, x0, duration: float, *, maxiter: int = 1
         F, _, cons = model.values(Z)
         return np.concatenate([F[:, e:e + 1] / scale, cons, tf_max - Z[:, -1:]], axis=1)
 
-    res = _certified_solve(model, lambda z: _run(fn, z, [(0.0, 1.0)] * len(z0),
-                                                 [model.order_constraints()], maxiter), z0)
+    res = _certified_solve(model, lambda z, m: _run(fn, z, [(0.0, 1.0)] * len(z0),
+                                                    [model.order_constraints()], m), z0, maxiter)
     return Refined(x=model.x_of(np.clip(res.x, 0, 1)), success=bool(res.success), message=str(res.message),
                    iterations=int(res.nit), evaluations=model.evaluations - start)
 

@@ -1,0 +1,92 @@
+"""Evaluation on both cores (hexaplan.optimize.parallel) gives the numbers of one process.
+
+An evaluation depends on its decision vector alone, never on the other rows of its batch:
+that is what lets the pool split a batch however its measured balance says, and the immune
+search reuse the scores of an antibody it has seen, without changing a bit of the result.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hexaplan.optimize.parallel import Pool, _Balance
+
+
+def _random_rows(problem, n, seed):
+    lay = problem.layout
+    rng = np.random.default_rng(seed)
+    return lay.lower + rng.random((n, problem.n_var)) * (lay.upper - lay.lower)
+
+
+def _assert_same(a, b):
+    np.testing.assert_array_equal(a.F, b.F)
+    np.testing.assert_array_equal(a.utilisation, b.utilisation)
+    np.testing.assert_array_equal(a.energies, b.energies)
+
+
+def test_an_evaluation_depends_on_its_row_alone(problem):
+    X = _random_rows(problem, 40, 1)
+    batch = problem.evaluate(X)
+    for i in range(len(X)):
+        alone = problem.evaluate(X[i:i + 1])
+        np.testing.assert_array_equal(batch.F[i], alone.F[0])
+        np.testing.assert_array_equal(batch.utilisation[i], alone.utilisation[0])
+        np.testing.assert_array_equal(batch.energies[i], alone.energies[0])
+    _assert_same(problem.evaluate(X[::-1]), batch.take(np.arange(len(X))[::-1]))
+
+
+def test_the_pool_gives_the_serial_numbers_whatever_the_split(problem):
+    serial = {n: problem.evaluate(_random_rows(problem, n, n)) for n in (7, 8, 9, 60, 181)}
+    with Pool(problem, 2) as pool:
+        for _ in range(3):                     # the split moves as the balance learns
+            for n, expected in serial.items():
+                _assert_same(pool.evaluate(_random_rows(problem, n, n)), expected)
+        assert pool._balance.own is not None and pool._balance.other > 0
+
+
+class _Picky:
+    """The problem, refusing rows whose first variable is -1 (in whichever process has them)."""
+
+    def __init__(self, problem):
+        self.problem = problem
+
+    def evaluate(self, X):
+        if (np.asarray(X)[:, 0] == -1.0).any():
+            raise ValueError("a row this test marked")
+        return self.problem.evaluate(X)
+
+    def __getattr__(self, name):
+        return getattr(self.problem, name)
+
+
+def test_a_worker_error_is_raised_here_and_a_dead_worker_is_named(problem):
+    X = _random_rows(problem, 20, 3)
+    bad = X.copy()
+    bad[-1, 0] = -1.0                                      # the last row: a worker's share
+    with Pool(_Picky(problem), 2) as pool:
+        with pytest.raises(ValueError, match="this test marked"):
+            pool.evaluate(bad)
+        # the pool goes on after an error (in this process alone), with the same numbers
+        _assert_same(pool.evaluate(X), problem.evaluate(X))
+    with Pool(problem, 2) as pool:
+        for proc in pool._evaluators.procs:
+            proc.kill()
+            proc.join()
+        with pytest.raises(RuntimeError, match="evaluation process died"):
+            pool.evaluate(X)
+
+
+def test_the_balance_splits_so_that_both_finish_together():
+    b = _Balance(2)
+    assert b.rows_here(101) == 51                          # nothing measured yet: halves
+    # this process twice as fast per row as the worker, no delays: two thirds here
+    b.measured(sent=0.0, rows_here=50, done_here=0.05, rows_there=50, began=0.0, ended=0.1,
+               arrived=0.1)
+    assert b.rows_here(90) == 60
+    # equal speeds, the worker starting 2 ms late: 2 ms worth of rows more here
+    b = _Balance(2)
+    b.measured(sent=0.0, rows_here=50, done_here=0.05, rows_there=50, began=0.002,
+               ended=0.052, arrived=0.052)
+    assert b.rows_here(100) == 51
+    assert 1 <= _Balance(3).rows_here(2) <= 2 and _Balance(2).rows_here(8) == 4
