@@ -1,8 +1,12 @@
-"""Evaluation on both cores: a small process pool that holds the problem.
+"""Evaluation on both cores: forked processes that hold the problem.
 
-Work is split into fixed chunks in a fixed order and the results are put back in that order,
-so a parallel run gives exactly the numbers of a serial one. With ``workers = 1`` everything
-runs in the calling process.
+A population is split between the calling process and the others (each gets its rows down its
+own pipe); the split follows the measured speed of each, and the results are put back in row
+order. An evaluation depends on its decision vector alone (the compiled kernels carry nothing
+from one motion of a batch to the next), so a parallel run gives exactly the numbers of a
+serial one, whatever the split. Refinement sub-problems and certifications (whole tasks) go
+to a process pool in a fixed order. With ``workers = 1`` everything runs in the calling
+process.
 """
 
 from __future__ import annotations
