@@ -304,3 +304,31 @@ def test_unwritable_output_fails_cleanly(tmp_path, kind):
     proc = hexaplan("evaluate", "solution.json", "--rate", 10, "--out", target, cwd=tmp_path)
     assert_clean_failure(proc, r"out")
     assert files_in(tmp_path) == before
+
+
+def _certificate(sampled, bound, names=("velocity", "force")):
+    from types import SimpleNamespace
+
+    from hexaplan.problem import Evaluation
+
+    ev = Evaluation(F=np.zeros((1, 3)), utilisation=np.array([sampled], dtype=float),
+                    energies=np.zeros((1, 3)), names=names)
+    bound = np.asarray(bound, dtype=float)
+    return SimpleNamespace(evaluation=ev, bound=bound, passed=bool((bound <= 1).all()),
+                           worst=lambda: (names[int(np.argmax(bound))], float(bound.max())))
+
+
+def test_the_binding_limit_is_judged_on_the_sampled_peak():
+    """A loose certified bound near the limit does not make a far-off limit 'binding'; the
+    figure shown beside a binding limit is its own certified bound."""
+    from hexaplan.cli import _status
+
+    assert _status(_certificate([0.99, 0.40], [0.999, 0.60])) == \
+        "feasible (certified); binding limit: velocity (0.999)"
+    assert _status(_certificate([0.70, 0.52], [0.75, 0.60])) == \
+        "feasible (certified); no limit binds (largest: velocity 0.750 < 0.98)"
+    line = _status(_certificate([0.30, 0.52], [0.35, 0.993]))
+    assert line.startswith("feasible (certified); no limit binds (largest sampled peak: force "
+                           "0.520 < 0.98; largest certified bound: force 0.993)")
+    # the binding limit's own bound, even when another limit's bound is larger
+    assert _status(_certificate([0.985, 0.50], [0.99, 0.995])).endswith("velocity (0.990)")

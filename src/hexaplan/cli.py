@@ -207,14 +207,27 @@ def _print_evaluation(problem, cert) -> None:
 
 
 def _status(cert) -> str:
+    """The verdict line of a certificate. A limit *binds* when the motion's sampled peak
+    reaches :data:`~hexaplan.problem.BINDING` of it (the certified bound above it can be loose
+    where a limit is far from binding, so it does not decide); the figure shown is the
+    certified bound."""
+    import numpy as np
+
     from .problem import BINDING
 
     name, bound = cert.worst()
     util = cert.evaluation.utilisation[0]
-    sampled = float(util[list(cert.evaluation.names).index(name)])
+    names = list(cert.evaluation.names)
+    sampled = float(util[names.index(name)])
     if cert.passed:
-        bind = (f"binding limit: {name} ({bound:.3f})" if bound >= BINDING
-                else f"no limit binds (largest: {name} {bound:.3f} < {BINDING})")
+        top = int(np.argmax(util))
+        if util[top] >= BINDING:
+            bind = f"binding limit: {names[top]} ({float(cert.bound[top]):.3f})"
+        elif bound < BINDING:
+            bind = f"no limit binds (largest: {name} {bound:.3f} < {BINDING})"
+        else:
+            bind = (f"no limit binds (largest sampled peak: {names[top]} {float(util[top]):.3f} "
+                    f"< {BINDING}; largest certified bound: {name} {bound:.3f})")
         return f"feasible (certified); {bind}"
     if float(util.max()) > 1.0:
         worst = cert.evaluation.worst()[0]
@@ -731,12 +744,13 @@ def _print_plan_summary(result, info: dict, out: Path) -> None:
     names = result.problem.names
     for name, entry in info["extremes"].items():
         i = entry["index"]
-        bind = entry.get("binding")
+        bind = entry.get("binding")             # judged on the sampled peak
         bound = result.certified[i]
         worst = names[int(np.argmax(bound))]
         ext.add_row(name, sig(entry["time_s"]), sig(entry["energy_J"]),
                     sig(entry["max_jerk_mm_s3"], 4),
-                    f"{bind} {bound.max():.3f}" if bind else f"none ({worst} {bound.max():.3f})")
+                    f"{bind} {bound[names.index(bind)]:.3f}" if bind
+                    else f"none ({worst} {bound.max():.3f})")
     console.print(ext)
     lb = info["lower_bounds"]
     console.print(f"front: {info['front_size']} certified Pareto solutions; hypervolume "
