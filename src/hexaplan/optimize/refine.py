@@ -251,6 +251,8 @@ RESOLVE_SHARE = 0.25
 """Iterations of a tightened re-solve, as a share of the sub-problem's own: it starts from the
 solution, and its first steps take back the small excess between samples (on the default
 study's seeds 1-3, a quarter gave the same fronts as the full count at 1.5 s less)."""
+RESOLVE_LEAST = 10
+"""Fewest iterations of a re-solve (all of them when the sub-problem has fewer)."""
 
 
 def _certified_solve(model: SmoothModel, solve, z, maxiter: int, strip=lambda z: z):
@@ -266,7 +268,7 @@ def _certified_solve(model: SmoothModel, solve, z, maxiter: int, strip=lambda z:
         if cert.passed or np.any(cert.evaluation.utilisation[0] > 1.02):
             break
         model.tighten(cert.bound)
-        res = solve(res.x, max(1, int(round(maxiter * RESOLVE_SHARE))))
+        res = solve(res.x, max(min(maxiter, RESOLVE_LEAST), int(round(maxiter * RESOLVE_SHARE))))
     return res
 
 
