@@ -154,8 +154,8 @@ def _evaluate(X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def _serve(parent: int, conn, problem: Problem) -> None:
-    """An evaluation worker: rows in, their evaluation and the seconds it took out, until the
-    pipe closes (the parent is done or gone)."""
+    """An evaluation worker: rows in, their evaluation and when its work began and ended out,
+    until the pipe closes (the parent is done or gone)."""
     _quiet_worker(parent, _init, problem)
     while True:
         try:

@@ -250,7 +250,8 @@ between samples and not by the looseness of a coarse grid (one motion: cheap).""
 RESOLVE_SHARE = 0.25
 """Iterations of a tightened re-solve, as a share of the sub-problem's own: it starts from the
 solution, and its first steps take back the small excess between samples (on the default
-study's seeds 1-3, a quarter gave the same fronts as the full count at 1.5 s less)."""
+study's seeds 1-3, a quarter gave fronts as good as the full count, the same or a larger
+hypervolume and the same fastest motion and smallest jerk, at 1.5 s less)."""
 RESOLVE_LEAST = 10
 """Fewest iterations of a re-solve (all of them when the sub-problem has fewer)."""
 
