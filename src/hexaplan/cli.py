@@ -128,20 +128,30 @@ def cmd_check(args) -> int:
     if config.is_sequence:
         from .config import stage_configs
 
+        reports = []
         for k, (st, cfg) in enumerate(zip(config.task.stages, stage_configs(config))):
             print(f"\nstage {k + 1} of {len(config.task.stages)}: {printable(st.name)}"
                   + (f" (then {st.dwell:g} s at rest)" if st.dwell else "")
                   + (f"; limits overridden: {', '.join(f'{a} = {b}' for a, b in st.limits)}"
                      if st.limits else ""))
-            _check_task(cfg, mech, args)
+            reports.append(_check_task(cfg, mech, args))
     else:
-        _check_task(config, mech, args)
-    print("task OK")
+        reports = [_check_task(config, mech, args)]
+    from .plausibility import machine_notes
+
+    notes = machine_notes(config, float(max(r.start_lengths.max() for r in reports)))
+    if notes:
+        print()
+    for note in notes:
+        print(f"note: {printable(note)}")
+    print("task OK" + (f" ({len(notes)} note{'s' if len(notes) > 1 else ''} on the machine's "
+                       "numbers above)" if notes else ""))
     return 0
 
 
-def _check_task(config, mech, args) -> None:
-    """The demands of one single-move task, printed."""
+def _check_task(config, mech, args):
+    """The demands of one single-move task, printed; returns its
+    :class:`~hexaplan.task.TaskReport`."""
     import numpy as np
 
     from .constraints import CONSTRAINT_TYPES
@@ -190,6 +200,7 @@ def _check_task(config, mech, args) -> None:
 
         for line in workspace_report(config, mech, args):
             print(line)
+    return rep
 
 
 def _print_evaluation(problem, cert) -> None:

@@ -1,0 +1,106 @@
+"""Notes on a machine description that is valid but unlikely: a unit mistake, most often.
+
+The config's units are fixed (mm, kg, kg m^2; SPEC "Units"), and a number in other units
+passes every check of the loader and, when the limits still hold, of the task as well: an
+inertia in kg mm^2 is a million times too large, a machine described in metres a thousand
+times too small. The dynamics then plan for a machine that does not exist. ``hexaplan check``
+prints these notes (it still says ``task OK``: the description may be meant); each names the
+key, what is unlikely about it and the unit it should be in.
+
+The rules are physical bounds with a wide margin, so that a real machine never trips them:
+
+* **Principal moments of a rigid body** satisfy ``I1 + I2 >= I3`` for any mass distribution
+  (``I1 + I2 - I3 = 2 sum m z^2`` about the principal axes).
+* **The size of a moment.** Every moment of a body of mass ``m`` whose mass lies within ``r``
+  of its centre is at most ``m r^2``. A platform (with its payload) whose largest moment is
+  above ``m (10 R)^2``, ``R`` the radius of the platform joints, would need its mass 10 radii
+  away; below ``m (R / 1000)^2``, within a thousandth of a radius. A leg segment is judged the
+  same way against the longest leg at the start pose (above ``m (3 L)^2`` or below
+  ``m (L / 1000)^2``).
+* **Lengths.** Joints within 5 mm of their centroid, or more than 100 m from it, are not a
+  hexapod's; a segment's centre of mass more than 1.5 leg lengths from its joint is off the
+  leg.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .config import Config
+
+__all__ = ["machine_notes"]
+
+PLATFORM_REACH = 10.0
+"""A platform's mass is taken to lie within this many joint radii of its centre of mass."""
+SEGMENT_REACH = 3.0
+"""A leg segment's mass within this many leg lengths of its centre of mass."""
+LEAST_REACH = 1e-3
+"""Below this fraction of the radius (or leg length) a body is taken as a unit mistake."""
+JOINT_SPAN_MM = (5.0, 1e5)
+"""Plausible distances (mm) of the joints from their centroid."""
+
+
+def _radius_mm(points) -> float:
+    p = np.asarray(points, dtype=float)
+    return float(np.linalg.norm(p - p.mean(axis=0), axis=1).max())
+
+
+def _moments(key: str, mass: float, inertia, reach_m: float, what: str) -> list[str]:
+    """Notes on the principal moments ``inertia`` (kg m^2) of a body of ``mass`` kg whose size
+    is ``reach_m`` (the radius or length it is judged against, m)."""
+    notes = []
+    moments = sorted(float(v) for v in np.atleast_1d(inertia))
+    if len(moments) == 3 and moments[0] + moments[1] < moments[2] * (1 - 1e-9):
+        notes.append(f"{key} {[float(v) for v in np.atleast_1d(inertia)]}: no rigid body has "
+                     f"these principal moments (the two smaller add up to less than the largest, "
+                     f"{moments[0]:g} + {moments[1]:g} < {moments[2]:g}); the dynamics use "
+                     "them as given")
+    top = moments[-1]
+    if mass <= 0 or top <= 0 or reach_m <= 0:
+        return notes
+    far = PLATFORM_REACH if what == "platform" else SEGMENT_REACH
+    if top > mass * (far * reach_m) ** 2:
+        notes.append(f"{key}: {top:g} kg m^2 is more than a {mass:g} kg body can have unless "
+                     f"its mass lies over {_size_text(what, reach_m, far)} from its centre: "
+                     "inertias are in kg m^2 (kg mm^2 is a million times larger, kg cm^2 ten "
+                     "thousand)")
+    elif top < mass * (LEAST_REACH * reach_m) ** 2:
+        notes.append(f"{key}: {top:g} kg m^2 puts all of the {mass:g} kg within "
+                     f"{_size_text(what, reach_m, LEAST_REACH)} of its centre: inertias are in "
+                     "kg m^2")
+    return notes
+
+
+def _size_text(what: str, size_m: float, times: float) -> str:
+    size = "the platform joints' radius" if what == "platform" else "the longest leg"
+    return f"{times:g} times {size} ({size_m * 1e3:.4g} mm)"
+
+
+def machine_notes(config: Config, longest_leg_m: float) -> list[str]:
+    """Notes on the mechanism of ``config`` that point to a unit mistake (empty for a
+    plausible machine). ``longest_leg_m`` is the longest leg at the start pose (m), the size a
+    leg segment is judged against."""
+    mc = config.mechanism
+    notes = []
+    for key, points in (("base_joints", mc.base_joints), ("platform_joints", mc.platform_joints)):
+        r = _radius_mm(points)
+        lo, hi = JOINT_SPAN_MM
+        if 0 < r < lo or r > hi:
+            notes.append(f"mechanism.{key}: the joints lie within {r:.4g} mm of their centroid; "
+                         f"lengths are in mm (a machine described in "
+                         f"{'metres' if r < lo else 'micrometres'}?)")
+    radius_m = _radius_mm(mc.platform_joints) * 1e-3
+    for name in ("platform", "payload"):
+        body = getattr(mc, name)
+        if body is not None:
+            notes += _moments(f"mechanism.{name}.inertia", body.mass, body.inertia, radius_m,
+                              "platform")
+    for name in ("lower_segment", "upper_segment"):
+        seg = getattr(mc, name)
+        notes += _moments(f"mechanism.{name}.inertia", seg.mass, seg.inertia, longest_leg_m,
+                          "segment")
+        if longest_leg_m > 0 and seg.center_of_mass * 1e-3 > 1.5 * longest_leg_m:
+            notes.append(f"mechanism.{name}.center_of_mass: {seg.center_of_mass:g} mm from its "
+                         f"joint is past the end of the longest leg ({longest_leg_m * 1e3:.4g} "
+                         "mm at the start pose); it is in mm along the leg")
+    return notes

@@ -1,0 +1,93 @@
+"""Notes on valid but unlikely machine numbers (hexaplan.plausibility): the unit mistakes a
+user makes in a TOML file pass every limit check, so ``check`` names them.
+
+The shipped machines give no note; an inertia in kg mm^2 or kg cm^2, principal moments no body
+can have, a segment inertia off by a unit, joints given in metres and a segment's centre of
+mass off the leg each give one note naming the key, and ``check`` prints them and still passes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+
+import pytest
+
+from hexaplan.cli import main
+from hexaplan.config import BodyConfig, config_to_toml, load_config
+from hexaplan.mechanism import build_mechanism
+from hexaplan.plausibility import machine_notes
+from hexaplan.task import analyse_task
+
+
+def _notes(config):
+    leg = float(analyse_task(config, build_mechanism(config)).start_lengths.max())
+    return machine_notes(config, leg)
+
+
+def _with(config, **changes):
+    return dataclasses.replace(config, mechanism=dataclasses.replace(config.mechanism, **changes))
+
+
+@pytest.mark.parametrize("name", [None, "precision", "simulator"])
+def test_the_shipped_machines_give_no_note(name):
+    assert _notes(load_config(name)) == []
+
+
+@pytest.mark.parametrize("factor, unit", [(1e6, "kg mm^2"), (1e4, "kg cm^2")])
+def test_a_platform_inertia_in_other_units_is_named(factor, unit):
+    config = load_config("precision")
+    body = config.mechanism.platform
+    wrong = BodyConfig(body.mass, body.center_of_mass, tuple(v * factor for v in body.inertia))
+    notes = _notes(_with(config, platform=wrong))
+    assert len(notes) == 1 and notes[0].startswith("mechanism.platform.inertia:")
+    assert "inertias are in kg m^2" in notes[0] and unit in notes[0]
+
+
+def test_principal_moments_no_body_can_have_are_named():
+    config = load_config()
+    body = config.mechanism.platform
+    notes = _notes(_with(config, platform=BodyConfig(body.mass, body.center_of_mass,
+                                                     (10.0, 10.0, 30.0))))
+    assert len(notes) == 1 and "no rigid body has these principal moments" in notes[0]
+    assert "10 + 10 < 30" in notes[0]
+    # a flat disc (I3 = I1 + I2) is a body
+    assert _notes(_with(config, platform=BodyConfig(body.mass, body.center_of_mass,
+                                                    (10.0, 10.0, 20.0)))) == []
+
+
+def test_a_segment_inertia_off_by_a_unit_and_a_centre_of_mass_off_the_leg():
+    config = load_config()
+    seg = config.mechanism.lower_segment
+    heavy = _notes(_with(config, lower_segment=dataclasses.replace(seg, inertia=seg.inertia * 1e6)))
+    assert len(heavy) == 1 and heavy[0].startswith("mechanism.lower_segment.inertia:")
+    light = _notes(_with(config, lower_segment=dataclasses.replace(seg, inertia=seg.inertia * 1e-6)))
+    assert len(light) == 1 and "puts all of the" in light[0]
+    off = _notes(_with(config, lower_segment=dataclasses.replace(
+        seg, center_of_mass=seg.center_of_mass * 1000)))
+    assert len(off) == 1 and off[0].startswith("mechanism.lower_segment.center_of_mass:")
+    # massless legs (inertia 0) are a modelling choice, not a mistake
+    assert _notes(_with(config, lower_segment=dataclasses.replace(seg, inertia=0.0))) == []
+
+
+def test_joints_given_in_metres_are_named():
+    config = load_config()
+    mc = config.mechanism
+    scaled = tuple(tuple(c * 1e-3 for c in p) for p in mc.base_joints)
+    notes = machine_notes(_with(config, base_joints=scaled), 1.3)
+    assert any(n.startswith("mechanism.base_joints:") and "metres" in n for n in notes)
+
+
+def test_check_prints_the_notes_and_still_passes(tmp_path, capsys):
+    config = load_config("precision")
+    body = config.mechanism.platform
+    wrong = _with(config, platform=BodyConfig(body.mass, body.center_of_mass,
+                                              tuple(v * 1e6 for v in body.inertia)))
+    path = tmp_path / "machine.toml"
+    path.write_text(config_to_toml(wrong))
+    assert main(["check", "--config", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert re.search(r"^note: mechanism\.platform\.inertia: ", out, re.M)
+    assert out.rstrip().endswith("task OK (1 note on the machine's numbers above)")
+    assert main(["check"]) == 0
+    assert capsys.readouterr().out.rstrip().endswith("\ntask OK")
