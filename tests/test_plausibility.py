@@ -78,16 +78,30 @@ def test_joints_given_in_metres_are_named():
     assert any(n.startswith("mechanism.base_joints:") and "metres" in n for n in notes)
 
 
-def test_check_prints_the_notes_and_still_passes(tmp_path, capsys):
+def _scaled_platform_file(tmp_path, factor):
+    """A config file of the precision hexapod with its platform inertia times ``factor``."""
     config = load_config("precision")
     body = config.mechanism.platform
     wrong = _with(config, platform=BodyConfig(body.mass, body.center_of_mass,
-                                              tuple(v * 1e6 for v in body.inertia)))
+                                              tuple(v * factor for v in body.inertia)))
     path = tmp_path / "machine.toml"
     path.write_text(config_to_toml(wrong))
+    return path
+
+
+def test_check_prints_the_notes_and_still_passes(tmp_path, capsys):
+    path = _scaled_platform_file(tmp_path, 1e6)
     assert main(["check", "--config", str(path)]) == 0
     out = capsys.readouterr().out
     assert re.search(r"^note: mechanism\.platform\.inertia: ", out, re.M)
     assert out.rstrip().endswith("task OK (1 note on the machine's numbers above)")
     assert main(["check"]) == 0
     assert capsys.readouterr().out.rstrip().endswith("\ntask OK")
+
+
+def test_plan_repeats_the_notes_on_stderr(tmp_path, capsys):
+    path = _scaled_platform_file(tmp_path, 1e4)
+    assert main(["plan", "--config", str(path), "--population", "12", "--generations", "1",
+                 "--no-refine", "--no-report", "--quiet", "--out", str(tmp_path / "run")]) == 0
+    err = capsys.readouterr().err
+    assert re.search(r"^hexaplan: note: mechanism\.platform\.inertia: .*kg cm\^2", err, re.M), err

@@ -128,18 +128,17 @@ def cmd_check(args) -> int:
     if config.is_sequence:
         from .config import stage_configs
 
-        reports = []
         for k, (st, cfg) in enumerate(zip(config.task.stages, stage_configs(config))):
             print(f"\nstage {k + 1} of {len(config.task.stages)}: {printable(st.name)}"
                   + (f" (then {st.dwell:g} s at rest)" if st.dwell else "")
                   + (f"; limits overridden: {', '.join(f'{a} = {b}' for a, b in st.limits)}"
                      if st.limits else ""))
-            reports.append(_check_task(cfg, mech, args))
+            _check_task(cfg, mech, args)
     else:
-        reports = [_check_task(config, mech, args)]
-    from .plausibility import machine_notes
+        _check_task(config, mech, args)
+    from .plausibility import config_notes
 
-    notes = machine_notes(config, float(max(r.start_lengths.max() for r in reports)))
+    notes = config_notes(config, mech)
     if notes:
         print()
     for note in notes:
@@ -377,6 +376,10 @@ def _plan_locked(args, out: Path, config) -> int:
     print(f"hexaplan plan: {printable(config.mechanism.name)}; {opt.algorithm}, population "
           f"{opt.population}, {opt.generations} generations, seed {opt.seed}, refine "
           f"{'on' if opt.refine else 'off'} -> {out}/", flush=True)
+    from .plausibility import config_notes
+
+    for note in config_notes(config):           # a unit mistake plans a machine that isn't
+        _note(note)
     if config.is_sequence:
         return _plan_sequence(args, out, config)
     try:

@@ -4,8 +4,9 @@ The config's units are fixed (mm, kg, kg m^2; SPEC "Units"), and a number in oth
 passes every check of the loader and, when the limits still hold, of the task as well: an
 inertia in kg mm^2 is a million times too large, a machine described in metres a thousand
 times too small. The dynamics then plan for a machine that does not exist. ``hexaplan check``
-prints these notes (it still says ``task OK``: the description may be meant); each names the
-key, what is unlikely about it and the unit it should be in.
+prints these notes (it still says ``task OK``: the description may be meant) and ``hexaplan
+plan`` repeats them on stderr; each names the key, what is unlikely about it and the unit it
+should be in.
 
 The rules are physical bounds with a wide margin, so that a real machine never trips them:
 
@@ -28,7 +29,7 @@ import numpy as np
 
 from .config import Config
 
-__all__ = ["machine_notes"]
+__all__ = ["machine_notes", "config_notes"]
 
 PLATFORM_REACH = 10.0
 """A platform's mass is taken to lie within this many joint radii of its centre of mass."""
@@ -104,3 +105,15 @@ def machine_notes(config: Config, longest_leg_m: float) -> list[str]:
                          f"joint is past the end of the longest leg ({longest_leg_m * 1e3:.4g} "
                          "mm at the start pose); it is in mm along the leg")
     return notes
+
+
+def config_notes(config: Config, mechanism=None) -> list[str]:
+    """:func:`machine_notes` of ``config``, its legs measured at the task's start pose (the
+    first stage's start for a sequence): what ``check`` prints and ``plan`` repeats."""
+    from .kinematics import leg_lengths
+    from .mechanism import build_mechanism
+    from .units import pose_to_si
+
+    mech = mechanism if mechanism is not None else build_mechanism(config)
+    longest = float(np.max(leg_lengths(mech, pose_to_si(config.task.start))))
+    return machine_notes(config, longest if np.isfinite(longest) else 0.0)
