@@ -148,9 +148,8 @@ def cmd_check(args) -> int:
     return 0
 
 
-def _check_task(config, mech, args):
-    """The demands of one single-move task, printed; returns its
-    :class:`~hexaplan.task.TaskReport`."""
+def _check_task(config, mech, args) -> None:
+    """The demands of one single-move task, printed."""
     import numpy as np
 
     from .constraints import CONSTRAINT_TYPES
@@ -199,7 +198,6 @@ def _check_task(config, mech, args):
 
         for line in workspace_report(config, mech, args):
             print(line)
-    return rep
 
 
 def _print_evaluation(problem, cert) -> None:

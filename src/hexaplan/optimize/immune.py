@@ -219,21 +219,19 @@ class ImmuneAlgorithm:
         X = decode_bits(bits, self.lower, self.upper, self.params.bits)
         self.evaluations += len(X)
         known = [g for g in (self.group, self.memory) if g is not None and len(g)]
-        lookup = {row: (g, i) for g in known for i, row in enumerate(_keys(g.bits))}
-        fresh, first = [], {}
+        held = _Group.join(*known) if len(known) == 2 else known[0] if known else None
+        lookup = {row: i for i, row in enumerate(_keys(held.bits))} if held else {}
+        base = len(held) if held else 0
+        fresh, source = [], np.empty(len(X), dtype=np.int64)
         for i, row in enumerate(_keys(bits)):
-            if row not in lookup and row not in first:
-                first[row] = len(fresh)
+            if row not in lookup:                 # new: scored, after the held rows
+                lookup[row] = base + len(fresh)
                 fresh.append(i)
+            source[i] = lookup[row]
         ev = self._evaluate_X(X[fresh]) if fresh else self.problem.empty()
-        F, U, E = (np.empty((len(X),) + a.shape[1:]) for a in (ev.F, ev.utilisation, ev.energies))
-        for i, row in enumerate(_keys(bits)):
-            if row in first:
-                j = first[row]
-                F[i], U[i], E[i] = ev.F[j], ev.utilisation[j], ev.energies[j]
-            else:
-                g, j = lookup[row]
-                F[i], U[i], E[i] = g.F[j], g.U[j], g.E[j]
+        rows = [(held.F, held.U, held.E)] if held else []
+        F, U, E = (np.concatenate([r[k] for r in rows] + [a])[source]
+                   for k, a in enumerate((ev.F, ev.utilisation, ev.energies)))
         return _Group(bits, X, F, U, E)
 
     # -- steps 1-3
