@@ -342,42 +342,65 @@ def _basis_table(knots, mu, u, p, ndu, left, right):
 
 
 @_jit
-def _pose_derivatives(knots, control, mu, p, ndu, qv, P):
-    """``P[k, c]``, k = 0..3: the k-th derivative as the degree ``p - k`` B-spline of the
-    derivative control points (differences over knot spans, NURBS Book eq. 3.8), accurate
-    when knots cluster (see :func:`hexaplan.trajectory.evaluate_t`)."""
+def _derivative_points(knots, control, mu, p, qv, D):
+    """``D[k, j, c]``, k = 0..3, j = 0..p-k: the control points of the k-th derivative in knot
+    span ``mu``, the degree ``p - k`` B-spline of differences over knot spans (NURBS Book eq.
+    3.8), accurate when knots cluster (see :func:`hexaplan.trajectory.evaluate_t`). They are
+    the same for every sample of the span."""
     for c in range(control.shape[1]):
         for j in range(p + 1):
             qv[j] = control[mu - p + j, c]
         for k in range(4):
             if k > p:
-                P[k, c] = 0.0
-                continue
+                break
             if k > 0:
                 for j in range(p - k + 1):
                     den = knots[mu + j + 1] - knots[mu - p + j + k]
                     qv[j] = (p - k + 1) * (qv[j + 1] - qv[j]) / den if den != 0.0 else 0.0
+            for j in range(p - k + 1):
+                D[k, j, c] = qv[j]
+
+
+@_jit
+def _pose_derivatives(D, p, ndu, P):
+    """``P[k, c]``, k = 0..3: the k-th derivative at the parameter of the basis table ``ndu``
+    from the span's derivative control points ``D`` (:func:`_derivative_points`)."""
+    for c in range(P.shape[1]):
+        for k in range(4):
+            if k > p:
+                P[k, c] = 0.0
+                continue
             acc = 0.0
             for j in range(p - k + 1):
-                acc += ndu[j, p - k] * qv[j]
+                acc += ndu[j, p - k] * D[k, j, c]
             P[k, c] = acc
 
 
 @_jit
-def _elementary_derivs(axis, th, out):
-    """``out[n]`` = d^n/dt^n of the elementary rotation about ``axis`` by ``th(t)``, n = 0..3,
-    from the angle derivatives ``th[0..3]`` (chain rule)."""
+def _elementary_cs(th, cs):
+    """``cs[n] = (c_n, s_n)``: d^n/dt^n of ``cos`` and ``sin`` of the angle ``th(t)``, n = 0..3,
+    from its derivatives ``th[0..3]`` (chain rule): the entries of the derivatives of an
+    elementary rotation."""
     c, s = math.cos(th[0]), math.sin(th[0])
     d1, d2, d3 = th[1], th[2], th[3]
-    cs = ((c, s), (-s * d1, c * d1), (-c * d1 * d1 - s * d2, -s * d1 * d1 + c * d2),
-          (s * d1 ** 3 - 3 * c * d1 * d2 - s * d3, -c * d1 ** 3 - 3 * s * d1 * d2 + c * d3))
+    cs[0, 0], cs[0, 1] = c, s
+    cs[1, 0], cs[1, 1] = -s * d1, c * d1
+    cs[2, 0], cs[2, 1] = -c * d1 * d1 - s * d2, -s * d1 * d1 + c * d2
+    cs[3, 0] = s * d1 ** 3 - 3 * c * d1 * d2 - s * d3
+    cs[3, 1] = -c * d1 ** 3 - 3 * s * d1 * d2 + c * d3
+
+
+@_jit
+def _elementary_derivs(axis, cs, out):
+    """``out[n]`` = d^n/dt^n of the elementary rotation about ``axis``, n = 0..3, from the
+    derivatives ``cs`` of its cosine and sine (:func:`_elementary_cs`)."""
     i = (axis + 1) % 3
     j = (axis + 2) % 3
     for n in range(4):
         for r in range(3):
             for q in range(3):
                 out[n, r, q] = 0.0
-        cn, sn = cs[n]
+        cn, sn = cs[n, 0], cs[n, 1]
         out[n, i, i] = cn
         out[n, j, j] = cn
         out[n, i, j] = -sn
@@ -387,18 +410,39 @@ def _elementary_derivs(axis, th, out):
 
 
 @_jit
-def _leibniz(A, B, out):
-    """``out[n] = sum_k C(n, k) A[k] B[n - k]`` for n = 0..3 (3x3 matrices)."""
+def _leibniz_elementary(A, axis, cs, out):
+    """``out[n] = sum_k C(n, k) A[k] E[n - k]`` for n = 0..3, where ``E[d]`` is the d-th
+    derivative of the elementary rotation about ``axis`` whose cosine and sine derivatives are
+    ``cs`` (:func:`_elementary_cs`). The same sums as the full 3x3 products, term for term in
+    the same order, without the terms of ``E``'s structural zeros (a third of the work)."""
     binom = ((1.0, 0.0, 0.0, 0.0), (1.0, 1.0, 0.0, 0.0), (1.0, 2.0, 1.0, 0.0), (1.0, 3.0, 3.0, 1.0))
+    i = (axis + 1) % 3
+    j = (axis + 2) % 3
     for n in range(4):
         for r in range(3):
-            for q in range(3):
-                acc = 0.0
-                for k in range(n + 1):
-                    w = binom[n][k]
-                    for m in range(3):
-                        acc += w * A[k, r, m] * B[n - k, m, q]
-                out[n, r, q] = acc
+            acc_a = 0.0
+            acc_i = 0.0
+            acc_j = 0.0
+            for k in range(n + 1):
+                w = binom[n][k]
+                d = n - k
+                c, s = cs[d, 0], cs[d, 1]
+                if d == 0:
+                    acc_a += w * A[k, r, axis] * 1.0
+                # column i of E[d]: c at row i, s at row j; column j: -s at row i, c at row j
+                if i < j:
+                    acc_i += w * A[k, r, i] * c
+                    acc_i += w * A[k, r, j] * s
+                    acc_j += w * A[k, r, i] * -s
+                    acc_j += w * A[k, r, j] * c
+                else:
+                    acc_i += w * A[k, r, j] * s
+                    acc_i += w * A[k, r, i] * c
+                    acc_j += w * A[k, r, j] * c
+                    acc_j += w * A[k, r, i] * -s
+            out[n, r, axis] = acc_a
+            out[n, r, i] = acc_i
+            out[n, r, j] = acc_j
 
 
 @_jit
@@ -409,10 +453,12 @@ def _profile(knots, control, degree, t, span, axes, angle_idx, base, platform, g
     p = degree
     ndu = np.zeros((p + 1, p + 1))
     qv = np.zeros(p + 1)
+    D = np.zeros((4, p + 1, 6))
     left = np.zeros(p + 1)
     right = np.zeros(p + 1)
     P = np.zeros((4, 6))
-    Q = np.zeros((3, 4, 3, 3))
+    Q = np.zeros((4, 3, 3))
+    CS = np.zeros((3, 4, 2))
     M = np.zeros((4, 3, 3))
     R = np.zeros((4, 3, 3))
     L = np.zeros((4, 6, 3))
@@ -429,19 +475,26 @@ def _profile(knots, control, degree, t, span, axes, angle_idx, base, platform, g
     ib = np.zeros(3)
     gx, gy, gz = gravity[0], gravity[1], gravity[2]
     for b in range(n):
+        last = -1
         for q in range(s):
             mu = span[b, q]
+            if mu != last:
+                _derivative_points(knots[b], control[b], mu, p, qv, D)
+                last = mu
             _basis_table(knots[b], mu, t[b, q], p, ndu, left, right)
-            _pose_derivatives(knots[b], control[b], mu, p, ndu, qv, P)
+            _pose_derivatives(D, p, ndu, P)
             for k in range(4):
                 for c in range(6):
                     pose_out[b, q, k, c] = P[k, c]
             for f in range(3):
                 for k in range(4):
                     th[k] = P[k, 3 + angle_idx[f]]
-                _elementary_derivs(axes[f], th, Q[f])
-            _leibniz(Q[0], Q[1], M)
-            _leibniz(M, Q[2], R)
+                _elementary_cs(th, CS[f])
+            # R = E_1 E_2 E_3 and its derivatives (Leibniz's rule), each product with an
+            # elementary rotation done without its structural zeros
+            _elementary_derivs(axes[0], CS[0], Q)
+            _leibniz_elementary(Q, axes[1], CS[1], M)
+            _leibniz_elementary(M, axes[2], CS[2], R)
             for r in range(3):
                 for c in range(3):
                     rot_out[b, q, r, c] = R[0, r, c]

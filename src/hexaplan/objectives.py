@@ -98,7 +98,9 @@ class Energy(Objective):
 @dataclass(frozen=True)
 class MaxJerk(Objective):
     def value(self, prof, duration, energies, valid):
-        jerk = np.where(valid[..., None], np.abs(prof.lengths[..., 3, :]), 0.0)
+        jerk = np.abs(prof.lengths[..., 3, :])
+        if not valid.all():
+            jerk = np.where(valid[..., None], jerk, 0.0)
         out = jerk.max(axis=(1, 2))
         return np.where(np.isfinite(out), out, np.inf)
 

@@ -179,7 +179,7 @@ class Problem:
         valid = prof.samples.valid
         sub = prof.take(coarse) if coarse is not None else prof
         with np.errstate(invalid="ignore", over="ignore"):
-            power = np.where(valid[..., None], prof.power, 0.0)
+            power = prof.power if valid.all() else np.where(valid[..., None], prof.power, 0.0)
             energies = energy_integrals(power, prof.samples.weights)
             util = np.stack([_peak(c.ratio(sub), sub.samples.valid) if c.coarse else
                              _peak(c.ratio(prof), valid) for c in self.constraints], axis=1)
@@ -198,8 +198,11 @@ class Problem:
 def _peak(ratio: np.ndarray, valid: np.ndarray) -> np.ndarray:
     """``(n,)`` largest ``|ratio|`` over the valid samples; NaN counts as infinite."""
     a = np.abs(ratio)
-    a = np.where(np.isnan(a), np.inf, a)
-    return np.where(valid[..., None], a, 0.0).max(axis=(1, 2))
+    if not valid.all():
+        a = np.where(valid[..., None], a, 0.0)
+    out = a.max(axis=(1, 2))                  # a NaN sample makes its row's maximum NaN
+    out[np.isnan(out)] = np.inf
+    return out
 
 
 def score(problem: Problem, prof: Profile, spline: Spline) -> Evaluation:

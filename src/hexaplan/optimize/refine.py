@@ -123,6 +123,9 @@ class SmoothModel:
             top = a.max(initial=0.0)
             rows.append(a >= self.NEAR * top if top >= self.ACTIVE else np.zeros_like(a, bool))
         self._rows = rows
+        self._kept = [bool(keep.any()) for keep in rows]
+        rest = [(~keep).any(axis=0) for keep in rows]
+        self._rest = [r if r.any() else None for r in rest]
 
     def _ratios(self, Z):
         X = self.x_of(np.atleast_2d(Z))
@@ -156,24 +159,22 @@ class SmoothModel:
                 if self._rows is None:
                     parts.append(1.0 - h.reshape(n, -1))
                     continue
-                keep = self._rows[k]
-                if keep.any():
+                keep, has_rest = self._rows[k], self._rest[k]
+                if self._kept[k]:
                     parts.append(1.0 - h[:, keep])
-                rest = np.nan_to_num(np.where(keep, -np.inf, h), nan=1e6, posinf=1e6)
-                has_rest = (~keep).any(axis=0)
-                if has_rest.any():
-                    rest = rest[..., has_rest]
+                if has_rest is not None:
+                    rest = _finite(np.where(keep, -np.inf, h), nan=1e6, posinf=1e6)[..., has_rest]
                     top = rest.max(axis=1, keepdims=True)
                     ks = top[:, 0] + np.log(np.exp(self.RHO * (rest - top)).sum(axis=1)) / self.RHO
                     parts.append(1.0 - ks)
             cons = np.concatenate(parts, axis=1)
             energies = energy_integrals(prof.power, samples.weights)
-        cons = np.nan_to_num(cons, nan=-1e6, neginf=-1e6, posinf=1.0)
+        cons = _finite(cons, nan=-1e6, neginf=-1e6, posinf=1.0)
         F = np.stack([o.value(prof, spline.duration, energies, samples.valid)
                       for o in problem.objectives], axis=1)
-        F = np.nan_to_num(F, nan=1e300, posinf=1e300)
-        jerk = np.nan_to_num(prof.lengths[..., 3, :].reshape(n, -1), nan=1e300, posinf=1e300,
-                             neginf=-1e300)
+        F = _finite(F, nan=1e300, posinf=1e300)
+        jerk = _finite(prof.lengths[..., 3, :].reshape(n, -1), nan=1e300, posinf=1e300,
+                       neginf=-1e300)
         return F, jerk, cons
 
     def tighten(self, bound: np.ndarray) -> None:
@@ -194,6 +195,16 @@ class SmoothModel:
             A[i, first + i + 1] = 1.0
         b = np.full(nt - 1, gap / scale)
         return {"type": "ineq", "fun": lambda z: A @ z - b, "jac": lambda z: A}
+
+
+def _finite(x: np.ndarray, nan: float, posinf: float, neginf: float | None = None) -> np.ndarray:
+    """``np.nan_to_num(x, nan=nan, posinf=posinf, neginf=neginf)`` (a new array), at the
+    cost of one check when every value is finite (the usual case, called thousands of times
+    on small arrays)."""
+    x = np.array(x, dtype=float)
+    if np.isfinite(x).all():
+        return x
+    return np.nan_to_num(x, copy=False, nan=nan, posinf=posinf, neginf=neginf)
 
 
 class _Cache:
