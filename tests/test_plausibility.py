@@ -3,7 +3,7 @@ user makes in a TOML file pass every limit check, so ``check`` names them.
 
 The shipped machines give no note; an inertia in kg mm^2 or kg cm^2, principal moments no body
 can have, a segment inertia off by a unit, joints given in metres and a segment's centre of
-mass off the leg each give one note naming the key, and ``check`` prints them and still passes.
+mass off the leg and gravity in mm/s^2 each give one note naming the key, and ``check`` prints them and still passes.
 """
 
 from __future__ import annotations
@@ -76,6 +76,15 @@ def test_joints_given_in_metres_are_named():
     scaled = tuple(tuple(c * 1e-3 for c in p) for p in mc.base_joints)
     notes = machine_notes(_with(config, base_joints=scaled), 1.3)
     assert any(n.startswith("mechanism.base_joints:") and "metres" in n for n in notes)
+
+
+def test_gravity_in_mm_per_s2_is_named_and_a_moon_or_orbit_is_not():
+    config = load_config()
+    notes = _notes(_with(config, gravity=(0.0, -9810.0, 0.0)))
+    assert len(notes) == 1 and notes[0].startswith("mechanism.gravity:")
+    assert "1000 times the Earth's" in notes[0] and "mm/s^2" in notes[0]
+    for g in ((0.0, 0.0, 0.0), (0.0, -1.62, 0.0), (0.0, 0.0, -24.8)):
+        assert _notes(_with(config, gravity=g)) == []
 
 
 def _scaled_platform_file(tmp_path, factor):

@@ -430,6 +430,160 @@ def test_cli_says_when_it_lowers_the_bandwidth_and_warns_on_a_forced_one(tmp_pat
     assert "reached the force limit" in err or "went unstable" in err
 
 
+TOOL_TIP_MACHINE = """
+[mechanism]
+name = "ODD-3: non-planar joints, tool-tip frame, ZYX"
+euler = "ZYX"
+gravity = [0.0, -9.81, 0.0]
+base_joints = [[281.908, 0.0, -102.606], [281.908, 40.0, 102.606], [-52.094, 0.0, 295.442], [-229.813, 40.0, 192.836], [-229.813, 0.0, -192.836], [-52.094, 40.0, -295.442]]
+platform_joints = [[137.888, -150.0, -115.702], [137.888, -170.0, 115.702], [31.257, -150.0, 177.265], [-169.145, -170.0, 61.564], [-169.145, -150.0, -61.564], [31.257, -170.0, -177.265]]
+leg_diameter = 40.0
+external_force = [0.0, 0.0, -30.0]
+external_moment = [0.0, 2.0, 0.0]
+
+[mechanism.platform]
+mass = 6.0
+center_of_mass = [0.0, -140.0, 0.0]
+inertia = [0.06, 0.11, 0.06]
+
+[mechanism.payload]
+mass = 15.0
+center_of_mass = [60.0, -80.0, -40.0]
+inertia = [0.15, 0.2, 0.15]
+
+[mechanism.lower_segment]
+mass = 1.5
+center_of_mass = 80.0
+inertia = 0.004
+
+[mechanism.upper_segment]
+mass = 0.6
+center_of_mass = 70.0
+inertia = 0.001
+
+[limits]
+stroke = 80.0
+velocity = 80.0
+acceleration = 800.0
+jerk = 15000.0
+force = 600.0
+leg_length = [250.0, 420.0]
+base_joint_angle = 40.0
+platform_joint_angle = 40.0
+leg_clearance = 8.0
+condition_number = 20.0
+
+[task]
+home = [0.0, 480.0, 0.0, 0.0, 0.0, 0.0]
+start = [10.0, 470.0, -5.0, 5.0, 0.0, 0.0]
+goal = [-25.0, 490.0, 20.0, -10.0, 6.0, -4.0]
+
+[trajectory]
+free_control_points = 5
+time_bounds = [0.1, 6.0]
+"""
+"""A machine whose lightest joint-space mode is 3.9 kg at the start and 2.7 kg along its move
+(non-planar joints, {M} at a tool tip 150 mm above the platform joints, an offset payload,
+``"ZYX"`` angles, a constant process force)."""
+
+MASSLESS_LEGS = """
+[mechanism]
+name = "DESK-1: desktop 6-UPS"
+euler = "xyz"
+gravity = [0.0, -9.81, 0.0]
+base_joints = [[98.481, 0.0, -17.365], [98.481, 0.0, 17.365], [-34.202, 0.0, 93.969], [-64.279, 0.0, 76.604], [-64.279, 0.0, -76.604], [-34.202, 0.0, -93.969]]
+platform_joints = [[38.567, 0.0, -45.963], [38.567, 0.0, 45.963], [20.521, 0.0, 56.382], [-59.088, 0.0, 10.419], [-59.088, 0.0, -10.419], [20.521, 0.0, -56.382]]
+leg_diameter = 12.0
+
+[mechanism.platform]
+mass = 0.3
+center_of_mass = [0.0, 5.0, 0.0]
+inertia = [0.0003, 0.0005, 0.0003]
+
+[mechanism.payload]
+mass = 0.5
+center_of_mass = [0.0, 30.0, 0.0]
+inertia = [0.0006, 0.0005, 0.0006]
+
+[mechanism.lower_segment]
+mass = 0.0
+center_of_mass = 30.0
+inertia = 2.0e-5
+
+[mechanism.upper_segment]
+mass = 0.0
+center_of_mass = 25.0
+inertia = 5.0e-6
+
+[limits]
+stroke = 25.0
+velocity = 30.0
+acceleration = 300.0
+jerk = 6000.0
+force = 40.0
+leg_length = [100.0, 160.0]
+base_joint_angle = 35.0
+platform_joint_angle = 35.0
+leg_clearance = 3.0
+condition_number = 15.0
+
+[task]
+home = [0.0, 110.0, 0.0, 0.0, 0.0, 0.0]
+start = [0.0, 110.0, 0.0, 0.0, 0.0, 0.0]
+goal = [10.0, 118.0, 8.0, -4.0, 5.0, 10.0]
+
+[trajectory]
+free_control_points = 5
+time_bounds = [0.05, 5.0]
+"""
+"""A desktop 6-UPS hexapod (100 mm base radius, 0.8 kg platform and payload) whose legs are
+massless."""
+
+
+def test_the_default_bandwidth_is_stable_along_the_whole_motion():
+    """The tool-tip machine's straight move in 2 s: gains whose bandwidth is stable for the
+    start pose alone (16 Hz) oscillate against the force limit half-way; the default gains,
+    judged on the lightest mode along the motion, track it to a tenth of a micrometre."""
+    from hexaplan.sim.controller import joint_space_inertia, lightest_mode
+
+    config = parse_config(TOOL_TIP_MACHINE, "tool-tip.toml")
+    problem = make_problem(config)
+    spline = decode(problem.layout, straight_line(problem, 2.0))
+    mech = problem.mechanism
+    start = pose_to_si(config.task.start)
+    poses = _pose_derivs(problem, spline)[:, 0]
+    on_path = lightest_mode(mech, poses)
+    assert on_path == pytest.approx(np.linalg.eigvalsh(joint_space_inertia(mech, poses)).min())
+    assert on_path < 0.8 * np.linalg.eigvalsh(joint_space_inertia(mech, start)).min()
+    at_start = pd_gains(mech, start, 20.0, period=1e-3, stable=True)
+    along = pd_gains(mech, start, 20.0, period=1e-3, stable=True, along=poses)
+    assert along.lightest_mass == pytest.approx(on_path)
+    assert along.bandwidth < at_start.bandwidth < 20.0
+    assert along.kp / along.bandwidth ** 2 == pytest.approx(at_start.kp / at_start.bandwidth ** 2)
+    s = simulate(config, spline, problem=problem).summary()
+    assert s["gains"]["bandwidth_Hz"] <= along.bandwidth * 1.01
+    assert s["max_position_error_mm"] < 1e-3 and not s["saturated"] and not s["diverged"]
+    forced = simulate(config, spline, problem=problem, bandwidth=at_start.bandwidth).summary()
+    assert forced["max_position_error_mm"] > 0.1 and forced["saturated"]
+
+
+def test_massless_legs_are_simulated_with_closed_loops():
+    """Massless legs (allowed in a config) get segments of 1e-4 of the platform's mass in the
+    model: the loops close to a micrometre and the move is tracked with the planned energy
+    (with MuJoCo's bare 1e-6 kg the loops opened by 0.14 mm and the run saturated)."""
+    from hexaplan.sim.model import SEGMENT_FLOOR, segment_masses
+
+    config = parse_config(MASSLESS_LEGS, "desk.toml")
+    problem = make_problem(config)
+    mech = problem.mechanism
+    lower, upper, least = segment_masses(mech)
+    assert lower == upper == least == pytest.approx(SEGMENT_FLOOR * mech.platform_mass)
+    spline = decode(problem.layout, straight_line(problem, 2.0))
+    s = simulate(config, spline, problem=problem).summary()
+    assert s["max_loop_gap_mm"] < 1e-2 and s["max_position_error_mm"] < 1e-2
+    assert not s["saturated"] and abs(s["energy_relative_difference"]) < 1e-2
+
+
 def _zxz_config():
     """The default machine with its angles in the proper Euler convention ``"ZXZ"``, whose
     middle angle is 0 at the home pose: singular there (only alpha + gamma is defined)."""

@@ -21,6 +21,8 @@ The rules are physical bounds with a wide margin, so that a real machine never t
 * **Lengths.** Joints within 5 mm of their centroid, or more than 100 m from it, are not a
   hexapod's; a segment's centre of mass more than 1.5 leg lengths from its joint is off the
   leg.
+* **Gravity** above 100 m/s^2 (ten times the Earth's, four times Jupiter's) is not a planet's:
+  ``9810`` is the Earth's in mm/s^2. Zero (a machine in orbit) and a moon's are accepted.
 """
 
 from __future__ import annotations
@@ -39,6 +41,8 @@ LEAST_REACH = 1e-3
 """Below this fraction of the radius (or leg length) a body is taken as a unit mistake."""
 JOINT_SPAN_MM = (5.0, 1e5)
 """Plausible distances (mm) of the joints from their centroid."""
+GRAVITY_MAX = 100.0
+"""Largest plausible magnitude of ``mechanism.gravity`` (m/s^2)."""
 
 
 def _radius_mm(points) -> float:
@@ -90,6 +94,10 @@ def machine_notes(config: Config, longest_leg_m: float) -> list[str]:
             notes.append(f"mechanism.{key}: the joints lie within {r:.4g} mm of their centroid; "
                          f"lengths are in mm (a machine described in "
                          f"{'metres' if r < lo else 'micrometres'}?)")
+    g = float(np.linalg.norm(mc.gravity))
+    if g > GRAVITY_MAX:
+        notes.append(f"mechanism.gravity: {g:g} m/s^2 is {g / 9.80665:.4g} times the Earth's; "
+                     "gravity is in m/s^2 (the Earth's 9.81; 9810 is mm/s^2)")
     radius_m = _radius_mm(mc.platform_joints) * 1e-3
     for name in ("platform", "payload"):
         body = getattr(mc, name)

@@ -140,7 +140,7 @@ def run(args) -> int:
     gains, usual = result.gains, default_bandwidth(result.rate)
     if args.bandwidth is None and gains.bandwidth < usual * (1 - 1e-9):
         print(f"note: PD bandwidth lowered to {gains.bandwidth:.3g} Hz (from {usual:g}): the "
-              f"machine's lightest joint-space mode "
+              f"machine's lightest joint-space mode along the motion "
               f"({gains.lightest_mass:.3g} kg, against m_eff {gains.effective_mass:.3g} kg) "
               f"needs it for a stable loop at {result.rate:g} Hz")
     elif not gains.stable:

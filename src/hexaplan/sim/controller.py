@@ -23,10 +23,13 @@ One gain for all legs fits the modes of ``M_l`` differently: a mode lighter than
 stiffer, more damped loop. Sampled every ``T`` with a zero-order hold, a PD loop on a mass
 ``m`` goes unstable as ``kd T / m`` nears 2 (its fast pole, ``1 - kd T / m``, leaves the unit
 circle). So the default bandwidth is lowered where needed to keep
-``kd T <= KD_MARGIN * lambda_min(M_l)`` (:func:`stable_bandwidth`); a machine whose joint-space
-inertia spreads widely (a light mode of a few kg beside modes of hundreds) gets a slower but
-stable loop. A bandwidth the user asks for is used as given (``Gains.stable_bandwidth`` tells
-how high it may go).
+``kd T <= KD_MARGIN * lambda_min(M_l)`` (:func:`stable_bandwidth`), with ``lambda_min`` the
+lightest mode anywhere along the motion (:data:`POSES` poses of the plan, both ends included):
+the gains are fixed, the inertia is not, and a mode that is 3.9 kg at the start and 2.7 kg
+half-way takes a loop stable at the start into oscillation half-way. A machine whose
+joint-space inertia spreads widely (a light mode of a few kg beside modes of hundreds) gets a
+slower but stable loop. A bandwidth the user asks for is used as given
+(``Gains.stable_bandwidth`` tells how high it may go).
 """
 
 from __future__ import annotations
@@ -43,7 +46,7 @@ from ..rotations import rotation_matrix
 
 __all__ = ["Gains", "joint_space_inertia", "pd_gains", "default_bandwidth", "stable_bandwidth",
            "CONTROLLERS",
-           "BANDWIDTH", "DAMPING", "KD_MARGIN"]
+           "BANDWIDTH", "DAMPING", "KD_MARGIN", "POSES"]
 
 CONTROLLERS = ("feedforward-pd", "pd")
 """Controller names: feed-forward plus PD, or PD alone."""
@@ -54,6 +57,9 @@ DAMPING = 1.0
 KD_MARGIN = 1.5
 """Largest ``kd T / lambda_min(M_l)`` of the default gains: the lightest mode's fast pole stays at
 ``1 - kd T / m >= -0.5``, well inside the unit circle (it leaves it at 2)."""
+POSES = 201
+"""Poses of the plan, evenly spaced in time, at which the lightest joint-space mode is sought
+(:func:`pd_gains`' ``along``)."""
 
 
 @dataclass(frozen=True)
@@ -71,7 +77,8 @@ class Gains:
     damping: float
     """``zeta``."""
     lightest_mass: float = float("nan")
-    """``lambda_min(M_l)`` (kg): the lightest joint-space mode."""
+    """``lambda_min(M_l)`` (kg): the lightest joint-space mode (along the motion, when the
+    gains were made for one)."""
     stable_bandwidth: float = float("inf")
     """The largest ``f`` with ``kd T <= KD_MARGIN * lambda_min(M_l)`` at the control period
     (Hz; ``inf`` when no period was given)."""
@@ -92,7 +99,8 @@ class Gains:
                 "formula": "m_eff = trace(M_l)/6 at the start pose (M_l: joint-space inertia, "
                            "tau - tau_static = M_l l'' at rest); kp = m_eff (2 pi f)^2; "
                            "kd = 2 zeta m_eff (2 pi f); the default f is lowered to keep "
-                           f"kd T <= {KD_MARGIN} lambda_min(M_l) (T: control period)"}
+                           f"kd T <= {KD_MARGIN} lambda_min(M_l) (T: control period; "
+                           "lambda_min: the lightest mode along the motion)"}
 
 
 def joint_space_inertia(mech: Mechanism, poses) -> np.ndarray:
@@ -152,10 +160,14 @@ def default_bandwidth(rate: float) -> float:
     return min(BANDWIDTH, rate / 50.0)
 
 
-def stable_bandwidth(inertia: np.ndarray, period: float, damping: float = DAMPING) -> float:
+def stable_bandwidth(inertia: np.ndarray, period: float, damping: float = DAMPING,
+                     lightest: float | None = None) -> float:
     """The largest bandwidth ``f`` (Hz) whose gains keep ``kd T <= KD_MARGIN lambda_min`` for
-    the joint-space inertia ``inertia (6, 6)`` and control period ``T`` (s)."""
-    lightest, m_eff = _masses(inertia)
+    the joint-space inertia ``inertia (6, 6)`` (which sets ``m_eff``) and control period ``T``
+    (s); ``lightest``: ``lambda_min`` when it is not ``inertia``'s own (the lightest mode
+    along a motion)."""
+    own, m_eff = _masses(inertia)
+    lightest = own if lightest is None else lightest
     if not (lightest > 0 and m_eff > 0):           # not a mass matrix: nothing to judge by
         return float("inf")
     return KD_MARGIN * lightest / (2.0 * damping * m_eff * period * 2.0 * np.pi)
@@ -168,14 +180,31 @@ def _masses(inertia: np.ndarray) -> tuple[float, float]:
     return lightest, float(np.trace(inertia)) / 6.0
 
 
+def lightest_mode(mech: Mechanism, poses) -> float:
+    """The lightest joint-space mode (kg) over ``poses (n, 6)`` (SI); NaN when a pose gives no
+    mass matrix (a singular pose)."""
+    inertia = joint_space_inertia(mech, np.atleast_2d(np.asarray(poses, dtype=float)))
+    sym = 0.5 * (inertia + np.swapaxes(inertia, -1, -2))
+    if not np.isfinite(sym).all():
+        return float("nan")
+    return float(np.linalg.eigvalsh(sym).min())
+
+
 def pd_gains(mech: Mechanism, pose, bandwidth: float = BANDWIDTH, damping: float = DAMPING,
-             period: float | None = None, stable: bool = False) -> Gains:
+             period: float | None = None, stable: bool = False, along=None) -> Gains:
     """The PD gains of the module docstring at ``pose (6,)`` (SI). With the control ``period``
     (s), :attr:`Gains.stable_bandwidth` is computed, and ``stable=True`` lowers ``bandwidth``
-    to it where it is higher (the default gains of :func:`hexaplan.sim.simulate`)."""
+    to it where it is higher (the default gains of :func:`hexaplan.sim.simulate`). ``along
+    (n, 6)``: the poses of the motion the gains are for; the stability rule then takes the
+    lightest mode over them and ``pose``."""
     inertia = joint_space_inertia(mech, pose)
     lightest, m_eff = _masses(inertia)
-    f_max = stable_bandwidth(inertia, period, damping) if period else float("inf")
+    if along is not None and len(along):
+        on_path = lightest_mode(mech, along)
+        if np.isfinite(on_path):
+            lightest = min(lightest, on_path)
+    f_max = (stable_bandwidth(inertia, period, damping, lightest) if period
+             else float("inf"))
     if stable:
         bandwidth = min(bandwidth, f_max)
     omega = 2.0 * np.pi * bandwidth

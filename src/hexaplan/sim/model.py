@@ -54,7 +54,8 @@ from ..units import DEG, MM
 __all__ = ["MachineModel", "JointState", "build_model", "simulated_mechanism", "model_xml",
            "joint_state", "mujoco_inverse_dynamics", "platform_state", "loop_gaps",
            "require_mujoco", "slide_ranges", "TIMESTEP", "LOOP_SOLREF", "LOOP_SOLIMP",
-           "AXIAL_INERTIA", "SOLVER_TOLERANCE", "MIN_MASS", "MIN_INERTIA"]
+           "AXIAL_INERTIA", "SOLVER_TOLERANCE", "MIN_MASS", "MIN_INERTIA", "SEGMENT_FLOOR",
+           "segment_masses"]
 
 TIMESTEP = 5e-4
 """Simulation time step (s)."""
@@ -69,9 +70,18 @@ AXIAL_INERTIA = 1e-6
 ``MIN_INERTIA``)."""
 MIN_MASS = 1e-6
 """Smallest body mass in the model (kg): MuJoCo needs every moving body to have mass, a
-config may give 0 (massless legs); a smaller mass is raised to this."""
+config may give 0; a smaller mass is raised to this (a leg segment's to at least
+:data:`SEGMENT_FLOOR` of the platform's)."""
 MIN_INERTIA = 1e-10
 """Smallest principal inertia in the model (kg m^2), for the same reason."""
+SEGMENT_FLOOR = 1e-4
+"""Smallest leg segment mass, as a fraction of the platform's (with its payload). The loops
+are soft equalities whose residual acceleration grows as the force on a segment over its
+mass: with legs of 1e-6 kg under a 0.8 kg platform, the loops opened by 0.14 mm and the run
+saturated at 1500 times the planned energy; from 1e-4 of the platform on they close within a
+micrometre, and the added mass (12 segments, 0.12 % of the platform) is far below what the
+feedback corrects. A segment's transverse inertia is raised to at least that of a thin rod of
+that mass as long as the leg at home (``m l^2 / 12``)."""
 
 
 def require_mujoco():
@@ -204,8 +214,16 @@ def _quat(rot: np.ndarray) -> np.ndarray:
     return np.roll(flat, 1, axis=-1).reshape(np.shape(rot)[:-2] + (4,))
 
 
-def _segment_inertia(transverse: float) -> tuple[float, float, float]:
-    t = max(float(transverse), MIN_INERTIA)
+def segment_masses(mech: Mechanism) -> tuple[float, float, float]:
+    """``(lower, upper, least)``: the leg segments' masses in the simulated model (kg) and the
+    floor they are raised to (:data:`SEGMENT_FLOOR` of the platform's mass, at least
+    :data:`MIN_MASS`)."""
+    least = max(MIN_MASS, SEGMENT_FLOOR * float(mech.platform_mass))
+    return max(float(mech.lower_mass), least), max(float(mech.upper_mass), least), least
+
+
+def _segment_inertia(transverse: float, least: float = MIN_INERTIA) -> tuple[float, float, float]:
+    t = max(float(transverse), least, MIN_INERTIA)
     return (t, t, max(AXIAL_INERTIA * t, MIN_INERTIA))
 
 
@@ -275,8 +293,10 @@ def model_xml(mech: Mechanism, limits, name: str | None = None) -> tuple[str, np
              "  <worldbody>",
              '    <site name="world" pos="0 0 0"/>',
              '    <light pos="0 10 0" dir="0 -1 0" directional="true"/>']
-    i_lower, i_upper = _segment_inertia(mech.lower_inertia), _segment_inertia(mech.upper_inertia)
-    m_lower, m_upper = max(mech.lower_mass, MIN_MASS), max(mech.upper_mass, MIN_MASS)
+    m_lower, m_upper, least = segment_masses(mech)
+    rod = least * float(np.mean(mech.stroke_zero)) ** 2 / 12.0
+    i_lower = _segment_inertia(mech.lower_inertia, rod)
+    i_upper = _segment_inertia(mech.upper_inertia, rod)
     if hinge_limit is None:
         hinge = 'limited="false"'
     else:

@@ -28,7 +28,7 @@ from ..problem import Problem, make_problem
 from ..rotations import rotation_matrix, vee
 from ..trajectory import Spline, evaluate, samples_at
 from ..units import DEG, MM
-from .controller import CONTROLLERS, DAMPING, Gains, default_bandwidth, pd_gains
+from .controller import CONTROLLERS, DAMPING, POSES, Gains, default_bandwidth, pd_gains
 from .model import MachineModel, build_model, joint_state, loop_gaps, platform_state, require_mujoco
 
 __all__ = ["SimulationResult", "simulate", "simulate_run_folder", "is_sequence_solution",
@@ -374,7 +374,10 @@ def simulate(solution, spline: Spline | None = None, *, controller: str = "feedf
     plan_energy = float(problem.score(prof, spline).energies[0, 0])
     # the default bandwidth is lowered where the lightest joint-space mode needs it; one the
     # user gives is used as given (the command warns when it is above the stable one)
-    gains = pd_gains(plan_mech, plan_pose[0], f_bw, damping, period, stable=bandwidth is None)
+    # judged over the whole motion: the joint-space inertia changes along it
+    along = plan_pose[np.unique(np.linspace(0, len(plan_pose) - 1, POSES).round().astype(int))]
+    gains = pd_gains(plan_mech, plan_pose[0], f_bw, damping, period, stable=bandwidth is None,
+                     along=along)
     rng = np.random.default_rng(int(seed))
     noise = rng.normal(0.0, force_noise, (n + 1, 6)) if force_noise > 0 else np.zeros((n + 1, 6))
 
