@@ -137,6 +137,68 @@ def test_python_export_metadata_names_the_solution_not_the_output(small_result, 
     assert meta["metadata"]["solution"] == f"front member {knee.index}"
 
 
+def test_export_picks_json_from_the_file_name_on_the_command_line_as_in_python(small_result,
+                                                                              tmp_path, capsys):
+    """``--out x.json`` without ``--format`` wrote CSV into a file named .json; the command
+    line now decides as ``Solution.export`` does (and ``--format`` still wins)."""
+    from hexaplan.cli import main
+
+    sol = small_result.select("knee").save(tmp_path / "knee.json")
+    for name, kind in (("a.json", "json"), ("b.JSON", "json"), ("c.csv", "csv"), ("d.txt", "csv")):
+        assert main(["export", str(sol), "--rate", "50", "--out", str(tmp_path / name)]) == 0
+        text = (tmp_path / name).read_text()
+        assert (json.loads(text)["columns"][0] == "t_s") if kind == "json" else text.startswith("#")
+    assert main(["export", str(sol), "--rate", "50", "--format", "csv", "--out",
+                 str(tmp_path / "e.json")]) == 0
+    assert (tmp_path / "e.json").read_text().startswith("#")
+    py = small_result.select("knee").export(tmp_path / "f.JSON", rate=50)
+    assert json.loads(py.read_text())["columns"][0] == "t_s"
+    capsys.readouterr()
+
+
+def test_an_interruption_reads_as_a_sentence_and_is_exported():
+    """Ctrl-C in ``hp.plan`` raises ``hp.Interrupted``, whose text said
+    ``(15, PosixPath('run/checkpoint.bin'))``."""
+    from pathlib import Path
+
+    from hexaplan.optimize.run import Interrupted, _stage_text
+
+    assert hp.Interrupted is Interrupted and "Interrupted" in hp.__all__
+    text = str(Interrupted(15, Path("run/checkpoint.bin")))
+    assert text == ("interrupted after generation 15; the checkpoint run/checkpoint.bin is "
+                    "valid: plan again with resume=True (--resume) to continue")
+    late = Interrupted(500, Path("run/checkpoint.bin"),
+                       stage=_stage_text({"stage": "refine", "done": 4, "total": 11}))
+    assert str(late).startswith("interrupted during refinement (4 of 11 sub-problems done")
+    assert "nothing to resume" in str(Interrupted(0, None))
+    assert _stage_text({"generation": 3}) is None
+
+
+def test_a_saved_solution_holds_what_select_writes_and_keeps_its_name(small_result, tmp_path,
+                                                                      capsys):
+    """``Solution.save`` wrote no certificate or utilisation where ``hexaplan select`` does,
+    and a reloaded solution's export called itself "solution"."""
+    from hexaplan.cli import main
+
+    knee = small_result.select("knee")
+    saved = json.loads(knee.save(tmp_path / "api.json").read_text())
+    folder = tmp_path / "run"
+    small_result.save(folder, report=False)
+    assert main(["select", str(folder), "--by", "knee", "--out", str(tmp_path / "cli.json")]) == 0
+    capsys.readouterr()
+    cli = json.loads((tmp_path / "cli.json").read_text())
+    # select reads the front back from front.json (mm and degrees): the same motion to an ulp
+    for key in ("objectives", "utilisation", "energies_J", "certified_utilisation"):
+        assert saved[key] == pytest.approx(cli[key], rel=1e-9), key
+    assert saved["front_index"] == cli["front_index"]
+    assert saved["config_digest"] == cli["config_digest"]
+    assert saved["certification"]["passed"] and saved["feasible"]
+    again = hp.load_solution(tmp_path / "api.json")
+    assert again.index == knee.index
+    meta = json.loads(again.export(tmp_path / "again.json", rate=50).read_text())["metadata"]
+    assert meta["solution"].endswith("api.json")
+
+
 def test_the_mm_edge_agrees_with_the_si_model(mech, config):
     from hexaplan.dynamics import static_forces
     from hexaplan.kinematics import leg_lengths

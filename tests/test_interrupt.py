@@ -286,6 +286,8 @@ def assert_clean_late_stop(done: Finished, folder: Path, ref: Reference, phase: 
     assert generation == GENERATIONS, "the search was complete when the signal came"
     assert checkpoint_header(folder / CKPT)["generation"] == GENERATIONS
     assert not (folder / "manifest.json").exists(), "an interrupted folder claims to be complete"
+    if phase in ("refinement", "certification"):
+        assert f"interrupted during {phase} (" in done.stderr, done.stderr
 
 
 def test_sigterm_in_refinement_and_in_certification_then_resume(reference, tmp_path):

@@ -84,6 +84,20 @@ def test_combined_front_is_nondominated_with_the_stage_extremes():
     assert F[:, 2].min() == pytest.approx(max(fa[:, 2].min(), fb[:, 2].min()))
 
 
+def test_times_an_ulp_apart_that_the_dwell_makes_equal_leave_no_dominated_member():
+    """Two stage-2 members whose times differ by one ulp: with the dwell added they tie, and
+    the one with more energy and jerk is then dominated; it must not reach the front."""
+    fa = np.array([[1.0, 10.0, 1e-3]])
+    fb = np.array([[2.0, 6.0, 2e-3], [np.nextafter(2.0, 3.0), 5.0, 1e-3]])
+    assert fa[0, 0] + fb[0, 0] != fa[0, 0] + fb[1, 0]
+    assert fa[0, 0] + fb[0, 0] + 5.0 == fa[0, 0] + fb[1, 0] + 5.0
+    members, F = combine_fronts([fa, fb], dwell=5.0)
+    np.testing.assert_array_equal(members, [[0, 1]])
+    np.testing.assert_array_equal(F, [[8.0, 15.0, 1e-3]])
+    single, F1 = combine_fronts([fb], dwell=5.0 + 1.0)
+    assert len(F1) == 1 and single[0, 0] == 1
+
+
 @pytest.fixture(scope="module")
 def planned(tmp_path_factory):
     folder = tmp_path_factory.mktemp("seq")
@@ -158,8 +172,8 @@ def test_the_whole_sequence_is_continuous_rests_at_the_way_pose_and_keeps_each_s
     np.testing.assert_allclose(np.diff(rows[:, 0]), 0.01, atol=1e-12)
 
 
-def test_report_of_a_sequence_builds_each_stage_and_one_move_commands_refuse_it(planned, capsys,
-                                                                                 monkeypatch):
+def test_report_of_a_sequence_builds_each_stage_and_animate_refuses_it(planned, capsys,
+                                                                       monkeypatch):
     folder, out = planned
     import hexaplan.report
 
@@ -169,10 +183,53 @@ def test_report_of_a_sequence_builds_each_stage_and_one_move_commands_refuse_it(
     summary = json.loads((out / "summary.json").read_text())
     assert built == [out / s["folder"] for s in summary["stages"]]
     capsys.readouterr()
-    for argv in (["plot", str(out / "trajectories" / "min_time.json"), "--out", str(folder / "p")],
-                 ["animate", str(out / "trajectories" / "min_time.json"), "--out",
-                  str(folder / "a.gif")]):
-        assert main(argv) == 2
-        err = capsys.readouterr().err
-        assert err.count("\n") == 1 and "a sequence solution" in err and "stages/" in err, err
-    assert not (folder / "p").exists() and not (folder / "a.gif").exists()
+    assert main(["animate", str(out / "trajectories" / "min_time.json"), "--out",
+                 str(folder / "a.gif")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "a sequence solution" in err and "stages/" in err, err
+    assert not (folder / "a.gif").exists()
+
+
+def test_plot_of_a_sequence_draws_every_stage_on_its_own_limits(planned, capsys):
+    """``plot`` takes any solution file plan or select writes: a sequence solution gets the
+    four figures of each stage in a folder of its own (it was refused)."""
+    from hexaplan.report.plot_command import STEMS
+
+    folder, out = planned
+    summary = json.loads((out / "summary.json").read_text())
+    target = folder / "seq-figures"
+    assert main(["plot", str(out / "trajectories" / "min_time.json"), "--out", str(target)]) == 0
+    text = capsys.readouterr().out
+    names = [Path(s["folder"]).name for s in summary["stages"]]
+    assert sorted(p.name for p in target.iterdir()) == names
+    for name in names:
+        assert sorted(p.name for p in (target / name).iterdir()) == sorted(
+            f"{stem}.{ext}" for stem in STEMS for ext in ("png", "svg"))
+        assert f"{name}/" in text
+    assert main(["plot", str(out / "trajectories" / "min_time.json"), "--config", "precision",
+                 "--out", str(folder / "other")]) == 2
+    assert "--config does not apply" in capsys.readouterr().err
+    assert not (folder / "other").exists()
+
+
+def test_plain_progress_names_each_stage_of_a_sequence_and_starts_its_clock():
+    """Plain-line progress (not a terminal) went quiet after a sequence's first stage: the
+    second stage's search shared the first one's counters, so only its last line printed, and
+    no line said which stage it was."""
+    import io
+
+    from hexaplan.progress import RunProgress
+
+    out = io.StringIO()
+    bar = RunProgress(stream=out)
+    for k, name in enumerate(("lift", "place")):
+        seq = {"sequence_stage": k, "sequence_stages": 2, "stage_name": name}
+        for g in range(41):
+            bar({"generation": g, "target": 40, "front": 3, "best_time_s": 1.0,
+                 "best_energy_J": 2.0, "best_max_jerk_mm_s3": 3.0} | seq)
+        bar({"stage": "refine", "done": 11, "total": 11} | seq)
+    lines = out.getvalue().splitlines()
+    for k, name in enumerate(("lift", "place")):
+        search = [line for line in lines if line.startswith(f"{k + 1}/2 {name}: search ")]
+        assert len(search) == 11, lines                      # every tenth, from 0 to 40
+        assert any(line.startswith(f"{k + 1}/2 {name}: refine") for line in lines)

@@ -38,7 +38,7 @@ _EXPORTS = {
     "Problem": "problem", "Evaluation": "problem", "make_problem": "problem",
     "analyse_task": "task", "validate_task": "task",
     "pose_to_si": "units", "pose_from_si": "units",
-    "UserError": "errors",
+    "UserError": "errors", "Interrupted": "optimize.run",
 }
 
 
@@ -62,5 +62,5 @@ __all__ = [
     "leg_lengths", "leg_motion", "jacobian", "pose_jacobian", "forward_kinematics",
     "rotation_matrix", "inverse_dynamics", "static_forces", "make_layout", "decode", "encode",
     "Problem", "Evaluation", "make_problem", "analyse_task", "validate_task", "pose_to_si",
-    "pose_from_si", "UserError", "__version__",
+    "pose_from_si", "UserError", "Interrupted", "__version__",
 ]

@@ -96,6 +96,9 @@ class Solution:
     objectives: dict = field(default_factory=dict)
     index: int | None = None
     """Its index in the front it came from, if any."""
+    source: str | None = None
+    """How it is named in messages and export metadata when it came from a file (the
+    file's name, as the command line names it)."""
 
     # -- what it is ------------------------------------------------------------------------
     @property
@@ -124,20 +127,35 @@ class Solution:
         return {name: rows[:, k] for k, name in enumerate(TRAJECTORY_COLUMNS)}
 
     def record(self) -> dict:
-        """The solution record (SPEC's JSON form) with its config, as hexaplan writes it."""
-        from .io import spline_to_dict
+        """The solution record (SPEC's JSON form) as ``hexaplan select`` writes it: the
+        spline, the objectives, sampled and certified utilisation of every limit and the
+        energies on the certification's grid, the certificate, the front index (when it came
+        from a front) and the config."""
         from .config import config_digest
+        from .io import spline_to_dict
 
-        out = spline_to_dict(self.problem.layout, self.spline)
-        if self.objectives:
-            out["objectives"] = dict(self.objectives)
+        problem = self.problem
+        cert = self.certify()
+        ev = cert.evaluation
+        out = spline_to_dict(problem.layout, self.spline)
+        out["objectives"] = dict(zip(problem.objective_names, map(float, ev.objectives_out[0])))
+        out["utilisation"] = ev.utilisation_dict(0)
+        out["energies_J"] = dict(zip(("absolute", "net", "regenerative"),
+                                     map(float, ev.energies[0])))
+        out["feasible"] = bool(cert.passed)
+        out["certified_utilisation"] = dict(zip(problem.names, map(float, cert.bound)))
+        if self.index is not None:
+            out["front_index"] = int(self.index)
+        out["certification"] = cert.to_dict()
         out["config"] = config_to_toml(self.config)
         out["config_digest"] = config_digest(self.config)
         return out
 
     # -- writing ---------------------------------------------------------------------------
     def save(self, path: str | Path) -> Path:
-        """Write the solution JSON (with its config), atomically."""
+        """Certify, then write the solution JSON (:meth:`record`), atomically. A motion that
+        fails its certificate is written too, marked ``"feasible": false`` (``export``
+        refuses it)."""
         from .io import write_json
 
         return write_json(path, self.record())
@@ -146,18 +164,20 @@ class Solution:
         """Certify, then write controller setpoints at ``rate`` Hz (CSV, or JSON when
         ``fmt="json"`` or the path ends in ``.json``); a motion that fails is not written
         (:class:`~hexaplan.errors.UserError`)."""
-        from .export import write_setpoints
+        from .export import file_format, write_setpoints
 
         rate = _rate(rate)
         if fmt is not None and (not isinstance(fmt, str) or fmt.lower() not in ("csv", "json")):
             raise UserError(f"fmt must be 'csv' or 'json', got {fmt!r}")
-        fmt = fmt.lower() if fmt else ("json" if str(path).endswith(".json") else "csv")
+        fmt = file_format(path, fmt)
         write_setpoints(path, self.problem, self.config, self.spline, rate, fmt, self._name)
         return Path(path)
 
     @property
     def _name(self) -> str:
         """How messages and export metadata name this solution."""
+        if self.source is not None:
+            return self.source
         return f"front member {self.index}" if self.index is not None else "solution"
 
 
@@ -174,9 +194,12 @@ def load_solution(path: str | Path, config: Config | str | None = None) -> Solut
     from .solutions import open_solution
 
     opened = open_solution(path, config)
-    obj = opened.file.data.get("objectives") if isinstance(opened.file.data, dict) else None
+    data = opened.file.data if isinstance(opened.file.data, dict) else {}
+    obj, index = data.get("objectives"), data.get("front_index")
+    index = index if isinstance(index, int) and not isinstance(index, bool) else None
     return Solution(config=opened.config, problem=opened.problem, spline=opened.spline,
-                    objectives=dict(obj) if isinstance(obj, dict) else {})
+                    objectives=dict(obj) if isinstance(obj, dict) else {}, index=index,
+                    source=opened.file.where)
 
 
 @dataclass(frozen=True, eq=False)
@@ -314,6 +337,13 @@ def plan(config: Config | str | Path | None = None, *, out: str | Path | None = 
         ``best_time_s`` ...) and with ``{"stage": "refine" | "certify", "done", "total"}``.
     workers : int, optional
         Processes (default: up to 2 cores).
+
+    Raises
+    ------
+    hexaplan.Interrupted
+        On Ctrl-C (SIGINT) or SIGTERM. With ``out``, its checkpoint is valid: the same call
+        with ``resume=True`` continues, to the front an uninterrupted run gives (its message
+        says how far the run got).
     """
     from .optimize.run import plan as run_plan
 

@@ -515,7 +515,8 @@ def _report_interrupt(exc) -> int:
         print(f"hexaplan: interrupted while starting; the checkpoint {exc.path} is unchanged: "
               "continue with the same command and --resume", file=sys.stderr)
     else:
-        print(f"hexaplan: interrupted after generation {exc.generation}; the checkpoint "
+        where = f" {exc.stage}" if getattr(exc, "stage", None) else ""
+        print(f"hexaplan: interrupted{where} after generation {exc.generation}; the checkpoint "
               f"{exc.path} is valid: continue with the same command and --resume",
               file=sys.stderr)
     return 130
@@ -681,8 +682,9 @@ def _evaluate_sequence(args, data) -> int:
 
 def cmd_export(args) -> int:
     from .certify import check_sample_count
-    from .export import write_setpoints
+    from .export import file_format, write_setpoints
 
+    args.format = file_format(args.out, args.format)
     data = _sequence_data(args)
     if data is not None:
         from .sequences import open_sequence, write_sequence_setpoints
@@ -860,7 +862,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("solution", help="solution JSON")
     p.add_argument("--config", help="judge it on this config instead of its own")
     p.add_argument("--rate", type=_positive_float, required=True, help="controller rate (Hz)")
-    p.add_argument("--format", choices=("csv", "json"), default="csv", help="file format")
+    p.add_argument("--format", choices=("csv", "json"), default=None,
+                   help="file format (default: JSON when --out ends in .json, else CSV)")
     p.add_argument("--out", type=_path, help="output file (default: the solution's name with "
                    ".setpoints.csv/.json)")
     p.set_defaults(func=cmd_export)

@@ -25,7 +25,7 @@ from .profile import profile_blocks
 from .trajectory import Spline, samples_at
 from .units import MM
 
-__all__ = ["setpoints", "export_columns", "write_setpoints", "certify_or_refuse",
+__all__ = ["setpoints", "export_columns", "write_setpoints", "certify_or_refuse", "file_format",
            "setpoint_count", "MAX_SETPOINTS"]
 
 MAX_SETPOINTS = 10_000_000
@@ -88,6 +88,14 @@ def certify_or_refuse(problem: Problem, spline: Spline, what: str) -> Certificat
         raise UserError(f"{what} is not certified: {name} reaches {bound:.4f} of its limit "
                         f"(sampled peak {sampled:.4f}); nothing written")
     return cert
+
+
+def file_format(path: str | Path | None, fmt: str | None = None) -> str:
+    """The setpoint file format: ``fmt`` when given, else JSON for a path ending in ``.json``
+    (any case) and CSV otherwise (the command line and the library decide alike)."""
+    if fmt:
+        return fmt.lower()
+    return "json" if path is not None and str(path).lower().endswith(".json") else "csv"
 
 
 def write_setpoints(path: str | Path, problem: Problem, config: Config, spline: Spline,

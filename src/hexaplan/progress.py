@@ -4,7 +4,9 @@
 receives the history record after every generation (``generation``, ``target``, ``front`` and
 the best of each objective) and stage records ``{"stage": "refine" | "certify", "done": k,
 "total": n}``; each stage gets its own bar, named, with its own time left (from the rate of
-that stage so far), so the display never sits frozen on a finished search.
+that stage so far), so the display never sits frozen on a finished search. The records of a
+sequence's stages (``sequence_stage``, ``sequence_stages``, ``stage_name``) get bars of their
+own, named after the stage (``2/3 lift: search``), each with its own clock.
 """
 
 from __future__ import annotations
@@ -67,17 +69,23 @@ class RunProgress:
         else:
             stage, done, total = "search", int(rec["generation"]), int(rec["target"])
             stats = self._stats(rec)
-        self._show(stage, done, total, stats)
+        label = STAGE_LABELS.get(stage, stage)
+        if "sequence_stage" in rec:                    # one stage of a sequence
+            k = int(rec["sequence_stage"])
+            name = str(rec.get("stage_name", ""))
+            label = f"{k + 1}/{rec.get('sequence_stages', '?')} {name}: {label}"
+            stage = f"{k}:{stage}"
+        self._show(stage, done, total, stats, label)
 
-    def _show(self, stage: str, done: int, total: int, stats: str) -> None:
+    def _show(self, stage: str, done: int, total: int, stats: str, label: str | None = None) -> None:
         now = time.perf_counter()
+        label = label or STAGE_LABELS.get(stage, stage)
         if stage not in self._started:
             self._started[stage] = (now, done)
         if self._bar is not None:
             if stage not in self._tasks:
-                self._tasks[stage] = self._bar.add_task(STAGE_LABELS.get(stage, stage),
-                                                        total=max(total, 1), completed=done,
-                                                        stats=stats)
+                self._tasks[stage] = self._bar.add_task(label, total=max(total, 1),
+                                                        completed=done, stats=stats)
             self._bar.update(self._tasks[stage], completed=done, total=max(total, 1), stats=stats)
             return
         step = max(1, total // 10)
@@ -89,5 +97,5 @@ class RunProgress:
         elapsed = now - t0
         left = elapsed / (done - d0) * (total - done) if done > d0 else float("nan")
         left_text = f"~{left:.0f} s left" if left == left else "time left unknown"
-        print(f"{STAGE_LABELS.get(stage, stage)} {done}/{total}  {stats}  {elapsed:.0f} s elapsed, "
+        print(f"{label} {done}/{total}  {stats}  {elapsed:.0f} s elapsed, "
               f"{left_text}".replace("   ", " "), file=self.stream, flush=True)

@@ -186,7 +186,8 @@ def run(args) -> int:
     if grid is not None:
         files = [f"{out}/tasks.csv"] + files + [f"{out}/map.png"]
     print(f"batch: {len(result.rows)} tasks: {tally}{kept}; {result.wall_s:.1f} s"
-          + (f" on {result.workers} workers" if result.workers else "")
+          + (f" on {result.workers} worker{'s' if result.workers != 1 else ''}"
+             if result.workers else "")
           + f"; wrote {', '.join(files)}")
     if counts.get("error"):
         failed = [r["id"] for r in result.rows if r["status"] == "error"]

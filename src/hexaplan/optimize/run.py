@@ -40,14 +40,30 @@ FINAL_SCREEN = 0.01
 
 
 class Interrupted(Exception):
-    """The run was stopped (SIGINT/SIGTERM); its last checkpoint is valid."""
+    """The run was stopped (SIGINT/SIGTERM, Ctrl-C); its last checkpoint is valid, and planning
+    again with ``resume=True`` (``--resume``) gives the front an uninterrupted run gives."""
 
-    def __init__(self, generation: int, path: Path | None, message: str | None = None):
+    def __init__(self, generation: int, path: Path | None, message: str | None = None,
+                 stage: str | None = None):
         super().__init__(generation, path)
         self.generation = generation
         self.path = path
         self.message = message
         """What to tell the user instead of the generation and the checkpoint, if given."""
+        self.stage = stage
+        """How far the stage after the search got, when the signal came after it (``"during
+        refinement (4 of 11 sub-problems done and kept)"``), else None."""
+
+    def __str__(self) -> str:
+        if self.message:
+            return self.message
+        if self.path is None:
+            return "interrupted before the first generation was complete; nothing to resume"
+        if self.generation < 0:
+            return f"interrupted while starting; the checkpoint {self.path} is unchanged"
+        where = f" {self.stage}" if self.stage else ""
+        return (f"interrupted{where} after generation {self.generation}; the checkpoint "
+                f"{self.path} is valid: plan again with resume=True (--resume) to continue")
 
 
 @dataclass(frozen=True)
@@ -169,7 +185,13 @@ def plan(config: Config, out_dir: str | Path | None = None, *, resume: bool = Fa
     opt = config.optimizer
     ckpt = Path(out_dir) / checkpoint.FILENAME if out_dir is not None else None
     identity = _identity(config)
-    notify = progress or (lambda record: None)
+    stage: dict = {}
+
+    def notify(record: dict) -> None:
+        if "stage" in record:
+            stage.update(record)                 # where an interruption after the search was
+        if progress is not None:
+            progress(record)
 
     payload = None
     if resume:
@@ -230,7 +252,19 @@ def plan(config: Config, out_dir: str | Path | None = None, *, resume: bool = Fa
                            save_refined=save_refined)
         except KeyboardInterrupt:
             # the search is complete and checkpointed: --resume redoes only what follows
-            raise Interrupted(alg.generation, ckpt) from None
+            raise Interrupted(alg.generation, ckpt, stage=_stage_text(stage)) from None
+
+
+def _stage_text(record: dict) -> str | None:
+    """How far the stage after the search got, from its last progress record."""
+    done, total = record.get("done"), record.get("total")
+    if record.get("stage") == "refine":
+        return (f"during refinement ({done} of {total} sub-problems done and kept in the "
+                "checkpoint)")
+    if record.get("stage") == "certify":
+        return (f"during certification ({done} of {total} members; the search and the "
+                "refinement are in the checkpoint, the certification starts again)")
+    return None
 
 
 REFINED_KEY, REFINED_X = "refined_key", "refined_x"

@@ -60,20 +60,24 @@ def combine_fronts(fronts: list[np.ndarray], dwell: float = 0.0,
         i, j = i.ravel(), j.ravel()
         cand = np.column_stack([F[i, 0] + nxt[j, 0], F[i, 1] + nxt[j, 1],
                                 np.maximum(F[i, 2], nxt[j, 2])])
+        last = k == len(fronts) - 1
+        if last:
+            # the final filter sees the final times: adding the dwell rounds, and two times an
+            # ulp apart become equal (one sequence then dominates the other)
+            cand[:, 0] += dwell
         S = search_objectives(cand)
         keep = nondominated(S)
-        last = k == len(fronts) - 1
         keep = keep[epsilon_screen(S[keep], 0.0 if last else 0.002,
                                    limit if last else PARTIAL_LIMIT)]
         members = np.column_stack([members[i[keep]], j[keep]])
         F = cand[keep]
     if len(fronts) == 1:
+        F = F.copy()
+        F[:, 0] += dwell
         S = search_objectives(F)
         keep = nondominated(S)
         keep = keep[epsilon_screen(S[keep], 0.0, limit)]
         members, F = members[keep], F[keep]
-    F = F.copy()
-    F[:, 0] += dwell
     order = np.lexsort((F[:, 2], F[:, 0]))
     return members[order], F[order]
 

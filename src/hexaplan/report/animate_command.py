@@ -204,7 +204,7 @@ def _scene(frames, title: str, machine: str, speed: float):
     cmap, norm = utilisation_cmap()
     P = lambda a: np.asarray(a)[..., [0, 2, 1]]          # noqa: E731 - {S} -> plot axes
     fig = new_figure(SIZE_IN)
-    ax = fig.add_axes((0.03, 0.08, 0.77, 0.8), projection="3d")
+    ax = fig.add_axes((0.03, 0.12, 0.77, 0.76), projection="3d")   # the clock goes below
     pts = np.concatenate([frames.base, frames.top.reshape(-1, 3), frames.trace])
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     mid, half = (lo + hi) / 2, 0.52 * max(hi[0] - lo[0], hi[2] - lo[2], 1e-9)

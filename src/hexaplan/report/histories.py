@@ -118,7 +118,9 @@ def pose_figure(records: list[Trajectory]) -> "MplFigure":
             for k, ch in enumerate(coords):
                 colour, ls = COORD_STYLES[k]
                 values = tr.pose[:, lo + k] - (start[k] if c == 0 else 0.0)
-                label = f"{ch} − {start[k]:g} mm" if c == 0 and start[k] else f"{ch}"
+                shift = start[k]
+                label = (f"{ch} {'−' if shift > 0 else '+'} {abs(shift):g} mm"
+                         if c == 0 and shift else f"{ch}")
                 ax.plot(tr.t, values, color=colour, linestyle=ls, lw=1.8, label=label)
             ax.set_xlim(tr.t[0], tr.t[-1])
             ax.set_ylabel("position from start (mm)" if c == 0 else "orientation (deg)")

@@ -9,6 +9,9 @@ figure functions (:mod:`hexaplan.report.histories`)::
     DIR/limits.{png,svg}   leg velocity, acceleration and force against their limits
     DIR/safety.{png,svg}   joint angles, clearance and conditioning against their limits
 
+A sequence solution (``select`` on a sequence's folder) holds one move per stage: each gets
+its four figures in ``DIR/NN-name/``, judged on its stage's limits.
+
 Nothing heavy is imported until the command runs (the parser is built at every start).
 """
 
@@ -55,8 +58,44 @@ def run(args) -> int:
         Path(args.solution).stem + "-figures")
     if out.exists() and not out.is_dir():
         raise UserError(f"{out}: --out must be a folder, and this is a file")
+    from ..sim.run import is_sequence_solution
+
+    if is_sequence_solution(args.solution):
+        return _plot_sequence(args, out)
     record = solution_record(args.solution, args.config, note=_note)
     figures = render_jobs(solution_jobs(record, pose=True), out)
     print(f"{record.samples} samples (1 kHz, at least 2000); wrote {2 * len(figures)} files to {out}/ ("
           + ", ".join(f.stem for f in figures) + ", PNG and SVG)")
+    return 0
+
+
+def _plot_sequence(args, out: Path) -> int:
+    """The four figures of every stage of a sequence solution, in ``out/NN-name/``."""
+    from ..errors import UserError
+    from ..io import read_json
+    from ..optimize.sequence import stage_configs, stage_folder
+    from ..sequences import open_sequence
+    from .figures import render_jobs
+    from .histories import solution_jobs
+    from .records import evaluate_record, solution_label
+
+    if args.config:
+        raise UserError(f"{Path(args.solution).name}: a sequence solution is judged on the "
+                        "stages of the config it records; --config does not apply")
+    data = read_json(args.solution, "no such solution file")
+    seq = open_sequence(args.solution, data)
+    _, colour = solution_label(Path(args.solution).stem, data)
+    folders = []
+    for k, (cfg, problem, spline, name, rec) in enumerate(zip(
+            stage_configs(seq.config), seq.problems, seq.splines, seq.names, data["sequence"])):
+        index = rec.get("front_index") if isinstance(rec, dict) else None
+        record = evaluate_record(cfg, problem, spline, Path(stage_folder(k, name)).name,
+                                 label=f"stage {k + 1}: {name}", colour=colour,
+                                 source=seq.where,
+                                 front_index=index if isinstance(index, int) else None)
+        folder = out / Path(stage_folder(k, name)).name
+        render_jobs(solution_jobs(record, pose=True), folder)
+        folders.append(f"{folder.name}/")
+    print(f"a sequence of {len(folders)} stages; wrote the pose, legs, limits and safety figures "
+          f"(PNG and SVG) of each to {out}/: " + ", ".join(folders))
     return 0
