@@ -140,3 +140,28 @@ def test_a_leg_file_with_unreachable_lengths_is_refused(tmp_path, capsys):
                     + "0," + ",".join(["1312.9"] * 6) + "\n" + "1," + ",".join(["10"] * 6) + "\n")
     assert main(["evaluate", "--legs", str(path)]) == 2
     assert "row 3" in capsys.readouterr().err
+
+
+def test_one_leg_far_out_is_refused_in_one_line_not_a_traceback(tmp_path, capsys):
+    """One leg at 500 mm beside five at home: Newton's method meets a singular Jacobian, and
+    numpy's LinAlgError escaped as a traceback (and from hexaplan.mm.forward_kinematics, whose
+    docstring promises ValueError)."""
+    import hexaplan.mm as hm
+    from hexaplan.kinematics import forward_kinematics
+
+    config = hp.load_config("precision")
+    home = hm.leg_lengths(config, config.task.home)
+    far = np.array(home, dtype=float)
+    far[0] = 500.0
+    path = tmp_path / "legs.csv"
+    rows = [home, far, home]
+    path.write_text("t_s," + ",".join(f"len{i}_mm" for i in range(1, 7)) + "\n" + "".join(
+        f"{0.5 * k:g}," + ",".join(f"{v:.6f}" for v in row) + "\n" for k, row in enumerate(rows)))
+    assert main(["evaluate", "--legs", str(path), "--config", "precision"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "row 3" in err and "Traceback" not in err, err
+    with pytest.raises(ValueError, match="did not converge"):
+        hm.forward_kinematics(config, far)
+    mech = hp.build_mechanism(config)
+    both = forward_kinematics(mech, np.array([home, far]) * 1e-3, mech.home)
+    assert list(both.converged) == [True, False]          # one bad row does not sink the other

@@ -44,3 +44,12 @@ def test_check_workspace_writes_the_figure(tmp_path, capsys):
     text = capsys.readouterr().out
     assert out.is_file() and out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert text.count("reachable") >= 4 and "task OK" in text
+
+
+def test_percentages_say_0_and_100_only_when_they_are():
+    """``--workspace-span 5`` printed "100% reachable; ended by stroke 0%" for 99.9 %."""
+    from hexaplan.workspace import _percent
+
+    assert [_percent(p, 1000) for p in (0, 1, 3, 5, 500, 995, 997, 999, 1000)] == [
+        "0%", "0.1%", "0.3%", "0.5%", "50%", "99.5%", "99.7%", "99.9%", "100%"]
+    assert _percent(1, 10**5) == "<0.1%" and _percent(10**5 - 1, 10**5) == ">99.9%"

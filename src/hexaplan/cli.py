@@ -73,7 +73,8 @@ class _Parser(argparse.ArgumentParser):
     """argparse that raises a one-line :class:`UserError` instead of printing usage and exiting."""
 
     def error(self, message: str):  # noqa: D401
-        raise UserError(f"{self.prog}: {message}")
+        # the top level's own name is already the line's prefix ("hexaplan: error: ...")
+        raise UserError(message if self.prog == "hexaplan" else f"{self.prog}: {message}")
 
 
 def _note(text: str) -> None:

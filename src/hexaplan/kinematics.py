@@ -141,11 +141,25 @@ def forward_kinematics(mech: Mechanism, lengths, guess=None, *, tol: float = 1e-
         if not active.any():
             it -= 1
             break
-        step = np.linalg.solve(pose_jacobian(mech, pose[active]), err[active][..., None])[..., 0]
-        pose[active] -= step
+        pose[active] -= _newton_steps(pose_jacobian(mech, pose[active]), err[active])
     residual = np.abs(leg_lengths(mech, pose) - lengths).max(axis=-1)
     converged = np.isfinite(residual) & (residual <= max(tol, 1e-12))
     return ForwardKinematics(pose=pose, converged=converged, residual=residual, iterations=it)
+
+
+def _newton_steps(J: np.ndarray, err: np.ndarray) -> np.ndarray:
+    """``J^-1 err`` row by row, ``(m, 6)``; NaN where ``J`` is singular (that row then stops,
+    not converged: leg lengths no pose has, or a singular pose on the way)."""
+    try:
+        return np.linalg.solve(J, err[..., None])[..., 0]
+    except np.linalg.LinAlgError:
+        out = np.full(err.shape, np.nan)
+        for k in range(len(J)):
+            try:
+                out[k] = np.linalg.solve(J[k], err[k])
+            except np.linalg.LinAlgError:
+                pass
+        return out
 
 
 @dataclass(frozen=True)

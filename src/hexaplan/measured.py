@@ -143,8 +143,10 @@ def read_leg_csv(path: str | Path, mechanism) -> MeasuredMotion:
     for i, row in enumerate(lengths):
         fk = forward_kinematics(mechanism, row, guess)
         if not bool(fk.converged):
+            why = (f"residual {float(fk.residual) / MM:.3g} mm" if np.isfinite(fk.residual)
+                   else "the search met a singular pose")
             raise UserError(f"{path}: row {i + 2} (t = {t[i]:g} s): no pose has these leg lengths "
-                            f"near the previous one (residual {float(fk.residual) / MM:.3g} mm)")
+                            f"near the previous one ({why})")
         poses[i] = guess = fk.pose
     return MeasuredMotion(t=t, poses=poses, derivs=None, source=Path(path).name)
 

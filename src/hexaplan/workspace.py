@@ -146,6 +146,19 @@ def workspace_figure(config: Config, slices: list[WorkspaceSlice], path: str | P
     return atomic_write(path, buf.getvalue())
 
 
+def _percent(part: int, total: int) -> str:
+    """``part / total`` as a percentage that says 0 % and 100 % only when it is: a few cells
+    of a thousand are ``0.3%``, all but a few ``99.7%`` (``<0.1%`` / ``>99.9%`` beyond)."""
+    if part <= 0 or part >= total:
+        return "0%" if part <= 0 else "100%"
+    value = 100.0 * part / total
+    if round(value) not in (0, 100):
+        return f"{value:.0f}%"
+    if value < 0.1:
+        return "<0.1%"
+    return ">99.9%" if value > 99.9 else f"{value:.1f}%"
+
+
 def workspace_report(config: Config, mech: Mechanism, args) -> list[str]:
     """Lines for ``hexaplan check --workspace``; writes the figure."""
     slices = workspace_slices(config, mech, span_mm=getattr(args, "workspace_span", None))
@@ -156,10 +169,10 @@ def workspace_report(config: Config, mech: Mechanism, args) -> list[str]:
         i, j = sl.axes
         counts = np.bincount(sl.limiting.ravel() + 1, minlength=len(names) + 1)
         total = counts.sum()
-        ends = ", ".join(f"{names[k - 1]} {100 * counts[k] / total:.0f}%"
+        ends = ", ".join(f"{names[k - 1]} {_percent(counts[k], total)}"
                          for k in np.argsort(-counts) if k > 0 and counts[k])
         lines.append(f"  {LABELS[i]}-{LABELS[j]} slice [{sl.u[0]:.4g}, {sl.u[-1]:.4g}] x "
-                     f"[{sl.v[0]:.4g}, {sl.v[-1]:.4g}] {UNITS[i]}: {100 * counts[0] / total:.0f}% "
+                     f"[{sl.v[0]:.4g}, {sl.v[-1]:.4g}] {UNITS[i]}: {_percent(counts[0], total)} "
                      f"reachable" + (f"; ended by {ends}" if ends else ""))
     lines.append(f"  figure -> {out}")
     return lines

@@ -182,7 +182,9 @@ def run(args) -> int:
     tally = ", ".join(f"{counts[s]} {s}" for s in ("ok", "refused", "nothing-feasible", "error")
                       if s in counts)
     kept = f"; {len(result.skipped)} kept from before" if result.skipped else ""
-    files = [f"{out}/batch.csv", f"{out}/ID/ (a run folder per planned task)"]
+    files = [f"{out}/batch.csv"]
+    if counts.get("ok") or counts.get("nothing-feasible"):     # refused tasks have no folder
+        files.append(f"{out}/ID/ (a run folder per planned task)")
     if grid is not None:
         files = [f"{out}/tasks.csv"] + files + [f"{out}/map.png"]
     print(f"batch: {len(result.rows)} tasks: {tally}{kept}; {result.wall_s:.1f} s"
