@@ -454,6 +454,8 @@ def test_sigterm_then_resume_redoes_nothing_complete(config, config_file, tmp_pa
     assert set(complete) <= set(first), (sorted(complete), sorted(first))
     assert f"interrupted after {len(first)} of {len(tasks)} tasks" in stderr, stderr
     assert len(complete) < len(goals), "every task was complete before the signal"
+    empty = [p.name for p in out.iterdir() if p.is_dir() and not any(p.iterdir())]
+    assert not empty, f"the interruption left empty task folders {empty}"
 
     capsys.readouterr()
     assert main(argv + ["--resume", "--quiet"]) == 0

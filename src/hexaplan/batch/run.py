@@ -562,6 +562,10 @@ def plan_batch(config: Config, tasks: list[BatchTask] | str | Path, out_dir: str
                     rows.update(_kept_rows(out, [t for t in todo if t.id not in rows], configs,
                                            digests, lambda text: None))
                 save()
+                for t in todo:                 # a task stopped before its first checkpoint
+                    if t.id not in rows:
+                        with contextlib.suppress(OSError):
+                            (out / t.id).rmdir()       # only if empty: nothing else is touched
                 raise BatchInterrupted(len(rows), len(tasks), out / BATCH_CSV) from None
     overhead["tasks_wall_s"] = sum(rows[i]["wall_s"] or 0.0 for i in ran)
     return BatchResult(out_dir=out, tasks=tuple(tasks),
