@@ -181,11 +181,12 @@ def _masses(inertia: np.ndarray) -> tuple[float, float]:
 
 
 def lightest_mode(mech: Mechanism, poses) -> float:
-    """The lightest joint-space mode (kg) over ``poses (n, 6)`` (SI); NaN when a pose gives no
-    mass matrix (a singular pose)."""
+    """The lightest joint-space mode (kg) over ``poses (n, 6)`` (SI), judged on the poses that
+    have a mass matrix (a singular pose has none); NaN when none has."""
     inertia = joint_space_inertia(mech, np.atleast_2d(np.asarray(poses, dtype=float)))
     sym = 0.5 * (inertia + np.swapaxes(inertia, -1, -2))
-    if not np.isfinite(sym).all():
+    sym = sym[np.isfinite(sym).all(axis=(-1, -2))]
+    if not len(sym):
         return float("nan")
     return float(np.linalg.eigvalsh(sym).min())
 
