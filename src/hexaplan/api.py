@@ -131,24 +131,13 @@ class Solution:
         spline, the objectives, sampled and certified utilisation of every limit and the
         energies on the certification's grid, the certificate, the front index (when it came
         from a front) and the config."""
-        from .config import config_digest
-        from .io import spline_to_dict
+        from .io import spline_record
 
-        problem = self.problem
         cert = self.certify()
-        ev = cert.evaluation
-        out = spline_to_dict(problem.layout, self.spline)
-        out["objectives"] = dict(zip(problem.objective_names, map(float, ev.objectives_out[0])))
-        out["utilisation"] = ev.utilisation_dict(0)
-        out["energies_J"] = dict(zip(("absolute", "net", "regenerative"),
-                                     map(float, ev.energies[0])))
-        out["feasible"] = bool(cert.passed)
-        out["certified_utilisation"] = dict(zip(problem.names, map(float, cert.bound)))
-        if self.index is not None:
-            out["front_index"] = int(self.index)
-        out["certification"] = cert.to_dict()
-        out["config"] = config_to_toml(self.config)
-        out["config_digest"] = config_digest(self.config)
+        extra = {"front_index": int(self.index)} if self.index is not None else {}
+        out = spline_record(self.problem, self.spline, cert.evaluation, 0,
+                            extra | {"certification": cert.to_dict()}, self.config, cert.bound)
+        out["feasible"] = bool(cert.passed)    # certified, not only on the samples
         return out
 
     # -- writing ---------------------------------------------------------------------------
@@ -194,12 +183,13 @@ def load_solution(path: str | Path, config: Config | str | None = None) -> Solut
     from .solutions import open_solution
 
     opened = open_solution(path, config)
+    from .io import front_index
+
     data = opened.file.data if isinstance(opened.file.data, dict) else {}
-    obj, index = data.get("objectives"), data.get("front_index")
-    index = index if isinstance(index, int) and not isinstance(index, bool) else None
+    obj = data.get("objectives")
     return Solution(config=opened.config, problem=opened.problem, spline=opened.spline,
-                    objectives=dict(obj) if isinstance(obj, dict) else {}, index=index,
-                    source=opened.file.where)
+                    objectives=dict(obj) if isinstance(obj, dict) else {},
+                    index=front_index(data), source=opened.file.where)
 
 
 @dataclass(frozen=True, eq=False)

@@ -30,7 +30,7 @@ __all__ = ["atomic_write", "atomic_writer", "write_json", "write_csv", "solution
            "read_solution", "read_json", "solution_from_dict", "decision_to_interface",
            "decision_from_interface", "trajectory_columns", "TRAJECTORY_COLUMNS", "front_header",
            "format_rows", "write_trajectory", "SolutionFile", "config_differences",
-           "spline_to_dict", "MAX_JSON_DEPTH"]
+           "spline_to_dict", "spline_record", "front_index", "MAX_JSON_DEPTH"]
 
 POSE_COLUMNS = ["t_s", "x_mm", "y_mm", "z_mm", "alpha_deg", "beta_deg", "gamma_deg"]
 LEG_QUANTITIES = ["len{i}_mm", "vel{i}_mm_s", "acc{i}_mm_s2", "jerk{i}_mm_s3", "force{i}_N",
@@ -223,7 +223,15 @@ def solution_to_dict(problem: Problem, x, evaluation: Evaluation | None = None, 
                      certified: np.ndarray | None = None) -> dict:
     """The SPEC solution record of decision vector ``x`` (SI), in mm/deg/s, with its
     objectives and utilisations, and the resolved config it was planned for."""
-    out: dict[str, Any] = spline_to_dict(problem.layout, decode(problem.layout, x))
+    return spline_record(problem, decode(problem.layout, x), evaluation, row, extra, config,
+                         certified)
+
+
+def spline_record(problem: Problem, spline: Spline, evaluation: Evaluation | None = None,
+                  row: int = 0, extra: dict | None = None, config: Config | None = None,
+                  certified: np.ndarray | None = None) -> dict:
+    """:func:`solution_to_dict` of a spline as it is (its own knots, no decoding rule)."""
+    out: dict[str, Any] = spline_to_dict(problem.layout, spline)
     if evaluation is not None:
         out["objectives"] = dict(zip(problem.objective_names,
                                      map(float, evaluation.objectives_out[row])))
@@ -239,6 +247,12 @@ def solution_to_dict(problem: Problem, x, evaluation: Evaluation | None = None, 
         out["config"] = config_to_toml(config)
         out["config_digest"] = config_digest(config)
     return out
+
+
+def front_index(data) -> int | None:
+    """The ``front_index`` a solution record gives (a whole number), else None."""
+    index = data.get("front_index") if isinstance(data, dict) else None
+    return index if isinstance(index, int) and not isinstance(index, bool) else None
 
 
 def _all_numbers(value) -> bool:

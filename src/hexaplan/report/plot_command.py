@@ -72,7 +72,7 @@ def run(args) -> int:
 def _plot_sequence(args, out: Path) -> int:
     """The four figures of every stage of a sequence solution, in ``out/NN-name/``."""
     from ..errors import UserError
-    from ..io import read_json
+    from ..io import front_index, read_json
     from ..optimize.sequence import stage_configs, stage_folder
     from ..sequences import open_sequence
     from .figures import render_jobs
@@ -88,11 +88,9 @@ def _plot_sequence(args, out: Path) -> int:
     folders = []
     for k, (cfg, problem, spline, name, rec) in enumerate(zip(
             stage_configs(seq.config), seq.problems, seq.splines, seq.names, data["sequence"])):
-        index = rec.get("front_index") if isinstance(rec, dict) else None
         record = evaluate_record(cfg, problem, spline, Path(stage_folder(k, name)).name,
                                  label=f"stage {k + 1}: {name}", colour=colour,
-                                 source=seq.where,
-                                 front_index=index if isinstance(index, int) else None)
+                                 source=seq.where, front_index=front_index(rec))
         folder = out / Path(stage_folder(k, name)).name
         render_jobs(solution_jobs(record, pose=True), folder)
         folders.append(f"{folder.name}/")

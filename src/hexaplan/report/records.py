@@ -328,7 +328,7 @@ def solution_record(path: str | Path, config=None, fallback=None, note=None) -> 
         Named by the file's stem, labelled by what chose it (``selected (knee)``), an
         extreme's name or the file's stem; ``front_index`` as the file records it.
     """
-    from ..io import read_solution
+    from ..io import front_index, read_solution
     from ..solutions import open_solution
 
     path = Path(path)
@@ -337,7 +337,5 @@ def solution_record(path: str | Path, config=None, fallback=None, note=None) -> 
     opened = open_solution(path, config, note=note or (lambda _: None))
     data, stem = opened.file.data, path.stem
     label, colour = solution_label(stem, data)
-    index = data.get("front_index")
-    index = index if isinstance(index, int) and not isinstance(index, bool) else None
     return evaluate_record(opened.config, opened.problem, opened.spline, stem, label=label,
-                           colour=colour, source=path.name, front_index=index)
+                           colour=colour, source=path.name, front_index=front_index(data))
