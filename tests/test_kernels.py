@@ -143,3 +143,38 @@ def test_compiled_joint_angles_and_conditioning_equal_the_numpy_path(name, monke
     ok = np.isfinite(prof.legs).all(axis=(-1, -2))
     np.testing.assert_allclose(got_sv[ok], want_sv[ok], rtol=1e-10)
     assert np.all(got_sv[3, 5] == 0.0)                       # not finite: zeros, like LAPACK's path
+
+
+def _python_g(rows: np.ndarray, precision: int) -> str:
+    line = ",".join([f"%.{precision}g"] * rows.shape[1])
+    return "\n".join(line % tuple(r) for r in rows.tolist()) + "\n"
+
+
+@pytest.mark.parametrize("precision", range(1, kernels.G_MAX_PRECISION + 1))
+def test_compiled_csv_text_is_pythons(precision):
+    """The compiled ``%.Pg`` writes exactly Python's text: every magnitude a double has
+    (subnormals to the largest), signed zeros, NaN and infinities, halfway ties and values that
+    round up to the next decade."""
+    rng = np.random.default_rng(precision)
+    n = 4000
+    wide = rng.uniform(1, 10, n) * rng.choice([-1.0, 1.0], n) * 10.0 ** rng.integers(-330, 308, n)
+    decimals = np.round(rng.standard_normal(n) * 1e4, precision % 5)
+    special = np.array([0.0, -0.0, np.nan, np.inf, -np.inf, 5e-324, -5e-324,
+                        np.finfo(float).max, 0.125, 2.5, 0.5, 1.5, 999999999.5, 9999999995.0,
+                        0.00012345678945, 1e-5, 1e-4, 99999.99995, 9.5, 95.0, 0.95, 1e16,
+                        123456789.0, 1234567890.0, 1e100, 1e-100, 0.1, 0.3, -7.25e-3])
+    ties = (np.arange(1, n + 1) + 0.5) * 10.0 ** rng.integers(-12, 12, n)
+    for values in (wide, decimals, ties, special, rng.integers(-10**6, 10**6, n).astype(float)):
+        rows = values.reshape(-1, 1) if len(values) % 4 else values.reshape(-1, 4)
+        assert kernels.format_g(rows, precision) == _python_g(rows, precision)
+
+
+def test_csv_rows_use_the_compiled_text_only_where_it_is_pythons(monkeypatch):
+    """``io.format_rows`` gives the same text with and without the compiled formatter, for the
+    formats it hands over (``%.9g``, ``%.10g``) and for those it does not (``%.17g``)."""
+    from hexaplan.io import format_rows
+
+    rows = np.random.default_rng(3).standard_normal((50, 7)) * 1e3
+    fast = {fmt: format_rows(rows, fmt) for fmt in ("%.9g", "%.10g", "%.17g")}
+    monkeypatch.setenv("HEXAPLAN_NO_NUMBA", "1")
+    assert fast == {fmt: format_rows(rows, fmt) for fmt in fast}

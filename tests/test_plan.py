@@ -589,7 +589,7 @@ def cli_runs(tmp_path_factory):
         mp.setattr(run_module, "RefineSettings", cheap_settings)
         for k in range(2):
             if k == 1:
-                mp.setattr(hexaplan.cli, "_build_report", lambda out: None)
+                mp.setattr(hexaplan.cli, "_build_report", lambda out, records=None: None)
             out = tmp_path_factory.mktemp(f"cli{k}") / "run"
             assert cli_plan(out) == 0
             outs.append(out)

@@ -30,7 +30,7 @@ def planned(tmp_path_factory) -> Path:
 
     out = tmp_path_factory.mktemp("report") / "run"
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(hexaplan.cli, "_build_report", lambda out: None)
+        mp.setattr(hexaplan.cli, "_build_report", lambda out, records=None: None)
         assert main(["plan", "--out", str(out), "--generations", "3", "--population", "20",
                      "--no-refine", "--quiet"]) == 0
     assert not (out / "report.html").exists()
@@ -313,22 +313,76 @@ def test_report_refuses_a_bad_simulation(run_dir, tmp_path, capsys):
 
 
 def test_plot_and_report_draw_the_same_record(run_dir):
-    """``hexaplan plot`` evaluates a solution at 1 kHz; the report reads the run folder's 1 kHz
-    CSV of the same solution: one record, drawn by one set of figure functions."""
+    """``hexaplan plot`` evaluates a solution file at 1 kHz; the report evaluates the same
+    member of front.json at the same rate on the run's config: one record, drawn by one set of
+    figure functions (the report's objectives are the front's)."""
     from hexaplan.report.data import load_run
     from hexaplan.report.records import solution_record
 
-    csv = load_run(run_dir).trajectories["min_time"]
+    report = load_run(run_dir).trajectories["min_time"]
     plot = solution_record(run_dir / "trajectories" / "min_time.json")
     assert (plot.name, plot.label, plot.colour, plot.front_index) == \
-        (csv.name, csv.label, csv.colour, csv.front_index)
-    assert plot.samples == csv.samples and plot.limit_info == csv.limit_info
-    np.testing.assert_allclose(plot.t, csv.t, atol=1e-9)
-    for key in ("len", "stroke", "vel", "acc", "jerk", "force", "base_angle", "clearance"):
-        # the CSV keeps 9 significant digits: 1312.99186 mm is within 5e-6 mm
-        np.testing.assert_allclose(plot.legs[key], csv.legs[key], rtol=1e-8, atol=2e-5, err_msg=key)
-        np.testing.assert_allclose(plot.peaks[key], csv.peaks[key], rtol=1e-8, atol=2e-5, err_msg=key)
-    np.testing.assert_allclose(plot.objectives, csv.objectives, rtol=1e-6)
+        (report.name, report.label, report.colour, report.front_index)
+    assert plot.samples == report.samples and plot.limit_info == report.limit_info
+    np.testing.assert_array_equal(plot.t, report.t)
+    for key in plot.legs:
+        np.testing.assert_array_equal(plot.legs[key], report.legs[key], err_msg=key)
+        np.testing.assert_array_equal(plot.peaks[key], report.peaks[key], err_msg=key)
+    np.testing.assert_allclose(plot.objectives, report.objectives, rtol=1e-6)
+
+
+def test_report_records_are_the_trajectory_csvs(run_dir):
+    """The report's records hold what the 1 kHz trajectory CSVs hold, to the CSVs' 9 digits
+    (the same record read from the CSV with ``read_trajectory_csv``): every peak over the
+    full-rate rows, and the same thinned samples."""
+    from hexaplan.report.data import load_run
+    from hexaplan.report.records import read_trajectory_csv
+
+    run = load_run(run_dir)
+    for name, record in run.trajectories.items():
+        csv = read_trajectory_csv(run_dir / "trajectories" / f"{name}.csv", name,
+                                  run.stroke_zero_mm)
+        assert record.samples == csv.samples
+        np.testing.assert_allclose(record.t, csv.t, rtol=1e-8, atol=1e-9)
+        np.testing.assert_allclose(record.pose, csv.pose, rtol=1e-8, atol=2e-5)
+        for key in record.legs:
+            # 9 significant digits: 1312.99186 mm is within 5e-6 mm
+            np.testing.assert_allclose(record.legs[key], csv.legs[key], rtol=1e-8, atol=2e-5,
+                                       err_msg=f"{name} {key}")
+            np.testing.assert_allclose(record.peaks[key], csv.peaks[key], rtol=1e-8, atol=2e-5,
+                                       err_msg=f"{name} {key}")
+
+
+def test_report_of_a_folder_without_its_csvs_and_from_the_writers_records(run_dir, tmp_path):
+    """The report needs only front.json, summary.json and config.toml: without the trajectory
+    CSVs it draws the same figures. And the records write_run reduces while it writes the
+    CSVs (which ``hexaplan plan`` hands to the report) are the ones the report would compute."""
+    from hexaplan.optimize.run import plan
+    from hexaplan.config import load_config
+    from hexaplan.output import write_run
+    from hexaplan.report.data import load_run
+
+    run = _copy(run_dir, tmp_path / "run")
+    for csv in (run / "trajectories").glob("*.csv"):
+        csv.unlink()
+    build_report(run)
+    assert sorted(p.name for p in (run / "figures").glob("*.png")) == \
+        sorted(f"{s}.png" for s in STEMS)
+
+    config = load_config(None).with_optimizer(generations=2, population=12, refine=False)
+    result = plan(config)
+    records: dict = {}
+    write_run(result, tmp_path / "fresh", records=records)
+    loaded = load_run(tmp_path / "fresh").trajectories
+    assert set(records) == set(loaded) and records
+    for name, bare in records.items():
+        assert bare.samples == loaded[name].samples
+        np.testing.assert_allclose(bare.t, loaded[name].t, rtol=0, atol=1e-12)
+        for key in bare.legs:
+            np.testing.assert_allclose(bare.peaks[key], loaded[name].peaks[key], rtol=1e-10,
+                                       atol=1e-9, err_msg=f"{name} {key}")
+            np.testing.assert_allclose(bare.legs[key], loaded[name].legs[key], rtol=1e-10,
+                                       atol=1e-9, err_msg=f"{name} {key}")
 
 
 @pytest.mark.slow

@@ -111,7 +111,7 @@ def planned(tmp_path_factory):
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(run_module, "RefineSettings", lambda **kw: RefineSettings(
             **(kw | {"maxiter": 10, "jerk_durations": (1.3,), "energy_durations": (2.0,), "sweep": 4})))
-        mp.setattr(hexaplan.cli, "_build_report", lambda out: None)
+        mp.setattr(hexaplan.cli, "_build_report", lambda out, records=None: None)
         assert main(["plan", "--config", str(cfg), "--out", str(out), "--population", "16",
                      "--generations", "3", "--quiet"]) == 0
     return folder, out

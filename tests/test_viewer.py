@@ -137,7 +137,7 @@ def run_dir(tmp_path_factory) -> Path:
 
     out = tmp_path_factory.mktemp("viewer") / "run"
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(hexaplan.cli, "_build_report", lambda out: None)
+        mp.setattr(hexaplan.cli, "_build_report", lambda out, records=None: None)
         assert main(["plan", "--out", str(out), "--generations", "0", "--population", "8",
                      "--no-refine", "--quiet"]) == 0
     assert main(["select", str(out), "--by", "knee"]) == 0

@@ -299,11 +299,12 @@ class PlanResult:
         from .output import write_run
 
         folder = Path(folder)
-        write_run(self.run, folder)
+        records: dict = {}
+        write_run(self.run, folder, records=records)
         if report and len(self):
             from .report import build_report
 
-            build_report(folder)
+            build_report(folder, records)
         return folder
 
 

@@ -390,7 +390,9 @@ def _plan_locked(args, out: Path, config) -> int:
                     hook(rec)
                 result = plan(config, out, resume=args.resume, progress=progress)
             try:
-                info = write_run(result, out, on_file=lambda name: hook({"file": name}))
+                records: dict = {}
+                info = write_run(result, out, on_file=lambda name: hook({"file": name}),
+                                 records=records)
                 if result.empty:
                     code = _report_nothing(result, info, out)
                     finished()
@@ -399,7 +401,7 @@ def _plan_locked(args, out: Path, config) -> int:
                 if args.simulate:
                     _simulate_extremes(out, quiet=args.quiet)
                 if not args.no_report:
-                    _build_report(out)
+                    _build_report(out, records)
                 finished()
                 hook({"finished": True})
             except KeyboardInterrupt:
@@ -523,13 +525,14 @@ def _report_interrupt(exc) -> int:
     return 130
 
 
-def _build_report(out: Path) -> None:
-    """Figures and report.html of a run folder (hexaplan.report), if that layer is present."""
+def _build_report(out: Path, records: dict | None = None) -> None:
+    """Figures and report.html of a run folder (hexaplan.report), if that layer is present;
+    ``records``: the extremes' records as write_run reduced them."""
     try:
         from .report import build_report
     except ImportError:
         return
-    written = build_report(out)
+    written = build_report(out, records)
     print(f"wrote {len(written)} figure and report files to {out}/")
 
 

@@ -16,7 +16,7 @@ import os
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any, Callable, Iterator
 
 import numpy as np
 
@@ -131,11 +131,23 @@ def write_json(path: str | Path, obj: Any) -> Path:
 
 
 def format_rows(rows: np.ndarray, fmt: str = "%.10g") -> str:
+    """CSV text of ``rows (n, c)``: each value as ``fmt``, comma-separated, a line per row.
+    ``"%.Pg"`` of numbers (P at most 10: the trajectory tables' ``%.9g``) is formatted by a
+    compiled loop, with exactly Python's text."""
     rows = np.atleast_2d(rows)
     if rows.size == 0:
         return ""
+    from . import kernels
+
+    precision = _G_FORMAT.get(fmt)
+    if precision is not None and rows.dtype.kind in "iuf" and kernels.enabled():
+        return kernels.format_g(rows, precision)
     line = ",".join([fmt] * rows.shape[1])
     return "\n".join(line % tuple(row) for row in rows.tolist()) + "\n"
+
+
+_G_FORMAT = {f"%.{p}g": p for p in range(1, 11)}
+"""The formats :func:`format_rows` hands to the compiled formatter, and their precision."""
 
 
 def write_csv(path: str | Path, header: list[str], rows: np.ndarray, fmt: str = "%.10g") -> Path:
@@ -420,9 +432,10 @@ def trajectory_rows(problem: Problem, prof) -> np.ndarray:
 
 
 def write_trajectory(path: str | Path, problem: Problem, spline: Spline, samples,
-                     fmt: str = "%.9g") -> int:
+                     fmt: str = "%.9g", sink: Callable[[np.ndarray], None] | None = None) -> int:
     """Write the SPEC trajectory CSV of one spline at ``samples``, block by block (bounded
-    memory); returns the number of rows."""
+    memory); returns the number of rows. ``sink(rows)`` is given each block of rows as
+    computed (full precision, before the CSV's rounding), in order."""
     from .profile import profile_blocks
 
     rows = 0
@@ -432,6 +445,8 @@ def write_trajectory(path: str | Path, problem: Problem, spline: Spline, samples
             table = trajectory_rows(problem, prof)
             if part.start > 0:
                 table = table[1:]                  # blocks overlap by one sample
+            if sink is not None:
+                sink(table)
             fh.write(format_rows(table, fmt))
             rows += len(table)
     return rows

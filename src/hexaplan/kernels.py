@@ -14,7 +14,7 @@ import os
 
 import numpy as np
 
-__all__ = ["enabled", "joint_angles", "scaled_singular_extremes", "segment_distances",
+__all__ = ["enabled", "format_g", "joint_angles", "scaled_singular_extremes", "segment_distances",
            "singular_extremes"]
 
 
@@ -708,3 +708,157 @@ def sample_profile_arrays(mech, spline, t: np.ndarray, span: np.ndarray):
              float(mech.upper_com), float(mech.upper_inertia), _f64(mech.external_wrench),
              float(SINGULAR), pose, lengths, force, legs, rot)
     return pose, lengths, force, legs, rot
+
+
+# ---------------------------------------------------------------------------------------------
+# CSV text: Python's "%.Pg" of many numbers
+
+
+_POW10 = np.array([10.0 ** k for k in range(23)])
+"""The powers of ten a double holds exactly."""
+G_MAX_PRECISION = 10
+"""Largest ``P`` of ``"%.Pg"`` the compiled formatter takes (its error margin needs
+``10**P`` well under the 2**53 a double counts exactly)."""
+
+
+@_jit
+def _g_digits(flat, prec, pow10, m, e, unsure):
+    """The ``prec`` significant digits (an integer ``m`` in ``[10**(prec-1), 10**prec)``) and
+    decimal exponent ``e`` of every finite non-zero value, rounded to nearest. One
+    multiplication by an exact power of ten is off the true product by at most half an ulp,
+    far less than ``margin``: where the product lies within ``margin`` of a rounding tie, or
+    the power of ten is not exact, ``unsure`` is set and the caller rounds that value exactly."""
+    top = 10 ** prec
+    low = 10 ** (prec - 1)
+    margin = 1e-15 * top
+    for j in range(flat.size):
+        v = flat[j]
+        m[j] = 0
+        e[j] = 0
+        unsure[j] = False
+        if not math.isfinite(v) or v == 0.0:
+            continue
+        a = abs(v)
+        x = int(math.floor(math.log10(a)))
+        q = 0.0
+        for _ in range(3):                      # log10 may be one off either way
+            k = prec - 1 - x
+            if k > 22 or k < -22:
+                unsure[j] = True
+                break
+            q = a * pow10[k] if k >= 0 else a / pow10[-k]
+            if q < low:
+                x -= 1
+            elif q >= top:
+                x += 1
+            else:
+                break
+        if unsure[j] or not low <= q < top or abs(q - math.floor(q) - 0.5) < margin:
+            unsure[j] = True
+            continue
+        r = int(math.floor(q + 0.5))
+        if r == top:                             # 9.99...95 rounds up to the next decade
+            r = low
+            x += 1
+        m[j] = r
+        e[j] = x
+
+
+@_jit
+def _g_text(flat, m, e, prec, cols, out):
+    """Write ``flat`` as ``"%.{prec}g"`` text into ``out`` (bytes), ``cols`` values a line
+    (comma-separated, each line ending in a newline), from the digits of :func:`_g_digits`;
+    returns the bytes written."""
+    digits = np.empty(prec, dtype=np.uint8)
+    pos = 0
+    for j in range(flat.size):
+        v = flat[j]
+        if math.isnan(v):
+            out[pos] = 110
+            out[pos + 1] = 97
+            out[pos + 2] = 110
+            pos += 3
+        elif math.isinf(v) or v == 0.0:
+            if math.copysign(1.0, v) < 0.0:
+                out[pos] = 45
+                pos += 1
+            if v == 0.0:
+                out[pos] = 48
+                pos += 1
+            else:
+                out[pos] = 105
+                out[pos + 1] = 110
+                out[pos + 2] = 102
+                pos += 3
+        else:
+            if v < 0.0:
+                out[pos] = 45
+                pos += 1
+            r = m[j]
+            for d in range(prec - 1, -1, -1):
+                digits[d] = 48 + r % 10
+                r //= 10
+            nd = prec
+            while nd > 1 and digits[nd - 1] == 48:
+                nd -= 1
+            x = e[j]
+            if -4 <= x < prec:
+                if x >= 0:
+                    for d in range(x + 1):
+                        out[pos] = digits[d]
+                        pos += 1
+                    if nd > x + 1:
+                        out[pos] = 46
+                        pos += 1
+                        for d in range(x + 1, nd):
+                            out[pos] = digits[d]
+                            pos += 1
+                else:
+                    out[pos] = 48
+                    out[pos + 1] = 46
+                    pos += 2
+                    for _ in range(-x - 1):
+                        out[pos] = 48
+                        pos += 1
+                    for d in range(nd):
+                        out[pos] = digits[d]
+                        pos += 1
+            else:
+                out[pos] = digits[0]
+                pos += 1
+                if nd > 1:
+                    out[pos] = 46
+                    pos += 1
+                    for d in range(1, nd):
+                        out[pos] = digits[d]
+                        pos += 1
+                out[pos] = 101
+                out[pos + 1] = 45 if x < 0 else 43
+                pos += 2
+                ax = -x if x < 0 else x
+                width = 3 if ax >= 100 else 2
+                for d in range(width - 1, -1, -1):
+                    out[pos + d] = 48 + ax % 10
+                    ax //= 10
+                pos += width
+        out[pos] = 44 if (j + 1) % cols else 10
+        pos += 1
+    return pos
+
+
+def format_g(rows: np.ndarray, precision: int) -> str:
+    """``"%.{precision}g"`` of every value of ``rows (n, c)``, comma-separated, a line per row
+    (each ending in a newline): exactly Python's text, compiled (``precision`` at most
+    :data:`G_MAX_PRECISION`)."""
+    rows = np.ascontiguousarray(np.atleast_2d(rows), dtype=np.float64)
+    flat = rows.ravel()
+    m = np.empty(flat.size, dtype=np.int64)
+    e = np.empty(flat.size, dtype=np.int64)
+    unsure = np.empty(flat.size, dtype=np.bool_)
+    _g_digits(flat, precision, _POW10, m, e, unsure)
+    for j in np.flatnonzero(unsure):             # rounded exactly, by Python
+        mantissa, exponent = f"{abs(float(flat[j])):.{precision - 1}e}".split("e")
+        m[j], e[j] = int(mantissa.replace(".", "")), int(exponent)
+    out = np.empty(flat.size * (precision + 9), dtype=np.uint8)
+    n = _g_text(flat, m, e, precision, rows.shape[1], out)
+    return out[:n].tobytes().decode("ascii")

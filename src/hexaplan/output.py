@@ -109,12 +109,16 @@ def summary(result: RunResult) -> dict:
 
 
 def write_run(result: RunResult, out_dir: str | Path, on_file=None,
-              trajectories: bool = True, workers: int | None = None) -> dict:
+              trajectories: bool = True, workers: int | None = None,
+              records: dict | None = None) -> dict:
     """Write the run folder, the manifest last; returns the summary. ``on_file(name)`` is
     called after each file is written (a test hook); ``trajectories=False`` leaves out the
     1 kHz trajectory CSVs (their solution JSONs are still written; a batch of many tasks
     saves most of its disk that way); ``workers`` processes write them (default: up to 2
-    cores)."""
+    cores). A ``records`` dict is filled with each extreme's figure record
+    (:class:`hexaplan.report.records.Trajectory`, bare: no label or objectives) reduced from
+    the rows its CSV is written from, so that the report need not compute them again
+    (:func:`hexaplan.report.build_report`)."""
     done = on_file or (lambda name: None)
     from .rundir import clear_run, write_manifest
 
@@ -135,8 +139,11 @@ def write_run(result: RunResult, out_dir: str | Path, on_file=None,
     info = summary(result)
     extremes = {name: (entry["index"], decode(problem.layout, result.X[entry["index"]]))
                 for name, entry in info["extremes"].items()}
-    rows = (_write_trajectories(out / "trajectories", problem, extremes, workers)
-            if trajectories else {})
+    written = (_write_trajectories(out / "trajectories", problem, extremes, workers,
+                                   keep=records is not None) if trajectories else {})
+    rows = {name: n for name, (n, _) in written.items()}
+    if records is not None:
+        records.update({name: rec for name, (_, rec) in written.items()})
     for name, (i, spline) in extremes.items():
         x = result.X[i]
         extra = {"front_index": i}
@@ -155,16 +162,24 @@ def write_run(result: RunResult, out_dir: str | Path, on_file=None,
     return info
 
 
-def _write_trajectories(folder: Path, problem, splines: dict, workers: int | None) -> dict[str, int]:
+def _write_trajectories(folder: Path, problem, splines: dict, workers: int | None,
+                        keep: bool = False) -> dict[str, tuple]:
     """Write ``folder/<name>.csv`` of each ``name: (index, spline)`` at ``TRAJECTORY_RATE``,
     the files on both cores (formatting a million numbers is the slow part); returns the rows
-    of each. If the work is interrupted, no temporary file of it is left behind."""
+    of each and, with ``keep``, its figure record (else None). If the work is interrupted, no
+    temporary file of it is left behind."""
     from .optimize.parallel import fork_map
 
     def write(item):
         name, (_, spline) = item
         samples = uniform_samples(spline, TRAJECTORY_RATE, min_samples=2000)
-        return write_trajectory(folder / f"{name}.csv", problem, spline, samples)
+        if not keep:
+            return write_trajectory(folder / f"{name}.csv", problem, spline, samples), None
+        from .report.records import reducer
+
+        reduce = reducer(problem, samples.t.shape[1], name)
+        n = write_trajectory(folder / f"{name}.csv", problem, spline, samples, sink=reduce.add)
+        return n, reduce.record(name, source=f"{name}.json")
 
     # longest first: the processes then finish at about the same time
     items = sorted(splines.items(), key=lambda item: -float(item[1][1].duration[0]))
@@ -176,7 +191,7 @@ def _write_trajectories(folder: Path, problem, splines: dict, workers: int | Non
             for tmp in folder.glob(f".{name}.csv.*.tmp"):
                 tmp.unlink(missing_ok=True)
         raise
-    return {name: n for (name, _), n in zip(items, counts)}
+    return {name: out for (name, _), out in zip(items, counts)}
 
 
 def nothing_found(info: dict) -> str:

@@ -32,13 +32,16 @@ from pathlib import Path
 __all__ = ["build_report"]
 
 
-def build_report(run_dir: str | Path) -> list[Path]:
+def build_report(run_dir: str | Path, records: dict | None = None) -> list[Path]:
     """Write the figures and ``report.html`` of a run folder.
 
     Parameters
     ----------
     run_dir : str or Path
         A folder written by ``hexaplan plan``.
+    records : dict or None
+        The extremes' records as :func:`hexaplan.output.write_run` reduced them while writing
+        the folder (``records=`` there); without them they are evaluated again.
 
     Returns
     -------
@@ -54,7 +57,7 @@ def build_report(run_dir: str | Path) -> list[Path]:
     from .figures import make_figures
     from .html import write_html
 
-    run = load_run(run_dir)
+    run = load_run(run_dir, records)
     figures = make_figures(run, run.run_dir / "figures")
     page = write_html(run, figures)
     return [p for fig in figures if not fig.external for p in fig.paths] + [page]

@@ -10,7 +10,7 @@ at 1 kHz on their own machine) and simulations (``simulations/<name>/tracking.pn
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -18,8 +18,8 @@ import numpy as np
 
 from ..errors import UserError
 from ..io import read_json
-from .records import (MAX_PLOT_POINTS, LimitInfo, Trajectory, downsample, limit_info,
-                      read_trajectory_csv, solution_record)
+from .records import (MAX_PLOT_POINTS, LimitInfo, Trajectory, downsample, evaluate_record,
+                      limit_info, solution_record)
 from .style import SOLUTION_COLOURS, SOLUTION_LABELS
 
 __all__ = ["RunData", "Trajectory", "Simulation", "load_run", "downsample", "EXTREMES",
@@ -148,13 +148,20 @@ def _front_arrays(front: Any, path: Path, keys) -> tuple[np.ndarray, np.ndarray]
     return F, U
 
 
-def load_run(run_dir: str | Path) -> RunData:
+def load_run(run_dir: str | Path, records: dict[str, Trajectory] | None = None) -> RunData:
     """Load and check everything the report needs from a run folder.
+
+    The extremes' records are their splines in ``front.json`` evaluated at 1 kHz on the run's
+    config (what the trajectory CSVs hold, at full precision rather than the CSVs' 9 digits),
+    so a folder without its CSVs still makes a report.
 
     Parameters
     ----------
     run_dir : str or Path
         A folder written by ``hexaplan plan``.
+    records : dict or None
+        Extremes' records already reduced from those rows (:func:`hexaplan.output.write_run`
+        fills one while it writes the CSVs): they are not computed again.
 
     Returns
     -------
@@ -205,19 +212,29 @@ def load_run(run_dir: str | Path) -> RunData:
             raise UserError(f"{summary_path}: extremes.{name}.index must be an index into "
                             f"front.json (0..{len(front) - 1}), got {i!r}")
         extremes[name] = i
-    context = {"limit_info": info, "start": tuple(config.task.start),
-               "euler": config.mechanism.euler}
-    trajectories = {name: read_trajectory_csv(
-        run_dir / "trajectories" / f"{name}.csv", name, stroke_zero_mm,
-        label=SOLUTION_LABELS[name], colour=SOLUTION_COLOURS[name],
-        objectives=tuple(float(v) for v in F[i]), front_index=i, **context)
-        for name, i in extremes.items()}
+    trajectories = {}
+    for name, i in extremes.items():
+        bare = (records or {}).get(name) or _extreme_record(front, front_path, i, name, config, mech)
+        trajectories[name] = replace(
+            bare, label=SOLUTION_LABELS[name], colour=SOLUTION_COLOURS[name],
+            objectives=tuple(float(v) for v in F[i]), front_index=i, limit_info=info,
+            start=tuple(config.task.start), euler=config.mechanism.euler)
     return RunData(run_dir=run_dir, front=front, F=F, U=U, summary=summary,
                    config_text=config_text, config=config, stroke_zero_mm=stroke_zero_mm,
                    extremes=extremes, trajectories=trajectories, util_keys=keys,
                    limit_info=info, reference=reference_points(config),
                    selected=load_selected(run_dir, config, len(front)),
                    simulations=load_simulations(run_dir))
+
+
+def _extreme_record(front: list, front_path: Path, i: int, name: str, config, mech) -> Trajectory:
+    """The record of front member ``i`` (an extreme), evaluated at the run folder's rate."""
+    from ..io import SolutionFile
+    from ..problem import make_problem
+
+    problem = make_problem(config, mech)
+    spline = SolutionFile(front[i], f"{front_path.name}: solution {i}", None).spline(problem.layout)
+    return evaluate_record(config, problem, spline, name, source=f"{name}.json")
 
 
 def load_selected(run_dir: Path, config, front_size: int | None = None) -> dict[str, Trajectory]:

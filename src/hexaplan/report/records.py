@@ -2,10 +2,12 @@
 
 A :class:`Trajectory` holds the quantities of SPEC's trajectory CSV (interface units), thinned
 to about :data:`MAX_PLOT_POINTS` samples for plotting, with the peak of each quantity taken over
-every sample of the full-rate motion. It is built the same way from a trajectory CSV of a run
-folder (:func:`read_trajectory_csv`) and from a solution evaluated at 1 kHz
-(:func:`evaluate_record`): both feed full-rate rows through one reducer, so the report and
-``hexaplan plot`` draw one kind of record with one piece of code.
+every sample of the full-rate motion. It is built the same way from a solution evaluated at
+1 kHz (:func:`evaluate_record`, what the report and ``hexaplan plot`` draw), from the rows a
+run's trajectory CSV is written from (:func:`reducer`, fed by
+:func:`hexaplan.io.write_trajectory`) and from a trajectory CSV itself
+(:func:`read_trajectory_csv`): all feed full-rate rows through one reducer, so every figure
+draws one kind of record with one piece of code.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from ..errors import UserError
 from ..io import TRAJECTORY_COLUMNS
 
 __all__ = ["Trajectory", "LimitInfo", "limit_info", "read_trajectory_csv", "evaluate_record", "evaluate_table",
-           "table_blocks", "solution_record", "solution_label", "downsample", "MAX_PLOT_POINTS", "RATE_HZ", "LEG_COLUMNS",
+           "table_blocks", "solution_record", "reducer", "solution_label", "downsample", "MAX_PLOT_POINTS", "RATE_HZ", "LEG_COLUMNS",
            "leg_quantities"]
 
 MAX_PLOT_POINTS = 2000
@@ -275,24 +277,32 @@ def evaluate_record(config, problem, spline, name: str, rate: float = RATE_HZ,
     from ..certify import MAX_SAMPLES
     from ..objectives import ENERGIES, energy_integrals
     from ..trajectory import uniform_samples
-    from ..units import MM
 
     duration = float(spline.duration[0])
     if not np.isfinite(duration) or duration * rate > MAX_SAMPLES:
         raise UserError(f"{info.get('source') or name}: duration {duration:g} s at {rate:g} Hz "
                         f"would need more than {MAX_SAMPLES:.0e} samples")
     samples = uniform_samples(spline, rate, min_samples=2000)
-    zero = np.asarray(problem.mechanism.stroke_zero) / MM
-    reducer = _Reducer(list(TRAJECTORY_COLUMNS), samples.t.shape[1], zero, name)
+    reduce = reducer(problem, samples.t.shape[1], name)
     energies = np.zeros(3)
     power_cols = [TRAJECTORY_COLUMNS.index(f"power{i}_W") for i in range(1, 7)]
     for rows, weights in table_blocks(problem, spline, samples):
-        reducer.add(rows)
+        reduce.add(rows)
         energies += energy_integrals(rows[None, :, power_cols], weights[None])[0]
     objectives = (duration, float(energies[ENERGIES.index(config.objectives.energy)]),
-                  float(reducer.peaks["jerk"].max()))
-    return reducer.record(name, objectives=objectives, limit_info=limit_info(problem.constraints),
-                          start=tuple(config.task.start), euler=config.mechanism.euler, **info)
+                  float(reduce.peaks["jerk"].max()))
+    return reduce.record(name, objectives=objectives, limit_info=limit_info(problem.constraints),
+                         start=tuple(config.task.start), euler=config.mechanism.euler, **info)
+
+
+def reducer(problem, samples: int, where: str) -> _Reducer:
+    """A reducer of ``samples`` full-rate rows of SPEC's trajectory table (the columns
+    :func:`~hexaplan.io.trajectory_rows` computes) on ``problem``'s machine: ``add(rows)``
+    block by block, then ``record(name, **info)``. ``where`` names it in errors."""
+    from ..units import MM
+
+    zero = np.asarray(problem.mechanism.stroke_zero) / MM
+    return _Reducer(list(TRAJECTORY_COLUMNS), samples, zero, where)
 
 
 def solution_label(stem: str, data: dict) -> tuple[str, str]:
