@@ -19,6 +19,8 @@ from hexaplan.report import build_report
 STEMS = ["pareto", "pose"] + [f"{kind}_{name}" for name in ("min_time", "min_energy", "min_jerk")
                               for kind in ("legs", "limits", "safety")]
 ARTIFACTS = Path(__file__).parent / "artifacts"
+WRITERS_RECORDS: dict = {}
+"""The records ``hexaplan plan`` handed to the report step of the module's run (:func:`planned`)."""
 
 
 @pytest.fixture(scope="module")
@@ -30,7 +32,8 @@ def planned(tmp_path_factory) -> Path:
 
     out = tmp_path_factory.mktemp("report") / "run"
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(hexaplan.cli, "_build_report", lambda out, records=None: None)
+        mp.setattr(hexaplan.cli, "_build_report",
+                   lambda out, records=None: WRITERS_RECORDS.update(records or {}))
         assert main(["plan", "--out", str(out), "--generations", "3", "--population", "20",
                      "--no-refine", "--quiet"]) == 0
     assert not (out / "report.html").exists()
@@ -355,30 +358,23 @@ def test_report_records_are_the_trajectory_csvs(run_dir):
 
 def test_report_of_a_folder_without_its_csvs_and_from_the_writers_records(run_dir, tmp_path):
     """The report needs only front.json, summary.json and config.toml: without the trajectory
-    CSVs it draws the same figures. And the records write_run reduces while it writes the
-    CSVs (which ``hexaplan plan`` hands to the report) are the ones the report would compute."""
-    from hexaplan.optimize.run import plan
-    from hexaplan.config import load_config
-    from hexaplan.output import write_run
+    CSVs it loads the same records. And the records that ``hexaplan plan`` hands to its report
+    (reduced by write_run from the rows it writes the CSVs from) are the ones the report computes
+    from the folder."""
     from hexaplan.report.data import load_run
 
     run = _copy(run_dir, tmp_path / "run")
     for csv in (run / "trajectories").glob("*.csv"):
         csv.unlink()
-    build_report(run)
-    assert sorted(p.name for p in (run / "figures").glob("*.png")) == \
-        sorted(f"{s}.png" for s in STEMS)
-
-    config = load_config(None).with_optimizer(generations=2, population=12, refine=False)
-    result = plan(config)
-    records: dict = {}
-    write_run(result, tmp_path / "fresh", records=records)
-    loaded = load_run(tmp_path / "fresh").trajectories
-    assert set(records) == set(loaded) and records
-    for name, bare in records.items():
-        assert bare.samples == loaded[name].samples
+    loaded, without = load_run(run_dir).trajectories, load_run(run).trajectories
+    assert set(WRITERS_RECORDS) == set(loaded) == set(without) == {"min_time", "min_energy",
+                                                                    "min_jerk"}
+    for name, bare in WRITERS_RECORDS.items():
+        assert bare.samples == loaded[name].samples == without[name].samples
+        np.testing.assert_array_equal(without[name].t, loaded[name].t)
         np.testing.assert_allclose(bare.t, loaded[name].t, rtol=0, atol=1e-12)
         for key in bare.legs:
+            np.testing.assert_array_equal(without[name].legs[key], loaded[name].legs[key])
             np.testing.assert_allclose(bare.peaks[key], loaded[name].peaks[key], rtol=1e-10,
                                        atol=1e-9, err_msg=f"{name} {key}")
             np.testing.assert_allclose(bare.legs[key], loaded[name].legs[key], rtol=1e-10,

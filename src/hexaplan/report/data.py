@@ -213,8 +213,14 @@ def load_run(run_dir: str | Path, records: dict[str, Trajectory] | None = None) 
                             f"front.json (0..{len(front) - 1}), got {i!r}")
         extremes[name] = i
     trajectories = {}
+    problem = None
     for name, i in extremes.items():
-        bare = (records or {}).get(name) or _extreme_record(front, front_path, i, name, config, mech)
+        bare = (records or {}).get(name)
+        if bare is None:
+            from ..problem import make_problem
+
+            problem = problem or make_problem(config, mech)
+            bare = _extreme_record(front, front_path, i, name, config, problem)
         trajectories[name] = replace(
             bare, label=SOLUTION_LABELS[name], colour=SOLUTION_COLOURS[name],
             objectives=tuple(float(v) for v in F[i]), front_index=i, limit_info=info,
@@ -227,12 +233,10 @@ def load_run(run_dir: str | Path, records: dict[str, Trajectory] | None = None) 
                    simulations=load_simulations(run_dir))
 
 
-def _extreme_record(front: list, front_path: Path, i: int, name: str, config, mech) -> Trajectory:
+def _extreme_record(front: list, front_path: Path, i: int, name: str, config, problem) -> Trajectory:
     """The record of front member ``i`` (an extreme), evaluated at the run folder's rate."""
     from ..io import SolutionFile
-    from ..problem import make_problem
 
-    problem = make_problem(config, mech)
     spline = SolutionFile(front[i], f"{front_path.name}: solution {i}", None).spline(problem.layout)
     return evaluate_record(config, problem, spline, name, source=f"{name}.json")
 
