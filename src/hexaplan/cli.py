@@ -509,19 +509,8 @@ def _report_nothing(result, info: dict, out: Path) -> int:
 
 
 def _report_interrupt(exc) -> int:
-    if getattr(exc, "message", None):
-        print(f"hexaplan: {exc.message}", file=sys.stderr)
-    elif exc.path is None:
-        print("hexaplan: interrupted before the first generation was complete; nothing to "
-              "resume", file=sys.stderr)
-    elif exc.generation < 0:
-        print(f"hexaplan: interrupted while starting; the checkpoint {exc.path} is unchanged: "
-              "continue with the same command and --resume", file=sys.stderr)
-    else:
-        where = f" {exc.stage}" if getattr(exc, "stage", None) else ""
-        print(f"hexaplan: interrupted{where} after generation {exc.generation}; the checkpoint "
-              f"{exc.path} is valid: continue with the same command and --resume",
-              file=sys.stderr)
+    print(f"hexaplan: {exc.describe('continue with the same command and --resume')}",
+          file=sys.stderr)
     return 130
 
 

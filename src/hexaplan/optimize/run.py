@@ -54,16 +54,21 @@ class Interrupted(Exception):
         """How far the stage after the search got, when the signal came after it (``"during
         refinement (4 of 11 sub-problems done and kept)"``), else None."""
 
-    def __str__(self) -> str:
+    def describe(self, resume: str = "plan again with resume=True (--resume) to continue") -> str:
+        """One line for the user: what was kept and, where there is something to resume,
+        ``resume`` (how to: the command line says it in its own words)."""
         if self.message:
             return self.message
         if self.path is None:
             return "interrupted before the first generation was complete; nothing to resume"
         if self.generation < 0:
-            return f"interrupted while starting; the checkpoint {self.path} is unchanged"
+            return f"interrupted while starting; the checkpoint {self.path} is unchanged: {resume}"
         where = f" {self.stage}" if self.stage else ""
         return (f"interrupted{where} after generation {self.generation}; the checkpoint "
-                f"{self.path} is valid: plan again with resume=True (--resume) to continue")
+                f"{self.path} is valid: {resume}")
+
+    def __str__(self) -> str:
+        return self.describe()
 
 
 @dataclass(frozen=True)
