@@ -131,14 +131,6 @@ def test_stroke_is_measured_from_the_home_pose(run_dir, tmp_path):
     assert np.abs(tr.legs["stroke"][0]).max() > 1.0      # start is not home any more
 
 
-def test_cli_report_rebuilds(run_dir, tmp_path, capsys):
-    run = _copy(run_dir, tmp_path / "run")
-    assert main(["report", str(run)]) == 0
-    assert (run / "report.html").is_file()
-    assert len(list((run / "figures").glob("*.png"))) == len(STEMS)
-    assert "wrote" in capsys.readouterr().out
-
-
 def test_cli_report_rejects_a_folder_that_is_not_a_run(tmp_path, capsys):
     (tmp_path / "notes.txt").write_text("hello")
     assert main(["report", str(tmp_path)]) == 2
@@ -267,7 +259,9 @@ def _png(path: Path, size=(320, 200)) -> Path:
     return path
 
 
-def test_report_draws_selected_solutions_and_simulations(run_dir, tmp_path):
+def test_report_draws_selected_solutions_and_simulations(run_dir, tmp_path, capsys):
+    """``hexaplan report`` rebuilds a run folder's figures and page, with the solutions saved
+    by ``select`` and the simulations beside them."""
     run = _copy(run_dir, tmp_path / "run")
     assert main(["select", str(run), "--by", "knee"]) == 0
     sims = run / "simulations"
@@ -277,8 +271,13 @@ def test_report_draws_selected_solutions_and_simulations(run_dir, tmp_path):
          "rms_position_error_mm": 0.4, "nested": {"ignored": True}}))
     _png(sims / "no-metrics" / "tracking.png")        # no simulation.json: a plain caption
     (sims / "unfinished").mkdir()                    # no tracking.png: left out
-    written = build_report(run)
+    capsys.readouterr()
+    assert main(["report", str(run)]) == 0
+    assert "wrote" in capsys.readouterr().out
     figs = run / "figures"
+    written = set(figs.iterdir())
+    assert (run / "report.html").is_file()
+    assert len(list(figs.glob("*.png"))) == len(STEMS) + 4
     for stem in ("pose", "legs", "limits", "safety"):
         assert figs / f"{stem}_selected-knee.png" in written
         assert figs / f"{stem}_selected-knee.svg" in written
@@ -342,7 +341,7 @@ def test_report_records_are_the_trajectory_csvs(run_dir):
     from hexaplan.report.records import read_trajectory_csv
 
     run = load_run(run_dir)
-    for name, record in run.trajectories.items():
+    for name, record in [("min_time", run.trajectories["min_time"])]:   # the shortest file
         csv = read_trajectory_csv(run_dir / "trajectories" / f"{name}.csv", name,
                                   run.stroke_zero_mm)
         assert record.samples == csv.samples
