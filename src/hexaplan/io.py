@@ -137,17 +137,19 @@ def format_rows(rows: np.ndarray, fmt: str = "%.10g") -> str:
     rows = np.atleast_2d(rows)
     if rows.size == 0:
         return ""
-    from . import kernels
-
     precision = _G_FORMAT.get(fmt)
-    if precision is not None and rows.dtype.kind in "iuf" and kernels.enabled():
-        return kernels.format_g(rows, precision)
+    if precision is not None and rows.dtype.kind in "iuf":
+        from . import kernels
+
+        if precision <= kernels.G_MAX_PRECISION and kernels.enabled():
+            return kernels.format_g(rows, precision)
     line = ",".join([fmt] * rows.shape[1])
     return "\n".join(line % tuple(row) for row in rows.tolist()) + "\n"
 
 
-_G_FORMAT = {f"%.{p}g": p for p in range(1, 11)}
-"""The formats :func:`format_rows` hands to the compiled formatter, and their precision."""
+_G_FORMAT = {f"%.{p}g": p for p in range(1, 18)}
+"""``"%.Pg"`` formats and their precision: :func:`format_rows` hands those up to
+:data:`hexaplan.kernels.G_MAX_PRECISION` to the compiled formatter."""
 
 
 def write_csv(path: str | Path, header: list[str], rows: np.ndarray, fmt: str = "%.10g") -> Path:

@@ -173,25 +173,26 @@ def _write_trajectories(folder: Path, problem, splines: dict, workers: int | Non
     def write(item):
         name, (_, spline) = item
         samples = uniform_samples(spline, TRAJECTORY_RATE, min_samples=2000)
-        if not keep:
-            return write_trajectory(folder / f"{name}.csv", problem, spline, samples), None
-        from .report.records import reducer
+        reduce = None
+        if keep:
+            from .report.records import reducer
 
-        reduce = reducer(problem, samples.t.shape[1], name)
-        n = write_trajectory(folder / f"{name}.csv", problem, spline, samples, sink=reduce.add)
-        return n, reduce.record(name, source=f"{name}.json")
+            reduce = reducer(problem, samples.t.shape[1], name)
+        n = write_trajectory(folder / f"{name}.csv", problem, spline, samples,
+                             sink=reduce.add if reduce else None)
+        return n, reduce.record(name, source=f"{name}.json") if reduce else None
 
     # longest first: the processes then finish at about the same time
     items = sorted(splines.items(), key=lambda item: -float(item[1][1].duration[0]))
     try:
-        counts = fork_map(write, items, workers)
+        done = fork_map(write, items, workers)
     except BaseException:
         # a process killed while writing leaves its temporary file (io.atomic_writer)
         for name in splines:
             for tmp in folder.glob(f".{name}.csv.*.tmp"):
                 tmp.unlink(missing_ok=True)
         raise
-    return {name: out for (name, _), out in zip(items, counts)}
+    return {name: out for (name, _), out in zip(items, done)}
 
 
 def nothing_found(info: dict) -> str:

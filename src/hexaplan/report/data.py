@@ -212,13 +212,13 @@ def load_run(run_dir: str | Path, records: dict[str, Trajectory] | None = None) 
             raise UserError(f"{summary_path}: extremes.{name}.index must be an index into "
                             f"front.json (0..{len(front) - 1}), got {i!r}")
         extremes[name] = i
+    from ..problem import make_problem
+
     trajectories = {}
     problem = None
     for name, i in extremes.items():
         bare = (records or {}).get(name)
         if bare is None:
-            from ..problem import make_problem
-
             problem = problem or make_problem(config, mech)
             bare = _extreme_record(front, front_path, i, name, config, problem)
         trajectories[name] = replace(
