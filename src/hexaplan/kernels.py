@@ -116,6 +116,15 @@ def segment_distances(base: np.ndarray, ends: np.ndarray, pi: np.ndarray, pj: np
 
 
 @_jit
+def _identity(v):
+    """Set the square matrix ``v`` to the identity (loops: numba compiles them in a fraction
+    of the time of ``v[:, :] = np.eye(m)``)."""
+    for r in range(v.shape[0]):
+        for c in range(v.shape[1]):
+            v[r, c] = 1.0 if r == c else 0.0
+
+
+@_jit
 def _extremes_one(mat, v, w, a, out):
     """Largest and smallest singular value of one matrix ``mat (rows, m)`` into ``out[0:2]``,
     warm-started from ``v`` (the right singular vectors of the matrix before: consecutive
@@ -128,7 +137,7 @@ def _extremes_one(mat, v, w, a, out):
             if not math.isfinite(mat[r, c]):
                 out[0] = 0.0
                 out[1] = 0.0
-                v[:, :] = np.eye(m)
+                _identity(v)
                 return
     for r in range(rows):
         for c in range(m):
@@ -211,11 +220,11 @@ def _reorthonormalise(v):
 def _singular_extremes(mats, run, out):
     n, rows, m = mats.shape[0], mats.shape[1], mats.shape[2]
     a = np.empty((rows, m))
-    v = np.eye(m)
+    v = np.empty((m, m))
     w = np.empty((m, m))
     for s in range(n):
         if s % run == 0:
-            v[:, :] = np.eye(m)
+            _identity(v)
         _extremes_one(mats[s], v, w, a, out[s])
         if s % run % 8 == 7:
             _reorthonormalise(v)
@@ -229,11 +238,11 @@ def _scaled_singular_extremes(legs, l0, rot, arm, lc, run, out):
     n, k = l0.shape
     mat = np.empty((k, 6))
     a = np.empty((k, 6))
-    v = np.eye(6)
+    v = np.empty((6, 6))
     w = np.empty((6, 6))
     for s in range(n):
         if s % run == 0:
-            v[:, :] = np.eye(6)
+            _identity(v)
         for i in range(k):
             ux = legs[s, i, 0] / l0[s, i]
             uy = legs[s, i, 1] / l0[s, i]
