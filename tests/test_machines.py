@@ -155,8 +155,9 @@ def planned(name: str, workdir: Path) -> dict:
     folder.mkdir()
     config = config_argument(name, folder)
     run = folder / "run"
+    # the figures and report.html come from the `report` step below (drawn once, not twice)
     steps = {"plan": cli("plan", "--config", config, "--out", run, "--population", POPULATION,
-                         "--generations", GENERATIONS, "--quiet")}
+                         "--generations", GENERATIONS, "--quiet", "--no-report")}
     selected = folder / "selected.json"
     steps["select"] = cli("select", run, "--by", "min-time", "--out", selected)
     steps["export"] = cli("export", selected, "--rate", 250, "--out", folder / "setpoints.csv")
