@@ -341,18 +341,18 @@ def test_report_records_are_the_trajectory_csvs(run_dir):
     from hexaplan.report.records import read_trajectory_csv
 
     run = load_run(run_dir)
-    for name, record in [("min_time", run.trajectories["min_time"])]:   # the shortest file
-        csv = read_trajectory_csv(run_dir / "trajectories" / f"{name}.csv", name,
-                                  run.stroke_zero_mm)
-        assert record.samples == csv.samples
-        np.testing.assert_allclose(record.t, csv.t, rtol=1e-8, atol=1e-9)
-        np.testing.assert_allclose(record.pose, csv.pose, rtol=1e-8, atol=2e-5)
-        for key in record.legs:
-            # 9 significant digits: 1312.99186 mm is within 5e-6 mm
-            np.testing.assert_allclose(record.legs[key], csv.legs[key], rtol=1e-8, atol=2e-5,
-                                       err_msg=f"{name} {key}")
-            np.testing.assert_allclose(record.peaks[key], csv.peaks[key], rtol=1e-8, atol=2e-5,
-                                       err_msg=f"{name} {key}")
+    record = run.trajectories["min_time"]                      # the shortest file
+    csv = read_trajectory_csv(run_dir / "trajectories" / "min_time.csv", "min_time",
+                              run.stroke_zero_mm)
+    assert record.samples == csv.samples
+    np.testing.assert_allclose(record.t, csv.t, rtol=1e-8, atol=1e-9)
+    np.testing.assert_allclose(record.pose, csv.pose, rtol=1e-8, atol=2e-5)
+    for key in record.legs:
+        # 9 significant digits: 1312.99186 mm is within 5e-6 mm
+        np.testing.assert_allclose(record.legs[key], csv.legs[key], rtol=1e-8, atol=2e-5,
+                                   err_msg=key)
+        np.testing.assert_allclose(record.peaks[key], csv.peaks[key], rtol=1e-8, atol=2e-5,
+                                   err_msg=key)
 
 
 def test_report_of_a_folder_without_its_csvs_and_from_the_writers_records(run_dir, tmp_path):
