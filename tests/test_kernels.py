@@ -21,7 +21,7 @@ from hexaplan.config import load_config
 from hexaplan.mechanism import build_mechanism
 from hexaplan.problem import make_problem
 from hexaplan.profile import Profile, sample_profile
-from hexaplan.trajectory import decode, interval_samples, uniform_samples
+from hexaplan.trajectory import Samples, decode, interval_samples, uniform_samples
 
 FIELDS = ("pose", "lengths", "force", "legs", "rotation")
 
@@ -59,6 +59,29 @@ def test_compiled_profile_equals_the_numpy_path(name, monkeypatch):
     ev_slow = problem.score(_numpy_profile(problem, spline, samples, monkeypatch), spline)
     np.testing.assert_allclose(ev_fast.F, ev_slow.F, rtol=1e-9)
     np.testing.assert_allclose(ev_fast.utilisation, ev_slow.utilisation, rtol=1e-9, atol=1e-12)
+
+
+def test_a_taken_profile_holds_exactly_the_taken_samples(problem):
+    """``Profile.take`` copies each array on first use only; what it gives is the plain
+    indexing of every field (and a constraint reads the same from it)."""
+    lay = problem.layout
+    X = lay.lower + np.random.default_rng(4).random((5, lay.n_var)) * (lay.upper - lay.lower)
+    spline = decode(lay, X)
+    prof = problem.profile(spline, interval_samples(spline, 9))
+    idx = np.array([0, 3, 4, 17, 53])
+    sub = prof.take(idx)
+    for name in ("pose", "lengths", "force", "legs", "rotation"):
+        np.testing.assert_array_equal(getattr(sub, name), getattr(prof, name)[:, idx])
+    for name in ("t", "span", "weights", "valid"):
+        np.testing.assert_array_equal(getattr(sub.samples, name), getattr(prof.samples, name)[:, idx])
+    assert sub.cache == {} and sub.cache is not prof.cache
+    s = prof.samples
+    copied = Profile(samples=Samples(t=s.t[:, idx], span=s.span[:, idx], weights=s.weights[:, idx],
+                                     valid=s.valid[:, idx]),
+                     pose=prof.pose[:, idx], lengths=prof.lengths[:, idx], force=prof.force[:, idx],
+                     legs=prof.legs[:, idx], rotation=prof.rotation[:, idx])
+    for c in problem.constraints:
+        np.testing.assert_array_equal(c.ratio(sub), c.ratio(copied))
 
 
 def test_compiled_profile_on_a_dense_grid(problem, monkeypatch):

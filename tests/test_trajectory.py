@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.interpolate import BSpline
 
-from hexaplan.trajectory import (REST_POINTS, Spline, decode, encode, evaluate, interval_samples,
-                                 make_spline, spaced_knots, uniform_samples)
+from hexaplan.trajectory import (REST_POINTS, Spline, coarse_subset, decode, encode, evaluate,
+                                 interval_samples, make_spline, spaced_knots, uniform_samples)
 
 
 def random_decision_vectors(layout, rng, n):
@@ -429,6 +429,23 @@ def test_interval_samples_layout(problem):
     np.testing.assert_allclose(t[:, -1], [1, 3, 3, 6, 10, 15])
     np.testing.assert_array_equal(s.span[0].reshape(6, 5)[:, 0], np.arange(5, 11))
     np.testing.assert_array_equal(s.valid[0].reshape(6, 5)[:, 0], [1, 1, 0, 1, 1, 1])
+
+
+@pytest.mark.parametrize("per_interval", [3, 5, 9, 13])
+def test_the_coarse_subset_is_every_end_and_middle_once(problem, per_interval):
+    """The pose-only constraints' grid: both ends and the middle of every knot interval of a
+    decoded motion, each instant once (an interior knot ends one interval and starts the next)."""
+    lay = problem.layout
+    X = random_decision_vectors(lay, np.random.default_rng(2), 4)
+    spline = decode(lay, X)
+    s = interval_samples(spline, per_interval)
+    idx = coarse_subset(lay.n_intervals, per_interval)
+    t = s.t.reshape(len(X), lay.n_intervals, per_interval)
+    wanted = t[..., [0, (per_interval - 1) // 2, per_interval - 1]].reshape(len(X), -1)
+    assert len(idx) == 2 * lay.n_intervals + 1 and np.all(np.diff(idx) > 0)
+    assert s.valid[:, idx].all()
+    for k in range(len(X)):
+        np.testing.assert_array_equal(s.t[k, idx], np.unique(wanted[k]))
 
 
 # ---------------------------------------------------------------------------------------------

@@ -10,6 +10,7 @@ block in time for motions too long to hold at once (a 40,000 s motion at 1 kHz).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any, Callable, Iterator
 
 import numpy as np
@@ -49,13 +50,9 @@ class Profile:
         return self.cache[key]
 
     def take(self, idx: np.ndarray) -> "Profile":
-        """The samples ``idx`` (along the sample axis) of every motion."""
-        s = self.samples
-        return Profile(samples=Samples(t=s.t[:, idx], span=s.span[:, idx],
-                                       weights=s.weights[:, idx], valid=s.valid[:, idx]),
-                       pose=self.pose[:, idx], lengths=self.lengths[:, idx],
-                       force=self.force[:, idx], legs=self.legs[:, idx],
-                       rotation=self.rotation[:, idx])
+        """The samples ``idx`` (along the sample axis) of every motion; each array is copied
+        when first read (the costly pose-only constraints read only three of them)."""
+        return _Taken(self, idx)
 
     def with_weights(self, weights: np.ndarray) -> "Profile":
         """The same profile with other quadrature weights ``(n, s)``."""
@@ -72,6 +69,34 @@ class Profile:
     @property
     def t(self) -> np.ndarray:
         return self.samples.t
+
+
+def _taken(name: str) -> cached_property:
+    def get(self):
+        return getattr(self._whole, name)[:, self._idx]
+    return cached_property(get)
+
+
+class _Taken(Profile):
+    """:meth:`Profile.take` of a profile: the same fields, each taken from the whole profile
+    on first use."""
+
+    def __init__(self, whole: Profile, idx: np.ndarray):
+        object.__setattr__(self, "_whole", whole)
+        object.__setattr__(self, "_idx", idx)
+        object.__setattr__(self, "cache", {})
+
+    @cached_property
+    def samples(self) -> Samples:
+        s, idx = self._whole.samples, self._idx
+        return Samples(t=s.t[:, idx], span=s.span[:, idx], weights=s.weights[:, idx],
+                       valid=s.valid[:, idx])
+
+    pose = _taken("pose")
+    lengths = _taken("lengths")
+    force = _taken("force")
+    legs = _taken("legs")
+    rotation = _taken("rotation")
 
 
 def sample_profile(machine: MechanismModel, spline: Spline, samples: Samples,

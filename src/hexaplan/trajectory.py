@@ -323,9 +323,14 @@ def interval_samples(spline: Spline, per_interval: int) -> Samples:
 def coarse_subset(n_intervals: int, per_interval: int) -> np.ndarray:
     """Indices, into :func:`interval_samples` of ``per_interval`` per interval, of the two ends
     and the middle of every interval (where the costly pose-only constraints are judged in the
-    search)."""
+    search), each instant once: an interior knot is the end of one interval and the start of
+    the next (decoded knots are apart, so both samples are the same pose), and only the end
+    is taken."""
     local = np.unique([0, (per_interval - 1) // 2, per_interval - 1])
-    return (np.arange(n_intervals)[:, None] * per_interval + local).ravel()
+    idx = (np.arange(n_intervals)[:, None] * per_interval + local).ravel()
+    if per_interval < 2:
+        return idx
+    return idx[(idx % per_interval != 0) | (idx == 0)]
 
 
 def uniform_samples(spline: Spline, rate: float, min_samples: int = 2) -> Samples:
