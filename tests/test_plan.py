@@ -578,6 +578,36 @@ def cli_plan(out: Path) -> int:
                  "--quiet"])
 
 
+@pytest.mark.parametrize("no_report", [False, True], ids=["report", "no-report"])
+def test_the_report_layer_warms_up_after_the_search_and_before_any_fork(tmp_path, monkeypatch,
+                                                                        no_report):
+    """``hexaplan plan`` imports the report layer in a thread once the search is over (its own
+    process only waits on the workers then), and that thread has ended before the run folder
+    is written (which forks); with --no-report there is nothing to warm up."""
+    import threading
+
+    import hexaplan.cli
+    import hexaplan.output
+    import hexaplan.report
+
+    seen = []
+    monkeypatch.setattr(hexaplan.report, "warm_up",
+                        lambda: seen.append(("warm", threading.current_thread().name)))
+    real = hexaplan.output.write_run
+
+    def write_run(*args, **kwargs):
+        seen.append(("write", [t.name for t in threading.enumerate() if t.name.startswith("hexaplan")]))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(hexaplan.output, "write_run", write_run)
+    monkeypatch.setattr(hexaplan.cli, "_build_report", lambda out, records=None: None)
+    monkeypatch.setattr(run_module, "RefineSettings", cheap_settings)
+    argv = ["plan", "--out", str(tmp_path / "run"), "--generations", "3", "--population", "20",
+            "--quiet"] + (["--no-report"] if no_report else [])
+    assert main(argv) == 0
+    assert seen == ([] if no_report else [("warm", "hexaplan-report-warm-up")]) + [("write", [])]
+
+
 @pytest.fixture(scope="module")
 def cli_runs(tmp_path_factory):
     """Two identical ``hexaplan plan`` runs. The second skips the figures and report.html

@@ -13,6 +13,7 @@ import errno
 import math
 import os
 import sys
+import threading
 from importlib import import_module
 from pathlib import Path
 
@@ -384,11 +385,17 @@ def _plan_locked(args, out: Path, config) -> int:
     try:
         with terminate_as_interrupt():
             hook({"header": True})
+            warm = _ReportWarmUp(enabled=not args.no_report)
             with RunProgress(enabled=not args.quiet) as bar:
                 def progress(rec):
                     bar(rec)
                     hook(rec)
-                result = plan(config, out, resume=args.resume, progress=progress)
+                    if "stage" in rec:                  # the search is over
+                        warm.start()
+                try:
+                    result = plan(config, out, resume=args.resume, progress=progress)
+                finally:
+                    warm.join()
             try:
                 records: dict = {}
                 info = write_run(result, out, on_file=lambda name: hook({"file": name}),
@@ -512,6 +519,36 @@ def _report_interrupt(exc) -> int:
     print(f"hexaplan: {exc.describe('continue with the same command and --resume')}",
           file=sys.stderr)
     return 130
+
+
+class _ReportWarmUp:
+    """The report layer imported and matplotlib warmed (about 0.9 s) in a thread of this
+    process, started once the search is over: from then on the workers refine and certify
+    while this process only waits on them. Joined before anything forks again (a process forked
+    while a thread imports could inherit a held import lock)."""
+
+    def __init__(self, enabled: bool = True):
+        self.enabled = enabled
+        self._thread: threading.Thread | None = None
+
+    def start(self) -> None:
+        if self.enabled and self._thread is None:
+            self._thread = threading.Thread(target=self._run, name="hexaplan-report-warm-up",
+                                            daemon=True)
+            self._thread.start()
+
+    @staticmethod
+    def _run() -> None:
+        try:
+            from .report import warm_up
+
+            warm_up()
+        except Exception:                 # the report itself will say what is wrong
+            pass
+
+    def join(self) -> None:
+        if self._thread is not None:
+            self._thread.join()
 
 
 def _build_report(out: Path, records: dict | None = None) -> None:

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-__all__ = ["build_report"]
+__all__ = ["build_report", "warm_up"]
 
 
 def build_report(run_dir: str | Path, records: dict | None = None) -> list[Path]:
@@ -61,3 +61,13 @@ def build_report(run_dir: str | Path, records: dict | None = None) -> list[Path]
     figures = make_figures(run, run.run_dir / "figures")
     page = write_html(run, figures)
     return [p for fig in figures if not fig.external for p in fig.paths] + [page]
+
+
+def warm_up() -> None:
+    """Import what :func:`build_report` draws with and load matplotlib's font list, so that a
+    later report starts drawing at once (``hexaplan plan`` does this in a thread while its
+    worker processes refine and certify, when its own process only waits)."""
+    from . import data, html  # noqa: F401
+    from .figures import warm_matplotlib
+
+    warm_matplotlib()

@@ -313,12 +313,12 @@ def render_jobs(jobs: list, folder: Path) -> list[Figure]:
     """
     from ..optimize.parallel import fork_map
 
-    _warm_matplotlib()
+    warm_matplotlib()
     paths = fork_map(lambda job: _render(job[0], job[3], folder), jobs)
     return [Figure(stem, title, caption, p) for (stem, title, caption, _), p in zip(jobs, paths)]
 
 
-def _warm_matplotlib() -> None:
+def warm_matplotlib() -> None:
     """Import what drawing needs and load the font list once, before the processes fork, so
     that each of them does not pay for it again."""
     from matplotlib import font_manager
