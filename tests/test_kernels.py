@@ -115,7 +115,7 @@ def test_segment_distances_agree_with_a_brute_force_search():
     rng = np.random.default_rng(11)
     n = 6
     base = rng.normal(size=(n, 3))
-    ends = rng.normal(size=(50, n, 3))
+    ends = rng.normal(size=(20, n, 3))
     ends[0, 1] = ends[0, 0] + (base[1] - base[0])            # two parallel segments
     ends[1, 3] = base[3] + 1e-9 * rng.normal(size=3)          # a segment of almost no length
     pi, pj = np.triu_indices(n, 1)

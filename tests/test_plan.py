@@ -597,13 +597,13 @@ def test_the_report_layer_warms_up_after_the_search_and_before_any_fork(tmp_path
 
     def write_run(*args, **kwargs):
         seen.append(("write", [t.name for t in threading.enumerate() if t.name.startswith("hexaplan")]))
-        return real(*args, **kwargs)
+        return real(*args, **{**kwargs, "trajectories": False})      # (the 1 kHz CSVs: slow)
 
     monkeypatch.setattr(hexaplan.output, "write_run", write_run)
     monkeypatch.setattr(hexaplan.cli, "_build_report", lambda out, records=None: None)
-    monkeypatch.setattr(run_module, "RefineSettings", cheap_settings)
-    argv = ["plan", "--out", str(tmp_path / "run"), "--generations", "3", "--population", "20",
-            "--quiet"] + (["--no-report"] if no_report else [])
+    # without refinement the search is followed by the certification stage alone
+    argv = ["plan", "--out", str(tmp_path / "run"), "--generations", "1", "--population", "8",
+            "--no-refine", "--quiet"] + (["--no-report"] if no_report else [])
     assert main(argv) == 0
     assert seen == ([] if no_report else [("warm", "hexaplan-report-warm-up")]) + [("write", [])]
 

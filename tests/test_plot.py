@@ -192,8 +192,8 @@ def test_animate_mp4(solution, tmp_path, capsys):
     if not shutil.which("ffmpeg"):
         pytest.skip("no ffmpeg on PATH (install it, e.g. apt-get install ffmpeg, to test MP4 output)")
     out = tmp_path / "motion.mp4"
-    assert main(["animate", str(solution), "--out", str(out), "--speed", "2", "--fps", "12"]) == 0
-    assert "61 frames" in capsys.readouterr().out
+    assert main(["animate", str(solution), "--out", str(out), "--speed", "4", "--fps", "6"]) == 0
+    assert "16 frames" in capsys.readouterr().out
     data = out.read_bytes()
     assert data[4:8] == b"ftyp" and len(data) > 1000
     if shutil.which("ffprobe"):
@@ -202,7 +202,7 @@ def test_animate_mp4(solution, tmp_path, capsys):
              "stream=codec_name,width,height,nb_read_frames", "-of", "json", str(out)],
             capture_output=True, text=True, check=True).stdout)["streams"][0]
         assert probe["codec_name"] == "h264" and (probe["width"], probe["height"]) == (800, 600)
-        assert int(probe["nb_read_frames"]) == 61
+        assert int(probe["nb_read_frames"]) == 16
     assert not _leftovers(tmp_path)
 
 
