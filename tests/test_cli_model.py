@@ -223,7 +223,7 @@ BAD_INPUT = {
     "unsorted knots": _setup_unsorted_knots,
     "NaN in a config value": _config_case(
         "nan.toml", r"velocity = 15\.0", "velocity = nan",
-        r"nan\.toml: limits\.velocity must be a positive number, got nan$"),
+        r"nan\.toml: limits\.velocity must be a finite positive number, got nan$"),
     "NaN in a config vector": _config_case(
         "nanpose.toml", r"goal = \[103\.26", "goal = [nan",
         r"nanpose\.toml: task\.goal must be .*finite.*nan"),

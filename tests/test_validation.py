@@ -239,13 +239,13 @@ CASES: dict[str, Case] = {
     "zero acceleration": cfg_case("export", config_with(line("acceleration", "0.0")),
         [r"limits\.acceleration must be a positive number, got 0$"]),
     "NaN force": cfg_case("check", config_with(line("force", "nan")),
-        [r"limits\.force must be a positive number, got nan$"]),
+        [r"limits\.force must be a finite positive number, got nan$"]),
     "infinite jerk": cfg_case("plan", config_with(line("jerk", "inf")),
-        [r"limits\.jerk must be a positive number, got inf$"]),
+        [r"limits\.jerk must be a finite positive number, got inf$"]),
     "minus infinite velocity": cfg_case("check", config_with(line("velocity", "-inf")),
-        [r"limits\.velocity must be a positive number, got -inf$"]),
+        [r"limits\.velocity must be a finite positive number, got -inf$"]),
     "limit overflowing to inf": cfg_case("check", config_with(line("stroke", "1e400")),
-        [r"limits\.stroke must be a positive number, got inf$"]),
+        [r"limits\.stroke must be a finite positive number, got inf$"]),
     # --- configs: mass model
     "negative mass": cfg_case("check", config_with(line("mass", "-447.92", r"447\.92")),
         [r"mechanism\.platform\.mass must be a non-negative number, got -447\.92$"]),
@@ -399,10 +399,10 @@ CASES: dict[str, Case] = {
     "export --rate -1": Case(["export", "sol.json", "--rate", "-1", "--out", "sp.csv"],
         [r"argument --rate: must be a positive number, got '-1'$"], {"sol.json": GOOD_SOLUTION}),
     "evaluate --rate nan": Case(["evaluate", "sol.json", "--rate", "nan", "--out", "out.csv"],
-        [r"argument --rate: must be a positive number, got 'nan'$"], {"sol.json": GOOD_SOLUTION},
+        [r"argument --rate: must be a finite positive number, got 'nan'$"], {"sol.json": GOOD_SOLUTION},
         subprocess=True),
     "export --rate inf": Case(["export", "sol.json", "--rate", "inf", "--out", "sp.csv"],
-        [r"argument --rate: must be a positive number, got 'inf'$"], {"sol.json": GOOD_SOLUTION}),
+        [r"argument --rate: must be a finite positive number, got 'inf'$"], {"sol.json": GOOD_SOLUTION}),
     "evaluate --rate 0": Case(["evaluate", "sol.json", "--rate", "0", "--out", "out.csv"],
         [r"argument --rate: must be a positive number, got '0'$"], {"sol.json": GOOD_SOLUTION}),
     "export --rate fast": Case(["export", "sol.json", "--rate", "fast", "--out", "sp.csv"],
@@ -547,3 +547,16 @@ def test_the_independent_leg_lengths_match_the_spec():
                                [1312.99, 1312.90, 1312.90, 1312.99, 1312.73, 1312.73], atol=0.006)
     np.testing.assert_allclose(leg_lengths_mm(GOAL_MM),
                                [1367.63, 1371.03, 1300.16, 1445.92, 1269.20, 1244.05], atol=0.006)
+
+
+def test_a_non_finite_number_is_named_for_being_infinite():
+    """An infinity or NaN is refused as not finite (its sign is not what is wrong with it)."""
+    from hexaplan.text import expected_number
+
+    assert expected_number("positive") == "a positive number"
+    assert expected_number("positive", -3.0) == "a positive number"
+    assert expected_number("positive", float("inf")) == "a finite positive number"
+    assert expected_number("positive", float("-inf")) == "a finite positive number"
+    assert expected_number("nonnegative", float("nan")) == "a finite non-negative number"
+    assert expected_number("finite", float("inf")) == "a finite number"
+    assert expected_number("positive", "fast") == "a positive number"

@@ -19,7 +19,7 @@ from pathlib import Path
 
 from .config import ALGORITHMS, Config, load_config, shipped_config_text, shipped_configs
 from .errors import UserError
-from .text import printable, sig
+from .text import expected_number, printable, sig
 
 # numpy and the model are imported inside the commands, so that the process is ready to
 # handle SIGTERM (as an interrupt) within a few tens of milliseconds of starting
@@ -34,9 +34,11 @@ def _positive_float(text: str) -> float:
     try:
         value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"must be {expected_number('positive')}, "
+                                         f"got {text!r}") from None
     if not math.isfinite(value) or value <= 0:
-        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}")
+        raise argparse.ArgumentTypeError(f"must be {expected_number('positive', value)}, "
+                                         f"got {text!r}")
     return value
 
 

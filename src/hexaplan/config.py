@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from .errors import UserError
-from .text import printable
+from .text import expected_number, printable
 
 __all__ = [
     "Config",
@@ -287,12 +287,8 @@ def _is_number(value: Any) -> bool:
 
 
 def _number(value, path, source, *, positive=False, nonnegative=False, lo=None, hi=None):
-    if positive:
-        expected = "a positive number"
-    elif nonnegative:
-        expected = "a non-negative number"
-    else:
-        expected = "a finite number"
+    expected = expected_number("positive" if positive else "nonnegative" if nonnegative
+                               else "finite", value if isinstance(value, float) else None)
     if not _is_number(value):
         real = isinstance(value, int) or (isinstance(value, float) and math.isfinite(value))
         if real and not isinstance(value, bool):           # a number, only far too large

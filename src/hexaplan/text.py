@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["sig", "printable"]
+__all__ = ["sig", "printable", "expected_number"]
 
 
 def sig(value: float, digits: int = 5) -> str:
@@ -32,3 +32,22 @@ def printable(text: str) -> str:
     a name or a value echoed to a terminal cannot drive it."""
     return "".join(ch if ch.isprintable() or ch == " " else ch.encode("unicode_escape").decode("ascii")
                    for ch in str(text))
+
+
+NUMBER_KINDS = {"positive": "positive number", "nonnegative": "non-negative number",
+                "finite": "finite number"}
+"""What a number of each kind is, in words (without the article)."""
+
+
+def expected_number(kind: str, value=None) -> str:
+    """What a number of ``kind`` (:data:`NUMBER_KINDS`) must be, for an error message about
+    ``value``: ``"a positive number"``, or ``"a finite positive number"`` when ``value`` is an
+    infinity or NaN (wrong for being infinite, not for its sign)."""
+    words = NUMBER_KINDS[kind]
+    try:
+        infinite = not math.isfinite(float(value))
+    except (TypeError, ValueError, OverflowError):
+        infinite = False
+    if infinite and kind != "finite":
+        words = "finite " + words
+    return f"a {words}"

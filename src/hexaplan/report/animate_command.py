@@ -18,6 +18,8 @@ import math
 import sys
 from pathlib import Path
 
+from ..text import expected_number
+
 __all__ = ["add_arguments", "run", "render", "FORMATS", "SIZE_IN", "DPI"]
 
 FORMATS = (".gif", ".mp4")
@@ -33,9 +35,11 @@ def _positive(kind):
         try:
             value = kind(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}") from None
+            raise argparse.ArgumentTypeError(f"must be {expected_number('positive')}, "
+                                             f"got {text!r}") from None
         if not math.isfinite(value) or value <= 0:
-            raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}")
+            raise argparse.ArgumentTypeError(f"must be {expected_number('positive', value)}, "
+                                             f"got {text!r}")
         return value
     return parse
 

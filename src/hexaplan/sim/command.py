@@ -18,20 +18,23 @@ import math
 import sys
 from pathlib import Path
 
+from ..text import expected_number
+
 __all__ = ["add_arguments", "run"]
 
 
 def _number(kind: str):
     def parse(text: str) -> float:
         try:
-            value = float(text)
+            value = shown = float(text)
         except ValueError:
-            value = math.nan
+            value, shown = math.nan, None
         ok = math.isfinite(value) and {"positive": value > 0, "nonnegative": value >= 0,
                                         "fraction": value > -1}[kind]
         if not ok:
-            want = {"positive": "a positive number", "nonnegative": "a non-negative number",
-                    "fraction": "a number greater than -1"}[kind]
+            infinite = shown is not None and not math.isfinite(shown)
+            want = (expected_number(kind, shown) if kind != "fraction" else
+                    "a finite number greater than -1" if infinite else "a number greater than -1")
             raise argparse.ArgumentTypeError(f"must be {want}, got {text!r}")
         return value
     return parse

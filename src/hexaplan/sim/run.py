@@ -24,6 +24,7 @@ import numpy as np
 from ..config import Config
 from ..dynamics import inverse_dynamics, static_forces
 from ..errors import UserError
+from ..text import expected_number
 from ..problem import Problem, make_problem
 from ..rotations import rotation_matrix, vee
 from ..trajectory import Spline, evaluate, samples_at
@@ -197,8 +198,10 @@ def _check(value, name: str, *, positive=False, nonnegative=False, above=None) -
         raise UserError(f"{name} must be a number, got {value!r}") from None
     if not math.isfinite(v) or (positive and v <= 0) or (nonnegative and v < 0) or (
             above is not None and v <= above):
-        want = ("a positive number" if positive else "a non-negative number" if nonnegative
-                else f"a number greater than {above:g}" if above is not None else "a finite number")
+        want = (expected_number("positive" if positive else "nonnegative", v)
+                if positive or nonnegative else
+                f"a {'finite ' if not math.isfinite(v) else ''}number greater than {above:g}"
+                if above is not None else "a finite number")
         raise UserError(f"{name} must be {want}, got {value!r}")
     return v
 
