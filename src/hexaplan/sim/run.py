@@ -24,9 +24,9 @@ import numpy as np
 from ..config import Config
 from ..dynamics import inverse_dynamics, static_forces
 from ..errors import UserError
-from ..text import expected_number
 from ..problem import Problem, make_problem
 from ..rotations import rotation_matrix, vee
+from ..text import expected_number
 from ..trajectory import Spline, evaluate, samples_at
 from ..units import DEG, MM
 from .controller import CONTROLLERS, DAMPING, POSES, Gains, default_bandwidth, pd_gains
