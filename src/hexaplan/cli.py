@@ -30,26 +30,24 @@ NOTHING_FEASIBLE = 3
 """Exit status of ``plan`` when no feasible motion was found (2 is bad input)."""
 
 
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be {expected_number('positive')}, "
-                                         f"got {text!r}") from None
-    if not math.isfinite(value) or value <= 0:
-        raise argparse.ArgumentTypeError(f"must be {expected_number('positive', value)}, "
-                                         f"got {text!r}")
-    return value
-
-
-def _nonnegative_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a non-negative number, got {text!r}") from None
-    if not math.isfinite(value) or value < 0:
-        raise argparse.ArgumentTypeError(f"must be a non-negative number, got {text!r}")
-    return value
+def number_argument(kind: str = "positive", cast=float):
+    """An argparse type for a finite number read by ``cast`` that is ``kind``: ``"positive"``,
+    ``"nonnegative"`` or ``"fraction"`` (above -1, a relative change); anything else is refused
+    with a message that names what it must be."""
+    def parse(text: str):
+        try:
+            value = shown = cast(text)
+        except ValueError:
+            value, shown = math.nan, None
+        ok = math.isfinite(value) and {"positive": value > 0, "nonnegative": value >= 0,
+                                        "fraction": value > -1}[kind]
+        if not ok:
+            infinite = shown is not None and not math.isfinite(shown)
+            want = (expected_number(kind, shown) if kind != "fraction" else
+                    "a finite number greater than -1" if infinite else "a number greater than -1")
+            raise argparse.ArgumentTypeError(f"must be {want}, got {text!r}")
+        return value
+    return parse
 
 
 def _int_at_least(lo: int, hi: int | None = None):
@@ -846,7 +844,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also map the reachable region around the goal and draw it")
     p.add_argument("--workspace-out", type=_path, default="workspace.png",
                    help="figure of the workspace map")
-    p.add_argument("--workspace-span", type=_positive_float, default=None,
+    p.add_argument("--workspace-span", type=number_argument(), default=None,
                    help="half-width of the position grid (mm; default: from the task)")
     p.set_defaults(func=cmd_check)
 
@@ -857,12 +855,12 @@ def build_parser() -> argparse.ArgumentParser:
                        "gamma_deg; optional derivative columns) instead of a solution")
     group.add_argument("--legs", type=_path, help="a sampled leg-length trajectory CSV (t_s, "
                        "len1_mm .. len6_mm), poses by forward kinematics")
-    p.add_argument("--smooth", type=_nonnegative_float, default=0.0,
+    p.add_argument("--smooth", type=number_argument("nonnegative"), default=0.0,
                    help="with --poses/--legs: RMS noise of the samples (mm, deg) for a "
                    "smoothing spline; 0 interpolates")
     p.add_argument("--config", help="judge it on this config instead of its own "
                    "(default: the config it records, else the paper's)")
-    p.add_argument("--rate", type=_positive_float, default=1000.0, help="samples per second")
+    p.add_argument("--rate", type=number_argument(), default=1000.0, help="samples per second")
     p.add_argument("--out", type=_path, help="trajectory CSV (default: the solution's name with .csv)")
     p.set_defaults(func=cmd_evaluate)
 
@@ -893,7 +891,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = add("export", "actuator setpoints at a controller rate, certified")
     p.add_argument("solution", help="solution JSON")
     p.add_argument("--config", help="judge it on this config instead of its own")
-    p.add_argument("--rate", type=_positive_float, required=True, help="controller rate (Hz)")
+    p.add_argument("--rate", type=number_argument(), required=True, help="controller rate (Hz)")
     p.add_argument("--format", choices=("csv", "json"), default=None,
                    help="file format (default: JSON when --out ends in .json, else CSV)")
     p.add_argument("--out", type=_path, help="output file (default: the solution's name with "

@@ -18,7 +18,7 @@ import math
 import sys
 from pathlib import Path
 
-from ..text import expected_number
+from ..cli import _path, number_argument
 
 __all__ = ["add_arguments", "run", "render", "FORMATS", "SIZE_IN", "DPI"]
 
@@ -30,26 +30,6 @@ MAX_FRAMES = 20_000
 """Most frames a video may have (about 22 minutes at 15 fps)."""
 
 
-def _positive(kind):
-    def parse(text: str):
-        try:
-            value = kind(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"must be {expected_number('positive')}, "
-                                             f"got {text!r}") from None
-        if not math.isfinite(value) or value <= 0:
-            raise argparse.ArgumentTypeError(f"must be {expected_number('positive', value)}, "
-                                             f"got {text!r}")
-        return value
-    return parse
-
-
-def _path(text: str) -> str:
-    if text.strip() == "":
-        raise argparse.ArgumentTypeError("must not be empty")
-    return text
-
-
 def add_arguments(parser: argparse.ArgumentParser, config_help: str) -> None:
     """The options of ``hexaplan animate`` (``config_help``, the CLI's text for a config
     option, does not fit here: a solution plays on the machine it records by default)."""
@@ -58,8 +38,8 @@ def add_arguments(parser: argparse.ArgumentParser, config_help: str) -> None:
                         help="the video: NAME.gif (Pillow) or NAME.mp4 (needs ffmpeg)")
     parser.add_argument("--config", help="play it on this config's machine (a TOML file or the "
                         "name of a shipped config) instead of the one it records")
-    parser.add_argument("--fps", type=_positive(int), default=15, help="frames per second")
-    parser.add_argument("--speed", type=_positive(float), default=1.0,
+    parser.add_argument("--fps", type=number_argument("positive", int), default=15, help="frames per second")
+    parser.add_argument("--speed", type=number_argument(), default=1.0,
                         help="playback speed: seconds of motion per second of video")
 
 

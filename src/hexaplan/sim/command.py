@@ -14,30 +14,12 @@ every start of ``hexaplan``); without MuJoCo, ``simulate`` says so in one line (
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from pathlib import Path
 
-from ..text import expected_number
+from ..cli import _path, number_argument
 
 __all__ = ["add_arguments", "run"]
-
-
-def _number(kind: str):
-    def parse(text: str) -> float:
-        try:
-            value = shown = float(text)
-        except ValueError:
-            value, shown = math.nan, None
-        ok = math.isfinite(value) and {"positive": value > 0, "nonnegative": value >= 0,
-                                        "fraction": value > -1}[kind]
-        if not ok:
-            infinite = shown is not None and not math.isfinite(shown)
-            want = (expected_number(kind, shown) if kind != "fraction" else
-                    "a finite number greater than -1" if infinite else "a number greater than -1")
-            raise argparse.ArgumentTypeError(f"must be {want}, got {text!r}")
-        return value
-    return parse
 
 
 def _seed(text: str) -> int:
@@ -50,12 +32,6 @@ def _seed(text: str) -> int:
     return value
 
 
-def _path(text: str) -> str:
-    if text.strip() == "":
-        raise argparse.ArgumentTypeError("must not be empty")
-    return text
-
-
 def add_arguments(parser: argparse.ArgumentParser, config_help: str) -> None:
     """The options of ``hexaplan simulate`` (``config_help``: the CLI's text for a config
     option, unused: here ``--config`` replaces the solution's own config)."""
@@ -65,18 +41,18 @@ def add_arguments(parser: argparse.ArgumentParser, config_help: str) -> None:
     parser.add_argument("--controller", choices=("feedforward-pd", "pd"),
                         default="feedforward-pd",
                         help="computed-torque feed-forward plus joint-space PD, or PD alone")
-    parser.add_argument("--mass-error", type=_number("fraction"), default=0.0,
+    parser.add_argument("--mass-error", type=number_argument("fraction"), default=0.0,
                         help="the simulated payload (platform, without one) is this fraction "
                         "heavier than planned (0.1: 10%% heavier)")
-    parser.add_argument("--force-noise", type=_number("nonnegative"), default=0.0,
+    parser.add_argument("--force-noise", type=number_argument("nonnegative"), default=0.0,
                         help="standard deviation of Gaussian noise on every force command (N)")
-    parser.add_argument("--rate", type=_number("positive"), default=1000.0,
+    parser.add_argument("--rate", type=number_argument("positive"), default=1000.0,
                         help="controller rate (Hz), at most 2000 (the 0.5 ms time step)")
-    parser.add_argument("--bandwidth", type=_number("positive"), default=None,
+    parser.add_argument("--bandwidth", type=number_argument("positive"), default=None,
                         help="PD bandwidth (Hz; default min(20, rate/50))")
-    parser.add_argument("--hold", type=_number("nonnegative"), default=0.0,
+    parser.add_argument("--hold", type=number_argument("nonnegative"), default=0.0,
                         help="seconds simulated after the motion, holding the goal")
-    parser.add_argument("--settle", type=_number("nonnegative"), default=0.2,
+    parser.add_argument("--settle", type=number_argument("nonnegative"), default=0.2,
                         help="seconds the machine holds the start pose under the controller "
                         "before the motion starts")
     parser.add_argument("--out", type=_path, help="output folder (default: <solution>.sim/ "
