@@ -90,3 +90,42 @@ def test_the_balance_splits_so_that_both_finish_together():
                ended=0.052, arrived=0.052)
     assert b.rows_here(100) == 51
     assert 1 <= _Balance(3).rows_here(2) <= 2 and _Balance(2).rows_here(8) == 4
+
+
+_LOADED_IN_A_WORKER = """
+from hexaplan import kernels
+from hexaplan.config import load_config
+from hexaplan.optimize.parallel import Pool
+from hexaplan.problem import make_problem
+
+
+def loaded():
+    return sorted(name for name in ("_profile", "_joint_angles", "_segment_distances",
+                                    "_scaled_singular_extremes")
+                  if getattr(kernels, name).signatures)
+
+
+if __name__ == "__main__":
+    print("before", loaded())
+    with Pool(make_problem(load_config()), 2) as pool:
+        print("worker", pool._pool.submit(loaded).result())
+"""
+
+
+def test_the_workers_are_forked_with_the_kernels_loaded(tmp_path):
+    """numba's first call in a process (its compiler context, each kernel's cache entry) costs
+    about a second; the pool loads the kernels before it forks, so that no worker pays again
+    when the refinement starts."""
+    import subprocess
+    import sys
+
+    from hexaplan import kernels
+
+    if not kernels.enabled():
+        pytest.skip("the numpy path has no kernels to load")
+    script = tmp_path / "loaded.py"
+    script.write_text(_LOADED_IN_A_WORKER, encoding="utf-8")
+    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                         check=True).stdout.splitlines()
+    names = ["_joint_angles", "_profile", "_scaled_singular_extremes", "_segment_distances"]
+    assert out == [f"before {[]}", f"worker {names}"]

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..problem import Evaluation, Problem
 
-__all__ = ["Pool", "default_workers", "fork_map", "fork_pool", "stop_pool"]
+__all__ = ["Pool", "default_workers", "fork_map", "fork_pool", "stop_pool", "warm_kernels"]
 
 _PROBLEM: Problem | None = None
 BLOCK_ROWS = 2048
@@ -264,6 +264,17 @@ class _Balance:
             self.back = mix(self.back, max(arrived - ended, 0.0))
 
 
+def warm_kernels(problem: Problem) -> None:
+    """Load the compiled kernels into this process before it forks.
+
+    numba's first call in a process costs about a second (it builds its compiler context,
+    then loads each kernel from the on-disk cache). A process forked afterwards inherits all
+    of that; one forked before pays it again on its first evaluation, and the pool's workers
+    would pay it at the start of the refinement, while the whole run waits for them."""
+    lay = problem.layout
+    problem.evaluate(((lay.lower + lay.upper) / 2)[None])
+
+
 def _call(task: tuple[Callable, tuple]) -> Any:
     fn, args = task
     return fn(_PROBLEM, *args)
@@ -279,6 +290,8 @@ class Pool:
     def __init__(self, problem: Problem, workers: int | None = None):
         self.problem = problem
         self.workers = default_workers() if workers is None else max(1, workers)
+        if self.workers > 1:
+            warm_kernels(problem)
         self._pool = fork_pool(self.workers, _init, (problem,)) if self.workers > 1 else None
         self._evaluators = _Evaluators(problem, self.workers - 1) if self.workers > 1 else None
         self._balance = _Balance(self.workers)
