@@ -560,3 +560,24 @@ def test_a_non_finite_number_is_named_for_being_infinite():
     assert expected_number("nonnegative", float("nan")) == "a finite non-negative number"
     assert expected_number("finite", float("inf")) == "a finite number"
     assert expected_number("positive", "fast") == "a positive number"
+
+
+def test_a_malformed_solution_is_refused_before_the_task_is_checked(tmp_path, monkeypatch):
+    """The solution file's own fields are read first: a malformed motion is refused without
+    the task's checks, which start the compiled kernels (about a second in a new process)."""
+    import hexaplan.solutions
+    from hexaplan.errors import UserError
+
+    checked = []
+    monkeypatch.setattr(hexaplan.solutions, "validate_task", lambda *a: checked.append(a))
+    bad = tmp_path / "four.json"
+    bad.write_text(json.dumps({"control_points": [START_MM] * 4, "knots": [1, 2, 3, 4, 5],
+                               "duration": 6.0}), encoding="utf-8")
+    with pytest.raises(UserError, match="has 4 free control points"):
+        hexaplan.solutions.open_solution(bad)
+    assert checked == []
+    good = tmp_path / "five.json"
+    good.write_text(json.dumps({"control_points": [START_MM] * 5, "knots": [1, 2, 3, 4, 5],
+                                "duration": 6.0}), encoding="utf-8")
+    opened = hexaplan.solutions.open_solution(good)
+    assert len(checked) == 1 and opened.spline.duration[0] == 6.0

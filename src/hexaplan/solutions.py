@@ -22,7 +22,7 @@ from .io import SolutionFile, config_differences, read_solution
 from .mechanism import Mechanism, build_mechanism
 from .problem import Problem, make_problem
 from .task import validate_task
-from .trajectory import Spline
+from .trajectory import Spline, make_layout
 
 __all__ = ["OpenSolution", "open_solution"]
 
@@ -100,8 +100,11 @@ def open_solution(path: str | Path, config: str | Path | Config | None = None,
                      f"(differs in {', '.join(differs)}); judging it on {cfg.source}")
     else:
         cfg = sol.config if sol.config is not None else load_config(None)
+    # the file's own fields first: a malformed motion is refused at once, before the task's
+    # checks start the compiled kernels (about a second in a new process)
+    spline = sol.spline(make_layout(cfg))
     mech = build_mechanism(cfg)
     validate_task(cfg, mech)
     problem = make_problem(cfg, mech)
     return OpenSolution(file=sol, config=cfg, mechanism=mech, problem=problem,
-                        spline=sol.spline(problem.layout), differs=tuple(differs))
+                        spline=spline, differs=tuple(differs))
