@@ -69,6 +69,16 @@ def test_make_config_checks_like_the_loader():
         hp.make_config(c.mechanism, hp.limits(250, 15, 20, 150, 3500, base_joint_angle=200), c.task)
 
 
+
+def test_a_misspelt_limit_is_refused_not_dropped():
+    """A safety limit with a typo in its name would otherwise leave the machine unguarded."""
+    with pytest.raises(UserError, match=r"unknown key limits\.leg_clearence \(did you mean "
+                                        r"limits\.leg_clearance\?\)"):
+        hp.limits(250, 15, 20, 150, 3500, leg_clearence=2.0)
+    with pytest.raises(UserError, match=r"unknown key limits\.condition_numbr"):
+        hp.limits(250, 15, 20, 150, 3500).replaced(condition_numbr=10.0)
+    assert hp.limits(250, 15, 20, 150, 3500, leg_clearance=2.0).optional == (("leg_clearance", 2.0),)
+
 def test_the_interface_gives_the_cli_front(tmp_path):
     result = hp.plan(python_built_default(), **BUDGET)
     out = tmp_path / "cli"
@@ -101,6 +111,13 @@ def small_result():
     return hp.plan(python_built_default(), **BUDGET)
 
 
+def test_select_names_its_python_argument_not_the_option(small_result):
+    for by, start in (("fastest", "by must be one of min-time"), ("weights=1,x,0", "by weights=")):
+        with pytest.raises(UserError) as refused:
+            small_result.select(by)
+        assert str(refused.value).startswith(start), str(refused.value)
+
+
 @pytest.mark.parametrize("call, needle", [
     (lambda r, d: r.select("knee").export(d / "x.csv", rate=0), "rate must be a positive number"),
     (lambda r, d: r.select("knee").export(d / "x.csv", rate=-100), "rate must be a positive"),
@@ -111,6 +128,7 @@ def small_result():
     (lambda r, d: r.select("knee").trajectory(rate=float("nan")), "rate must be a positive"),
     (lambda r, d: r.select("knee").trajectory(rate=1e8), "at most 1e+07 are allowed"),
     (lambda r, d: r.select(3), "by must be one of"),
+    (lambda r, d: r.select("weights=1,x,0"), "by weights= needs three"),
     (lambda r, d: r.select("weights", weights=(1, 2)), "weights must be three"),
     (lambda r, d: r.select("weights", weights="1,0,2"), "weights must be three"),
     (lambda r, d: r.select("weights", weights=(0, 0, 0)), "weights must be three"),

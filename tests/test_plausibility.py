@@ -114,3 +114,29 @@ def test_plan_repeats_the_notes_on_stderr(tmp_path, capsys):
                  "--no-refine", "--no-report", "--quiet", "--out", str(tmp_path / "run")]) == 0
     err = capsys.readouterr().err
     assert re.search(r"^hexaplan: note: mechanism\.platform\.inertia: .*kg cm\^2", err, re.M), err
+
+
+def test_a_refused_task_names_the_unit_mistake_behind_it(tmp_path, capsys):
+    """Gravity in mm/s^2 asks a thousand times the static force: the refusal says why."""
+    path = tmp_path / "mm-gravity.toml"
+    path.write_text(config_to_toml(_with(load_config(), gravity=(0.0, -9810.0, 0.0))))
+    assert main(["check", "--config", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("hexaplan: error: "), err
+    assert "static force" in err and "; note: mechanism.gravity: 9810 m/s^2" in err, err
+
+
+def test_a_clearance_limit_on_legs_without_a_diameter_is_noted():
+    from hexaplan.plausibility import config_notes, setting_notes
+
+    config = load_config("precision")
+    assert dict(config.limits.optional).get("leg_clearance") and config.mechanism.leg_diameter > 0
+    assert setting_notes(config) == []
+    bare = _with(config, leg_diameter=0.0)
+    notes = config_notes(bare)
+    assert len(notes) == 1 and notes[0].startswith("limits.leg_clearance is measured between "
+                                                   "the legs' axes")
+    assert "mechanism.leg_diameter" in notes[0]
+    # no clearance limit: nothing to say about the diameter
+    plain = dataclasses.replace(bare, limits=bare.limits.replaced(leg_clearance=None))
+    assert setting_notes(plain) == []

@@ -290,7 +290,7 @@ class PlanResult:
                 values, weights, "weights must be three non-negative numbers (time, energy, "
                                  "jerk), not all zero")
         else:
-            kind, w = parse_choice(by)
+            kind, w = parse_choice(by, name="by")
         return self[choose(self.front, kind, w)]
 
     def save(self, folder: str | Path, report: bool = True) -> Path:

@@ -164,6 +164,9 @@ def _make_limits(values: dict[str, Any]) -> "Limits":
     from .constraints import limit_specs
 
     order = list(limit_specs())
+    for key in values:
+        if key not in order:        # a misspelt limit must not vanish: it guards the machine
+            raise _unknown("hexaplan.limits", f"limits.{key}")
     optional = tuple((k, values[k]) for k in order if k in values and k not in _ACTUATOR_LIMITS)
     return Limits(**{k: values[k] for k in _ACTUATOR_LIMITS}, optional=optional)
 

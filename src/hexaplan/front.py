@@ -31,14 +31,16 @@ def normalised(F_out: np.ndarray) -> np.ndarray:
     return (F - lo) / np.where(hi > lo, hi - lo, 1.0)
 
 
-def parse_choice(text: str) -> tuple[str, np.ndarray | None]:
-    """``"min-time"`` ... ``"knee"`` or ``"weights=W1,W2,W3"`` -> (kind, weights)."""
+def parse_choice(text: str, name: str = "--by") -> tuple[str, np.ndarray | None]:
+    """``"min-time"`` ... ``"knee"`` or ``"weights=W1,W2,W3"`` -> (kind, weights); ``name`` is
+    what a refusal calls the choice (the option, or the Python argument)."""
     if text in CHOICES:
         return text, None
     if text.startswith("weights="):
         return "weights", check_weights(text[len("weights="):].split(","), text,
-                                        "--by weights= needs three non-negative numbers, not all zero")
-    raise UserError(f"--by must be one of {', '.join(CHOICES)} or weights=W1,W2,W3, got {text!r}")
+                                        f"{name} weights= needs three non-negative numbers, not "
+                                        "all zero")
+    raise UserError(f"{name} must be one of {', '.join(CHOICES)} or weights=W1,W2,W3, got {text!r}")
 
 
 def check_weights(values, shown, message: str) -> np.ndarray:

@@ -23,6 +23,10 @@ The rules are physical bounds with a wide margin, so that a real machine never t
   leg.
 * **Gravity** above 100 m/s^2 (ten times the Earth's, four times Jupiter's) is not a planet's:
   ``9810`` is the Earth's in mm/s^2. Zero (a machine in orbit) and a moon's are accepted.
+
+A task refused by :func:`hexaplan.task.validate_task` names these notes too: the mistake is
+then the likely cause. :func:`setting_notes` adds the valid settings that are probably not
+meant (a leg clearance limit on legs without a diameter).
 """
 
 from __future__ import annotations
@@ -31,7 +35,7 @@ import numpy as np
 
 from .config import Config
 
-__all__ = ["machine_notes", "config_notes"]
+__all__ = ["machine_notes", "unit_notes", "setting_notes", "config_notes"]
 
 PLATFORM_REACH = 10.0
 """A platform's mass is taken to lie within this many joint radii of its centre of mass."""
@@ -115,9 +119,10 @@ def machine_notes(config: Config, longest_leg_m: float) -> list[str]:
     return notes
 
 
-def config_notes(config: Config, mechanism=None) -> list[str]:
+def unit_notes(config: Config, mechanism=None) -> list[str]:
     """:func:`machine_notes` of ``config``, its legs measured at the task's start pose (the
-    first stage's start for a sequence): what ``check`` prints and ``plan`` repeats."""
+    first stage's start for a sequence): the likely unit mistakes, which a refusal of the task
+    also names (:func:`hexaplan.task.validate_task`)."""
     from .kinematics import leg_lengths
     from .mechanism import build_mechanism
     from .units import pose_to_si
@@ -125,3 +130,23 @@ def config_notes(config: Config, mechanism=None) -> list[str]:
     mech = mechanism if mechanism is not None else build_mechanism(config)
     longest = float(np.max(leg_lengths(mech, pose_to_si(config.task.start))))
     return machine_notes(config, longest if np.isfinite(longest) else 0.0)
+
+
+def config_notes(config: Config, mechanism=None) -> list[str]:
+    """What ``check`` prints and ``plan`` repeats: the likely unit mistakes
+    (:func:`unit_notes`), then settings that are valid but probably not meant
+    (:func:`setting_notes`)."""
+    return unit_notes(config, mechanism) + setting_notes(config)
+
+
+def setting_notes(config: Config) -> list[str]:
+    """Valid settings that are probably not meant: a leg clearance limit on legs without a
+    diameter (``mechanism.leg_diameter`` is 0 unless given, so the clearance is then measured
+    between the legs' axes)."""
+    limited = any(k == "leg_clearance" for k, _ in config.limits.optional) or any(
+        k == "leg_clearance" for stage in config.task.stages for k, _ in stage.limits)
+    if limited and config.mechanism.leg_diameter == 0:
+        return ["limits.leg_clearance is measured between the legs' axes: "
+                "mechanism.leg_diameter is 0 (not given?); set it to the legs' outer diameter "
+                "in mm for the clearance between their surfaces"]
+    return []

@@ -259,13 +259,34 @@ def _assembly_mode(config: Config, mech: Mechanism, path: np.ndarray, home: np.n
 def validate_task(config: Config, mech: Mechanism) -> None:
     """Refuse a mechanism or task that cannot work, naming why (raises :class:`UserError`);
     see the module docstring for the checks. A sequence is valid when every stage is (each
-    named in the message by its stage)."""
-    if config.task.stages:
-        from .config import stage_configs
+    named in the message by its stage). When the machine's numbers also look like a unit
+    mistake (:mod:`hexaplan.plausibility`), the refusal says so: the mistake is the likely
+    cause (gravity in mm/s^2 asks for a thousand times the static force)."""
+    try:
+        if config.task.stages:
+            from .config import stage_configs
 
-        for stage in stage_configs(config):
-            validate_task(stage, mech)
-        return
+            for k, (st, stage) in enumerate(zip(config.task.stages, stage_configs(config))):
+                _validate_move(stage, mech, f"task.stages[{k}].time_bounds" if st.time_bounds
+                               else "trajectory.time_bounds")
+        else:
+            _validate_move(config, mech)
+    except UserError as exc:
+        from .plausibility import unit_notes
+
+        try:
+            notes = unit_notes(config, mech)
+        except Exception:                       # the refusal itself is what matters
+            notes = []
+        if not notes:
+            raise
+        raise UserError("; ".join([str(exc)] + [f"note: {n}" for n in notes])) from None
+
+
+def _validate_move(config: Config, mech: Mechanism,
+                   bounds_key: str = "trajectory.time_bounds") -> None:
+    """:func:`validate_task` of a single move; ``bounds_key`` names where its time bounds were
+    set (a stage of a sequence may set its own)."""
     src = config.source
     for name, pts in (("mechanism.base_joints", mech.base), ("mechanism.platform_joints",
                                                                mech.platform)):
@@ -333,7 +354,7 @@ def validate_task(config: Config, mech: Mechanism) -> None:
     fastest = rest_to_rest_time(travel[worst], lim.velocity, lim.acceleration, lim.jerk)
     t_max = config.trajectory.time_bounds[1]
     if fastest > t_max:
-        raise UserError(f"{src}: trajectory.time_bounds allow at most {t_max:g} s, but leg "
+        raise UserError(f"{src}: {bounds_key} allow at most {t_max:g} s, but leg "
                         f"{worst + 1} needs at least {fastest:.3f} s to travel {travel[worst]:.2f} mm "
                         f"under the velocity, acceleration and jerk limits")
 
