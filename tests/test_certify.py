@@ -537,10 +537,27 @@ def test_export_refuses_five_knots_a_microsecond_apart(tmp_path, problem, capsys
     assert rc == 2, (out, err)
     line = err.strip()
     assert len(line.splitlines()) == 1 and "Traceback" not in err
-    assert "not certified" in line or "INFEASIBLE" in line
+    assert "is not certified: between samples" in line or "is infeasible: " in line
     assert "nothing written" in line
     assert sorted(p.name for p in tmp_path.iterdir()) == before              # no setpoints, no tmp
     assert not (tmp_path / "cluster5.setpoints.csv").exists()
+
+
+def test_a_refusal_quotes_the_excess_itself_when_a_sample_is_past_the_limit(problem):
+    """A motion whose own samples break a limit is refused with that sampled value, not with
+    the (looser) bound between samples."""
+    from hexaplan.errors import UserError
+    from hexaplan.export import certify_or_refuse
+    from hexaplan.optimize.refine import straight_line
+
+    spline = decode(problem.layout, straight_line(problem, 5.0))       # faster than the floor
+    cert = certify_spline(problem, spline, what="fast.json")
+    name, peak = cert.evaluation.worst()[0]
+    assert not cert.passed and peak > 1.0
+    with pytest.raises(UserError) as refused:
+        certify_or_refuse(problem, spline, "fast.json")
+    assert str(refused.value) == (f"fast.json is infeasible: {name} reaches {peak:.4f} of its "
+                                  "limit (at a sample); nothing written")
 
 
 LIMIT_COLUMNS = (("vel", "velocity"), ("acc", "acceleration"), ("jerk", "jerk"),

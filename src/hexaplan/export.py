@@ -83,10 +83,16 @@ def certify_or_refuse(problem: Problem, spline: Spline, what: str) -> Certificat
     """Certify a motion (:mod:`hexaplan.certify`) or raise a one-line UserError."""
     cert = certify_spline(problem, spline, what=what)
     if not cert.passed:
-        name, bound = cert.worst()
-        sampled = float(cert.evaluation.utilisation[0][problem.names.index(name)])
-        raise UserError(f"{what} is not certified: {name} reaches {bound:.4f} of its limit "
-                        f"(sampled peak {sampled:.4f}); nothing written")
+        peaks = cert.evaluation.utilisation[0]
+        if float(peaks.max()) > 1.0:             # a sample itself is past a limit
+            name, peak = cert.evaluation.worst()[0]
+            raise UserError(f"{what} is infeasible: {name} reaches {peak:.4f} of its limit "
+                            f"(at a sample); nothing written")
+        name, bound = cert.worst()              # only the bound between samples is past it
+        sampled = float(peaks[problem.names.index(name)])
+        raise UserError(f"{what} is not certified: between samples {name} may reach "
+                        f"{bound:.4f} of its limit (sampled peak {sampled:.4f}); nothing "
+                        "written")
     return cert
 
 
