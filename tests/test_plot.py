@@ -242,3 +242,64 @@ def test_an_interrupted_animation_leaves_nothing(solution, tmp_path, monkeypatch
     monkeypatch.setattr(animate_command, "_palette_gif_writer", interrupted)
     assert main(["animate", str(solution), "--out", str(tmp_path / "m.gif"), "--speed", "5"]) == 130
     assert sorted(p.name for p in tmp_path.iterdir()) == []
+
+
+def _standing_frames(up_axis_index: int, sign: int):
+    """Synthetic frames of a machine standing along ``sign`` times {S} axis ``up_axis_index``:
+    the base joints on a ring at 0, the platform's 200 mm further up."""
+    from hexaplan.report.motion import Frames
+
+    angles = np.radians([0, 60, 120, 180, 240, 300])
+    others = [k for k in range(3) if k != up_axis_index]
+    base = np.zeros((6, 3))
+    base[:, others[0]], base[:, others[1]] = 300 * np.cos(angles), 300 * np.sin(angles)
+    top = base * 0.6
+    top[:, up_axis_index] = sign * 200.0
+    origin = np.zeros(3)
+    origin[up_axis_index] = sign * 200.0
+    return Frames(t=np.array([0.0]), base=base, top=top[None], origin=origin[None],
+                  lengths=np.full((1, 6), 250.0), util=np.full((1, 6), 0.5),
+                  by=np.full((1, 6), "velocity"), trace=origin[None])
+
+
+@pytest.mark.parametrize("gravity, axes, up_label", [
+    ((0.0, -9.81, 0.0), ("x (mm)", "z (mm)"), "y (mm), up"),       # the paper's machine
+    ((0.0, 0.0, -9.81), ("x (mm)", "y (mm)"), "z (mm), up"),
+    ((-9.81, 0.0, 0.0), ("y (mm)", "z (mm)"), "x (mm), up"),
+    ((0.0, 0.0, 9.81), ("x (mm)", "y (mm)"), "z (mm), -z up"),      # hanging from the ceiling
+])
+def test_the_animation_stands_the_machine_up_against_gravity(gravity, axes, up_label):
+    """The 3-D view draws vertical the {S} axis nearest to minus gravity, right-handed: the
+    platform is drawn above the base whichever way the machine's {S} is turned."""
+    from mpl_toolkits.mplot3d import proj3d
+
+    from hexaplan.report.animate_command import _scene
+    from hexaplan.report.motion import up_axis
+
+    u, s = up_axis(gravity, np.zeros((6, 3)), (0, 0, 0))
+    frames = _standing_frames(u, s)
+    fig, update = _scene(frames, "t", "m", 1.0, (u, s))
+    update(0)
+    ax = fig.axes[0]
+    assert (ax.get_xlabel(), ax.get_ylabel()) == axes and ax.get_zlabel() == up_label
+    fig.canvas.draw()
+    # on screen, the platform's centre is above the base's
+    idx = [("xyz".index(ax.get_xlabel()[0])), "xyz".index(ax.get_ylabel()[0]), u]
+    screen = [proj3d.proj_transform(*p[idx], ax.get_proj())[1]
+              for p in (frames.base.mean(axis=0), frames.top[0].mean(axis=0))]
+    assert screen[1] > screen[0]
+    # right-handed: plot x cross plot y is plot z (the reversed axes count as negated)
+    e = np.eye(3)
+    signs = [np.sign(np.diff(lim)[0]) for lim in (ax.get_xlim(), ax.get_ylim(), ax.get_zlim())]
+    assert np.allclose(np.cross(signs[0] * e[idx[0]], signs[1] * e[idx[1]]), signs[2] * e[u])
+
+
+def test_up_is_against_gravity_or_from_the_base_to_the_platform_in_orbit():
+    from hexaplan.report.motion import up_axis
+
+    base = np.zeros((6, 3))
+    assert up_axis((0.0, -9.81, 0.0), base, (0, 1000, 0)) == (1, 1)
+    assert up_axis((0.0, 0.0, -9.81), base, (0, 1000, 0)) == (2, 1)
+    assert up_axis((6.0, -1.0, 0.5), base, (0, 1000, 0)) == (0, -1)        # tilted: nearest
+    assert up_axis((0.0, 0.0, 0.0), base, (0, 0, -800)) == (2, -1)          # in orbit
+    assert up_axis((0.0, 0.0, 0.0), base, (0, 0, 0)) == (1, 1)             # nothing to go by

@@ -258,10 +258,11 @@ def test_machine_view_matches_the_python_evaluation(run_dir, browser):
     assert browser.errors() == []
 
 
-def _convention_folder(run_dir: Path, dest: Path, euler: str) -> Path:
+def _convention_folder(run_dir: Path, dest: Path, euler: str, edit=lambda text: text) -> Path:
     """The run folder planned for "xyz", re-read as a machine of another Euler convention
-    (and a goal with larger angles, so that conventions differ by centimetres): config.toml
-    changed, the trajectory CSVs recomputed on that machine at 25 Hz."""
+    (and a goal with larger angles, so that conventions differ by centimetres; ``edit``
+    changes the config text further): config.toml changed, the trajectory CSVs recomputed on
+    that machine at 25 Hz."""
     from hexaplan.config import parse_config
     from hexaplan.io import SolutionFile, write_trajectory
     from hexaplan.problem import make_problem
@@ -276,6 +277,7 @@ def _convention_folder(run_dir: Path, dest: Path, euler: str) -> Path:
     text, n = re.subn(r"(?m)^goal = \[(.*)\]$", lambda m: "goal = [" + ", ".join(
         m.group(1).split(",")[:3] + [" 12.0", " -9.0", " 15.0"]) + "]", text)
     assert n == 1
+    text = edit(text)
     (dest / "config.toml").write_text(text)
     config = parse_config(text)
     problem = make_problem(config)
@@ -315,6 +317,29 @@ def _viewer_legs_per_convention(run_dir, browser, tmp_path, conventions) -> dict
     others = [np.abs(v - seen["xyz"]).max() for k, v in seen.items() if k != "xyz"]
     assert min(others) > 0.1
     return seen
+
+
+@pytest.mark.parametrize("gravity, up", [("[0.0, -9.81, 0.0]", (0, 1, 0)),
+                                         ("[0.0, 0.0, -9.81]", (0, 0, 1)),
+                                         ("[9.81, 0.0, 0.0]", (-1, 0, 0))])
+def test_machine_view_stands_the_machine_up_against_gravity(run_dir, browser, tmp_path, gravity, up):
+    """Up on the screen is against gravity, whichever axis of {S} that is."""
+    from hexaplan.report.data import load_run
+    from hexaplan.report.html import write_html
+
+    def turn(text):
+        text, n = re.subn(r"(?m)^gravity = \[.*?\]", f"gravity = {gravity}", text)
+        assert n == 1
+        return text
+
+    page = write_html(load_run(_convention_folder(run_dir, tmp_path / "run", "xyz", turn)), [])
+    browser.open(page.as_uri())
+    assert browser.js("document.getElementById('errors').textContent") == ""
+    far = [1000.0 * c for c in up]
+    low, high = browser.js(f"(() => {{ const m = hexaplanViewer.machine; m.resetView(); return "
+                           f"[m.project([0, 0, 0]).y, m.project({json.dumps(far)}).y]; }})()")
+    assert high < low - 50                               # screen y grows downwards
+    assert browser.errors() == []
 
 
 def test_machine_view_leg_lengths_for_extrinsic_intrinsic_and_proper_euler(run_dir, browser, tmp_path):

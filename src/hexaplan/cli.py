@@ -797,7 +797,8 @@ def _print_plan_summary(result, info: dict, out: Path) -> None:
                     else f"none ({worst} {bound.max():.3f})")
     console.print(ext)
     lb = info["lower_bounds"]
-    console.print(f"front: {info['front_size']} certified Pareto solutions; hypervolume "
+    n = info["front_size"]
+    console.print(f"front: {n} certified Pareto solution{'s' if n != 1 else ''}; hypervolume "
                   f"{info['hypervolume']:.4f} (task box); floors: time {lb['time_s']:.3f} s, jerk "
                   f"{sig(lb['max_jerk_mm_s3'], 3)} mm/s^3; {info['evaluations']} evaluations in "
                   f"{info['timings_s']['total']:.1f} s")

@@ -122,7 +122,7 @@ def render(config, problem, spline, out: Path, fps: int = 15, speed: float = 1.0
     import matplotlib
 
     from ..errors import UserError
-    from .motion import frame_times, machine_frames
+    from .motion import frame_times, machine_frames, up_axis
     from .style import rc
 
     suffix = out.suffix.lower()
@@ -140,7 +140,8 @@ def render(config, problem, spline, out: Path, fps: int = 15, speed: float = 1.0
         raise UserError(f"{out}: cannot write: {exc.strerror or exc}") from None
     frames = machine_frames(problem, spline, frame_times(duration, fps, speed))
     with matplotlib.rc_context(rc() | {"axes.grid": False}):
-        fig, update = _scene(frames, title, config.mechanism.name, speed)
+        fig, update = _scene(frames, title, config.mechanism.name, speed,
+                             up_axis(config.mechanism.gravity, frames.base, frames.origin[0]))
         if suffix == ".gif":
             # not writer.saving(): it finishes (writes) even when interrupted halfway
             writer.setup(fig, str(out), DPI)
@@ -173,11 +174,13 @@ def _write_via_ffmpeg(writer, fig, update, n: int, out: Path, progress) -> None:
         atomic_write(out, part.read_bytes())
 
 
-def _scene(frames, title: str, machine: str, speed: float):
+def _scene(frames, title: str, machine: str, speed: float, up: tuple[int, int] = (1, 1)):
     """The figure and a function that moves it to frame ``k``.
 
-    Plot axes are (x, z, y) of {S} with the z axis reversed, so that Y is up and the view is
-    not mirrored.
+    ``up`` is the {S} axis drawn vertical and its sign (:func:`~.motion.up_axis`: against
+    gravity). The plot's axes show {S} coordinates (the vertical one last), an axis reversed
+    where needed so that the view is right-handed and up is up: for the paper's machine
+    (gravity along -y) they are x, z reversed, and y.
     """
     import numpy as np
     from matplotlib.cm import ScalarMappable
@@ -186,20 +189,28 @@ def _scene(frames, title: str, machine: str, speed: float):
     from .style import UTIL_STOPS, new_figure, utilisation_cmap
 
     cmap, norm = utilisation_cmap()
-    P = lambda a: np.asarray(a)[..., [0, 2, 1]]          # noqa: E731 - {S} -> plot axes
+    u, s = up
+    a = 0 if u != 0 else 1                                # the plot's x: an {S} axis as it is
+    b = 3 - u - a                                         # the plot's y: the third, signed
+    e = np.eye(3)
+    flip = float(np.cross(s * e[u], e[a]) @ e[b])         # plot y = plot z x plot x
+    idx = [a, b, u]
+    P = lambda v: np.asarray(v)[..., idx]                 # noqa: E731 - {S} -> plot axes
     fig = new_figure(SIZE_IN)
     ax = fig.add_axes((0.03, 0.12, 0.77, 0.76), projection="3d")   # the clock goes below
     pts = np.concatenate([frames.base, frames.top.reshape(-1, 3), frames.trace])
     lo, hi = pts.min(axis=0), pts.max(axis=0)
-    mid, half = (lo + hi) / 2, 0.52 * max(hi[0] - lo[0], hi[2] - lo[2], 1e-9)
-    pad = 0.04 * (hi[1] - lo[1]) + 1e-9
-    ax.set_xlim(mid[0] - half, mid[0] + half)
-    ax.set_ylim(mid[2] + half, mid[2] - half)                # reversed: a right-handed view
-    ax.set_zlim(lo[1] - pad, hi[1] + pad)
-    ax.set_box_aspect((2 * half, 2 * half, hi[1] - lo[1] + 2 * pad), zoom=1.2)  # one scale
-    ax.set_xlabel("x (mm)", labelpad=6)
-    ax.set_ylabel("z (mm)", labelpad=6)
-    ax.set_zlabel("y (mm), up", labelpad=6)
+    mid, half = (lo + hi) / 2, 0.52 * max(hi[a] - lo[a], hi[b] - lo[b], 1e-9)
+    pad = 0.04 * (hi[u] - lo[u]) + 1e-9
+    ax.set_xlim(mid[a] - half, mid[a] + half)
+    ax.set_ylim(*((mid[b] - half, mid[b] + half)[::1 if flip > 0 else -1]))
+    ax.set_zlim(*((lo[u] - pad, hi[u] + pad)[::1 if s > 0 else -1]))
+    ax.set_box_aspect((2 * half, 2 * half, hi[u] - lo[u] + 2 * pad), zoom=1.2)  # one scale
+    names = "xyz"
+    ax.set_xlabel(f"{names[a]} (mm)", labelpad=6)
+    ax.set_ylabel(f"{names[b]} (mm)", labelpad=6)
+    ax.set_zlabel(f"{names[u]} (mm), up" if s > 0 else f"{names[u]} (mm), -{names[u]} up",
+                  labelpad=6)
     ax.tick_params(labelsize=8)
     from matplotlib.ticker import MaxNLocator
 

@@ -22,6 +22,7 @@ from ..errors import UserError
 from ..io import atomic_write
 from .data import RunData
 from .figures import Figure
+from .motion import up_axis
 from .records import downsample
 from .style import (COORD_STYLES, LEG_COLOURS, SELECTED_COLOUR, SOLUTION_COLOURS,
                     SOLUTION_LABELS, SOLUTION_MARKERS, UTIL_STOPS)
@@ -131,7 +132,9 @@ def report_data(run: RunData) -> dict:
                       "goal": list(cfg.task.goal), "home": list(cfg.task.home),
                       "base_joints": [list(a) for a in cfg.mechanism.base_joints],
                       "platform_joints": [list(b) for b in cfg.mechanism.platform_joints],
-                      "stroke_zero": run.stroke_zero_mm.tolist()},
+                      "stroke_zero": run.stroke_zero_mm.tolist(),
+                      "up": list(up_axis(cfg.mechanism.gravity, cfg.mechanism.base_joints,
+                                         cfg.task.start))},
         "check": _check(run),
         "limits": _limit_settings(run),
         "util_stops": [list(stop) for stop in UTIL_STOPS],
@@ -181,8 +184,8 @@ def _metadata(run: RunData) -> str:
     hv_note = ""
     box = s.get("hypervolume_box") or []
     if box:
-        parts = [f"{'log₁₀ ' if b.get('log') else ''}{_e(b.get('name', ''))} in "
-                 f"[{_num(b.get('lo'))}, {_num(b.get('hi'))}]" for b in box]
+        parts = [f"{_e(b.get('name', ''))} in [{_num(b.get('lo'))}, {_num(b.get('hi'))}]"
+                 + (" on a log scale" if b.get("log") else "") for b in box]
         hv_note = f'<br><span class="muted">normalised in the task box: {"; ".join(parts)}</span>'
     result = [("front", f"{len(run.front)} certified solutions"
                + (f" (search front {_e(s['search_front_size'])})" if "search_front_size" in s else "")),

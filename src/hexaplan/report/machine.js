@@ -40,6 +40,17 @@ const HexaMachine = (function () {
     return points.map((p, i) => [Math.atan2(p[v] - c[v], p[u] - c[u]), i]).sort((a, b) => a[0] - b[0]).map((e) => e[1]);
   }
 
+  /** The drawing frame: unit vectors (rows, in {S}) of the screen's right, up and towards
+   * the viewer at zero yaw, for up = [axis, sign] of {S} (against gravity; the page data's
+   * mechanism.up). Right is the first other axis of {S}, and the three are right-handed. */
+  function viewFrame(up) {
+    const [u, s] = up, a = u !== 0 ? 0 : 1;
+    const X = [0, 0, 0], Y = [0, 0, 0];
+    X[a] = 1; Y[u] = s;
+    const Z = [X[1] * Y[2] - X[2] * Y[1], X[2] * Y[0] - X[0] * Y[2], X[0] * Y[1] - X[1] * Y[0]];
+    return [X, Y, Z];
+  }
+
   function setupCanvas(canvas) {
     const w = Number(canvas.dataset.w), h = Number(canvas.dataset.h), dpr = window.devicePixelRatio || 1;
     canvas.style.width = w + "px"; canvas.style.height = h + "px";
@@ -55,6 +66,7 @@ const HexaMachine = (function () {
       Object.assign(this, setupCanvas(el.canvas));
       this.limits = D.limits; this.stops = D.util_stops;
       this.order = { base: ringOrder(this.mech.base_joints), top: ringOrder(this.mech.platform_joints) };
+      this.basis = viewFrame(this.mech.up || [1, 1]);
       this.t = 0; this.playing = false; this.speed = 1; this.member = null; this.draws = 0;
       this.frame = null; this.last = null;
       this.fitScene();
@@ -70,8 +82,9 @@ const HexaMachine = (function () {
         for (const b of this.mech.platform_joints)
           pts.push([0, 1, 2].map((c) => pose[c] + r[c][0] * b[0] + r[c][1] * b[1] + r[c][2] * b[2]));
       }
-      const lo = [0, 1, 2].map((k) => Math.min(...pts.map((p) => p[k])));
-      const hi = [0, 1, 2].map((k) => Math.max(...pts.map((p) => p[k])));
+      const view = pts.map((p) => this.toView(p));
+      const lo = [0, 1, 2].map((k) => Math.min(...view.map((p) => p[k])));
+      const hi = [0, 1, 2].map((k) => Math.max(...view.map((p) => p[k])));
       this.scene = pts;
       this.centre = lo.map((v, k) => (v + hi[k]) / 2);
       this.radius = 0.5 * Math.hypot(hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]) || 1;
@@ -94,9 +107,18 @@ const HexaMachine = (function () {
       if (redraw) this.draw();
     }
 
-    /** {S} point (mm) -> screen {x, y, depth}; Y is up, the camera orbits about the scene. */
-    project(p) {
-      const x = p[0] - this.centre[0], y = p[1] - this.centre[1], z = p[2] - this.centre[2];
+    /** {S} point (mm) -> the drawing frame (right, up, towards the viewer; mm). */
+    toView(p) {
+      return this.basis.map((e) => e[0] * p[0] + e[1] * p[1] + e[2] * p[2]);
+    }
+
+    /** {S} point (mm) -> screen {x, y, depth}; up is against gravity, the camera orbits
+     * about the scene. */
+    project(p) { return this.projectView(this.toView(p)); }
+
+    /** Drawing-frame point (mm) -> screen {x, y, depth}. */
+    projectView(v) {
+      const x = v[0] - this.centre[0], y = v[1] - this.centre[1], z = v[2] - this.centre[2];
       const cy = Math.cos(this.yaw), sy = Math.sin(this.yaw), cp = Math.cos(this.pitch), sp = Math.sin(this.pitch);
       const xr = x * cy - z * sy, zr = x * sy + z * cy;
       const up = y * cp - zr * sp, depth = zr * cp + y * sp;
@@ -198,9 +220,10 @@ const HexaMachine = (function () {
       const d = step.length > 1 ? step[1] - step[0] : r / 4;
       const n = Math.ceil(r / d);
       c.strokeStyle = "#e4e7eb"; c.lineWidth = 1;
+      const line = (a, b) => { const p = this.projectView(a), q = this.projectView(b); c.beginPath(); c.moveTo(p.x, p.y); c.lineTo(q.x, q.y); c.stroke(); };
       for (let k = -n; k <= n; k++) {
-        this.line([this.centre[0] + k * d, y, this.centre[2] - n * d], [this.centre[0] + k * d, y, this.centre[2] + n * d]);
-        this.line([this.centre[0] - n * d, y, this.centre[2] + k * d], [this.centre[0] + n * d, y, this.centre[2] + k * d]);
+        line([this.centre[0] + k * d, y, this.centre[2] - n * d], [this.centre[0] + k * d, y, this.centre[2] + n * d]);
+        line([this.centre[0] - n * d, y, this.centre[2] + k * d], [this.centre[0] + n * d, y, this.centre[2] + k * d]);
       }
       return d;
     }

@@ -13,11 +13,27 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Frames", "machine_frames", "leg_utilisation", "LEG_LIMITS", "frame_times"]
+__all__ = ["Frames", "machine_frames", "leg_utilisation", "LEG_LIMITS", "frame_times",
+           "up_axis"]
 
 LEG_LIMITS = (("stroke", "stroke"), ("vel", "velocity"), ("acc", "acceleration"),
               ("jerk", "jerk"), ("force", "force"))
 """``(record key, limit key)`` of the per-leg limits a leg's colour reflects."""
+
+
+def up_axis(gravity, base_joints, start_position) -> tuple[int, int]:
+    """Which axis of {S} the 3-D views draw vertical, and which way is up: ``(axis, sign)``,
+    the axis (0, 1, 2 for x, y, z) nearest to minus ``gravity``, and ``sign`` +1 when up is
+    along it, -1 when against it. Without gravity (a machine in orbit), up is from the base
+    joints' centroid to the platform's start position (mm in {S}); the paper's machine
+    (gravity along -y) gives ``(1, 1)``."""
+    g = np.asarray(gravity, dtype=float)
+    up = -g if np.linalg.norm(g) > 0 else (np.asarray(start_position, dtype=float)[:3]
+                                           - np.asarray(base_joints, dtype=float).mean(axis=0))
+    if not np.all(np.isfinite(up)) or not np.any(up):
+        return 1, 1
+    axis = int(np.argmax(np.abs(up)))
+    return axis, 1 if up[axis] > 0 else -1
 
 
 @dataclass(frozen=True)
