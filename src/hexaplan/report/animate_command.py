@@ -178,22 +178,23 @@ def _scene(frames, title: str, machine: str, speed: float, up: tuple[int, int] =
     """The figure and a function that moves it to frame ``k``.
 
     ``up`` is the {S} axis drawn vertical and its sign (:func:`~.motion.up_axis`: against
-    gravity). The plot's axes show {S} coordinates (the vertical one last), an axis reversed
-    where needed so that the view is right-handed and up is up: for the paper's machine
-    (gravity along -y) they are x, z reversed, and y.
+    gravity). The plot's x, y and z are right, minus out and up of :func:`~.motion.view_basis`,
+    each shown as the {S} coordinate it lies along, its axis reversed where that coordinate
+    grows the other way: for the paper's machine (gravity along -y) they are x, z reversed,
+    and y.
     """
     import numpy as np
     from matplotlib.cm import ScalarMappable
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
+    from .motion import view_basis
     from .style import UTIL_STOPS, new_figure, utilisation_cmap
 
     cmap, norm = utilisation_cmap()
-    u, s = up
-    a = 0 if u != 0 else 1                                # the plot's x: an {S} axis as it is
-    b = 3 - u - a                                         # the plot's y: the third, signed
-    e = np.eye(3)
-    flip = float(np.cross(s * e[u], e[a]) @ e[b])         # plot y = plot z x plot x
+    right, vertical, out = view_basis(up)
+    plot = (right, -out, vertical)                          # the plot's x, y, z in {S}
+    a, b, u = (int(np.argmax(np.abs(v))) for v in plot)
+    flip, s = (float(plot[k][i]) for k, i in ((1, b), (2, u)))
     idx = [a, b, u]
     P = lambda v: np.asarray(v)[..., idx]                 # noqa: E731 - {S} -> plot axes
     fig = new_figure(SIZE_IN)

@@ -22,7 +22,7 @@ from ..errors import UserError
 from ..io import atomic_write
 from .data import RunData
 from .figures import Figure
-from .motion import up_axis
+from .motion import up_axis, view_basis
 from .records import downsample
 from .style import (COORD_STYLES, LEG_COLOURS, SELECTED_COLOUR, SOLUTION_COLOURS,
                     SOLUTION_LABELS, SOLUTION_MARKERS, UTIL_STOPS)
@@ -133,8 +133,9 @@ def report_data(run: RunData) -> dict:
                       "base_joints": [list(a) for a in cfg.mechanism.base_joints],
                       "platform_joints": [list(b) for b in cfg.mechanism.platform_joints],
                       "stroke_zero": run.stroke_zero_mm.tolist(),
-                      "up": list(up_axis(cfg.mechanism.gravity, cfg.mechanism.base_joints,
-                                         cfg.task.start))},
+                      "view": view_basis(up_axis(cfg.mechanism.gravity,
+                                                 cfg.mechanism.base_joints,
+                                                 cfg.task.start)).tolist()},
         "check": _check(run),
         "limits": _limit_settings(run),
         "util_stops": [list(stop) for stop in UTIL_STOPS],

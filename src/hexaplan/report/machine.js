@@ -40,17 +40,6 @@ const HexaMachine = (function () {
     return points.map((p, i) => [Math.atan2(p[v] - c[v], p[u] - c[u]), i]).sort((a, b) => a[0] - b[0]).map((e) => e[1]);
   }
 
-  /** The drawing frame: unit vectors (rows, in {S}) of the screen's right, up and towards
-   * the viewer at zero yaw, for up = [axis, sign] of {S} (against gravity; the page data's
-   * mechanism.up). Right is the first other axis of {S}, and the three are right-handed. */
-  function viewFrame(up) {
-    const [u, s] = up, a = u !== 0 ? 0 : 1;
-    const X = [0, 0, 0], Y = [0, 0, 0];
-    X[a] = 1; Y[u] = s;
-    const Z = [X[1] * Y[2] - X[2] * Y[1], X[2] * Y[0] - X[0] * Y[2], X[0] * Y[1] - X[1] * Y[0]];
-    return [X, Y, Z];
-  }
-
   function setupCanvas(canvas) {
     const w = Number(canvas.dataset.w), h = Number(canvas.dataset.h), dpr = window.devicePixelRatio || 1;
     canvas.style.width = w + "px"; canvas.style.height = h + "px";
@@ -66,7 +55,8 @@ const HexaMachine = (function () {
       Object.assign(this, setupCanvas(el.canvas));
       this.limits = D.limits; this.stops = D.util_stops;
       this.order = { base: ringOrder(this.mech.base_joints), top: ringOrder(this.mech.platform_joints) };
-      this.basis = viewFrame(this.mech.up || [1, 1]);
+      // the drawing frame: rows are right, up (against gravity) and out of the screen, in {S}
+      this.basis = this.mech.view || [[1, 0, 0], [0, 1, 0], [0, 0, 1]];
       this.t = 0; this.playing = false; this.speed = 1; this.member = null; this.draws = 0;
       this.frame = null; this.last = null;
       this.fitScene();
@@ -203,7 +193,10 @@ const HexaMachine = (function () {
 
     // -- drawing ------------------------------------------------------------------------------
 
-    line(a, b) { const p = this.project(a), q = this.project(b); const c = this.ctx; c.beginPath(); c.moveTo(p.x, p.y); c.lineTo(q.x, q.y); c.stroke(); }
+    line(a, b) { this.lineView(this.toView(a), this.toView(b)); }
+
+    /** A line between two drawing-frame points. */
+    lineView(a, b) { const p = this.projectView(a), q = this.projectView(b); const c = this.ctx; c.beginPath(); c.moveTo(p.x, p.y); c.lineTo(q.x, q.y); c.stroke(); }
 
     polygon(points, fill, stroke) {
       const c = this.ctx;
@@ -220,10 +213,9 @@ const HexaMachine = (function () {
       const d = step.length > 1 ? step[1] - step[0] : r / 4;
       const n = Math.ceil(r / d);
       c.strokeStyle = "#e4e7eb"; c.lineWidth = 1;
-      const line = (a, b) => { const p = this.projectView(a), q = this.projectView(b); c.beginPath(); c.moveTo(p.x, p.y); c.lineTo(q.x, q.y); c.stroke(); };
       for (let k = -n; k <= n; k++) {
-        line([this.centre[0] + k * d, y, this.centre[2] - n * d], [this.centre[0] + k * d, y, this.centre[2] + n * d]);
-        line([this.centre[0] - n * d, y, this.centre[2] + k * d], [this.centre[0] + n * d, y, this.centre[2] + k * d]);
+        this.lineView([this.centre[0] + k * d, y, this.centre[2] - n * d], [this.centre[0] + k * d, y, this.centre[2] + n * d]);
+        this.lineView([this.centre[0] - n * d, y, this.centre[2] + k * d], [this.centre[0] + n * d, y, this.centre[2] + k * d]);
       }
       return d;
     }

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["Frames", "machine_frames", "leg_utilisation", "LEG_LIMITS", "frame_times",
-           "up_axis"]
+           "up_axis", "view_basis"]
 
 LEG_LIMITS = (("stroke", "stroke"), ("vel", "velocity"), ("acc", "acceleration"),
               ("jerk", "jerk"), ("force", "force"))
@@ -34,6 +34,18 @@ def up_axis(gravity, base_joints, start_position) -> tuple[int, int]:
         return 1, 1
     axis = int(np.argmax(np.abs(up)))
     return axis, 1 if up[axis] > 0 else -1
+
+
+def view_basis(up: tuple[int, int]) -> np.ndarray:
+    """The 3-D views' drawing frame for ``up = (axis, sign)`` (:func:`up_axis`): rows are the
+    unit vectors, in {S}, of right, up and out of the screen (right-handed: out = right x up);
+    right is the first other axis of {S}. The identity for the paper's machine. The report's
+    machine view gets these rows as they are; ``hexaplan animate`` draws right, minus out and
+    up as its plot's x, y and z."""
+    axis, sign = up
+    e = np.eye(3)
+    right, vertical = e[0 if axis != 0 else 1], sign * e[axis]
+    return np.stack([right, vertical, np.cross(right, vertical)])
 
 
 @dataclass(frozen=True)
