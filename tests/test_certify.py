@@ -329,6 +329,38 @@ def assert_certificate_sound(problem, spline, rate):
     return cert, peaks
 
 
+def tight_force_problem():
+    """The precision hexapod made fast (100 mm/s, 3000 mm/s^2, 1e5 mm/s^3) with its force limit
+    at 16 N, just above the 14.8 N that the static load alone puts on leg 5."""
+    text = shipped_config_text("precision")
+    for old, new in (("force = 80.0", "force = 16.0"), ("velocity = 10.0", "velocity = 100.0"),
+                     ("acceleration = 100.0", "acceleration = 3000.0"),
+                     ("jerk = 2000.0", "jerk = 100000.0")):
+        assert old in text
+        text = text.replace(old, new)
+    config = parse_config(text, "tight.toml")
+    return make_problem(config, build_mechanism(config))
+
+
+def test_a_static_load_near_the_force_limit_is_certified_on_a_coarse_grid(monkeypatch):
+    """With the static load taking most of the force limit, the margin between the sampled
+    force and the limit is small; a first-order bound between samples (excess ~ h) needs a
+    grid 40 times finer than the second-order one (excess ~ h^2) to prove it. The certificate
+    on the coarse grid holds against the fine independent check."""
+    from hexaplan.constraints.actuator import Force
+    from hexaplan.optimize.refine import straight_line
+
+    problem = tight_force_problem()
+    k = problem.names.index("force")
+    spline = decode(problem.layout, straight_line(problem, 0.5))
+    cert, peaks = assert_certificate_sound(problem, spline, 50.0)
+    assert cert.passed and 0.98 < peaks[k] <= cert.bound[k] < 1.0
+    assert cert.samples < 1500, cert.samples
+    monkeypatch.setattr(Force, "curvature_bound", lambda self, prof, ib: None)
+    first_order = certify_spline(problem, spline, rate=50.0)
+    assert first_order.passed and first_order.samples > 20 * cert.samples, first_order.samples
+
+
 def test_smooth_curve_with_clustered_knots_is_certified(problem):
     """The construction of the property test: knot insertion keeps the curve (checked against
     scipy), and a slow smooth curve with knots 1 us apart is certified (so the property test

@@ -20,9 +20,10 @@ of that sub-interval. This module derives them from first principles, in three s
    derivatives of ``l = |L|`` follow from those of ``q = L . L = l^2`` (for example
    ``l l'' = L'.L' - l'^2 + L.L''``), each bounded term by term.
 
-The actuator-force rate uses first-order bound arithmetic (a value bound and a derivative
-bound carried together through sums and products) over the virtual-work wrench of
-:mod:`hexaplan.dynamics`, then ``tau' = J^-T (W' - J'^T tau)`` with ``||J^-T|| <= 1 /
+The actuator force's first and second derivatives use second-order bound arithmetic (a
+value bound and two derivative bounds carried together through sums and products by Leibniz's
+rule) over the virtual-work wrench of :mod:`hexaplan.dynamics`, then ``tau' = J^-T (W' -
+J'^T tau)`` and ``tau'' = J^-T (W'' - J''^T tau - 2 J'^T tau')`` with ``||J^-T|| <= 1 /
 sigma_min(J)``, ``sigma_min`` bounded below on the sub-interval by Weyl's inequality.
 
 Every bound is conservative: the tests check each against the largest value found on a grid
@@ -105,32 +106,38 @@ def rotation_bounds(angle_bounds: np.ndarray, euler: str) -> np.ndarray:
 
 
 class _B:
-    """A value bound ``v`` and a derivative bound ``d`` (both >= 0), carried through sums and
-    products: ``|ab| <= v_a v_b`` and ``|(ab)'| <= d_a v_b + v_a d_b`` (norms of vectors,
-    matrices, dot and cross products all obey these)."""
+    """A value bound ``v``, a first-derivative bound ``d`` and a second-derivative bound
+    ``dd`` (all >= 0), carried through sums and products by Leibniz's rule: ``|ab| <= v_a
+    v_b``, ``|(ab)'| <= d_a v_b + v_a d_b`` and ``|(ab)''| <= dd_a v_b + 2 d_a d_b + v_a dd_b``
+    (norms of vectors, matrices, dot and cross products all obey these)."""
 
-    __slots__ = ("v", "d")
+    __slots__ = ("v", "d", "dd")
 
-    def __init__(self, v, d=0.0):
-        self.v, self.d = v, d
+    def __init__(self, v, d=0.0, dd=0.0):
+        self.v, self.d, self.dd = v, d, dd
 
     def __add__(self, o):
         o = o if isinstance(o, _B) else _B(abs(o))
-        return _B(self.v + o.v, self.d + o.d)
+        return _B(self.v + o.v, self.d + o.d, self.dd + o.dd)
 
     __radd__ = __add__
 
     def __mul__(self, o):
         if not isinstance(o, _B):
-            return _B(abs(o) * self.v, abs(o) * self.d)
-        return _B(self.v * o.v, self.d * o.v + self.v * o.d)
+            return _B(abs(o) * self.v, abs(o) * self.d, abs(o) * self.dd)
+        return _B(self.v * o.v, self.d * o.v + self.v * o.d,
+                  self.dd * o.v + 2.0 * self.d * o.d + self.v * o.dd)
 
     __rmul__ = __mul__
+
+    def summed(self) -> "_B":
+        """The bound of a sum over the last axis (the six legs)."""
+        return _B(self.v.sum(axis=-1), self.d.sum(axis=-1), self.dd.sum(axis=-1))
 
 
 def _norm2(a: _B, b: _B) -> _B:
     """The bound of the stacked vector ``[a; b]``."""
-    return _B(np.sqrt(a.v**2 + b.v**2), np.sqrt(a.d**2 + b.d**2))
+    return _B(np.sqrt(a.v**2 + b.v**2), np.sqrt(a.d**2 + b.d**2), np.sqrt(a.dd**2 + b.dd**2))
 
 
 @dataclass
@@ -239,6 +246,19 @@ class IntervalBounds:
     # -- forces --------------------------------------------------------------------------------
     def force_rate(self) -> np.ndarray:
         """``(s - 1, 6)`` bound of ``|tau_i'|`` on every sub-interval (N/s)."""
+        return self._force_bounds()[0]
+
+    def force_curvature(self) -> np.ndarray:
+        """``(s - 1, 6)`` bound of ``|tau_i''|`` on every sub-interval (N/s^2): with it, the
+        excess between two samples shrinks with the square of their spacing, which matters
+        when the static load alone takes most of the force limit."""
+        return self._force_bounds()[1]
+
+    def _force_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds of ``|tau'|`` and ``|tau''|``: the virtual-work wrench carried through
+        :class:`_B` (value, first and second derivative), then ``J^T tau = W`` differentiated
+        once and twice: ``J^T tau' = W' - J'^T tau`` and ``J^T tau'' = W'' - J''^T tau - 2
+        J'^T tau'``, with ``||J^-T|| <= 1 / sigma_min(J)``."""
         if "force" in self._cache:
             return self._cache["force"]
         mech = self.mechanism
@@ -248,45 +268,54 @@ class IntervalBounds:
         L = self.L
         Rn = self.Rn
         g = float(np.linalg.norm(mech.gravity))
-        l1, l2, l3 = self.leg_rate(1), self.leg_rate(2), self.leg_rate(3)
+        l1, l2, l3, l4 = (self.leg_rate(k) for k in (1, 2, 3, 4))
+        # derivatives of the unit leg axis s = L / l, from L^(k) = sum_j C(k, j) l^(j) s^(k-j)
         s1 = L[:, 1] / lmin
         S2 = (L[:, 2] + l2 + 2 * l1 * s1) / lmin
         S3 = (L[:, 3] + l3 + 3 * l2 * s1 + 3 * l1 * S2) / lmin
-        s = _B(1.0, s1)
-        dds = _B(S2, S3)
-        dl, ddl = _B(l1, l2), _B(l2, l3)
-        inv_l = _B(1.0 / lmin, l1 / lmin**2)
-        proj = _B(1.0, 2 * s1)
+        S4 = (L[:, 4] + l4 + 4 * l3 * s1 + 6 * l2 * S2 + 4 * l1 * S3) / lmin
+        s = _B(1.0, s1, S2)
+        dds = _B(S2, S3, S4)
+        dl, ddl = _B(l1, l2, l3), _B(l2, l3, l4)
+        inv_l = _B(1.0 / lmin, l1 / lmin**2, (2 * l1**2 + lmax * l2) / lmin**3)
+        proj = _B(1.0, 2 * s1, 2 * S2 + 2 * s1**2)                             # I - s s^T
         grav = _B(g)
         e1, e2 = mech.lower_com, mech.upper_com
         f1 = mech.lower_mass * (e1 * dds + grav)
-        arm = _B(np.maximum(lmax - e2, e2 - lmin).clip(min=0.0), l1)          # |l - e2|
-        f2 = mech.upper_mass * (ddl * s + 2.0 * (dl * _B(s1, S2)) + arm * dds + grav)
+        arm = _B(np.maximum(lmax - e2, e2 - lmin).clip(min=0.0), l1, l2)      # |l - e2|
+        f2 = mech.upper_mass * (ddl * s + 2.0 * (dl * _B(s1, S2, S3)) + arm * dds + grav)
         torque = (mech.lower_inertia + mech.upper_inertia) * (s * dds)
-        ratio2 = _B(np.maximum(np.abs(1 - e2 / lmin), np.abs(1 - e2 / lmax)), e2 * l1 / lmin**2)
+        ratio2 = _B(np.maximum(np.abs(1 - e2 / lmin), np.abs(1 - e2 / lmax)), e2 * l1 / lmin**2,
+                    e2 * (lmax * l2 + 2 * l1**2) / lmin**3)                      # 1 - e2 / l
         f_leg = (e1 * (inv_l * proj * f1) + s * s * f2 + ratio2 * proj * f2 + torque * s * inv_l)
-        rb = _B(self.bnorm, self.omega[:, None] * self.bnorm)
+        rb = _B(self.bnorm, Rn[:, 1, None] * self.bnorm, Rn[:, 2, None] * self.bnorm)   # R B_i
         m_leg = rb * f_leg
-        # platform
-        om = _B(Rn[:, 1], Rn[:, 2] + Rn[:, 1] ** 2)
-        dom = _B(Rn[:, 2] + Rn[:, 1] ** 2, Rn[:, 3] + 3 * Rn[:, 2] * Rn[:, 1])
+        # platform: the angular velocity and its rates from ||R^(k)|| ([w] = R' R^T)
+        om = _B(Rn[:, 1], Rn[:, 2] + Rn[:, 1] ** 2, Rn[:, 3] + 3 * Rn[:, 2] * Rn[:, 1])
+        dom = _B(om.d, om.dd, Rn[:, 4] + 4 * Rn[:, 3] * Rn[:, 1] + 3 * Rn[:, 2] ** 2)
         c = float(np.linalg.norm(mech.platform_com))
         inertia = float(np.linalg.norm(mech.platform_inertia, 2))
-        iw = _B(inertia, 2 * self.omega * inertia)
-        fp = mech.platform_mass * (_B(self.P[:, 2], self.P[:, 3]) + _B(Rn[:, 2] * c, Rn[:, 3] * c) + grav)
-        mp = iw * dom + om * (iw * om) + _B(c, self.omega * c) * fp
-        force = fp + _B(f_leg.v.sum(axis=1), f_leg.d.sum(axis=1))
-        moment = mp + _B(m_leg.v.sum(axis=1), m_leg.d.sum(axis=1))
-        wr = _norm2(force, moment) + float(np.linalg.norm(mech.external_wrench))
-        # tau = J^-T W: sigma_min of J on the sub-interval, by Weyl's inequality
-        dj = np.sqrt((s1**2 + (self.bnorm * (self.omega[:, None] + s1)) ** 2).sum(axis=1))
+        iw = _B(inertia, 2 * Rn[:, 1] * inertia, 2 * (Rn[:, 2] + Rn[:, 1] ** 2) * inertia)
+        fp = mech.platform_mass * (_B(self.P[:, 2], self.P[:, 3], self.P[:, 4])
+                                   + _B(Rn[:, 2] * c, Rn[:, 3] * c, Rn[:, 4] * c) + grav)
+        mp = iw * dom + om * (iw * om) + _B(c, Rn[:, 1] * c, Rn[:, 2] * c) * fp
+        wr = _norm2(fp + f_leg.summed(), mp + m_leg.summed()) + float(
+            np.linalg.norm(mech.external_wrench))
+        # tau = J^-T W: sigma_min of J on the sub-interval, by Weyl's inequality; the rows of
+        # J are [s_i, (R B_i) x s_i], so ||J'|| and ||J''|| follow from s and R B_i
+        bn = self.bnorm
+        dj = np.sqrt((s1**2 + (bn * (Rn[:, 1, None] + s1)) ** 2).sum(axis=1))
+        dj2 = np.sqrt((S2**2 + (bn * (Rn[:, 2, None] + 2 * Rn[:, 1, None] * s1 + S2)) ** 2)
+                      .sum(axis=1))
         sigma = self._sigma_min()
         low = np.minimum(sigma[:-1], sigma[1:]) - 0.5 * self.h * dj
         good = ok & (low > 0)
         low = np.where(good, low, 1.0)
         tau = wr.v / low
         rate = np.where(good, (wr.d + dj * tau) / low, np.inf)
-        out = np.where(self.h > 0, rate, 0.0)[:, None] * np.ones(6)
+        curvature = np.where(good, (wr.dd + dj2 * tau + 2 * dj * rate) / low, np.inf)
+        wide = self.h > 0
+        out = tuple(np.where(wide, v, 0.0)[:, None] * np.ones(6) for v in (rate, curvature))
         self._cache["force"] = out
         return out
 

@@ -78,3 +78,6 @@ class Force(Constraint):
 
     def rate_bound(self, prof, ib):
         return ib.force_rate() / self.limit
+
+    def curvature_bound(self, prof, ib):
+        return ib.force_curvature() / self.limit
