@@ -13,7 +13,8 @@ certifies really stays within every limit.
 * **The certificate.** A property test (hypothesis, derandomized): splines with knots drawn
   1e-6 .. 1e-2 s apart (built with ``make_spline``, exact knots: smooth quintics with clustered
   knots inserted, slightly perturbed or not, and random control points) and decision vectors
-  through ``decode``, certified at random odd rates. An independent check on a much finer grid
+  through ``decode``, certified at random odd rates. Four motions per machine and kind in the fast
+  suite, twenty in the slow one. An independent check on a much finer grid
   that contains every knot from both sides (each span sampled with its own span index) never
   finds a ratio above the certified utilisation, so whenever ``certify_spline(...).passed``
   no limit is exceeded anywhere.
@@ -507,18 +508,37 @@ def machine_and_floor(name):
     return _PROBLEMS[name]
 
 
-@pytest.mark.parametrize("mode", MODES)
-@pytest.mark.parametrize("name", ["pap", "precision"])
-@settings(max_examples=10, derandomize=True, deadline=None, database=None,
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
-                                 HealthCheck.function_scoped_fixture])
-@given(data=st.data())
-def test_certified_means_within_every_limit_everywhere(name, mode, data):
+def certified_means_within_every_limit_everywhere(name, mode, data):
     problem, min_time = machine_and_floor(name)
     spline = data.draw(motions(problem.layout, min_time, mode), label="motion")
     rate = data.draw(RATES, label="rate")
     cert, _ = assert_certificate_sound(problem, spline, rate)
     event(f"{mode}: {'certified' if cert.passed else 'refused'}")
+
+
+def property_test(examples: int):
+    """The property test of the certificate with ``examples`` motions per machine and mode
+    (derandomized: the same motions on every run, the first ones shared by both counts)."""
+    return settings(max_examples=examples, derandomize=True, deadline=None, database=None,
+                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
+                                           HealthCheck.function_scoped_fixture])
+
+
+@pytest.mark.parametrize("mode", MODES)
+@pytest.mark.parametrize("name", ["pap", "precision"])
+@property_test(4)
+@given(data=st.data())
+def test_certified_means_within_every_limit_everywhere(name, mode, data):
+    certified_means_within_every_limit_everywhere(name, mode, data)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mode", MODES)
+@pytest.mark.parametrize("name", ["pap", "precision"])
+@property_test(20)
+@given(data=st.data())
+def test_certified_means_within_every_limit_everywhere_on_many_more_motions(name, mode, data):
+    certified_means_within_every_limit_everywhere(name, mode, data)
 
 
 # ---------------------------------------------------------------------------------------------

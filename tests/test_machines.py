@@ -15,8 +15,8 @@
 * ``plan`` that finds nothing feasible exits 3, names the violated constraint, writes
   summary.json with ``nothing_feasible`` and no ``trajectories/``.
 
-The runs are shared by the tests of this module (one per machine); the 0.3 m and 10 m machines
-are ``slow``.
+The runs are shared by the tests of this module (one per machine). The full runs are ``slow``;
+the fast suite runs every command on the 3 m machine with the refinement off.
 """
 
 from __future__ import annotations
@@ -108,7 +108,10 @@ MACHINES = {
     "planar-0.3m": 0.3,
     "planar-10m": 10.0,
 }
-SLOW = {"planar-0.3m", "planar-10m", "precision", "simulator"}   # the fast suite keeps one
+SLOW = set(MACHINES)
+"""The full runs (refinement on) are all in the slow suite; the fast suite runs every command
+on the 3 m machine with the refinement off (:func:`test_every_command_runs_on_another_machine`)."""
+QUICK = "planar-3m"
 
 
 def machine_params():
@@ -147,25 +150,29 @@ def workdir(tmp_path_factory):
     return tmp_path_factory.mktemp("machines")
 
 
-def planned(name: str, workdir: Path) -> dict:
-    """Plan, select, export, evaluate and report on one machine (once per module)."""
-    if name in _RUNS:
-        return _RUNS[name]
-    folder = workdir / name
+def planned(name: str, workdir: Path, quick: bool = False) -> dict:
+    """Plan, select, export, evaluate and report on one machine (once per module); ``quick``:
+    with the refinement off and a smaller search."""
+    key = (name, quick)
+    if key in _RUNS:
+        return _RUNS[key]
+    folder = workdir / (name + ("-quick" if quick else ""))
     folder.mkdir()
     config = config_argument(name, folder)
     run = folder / "run"
+    budget = (["--population", 16, "--generations", 3, "--no-refine"] if quick
+              else ["--population", POPULATION, "--generations", GENERATIONS])
     # the figures and report.html come from the `report` step below (drawn once, not twice)
-    steps = {"plan": cli("plan", "--config", config, "--out", run, "--population", POPULATION,
-                         "--generations", GENERATIONS, "--quiet", "--no-report")}
+    steps = {"plan": cli("plan", "--config", config, "--out", run, *budget, "--quiet",
+                         "--no-report")}
     selected = folder / "selected.json"
     steps["select"] = cli("select", run, "--by", "min-time", "--out", selected)
     steps["export"] = cli("export", selected, "--rate", 250, "--out", folder / "setpoints.csv")
     steps["evaluate"] = cli("evaluate", selected, "--rate", 500, "--out", folder / "selected.csv")
     steps["report"] = cli("report", run)
-    _RUNS[name] = {"config": config, "run": run, "folder": folder, "steps": steps,
-                   "summary": json.loads((run / "summary.json").read_text())}
-    return _RUNS[name]
+    _RUNS[key] = {"config": config, "run": run, "folder": folder, "steps": steps,
+                  "summary": json.loads((run / "summary.json").read_text())}
+    return _RUNS[key]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -183,9 +190,7 @@ def test_every_machine_has_planar_platform_joints_and_passes_check(tmp_path):
         assert "task OK" in out
 
 
-@pytest.mark.parametrize("name", machine_params())
-def test_every_command_runs_end_to_end(name, workdir):
-    result = planned(name, workdir)
+def assert_every_command_ran(result: dict) -> None:
     for step, (rc, out, err) in result["steps"].items():
         assert "Traceback" not in out + err, (step, out, err)
         assert rc == 0, (step, rc, out, err)
@@ -204,6 +209,31 @@ def test_every_command_runs_end_to_end(name, workdir):
         assert cert["passed"] is True and cert["samples"] >= 2 and cert["max_spacing_s"] > 0
         assert cert["certified_utilisation"] == record["certified_utilisation"]
         assert max(cert["certified_utilisation"].values()) <= 1.0
+
+
+def assert_no_reference(result: dict) -> None:
+    summary = result["summary"]
+    assert 0.0 <= summary["hypervolume"] <= 1.0
+    assert summary["hypervolume"] > 0.0
+    assert "reference" not in summary
+    assert "reference" not in summary["config"]
+    html = (result["run"] / "report.html").read_text(encoding="utf-8")
+    assert "beside this front" not in html and "Table III" not in html
+    printed = result["steps"]["plan"][1]
+    assert "beside hexaplan" not in printed and "Table III" not in printed
+
+
+@pytest.mark.parametrize("name", machine_params())
+def test_every_command_runs_end_to_end(name, workdir):
+    assert_every_command_ran(planned(name, workdir))
+
+
+def test_every_command_runs_on_another_machine(workdir):
+    """The fast suite's machine other than the paper's: plan (search and certification), select,
+    export, evaluate and report, with nothing of the paper's in what they write."""
+    result = planned(QUICK, workdir, quick=True)
+    assert_every_command_ran(result)
+    assert_no_reference(result)
 
 
 GAP_XFAIL: dict[str, str] = {}
@@ -234,16 +264,7 @@ def test_fastest_certified_motion_is_near_the_lower_bound(name, workdir):
 
 @pytest.mark.parametrize("name", machine_params())
 def test_hypervolume_in_unit_interval_and_no_reference_without_one(name, workdir):
-    result = planned(name, workdir)
-    summary = result["summary"]
-    assert 0.0 <= summary["hypervolume"] <= 1.0
-    assert summary["hypervolume"] > 0.0
-    assert "reference" not in summary
-    assert "reference" not in summary["config"]
-    html = (result["run"] / "report.html").read_text(encoding="utf-8")
-    assert "beside this front" not in html and "Table III" not in html
-    printed = result["steps"]["plan"][1]
-    assert "beside hexaplan" not in printed and "Table III" not in printed
+    assert_no_reference(planned(name, workdir))
 
 
 @pytest.mark.slow
@@ -268,7 +289,7 @@ def test_reference_comparison_present_for_the_default(tmp_path):
 
 
 def test_solution_on_its_own_machine_gives_the_run_folders_numbers(workdir):
-    result = planned("planar-3m", workdir)           # planned by the end-to-end test already
+    result = planned(QUICK, workdir, quick=True)     # planned by the test above already
     sol = result["run"] / "trajectories" / "min_time.json"
     record = json.loads(sol.read_text())
     rc, out, err = cli("evaluate", sol, "--out", result["folder"] / "own.csv")

@@ -643,9 +643,10 @@ def test_check_refuses_a_straight_path_through_a_singularity(tmp_path, capsys):
 # a front planned against a binding cone
 
 
-def fine_platform_angles(mech, euler, spline, rate=2000.0):
-    """Platform joint angles (deg) of one spline at ``rate`` Hz and at every knot, the pose
-    evaluated by scipy's BSpline and the angles by the geometric definition."""
+def fine_platform_angles(mech, euler, spline, rate=500.0):
+    """Platform joint angles (deg) of one spline at ``rate`` Hz (ten times the certification's
+    grid) and at every knot, the pose evaluated by scipy's BSpline and the angles by the
+    geometric definition."""
     knots, ctrl = spline.knots[0], spline.control[0]
     curve = BSpline(knots, ctrl, spline.degree)
     tf = knots[-1]
