@@ -278,7 +278,9 @@ def parse_console(body: list[str]) -> list[Command]:
 
 
 def environment() -> dict[str, str]:
-    env = dict(os.environ)
+    from hexaplan import _numerics
+
+    env = _numerics.settings() | dict(os.environ)       # the pinned numerics, as the CLI has them
     bindir = str(Path(sys.executable).parent)
     env.update(COLUMNS="80", LINES="40", PYTHONUNBUFFERED="1", NO_COLOR="1", TERM="dumb",
                MPLBACKEND="Agg", PATH=bindir + os.pathsep + env.get("PATH", ""))

@@ -1,6 +1,8 @@
 import subprocess
 import sys
 
+import hexaplan  # noqa: F401  (first: it pins the numerics before numpy loads, see _numerics)
+
 import numpy as np
 import pytest
 

@@ -18,6 +18,10 @@ The model itself speaks SI (:mod:`hexaplan.kinematics`, :mod:`hexaplan.dynamics`
 
 from importlib import import_module
 
+from . import _numerics
+
+_numerics.pin()          # before numpy loads: the same last bits on every AVX2 processor
+
 __version__ = "0.2.0"
 
 # The public API, imported lazily (PEP 562) so that ``import hexaplan`` runs no code of its
