@@ -661,3 +661,64 @@ def test_evaluate_says_feasible_only_when_its_csv_agrees(tmp_path, problem, conf
     limits = {k: config.limits.get(k) for _, k in LIMIT_COLUMNS}
     assert csv_exceedances(out_csv, limits) == {}
     assert any(l.startswith("feasible (certified)") for l in out.splitlines()), out
+
+
+# ---------------------------------------------------------------------------------------------
+# the energy on the certification grid
+
+
+@pytest.mark.parametrize("n", [2, 3, 4, 17, 18, 33, 34])
+def test_interval_weights_integrate_cubics_exactly(n):
+    from hexaplan.certify import interval_weights
+
+    x = np.linspace(1.0, 3.5, n)
+    w = interval_weights(n, 2.5)
+    assert w.sum() == pytest.approx(2.5, rel=1e-14)
+    if n > 2:                                       # fourth order: exact up to cubics
+        assert w @ x**3 == pytest.approx((3.5**4 - 1.0) / 4.0, rel=1e-13)
+
+
+def test_pieces_of_a_long_interval_weight_their_shared_sample_once(monkeypatch):
+    """An interval split across blocks (pieces share their end sample) integrates as a whole."""
+    import hexaplan.certify as certify
+
+    monkeypatch.setattr(certify, "BLOCK", 40)
+    problem = problem_of(None)
+    spline = decode(problem.layout, fast_x(problem.layout, np.random.default_rng(3), 20.0))
+    counts = certify.grid_counts(spline, 50.0)
+    assert counts.max() > 40
+    t = np.concatenate([s.t[0] for s, _ in certify._blocks(spline, counts)])
+    w = np.concatenate([s.weights[0] for s, _ in certify._blocks(spline, counts)])
+    assert w.sum() == pytest.approx(float(spline.duration[0]), rel=1e-13)
+    assert w @ t**3 == pytest.approx(float(spline.duration[0]) ** 4 / 4.0, rel=1e-12)
+
+
+def test_the_certified_energy_is_the_integral_of_the_power():
+    """The certificate's energies against the absolute, net and regenerative integrals of the
+    actuators' power on an independent grid 40 times finer (trapezoidal rule there)."""
+    from hexaplan.certify import certify_x
+
+    problem = problem_of(None)
+    rng = np.random.default_rng(5)
+    for duration in (12.0, 40.0):
+        x = fast_x(problem.layout, rng, duration)
+        spline = decode(problem.layout, x)
+        cert = certify_x(problem, x)
+        t, span = span_grid(spline, 40 * 64)
+        prof = stable_profile(problem, spline, t, span)
+        legs = prof.force[0] * prof.lengths[0, :, 1, :]                         # (s, 6) W
+        h = np.diff(t)
+
+        def integral(f):
+            return float((0.5 * h * (f[1:] + f[:-1])).sum())
+
+        fine = {"absolute": integral(np.abs(legs).sum(axis=1)),
+                "net": integral(np.abs(legs.sum(axis=1))),
+                "regenerative": integral(np.maximum(legs, 0.0).sum(axis=1))}
+        got = dict(zip(("absolute", "net", "regenerative"), cert.evaluation.energies[0]))
+        for kind, value in fine.items():
+            # fourth order on the certification's grid except where a power changes sign
+            # (|P| has a kink there): random motions change sign often, the sum of six legs'
+            # power (net) most; the trapezoidal rule there was off by 2e-5 on the 12 s motion
+            rel = 5e-6 if kind == "net" else 5e-7
+            assert got[kind] == pytest.approx(value, rel=rel), (duration, kind, got[kind], value)

@@ -853,3 +853,72 @@ def test_fork_map_gives_the_serial_results_in_order_and_passes_errors_on():
 
     with pytest.raises(UserError, match="item 3 is bad"):
         fork_map(fail, range(5), workers=2)
+
+
+# ---------------------------------------------------------------------------------------------
+# energies within rounding are ties
+
+
+def test_dominated_within_takes_differences_inside_the_tolerance_as_ties():
+    S = np.array([[1.0, 10.0, 0.0], [2.0, 10.0 - 1e-9, 0.0], [3.0, 9.0, 0.0], [1.0, 10.0, 0.0]])
+    tol = np.array([0.0, 1e-6, 0.0])
+    assert list(pareto.nondominated(S)) == [0, 1, 2, 3]            # strictly, all four are kept
+    # row 1 is only "better" than row 0 by 1e-9 J; rows 0 and 3 are equal (neither dominates)
+    assert list(pareto.dominated_within(S, tol)) == [False, True, False, False]
+
+
+LIFT = """
+[mechanism]
+name = "paired-joint hexapod, Z up"
+euler = "xyz"
+gravity = [0.0, 0.0, -9.81]
+base_joints = [[295.442, 52.094, 0.0], [-102.606, 281.908, 0.0], [-192.836, 229.813, 0.0],
+               [-192.836, -229.813, 0.0], [-102.606, -281.908, 0.0], [295.442, -52.094, 0.0]]
+platform_joints = [[-79.488, -127.207, 0.0], [-70.421, -132.442, 0.0], [149.909, -5.235, 0.0],
+                   [149.909, 5.235, 0.0], [-70.421, 132.442, 0.0], [-79.488, 127.207, 0.0]]
+[mechanism.platform]
+mass = 20.0
+center_of_mass = [0.0, 0.0, 30.0]
+inertia = [0.12, 0.12, 0.22]
+[mechanism.lower_segment]
+mass = 2.0
+center_of_mass = 120.0
+inertia = 0.01
+[mechanism.upper_segment]
+mass = 1.0
+center_of_mass = 100.0
+inertia = 0.004
+[limits]
+stroke = 100.0
+velocity = 50.0
+acceleration = 500.0
+jerk = 10000.0
+force = 1000.0
+[task]
+home = [0.0, 0.0, 400.0, 0.0, 0.0, 180.0]
+start = [0.0, 0.0, 400.0, 0.0, 0.0, 180.0]
+goal = [0.0, 0.0, 480.0, 0.0, 0.0, 180.0]
+[trajectory]
+time_bounds = [0.05, 5.0]
+"""
+"""A pure vertical lift of a light machine (from a user's trial): every motion of it needs the
+same energy, m g h, to about 1e-12 of itself (slow, light, monotone: the power stays positive)."""
+
+
+def test_a_pure_lift_has_no_member_that_wins_on_rounding_alone():
+    """The front of the lift is the time-jerk trade-off: no member is kept only because its
+    energy is lower in the last digits (before the energies were taken as ties within 1e-6,
+    a third of this front was such members)."""
+    from hexaplan.config import parse_config
+
+    config = parse_config(LIFT, "lift.toml").with_optimizer(population=24, generations=8,
+                                                            refine=False)
+    result = plan(config, None, workers=1)
+    F = result.evaluation.F
+    assert len(F) > 3
+    energy = F[:, 1]
+    assert np.ptp(energy) <= 1e-6 * energy.max(), np.ptp(energy)
+    t, j = F[:, 0], F[:, 2]
+    for i in range(len(F)):
+        beaten = (t <= t[i]) & (j <= j[i]) & ((t < t[i]) | (j < j[i]))
+        assert not beaten.any(), (i, F[i], F[beaten][:3])

@@ -137,33 +137,64 @@ def estimate_samples(spline: Spline, rate: float | None = None, min_samples: int
     return float(grid_counts(spline, rate, min_samples).sum())
 
 
+def interval_weights(n: int, width: float) -> np.ndarray:
+    """Quadrature weights of ``n`` evenly spaced samples (both ends included) over an interval
+    of ``width``: composite Simpson for an even number of sub-intervals; for an odd number,
+    Simpson on all but the last three and the 3/8 rule on those (both fourth order: an energy
+    on the certification grid is good to about 1e-7 of itself where the trapezoidal rule was
+    off by up to 2e-5; on a task whose motions all need the same energy, such as a pure lift,
+    that error decided which one was 'least energy')."""
+    m = n - 1
+    h = width / m
+    w = np.zeros(n)
+    if m < 2:
+        w[:-1] += 0.5 * h
+        w[1:] += 0.5 * h
+        return w
+    simpson = m if m % 2 == 0 else m - 3
+    if simpson:
+        w[0:simpson + 1:2] += 2.0 * h / 3.0
+        w[1:simpson:2] += 4.0 * h / 3.0
+        w[0] -= h / 3.0
+        w[simpson] -= h / 3.0
+    if m % 2:
+        w[simpson:] += 3.0 * h / 8.0 * np.array([1.0, 3.0, 3.0, 1.0])
+    return w
+
+
 def _blocks(spline: Spline, counts: np.ndarray) -> Iterator[tuple[Samples, np.ndarray]]:
-    """The grid, block by block: ``(samples, interval index of each sample)``; a long
-    interval is split into pieces that share their end sample."""
+    """The grid, block by block: ``(samples, interval index of each sample)``, the samples'
+    weights those of :func:`interval_weights` in each knot interval; a long interval is split
+    into pieces that share their end sample (weighted in the first piece only)."""
     mu, a, b = _spans(spline)
-    t_parts, s_parts, i_parts, size = [], [], [], 0
+    t_parts, s_parts, i_parts, w_parts, size = [], [], [], [], 0
 
     def flush():
         t = np.concatenate(t_parts)
         return (Samples(t=t[None], span=np.concatenate(s_parts)[None],
-                        weights=np.zeros((1, len(t))), valid=np.ones((1, len(t)), bool)),
+                        weights=np.concatenate(w_parts)[None], valid=np.ones((1, len(t)), bool)),
                 np.concatenate(i_parts))
 
     for k, (m, lo, hi, n) in enumerate(zip(mu, a, b, counts.astype(np.int64))):
+        weights = interval_weights(int(n), float(hi - lo))
         start = 0
         while start < n - 1:
             stop = min(n - 1, start + BLOCK - 1)
             frac = np.arange(start, stop + 1) / (n - 1)
             t = lo + (hi - lo) * frac
             t[-1] = hi if stop == n - 1 else t[-1]
+            w = weights[start:stop + 1].copy()
+            if start > 0:
+                w[0] = 0.0                  # the previous piece's end sample, weighted there
             t_parts.append(t)
             s_parts.append(np.full(len(t), m))
             i_parts.append(np.full(len(t), k))
+            w_parts.append(w)
             size += len(t)
             start = stop
             if size >= BLOCK:
                 yield flush()
-                t_parts, s_parts, i_parts, size = [], [], [], 0
+                t_parts, s_parts, i_parts, w_parts, size = [], [], [], [], 0
     if t_parts:
         yield flush()
 
@@ -185,11 +216,6 @@ def _pass(problem: Problem, spline: Spline, counts: np.ndarray, table: np.ndarra
         ib = IntervalBounds(prof, spline, problem.mechanism, table)
         h = ib.h
         spacing = max(spacing, float(h.max(initial=0.0)))
-        w = np.zeros(len(samples.t[0]))
-        w[:-1] += 0.5 * h
-        w[1:] += 0.5 * h
-        prof = prof.with_weights(w[None])
-        samples = prof.samples
         with np.errstate(invalid="ignore", over="ignore"):
             e = energy_integrals(prof.power, samples.weights)[0]
         energies += np.where(np.isfinite(e), e, np.inf)

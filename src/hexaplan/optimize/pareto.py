@@ -10,7 +10,8 @@ from __future__ import annotations
 import numpy as np
 from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
 
-__all__ = ["search_objectives", "constrained_ranks", "nondominated", "epsilon_screen",
+__all__ = ["search_objectives", "constrained_ranks", "nondominated", "dominated_within",
+           "final_front", "ENERGY_TIE", "epsilon_screen",
            "crowding_distance", "hypervolume", "LOG_OBJECTIVES"]
 
 LOG_OBJECTIVES = (False, False, True)
@@ -34,6 +35,39 @@ def nondominated(S: np.ndarray) -> np.ndarray:
         return np.zeros(0, dtype=int)
     front = NonDominatedSorting().do(S, only_non_dominated_front=True)
     return np.sort(np.asarray(front, dtype=int))
+
+
+def dominated_within(S: np.ndarray, tol: np.ndarray) -> np.ndarray:
+    """``(n,)`` mask of the rows of ``S (n, m)`` dominated once differences within ``tol (n, m)``
+    (each row's own numerical uncertainty) are taken as ties: row ``i`` is dominated when
+    another row is no worse than ``S_i + tol_i`` in every objective and better than ``S_i -
+    tol_i`` in one. A member whose only advantage is a rounding error of its energy (on a pure
+    lift every motion needs the same energy) is then not a trade-off."""
+    S, tol = np.asarray(S, dtype=float), np.broadcast_to(np.asarray(tol, dtype=float), np.shape(S))
+    if len(S) < 2:
+        return np.zeros(len(S), dtype=bool)
+    no_worse = (S[None, :, :] <= S[:, None, :] + tol[:, None, :]).all(axis=2)   # [i, j]: j vs i
+    better = (S[None, :, :] < S[:, None, :] - tol[:, None, :]).any(axis=2)
+    beats = no_worse & better
+    np.fill_diagonal(beats, False)
+    return beats.any(axis=1)
+
+
+ENERGY_TIE = 1e-6
+"""Energies of certified motions within this fraction of each other are a tie in a final
+front: the certification's fourth-order quadrature is good to about 1e-7 of an energy (a few
+1e-7 where a power changes sign often), and a difference below that is not a trade-off (see
+:func:`dominated_within`)."""
+
+
+def final_front(S: np.ndarray, energy: np.ndarray, column: int = 1) -> np.ndarray:
+    """Indices (sorted) of the rows of ``S`` that stay non-dominated when energies (``energy
+    (n,)``, J, the objective in ``column`` of ``S``) within :data:`ENERGY_TIE` of each other
+    are ties."""
+    keep = nondominated(S)
+    tol = np.zeros_like(S[keep])
+    tol[:, column] = ENERGY_TIE * np.abs(np.asarray(energy, dtype=float)[keep])
+    return keep[~dominated_within(S[keep], tol)]
 
 
 def constrained_ranks(F: np.ndarray, violation: np.ndarray, log=LOG_OBJECTIVES) -> np.ndarray:

@@ -28,7 +28,7 @@ from . import checkpoint
 from .immune import ImmuneAlgorithm, ImmuneParameters
 from .nsga2 import NSGA2Stepper
 from .parallel import Pool
-from .pareto import epsilon_screen, nondominated, search_objectives
+from .pareto import epsilon_screen, final_front, nondominated, search_objectives
 from .refine import RefineSettings, canonical, refinement_tasks, sweep
 
 __all__ = ["RunResult", "Interrupted", "plan", "make_algorithm", "terminate_as_interrupt"]
@@ -343,7 +343,8 @@ def _finish(problem: Problem, config: Config, task: TaskReport, alg, history, po
         progress=lambda done, total: notify({"stage": "certify", "done": done, "total": total}),
         failed=failed, records=records)
     S = search_objectives(dense.F, log)
-    keep = nondominated(S)
+    e_col = problem.objective_index("energy_J")
+    keep = final_front(S, dense.F[:, e_col], e_col)
     keep = keep[epsilon_screen(S[keep], 0.0, FRONT_LIMIT)]
     t_col, j_col = problem.objective_index("time_s"), problem.objective_index("max_jerk_mm_s3")
     order = keep[np.lexsort((dense.F[keep, j_col], dense.F[keep, t_col]))]

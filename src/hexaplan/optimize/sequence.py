@@ -27,7 +27,7 @@ from typing import Callable
 import numpy as np
 
 from ..config import Config, stage_configs
-from .pareto import epsilon_screen, nondominated, search_objectives
+from .pareto import epsilon_screen, final_front, nondominated, search_objectives
 from .run import FRONT_LIMIT, RunResult, plan
 
 __all__ = ["SequenceResult", "plan_sequence", "combine_fronts", "stage_folder", "PARTIAL_LIMIT"]
@@ -66,7 +66,7 @@ def combine_fronts(fronts: list[np.ndarray], dwell: float = 0.0,
             # ulp apart become equal (one sequence then dominates the other)
             cand[:, 0] += dwell
         S = search_objectives(cand)
-        keep = nondominated(S)
+        keep = final_front(S, cand[:, 1]) if last else nondominated(S)
         keep = keep[epsilon_screen(S[keep], 0.0 if last else 0.002,
                                    limit if last else PARTIAL_LIMIT)]
         members = np.column_stack([members[i[keep]], j[keep]])
@@ -75,7 +75,7 @@ def combine_fronts(fronts: list[np.ndarray], dwell: float = 0.0,
         F = F.copy()
         F[:, 0] += dwell
         S = search_objectives(F)
-        keep = nondominated(S)
+        keep = final_front(S, F[:, 1])
         keep = keep[epsilon_screen(S[keep], 0.0, limit)]
         members, F = members[keep], F[keep]
     order = np.lexsort((F[:, 2], F[:, 0]))
