@@ -224,6 +224,28 @@ def test_a_plan_into_an_earlier_runs_folder_leaves_none_of_its_outputs(tmp_path,
     assert main(["select", str(out), "--by", "knee", "--out", str(tmp_path / "k.json")]) == 0
 
 
+def test_a_plan_does_not_replace_its_own_config_file(tmp_path, capsys):
+    """``--config DIR/config.toml --out DIR``: a hand-written config (or one the options would
+    change) is refused in one line and left as it was, nothing written; the run folder's own
+    resolved config plans again in place."""
+    from hexaplan.config import shipped_config_text
+
+    out = tmp_path / "run"
+    out.mkdir()
+    mine = out / "config.toml"
+    mine.write_text(shipped_config_text("precision"))          # comments and all
+    before = mine.read_bytes()
+    assert main(["plan", "--config", str(mine), "--out", str(out)] + SMALL) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "config.toml that plan --out" in err and "Traceback" not in err
+    assert mine.read_bytes() == before and sorted(p.name for p in out.iterdir()) == ["config.toml"]
+    # a run's own resolved config, planned into its own folder with the same settings: fine
+    done = tmp_path / "done"
+    assert main(["plan", "--config", "precision", "--out", str(done)] + SMALL) == 0
+    capsys.readouterr()
+    assert main(["plan", "--config", str(done / "config.toml"), "--out", str(done)] + SMALL) == 0
+
+
 # ---------------------------------------------------------------------------------------------
 # bounded memory and depth
 

@@ -359,9 +359,30 @@ def _plan(args, out: Path) -> int:
     config = config.with_optimizer(**changes)
     if out.exists() and not out.is_dir():
         raise UserError(f"{out}: --out must be a folder, and this is a file")
+    _refuse_replacing_the_config(args.config, out, config)
     validate_task(config, build_mechanism(config))      # bad input is refused before any file
     with RunLock(out, what="hexaplan plan", notice=_note):
         return _plan_locked(args, out, config)
+
+
+def _refuse_replacing_the_config(given, out: Path, config) -> None:
+    """Refuse a ``--config`` file that is the run folder's own ``config.toml`` unless it already
+    holds exactly the resolved config that the run writes there (re-planning a run folder in
+    place with its own config is fine; a hand-written config, or one the options change, would
+    be replaced without a word)."""
+    import os
+
+    from .config import config_to_toml
+
+    target = out / "config.toml"
+    if not given or not Path(given).is_file() or not target.is_file():
+        return
+    if not os.path.samefile(given, target):
+        return
+    if Path(given).read_text(encoding="utf-8") != config_to_toml(config):
+        raise UserError(f"{given}: is the config.toml that plan --out {out} writes, and the run "
+                        f"would replace it with the resolved config; give another --out or keep "
+                        f"the config elsewhere")
 
 
 def _plan_locked(args, out: Path, config) -> int:
