@@ -140,3 +140,41 @@ def test_a_clearance_limit_on_legs_without_a_diameter_is_noted():
     # no clearance limit: nothing to say about the diameter
     plain = dataclasses.replace(bare, limits=bare.limits.replaced(leg_clearance=None))
     assert setting_notes(plain) == []
+
+
+def test_inertia_on_a_body_without_mass_is_noted():
+    config = load_config()
+    body = config.mechanism.platform
+    notes = _notes(_with(config, platform=BodyConfig(0.0, body.center_of_mass, body.inertia)))
+    assert len(notes) == 1 and notes[0].startswith("mechanism.platform.inertia: a body of 0 kg")
+    assert _notes(_with(config, platform=BodyConfig(0.0, body.center_of_mass, (0.0, 0.0, 0.0)))) == []
+
+
+def _task(config, start, goal):
+    return dataclasses.replace(config, task=dataclasses.replace(config.task, start=start, goal=goal))
+
+
+def test_an_angle_turning_the_long_way_is_named():
+    """175 to -175 degrees is a 350-degree turn (angles are not wrapped): the note says so and
+    gives the short way; within 180 degrees nothing is said."""
+    from hexaplan.plausibility import angle_notes, unit_notes
+
+    config = load_config("precision")
+    s = config.task.start
+    long_way = _task(config, s[:5] + (175.0,), s[:5] + (-175.0,))
+    notes = angle_notes(long_way)
+    assert len(notes) == 1 and notes[0].startswith("task.goal: gamma -175 deg is 350 deg from")
+    assert "185 is the 10-degree turn" in notes[0]
+    assert notes[0] in unit_notes(long_way)            # so a refusal of the task names it too
+    assert angle_notes(_task(config, s[:3] + (-170.0, 0.0, 0.0), s[:3] + (10.0, 0.0, 0.0))) == []
+    assert angle_notes(config) == []
+
+
+def test_a_refusal_of_a_long_turn_names_the_wrapping(tmp_path, capsys):
+    config = load_config()
+    s = config.task.start
+    path = tmp_path / "wrap.toml"
+    path.write_text(config_to_toml(_task(config, s[:5] + (170.0,), s[:5] + (-170.0,))))
+    assert main(["check", "--config", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "angles are not wrapped" in err and "190 is the" in err, err

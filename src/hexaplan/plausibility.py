@@ -65,6 +65,9 @@ def _moments(key: str, mass: float, inertia, reach_m: float, what: str) -> list[
                      f"{moments[0]:g} + {moments[1]:g} < {moments[2]:g}); the dynamics use "
                      "them as given")
     top = moments[-1]
+    if mass <= 0 < top:
+        notes.append(f"{key}: a body of {mass:g} kg with moments of inertia up to {top:g} kg m^2 "
+                     "(a body without mass has none); the dynamics use them as given")
     if mass <= 0 or top <= 0 or reach_m <= 0:
         return notes
     far = PLATFORM_REACH if what == "platform" else SEGMENT_REACH
@@ -121,15 +124,40 @@ def machine_notes(config: Config, longest_leg_m: float) -> list[str]:
 
 def unit_notes(config: Config, mechanism=None) -> list[str]:
     """:func:`machine_notes` of ``config``, its legs measured at the task's start pose (the
-    first stage's start for a sequence): the likely unit mistakes, which a refusal of the task
-    also names (:func:`hexaplan.task.validate_task`)."""
+    first stage's start for a sequence), and :func:`angle_notes`: the likely unit and
+    convention mistakes, which a refusal of the task also names
+    (:func:`hexaplan.task.validate_task`)."""
     from .kinematics import leg_lengths
     from .mechanism import build_mechanism
     from .units import pose_to_si
 
     mech = mechanism if mechanism is not None else build_mechanism(config)
     longest = float(np.max(leg_lengths(mech, pose_to_si(config.task.start))))
-    return machine_notes(config, longest if np.isfinite(longest) else 0.0)
+    return machine_notes(config, longest if np.isfinite(longest) else 0.0) + angle_notes(config)
+
+
+ANGLES = ("alpha", "beta", "gamma")
+
+
+def angle_notes(config: Config) -> list[str]:
+    """A task pose whose Euler angle differs from the pose before it by more than 180 degrees:
+    angles are not wrapped, so the platform turns the long way (175 to -175 degrees is a turn
+    of 350, through every pose in between; 185 is the 10-degree turn)."""
+    task = config.task
+    poses = [("task.start", task.start)]
+    poses += ([(f"task.stages[{i}].pose", st.pose) for i, st in enumerate(task.stages)]
+              if task.stages else [("task.goal", task.goal)])
+    notes = []
+    for (_, a), (name, b) in zip(poses, poses[1:]):
+        for k, angle in enumerate(ANGLES, start=3):
+            turn = float(b[k]) - float(a[k])
+            if abs(turn) > 180.0:
+                short = (turn + 180.0) % 360.0 - 180.0
+                notes.append(f"{name}: {angle} {float(b[k]):g} deg is {abs(turn):g} deg from the "
+                             f"pose before ({float(a[k]):g}): angles are not wrapped, so the "
+                             f"platform turns {abs(turn):g} deg; {float(a[k]) + short:g} is the "
+                             f"{abs(short):g}-degree turn")
+    return notes
 
 
 def config_notes(config: Config, mechanism=None) -> list[str]:
