@@ -95,6 +95,31 @@ def test_console_script_is_the_same_command(tmp_path):
 # hexaplan check
 
 
+def test_check_shows_a_micrometre_move_in_significant_digits(tmp_path):
+    """A 5 um move of the precision hexapod: the table, the time floor and the jerk floor name
+    the travel with its significant digits (fixed decimals printed 0.00 and 0.01)."""
+    from hexaplan.config import shipped_config_text
+
+    text = shipped_config_text("precision").replace(
+        "goal = [6.0, 103.0, -4.0, 3.0, -2.0, 4.0]", "goal = [0.005, 100.0, 0.0, 0.0, 0.0, 0.0]")
+    assert "goal = [0.005, 100.0" in text
+    (tmp_path / "micro.toml").write_text(text)
+    proc = hexaplan("check", "--config", "micro.toml", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    out = proc.stdout
+    rows = [line.split() for line in out.splitlines() if line.split()[:1] in (["1"], ["2"], ["3"],
+                                                                            ["4"], ["5"], ["6"])]
+    travels = [float(r[3]) for r in rows[:6]]
+    assert max(travels) > 0 and all(t == 0 or len(r[3].strip("0.")) >= 4 for t, r in zip(travels, rows))
+    time_line = next(line for line in out.splitlines() if line.startswith("lower bound on time"))
+    shown = float(re.search(r"must travel (\S+) mm", time_line).group(1))
+    assert shown == pytest.approx(max(travels), rel=1e-4), (time_line, travels)
+    jerk_line = next(line for line in out.splitlines() if line.startswith("lower bound on max leg jerk"))
+    floor, travel, duration = map(float, re.search(
+        r": (\S+) mm/s\^3 \(32 \* (\S+) / (\S+)\^3\)", jerk_line).groups())
+    assert floor == pytest.approx(32 * travel / duration**3, rel=5e-3), jerk_line   # 3 digits
+
+
 def test_check_prints_the_reference_figures(tmp_path):
     proc = hexaplan("check", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr

@@ -162,11 +162,16 @@ def _check_task(config, mech, args) -> None:
     lim = config.limits
     print()
     print("leg   start_mm    goal_mm   travel_mm  stroke_start  stroke_goal   F_start_N   F_goal_N")
+    # decimals enough for five significant digits of each column's largest value (two at
+    # least): a micrometre stage's travels are not all 0.00
+    lengths = _decimals(np.concatenate([rep.start_lengths, rep.goal_lengths]) / MM, 2)
+    moves = _decimals(np.concatenate([rep.travel, rep.stroke_start, rep.stroke_goal]) / MM, 2)
+    forces = _decimals(np.concatenate([rep.static_start, rep.static_goal]), 1)
     for i in range(6):
-        print(f"{i + 1:>3} {rep.start_lengths[i] / MM:>10.2f} {rep.goal_lengths[i] / MM:>10.2f} "
-              f"{rep.travel[i] / MM:>11.2f} {rep.stroke_start[i] / MM:>+10.2f}mm "
-              f"{rep.stroke_goal[i] / MM:>+10.2f}mm {rep.static_start[i]:>11.1f} "
-              f"{rep.static_goal[i]:>10.1f}")
+        print(f"{i + 1:>3} {rep.start_lengths[i] / MM:>10.{lengths}f} "
+              f"{rep.goal_lengths[i] / MM:>10.{lengths}f} {rep.travel[i] / MM:>11.{moves}f} "
+              f"{rep.stroke_start[i] / MM:>+10.{moves}f}mm {rep.stroke_goal[i] / MM:>+10.{moves}f}mm "
+              f"{rep.static_start[i]:>11.{forces}f} {rep.static_goal[i]:>10.{forces}f}")
     stroke_use = max(np.abs(rep.stroke_start).max(), np.abs(rep.stroke_goal).max()) / MM / lim.stroke
     force_use = max(np.abs(rep.static_start).max(), np.abs(rep.static_goal).max()) / lim.force
     print()
@@ -190,11 +195,12 @@ def _check_task(config, mech, args) -> None:
     unset = [c.key for c in CONSTRAINT_TYPES if lim.get(c.key) is None]
     if unset:
         print("not checked (no limit set): " + ", ".join(unset))
-    print(f"lower bound on time: {rep.min_time:.3f} s (leg {rep.min_time_leg + 1} must travel "
-          f"{rep.travel[rep.min_time_leg] / MM:.2f} mm under {lim.velocity:g} mm/s, "
+    print(f"lower bound on time: {sig(rep.min_time, 4)} s (leg {rep.min_time_leg + 1} must travel "
+          f"{sig(rep.travel[rep.min_time_leg] / MM, 5)} mm under {lim.velocity:g} mm/s, "
           f"{lim.acceleration:g} mm/s^2, {lim.jerk:g} mm/s^3)")
     print(f"lower bound on max leg jerk within {rep.max_duration:g} s: "
-          f"{sig(rep.min_jerk / MM, 3)} mm/s^3 (32 * {rep.travel.max() / MM:.2f} / {rep.max_duration:g}^3)")
+          f"{sig(rep.min_jerk / MM, 3)} mm/s^3 (32 * {sig(rep.travel.max() / MM, 5)} / "
+          f"{rep.max_duration:g}^3)")
     if getattr(args, "workspace", False):
         from .workspace import workspace_report
 
@@ -363,6 +369,19 @@ def _plan(args, out: Path) -> int:
     validate_task(config, build_mechanism(config))      # bad input is refused before any file
     with RunLock(out, what="hexaplan plan", notice=_note):
         return _plan_locked(args, out, config)
+
+
+def _decimals(values, least: int, digits: int = 5) -> int:
+    """Decimals that show ``digits`` significant digits of the largest of ``values`` (at least
+    ``least``, at most 12)."""
+    import math
+
+    import numpy as np
+
+    top = float(np.max(np.abs(values), initial=0.0))
+    if not math.isfinite(top) or top == 0.0:
+        return least
+    return int(min(max(digits - 1 - math.floor(math.log10(top)), least), 12))
 
 
 def _refuse_replacing_the_config(given, out: Path, config) -> None:
@@ -820,7 +839,7 @@ def _print_plan_summary(result, info: dict, out: Path) -> None:
     lb = info["lower_bounds"]
     n = info["front_size"]
     console.print(f"front: {n} certified Pareto solution{'s' if n != 1 else ''}; hypervolume "
-                  f"{info['hypervolume']:.4f} (task box); floors: time {lb['time_s']:.3f} s, jerk "
+                  f"{info['hypervolume']:.4f} (task box); floors: time {sig(lb['time_s'], 4)} s, jerk "
                   f"{sig(lb['max_jerk_mm_s3'], 3)} mm/s^3; {info['evaluations']} evaluations in "
                   f"{info['timings_s']['total']:.1f} s")
     console.print(f"wrote {out}/front.csv, front.json, summary.json, config.toml, history.csv, "

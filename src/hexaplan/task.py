@@ -47,6 +47,7 @@ from .errors import UserError
 from .kinematics import jacobian, leg_lengths
 from .mechanism import Mechanism
 from .units import MM, pose_to_si
+from .text import sig
 
 __all__ = ["TaskReport", "analyse_task", "rest_to_rest_time", "validate_task", "hypervolume_box",
            "straight_path", "PATH_SAMPLES"]
@@ -355,7 +356,7 @@ def _validate_move(config: Config, mech: Mechanism,
     t_max = config.trajectory.time_bounds[1]
     if fastest > t_max:
         raise UserError(f"{src}: {bounds_key} allow at most {t_max:g} s, but leg "
-                        f"{worst + 1} needs at least {fastest:.3f} s to travel {travel[worst]:.2f} mm "
+                        f"{worst + 1} needs at least {sig(fastest, 4)} s to travel {sig(travel[worst], 5)} mm "
                         f"under the velocity, acceleration and jerk limits")
 
 
