@@ -165,3 +165,25 @@ def test_one_leg_far_out_is_refused_in_one_line_not_a_traceback(tmp_path, capsys
     mech = hp.build_mechanism(config)
     both = forward_kinematics(mech, np.array([home, far]) * 1e-3, mech.home)
     assert list(both.converged) == [True, False]          # one bad row does not sink the other
+
+
+def test_a_motion_is_judged_whatever_the_configs_own_task(motion, tmp_path, capsys):
+    """The file is judged on the machine: a config whose start-goal task check refuses (here a
+    longest duration below the time floor) still evaluates it, with the same numbers."""
+    from hexaplan.config import shipped_config_text
+
+    folder, sol, tr = motion
+    path = write(tmp_path / "poses.csv", POSE, tr)
+    assert main(["evaluate", "--poses", str(path), "--out", str(tmp_path / "a.csv")]) == 0
+    plain = capsys.readouterr().out
+    text = shipped_config_text("pap").replace("time_bounds = [0.1, 60.0]", "time_bounds = [0.1, 6.0]")
+    assert "time_bounds = [0.1, 6.0]" in text
+    (tmp_path / "short.toml").write_text(text)
+    assert main(["check", "--config", str(tmp_path / "short.toml")]) == 2     # its task: refused
+    capsys.readouterr()
+    assert main(["evaluate", "--poses", str(path), "--config", str(tmp_path / "short.toml"),
+                 "--out", str(tmp_path / "b.csv")]) == 0
+    judged = capsys.readouterr().out
+    keep = ("duration", "energy", "max leg jerk", "utilisation")
+    assert [l for l in plain.splitlines() if l.startswith(keep)] == \
+           [l for l in judged.splitlines() if l.startswith(keep)]

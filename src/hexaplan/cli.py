@@ -82,13 +82,15 @@ def _note(text: str) -> None:
     print(f"hexaplan: note: {text}", file=sys.stderr)
 
 
-def _load(args) -> tuple[Config, "object"]:
+def _load(args, task: bool = True) -> tuple[Config, "object"]:
+    """The config of ``--config`` and its machine, its task validated (``task``), or only the
+    machine (a motion of one's own is judged on the machine whatever the config's task)."""
     from .mechanism import build_mechanism
-    from .task import validate_task
+    from .task import validate_machine, validate_task
 
     config = load_config(args.config)
     mech = build_mechanism(config)
-    validate_task(config, mech)
+    (validate_task if task else validate_machine)(config, mech)
     return config, mech
 
 
@@ -269,7 +271,7 @@ def _evaluate_measured(args) -> int:
     from .measured import fit_pose, measured_profile, read_leg_csv, read_pose_csv
     from .problem import make_problem
 
-    config, mech = _load(args)
+    config, mech = _load(args, task=False)
     problem = make_problem(config, mech)
     path = args.poses or args.legs
     motion = read_pose_csv(path) if args.poses else read_leg_csv(path, mech)

@@ -284,17 +284,23 @@ def validate_task(config: Config, mech: Mechanism) -> None:
         raise UserError("; ".join([str(exc)] + [f"note: {n}" for n in notes])) from None
 
 
-def _validate_move(config: Config, mech: Mechanism,
-                   bounds_key: str = "trajectory.time_bounds") -> None:
-    """:func:`validate_task` of a single move; ``bounds_key`` names where its time bounds were
-    set (a stage of a sequence may set its own)."""
-    src = config.source
+def validate_machine(config: Config, mech: Mechanism) -> None:
+    """Refuse (one-line :class:`UserError`) a machine that no motion can be judged on, whatever
+    the task: two base or two platform joints at the same point."""
     for name, pts in (("mechanism.base_joints", mech.base), ("mechanism.platform_joints",
                                                                mech.platform)):
         gaps = np.linalg.norm(pts[:, None] - pts[None], axis=-1) + np.eye(6)
         if (gaps < 1e-6).any():
             i, j = np.argwhere(gaps < 1e-6)[0]
-            raise UserError(f"{src}: {name}: joints {i + 1} and {j + 1} coincide")
+            raise UserError(f"{config.source}: {name}: joints {i + 1} and {j + 1} coincide")
+
+
+def _validate_move(config: Config, mech: Mechanism,
+                   bounds_key: str = "trajectory.time_bounds") -> None:
+    """:func:`validate_task` of a single move; ``bounds_key`` names where its time bounds were
+    set (a stage of a sequence may set its own)."""
+    src = config.source
+    validate_machine(config, mech)
     lim = config.limits
     travel = np.abs(leg_lengths(mech, pose_to_si(config.task.goal))
                     - leg_lengths(mech, pose_to_si(config.task.start))) / MM
