@@ -303,3 +303,30 @@ def test_up_is_against_gravity_or_from_the_base_to_the_platform_in_orbit():
     assert up_axis((6.0, -1.0, 0.5), base, (0, 1000, 0)) == (0, -1)        # tilted: nearest
     assert up_axis((0.0, 0.0, 0.0), base, (0, 0, -800)) == (2, -1)          # in orbit
     assert up_axis((0.0, 0.0, 0.0), base, (0, 0, 0)) == (1, 1)             # nothing to go by
+
+
+def test_an_axis_of_rounding_noise_is_drawn_flat_and_a_real_one_as_it_is():
+    """A pure rotation's positions (zero to 1e-13 mm) and a constant clearance (19.53 mm to
+    1e-11) get a span of their own; a micrometre move keeps its autoscaled limits."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    from hexaplan.report.style import steady_axes
+
+    t = np.linspace(0.0, 1.0, 200)
+    rng = np.random.default_rng(0)
+    fig = Figure()
+    noise, constant, micro = fig.subplots(3)
+    noise.plot(t, 1e-13 * rng.standard_normal(200))
+    constant.plot(t, 19.530247661 + 1e-11 * rng.standard_normal(200))
+    micro.plot(t, 1e-3 * np.sin(t))
+    before = micro.get_ylim()
+    steady_axes(fig)
+    assert noise.get_ylim() == (-1.0, 1.0) or np.ptp(noise.get_ylim()) >= 1.0
+    lo, hi = constant.get_ylim()
+    assert lo < 19.0 < 20.0 < hi
+    assert micro.get_ylim() == before
+    fig.canvas.draw()
+    assert constant.yaxis.get_offset_text().get_text() == ""

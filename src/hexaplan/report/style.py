@@ -113,6 +113,33 @@ def utilisation_cmap():
     return cmap, Normalize(0.0, top, clip=True)
 
 
+FLAT = 1e-9
+"""An axis whose data span less than this fraction of their size, or less than this many of
+its units (mm, deg, J, N: far below anything a machine does), is drawn as flat."""
+
+
+def steady_axes(fig) -> None:
+    """Give every linear axis of ``fig`` whose data are constant to rounding (a pure rotation's
+    positions, a constant clearance, a lift's energies: see :data:`FLAT`) a span of its own,
+    5 % of the value either side (1 unit about zero), so that it is not scaled to the rounding
+    noise (ticks of 1e-13 and an offset text over the title)."""
+    import numpy as np
+
+    for ax in fig.axes:
+        if getattr(ax, "name", "") != "rectilinear":
+            continue
+        lim = ax.dataLim
+        for lo, hi, scale, setter in ((lim.x0, lim.x1, ax.get_xscale(), ax.set_xlim),
+                                      (lim.y0, lim.y1, ax.get_yscale(), ax.set_ylim)):
+            if scale != "linear" or not (np.isfinite(lo) and np.isfinite(hi)):
+                continue
+            size = max(abs(lo), abs(hi))
+            if hi - lo <= FLAT * max(size, 1.0):
+                centre = 0.5 * (lo + hi)
+                pad = 0.05 * abs(centre) if abs(centre) >= 1e-6 else 1.0     # noise about 0
+                setter(centre - pad, centre + pad)
+
+
 def save_figure(fig, folder: Path, stem: str) -> list[Path]:
     """Write ``fig`` as ``stem.png`` and ``stem.svg`` in ``folder``, each atomically.
 
@@ -127,6 +154,7 @@ def save_figure(fig, folder: Path, stem: str) -> list[Path]:
     list of Path
         The PNG and the SVG.
     """
+    steady_axes(fig)
     out = []
     for fmt in ("png", "svg"):
         buf = io.BytesIO()
