@@ -922,3 +922,16 @@ def test_a_pure_lift_has_no_member_that_wins_on_rounding_alone():
     for i in range(len(F)):
         beaten = (t <= t[i]) & (j <= j[i]) & ((t < t[i]) | (j < j[i]))
         assert not beaten.any(), (i, F[i], F[beaten][:3])
+
+
+def test_two_weight_sets_select_into_two_files(cli_runs, tmp_path, capsys):
+    """select --by weights=... without --out names the file by the (scaled) weights: a second
+    set does not overwrite the first, and the same choice scaled (2,2,2) is the same file."""
+    import shutil
+
+    run = tmp_path / "run"
+    shutil.copytree(cli_runs[1], run)
+    for by in ("weights=1,1,1", "weights=1,0,3", "weights=2,2,2"):
+        assert main(["select", str(run), "--by", by]) == 0, capsys.readouterr().err
+    names = sorted(p.name for p in run.glob("selected-*.json"))
+    assert names == ["selected-weights-0.333333-0-1.json", "selected-weights-1-1-1.json"], names

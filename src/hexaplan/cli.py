@@ -630,7 +630,7 @@ def cmd_select(args) -> int:
     import numpy as np
 
     from .export import certify_or_refuse
-    from .front import choose, parse_choice
+    from .front import choice_stem, choose, parse_choice
     from .io import solution_from_dict, solution_to_dict, write_json
     from .mechanism import build_mechanism
     from .problem import make_problem
@@ -661,7 +661,7 @@ def cmd_select(args) -> int:
     i = choose(np.array(F).reshape(-1, len(names)), kind, weights)
     spline = decode(problem.layout, X[i])
     cert = certify_or_refuse(problem, spline, f"front member {i}")
-    target = _output(args.out, out_dir / f"selected-{kind}.json")
+    target = _output(args.out, out_dir / f"selected-{choice_stem(kind, weights)}.json")
     write_json(target, solution_to_dict(problem, X[i], cert.evaluation, 0, config=config,
                                         certified=cert.bound,
                                         extra={"front_index": i, "selected_by": args.by,
@@ -691,7 +691,7 @@ def _front_objectives(front: list, where_of, names) -> "object":
 def _select_sequence(args, out_dir: Path, front: list, config, kind, weights) -> int:
     from .config import config_digest, config_to_toml, stage_configs
     from .export import certify_or_refuse
-    from .front import choose
+    from .front import choice_stem, choose
     from .io import read_json, solution_from_dict, write_json
     from .mechanism import build_mechanism
     from .optimize.sequence import stage_folder
@@ -717,7 +717,7 @@ def _select_sequence(args, out_dir: Path, front: list, config, kind, weights) ->
         rec = {k2: v for k2, v in stage_front[m].items() if k2 not in ("config", "config_digest")}
         stages.append({"name": st.name, "dwell": st.dwell, "front_index": m, **rec,
                        "certified_utilisation": dict(zip(problem.names, map(float, cert.bound)))})
-    target = _output(args.out, out_dir / f"selected-{kind}.json")
+    target = _output(args.out, out_dir / f"selected-{choice_stem(kind, weights)}.json")
     sol = {"sequence": stages, "objectives": dict(zip(names, map(float, F[i]))),
            "front_index": i, "selected_by": args.by, "config": config_to_toml(config),
            "config_digest": config_digest(config)}

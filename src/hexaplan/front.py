@@ -43,6 +43,15 @@ def parse_choice(text: str, name: str = "--by") -> tuple[str, np.ndarray | None]
     raise UserError(f"{name} must be one of {', '.join(CHOICES)} or weights=W1,W2,W3, got {text!r}")
 
 
+def choice_stem(kind: str, weights: np.ndarray | None = None) -> str:
+    """The name of a choice in file names: ``knee``, or ``weights-0.2-1-0.5`` with the weights
+    as scaled by :func:`check_weights` (two sets of weights are two files; 2,2,2 and 1,1,1 are
+    the same choice, one file)."""
+    if kind != "weights" or weights is None:
+        return kind
+    return "weights-" + "-".join(f"{float(w):.6g}" for w in weights)
+
+
 def check_weights(values, shown, message: str) -> np.ndarray:
     """Three non-negative weights, not all zero, scaled to a largest of 1 (the same choice; no
     overflow at 1e308); else a UserError ``"{message}, got {shown!r}"``."""
