@@ -194,10 +194,10 @@ def test_compiled_csv_text_is_pythons(precision):
 
 def test_csv_rows_use_the_compiled_text_only_where_it_is_pythons(monkeypatch):
     """``io.format_rows`` gives the same text with and without the compiled formatter, for the
-    formats it hands over (``%.9g``, ``%.10g``) and for those it does not (``%.17g``)."""
+    formats it hands over (``%.9g``, ``%.10g``, ``%.12g``) and for one it does not (``%.17g``)."""
     from hexaplan.io import format_rows
 
     rows = np.random.default_rng(3).standard_normal((50, 7)) * 1e3
-    fast = {fmt: format_rows(rows, fmt) for fmt in ("%.9g", "%.10g", "%.17g")}
+    fast = {fmt: format_rows(rows, fmt) for fmt in ("%.9g", "%.10g", "%.12g", "%.17g")}
     monkeypatch.setenv("HEXAPLAN_NO_NUMBA", "1")
     assert fast == {fmt: format_rows(rows, fmt) for fmt in fast}

@@ -19,7 +19,7 @@ import numpy as np
 from .certify import Certificate, certify_spline
 from .config import Config, config_digest, config_to_toml
 from .errors import UserError
-from .io import atomic_writer, format_rows
+from .io import TRAJECTORY_FORMAT, atomic_writer, format_rows
 from .problem import Problem
 from .profile import profile_blocks
 from .trajectory import Spline, samples_at
@@ -139,7 +139,7 @@ def write_setpoints(path: str | Path, problem: Problem, config: Config, spline: 
                 text = ",".join(json.dumps(r) for r in rows.tolist())
                 fh.write(("" if first else ",") + text)
             else:
-                fh.write(format_rows(rows, "%.9g"))
+                fh.write(format_rows(rows, TRAJECTORY_FORMAT))
             first = False
         if fmt == "json":
             fh.write("]}\n")

@@ -130,10 +130,17 @@ def write_json(path: str | Path, obj: Any) -> Path:
     return atomic_write(path, json.dumps(obj, indent=2, allow_nan=False) + "\n")
 
 
+TRAJECTORY_FORMAT = "%.12g"
+"""The numbers of every trajectory table (run folders, ``evaluate``, ``export``, sequences):
+12 significant digits, so that a table read back (``evaluate --poses/--legs``) or differenced
+numerically keeps its derivatives: with 9 (steps of 1e-6 mm on a 1000 mm coordinate), the
+third difference of a pose at 1 kHz is off by about 1000 mm/s^3."""
+
+
 def format_rows(rows: np.ndarray, fmt: str = "%.10g") -> str:
     """CSV text of ``rows (n, c)``: each value as ``fmt``, comma-separated, a line per row.
-    ``"%.Pg"`` of numbers (P at most 10: the trajectory tables' ``%.9g``) is formatted by a
-    compiled loop, with exactly Python's text."""
+    ``"%.Pg"`` of numbers (P at most 12: the trajectory tables' :data:`TRAJECTORY_FORMAT`) is
+    formatted by a compiled loop, with exactly Python's text."""
     rows = np.atleast_2d(rows)
     if rows.size == 0:
         return ""
@@ -434,7 +441,7 @@ def trajectory_rows(problem: Problem, prof) -> np.ndarray:
 
 
 def write_trajectory(path: str | Path, problem: Problem, spline: Spline, samples,
-                     fmt: str = "%.9g", sink: Callable[[np.ndarray], None] | None = None) -> int:
+                     fmt: str = TRAJECTORY_FORMAT, sink: Callable[[np.ndarray], None] | None = None) -> int:
     """Write the SPEC trajectory CSV of one spline at ``samples``, block by block (bounded
     memory); returns the number of rows. ``sink(rows)`` is given each block of rows as
     computed (full precision, before the CSV's rounding), in order."""

@@ -725,9 +725,11 @@ def sample_profile_arrays(mech, spline, t: np.ndarray, span: np.ndarray):
 
 _POW10 = np.array([10.0 ** k for k in range(23)])
 """The powers of ten a double holds exactly."""
-G_MAX_PRECISION = 10
-"""Largest ``P`` of ``"%.Pg"`` the compiled formatter takes (its error margin needs
-``10**P`` well under the 2**53 a double counts exactly)."""
+G_MAX_PRECISION = 12
+"""Largest ``P`` of ``"%.Pg"`` the compiled formatter takes: its error margin, ``1e-15 *
+10**P``, must stay far below the half unit of a rounding tie (at 12 digits, 0.001: about 0.2 %
+of the values are rounded exactly by Python instead), and ``10**P`` far under the 2**53 a
+double counts exactly."""
 
 
 @_jit

@@ -33,7 +33,7 @@ import numpy as np
 from .config import Config, config_digest, config_to_toml, stage_configs
 from .errors import UserError
 from .io import (atomic_writer, format_rows, read_json, solution_to_dict, trajectory_rows,
-                 write_csv, write_json, TRAJECTORY_COLUMNS)
+                 write_csv, write_json, TRAJECTORY_COLUMNS, TRAJECTORY_FORMAT)
 from .mechanism import build_mechanism
 from .problem import make_problem
 from .profile import profile_blocks
@@ -234,7 +234,7 @@ def write_sequence_trajectory(path: str | Path, sol: dict | OpenSequence, proble
     with atomic_writer(path) as fh:
         fh.write(",".join(TRAJECTORY_COLUMNS) + "\n")
         for rows in sequence_rows(seq, times, lambda p, prof, t: trajectory_rows(p, prof)):
-            fh.write(format_rows(rows, "%.9g"))
+            fh.write(format_rows(rows, TRAJECTORY_FORMAT))
             count += len(rows)
     return count
 
@@ -275,7 +275,7 @@ def write_sequence_setpoints(path: str | Path, seq: OpenSequence, rate: float, f
             if fmt == "json":
                 fh.write(("" if first else ",") + ",".join(json.dumps(r) for r in rows.tolist()))
             else:
-                fh.write(format_rows(rows, "%.9g"))
+                fh.write(format_rows(rows, TRAJECTORY_FORMAT))
             first = False
         if fmt == "json":
             fh.write("]}\n")
