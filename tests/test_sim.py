@@ -786,3 +786,21 @@ def test_replay_of_a_paper_length_motion(config, problem):
     s = simulate(config, spline, problem=problem).summary()
     assert s["max_position_error_mm"] < 1e-3
     assert abs(s["energy_relative_difference"]) < 1e-4
+
+
+def test_a_motion_of_few_control_periods_is_warned_about(tmp_path, capsys):
+    """A 20 ms move of the precision hexapod made fast is 20 periods at 1000 Hz: the run
+    warns; the same move over 2 s (2000 periods) does not."""
+    text = shipped_config_text("precision")
+    for old, new in (("velocity = 10.0", "velocity = 2000.0"), ("acceleration = 100.0", "acceleration = 1e6"),
+                     ("jerk = 2000.0", "jerk = 1e9"), ("time_bounds = [0.05, 8.0]", "time_bounds = [0.005, 8.0]")):
+        assert old in text
+        text = text.replace(old, new)
+    config = parse_config(text, "fast.toml")
+    problem = make_problem(config)
+    for duration, warned in ((0.02, True), (2.0, False)):
+        path = tmp_path / f"move-{duration:g}.json"
+        write_json(path, solution_to_dict(problem, straight_line(problem, duration), config=config))
+        assert main(["simulate", str(path), "--quiet", "--out", str(tmp_path / f"sim-{duration:g}")]) == 0
+        err = capsys.readouterr().err
+        assert ("control periods at 1000 Hz" in err) is warned, err

@@ -64,6 +64,11 @@ def add_arguments(parser: argparse.ArgumentParser, config_help: str) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress")
 
 
+MIN_PERIODS = 50
+"""Fewer control periods than this over the motion get a warning: the simulated controller
+samples too coarsely to say how a real one (faster) would track it."""
+
+
 def _note(text: str) -> None:
     print(f"hexaplan: note: {text}", file=sys.stderr)
 
@@ -127,6 +132,12 @@ def run(args) -> int:
               f"{gains.stable_bandwidth:.3g} Hz for the machine's lightest joint-space mode "
               f"({gains.lightest_mass:.3g} kg) at {result.rate:g} Hz: the loop may oscillate "
               "or diverge", file=sys.stderr)
+    periods = result.duration * result.rate
+    if periods < MIN_PERIODS:
+        print(f"hexaplan: warning: the motion lasts {result.duration:.4g} s, {periods:.3g} control "
+              f"periods at {result.rate:g} Hz (at most {1.0 / result.timestep:g} Hz: the "
+              f"{result.timestep * 1e3:g} ms time step): too few to track it as a real "
+              f"controller would; read the errors as an upper bound", file=sys.stderr)
     if s["saturated"] and not result.diverged:
         print(f"hexaplan: warning: the commanded force reached the force limit "
               f"({s['force_limit_N']:g} N): the motion was not tracked as planned", file=sys.stderr)
