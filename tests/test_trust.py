@@ -109,6 +109,13 @@ def test_a_second_plan_into_a_folder_in_use_is_refused(tmp_path):
         assert second.returncode == 2, second.stderr
         assert "is in use by hexaplan plan" in second.stderr and f"pid {first.pid}" in second.stderr
         assert second.stderr.count("\n") == 1
+        # a reader of the folder is told the same, not that the folder is not a run folder
+        reader = subprocess.run([sys.executable, "-m", "hexaplan.cli", "select", str(out),
+                                 "--by", "knee", "--out", str(tmp_path / "early.json")],
+                                capture_output=True, text=True)
+        assert reader.returncode == 2 and reader.stderr.count("\n") == 1, reader.stderr
+        assert f"is in use by hexaplan plan (pid {first.pid}" in reader.stderr, reader.stderr
+        assert not (tmp_path / "early.json").exists()
     finally:
         first.send_signal(signal.SIGCONT)
         out_, err = first.communicate(timeout=300)

@@ -209,6 +209,24 @@ def refuse_overwrite(target: str | Path, *inputs: str | Path) -> Path:
     return target
 
 
+def running_in(folder: str | Path) -> str | None:
+    """Who holds ``folder``'s lock, when its lock file names a process that still runs on this
+    host (read only: no lock is taken, so a run starting now is not disturbed), else None."""
+    path = Path(folder) / LOCK
+    try:
+        record = json.loads(path.read_text(encoding="utf-8") or "{}")
+    except (OSError, ValueError):
+        return None
+    if not isinstance(record, dict):
+        return None
+    pid = record.get("pid")
+    if not (isinstance(pid, int) and not isinstance(pid, bool) and 0 < pid < 2 ** 31) or \
+            record.get("host") != socket.gethostname() or pid == os.getpid() or not _alive(pid):
+        return None
+    return (f"{str(record.get('command', 'a run'))[:80]} (pid {pid}, since "
+            f"{str(record.get('started', '?'))[:40]})")
+
+
 def check_complete(folder: str | Path, needed: tuple[str, ...] = ("front.json", "config.toml",
                                                                      "summary.json")) -> dict:
     """The manifest of a complete run folder, or a one-line UserError saying what is wrong."""
@@ -220,6 +238,10 @@ def check_complete(folder: str | Path, needed: tuple[str, ...] = ("front.json", 
         raise UserError(f"{folder}: not a hexaplan run folder (no such folder)")
     path = folder / MANIFEST
     if not path.is_file():
+        busy = running_in(folder)
+        if busy:
+            raise UserError(f"{folder}: is in use by {busy}, which has not finished writing it; "
+                            "wait for it to finish")
         missing = [n for n in needed if not (folder / n).is_file()]
         if not any((folder / n).exists() for n in needed):
             raise UserError(f"{folder}: not a hexaplan run folder (front.json, config.toml and "
