@@ -44,13 +44,15 @@ def dominated_within(S: np.ndarray, tol: np.ndarray) -> np.ndarray:
     tol_i`` in one. A member whose only advantage is a rounding error of its energy (on a pure
     lift every motion needs the same energy) is then not a trade-off."""
     S, tol = np.asarray(S, dtype=float), np.broadcast_to(np.asarray(tol, dtype=float), np.shape(S))
-    if len(S) < 2:
-        return np.zeros(len(S), dtype=bool)
-    no_worse = (S[None, :, :] <= S[:, None, :] + tol[:, None, :]).all(axis=2)   # [i, j]: j vs i
-    better = (S[None, :, :] < S[:, None, :] - tol[:, None, :]).any(axis=2)
-    beats = no_worse & better
-    np.fill_diagonal(beats, False)
-    return beats.any(axis=1)
+    out = np.zeros(len(S), dtype=bool)
+    for a in range(0, len(S), 256):             # blocks of rows: memory ~ 256 n, not n^2
+        Si, ti = S[a:a + 256, None, :], tol[a:a + 256, None, :]
+        no_worse = (S[None, :, :] <= Si + ti).all(axis=2)          # [i, j]: row j against row i
+        better = (S[None, :, :] < Si - ti).any(axis=2)
+        beats = no_worse & better
+        beats[np.arange(len(beats)), a + np.arange(len(beats))] = False
+        out[a:a + 256] = beats.any(axis=1)
+    return out
 
 
 ENERGY_TIE = 1e-6
