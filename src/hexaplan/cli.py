@@ -19,7 +19,7 @@ from pathlib import Path
 
 from .config import ALGORITHMS, Config, load_config, shipped_config_text, shipped_configs
 from .errors import UserError
-from .text import expected_number, printable, sig
+from .text import decimals, expected_number, printable, sig
 
 # numpy and the model are imported inside the commands, so that the process is ready to
 # handle SIGTERM (as an interrupt) within a few tens of milliseconds of starting
@@ -166,9 +166,9 @@ def _check_task(config, mech, args) -> None:
     print("leg   start_mm    goal_mm   travel_mm  stroke_start  stroke_goal   F_start_N   F_goal_N")
     # decimals enough for five significant digits of each column's largest value (two at
     # least): a micrometre stage's travels are not all 0.00
-    lengths = _decimals(np.concatenate([rep.start_lengths, rep.goal_lengths]) / MM, 2)
-    moves = _decimals(np.concatenate([rep.travel, rep.stroke_start, rep.stroke_goal]) / MM, 2)
-    forces = _decimals(np.concatenate([rep.static_start, rep.static_goal]), 1)
+    lengths = decimals(np.concatenate([rep.start_lengths, rep.goal_lengths]) / MM, 2)
+    moves = decimals(np.concatenate([rep.travel, rep.stroke_start, rep.stroke_goal]) / MM, 2)
+    forces = decimals(np.concatenate([rep.static_start, rep.static_goal]), 1)
     for i in range(6):
         print(f"{i + 1:>3} {rep.start_lengths[i] / MM:>10.{lengths}f} "
               f"{rep.goal_lengths[i] / MM:>10.{lengths}f} {rep.travel[i] / MM:>11.{moves}f} "
@@ -372,19 +372,6 @@ def _plan(args, out: Path) -> int:
     validate_task(config, build_mechanism(config))      # bad input is refused before any file
     with RunLock(out, what="hexaplan plan", notice=_note):
         return _plan_locked(args, out, config)
-
-
-def _decimals(values, least: int, digits: int = 5) -> int:
-    """Decimals that show ``digits`` significant digits of the largest of ``values`` (at least
-    ``least``, at most 12)."""
-    import math
-
-    import numpy as np
-
-    top = float(np.max(np.abs(values), initial=0.0))
-    if not math.isfinite(top) or top == 0.0:
-        return least
-    return int(min(max(digits - 1 - math.floor(math.log10(top)), least), 12))
 
 
 def _refuse_replacing_the_config(given, out: Path, config) -> None:

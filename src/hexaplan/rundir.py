@@ -54,6 +54,15 @@ def _alive(pid: int) -> bool:
     return True
 
 
+def _runs_here(record: dict) -> bool:
+    """Whether a lock file's record names a process still running on this host. A lock file is
+    data another process wrote: a pid that is not a plausible one (a string, a list, a number
+    past any pid) names no process."""
+    pid = record.get("pid")
+    valid = isinstance(pid, int) and not isinstance(pid, bool) and 0 < pid < 2 ** 31
+    return valid and record.get("host") == socket.gethostname() and _alive(pid)
+
+
 class RunLock:
     """Context manager holding the lock of a run folder (created if needed)."""
 
@@ -86,12 +95,7 @@ class RunLock:
         old = self._read(fd)
         pid = old.get("pid")
         if pid is not None and pid != os.getpid():
-            # a lock file is data another process wrote: a pid that is not a plausible one
-            # (a string, a list, a number past any pid) names no process
-            valid = isinstance(pid, int) and not isinstance(pid, bool) and 0 < pid < 2 ** 31
-            same_host = old.get("host") == socket.gethostname()
-            state = ("no longer running" if not valid or not same_host or not _alive(pid)
-                     else "no longer holding it")
+            state = "no longer holding it" if _runs_here(old) else "no longer running"
             self.notice(f"{self.folder}: taking over the lock of "
                         f"{str(old.get('command', 'a run'))[:80]} (pid {str(pid)[:40]}, {state})")
         record = {"pid": os.getpid(), "host": socket.gethostname(), "command": self.what,
@@ -217,13 +221,9 @@ def running_in(folder: str | Path) -> str | None:
         record = json.loads(path.read_text(encoding="utf-8") or "{}")
     except (OSError, ValueError):
         return None
-    if not isinstance(record, dict):
+    if not isinstance(record, dict) or record.get("pid") == os.getpid() or not _runs_here(record):
         return None
-    pid = record.get("pid")
-    if not (isinstance(pid, int) and not isinstance(pid, bool) and 0 < pid < 2 ** 31) or \
-            record.get("host") != socket.gethostname() or pid == os.getpid() or not _alive(pid):
-        return None
-    return (f"{str(record.get('command', 'a run'))[:80]} (pid {pid}, since "
+    return (f"{str(record.get('command', 'a run'))[:80]} (pid {record['pid']}, since "
             f"{str(record.get('started', '?'))[:40]})")
 
 

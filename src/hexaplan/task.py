@@ -49,8 +49,8 @@ from .mechanism import Mechanism
 from .units import MM, pose_to_si
 from .text import sig
 
-__all__ = ["TaskReport", "analyse_task", "rest_to_rest_time", "validate_task", "hypervolume_box",
-           "straight_path", "PATH_SAMPLES"]
+__all__ = ["TaskReport", "analyse_task", "rest_to_rest_time", "validate_task", "validate_machine",
+           "hypervolume_box", "straight_path", "PATH_SAMPLES"]
 
 PATH_SAMPLES = 401
 """Poses on the straight path at which ``check`` judges it."""

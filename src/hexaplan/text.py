@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["sig", "printable", "expected_number"]
+__all__ = ["sig", "decimals", "printable", "expected_number"]
 
 
 def sig(value: float, digits: int = 5) -> str:
@@ -22,9 +22,19 @@ def sig(value: float, digits: int = 5) -> str:
         return "0"
     mag = math.floor(math.log10(abs(value)))
     if -4 <= mag < 9:
-        decimals = max(digits - 1 - mag, 0)
-        return f"{value:.{decimals}f}"
+        return f"{value:.{decimals(value, 0, digits)}f}"
     return f"{value:.{digits - 1}e}"
+
+
+def decimals(values, least: int = 0, digits: int = 5, most: int = 12) -> int:
+    """Decimals of a fixed-point format that show ``digits`` significant digits of the largest
+    of ``values`` (at least ``least``, at most ``most``): one format for a column of numbers."""
+    import numpy as np
+
+    top = float(np.max(np.abs(np.asarray(values, dtype=float)), initial=0.0))
+    if not math.isfinite(top) or top == 0.0:
+        return least
+    return int(min(max(digits - 1 - math.floor(math.log10(top)), least), most))
 
 
 def printable(text: str) -> str:
