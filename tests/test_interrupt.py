@@ -437,5 +437,5 @@ def test_a_checkpoint_from_another_seed_is_refused(reference, tmp_path):
     assert files_in(folder) == before
     assert_refused(done, r"checkpoint belongs to a different run \(.*\bseed\b.*\)")
     # only the seed differs: the message must not send the user looking for a config change
-    differ = re.search(r"different run \(([^)]*)\)", done.stderr).group(1)
-    assert differ.replace(" differs", "").replace(" differ", "") == "seed", done.stderr
+    differ = re.search(r"different run \((.*)\); use", done.stderr).group(1)
+    assert differ == f"seed: {SEED + 1} in the checkpoint, {SEED} now", done.stderr

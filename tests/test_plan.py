@@ -452,7 +452,7 @@ def test_checkpoint_with_a_payload_of_the_wrong_shape_is_refused(payload, saved_
 @pytest.mark.parametrize("change, needle", [({"seed": SEED + 1}, "seed"),
                                             ({"population": POP + 2}, "population"),
                                             ({"algorithm": "nsga2"}, "algorithm"),
-                                            ({"mutation": 0.3}, "config")])
+                                            ({"mutation": 0.3}, "optimizer.mutation: ")])
 def test_checkpoint_of_another_run_is_refused(change, needle, saved_checkpoint, tmp_path):
     with_checkpoint(tmp_path, saved_checkpoint)
     refused(small("aia").with_optimizer(**change), tmp_path, "different run", needle)
@@ -464,7 +464,26 @@ def test_checkpoint_of_another_task_is_refused(saved_checkpoint, tmp_path):
     with_checkpoint(tmp_path, saved_checkpoint)
     config = small("aia")
     config = dataclasses.replace(config, limits=dataclasses.replace(config.limits, force=3400.0))
-    refused(config, tmp_path, "different run", "config")
+    refused(config, tmp_path, "different run",
+            "(limits.force: 3500.0 in the checkpoint, 3400.0 now)")
+
+
+@pytest.mark.parametrize("settings", [None, "not a table", {}])
+def test_a_checkpoint_without_its_config_values_still_says_the_config_differs(
+        settings, saved_checkpoint, tmp_path):
+    """A checkpoint of an earlier release records no config values (or a hand-edited one bad
+    ones): the refusal says the config differs, without naming keys it cannot know."""
+    header = json.loads(saved_checkpoint.partition(b"\n")[0])
+    assert header["settings"]["optimizer.mutation"] == small("aia").optimizer.mutation
+    changes = {"settings": settings} if settings is not None else {}
+    data = rewritten(saved_checkpoint, changes)
+    if settings is None:
+        line, _, body = data.partition(b"\n")
+        data = json.dumps({k: v for k, v in json.loads(line).items() if k != "settings"}
+                          ).encode() + b"\n" + body
+    with_checkpoint(tmp_path, data)
+    message = refused(small("aia").with_optimizer(mutation=0.3), tmp_path, "different run")
+    assert "(config differs)" in message
 
 
 def test_missing_checkpoint_is_refused(tmp_path):

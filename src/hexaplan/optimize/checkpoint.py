@@ -33,6 +33,10 @@ MAGIC = "hexaplan-checkpoint"
 VERSION = 2
 FILENAME = "checkpoint.bin"
 _META = "meta.json"
+_HEADER_LIMIT = 1_000_000
+"""Longest header line read (characters): a longer first line is not a checkpoint's."""
+_SETTINGS_LIMIT = _HEADER_LIMIT // 2
+"""Longest config record kept in a header, so that the header always stays readable."""
 
 
 def pack(payload: dict) -> bytes:
@@ -61,18 +65,23 @@ def unpack(body: bytes) -> dict:
     return {"state": state, "history": doc["history"]}
 
 
-def save(path: str | Path, identity: dict, generation: int, payload: dict) -> Path:
+def save(path: str | Path, identity: dict, generation: int, payload: dict,
+         settings: dict | None = None) -> Path:
     """Write a checkpoint: ``identity`` must match on load; ``payload`` is the search state
-    (``{"state": dict of arrays and JSON values, "history": list of records}``)."""
+    (``{"state": dict of arrays and JSON values, "history": list of records}``); ``settings``
+    (the config's values by dotted key, JSON data) lets a refusal name the keys that differ."""
     body = pack(payload)
     header = {"magic": MAGIC, "version": VERSION, "generation": int(generation),
               "identity": identity, "payload_sha256": hashlib.sha256(body).hexdigest(),
               "payload": "npz"}
+    if settings is not None and len(json.dumps(settings)) < _SETTINGS_LIMIT:
+        header["settings"] = settings                 # else a refusal just says "config differs"
     return atomic_write(path, json.dumps(header, sort_keys=True).encode() + b"\n" + body)
 
 
-def load(path: str | Path, identity: dict) -> dict:
-    """Read and verify a checkpoint; raises :class:`UserError` naming what is wrong."""
+def load(path: str | Path, identity: dict, settings: dict | None = None) -> dict:
+    """Read and verify a checkpoint; raises :class:`UserError` naming what is wrong (with
+    ``settings`` as given to :func:`save`, the config keys that differ)."""
     path = Path(path)
     try:
         raw = path.read_bytes()
@@ -84,7 +93,7 @@ def load(path: str | Path, identity: dict) -> dict:
         raise UserError(f"{path}: cannot read checkpoint: {exc.strerror}") from None
     line, sep, body = raw.partition(b"\n")
     try:
-        header = json.loads(line.decode("utf-8")) if len(line) < 100_000 else None
+        header = json.loads(line.decode("utf-8")) if len(line) < _HEADER_LIMIT else None
         ok = sep and isinstance(header, dict) and header.get("magic") == MAGIC
     except (UnicodeDecodeError, json.JSONDecodeError, RecursionError):
         ok = False
@@ -103,9 +112,10 @@ def load(path: str | Path, identity: dict) -> dict:
         raise UserError(f"{path}: checkpoint header is malformed (no run identity)")
     diff = sorted(k for k in set(identity) | set(theirs) if identity.get(k) != theirs.get(k))
     if diff:
-        verb = "differs" if len(diff) == 1 else "differ"
-        raise UserError(f"{path}: checkpoint belongs to a different run ({', '.join(diff)} "
-                        f"{verb}); use another --out folder or run without --resume")
+        named = "; ".join(_named(k, identity, theirs, settings, header.get("settings"))
+                          for k in diff)
+        raise UserError(f"{path}: checkpoint belongs to a different run ({named}); use "
+                        "another --out folder or run without --resume")
     try:
         payload = unpack(body)
     except (ValueError, KeyError, OSError, zipfile.BadZipFile, UnicodeDecodeError,
@@ -115,6 +125,41 @@ def load(path: str | Path, identity: dict) -> dict:
             or not isinstance(payload.get("history"), list)):
         raise UserError(f"{path}: checkpoint payload is not a hexaplan search state")
     return payload
+
+
+def flat_settings(data: dict, prefix: str = "") -> dict:
+    """A nested dict of JSON data as ``{"section.key": value}`` (lists are values)."""
+    out = {}
+    for key, value in data.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            out.update(flat_settings(value, name + "."))
+        else:
+            out[name] = value
+    return out
+
+
+def _named(key: str, ours: dict, theirs: dict, settings: dict | None, stored) -> str:
+    """One differing identity entry in words, with the checkpoint's value and this run's; for
+    the config, the keys that differ (when both sides recorded them)."""
+    if key != "config":
+        return _change(key, theirs.get(key), ours.get(key))
+    if not isinstance(settings, dict) or not isinstance(stored, dict) or not stored:
+        return "config differs"
+    keys = sorted(k for k in set(settings) | set(stored) if settings.get(k) != stored.get(k))
+    if not keys:
+        return "config differs"
+    shown = "; ".join(_change(k, stored.get(k), settings.get(k)) for k in keys[:3])
+    return shown + (f"; and {len(keys) - 3} more config keys" if len(keys) > 3 else "")
+
+
+def _change(key: str, was, now) -> str:
+    return f"{key}: {_short(was)} in the checkpoint, {_short(now)} now"
+
+
+def _short(value) -> str:
+    text = "unset" if value is None else json.dumps(value)
+    return text if len(text) <= 40 else text[:37] + "..."
 
 
 def rng_state(rng: np.random.Generator) -> dict[str, Any]:

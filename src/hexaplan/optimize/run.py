@@ -10,6 +10,7 @@ every later stage is deterministic.
 from __future__ import annotations
 
 import hashlib
+import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,7 +18,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..config import Config, config_digest
+from ..config import Config, config_dict, config_digest
 from ..errors import UserError
 from ..mechanism import build_mechanism
 from ..problem import Evaluation, Problem, make_problem
@@ -131,13 +132,24 @@ def make_algorithm(problem: Problem, config: Config, rng: np.random.Generator, p
     return NSGA2Stepper(problem, opt.population, rng, evaluate=pool.evaluate)
 
 
+_NOT_IDENTITY = ("generations", "refine", "refine_iterations", "checkpoint_every", "seed",
+                 "algorithm", "population")
+"""Optimizer keys left out of the config's digest in a checkpoint: a resumed run may change the
+first four; the last three are compared on their own, so a refusal can name them."""
+
+
 def _identity(config: Config) -> dict:
     opt = config.optimizer
-    # seed, algorithm and population are compared on their own, so a message can name them
-    return {"config": config_digest(config, ignore=("generations", "refine", "refine_iterations",
-                                                    "checkpoint_every", "seed", "algorithm",
-                                                    "population")),
+    return {"config": config_digest(config, ignore=_NOT_IDENTITY),
             "algorithm": opt.algorithm, "seed": opt.seed, "population": opt.population}
+
+
+def _settings(config: Config) -> dict:
+    """The digested config's values by dotted key: a refusal to resume names those that differ."""
+    data = config_dict(config)
+    for key in _NOT_IDENTITY:
+        data["optimizer"].pop(key, None)
+    return checkpoint.flat_settings(json.loads(json.dumps(data)))     # as read back
 
 
 def _record(alg) -> dict:
@@ -190,6 +202,7 @@ def plan(config: Config, out_dir: str | Path | None = None, *, resume: bool = Fa
     opt = config.optimizer
     ckpt = Path(out_dir) / checkpoint.FILENAME if out_dir is not None else None
     identity = _identity(config)
+    settings = _settings(config)
     stage: dict = {}
 
     def notify(record: dict) -> None:
@@ -202,7 +215,7 @@ def plan(config: Config, out_dir: str | Path | None = None, *, resume: bool = Fa
     if resume:
         if ckpt is None:
             raise UserError("--resume needs an output folder")
-        payload = checkpoint.load(ckpt, identity)     # refused before any process starts
+        payload = checkpoint.load(ckpt, identity, settings)     # refused before any process starts
         done = payload["state"].get("generation")        # load() checked the payload's form
         if isinstance(done, int) and done > opt.generations:
             # the folder would record a budget its front did not have
@@ -236,21 +249,21 @@ def plan(config: Config, out_dir: str | Path | None = None, *, resume: bool = Fa
                 last = {"state": alg.state(), "history": list(history)}
                 if ckpt is not None and (alg.generation % opt.checkpoint_every == 0
                                          or alg.generation == opt.generations):
-                    checkpoint.save(ckpt, identity, alg.generation, last)
+                    checkpoint.save(ckpt, identity, alg.generation, last, settings)
                 notify(history[-1] | {"target": opt.generations})
         except KeyboardInterrupt:
             if ckpt is not None:
-                checkpoint.save(ckpt, identity, last["state"]["generation"], last)
+                checkpoint.save(ckpt, identity, last["state"]["generation"], last, settings)
             raise Interrupted(last["state"]["generation"], ckpt) from None
         if ckpt is not None and (not ckpt.exists() or alg.generation % opt.checkpoint_every):
-            checkpoint.save(ckpt, identity, alg.generation, last)
+            checkpoint.save(ckpt, identity, alg.generation, last, settings)
 
         def save_refined(key: str, X: np.ndarray) -> None:
             # each finished refinement sub-problem is kept: --resume redoes only the others
             if ckpt is not None:
                 state = last["state"] | {REFINED_KEY: key, REFINED_X: X}
                 checkpoint.save(ckpt, identity, alg.generation,
-                                {"state": state, "history": last["history"]})
+                                {"state": state, "history": last["history"]}, settings)
         try:
             return _finish(problem, config, task, alg, history, pool, notify, t0,
                            stored=payload["state"] if payload is not None else {},
