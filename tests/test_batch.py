@@ -293,6 +293,10 @@ def test_task_rows_of_a_refused_and_an_empty_task(config, tmp_path):
     """run_task on its own: refused (no folder) and nothing-feasible (an empty run folder)."""
     row = run_task(task_config(config, task("far", UNREACHABLE)), "far", str(tmp_path))
     assert row["status"] == "refused" and "stroke on leg 5" in row["reason"]
+    # the reason names the row's task, not only the config whose goal the row replaced
+    assert f"{config.source} [task far]: task.goal needs" in row["reason"]
+    line = replace(task("far", UNREACHABLE), line=7)
+    assert task_config(config, line).source == f"{config.source} [task far, line 7]"
     assert not (tmp_path / "far").exists()
     row = run_task(task_config(config, task("nf", PAPER_GOAL)), "nf", str(tmp_path))
     assert row["status"] == "nothing-feasible" and row["front_size"] == 0

@@ -115,6 +115,8 @@ def _tasks(args, config):
 
 
 def _table(result) -> None:
+    import re
+
     from ..text import printable, sig
 
     print(f"{'id':<12} {'status':<16} {'time_s':>9} {'energy_J':>10} {'jerk_mm_s3':>11} "
@@ -123,7 +125,9 @@ def _table(result) -> None:
         cells = [sig(row[k]) if row[k] is not None else "-"
                  for k in ("time_s", "energy_J", "max_jerk_mm_s3")]
         front = "-" if row["front_size"] is None else str(row["front_size"])
-        tail = row["binding"] or ("-" if row["status"] == "ok" else printable(row["reason"])[:70])
+        # the row names its task: the reason's "config [task id, line n]: " would repeat it
+        reason = re.sub(r"^.*? \[task [^\]]*\]: ", "", row["reason"] or "")
+        tail = row["binding"] or ("-" if row["status"] == "ok" else printable(reason)[:70])
         print(f"{printable(row['id']):<12} {row['status']:<16} {cells[0]:>9} {cells[1]:>10} "
               f"{cells[2]:>11} {front:>5}  {tail}")
 

@@ -260,12 +260,14 @@ def write_tasks(tasks: list[BatchTask], path: str | Path) -> Path:
 
 
 def task_config(config: Config, task: BatchTask) -> Config:
-    """``config`` with the task's start and goal (home stays the config's) and its seed."""
+    """``config`` with the task's start and goal (home stays the config's) and its seed; its
+    source names the task (and its line), so that a refusal says which row it is about."""
     if getattr(config.task, "stages", ()):
         raise UserError(f"{config.source}: task.stages: a batch task is one rest-to-rest move; "
                         "use a config without stages")
+    where = f"task {task.id}, line {task.line}" if task.line else f"task {task.id}"
     out = replace(config, task=replace(config.task, start=tuple(task.start),
-                                       goal=tuple(task.goal)))
+                                       goal=tuple(task.goal)), source=f"{config.source} [{where}]")
     if task.seed is not None:
         out = out.with_optimizer(seed=task.seed)
     return out
