@@ -174,7 +174,7 @@ def setting_notes(config: Config) -> list[str]:
     limited = any(k == "leg_clearance" for k, _ in config.limits.optional) or any(
         k == "leg_clearance" for stage in config.task.stages for k, _ in stage.limits)
     if limited and config.mechanism.leg_diameter == 0:
-        return ["limits.leg_clearance is measured between the legs' axes: "
-                "mechanism.leg_diameter is 0 (not given?); set it to the legs' outer diameter "
-                "in mm for the clearance between their surfaces"]
+        return ["limits.leg_clearance is measured between the legs' axes, as "
+                "mechanism.leg_diameter is 0 (its default); for the clearance between the legs' "
+                "surfaces, set it to their outer diameter in mm"]
     return []
