@@ -169,7 +169,17 @@ def test_evaluate_writes_the_trajectory_csv(tmp_path, duration):
     np.testing.assert_allclose(vel[[0, -1]], 0.0, atol=1e-9)
 
     summary = proc.stdout
-    assert f"{len(rows)} samples at {rate} Hz" in summary
+    # the spacing said is the spacing written (1 / rate only when the duration fits it)
+    step = np.diff(t).mean()
+    said = re.search(r"^(\d+) samples (?:at ([\d.]+) Hz|every ([\d.]+) ms \(evenly over "
+                     r"([\d.]+) s, at least ([\d.]+) Hz\)) -> ", summary, re.M)
+    assert said and int(said.group(1)) == len(rows), summary
+    if said.group(2):
+        assert float(said.group(2)) == rate and step == pytest.approx(1.0 / rate, rel=1e-9)
+    else:
+        assert float(said.group(3)) == pytest.approx(1e3 * step, rel=1e-5)
+        assert float(said.group(4)) == pytest.approx(duration, rel=1e-5)
+        assert float(said.group(5)) == rate
     assert str(out) in summary
     assert re.search(rf"duration\s+{duration:.4f} s", summary), summary
     assert re.search(r"energy\s+[\d.]+ J absolute, [\d.]+ J net, [\d.]+ J regenerative", summary)

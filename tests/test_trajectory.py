@@ -495,3 +495,12 @@ def test_tied_duration_still_reaches_goal(problem):
     s = interval_samples(spline, 5)
     pose = evaluate(spline, s.t, s.span, order=0)[0, s.valid[0]][-1, 0]
     np.testing.assert_allclose(pose, layout.goal, atol=1e-12)
+
+
+def test_sampling_words_say_the_spacing_written():
+    from hexaplan.trajectory import sampling_words
+
+    assert sampling_words(11, 1.0, 10.0) == "11 samples at 10 Hz"
+    assert sampling_words(751, 0.75, 1000.0) == "751 samples at 1000 Hz"
+    assert sampling_words(751, 0.74915, 1000.0) == ("751 samples every 0.998867 ms (evenly over "
+                                                    "0.749150 s, at least 1000 Hz)")

@@ -316,7 +316,7 @@ def _evaluate_measured(args) -> int:
 def cmd_evaluate(args) -> int:
     from .certify import certify_spline, check_sample_count
     from .io import write_trajectory
-    from .trajectory import uniform_samples
+    from .trajectory import sampling_words, uniform_samples
 
     if args.poses or args.legs:
         if args.solution:
@@ -334,7 +334,7 @@ def cmd_evaluate(args) -> int:
     check_sample_count(spline, args.rate, sol.where)
     out = _output(args.out, Path(args.solution).with_suffix(".csv"), args.solution)
     rows = write_trajectory(out, problem, spline, uniform_samples(spline, args.rate, 2))
-    print(f"{rows} samples at {args.rate:g} Hz -> {out}")
+    print(f"{sampling_words(rows, float(spline.knots[0, -1]), args.rate)} -> {out}")
     # the summary is certified (every instant), whatever --rate
     _print_evaluation(problem, certify_spline(problem, spline, what=sol.where))
     return 0
@@ -722,13 +722,15 @@ def _select_sequence(args, out_dir: Path, front: list, config, kind, weights) ->
 def _evaluate_sequence(args, data) -> int:
     from .certify import certify_spline
     from .sequences import open_sequence, write_sequence_trajectory
+    from .trajectory import sampling_words
 
     seq = open_sequence(args.solution, data)
     if args.config is not None:
         _note(f"{seq.where} is a sequence: it is judged on its own config, --config is ignored")
     out = _output(args.out, Path(args.solution).with_suffix(".csv"), args.solution)
     rows = write_sequence_trajectory(out, seq, rate=args.rate)
-    print(f"{rows} samples at {args.rate:g} Hz -> {out} (the whole sequence, dwells included)")
+    print(f"{sampling_words(rows, seq.duration, args.rate)} -> {out} (the whole sequence, "
+          "dwells included)")
     ok = True
     for k, (p, sp) in enumerate(zip(seq.problems, seq.splines)):
         cert = certify_spline(p, sp, what=f"stage {k + 1}")

@@ -344,6 +344,19 @@ def uniform_samples(spline: Spline, rate: float, min_samples: int = 2) -> Sample
     return samples_at(spline, np.linspace(0.0, tf, count))
 
 
+def sampling_words(count: int, duration: float, rate: float) -> str:
+    """How :func:`uniform_samples` spaced ``count`` samples over ``duration`` s for ``rate`` Hz:
+    "N samples at R Hz" when the spacing is ``1 / rate``, else the spacing it is (a little
+    finer, so that both ends are samples)."""
+    from .text import sig
+
+    step = duration / (count - 1) if count > 1 else 0.0
+    if count < 2 or abs(step * rate - 1.0) <= 1e-9:
+        return f"{count} samples at {rate:g} Hz"
+    return (f"{count} samples every {sig(1e3 * step, 6)} ms (evenly over {sig(duration, 6)} s, "
+            f"at least {rate:g} Hz)")
+
+
 def samples_at(spline: Spline, t) -> Samples:
     """Samples of one spline at the given non-decreasing times in ``[0, t_f]`` (trapezoidal
     weights)."""
