@@ -53,3 +53,34 @@ def test_percentages_say_0_and_100_only_when_they_are():
     assert [_percent(p, 1000) for p in (0, 1, 3, 5, 500, 995, 997, 999, 1000)] == [
         "0%", "0.1%", "0.3%", "0.5%", "50%", "99.5%", "99.7%", "99.9%", "100%"]
     assert _percent(1, 10**5) == "<0.1%" and _percent(10**5 - 1, 10**5) == ">99.9%"
+
+
+@pytest.mark.parametrize("name", ["pap", "precision"])
+def test_the_orientation_slices_span_the_machine_s_tilt_reach(name):
+    """The angle slices were +-10 degrees (or three times the task's turn) whatever the
+    machine, so a machine that tilts 25 degrees showed no edge: they now reach past the angle
+    where the first pose-only limit ends the region along alpha, beta or gamma."""
+    from hexaplan.workspace import REACH_STEP, _evaluate, angle_reach
+
+    config = load_config(name)
+    mech = build_mechanism(config)
+    reach = angle_reach(config, mech)
+    goal = np.asarray(config.task.goal, float)
+    steps = np.arange(0.0, reach + REACH_STEP / 2, REACH_STEP)
+    ended_past = False
+    for k in (3, 4, 5):
+        for sign in (-1.0, 1.0):
+            poses = np.tile(goal, (len(steps) + 1, 1))
+            poses[:, k] += sign * np.append(steps, reach + REACH_STEP)
+            limiting = _evaluate(config, mech, pose_to_si(poses))[0]
+            inside = limiting[:-1] < 0
+            if inside.all() and reach < 90.0:
+                # no direction stays reachable beyond the reach
+                assert limiting[-1] >= 0, (k, sign)
+            ended_past |= bool(inside.all() and limiting[-1] >= 0)
+    assert ended_past, "the reach is where some direction first leaves the region"
+    slices = workspace_slices(config, mech, grid=5)
+    half = (slices[2].u[-1] - slices[2].u[0]) / 2
+    assert half >= min(1.25 * reach, 90.0) - 1e-9
+    slices = workspace_slices(config, mech, span_deg=7.0, grid=5)
+    assert (slices[3].v[-1] - slices[3].v[0]) / 2 == pytest.approx(7.0)

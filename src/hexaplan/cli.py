@@ -879,6 +879,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="figure of the workspace map")
     p.add_argument("--workspace-span", type=number_argument(), default=None,
                    help="half-width of the position grid (mm; default: from the task)")
+    p.add_argument("--workspace-angle-span", type=number_argument(), default=None,
+                   help="half-width of the orientation grid (deg; default: from the task and "
+                        "the machine's tilt reach)")
     p.set_defaults(func=cmd_check)
 
     p = add("evaluate", "sample one trajectory densely, write it as CSV and certify it")

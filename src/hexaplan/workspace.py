@@ -74,15 +74,16 @@ def workspace_slices(config: Config, mech: Mechanism, span_mm: float | None = No
     """The four slices through the goal (see the module docstring).
 
     ``span_mm`` and ``span_deg`` are the half-widths of the position and orientation grids;
-    by default three times the task's own motion, at least 1.5 times the stroke limit and 10
-    degrees.
+    by default three times the task's own motion, and at least 1.5 times the stroke limit and
+    1.25 times the machine's tilt reach from the goal (:func:`angle_reach`; at most 90
+    degrees from it, at least 10).
     """
     start, goal = np.asarray(config.task.start, float), np.asarray(config.task.goal, float)
     move = np.abs(goal - start)
     if span_mm is None:
         span_mm = max(3.0 * move[:3].max(), 1.5 * config.limits.stroke)
     if span_deg is None:
-        span_deg = max(3.0 * move[3:].max(), 10.0)
+        span_deg = max(3.0 * move[3:].max(), min(1.25 * angle_reach(config, mech), 90.0), 10.0)
     out = []
     for axes in ((0, 2), (0, 1), (3, 4), (4, 5)):
         half = span_mm if axes[0] < 3 else span_deg
@@ -97,6 +98,28 @@ def workspace_slices(config: Config, mech: Mechanism, span_mm: float | None = No
                                   utilisation=top.reshape(grid, grid), names=names,
                                   limits=limits))
     return out
+
+
+REACH_STEP = 0.5
+"""Angle step (degrees) of :func:`angle_reach`'s search."""
+
+
+def angle_reach(config: Config, mech: Mechanism, limit_deg: float = 90.0) -> float:
+    """The largest angle (degrees, at most ``limit_deg``) that any one of alpha, beta and gamma
+    turns from the goal, either way, before a pose-only limit ends the region: what the
+    orientation slices must span to show their edge."""
+    goal = np.asarray(config.task.goal, float)
+    steps = np.arange(REACH_STEP, limit_deg + REACH_STEP / 2, REACH_STEP)
+    poses = []
+    for k in (3, 4, 5):
+        for sign in (-1.0, 1.0):
+            p = np.tile(goal, (len(steps), 1))
+            p[:, k] += sign * steps
+            poses.append(p)
+    limiting, _, _, _ = _evaluate(config, mech, pose_to_si(np.vstack(poses)))
+    out = limiting.reshape(6, len(steps)) >= 0
+    first = np.where(out.any(axis=1), steps[np.argmax(out, axis=1)] - REACH_STEP, limit_deg)
+    return float(first.max())
 
 
 def workspace_figure(config: Config, slices: list[WorkspaceSlice], path: str | Path) -> Path:
@@ -161,7 +184,8 @@ def _percent(part: int, total: int) -> str:
 
 def workspace_report(config: Config, mech: Mechanism, args) -> list[str]:
     """Lines for ``hexaplan check --workspace``; writes the figure."""
-    slices = workspace_slices(config, mech, span_mm=getattr(args, "workspace_span", None))
+    slices = workspace_slices(config, mech, span_mm=getattr(args, "workspace_span", None),
+                              span_deg=getattr(args, "workspace_angle_span", None))
     out = workspace_figure(config, slices, getattr(args, "workspace_out", "workspace.png"))
     lines = ["workspace around the goal (standing still, every pose-only limit):"]
     names = slices[0].names
