@@ -146,6 +146,34 @@ def test_frame_times_and_utilisation():
     assert by.tolist() == [["acceleration", "leg_length"]]
 
 
+@pytest.mark.parametrize("scale, shown", [(1.0, ("t =  0.000 s of 10.000 s",
+                                                 "t = 10.000 s of 10.000 s")),
+                                          (5e-4, ("t = 0.000000 s of 0.005000 s",
+                                                  "t = 0.005000 s of 0.005000 s"))])
+def test_the_animation_clock_keeps_the_duration_s_digits(solution, scale, shown):
+    """A 5 ms motion's clock read "t = 0.003 s of 0.005 s": 4 significant digits now."""
+    import dataclasses
+
+    import matplotlib.pyplot as plt
+
+    from hexaplan.report.animate_command import _scene
+    from hexaplan.report.motion import machine_frames
+    from hexaplan.solutions import open_solution
+
+    opened = open_solution(solution)
+    frames = machine_frames(opened.problem, opened.spline, np.array([0.0, 10.0]))
+    frames = dataclasses.replace(frames, t=frames.t * scale)
+    fig, update = _scene(frames, "title", "machine", 1.0)
+    try:
+        texts = []
+        for k in (0, 1):
+            update(k)
+            texts.append(next(t.get_text() for t in fig.texts if t.get_text().startswith("t =")))
+    finally:
+        plt.close(fig)
+    assert tuple(t.split("   (")[0] for t in texts) == shown
+
+
 def test_animation_frames_are_the_python_model(solution):
     from hexaplan.kinematics import leg_lengths
     from hexaplan.report.motion import machine_frames

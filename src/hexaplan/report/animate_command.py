@@ -240,6 +240,11 @@ def _scene(frames, title: str, machine: str, speed: float, up: tuple[int, int] =
     from .style import fit_header
 
     fit_header(fig)
+    from ..text import decimals
+
+    # the clock keeps 4 significant digits of the duration (a 5 ms move shows its milliseconds)
+    places = decimals(frames.t[-1], 3, 4)
+    end = f"{frames.t[-1]:.{places}f}"
 
     def update(k: int) -> None:
         top = frames.top[k]
@@ -253,7 +258,7 @@ def _scene(frames, title: str, machine: str, speed: float, up: tuple[int, int] =
         o = P(frames.origin[k])
         origin.set_data_3d([o[0]], [o[1]], [o[2]])
         i = int(np.argmax(frames.util[k]))
-        clock.set_text(f"t = {frames.t[k]:8.3f} s of {frames.t[-1]:.3f} s   ({speed:g}× speed)")
+        clock.set_text(f"t = {frames.t[k]:{len(end)}.{places}f} s of {end} s   ({speed:g}× speed)")
         worst.set_text(f"worst: leg {i + 1}, {str(frames.by[k, i]).replace('_', ' ')} "
                        f"{100 * frames.util[k, i]:.1f} % of its limit")
 

@@ -274,7 +274,7 @@ const HexaMachine = (function () {
     hud(cell) {
       const c = this.ctx, s = this.state;
       c.textAlign = "left"; c.textBaseline = "top"; c.font = "bold 13px system-ui, sans-serif"; c.fillStyle = "#111";
-      c.fillText(`#${this.member}   t = ${this.t.toFixed(2)} s of ${M.fmt(this.tf, 5)} s`, 10, 8);
+      c.fillText(`#${this.member}   t = ${this.t.toFixed(M.places(this.tf))} s of ${M.fmt(this.tf, 5)} s`, 10, 8);
       const worst = s.util.indexOf(Math.max(...s.util));
       c.font = "12px system-ui, sans-serif"; c.fillStyle = "#333";
       c.fillText(`worst: leg ${worst + 1}, ${s.by[worst]} ${(100 * s.util[worst]).toFixed(1)} % of its limit`, 10, 27);
@@ -293,12 +293,14 @@ const HexaMachine = (function () {
     }
 
     readout() {
-      const s = this.state, rows = [["leg", (i) => `<b>${i + 1}</b>`], ["length (mm)", (i) => s.len[i].toFixed(2)],
-        ["stroke (mm)", (i) => s.stroke[i].toFixed(2)], ["velocity (mm/s)", (i) => M.fmt(s.vel[i], 4)],
+      // a micrometre stage's legs need more decimals than a motion base's: 6 significant digits
+      const s = this.state, mm = M.places(Math.max(...s.len.map(Math.abs)), 2, 6);
+      const rows = [["leg", (i) => `<b>${i + 1}</b>`], ["length (mm)", (i) => s.len[i].toFixed(mm)],
+        ["stroke (mm)", (i) => s.stroke[i].toFixed(mm)], ["velocity (mm/s)", (i) => M.fmt(s.vel[i], 4)],
         ["utilisation", (i) => `<span class="swatch" style="background:${utilColour(this.stops, s.util[i])}"></span>${(100 * s.util[i]).toFixed(1)} %`],
         ["largest", (i) => s.by[i]]];
       this.el.table.innerHTML = rows.map(([h, f]) => `<tr><th>${h}</th>${[0, 1, 2, 3, 4, 5].map((i) => `<td>${f(i)}</td>`).join("")}</tr>`).join("");
-      this.el.clock.textContent = `${this.t.toFixed(2)} / ${M.fmt(this.tf, 5)} s`;
+      this.el.clock.textContent = `${this.t.toFixed(M.places(this.tf))} / ${M.fmt(this.tf, 5)} s`;
       this.el.play.textContent = this.playing ? "❚❚ pause" : "▶ play";
       document.body.dataset.machineTime = String(this.t);
     }

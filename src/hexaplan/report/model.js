@@ -263,12 +263,20 @@ const HexaModel = (function () {
     return String(Number(v.toPrecision(digits)));
   }
 
+  /** Decimals of a fixed format that shows `digits` significant digits of `top` (at least
+   *  `least`, at most 12): one format for a readout whose values change as it plays. */
+  function places(top, least = 2, digits = 4) {
+    const a = Math.abs(top);
+    if (!isFinite(a) || a === 0) return least;
+    return Math.min(12, Math.max(least, digits - 1 - Math.floor(Math.log10(a))));
+  }
+
   const SUP = { "-": "⁻", 0: "⁰", 1: "¹", 2: "²", 3: "³", 4: "⁴", 5: "⁵", 6: "⁶", 7: "⁷", 8: "⁸", 9: "⁹" };
   /** "10⁻²" for a decade exponent. */
   function decade(e) {
     return "10" + String(e).split("").map((c) => SUP[c] || c).join("");
   }
 
-  return { deBoor, spline, rotation, legLengths, sample, selfCheck, viridis, niceTicks, fmt, decade,
+  return { deBoor, spline, rotation, legLengths, sample, selfCheck, viridis, niceTicks, fmt, places, decade,
     derivatives, poseDerivs, rotationDerivs, legMotion };
 })();
