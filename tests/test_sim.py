@@ -790,10 +790,12 @@ def test_replay_of_a_paper_length_motion(config, problem):
 
 def test_a_motion_of_few_control_periods_is_warned_about(tmp_path, capsys):
     """A 20 ms move of the precision hexapod made fast is 20 periods at 1000 Hz: the run
-    warns; the same move over 2 s (2000 periods) does not."""
+    warns, and so does its export at 1000 Hz (not at 10 kHz); the same move over 2 s (2000
+    periods) does not."""
     text = shipped_config_text("precision")
     for old, new in (("velocity = 10.0", "velocity = 2000.0"), ("acceleration = 100.0", "acceleration = 1e6"),
-                     ("jerk = 2000.0", "jerk = 1e9"), ("time_bounds = [0.05, 8.0]", "time_bounds = [0.005, 8.0]")):
+                     ("jerk = 2000.0", "jerk = 1e9"), ("time_bounds = [0.05, 8.0]", "time_bounds = [0.005, 8.0]"),
+                     ("force = 80.0", "force = 2000.0")):
         assert old in text
         text = text.replace(old, new)
     config = parse_config(text, "fast.toml")
@@ -804,3 +806,12 @@ def test_a_motion_of_few_control_periods_is_warned_about(tmp_path, capsys):
         assert main(["simulate", str(path), "--quiet", "--out", str(tmp_path / f"sim-{duration:g}")]) == 0
         err = capsys.readouterr().err
         assert ("control periods at 1000 Hz" in err) is warned, err
+        for rate, said in (("1000", warned), ("10000", False)):
+            out = tmp_path / f"move-{duration:g}-{rate}.csv"
+            assert main(["export", str(path), "--rate", rate, "--out", str(out)]) == 0
+            err = capsys.readouterr().err
+            assert ("setpoint periods at" in err) is said, err
+            if said:
+                assert err.startswith("hexaplan: warning: the motion lasts 0.02 s, 20 setpoint "
+                                      "periods at 1000 Hz") and "at least 2500 Hz" in err, err
+                assert err.count("\n") == 1

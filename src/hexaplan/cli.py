@@ -744,7 +744,7 @@ def _evaluate_sequence(args, data) -> int:
 
 def cmd_export(args) -> int:
     from .certify import check_sample_count
-    from .export import file_format, write_setpoints
+    from .export import file_format, few_periods_warning, write_setpoints
 
     args.format = file_format(args.out, args.format)
     data = _sequence_data(args)
@@ -765,6 +765,9 @@ def cmd_export(args) -> int:
     n, cert = write_setpoints(out, problem, config, spline, args.rate, args.format, sol.where)
     print(f"{n} setpoints at {args.rate:g} Hz -> {out} (certified on {cert.samples} samples, "
           f"every instant; highest certified utilisation {cert.bound.max():.4f})")
+    warning = few_periods_warning(float(spline.duration[0]), args.rate)
+    if warning:
+        print(f"hexaplan: warning: {warning}", file=sys.stderr)
     return 0
 
 

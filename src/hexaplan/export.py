@@ -44,6 +44,22 @@ def setpoint_count(duration: float, rate: float) -> int:
     return int(np.ceil(duration * rate - 1e-9)) + 1
 
 
+MIN_PERIODS = 50
+"""A motion of fewer control periods than this gets a warning (``export`` and ``simulate``):
+a controller that interpolates between so few setpoints does not follow the planned shape."""
+
+
+def few_periods_warning(duration: float, rate: float) -> str | None:
+    """The warning for a motion of fewer than :data:`MIN_PERIODS` periods at ``rate``, or None."""
+    periods = duration * rate
+    if periods >= MIN_PERIODS:
+        return None
+    return (f"the motion lasts {duration:.4g} s, {periods:.3g} setpoint periods at {rate:g} Hz: "
+            "a controller interpolating between so few setpoints does not follow the planned "
+            f"velocity, acceleration and jerk between them; at least {MIN_PERIODS / duration:.4g} "
+            f"Hz gives {MIN_PERIODS} periods")
+
+
 def check_setpoint_rate(duration: float, rate: float, source: str) -> int:
     """The rows of an export of ``duration`` s at ``rate`` Hz, refused (one-line UserError)
     when its period is longer than the motion (the second setpoint would come after the

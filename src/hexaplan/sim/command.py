@@ -64,11 +64,6 @@ def add_arguments(parser: argparse.ArgumentParser, config_help: str) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress")
 
 
-MIN_PERIODS = 50
-"""Fewer control periods than this over the motion get a warning: the simulated controller
-samples too coarsely to say how a real one (faster) would track it."""
-
-
 def _note(text: str) -> None:
     print(f"hexaplan: note: {text}", file=sys.stderr)
 
@@ -132,6 +127,10 @@ def run(args) -> int:
               f"{gains.stable_bandwidth:.3g} Hz for the machine's lightest joint-space mode "
               f"({gains.lightest_mass:.3g} kg) at {result.rate:g} Hz: the loop may oscillate "
               "or diverge", file=sys.stderr)
+    from ..export import MIN_PERIODS
+
+    # with fewer periods the simulated controller samples too coarsely to say how a real one
+    # (faster) would track the motion
     periods = result.duration * result.rate
     if periods < MIN_PERIODS:
         print(f"hexaplan: warning: the motion lasts {result.duration:.4g} s, {periods:.3g} control "
