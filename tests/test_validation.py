@@ -276,10 +276,10 @@ CASES: dict[str, Case] = {
     # --- configs: geometry the task validation refuses
     "two coincident base joints": cfg_case("check", config_with(
         (r"\[-963\.58, 0\.00, -1147\.96\]", "[-963.58, 0.00, 1147.96]")),
-        [r"mechanism\.base_joints: joints 2 and 3 coincide$"]),
+        [r"mechanism\.base_joints: joints 2 and 3 coincide; each leg has a joint of its own"]),
     "two coincident platform joints": cfg_case("plan", config_with(
         (r"\[450\.08, -233\.70, 536\.70\]", "[450.08, -233.70, -536.70]")),
-        [r"mechanism\.platform_joints: joints 5 and 6 coincide$"]),
+        [r"mechanism\.platform_joints: joints 5 and 6 coincide; .* 6-3 or 3-3 design"]),
     "goal beyond the stroke": cfg_case("check", config_with(
         line("goal", pose_text(GOAL_FAR))), [stroke_message("goal", GOAL_FAR)]),
     "goal beyond a smaller stroke limit": cfg_case("plan", config_with(

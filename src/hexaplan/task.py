@@ -292,7 +292,10 @@ def validate_machine(config: Config, mech: Mechanism) -> None:
         gaps = np.linalg.norm(pts[:, None] - pts[None], axis=-1) + np.eye(6)
         if (gaps < 1e-6).any():
             i, j = np.argwhere(gaps < 1e-6)[0]
-            raise UserError(f"{config.source}: {name}: joints {i + 1} and {j + 1} coincide")
+            raise UserError(f"{config.source}: {name}: joints {i + 1} and {j + 1} coincide; each "
+                            "leg has a joint of its own, so the paired joints of a 6-3 or 3-3 "
+                            "design need their own centres (a built double joint's are a few "
+                            "mm apart)")
 
 
 def _validate_move(config: Config, mech: Mechanism,
