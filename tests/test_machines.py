@@ -446,13 +446,6 @@ def test_plan_that_finds_nothing_feasible_exits_3(name, tmp_path):
     assert summary["front_size"] == 0 and summary["hypervolume"] == 0.0
     assert not (run / "trajectories").exists()
     assert json.loads((run / "front.json").read_text()) == []
-    # plan drew no report; report says in one line that there is nothing to draw
-    before = sorted(p.name for p in run.iterdir())
-    rc, out, err = cli("report", run)
-    assert rc == 2 and out == "" and "Traceback" not in err, err
-    assert err.strip() == (f"hexaplan: error: {run}: the run has no report to draw: "
-                           f"{lines[0].split('hexaplan: ')[1].split(';')[0]} (front.csv is empty)")
-    assert sorted(p.name for p in run.iterdir()) == before
 
 
 def _goal_at_stroke_use(fraction: float) -> str:

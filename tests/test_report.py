@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from hexaplan.cli import main
+from hexaplan.config import shipped_config_text
 from hexaplan.report import build_report
 
 STEMS = ["pareto", "pose"] + [f"{kind}_{name}" for name in ("min_time", "min_energy", "min_jerk")
@@ -164,6 +165,30 @@ def test_report_of_an_empty_front(run_dir, tmp_path):
     written = build_report(run)
     assert {p.name for p in written} == {"pareto.png", "pareto.svg", "report.html"}
     assert "front is empty" in (run / "report.html").read_text()
+
+
+def test_report_of_a_run_that_found_nothing_on_a_machine_without_reference(tmp_path):
+    """A real nothing-feasible run of a machine with no reference solutions: the empty front's
+    figure has nothing at all to scale its axes by (it raised in numpy's min); the page says
+    why the front is empty."""
+    from hexaplan.config import load_config
+    from hexaplan.mechanism import build_mechanism
+    from hexaplan.task import analyse_task
+
+    config = load_config("precision")
+    assert config.reference is None
+    floor = analyse_task(config, build_mechanism(config)).min_time
+    text = shipped_config_text("precision").replace(
+        "time_bounds = [0.05, 8.0]", f"time_bounds = [0.05, {1.02 * floor:.4f}]")
+    path = tmp_path / "tight.toml"
+    path.write_text(text, encoding="utf-8")
+    run = tmp_path / "run"
+    assert main(["plan", "--config", str(path), "--out", str(run), "--population", "8",
+                 "--generations", "1", "--no-refine", "--quiet"]) == 3
+    assert not (run / "report.html").exists()
+    assert main(["report", str(run)]) == 0
+    page = (run / "report.html").read_text()
+    assert "The front is empty: no feasible trajectory was found (the least-violating" in page
 
 
 # ---------------------------------------------------------------------------------------------

@@ -51,19 +51,13 @@ def build_report(run_dir: str | Path, records: dict | None = None) -> list[Path]
     Raises
     ------
     hexaplan.errors.UserError
-        When a file of the folder is missing or malformed (the message names it), and when
-        the run found no feasible motion (``plan`` writes no report then: nothing to draw).
+        When a file of the folder is missing or malformed (the message names it).
     """
-    from ..errors import UserError
-    from ..output import nothing_found
     from .data import load_run
     from .figures import make_figures
     from .html import write_html
 
     run = load_run(run_dir, records)
-    if len(run.front) == 0:
-        raise UserError(f"{run.run_dir}: the run has no report to draw: "
-                        f"{nothing_found(run.summary)} (front.csv is empty)")
     figures = make_figures(run, run.run_dir / "figures")
     page = write_html(run, figures)
     return [p for fig in figures if not fig.external for p in fig.paths] + [page]

@@ -71,7 +71,7 @@ def _halo():
 
 def _mark_extremes_2d(ax, run: RunData, i: int, j: int) -> None:
     xs = np.concatenate([run.F[:, i], run.reference[:, i]])
-    mid = 0.5 * (xs.min() + xs.max())
+    mid = 0.5 * (xs.min() + xs.max()) if len(xs) else 0.0     # an empty front, no reference
     for name, k in run.extremes.items():
         x, y = run.F[k, i], run.F[k, j]
         ax.scatter([x], [y], s=140, marker=SOLUTION_MARKERS[name], c=SOLUTION_COLOURS[name],

@@ -278,7 +278,11 @@ def _table3(run: RunData, rows: list) -> str:
 
 def _extremes(run: RunData) -> str:
     if not run.extremes:
-        return '<p class="note">The front is empty: no feasible trajectory was found.</p>'
+        from ..output import nothing_found
+
+        why = nothing_found(run.summary).removeprefix("no feasible motion found: ")
+        return (f'<p class="note">The front is empty: no feasible trajectory was found '
+                f'({_e(why)}).</p>')
     head = ("<tr><th class=l>solution</th><th>#</th><th>time (s)</th><th>energy (J)</th>"
             "<th>max jerk (mm/s³)</th>"
             + "".join(f"<th>{_e(u.replace('_', ' '))}<br><span class=muted>of "
