@@ -668,6 +668,14 @@ def test_cli_plan_writes_the_run_folder(cli_runs):
                                   np.arange(len(F)))
     assert np.all(body[:, 3:3 + n_util] <= 1.0)
     assert all(max(s["certified_utilisation"].values()) <= 1.0 for s in front)
+    # the last columns are the certified bounds, each at least the sampled peak
+    certified = body[:, -n_util:]
+    assert rows[0][-n_util:] == [f"certified_{k}" for k in problem.names]
+    np.testing.assert_array_equal(certified, [[s["certified_utilisation"][k] for k in problem.names]
+                                              for s in front])
+    np.testing.assert_array_equal(body[:, 3:3 + n_util], [[s["utilisation"][k] for k in problem.names]
+                                                          for s in front])
+    assert np.all(certified >= body[:, 3:3 + n_util]) and np.all(certified <= 1.0)
     np.testing.assert_allclose(F[:, 0], [s["duration"] for s in front], rtol=1e-12)
 
     summary = json.loads((out / "summary.json").read_text())

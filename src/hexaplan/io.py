@@ -462,11 +462,13 @@ def write_trajectory(path: str | Path, problem: Problem, spline: Spline, samples
 
 
 def front_header(problem: Problem) -> list[str]:
-    """Front CSV columns: objectives, one utilisation per constraint, then the decision
-    values (mm, deg, s)."""
+    """Front CSV columns: objectives, one utilisation per constraint (``util_<key>``: the peak
+    on the certification grid), the decision values (mm, deg, s), then one certified
+    utilisation per constraint (``certified_<key>``: the bound over every instant)."""
     layout = problem.layout
     names = ["x", "y", "z", "alpha", "beta", "gamma"]
     units = ["mm", "mm", "mm", "deg", "deg", "deg"]
     ctrl = [f"d{i + 3}_{n}_{u}" for i in range(layout.n_free) for n, u in zip(names, units)]
     times = [f"time{i + 1}_s" for i in range(layout.n_times)]
-    return list(problem.objective_names) + [f"util_{u}" for u in problem.names] + ctrl + times
+    return (list(problem.objective_names) + [f"util_{u}" for u in problem.names] + ctrl + times
+            + [f"certified_{u}" for u in problem.names])

@@ -3,7 +3,8 @@
 ::
 
     DIR/
-      front.csv            one row a Pareto solution (SPEC): objectives, utilisations, decision values
+      front.csv            one row a Pareto solution (SPEC): objectives, utilisations, decision
+                           values, then the certified utilisations
       front.json           the same solutions in SPEC's solution form, with objectives and utilisations
       summary.json         resolved config, seed, versions, algorithm, evaluations, timings,
                            extremes, hypervolume and its box, lower bounds, the reference comparison
@@ -55,10 +56,14 @@ def versions() -> dict:
 
 
 def front_rows(result: RunResult) -> np.ndarray:
-    """The front CSV rows: objectives (s, J, mm/s^3), utilisations, decision values."""
+    """The front CSV rows: objectives (s, J, mm/s^3), utilisations (the peaks on the
+    certification grid), decision values, then the certified utilisations (bounds over every
+    instant)."""
     ev = result.evaluation
+    certified = np.asarray(result.certified, dtype=float).reshape(len(result.X),
+                                                                  len(result.problem.names))
     return np.hstack([ev.objectives_out, ev.utilisation,
-                      decision_to_interface(result.problem.layout, result.X)])
+                      decision_to_interface(result.problem.layout, result.X), certified])
 
 
 def summary(result: RunResult) -> dict:
