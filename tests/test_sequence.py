@@ -162,6 +162,8 @@ def test_the_whole_sequence_is_continuous_rests_at_the_way_pose_and_keeps_each_s
     assert dwell.sum() > 1000
     np.testing.assert_allclose(pose[dwell], np.broadcast_to(WAY, pose[dwell].shape), atol=1e-6)
     assert np.abs(vel[dwell]).max() < 1e-9 and np.abs(acc[dwell]).max() < 1e-9
+    jerk = rows[:, [header.index(f"jerk{i}_mm_s3") for i in range(1, 7)]]
+    assert np.abs(jerk[t < t1]).max() > 0 and not jerk[dwell].any()    # at rest: no jerk
     first, second = t < t1, t > t1 + DWELL
     assert np.abs(vel[first]).max() <= 15.0 and np.abs(vel[second]).max() <= SLOW
     assert np.abs(acc[second]).max() <= 8.0

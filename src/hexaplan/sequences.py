@@ -205,7 +205,7 @@ def sequence_rows(seq: OpenSequence, times: np.ndarray, rows_of) -> Iterator[np.
     """Rows at global ``times`` (sorted), segment by segment: ``rows_of(problem, prof, t)``
     turns one stage's profile at local times into rows whose first column is replaced by the
     global time. During a dwell, and past the end, the motion's last sample (at rest at the
-    way-pose: zero rates, static force) repeats."""
+    way-pose: zero rates, jerk included, and the static force) repeats."""
     segments, total = _segments(seq)
     bounds = [s[0] for s in segments[1:]] + [np.inf]
     at = np.minimum(times, total)
@@ -218,6 +218,10 @@ def sequence_rows(seq: OpenSequence, times: np.ndarray, rows_of) -> Iterator[np.
         tf = float(sp.duration[0])
         local = np.clip(at[mask] - t0, 0.0, tf) if kind == "motion" else np.full(len(tg), tf)
         for part, prof in profile_blocks(problem.machine, sp, samples_at(sp, local)):
+            if kind == "dwell":
+                # at rest: the spline's jerk at its end (a left limit) is not the dwell's
+                prof.pose[..., 3, :] = 0.0
+                prof.lengths[..., 3, :] = 0.0
             rows = rows_of(problem, prof, local[part])
             rows[:, 0] = tg[part]
             yield rows[1:] if part.start > 0 else rows
