@@ -235,3 +235,31 @@ def test_plain_progress_names_each_stage_of_a_sequence_and_starts_its_clock():
         search = [line for line in lines if line.startswith(f"{k + 1}/2 {name}: search ")]
         assert len(search) == 11, lines                      # every tenth, from 0 to 40
         assert any(line.startswith(f"{k + 1}/2 {name}: refine") for line in lines)
+
+
+def test_a_folder_replanned_as_the_other_kind_keeps_none_of_the_earlier_run(tmp_path):
+    """A single move planned into a sequence's folder left its stages/ (the other machine's
+    fronts and reports beside the new run); a sequence planned into a single move's folder
+    left its checkpoint, and one with other stages the old stage folders."""
+    budget = ["--population", "8", "--generations", "1", "--no-refine", "--quiet", "--no-report"]
+    cfg = tmp_path / "seq.toml"
+    cfg.write_text(sequence_text())
+    out = tmp_path / "run"
+    assert main(["plan", "--out", str(out)] + budget) == 0
+    assert (out / "checkpoint.bin").is_file()
+    (out / "notes.txt").write_text("mine")
+    assert main(["plan", "--config", str(cfg), "--out", str(out)] + budget) == 0
+    assert not (out / "checkpoint.bin").exists()
+    assert sorted(p.name for p in (out / "stages").iterdir()) == ["01-pre-insertion", "02-insertion"]
+    # another sequence: its own stage folders only
+    other = tmp_path / "other.toml"
+    other.write_text(sequence_text().replace('"insertion"', '"insert"'))
+    (out / "stages" / "my-notes").mkdir()
+    assert main(["plan", "--config", str(other), "--out", str(out)] + budget) == 0
+    assert sorted(p.name for p in (out / "stages").iterdir()) == [
+        "01-pre-insertion", "02-insert", "my-notes"]
+    (out / "stages" / "my-notes").rmdir()
+    assert main(["plan", "--out", str(out)] + budget) == 0
+    assert not (out / "stages").exists() and (out / "checkpoint.bin").is_file()
+    assert (out / "notes.txt").read_text() == "mine"               # files of other names stay
+    assert main(["report", str(out)]) == 0

@@ -38,7 +38,8 @@ RUN_FILES = ("front.csv", "front.json", "config.toml", "history.csv", "summary.j
              "report.html")
 """The files a run folder's writers make (besides the manifest and the checkpoint)."""
 RUN_FOLDERS = ("trajectories", "figures", "simulations")
-"""The folders they make (a sequence's ``stages/`` is cleared stage by stage)."""
+"""The folders they make (a sequence's ``stages/`` is cleared stage by stage; see
+:func:`clear_run`)."""
 RUN_PATTERNS = ("selected-*.json",)
 """Files that commands add to a run folder (``hexaplan select``'s default output): they
 belong to that run's front and go with it."""
@@ -146,19 +147,25 @@ def clear_manifest(folder: str | Path) -> None:
         raise UserError(f"{folder}: cannot write: {exc.strerror or exc}") from None
 
 
-def clear_run(folder: str | Path) -> None:
+def clear_run(folder: str | Path, stages: list[str] | None = None) -> None:
     """Mark ``folder`` incomplete and, when it holds an earlier run (a manifest, a summary or a
     front), remove that run's outputs (:data:`RUN_FILES`, :data:`RUN_FOLDERS`,
     :data:`RUN_PATTERNS`: a solution selected from the old front is not on the new one)
-    before new ones are written; the checkpoint and files of other names stay."""
+    before new ones are written; the checkpoint and files of other names stay.
+
+    ``stages`` is None for a single move's folder, else the stage folders of the sequence
+    about to be written (``stages/NN-name``). Whatever the folder held before, a single move's
+    folder keeps no stage folder, and a sequence's keeps no top-level checkpoint (a single
+    move's) and only its own stage folders: hexaplan's stage folders of another sequence go."""
     import shutil
 
     folder = Path(folder)
     earlier = any((folder / n).is_file() for n in (MANIFEST, "summary.json", "front.json"))
     clear_manifest(folder)
-    if not earlier:
-        return
     try:
+        _clear_other_kind(folder, stages)
+        if not earlier:
+            return
         for name in RUN_FILES:
             (folder / name).unlink(missing_ok=True)
         for pattern in RUN_PATTERNS:
@@ -173,6 +180,25 @@ def clear_run(folder: str | Path) -> None:
     except OSError as exc:
         raise UserError(f"{folder}: cannot clear the earlier run's files: "
                         f"{exc.strerror or exc}") from None
+
+
+def _clear_other_kind(folder: Path, stages: list[str] | None) -> None:
+    """The part of :func:`clear_run` that removes another kind of run's state."""
+    import shutil
+
+    if stages is not None:
+        (folder / "checkpoint.bin").unlink(missing_ok=True)
+    parent = folder / "stages"
+    if parent.is_symlink() or not parent.is_dir():
+        return
+    keep = {Path(s).name for s in stages or ()}
+    for path in parent.iterdir():
+        made_here = path.is_dir() and not path.is_symlink() and any(
+            (path / n).is_file() for n in (MANIFEST, "summary.json", "checkpoint.bin"))
+        if made_here and path.name not in keep:
+            shutil.rmtree(path)
+    if not any(parent.iterdir()):
+        parent.rmdir()
 
 
 def write_manifest(folder: str | Path, files: list[str], info: dict | None = None) -> Path:

@@ -73,7 +73,7 @@ def write_sequence_run(result, out_dir: str | Path) -> dict:
     from .rundir import clear_run, write_manifest
 
     out = Path(out_dir)
-    clear_run(out)
+    clear_run(out, stages=[stage_folder(k, s.name) for k, s in enumerate(result.config.task.stages)])
     files = []
     stage_info = []
     for k, (run, stage) in enumerate(zip(result.stages, result.config.task.stages)):
