@@ -36,10 +36,12 @@ from hypothesis import strategies as st
 from hexaplan.cli import NOTHING_FEASIBLE, main
 from hexaplan.config import default_config_text, load_config, parse_config, shipped_config_text
 from hexaplan.dynamics import static_forces
+from hexaplan.errors import UserError
 from hexaplan.io import solution_to_dict
 from hexaplan.kinematics import leg_lengths
 from hexaplan.mechanism import build_mechanism
 from hexaplan.problem import make_problem
+from hexaplan.reference import reference_points
 from hexaplan.task import analyse_task
 from hexaplan.units import pose_to_si
 
@@ -282,6 +284,62 @@ def test_reference_comparison_present_for_the_default(tmp_path):
     html = (run / "report.html").read_text(encoding="utf-8")
     assert "paper Table III beside this front" in html
     assert "paper Table III beside hexaplan" in out
+
+
+def test_a_copy_of_the_paper_config_with_another_problem_is_not_compared_with_table_iii(tmp_path):
+    """`hexaplan config > mine.toml` copies the [reference] too: with another goal, machine,
+    limit or energy the paper's solutions are not this problem's, so they are left out (a
+    note says so); without made_for they are compared whatever the config."""
+    from hexaplan.config import made_for, parse_config, reference_mismatch
+    from hexaplan.plausibility import setting_notes
+    from hexaplan.reference import comparison
+
+    text = shipped_config_text()
+    default = load_config()
+    assert default.reference.made_for == made_for(default), (
+        "the paper config's [reference] made_for no longer matches its sections' digests "
+        "(a change of the config schema?): update src/hexaplan/data/pap.toml")
+    assert reference_mismatch(default) == [] and len(reference_points(default)) == 10
+    F = np.array([[9.9, 600.0, 0.05]])
+    changes = {"task": ("goal = [103.26, 1028.47", "goal = [90.0, 1028.47"),
+               "mechanism": ("mass = 447.92", "mass = 500.0"),
+               "limits": ("velocity = 15.0", "velocity = 14.0"),
+               "objectives": ("energy = \"absolute\"", "energy = \"net\"")}
+    for section, (old, new) in changes.items():
+        assert old in text, old
+        config = parse_config(text.replace(old, new, 1), "mine.toml")
+        assert reference_mismatch(config) == [section]
+        assert len(reference_points(config)) == 0 and comparison(config, F) is None
+        assert any(f"made for another {section} than this config's" in n
+                   for n in setting_notes(config)), setting_notes(config)
+    # the trajectory and the optimiser are not the problem: still compared
+    same = parse_config(text.replace("population = 180", "population = 40"), "mine.toml")
+    assert reference_mismatch(same) == [] and comparison(same, F) is not None
+    # without made_for: compared whatever the config
+    lines = [line for line in text.replace(changes["task"][0], changes["task"][1]).splitlines()
+             if not line.startswith(("made_for", '            "objectives:'))]
+    anyway = parse_config("\n".join(lines), "mine.toml")
+    assert anyway.reference.made_for == () and len(reference_points(anyway)) == 10
+    # the command says it
+    path = tmp_path / "mine.toml"
+    path.write_text(text.replace(*changes["task"]), encoding="utf-8")
+    rc, out, err = cli("check", "--config", path)
+    assert rc == 0 and "were made for another task than this config's" in out + err
+
+
+@pytest.mark.parametrize("entries, needle", [
+    ('"task"', r'reference\.made_for must be a list of strings "section:digest"'),
+    ('["task:123"]', r'reference\.made_for\[0\] must be "section:digest", .*got .task:123.$'),
+    ('["trajectory:0123456789ab"]', r"reference\.made_for\[0\] must be .*got .trajectory:"),
+    ('["task:0123456789ab", "task:0123456789ab"]', r"made_for\[1\]: section task appears twice")])
+def test_a_malformed_made_for_is_refused(entries, needle):
+    from hexaplan.config import parse_config
+
+    text = shipped_config_text()
+    start = text.index("made_for = [")
+    end = text.index("]", start) + 1
+    with pytest.raises(UserError, match=needle):
+        parse_config(text[:start] + f"made_for = {entries}" + text[end:], "mine.toml")
 
 
 # ---------------------------------------------------------------------------------------------

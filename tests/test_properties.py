@@ -146,6 +146,7 @@ KINDS: dict[str, str] = {
     "optimizer.checkpoint_every": "int:1:",
     "reference.label": "string",
     "reference.points": "ref_points",
+    "reference.made_for": "made_for",
 }
 for _body in ("platform", "payload"):
     KINDS[f"mechanism.{_body}.mass"] = "nonnegative"
@@ -236,6 +237,13 @@ def valid_value(path: str, data: dict):
     if kind == "ref_points":
         return st.lists(st.lists(st.floats(1e-3, 1e6), min_size=3, max_size=3), min_size=1,
                         max_size=12)
+    if kind == "made_for":
+        from hexaplan.config import MADE_FOR_SECTIONS
+
+        entry = st.tuples(st.sampled_from(MADE_FOR_SECTIONS), st.text("0123456789abcdef",
+                                                                      min_size=12, max_size=12))
+        return st.lists(entry, max_size=4, unique_by=lambda e: e[0]).map(
+            lambda rows: [f"{name}:{digest}" for name, digest in rows])
     if kind == "stages":          # the last stage's pose must be the goal
         goal = list(data["task"]["goal"])
         stage = st.fixed_dictionaries({"pose": near(goal, [20.0, 20.0, 20.0, 2.0, 2.0, 2.0]),
@@ -428,6 +436,11 @@ def invalid_value(path: str):
                          st.just([{"pose": [0.0] * 6, "dwel": 1.0}]),
                          st.just([{"pose": [0.0] * 6, "dwell": -1.0}]), a_string,
                          st.just([{"pose": [0.0] * 6, "limits": {"velocity": -1.0}}]))
+    if kind == "made_for":
+        return st.one_of(a_string, st.integers(), st.lists(st.integers(), min_size=1, max_size=2),
+                         st.just(["task:0123"]), st.just(["optimizer:0123456789ab"]),
+                         st.just(["task:0123456789AB"]),
+                         st.just(["task:0123456789ab", "task:0123456789ab"]))
     if kind == "ref_points":
         return st.one_of(st.just([]), st.lists(bad_vector(3), min_size=1, max_size=3),
                          st.lists(st.lists(st.floats(-1e3, 0.0), min_size=3, max_size=3),

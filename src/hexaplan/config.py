@@ -214,6 +214,9 @@ class Reference:
 
     label: str = "reference"
     points: tuple[tuple[float, float, float], ...] = ()
+    made_for: tuple[str, ...] = ()
+    """``"section:digest"`` entries (:func:`made_for`): the points are compared only with a
+    config whose those sections have the same digests (none: always compared)."""
 
 
 @dataclass(frozen=True)
@@ -466,6 +469,53 @@ def _reference_points(value, path, source):
     return tuple(rows)
 
 
+MADE_FOR_SECTIONS = ("mechanism", "limits", "task", "objectives")
+"""The sections reference solutions depend on: the machine, its limits, the task and the
+energy's definition (not the trajectory's parameters or the optimiser, which any front of the
+same problem may differ in)."""
+
+
+def _made_for(value, path, source):
+    import re
+
+    one = (f"\"section:digest\", a section of {', '.join(MADE_FOR_SECTIONS)} and 12 hex digits "
+           "(as the shipped configs have them)")
+    if not isinstance(value, list):
+        raise _fail(source, path, f"a list of strings {one}", value)
+    seen = set()
+    for i, entry in enumerate(value):
+        match = re.fullmatch(r"([a-z]+):([0-9a-f]{12})", entry) if isinstance(entry, str) else None
+        if match is None or match.group(1) not in MADE_FOR_SECTIONS:
+            raise _fail(source, f"{path}[{i}]", one, entry)
+        if match.group(1) in seen:
+            raise UserError(f"{source}: {path}[{i}]: section {match.group(1)} appears twice")
+        seen.add(match.group(1))
+    return tuple(value)
+
+
+def section_digest(config: "Config", name: str) -> str:
+    """12 hex digits of the SHA-256 of one section of the resolved config."""
+    import hashlib
+
+    data = config_dict(config).get(name)
+    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:12]
+
+
+def made_for(config: "Config") -> tuple[str, ...]:
+    """The ``[reference] made_for`` entries of ``config`` (see :data:`MADE_FOR_SECTIONS`)."""
+    return tuple(f"{name}:{section_digest(config, name)}" for name in MADE_FOR_SECTIONS)
+
+
+def reference_mismatch(config: "Config") -> list[str]:
+    """The sections whose digests differ from those the reference was made for (empty: its
+    points apply, or it records none)."""
+    ref = config.reference
+    if ref is None or not ref.made_for:
+        return []
+    ours = dict(entry.split(":") for entry in made_for(config))
+    return [name for name, digest in (e.split(":") for e in ref.made_for) if ours[name] != digest]
+
+
 # ---------------------------------------------------------------------------------------------
 # The schema: section -> key -> (check, required). Nested tables are their own sections.
 
@@ -556,7 +606,8 @@ _SCHEMA: dict[str, dict[str, tuple[Check, bool]]] = {
         "refine_iterations": (lambda v, p, s: _integer(v, p, s, lo=1, hi=100_000), False),
         "checkpoint_every": (lambda v, p, s: _integer(v, p, s, lo=1), False),
     },
-    "reference": {"label": (_string, False), "points": (_reference_points, True)},
+    "reference": {"label": (_string, False), "points": (_reference_points, True),
+                  "made_for": (_made_for, False)},
 }
 _REQUIRED_SECTIONS = ("mechanism", "mechanism.platform", "mechanism.lower_segment",
                       "mechanism.upper_segment", "limits", "task")

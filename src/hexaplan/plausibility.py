@@ -170,11 +170,21 @@ def config_notes(config: Config, mechanism=None) -> list[str]:
 def setting_notes(config: Config) -> list[str]:
     """Valid settings that are probably not meant: a leg clearance limit on legs without a
     diameter (``mechanism.leg_diameter`` is 0 unless given, so the clearance is then measured
-    between the legs' axes)."""
+    between the legs' axes), and reference solutions made for another problem (a copy of the
+    paper's config with another goal: they are not compared)."""
+    from .config import reference_mismatch
+
+    notes = []
     limited = any(k == "leg_clearance" for k, _ in config.limits.optional) or any(
         k == "leg_clearance" for stage in config.task.stages for k, _ in stage.limits)
     if limited and config.mechanism.leg_diameter == 0:
-        return ["limits.leg_clearance is measured between the legs' axes, as "
-                "mechanism.leg_diameter is 0 (its default); for the clearance between the legs' "
-                "surfaces, set it to their outer diameter in mm"]
-    return []
+        notes.append("limits.leg_clearance is measured between the legs' axes, as "
+                     "mechanism.leg_diameter is 0 (its default); for the clearance between the "
+                     "legs' surfaces, set it to their outer diameter in mm")
+    changed = reference_mismatch(config)
+    if changed:
+        notes.append(f"the [reference] solutions ({config.reference.label}) were made for another "
+                     f"{', '.join(changed)} than this config's, so the front is not compared "
+                     "with them; delete reference.made_for to compare anyway, or [reference] "
+                     "to drop them")
+    return notes

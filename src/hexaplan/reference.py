@@ -2,7 +2,10 @@
 
 The embedded default carries the paper's Table III (ten solutions: time, energy, max leg jerk);
 any config may carry its own. Nothing paper-specific is printed or plotted for a config
-without references. A reference point is *matched* by the front member that is at least as
+without references, nor for one whose references were made for another problem: the
+``made_for`` entries record the digests of the sections the points depend on (the shipped
+paper config has them), and a config that changed one of them (a copy of the paper's config
+with another goal or machine) is not compared with them; ``check`` and ``plan`` say so. A reference point is *matched* by the front member that is at least as
 fast and at least as smooth (time and jerk; energies depend on mass properties a reference
 may not share), the one of least energy among them.
 """
@@ -11,15 +14,18 @@ from __future__ import annotations
 
 import numpy as np
 
-from .config import Config
+from .config import Config, reference_mismatch
 
 __all__ = ["reference_points", "dominating_members", "comparison"]
 
 
 def reference_points(config: Config) -> np.ndarray:
-    """``(k, 3)`` reference points (s, J, mm/s^3) of a config (``(0, 3)`` without any)."""
+    """``(k, 3)`` reference points (s, J, mm/s^3) of a config (``(0, 3)`` without any, and when
+    they were made for another machine, limits, task or energy: :func:`reference_mismatch`)."""
     ref = config.reference
-    return np.array(ref.points, dtype=float).reshape(-1, 3) if ref else np.zeros((0, 3))
+    if not ref or reference_mismatch(config):
+        return np.zeros((0, 3))
+    return np.array(ref.points, dtype=float).reshape(-1, 3)
 
 
 def dominating_members(front_out: np.ndarray, table: np.ndarray) -> list[int | None]:

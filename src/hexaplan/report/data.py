@@ -116,7 +116,7 @@ class RunData:
     @property
     def reference_label(self) -> str:
         ref = self.config.reference
-        return ref.label if ref is not None else "reference"
+        return ref.label if ref is not None and len(self.reference) else "reference"
 
 
 def _read_json(path: Path) -> Any:
