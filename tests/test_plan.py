@@ -962,3 +962,34 @@ def test_two_weight_sets_select_into_two_files(cli_runs, tmp_path, capsys):
         assert main(["select", str(run), "--by", by]) == 0, capsys.readouterr().err
     names = sorted(p.name for p in run.glob("selected-*.json"))
     assert names == ["selected-weights-0.333333-0-1.json", "selected-weights-1-1-1.json"], names
+
+
+def test_a_report_that_cannot_be_drawn_says_the_data_is_complete(tmp_path, capsys, monkeypatch):
+    """A figures/ folder the user cannot write failed at the very end with only the file's
+    name; the run's data is complete by then, and the message says how to draw it later."""
+    import hexaplan.report
+
+    def unwritable(out, records=None):
+        raise UserError(f"{out}/figures/pareto.png: cannot write: Permission denied")
+
+    monkeypatch.setattr(hexaplan.report, "build_report", unwritable)
+    out = tmp_path / "run"
+    assert main(["plan", "--out", str(out), "--population", "8", "--generations", "1",
+                 "--no-refine", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (f"hexaplan: error: {out}/figures/pareto.png: cannot write: Permission denied; "
+                   f"the run's data files are complete, and `hexaplan report {out}` draws the "
+                   "figures and report once that is mended")
+    from hexaplan.rundir import check_complete
+
+    check_complete(out)
+
+
+def test_an_out_folder_that_cannot_be_created_is_named_so(tmp_path, capsys):
+    """Under a file (or a read-only folder) the refusal said "cannot lock the run folder"."""
+    (tmp_path / "afile").write_text("")
+    out = tmp_path / "afile" / "run"
+    assert main(["plan", "--out", str(out), "--population", "8", "--generations", "1",
+                 "--quiet"]) == 2
+    assert capsys.readouterr().err.strip() == (f"hexaplan: error: {out}: cannot create the run "
+                                               "folder: Not a directory")

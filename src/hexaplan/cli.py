@@ -588,7 +588,12 @@ def _build_report(out: Path, records: dict | None = None) -> None:
         from .report import build_report
     except ImportError:
         return
-    written = build_report(out, records)
+    try:
+        written = build_report(out, records)
+    except UserError as exc:
+        # the run's data is complete (its manifest is written): only the drawing failed
+        raise UserError(f"{exc}; the run's data files are complete, and `hexaplan report "
+                        f"{out}` draws the figures and report once that is mended") from None
     print(f"wrote {len(written)} figure and report files to {out}/")
 
 

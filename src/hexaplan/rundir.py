@@ -77,9 +77,13 @@ class RunLock:
     def __enter__(self) -> "RunLock":
         import fcntl
 
+        self._created = not self.folder.exists()
         try:
-            self._created = not self.folder.exists()
             self.folder.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise UserError(f"{self.folder}: cannot create the run folder: "
+                            f"{exc.strerror or exc}") from None
+        try:
             fd = os.open(self.folder / LOCK, os.O_RDWR | os.O_CREAT, 0o644)
         except OSError as exc:
             raise UserError(f"{self.folder}: cannot lock the run folder: {exc.strerror or exc}") from None
