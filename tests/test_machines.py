@@ -490,6 +490,8 @@ def test_plan_that_finds_nothing_feasible_exits_3(name, tmp_path):
     path.write_text(toml_text(data), encoding="utf-8")
     rc, out, err = cli("check", "--config", path)
     assert_clean(rc, out, err)
+    assert re.search(r"note: the longest duration allowed, [\d.]+ s, is only 2 % above this "
+                     r"bound: .* plan may find nothing feasible", out), out
     run = tmp_path / "run"
     rc, out, err = cli("plan", "--config", path, "--out", run, "--population", 8,
                        "--generations", 1, "--no-refine", "--quiet")

@@ -152,6 +152,10 @@ def cmd_check(args) -> int:
     return 0
 
 
+NEAR_FLOOR = 0.05
+"""``check`` notes a longest allowed duration less than this fraction above the time floor."""
+
+
 def _check_task(config, mech, args) -> None:
     """The demands of one single-move task, printed."""
     import numpy as np
@@ -200,6 +204,11 @@ def _check_task(config, mech, args) -> None:
     print(f"lower bound on time: {sig(rep.min_time, 4)} s (leg {rep.min_time_leg + 1} must travel "
           f"{sig(rep.travel[rep.min_time_leg] / MM, 5)} mm under {lim.velocity:g} mm/s, "
           f"{lim.acceleration:g} mm/s^2, {lim.jerk:g} mm/s^3)")
+    if rep.max_duration < (1.0 + NEAR_FLOOR) * rep.min_time:
+        print(f"  note: the longest duration allowed, {rep.max_duration:g} s, is only "
+              f"{100 * (rep.max_duration / rep.min_time - 1):.2g} % above this bound: every motion "
+              "must be nearly as fast as the limits allow, which a smooth spline seldom is; plan "
+              "may find nothing feasible (a longer trajectory.time_bounds leaves room)")
     print(f"lower bound on max leg jerk within {rep.max_duration:g} s: "
           f"{sig(rep.min_jerk / MM, 3)} mm/s^3 (32 * {sig(rep.travel.max() / MM, 5)} / "
           f"{rep.max_duration:g}^3)")
