@@ -1,7 +1,8 @@
 """The reachable region around a task: ``hexaplan check --workspace``.
 
-Four slices through the goal pose are sampled on a grid: positions in the horizontal plane
-(x, z) and in the vertical plane (x, y) at the goal's orientation, and orientations (alpha,
+Four slices through the goal pose are sampled on a grid: positions in the (x, z) and the
+(x, y) planes of {S} at the goal's orientation (with the paper's Y up, the horizontal and a
+vertical plane; the axes are {S}'s whatever the gravity), and orientations (alpha,
 beta) and (beta, gamma) at the goal's position. At every pose, the machine standing still
 there is judged on every limit that does not depend on timing: the stroke, the leg-length
 range, the joint cones, the clearance between legs, the conditioning and the static actuator
