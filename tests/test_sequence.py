@@ -263,3 +263,21 @@ def test_a_folder_replanned_as_the_other_kind_keeps_none_of_the_earlier_run(tmp_
     assert not (out / "stages").exists() and (out / "checkpoint.bin").is_file()
     assert (out / "notes.txt").read_text() == "mine"               # files of other names stay
     assert main(["report", str(out)]) == 0
+
+
+def test_a_stage_s_refusal_names_the_stage_as_check_counts_them():
+    """A stage's refusal said "[insertion]: task.goal equals task.start" (its goal is the
+    stage's pose, its start the previous stage's); a typo in a stage's limits had no hint."""
+    from hexaplan.errors import UserError
+    from hexaplan.mechanism import build_mechanism
+    from hexaplan.task import validate_task
+
+    text = sequence_text().replace(f"pose = {GOAL}", f"pose = {WAY}")
+    config = parse_config(text, "seq.toml")
+    with pytest.raises(UserError) as info:
+        validate_task(config, build_mechanism(config))
+    assert str(info.value).startswith("seq.toml [stage 2 of 2: insertion]: stage 2's pose equals "
+                                      "stage 1's pose: there is no motion to plan")
+    with pytest.raises(UserError, match=r"unknown key task\.stages\[1\]\.limits\.velocty \(did "
+                                        r"you mean task\.stages\[1\]\.limits\.velocity\?\)$"):
+        parse_config(sequence_text().replace("{velocity =", "{velocty ="), "seq.toml")

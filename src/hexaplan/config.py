@@ -446,7 +446,9 @@ def _stages(value, path, source):
         clean = []
         for key, v in limits.items():
             if key not in limits_schema:
-                raise UserError(f"{source}: unknown key {where}.limits.{printable(key)}")
+                close = difflib.get_close_matches(key, list(limits_schema), n=1, cutoff=0.6)
+                hint = f" (did you mean {where}.limits.{close[0]}?)" if close else ""
+                raise UserError(f"{source}: unknown key {where}.limits.{printable(key)}{hint}")
             clean.append((key, limits_schema[key][0](v, f"{where}.limits.{key}", source)))
         out.append(Stage(
             pose=_pose(raw["pose"], f"{where}.pose", source),
@@ -828,6 +830,7 @@ def stage_configs(config: Config) -> list[Config]:
         return [config]
     out = []
     start = config.task.start
+    n = len(config.task.stages)
     for k, st in enumerate(config.task.stages):
         limits = config.limits.replaced(**dict(st.limits)) if st.limits else config.limits
         traj = (replace(config.trajectory, time_bounds=st.time_bounds)
@@ -835,7 +838,8 @@ def stage_configs(config: Config) -> list[Config]:
         task = Task(start=start, goal=st.pose, home=config.task.home)
         out.append(replace(config, task=task, limits=limits, trajectory=traj,
                            optimizer=replace(config.optimizer, seed=config.optimizer.seed + k),
-                           reference=None, source=f"{config.source} [{st.name}]"))
+                           reference=None,
+                           source=f"{config.source} [stage {k + 1} of {n}: {st.name}]"))
         start = st.pose
     return out
 

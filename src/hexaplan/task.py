@@ -268,8 +268,11 @@ def validate_task(config: Config, mech: Mechanism) -> None:
             from .config import stage_configs
 
             for k, (st, stage) in enumerate(zip(config.task.stages, stage_configs(config))):
-                _validate_move(stage, mech, f"task.stages[{k}].time_bounds" if st.time_bounds
-                               else "trajectory.time_bounds")
+                try:
+                    _validate_move(stage, mech, f"stage {k + 1}'s time_bounds" if st.time_bounds
+                                   else "trajectory.time_bounds")
+                except UserError as exc:
+                    raise UserError(_in_stage_words(str(exc), k)) from None
         else:
             _validate_move(config, mech)
     except UserError as exc:
@@ -282,6 +285,13 @@ def validate_task(config: Config, mech: Mechanism) -> None:
         if not notes:
             raise
         raise UserError("; ".join([str(exc)] + [f"note: {n}" for n in notes])) from None
+
+
+def _in_stage_words(message: str, k: int) -> str:
+    """A single move's refusal as stage ``k``'s (0-based): its goal is the stage's pose, its
+    start the previous stage's (or the task's start), counted from 1 as ``check`` does."""
+    start = "task.start" if k == 0 else f"stage {k}'s pose"
+    return message.replace("task.goal", f"stage {k + 1}'s pose").replace("task.start", start)
 
 
 def validate_machine(config: Config, mech: Mechanism) -> None:
