@@ -140,6 +140,21 @@ def test_a_leg_file_with_unreachable_lengths_is_refused(tmp_path, capsys):
                     + "0," + ",".join(["1312.9"] * 6) + "\n" + "1," + ",".join(["10"] * 6) + "\n")
     assert main(["evaluate", "--legs", str(path)]) == 2
     assert "row 3" in capsys.readouterr().err
+    # the first row has no previous row: the search starts at home
+    path.write_text("t_s," + ",".join(f"len{i}_mm" for i in range(1, 7)) + "\n"
+                    + "0," + ",".join(["10"] * 6) + "\n" + "1," + ",".join(["1312.9"] * 6) + "\n")
+    assert main(["evaluate", "--legs", str(path)]) == 2
+    assert "row 2 (t = 0 s): no pose has these leg lengths near the home pose, where the search " \
+           "starts" in capsys.readouterr().err
+
+
+def test_a_leg_file_with_a_negative_length_is_refused_as_such(tmp_path, capsys):
+    path = tmp_path / "legs.csv"
+    path.write_text("t_s," + ",".join(f"len{i}_mm" for i in range(1, 7)) + "\n"
+                    + "0," + ",".join(["1312.9"] * 6) + "\n" + "1,1312.9,-5" + ",1312.9" * 4 + "\n")
+    assert main(["evaluate", "--legs", str(path)]) == 2
+    assert capsys.readouterr().err == (f"hexaplan: error: {path}: row 3, column len2_mm: a leg "
+                                       "length must be positive, got -5 mm\n")
 
 
 def test_one_leg_far_out_is_refused_in_one_line_not_a_traceback(tmp_path, capsys):

@@ -138,6 +138,11 @@ def read_leg_csv(path: str | Path, mechanism) -> MeasuredMotion:
         raise UserError(f"{path}: missing column {missing[0]} (a leg file has t_s, len1_mm .. len6_mm)")
     t = _times(path, header, body)
     lengths = body[:, [header.index(c) for c in names]] * MM
+    bad = np.argwhere(lengths <= 0.0)
+    if len(bad):
+        i, j = bad[0]
+        raise UserError(f"{path}: row {i + 2}, column {names[j]}: a leg length must be positive, "
+                        f"got {lengths[i, j] / MM:g} mm")
     poses = np.empty((len(t), 6))
     guess = np.asarray(mechanism.home, dtype=float)
     for i, row in enumerate(lengths):
@@ -145,8 +150,9 @@ def read_leg_csv(path: str | Path, mechanism) -> MeasuredMotion:
         if not bool(fk.converged):
             why = (f"residual {float(fk.residual) / MM:.3g} mm" if np.isfinite(fk.residual)
                    else "the search met a singular pose")
+            near = "the home pose, where the search starts" if i == 0 else "the previous row's pose"
             raise UserError(f"{path}: row {i + 2} (t = {t[i]:g} s): no pose has these leg lengths "
-                            f"near the previous one ({why})")
+                            f"near {near} ({why})")
         poses[i] = guess = fk.pose
     return MeasuredMotion(t=t, poses=poses, derivs=None, source=Path(path).name)
 
