@@ -229,3 +229,14 @@ def test_the_mm_edge_agrees_with_the_si_model(mech, config):
     np.testing.assert_allclose(hm.stroke("pap", config.task.home), 0.0, atol=1e-9)
     back = hm.forward_kinematics(config, hm.leg_lengths(config, poses))
     np.testing.assert_allclose(back, poses, atol=1e-7)
+
+
+@pytest.mark.parametrize("fn", ["leg_lengths", "stroke", "static_forces", "forward_kinematics"])
+@pytest.mark.parametrize("values, needle", [([0.0, 1005.07, 0.0, 0.0, 0.0], r"shape \(\.\.\., 6\)"),
+                                            ([0.0, 1005.07, float("nan"), 0, 0, 0], "finite"),
+                                            (5.0, r"shape \(\.\.\., 6\)"),
+                                            (["a"] * 6, "must be numbers")])
+def test_the_mm_edge_refuses_what_is_not_six_finite_numbers(fn, values, needle):
+    """Five numbers raised numpy's broadcasting error; a NaN pose gave NaN lengths."""
+    with pytest.raises(ValueError, match=needle):
+        getattr(hm, fn)("pap", values)

@@ -2,7 +2,8 @@
 
 The model's functions (:mod:`hexaplan.kinematics`, :mod:`hexaplan.dynamics`) speak SI and take
 a :class:`~hexaplan.mechanism.Mechanism`; these take a config (or a shipped name or file) and
-poses in mm and degrees, and return mm, degrees and N, batched over leading dimensions::
+poses in mm and degrees, and return mm, degrees and N, batched over leading dimensions (a
+pose or a set of leg lengths that is not six finite numbers raises ValueError)::
 
     >>> import hexaplan.mm as hm
     >>> hm.leg_lengths("pap", [0, 1005.07, 0, 0, 0, 0]).round(2)
@@ -36,11 +37,26 @@ def _mechanism(config):
     return _mechanism_of_name(None if config is None else str(config))
 
 
+def _six(values, what: str) -> np.ndarray:
+    """``values`` as a float array of shape ``(..., 6)`` of finite numbers, else ValueError
+    naming ``what`` (a pose of five numbers raised numpy's broadcasting error, a NaN gave NaN)."""
+    try:
+        arr = np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what} must be numbers, shape (..., 6)") from None
+    if arr.ndim == 0 or arr.shape[-1] != 6:
+        raise ValueError(f"{what} must have shape (..., 6) (x, y, z in mm, alpha, beta, gamma in "
+                         f"deg; or six leg lengths), got shape {arr.shape}")
+    if not np.isfinite(arr).all():
+        raise ValueError(f"{what} must be finite numbers (NaN or infinity given)")
+    return arr
+
+
 def leg_lengths(config: Config | str | None, poses) -> np.ndarray:
     """Leg lengths ``(..., 6)`` (mm) at poses ``(..., 6)`` (mm, deg)."""
     from .kinematics import leg_lengths as ik
 
-    return ik(_mechanism(config), pose_to_si(poses)) / MM
+    return ik(_mechanism(config), pose_to_si(_six(poses, "poses"))) / MM
 
 
 def stroke(config: Config | str | None, poses) -> np.ndarray:
@@ -48,7 +64,7 @@ def stroke(config: Config | str | None, poses) -> np.ndarray:
     mech = _mechanism(config)
     from .kinematics import leg_lengths as ik
 
-    return (ik(mech, pose_to_si(poses)) - mech.stroke_zero) / MM
+    return (ik(mech, pose_to_si(_six(poses, "poses"))) - mech.stroke_zero) / MM
 
 
 def static_forces(config: Config | str | None, poses) -> np.ndarray:
@@ -56,7 +72,7 @@ def static_forces(config: Config | str | None, poses) -> np.ndarray:
     poses ``(..., 6)`` (mm, deg)."""
     from .dynamics import static_forces as statics
 
-    return statics(_mechanism(config), pose_to_si(poses))
+    return statics(_mechanism(config), pose_to_si(_six(poses, "poses")))
 
 
 def forward_kinematics(config: Config | str | None, lengths_mm, guess=None) -> np.ndarray:
@@ -66,8 +82,8 @@ def forward_kinematics(config: Config | str | None, lengths_mm, guess=None) -> n
     from .kinematics import forward_kinematics as fk
 
     mech = _mechanism(config)
-    lengths = np.asarray(lengths_mm, dtype=float) * MM
-    start = mech.home if guess is None else pose_to_si(guess)
+    lengths = _six(lengths_mm, "leg lengths") * MM
+    start = mech.home if guess is None else pose_to_si(_six(guess, "guess"))
     result = fk(mech, lengths, np.broadcast_to(start, lengths.shape[:-1] + (6,)))
     if not np.all(result.converged):
         raise ValueError(f"forward kinematics did not converge (largest residual "
