@@ -310,7 +310,7 @@ def test_a_copy_of_the_paper_config_with_another_problem_is_not_compared_with_ta
         config = parse_config(text.replace(old, new, 1), "mine.toml")
         assert reference_mismatch(config) == [section]
         assert len(reference_points(config)) == 0 and comparison(config, F) is None
-        assert any(f"made for another {section} than this config's" in n
+        assert any(f"made for another problem (this config's [{section}] differs from theirs)" in n
                    for n in setting_notes(config)), setting_notes(config)
     # the trajectory and the optimiser are not the problem: still compared
     same = parse_config(text.replace("population = 180", "population = 40"), "mine.toml")
@@ -324,7 +324,7 @@ def test_a_copy_of_the_paper_config_with_another_problem_is_not_compared_with_ta
     path = tmp_path / "mine.toml"
     path.write_text(text.replace(*changes["task"]), encoding="utf-8")
     rc, out, err = cli("check", "--config", path)
-    assert rc == 0 and "were made for another task than this config's" in out + err
+    assert rc == 0 and "this config's [task] differs from theirs" in out + err
 
 
 @pytest.mark.parametrize("entries, needle", [

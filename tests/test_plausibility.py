@@ -103,7 +103,7 @@ def test_check_prints_the_notes_and_still_passes(tmp_path, capsys):
     assert main(["check", "--config", str(path)]) == 0
     out = capsys.readouterr().out
     assert re.search(r"^note: mechanism\.platform\.inertia: ", out, re.M)
-    assert out.rstrip().endswith("task OK (1 note on the machine's numbers above)")
+    assert out.rstrip().endswith("task OK (1 note above)")
     assert main(["check"]) == 0
     assert capsys.readouterr().out.rstrip().endswith("\ntask OK")
 

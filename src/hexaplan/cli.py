@@ -147,8 +147,8 @@ def cmd_check(args) -> int:
         print()
     for note in notes:
         print(f"note: {printable(note)}")
-    print("task OK" + (f" ({len(notes)} note{'s' if len(notes) > 1 else ''} on the machine's "
-                       "numbers above)" if notes else ""))
+    print("task OK" + (f" ({len(notes)} note{'s' if len(notes) > 1 else ''} above)" if notes
+                       else ""))
     return 0
 
 

@@ -183,8 +183,10 @@ def setting_notes(config: Config) -> list[str]:
                      "legs' surfaces, set it to their outer diameter in mm")
     changed = reference_mismatch(config)
     if changed:
+        sections = " and ".join(f"[{name}]" for name in changed)
         notes.append(f"the [reference] solutions ({config.reference.label}) were made for another "
-                     f"{', '.join(changed)} than this config's, so the front is not compared "
-                     "with them; delete reference.made_for to compare anyway, or [reference] "
-                     "to drop them")
+                     f"problem (this config's {sections} "
+                     f"{'differs' if len(changed) == 1 else 'differ'} from theirs), so the front "
+                     "is not compared with them; delete reference.made_for to compare anyway, "
+                     "or [reference] to drop them")
     return notes
