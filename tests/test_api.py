@@ -111,6 +111,27 @@ def small_result():
     return hp.plan(python_built_default(), **BUDGET)
 
 
+def test_a_solution_does_not_write_over_its_file_or_a_run_folder_s_files(small_result,
+                                                                        tmp_path):
+    """The command line refused these; Solution.save and .export wrote them (the run folder
+    was then 'incomplete or changed' for select)."""
+    run = small_result.save(tmp_path / "run", report=False)
+    knee = small_result.select("knee")
+    path = knee.save(run / "selected-knee.json")          # a new file beside the run: fine
+    mine = hp.load_solution(path)
+    for target in ("front.json", "summary.json", "front.csv", "trajectories/min_time.csv"):
+        before = (run / target).read_bytes()
+        for write in (lambda p: mine.save(p), lambda p: mine.export(p, rate=100)):
+            with pytest.raises(UserError, match=r"is a file of the run folder .* write it to "
+                                                r"another path$"):
+                write(run / target)
+        assert (run / target).read_bytes() == before
+    with pytest.raises(UserError, match=r"is the input file itself; write it to another path$"):
+        mine.export(path, rate=100)
+    mine.save(tmp_path / "elsewhere.json")
+    assert main(["select", str(run), "--by", "min-time", "--out", str(tmp_path / "s.json")]) == 0
+
+
 def test_select_names_its_python_argument_not_the_option(small_result):
     for by, start in (("fastest", "by must be one of min-time"), ("weights=1,x,0", "by weights=")):
         with pytest.raises(UserError) as refused:

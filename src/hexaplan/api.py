@@ -99,6 +99,9 @@ class Solution:
     source: str | None = None
     """How it is named in messages and export metadata when it came from a file (the
     file's name, as the command line names it)."""
+    file: str | None = None
+    """The file it was read from (:func:`load_solution`): :meth:`save` and :meth:`export`
+    do not write over it."""
 
     # -- what it is ------------------------------------------------------------------------
     @property
@@ -147,7 +150,7 @@ class Solution:
         refuses it)."""
         from .io import write_json
 
-        return write_json(path, self.record())
+        return write_json(self._target(path), self.record())
 
     def export(self, path: str | Path, rate: float, fmt: str | None = None) -> Path:
         """Certify, then write controller setpoints at ``rate`` Hz (CSV, or JSON when
@@ -159,8 +162,16 @@ class Solution:
         if fmt is not None and (not isinstance(fmt, str) or fmt.lower() not in ("csv", "json")):
             raise UserError(f"fmt must be 'csv' or 'json', got {fmt!r}")
         fmt = file_format(path, fmt)
-        write_setpoints(path, self.problem, self.config, self.spline, rate, fmt, self._name)
+        write_setpoints(self._target(path), self.problem, self.config, self.spline, rate, fmt,
+                        self._name)
         return Path(path)
+
+    def _target(self, path) -> Path:
+        """``path``, refused as the command line refuses it: the file this solution was read
+        from, or a file a run folder's manifest lists (writing it would break that run)."""
+        from .rundir import refuse_overwrite
+
+        return refuse_overwrite(path, self.file, elsewhere="write it to another path")
 
     @property
     def _name(self) -> str:
@@ -189,7 +200,7 @@ def load_solution(path: str | Path, config: Config | str | None = None) -> Solut
     obj = data.get("objectives")
     return Solution(config=opened.config, problem=opened.problem, spline=opened.spline,
                     objectives=dict(obj) if isinstance(obj, dict) else {},
-                    index=front_index(data), source=opened.file.where)
+                    index=front_index(data), source=opened.file.where, file=str(path))
 
 
 @dataclass(frozen=True, eq=False)

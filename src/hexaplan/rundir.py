@@ -218,16 +218,17 @@ def write_manifest(folder: str | Path, files: list[str], info: dict | None = Non
                                           "files": entries, **(info or {})})
 
 
-def refuse_overwrite(target: str | Path, *inputs: str | Path) -> Path:
-    """``target`` as a Path, refused (one-line :class:`UserError`) when it is one of the
-    ``inputs`` or a file that a run folder's manifest lists (its own folder's or the one
-    above: ``run/trajectories/min_time.csv``): writing it would destroy what the command reads,
-    or leave a run that no longer matches its manifest."""
+def refuse_overwrite(target: str | Path, *inputs: str | Path,
+                     elsewhere: str = "give another --out") -> Path:
+    """``target`` as a Path, refused (one-line :class:`UserError`, ending with ``elsewhere``)
+    when it is one of the ``inputs`` or a file that a run folder's manifest lists (its own
+    folder's or the one above: ``run/trajectories/min_time.csv``): writing it would destroy
+    what the command reads, or leave a run that no longer matches its manifest."""
     target = Path(target)
     here = Path(os.path.realpath(target))
     for given in inputs:
         if given is not None and Path(os.path.realpath(given)) == here:
-            raise UserError(f"{target}: is the input file itself; give another --out")
+            raise UserError(f"{target}: is the input file itself; {elsewhere}")
     for folder in (here.parent, here.parent.parent):
         manifest = folder / MANIFEST
         if not manifest.is_file():
@@ -239,7 +240,7 @@ def refuse_overwrite(target: str | Path, *inputs: str | Path) -> Path:
         files = data.get("files") if isinstance(data, dict) else None
         if isinstance(files, dict) and here.relative_to(folder).as_posix() in files:
             raise UserError(f"{target}: is a file of the run folder {folder} (its manifest lists "
-                            "it); writing it would break that run: give another --out")
+                            f"it); writing it would break that run: {elsewhere}")
     return target
 
 
