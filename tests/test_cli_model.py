@@ -174,6 +174,9 @@ def test_evaluate_writes_the_trajectory_csv(tmp_path, duration):
     said = re.search(r"^(\d+) samples (?:at ([\d.]+) Hz|every ([\d.]+) ms \(evenly over "
                      r"([\d.]+) s, at least ([\d.]+) Hz\)) -> ", summary, re.M)
     assert said and int(said.group(1)) == len(rows), summary
+    # SPEC's bare form records no config: the line says which machine judged it
+    assert re.search(r"^machine\s+PAP: 6-UPU cabin assembly platform \(the embedded default: "
+                     r"the file records no config; --config names its own\)$", summary, re.M), summary
     if said.group(2):
         assert float(said.group(2)) == rate and step == pytest.approx(1.0 / rate, rel=1e-9)
     else:

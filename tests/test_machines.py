@@ -320,6 +320,11 @@ def test_a_copy_of_the_paper_config_with_another_problem_is_not_compared_with_ta
              if not line.startswith(("made_for", '            "objectives:'))]
     anyway = parse_config("\n".join(lines), "mine.toml")
     assert anyway.reference.made_for == () and len(reference_points(anyway)) == 10
+    # a config without made_for has the digest it had before made_for existed (the solution
+    # files of earlier releases record such digests)
+    from hexaplan.config import config_dict
+
+    assert "made_for" not in config_dict(anyway)["reference"]
     # the command says it
     path = tmp_path / "mine.toml"
     path.write_text(text.replace(*changes["task"]), encoding="utf-8")

@@ -344,6 +344,11 @@ def cmd_evaluate(args) -> int:
     out = _output(args.out, Path(args.solution).with_suffix(".csv"), args.solution)
     rows = write_trajectory(out, problem, spline, uniform_samples(spline, args.rate, 2))
     print(f"{sampling_words(rows, float(spline.knots[0, -1]), args.rate)} -> {out}")
+    # a file without its config (SPEC's bare form) is judged on the default: say which machine
+    where = (f"{config.source}, from --config" if args.config is not None
+             else "its own config, recorded in the file" if sol.config is not None
+             else "the embedded default: the file records no config; --config names its own")
+    print(f"machine         {printable(config.mechanism.name)} ({printable(where)})")
     # the summary is certified (every instant), whatever --rate
     _print_evaluation(problem, certify_spline(problem, spline, what=sol.where))
     return 0

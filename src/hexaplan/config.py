@@ -768,6 +768,8 @@ def config_dict(config: Config) -> dict[str, Any]:
     data["limits"] = limits | {k: v for k, v in optional}
     if data.get("reference") is None:
         data.pop("reference", None)
+    elif not data["reference"].get("made_for"):
+        data["reference"].pop("made_for", None)      # as before it existed: the same digests
     if not data["task"].get("stages"):
         data["task"].pop("stages", None)
     mech = data["mechanism"]
