@@ -38,6 +38,20 @@ def python_built_default():
     return hp.make_config(machine, limits, task, optimizer=c.optimizer, reference=c.reference)
 
 
+@pytest.mark.parametrize("change, needle", [
+    ({"limits": {"stroke": 20}}, r"python: limits must be made by hexaplan\.limits\(\.\.\.\), got dict$"),
+    ({"objectives": "net"}, r"objectives must be made by hexaplan\.Objectives\(\.\.\.\) or None, "
+                            r"got str$"),
+    ({"task": None}, r"task must be made by hexaplan\.Task\(\.\.\.\), got NoneType$"),
+    ({"machine": "pap"}, r"machine must be made by hexaplan\.Machine\(\.\.\.\), got str$")])
+def test_make_config_names_an_argument_of_the_wrong_kind(change, needle):
+    """A dict for the limits raised a bare KeyError: 'optional'."""
+    c = hp.load_config()
+    args = {"machine": c.mechanism, "limits": c.limits, "task": c.task} | change
+    with pytest.raises(UserError, match=needle):
+        hp.make_config(args.pop("machine"), args.pop("limits"), args.pop("task"), **args)
+
+
 def test_a_machine_built_in_python_equals_the_one_from_toml():
     assert python_built_default() == hp.load_config()
 
@@ -130,6 +144,18 @@ def test_a_solution_does_not_write_over_its_file_or_a_run_folder_s_files(small_r
         mine.export(path, rate=100)
     mine.save(tmp_path / "elsewhere.json")
     assert main(["select", str(run), "--by", "min-time", "--out", str(tmp_path / "s.json")]) == 0
+
+
+def test_select_takes_weights_only_with_by_weights(small_result):
+    fastest = small_result.select("min-time")
+    assert small_result.select(weights=(1, 0, 0)).duration == fastest.duration
+    assert small_result.select("weights", weights=(1, 0, 0)).duration == fastest.duration
+    with pytest.raises(UserError, match=r"^weights go with by='weights' \(or no by\), not "
+                                        r"by='knee'$"):
+        small_result.select("knee", weights=(1, 0, 0))        # it took the weights, silently
+    with pytest.raises(UserError, match=r"^by='weights' needs weights=\(w_time, w_energy, w_jerk\)$"):
+        small_result.select("weights")
+    assert small_result.select().index == small_result.select("knee").index
 
 
 def test_select_names_its_python_argument_not_the_option(small_result):

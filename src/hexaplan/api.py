@@ -67,6 +67,18 @@ def make_config(machine: MechanismConfig, limits: Limits, task: Task, *,
     bad one raises :class:`~hexaplan.errors.UserError` naming it. The result equals the config
     loaded from the equivalent TOML file.
     """
+    given = {"machine": (machine, MechanismConfig, "hexaplan.Machine(...)"),
+             "limits": (limits, Limits, "hexaplan.limits(...)"),
+             "task": (task, Task, "hexaplan.Task(...)"),
+             "trajectory": (trajectory, TrajectorySettings, "hexaplan.TrajectorySettings(...)"),
+             "objectives": (objectives, Objectives, "hexaplan.Objectives(...)"),
+             "optimizer": (optimizer, OptimizerSettings, "hexaplan.OptimizerSettings(...)"),
+             "reference": (reference, Reference, "hexaplan.Reference(...)")}
+    for name, (value, kind, make) in given.items():
+        optional = name not in ("machine", "limits", "task")
+        if not isinstance(value, kind) and not (optional and value is None):
+            raise UserError(f"{source}: {name} must be made by {make}"
+                            + (" or None" if optional else "") + f", got {type(value).__name__}")
     draft = Config(mechanism=machine, limits=limits, task=task,
                    trajectory=trajectory or TrajectorySettings(),
                    objectives=objectives or Objectives(),
@@ -285,17 +297,21 @@ class PlanResult:
         return {name: self.select(name.replace("_", "-")) for name in
                 ("min_time", "min_energy", "min_jerk")} if len(self) else {}
 
-    def select(self, by: str = "knee", weights=None) -> Solution:
-        """One member: ``"min-time"``, ``"min-energy"``, ``"min-jerk"``, ``"knee"`` or
-        ``"weights"`` with ``weights=(w_time, w_energy, w_jerk)`` (or ``"weights=1,0,2"``);
-        see :mod:`hexaplan.front`."""
+    def select(self, by: str | None = None, weights=None) -> Solution:
+        """One member: ``"min-time"``, ``"min-energy"``, ``"min-jerk"``, ``"knee"`` (the
+        default) or ``"weights"`` with ``weights=(w_time, w_energy, w_jerk)`` (``weights=``
+        alone means ``by="weights"``; or ``by="weights=1,0,2"``); see :mod:`hexaplan.front`."""
         from .front import CHOICES, check_weights, choose, parse_choice
 
+        if by is None:
+            by = "knee" if weights is None else "weights"
         if not isinstance(by, str):
             raise UserError(f"by must be one of {', '.join(CHOICES)} or 'weights', got {by!r}")
+        if by == "weights" and weights is None:
+            raise UserError("by='weights' needs weights=(w_time, w_energy, w_jerk)")
         if weights is not None:
-            if by not in ("knee", "weights"):
-                raise UserError(f"weights go with by='weights', not by={by!r}")
+            if by != "weights":
+                raise UserError(f"weights go with by='weights' (or no by), not by={by!r}")
             values = [weights] if isinstance(weights, str) else weights
             kind, w = "weights", check_weights(
                 values, weights, "weights must be three non-negative numbers (time, energy, "
