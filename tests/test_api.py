@@ -205,7 +205,8 @@ def test_python_export_metadata_names_the_solution_not_the_output(small_result, 
 def test_export_picks_json_from_the_file_name_on_the_command_line_as_in_python(small_result,
                                                                               tmp_path, capsys):
     """``--out x.json`` without ``--format`` wrote CSV into a file named .json; the command
-    line now decides as ``Solution.export`` does (and ``--format`` still wins)."""
+    line now decides as ``Solution.export`` does (``--format`` decides for another ending,
+    and is refused where the ending contradicts it)."""
     from hexaplan.cli import main
 
     sol = small_result.select("knee").save(tmp_path / "knee.json")
@@ -213,9 +214,19 @@ def test_export_picks_json_from_the_file_name_on_the_command_line_as_in_python(s
         assert main(["export", str(sol), "--rate", "50", "--out", str(tmp_path / name)]) == 0
         text = (tmp_path / name).read_text()
         assert (json.loads(text)["columns"][0] == "t_s") if kind == "json" else text.startswith("#")
-    assert main(["export", str(sol), "--rate", "50", "--format", "csv", "--out",
-                 str(tmp_path / "e.json")]) == 0
-    assert (tmp_path / "e.json").read_text().startswith("#")
+    # --format decides for another ending; one that the file's ending contradicts is refused
+    assert main(["export", str(sol), "--rate", "50", "--format", "json", "--out",
+                 str(tmp_path / "e.txt")]) == 0
+    assert json.loads((tmp_path / "e.txt").read_text())["columns"][0] == "t_s"
+    capsys.readouterr()
+    for fmt, name in (("csv", "e.json"), ("json", "e.CSV")):
+        assert main(["export", str(sol), "--rate", "50", "--format", fmt, "--out",
+                     str(tmp_path / name)]) == 2
+        assert f"--format {fmt} contradicts the file's .{name.split('.')[1].lower()} ending" \
+            in capsys.readouterr().err
+        assert not (tmp_path / name).exists()
+    with pytest.raises(UserError, match="contradicts"):
+        small_result.select("knee").export(tmp_path / "g.csv", rate=50, fmt="json")
     py = small_result.select("knee").export(tmp_path / "f.JSON", rate=50)
     assert json.loads(py.read_text())["columns"][0] == "t_s"
     capsys.readouterr()

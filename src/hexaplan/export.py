@@ -114,8 +114,15 @@ def certify_or_refuse(problem: Problem, spline: Spline, what: str) -> Certificat
 
 def file_format(path: str | Path | None, fmt: str | None = None) -> str:
     """The setpoint file format: ``fmt`` when given, else JSON for a path ending in ``.json``
-    (any case) and CSV otherwise (the command line and the library decide alike)."""
+    (any case) and CSV otherwise (the command line and the library decide alike). A format
+    that the file's own ``.csv`` or ``.json`` ending contradicts is refused (JSON written
+    into ``x.csv`` would mislead every reader of it)."""
     if fmt:
+        suffix = Path(str(path)).suffix.lower() if path is not None else ""
+        other = {".csv": "csv", ".json": "json"}.get(suffix)
+        if other is not None and other != fmt.lower():
+            raise UserError(f"{path}: --format {fmt.lower()} contradicts the file's {suffix} "
+                            f"ending; name the file .{fmt.lower()} or leave --format out")
         return fmt.lower()
     return "json" if path is not None and str(path).lower().endswith(".json") else "csv"
 
