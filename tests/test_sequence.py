@@ -53,6 +53,10 @@ def test_stage_configs_chain_the_poses_and_override_the_limits():
     assert b.limits.jerk == config.limits.jerk
     assert not a.is_sequence and a.task.home == config.task.home
     assert parse_config(__import__("hexaplan.config", fromlist=["x"]).config_to_toml(config)) == config
+    # a sequence is never compared with the paper's single-move solutions: no note about them
+    from hexaplan.plausibility import setting_notes
+
+    assert not [n for n in setting_notes(config) if "[reference]" in n]
     # the single move is the one-stage case, unchanged
     single = load_config()
     assert stage_configs(single) == [single] and not single.is_sequence

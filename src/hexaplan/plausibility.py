@@ -182,7 +182,7 @@ def setting_notes(config: Config) -> list[str]:
                      "mechanism.leg_diameter is 0 (its default); for the clearance between the "
                      "legs' surfaces, set it to their outer diameter in mm")
     changed = reference_mismatch(config)
-    if changed:
+    if changed and not config.is_sequence:         # a sequence is never compared with them
         sections = " and ".join(f"[{name}]" for name in changed)
         notes.append(f"the [reference] solutions ({config.reference.label}) were made for another "
                      f"problem (this config's {sections} "
