@@ -241,6 +241,7 @@ def test_plain_progress_names_each_stage_of_a_sequence_and_starts_its_clock():
         assert any(line.startswith(f"{k + 1}/2 {name}: refine") for line in lines)
 
 
+@pytest.mark.slow
 def test_a_folder_replanned_as_the_other_kind_keeps_none_of_the_earlier_run(tmp_path):
     """A single move planned into a sequence's folder left its stages/ (the other machine's
     fronts and reports beside the new run); a sequence planned into a single move's folder
