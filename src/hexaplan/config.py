@@ -495,17 +495,18 @@ def _made_for(value, path, source):
     return tuple(value)
 
 
-def section_digest(config: "Config", name: str) -> str:
-    """12 hex digits of the SHA-256 of one section of the resolved config."""
+def section_digests(config: "Config") -> dict[str, str]:
+    """12 hex digits of the SHA-256 of each of :data:`MADE_FOR_SECTIONS` of the resolved config."""
     import hashlib
 
-    data = config_dict(config).get(name)
-    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:12]
+    data = config_dict(config)
+    return {name: hashlib.sha256(json.dumps(data.get(name), sort_keys=True).encode())
+            .hexdigest()[:12] for name in MADE_FOR_SECTIONS}
 
 
 def made_for(config: "Config") -> tuple[str, ...]:
     """The ``[reference] made_for`` entries of ``config`` (see :data:`MADE_FOR_SECTIONS`)."""
-    return tuple(f"{name}:{section_digest(config, name)}" for name in MADE_FOR_SECTIONS)
+    return tuple(f"{name}:{digest}" for name, digest in section_digests(config).items())
 
 
 def reference_mismatch(config: "Config") -> list[str]:
@@ -514,7 +515,7 @@ def reference_mismatch(config: "Config") -> list[str]:
     ref = config.reference
     if ref is None or not ref.made_for:
         return []
-    ours = dict(entry.split(":") for entry in made_for(config))
+    ours = section_digests(config)
     return [name for name, digest in (e.split(":") for e in ref.made_for) if ours[name] != digest]
 
 

@@ -5,9 +5,10 @@ any config may carry its own. Nothing paper-specific is printed or plotted for a
 without references, nor for one whose references were made for another problem: the
 ``made_for`` entries record the digests of the sections the points depend on (the shipped
 paper config has them), and a config that changed one of them (a copy of the paper's config
-with another goal or machine) is not compared with them; ``check`` and ``plan`` say so. A reference point is *matched* by the front member that is at least as
-fast and at least as smooth (time and jerk; energies depend on mass properties a reference
-may not share), the one of least energy among them.
+with another goal or machine) is not compared with them; ``check`` and ``plan`` say so. A
+reference point is *matched* by the front member that is at least as fast and at least as
+smooth (time and jerk; energies depend on mass properties a reference may not share), the one
+of least energy among them.
 """
 
 from __future__ import annotations
