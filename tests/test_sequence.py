@@ -283,6 +283,11 @@ def test_a_stage_s_refusal_names_the_stage_as_check_counts_them():
         validate_task(config, build_mechanism(config))
     assert str(info.value).startswith("seq.toml [stage 2 of 2: insertion]: stage 2's pose equals "
                                       "stage 1's pose: there is no motion to plan")
+    far = [80.0, 1040.0, -900.0, 4.36, -2.58, 3.24]            # 900 mm down: past every stroke
+    config = parse_config(sequence_text().replace(f"pose = {WAY}", f"pose = {far}"), "seq.toml")
+    with pytest.raises(UserError, match=r"^seq\.toml \[stage 1 of 2: pre-insertion\]: stage 1's "
+                                        r"pose needs [0-9.]+ mm of stroke on leg \d"):
+        validate_task(config, build_mechanism(config))
     with pytest.raises(UserError, match=r"unknown key task\.stages\[1\]\.limits\.velocty \(did "
                                         r"you mean task\.stages\[1\]\.limits\.velocity\?\)$"):
         parse_config(sequence_text().replace("{velocity =", "{velocty ="), "seq.toml")

@@ -196,6 +196,10 @@ def hypervolume_box(report: TaskReport, config: Config) -> list[dict]:
             {"name": "max_jerk_mm_s3", "lo": j_lo, "hi": j_hi, "log": True}]
 
 
+MOVE_NAMES = {"home": "task.home", "start": "task.start", "goal": "task.goal"}
+"""What a single move's refusals call its poses."""
+
+
 def _plane(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Centroid and unit normal of the best-fit plane of ``points (n, 3)``."""
     centre = points.mean(axis=0)
@@ -206,9 +210,11 @@ def _percent(x: float) -> str:
     return f"{100 * x:.0f}%"
 
 
-def _assembly_mode(config: Config, mech: Mechanism, path: np.ndarray, home: np.ndarray) -> None:
+def _assembly_mode(config: Config, mech: Mechanism, path: np.ndarray, home: np.ndarray,
+                   names: dict[str, str] = MOVE_NAMES) -> None:
     """Refuse a straight path on which a joint crosses the other end's joint plane, or the
-    Jacobian's determinant changes sign (a singular pose between start and goal)."""
+    Jacobian's determinant changes sign (a singular pose between start and goal); ``names``
+    are what the refusal calls the poses (:func:`stage_names`)."""
     from .rotations import rotation_matrix
 
     src = config.source
@@ -236,10 +242,10 @@ def _assembly_mode(config: Config, mech: Mechanism, path: np.ndarray, home: np.n
         if crossed.any():
             s, i = np.argwhere(crossed)[0]
             if s == 0:
-                raise UserError(f"{src}: task.start is in another assembly mode than the home "
-                                f"pose: {what} {i + 1} is on the other side of {plane}")
-            raise UserError(f"{src}: task.goal is in another assembly mode: on the straight path "
-                            f"from the start, {what} {i + 1} crosses {plane} at "
+                raise UserError(f"{src}: {names['start']} is in another assembly mode than the "
+                                f"home pose: {what} {i + 1} is on the other side of {plane}")
+            raise UserError(f"{src}: {names['goal']} is in another assembly mode: on the "
+                            f"straight path from the start, {what} {i + 1} crosses {plane} at "
                             f"{_percent(s / (len(path) - 1))} of the way (relative to the home "
                             "pose)")
     J = jacobian(mech, path)
@@ -251,8 +257,8 @@ def _assembly_mode(config: Config, mech: Mechanism, path: np.ndarray, home: np.n
         s = int(bad[0])
         sv = np.linalg.svd(J[s], compute_uv=False)
         cond = sv[0] / sv[-1] if sv[-1] > 0 else np.inf
-        raise UserError(f"{src}: the straight path from task.start to task.goal crosses a "
-                        f"singular pose at {_percent(s / (len(path) - 1))} of the way (the "
+        raise UserError(f"{src}: the straight path from {names['start']} to {names['goal']} "
+                        f"crosses a singular pose at {_percent(s / (len(path) - 1))} of the way (the "
                         f"Jacobian's determinant changes sign; condition number {cond:.3g} "
                         "there)")
 
@@ -268,11 +274,8 @@ def validate_task(config: Config, mech: Mechanism) -> None:
             from .config import stage_configs
 
             for k, (st, stage) in enumerate(zip(config.task.stages, stage_configs(config))):
-                try:
-                    _validate_move(stage, mech, f"stage {k + 1}'s time_bounds" if st.time_bounds
-                                   else "trajectory.time_bounds")
-                except UserError as exc:
-                    raise UserError(_in_stage_words(str(exc), k)) from None
+                _validate_move(stage, mech, f"stage {k + 1}'s time_bounds" if st.time_bounds
+                               else "trajectory.time_bounds", names=stage_names(k))
         else:
             _validate_move(config, mech)
     except UserError as exc:
@@ -287,11 +290,11 @@ def validate_task(config: Config, mech: Mechanism) -> None:
         raise UserError("; ".join([str(exc)] + [f"note: {n}" for n in notes])) from None
 
 
-def _in_stage_words(message: str, k: int) -> str:
-    """A single move's refusal as stage ``k``'s (0-based): its goal is the stage's pose, its
+def stage_names(k: int) -> dict[str, str]:
+    """What stage ``k``'s (0-based) refusals call its poses: its goal is the stage's pose, its
     start the previous stage's (or the task's start), counted from 1 as ``check`` does."""
-    start = "task.start" if k == 0 else f"stage {k}'s pose"
-    return message.replace("task.goal", f"stage {k + 1}'s pose").replace("task.start", start)
+    return {"home": "task.home", "start": "task.start" if k == 0 else f"stage {k}'s pose",
+            "goal": f"stage {k + 1}'s pose"}
 
 
 def validate_machine(config: Config, mech: Mechanism) -> None:
@@ -308,48 +311,50 @@ def validate_machine(config: Config, mech: Mechanism) -> None:
                             "mm apart)")
 
 
-def _validate_move(config: Config, mech: Mechanism,
-                   bounds_key: str = "trajectory.time_bounds") -> None:
+def _validate_move(config: Config, mech: Mechanism, bounds_key: str = "trajectory.time_bounds",
+                   names: dict[str, str] = MOVE_NAMES) -> None:
     """:func:`validate_task` of a single move; ``bounds_key`` names where its time bounds were
-    set (a stage of a sequence may set its own)."""
+    set (a stage of a sequence may set its own) and ``names`` what its refusals call the home,
+    start and goal poses (:func:`stage_names`)."""
     src = config.source
     validate_machine(config, mech)
     lim = config.limits
     travel = np.abs(leg_lengths(mech, pose_to_si(config.task.goal))
                     - leg_lengths(mech, pose_to_si(config.task.start))) / MM
     if travel.max() < 1e-9:                                  # mm: no leg moves
-        _same_legs(config, mech)
+        _same_legs(config, mech, names)
     geometric = _geometric(config, mech)
     for label in ("home", "start", "goal"):
         pose = pose_to_si(getattr(config.task, label))
+        name = names[label]
         lengths = leg_lengths(mech, pose)
         if (lengths < 1e-6).any():
-            raise UserError(f"{src}: task.{label}: leg {int(np.argmin(lengths)) + 1} has zero length")
+            raise UserError(f"{src}: {name}: leg {int(np.argmin(lengths)) + 1} has zero length")
         sv = np.linalg.svd(jacobian(mech, pose), compute_uv=False)
         if sv[-1] < 1e-9 * sv[0]:
-            raise UserError(f"{src}: task.{label}: the mechanism is singular at this pose "
+            raise UserError(f"{src}: {name}: the mechanism is singular at this pose "
                             f"(Jacobian condition number {sv[0] / max(sv[-1], 1e-300):.3g})")
         if label == "home":
             continue
         stroke = np.abs(lengths - mech.stroke_zero) / MM
         worst = int(np.argmax(stroke))
         if stroke[worst] > lim.stroke:
-            raise UserError(f"{src}: task.{label} needs {stroke[worst]:.1f} mm of stroke on "
+            raise UserError(f"{src}: {name} needs {stroke[worst]:.1f} mm of stroke on "
                             f"leg {worst + 1}; the limit is {lim.stroke:g}")
         if stroke[worst] >= lim.stroke * (1.0 - ON_LIMIT):
-            raise _on_limit(src, label, f"leg {worst + 1} at its full stroke "
+            raise _on_limit(src, name, f"leg {worst + 1} at its full stroke "
                                         f"({stroke[worst]:.10g} mm of {lim.stroke:g})")
         tau = static_forces(mech, pose)
         if not np.isfinite(tau).all():
-            raise UserError(f"{src}: task.{label}: the static actuator forces are not finite "
+            raise UserError(f"{src}: {name}: the static actuator forces are not finite "
                             "(check the masses, loads and gravity)")
         k = int(np.argmax(np.abs(tau)))
         if abs(tau[k]) > lim.force:
-            raise UserError(f"{src}: task.{label} needs a static force of {abs(tau[k]):.6g} N on "
+            raise UserError(f"{src}: {name} needs a static force of {abs(tau[k]):.6g} N on "
                             f"actuator {k + 1}, {100 * abs(tau[k]) / lim.force:.1f}% of the force "
                             f"limit {lim.force:g} N")
         if abs(tau[k]) >= lim.force * (1.0 - ON_LIMIT):
-            raise _on_limit(src, label, f"actuator {k + 1} at the force limit "
+            raise _on_limit(src, name, f"actuator {k + 1} at the force limit "
                                         f"({abs(tau[k]):.6g} N of {lim.force:g}) at rest")
         prof = _path_profile(mech, pose[None])
         for c in geometric:
@@ -362,14 +367,14 @@ def _validate_move(config: Config, mech: Mechanism,
                 value = float(c.values(prof)[0, 0, j])
                 which = c.component_labels()[j]
                 if r[j] <= 1.0:
-                    raise _on_limit(src, label, f"the {c.label} of {which} on its limit "
+                    raise _on_limit(src, name, f"the {c.label} of {which} on its limit "
                                                 f"({value:.6g} {c.unit}".rstrip() + ")")
-                raise UserError(f"{src}: task.{label}: {c.label} of {which} is {value:.4g} "
+                raise UserError(f"{src}: {name}: {c.label} of {which} is {value:.4g} "
                                 f"{c.unit}".rstrip() + f"; the limit is {_limit_text(c)} "
                                 f"(utilisation {r[j]:.3f})")
     home = pose_to_si(config.task.home)
     start, goal = pose_to_si(config.task.start), pose_to_si(config.task.goal)
-    _assembly_mode(config, mech, straight_path(start, goal), home)
+    _assembly_mode(config, mech, straight_path(start, goal), home, names)
     worst = int(np.argmax(travel))
     fastest = rest_to_rest_time(travel[worst], lim.velocity, lim.acceleration, lim.jerk)
     t_max = config.trajectory.time_bounds[1]
@@ -379,27 +384,28 @@ def _validate_move(config: Config, mech: Mechanism,
                         f"under the velocity, acceleration and jerk limits")
 
 
-def _same_legs(config: Config, mech: Mechanism) -> None:
+def _same_legs(config: Config, mech: Mechanism, names: dict[str, str] = MOVE_NAMES) -> None:
     """Refuse a goal whose leg lengths are the start's, naming which case it is: the same pose
     (no motion), the same pose with an angle turned by whole revolutions, or another pose
     with the same leg lengths (another assembly mode of the mechanism)."""
     from .rotations import rotation_matrix
 
     src = config.source
+    start_name, goal_name = names["start"], names["goal"]
     start, goal = pose_to_si(config.task.start), pose_to_si(config.task.goal)
     same_place = np.abs(goal[:3] - start[:3]).max() / MM < 1e-9
     same_turn = np.abs(rotation_matrix(goal[3:], mech.euler)
                        - rotation_matrix(start[3:], mech.euler)).max() < 1e-12
     if same_place and same_turn:
         if np.abs(goal[3:] - start[3:]).max() < 1e-12:
-            raise UserError(f"{src}: task.goal equals task.start: there is no motion to plan "
+            raise UserError(f"{src}: {goal_name} equals {start_name}: there is no motion to plan "
                             "(a wait at a pose is a stage's dwell)")
-        raise UserError(f"{src}: task.goal is task.start's pose with its angles turned by whole "
+        raise UserError(f"{src}: {goal_name} is {start_name} with its angles turned by whole "
                         "revolutions: every leg ends at its start length, and a hexapod cannot "
                         "turn its platform a full revolution; give the goal's angles within half "
                         "a turn of the start's")
-    _assembly_mode(config, mech, straight_path(start, goal), pose_to_si(config.task.home))
-    raise UserError(f"{src}: task.goal is another pose with the leg lengths of task.start "
+    _assembly_mode(config, mech, straight_path(start, goal), pose_to_si(config.task.home), names)
+    raise UserError(f"{src}: {goal_name} is another pose with the leg lengths of {start_name} "
                     "(another assembly mode of the mechanism): the legs cannot take the "
                     "platform from one to the other")
 
@@ -410,9 +416,9 @@ that starts or ends there can be certified within it (the certificate bounds eac
 between two samples by the larger end value plus a positive term), so the task is refused."""
 
 
-def _on_limit(src: str, label: str, what: str) -> UserError:
-    return UserError(f"{src}: task.{label} puts {what}: a motion cannot start or end exactly on "
-                     f"a limit and be certified within it; move task.{label} inside the limit")
+def _on_limit(src: str, name: str, what: str) -> UserError:
+    return UserError(f"{src}: {name} puts {what}: a motion cannot start or end exactly on "
+                     f"a limit and be certified within it; move {name} inside the limit")
 
 
 def _limit_text(c) -> str:
