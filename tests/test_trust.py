@@ -325,8 +325,8 @@ def test_sigkill_of_the_parent_takes_its_workers(tmp_path):
         assert len(workers) >= 1, "no pool workers to watch"
         proc.kill()                       # SIGKILL to the parent alone, as the OOM killer does
         proc.wait(timeout=10)
-        deadline = time.monotonic() + 1.0
-        alive = workers
+        deadline = time.monotonic() + 10.0       # the kernel kills them at once; a busy machine
+        alive = workers                           # may take a while to reap them
         while alive and time.monotonic() < deadline:
             alive = [w for w in alive if _state(w) not in ("?", "Z")]
             time.sleep(0.02)

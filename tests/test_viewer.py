@@ -180,6 +180,27 @@ def _python_legs(config, record: dict, t) -> np.ndarray:
 # ---------------------------------------------------------------------------------------------
 
 
+def _frames(browser, n: int):
+    """Wait ``n`` animation frames of the playing machine view: its snapshot then, and the
+    animation seconds per second of the frames' own clock from the second to the third frame
+    played inside the motion (the first only starts the view's clock; None if the motion ended
+    first, ``n`` is at least 3). The view steps its clock in each frame before this callback
+    (it asked for the frame first), from the same frame time, so the rate is its speed to
+    rounding, however far apart a busy machine spaces the frames."""
+    return browser.js(f"""new Promise((done) => {{
+        const m = hexaplanViewer.machine, seen = [];
+        const frame = (now) => {{
+            if (m.playing && m.t < m.tf) seen.push([now, m.t]);
+            if (seen.length >= {n} || !m.playing) {{
+                const rate = seen.length >= 3 ? (seen[2][1] - seen[1][1]) * 1000
+                                                / (seen[2][0] - seen[1][0]) : null;
+                done([m.snapshot(), rate]);
+            }} else requestAnimationFrame(frame);
+        }};
+        requestAnimationFrame(frame);
+    }})""")
+
+
 def test_machine_view_draws_and_plays(run_dir, browser):
     browser.open((run_dir / "report.html").as_uri())
     assert browser.js("document.getElementById('errors').textContent") == ""
@@ -196,12 +217,13 @@ def test_machine_view_draws_and_plays(run_dir, browser):
         return [ink, colours.size, c.width * c.height];
     })()""")
     assert painted[0] > 0.03 * painted[2] and painted[1] > 50
-    # play: time runs and the legs move
+    # play: time runs at the chosen speed and the legs move (counted in the browser's frames,
+    # not in wall time, which a busy machine stretches)
     browser.js("document.getElementById('mv-play').click()")
-    time.sleep(0.5)
-    moving = browser.js("hexaplanViewer.machine.snapshot()")
-    assert moving["playing"] and 0.1 < moving["t"] < 5.0
-    assert moving["draws"] > state["draws"] + 5
+    moving, rate = _frames(browser, 6)
+    assert moving["playing"] and 0.0 < moving["t"] < moving["tf"]
+    assert moving["draws"] >= state["draws"] + 6
+    assert rate == pytest.approx(1.0, rel=1e-9)
     assert np.abs(np.subtract(moving["top"], state["top"])).max() > 1e-6
     assert np.abs(np.subtract(moving["lengths"], state["lengths"])).max() > 1e-6
     # pause: time stops
@@ -212,10 +234,9 @@ def test_machine_view_draws_and_plays(run_dir, browser):
     # speed: 10x runs about ten times as fast
     browser.js("(() => { const s = document.getElementById('mv-speed'); s.value = '10';"
                " s.dispatchEvent(new Event('change')); document.getElementById('mv-play').click(); })()")
-    t0 = browser.js("hexaplanViewer.machine.snapshot().t")
-    time.sleep(0.4)
+    _, rate = _frames(browser, 3)
     fast = browser.js("hexaplanViewer.machine.pause()")
-    assert fast["speed"] == 10 and fast["t"] - t0 > 1.5
+    assert fast["speed"] == 10 and rate == pytest.approx(10.0, rel=1e-9)
     # the slider scrubs
     tf = fast["tf"]
     browser.js("(() => { const s = document.getElementById('mv-time'); s.value = '750';"
