@@ -25,6 +25,7 @@ import json
 import os
 import stat
 import pickle
+import re
 import signal
 import subprocess
 import sys
@@ -393,6 +394,32 @@ def test_silly_rates_and_empty_outputs_are_refused(run_folder, tmp_path, capsys)
         code = main(argv)
         out = capsys.readouterr()
         assert code == 2 and out.out == "" and "is a file, not a folder" in out.err, (argv, out)
+
+
+def test_a_solution_whose_config_was_edited_or_lost_its_digest_is_refused(run_folder, tmp_path,
+                                                                           capsys):
+    """Raised limits in a solution's embedded config, with its digest deleted, judged the motion
+    on them and exported it as certified; a missing digest is refused as a wrong one is, and
+    --config judges it on a config of the user's own."""
+    data = json.loads((run_folder / "trajectories" / "min_time.json").read_text())
+    edited = dict(data, config=re.sub(r"(?m)^velocity = .*$", "velocity = 150.0", data["config"]))
+    assert edited["config"] != data["config"]
+    for name, record, needle in (
+            ("wrong.json", edited, "does not match its config_digest"),
+            ("nodigest.json", {k: v for k, v in edited.items() if k != "config_digest"},
+             "has no config_digest")):
+        path = tmp_path / name
+        path.write_text(json.dumps(record))
+        for argv in (["export", str(path), "--rate", "100", "--out", str(tmp_path / "x.csv")],
+                     ["evaluate", str(path), "--out", str(tmp_path / "x.csv")]):
+            one_line_error(capsys, main(argv), name, needle)
+            assert not (tmp_path / "x.csv").exists()
+    cfg = tmp_path / "mine.toml"
+    cfg.write_text(default_config_text())
+    capsys.readouterr()
+    assert main(["export", str(tmp_path / "nodigest.json"), "--config", str(cfg), "--rate", "100",
+                 "--out", str(tmp_path / "x.csv")]) == 0
+    assert "nodigest.json: the embedded config has no config_digest" in capsys.readouterr().err
 
 
 def test_options_that_would_be_ignored_are_refused(run_folder, tmp_path, capsys):

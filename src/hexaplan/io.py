@@ -369,11 +369,37 @@ def solution_from_dict(layout: Layout, data: Any, where: str) -> np.ndarray:
     return np.concatenate([(ctrl * POSE_SCALE).ravel(), knots, [duration]])
 
 
-def read_solution(path: str | Path, layout: Layout | None = None):
+def config_digest_problem(data: dict, config: Config) -> str | None:
+    """Why a file's embedded ``config`` cannot be trusted, or None: its ``config_digest`` does
+    not match it, or is missing (every file hexaplan writes with a config records its digest,
+    so a missing one was removed, and a config edited with it, raised limits say, would
+    otherwise judge the motion unnoticed). The digest catches edits and damage; it is no
+    signature."""
+    digest = data.get("config_digest")
+    if digest is None:
+        return "the embedded config has no config_digest (hexaplan records one with every config it writes)"
+    if digest != config_digest(config):
+        return "the embedded config does not match its config_digest"
+    return None
+
+
+def check_config_digest(data: dict, config: Config, where: str) -> None:
+    """Refuse (:class:`UserError`) a file whose embedded config :func:`config_digest_problem`
+    finds untrustworthy."""
+    problem = config_digest_problem(data, config)
+    if problem:
+        raise UserError(f"{where}: {problem}, so the file was edited or damaged; judge the "
+                        "motion on a config of your own with --config")
+
+
+def read_solution(path: str | Path, layout: Layout | None = None, *,
+                  untrusted: list | None = None):
     """Read a solution JSON file.
 
     Returns a :class:`SolutionFile` (with ``layout`` given: its decision vector, SI, for
-    compatibility). The embedded config, if any, is parsed and its digest checked.
+    compatibility). The embedded config, if any, is parsed and its digest checked: a missing
+    or wrong digest is refused, or, with a list ``untrusted`` given (the caller judges the
+    motion on a config of its own), the embedded config is dropped and why is appended there.
     """
     data = read_json(path, "no such solution file")
     where = Path(path).name
@@ -386,10 +412,11 @@ def read_solution(path: str | Path, layout: Layout | None = None):
         if not isinstance(text, str):
             raise UserError(f"{where}: config must be the TOML text of the planned-for config")
         config = parse_config(text, f"{where} (its config)")
-        digest = data.get("config_digest")
-        if digest is not None and digest != config_digest(config):
-            raise UserError(f"{where}: the embedded config does not match its config_digest "
-                            "(the file was edited or damaged)")
+        if untrusted is None:
+            check_config_digest(data, config, where)
+        elif (problem := config_digest_problem(data, config)) is not None:
+            untrusted.append(problem)
+            config = None
     sol = SolutionFile(data=data, where=where, config=config)
     if layout is not None:
         return sol.x(layout)

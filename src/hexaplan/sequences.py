@@ -159,7 +159,7 @@ class OpenSequence:
 def open_sequence(path: str | Path, data: dict | None = None) -> OpenSequence:
     """Read a sequence solution file (its own config decides the machine and the stages)."""
     from .config import parse_config
-    from .io import solution_from_dict
+    from .io import check_config_digest, solution_from_dict
     from .trajectory import make_spline
 
     where = Path(path).name
@@ -169,8 +169,7 @@ def open_sequence(path: str | Path, data: dict | None = None) -> OpenSequence:
     if not isinstance(data.get("config"), str):
         raise UserError(f"{where}: a sequence solution must carry its config (the TOML text)")
     config = parse_config(data["config"], f"{where} (its config)")
-    if data.get("config_digest") not in (None, config_digest(config)):
-        raise UserError(f"{where}: the embedded config does not match its config_digest")
+    check_config_digest(data, config, where)
     stages = data["sequence"]
     if len(stages) != len(config.task.stages):
         raise UserError(f"{where}: {len(stages)} stages, but its config has "

@@ -88,10 +88,13 @@ def open_solution(path: str | Path, config: str | Path | Config | None = None,
     note : callable
         Receives one line when the named config differs from the solution's own.
     """
-    sol = read_solution(path)
+    untrusted: list[str] = []
+    sol = read_solution(path, untrusted=untrusted if config is not None else None)
     differs: list[str] = []
     if config is not None:
         cfg = config if isinstance(config, Config) else load_config(config)
+        if untrusted:
+            note(f"{sol.where}: {untrusted[0]}; it is ignored, judging the motion on {cfg.source}")
         if sol.config is not None:
             _same_motion(sol, cfg)
             differs = config_differences(sol.config, cfg)
