@@ -74,6 +74,25 @@ def test_a_sampled_pose_trajectory_gives_the_motions_numbers(motion, tmp_path, c
         assert got["util"][name] == pytest.approx(u, abs=2e-3), name
 
 
+def test_a_1khz_table_hexaplan_wrote_reads_back_with_its_jerk(motion, capsys):
+    """``evaluate``'s own 1 kHz table, read back by ``--poses``: its pose columns are written
+    exactly (repr), so the interpolating spline's jerk is the motion's. At 12 digits the ends'
+    third derivative amplified the rounding of y = 1005 mm: a run's fastest motion (jerk
+    0.684 of its limit, certified) read back at 1.701."""
+    folder, sol, _ = motion
+    table = folder / "sol.csv"
+    assert main(["evaluate", str(folder / "sol.json"), "--out", str(table)]) == 0
+    capsys.readouterr()
+    row = table.read_text().splitlines()[1].split(",")
+    assert float(row[2]) == sol.trajectory(rate=1000.0)["y_mm"][0]     # exact, not 12 digits
+    assert main(["evaluate", "--poses", str(table), "--out", str(folder / "back.csv")]) == 0
+    got = summary(capsys)
+    cert = sol.certify()          # the bound over every instant: the 1 kHz peak is a little under
+    assert got["max leg jerk"] == pytest.approx(cert.evaluation.objectives_out[0][2], rel=2e-3)
+    for name, u in cert.evaluation.utilisation_dict().items():
+        assert got["util"][name] == pytest.approx(u, abs=2e-3), name
+
+
 def test_given_derivatives_are_used_as_they_are(motion, tmp_path, capsys):
     folder, sol, tr = motion
     prof = sol.problem.profile(sol.spline, __import__("hexaplan.trajectory", fromlist=["x"]).uniform_samples(sol.spline, 100.0, 2))

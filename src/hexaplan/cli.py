@@ -276,8 +276,7 @@ def _evaluate_measured(args) -> int:
     """``evaluate --poses`` / ``--legs``: a sampled motion of one's own (hexaplan.measured)."""
     import numpy as np
 
-    from .io import (TRAJECTORY_COLUMNS, TRAJECTORY_FORMAT, atomic_writer, format_rows,
-                     trajectory_rows)
+    from .io import TRAJECTORY_COLUMNS, atomic_writer, format_trajectory, trajectory_rows
     from .measured import fit_pose, measured_profile, read_leg_csv, read_pose_csv
     from .problem import make_problem
 
@@ -304,7 +303,7 @@ def _evaluate_measured(args) -> int:
     rows = trajectory_rows(problem, measured_profile(problem.machine, t, at_samples))
     with atomic_writer(out) as fh:
         fh.write(",".join(TRAJECTORY_COLUMNS) + "\n")
-        fh.write(format_rows(rows, TRAJECTORY_FORMAT))
+        fh.write(format_trajectory(rows))
     print(f"{len(rows)} samples from {motion.source} -> {out} ({how})")
     where = ("the embedded default; --config names another" if args.config is None
              else str(config.source))

@@ -29,7 +29,7 @@ from .units import MM, POSE_SCALE
 __all__ = ["atomic_write", "atomic_writer", "write_json", "write_csv", "solution_to_dict",
            "read_solution", "read_json", "solution_from_dict", "decision_to_interface",
            "decision_from_interface", "trajectory_columns", "TRAJECTORY_COLUMNS", "front_header",
-           "format_rows", "write_trajectory", "SolutionFile", "config_differences",
+           "format_rows", "format_trajectory", "write_trajectory", "SolutionFile", "config_differences",
            "spline_to_dict", "spline_record", "front_index", "MAX_JSON_DEPTH"]
 
 POSE_COLUMNS = ["t_s", "x_mm", "y_mm", "z_mm", "alpha_deg", "beta_deg", "gamma_deg"]
@@ -132,9 +132,10 @@ def write_json(path: str | Path, obj: Any) -> Path:
 
 TRAJECTORY_FORMAT = "%.12g"
 """The numbers of every trajectory table (run folders, ``evaluate``, ``export``, sequences):
-12 significant digits, so that a table read back (``evaluate --poses/--legs``) or differenced
-numerically keeps its derivatives: with 9 (steps of 1e-6 mm on a 1000 mm coordinate), the
-third difference of a pose at 1 kHz is off by about 1000 mm/s^3."""
+12 significant digits (with 9, steps of 1e-6 mm on a 1000 mm coordinate, the third
+difference of a pose at 1 kHz is off by about 1000 mm/s^3); the pose columns of a table with
+poses are exact (:func:`format_trajectory`), so that one read back by ``evaluate --poses``
+keeps its derivatives."""
 
 
 def format_rows(rows: np.ndarray, fmt: str = "%.10g") -> str:
@@ -152,6 +153,25 @@ def format_rows(rows: np.ndarray, fmt: str = "%.10g") -> str:
             return kernels.format_g(rows, precision)
     line = ",".join([fmt] * rows.shape[1])
     return "\n".join(line % tuple(row) for row in rows.tolist()) + "\n"
+
+
+def format_trajectory(table: np.ndarray) -> str:
+    """CSV text of trajectory rows (:data:`TRAJECTORY_COLUMNS`): every value as
+    :data:`TRAJECTORY_FORMAT`, except the six pose columns, which are written as the shortest
+    text that reads back as the same float64 (Python's ``repr``). A table read back by
+    ``evaluate --poses`` is then differentiated from the very samples: at 12 digits, the
+    interpolating spline's third derivative at the ends of a 1 kHz table amplified the
+    rounding of a 1000 mm coordinate to about 150 mm/s^3 of leg jerk."""
+    table = np.atleast_2d(np.asarray(table, dtype=np.float64))
+    if table.size == 0:
+        return ""
+    times = format_rows(table[:, :1], TRAJECTORY_FORMAT).split("\n")
+    if table.shape[1] == 7:
+        line = "%s," + ",".join(["%r"] * 6) + "\n"
+        return "".join([line % (t, *p) for t, p in zip(times, table[:, 1:7].tolist())])
+    rest = format_rows(table[:, 7:], TRAJECTORY_FORMAT).splitlines(keepends=True)
+    line = "%s," + ",".join(["%r"] * 6) + ",%s"
+    return "".join([line % (t, *p, r) for t, p, r in zip(times, table[:, 1:7].tolist(), rest)])
 
 
 _G_FORMAT = {f"%.{p}g": p for p in range(1, 18)}
@@ -483,7 +503,8 @@ def write_trajectory(path: str | Path, problem: Problem, spline: Spline, samples
                 table = table[1:]                  # blocks overlap by one sample
             if sink is not None:
                 sink(table)
-            fh.write(format_rows(table, fmt))
+            fh.write(format_trajectory(table) if fmt == TRAJECTORY_FORMAT
+                     else format_rows(table, fmt))
             rows += len(table)
     return rows
 

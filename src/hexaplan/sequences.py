@@ -32,8 +32,8 @@ import numpy as np
 
 from .config import Config, config_digest, config_to_toml, stage_configs
 from .errors import UserError
-from .io import (atomic_writer, format_rows, read_json, solution_to_dict, trajectory_rows,
-                 write_csv, write_json, TRAJECTORY_COLUMNS, TRAJECTORY_FORMAT)
+from .io import (atomic_writer, format_rows, format_trajectory, read_json, solution_to_dict,
+                 trajectory_rows, write_csv, write_json, TRAJECTORY_COLUMNS, TRAJECTORY_FORMAT)
 from .mechanism import build_mechanism
 from .problem import make_problem
 from .profile import profile_blocks
@@ -237,7 +237,7 @@ def write_sequence_trajectory(path: str | Path, sol: dict | OpenSequence, proble
     with atomic_writer(path) as fh:
         fh.write(",".join(TRAJECTORY_COLUMNS) + "\n")
         for rows in sequence_rows(seq, times, lambda p, prof, t: trajectory_rows(p, prof)):
-            fh.write(format_rows(rows, TRAJECTORY_FORMAT))
+            fh.write(format_trajectory(rows))
             count += len(rows)
     return count
 
