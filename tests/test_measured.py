@@ -143,6 +143,11 @@ def test_smoothing_a_noisy_trajectory(motion, tmp_path, capsys):
     ("t_s,x_mm,y_mm,z_mm,alpha_deg,beta_deg,gamma_deg,x_mm_s\n0,0,1005,0,0,0,0,0\n1,0,1005,0,0,0,0,0\n", "full sets"),
     ("t_s,x_mm,y_mm,z_mm,alpha_deg,beta_deg,gamma_deg\n0,0,1005,0,0,0,0\n1,0,1005,0,0,0\n", "row 3 has 6 values"),
     ("t_s,x_mm,y_mm,z_mm,alpha_deg,beta_deg,gamma_deg\n0,0,1005,0,0,0,0\n1,0,1005,0,0,0,0\n", "at least 6 samples"),
+    ('{"control_points": [[0, 1005, 0, 0, 0, 0]],\n"knots": [],\n"duration": 1}\n', "this is JSON"),
+    ("t_s,x_mm,y_mm,z_mm,alpha_deg,beta_deg,gamma_deg,x_mm\n0,0,1005,0,0,0,0,1\n1,0,1005,0,0,0,0,1\n",
+     "column x_mm appears 2 times"),
+    ("t_s,x_mm,y_mm,z_mm,alpha_deg,beta_deg,gamma_deg,x_mm_S\n0,0,1005,0,0,0,0,1\n1,0,1005,0,0,0,0,1\n",
+     "column x_mm_S: did you mean x_mm_s?"),
 ])
 def test_malformed_pose_files_are_refused_in_one_line(text, needle, tmp_path, capsys):
     path = tmp_path / "bad.csv"
@@ -151,6 +156,16 @@ def test_malformed_pose_files_are_refused_in_one_line(text, needle, tmp_path, ca
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and needle in err, err
     assert not (tmp_path / "bad.evaluated.csv").exists()
+
+
+def test_a_spreadsheet_s_byte_order_mark_is_read(motion, tmp_path, capsys):
+    """Excel's "CSV UTF-8" starts with a BOM: it said "missing column t_s"."""
+    _, _, tr = motion
+    plain = write(tmp_path / "plain.csv", POSE, tr)
+    bom = tmp_path / "bom.csv"
+    bom.write_bytes(b"\xef\xbb\xbf" + plain.read_bytes())
+    assert main(["evaluate", "--poses", str(bom), "--out", str(tmp_path / "o.csv")]) == 0
+    assert summary(capsys)["duration"] == pytest.approx(24.0)
 
 
 def test_a_leg_file_with_unreachable_lengths_is_refused(tmp_path, capsys):

@@ -55,17 +55,24 @@ class MeasuredMotion:
 def _read(path: str | Path, what: str) -> tuple[list[str], np.ndarray]:
     path = Path(path)
     try:
-        with path.open(newline="", encoding="utf-8") as fh:
+        with path.open(newline="", encoding="utf-8-sig") as fh:     # a spreadsheet's BOM too
             rows = [r for r in csv.reader(fh) if r and not r[0].lstrip().startswith("#")]
     except FileNotFoundError:
         raise UserError(f"{path}: no such {what} file") from None
     except (OSError, UnicodeDecodeError, csv.Error) as exc:
         raise UserError(f"{path}: cannot read: {exc}") from None
+    if rows and rows[0] and rows[0][0].lstrip().startswith(("{", "[")):
+        raise UserError(f"{path}: this is JSON; a {what} file is CSV with a header row (a "
+                        "solution JSON is evaluated without --poses or --legs)")
     if len(rows) < 3:
         raise UserError(f"{path}: needs a header row and at least two samples")
     if len(rows) > MAX_ROWS:
         raise UserError(f"{path}: {len(rows) - 1} samples; at most {MAX_ROWS} are read")
     header = [h.strip() for h in rows[0]]
+    twice = sorted({h for h in header if header.count(h) > 1})
+    if twice:
+        raise UserError(f"{path}: column {twice[0]} appears {header.count(twice[0])} times in "
+                        "the header; which one is meant is not clear")
     body = np.empty((len(rows) - 1, len(header)))
     for i, row in enumerate(rows[1:], start=2):
         if len(row) != len(header):
@@ -110,6 +117,11 @@ def read_pose_csv(path: str | Path) -> MeasuredMotion:
     t = _times(path, header, body)
     poses = body[:, [header.index(c) for c in POSE_NAMES]] * POSE_SCALE
     names = [[c + suffix for c in POSE_NAMES] for suffix in _DERIV_SUFFIX]
+    known = {c.lower(): c for c in ["t_s"] + POSE_NAMES + sum(names, [])}
+    for h in header:
+        if h not in known.values() and h.lower() in known:
+            raise UserError(f"{path}: column {h}: did you mean {known[h.lower()]}? (column "
+                            "names are case-sensitive)")
     given = [all(c in header for c in group) for group in names]
     partial = [any(c in header for c in group) and not g for group, g in zip(names, given)]
     if any(partial):
