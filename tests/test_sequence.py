@@ -143,7 +143,8 @@ def test_the_sequence_run_folder(planned):
     assert F[:, 0].min() >= summary["lower_bounds"]["time_s"] - 1e-9
 
 
-def test_the_whole_sequence_is_continuous_rests_at_the_way_pose_and_keeps_each_stage_limits(planned):
+def test_the_whole_sequence_is_continuous_rests_at_the_way_pose_and_keeps_each_stage_limits(planned,
+                                                                                          capsys):
     folder, out = planned
     sol = out / "sel.json"
     assert main(["select", str(out), "--by", "knee", "--out", str(sol)]) == 0
@@ -176,6 +177,14 @@ def test_the_whole_sequence_is_continuous_rests_at_the_way_pose_and_keeps_each_s
     header, rows = read_csv(sp)
     assert rows[0, 0] == 0.0 and rows[-1, 0] >= t[-1] - 1e-9
     np.testing.assert_allclose(np.diff(rows[:, 0]), 0.01, atol=1e-12)
+    # too few setpoints in the shortest stage's motion: warned, naming the stage (a sequence's
+    # export said nothing, however few)
+    durations = [t1, t2]
+    k = int(np.argmin(durations))
+    capsys.readouterr()
+    assert main(["export", str(sol), "--rate", f"{20.0 / durations[k]:.6g}", "--out", str(sp)]) == 0
+    err = capsys.readouterr().err
+    assert f"warning: stage {k + 1} (" in err and "setpoint periods at" in err, err
 
 
 def test_report_of_a_sequence_builds_each_stage_and_animate_refuses_it(planned, capsys,

@@ -775,6 +775,12 @@ def cmd_export(args) -> int:
         n, certs = write_sequence_setpoints(out, seq, args.rate, args.format)
         print(f"{n} setpoints at {args.rate:g} Hz -> {out} (one continuous file: "
               f"{len(certs)} stages, each certified, at rest during its dwell)")
+        durations = [float(s.duration[0]) for s in seq.splines]
+        k = durations.index(min(durations))
+        warning = few_periods_warning(durations[k], args.rate)
+        if warning:                              # the shortest stage's motion decides
+            print(f"hexaplan: warning: stage {k + 1} ({printable(seq.names[k])}): {warning}",
+                  file=sys.stderr)
         return 0
     sol, config, problem, spline = _solution(args)
     check_sample_count(spline, args.rate, sol.where)
