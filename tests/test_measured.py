@@ -134,6 +134,54 @@ def test_smoothing_a_noisy_trajectory(motion, tmp_path, capsys):
     assert got["util"]["velocity"] == pytest.approx(cert.evaluation.utilisation_dict()["velocity"], rel=0.02)
 
 
+def test_an_infeasible_motion_says_which_limits_where_and_when(motion, tmp_path, capsys):
+    """It named only the largest utilisation; each exceeded limit is a line with its peak, the
+    leg, the instant, and the stretches over the limit. A motion that does not start or end at
+    rest says so (a plan from rest would step in velocity there)."""
+    _, _, tr = motion
+    fast = {c: tr[c] for c in POSE}
+    fast["t_s"] = tr["t_s"] * 0.3                     # the same path in 30 % of the time
+    path = write(tmp_path / "fast.csv", POSE, fast)
+    assert main(["evaluate", "--poses", str(path), "--out", str(tmp_path / "o.csv")]) == 0
+    out = capsys.readouterr().out
+    assert "INFEASIBLE: " in out
+    lines = re.findall(r"(?m)^  exceeded      (\w+) ([\d.]+) of the limit \(.*\) on leg (\d) at "
+                       r"t = ([\d.]+) s; over it in (\d+) stretch(?:es)? from t = ([\d.]+) s, "
+                       r"([\d.]+) s in all$", out)
+    assert {m[0] for m in lines} >= {"velocity", "acceleration"}, out
+    for name, u, leg, at, runs, first, total in lines:
+        assert float(u) > 1.0 and 1 <= int(leg) <= 6 and int(runs) >= 1
+        assert 0.0 <= float(first) <= float(at) <= 24.0 * 0.3 and 0.0 <= float(total) <= 7.2
+    assert "does not start at rest" not in out
+    # a constant-speed line: neither starts nor ends at rest
+    line = {c: np.linspace(tr[c][0], tr[c][-1], len(tr["t_s"])) for c in POSE}
+    path = write(tmp_path / "line.csv", POSE, line)
+    assert main(["evaluate", "--poses", str(path), "--out", str(tmp_path / "o.csv")]) == 0
+    out = capsys.readouterr().out
+    assert re.search(r"(?m)^note: the motion does not start at rest: leg \d moves at [\d.]+ mm/s at "
+                     r"its first sample \(\d+% of the velocity limit\)$", out), out
+    assert "does not end at rest" in out
+
+
+def test_a_smoothing_fit_says_its_residuals_and_warns_when_it_fits_the_motion_away(
+        motion, tmp_path, capsys):
+    _, _, tr = motion
+    path = write(tmp_path / "poses.csv", POSE, tr)
+    assert main(["evaluate", "--poses", str(path), "--smooth", "1e-6", "--out",
+                 str(tmp_path / "o.csv")]) == 0
+    out = capsys.readouterr()
+    assert re.search(r"\(a quintic smoothing spline for --smooth 1e-06: residuals [\d.e-]+ RMS, "
+                     r"at most [\d.e-]+ \(\w+ at t = [\d.]+ s\)\)", out.out), out.out
+    assert "warning" not in out.err
+    wiggle = dict(tr, x_mm=tr["x_mm"] + 30.0 * np.sin(2.0 * np.pi * tr["t_s"] / 2.0))
+    path = write(tmp_path / "wiggle.csv", POSE, wiggle)            # +-30 mm every 2 s
+    assert main(["evaluate", "--poses", str(path), "--smooth", "1000", "--out",
+                 str(tmp_path / "o.csv")]) == 0
+    err = capsys.readouterr().err
+    assert re.search(r"warning: the fit strays [\d.]+ (mm|deg) from the samples of \w+, \d+% of its "
+                     r"[\d.]+ (mm|deg) range: --smooth removed motion", err), err
+
+
 @pytest.mark.parametrize("text, needle", [
     ("t_s,x_mm,y_mm\n0,1,2\n1,2,3\n", "missing column z_mm"),
     ("t_s,x_mm,y_mm,z_mm,alpha_deg,beta_deg,gamma_deg\n0,0,1005,0,0,0,0\n", "at least two samples"),

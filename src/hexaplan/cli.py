@@ -291,9 +291,12 @@ def _evaluate_measured(args) -> int:
         grid, derivs = t, motion.derivs
     else:
         fitted = fit_pose(t, motion.poses, args.smooth, motion.source)
-        how = ("a quintic smoothing spline (RMS residual about "
-               f"{args.smooth:g} mm/deg)" if args.smooth > 0 else "an interpolating quintic spline")
         at_samples = fitted(t)
+        how = "an interpolating quintic spline"
+        if args.smooth > 0:
+            how, warning = _smoothing_words(t, motion.poses, at_samples[:, 0], args.smooth)
+            if warning:
+                print(f"hexaplan: warning: {warning}", file=sys.stderr)
         n = int(min(max((t[-1] - t[0]) * 1000.0, 1.0), 5e6))
         grid = np.union1d(t, np.linspace(t[0], t[-1], n + 1))
         derivs = fitted(grid)
@@ -318,7 +321,93 @@ def _evaluate_measured(args) -> int:
     name, u = ev.worst()[0]
     print(("within every limit at the samples" if u <= 1.0 else f"INFEASIBLE: {name} reaches {u:.3f}")
           + f"; largest utilisation {name} {u:.3f}")
+    for line in _exceeded_where(problem, prof, grid):
+        print(f"  exceeded      {line}")
+    for line in _not_at_rest(problem, prof):
+        print(f"note: {line}")
     return 0
+
+
+AT_REST = 0.1
+"""A sampled motion whose leg velocity at its first or last sample exceeds this fraction of
+the velocity limit is noted as not starting or ending at rest."""
+
+
+def _not_at_rest(problem, prof) -> list[str]:
+    """Notes for a sampled motion that does not start or end at rest (a plan from or to rest
+    would need a step in velocity there): the leg, its speed and the share of the limit."""
+    import numpy as np
+
+    vel = next((c for c in problem.constraints if c.key == "velocity"), None)
+    if vel is None:
+        return []
+    v = np.abs(vel.values(prof)[0])                        # (s, legs) mm/s
+    out = []
+    for where, row in (("start", v[0]), ("end", v[-1])):
+        k = int(np.argmax(row))
+        if row[k] > AT_REST * vel.setting:
+            out.append(f"the motion does not {where} at rest: leg {k + 1} moves at "
+                       f"{sig(float(row[k]), 3)} mm/s at its {'first' if where == 'start' else 'last'}"
+                       f" sample ({100 * row[k] / vel.setting:.0f}% of the velocity limit)")
+    return out
+
+
+SMOOTHED_AWAY = 0.05
+"""A smoothing fit farther than this fraction of a coordinate's range of motion from one of
+its samples is warned about: it removed motion, not only noise."""
+
+
+def _smoothing_words(t, poses, fitted, smooth: float) -> tuple[str, str | None]:
+    """How a ``--smooth`` fit came out, measured (its residuals' RMS and largest, mm and deg),
+    and a warning when it strays from the samples by more than :data:`SMOOTHED_AWAY` of a
+    coordinate's range (a ``--smooth`` as large as the motion fits it away)."""
+    import numpy as np
+
+    from .measured import POSE_NAMES
+    from .units import POSE_SCALE
+
+    res = (fitted - poses) / POSE_SCALE                       # mm, deg
+    rms = float(np.sqrt(np.mean(res**2)))
+    i, c = np.unravel_index(int(np.argmax(np.abs(res))), res.shape)
+    how = (f"a quintic smoothing spline for --smooth {smooth:g}: residuals {sig(rms, 3)} RMS, at "
+           f"most {sig(abs(res[i, c]), 3)} ({POSE_NAMES[c]} at t = {sig(t[i], 6)} s)")
+    span = np.ptp(poses / POSE_SCALE, axis=0)
+    share = np.abs(res).max(axis=0) / np.where(span > 0, span, np.inf)
+    c = int(np.argmax(share))
+    if share[c] <= SMOOTHED_AWAY:
+        return how, None
+    unit = POSE_NAMES[c].split("_")[1]
+    return how, (f"the fit strays {sig(float(np.abs(res[:, c]).max()), 3)} {unit} from the "
+                 f"samples of {POSE_NAMES[c]}, {100 * share[c]:.0f}% of its "
+                 f"{sig(float(span[c]), 4)} {unit} range: "
+                 "--smooth removed motion, not only noise, and the verdict is on the fit; give "
+                 "the size of the noise")
+
+
+def _exceeded_where(problem, prof, times) -> list[str]:
+    """For each limit a sampled motion exceeds: its peak, where (the leg, joint or pair) and
+    when, and the stretches of samples over it (``"velocity 1.250 of the limit (18.744 mm/s)
+    on leg 4 at t = 5.61 s; over it in 2 stretches from t = 0.62 s, 6.1 s in all"``)."""
+    import numpy as np
+
+    out = []
+    with np.errstate(invalid="ignore"):
+        for c in problem.constraints:
+            r = np.abs(c.ratio(prof)[0])
+            r = np.where(np.isnan(r), np.inf, r)
+            if not (r > 1.0).any():
+                continue
+            s, k = np.unravel_index(int(np.argmax(r)), r.shape)
+            over = (r > 1.0).any(axis=1)
+            edges = np.diff(np.concatenate([[0], over.astype(np.int8), [0]]))
+            starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
+            total = float(np.sum(times[ends] - times[starts]))
+            value = float(c.values(prof)[0, s, k])
+            runs = "1 stretch" if len(starts) == 1 else f"{len(starts)} stretches"
+            out.append(f"{c.key} {r[s, k]:.3f} of the limit ({sig(value, 5)} {c.unit}".rstrip()
+                       + f") on {c.component_labels()[k]} at t = {sig(times[s], 6)} s; over it "
+                       f"in {runs} from t = {sig(times[starts[0]], 6)} s, {sig(total, 4)} s in all")
+    return out
 
 
 def cmd_evaluate(args) -> int:
