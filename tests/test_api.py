@@ -271,8 +271,14 @@ def test_a_saved_solution_holds_what_select_writes_and_keeps_its_name(small_resu
     assert saved["certification"]["passed"] and saved["feasible"]
     again = hp.load_solution(tmp_path / "api.json")
     assert again.index == knee.index
+    assert again.objectives == pytest.approx(saved["objectives"], rel=1e-12)
     meta = json.loads(again.export(tmp_path / "again.json", rate=50).read_text())["metadata"]
     assert meta["solution"].endswith("api.json")
+    # the objectives are the motion's, not what an edited file states
+    edited = dict(saved, objectives={"time_s": 1.0, "energy_J": 1.0, "max_jerk_mm_s3": 1.0})
+    (tmp_path / "edited.json").write_text(json.dumps(edited))
+    assert hp.load_solution(tmp_path / "edited.json").objectives == pytest.approx(
+        saved["objectives"], rel=1e-12)
 
 
 def test_the_mm_edge_agrees_with_the_si_model(mech, config):

@@ -202,17 +202,22 @@ def _rate(rate) -> float:
 
 
 def load_solution(path: str | Path, config: Config | str | None = None) -> Solution:
-    """A solution file on its own machine (or on ``config``, a Config, file or shipped name)."""
+    """A solution file on its own machine (or on ``config``, a Config, file or shipped name).
+    Its ``objectives`` are the motion's own, on the certification's grid (as ``select`` writes
+    them), not the numbers the file states: an edited file's stated ones can be anything."""
+    from .certify import certify_spline
     from .solutions import open_solution
 
     opened = open_solution(path, config)
     from .io import front_index
 
     data = opened.file.data if isinstance(opened.file.data, dict) else {}
-    obj = data.get("objectives")
+    cert = certify_spline(opened.problem, opened.spline, what=opened.file.where)
+    objectives = dict(zip(opened.problem.objective_names,
+                          map(float, cert.evaluation.objectives_out[0])))
     return Solution(config=opened.config, problem=opened.problem, spline=opened.spline,
-                    objectives=dict(obj) if isinstance(obj, dict) else {},
-                    index=front_index(data), source=opened.file.where, file=str(path))
+                    objectives=objectives, index=front_index(data), source=opened.file.where,
+                    file=str(path))
 
 
 @dataclass(frozen=True, eq=False)
