@@ -288,6 +288,9 @@ def assert_clean_late_stop(done: Finished, folder: Path, ref: Reference, phase: 
     assert not (folder / "manifest.json").exists(), "an interrupted folder claims to be complete"
     if phase in ("refinement", "certification"):
         assert f"interrupted during {phase} (" in done.stderr, done.stderr
+    if phase == "writing":            # it said "after generation N", as if in the search
+        assert f"interrupted while writing {folder}/ (incomplete: no manifest yet) after" in \
+            done.stderr, done.stderr
 
 
 def test_sigterm_in_refinement_and_in_certification_then_resume(reference, tmp_path):

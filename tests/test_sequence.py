@@ -300,3 +300,32 @@ def test_a_stage_s_refusal_names_the_stage_as_check_counts_them():
     with pytest.raises(UserError, match=r"unknown key task\.stages\[1\]\.limits\.velocty \(did "
                                         r"you mean task\.stages\[1\]\.limits\.velocity\?\)$"):
         parse_config(sequence_text().replace("{velocity =", "{velocty ="), "seq.toml")
+
+
+def test_an_interruption_as_a_later_stage_starts_names_the_stages_kept(tmp_path, capsys,
+                                                                       monkeypatch):
+    """A signal after stage 1 was planned, before stage 2's first generation, said "nothing to
+    resume" while stage 1's checkpoint was kept (and --resume used it)."""
+    import hexaplan.optimize.sequence as sequence_module
+    from hexaplan.optimize.run import Interrupted
+
+    real = sequence_module.plan
+    calls = []
+
+    def plan(cfg, folder, **kw):
+        calls.append(folder)
+        if len(calls) == 2:                   # stage 2, before its first generation
+            raise Interrupted(-1, None)
+        return real(cfg, folder, **kw)
+
+    monkeypatch.setattr(sequence_module, "plan", plan)
+    cfg = tmp_path / "seq.toml"
+    cfg.write_text(sequence_text())
+    out = tmp_path / "run"
+    code = main(["plan", "--config", str(cfg), "--out", str(out), "--population", "8",
+                 "--generations", "1", "--no-refine", "--quiet", "--no-report"])
+    err = capsys.readouterr().err
+    assert code == 130 and err.count("\n") == 1, err
+    assert ("interrupted as stage 2 of 2 started; the checkpoint of stage 1 (pre-insertion) is "
+            f"kept under {out}/stages/: continue with the same command and --resume") in err, err
+    assert (calls[0] / "checkpoint.bin").is_file()

@@ -552,7 +552,9 @@ def _plan_locked(args, out: Path, config) -> int:
                         f"manifest lists every file); `hexaplan report {out}` draws its figures "
                         "and report")) from None
                 # every file is written whole or not at all; the checkpoint holds the search
-                raise Interrupted(result.history[-1]["generation"], out / "checkpoint.bin") from None
+                raise Interrupted(result.history[-1]["generation"], out / "checkpoint.bin",
+                                  stage=f"while writing {out}/ (incomplete: no manifest yet)"
+                                  ) from None
     except Interrupted as exc:
         return _report_interrupt(exc)
     return 0
@@ -585,6 +587,11 @@ def _plan_sequence(args, out: Path, config) -> int:
                 _print_sequence_summary(result, info, out)
                 finished()
             except KeyboardInterrupt:
+                if (out / "manifest.json").is_file():
+                    raise Interrupted(0, out, message=(
+                        f"interrupted after the sequence was written: {out}/ is complete (its "
+                        f"manifest lists every file); `hexaplan report {out}` draws its "
+                        "figures and reports")) from None
                 raise Interrupted(0, out, message=(
                     f"interrupted while writing {out}/; every stage's checkpoint is kept "
                     f"(under {out}/stages/): continue with the same command and --resume")) from None

@@ -28,7 +28,8 @@ import numpy as np
 
 from ..config import Config, stage_configs
 from .pareto import epsilon_screen, final_front, nondominated, search_objectives
-from .run import FRONT_LIMIT, RunResult, plan
+from ..text import printable
+from .run import FRONT_LIMIT, Interrupted, RunResult, plan
 
 __all__ = ["SequenceResult", "plan_sequence", "combine_fronts", "stage_folder", "PARTIAL_LIMIT"]
 
@@ -126,8 +127,21 @@ def plan_sequence(config: Config, out_dir: str | Path | None = None, *, resume: 
                                 "stage_name": config.task.stages[k].name})
         folder = None if out_dir is None else Path(out_dir) / stage_folder(k, stage.name)
         has_ckpt = folder is not None and (folder / "checkpoint.bin").exists()
-        results.append(plan(cfg, folder, resume=resume and has_ckpt, progress=notify,
-                            workers=workers))
+        try:
+            results.append(plan(cfg, folder, resume=resume and has_ckpt, progress=notify,
+                                workers=workers))
+        except Interrupted as exc:
+            if exc.path is not None or k == 0 or out_dir is None:
+                raise
+            # this stage kept nothing yet, but the stages before it did
+            done = ", ".join(f"{j + 1} ({printable(s.name)})"
+                             for j, s in enumerate(config.task.stages[:k]))
+            raise Interrupted(exc.generation, None, message=(
+                f"interrupted as stage {k + 1} of {len(config.task.stages)} started; "
+                + (f"the checkpoints of stages {done} are" if k > 1 else
+                   f"the checkpoint of stage {done} is")
+                + f" kept under {Path(out_dir)}/stages/: continue with the same command and "
+                "--resume")) from None
     fronts = [np.asarray(r.evaluation.F) for r in results]
     dwell = tuple(float(s.dwell) for s in config.task.stages)
     members, F = combine_fronts(fronts, sum(dwell))
