@@ -297,6 +297,10 @@ def test_task_rows_of_a_refused_and_an_empty_task(config, tmp_path):
     assert f"{config.source} [task far]: task.goal needs" in row["reason"]
     line = replace(task("far", UNREACHABLE), line=7)
     assert task_config(config, line).source == f"{config.source} [task far, line 7]"
+    # read from a file: the line is named as the task file's, not the config's
+    read = parse_tasks(",".join(TASK_COLUMNS) + "\nfar," + ",".join(["0"] * 6) + ","
+                       + ",".join(map(str, UNREACHABLE)) + "\n", "work/mine.csv")[0]
+    assert task_config(config, read).source == f"{config.source} [task far, mine.csv line 2]"
     assert not (tmp_path / "far").exists()
     row = run_task(task_config(config, task("nf", PAPER_GOAL)), "nf", str(tmp_path))
     assert row["status"] == "nothing-feasible" and row["front_size"] == 0

@@ -71,6 +71,8 @@ class BatchTask:
     """None: the config's seed."""
     line: int = 0
     """Line of the task file it came from (0: built, not read)."""
+    file: str = ""
+    """Name of the task file it came from (empty: built, not read)."""
 
 
 @dataclass(frozen=True)
@@ -213,7 +215,7 @@ def parse_tasks(text: str, source: str = "tasks.csv") -> list[BatchTask]:
         start = tuple(_number(cell[c], f"{where}, column {c}") for c in START_COLUMNS)
         goal = tuple(_number(cell[c], f"{where}, column {c}") for c in GOAL_COLUMNS)
         seed = _seed(cell.get("seed", ""), f"{where}, column seed")
-        tasks.append(BatchTask(task_id, start, goal, seed, line))
+        tasks.append(BatchTask(task_id, start, goal, seed, line, Path(source).name))
     return tasks
 
 
@@ -265,7 +267,9 @@ def task_config(config: Config, task: BatchTask) -> Config:
     if getattr(config.task, "stages", ()):
         raise UserError(f"{config.source}: task.stages: a batch task is one rest-to-rest move; "
                         "use a config without stages")
-    where = f"task {task.id}, line {task.line}" if task.line else f"task {task.id}"
+    # the line is the task file's, not the config's: the refusal names both files
+    where = (f"task {task.id}, {task.file + ' ' if task.file else ''}line {task.line}"
+             if task.line else f"task {task.id}")
     out = replace(config, task=replace(config.task, start=tuple(task.start),
                                        goal=tuple(task.goal)), source=f"{config.source} [{where}]")
     if task.seed is not None:
