@@ -109,6 +109,16 @@ def test_given_derivatives_are_used_as_they_are(motion, tmp_path, capsys):
     got = summary(capsys)
     jerk = np.abs(prof.lengths[0, :, 3, :]).max() * 1000.0
     assert got["max leg jerk"] == pytest.approx(jerk, rel=1e-5)
+    # derivatives that are not the poses' (zeros, m/s for mm/s) judged a moving motion "within
+    # every limit" at velocity 0; they are refused, naming the column and the step
+    for name, factor, needle in (("y_mm_s", 0.0, "y_mm_s does not match y_mm"),
+                                 ("x_mm_s2", 1e-3, "x_mm_s2 does not match x_mm_s")):
+        wrong = dict(data, **{name: data[name] * factor})
+        path = write(tmp_path / "wrong.csv", cols, wrong)
+        assert main(["evaluate", "--poses", str(path), "--out", str(tmp_path / "w.csv")]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and needle in err and "check its values and unit" in err, err
+        assert not (tmp_path / "w.csv").exists()
 
 
 def test_a_leg_length_trajectory_by_forward_kinematics(motion, tmp_path, capsys):

@@ -7,7 +7,8 @@ and ``x_mm_s3, ...`` (third). ``--legs FILE.csv`` reads leg lengths ``t_s, len1_
 len6_mm`` instead; each sample's pose comes from forward kinematics (Newton's method, started
 from the previous sample's pose, the first from the home pose).
 
-**Derivatives.** Given columns are used as they are. Otherwise each pose coordinate is fitted
+**Derivatives.** Given columns are used as they are, once each is checked to integrate
+(trapezoidal rule, step by step) to the column it differentiates. Otherwise each pose coordinate is fitted
 with a quintic B-spline (scipy's ``make_splrep``, ``k = 5``): an interpolating one by default
 (exact for a sampled polynomial motion up to degree 5 between samples, and accurate to
 about ``h^(6-k) |p^(6)|`` for the k-th derivative of a smooth one), or, with ``--smooth S``, a
@@ -136,7 +137,41 @@ def read_pose_csv(path: str | Path) -> MeasuredMotion:
             derivs[:, k] = body[:, [header.index(c) for c in group]] * POSE_SCALE
     elif any(given):
         raise UserError(f"{path}: give all three derivative sets (_s, _s2, _s3) or none")
+    if derivs is not None:
+        _check_derivatives(path, t, derivs, names)
     return MeasuredMotion(t=t, poses=poses, derivs=derivs, source=Path(path).name)
+
+
+DERIVATIVE_MISMATCH = 0.2
+"""Given derivative columns whose trapezoidal integral between samples misses the change of
+the quantity they differentiate by more than this fraction of its largest change are refused
+(zeros, another unit, another column's values)."""
+
+
+def _check_derivatives(path, t: np.ndarray, derivs: np.ndarray, names: list[list[str]]) -> None:
+    """Refuse given derivatives that do not integrate to the columns they differentiate: over
+    every step, ``q[i+1] - q[i]`` against ``(dq[i] + dq[i+1]) dt / 2`` (off by ``dt^3 / 12``
+    times the next derivative, far inside :data:`DERIVATIVE_MISMATCH` at any sampling a
+    motion needs)."""
+    dt = np.diff(t)[:, None]
+    labels = [POSE_NAMES] + names
+    for k in range(3):
+        q, dq = derivs[:, k], derivs[:, k + 1]
+        change = np.diff(q, axis=0)
+        integral = 0.5 * (dq[1:] + dq[:-1]) * dt
+        scale = np.maximum(np.abs(change).max(axis=0), np.abs(integral).max(axis=0))
+        miss = np.abs(change - integral).max(axis=0)
+        bad = np.flatnonzero((miss > DERIVATIVE_MISMATCH * scale) & (scale > 1e-12))
+        if len(bad):
+            c = int(bad[0])
+            i = int(np.argmax(np.abs(change[:, c] - integral[:, c])))
+            unit = POSE_SCALE[c]
+            raise UserError(
+                f"{path}: column {labels[k + 1][c]} does not match {labels[k][c]}: from row "
+                f"{i + 2} to {i + 3} (t = {t[i]:g} to {t[i + 1]:g} s) {labels[k][c]} changes by "
+                f"{change[i, c] / unit:.6g} but {labels[k + 1][c]} integrates to "
+                f"{integral[i, c] / unit:.6g}; check its values and unit (per second, in "
+                "the unit of the column it differentiates)")
 
 
 def read_leg_csv(path: str | Path, mechanism) -> MeasuredMotion:
