@@ -216,6 +216,18 @@ def test_malformed_pose_files_are_refused_in_one_line(text, needle, tmp_path, ca
     assert not (tmp_path / "bad.evaluated.csv").exists()
 
 
+def test_poses_in_metres_are_refused_as_another_assembly_mode(motion, tmp_path, capsys):
+    """Positions in metres put the platform through the base: judged, it read "INFEASIBLE:
+    force 2.8" with no word of the cause."""
+    _, _, tr = motion
+    metres = dict(tr, **{c: tr[c] / 1000.0 for c in ("x_mm", "y_mm", "z_mm")})
+    path = write(tmp_path / "metres.csv", POSE, metres)
+    assert main(["evaluate", "--poses", str(path), "--out", str(tmp_path / "o.csv")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "row 2 (t = 0 s): the pose is in another assembly mode" in err
+    assert "the positions look like metres" in err and not (tmp_path / "o.csv").exists()
+
+
 def test_a_spreadsheet_s_byte_order_mark_is_read(motion, tmp_path, capsys):
     """Excel's "CSV UTF-8" starts with a BOM: it said "missing column t_s"."""
     _, _, tr = motion

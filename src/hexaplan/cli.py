@@ -285,6 +285,8 @@ def _evaluate_measured(args) -> int:
     path = args.poses or args.legs
     motion = read_pose_csv(path) if args.poses else read_leg_csv(path, mech)
     t = motion.t
+    if args.poses:
+        _refuse_other_assembly_mode(path, mech, motion)
     if motion.derivs is not None:
         how = "derivatives as given in the file"
         at_samples = motion.derivs
@@ -350,6 +352,27 @@ def _not_at_rest(problem, prof) -> list[str]:
                        f"{sig(float(row[k]), 3)} mm/s at its {'first' if where == 'start' else 'last'}"
                        f" sample ({100 * row[k] / vel.setting:.0f}% of the velocity limit)")
     return out
+
+
+def _refuse_other_assembly_mode(path, mech, motion) -> None:
+    """Refuse a pose file whose poses are in another assembly mode than the machine's home
+    pose (no motion of the machine reaches them; the legs' lengths alone would pass), with a
+    hint when its positions look like metres in the mm columns."""
+    import numpy as np
+
+    from .task import assembly_crossing
+
+    crossing = assembly_crossing(mech, motion.poses, np.asarray(mech.home, dtype=float))
+    if crossing is None:
+        return
+    s, what, i, plane = crossing
+    home = float(np.linalg.norm(np.asarray(mech.home, dtype=float)[:3]))
+    metres = np.abs(motion.poses[:, :3]).max() < 0.01 * home
+    raise UserError(f"{path}: row {s + 2} (t = {motion.t[s]:g} s): the pose is in another "
+                    f"assembly mode than the machine's home pose ({what} {i + 1} is on the other "
+                    f"side of {plane}): no motion of the machine reaches it"
+                    + ("; the positions look like metres, and the columns are mm" if metres
+                       else ""))
 
 
 SMOOTHED_AWAY = 0.05

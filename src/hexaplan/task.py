@@ -210,14 +210,12 @@ def _percent(x: float) -> str:
     return f"{100 * x:.0f}%"
 
 
-def _assembly_mode(config: Config, mech: Mechanism, path: np.ndarray, home: np.ndarray,
-                   names: dict[str, str] = MOVE_NAMES) -> None:
-    """Refuse a straight path on which a joint crosses the other end's joint plane, or the
-    Jacobian's determinant changes sign (a singular pose between start and goal); ``names``
-    are what the refusal calls the poses (:func:`stage_names`)."""
+def assembly_crossing(mech: Mechanism, poses: np.ndarray, home: np.ndarray):
+    """The first of the poses ``(n, 6)`` (SI) in another assembly mode than ``home``: a joint
+    on the other side of the other end's joint plane. ``(sample, "platform joint" or "base
+    joint", joint index, the plane in words)``, or None."""
     from .rotations import rotation_matrix
 
-    src = config.source
     a0, nb = _plane(mech.base)
     b0, npl = _plane(mech.platform)
     scale = max(np.ptp(mech.base, axis=0).max(), np.ptp(mech.platform, axis=0).max(), 1e-9)
@@ -236,18 +234,30 @@ def _assembly_mode(config: Config, mech: Mechanism, path: np.ndarray, home: np.n
     for what, side, plane in (("platform joint", platform_in_base, "the plane of the base joints"),
                               ("base joint", base_in_platform, "the plane of the platform joints")):
         ref = side(home)
-        along = side(path)
         clear = np.abs(ref) > 1e-6 * scale
-        crossed = (np.sign(along) != np.sign(ref)) & clear
+        crossed = (np.sign(side(poses)) != np.sign(ref)) & clear
         if crossed.any():
             s, i = np.argwhere(crossed)[0]
-            if s == 0:
-                raise UserError(f"{src}: {names['start']} is in another assembly mode than the "
-                                f"home pose: {what} {i + 1} is on the other side of {plane}")
-            raise UserError(f"{src}: {names['goal']} is in another assembly mode: on the "
-                            f"straight path from the start, {what} {i + 1} crosses {plane} at "
-                            f"{_percent(s / (len(path) - 1))} of the way (relative to the home "
-                            "pose)")
+            return int(s), what, int(i), plane
+    return None
+
+
+def _assembly_mode(config: Config, mech: Mechanism, path: np.ndarray, home: np.ndarray,
+                   names: dict[str, str] = MOVE_NAMES) -> None:
+    """Refuse a straight path on which a joint crosses the other end's joint plane, or the
+    Jacobian's determinant changes sign (a singular pose between start and goal); ``names``
+    are what the refusal calls the poses (:func:`stage_names`)."""
+    src = config.source
+    crossing = assembly_crossing(mech, path, home)
+    if crossing is not None:
+        s, what, i, plane = crossing
+        if s == 0:
+            raise UserError(f"{src}: {names['start']} is in another assembly mode than the "
+                            f"home pose: {what} {i + 1} is on the other side of {plane}")
+        raise UserError(f"{src}: {names['goal']} is in another assembly mode: on the "
+                        f"straight path from the start, {what} {i + 1} crosses {plane} at "
+                        f"{_percent(s / (len(path) - 1))} of the way (relative to the home "
+                        "pose)")
     J = jacobian(mech, path)
     rows = np.prod(np.linalg.norm(J, axis=-1), axis=-1)
     det = np.linalg.det(J) / np.where(rows > 0, rows, 1.0)
