@@ -228,6 +228,17 @@ def test_poses_in_metres_are_refused_as_another_assembly_mode(motion, tmp_path, 
     assert "the positions look like metres" in err and not (tmp_path / "o.csv").exists()
 
 
+def test_a_file_too_long_to_judge_at_once_is_refused_before_allocating(tmp_path, capsys):
+    """12 rows over 20,000 s: the 1 kHz grid between them ran out of memory (a traceback)."""
+    path = tmp_path / "long.csv"
+    path.write_text(",".join(POSE) + "\n" + "".join(
+        f"{float(t)!r},0,1005.07,0,0,0,0\n" for t in np.linspace(0.0, 20000.0, 12)))
+    assert main(["evaluate", "--poses", str(path), "--out", str(tmp_path / "o.csv")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "judging it takes 20,000,013 samples" in err, err
+    assert "at most 2,000,000" in err and not (tmp_path / "o.csv").exists()
+
+
 def test_a_spreadsheet_s_byte_order_mark_is_read(motion, tmp_path, capsys):
     """Excel's "CSV UTF-8" starts with a BOM: it said "missing column t_s"."""
     _, _, tr = motion

@@ -287,6 +287,14 @@ def _evaluate_measured(args) -> int:
     t = motion.t
     if args.poses:
         _refuse_other_assembly_mode(path, mech, motion)
+    n = int(max((t[-1] - t[0]) * 1000.0, 1.0))      # the 1 kHz grid between samples
+    judged = len(t) + (n + 1 if motion.derivs is None else 0)
+    if judged > MAX_JUDGED:
+        raise UserError(f"{path}: judging it takes {judged:,} samples (its {len(t):,} rows"
+                        + ("" if motion.derivs is not None else
+                           f" and a 1 kHz grid over its {sig(t[-1] - t[0], 4)} s")
+                        + f"); at most {MAX_JUDGED:,} are judged at once (about 6 GB): split the "
+                        "file into parts, or thin its rows")
     if motion.derivs is not None:
         how = "derivatives as given in the file"
         at_samples = motion.derivs
@@ -299,7 +307,6 @@ def _evaluate_measured(args) -> int:
             how, warning = _smoothing_words(t, motion.poses, at_samples[:, 0], args.smooth)
             if warning:
                 print(f"hexaplan: warning: {warning}", file=sys.stderr)
-        n = int(min(max((t[-1] - t[0]) * 1000.0, 1.0), 5e6))
         grid = np.union1d(t, np.linspace(t[0], t[-1], n + 1))
         derivs = fitted(grid)
     prof = measured_profile(problem.machine, grid - t[0], derivs)
@@ -352,6 +359,12 @@ def _not_at_rest(problem, prof) -> list[str]:
                        f"{sig(float(row[k]), 3)} mm/s at its {'first' if where == 'start' else 'last'}"
                        f" sample ({100 * row[k] / vel.setting:.0f}% of the velocity limit)")
     return out
+
+
+MAX_JUDGED = 2_000_000
+"""Most samples ``evaluate --poses/--legs`` judges in one go (the file's rows and the 1 kHz
+grid between them; about 3 kB of working memory each): a 1e6-row file took 6 GB, and 12 rows
+over 20,000 s ran out of memory with a traceback."""
 
 
 def _refuse_other_assembly_mode(path, mech, motion) -> None:
