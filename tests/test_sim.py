@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import re
 import subprocess
 import sys
 
@@ -418,7 +419,7 @@ def test_cli_says_when_it_lowers_the_bandwidth_and_warns_on_a_forced_one(tmp_pat
     config = parse_config(WALL_MACHINE, "wall.toml")
     problem = make_problem(config)
     path = tmp_path / "wall.json"
-    write_json(path, solution_to_dict(problem, straight_line(problem, 2.0), config=config))
+    write_json(path, solution_to_dict(problem, straight_line(problem, 3.0), config=config))
     assert main(["simulate", str(path), "--quiet"]) == 0
     out = capsys.readouterr()
     assert "PD bandwidth lowered to" in out.out and "lightest joint-space mode" in out.out
@@ -679,6 +680,17 @@ def test_cli_writes_the_files(solution_file, tmp_path, capsys):
     loaded = mujoco.MjModel.from_xml_path(str(model))
     assert loaded.nu == 6 and loaded.neq == 6
     assert "wrote" in capsys.readouterr().out
+
+
+def test_cli_warns_when_the_motion_is_outside_its_limits(solution_file, capsys):
+    """A motion over its limits (here the default task's straight line in 1 s, far faster than
+    the actuators allow) was simulated without a word: the tracking numbers then say nothing
+    of what the machine may do."""
+    assert main(["simulate", str(solution_file), "--quiet"]) == 0
+    err = capsys.readouterr().err
+    assert re.search(r"warning: fast\.json is not within the limits of fast\.json \(its config\): "
+                     r"\w+ reaches [\d.]+ of its limit \(certified\); the simulation runs it "
+                     r"anyway, but the machine must not", err), err
 
 
 def test_cli_options_reach_the_run(solution_file, tmp_path):

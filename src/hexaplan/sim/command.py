@@ -116,6 +116,7 @@ def run(args) -> int:
           f"ratio {ratio if ratio is not None else float('nan'):.3g}; peak force "
           f"{s['peak_force_N']:.4g} N of {s['force_limit_N']:g}; energy {s['energy_J']:.5g} J "
           f"(plan {s['plan_energy_J']:.5g} J); loop gap {s['max_loop_gap_mm']:.2g} mm")
+    _warn_if_outside_limits(opened)
     gains, usual = result.gains, default_bandwidth(result.rate)
     if args.bandwidth is None and gains.bandwidth < usual * (1 - 1e-9):
         print(f"note: PD bandwidth lowered to {gains.bandwidth:.3g} Hz (from {usual:g}): the "
@@ -146,3 +147,19 @@ def run(args) -> int:
     print(f"wrote {out}/simulation.csv, simulation.json, tracking.png"
           + (f"; model {args.model_out}" if args.model_out else ""))
     return 0
+
+
+def _warn_if_outside_limits(opened) -> None:
+    """Say so when the motion fails its certificate on the machine it is simulated on (an
+    edited file, or one judged on another config): the simulation then runs a motion the
+    real machine must not be asked for, and its tracking says nothing about its safety."""
+    from ..certify import certify_spline
+
+    cert = certify_spline(opened.problem, opened.spline, what=opened.file.where)
+    if cert.passed:
+        return
+    k = int(cert.bound.argmax())
+    print(f"hexaplan: warning: {opened.file.where} is not within the limits of "
+          f"{opened.config.source}: {opened.problem.names[k]} reaches {cert.bound[k]:.3f} of "
+          "its limit (certified); the simulation runs it anyway, but the machine must not",
+          file=sys.stderr)
