@@ -429,6 +429,13 @@ def test_options_that_would_be_ignored_are_refused(run_folder, tmp_path, capsys)
     sol = str(run_folder / "trajectories" / "min_time.json")
     one_line_error(capsys, main(["evaluate", sol, "--smooth", "0.1", "--out",
                                  str(tmp_path / "x.csv")]), "--smooth")
+    table = tmp_path / "poses.csv"
+    table.write_text("t_s,x_mm,y_mm,z_mm,alpha_deg,beta_deg,gamma_deg\n" + "".join(
+        f"{k},0,1005.07,{k},0,0,0\n" for k in range(8)))
+    one_line_error(capsys, main(["evaluate", "--poses", str(table), "--rate", "100", "--out",
+                                 str(tmp_path / "x.csv")]), "--rate samples a SOLUTION.json")
+    assert not (tmp_path / "x.csv").exists()
+    table.unlink()
     one_line_error(capsys, main(["config", "--list", "pap"]), "--list")
     one_line_error(capsys, main(["check", "--workspace", "--workspace-out",
                                  str(tmp_path / "w.xyz")]), "ending in .png")

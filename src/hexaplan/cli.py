@@ -74,8 +74,10 @@ class _Parser(argparse.ArgumentParser):
     """argparse that raises a one-line :class:`UserError` instead of printing usage and exiting."""
 
     def error(self, message: str):  # noqa: D401
-        # the top level's own name is already the line's prefix ("hexaplan: error: ...")
-        raise UserError(message if self.prog == "hexaplan" else f"{self.prog}: {message}")
+        # the top level's own name is already the line's prefix ("hexaplan: error: ..."): a
+        # command's error names the command alone ("hexaplan: error: export: argument ...")
+        command = self.prog.split(" ", 1)[1] if self.prog.startswith("hexaplan ") else self.prog
+        raise UserError(message if self.prog == "hexaplan" else f"{command}: {message}")
 
 
 def _note(text: str) -> None:
@@ -454,7 +456,11 @@ def cmd_evaluate(args) -> int:
     if args.poses or args.legs:
         if args.solution:
             raise UserError("evaluate takes a SOLUTION.json or --poses/--legs, not both")
+        if args.rate is not None:
+            raise UserError("--rate samples a SOLUTION.json; --poses and --legs are judged at "
+                            "the file's own samples and a 1 kHz grid between them")
         return _evaluate_measured(args)
+    args.rate = 1000.0 if args.rate is None else args.rate
     if not args.solution:
         raise UserError("evaluate needs a SOLUTION.json, or --poses FILE.csv or --legs FILE.csv")
     if args.smooth:
@@ -1055,7 +1061,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "smoothing spline; 0 interpolates")
     p.add_argument("--config", help="judge it on this config instead of its own "
                    "(default: the config it records, else the paper's)")
-    p.add_argument("--rate", type=number_argument(), default=1000.0, help="samples per second")
+    p.add_argument("--rate", type=number_argument(), default=None,
+                   help="samples per second of a SOLUTION.json's table (default 1000)")
     p.add_argument("--out", type=_path, help="trajectory CSV (default: the solution's name with .csv)")
     p.set_defaults(func=cmd_evaluate)
 
