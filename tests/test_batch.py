@@ -497,6 +497,10 @@ def test_the_grid_command_plans_and_maps(cluster, config_file, config, tmp_path,
         "g0001": "ok", "g0002": "refused", "g0003": "ok", "g0004": "refused"}
     assert (out / "map.png").read_bytes()[:4] == b"\x89PNG"
     assert map_cells(grid, rows)["category"][0, 1] == "refused"
+    # report on the batch folder itself: told where the run folders are
+    assert main(["report", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert f"{out}: a batch folder, not a run folder: each task's run folder is {out}/ID" in err
 
 
 @pytest.mark.slow

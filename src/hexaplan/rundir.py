@@ -275,6 +275,9 @@ def check_complete(folder: str | Path, needed: tuple[str, ...] = ("front.json", 
                             "wait for it to finish")
         missing = [n for n in needed if not (folder / n).is_file()]
         if not any((folder / n).exists() for n in needed):
+            if (folder / "batch.csv").is_file():
+                raise UserError(f"{folder}: a batch folder, not a run folder: each task's run "
+                                f"folder is {folder}/ID (the ids are in {folder}/batch.csv)")
             raise UserError(f"{folder}: not a hexaplan run folder (front.json, config.toml and "
                             "summary.json are missing)")
         tail = f"; missing: {', '.join(missing)}" if missing else ""
