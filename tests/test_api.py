@@ -156,6 +156,16 @@ def test_select_takes_weights_only_with_by_weights(small_result):
     with pytest.raises(UserError, match=r"^by='weights' needs weights=\(w_time, w_energy, w_jerk\)$"):
         small_result.select("weights")
     assert small_result.select().index == small_result.select("knee").index
+    # the extremes as summary.json names them are taken too
+    assert small_result.select("min_time").index == fastest.index
+
+
+def test_limits_read_like_a_mapping():
+    limits = hp.load_config().limits
+    assert limits["velocity"] == limits.get("velocity") == dict(limits.items())["velocity"]
+    assert "leg_clearance" in limits and "no_such_limit" not in limits
+    with pytest.raises(KeyError, match="is not a set limit; set: stroke, velocity"):
+        limits["no_such_limit"]
 
 
 def test_select_names_its_python_argument_not_the_option(small_result):
@@ -185,6 +195,10 @@ def test_select_names_its_python_argument_not_the_option(small_result):
     (lambda r, d: hp.plan(python_built_default(), progress=5, **BUDGET), "progress must be"),
     (lambda r, d: hp.plan(python_built_default(), workers=0, **BUDGET), "workers must be"),
     (lambda r, d: hp.plan({"a": 1}), "config must be a Config"),
+    (lambda r, d: hp.load_config(123), "a config is a file path or a shipped config name"),
+    (lambda r, d: r.select("knee").save(None), "path must be a file path, got None"),
+    (lambda r, d: r.select("knee").export(None, rate=50), "path must be a file path"),
+    (lambda r, d: r.select("knee").export("", rate=50), "path must be a file path"),
 ])
 def test_the_python_interface_checks_its_arguments(small_result, tmp_path, call, needle):
     """What the command line refuses in one line, the Python interface refuses with a

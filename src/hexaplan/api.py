@@ -19,6 +19,7 @@ result equals the config loaded from the equivalent file).
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
@@ -183,6 +184,8 @@ class Solution:
         from, or a file a run folder's manifest lists (writing it would break that run)."""
         from .rundir import refuse_overwrite
 
+        if not isinstance(path, (str, os.PathLike)) or str(path) == "":
+            raise UserError(f"path must be a file path, got {path!r}"[:200])
         return refuse_overwrite(path, self.file, elsewhere="write it to another path")
 
     @property

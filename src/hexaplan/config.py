@@ -21,6 +21,7 @@ from __future__ import annotations
 import difflib
 import json
 import math
+import os
 import tomllib
 from dataclasses import dataclass, field, fields, replace
 from importlib import resources
@@ -146,6 +147,17 @@ class Limits:
         if key in _ACTUATOR_LIMITS:
             return getattr(self, key)
         return dict(self.optional).get(key, default)
+
+    def __getitem__(self, key: str) -> Any:
+        """``limits["velocity"]``: the value of a set limit (KeyError naming the set ones)."""
+        value = self.get(key)
+        if value is None:
+            raise KeyError(f"{key!r} is not a set limit; set: "
+                           + ", ".join(k for k, _ in self.items()))
+        return value
+
+    def __contains__(self, key: object) -> bool:
+        return isinstance(key, str) and self.get(key) is not None
 
     def items(self) -> list[tuple[str, Any]]:
         """Every set limit, required ones first."""
@@ -885,6 +897,9 @@ def load_config(path: str | Path | None = None) -> Config:
     """
     if path is None:
         return parse_config(default_config_text(), f"{DEFAULT_NAME}.toml")
+    if not isinstance(path, (str, os.PathLike)):
+        raise UserError(f"a config is a file path or a shipped config name, got "
+                        f"{type(path).__name__} {path!r}"[:200])
     text_path = str(path)
     if text_path == "":
         raise UserError("--config needs a file or a shipped config name, got ''")

@@ -33,9 +33,13 @@ def normalised(F_out: np.ndarray) -> np.ndarray:
 
 def parse_choice(text: str, name: str = "--by") -> tuple[str, np.ndarray | None]:
     """``"min-time"`` ... ``"knee"`` or ``"weights=W1,W2,W3"`` -> (kind, weights); ``name`` is
-    what a refusal calls the choice (the option, or the Python argument)."""
+    what a refusal calls the choice (the option, or the Python argument). The extremes' names
+    as the run files spell them (``min_time``, the keys of ``summary.json``'s extremes) are
+    taken too."""
     if text in CHOICES:
         return text, None
+    if text.replace("_", "-") in CHOICES:
+        return text.replace("_", "-"), None
     if text.startswith("weights="):
         return "weights", check_weights(text[len("weights="):].split(","), text,
                                         f"{name} weights= needs three non-negative numbers, not "
