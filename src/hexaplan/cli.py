@@ -753,6 +753,9 @@ def _output(given: str | None, default: Path, *inputs) -> Path:
     or a file of a run folder (:func:`hexaplan.rundir.refuse_overwrite`)."""
     from .rundir import refuse_overwrite
 
+    if given == "-":
+        raise UserError("--out -: the output is a file (standard output is not written to); "
+                        "give its name")
     return refuse_overwrite(Path(given) if given else default, *inputs)
 
 
@@ -761,6 +764,8 @@ def _run_folder(path: str):
     from .io import read_json
     from .rundir import check_complete
 
+    if not str(path).strip():
+        raise UserError("the run folder is empty text; give the folder that plan wrote")
     out = Path(path)
     front_file, config_file = out / "front.json", out / "config.toml"
     check_complete(out)
