@@ -796,7 +796,12 @@ def test_parse_choice_accepts_every_named_choice():
     assert set(CHOICES) == {"min-time", "min-energy", "min-jerk", "knee"}
 
 
-@pytest.mark.parametrize("text", ["", "fastest", "MIN-TIME", " min-time", "min_time", "knee ",
+def test_parse_choice_takes_the_extremes_as_the_run_files_name_them():
+    assert parse_choice("min_time") == ("min-time", None)
+    assert parse_choice("min_jerk") == ("min-jerk", None)
+
+
+@pytest.mark.parametrize("text", ["", "fastest", "MIN-TIME", " min-time", "min__time", "knee ",
                                   "weights=", "weights=1,2", "weights=1,2,3,4", "weights=a,b,c",
                                   "weights=-1,1,1", "weights=0,0,0", "weights=nan,1,1",
                                   "weights=inf,1,1", "weight=1,1,1"])
