@@ -332,7 +332,7 @@ def _evaluate_measured(args) -> int:
     name, u = ev.worst()[0]
     print(("within every limit at the samples" if u <= 1.0 else f"INFEASIBLE: {name} reaches {u:.3f}")
           + f"; largest utilisation {name} {u:.3f}")
-    for line in _exceeded_where(problem, prof, grid):
+    for line in _exceeded_where(problem, prof, grid, ev.utilisation[0]):
         print(f"  exceeded      {line}")
     for line in _not_at_rest(problem, prof):
         print(f"note: {line}")
@@ -352,7 +352,8 @@ def _not_at_rest(problem, prof) -> list[str]:
     vel = next((c for c in problem.constraints if c.key == "velocity"), None)
     if vel is None:
         return []
-    v = np.abs(vel.values(prof)[0])                        # (s, legs) mm/s
+    ends = np.array([0, prof.samples.t.shape[1] - 1])
+    v = np.abs(vel.values(prof.take(ends))[0])             # (2, legs) mm/s: first and last
     out = []
     for where, row in (("start", v[0]), ("end", v[-1])):
         k = int(np.argmax(row))
@@ -422,7 +423,7 @@ def _smoothing_words(t, poses, fitted, smooth: float) -> tuple[str, str | None]:
                  "the size of the noise")
 
 
-def _exceeded_where(problem, prof, times) -> list[str]:
+def _exceeded_where(problem, prof, times, utilisation) -> list[str]:
     """For each limit a sampled motion exceeds: its peak, where (the leg, joint or pair) and
     when, and the stretches of samples over it (``"velocity 1.250 of the limit (18.744 mm/s)
     on leg 4 at t = 5.61 s; over it in 2 stretches from t = 0.62 s, 6.1 s in all"``)."""
@@ -430,11 +431,12 @@ def _exceeded_where(problem, prof, times) -> list[str]:
 
     out = []
     with np.errstate(invalid="ignore"):
-        for c in problem.constraints:
+        # only the limits the evaluation found exceeded (``utilisation``, one per constraint)
+        for c, u in zip(problem.constraints, utilisation):
+            if not u > 1.0:
+                continue
             r = np.abs(c.ratio(prof)[0])
             r = np.where(np.isnan(r), np.inf, r)
-            if not (r > 1.0).any():
-                continue
             s, k = np.unravel_index(int(np.argmax(r)), r.shape)
             over = (r > 1.0).any(axis=1)
             edges = np.diff(np.concatenate([[0], over.astype(np.int8), [0]]))
