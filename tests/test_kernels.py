@@ -201,3 +201,43 @@ def test_csv_rows_use_the_compiled_text_only_where_it_is_pythons(monkeypatch):
     fast = {fmt: format_rows(rows, fmt) for fmt in ("%.9g", "%.10g", "%.12g", "%.17g")}
     monkeypatch.setenv("HEXAPLAN_NO_NUMBA", "1")
     assert fast == {fmt: format_rows(rows, fmt) for fmt in fast}
+
+
+def test_compiled_repr_is_pythons():
+    """The compiled shortest round-trip text (a table's pose columns) is Python's ``repr``,
+    for random bit patterns (every magnitude), the poses of a motion, short decimals (few
+    digits), integers, powers of two (a lower gap half the upper), the doubles next to powers
+    of ten, ties and the edges of the compiled range, 1e-4 and 1e16."""
+    rng = np.random.default_rng(11)
+    n = 20000
+    bits = rng.integers(0, 2**63, n, dtype=np.uint64).view(np.float64)
+    bits = bits[np.isfinite(bits)] * rng.choice([-1.0, 1.0], len(bits[np.isfinite(bits)]))
+    wide = rng.uniform(-1, 1, n) * 10.0 ** rng.uniform(-7, 18, n)
+    short = np.concatenate([np.round(rng.standard_normal(n // 8) * 1e3, k) for k in range(8)])
+    pose = np.cumsum(rng.normal(size=n)) * 0.01 + 1005.07
+    twos = 2.0 ** rng.integers(-30, 60, 500) * rng.choice([1.0, 3.0, 0.75], 500)
+    decades = np.array([10.0 ** k for k in range(-7, 19)])
+    near = np.concatenate([decades, np.nextafter(decades, 0.0), np.nextafter(decades, np.inf)])
+    ints = rng.integers(-10**15, 10**15, n).astype(float)
+    special = np.array([0.0, -0.0, np.nan, np.inf, -np.inf, 1e-4, 9.999999999999999e-05, 1e16,
+                        9999999999999998.0, 0.1, 0.2, 0.3, 1 / 3, 2 / 3, 5e-324, 0.5, 1.5, 2.5,
+                        np.finfo(float).max, 1005.07, 103.26, -6.18, 123.0, 1e15, 1e-5])
+    for values in (bits, wide, wide / 7, short, pose, twos, near, ints, special):
+        text = kernels.format_table(values.reshape(-1, 1), kernels.REPR)
+        assert text == "".join(repr(float(v)) + "\n" for v in values)
+        assert np.array_equal(np.array(text.split(), dtype=float), values, equal_nan=True)
+
+
+def test_a_trajectory_table_is_the_same_text_without_the_compiled_formatter(monkeypatch):
+    """``io.format_trajectory`` (time and derived columns at 12 digits, the poses exactly) is
+    the same text compiled and in Python."""
+    from hexaplan.io import TRAJECTORY_COLUMNS, format_trajectory
+
+    rng = np.random.default_rng(5)
+    table = np.cumsum(rng.normal(size=(300, len(TRAJECTORY_COLUMNS))), axis=0) * 13.37
+    table[:, 0] = np.arange(300) / 1000.0
+    table[:3, 1:7] = [[0.0, 1005.07, -0.0, 4.36, -2.58, 1e-7]] * 3
+    table[5, 9] = np.nan
+    fast = format_trajectory(table), format_trajectory(table[:, :7])
+    monkeypatch.setenv("HEXAPLAN_NO_NUMBA", "1")
+    assert fast == (format_trajectory(table), format_trajectory(table[:, :7]))

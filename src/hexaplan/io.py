@@ -165,6 +165,12 @@ def format_trajectory(table: np.ndarray) -> str:
     table = np.atleast_2d(np.asarray(table, dtype=np.float64))
     if table.size == 0:
         return ""
+    from . import kernels
+
+    if kernels.enabled():
+        styles = np.full(table.shape[1], _G_FORMAT[TRAJECTORY_FORMAT])
+        styles[1:7] = kernels.REPR
+        return kernels.format_table(table, styles)
     times = format_rows(table[:, :1], TRAJECTORY_FORMAT).split("\n")
     if table.shape[1] == 7:
         line = "%s," + ",".join(["%r"] * 6) + "\n"

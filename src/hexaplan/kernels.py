@@ -36,11 +36,14 @@ def _f64(x, *shape) -> np.ndarray:
     return np.ascontiguousarray(x, dtype=np.float64)
 
 
-def _jit(fn):
-    """numba's ``njit``, compiled lazily on first call and cached on disk."""
+def _jit(fn=None, *, inline: bool = False):
+    """numba's ``njit``, compiled lazily on first call and cached on disk; ``inline``: written
+    into each caller (small helpers of a hot loop)."""
     from numba import njit
 
-    return njit(cache=True, nogil=True)(fn)
+    if fn is None:
+        return lambda f: _jit(f, inline=inline)
+    return njit(cache=True, nogil=True, inline="always" if inline else "never")(fn)
 
 
 @_jit
@@ -720,70 +723,195 @@ def sample_profile_arrays(mech, spline, t: np.ndarray, span: np.ndarray):
 
 
 # ---------------------------------------------------------------------------------------------
-# CSV text: Python's "%.Pg" of many numbers
+# CSV text: Python's "%.Pg" and repr of many numbers
 
 
 _POW10 = np.array([10.0 ** k for k in range(23)])
 """The powers of ten a double holds exactly."""
+_IPOW10 = np.array([10 ** k for k in range(19)], dtype=np.int64)
+"""The powers of ten an int64 holds."""
 G_MAX_PRECISION = 12
 """Largest ``P`` of ``"%.Pg"`` the compiled formatter takes: its error margin, ``1e-15 *
 10**P``, must stay far below the half unit of a rounding tie (at 12 digits, 0.001: about 0.2 %
 of the values are rounded exactly by Python instead), and ``10**P`` far under the 2**53 a
 double counts exactly."""
+REPR = 0
+"""The style of a column written as Python's ``repr`` (the shortest text that reads back as
+the same double) in :func:`format_table`; a positive style ``P`` is ``"%.Pg"``."""
+_REPR_MARGIN = 1e-9
+"""How near the edge of a double's rounding interval (in units of the 17th digit, where the
+interval is at least 1.1 units wide and the distance is known to about 1e-15) a candidate
+must be for :func:`_repr_one` to leave it to Python."""
 
 
-@_jit
-def _g_digits(flat, prec, pow10, m, e, unsure):
-    """The ``prec`` significant digits (an integer ``m`` in ``[10**(prec-1), 10**prec)``) and
-    decimal exponent ``e`` of every finite non-zero value, rounded to nearest. One
-    multiplication by an exact power of ten is off the true product by at most half an ulp,
-    far less than ``margin``: where the product lies within ``margin`` of a rounding tie, or
-    the power of ten is not exact, ``unsure`` is set and the caller rounds that value exactly."""
-    top = 10 ** prec
-    low = 10 ** (prec - 1)
+@_jit(inline=True)
+def _g_one(v, prec, pow10, ipow10):
+    """``(m, e, unsure)``: the ``prec`` significant digits (an integer ``m`` in
+    ``[10**(prec-1), 10**prec)``) and decimal exponent ``e`` of the finite non-zero ``v``,
+    rounded to nearest. One multiplication by an exact power of ten is off the true product by
+    at most half an ulp, far less than the margin: where the product lies within the margin of
+    a rounding tie, or the power of ten is not exact, ``unsure`` is set and the caller rounds
+    that value exactly."""
+    top = ipow10[prec]
+    low = ipow10[prec - 1]
     margin = 1e-15 * top
-    for j in range(flat.size):
-        v = flat[j]
-        m[j] = 0
-        e[j] = 0
-        unsure[j] = False
-        if not math.isfinite(v) or v == 0.0:
-            continue
-        a = abs(v)
-        x = int(math.floor(math.log10(a)))
-        q = 0.0
-        for _ in range(3):                      # log10 may be one off either way
-            k = prec - 1 - x
-            if k > 22 or k < -22:
-                unsure[j] = True
-                break
-            q = a * pow10[k] if k >= 0 else a / pow10[-k]
-            if q < low:
-                x -= 1
-            elif q >= top:
-                x += 1
-            else:
-                break
-        if unsure[j] or not low <= q < top or abs(q - math.floor(q) - 0.5) < margin:
-            unsure[j] = True
-            continue
-        r = int(math.floor(q + 0.5))
-        if r == top:                             # 9.99...95 rounds up to the next decade
-            r = low
+    a = abs(v)
+    x = int(math.floor(math.log10(a)))
+    q = 0.0
+    for _ in range(3):                      # log10 may be one off either way
+        k = prec - 1 - x
+        if k > 22 or k < -22:
+            return 0, 0, True
+        q = a * pow10[k] if k >= 0 else a / pow10[-k]
+        if q < low:
+            x -= 1
+        elif q >= top:
             x += 1
-        m[j] = r
-        e[j] = x
+        else:
+            break
+    if not low <= q < top or abs(q - math.floor(q) - 0.5) < margin:
+        return 0, 0, True
+    r = int(math.floor(q + 0.5))
+    if r == top:                             # 9.99...95 rounds up to the next decade
+        r = low
+        x += 1
+    return r, x, False
+
+
+@_jit(inline=True)
+def _two_product(a, b):
+    """``a * b`` as ``hi + lo`` exactly (Dekker's product, no fused multiply-add needed)."""
+    p = a * b
+    t = 134217729.0 * a
+    ah = t - (t - a)
+    al = a - ah
+    t = 134217729.0 * b
+    bh = t - (t - b)
+    bl = b - bh
+    return p, ((ah * bh - p) + ah * bl + al * bh) + al * bl
+
+
+@_jit(inline=True)
+def _candidate(whole, frac, half, digits, ipow10):
+    """Round-trip test of ``digits`` significant digits of a double whose value, in units of
+    its 17th digit, is ``whole + frac`` exactly (``whole`` an integer in ``[1e16, 1e17)``,
+    ``0 <= frac < 1``), ``half`` (exact) half the gap to its neighbours: ``(status, scaled)``,
+    the nearest ``digits``-digit decimal as a 17-digit integer and whether it reads back as the
+    double (1), does not (0) or is too near the edge, or a tie, to say (-1)."""
+    unit = ipow10[17 - digits]
+    q = whole // unit
+    rest = whole - q * unit
+    if unit == 1:
+        up = frac > 0.5
+        tie = frac == 0.5
+    else:
+        mid = unit // 2
+        up = rest > mid or (rest == mid and frac > 0.0)
+        tie = rest == mid and frac == 0.0
+    scaled = (q + (1 if up else 0)) * unit
+    dist = abs(float(scaled - whole) - frac)
+    if tie or abs(dist - half) <= _REPR_MARGIN:
+        return -1, scaled
+    return (1 if dist < half else 0), scaled
+
+
+@_jit(inline=True)
+def _repr_one(v, pow10, ipow10):
+    """``(m, e, unsure)`` of Python's ``repr`` of the finite non-zero ``v``: the shortest
+    digits that read back as ``v`` (an integer ``m``, trailing zeros dropped) and the decimal
+    exponent ``e`` of the first. ``v * 10**k`` is held exactly as two doubles, so each
+    candidate's distance from ``v`` is known to about 1e-15 of the 17th digit; fewer digits
+    round-trip only if more do, so the shortest is found by bisection (after a look at 16 and 15,
+    which most computed values need). Left to the caller
+    (``unsure``): magnitudes outside ``[1e-4, 1e16)`` (a power of ten there is not exact),
+    powers of two (their lower gap is half the upper), ties and candidates within
+    :data:`_REPR_MARGIN` of the interval's edge."""
+    a = abs(v)
+    frac2, ex = math.frexp(a)
+    if not 1e-4 <= a < 1e16 or frac2 == 0.5:
+        return 0, 0, True
+    x = int(math.floor(math.log10(a)))
+    hi = 0.0
+    lo = 0.0
+    found = False
+    for _ in range(3):                      # log10 may be one off either way
+        k = 16 - x
+        if k < 0 or k > 22:
+            return 0, 0, True
+        hi, lo = _two_product(a, pow10[k])
+        if hi < 1e16 or (hi == 1e16 and lo < 0.0):
+            x -= 1
+        elif hi > 1e17 or (hi == 1e17 and lo >= 0.0):
+            x += 1
+        else:
+            found = True
+            break
+    if not found:
+        return 0, 0, True
+    low = math.floor(lo)                    # hi is an integer (above 2**53); lo is small
+    whole = int(hi) + int(low)
+    frac = lo - low
+    half = math.ldexp(1.0, ex - 54) * pow10[16 - x]       # half an ulp, exactly
+    first = 1
+    last = 17                                # 17 digits always read back
+    for probe in (16, 15):                   # most computed values need 16 or 17
+        status, _ = _candidate(whole, frac, half, probe, ipow10)
+        if status < 0:
+            return 0, 0, True
+        if status == 0:
+            first = probe + 1
+            break
+        last = probe
+    while first < last:
+        mid = (first + last) // 2
+        status, _ = _candidate(whole, frac, half, mid, ipow10)
+        if status < 0:
+            return 0, 0, True
+        if status == 1:
+            last = mid
+        else:
+            first = mid + 1
+    status, scaled = _candidate(whole, frac, half, first, ipow10)
+    if status != 1:
+        return 0, 0, True
+    if scaled == ipow10[17]:                 # rounded up to the next decade
+        scaled = ipow10[16]
+        x += 1
+    while scaled % 10 == 0:
+        scaled //= 10
+    return scaled, x, False
 
 
 @_jit
-def _g_text(flat, m, e, prec, cols, out):
-    """Write ``flat`` as ``"%.{prec}g"`` text into ``out`` (bytes), ``cols`` values a line
-    (comma-separated, each line ending in a newline), from the digits of :func:`_g_digits`;
-    returns the bytes written."""
-    digits = np.empty(prec, dtype=np.uint8)
+def _digits(flat, cols, style, pow10, ipow10, m, e, unsure):
+    """The digits ``m`` and exponent ``e`` of every finite non-zero value (column ``k`` of
+    ``cols`` in ``style[k]``: :data:`REPR` or ``P`` of ``"%.Pg"``); ``unsure`` where the caller
+    must find them exactly."""
+    for i in range(flat.size // cols):
+        for k in range(cols):
+            j = i * cols + k
+            v = flat[j]
+            m[j] = 0
+            e[j] = 0
+            unsure[j] = False
+            if not math.isfinite(v) or v == 0.0:
+                continue
+            if style[k] == REPR:
+                m[j], e[j], unsure[j] = _repr_one(v, pow10, ipow10)
+            else:
+                m[j], e[j], unsure[j] = _g_one(v, style[k], pow10, ipow10)
+
+
+@_jit
+def _text(flat, m, e, cols, style, out):
+    """Write ``flat`` into ``out`` (bytes), ``cols`` values a line (comma-separated, each line
+    ending in a newline), each value in its column's style (``"%.Pg"`` or ``repr``) from the
+    digits of :func:`_digits`; returns the bytes written."""
+    digits = np.empty(20, dtype=np.uint8)
     pos = 0
     for j in range(flat.size):
         v = flat[j]
+        prec = style[j % cols]
         if math.isnan(v):
             out[pos] = 110
             out[pos + 1] = 97
@@ -796,6 +924,10 @@ def _g_text(flat, m, e, prec, cols, out):
             if v == 0.0:
                 out[pos] = 48
                 pos += 1
+                if prec == REPR:
+                    out[pos] = 46
+                    out[pos + 1] = 48
+                    pos += 2
             else:
                 out[pos] = 105
                 out[pos + 1] = 110
@@ -806,17 +938,20 @@ def _g_text(flat, m, e, prec, cols, out):
                 out[pos] = 45
                 pos += 1
             r = m[j]
-            for d in range(prec - 1, -1, -1):
-                digits[d] = 48 + r % 10
+            nd = 0
+            while r > 0:                         # the digits, last first
+                digits[nd] = 48 + r % 10
                 r //= 10
-            nd = prec
+                nd += 1
+            for d in range(nd // 2):             # first first
+                digits[d], digits[nd - 1 - d] = digits[nd - 1 - d], digits[d]
             while nd > 1 and digits[nd - 1] == 48:
                 nd -= 1
             x = e[j]
-            if -4 <= x < prec:
+            if -4 <= x < (16 if prec == REPR else prec):
                 if x >= 0:
                     for d in range(x + 1):
-                        out[pos] = digits[d]
+                        out[pos] = digits[d] if d < nd else 48
                         pos += 1
                     if nd > x + 1:
                         out[pos] = 46
@@ -824,6 +959,10 @@ def _g_text(flat, m, e, prec, cols, out):
                         for d in range(x + 1, nd):
                             out[pos] = digits[d]
                             pos += 1
+                    elif prec == REPR:
+                        out[pos] = 46
+                        out[pos + 1] = 48
+                        pos += 2
                 else:
                     out[pos] = 48
                     out[pos + 1] = 46
@@ -857,19 +996,44 @@ def _g_text(flat, m, e, prec, cols, out):
     return pos
 
 
-def format_g(rows: np.ndarray, precision: int) -> str:
-    """``"%.{precision}g"`` of every value of ``rows (n, c)``, comma-separated, a line per row
-    (each ending in a newline): exactly Python's text, compiled (``precision`` at most
-    :data:`G_MAX_PRECISION`)."""
+def format_table(rows: np.ndarray, styles) -> str:
+    """The values of ``rows (n, c)``, comma-separated, a line per row (each ending in a
+    newline), column ``k`` as ``"%.Pg"`` with ``P = styles[k]`` (at most
+    :data:`G_MAX_PRECISION`) or, where ``styles[k]`` is :data:`REPR`, as Python's ``repr``:
+    exactly Python's text, compiled (the few values the compiled loop cannot decide are
+    formatted by Python)."""
     rows = np.ascontiguousarray(np.atleast_2d(rows), dtype=np.float64)
+    style = np.ascontiguousarray(np.broadcast_to(np.asarray(styles, dtype=np.int64), rows.shape[1:]))
+    if np.any(style > G_MAX_PRECISION) or np.any(style < 0):
+        raise ValueError(f"styles must be {REPR} (repr) or 1..{G_MAX_PRECISION}, not {styles}")
     flat = rows.ravel()
     m = np.empty(flat.size, dtype=np.int64)
     e = np.empty(flat.size, dtype=np.int64)
     unsure = np.empty(flat.size, dtype=np.bool_)
-    _g_digits(flat, precision, _POW10, m, e, unsure)
-    for j in np.flatnonzero(unsure):             # rounded exactly, by Python
-        mantissa, exponent = f"{abs(float(flat[j])):.{precision - 1}e}".split("e")
-        m[j], e[j] = int(mantissa.replace(".", "")), int(exponent)
-    out = np.empty(flat.size * (precision + 9), dtype=np.uint8)
-    n = _g_text(flat, m, e, precision, rows.shape[1], out)
+    _digits(flat, rows.shape[1], style, _POW10, _IPOW10, m, e, unsure)
+    for j in np.flatnonzero(unsure):             # decided exactly, by Python
+        m[j], e[j] = _python_digits(float(flat[j]), int(style[j % rows.shape[1]]))
+    out = np.empty(flat.size * 26, dtype=np.uint8)
+    n = _text(flat, m, e, rows.shape[1], style, out)
     return out[:n].tobytes().decode("ascii")
+
+
+def _python_digits(v: float, style: int) -> tuple[int, int]:
+    """``(m, e)`` of :func:`_digits` for one value, from Python's own text."""
+    if style == REPR:
+        from decimal import Decimal
+
+        _, digits, exponent = Decimal(repr(abs(v))).as_tuple()
+        value = int("".join(map(str, digits)))
+        while value % 10 == 0:
+            value //= 10
+        return value, len(digits) + exponent - 1
+    mantissa, exponent = f"{abs(v):.{style - 1}e}".split("e")
+    return int(mantissa.replace(".", "")), int(exponent)
+
+
+def format_g(rows: np.ndarray, precision: int) -> str:
+    """``"%.{precision}g"`` of every value of ``rows (n, c)``, comma-separated, a line per row
+    (each ending in a newline): exactly Python's text, compiled (``precision`` at most
+    :data:`G_MAX_PRECISION`)."""
+    return format_table(rows, precision)
