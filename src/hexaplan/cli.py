@@ -439,6 +439,8 @@ def _exceeded_where(problem, prof, times, utilisation) -> list[str]:
             r = np.where(np.isnan(r), np.inf, r)
             s, k = np.unravel_index(int(np.argmax(r)), r.shape)
             over = (r > 1.0).any(axis=1)
+            if not over.any():                   # over it only between these samples
+                continue
             edges = np.diff(np.concatenate([[0], over.astype(np.int8), [0]]))
             starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
             total = float(np.sum(times[ends] - times[starts]))
@@ -482,8 +484,22 @@ def cmd_evaluate(args) -> int:
              else "the embedded default: the file records no config; --config names its own")
     print(f"machine         {printable(config.mechanism.name)} ({printable(where)})")
     # the summary is certified (every instant), whatever --rate
-    _print_evaluation(problem, certify_spline(problem, spline, what=sol.where))
+    cert = certify_spline(problem, spline, what=sol.where)
+    _print_evaluation(problem, cert)
+    if float(cert.evaluation.utilisation[0].max()) > 1.0:
+        from .profile import sample_profile
+
+        duration = float(spline.duration[0])
+        grid = uniform_samples(spline, min(1000.0, WHERE_SAMPLES / max(duration, 1e-9)), 2)
+        for line in _exceeded_where(problem, sample_profile(problem.machine, spline, grid),
+                                    grid.t[0], cert.evaluation.utilisation[0]):
+            print(f"  exceeded      {line}")
     return 0
+
+
+WHERE_SAMPLES = 200_000
+"""Most samples of the grid on which ``evaluate`` says where an infeasible solution exceeds
+its limits (1 kHz up to 200 s, coarser beyond: bounded memory)."""
 
 
 def cmd_plan(args) -> int:
