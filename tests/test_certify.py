@@ -619,12 +619,13 @@ LIMIT_COLUMNS = (("vel", "velocity"), ("acc", "acceleration"), ("jerk", "jerk"),
 def csv_exceedances(path: Path, limits) -> dict:
     """{column prefix: largest |value| / limit} over the trajectory CSV, where above 1."""
     with path.open(newline="") as fh:
-        rows = list(csv.DictReader(fh))
+        header = next(csv.reader(fh))
+    table = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
     out = {}
     for prefix, key in LIMIT_COLUMNS:
-        cols = [c for c in rows[0] if c.startswith(prefix) and c[len(prefix)].isdigit()]
+        cols = [k for k, c in enumerate(header) if c.startswith(prefix) and c[len(prefix)].isdigit()]
         assert len(cols) == 6, (prefix, cols)
-        peak = max(abs(float(r[c])) for r in rows for c in cols) / limits[key]
+        peak = float(np.abs(table[:, cols]).max()) / limits[key]
         if peak > 1.0:
             out[prefix] = peak
     return out
