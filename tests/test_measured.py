@@ -317,3 +317,45 @@ def test_a_motion_is_judged_whatever_the_configs_own_task(motion, tmp_path, caps
     keep = ("duration", "energy", "max leg jerk", "utilisation")
     assert [l for l in plain.splitlines() if l.startswith(keep)] == \
            [l for l in judged.splitlines() if l.startswith(keep)]
+
+
+def test_a_leg_file_at_the_gimbal_lock_of_the_machines_angles_says_so(tmp_path, capsys):
+    """A machine described in ZXZ angles, its platform level (beta = 0): leg lengths fix only
+    alpha + gamma, and the refusal said "no pose has these leg lengths ... (the search met a
+    singular pose)"."""
+    import hexaplan.mm as hm
+    from hexaplan.config import default_config_text
+
+    text, count = re.subn(r'(?m)^euler = "\w+"', 'euler = "ZXZ"', default_config_text())
+    assert count == 1
+    config_path = tmp_path / "zxz.toml"
+    config_path.write_text(text)
+    config = hp.load_config(config_path)
+    assert config.mechanism.euler == "ZXZ"
+    home = np.asarray(config.task.home, dtype=float)
+    turned = home + [0, 0, 0, 2.0, 0, 1.0]                # a turn about the vertical, level
+    rows = [home, turned, turned + [0, 0, 0, 1.0, 0, 0]]
+    path = tmp_path / "legs.csv"
+    path.write_text("t_s," + ",".join(f"len{i}_mm" for i in range(1, 7)) + "\n" + "".join(
+        f"{k:g}," + ",".join(repr(float(v)) for v in hm.leg_lengths(config, pose)) + "\n"
+        for k, pose in enumerate(rows)))
+    assert main(["evaluate", "--legs", str(path), "--config", str(config_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1, err
+    # the home row is met at once (the search starts there); the first turned one is refused
+    assert "row 3 (t = 1 s): the pose is at the gimbal lock of the ZXZ angles (beta = " in err
+    assert "give the poses (evaluate --poses)" in err and "no pose has" not in err
+
+
+def test_a_pose_file_refused_on_the_default_machine_says_it_was_the_default(motion, tmp_path,
+                                                                          capsys):
+    """Without --config a file is judged on the embedded default: a refusal says so (a user's
+    own machine's file read "another assembly mode" with no word of which machine)."""
+    _, _, tr = motion
+    metres = dict(tr, **{c: tr[c] / 1000.0 for c in ("x_mm", "y_mm", "z_mm")})
+    path = write(tmp_path / "metres.csv", POSE, metres)
+    assert main(["evaluate", "--poses", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "(judged on the embedded default machine, PAP" in err, err
+    assert main(["evaluate", "--poses", str(path), "--config", "pap"]) == 2
+    assert "embedded default" not in capsys.readouterr().err

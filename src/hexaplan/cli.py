@@ -288,7 +288,13 @@ def _evaluate_measured(args) -> int:
     motion = read_pose_csv(path) if args.poses else read_leg_csv(path, mech)
     t = motion.t
     if args.poses:
-        _refuse_other_assembly_mode(path, mech, motion)
+        try:
+            _refuse_other_assembly_mode(path, mech, motion)
+        except UserError as exc:
+            if args.config is not None:
+                raise
+            raise UserError(f"{exc} (judged on the embedded default machine, "
+                            f"{printable(config.mechanism.name)}; --config names your own)") from None
     n = int(max((t[-1] - t[0]) * 1000.0, 1.0))      # the 1 kHz grid between samples
     judged = len(t) + (n + 1 if motion.derivs is None else 0)
     if judged > MAX_JUDGED:

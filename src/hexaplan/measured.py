@@ -174,6 +174,29 @@ def _check_derivatives(path, t: np.ndarray, derivs: np.ndarray, names: list[list
                 "the unit of the column it differentiates)")
 
 
+STALLED = 1e-6
+"""A forward-kinematics search that ends with a leg-length residual under this (m) found the
+neighbourhood of a pose but could not close on it (not: no pose has these lengths)."""
+LOCKED = 1e-6
+"""How near (in the sine or cosine of the middle angle) a pose is to its convention's gimbal
+lock for :func:`gimbal_lock` to name it."""
+
+
+def gimbal_lock(euler: str, pose) -> str | None:
+    """``"ZXZ angles (beta = 0 deg: alpha and gamma turn about one axis)"`` when ``pose``
+    (SI) is at the gimbal lock of the Euler convention ``euler`` (a proper one, such as ZXZ,
+    at a middle angle of 0 or 180 deg; a Tait-Bryan one, such as XYZ, at +-90 deg), else None."""
+    import math
+
+    first, last = euler[0].lower(), euler[2].lower()
+    beta = float(np.asarray(pose, dtype=float)[4])
+    near = abs(math.sin(beta)) if first == last else abs(math.cos(beta))
+    if not near < LOCKED:
+        return None
+    return (f"{euler} angles (beta = {math.degrees(beta):.6g} deg: alpha and gamma turn about "
+            "one axis)")
+
+
 def read_leg_csv(path: str | Path, mechanism) -> MeasuredMotion:
     """A leg-length trajectory file; poses by forward kinematics, sample after sample."""
     from .kinematics import forward_kinematics
@@ -195,11 +218,23 @@ def read_leg_csv(path: str | Path, mechanism) -> MeasuredMotion:
     for i, row in enumerate(lengths):
         fk = forward_kinematics(mechanism, row, guess)
         if not bool(fk.converged):
+            where = f"{path}: row {i + 2} (t = {t[i]:g} s)"
+            lock = gimbal_lock(mechanism.euler, fk.pose if np.all(np.isfinite(fk.pose)) else guess)
+            if lock is None:
+                lock = gimbal_lock(mechanism.euler, guess)
+            if lock is not None:
+                raise UserError(f"{where}: the pose is at the gimbal lock of the {lock}, where leg "
+                                "lengths do not fix the angles (only their sum or difference); "
+                                "give the poses (evaluate --poses), or describe the machine with "
+                                "an angle convention that stays away from it")
+            near = "the home pose, where the search starts" if i == 0 else "the previous row's pose"
+            if np.isfinite(fk.residual) and float(fk.residual) < STALLED:
+                raise UserError(f"{where}: the search for the pose near {near} stalled at a "
+                                f"residual of {float(fk.residual) / MM:.3g} mm (the pose's "
+                                "Jacobian is near singular)")
             why = (f"residual {float(fk.residual) / MM:.3g} mm" if np.isfinite(fk.residual)
                    else "the search met a singular pose")
-            near = "the home pose, where the search starts" if i == 0 else "the previous row's pose"
-            raise UserError(f"{path}: row {i + 2} (t = {t[i]:g} s): no pose has these leg lengths "
-                            f"near {near} ({why})")
+            raise UserError(f"{where}: no pose has these leg lengths near {near} ({why})")
         poses[i] = guess = fk.pose
     return MeasuredMotion(t=t, poses=poses, derivs=None, source=Path(path).name)
 
