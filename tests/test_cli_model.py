@@ -219,6 +219,27 @@ def test_an_infeasible_solution_is_told_where_it_exceeds_its_limits(tmp_path, ca
         assert 0.0 <= float(first) <= float(t) <= 8.0 and 0.0 < float(total) < 8.0
 
 
+@pytest.mark.parametrize("knots, unbounded", [([7.5] * 5, "acceleration and jerk are"),
+                                               ([5.0] + [7.5] * 4, "jerk is")])
+def test_repeated_knots_say_why_the_motion_counts_as_unbounded(tmp_path, capsys, knots, unbounded):
+    """Five (four) equal knots leave a quintic C^0 (C^1): its acceleration (jerk) counts as
+    unbounded, and evaluate said "INFEASIBLE: acceleration reaches inf" with no word why."""
+    from hexaplan.cli import main
+
+    sol = tmp_path / "knots.json"
+    sol.write_text(json.dumps(dict(straight_line_solution(15.0), knots=knots)), encoding="utf-8")
+    assert main(["evaluate", str(sol), "--out", str(tmp_path / "k.csv")]) == 0
+    out = capsys.readouterr().out
+    count = knots.count(7.5)
+    assert (f"note: the knot at t = 7.5 s is repeated {count} times: a degree-5 spline is only "
+            f"C^{5 - count} there, so the {unbounded} taken as unbounded; spread the knots apart "
+            "(at most 3 equal knots keep the jerk bounded)") in out, out
+    assert main(["export", str(sol), "--rate", "100", "--out", str(tmp_path / "e.csv")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"is repeated {count} times" in err, err
+    assert not (tmp_path / "e.csv").exists()
+
+
 def test_evaluate_default_output_is_next_to_the_solution(tmp_path):
     sol = write_solution(tmp_path, 20.0, "move.json")
     proc = hexaplan("evaluate", sol.name, "--rate", 50, cwd=tmp_path)

@@ -461,7 +461,7 @@ def _exceeded_where(problem, prof, times, utilisation) -> list[str]:
 def cmd_evaluate(args) -> int:
     from .certify import certify_spline, check_sample_count
     from .io import write_trajectory
-    from .trajectory import sampling_words, uniform_samples
+    from .trajectory import repeated_knot_words, sampling_words, uniform_samples
 
     if args.poses or args.legs:
         if args.solution:
@@ -492,6 +492,9 @@ def cmd_evaluate(args) -> int:
     # the summary is certified (every instant), whatever --rate
     cert = certify_spline(problem, spline, what=sol.where)
     _print_evaluation(problem, cert)
+    why = repeated_knot_words(spline)
+    if why is not None:
+        print(f"note: {why}")
     if float(cert.evaluation.utilisation[0].max()) > 1.0:
         from .profile import sample_profile
 

@@ -22,7 +22,7 @@ from .errors import UserError
 from .io import TRAJECTORY_FORMAT, atomic_writer, format_rows
 from .problem import Problem
 from .profile import profile_blocks
-from .trajectory import Spline, samples_at
+from .trajectory import Spline, repeated_knot_words, samples_at
 from .units import MM
 
 __all__ = ["setpoints", "export_columns", "write_setpoints", "certify_or_refuse", "file_format",
@@ -102,8 +102,9 @@ def certify_or_refuse(problem: Problem, spline: Spline, what: str) -> Certificat
         peaks = cert.evaluation.utilisation[0]
         if float(peaks.max()) > 1.0:             # a sample itself is past a limit
             name, peak = cert.evaluation.worst()[0]
+            why = repeated_knot_words(spline) if not np.isfinite(peak) else None
             raise UserError(f"{what} is infeasible: {name} reaches {peak:.4f} of its limit "
-                            f"(at a sample); nothing written")
+                            f"(at a sample{'; ' + why if why else ''}); nothing written")
         name, bound = cert.worst()              # only the bound between samples is past it
         sampled = float(peaks[problem.names.index(name)])
         raise UserError(f"{what} is not certified: between samples {name} may reach "

@@ -42,7 +42,7 @@ from .units import pose_to_si
 __all__ = ["Layout", "Spline", "make_layout", "decode", "encode", "evaluate", "make_spline",
            "spaced_knots",
            "interval_samples", "coarse_subset", "uniform_samples", "samples_at", "Samples", "REST_POINTS", "time_scaled", "evaluate_t",
-           "in_bounds"]
+           "in_bounds", "repeated_knot_words"]
 
 REST_POINTS = 3
 """Control points fixed at each end: ``d_0 = d_1 = d_2`` (zero velocity and acceleration)."""
@@ -342,6 +342,30 @@ def uniform_samples(spline: Spline, rate: float, min_samples: int = 2) -> Sample
     tf = float(spline.knots[0, -1])
     count = max(int(np.ceil(tf * rate - 1e-9)) + 1, min_samples)
     return samples_at(spline, np.linspace(0.0, tf, count))
+
+
+def repeated_knot_words(spline: Spline, row: int = 0) -> str | None:
+    """Why a spline's acceleration or jerk counts as unbounded, when its knots make it so:
+    ``"the knot at t = 1.5 s is repeated 5 times: a degree-5 spline is only C^0 there, so the
+    acceleration and jerk are taken as unbounded; spread the knots apart (at most 3 equal
+    keep the jerk bounded)"``; None when the jerk is bounded."""
+    c = int(spline.continuity[row])
+    if c >= 2:
+        return None
+    k = spline.degree
+    interior = spline.knots[row, k + 1:-(k + 1)]
+    unbounded = ["velocity", "acceleration", "jerk"][max(c + 1, 0):]
+    what = " and ".join([", ".join(unbounded[:-1]), unbounded[-1]] if len(unbounded) > 1 else unbounded)
+    if c < 0:
+        where = f"the last knot is at the motion's end, t = {float(spline.knots[row, -1]):g} s"
+    else:
+        values, counts = np.unique(interior, return_counts=True)
+        j = int(np.argmax(counts))
+        where = (f"the knot at t = {float(values[j]):g} s is repeated {int(counts[j])} times: a "
+                 f"degree-{k} spline is only C^{c} there")
+    verb = "are" if len(unbounded) > 1 else "is"
+    return (f"{where}, so the {what} {verb} taken as unbounded; spread the knots apart (at most "
+            f"{k - 2} equal knots keep the jerk bounded)")
 
 
 def sampling_words(count: int, duration: float, rate: float) -> str:
