@@ -188,7 +188,7 @@ def test_evaluate_writes_the_trajectory_csv(tmp_path, duration):
     assert re.search(r"energy\s+[\d.]+ J absolute, [\d.]+ J net, [\d.]+ J regenerative", summary)
     assert re.search(r"utilisation\s+stroke [\d.]+, velocity [\d.]+, acceleration [\d.]+, "
                      r"jerk [\d.]+, force [\d.]+", summary), summary
-    assert re.search(r"^(feasible \(certified\); (binding limit: \w+|no limit binds)|INFEASIBLE: \w+"
+    assert re.search(r"^(feasible \(certified\); (binding limits?: \w+|no limit binds)|INFEASIBLE: \w+"
                      r"|NOT CERTIFIED: )", summary, re.M), summary
     assert re.search(r"certified\s+stroke [\d.]+, velocity [\d.]+", summary), summary
     # the summary describes the exported samples: its max leg jerk is the CSV's
@@ -413,3 +413,6 @@ def test_the_binding_limit_is_judged_on_the_sampled_peak():
                            "0.520 < 0.98; largest certified bound: force 0.993)")
     # the binding limit's own bound, even when another limit's bound is larger
     assert _status(_certificate([0.985, 0.50], [0.99, 0.995])).endswith("velocity (0.990)")
+    # several limits at the sampled peak: each is named, the closest first
+    assert _status(_certificate([0.985, 0.999], [0.99, 0.9995])) == \
+        "feasible (certified); binding limits: force (1.000), velocity (0.990)"

@@ -239,7 +239,7 @@ def _status(cert) -> str:
     """The verdict line of a certificate. A limit *binds* when the motion's sampled peak
     reaches :data:`~hexaplan.problem.BINDING` of it (the certified bound above it can be loose
     where a limit is far from binding, so it does not decide); the figure shown is the
-    certified bound."""
+    certified bound. Several binding limits are all named, the closest first."""
     import numpy as np
 
     from .problem import BINDING
@@ -250,8 +250,10 @@ def _status(cert) -> str:
     sampled = float(util[names.index(name)])
     if cert.passed:
         top = int(np.argmax(util))
-        if util[top] >= BINDING:
-            bind = f"binding limit: {names[top]} ({float(cert.bound[top]):.3f})"
+        binding = [k for k in np.argsort(-util, kind="stable") if util[k] >= BINDING]
+        if binding:
+            bind = (("binding limit: " if len(binding) == 1 else "binding limits: ")
+                    + ", ".join(f"{names[k]} ({float(cert.bound[k]):.3f})" for k in binding))
         elif bound < BINDING:
             bind = f"no limit binds (largest: {name} {bound:.3f} < {BINDING})"
         else:
