@@ -240,6 +240,21 @@ def test_repeated_knots_say_why_the_motion_counts_as_unbounded(tmp_path, capsys,
     assert not (tmp_path / "e.csv").exists()
 
 
+def test_a_solution_longer_than_the_search_s_time_bounds_is_judged_with_a_note(tmp_path, capsys):
+    """time_bounds bound the search, not the machine: a 70 s motion on the default [0.1, 60] s
+    is judged on its limits (feasible), and the note says so."""
+    from hexaplan.cli import main
+
+    sol = write_solution(tmp_path, duration=70.0)
+    assert main(["evaluate", str(sol), "--out", str(tmp_path / "long.csv")]) == 0
+    out = capsys.readouterr().out
+    assert "note: the motion lasts 70.0000 s, outside the config's trajectory.time_bounds [0.1, " \
+           "60] s, which bound the search only: it is judged on the machine's limits" in out, out
+    assert main(["evaluate", str(write_solution(tmp_path, 30.0, "ok.json")), "--out",
+                 str(tmp_path / "ok.csv")]) == 0
+    assert "time_bounds" not in capsys.readouterr().out
+
+
 def test_evaluate_default_output_is_next_to_the_solution(tmp_path):
     sol = write_solution(tmp_path, 20.0, "move.json")
     proc = hexaplan("evaluate", sol.name, "--rate", 50, cwd=tmp_path)

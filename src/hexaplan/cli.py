@@ -497,6 +497,12 @@ def cmd_evaluate(args) -> int:
     why = repeated_knot_words(spline)
     if why is not None:
         print(f"note: {why}")
+    low, high = config.trajectory.time_bounds
+    duration = float(spline.duration[0])
+    if not low <= duration <= high:
+        print(f"note: the motion lasts {sig(duration, 6)} s, outside the config's "
+              f"trajectory.time_bounds [{low:g}, {high:g}] s, which bound the "
+              "search only: it is judged on the machine's limits")
     if float(cert.evaluation.utilisation[0].max()) > 1.0:
         from .profile import sample_profile
 
