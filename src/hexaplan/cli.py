@@ -506,7 +506,6 @@ def cmd_evaluate(args) -> int:
     if float(cert.evaluation.utilisation[0].max()) > 1.0:
         from .profile import sample_profile
 
-        duration = float(spline.duration[0])
         grid = uniform_samples(spline, min(1000.0, WHERE_SAMPLES / max(duration, 1e-9)), 2)
         for line in _exceeded_where(problem, sample_profile(problem.machine, spline, grid),
                                     grid.t[0], cert.evaluation.utilisation[0]):

@@ -348,7 +348,7 @@ def repeated_knot_words(spline: Spline, row: int = 0) -> str | None:
     """Why a spline's acceleration or jerk counts as unbounded, when its knots make it so:
     ``"the knot at t = 1.5 s is repeated 5 times: a degree-5 spline is only C^0 there, so the
     acceleration and jerk are taken as unbounded; spread the knots apart (at most 3 equal
-    keep the jerk bounded)"``; None when the jerk is bounded."""
+    knots keep the jerk bounded)"``; None when the jerk is bounded."""
     c = int(spline.continuity[row])
     if c >= 2:
         return None
