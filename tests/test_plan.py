@@ -629,16 +629,16 @@ def test_the_report_layer_warms_up_after_the_search_and_before_any_fork(tmp_path
 
 @pytest.fixture(scope="module")
 def cli_runs(tmp_path_factory):
-    """Two identical ``hexaplan plan`` runs. The second skips the figures and report.html
-    (~10 s; only its front files are looked at)."""
+    """Two identical ``hexaplan plan`` runs, without their figures and report.html (several
+    seconds each; only the run files are looked at here: the report of a plan's own records is
+    test_report's, and the guide's full default plan, run by the slow suite, draws its own)."""
     import hexaplan.cli
 
     outs = []
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(run_module, "RefineSettings", cheap_settings)
+        mp.setattr(hexaplan.cli, "_build_report", lambda out, records=None: None)
         for k in range(2):
-            if k == 1:
-                mp.setattr(hexaplan.cli, "_build_report", lambda out, records=None: None)
             out = tmp_path_factory.mktemp(f"cli{k}") / "run"
             assert cli_plan(out) == 0
             outs.append(out)
