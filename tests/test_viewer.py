@@ -364,9 +364,10 @@ def test_machine_view_stands_the_machine_up_against_gravity(run_dir, browser, tm
 
 
 def test_machine_view_leg_lengths_for_extrinsic_intrinsic_and_proper_euler(run_dir, browser, tmp_path):
-    """One of each family (extrinsic Tait-Bryan, intrinsic, proper Euler), quickly."""
-    seen = _viewer_legs_per_convention(run_dir, browser, tmp_path, ("xyz", "zyx", "ZYX", "zxz", "XZX"))
-    assert len(seen) == 5
+    """One of each family (extrinsic Tait-Bryan, intrinsic, proper Euler), quickly (all 24
+    in the slow suite)."""
+    seen = _viewer_legs_per_convention(run_dir, browser, tmp_path, ("xyz", "ZYX", "zxz"))
+    assert len(seen) == 3
 
 
 @pytest.mark.slow
