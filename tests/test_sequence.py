@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -106,7 +107,12 @@ def test_times_an_ulp_apart_that_the_dwell_makes_equal_leave_no_dominated_member
 def planned(tmp_path_factory):
     folder = tmp_path_factory.mktemp("seq")
     cfg = folder / "seq.toml"
-    cfg.write_text(sequence_text())
+    # stages of at most 20 s (60 by default): the tiny search's slowest motions are the
+    # longest, and their 1 kHz tables were most of the fixture's time
+    text, count = re.subn(r"(?m)^time_bounds = \[0\.1, 60\.0\]", "time_bounds = [0.1, 20.0]",
+                          sequence_text())
+    assert count == 1
+    cfg.write_text(text)
     out = folder / "run"
     import hexaplan.cli
     import hexaplan.optimize.run as run_module
