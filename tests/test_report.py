@@ -26,17 +26,24 @@ WRITERS_RECORDS: dict = {}
 
 @pytest.fixture(scope="module")
 def planned(tmp_path_factory) -> Path:
-    """A small real run folder, planned once for the module (about 15 s: the 1 kHz export of
-    the 60 s min-jerk trajectory dominates; refinement is off to keep it short). The plan's own
-    report step is skipped: the fixtures below build it explicitly."""
+    """A small real run folder, planned once for the module: the default config with motions
+    of at most 20 s (the tiny search's slowest take the default's 60 s, and their 1 kHz tables
+    were most of the time); refinement is off to keep it short. The plan's own report step is
+    skipped: the fixtures below build it explicitly."""
     import hexaplan.cli
+    from hexaplan.config import default_config_text
 
-    out = tmp_path_factory.mktemp("report") / "run"
+    folder = tmp_path_factory.mktemp("report")
+    text, count = re.subn(r"(?m)^time_bounds = \[0\.1, 60\.0\]", "time_bounds = [0.1, 20.0]",
+                          default_config_text())
+    assert count == 1
+    (folder / "short.toml").write_text(text)
+    out = folder / "run"
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(hexaplan.cli, "_build_report",
                    lambda out, records=None: WRITERS_RECORDS.update(records or {}))
-        assert main(["plan", "--out", str(out), "--generations", "3", "--population", "20",
-                     "--no-refine", "--quiet"]) == 0
+        assert main(["plan", "--config", str(folder / "short.toml"), "--out", str(out),
+                     "--generations", "3", "--population", "20", "--no-refine", "--quiet"]) == 0
     assert not (out / "report.html").exists()
     return out
 
@@ -355,7 +362,10 @@ def test_plot_and_report_draw_the_same_record(run_dir):
     for key in plot.legs:
         np.testing.assert_array_equal(plot.legs[key], report.legs[key], err_msg=key)
         np.testing.assert_array_equal(plot.peaks[key], report.peaks[key], err_msg=key)
-    np.testing.assert_allclose(plot.objectives, report.objectives, rtol=1e-6)
+    # the front's objectives come from the certification grid, the plot's from 1 kHz: the
+    # absolute energy integrates |power|, whose kinks where the power changes sign leave a
+    # quadrature difference between the two grids (1.8e-6 of a 20 s motion's)
+    np.testing.assert_allclose(plot.objectives, report.objectives, rtol=1e-5)
 
 
 def test_report_records_are_the_trajectory_csvs(run_dir):
