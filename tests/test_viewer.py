@@ -130,16 +130,23 @@ class Browser:
 
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory) -> Path:
-    """A small real run folder (no refinement, no generations: a few seconds), with a solution
-    chosen by ``hexaplan select`` and a simulation beside it, and its report."""
+    """A small real run folder (no refinement, no generations, motions of at most 20 s: a few
+    seconds), with a solution chosen by ``hexaplan select`` and a simulation beside it, and its
+    report."""
     import hexaplan.cli
+    from hexaplan.config import default_config_text
     from hexaplan.report import build_report
 
-    out = tmp_path_factory.mktemp("viewer") / "run"
+    folder = tmp_path_factory.mktemp("viewer")
+    text, count = re.subn(r"(?m)^time_bounds = \[0\.1, 60\.0\]", "time_bounds = [0.1, 20.0]",
+                          default_config_text())
+    assert count == 1
+    (folder / "short.toml").write_text(text)
+    out = folder / "run"
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(hexaplan.cli, "_build_report", lambda out, records=None: None)
-        assert main(["plan", "--out", str(out), "--generations", "0", "--population", "8",
-                     "--no-refine", "--quiet"]) == 0
+        assert main(["plan", "--config", str(folder / "short.toml"), "--out", str(out),
+                     "--generations", "0", "--population", "8", "--no-refine", "--quiet"]) == 0
     assert main(["select", str(out), "--by", "knee"]) == 0
     sim = out / "simulations" / "feedforward-pd"
     sim.mkdir(parents=True)
