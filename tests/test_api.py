@@ -318,3 +318,25 @@ def test_the_mm_edge_refuses_what_is_not_six_finite_numbers(fn, values, needle):
     """Five numbers raised numpy's broadcasting error; a NaN pose gave NaN lengths."""
     with pytest.raises(ValueError, match=needle):
         getattr(hm, fn)("pap", values)
+
+
+@pytest.mark.parametrize("given", [{"velocity": 5.0}, (("velocity", 5.0),), [["velocity", 5.0]]])
+def test_a_stage_s_limits_are_a_table_or_pairs(given):
+    """``limits={"velocity": 5.0}`` (as the TOML inline table reads) raised a bare ValueError
+    from deep inside config_to_toml."""
+    c = hp.load_config()
+    stages = (hp.Stage(pose=(50.0, 1015.0, -3.0, 2.0, -1.0, 1.5), name="a", dwell=1.0, limits=given),
+              hp.Stage(pose=tuple(c.task.goal), name="b"))
+    config = hp.make_config(c.mechanism, c.limits, hp.Task(start=c.task.start,
+                                                           goal=tuple(c.task.goal), stages=stages))
+    assert config.task.stages[0].limits == (("velocity", 5.0),)
+
+
+@pytest.mark.parametrize("given", [("velocity", 5.0), "velocity=5", 5])
+def test_a_stage_s_limits_in_another_shape_are_refused_by_name(given):
+    c = hp.load_config()
+    stages = (hp.Stage(pose=(50.0, 1015.0, -3.0, 2.0, -1.0, 1.5), limits=given),
+              hp.Stage(pose=tuple(c.task.goal)))
+    with pytest.raises(UserError, match=r"task\.stages\[0\]\.limits must be a table of limits"):
+        hp.make_config(c.mechanism, c.limits, hp.Task(start=c.task.start, goal=tuple(c.task.goal),
+                                                      stages=stages))

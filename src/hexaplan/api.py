@@ -86,7 +86,7 @@ def make_config(machine: MechanismConfig, limits: Limits, task: Task, *,
                    optimizer=optimizer or OptimizerSettings(), reference=reference)
     try:
         text = config_to_toml(draft)
-    except (TypeError, AttributeError) as exc:
+    except (TypeError, AttributeError, ValueError) as exc:
         raise UserError(f"{source}: cannot describe this config: {exc}") from None
     return parse_config(text, source)
 

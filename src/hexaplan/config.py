@@ -813,18 +813,37 @@ def config_to_toml(config: Config) -> str:
     for section, values in data.items():
         stages = values.pop("stages", None) if section == "task" else None
         table(section, values)
-        for stage in stages or ():
+        for n, stage in enumerate(stages or ()):
             lines.append("[[task.stages]]")
             for k, v in stage.items():
                 if v is None or (k == "limits" and not v):
                     continue
                 if k == "limits":
-                    body = ", ".join(f"{key} = {_toml_value(val)}" for key, val in v)
+                    body = ", ".join(f"{key} = {_toml_value(val)}"
+                                     for key, val in _limit_pairs(v, f"task.stages[{n}].limits"))
                     lines.append(f"limits = {{{body}}}")
                 else:
                     lines.append(f"{k} = {_toml_value(v)}")
             lines.append("")
     return "\n".join(lines)
+
+
+def _limit_pairs(value, where: str) -> list[tuple[str, Any]]:
+    """A stage's limit overrides as ``(name, value)`` pairs, from a mapping (``{"velocity":
+    5.0}``, as the TOML inline table reads) or from pairs; TypeError naming ``where`` else."""
+    from collections.abc import Mapping
+
+    if isinstance(value, Mapping):
+        return [(str(k), v) for k, v in value.items()]
+    try:
+        pairs = [tuple(item) for item in value]
+    except TypeError:
+        pairs = None
+    if (pairs is None or isinstance(value, str)
+            or not all(len(p) == 2 and isinstance(p[0], str) for p in pairs)):
+        raise TypeError(f"{where} must be a table of limits ({{'velocity': 5.0}}) or (name, value) "
+                        f"pairs, got {value!r:.60}")
+    return pairs
 
 
 def config_digest(config: Config, ignore: tuple[str, ...] = ()) -> str:
