@@ -206,16 +206,16 @@ def test_an_infeasible_solution_is_told_where_it_exceeds_its_limits(tmp_path, ca
     assert main(["evaluate", str(sol), "--out", str(tmp_path / "fast.csv")]) == 0
     out = capsys.readouterr().out
     assert re.search(r"^INFEASIBLE: velocity reaches [\d.]+ of its limit$", out, re.M), out
-    where = re.findall(r"^  exceeded      (\w+) ([\d.]+) of the limit \(([\d.]+) (\S+)\) on "
-                       r"leg (\d) at t = ([\d.]+) s; over it in (?:1 stretch|\d+ stretches) "
+    where = re.findall(r"^  exceeded      (\w+) reaches (-?[\d.]+) (\S+), ([\d.]+) of the limit, "
+                       r"on leg (\d) at t = ([\d.]+) s; over it in (?:1 stretch|\d+ stretches) "
                        r"from t = ([\d.]+) s, ([\d.]+) s in all$", out, re.M)
     assert "velocity" in [w[0] for w in where], out
     header, rows = read_csv(tmp_path / "fast.csv")
-    for name, ratio, value, unit, leg, t, first, total in where:
+    for name, value, unit, ratio, leg, t, first, total in where:
         column = {"velocity": "vel", "acceleration": "acc", "jerk": "jerk", "force": "force"}[name]
         col = header.index(next(h for h in header if h.startswith(f"{column}{leg}_")))
         at = int(np.argmin(np.abs(rows[:, 0] - float(t))))
-        assert abs(rows[at, col]) == pytest.approx(float(value), rel=1e-4)
+        assert rows[at, col] == pytest.approx(float(value), rel=1e-4)
         assert 0.0 <= float(first) <= float(t) <= 8.0 and 0.0 < float(total) < 8.0
 
 

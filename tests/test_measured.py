@@ -155,7 +155,7 @@ def test_an_infeasible_motion_says_which_limits_where_and_when(motion, tmp_path,
     assert main(["evaluate", "--poses", str(path), "--out", str(tmp_path / "o.csv")]) == 0
     out = capsys.readouterr().out
     assert "INFEASIBLE: " in out
-    lines = re.findall(r"(?m)^  exceeded      (\w+) ([\d.]+) of the limit \(.*\) on leg (\d) at "
+    lines = re.findall(r"(?m)^  exceeded      (\w+) reaches \S+ \S+, ([\d.]+) of the limit, on leg (\d) at "
                        r"t = ([\d.]+) s; over it in (\d+) stretch(?:es)? from t = ([\d.]+) s, "
                        r"([\d.]+) s in all$", out)
     assert {m[0] for m in lines} >= {"velocity", "acceleration"}, out

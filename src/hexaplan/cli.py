@@ -433,8 +433,8 @@ def _smoothing_words(t, poses, fitted, smooth: float) -> tuple[str, str | None]:
 
 def _exceeded_where(problem, prof, times, utilisation) -> list[str]:
     """For each limit a sampled motion exceeds: its peak, where (the leg, joint or pair) and
-    when, and the stretches of samples over it (``"velocity 1.250 of the limit (18.744 mm/s)
-    on leg 4 at t = 5.61 s; over it in 2 stretches from t = 0.62 s, 6.1 s in all"``)."""
+    when, and the stretches of samples over it (``"velocity reaches 18.744 mm/s, 1.250 of the
+    limit, on leg 4 at t = 5.61 s; over it in 2 stretches from t = 0.62 s, 6.1 s in all"``)."""
     import numpy as np
 
     out = []
@@ -454,9 +454,10 @@ def _exceeded_where(problem, prof, times, utilisation) -> list[str]:
             total = float(np.sum(times[ends] - times[starts]))
             value = float(c.values(prof)[0, s, k])
             runs = "1 stretch" if len(starts) == 1 else f"{len(starts)} stretches"
-            out.append(f"{c.key} {r[s, k]:.3f} of the limit ({sig(value, 5)} {c.unit}".rstrip()
-                       + f") on {c.component_labels()[k]} at t = {sig(times[s], 6)} s; over it "
-                       f"in {runs} from t = {sig(times[starts[0]], 6)} s, {sig(total, 4)} s in all")
+            amount = f"{sig(value, 5)} {c.unit}".rstrip()
+            out.append(f"{c.key} reaches {amount}, {r[s, k]:.3f} of the limit, on "
+                       f"{c.component_labels()[k]} at t = {sig(times[s], 6)} s; over it in {runs} "
+                       f"from t = {sig(times[starts[0]], 6)} s, {sig(total, 4)} s in all")
     return out
 
 
