@@ -292,6 +292,8 @@ def test_one_leg_far_out_is_refused_in_one_line_not_a_traceback(tmp_path, capsys
     assert err.count("\n") == 1 and "row 3" in err and "Traceback" not in err, err
     with pytest.raises(ValueError, match="did not converge"):
         hm.forward_kinematics(config, far)
+    with pytest.raises(ValueError, match=r"leg lengths must be positive \(mm\), got -118"):
+        hm.forward_kinematics(config, -np.ones(6) * 118.0)      # not "did not converge"
     mech = hp.build_mechanism(config)
     both = forward_kinematics(mech, np.array([home, far]) * 1e-3, mech.home)
     assert list(both.converged) == [True, False]          # one bad row does not sink the other
