@@ -130,6 +130,9 @@ BAD_FILES = {
                        r"^t\.csv: line 1: missing column goal_z_mm$"),
     "missing columns": (HEADER.replace(",goal_z_mm", "").replace(",start_x_mm", "") + "\n",
                         r"^t\.csv: line 1: missing columns start_x_mm, goal_z_mm$"),
+    "misspelled column": (HEADER.replace("goal_gamma_deg", "goal_gama_deg") + "\n" + ROW_A + "\n",
+                          r"^t\.csv: line 1: missing column goal_gamma_deg \(is 'goal_gama_deg' a "
+                          r"misspelling of it\?\)$"),
     "unknown column": (HEADER + ",speed\n" + ROW_A + ",1\n", r"line 1: unknown column 'speed'"),
     "column twice": (HEADER + ",id\n", r"line 1: column 'id' appears twice"),
     "short row": (HEADER + "\n" + ROW_A + "\nb,1,2\n", r"^t\.csv: line 3: 3 fields, the header has 13$"),

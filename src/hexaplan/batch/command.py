@@ -161,7 +161,7 @@ def run(args) -> int:
              f"a local Dask cluster of {workers} worker process{'es' if workers != 1 else ''}")
     print(f"hexaplan batch: {len(tasks)} task{'s' if len(tasks) != 1 else ''} on "
           f"{printable(config.mechanism.name)}; {opt.algorithm}, population {opt.population}, "
-          f"{opt.generations} generations, refine {'on' if opt.refine else 'off'}, seed "
+          f"{opt.generations} generation{'s' if opt.generations != 1 else ''}, refine {'on' if opt.refine else 'off'}, seed "
           f"{opt.seed} unless a task has its own; on {where} -> {out}/", flush=True)
     try:
         with RunLock(out, what="hexaplan batch", notice=_note):
@@ -191,7 +191,8 @@ def run(args) -> int:
         files.append(f"{out}/ID/ (a run folder per planned task)")
     if grid is not None:
         files = [f"{out}/tasks.csv"] + files + [f"{out}/map.png"]
-    print(f"batch: {len(result.rows)} tasks: {tally}{kept}; {result.wall_s:.1f} s"
+    print(f"batch: {len(result.rows)} task{'s' if len(result.rows) != 1 else ''}: {tally}{kept}; "
+          f"{result.wall_s:.1f} s"
           + (f" on {result.workers} worker{'s' if result.workers != 1 else ''}"
              if result.workers else "")
           + f"; wrote {', '.join(files)}")
