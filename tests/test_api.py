@@ -340,3 +340,27 @@ def test_a_stage_s_limits_in_another_shape_are_refused_by_name(given):
     with pytest.raises(UserError, match=r"task\.stages\[0\]\.limits must be a table of limits"):
         hp.make_config(c.mechanism, c.limits, hp.Task(start=c.task.start, goal=tuple(c.task.goal),
                                                       stages=stages))
+
+
+def test_saving_a_solution_that_fails_its_certificate_warns(small_result, tmp_path):
+    """Judged on a machine with a third of the velocity limit, the knee fails: save writes it
+    (marked feasible false) with a warning naming the limit; export refuses it."""
+    import warnings
+
+    knee = small_result.select("knee")
+    path = knee.save(tmp_path / "knee.json")
+    slow = tmp_path / "slow.toml"
+    from hexaplan.config import default_config_text
+
+    slow.write_text(re.sub(r"(?m)^velocity = [\d.]+", "velocity = 5.0", default_config_text()))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        judged = hp.load_solution(path, config=slow)
+    with pytest.warns(UserWarning, match=r"fails its certificate on its config \(velocity may reach"):
+        judged.save(tmp_path / "slow-knee.json")
+    assert json.loads((tmp_path / "slow-knee.json").read_text())["feasible"] is False
+    with pytest.raises(UserError, match="velocity reaches"):
+        judged.export(tmp_path / "slow.csv", rate=50)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        knee.save(tmp_path / "again.json")                    # a certified one: no warning

@@ -160,10 +160,19 @@ class Solution:
     def save(self, path: str | Path) -> Path:
         """Certify, then write the solution JSON (:meth:`record`), atomically. A motion that
         fails its certificate is written too, marked ``"feasible": false`` (``export``
-        refuses it)."""
+        refuses it), with a :class:`UserWarning` naming the limit."""
+        import warnings
+
         from .io import write_json
 
-        return write_json(self._target(path), self.record())
+        target = self._target(path)
+        record = self.record()
+        if not record["feasible"]:
+            worst = max(record["certified_utilisation"].items(), key=lambda kv: kv[1])
+            warnings.warn(f"{self._name} fails its certificate on its config ({worst[0]} may "
+                          f"reach {worst[1]:.4g} of its limit): written to {path}, marked "
+                          "feasible false; export refuses it", UserWarning, stacklevel=2)
+        return write_json(target, record)
 
     def export(self, path: str | Path, rate: float, fmt: str | None = None) -> Path:
         """Certify, then write controller setpoints at ``rate`` Hz (CSV, or JSON when
