@@ -364,3 +364,17 @@ def test_saving_a_solution_that_fails_its_certificate_warns(small_result, tmp_pa
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         knee.save(tmp_path / "again.json")                    # a certified one: no warning
+
+
+def test_plan_warns_what_the_command_notes(tmp_path):
+    """Principal moments no rigid body has: ``hexaplan plan`` printed a note, ``plan()`` was
+    silent."""
+    from hexaplan.config import default_config_text
+
+    text, n = re.subn(r"(?m)^inertia = \[73\.2, 143\.3, 73\.2\]", "inertia = [10.0, 10.0, 143.3]",
+                      default_config_text())
+    assert n == 1
+    path = tmp_path / "odd.toml"
+    path.write_text(text)
+    with pytest.warns(UserWarning, match=r"mechanism\.platform\.inertia .*no rigid body"):
+        hp.plan(path, population=8, generations=0, refine=False)

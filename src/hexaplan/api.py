@@ -399,4 +399,10 @@ def plan(config: Config | str | Path | None = None, *, out: str | Path | None = 
         config = parse_config(config_to_toml(config.with_optimizer(**changes)), config.source)
     if config.is_sequence:
         raise UserError(f"{config.source}: a sequence: use hexaplan.optimize.sequence.plan_sequence")
+    import warnings
+
+    from .plausibility import config_notes
+
+    for note in config_notes(config):            # what hexaplan plan prints as notes
+        warnings.warn(note, UserWarning, stacklevel=2)
     return PlanResult(run=run_plan(config, out, resume=resume, progress=progress, workers=workers))
