@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import csv
 import json
-import re
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +21,7 @@ from hexaplan.config import default_config_text, load_config, parse_config, stag
 from hexaplan.optimize import pareto
 from hexaplan.optimize.sequence import combine_fronts
 from hexaplan.io import TRAJECTORY_COLUMNS
+from tomltext import with_time_bound
 
 WAY = [80.0, 1040.0, -5.0, 4.36, -2.58, 3.24]
 GOAL = [103.26, 1028.47, -6.18, 4.36, -2.58, 3.24]
@@ -107,12 +107,7 @@ def test_times_an_ulp_apart_that_the_dwell_makes_equal_leave_no_dominated_member
 def planned(tmp_path_factory):
     folder = tmp_path_factory.mktemp("seq")
     cfg = folder / "seq.toml"
-    # stages of at most 20 s (60 by default): the tiny search's slowest motions are the
-    # longest, and their 1 kHz tables were most of the fixture's time
-    text, count = re.subn(r"(?m)^time_bounds = \[0\.1, 60\.0\]", "time_bounds = [0.1, 20.0]",
-                          sequence_text())
-    assert count == 1
-    cfg.write_text(text)
+    cfg.write_text(with_time_bound(sequence_text(), 20.0))        # stages of at most 20 s
     out = folder / "run"
     import hexaplan.cli
     import hexaplan.optimize.run as run_module

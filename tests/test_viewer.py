@@ -136,12 +136,10 @@ def run_dir(tmp_path_factory) -> Path:
     import hexaplan.cli
     from hexaplan.config import default_config_text
     from hexaplan.report import build_report
+    from tomltext import with_time_bound
 
     folder = tmp_path_factory.mktemp("viewer")
-    text, count = re.subn(r"(?m)^time_bounds = \[0\.1, 60\.0\]", "time_bounds = [0.1, 20.0]",
-                          default_config_text())
-    assert count == 1
-    (folder / "short.toml").write_text(text)
+    (folder / "short.toml").write_text(with_time_bound(default_config_text(), 20.0))
     out = folder / "run"
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(hexaplan.cli, "_build_report", lambda out, records=None: None)

@@ -24,3 +24,15 @@ def toml_text(data: dict, prefix: str = "") -> str:
         if isinstance(v, dict):
             out.append(toml_text(v, f"{prefix}.{k}" if prefix else k))
     return "\n".join(out)
+
+
+def with_time_bound(text: str, seconds: float) -> str:
+    """A config's TOML ``text`` (with the default ``time_bounds = [0.1, 60.0]``) whose motions
+    last at most ``seconds``: a fixture's tiny search keeps its slowest motions, and their
+    1 kHz tables are most of its time at 60 s."""
+    import re
+
+    out, count = re.subn(r"(?m)^time_bounds = \[0\.1, 60\.0\]", f"time_bounds = [0.1, {seconds!r}]",
+                         text)
+    assert count == 1, "the config has no default time_bounds line"
+    return out
