@@ -376,5 +376,10 @@ def test_plan_warns_what_the_command_notes(tmp_path):
     assert n == 1
     path = tmp_path / "odd.toml"
     path.write_text(text)
-    with pytest.warns(UserWarning, match=r"mechanism\.platform\.inertia .*no rigid body"):
+    with pytest.warns(UserWarning) as seen:
         hp.plan(path, population=8, generations=0, refine=False)
+    notes = [str(w.message) for w in seen]
+    assert any(re.match(r"mechanism\.platform\.inertia .*no rigid body", n) for n in notes), notes
+    # and the paper's reference is not compared with a changed machine: said too
+    assert any("[reference] solutions (paper Table III) were made for another problem" in n
+               for n in notes), notes
