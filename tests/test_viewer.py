@@ -227,7 +227,10 @@ def test_machine_view_draws_and_plays(run_dir, browser):
     browser.js("document.getElementById('mv-play').click()")
     moving, rate = _frames(browser, 6)
     assert moving["playing"] and 0.0 < moving["t"] < moving["tf"]
-    assert moving["draws"] >= state["draws"] + 6
+    # a redraw in every frame but, at most, the first (which may only start the view's clock:
+    # whether the click's frame or this count's comes first is the browser's; 6 >= 1 + 6 failed
+    # once in a fresh clone)
+    assert moving["draws"] >= state["draws"] + 5
     assert rate == pytest.approx(1.0, rel=1e-9)
     assert np.abs(np.subtract(moving["top"], state["top"])).max() > 1e-6
     assert np.abs(np.subtract(moving["lengths"], state["lengths"])).max() > 1e-6
