@@ -84,8 +84,7 @@ def forward_kinematics(config: Config | str | None, lengths_mm, guess=None) -> n
     mech = _mechanism(config)
     lengths = _six(lengths_mm, "leg lengths") * MM
     if not np.all(lengths > 0.0):
-        bad = np.asarray(lengths_mm, dtype=float)[~(lengths > 0.0)]
-        raise ValueError(f"leg lengths must be positive (mm), got {float(bad.flat[0]):g}")
+        raise ValueError(f"leg lengths must be positive (mm), got {lengths[lengths <= 0.0][0] / MM:g}")
     start = mech.home if guess is None else pose_to_si(_six(guess, "guess"))
     result = fk(mech, lengths, np.broadcast_to(start, lengths.shape[:-1] + (6,)))
     if not np.all(result.converged):

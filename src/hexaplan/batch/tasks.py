@@ -188,15 +188,14 @@ def parse_tasks(text: str, source: str = "tasks.csv") -> list[BatchTask]:
             raise UserError(f"{source}: line {header_line}: column {printable(name)!r} appears twice")
         seen[name] = k
     missing = [c for c in TASK_COLUMNS if c not in seen]
+    unknown = [c for c in header if c not in TASK_COLUMNS and c != "seed"]
     if missing:
         import difflib
 
-        strange = [c for c in header if c not in TASK_COLUMNS and c != "seed"]
-        close = difflib.get_close_matches(missing[0], strange, n=1, cutoff=0.6)
+        close = difflib.get_close_matches(missing[0], unknown, n=1, cutoff=0.6)
         hint = f" (is {printable(repr(close[0]))} a misspelling of it?)" if close else ""
         raise UserError(f"{source}: line {header_line}: missing column"
                         f"{'s' if len(missing) > 1 else ''} {', '.join(missing)}{hint}")
-    unknown = [c for c in header if c not in TASK_COLUMNS and c != "seed"]
     if unknown:
         raise UserError(f"{source}: line {header_line}: unknown column {printable(repr(unknown[0]))}"
                         f"; the columns are {', '.join(TASK_COLUMNS)} and optional seed")
