@@ -288,8 +288,10 @@ def assert_clean_late_stop(done: Finished, folder: Path, ref: Reference, phase: 
     assert not (folder / "manifest.json").exists(), "an interrupted folder claims to be complete"
     if phase in ("refinement", "certification"):
         assert f"interrupted during {phase} (" in done.stderr, done.stderr
-    if phase == "writing":            # it said "after generation N", as if in the search
-        assert f"interrupted while writing {folder}/ (incomplete: no manifest yet) after" in \
+    if phase in ("writing", "before writing"):   # it said "after generation N", as if in
+        # the search; and a signal just after plan() returned, "while starting"
+        where = "while writing" if phase == "writing" else "before writing"
+        assert f"interrupted {where} {folder}/ (incomplete: no manifest yet) after" in \
             done.stderr, done.stderr
 
 
@@ -309,12 +311,12 @@ def test_sigterm_in_refinement_and_in_certification_then_resume(reference, tmp_p
     assert_same_results(folder, ref)
 
 
-@pytest.mark.parametrize("name", ["front.csv", "summary.json"])
-def test_sigterm_while_the_run_folder_is_written_then_resume(reference, tmp_path, name):
+@pytest.mark.parametrize("event", ["planned", "file=front.csv", "file=summary.json"])
+def test_sigterm_while_the_run_folder_is_written_then_resume(reference, tmp_path, event):
     ref = reference
     folder = tmp_path / "writing"
-    done = run_to_end(plan_argv(ref.config, folder), tmp_path, at=f"SIGTERM@file={name}")
-    assert_clean_late_stop(done, folder, ref, "writing")
+    done = run_to_end(plan_argv(ref.config, folder), tmp_path, at=f"SIGTERM@{event}")
+    assert_clean_late_stop(done, folder, ref, "before writing" if event == "planned" else "writing")
     done = run_to_end(plan_argv(ref.config, folder, resume=True), tmp_path)
     assert done.returncode == 0, done.stderr
     assert_same_results(folder, ref)
@@ -333,6 +335,25 @@ def test_sigterm_after_the_manifest_says_the_folder_is_complete(reference, tmp_p
     assert_same_results(folder, ref)
     assert main_status(["select", str(folder), "--by", "knee", "--out",
                         str(tmp_path / "knee.json")]) == 0
+
+
+def test_a_signal_before_the_simulations_says_resume_simulates_them(reference, tmp_path):
+    """``plan --simulate`` stopped once the folder is written but before its simulations: the
+    folder is complete, the message says the simulations are missing and that --resume does
+    them (``hexaplan report`` cannot), and the resume does."""
+    folder = tmp_path / "sim"
+    argv = plan_argv(reference.config, folder) + ["--simulate", "--no-report"]
+    done = run_to_end(argv, tmp_path, at="SIGTERM@file=manifest.json")
+    assert done.returncode == 130, done.stderr
+    lines = done.stderr.splitlines()
+    assert len(lines) == 1 and "is complete" in lines[0], lines
+    assert "simulations are not all done" in lines[0] and "--resume" in lines[0], lines
+    assert not (folder / "simulations").exists()
+    done = run_to_end(argv + ["--resume"], tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert sorted(p.name for p in (folder / "simulations").iterdir()) == sorted(
+        ["min_time", "min_energy", "min_jerk"])
+    assert_same_results(folder, reference)
 
 
 @pytest.mark.parametrize("sig", ["SIGTERM", "SIGINT"])

@@ -591,22 +591,26 @@ def _plan_locked(args, out: Path, config) -> int:
         _note(note)
     if config.is_sequence:
         return _plan_sequence(args, out, config)
+    result = None
+    writing = simulating = False
     try:
         with terminate_as_interrupt():
             hook({"header": True})
             warm = _ReportWarmUp(enabled=not args.no_report)
-            with RunProgress(enabled=not args.quiet) as bar:
-                def progress(rec):
-                    bar(rec)
-                    hook(rec)
-                    if "stage" in rec:                  # the search is over
-                        warm.start()
-                try:
-                    result = plan(config, out, resume=args.resume, progress=progress)
-                finally:
-                    warm.join()
             try:
+                with RunProgress(enabled=not args.quiet) as bar:
+                    def progress(rec):
+                        bar(rec)
+                        hook(rec)
+                        if "stage" in rec:                  # the search is over
+                            warm.start()
+                    try:
+                        result = plan(config, out, resume=args.resume, progress=progress)
+                    finally:
+                        warm.join()
+                    hook({"planned": True})
                 records: dict = {}
+                writing, simulating = True, args.simulate
                 info = write_run(result, out, on_file=lambda name: hook({"file": name}),
                                  records=records)
                 if result.empty:
@@ -614,27 +618,44 @@ def _plan_locked(args, out: Path, config) -> int:
                     finished()
                     return code
                 _print_plan_summary(result, info, out)
-                if args.simulate:
+                if simulating:
                     _simulate_extremes(out, quiet=args.quiet)
+                    simulating = False
                 if not args.no_report:
                     _build_report(out, records)
                 finished()
                 hook({"finished": True})
             except KeyboardInterrupt:
-                # write_run clears an earlier manifest first and writes its own last: with
-                # one, the run folder is complete, and only figures and reports are lost
-                if (out / "manifest.json").is_file():
-                    raise Interrupted(result.history[-1]["generation"], out, message=(
-                        f"interrupted after the run was written: {out}/ is complete (its "
-                        f"manifest lists every file); `hexaplan report {out}` draws its figures "
-                        "and report")) from None
-                # every file is written whole or not at all; the checkpoint holds the search
-                raise Interrupted(result.history[-1]["generation"], out / "checkpoint.bin",
-                                  stage=f"while writing {out}/ (incomplete: no manifest yet)"
-                                  ) from None
+                if result is None:          # before plan() took over the signals
+                    raise
+                raise _interrupted_after_plan(out, result, writing, simulating) from None
     except Interrupted as exc:
         return _report_interrupt(exc)
     return 0
+
+
+def _interrupted_after_plan(out: Path, result, writing: bool, simulating: bool):
+    """The interruption of ``plan`` once its search, refinement and certification are done:
+    before or while the run folder is written (``writing``: write_run was called), or after:
+    before its ``--simulate`` simulations were all done (``simulating``), or in the report."""
+    from .optimize.run import Interrupted
+
+    generation = result.history[-1]["generation"]
+    # write_run clears an earlier manifest first and writes its own last: with one, the run
+    # folder is complete, and only the simulations, figures and report are lost
+    if writing and (out / "manifest.json").is_file():
+        if simulating:
+            then = ("its simulations are not all done: the same command with --resume runs "
+                    "them (hexaplan report does not simulate)")
+        else:
+            then = f"`hexaplan report {out}` draws its figures and report"
+        return Interrupted(generation, out, message=(
+            f"interrupted after the run was written: {out}/ is complete (its manifest lists "
+            f"every file); {then}"))
+    # every file is written whole or not at all; the checkpoint holds the search
+    where = f"while writing {out}/" if writing else f"before writing {out}/"
+    return Interrupted(generation, out / "checkpoint.bin",
+                       stage=f"{where} (incomplete: no manifest yet)")
 
 
 def _plan_sequence(args, out: Path, config) -> int:
@@ -647,11 +668,14 @@ def _plan_sequence(args, out: Path, config) -> int:
     names = [s.name for s in config.task.stages]
     print(f"a sequence of {len(names)} stages: " + " -> ".join(printable(n) for n in names),
           flush=True)
+    result = None
+    writing = False
     try:
         with terminate_as_interrupt():
-            with RunProgress(enabled=not args.quiet) as progress:
-                result = plan_sequence(config, out, resume=args.resume, progress=progress)
             try:
+                with RunProgress(enabled=not args.quiet) as progress:
+                    result = plan_sequence(config, out, resume=args.resume, progress=progress)
+                writing = True          # write_sequence_run clears an earlier manifest first
                 info = write_sequence_run(result, out)
                 if result.empty:
                     empty = ", ".join(info["nothing_feasible"]["stages_without_front"]) or "none"
@@ -664,7 +688,9 @@ def _plan_sequence(args, out: Path, config) -> int:
                 _print_sequence_summary(result, info, out)
                 finished()
             except KeyboardInterrupt:
-                if (out / "manifest.json").is_file():
+                if result is None:          # before plan_sequence() took over the signals
+                    raise
+                if writing and (out / "manifest.json").is_file():
                     raise Interrupted(0, out, message=(
                         f"interrupted after the sequence was written: {out}/ is complete (its "
                         f"manifest lists every file); `hexaplan report {out}` draws its "

@@ -12,6 +12,8 @@ when ``EVENT`` happens:
   checkpoint generation, written);
 * ``stage=NAME:K``: at the ``K``-th progress report of stage ``NAME`` (``refine``,
   ``certify``; ``K = 0`` is the stage's start);
+* ``planned``: when the search, refinement and certification are done, before the run folder
+  is written;
 * ``file=NAME``: just after the run-folder file ``NAME`` (e.g. ``front.csv``) is written;
 * ``finished``: when everything is written and printed, just before the command returns.
 
@@ -45,7 +47,7 @@ def signal_hook() -> Callable[[dict], None]:
     state = {"sent": False, "count": {}}
 
     def matches(rec: dict) -> bool:
-        if key in ("header", "launch", "finished"):
+        if key in ("header", "launch", "planned", "finished"):
             return bool(rec.get(key))
         if key == "generation":
             return "stage" not in rec and rec.get("generation") == int(value)
