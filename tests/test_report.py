@@ -318,7 +318,7 @@ def test_report_draws_selected_solutions_and_simulations(run_dir, tmp_path, caps
     text = re.sub(r"<[^>]+>", "", caption.group(1))
     assert "controller pd" in text and "largest position error 1.250 mm" in text
     assert "feedback ratio 0.5000" in text and "rms position error 0.4000 mm" in text
-    assert "ignored" not in text
+    assert "ignored" not in text and "warning" not in text
     assert "no simulation.json" in page and "unfinished" not in page
     # the selected solution is a member of the front: a button selects it in the page
     knee = json.loads((run / "selected-knee.json").read_text())
@@ -327,6 +327,25 @@ def test_report_draws_selected_solutions_and_simulations(run_dir, tmp_path, caps
     data = json.loads(blob.group(1))
     assert str(knee["front_index"]) in data["force"]          # its forces, for the machine view
     assert not _leftovers(run)
+
+
+def test_a_simulation_caption_warns_of_saturation_and_end_stops():
+    """A simulation whose force saturated or whose leg reached an end stop says so first in
+    its caption, before the other values (of which only the first few fit)."""
+    from types import SimpleNamespace
+
+    from hexaplan.report.figures import simulation_caption
+
+    info = {"controller": "feedforward-pd", "max_position_error_mm": 180.0, "saturated": True,
+            "reached_end_stop": True,
+            "end_stop": {"leg": 6, "stop": "retracted", "t_s": 0.227, "stroke_mm": -143.2}}
+    info |= {f"value_{k}_mm": float(k) for k in range(20)}
+    text = simulation_caption(SimpleNamespace(name="heavy", info=info))
+    assert "warning: the commanded force reached the force limit" in text, text
+    assert "warning: leg 6 reached its retracted end stop at t = 0.227 s" in text, text
+    quiet = simulation_caption(SimpleNamespace(name="fine", info=info | {
+        "saturated": False, "reached_end_stop": False}))
+    assert "warning" not in quiet, quiet
 
 
 def test_report_refuses_a_bad_simulation(run_dir, tmp_path, capsys):

@@ -736,10 +736,18 @@ def _simulate_extremes(out: Path, quiet: bool = False) -> None:
         written = simulate_run_folder(
             out, progress=lambda name, done, total: progress(
                 {"stage": "simulate", "done": done, "total": total}))
+    from .sim.command import end_stop_words
+
     for name, result in written.items():
         summary = result.summary()
         print(f"simulated {name}: max position error {sig(summary['max_position_error_mm'], 3)} mm, "
               f"feedback ratio {sig(summary['feedback_ratio'], 3)} -> {out}/simulations/{name}/")
+        if summary["saturated"]:
+            print(f"hexaplan: warning: simulating {name}, the commanded force reached the force "
+                  f"limit ({summary['force_limit_N']:g} N)", file=sys.stderr)
+        if summary["reached_end_stop"]:
+            print(f"hexaplan: warning: simulating {name}, {end_stop_words(summary)}",
+                  file=sys.stderr)
 
 
 def _report_nothing(result, info: dict, out: Path) -> int:

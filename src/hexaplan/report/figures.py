@@ -235,6 +235,13 @@ def simulation_caption(sim) -> str:
         v = info.get(key)
         if isinstance(v, (int, float)) and not isinstance(v, bool):
             parts.append(f"{what} {sig(v, 4)} {unit}".rstrip())
+    if info.get("saturated") is True:
+        parts.append("warning: the commanded force reached the force limit")
+    stop = info.get("end_stop")
+    if info.get("reached_end_stop") is True and isinstance(stop, dict):
+        when = stop.get("t_s")
+        when = f" at t = {when:.3f} s" if isinstance(when, (int, float)) else ""
+        parts.append(f"warning: leg {stop.get('leg')} reached its {stop.get('stop')} end stop{when}")
     for key, v in info.items():
         if key in known or len(parts) >= 10:
             continue

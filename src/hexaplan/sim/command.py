@@ -141,12 +141,26 @@ def run(args) -> int:
     if s["saturated"] and not result.diverged:
         print(f"hexaplan: warning: the commanded force reached the force limit "
               f"({s['force_limit_N']:g} N): the motion was not tracked as planned", file=sys.stderr)
+    if s["reached_end_stop"] and not result.diverged:
+        print(f"hexaplan: warning: {end_stop_words(s)}", file=sys.stderr)
     if result.diverged:
         print("hexaplan: warning: the simulation went unstable and was stopped at "
               f"t = {result.t[-1]:.3f} s", file=sys.stderr)
     print(f"wrote {out}/simulation.csv, simulation.json, tracking.png"
           + (f"; model {args.model_out}" if args.model_out else ""))
     return 0
+
+
+def end_stop_words(summary: dict) -> str:
+    """What a simulation that reached a leg's end stop did there, in one line."""
+    stop = summary["end_stop"]
+    lo, hi = stop["range_mm"]
+    over = -summary["end_stop_margin_mm"]
+    depth = (f", {over:.3g} mm through it (the simulated stops are stiff, not rigid)"
+             if over > 1e-6 else "")
+    return (f"leg {stop['leg']} reached its {stop['stop']} end stop at t = {stop['t_s']:.3f} s: "
+            f"stroke {stop['stroke_mm']:.4g} mm, the slide's range [{lo:.4g}, {hi:.4g}] mm"
+            f"{depth}; the motion was not tracked as planned")
 
 
 def _warn_if_outside_limits(opened) -> None:

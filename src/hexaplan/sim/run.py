@@ -132,6 +132,28 @@ class SimulationResult:
         fb = float(np.abs(self.feedback).max(initial=0.0))
         return fb / dyn if dyn > 0 else math.inf
 
+    @property
+    def slide(self) -> np.ndarray:
+        """(n, 6) simulated slide position, the stroke ``l_i - l_i(home)`` (m)."""
+        return self.sim_lengths - np.asarray(self.machine.mechanism.stroke_zero)
+
+    def end_stop(self) -> dict:
+        """The simulated legs against their end stops (the model's slide ranges: the stroke
+        limit, within the leg-length range when set): the smallest margin to a stop (m;
+        negative: through it, MuJoCo's limits being stiff but not rigid), on which leg
+        (1-based), at which stop (``"retracted"``, ``"extended"``) and when."""
+        lo, hi = np.asarray(self.machine.slide_range, dtype=float).T
+        slide = self.slide
+        below, above = slide - lo, hi - slide
+        margin = np.minimum(below, above)
+        k = int(np.argmin(margin)) if margin.size else 0
+        row, leg = divmod(k, 6)
+        return {"margin": float(margin.flat[k]) if margin.size else math.inf, "leg": leg + 1,
+                "stop": "retracted" if below.flat[k] <= above.flat[k] else "extended",
+                "t": float(self.t[row]) if len(self.t) else 0.0,
+                "slide": float(slide.flat[k]) if margin.size else 0.0,
+                "range": (float(lo[leg]), float(hi[leg]))}
+
     def summary(self) -> dict:
         """The ``simulation.json`` record (mm, deg, N, J, s)."""
         import mujoco
@@ -142,6 +164,7 @@ class SimulationResult:
         limit = self.force_limit
         peak = float(np.abs(self.force).max(initial=0.0))
         rel = (self.energy - self.plan_energy) / self.plan_energy if self.plan_energy else math.nan
+        stop = self.end_stop()
         out = {
             "max_position_error_mm": float(self.position_error.max() / MM),
             "max_angle_error_deg": float(self.angle_error.max() / DEG),
@@ -163,6 +186,13 @@ class SimulationResult:
             "max_platform_joint_angle_deg": float(self.platform_angle.max() / DEG),
             "base_joint_angle_limit_deg": self.limits.get("base_joint_angle"),
             "platform_joint_angle_limit_deg": self.limits.get("platform_joint_angle"),
+            "min_stroke_mm": float(self.slide.min(initial=math.inf) / MM),
+            "max_stroke_mm": float(self.slide.max(initial=-math.inf) / MM),
+            "end_stop_margin_mm": _finite(stop["margin"] / MM),
+            "end_stop": {"leg": stop["leg"], "stop": stop["stop"], "t_s": stop["t"],
+                         "stroke_mm": stop["slide"] / MM,
+                         "range_mm": [v / MM for v in stop["range"]]},
+            "reached_end_stop": bool(stop["margin"] <= 0.0),
             "timestep_s": self.timestep,
             "rate_Hz": self.rate,
             "duration_s": self.duration,
