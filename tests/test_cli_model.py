@@ -120,6 +120,40 @@ def test_check_shows_a_micrometre_move_in_significant_digits(tmp_path):
     assert floor == pytest.approx(32 * travel / duration**3, rel=5e-3), jerk_line   # 3 digits
 
 
+def _near_singular_goal(text: str, beta: float = 85.0) -> str:
+    """The default task with its goal turned ``beta`` deg about y, on a machine whose stroke,
+    force and time bounds allow it and whose only safety limit left is ``condition_number``."""
+    goal = re.search(r"^goal = \[(.*)\]", text, re.M)
+    values = goal.group(1).split(",")
+    values[4] = f" {beta}"
+    text = text.replace(goal.group(0), "goal = [" + ",".join(values) + "]")
+    text = re.sub(r"^(base_joint_angle|platform_joint_angle|leg_clearance|leg_length) .*\n", "",
+                  text, flags=re.M)
+    return text.replace("stroke = 250.0", "stroke = 2000.0").replace(
+        "force = 3500.0", "force = 100000.0")
+
+
+def test_check_notes_a_path_near_a_singular_pose_without_a_conditioning_limit(tmp_path, capsys):
+    """Without limits.condition_number nothing kept check from passing a goal 85 deg about y
+    (condition number 31, static forces far above the start's) without a word; with the
+    limit it is refused, and the default task (2.3) gets no note."""
+    from hexaplan.cli import main
+    from hexaplan.config import default_config_text
+
+    text = _near_singular_goal(default_config_text())
+    (tmp_path / "limited.toml").write_text(text)
+    (tmp_path / "open.toml").write_text(re.sub(r"^condition_number .*\n", "", text, flags=re.M))
+    assert main(["check", "--config", str(tmp_path / "open.toml")]) == 0
+    out = capsys.readouterr().out
+    assert re.search(r"note: the straight path comes near a singular pose: the condition number "
+                     r"of the scaled Jacobian reaches 3\d\.?\d* at the goal; .* no "
+                     r"limits.condition_number keeps the motion away", out), out
+    assert main(["check", "--config", str(tmp_path / "limited.toml")]) == 2
+    assert "condition number" in capsys.readouterr().err
+    assert main(["check"]) == 0
+    assert "singular" not in capsys.readouterr().out
+
+
 def test_check_prints_the_reference_figures(tmp_path):
     proc = hexaplan("check", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr

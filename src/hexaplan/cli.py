@@ -154,6 +154,10 @@ def cmd_check(args) -> int:
     return 0
 
 
+NEAR_SINGULAR = 20.0
+"""``check`` notes a straight path whose condition number exceeds this when no
+``limits.condition_number`` is set (the shipped machines' paths stay below 5, their limits
+are 10 to 20)."""
 NEAR_FLOOR = 0.05
 """``check`` notes a longest allowed duration less than this fraction above the time floor."""
 
@@ -203,6 +207,15 @@ def _check_task(config, mech, args) -> None:
     unset = [c.key for c in CONSTRAINT_TYPES if lim.get(c.key) is None]
     if unset:
         print("not checked (no limit set): " + ", ".join(unset))
+    kappa, where = rep.path_condition
+    if lim.get("condition_number") is None and kappa > NEAR_SINGULAR:
+        at = ("at the goal" if where == 1.0 else "at the start" if where == 0.0
+              else f"at {100 * where:.0f}% of the way")
+        print(f"  note: the straight path comes near a singular pose: the condition number of "
+              f"the scaled Jacobian reaches {sig(kappa, 3)} {at}; there a small motion needs "
+              f"large leg forces and the platform loses stiffness, and no "
+              f"limits.condition_number keeps the motion away (the shipped machines set 10 to "
+              f"20)")
     print(f"lower bound on time: {sig(rep.min_time, 4)} s (leg {rep.min_time_leg + 1} must travel "
           f"{sig(rep.travel[rep.min_time_leg] / MM, 5)} mm under {lim.velocity:g} mm/s, "
           f"{lim.acceleration:g} mm/s^2, {lim.jerk:g} mm/s^3)")

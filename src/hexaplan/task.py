@@ -42,6 +42,7 @@ import numpy as np
 
 from .config import Config, printable
 from .constraints import build_constraints
+from .constraints.conditioning import condition_numbers
 from .dynamics import static_forces
 from .errors import UserError
 from .kinematics import jacobian, leg_lengths
@@ -118,6 +119,9 @@ class TaskReport:
     """``{constraint key: (peak |ratio| on the straight path, component index, value in
     interface units at that peak)}`` of every active geometric constraint (those a slow
     motion along the straight path must respect whatever its timing)."""
+    path_condition: tuple = (1.0, 0.0)
+    """``(largest condition number of the scaled Jacobian on the straight path, where: its
+    fraction of the way from the start)``, whether or not ``limits.condition_number`` is set."""
 
 
 def _static_work(mech: Mechanism, poses: np.ndarray) -> float:
@@ -172,6 +176,8 @@ def analyse_task(config: Config, mech: Mechanism) -> TaskReport:
         r = np.where(np.isnan(r), np.inf, r)
         s, k = np.unravel_index(int(np.argmax(r)), r.shape)
         peaks[c.key] = (float(r[s, k]), int(k), float(c.values(prof)[0, s, k]))
+    kappa = np.nan_to_num(condition_numbers(prof, mech)[0], nan=np.inf)
+    worst = int(np.argmax(kappa))
     return TaskReport(
         start_lengths=ls, goal_lengths=lg, travel=travel,
         stroke_start=ls - mech.stroke_zero, stroke_goal=lg - mech.stroke_zero,
@@ -179,6 +185,7 @@ def analyse_task(config: Config, mech: Mechanism) -> TaskReport:
         leg_min_times=times, min_time=float(times.max()), min_time_leg=int(times.argmax()),
         min_jerk=float(32.0 * travel.max() / t_max**3), max_duration=t_max,
         energy_scale=_static_work(mech, path), path_peaks=peaks,
+        path_condition=(float(kappa[worst]), worst / max(len(path) - 1, 1)),
     )
 
 
