@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import functools
 import math
 import tomllib
 
@@ -200,8 +201,20 @@ def near(base, spread):
         lambda d: [float(b) + float(x) for b, x in zip(base, d)])
 
 
+_VALID_VALUES: dict = {}
+
+
 def valid_value(path: str, data: dict):
-    """A strategy of valid values for ``path`` (some depend on the rest of ``data``)."""
+    """A strategy of valid values for ``path`` (the stages' depend on the rest of ``data``;
+    the others are built once: building strategies per example was most of the time)."""
+    if KINDS[path] == "stages":
+        return _valid_value(path, data)
+    if path not in _VALID_VALUES:
+        _VALID_VALUES[path] = _valid_value(path, data)
+    return _VALID_VALUES[path]
+
+
+def _valid_value(path: str, data: dict):
     kind = KINDS[path]
     section, _, key = path.rpartition(".")
     default = _get(DEFAULT, path) if _has(DEFAULT, path) else None
@@ -397,7 +410,9 @@ def bad_points():
     return st.one_of(wrong_count, bad_point, a_string, st.floats(-1e3, 1e3), nan)
 
 
+@functools.lru_cache(maxsize=None)
 def invalid_value(path: str):
+    """A strategy of invalid values for ``path`` (built once per path)."""
     kind = KINDS[path]
     if kind == "string":
         return st.one_of(st.floats(allow_nan=True), st.integers(), st.booleans(),
@@ -513,13 +528,28 @@ def test_an_unknown_key_is_refused_naming_it(path, suffix):
 # decoding
 
 
+_CONTROL_STRATEGIES: dict = {}
+
+
+def _control_points(layout):
+    """Every free control coordinate at its lower bound, its upper bound or between: one
+    strategy per layout, built once (building hypothesis strategies per example was most of
+    this file's time)."""
+    key = (layout.lower[:6 * layout.n_free].tobytes(), layout.upper[:6 * layout.n_free].tobytes())
+    if key not in _CONTROL_STRATEGIES:
+        lo, hi = layout.lower, layout.upper
+        _CONTROL_STRATEGIES[key] = st.tuples(*(
+            st.one_of(st.just(float(lo[i])), st.just(float(hi[i])),
+                      st.floats(float(lo[i]), float(hi[i])))
+            for i in range(6 * layout.n_free)))
+    return _CONTROL_STRATEGIES[key]
+
+
 @st.composite
 def decision_vectors(draw, layout):
     lo, hi = layout.lower, layout.upper
     n_ctrl = 6 * layout.n_free
-    ctrl = [draw(st.one_of(st.just(float(lo[i])), st.just(float(hi[i])),
-                           st.floats(float(lo[i]), float(hi[i]))))
-            for i in range(n_ctrl)]
+    ctrl = list(draw(_control_points(layout)))
     t_lo, t_hi = float(lo[n_ctrl]), float(hi[n_ctrl])
     value = st.one_of(st.just(t_lo), st.just(t_hi), st.floats(t_lo, t_hi))
     if draw(st.booleans()):          # independent values: mostly distinct
