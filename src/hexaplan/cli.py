@@ -725,7 +725,7 @@ def _print_sequence_summary(result, info: dict, out: Path) -> None:
     for col in ("stage", "dwell (s)", "front", "time floor (s)", "limits overridden"):
         table.add_column(col, justify="right")
     for s in info["stages"]:
-        table.add_row(printable(s["name"]), sig(s["dwell_s"], 4), str(s["front_size"]),
+        table.add_row(printable(s["name"]), f"{s['dwell_s']:g}", str(s["front_size"]),
                       sig(s["lower_bounds"]["time_s"]),
                       ", ".join(f"{k} {v}" for k, v in s["limits_overridden"].items()) or "-")
     console.print(table)
