@@ -465,3 +465,16 @@ def test_the_binding_limit_is_judged_on_the_sampled_peak():
     # several limits at the sampled peak: each is named, the closest first
     assert _status(_certificate([0.985, 0.999], [0.99, 0.9995])) == \
         "feasible (certified); binding limits: force (1.000), velocity (0.990)"
+
+
+def test_every_binding_limit_of_an_extreme_is_named_the_closest_first():
+    """The default run's fastest motion holds its velocity (0.99970) and its acceleration
+    (0.99978) limit: summary.json, plan's table and the report named only the closest."""
+    from hexaplan.problem import Evaluation
+
+    ev = Evaluation(F=np.zeros((3, 3)), energies=np.zeros((3, 3)),
+                    names=["velocity", "acceleration", "force"],
+                    utilisation=np.array([[0.99970, 0.99978, 0.5], [0.2, 0.3, 0.1],
+                                          [0.985, np.nan, 0.99]]))
+    assert ev.binding_all() == [["acceleration", "velocity"], [], ["force", "velocity"]]
+    assert ev.binding() == ["acceleration", None, "force"]

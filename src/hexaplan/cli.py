@@ -1072,12 +1072,12 @@ def _print_plan_summary(result, info: dict, out: Path) -> None:
     names = result.problem.names
     for name, entry in info["extremes"].items():
         i = entry["index"]
-        bind = entry.get("binding")             # judged on the sampled peak
+        binds = entry.get("binding_limits") or []     # judged on the sampled peak
         bound = result.certified[i]
         worst = names[int(np.argmax(bound))]
         ext.add_row(name, sig(entry["time_s"]), sig(entry["energy_J"]),
                     sig(entry["max_jerk_mm_s3"], 4),
-                    f"{bind} {bound[names.index(bind)]:.3f}" if bind
+                    ", ".join(f"{b} {bound[names.index(b)]:.3f}" for b in binds) if binds
                     else f"none ({worst} {bound.max():.3f})")
     console.print(ext)
     lb = info["lower_bounds"]

@@ -72,11 +72,13 @@ def summary(result: RunResult) -> dict:
     task = result.task
     names = result.problem.objective_names
     extremes = {}
+    binding = ev.binding_all()
     for name in EXTREMES:
         if len(F):
             i = choose(F, name.replace("_", "-"))
             extremes[name] = {"index": i, **dict(zip(names, map(float, F[i]))),
-                              "binding": ev.binding()[i]}
+                              "binding": binding[i][0] if binding[i] else None,
+                              "binding_limits": binding[i]}
     out = {
         "hexaplan": "plan",
         "mechanism": result.config.mechanism.name,

@@ -70,13 +70,19 @@ class Evaluation:
         """(n, n_obj) objectives in interface units: s, J, mm/s^3."""
         return self.F * np.asarray(self.scale)
 
-    def binding(self, threshold: float = BINDING) -> list[str | None]:
-        """The limit each motion is pressed against (utilisation >= ``threshold``), or None."""
-        out: list[str | None] = []
+    def binding_all(self, threshold: float = BINDING) -> list[list[str]]:
+        """The limits each motion is pressed against (utilisation >= ``threshold``), the
+        closest first (a fast motion often holds its velocity and its acceleration limit)."""
+        out: list[list[str]] = []
         for row in self.utilisation:
-            k = int(np.argmax(row)) if len(row) else 0
-            out.append(self.names[k] if len(row) and row[k] >= threshold else None)
+            order = np.argsort(-row, kind="stable")
+            out.append([self.names[k] for k in order if row[k] >= threshold])
         return out
+
+    def binding(self, threshold: float = BINDING) -> list[str | None]:
+        """The limit each motion is pressed against most closely (the first of
+        :meth:`binding_all`), or None."""
+        return [names[0] if names else None for names in self.binding_all(threshold)]
 
     def worst(self) -> list[tuple[str, float]]:
         """``(name, utilisation)`` of the largest utilisation of each motion."""

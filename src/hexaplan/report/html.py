@@ -277,6 +277,8 @@ def _table3(run: RunData, rows: list) -> str:
 
 
 def _extremes(run: RunData) -> str:
+    from ..problem import BINDING
+
     if not run.extremes:
         from ..output import nothing_found
 
@@ -285,7 +287,7 @@ def _extremes(run: RunData) -> str:
                 f'({_e(why)}).</p>')
     head = ("<tr><th class=l>solution</th><th>#</th><th>time (s)</th><th>energy (J)</th>"
             "<th>max jerk (mm/s³)</th>"
-            + "".join(f"<th>{_e(u.replace('_', ' '))}<br><span class=muted>of "
+            + "".join(f"<th>{_e(u.replace('_', ' '))}<br><span class=muted>limit "
                       f"{_e(_limit_value(run.limit_info[u].setting))} {_e(_unit(run.limit_info[u].unit))}</span></th>"
                       for u in run.util_keys)
             + "<th class=l>binding limit<br><span class=muted>sampled peak</span></th>"
@@ -294,11 +296,14 @@ def _extremes(run: RunData) -> str:
     for name, i in run.extremes.items():
         t, e, j = run.F[i]
         util = run.U[i]
-        cells = "".join(f'<td class="{"hot" if u > 0.98 else ""}">{_pct(u)}</td>' for u in util)
+        cells = "".join(f'<td class="{"hot" if u >= BINDING else ""}">{_pct(u)}</td>'
+                        for u in util)
         tr = run.trajectories.get(name)
-        binding = run.util_keys[int(np.argmax(util))]
-        binding_text = (f"{binding} ({_pct(util.max())})" if util.max() >= 0.98 else
-                        f"none (largest: {binding} {_pct(util.max())})")
+        order = np.argsort(-util, kind="stable")
+        binds = [k for k in order if util[k] >= BINDING]
+        top = run.util_keys[int(order[0])] if len(order) else "-"
+        binding_text = (", ".join(f"{run.util_keys[k]} ({_pct(util[k])})" for k in binds)
+                        if binds else f"none (largest: {top} {_pct(util.max(initial=0.0))})")
         body.append(
             f'<tr data-index="{i}"><td class=l><span class="swatch" style="background:'
             f'{SOLUTION_COLOURS[name]}"></span>{SOLUTION_LABELS[name]}</td><td>{i}</td>'

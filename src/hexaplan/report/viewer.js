@@ -380,7 +380,7 @@
       const v = f.u[k], pct = Math.min(100, 100 * v);
       const cls = v > 0.98 ? "hot" : v > 0.8 ? "warm" : "";
       return `<div class="util"><span class="ulabel">${u.replace(/_/g, " ")}</span><span class="ubar"><span class="${cls}" style="width:${pct}%"></span></span>` +
-        `<span class="uval">${pctText(v)} of ${D.limit_text[u]}</span></div>`;
+        `<span class="uval">${pctText(v)} (limit ${D.limit_text[u]})</span></div>`;
     }).join("");
     const s = M.sample(mech, f, 400);
     const coord = (lo, labels, offset) => labels.map((lab, k) => ({
