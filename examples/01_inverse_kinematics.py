@@ -38,7 +38,9 @@ sv = np.linalg.svd(J, compute_uv=False)
 print()
 print("Jacobian at the goal, rows [s_i^T, ((R B_i) x s_i)^T]:")
 print(J)
-print(f"condition number {sv[0] / sv[-1]:.2f} (far from singular)")
+print(f"condition number of this SI Jacobian {sv[0] / sv[-1]:.2f} (far from singular; "
+      "limits.condition_number applies to the scaled one of hexaplan check, twist at the "
+      "joints' centroid and angular rows over the characteristic length)")
 
 # Its pose-coordinate form dl/dP agrees with a central finite difference of the IK.
 dP = hp.pose_jacobian(mech, goal)

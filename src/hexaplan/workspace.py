@@ -159,7 +159,7 @@ def workspace_figure(config: Config, slices: list[WorkspaceSlice], path: str | P
                      fontsize=11)
     handles = [Patch(color=colours[0], label="reachable")]
     limits = slices[0].limits or tuple(n.replace("_", " ") for n in names)
-    handles += [Patch(color=colours[k + 1], label=f"ends by {text}")
+    handles += [Patch(color=colours[k + 1], label=f"outside the limit {text}")
                 for k, text in enumerate(limits)]
     fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 3), frameon=False,
                fontsize=9)
