@@ -301,6 +301,11 @@ def test_report_draws_selected_solutions_and_simulations(run_dir, tmp_path, caps
          "rms_position_error_mm": 0.4, "nested": {"ignored": True}}))
     _png(sims / "no-metrics" / "tracking.png")        # no simulation.json: a plain caption
     (sims / "unfinished").mkdir()                    # no tracking.png: left out
+    # hexaplan simulate's own folders beside the run's solutions (its default --out)
+    _png(run / "trajectories" / "min_time.sim" / "tracking.png")
+    (run / "trajectories" / "min_time.sim" / "simulation.json").write_text(json.dumps(
+        {"controller": "feedforward-pd", "max_position_error_mm": 0.002}))
+    _png(run / "selected-knee.sim" / "tracking.png")
     capsys.readouterr()
     assert main(["report", str(run)]) == 0
     assert "wrote" in capsys.readouterr().out
@@ -313,7 +318,9 @@ def test_report_draws_selected_solutions_and_simulations(run_dir, tmp_path, caps
         assert figs / f"{stem}_selected-knee.svg" in written
     assert not any("simulations" in p.parts for p in written)    # shown, not written
     page = (run / "report.html").read_text(encoding="utf-8")
-    assert page.count('<img src="data:image/png;base64,') == len(STEMS) + 4 + 2
+    assert page.count('<img src="data:image/png;base64,') == len(STEMS) + 4 + 2 + 2
+    assert "Tracking of the simulation in trajectories/min_time.sim/: controller feedforward-pd" \
+        in page and "Tracking of the simulation in selected-knee.sim/" in page
     caption = re.search(r'<figure id="fig-simulation_pd">.*?<figcaption>(.*?)</figcaption>', page, re.S)
     text = re.sub(r"<[^>]+>", "", caption.group(1))
     assert "controller pd" in text and "largest position error 1.250 mm" in text

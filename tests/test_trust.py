@@ -218,14 +218,15 @@ def test_a_plan_into_an_earlier_runs_folder_leaves_none_of_its_outputs(tmp_path,
     out = tmp_path / "run"
     stale = {"figures/legs_min_time.png": "old", "simulations/min_time/simulation.json": "{}",
              "report.html": "<html>old</html>", "trajectories/min_time.sim/tracking.png": "old",
-             "front.json": "[]", "summary.json": "{}", "selected-knee.json": "{}"}
+             "front.json": "[]", "summary.json": "{}", "selected-knee.json": "{}",
+             "selected-knee.sim/tracking.png": "old"}
     for name, text in stale.items():
         (out / name).parent.mkdir(parents=True, exist_ok=True)
         (out / name).write_text(text)
     (out / "notes.txt").write_text("the user's own file")
     assert main(["plan", "--out", str(out)] + SMALL) == 0, capsys.readouterr().err
     for name in ("figures", "simulations", "report.html", "trajectories/min_time.sim",
-                 "selected-knee.json"):
+                 "selected-knee.json", "selected-knee.sim"):
         assert not (out / name).exists(), f"{name} of the earlier run is still there"
     assert (out / "notes.txt").read_text() == "the user's own file"
     assert json.loads((out / "front.json").read_text()), "the new front was not written"

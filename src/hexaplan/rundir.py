@@ -40,9 +40,10 @@ RUN_FILES = ("front.csv", "front.json", "config.toml", "history.csv", "summary.j
 RUN_FOLDERS = ("trajectories", "figures", "simulations")
 """The folders they make (a sequence's ``stages/`` is cleared stage by stage; see
 :func:`clear_run`)."""
-RUN_PATTERNS = ("selected-*.json",)
-"""Files that commands add to a run folder (``hexaplan select``'s default output): they
-belong to that run's front and go with it."""
+RUN_PATTERNS = ("selected-*.json", "selected-*.sim")
+"""Files that commands add to a run folder (``hexaplan select``'s default output, and the
+folder ``hexaplan simulate`` writes beside one by default): they belong to that run's front
+and go with it."""
 
 
 def _alive(pid: int) -> bool:
@@ -174,7 +175,10 @@ def clear_run(folder: str | Path, stages: list[str] | None = None) -> None:
             (folder / name).unlink(missing_ok=True)
         for pattern in RUN_PATTERNS:
             for path in folder.glob(pattern):
-                path.unlink(missing_ok=True)
+                if path.is_dir() and not path.is_symlink():
+                    shutil.rmtree(path)
+                else:
+                    path.unlink(missing_ok=True)
         for name in RUN_FOLDERS:
             path = folder / name
             if path.is_symlink():

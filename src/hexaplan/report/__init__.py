@@ -12,8 +12,10 @@
                                                 the same for each solution saved into the folder
                                                 by ``hexaplan select`` (evaluated at 1 kHz)
     run_dir/report.html                         one page, no network needed: the figures,
-                                                each simulation's simulations/<name>/tracking.png,
-                                                and an interactive front and machine view
+                                                each simulation's tracking.png (simulations/*/,
+                                                and hexaplan simulate's trajectories/*.sim/ and
+                                                selected-*.sim/), and an interactive front and
+                                                machine view
 
 Every file is written atomically (a temporary name in the same folder, then a rename). All
 inputs are read and checked before the first file is written, so a bad folder raises one

@@ -5,7 +5,8 @@ written, so that a bad or incomplete folder ends with one :class:`~hexaplan.erro
 naming the file and leaves nothing half-built behind. Besides what ``plan`` writes, a run
 folder may hold solutions chosen with ``hexaplan select`` (``selected-*.json``, evaluated here
 at 1 kHz on their own machine) and simulations (``simulations/<name>/tracking.png`` with its
-``simulation.json``); both are optional.
+``simulation.json``, and ``hexaplan simulate``'s own folders beside the run's solutions:
+``trajectories/<extreme>.sim/``, ``selected-<kind>.sim/``); both are optional.
 """
 
 from __future__ import annotations
@@ -41,16 +42,21 @@ class Simulation:
     Attributes
     ----------
     name : str
-        The folder name under ``simulations/``.
+        The folder name under ``simulations/``; for one of ``hexaplan simulate``'s own folders
+        beside a solution of the run, its path with ``-`` for ``/``
+        (``trajectories-min_time.sim``).
     png : Path
         ``tracking.png``.
     info : dict
         ``simulation.json`` (empty when there is none).
+    folder : str
+        Its folder, relative to the run folder (``simulations/pd``).
     """
 
     name: str
     png: Path
     info: dict
+    folder: str = ""
 
 
 @dataclass
@@ -276,19 +282,26 @@ def load_selected(run_dir: Path, config, front_size: int | None = None) -> dict[
 
 
 def load_simulations(run_dir: Path) -> list[Simulation]:
-    """The simulations of a run folder: ``simulations/<name>/tracking.png`` and, when present,
-    its ``simulation.json`` (a folder without ``tracking.png`` is skipped).
+    """The simulations of a run folder: ``simulations/<name>/tracking.png`` (``plan
+    --simulate``'s), then those ``hexaplan simulate`` wrote beside the folder's own solutions
+    by default (``trajectories/<extreme>.sim/``, ``selected-<kind>.sim/``), each with its
+    ``simulation.json`` when present (a folder without ``tracking.png`` is skipped).
 
     Raises
     ------
     UserError
         When a ``tracking.png`` is not a PNG or a ``simulation.json`` is not a JSON object.
     """
-    folder = run_dir / "simulations"
-    if not folder.is_dir():
-        return []
+    folders = []
+    if (run_dir / "simulations").is_dir():
+        folders += sorted(p for p in (run_dir / "simulations").iterdir() if p.is_dir())
+    beside = [p.with_suffix(".sim") for p in sorted((run_dir / "trajectories").glob("*.json"))]
+    beside += [p.with_suffix(".sim") for p in sorted(run_dir.glob("selected-*.json"))]
+    folders += [p for p in beside if p.is_dir()]
     out = []
-    for sub in sorted(p for p in folder.iterdir() if p.is_dir()):
+    for sub in folders:
+        rel = sub.relative_to(run_dir).as_posix()
+        name = sub.name if rel.startswith("simulations/") else rel.replace("/", "-")
         png = sub / "tracking.png"
         if not png.is_file():
             continue
@@ -305,5 +318,5 @@ def load_simulations(run_dir: Path) -> list[Simulation]:
             info = read_json(meta)
             if not isinstance(info, dict):
                 raise UserError(f"{meta}: must be a JSON object")
-        out.append(Simulation(name=sub.name, png=png, info=info))
+        out.append(Simulation(name=name, png=png, info=info, folder=rel))
     return out

@@ -250,7 +250,8 @@ def simulation_caption(sim) -> str:
         elif isinstance(v, str) and len(v) <= 60:
             parts.append(f"{_words(key)} {v}")
     body = "; ".join(printable(p) for p in parts) if parts else "no simulation.json beside it"
-    return f"Tracking of the simulation in simulations/{printable(sim.name)}/: {body}."
+    folder = getattr(sim, "folder", "") or f"simulations/{sim.name}"
+    return f"Tracking of the simulation in {printable(folder)}/: {body}."
 
 
 _UNITS = (("_mm_s2", " mm/s²"), ("_mm_s", " mm/s"), ("_mm", " mm"), ("_deg", " deg"),
