@@ -98,6 +98,28 @@ def _scaled_platform_file(tmp_path, factor):
     return path
 
 
+@pytest.mark.parametrize("name", [None, "precision", "simulator"])
+def test_gravity_along_the_machine_gives_no_note_and_across_it_one(name):
+    """The shipped machines stand on their base (gravity along the legs' mean direction, y up
+    or z up) and hang from it (gravity reversed): no note. Gravity turned into the base's
+    plane (the default's y-up gravity left in a z-up machine's config) gets one, naming the
+    gravity a standing machine has."""
+    from hexaplan.plausibility import gravity_notes
+
+    config = load_config(name)
+    mech = build_mechanism(config)
+    g = tuple(config.mechanism.gravity)
+    assert gravity_notes(config, mech) == []
+    assert gravity_notes(_with(config, gravity=tuple(-v for v in g)), mech) == []
+    up = "y" if g[1] else "z"
+    sideways = (-9.81, 0.0, 0.0)
+    notes = gravity_notes(_with(config, gravity=sideways), mech)
+    assert len(notes) == 1 and notes[0].startswith("mechanism.gravity [-9.81, 0.0, 0.0] m/s^2 is ")
+    standing = [0.0, 0.0, 0.0]
+    standing["xyz".index(up)] = -9.81
+    assert f"({up} on this machine)" in notes[0] and f"gravity = {standing}" in notes[0], notes
+
+
 def test_check_prints_the_notes_and_still_passes(tmp_path, capsys):
     path = _scaled_platform_file(tmp_path, 1e6)
     assert main(["check", "--config", str(path)]) == 0

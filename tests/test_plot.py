@@ -103,6 +103,40 @@ def test_plot_record_is_the_solution_on_its_machine(solution):
     assert rec.label == "solution" and rec.euler == opened.config.mechanism.euler
 
 
+def test_the_leg_length_stops_are_drawn_on_the_stroke_plot(solution):
+    """A leg_length range (a limit that can bind) was in no figure: the stroke plot draws each
+    leg's two stops, ``lo - l_i(home)`` and ``hi - l_i(home)``, dotted in its colour, and its
+    title says so."""
+    import dataclasses
+
+    import matplotlib
+
+    from hexaplan.report.histories import legs_figure
+    from hexaplan.report.records import LimitInfo, solution_record
+    from hexaplan.report.style import rc
+
+    rec = solution_record(solution)
+    home = rec.legs["len"][0] - rec.legs["stroke"][0]
+    stops = (float(home.min()) - 30.0, float(home.max()) + 40.0)
+    rec = dataclasses.replace(rec, limit_info=rec.limit_info | {"leg_length": LimitInfo(
+        "leg_length", "leg length", "mm", stops, "leg length in range")})
+    with matplotlib.rc_context(rc()):
+        ax = legs_figure(rec).axes[0]
+    from matplotlib.colors import same_color
+
+    from hexaplan.report.style import LEG_COLOURS
+
+    # axhline: two equal y values; in a leg's colour (the stroke limit's lines are black)
+    dotted = sorted(round(float(line.get_ydata()[0]), 9) for line in ax.get_lines()
+                    if len(set(line.get_ydata())) == 1
+                    and any(same_color(line.get_color(), c) for c in LEG_COLOURS))
+    expected = sorted(round(float(b - h), 9) for h in home for b in stops)
+    assert dotted == expected, (dotted, expected)
+    assert "leg_length stops" in ax.get_title(loc="left")
+    lo, hi = ax.get_ylim()
+    assert lo < min(expected) and max(expected) < hi           # all within 1.5 x the view
+
+
 def test_no_figure_cuts_off_text(solution):
     """Every single-solution figure, with long labels and large numbers, and the animation's
     frame: nothing drawn reaches past an edge."""

@@ -133,7 +133,42 @@ def unit_notes(config: Config, mechanism=None) -> list[str]:
 
     mech = mechanism if mechanism is not None else build_mechanism(config)
     longest = float(np.max(leg_lengths(mech, pose_to_si(config.task.start))))
-    return machine_notes(config, longest if np.isfinite(longest) else 0.0) + angle_notes(config)
+    return (machine_notes(config, longest if np.isfinite(longest) else 0.0)
+            + gravity_notes(config, mech) + angle_notes(config))
+
+
+SIDEWAYS = 0.5
+"""``gravity_notes`` notes a gravity whose component along the legs' mean direction is less
+than this fraction of it (more than 60 degrees from the base-platform axis)."""
+
+
+def gravity_notes(config: Config, mechanism) -> list[str]:
+    """A gravity nearly in the base's plane: at the task's start the legs, on average, point
+    from the base towards the platform, and gravity on a standing (or a hanging) machine lies
+    along that direction; one more than 60 degrees from it is most often the default's y-up
+    ``[0, -9.81, 0]`` left in the config of a z-up machine (a machine on a wall has it so, and
+    keeps the note)."""
+    from .kinematics import leg_vectors
+    from .units import pose_to_si
+
+    g = np.asarray(config.mechanism.gravity, dtype=float)
+    axis = np.mean(leg_vectors(mechanism, pose_to_si(config.task.start)), axis=0)
+    gn, an = float(np.linalg.norm(g)), float(np.linalg.norm(axis))
+    if gn == 0.0 or an == 0.0 or not (np.isfinite(gn) and np.isfinite(an)):
+        return []
+    along = abs(float(g @ axis)) / (gn * an)
+    if along >= SIDEWAYS:
+        return []
+    up = axis / an
+    closest = int(np.argmax(np.abs(up)))
+    suggest = [0.0, 0.0, 0.0]
+    suggest[closest] = -round(gn, 4) * float(np.sign(up[closest]))
+    angle = float(np.degrees(np.arccos(min(along, 1.0))))
+    return [f"mechanism.gravity {list(map(float, g))} m/s^2 is {angle:.0f} deg from the axis "
+            f"from the base to the platform ({'xyz'[closest]} on this machine): gravity nearly "
+            f"in the base's plane is most often the default's y-up gravity left in the config "
+            f"of a {'xyz'[closest]}-up machine; a machine standing on its base has gravity = "
+            f"{suggest}"]
 
 
 ANGLES = ("alpha", "beta", "gamma")

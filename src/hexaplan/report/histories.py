@@ -75,13 +75,32 @@ def _limit(ax, limit: float, peak: float, unit: str, what: str) -> None:
     if share >= OFF_SCALE:
         for s in (1, -1):
             ax.axhline(s * limit, **LIMIT_STYLE, zorder=2)
-        ax.set_ylim(-1.12 * limit, 1.12 * limit)
+        # the limit and the whole signal in view (a motion judged on tighter limits than
+        # it was planned for goes beyond them)
+        top = max(1.12 * limit, 1.05 * peak)
+        ax.set_ylim(-top, top)
         note = "dashed"
     else:
         note = "off scale"
     ax.text(1.0, 1.02, f"peak |{what}| {peak:.4g} {unit} = {100 * share:.3g} % of the limit "
             f"±{limit:g} {unit} ({note})", transform=ax.transAxes, ha="right", va="bottom",
             fontsize=9, color="#b00000" if share > 0.98 else "#333333")
+
+
+def _leg_length_stops(ax, tr: Trajectory, stops) -> None:
+    """The ``leg_length = [lo, hi]`` stops as strokes, each leg's in its colour (legs of other
+    home lengths have them at other strokes), the view widened to show those near it."""
+    home = tr.legs["len"][0] - tr.legs["stroke"][0]
+    levels = np.array([[float(b) - h for b in stops] for h in home])
+    lo, hi = ax.get_ylim()
+    reach = 1.5 * max(abs(lo), abs(hi))
+    for i, c in enumerate(LEG_COLOURS):
+        for level in levels[i]:
+            ax.axhline(level, color=c, lw=1.0, ls=(0, (1, 2)), zorder=1)
+    near = levels[np.abs(levels) <= reach]
+    if near.size:
+        pad = 0.04 * (max(hi, near.max()) - min(lo, near.min()))
+        ax.set_ylim(min(lo, near.min() - pad), max(hi, near.max() + pad))
 
 
 def _legs(ax, tr: Trajectory, key: str) -> None:
@@ -162,7 +181,11 @@ def legs_figure(tr: Trajectory) -> "MplFigure":
     _legs(a1, tr, "stroke")
     _limit(a1, lim["stroke"], tr.peaks["stroke"].max(), "mm", "stroke")
     a1.set_ylabel("leg displacement d_i (mm)")
-    a1.set_title("stroke: d_i = l_i − l_i(home)", loc="left")
+    title = "stroke: d_i = l_i − l_i(home)"
+    if lim.get("leg_length") is not None and len(tr.t):
+        _leg_length_stops(a1, tr, lim["leg_length"])
+        title += "; dotted: each leg's leg_length stops"
+    a1.set_title(title, loc="left")
     _legs(a2, tr, "jerk")
     _limit(a2, lim["jerk"], tr.peaks["jerk"].max(), "mm/s³", "jerk")
     a2.set_ylabel("leg jerk d³l_i/dt³ (mm/s³)")
