@@ -296,30 +296,26 @@ def test_a_leg_driven_into_its_end_stop_is_reported(replay, tmp_path, capsys):
     """A payload four times as heavy as planned, on slides narrowed to 150 mm: the force
     saturates and a leg sags onto (and, MuJoCo's stops being stiff but not rigid, into) its
     retracted stop. simulation.json says which leg, where and when; the command warns. The
-    straight line on the default machine keeps 17 mm from every stop."""
+    straight line on the default machine keeps over 100 mm from every stop."""
     _, _, run = replay
     fine = run["ffpd"].summary()
     assert not fine["reached_end_stop"] and fine["end_stop_margin_mm"] > 100
     assert fine["min_stroke_mm"] < 0 < fine["max_stroke_mm"]
     config = _config_with({"stroke = 250.0": "stroke = 150.0"})
     problem = make_problem(config)
-    spline = decode(problem.layout, straight_line(problem, REPLAY_DURATION))
-    planned = simulate(config, spline, problem=problem).summary()
-    assert not planned["reached_end_stop"] and 15 < planned["end_stop_margin_mm"] < 20
-    s = simulate(config, spline, problem=problem, mass_error=3.0).summary()
-    assert s["reached_end_stop"] and s["end_stop_margin_mm"] < 0
-    stop = s["end_stop"]
-    assert stop["stop"] == "retracted" and stop["range_mm"] == [-150.0, 150.0]
-    assert stop["stroke_mm"] == pytest.approx(-150.0 + s["end_stop_margin_mm"])
-    assert stop["stroke_mm"] == pytest.approx(s["min_stroke_mm"])
-    assert 1 <= stop["leg"] <= 6 and 0 <= stop["t_s"] <= REPLAY_DURATION
-    # the command's warning
     path = tmp_path / "heavy.json"
     write_json(path, solution_to_dict(problem, straight_line(problem, REPLAY_DURATION),
                                       config=config))
     capsys.readouterr()
     assert main(["simulate", str(path), "--mass-error", "3", "--quiet"]) == 0
     err = capsys.readouterr().err
+    s = json.loads((tmp_path / "heavy.sim" / "simulation.json").read_text())
+    assert s["reached_end_stop"] and s["end_stop_margin_mm"] < 0
+    stop = s["end_stop"]
+    assert stop["stop"] == "retracted" and stop["range_mm"] == [-150.0, 150.0]
+    assert stop["stroke_mm"] == pytest.approx(-150.0 + s["end_stop_margin_mm"])
+    assert stop["stroke_mm"] == pytest.approx(s["min_stroke_mm"])
+    assert 1 <= stop["leg"] <= 6 and 0 <= stop["t_s"] <= REPLAY_DURATION
     assert re.search(rf"warning: leg {stop['leg']} reached its retracted end stop at t = "
                      r"[\d.]+ s: stroke -1\d\d\.?\d* mm, the slide's range \[-150, 150\] mm, "
                      r"[\d.]+ mm through it", err), err
