@@ -255,7 +255,7 @@ def _status(cert) -> str:
     certified bound. Several binding limits are all named, the closest first."""
     import numpy as np
 
-    from .problem import BINDING
+    from .problem import BINDING, binding_order
 
     name, bound = cert.worst()
     util = cert.evaluation.utilisation[0]
@@ -263,7 +263,7 @@ def _status(cert) -> str:
     sampled = float(util[names.index(name)])
     if cert.passed:
         top = int(np.argmax(util))
-        binding = [k for k in np.argsort(-util, kind="stable") if util[k] >= BINDING]
+        binding = binding_order(util)
         if binding:
             bind = (("binding limit: " if len(binding) == 1 else "binding limits: ")
                     + ", ".join(f"{names[k]} ({float(cert.bound[k]):.3f})" for k in binding))

@@ -36,6 +36,13 @@ BINDING = 0.98
 """A limit *binds* a motion when its utilisation is at least this (else no limit binds)."""
 
 
+def binding_order(utilisation, threshold: float = BINDING) -> list[int]:
+    """Indices of the limits one motion's ``utilisation (k,)`` binds (at least
+    ``threshold``), the closest first; ties keep the limits' order."""
+    row = np.asarray(utilisation, dtype=float)
+    return [int(k) for k in np.argsort(-row, kind="stable") if row[k] >= threshold]
+
+
 @dataclass(frozen=True)
 class Evaluation:
     """Scores of a batch of motions (SI inside; ``objectives_out`` in interface units)."""
@@ -73,11 +80,8 @@ class Evaluation:
     def binding_all(self, threshold: float = BINDING) -> list[list[str]]:
         """The limits each motion is pressed against (utilisation >= ``threshold``), the
         closest first (a fast motion often holds its velocity and its acceleration limit)."""
-        out: list[list[str]] = []
-        for row in self.utilisation:
-            order = np.argsort(-row, kind="stable")
-            out.append([self.names[k] for k in order if row[k] >= threshold])
-        return out
+        return [[self.names[k] for k in binding_order(row, threshold)]
+                for row in self.utilisation]
 
     def binding(self, threshold: float = BINDING) -> list[str | None]:
         """The limit each motion is pressed against most closely (the first of

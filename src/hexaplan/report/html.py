@@ -277,7 +277,7 @@ def _table3(run: RunData, rows: list) -> str:
 
 
 def _extremes(run: RunData) -> str:
-    from ..problem import BINDING
+    from ..problem import BINDING, binding_order
 
     if not run.extremes:
         from ..output import nothing_found
@@ -299,9 +299,8 @@ def _extremes(run: RunData) -> str:
         cells = "".join(f'<td class="{"hot" if u >= BINDING else ""}">{_pct(u)}</td>'
                         for u in util)
         tr = run.trajectories.get(name)
-        order = np.argsort(-util, kind="stable")
-        binds = [k for k in order if util[k] >= BINDING]
-        top = run.util_keys[int(order[0])] if len(order) else "-"
+        binds = binding_order(util)
+        top = run.util_keys[int(np.argmax(util))] if len(util) else "-"
         binding_text = (", ".join(f"{run.util_keys[k]} ({_pct(util[k])})" for k in binds)
                         if binds else f"none (largest: {top} {_pct(util.max(initial=0.0))})")
         body.append(

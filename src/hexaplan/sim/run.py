@@ -137,21 +137,23 @@ class SimulationResult:
         """(n, 6) simulated slide position, the stroke ``l_i - l_i(home)`` (m)."""
         return self.sim_lengths - np.asarray(self.machine.mechanism.stroke_zero)
 
-    def end_stop(self) -> dict:
+    def end_stop(self, slide: np.ndarray | None = None) -> dict:
         """The simulated legs against their end stops (the model's slide ranges: the stroke
         limit, within the leg-length range when set): the smallest margin to a stop (m;
         negative: through it, MuJoCo's limits being stiff but not rigid), on which leg
-        (1-based), at which stop (``"retracted"``, ``"extended"``) and when."""
+        (1-based), at which stop (``"retracted"``, ``"extended"``) and when. ``slide``:
+        :attr:`slide`, when the caller has it."""
         lo, hi = np.asarray(self.machine.slide_range, dtype=float).T
-        slide = self.slide
+        slide = self.slide if slide is None else slide
+        if not slide.size:
+            return {"margin": math.inf, "leg": 1, "stop": "retracted", "t": 0.0, "slide": 0.0,
+                    "range": (float(lo[0]), float(hi[0]))}
         below, above = slide - lo, hi - slide
         margin = np.minimum(below, above)
-        k = int(np.argmin(margin)) if margin.size else 0
-        row, leg = divmod(k, 6)
-        return {"margin": float(margin.flat[k]) if margin.size else math.inf, "leg": leg + 1,
-                "stop": "retracted" if below.flat[k] <= above.flat[k] else "extended",
-                "t": float(self.t[row]) if len(self.t) else 0.0,
-                "slide": float(slide.flat[k]) if margin.size else 0.0,
+        row, leg = divmod(int(np.argmin(margin)), 6)
+        return {"margin": float(margin[row, leg]), "leg": leg + 1,
+                "stop": "retracted" if below[row, leg] <= above[row, leg] else "extended",
+                "t": float(self.t[row]), "slide": float(slide[row, leg]),
                 "range": (float(lo[leg]), float(hi[leg]))}
 
     def summary(self) -> dict:
@@ -164,7 +166,8 @@ class SimulationResult:
         limit = self.force_limit
         peak = float(np.abs(self.force).max(initial=0.0))
         rel = (self.energy - self.plan_energy) / self.plan_energy if self.plan_energy else math.nan
-        stop = self.end_stop()
+        slide = self.slide
+        stop = self.end_stop(slide)
         out = {
             "max_position_error_mm": float(self.position_error.max() / MM),
             "max_angle_error_deg": float(self.angle_error.max() / DEG),
@@ -186,8 +189,8 @@ class SimulationResult:
             "max_platform_joint_angle_deg": float(self.platform_angle.max() / DEG),
             "base_joint_angle_limit_deg": self.limits.get("base_joint_angle"),
             "platform_joint_angle_limit_deg": self.limits.get("platform_joint_angle"),
-            "min_stroke_mm": float(self.slide.min(initial=math.inf) / MM),
-            "max_stroke_mm": float(self.slide.max(initial=-math.inf) / MM),
+            "min_stroke_mm": float(slide.min(initial=math.inf) / MM),
+            "max_stroke_mm": float(slide.max(initial=-math.inf) / MM),
             "end_stop_margin_mm": _finite(stop["margin"] / MM),
             "end_stop": {"leg": stop["leg"], "stop": stop["stop"], "t_s": stop["t"],
                          "stroke_mm": stop["slide"] / MM,
