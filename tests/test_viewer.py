@@ -251,6 +251,12 @@ def test_machine_view_draws_and_plays(run_dir, browser):
                " s.dispatchEvent(new Event('input')); })()")
     assert browser.js("hexaplanViewer.machine.snapshot().t") == pytest.approx(0.75 * tf, rel=1e-9)
     assert re.search(r"\d", browser.js("document.getElementById('mv-legs').textContent"))
+    # a value that rounds to zero reads "0.000", never "-0.000"
+    assert browser.js("[HexaModel.fixed(-0.00004, 3), HexaModel.fixed(-0.4, 0), "
+                      "HexaModel.fixed(-0.0006, 3), HexaModel.fixed(0.0, 2)]") == \
+        ["0.000", "0", "-0.001", "0.00"]
+    cells = browser.js("[...document.querySelectorAll('#mv-legs td')].map((td) => td.textContent)")
+    assert not [c for c in cells if re.fullmatch(r"-0(\.0*)?", c)]
     assert browser.errors() == []
 
 

@@ -295,8 +295,8 @@ const HexaMachine = (function () {
     readout() {
       // a micrometre stage's legs need more decimals than a motion base's: 6 significant digits
       const s = this.state, mm = M.places(Math.max(...s.len.map(Math.abs)), 2, 6);
-      const rows = [["leg", (i) => `<b>${i + 1}</b>`], ["length (mm)", (i) => s.len[i].toFixed(mm)],
-        ["stroke (mm)", (i) => s.stroke[i].toFixed(mm)], ["velocity (mm/s)", (i) => M.fmt(s.vel[i], 4)],
+      const rows = [["leg", (i) => `<b>${i + 1}</b>`], ["length (mm)", (i) => M.fixed(s.len[i], mm)],
+        ["stroke (mm)", (i) => M.fixed(s.stroke[i], mm)], ["velocity (mm/s)", (i) => M.fmt(s.vel[i], 4)],
         ["utilisation", (i) => `<span class="swatch" style="background:${utilColour(this.stops, s.util[i])}"></span>${(100 * s.util[i]).toFixed(1)} %`],
         ["largest", (i) => s.by[i]]];
       this.el.table.innerHTML = rows.map(([h, f]) => `<tr><th>${h}</th>${[0, 1, 2, 3, 4, 5].map((i) => `<td>${f(i)}</td>`).join("")}</tr>`).join("");

@@ -271,12 +271,19 @@ const HexaModel = (function () {
     return Math.min(12, Math.max(least, digits - 1 - Math.floor(Math.log10(a))));
   }
 
+  /** `v.toFixed(decimals)`, without the minus sign of a value that rounds to zero ("-0.000"
+   *  for a stroke a hair below its middle reads as a defect). */
+  function fixed(v, decimals) {
+    const text = v.toFixed(decimals);
+    return /^-0\.?0*$/.test(text) ? text.slice(1) : text;
+  }
+
   const SUP = { "-": "⁻", 0: "⁰", 1: "¹", 2: "²", 3: "³", 4: "⁴", 5: "⁵", 6: "⁶", 7: "⁷", 8: "⁸", 9: "⁹" };
   /** "10⁻²" for a decade exponent. */
   function decade(e) {
     return "10" + String(e).split("").map((c) => SUP[c] || c).join("");
   }
 
-  return { deBoor, spline, rotation, legLengths, sample, selfCheck, viridis, niceTicks, fmt, places, decade,
+  return { deBoor, spline, rotation, legLengths, sample, selfCheck, viridis, niceTicks, fmt, fixed, places, decade,
     derivatives, poseDerivs, rotationDerivs, legMotion };
 })();
