@@ -46,6 +46,22 @@ def test_check_workspace_writes_the_figure(tmp_path, capsys):
     assert text.count("reachable") >= 4 and "task OK" in text
 
 
+def test_the_key_names_the_limits_that_end_the_region_and_no_other():
+    """The key listed every limit of the config, three of whose colours were nowhere in the
+    figure, and not the start, goal and path marks drawn on every panel."""
+    from hexaplan.workspace import draw_workspace
+
+    config = load_config()
+    slices = workspace_slices(config, build_mechanism(config), grid=21)
+    fig = draw_workspace(config, slices)
+    keyed = [t.get_text() for t in fig.legends[0].get_texts()]
+    ending = sorted({int(k) for sl in slices for k in np.unique(sl.limiting) if k >= 0})
+    assert ending                                          # the paper's slices end somewhere
+    assert [t for t in keyed if t.startswith("outside the limit")] == [
+        f"outside the limit {slices[0].limits[k]}" for k in ending]
+    assert {"reachable", "start", "goal", "straight path"} <= set(keyed)
+
+
 def test_percentages_say_0_and_100_only_when_they_are():
     """``--workspace-span 5`` printed "100% reachable; ended by stroke 0%" for 99.9 %."""
     from hexaplan.workspace import _percent

@@ -127,13 +127,22 @@ def workspace_figure(config: Config, slices: list[WorkspaceSlice], path: str | P
     """Draw the slices (PNG, atomically) with the task's start, goal and straight path."""
     import io
 
+    from .io import atomic_write
+
+    buf = io.BytesIO()
+    draw_workspace(config, slices).savefig(buf, format="png", dpi=90)
+    return atomic_write(path, buf.getvalue())
+
+
+def draw_workspace(config: Config, slices: list[WorkspaceSlice]):
+    """The matplotlib figure of :func:`workspace_figure`: a panel per slice, coloured by the
+    limit that ends the region, and a key of the limits that end it somewhere."""
     import matplotlib
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.colors import ListedColormap
     from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
-
-    from .io import atomic_write
 
     names = slices[0].names
     palette = matplotlib.colormaps["tab10"].colors
@@ -157,17 +166,23 @@ def workspace_figure(config: Config, slices: list[WorkspaceSlice], path: str | P
         reach = 100.0 * float((sl.limiting < 0).mean())
         ax.set_title(f"{LABELS[i]}-{LABELS[j]} through the goal: {reach:.0f} % reachable",
                      fontsize=11)
-    handles = [Patch(color=colours[0], label="reachable")]
+    # the legend names the limits that end some slice somewhere (a colour of the key that is
+    # nowhere in the figure only sends the reader looking for it), then the marks drawn
     limits = slices[0].limits or tuple(n.replace("_", " ") for n in names)
+    seen = set(np.unique(np.concatenate([sl.limiting.ravel() for sl in slices])).tolist())
+    handles = [Patch(color=colours[0], label="reachable")]
     handles += [Patch(color=colours[k + 1], label=f"outside the limit {text}")
-                for k, text in enumerate(limits)]
-    fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 3), frameon=False,
-               fontsize=9)
+                for k, text in enumerate(limits) if k in seen]
+    handles += [Line2D([], [], color="#333333", lw=1.0, label="edge of the reachable region"),
+                Line2D([], [], color="black", lw=1.6, label="straight path"),
+                Line2D([], [], ls="none", marker="o", color="white", mec="black", ms=8,
+                       label="start"),
+                Line2D([], [], ls="none", marker="*", color="gold", mec="black", ms=13,
+                       label="goal")]
+    fig.legend(handles=handles, loc="lower center", ncol=3, frameon=False, fontsize=9)
     fig.suptitle(f"Workspace around the goal, standing still: {config.mechanism.name}")
     fig.subplots_adjust(left=0.07, right=0.98, top=0.93, bottom=0.13, hspace=0.3, wspace=0.22)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=90)
-    return atomic_write(path, buf.getvalue())
+    return fig
 
 
 def _percent(part: int, total: int) -> str:
