@@ -298,6 +298,28 @@ def test_evaluate_default_output_is_next_to_the_solution(tmp_path):
     assert files_in(tmp_path) == {"move.json", "move.csv"}
 
 
+def test_commands_that_print_no_machine_say_a_bare_file_was_judged_on_the_default(tmp_path, capsys):
+    """plot and export judged a file in SPEC's bare form (no config) on the paper's machine
+    without a word (evaluate's machine line said so): a user's motion for their own machine
+    was certified and exported for another. The note comes after the work, so that a refusal
+    stays the error's one line; a named config or one the file records gives no note."""
+    from hexaplan.cli import main
+
+    sol = write_solution(tmp_path, 30.0, "bare.json")
+    note = ("hexaplan: note: bare.json records no config: judged on the embedded default "
+            "(PAP: 6-UPU cabin assembly platform); --config names its own")
+    for args in (["plot", str(sol), "--out", str(tmp_path / "figs")],
+                 ["export", str(sol), "--rate", "100", "--out", str(tmp_path / "sp.csv")]):
+        assert main(args) == 0
+        assert capsys.readouterr().err.strip() == note
+        assert main(args + ["--config", "pap"]) == 0
+        assert "records no config" not in capsys.readouterr().err
+    # refused: the error alone, no note
+    assert main(["export", str(sol), "--rate", "0.001", "--out", str(tmp_path / "x.csv")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("hexaplan: error:"), err
+
+
 # ---------------------------------------------------------------------------------------------
 # bad input: status 2, one line on stderr naming the problem, no traceback, nothing written
 

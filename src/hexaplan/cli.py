@@ -101,8 +101,7 @@ def _solution(args):
     (embedded) config unless ``--config`` names another, which is then said on stderr."""
     from .solutions import open_solution
 
-    opened = open_solution(args.solution, args.config, note=_note)
-    return opened.file, opened.config, opened.problem, opened.spline
+    return open_solution(args.solution, args.config, note=_note)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -495,16 +494,14 @@ def cmd_evaluate(args) -> int:
     data = _sequence_data(args)
     if data is not None:
         return _evaluate_sequence(args, data)
-    sol, config, problem, spline = _solution(args)
+    opened = _solution(args)
+    sol, config, problem, spline = opened.file, opened.config, opened.problem, opened.spline
     check_sample_count(spline, args.rate, sol.where)
     out = _output(args.out, Path(args.solution).with_suffix(".csv"), args.solution)
     rows = write_trajectory(out, problem, spline, uniform_samples(spline, args.rate, 2))
     print(f"{sampling_words(rows, float(spline.knots[0, -1]), args.rate)} -> {out}")
     # a file without its config (SPEC's bare form) is judged on the default: say which machine
-    where = (f"{config.source}, from --config" if args.config is not None
-             else "its own config, recorded in the file" if sol.config is not None
-             else "the embedded default: the file records no config; --config names its own")
-    print(f"machine         {printable(config.mechanism.name)} ({printable(where)})")
+    print(f"machine         {printable(config.mechanism.name)} ({printable(opened.judged_on)})")
     # the summary is certified (every instant), whatever --rate
     cert = certify_spline(problem, spline, what=sol.where)
     _print_evaluation(problem, cert)
@@ -1007,7 +1004,8 @@ def cmd_export(args) -> int:
             print(f"hexaplan: warning: stage {k + 1} ({printable(seq.names[k])}): {warning}",
                   file=sys.stderr)
         return 0
-    sol, config, problem, spline = _solution(args)
+    opened = _solution(args)
+    sol, config, problem, spline = opened.file, opened.config, opened.problem, opened.spline
     check_sample_count(spline, args.rate, sol.where)
     suffix = ".setpoints.json" if args.format == "json" else ".setpoints.csv"
     out = _output(args.out, Path(args.solution).with_suffix(suffix), args.solution)
@@ -1017,7 +1015,17 @@ def cmd_export(args) -> int:
     warning = few_periods_warning(float(spline.duration[0]), args.rate)
     if warning:
         print(f"hexaplan: warning: {warning}", file=sys.stderr)
+    _default_note(opened)
     return 0
+
+
+def _default_note(opened) -> None:
+    """After a command's work: the note that a file recording no config was judged on the
+    embedded default (:meth:`hexaplan.solutions.OpenSolution.default_note`), on stderr. Said
+    after the work, so that a refusal is still the one line of the error."""
+    text = opened.default_note()
+    if text:
+        _note(printable(text))
 
 
 def cmd_report(args) -> int:

@@ -43,6 +43,27 @@ class OpenSolution:
     """The motion exactly as the file gives it (a batch of one)."""
     differs: tuple[str, ...] = ()
     """Config keys in which the named config differs from the solution's own (empty: same)."""
+    named: bool = False
+    """The config was named (``--config``), not the file's own or the default."""
+
+    @property
+    def judged_on(self) -> str:
+        """Which config the motion is judged on, in words: named, its own, or the embedded
+        default (a file in SPEC's bare form, which records none)."""
+        if self.named:
+            return f"{self.config.source}, from --config"
+        if self.file.config is not None:
+            return "its own config, recorded in the file"
+        return "the embedded default: the file records no config; --config names its own"
+
+    def default_note(self) -> str | None:
+        """One line for a file that records no config and was judged on the embedded default
+        (None otherwise): a command that does not print its machine says so, or a user's
+        motion is silently judged on the paper's machine."""
+        if self.named or self.file.config is not None:
+            return None
+        return (f"{self.file.where} records no config: judged on the embedded default "
+                f"({self.config.mechanism.name}); --config names its own")
 
 
 MOTION_KEYS = ("task.start", "task.goal", "task.stages", "trajectory.degree",
@@ -110,4 +131,4 @@ def open_solution(path: str | Path, config: str | Path | Config | None = None,
     validate_task(cfg, mech)
     problem = make_problem(cfg, mech)
     return OpenSolution(file=sol, config=cfg, mechanism=mech, problem=problem,
-                        spline=spline, differs=tuple(differs))
+                        spline=spline, differs=tuple(differs), named=config is not None)

@@ -280,6 +280,7 @@ def run(args) -> int:
     """Render the video; returns the exit status (0)."""
     import time
 
+    from ..cli import _default_note
     from ..errors import UserError
     from ..solutions import open_solution
     from ..text import sig
@@ -310,4 +311,5 @@ def run(args) -> int:
     n = render(opened.config, opened.problem, opened.spline, out, args.fps, args.speed, title)
     print(f"{n} frames at {args.fps} fps ({sig(float(opened.spline.duration[0]), 5)} s of motion "
           f"at {args.speed:g}× speed) -> {out} in {time.perf_counter() - start:.1f} s")
+    _default_note(opened)
     return 0

@@ -49,10 +49,12 @@ def _note(text: str) -> None:
 
 def run(args) -> int:
     """Draw and write the four figures; returns the exit status (0)."""
+    from ..cli import _default_note
     from ..errors import UserError
+    from ..solutions import open_solution
     from .figures import render_jobs
     from .histories import solution_jobs
-    from .records import solution_record
+    from .records import opened_record
 
     out = Path(args.out) if args.out else Path(args.solution).with_name(
         Path(args.solution).stem + "-figures")
@@ -62,10 +64,12 @@ def run(args) -> int:
 
     if is_sequence_solution(args.solution):
         return _plot_sequence(args, out)
-    record = solution_record(args.solution, args.config, note=_note)
+    opened = open_solution(args.solution, args.config, note=_note)
+    record = opened_record(opened, args.solution)
     figures = render_jobs(solution_jobs(record, pose=True), out)
     print(f"{record.samples} samples (1 kHz, at least 2000); wrote {2 * len(figures)} files to {out}/ ("
           + ", ".join(f.stem for f in figures) + ", PNG and SVG)")
+    _default_note(opened)
     return 0
 
 

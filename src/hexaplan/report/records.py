@@ -344,7 +344,15 @@ def solution_record(path: str | Path, config=None, fallback=None, note=None) -> 
     path = Path(path)
     if config is None and fallback is not None and read_solution(path).config is None:
         config = fallback
-    opened = open_solution(path, config, note=note or (lambda _: None))
+    return opened_record(open_solution(path, config, note=note or (lambda _: None)), path)
+
+
+def opened_record(opened, path: str | Path) -> Trajectory:
+    """The figure record of an opened solution file (:func:`hexaplan.solutions.open_solution`)
+    at ``path``: :func:`solution_record` once the file is open."""
+    from ..io import front_index
+
+    path = Path(path)
     data, stem = opened.file.data, path.stem
     label, colour = solution_label(stem, data)
     return evaluate_record(opened.config, opened.problem, opened.spline, stem, label=label,

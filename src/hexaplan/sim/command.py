@@ -17,7 +17,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..cli import _path, number_argument
+from ..cli import _default_note, _path, number_argument
 
 __all__ = ["add_arguments", "run"]
 
@@ -92,6 +92,7 @@ def run(args) -> int:
         machine = build_model(opened.config, mass_error=args.mass_error)
         atomic_write(args.model_out, machine.xml)
         print(f"wrote the MuJoCo model of {opened.config.mechanism.name} -> {args.model_out}")
+        _default_note(opened)
         return 0
     out = Path(args.out) if args.out else Path(args.solution).with_suffix(".sim")
     for target in [out / "simulation.csv"] + ([Path(args.model_out)] if args.model_out else []):
@@ -148,6 +149,7 @@ def run(args) -> int:
               f"t = {result.t[-1]:.3f} s", file=sys.stderr)
     print(f"wrote {out}/simulation.csv, simulation.json, tracking.png"
           + (f"; model {args.model_out}" if args.model_out else ""))
+    _default_note(opened)
     return 0
 
 
