@@ -194,6 +194,8 @@ def test_report_of_a_run_that_found_nothing_on_a_machine_without_reference(tmp_p
     assert main(["report", str(run)]) == 0
     page = (run / "report.html").read_text()
     assert "The front is empty: no feasible trajectory was found (the least-violating" in page
+    # nothing to draw: no figure of four empty panels
+    assert not (run / "figures" / "pareto.png").exists() and 'id="fig-pareto"' not in page
 
 
 # ---------------------------------------------------------------------------------------------

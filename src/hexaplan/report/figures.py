@@ -286,12 +286,16 @@ def make_figures(run: RunData, folder: Path) -> list[Figure]:
     list of Figure
         The drawn figures, then the simulations' (``external``).
     """
-    jobs = [("pareto", "Pareto front",
-             "The certified front in objective space and its three projections, each coloured "
-             "by the third objective (jerk on a log scale); the extremes are marked"
-             + (f" and the {run.reference_label} solutions shown as black crosses" if len(run.reference) else "")
-             + "; dotted lines: lower bounds.",
-             lambda: pareto_figure(run))]
+    # an empty front with no reference solutions has no point to draw: four empty panels
+    # only look like a drawing that failed (the page says why the front is empty)
+    jobs = []
+    if len(run.F) or len(run.reference):
+        jobs.append(("pareto", "Pareto front",
+                     "The certified front in objective space and its three projections, each "
+                     "coloured by the third objective (jerk on a log scale); the extremes are "
+                     "marked" + (f" and the {run.reference_label} solutions shown as black "
+                                 "crosses" if len(run.reference) else "")
+                     + "; dotted lines: lower bounds.", lambda: pareto_figure(run)))
     extremes = [run.trajectories[n] for n in EXTREMES if n in run.trajectories]
     if extremes:
         jobs.append(pose_job(extremes))
