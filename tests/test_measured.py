@@ -173,6 +173,54 @@ def test_an_infeasible_motion_says_which_limits_where_and_when(motion, tmp_path,
     assert "does not end at rest" in out
 
 
+def test_the_rounding_step_of_a_file_s_columns():
+    from hexaplan.measured import FINEST_STEP, resolution
+
+    rng = np.random.default_rng(3)
+    v = 1000.0 * rng.random((500, 2))
+    written = lambda fmt: np.vectorize(lambda x: float(fmt % x))(v)
+    assert resolution(["a", "b"], written("%.3f")) == ("a", 1e-3)
+    # significant digits: the step of the typical (large) value, not the smallest one's
+    assert resolution(["a", "b"], written("%.10g")) == ("a", 1e-7)
+    assert resolution(["a", "b"], np.column_stack([written("%.2f")[:, 0], written("%.5f")[:, 1]])) \
+        == ("a", 1e-2)
+    # written finely enough (full precision, or more places than FINEST_STEP): nothing to say
+    assert resolution(["a", "b"], v) is None
+    assert resolution(["a"], written(f"%.{FINEST_STEP + 2}f")[:, :1]) is None
+
+
+def test_an_interpolated_file_whose_jerk_is_its_rounding_says_so(motion, tmp_path, capsys):
+    """A pose file rounded to micrometres at 1 kHz, a slow motion well inside its limits,
+    was judged INFEASIBLE at 20 times the jerk limit with no word on why: an interpolating
+    fit makes the rounding an oscillation of the jerk. The note says so and gives the file's
+    rounding step; --smooth at that rounding's RMS gives the motion's own numbers back. A
+    file written exactly, and a motion really too fast, get no such note."""
+    folder, sol, _ = motion
+    tr = sol.trajectory(rate=1000.0)
+    path = write(tmp_path / "rounded.csv", POSE, tr, fmt=lambda v: f"{v:.6f}")
+    assert main(["evaluate", "--poses", str(path), "--out", str(tmp_path / "o.csv")]) == 0
+    out = capsys.readouterr().out
+    assert "INFEASIBLE: jerk" in out, out
+    note = re.search(r"(?m)^note: the leg jerk changes sign between (\d+)% of the file's samples: "
+                     r"an oscillation at the sampling rate.*--smooth S.* \(its \w+ is written to "
+                     r"steps of 1e-06 (mm|deg): rounding alone is 2\.9e-07 \w+ RMS\)$", out)
+    assert note and int(note.group(1)) > 25, out
+    assert main(["evaluate", "--poses", str(path), "--smooth", "2.9e-7", "--out",
+                 str(tmp_path / "o.csv")]) == 0
+    smoothed = summary(capsys)
+    for name, u in sol.certify().evaluation.utilisation_dict().items():
+        assert smoothed["util"][name] == pytest.approx(u, abs=2e-3), name
+    exact = write(tmp_path / "exact.csv", POSE, tr)
+    assert main(["evaluate", "--poses", str(exact), "--out", str(tmp_path / "o.csv")]) == 0
+    assert "changes sign" not in capsys.readouterr().out
+    fast = dict(tr, t_s=tr["t_s"] * 0.15)             # the same path in 15 % of the time
+    path = write(tmp_path / "fast.csv", POSE, fast)
+    assert main(["evaluate", "--poses", str(path), "--out", str(tmp_path / "o.csv")]) == 0
+    out = capsys.readouterr().out
+    assert re.search(r"exceeded      (acceleration|jerk) reaches", out), out
+    assert "changes sign" not in out, out
+
+
 def test_a_smoothing_fit_says_its_residuals_and_warns_when_it_fits_the_motion_away(
         motion, tmp_path, capsys):
     _, _, tr = motion

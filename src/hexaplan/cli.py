@@ -334,7 +334,8 @@ def _evaluate_measured(args) -> int:
     prof = measured_profile(problem.machine, grid - t[0], derivs)
     ev = problem.score_motion(prof, [t[-1] - t[0]])
     out = _output(args.out, Path(path).with_suffix(".evaluated.csv"), path)
-    rows = trajectory_rows(problem, measured_profile(problem.machine, t, at_samples))
+    at_file = measured_profile(problem.machine, t, at_samples)
+    rows = trajectory_rows(problem, at_file)
     with atomic_writer(out) as fh:
         fh.write(",".join(TRAJECTORY_COLUMNS) + "\n")
         fh.write(format_trajectory(rows))
@@ -356,7 +357,46 @@ def _evaluate_measured(args) -> int:
         print(f"  exceeded      {line}")
     for line in _not_at_rest(problem, prof):
         print(f"note: {line}")
+    if motion.derivs is None and not args.smooth:
+        line = _oscillation_note(problem, at_file, motion, ev.utilisation[0])
+        if line:
+            print(f"note: {line}")
     return 0
+
+
+OSCILLATING = 0.25
+"""A fitted motion whose leg jerk changes sign between more than this share of the file's
+consecutive samples oscillates at the sampling rate: the signature of rounding or noise in
+an interpolating fit (a motion's own jerk changes sign a few times per move)."""
+
+
+def _oscillation_note(problem, at_file, motion, utilisation) -> str | None:
+    """When an interpolated sampled motion exceeds its acceleration or jerk limit and its leg
+    jerk oscillates at the sampling rate (:data:`OSCILLATING`), a note that this is what an
+    interpolating fit makes of rounded or noisy samples, with the file's rounding step when
+    it has one (:attr:`hexaplan.measured.MeasuredMotion.resolution`); else None."""
+    import numpy as np
+
+    over = {c.key for c, u in zip(problem.constraints, utilisation) if u > 1.0}
+    if not over & {"acceleration", "jerk"} or len(motion.t) < 8:
+        return None
+    jerk = at_file.lengths[0, :, 3, :]                                    # (s, legs)
+    flips = np.mean(np.signbit(jerk[1:]) != np.signbit(jerk[:-1]), axis=0)
+    share = float(flips.max())
+    if not share > OSCILLATING:
+        return None
+    spacing = float(np.median(np.diff(motion.t)))
+    text = (f"the leg jerk changes sign between {100 * share:.0f}% of the file's samples: an "
+            "oscillation at the sampling rate, which is what an interpolating fit makes of "
+            "rounded or measured samples (its jerk multiplies their error by about "
+            f"1/spacing^3, {spacing ** -3:.2g} /s^3 at {spacing * 1e3:.3g} ms); fit "
+            "them with --smooth S at the size of that error, or thin the file")
+    if motion.resolution is not None:
+        name, step = motion.resolution
+        unit = name.rsplit("_", 1)[-1]
+        text += (f" (its {name} is written to steps of {step:g} {unit}: rounding alone is "
+                 f"{sig(step / np.sqrt(12.0), 2)} {unit} RMS)")
+    return text
 
 
 AT_REST = 0.1

@@ -51,6 +51,45 @@ class MeasuredMotion:
     derivs: np.ndarray | None
     """(n, 4, 6) SI: pose and three time derivatives, when the file gives them."""
     source: str
+    resolution: tuple[str, float] | None = None
+    """The coarsest step the file's pose (or leg) columns are written to, with that column's
+    name (``("x_mm", 1e-06)``: rounded to micrometres), when some column is written to at
+    most :data:`FINEST_STEP` decimal places; None when every column has more (or the file
+    gives derivatives)."""
+
+
+FINEST_STEP = 9
+"""Most decimal places :func:`resolution` looks for: finer rounding is no concern at the
+rates a motion file has (at 1 kHz, 1e-9 mm of rounding is about 1 mm/s^3 of jerk noise)."""
+
+
+def resolution(names: list[str], values: np.ndarray) -> tuple[str, float] | None:
+    """The coarsest step the columns ``values (n, k)`` (as written in the file: mm, deg) are
+    rounded to, and that column's name: per value, the fewest decimal places (0 to
+    :data:`FINEST_STEP`) that write it exactly; per column, the median of those (a few
+    rounded values end in zeros by chance, and a column written to significant digits gives
+    its smaller values more places). None when the typical value of a column needs more than
+    :data:`FINEST_STEP` places (written finely enough)."""
+    best: tuple[str, float] | None = None
+    with np.errstate(invalid="ignore", over="ignore"):
+        for c, name in enumerate(names):
+            v = np.abs(values[:, c])
+            places = np.full(len(v), FINEST_STEP + 1)
+            for k in range(FINEST_STEP, -1, -1):
+                # v * 10^k is within a few units of its last bit of the whole number that a
+                # value written with k places gives
+                scaled = v * 10.0**k
+                exact = np.abs(scaled - np.round(scaled)) <= 1e-14 * scaled + 1e-12
+                places = np.where(exact, k, places)
+            # the typical value's places: a few end in zeros by chance (fewer places), and a
+            # column written to significant digits has more places in its small values
+            typical = int(np.median(places)) if len(v) else FINEST_STEP + 1
+            if typical > FINEST_STEP:
+                return None
+            step = 10.0 ** -typical
+            if best is None or step > best[1]:
+                best = (name, step)
+    return best
 
 
 def _read(path: str | Path, what: str) -> tuple[list[str], np.ndarray]:
@@ -139,7 +178,9 @@ def read_pose_csv(path: str | Path) -> MeasuredMotion:
         raise UserError(f"{path}: give all three derivative sets (_s, _s2, _s3) or none")
     if derivs is not None:
         _check_derivatives(path, t, derivs, names)
-    return MeasuredMotion(t=t, poses=poses, derivs=derivs, source=Path(path).name)
+    raw = body[:, [header.index(c) for c in POSE_NAMES]]
+    return MeasuredMotion(t=t, poses=poses, derivs=derivs, source=Path(path).name,
+                          resolution=resolution(POSE_NAMES, raw) if derivs is None else None)
 
 
 DERIVATIVE_MISMATCH = 0.2
@@ -236,7 +277,8 @@ def read_leg_csv(path: str | Path, mechanism) -> MeasuredMotion:
                    else "the search met a singular pose")
             raise UserError(f"{where}: no pose has these leg lengths near {near} ({why})")
         poses[i] = guess = fk.pose
-    return MeasuredMotion(t=t, poses=poses, derivs=None, source=Path(path).name)
+    return MeasuredMotion(t=t, poses=poses, derivs=None, source=Path(path).name,
+                          resolution=resolution(names, lengths / MM))
 
 
 def fit_pose(t: np.ndarray, poses: np.ndarray, smooth: float = 0.0, source: str = "a motion"):
