@@ -366,6 +366,30 @@ def test_saving_a_solution_that_fails_its_certificate_warns(small_result, tmp_pa
         knee.save(tmp_path / "again.json")                    # a certified one: no warning
 
 
+def test_load_solution_warns_what_the_commands_note(small_result, tmp_path):
+    """load_solution printed its notes on stderr (a library's caller cannot catch those) and
+    said nothing when a bare file was judged on the embedded default."""
+    import warnings
+
+    from hexaplan.config import default_config_text
+
+    path = small_result.select("knee").save(tmp_path / "knee.json")
+    data = json.loads(path.read_text())
+    bare = tmp_path / "bare.json"
+    bare.write_text(json.dumps({k: data[k] for k in ("control_points", "knots", "duration")}))
+    with pytest.warns(UserWarning, match=r"bare\.json records no config: judged on the embedded "
+                                         r"default \(PAP: .*\); --config names its own"):
+        hp.load_solution(bare)
+    other = tmp_path / "other.toml"
+    other.write_text(re.sub(r"(?m)^velocity = [\d.]+", "velocity = 30.0", default_config_text()))
+    with pytest.warns(UserWarning, match=r"was planned for another config .*limits\.velocity"):
+        hp.load_solution(path, config=other)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        hp.load_solution(path)                               # its own config: nothing to say
+        hp.load_solution(bare, config="pap")
+
+
 def test_plan_warns_what_the_command_notes(tmp_path):
     """Principal moments no rigid body has: ``hexaplan plan`` printed a note, ``plan()`` was
     silent."""

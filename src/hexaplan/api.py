@@ -216,12 +216,22 @@ def _rate(rate) -> float:
 def load_solution(path: str | Path, config: Config | str | None = None) -> Solution:
     """A solution file on its own machine (or on ``config``, a Config, file or shipped name).
     Its ``objectives`` are the motion's own, on the certification's grid (as ``select`` writes
-    them), not the numbers the file states: an edited file's stated ones can be anything."""
+    them), not the numbers the file states: an edited file's stated ones can be anything.
+
+    A ``UserWarning`` says what the command line says in a note: that ``config`` differs from
+    the one the file records (or that the file's own was ignored), or that a file recording no
+    config (SPEC's bare form) was judged on the embedded default."""
+    import warnings
+
     from .certify import certify_spline
+    from .io import front_index
     from .solutions import open_solution
 
-    opened = open_solution(path, config)
-    from .io import front_index
+    # what the command line says in notes on stderr, a library says as warnings
+    notes: list[str] = []
+    opened = open_solution(path, config, note=notes.append)
+    for text in notes + [t for t in [opened.default_note()] if t]:
+        warnings.warn(text, UserWarning, stacklevel=2)
 
     data = opened.file.data if isinstance(opened.file.data, dict) else {}
     cert = certify_spline(opened.problem, opened.spline, what=opened.file.where)
