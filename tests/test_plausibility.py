@@ -200,3 +200,36 @@ def test_a_refusal_of_a_long_turn_names_the_wrapping(tmp_path, capsys):
     assert main(["check", "--config", str(path)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "angles are not wrapped" in err and "190 is the" in err, err
+
+
+@pytest.mark.parametrize("name", [None, "precision", "simulator"])
+def test_a_lower_time_bound_that_crowds_every_knot_is_noted_and_the_shipped_ones_are_not(
+        name, tmp_path, capsys):
+    """``time_bounds = [2, 3]`` read as "a 2 to 3 s motion" bounds every knot too: a new user's
+    machine with a floor of 0.96 s planned nothing feasible, then motions with their knots
+    crowded into the last 0.3 s, without a word. ``check`` and ``plan`` say so."""
+    from hexaplan.plausibility import time_bound_notes
+
+    config = load_config(name)
+    floor = analyse_task(config, build_mechanism(config)).min_time
+    assert time_bound_notes(config, floor) == []
+    hi = config.trajectory.time_bounds[1]
+    crowded = dataclasses.replace(config, trajectory=dataclasses.replace(
+        config.trajectory, time_bounds=(0.5 * floor, hi)))
+    (note,) = time_bound_notes(crowded, floor)
+    assert note.startswith(f"trajectory.time_bounds = [{0.5 * floor:g}, {hi:g}] bounds every time "
+                           "value, the ") and "50% of the fastest possible motion" in note, note
+    # the bound it suggests gives no note
+    suggested = float(re.search(r"lower it to ([\d.e-]+) or less", note).group(1))
+    assert time_bound_notes(dataclasses.replace(config, trajectory=dataclasses.replace(
+        config.trajectory, time_bounds=(suggested, hi))), floor) == []
+    path = tmp_path / "crowded.toml"
+    path.write_text(config_to_toml(crowded))
+    assert main(["check", "--config", str(path)]) == 0
+    assert re.search(r"(?m)^  note: trajectory\.time_bounds = .* bounds every time value",
+                     capsys.readouterr().out)
+    if name is None:                         # plan repeats it (one plan is enough)
+        assert main(["plan", "--config", str(path), "--population", "8", "--generations", "1",
+                     "--no-refine", "--no-report", "--quiet", "--out", str(tmp_path / "run")]) in (0, 3)
+        assert re.search(r"(?m)^hexaplan: note: trajectory\.time_bounds = ",
+                         capsys.readouterr().err)

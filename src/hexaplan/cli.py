@@ -223,6 +223,10 @@ def _check_task(config, mech, args) -> None:
               f"{100 * (rep.max_duration / rep.min_time - 1):.2g} % above this bound: every motion "
               "must be nearly as fast as the limits allow, which a smooth spline seldom is; plan "
               "may find nothing feasible (a longer trajectory.time_bounds leaves room)")
+    from .plausibility import time_bound_notes
+
+    for note in time_bound_notes(config, rep.min_time):
+        print(f"  note: {printable(note)}")
     print(f"lower bound on max leg jerk within {rep.max_duration:g} s: "
           f"{sig(rep.min_jerk / MM, 3)} mm/s^3 (32 * {sig(rep.travel.max() / MM, 5)} / "
           f"{rep.max_duration:g}^3)")
@@ -231,6 +235,26 @@ def _check_task(config, mech, args) -> None:
 
         for line in workspace_report(config, mech, args):
             print(line)
+
+
+def _time_bound_notes(config) -> list[str]:
+    """``check``'s note on a lower time bound that crowds the knots, for ``plan`` to repeat
+    (each stage's, for a sequence); none for a config whose task ``plan`` refuses anyway."""
+    from .config import stage_configs
+    from .mechanism import build_mechanism
+    from .plausibility import time_bound_notes
+    from .task import analyse_task
+
+    try:
+        mech = build_mechanism(config)
+        configs = stage_configs(config) if config.is_sequence else [config]
+        notes = []
+        for k, cfg in enumerate(configs):
+            lead = f"stage {k + 1}: " if config.is_sequence else ""
+            notes += [lead + n for n in time_bound_notes(cfg, analyse_task(cfg, mech).min_time)]
+        return notes
+    except UserError:
+        return []
 
 
 def _print_evaluation(problem, cert) -> None:
@@ -637,8 +661,8 @@ def _plan_locked(args, out: Path, config) -> int:
           f"{'on' if opt.refine else 'off'} -> {out}/", flush=True)
     from .plausibility import config_notes
 
-    for note in config_notes(config):           # a unit mistake plans a machine that isn't
-        _note(note)
+    for note in config_notes(config) + _time_bound_notes(config):
+        _note(note)                             # a unit mistake plans a machine that isn't
     if config.is_sequence:
         return _plan_sequence(args, out, config)
     result = None

@@ -195,6 +195,33 @@ def angle_notes(config: Config) -> list[str]:
     return notes
 
 
+KNOT_CROWD = 2.0
+"""``trajectory.time_bounds`` bounds every time value, the interior knots as well as the
+duration; a lower bound above this many times the even knot spacing of the fastest motion
+(the task's lower bound on time over the spline's intervals) crowds every motion's knots
+towards its end, and is noted."""
+
+
+def time_bound_notes(config: Config, min_time: float) -> list[str]:
+    """A note when ``trajectory.time_bounds``' lower bound is far above the knot spacing of
+    the fastest possible motion (``min_time``, :attr:`hexaplan.task.TaskReport.min_time`;
+    :data:`KNOT_CROWD`): it reads as a bound on the duration, and it is one on every knot."""
+    from .text import sig
+    from .trajectory import make_layout
+
+    lo, hi = config.trajectory.time_bounds
+    n = make_layout(config).n_intervals
+    if not lo > KNOT_CROWD * min_time / n:
+        return []
+    return [f"trajectory.time_bounds = [{lo:g}, {hi:g}] bounds every time value, the {n - 1} "
+            f"interior knots as well as the duration: no knot comes before {lo:g} s, so every "
+            f"motion's first knot interval lasts at least {lo:g} s, "
+            f"{100 * lo / min_time:.0f}% of the fastest possible motion ({sig(min_time, 4)} s), "
+            "and its shape is crowded into what is left (motions slower and rougher than the "
+            f"machine allows); to bound the duration only, lower it to {sig(min_time / (2 * n), 1)}"
+            " or less"]
+
+
 def config_notes(config: Config, mechanism=None) -> list[str]:
     """What ``check`` prints and ``plan`` repeats: the likely unit mistakes
     (:func:`unit_notes`), then settings that are valid but probably not meant
