@@ -366,6 +366,33 @@ def test_saving_a_solution_that_fails_its_certificate_warns(small_result, tmp_pa
         knee.save(tmp_path / "again.json")                    # a certified one: no warning
 
 
+def test_the_api_exports_what_the_command_line_exports_from_the_saved_files(small_result,
+                                                                             tmp_path):
+    """An in-memory solution exported other setpoints than `hexaplan export` of its saved
+    file (the last digit of a few: its control points go to mm and deg and back), and a
+    run's trajectory table differed from `evaluate` of its own JSON on most rows. Both are
+    now the motion as its file reads back (hexaplan.io.as_written)."""
+    from hexaplan.cli import main
+
+    knee = small_result.select("knee")
+    path = knee.save(tmp_path / "knee.json")
+    knee.export(tmp_path / "api.csv", rate=500)
+    assert main(["export", str(path), "--rate", "500", "--out", str(tmp_path / "cli.csv")]) == 0
+    api, cli = ((tmp_path / f"{n}.csv").read_text().split("\n", 1) for n in ("api", "cli"))
+    assert api[1] == cli[1]                  # the rows; the header names each's source
+    head_api, head_cli = (json.loads(h.removeprefix("# ")) for h in (api[0], cli[0]))
+    differ = {"solution", "config_source"}                 # named as each knows it
+    assert {k: v for k, v in head_api.items() if k not in differ} == \
+        {k: v for k, v in head_cli.items() if k not in differ}
+    assert hp.load_solution(path).spline.control.tobytes() == knee.spline.control.tobytes()
+    run = small_result.save(tmp_path / "run", report=False)
+    for name in ("min_time", "min_jerk"):
+        table = run / "trajectories" / f"{name}.csv"
+        assert main(["evaluate", str(run / "trajectories" / f"{name}.json"), "--out",
+                     str(tmp_path / f"{name}.csv")]) == 0
+        assert (tmp_path / f"{name}.csv").read_bytes() == table.read_bytes(), name
+
+
 def test_load_solution_warns_what_the_commands_note(small_result, tmp_path):
     """load_solution printed its notes on stderr (a library's caller cannot catch those) and
     said nothing when a bare file was judged on the embedded default."""

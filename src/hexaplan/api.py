@@ -308,14 +308,18 @@ class PlanResult:
 
     def __getitem__(self, i: int) -> Solution:
         """Front member ``i`` as a :class:`Solution`."""
+        from .io import as_written
         from .trajectory import decode
 
         if not -len(self) <= i < len(self):
             raise IndexError(f"the front has {len(self)} members")
         i = i % len(self)
         names = self.run.problem.objective_names
+        layout = self.run.problem.layout
+        # the motion as its saved file reads back (hexaplan.io.as_written): exported here or
+        # from the file by the command line, the same numbers
         return Solution(config=self.config, problem=self.run.problem,
-                        spline=decode(self.run.problem.layout, self.run.X[i]),
+                        spline=as_written(layout, decode(layout, self.run.X[i])),
                         objectives=dict(zip(names, map(float, self.front[i]))), index=i)
 
     @property

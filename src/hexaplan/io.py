@@ -358,6 +358,15 @@ class SolutionFile:
         return solution_from_dict(layout, self.data, self.where)
 
 
+def as_written(layout: Layout, spline: Spline) -> Spline:
+    """The spline that a solution file written from ``spline`` reads back as: its control
+    points go to mm and deg and back, which moves a few percent of them by a unit in the
+    last place. What hexaplan writes beside a solution file (a run's trajectory tables) and
+    what the Python API exports is this spline, so that ``evaluate`` and ``export`` of the
+    saved file give the same numbers to the last digit."""
+    return _spline_of(layout, spline_to_dict(layout, spline), "a solution")
+
+
 def _spline_of(layout: Layout, data: Any, where: str) -> Spline:
     x = solution_from_dict(layout, data, where)
     nf = 6 * layout.n_free

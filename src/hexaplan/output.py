@@ -31,8 +31,8 @@ import numpy as np
 
 from .config import config_to_toml
 from .front import choose
-from .io import (decision_to_interface, front_header, solution_to_dict, write_csv, write_json,
-                 atomic_write, write_trajectory)
+from .io import (as_written, atomic_write, decision_to_interface, front_header, solution_to_dict,
+                 write_csv, write_json, write_trajectory)
 from .optimize.pareto import hypervolume
 from .optimize.run import RunResult
 from .reference import comparison
@@ -144,7 +144,10 @@ def write_run(result: RunResult, out_dir: str | Path, on_file=None,
               np.array([[h.get(k, np.nan) for k in hist_keys] for h in result.history]),
               fmt="%.10g")
     info = summary(result)
-    extremes = {name: (entry["index"], decode(problem.layout, result.X[entry["index"]]))
+    # each table is written from the motion as its JSON reads back, so that evaluate of the
+    # JSON gives the table to the last digit
+    extremes = {name: (entry["index"], as_written(problem.layout,
+                                                  decode(problem.layout, result.X[entry["index"]])))
                 for name, entry in info["extremes"].items()}
     written = (_write_trajectories(out / "trajectories", problem, extremes, workers,
                                    keep=records is not None) if trajectories else {})
