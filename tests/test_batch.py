@@ -23,6 +23,7 @@ import csv
 import hashlib
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -464,6 +465,11 @@ def test_sigterm_then_resume_redoes_nothing_complete(config, config_file, tmp_pa
     # collected yet when the signal comes), and the message counts them
     assert set(complete) <= set(first), (sorted(complete), sorted(first))
     assert f"interrupted after {len(first)} of {len(tasks)} tasks" in stderr, stderr
+    # the progress named each of them, those found complete at the interruption too (a new
+    # user saw two task lines, then "interrupted after 3 of 6 tasks")
+    named = re.findall(r"(?m)^task (\d+)/\d+ (\S+): ", stderr)
+    assert sorted(i for _, i in named) == sorted(first), (named, sorted(first))
+    assert [int(k) for k, _ in named] == list(range(1, len(first) + 1)), named
     assert len(complete) < len(goals), "every task was complete before the signal"
     empty = [p.name for p in out.iterdir() if p.is_dir() and not any(p.iterdir())]
     assert not empty, f"the interruption left empty task folders {empty}"

@@ -558,10 +558,17 @@ def plan_batch(config: Config, tasks: list[BatchTask] | str | Path, out_dir: str
             except KeyboardInterrupt:
                 # tasks whose folders a worker completed before the client collected them
                 # count as finished, as --resume will find them
+                found: dict[str, dict] = {}
                 with contextlib.suppress(Exception):
-                    rows.update(_kept_rows(out, [t for t in todo if t.id not in rows], configs,
-                                           digests, lambda text: None))
+                    found = _kept_rows(out, [t for t in todo if t.id not in rows], configs,
+                                       digests, lambda text: None)
+                rows.update(found)
                 save()
+                # said as finished, as the others were: the count the interruption gives
+                # is then the tasks the progress named
+                with contextlib.suppress(Exception):
+                    for done, row in enumerate(found.values(), start=len(rows) - len(found) + 1):
+                        notify({"event": "task", "done": done, "total": len(tasks), "row": row})
                 for t in todo:                 # a task stopped before its first checkpoint
                     if t.id not in rows:
                         with contextlib.suppress(OSError):
