@@ -330,3 +330,44 @@ def test_an_interruption_as_a_later_stage_starts_names_the_stages_kept(tmp_path,
     assert ("interrupted as stage 2 of 2 started; the checkpoint of stage 1 (pre-insertion) is "
             f"kept under {out}/stages/: continue with the same command and --resume") in err, err
     assert (calls[0] / "checkpoint.bin").is_file()
+
+
+def test_a_sequence_planned_chosen_saved_and_exported_in_python(tmp_path, capsys):
+    """Choosing, saving and exporting a sequence was the command line's only: the Python API
+    refused a sequence config. plan_sequence's front, selection and setpoints are the command
+    line's from the folder it saves."""
+    import hexaplan as hp
+    from hexaplan.errors import UserError
+
+    config = parse_config(with_time_bound(sequence_text(), 20.0), "seq.toml")
+    with pytest.raises(UserError, match="a sequence of stages: plan it with hexaplan.plan_sequence"):
+        hp.plan(config, generations=1)
+    with pytest.raises(UserError, match="a single move, not a sequence"):
+        hp.plan_sequence(load_config(), generations=1)
+    result = hp.plan_sequence(config, population=12, generations=2, refine=False)
+    assert len(result) == len(result.front) == len(result.members) > 0
+    stages = result.stages
+    assert len(stages) == 2
+    assert all(0 <= result.members[:, k].min() and result.members[:, k].max() < len(st)
+               for k, st in enumerate(stages))
+    folder = result.save(tmp_path / "run", report=False)
+    header, body = read_csv(folder / "front.csv")
+    np.testing.assert_array_equal(body[:, :3], result.front)
+    knee = result.select("knee")
+    assert knee.objectives == dict(zip(("time_s", "energy_J", "max_jerk_mm_s3"),
+                                       result.front[knee.index]))
+    assert list(knee.members) == result.members[knee.index].tolist()
+    path = knee.save(tmp_path / "knee.json")
+    assert main(["select", str(folder), "--by", "knee", "--out", str(tmp_path / "cli.json")]) == 0
+    ours, theirs = (json.loads(p.read_text()) for p in (path, tmp_path / "cli.json"))
+    for a, b in zip(ours["sequence"], theirs["sequence"]):
+        assert (a["name"], a["front_index"], a["control_points"], a["knots"], a["duration"]) == \
+            (b["name"], b["front_index"], b["control_points"], b["knots"], b["duration"])
+    assert ours["front_index"] == theirs["front_index"] and ours["objectives"] == theirs["objectives"]
+    knee.export(tmp_path / "api.csv", rate=100)
+    assert main(["export", str(path), "--rate", "100", "--out", str(tmp_path / "cli.csv")]) == 0
+    rows = [(tmp_path / f"{n}.csv").read_text().split("\n", 1)[1] for n in ("api", "cli")]
+    assert rows[0] == rows[1]
+    with pytest.raises(UserError, match="weights"):
+        result.select("weights")
+    capsys.readouterr()

@@ -30,7 +30,8 @@ from .config import (Config, Limits, MechanismConfig, Objectives, OptimizerSetti
                      Task, TrajectorySettings, config_to_toml, load_config, parse_config)
 from .errors import UserError
 
-__all__ = ["plan", "make_config", "limits", "PlanResult", "Solution", "load_solution"]
+__all__ = ["plan", "make_config", "limits", "PlanResult", "Solution", "load_solution",
+           "plan_sequence", "SequencePlanResult", "SequenceSolution"]
 
 
 def limits(stroke: float, velocity: float, acceleration: float, jerk: float, force: float,
@@ -189,13 +190,7 @@ class Solution:
         return Path(path)
 
     def _target(self, path) -> Path:
-        """``path``, refused as the command line refuses it: the file this solution was read
-        from, or a file a run folder's manifest lists (writing it would break that run)."""
-        from .rundir import refuse_overwrite
-
-        if not isinstance(path, (str, os.PathLike)) or str(path) == "":
-            raise UserError(f"path must be a file path, got {path!r}"[:200])
-        return refuse_overwrite(path, self.file, elsewhere="write it to another path")
+        return _target(path, self.file)
 
     @property
     def _name(self) -> str:
@@ -332,24 +327,7 @@ class PlanResult:
         """One member: ``"min-time"``, ``"min-energy"``, ``"min-jerk"``, ``"knee"`` (the
         default) or ``"weights"`` with ``weights=(w_time, w_energy, w_jerk)`` (``weights=``
         alone means ``by="weights"``; or ``by="weights=1,0,2"``); see :mod:`hexaplan.front`."""
-        from .front import CHOICES, check_weights, choose, parse_choice
-
-        if by is None:
-            by = "knee" if weights is None else "weights"
-        if not isinstance(by, str):
-            raise UserError(f"by must be one of {', '.join(CHOICES)} or 'weights', got {by!r}")
-        if by == "weights" and weights is None:
-            raise UserError("by='weights' needs weights=(w_time, w_energy, w_jerk)")
-        if weights is not None:
-            if by != "weights":
-                raise UserError(f"weights go with by='weights' (or no by), not by={by!r}")
-            values = [weights] if isinstance(weights, str) else weights
-            kind, w = "weights", check_weights(
-                values, weights, "weights must be three non-negative numbers (time, energy, "
-                                 "jerk), not all zero")
-        else:
-            kind, w = parse_choice(by, name="by")
-        return self[choose(self.front, kind, w)]
+        return self[_choose(self.front, by, weights)]
 
     def save(self, folder: str | Path, report: bool = True) -> Path:
         """Write the run folder (as ``hexaplan plan`` does: front, summary, trajectories,
@@ -364,6 +342,29 @@ class PlanResult:
 
             build_report(folder, records)
         return folder
+
+
+def _choose(front: np.ndarray, by: str | None, weights) -> int:
+    """The index of the member of ``front`` (n, 3) that ``by`` and ``weights`` choose, checked
+    as ``hexaplan select`` checks ``--by`` (see :meth:`PlanResult.select`)."""
+    from .front import CHOICES, check_weights, choose, parse_choice
+
+    if by is None:
+        by = "knee" if weights is None else "weights"
+    if not isinstance(by, str):
+        raise UserError(f"by must be one of {', '.join(CHOICES)} or 'weights', got {by!r}")
+    if by == "weights" and weights is None:
+        raise UserError("by='weights' needs weights=(w_time, w_energy, w_jerk)")
+    if weights is not None:
+        if by != "weights":
+            raise UserError(f"weights go with by='weights' (or no by), not by={by!r}")
+        values = [weights] if isinstance(weights, str) else weights
+        kind, w = "weights", check_weights(
+            values, weights, "weights must be three non-negative numbers (time, energy, "
+                             "jerk), not all zero")
+    else:
+        kind, w = parse_choice(by, name="by")
+    return choose(front, kind, w)
 
 
 def plan(config: Config | str | Path | None = None, *, out: str | Path | None = None,
@@ -396,6 +397,23 @@ def plan(config: Config | str | Path | None = None, *, out: str | Path | None = 
     """
     from .optimize.run import plan as run_plan
 
+    config = _planned_config(config, progress, workers, algorithm=algorithm,
+                             population=population, generations=generations, seed=seed,
+                             refine=refine)
+    if config.is_sequence:
+        raise UserError(f"{config.source}: a sequence of stages: plan it with "
+                        "hexaplan.plan_sequence")
+    return PlanResult(run=run_plan(config, out, resume=resume, progress=progress, workers=workers))
+
+
+def _planned_config(config, progress, workers, **changes) -> Config:
+    """The config :func:`plan` and :func:`plan_sequence` run, its arguments checked, with the
+    optimiser settings that are not None changed; what ``hexaplan plan`` notes about it is
+    warned (:class:`UserWarning`)."""
+    import warnings
+
+    from .plausibility import config_notes
+
     if not isinstance(config, (Config, str, Path)) and config is not None:
         raise UserError(f"config must be a Config, a file, a shipped config's name or None, got "
                         f"{type(config).__name__}")
@@ -406,17 +424,178 @@ def plan(config: Config | str | Path | None = None, *, out: str | Path | None = 
         raise UserError(f"workers must be a positive whole number, got {workers!r}")
     if not isinstance(config, Config):
         config = load_config(config)
-    changes = {k: v for k, v in (("algorithm", algorithm), ("population", population),
-                                 ("generations", generations), ("seed", seed),
-                                 ("refine", refine)) if v is not None}
+    changes = {k: v for k, v in changes.items() if v is not None}
     if changes:
         config = parse_config(config_to_toml(config.with_optimizer(**changes)), config.source)
-    if config.is_sequence:
-        raise UserError(f"{config.source}: a sequence: use hexaplan.optimize.sequence.plan_sequence")
-    import warnings
-
-    from .plausibility import config_notes
-
     for note in config_notes(config):            # what hexaplan plan prints as notes
-        warnings.warn(note, UserWarning, stacklevel=2)
-    return PlanResult(run=run_plan(config, out, resume=resume, progress=progress, workers=workers))
+        warnings.warn(note, UserWarning, stacklevel=3)
+    return config
+
+
+# ---------------------------------------------------------------------------------------------
+# sequences: a motion per stage, with dwells between them
+
+
+@dataclass(frozen=True, eq=False)
+class SequenceSolution:
+    """One member of a planned sequence's front: a motion per stage, each certified on its
+    stage's limits, with the stages' dwells between them.
+
+    Attributes
+    ----------
+    config : Config
+        The sequence's config (machine, stages).
+    objectives : dict
+        Of the whole sequence, dwells included: ``time_s``, ``energy_J``, ``max_jerk_mm_s3``.
+    members : list of int
+        The index of each stage's motion in that stage's front.
+    """
+
+    config: Config
+    record_: dict = field(repr=False)
+    objectives: dict = field(default_factory=dict)
+    members: tuple[int, ...] = ()
+    index: int | None = None
+    """Its index in the front of whole sequences."""
+
+    @property
+    def duration(self) -> float:
+        """The whole sequence's duration (s), dwells included."""
+        return float(self.objectives["time_s"])
+
+    def record(self) -> dict:
+        """The sequence solution record as ``hexaplan select`` writes it for a sequence run:
+        each stage's motion, front index and certified utilisations, the objectives of the
+        whole sequence, its config."""
+        return dict(self.record_)
+
+    def save(self, path: str | Path) -> Path:
+        """Write the sequence solution JSON (:meth:`record`), atomically; ``hexaplan
+        evaluate``, ``export`` and ``plot`` take it."""
+        from .io import write_json
+
+        return write_json(_target(path), self.record())
+
+    def export(self, path: str | Path, rate: float, fmt: str | None = None) -> Path:
+        """Certify every stage, then write the whole sequence's setpoints at ``rate`` Hz as one
+        continuous file, at rest during each dwell (CSV, or JSON when ``fmt="json"`` or the
+        path ends in ``.json``): what ``hexaplan export`` writes from the saved file."""
+        from .export import file_format
+        from .sequences import open_sequence, write_sequence_setpoints
+
+        rate = _rate(rate)
+        if fmt is not None and (not isinstance(fmt, str) or fmt.lower() not in ("csv", "json")):
+            raise UserError(f"fmt must be 'csv' or 'json', got {fmt!r}")
+        name = f"sequence {self.index}" if self.index is not None else "sequence"
+        seq = open_sequence(name, self.record())
+        write_sequence_setpoints(_target(path), seq, rate, file_format(path, fmt))
+        return Path(path)
+
+
+def _target(path, source: str | None = None) -> Path:
+    """``path``, refused as the command line refuses it: the file ``source`` a solution was
+    read from, or a file a run folder's manifest lists (writing it would break that run)."""
+    from .rundir import refuse_overwrite
+
+    if not isinstance(path, (str, os.PathLike)) or str(path) == "":
+        raise UserError(f"path must be a file path, got {path!r}"[:200])
+    return refuse_overwrite(path, source, elsewhere="write it to another path")
+
+
+@dataclass(frozen=True, eq=False)
+class SequencePlanResult:
+    """What :func:`plan_sequence` found: each stage's front and the front of whole sequences
+    (interface units throughout).
+
+    Attributes
+    ----------
+    config : Config
+    front : (n, 3) array
+        Objectives of the whole sequences (dwells included): time (s), energy (J), max leg jerk
+        (mm/s^3), sorted by time.
+    members : (n, k) array
+        For each, the index of its motion in each stage's front.
+    stages : list of PlanResult
+        Each stage's own run.
+    """
+
+    run: Any = field(repr=False)
+
+    @property
+    def config(self) -> Config:
+        return self.run.config
+
+    @property
+    def front(self) -> np.ndarray:
+        return self.run.objectives_out.copy()
+
+    @property
+    def members(self) -> np.ndarray:
+        return np.asarray(self.run.members).copy()
+
+    @property
+    def stages(self) -> list[PlanResult]:
+        return [PlanResult(run=r) for r in self.run.stages]
+
+    def __len__(self) -> int:
+        return len(self.run.F)
+
+    def __getitem__(self, i: int) -> SequenceSolution:
+        """Member ``i`` of the front of whole sequences."""
+        from .sequences import sequence_solution
+
+        if not -len(self) <= i < len(self):
+            raise IndexError(f"the front has {len(self)} members")
+        i = i % len(self)
+        record = sequence_solution(self.run, i) | {"front_index": i}
+        return SequenceSolution(config=self.config, record_=record,
+                                objectives=dict(record["objectives"]),
+                                members=tuple(int(m) for m in self.run.members[i]), index=i)
+
+    def select(self, by: str | None = None, weights=None) -> SequenceSolution:
+        """One member, chosen as :meth:`PlanResult.select` chooses (on the whole sequences'
+        objectives)."""
+        member = self[_choose(self.front, by, weights)]
+        record = member.record_ | {"selected_by": by or ("knee" if weights is None else "weights")}
+        return SequenceSolution(config=member.config, record_=record,
+                                objectives=member.objectives, members=member.members,
+                                index=member.index)
+
+    def save(self, folder: str | Path, report: bool = True) -> Path:
+        """Write the sequence's run folder as ``hexaplan plan`` does (each stage's run folder
+        under ``stages/``, the front of whole sequences, its extremes' trajectories), and each
+        stage's figures and report.html unless ``report=False``."""
+        from .optimize.sequence import stage_folder
+        from .sequences import write_sequence_run
+
+        folder = Path(folder)
+        write_sequence_run(self.run, folder)
+        if report and len(self):
+            from .report import build_report
+
+            for k, stage in enumerate(self.config.task.stages):
+                build_report(folder / stage_folder(k, stage.name))
+        return folder
+
+
+def plan_sequence(config: Config | str | Path | None = None, *, out: str | Path | None = None,
+                  algorithm: str | None = None, population: int | None = None,
+                  generations: int | None = None, seed: int | None = None,
+                  refine: bool | None = None, resume: bool = False,
+                  progress: Callable[[dict], None] | None = None,
+                  workers: int | None = None) -> SequencePlanResult:
+    """Plan every stage of a sequence config (``[[task.stages]]``) and combine their fronts
+    into the front of whole sequences (:func:`hexaplan.optimize.sequence.plan_sequence`). The
+    arguments are :func:`plan`'s; ``progress`` records carry ``sequence_stage`` (0-based) and
+    ``stage_name``; with ``out``, each stage keeps its checkpoint in
+    ``out/stages/NN-name/``."""
+    from .optimize.sequence import plan_sequence as run_sequence
+
+    config = _planned_config(config, progress, workers, algorithm=algorithm,
+                             population=population, generations=generations, seed=seed,
+                             refine=refine)
+    if not config.is_sequence:
+        raise UserError(f"{config.source}: a single move, not a sequence: plan it with "
+                        "hexaplan.plan")
+    return SequencePlanResult(run=run_sequence(config, out, resume=resume, progress=progress,
+                                               workers=workers))
