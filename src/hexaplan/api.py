@@ -306,9 +306,7 @@ class PlanResult:
         from .io import as_written
         from .trajectory import decode
 
-        if not -len(self) <= i < len(self):
-            raise IndexError(f"the front has {len(self)} members")
-        i = i % len(self)
+        i = _member(i, len(self))
         names = self.run.problem.objective_names
         layout = self.run.problem.layout
         # the motion as its saved file reads back (hexaplan.io.as_written): exported here or
@@ -342,6 +340,13 @@ class PlanResult:
 
             build_report(folder, records)
         return folder
+
+
+def _member(i: int, n: int) -> int:
+    """Index ``i`` (negative from the end, as a list's) of a front of ``n`` members."""
+    if not -n <= i < n:
+        raise IndexError(f"the front has {n} members")
+    return i % n
 
 
 def _choose(front: np.ndarray, by: str | None, weights) -> int:
@@ -544,9 +549,7 @@ class SequencePlanResult:
         """Member ``i`` of the front of whole sequences."""
         from .sequences import sequence_solution
 
-        if not -len(self) <= i < len(self):
-            raise IndexError(f"the front has {len(self)} members")
-        i = i % len(self)
+        i = _member(i, len(self))
         record = sequence_solution(self.run, i) | {"front_index": i}
         return SequenceSolution(config=self.config, record_=record,
                                 objectives=dict(record["objectives"]),
