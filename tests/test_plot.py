@@ -137,6 +137,54 @@ def test_the_leg_length_stops_are_drawn_on_the_stroke_plot(solution):
     assert lo < min(expected) and max(expected) < hi           # all within 1.5 x the view
 
 
+def test_a_micrometre_motion_is_drawn_on_its_own_scale(solution):
+    """A new user's 6 um move on a precision stage: the leg_length stops 15 mm away made the
+    stroke a flat line, the joint cones (25 deg) did the same to 0.01 deg of joint angle, the
+    key named a "+-limit" no panel drew, and a 10 N force read as 0.01 N under an offset
+    "+1e1". Stops and limits far off the signal's scale are noted instead of drawn, the key
+    names only what is drawn, and tick labels carry no offset."""
+    import dataclasses
+
+    import matplotlib
+
+    from hexaplan.report.histories import legs_figure, limits_figure, safety_figure
+    from hexaplan.report.records import LimitInfo, solution_record
+    from hexaplan.report.style import rc
+
+    rec = solution_record(solution)
+    home = rec.legs["len"][0] - rec.legs["stroke"][0]
+    stops = (float(home.min()) - 200.0, float(home.max()) + 200.0)
+    # the same record with every motion a thousandth as large (forces keep their mean)
+    small = {k: (v * 1e-3 if k in ("stroke", "vel", "acc", "jerk", "base_angle",
+                                   "platform_angle") else v) for k, v in rec.legs.items()}
+    small["len"] = home + small["stroke"]
+    small["force"] = 10.0 + 1e-3 * (rec.legs["force"] - rec.legs["force"].mean())   # about 10 N
+    peaks = {k: (v * 1e-3 if k in ("stroke", "vel", "acc", "jerk", "base_angle",
+                                   "platform_angle") else v) for k, v in rec.peaks.items()}
+    peaks["force"] = np.abs(small["force"]).max(axis=0)
+    rec = dataclasses.replace(rec, legs=small, peaks=peaks, limit_info=rec.limit_info | {
+        "leg_length": LimitInfo("leg_length", "leg length", "mm", stops, "leg length in range")})
+    with matplotlib.rc_context(rc()):
+        legs, limits, safety = legs_figure(rec), limits_figure(rec), safety_figure(rec)
+        for fig in (legs, limits, safety):
+            fig.canvas.draw()
+    stroke = legs.axes[0]
+    assert "leg_length stops off scale" in stroke.get_title(loc="left")
+    lo, hi = stroke.get_ylim()
+    assert hi - lo < 10 * np.ptp(small["stroke"]), (lo, hi)      # the motion fills the view
+    angle = safety.axes[1]
+    assert angle.get_ylim()[1] < 5 * peaks["platform_angle"].max()
+    assert any("(limit off scale)" in t.get_text() for t in angle.texts)
+    # every limit of the limits figure is off scale: its key names no limit line
+    keyed = [t.get_text() for t in limits.legends[0].get_texts()]
+    assert "±limit" not in keyed and all(
+        any("(off scale)" in t.get_text() for t in ax.texts) for ax in limits.axes), keyed
+    force = limits.axes[2]
+    assert force.yaxis.get_offset_text().get_text() == ""
+    assert all(float(t.get_text().replace("−", "-")) > 1.0
+               for t in force.get_yticklabels() if t.get_text())
+
+
 def test_no_figure_cuts_off_text(solution):
     """Every single-solution figure, with long labels and large numbers, and the animation's
     frame: nothing drawn reaches past an edge."""

@@ -461,3 +461,18 @@ def test_no_report_figure_cuts_off_text(run_dir):
         for name, draw in draws:
             cut = {side: px for side, px in overflow(draw()).items() if px > 0.5}
             assert cut == {}, (name, cut)
+
+
+def test_simulations_come_in_the_extremes_order_then_by_name(tmp_path):
+    """The page listed plan --simulate's simulations min_energy, min_jerk, min_time (by
+    name), where every other section gives the extremes min_time, min_energy, min_jerk."""
+    from hexaplan.report.data import load_simulations
+
+    for name in ("pd", "min_jerk", "min_energy", "min_time", "a-first"):
+        _png(tmp_path / "simulations" / name / "tracking.png")
+    for stem in ("min_jerk", "min_time"):
+        _png(tmp_path / "trajectories" / f"{stem}.sim" / "tracking.png")
+        (tmp_path / "trajectories" / f"{stem}.json").write_text("{}")
+    assert [s.name for s in load_simulations(tmp_path)] == [
+        "min_time", "min_energy", "min_jerk", "a-first", "pd",
+        "trajectories-min_time.sim", "trajectories-min_jerk.sim"]

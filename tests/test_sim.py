@@ -856,3 +856,17 @@ def test_a_motion_of_few_control_periods_is_warned_about(tmp_path, capsys):
                 assert err.startswith("hexaplan: warning: the motion lasts 0.02 s, 20 setpoint "
                                       "periods at 1000 Hz") and "at least 2500 Hz" in err, err
                 assert err.count("\n") == 1
+
+
+def test_a_position_error_the_size_of_the_model_s_loop_gap_is_said_to_be_the_model_s():
+    """A micrometre move's simulated "max position error 3.0e-05 mm" was the model's loop gap
+    (2.7e-05 mm), its legs tracking to 1e-8 mm: a precision stage's reviewer read it as the
+    tracking. Within 3 times the gap, simulate says whose error it is."""
+    from hexaplan.sim.command import MODEL_FLOOR, model_floor_words
+
+    s = {"max_position_error_mm": 3.0e-5, "max_loop_gap_mm": 2.7e-5, "max_leg_error_mm": 7.6e-9}
+    words = model_floor_words(s)
+    assert words.startswith("the platform's position error (3e-05 mm) is within 3 times the "
+                            "model's loop gap (2.7e-05 mm") and "(7.6e-09 mm)" in words, words
+    assert model_floor_words(s | {"max_position_error_mm": 1.01 * MODEL_FLOOR * 2.7e-5}) is None
+    assert model_floor_words(s | {"max_loop_gap_mm": 0.0}) is None

@@ -292,10 +292,16 @@ def load_simulations(run_dir: Path) -> list[Simulation]:
     UserError
         When a ``tracking.png`` is not a PNG or a ``simulation.json`` is not a JSON object.
     """
+    # the extremes in the order every other section gives them, then the rest by name
+    def order(p: Path):
+        stem = p.name.removesuffix(".sim").removesuffix(".json")
+        return (EXTREMES.index(stem) if stem in EXTREMES else len(EXTREMES), p.name)
+
     folders = []
     if (run_dir / "simulations").is_dir():
-        folders += sorted(p for p in (run_dir / "simulations").iterdir() if p.is_dir())
-    beside = [p.with_suffix(".sim") for p in sorted((run_dir / "trajectories").glob("*.json"))]
+        folders += sorted((p for p in (run_dir / "simulations").iterdir() if p.is_dir()), key=order)
+    beside = [p.with_suffix(".sim")
+              for p in sorted((run_dir / "trajectories").glob("*.json"), key=order)]
     beside += [p.with_suffix(".sim") for p in sorted(run_dir.glob("selected-*.json"))]
     folders += [p for p in beside if p.is_dir()]
     out = []

@@ -31,6 +31,10 @@ __all__ = ["pose_figure", "legs_figure", "limits_figure", "safety_figure", "solu
 LIMIT_STYLE = {"color": "#222222", "linestyle": (0, (6, 3)), "linewidth": 1.2}
 OFF_SCALE = 0.25
 """A limit line is drawn only when the peak reaches this fraction of it (else it is noted)."""
+SAFETY_OFF_SCALE = 0.02
+"""The same for the safety figure's limits, whose margins a reviewer reads from the line (a
+joint at a quarter of its cone is seen well beside it); below this share the signal would be
+a flat line at the limit's scale."""
 Job = tuple[str, str, str, Callable[[], "MplFigure"]]
 """A figure to draw: ``(stem, title, caption, draw)``."""
 
@@ -65,8 +69,9 @@ def _legend_handles(extra: list | None = None) -> list:
     return handles + (extra or [])
 
 
-def _limit(ax, limit: float, peak: float, unit: str, what: str) -> None:
-    """Dashed +-limit lines, or a note when the signal is too small to share the scale.
+def _limit(ax, limit: float, peak: float, unit: str, what: str) -> bool:
+    """Dashed +-limit lines, or a note when the signal is too small to share the scale;
+    returns whether the lines were drawn.
 
     The peak is taken from the full-rate motion, so it is the certified value, not the
     downsampled one; the note sits above the axes, clear of the curves.
@@ -85,22 +90,29 @@ def _limit(ax, limit: float, peak: float, unit: str, what: str) -> None:
     ax.text(1.0, 1.02, f"peak |{what}| {peak:.4g} {unit} = {100 * share:.3g} % of the limit "
             f"±{limit:g} {unit} ({note})", transform=ax.transAxes, ha="right", va="bottom",
             fontsize=9, color="#b00000" if share > 0.98 else "#333333")
+    return note == "dashed"
 
 
-def _leg_length_stops(ax, tr: Trajectory, stops) -> None:
+def _leg_length_stops(ax, tr: Trajectory, stops) -> bool:
     """The ``leg_length = [lo, hi]`` stops as strokes, each leg's in its colour (legs of other
-    home lengths have them at other strokes), the view widened to show those near it."""
+    home lengths have them at other strokes), those near the view only, the view widened to
+    show them; returns whether any was near (a micrometre motion beside stops 15 mm away was
+    a flat line on their scale)."""
     home = tr.legs["len"][0] - tr.legs["stroke"][0]
     levels = np.array([[float(b) - h for b in stops] for h in home])
     lo, hi = ax.get_ylim()
     reach = 1.5 * max(abs(lo), abs(hi))
+    near = np.abs(levels) <= reach
     for i, c in enumerate(LEG_COLOURS):
-        for level in levels[i]:
+        for level in levels[i][near[i]]:
             ax.axhline(level, color=c, lw=1.0, ls=(0, (1, 2)), zorder=1)
-    near = levels[np.abs(levels) <= reach]
-    if near.size:
-        pad = 0.04 * (max(hi, near.max()) - min(lo, near.min()))
-        ax.set_ylim(min(lo, near.min() - pad), max(hi, near.max() + pad))
+    if not near.any():
+        ax.set_ylim(lo, hi)
+        return False
+    shown = levels[near]
+    pad = 0.04 * (max(hi, shown.max()) - min(lo, shown.min()))
+    ax.set_ylim(min(lo, shown.min() - pad), max(hi, shown.max() + pad))
+    return True
 
 
 def _legs(ax, tr: Trajectory, key: str) -> None:
@@ -183,8 +195,9 @@ def legs_figure(tr: Trajectory) -> "MplFigure":
     a1.set_ylabel("leg displacement d_i (mm)")
     title = "stroke: d_i = l_i − l_i(home)"
     if lim.get("leg_length") is not None and len(tr.t):
-        _leg_length_stops(a1, tr, lim["leg_length"])
-        title += "; dotted: each leg's leg_length stops"
+        title += ("; dotted: each leg's leg_length stops"
+                  if _leg_length_stops(a1, tr, lim["leg_length"])
+                  else "; leg_length stops off scale")
     a1.set_title(title, loc="left")
     _legs(a2, tr, "jerk")
     _limit(a2, lim["jerk"], tr.peaks["jerk"].max(), "mm/s³", "jerk")
@@ -206,14 +219,16 @@ def limits_figure(tr: Trajectory) -> "MplFigure":
     rows = (("vel", "velocity", "leg velocity (mm/s)", "mm/s"),
             ("acc", "acceleration", "leg acceleration (mm/s²)", "mm/s²"),
             ("force", "force", "actuator force τ_i (N)", "N"))
+    drawn = False
     for ax, (key, lkey, ylabel, unit) in zip(axes, rows):
         _legs(ax, tr, key)
-        _limit(ax, lim[lkey], tr.peaks[key].max(), unit, lkey)
+        drawn |= _limit(ax, lim[lkey], tr.peaks[key].max(), unit, lkey)
         ax.set_ylabel(ylabel)
         ax.set_title(f"actuator {lkey}", loc="left")
     axes[-1].set_xlabel("time (s)")
+    # the key names the limit lines only where some panel draws them
     top = _header(fig, tr, "Actuator velocity, acceleration and force",
-                  [Line2D([], [], **LIMIT_STYLE, label="±limit")])
+                  [Line2D([], [], **LIMIT_STYLE, label="±limit")] if drawn else None)
     fig.subplots_adjust(left=0.08, right=0.98, bottom=0.06, top=top, hspace=0.3)
     fit_header(fig)
     return fig
@@ -234,6 +249,7 @@ def safety_figure(tr: Trajectory) -> "MplFigure":
     from matplotlib.lines import Line2D
 
     fig, axes = _history_axes(len(SAFETY_PANELS), 12.0)
+    drawn = False
     for ax, (key, lkey, ylabel, unit, what) in zip(axes, SAFETY_PANELS):
         data = tr.legs[key]
         if data.shape[1] == 6:
@@ -247,10 +263,16 @@ def safety_figure(tr: Trajectory) -> "MplFigure":
                       data.min() if least else tr.peaks[key].max())
         if info is not None:
             limit = float(info.setting)
-            ax.axhline(limit, **LIMIT_STYLE, zorder=2)
             use = (limit / worst if worst > 0 else float("inf")) if least else worst / limit
+            # as the limits figure: the line only when the signal is near enough to share
+            # its scale (a joint turning 0.01 deg was a flat line on a 0-30 deg axis)
+            on_scale = use >= SAFETY_OFF_SCALE
+            if on_scale:
+                ax.axhline(limit, **LIMIT_STYLE, zorder=2)
+                drawn = True
             ax.text(1.0, 1.02, f"{what}: limit {limit:g} {unit}".rstrip() +
-                    f"; {'least' if least else 'peak'} {worst:.4g} {unit}".rstrip(),
+                    f"; {'least' if least else 'peak'} {worst:.4g} {unit}".rstrip()
+                    + ("" if on_scale else " (limit off scale)"),
                     transform=ax.transAxes, ha="right", va="bottom", fontsize=9,
                     color="#b00000" if use > 0.98 else "#333333")
         else:
@@ -259,7 +281,8 @@ def safety_figure(tr: Trajectory) -> "MplFigure":
                     va="bottom", fontsize=9, color="#777777")
         ax.set_ylabel(ylabel)
     axes[-1].set_xlabel("time (s)")
-    top = _header(fig, tr, "Mechanism safety", [Line2D([], [], **LIMIT_STYLE, label="limit")])
+    top = _header(fig, tr, "Mechanism safety",
+                  [Line2D([], [], **LIMIT_STYLE, label="limit")] if drawn else None)
     fig.subplots_adjust(left=0.08, right=0.98, bottom=0.05, top=top, hspace=0.35)
     fit_header(fig)
     return fig

@@ -51,6 +51,9 @@ def rc() -> dict:
         "axes.spines.top": False, "axes.spines.right": False, "lines.linewidth": 1.5,
         "svg.fonttype": "none", "svg.hashsalt": "hexaplan", "figure.dpi": DPI,
         "path.simplify": True,
+        # tick labels that say the values themselves: an offset ("+1e1" above the axis) read
+        # as 10 N being 0.01 N on a micrometre stage's figures
+        "axes.formatter.useoffset": False,
         # a fixed title position: matplotlib then skips its (slow) search for overlapping ticks
         "axes.titley": 1.0, "axes.titlepad": 6.0,
     }

@@ -117,6 +117,9 @@ def run(args) -> int:
           f"ratio {ratio if ratio is not None else float('nan'):.3g}; peak force "
           f"{s['peak_force_N']:.4g} N of {s['force_limit_N']:g}; energy {s['energy_J']:.5g} J "
           f"(plan {s['plan_energy_J']:.5g} J); loop gap {s['max_loop_gap_mm']:.2g} mm")
+    floor = model_floor_words(s)
+    if floor:
+        print(f"note: {floor}")
     _warn_if_outside_limits(opened)
     gains, usual = result.gains, default_bandwidth(result.rate)
     if args.bandwidth is None and gains.bandwidth < usual * (1 - 1e-9):
@@ -151,6 +154,25 @@ def run(args) -> int:
           + (f"; model {args.model_out}" if args.model_out else ""))
     _default_note(opened)
     return 0
+
+
+MODEL_FLOOR = 3.0
+"""A platform position error within this many times the model's loop gap is noted as the
+model's (the closed chains' joints are soft constraints that open by about the gap)."""
+
+
+def model_floor_words(summary: dict) -> str | None:
+    """A note when the simulated platform's position error is no larger than
+    :data:`MODEL_FLOOR` times the model's loop gap (its closed chains opening at the joints):
+    at that scale the error is the model's, and the leg errors measure the tracking (a
+    micrometre move's "max position error" was the model's 30 nm gap); else None."""
+    gap, error = summary.get("max_loop_gap_mm"), summary["max_position_error_mm"]
+    if not gap or not error > 0 or error > MODEL_FLOOR * gap:
+        return None
+    return (f"the platform's position error ({error:.3g} mm) is within {MODEL_FLOOR:g} times "
+            f"the model's loop gap ({gap:.2g} mm, how far its closed chains open at the "
+            "joints): at that size it is the model's, not the tracking's; the leg errors "
+            f"({summary['max_leg_error_mm']:.3g} mm) measure the tracking")
 
 
 def end_stop_words(summary: dict) -> str:

@@ -55,10 +55,21 @@ def tracking_figure(result: SimulationResult, path: str | Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    # no offset text ("+1e1" over the title, and 10 N read as 0.01 N): tick labels say the
+    # values themselves, whatever the machine's scale
+    with matplotlib.rc_context({"axes.formatter.useoffset": False}):
+        fig, axes = plt.subplots(4, 1, figsize=(9, 10), sharex=True, constrained_layout=True)
+        _draw_tracking(result, fig, axes)
+    with atomic_writer(path, binary=True) as fh:
+        fig.savefig(fh, format="png", dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def _draw_tracking(result: SimulationResult, fig, axes) -> None:
     from ..report.style import LEG_COLOURS
 
     t = result.t
-    fig, axes = plt.subplots(4, 1, figsize=(9, 10), sharex=True, constrained_layout=True)
     s = result.summary()
     fig.suptitle(f"{result.machine.mechanism.name}: {result.controller}"
                  + (f", mass error {result.mass_error:+.0%}" if result.mass_error else "")
@@ -78,8 +89,10 @@ def tracking_figure(result: SimulationResult, path: str | Path) -> Path:
     for i in range(6):
         ax.plot(t, result.leg_error[:, i] / MM, lw=1, color=LEG_COLOURS[i], label=f"leg {i + 1}")
     ax.set_ylabel("leg length error (mm)")
-    ax.set_title("simulated minus planned leg length", fontsize=9)
-    ax.legend(ncol=6, fontsize=7, loc="upper right")
+    ax.set_title("simulated minus planned leg length", fontsize=9, loc="left")
+    # beside the title, above the axes: on the curves it hid the legs it names
+    ax.legend(ncol=6, fontsize=7, loc="lower right", bbox_to_anchor=(1.0, 1.0), frameon=False,
+              borderaxespad=0.1)
     ax = axes[2]
     for i in range(6):
         ax.plot(t, result.force[:, i], lw=1, color=LEG_COLOURS[i], label=f"leg {i + 1}")
@@ -90,7 +103,8 @@ def tracking_figure(result: SimulationResult, path: str | Path) -> Path:
     peak = np.abs(result.force).max(initial=0.0)
     limit_text = (f"; peak {peak:.4g} N, {peak / result.force_limit:.0%} of the "
                   f"{result.force_limit:g} N limit" if result.force_limit else "")
-    ax.set_title(f"actuator forces (feed-forward + feedback + noise){limit_text}", fontsize=9)
+    parts = "feed-forward + feedback" + (" + noise" if result.force_noise else "")
+    ax.set_title(f"actuator forces ({parts}){limit_text}", fontsize=9)
     ax = axes[3]
     floor = 1e-9 * max(np.abs(result.force).max(initial=0.0), 1e-30)
     for i in range(6):
@@ -104,10 +118,6 @@ def tracking_figure(result: SimulationResult, path: str | Path) -> Path:
                  fontsize=9)
     ax.legend(fontsize=7, ncol=7, loc="upper center", bbox_to_anchor=(0.5, -0.32))
     ax.set_xlabel("time (s)")
-    with atomic_writer(path, binary=True) as fh:
-        fig.savefig(fh, format="png", dpi=110)
-    plt.close(fig)
-    return Path(path)
 
 
 def write_simulation(result: SimulationResult, out_dir: str | Path,
