@@ -118,6 +118,10 @@ def test_check_shows_a_micrometre_move_in_significant_digits(tmp_path):
     floor, travel, duration = map(float, re.search(
         r": (\S+) mm/s\^3 \(32 \* (\S+) / (\S+)\^3\)", jerk_line).groups())
     assert floor == pytest.approx(32 * travel / duration**3, rel=5e-3), jerk_line   # 3 digits
+    # shares of a limit below 0.1 % in significant digits, not "0.0%"
+    use = re.search(r"^stroke use at the ends: (\S+)% of", out, re.M).group(1)
+    assert float(use) > 0 and float(use) == pytest.approx(100 * max(travels) / 15.0, rel=0.05), use
+    assert "0.0%" not in out, out
 
 
 def _near_singular_goal(text: str, beta: float = 85.0) -> str:

@@ -161,6 +161,12 @@ NEAR_FLOOR = 0.05
 """``check`` notes a longest allowed duration less than this fraction above the time floor."""
 
 
+def _share(u: float) -> str:
+    """A share of a limit as a percentage, one decimal, or two significant digits below 0.1 %
+    (a micrometre move's stroke use read "0.0%")."""
+    return f"{u:.1%}" if u == 0 or abs(u) >= 1e-3 or u != u else f"{100 * u:.2g}%"
+
+
 def _check_task(config, mech, args) -> None:
     """The demands of one single-move task, printed."""
     import numpy as np
@@ -186,8 +192,8 @@ def _check_task(config, mech, args) -> None:
     stroke_use = max(np.abs(rep.stroke_start).max(), np.abs(rep.stroke_goal).max()) / MM / lim.stroke
     force_use = max(np.abs(rep.static_start).max(), np.abs(rep.static_goal).max()) / lim.force
     print()
-    print(f"stroke use at the ends: {stroke_use:.1%} of {lim.stroke:g} mm; "
-          f"static force use: {force_use:.1%} of {lim.force:g} N")
+    print(f"stroke use at the ends: {_share(stroke_use)} of {lim.stroke:g} mm; "
+          f"static force use: {_share(force_use)} of {lim.force:g} N")
     from .problem import make_problem
 
     problem = make_problem(config, mech)
@@ -197,7 +203,7 @@ def _check_task(config, mech, args) -> None:
         for key, (u, k, value) in rep.path_peaks.items():
             c = labels[key]
             parts.append(f"{c.label} {sig(value, 4)} {c.unit}".rstrip()
-                         + f" ({c.component_labels()[k]}, {u:.1%})")
+                         + f" ({c.component_labels()[k]}, {_share(u)})")
         print("straight path peaks: " + "; ".join(parts))
         over = [k for k, (u, _, _) in rep.path_peaks.items() if u > 1.0]
         if over:

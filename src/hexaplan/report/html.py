@@ -190,7 +190,8 @@ def _metadata(run: RunData) -> str:
         hv_note = f'<br><span class="muted">normalised in the task box: {"; ".join(parts)}</span>'
     result = [("front", f"{len(run.front)} certified solutions"
                + (f" (search front {_e(s['search_front_size'])})" if "search_front_size" in s else "")),
-              ("hypervolume", _num(s.get("hypervolume"), 5) + hv_note),
+              # as the command line prints it: four decimals of a number in [0, 1]
+              ("hypervolume", _fixed(s.get("hypervolume"), 4) + hv_note),
               ("time lower bound", f"{_fixed(lb.get('time_s'), 3)} s"
                + (f" (leg {_e(lb['time_leg'])})" if "time_leg" in lb else "")),
               ("jerk lower bound", f"{_num(lb.get('max_jerk_mm_s3'), 4)} mm/s³"),
