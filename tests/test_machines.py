@@ -490,7 +490,9 @@ def test_plan_that_finds_nothing_feasible_exits_3(name, tmp_path):
     config = load_config(None if name == "pap" else name)
     floor = analyse_task(config, build_mechanism(config)).min_time
     data = tomllib.loads(shipped_config_text(name))
-    data.setdefault("trajectory", {})["time_bounds"] = [0.9 * floor, round(1.02 * floor, 4)]
+    # the shipped lower bound (0.9 x the floor there, a bound on every knot, is noted too)
+    data.setdefault("trajectory", {})["time_bounds"] = [config.trajectory.time_bounds[0],
+                                                        round(1.02 * floor, 4)]
     path = tmp_path / f"{name}-tight.toml"
     path.write_text(toml_text(data), encoding="utf-8")
     rc, out, err = cli("check", "--config", path)
