@@ -53,9 +53,9 @@ class MeasuredMotion:
     source: str
     resolution: tuple[str, float] | None = None
     """The coarsest step the file's pose (or leg) columns are written to, with that column's
-    name (``("x_mm", 1e-06)``: rounded to micrometres), when some column is written to at
-    most :data:`FINEST_STEP` decimal places; None when every column has more (or the file
-    gives derivatives)."""
+    name (``("x_mm", 1e-06)``: rounded to micrometres), by :func:`resolution`; None when a
+    column is written more finely than :data:`FINEST_STEP` decimal places, or the file gives
+    derivatives (nothing is fitted)."""
 
 
 FINEST_STEP = 9
@@ -278,7 +278,7 @@ def read_leg_csv(path: str | Path, mechanism) -> MeasuredMotion:
             raise UserError(f"{where}: no pose has these leg lengths near {near} ({why})")
         poses[i] = guess = fk.pose
     return MeasuredMotion(t=t, poses=poses, derivs=None, source=Path(path).name,
-                          resolution=resolution(names, lengths / MM))
+                          resolution=resolution(names, body[:, [header.index(c) for c in names]]))
 
 
 def fit_pose(t: np.ndarray, poses: np.ndarray, smooth: float = 0.0, source: str = "a motion"):
