@@ -190,13 +190,13 @@ def test_the_rounding_step_of_a_file_s_columns():
 
 
 def test_an_interpolated_file_whose_jerk_is_its_rounding_says_so(motion, tmp_path, capsys):
-    """A pose file rounded to micrometres at 1 kHz, a slow motion well inside its limits,
+    """A pose file rounded to micrometres at 400 Hz, a slow motion well inside its limits,
     was judged INFEASIBLE at 20 times the jerk limit with no word on why: an interpolating
     fit makes the rounding an oscillation of the jerk. The note says so and gives the file's
     rounding step; --smooth at that rounding's RMS gives the motion's own numbers back. A
     file written exactly, and a motion really too fast, get no such note."""
     folder, sol, _ = motion
-    tr = sol.trajectory(rate=1000.0)
+    tr = sol.trajectory(rate=400.0)
     path = write(tmp_path / "rounded.csv", POSE, tr, fmt=lambda v: f"{v:.6f}")
     assert main(["evaluate", "--poses", str(path), "--out", str(tmp_path / "o.csv")]) == 0
     out = capsys.readouterr().out
