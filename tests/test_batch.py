@@ -313,6 +313,25 @@ def test_task_rows_of_a_refused_and_an_empty_task(config, tmp_path):
     check_complete(tmp_path / "nf")
 
 
+def test_a_task_refused_now_leaves_no_run_of_its_earlier_goal(config, tmp_path):
+    """A resumed batch whose task file moved a goal out of reach said "refused" but kept the
+    earlier goal's complete run folder, and select chose a motion from it. The refusal now
+    removes that run (files of other names stay)."""
+    row = run_task(task_config(config, task("t", NEAR)), "t", str(tmp_path))
+    assert row["status"] == "ok"
+    check_complete(tmp_path / "t")
+    row = run_task(task_config(config, task("t", UNREACHABLE)), "t", str(tmp_path))
+    assert row["status"] == "refused"
+    assert not (tmp_path / "t").exists()
+    with pytest.raises(UserError):
+        check_complete(tmp_path / "t")
+    # a file of the user's own in the folder stays, and so does the folder
+    run_task(task_config(config, task("u", NEAR)), "u", str(tmp_path))
+    (tmp_path / "u" / "notes.txt").write_text("mine")
+    run_task(task_config(config, task("u", UNREACHABLE)), "u", str(tmp_path))
+    assert sorted(p.name for p in (tmp_path / "u").iterdir()) == ["notes.txt"]
+
+
 # ---------------------------------------------------------------------------------------------
 # on Dask
 
@@ -510,6 +529,17 @@ def test_the_grid_command_plans_and_maps(cluster, config_file, config, tmp_path,
     assert main(["report", str(out)]) == 2
     err = capsys.readouterr().err
     assert f"{out}: a batch folder, not a run folder: each task's run folder is {out}/ID" in err
+    # the grid's task file edited (g0001's goal out of reach) and resumed: the refused task's
+    # earlier run is gone, and the map of the earlier tasks with it (it showed g0001 ok)
+    edited = [replace(t, goal=UNREACHABLE) if t.id == "g0001" else t
+              for t in read_tasks(out / "tasks.csv")]
+    write_tasks(edited, out / "tasks.csv")
+    assert main(["batch", str(out / "tasks.csv"), "--config", str(config_file), "--out", str(out),
+                 "--scheduler", cluster, "--resume", "--quiet"]) == 0
+    err = capsys.readouterr().err
+    assert read_batch_csv(out / "batch.csv")["g0001"]["status"] == "refused"
+    assert not (out / "g0001").exists() and not (out / "map.png").exists()
+    assert f"removed {out}/map.png: it mapped this folder's earlier tasks" in err, err
 
 
 @pytest.mark.slow

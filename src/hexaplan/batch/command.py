@@ -176,6 +176,12 @@ def run(args) -> int:
 
                 draw_map(grid, list(result.rows), out / "map.png",
                          title=printable(config.mechanism.name))
+            elif result.ran and (out / "map.png").is_file():
+                # a grid's map of the tasks as they were: a task file's batch has no grid to
+                # draw it from again, and a stale map shows goals and times that are not
+                (out / "map.png").unlink()
+                _note(f"removed {out}/map.png: it mapped this folder's earlier tasks; hexaplan "
+                      "batch --grid with the grid's options draws it again")
     except BatchInterrupted as exc:
         print(f"hexaplan: interrupted after {exc.done} of {exc.total} tasks; {exc.path} keeps "
               "the finished ones: continue with the same command and --resume", file=sys.stderr)

@@ -293,6 +293,7 @@ def run_task(config: Config, task_id: str, out_dir: str) -> dict:
         validate_task(config, build_mechanism(config))
     except UserError as exc:
         row = _empty_row(task_id, "refused", str(exc))
+        _drop_earlier_run(folder)
     else:
         try:
             with _PLAN_LOCK, RunLock(folder, what=f"hexaplan batch (task {task_id})",
@@ -306,6 +307,21 @@ def run_task(config: Config, task_id: str, out_dir: str) -> dict:
     row["worker"] = worker | {"peak_rss_mb": _peak_rss_mb(),
                               "cpu_s": round(time.thread_time() - cpu0, 3)}
     return row
+
+
+def _drop_earlier_run(folder: Path) -> None:
+    """Remove the run an earlier batch wrote for a task that is refused now (its goal edited
+    out of reach, say): left in place, ``select`` chose a motion for a task ``batch.csv``
+    calls impossible. Files of other names stay; the folder goes when nothing is left."""
+    from ..rundir import clear_run
+
+    if not folder.is_dir():
+        return
+    with RunLock(folder, what="hexaplan batch", notice=lambda text: None):
+        clear_run(folder)
+        (folder / "checkpoint.bin").unlink(missing_ok=True)
+    with contextlib.suppress(OSError):
+        folder.rmdir()                       # only if empty
 
 
 # ---------------------------------------------------------------------------------------------
