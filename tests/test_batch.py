@@ -167,7 +167,20 @@ BAD_FILES = {
                  r"line 2 \(id a\), column seed: seed must be an integer in \[0, 2\*\*63 - 1\]"),
     "negative seed": (HEADER + ",seed\n" + ROW_A + ",-1\n", r"column seed: seed must be an integer"),
     "bad csv": (HEADER + "\n" + 'a,"0,1005\n', r"^t\.csv: line \d+: not valid CSV"),
+    # a spreadsheet's other separators and an upper-case header: the header is there, and
+    # the message says what is wrong with it
+    "semicolons": (HEADER.replace(",", ";") + "\n" + ROW_A.replace(",", ";") + "\n",
+                   r"no header row: .* \(this one is separated by ';': a task file is "
+                   r"comma-separated\)$"),
+    "tabs": (HEADER.replace(",", "\t") + "\n", r"separated by '\\t'"),
+    "upper case": (HEADER.upper() + "\n" + ROW_A + "\n", r"\(column names are lower case\)$"),
 }
+
+
+def test_comment_lines_of_a_task_file_are_skipped():
+    """A "# ..." line (as in the other CSV files hexaplan reads) was a row of 1 field."""
+    tasks = parse_tasks("# my goals\n" + HEADER + "\n# the first\n" + ROW_A + "\n", "t.csv")
+    assert [t.id for t in tasks] == ["a"] and tasks[0].line == 4
 
 
 @pytest.mark.parametrize("name", list(BAD_FILES))
@@ -540,6 +553,12 @@ def test_the_grid_command_plans_and_maps(cluster, config_file, config, tmp_path,
     assert read_batch_csv(out / "batch.csv")["g0001"]["status"] == "refused"
     assert not (out / "g0001").exists() and not (out / "map.png").exists()
     assert f"removed {out}/map.png: it mapped this folder's earlier tasks" in err, err
+    # every task refused: said as such (nothing was searched), exit 3 as for nothing feasible
+    write_tasks([replace(t, goal=UNREACHABLE) for t in edited], out / "tasks.csv")
+    assert main(["batch", str(out / "tasks.csv"), "--config", str(config_file), "--out", str(out),
+                 "--scheduler", cluster, "--resume", "--quiet"]) == 3
+    err = capsys.readouterr().err
+    assert "hexaplan: every task was refused before planning (see the reason column" in err, err
 
 
 @pytest.mark.slow

@@ -211,7 +211,9 @@ def run(args) -> int:
     if not counts.get("ok"):
         from ..cli import NOTHING_FEASIBLE
 
-        print("hexaplan: no task found a feasible motion (see the reason column of batch.csv)",
-              file=sys.stderr)
+        # every task refused: nothing was searched, and the reasons are the tasks' own
+        what = ("every task was refused before planning" if counts.get("refused") == len(result.rows)
+                else "no task found a feasible motion")
+        print(f"hexaplan: {what} (see the reason column of batch.csv)", file=sys.stderr)
         return NOTHING_FEASIBLE
     return 0

@@ -169,7 +169,9 @@ def parse_tasks(text: str, source: str = "tasks.csv") -> list[BatchTask]:
     try:
         rows = []
         for row in reader:
-            if any(cell.strip() for cell in row):
+            # blank lines and comment lines ("# ...", as the other CSV files hexaplan reads)
+            # are skipped
+            if any(cell.strip() for cell in row) and not row[0].lstrip().startswith("#"):
                 rows.append((reader.line_num, [cell.strip() for cell in row]))
             if len(rows) > MAX_TASKS + 1:
                 raise UserError(f"{source}: more than {MAX_TASKS} tasks")
@@ -180,8 +182,14 @@ def parse_tasks(text: str, source: str = "tasks.csv") -> list[BatchTask]:
                         + ", ".join(TASK_COLUMNS) + ", optional seed) and a row per task")
     header_line, header = rows[0]
     if not any(c in header for c in TASK_COLUMNS):
+        joined = ",".join(header)
+        other = next((sep for sep in (";", "\t", "|") if sep in joined and any(
+            c in joined.split(sep) for c in TASK_COLUMNS)), None)
+        lower = any(c.lower() in TASK_COLUMNS for c in header)
+        hint = (f" (this one is separated by {other!r}: a task file is comma-separated)"
+                if other else " (column names are lower case)" if lower else "")
         raise UserError(f"{source}: line {header_line}: no header row: the first row must "
-                        "name the columns " + ", ".join(TASK_COLUMNS) + " (optional seed)")
+                        "name the columns " + ", ".join(TASK_COLUMNS) + " (optional seed)" + hint)
     seen: dict[str, int] = {}
     for k, name in enumerate(header):
         if name in seen:
