@@ -174,8 +174,11 @@ def run(args) -> int:
             if grid is not None:
                 from .map import draw_map
 
+                # the budget in the title: a small one's times are far from the machine's
                 draw_map(grid, list(result.rows), out / "map.png",
-                         title=printable(config.mechanism.name))
+                         title=f"{printable(config.mechanism.name)} ({opt.algorithm}, population "
+                               f"{opt.population}, {opt.generations} generations, refine "
+                               f"{'on' if opt.refine else 'off'})")
             elif result.ran and (out / "map.png").is_file():
                 # a grid's map of the tasks as they were: a task file's batch has no grid to
                 # draw it from again, and a stale map shows goals and times that are not

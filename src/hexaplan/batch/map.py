@@ -149,9 +149,12 @@ def draw_map(grid: Grid, rows: dict[str, dict] | list[dict], path: str | Path,
             fig.colorbar(mesh, ax=ax_t, label="fastest certified time (s)")
         if finite.sum() and time_s.size <= ANNOTATE_CELLS:
             lo, hi = np.nanmin(time_s), np.nanmax(time_s)
+            # one format for every cell: three significant digits of the largest time ("39"
+            # beside "41.9" read as two precisions)
+            places = max(0, 2 - int(np.floor(np.log10(hi)))) if hi > 0 else 2
             for i, j in zip(*np.nonzero(finite)):
                 light = hi > lo and (time_s[i, j] - lo) / (hi - lo) < 0.5
-                ax_t.text(u[i], v[j], f"{time_s[i, j]:.3g}", ha="center", va="center",
+                ax_t.text(u[i], v[j], f"{time_s[i, j]:.{places}f}", ha="center", va="center",
                           fontsize=7, color="white" if light else "black")
         for status in statuses:
             i, j = np.nonzero(category == status)
