@@ -204,14 +204,22 @@ def near(base, spread):
 _VALID_VALUES: dict = {}
 
 
+DEPENDS = {"trajectory.free_control_points": "degree", "trajectory.degree": "free_control_points"}
+"""Paths whose valid values depend on another value of ``data`` (its ``[trajectory]`` key):
+their strategies are built once per value of it. (Built once per path, a degree-7 edit met a
+free_control_points strategy made for degree 5, and the "valid" edits did not parse.)"""
+
+
 def valid_value(path: str, data: dict):
     """A strategy of valid values for ``path`` (the stages' depend on the rest of ``data``;
-    the others are built once: building strategies per example was most of the time)."""
+    the others are built once, or once per value of what they depend on (:data:`DEPENDS`):
+    building strategies per example was most of the time)."""
     if KINDS[path] == "stages":
         return _valid_value(path, data)
-    if path not in _VALID_VALUES:
-        _VALID_VALUES[path] = _valid_value(path, data)
-    return _VALID_VALUES[path]
+    key = (path, data["trajectory"].get(DEPENDS[path]) if path in DEPENDS else None)
+    if key not in _VALID_VALUES:
+        _VALID_VALUES[key] = _valid_value(path, data)
+    return _VALID_VALUES[key]
 
 
 def _valid_value(path: str, data: dict):
