@@ -317,9 +317,12 @@ def _drop_earlier_run(folder: Path) -> None:
 
     if not folder.is_dir():
         return
-    with RunLock(folder, what="hexaplan batch", notice=lambda text: None):
-        clear_run(folder)
-        (folder / "checkpoint.bin").unlink(missing_ok=True)
+    try:
+        with RunLock(folder, what="hexaplan batch", notice=lambda text: None):
+            clear_run(folder)
+            (folder / "checkpoint.bin").unlink(missing_ok=True)
+    except (UserError, OSError):
+        return                               # in use elsewhere, or not ours to clear: kept
     with contextlib.suppress(OSError):
         folder.rmdir()                       # only if empty
 
