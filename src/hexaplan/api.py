@@ -179,12 +179,9 @@ class Solution:
         """Certify, then write controller setpoints at ``rate`` Hz (CSV, or JSON when
         ``fmt="json"`` or the path ends in ``.json``); a motion that fails is not written
         (:class:`~hexaplan.errors.UserError`)."""
-        from .export import file_format, write_setpoints
+        from .export import write_setpoints
 
-        rate = _rate(rate)
-        if fmt is not None and (not isinstance(fmt, str) or fmt.lower() not in ("csv", "json")):
-            raise UserError(f"fmt must be 'csv' or 'json', got {fmt!r}")
-        fmt = file_format(path, fmt)
+        rate, fmt = _rate(rate), _setpoint_format(path, fmt)
         write_setpoints(self._target(path), self.problem, self.config, self.spline, rate, fmt,
                         self._name)
         return Path(path)
@@ -206,6 +203,16 @@ def _rate(rate) -> float:
     if not real or not math.isfinite(rate) or rate <= 0:
         raise UserError(f"rate must be a positive number (Hz), got {rate!r}")
     return float(rate)
+
+
+def _setpoint_format(path, fmt: str | None) -> str:
+    """The setpoint file's format: ``fmt`` (``"csv"`` or ``"json"``) when given, else the
+    path's (:func:`hexaplan.export.file_format`)."""
+    from .export import file_format
+
+    if fmt is not None and (not isinstance(fmt, str) or fmt.lower() not in ("csv", "json")):
+        raise UserError(f"fmt must be 'csv' or 'json', got {fmt!r}")
+    return file_format(path, fmt)
 
 
 def load_solution(path: str | Path, config: Config | str | None = None) -> Solution:
@@ -485,15 +492,11 @@ class SequenceSolution:
         """Certify every stage, then write the whole sequence's setpoints at ``rate`` Hz as one
         continuous file, at rest during each dwell (CSV, or JSON when ``fmt="json"`` or the
         path ends in ``.json``): what ``hexaplan export`` writes from the saved file."""
-        from .export import file_format
         from .sequences import open_sequence, write_sequence_setpoints
 
-        rate = _rate(rate)
-        if fmt is not None and (not isinstance(fmt, str) or fmt.lower() not in ("csv", "json")):
-            raise UserError(f"fmt must be 'csv' or 'json', got {fmt!r}")
+        rate, fmt = _rate(rate), _setpoint_format(path, fmt)
         name = f"sequence {self.index}" if self.index is not None else "sequence"
-        seq = open_sequence(name, self.record())
-        write_sequence_setpoints(_target(path), seq, rate, file_format(path, fmt))
+        write_sequence_setpoints(_target(path), open_sequence(name, self.record()), rate, fmt)
         return Path(path)
 
 
@@ -558,11 +561,11 @@ class SequencePlanResult:
     def select(self, by: str | None = None, weights=None) -> SequenceSolution:
         """One member, chosen as :meth:`PlanResult.select` chooses (on the whole sequences'
         objectives)."""
+        import dataclasses
+
         member = self[_choose(self.front, by, weights)]
-        record = member.record_ | {"selected_by": by or ("knee" if weights is None else "weights")}
-        return SequenceSolution(config=member.config, record_=record,
-                                objectives=member.objectives, members=member.members,
-                                index=member.index)
+        by = by or ("knee" if weights is None else "weights")
+        return dataclasses.replace(member, record_=member.record_ | {"selected_by": by})
 
     def save(self, folder: str | Path, report: bool = True) -> Path:
         """Write the sequence's run folder as ``hexaplan plan`` does (each stage's run folder
