@@ -199,6 +199,19 @@ def test_select_names_its_python_argument_not_the_option(small_result):
     (lambda r, d: r.select("knee").save(None), "path must be a file path, got None"),
     (lambda r, d: r.select("knee").export(None, rate=50), "path must be a file path"),
     (lambda r, d: r.select("knee").export("", rate=50), "path must be a file path"),
+    # a library caller is told the parameter it gave, not the command line's flag
+    (lambda r, d: r.select("knee").trajectory(rate=1e9), "at rate 1e+09 Hz would need"),
+    (lambda r, d: r.select("knee").export(d / "x.csv", rate=1e9), "at rate 1e+09 Hz would be"),
+    (lambda r, d: r.select("knee").export(d / "x.csv", rate=1e-6), "rate 1e-06 Hz: a setpoint"),
+    (lambda r, d: hp.load_config(""), "a config needs a file or a shipped config name, got ''"),
+    (lambda r, d: hp.plan(python_built_default(), resume=True, **BUDGET),
+     "resume=True needs the run's output folder (out=)"),
+    (lambda r, d: hp.plan(python_built_default(), out=d / "run", resume=True, **BUDGET),
+     "no checkpoint to resume from (run without resume=True)"),
+    (lambda r, d: hp.load_solution(3), "a solution is a file path, got int 3"),
+    (lambda r, d: hp.parse_config(5), "a config is TOML text (a str"),
+    (lambda r, d: hp.limits("1", 1, 1, 1, 1), "hexaplan.limits: stroke must be a number, got str"),
+    (lambda r, d: hp.limits(1, True, 1, 1, 1), "velocity must be a number, got bool True"),
 ])
 def test_the_python_interface_checks_its_arguments(small_result, tmp_path, call, needle):
     """What the command line refuses in one line, the Python interface refuses with a
@@ -207,6 +220,45 @@ def test_the_python_interface_checks_its_arguments(small_result, tmp_path, call,
     with pytest.raises(UserError, match=re.escape(needle)):
         call(small_result, tmp_path)
     assert not list(tmp_path.iterdir())
+
+
+def test_a_part_of_a_machine_of_the_wrong_kind_is_named(small_result):
+    """A body given as a tuple said only "'tuple' object has no attribute 'items'"; a front
+    indexed by a name raised a bare comparison error."""
+    import dataclasses
+
+    c = hp.load_config()
+    for part, value, make in (("platform", (1.0, (0, 0, 0), (1, 1, 1)), "Body"),
+                              ("lower_segment", {"mass": 1.0}, "Segment"),
+                              ("payload", [5.0], "Body")):
+        machine = dataclasses.replace(c.mechanism, **{part: value})
+        with pytest.raises(UserError, match=rf"python: machine\.{part} must be made by "
+                                            rf"hexaplan\.{make}\(\.\.\.\)"):
+            hp.make_config(machine, c.limits, c.task)
+    with pytest.raises(TypeError, match=r"picked by its index.*select\('knee'\) chooses by name"):
+        small_result["knee"]
+    assert small_result[np.int64(0)].index == 0 and small_result[-1].index == len(small_result) - 1
+
+
+def test_the_command_line_names_its_flags_where_the_library_names_parameters(tmp_path, capsys):
+    assert main(["check", "--config", ""]) == 2
+    assert capsys.readouterr().err.strip() == ("hexaplan: error: --config needs a file or a shipped "
+                                               "config name, got ''")
+    assert main(["plan", "--resume", "--out", str(tmp_path / "run"), "--quiet"]) == 2
+    assert "(run without --resume)" in capsys.readouterr().err
+    with pytest.raises(UserError, match=r"run without resume=True"):
+        hp.plan(python_built_default(), out=tmp_path / "run", resume=True, **BUDGET)
+
+
+def test_docstring_examples_run_as_shown():
+    """The examples in the API reference's docstrings print what they show."""
+    import doctest
+
+    import hexaplan.rotations
+
+    for module in (hm, hexaplan.rotations):
+        failed, tried = doctest.testmod(module, optionflags=doctest.NORMALIZE_WHITESPACE)
+        assert tried and not failed, module.__name__
 
 
 def test_python_export_metadata_names_the_solution_not_the_output(small_result, tmp_path):
@@ -239,7 +291,9 @@ def test_export_picks_json_from_the_file_name_on_the_command_line_as_in_python(s
         assert f"--format {fmt} contradicts the file's .{name.split('.')[1].lower()} ending" \
             in capsys.readouterr().err
         assert not (tmp_path / name).exists()
-    with pytest.raises(UserError, match="contradicts"):
+    # the library's message names its own parameter, not the command line's flag
+    with pytest.raises(UserError, match=r"g\.csv: fmt='json' contradicts the file's \.csv "
+                                        r"ending; name the file \.json or leave fmt out$"):
         small_result.select("knee").export(tmp_path / "g.csv", rate=50, fmt="json")
     py = small_result.select("knee").export(tmp_path / "f.JSON", rate=50)
     assert json.loads(py.read_text())["columns"][0] == "t_s"
@@ -405,7 +459,7 @@ def test_load_solution_warns_what_the_commands_note(small_result, tmp_path):
     bare = tmp_path / "bare.json"
     bare.write_text(json.dumps({k: data[k] for k in ("control_points", "knots", "duration")}))
     with pytest.warns(UserWarning, match=r"bare\.json records no config: judged on the embedded "
-                                         r"default \(PAP: .*\); --config names its own"):
+                                         r"default \(PAP: .*\); config= names its own"):
         hp.load_solution(bare)
     other = tmp_path / "other.toml"
     other.write_text(re.sub(r"(?m)^velocity = [\d.]+", "velocity = 30.0", default_config_text()))

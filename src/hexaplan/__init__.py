@@ -37,7 +37,7 @@ _EXPORTS = {
     "Mechanism": "mechanism", "build_mechanism": "mechanism",
     "leg_lengths": "kinematics", "leg_motion": "kinematics", "jacobian": "kinematics",
     "pose_jacobian": "kinematics", "forward_kinematics": "kinematics",
-    "rotation_matrix": "kinematics",
+    "rotation_matrix": "rotations",
     "inverse_dynamics": "dynamics", "static_forces": "dynamics",
     "make_layout": "trajectory", "decode": "trajectory", "encode": "trajectory",
     "Problem": "problem", "Evaluation": "problem", "make_problem": "problem",

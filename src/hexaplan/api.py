@@ -26,8 +26,9 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .config import (Config, Limits, MechanismConfig, Objectives, OptimizerSettings, Reference,
-                     Task, TrajectorySettings, config_to_toml, load_config, parse_config)
+from .config import (BodyConfig, Config, Limits, MechanismConfig, Objectives, OptimizerSettings,
+                     Reference, SegmentConfig, Task, TrajectorySettings, config_to_toml,
+                     load_config, parse_config)
 from .errors import UserError
 
 __all__ = ["plan", "make_config", "limits", "PlanResult", "Solution", "load_solution",
@@ -50,9 +51,20 @@ def limits(stroke: float, velocity: float, acceleration: float, jerk: float, for
         Mechanism-safety limits: ``leg_length=(min, max)`` (mm), ``base_joint_angle``,
         ``platform_joint_angle`` (cone half-angles, deg), ``leg_clearance`` (mm),
         ``condition_number``; checked by :func:`make_config`.
+
+    Raises
+    ------
+    hexaplan.UserError
+        A required limit that is not a number, or an unknown optional one (a misspelt limit
+        must not vanish); ranges (a positive stroke ...) are checked by :func:`make_config`.
     """
     from .config import _make_limits
 
+    for name, value in (("stroke", stroke), ("velocity", velocity),
+                        ("acceleration", acceleration), ("jerk", jerk), ("force", force)):
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+            raise UserError(f"hexaplan.limits: {name} must be a number, got "
+                            f"{type(value).__name__} {value!r}"[:200])
     return _make_limits({"stroke": stroke, "velocity": velocity, "acceleration": acceleration,
                          "jerk": jerk, "force": force} | optional)
 
@@ -76,11 +88,19 @@ def make_config(machine: MechanismConfig, limits: Limits, task: Task, *,
              "objectives": (objectives, Objectives, "hexaplan.Objectives(...)"),
              "optimizer": (optimizer, OptimizerSettings, "hexaplan.OptimizerSettings(...)"),
              "reference": (reference, Reference, "hexaplan.Reference(...)")}
-    for name, (value, kind, make) in given.items():
-        optional = name not in ("machine", "limits", "task")
+    parts = {f"machine.{name}": (getattr(machine, name, None), kind, make)
+             for name, kind, make in (("platform", BodyConfig, "hexaplan.Body(...)"),
+                                      ("lower_segment", SegmentConfig, "hexaplan.Segment(...)"),
+                                      ("upper_segment", SegmentConfig, "hexaplan.Segment(...)"),
+                                      ("payload", BodyConfig, "hexaplan.Body(...)"))}
+    for name, (value, kind, make) in (given | parts).items():
+        optional = name not in ("machine", "limits", "task", "machine.platform",
+                                "machine.lower_segment", "machine.upper_segment")
         if not isinstance(value, kind) and not (optional and value is None):
             raise UserError(f"{source}: {name} must be made by {make}"
                             + (" or None" if optional else "") + f", got {type(value).__name__}")
+        if name == "machine" and not isinstance(value, kind):
+            break                               # its parts are not there to check
     draft = Config(mechanism=machine, limits=limits, task=task,
                    trajectory=trajectory or TrajectorySettings(),
                    objectives=objectives or Objectives(),
@@ -222,8 +242,21 @@ def load_solution(path: str | Path, config: Config | str | None = None) -> Solut
 
     A ``UserWarning`` says what the command line says in a note: that ``config`` differs from
     the one the file records (or that the file's own was ignored), or that a file recording no
-    config (SPEC's bare form) was judged on the embedded default."""
+    config (SPEC's bare form) was judged on the embedded default.
+
+    Raises
+    ------
+    hexaplan.UserError
+        When the file is missing or malformed, when ``config`` cannot be loaded, or when
+        ``config`` describes another motion than the file's own: a different task (start,
+        goal, stages) or spline settings (degree, free control points), which the file's
+        control points and times do not fit (the message names the key). Different limits,
+        objectives or a different name only warn.
+    """
     import warnings
+
+    if not isinstance(path, (str, os.PathLike)):
+        raise UserError(f"a solution is a file path, got {type(path).__name__} {path!r}"[:200])
 
     from .certify import certify_spline
     from .io import front_index
@@ -351,6 +384,14 @@ class PlanResult:
 
 def _member(i: int, n: int) -> int:
     """Index ``i`` (negative from the end, as a list's) of a front of ``n`` members."""
+    import operator
+
+    try:
+        i = operator.index(i)
+    except TypeError:
+        hint = f" (select({i!r}) chooses by name)" if isinstance(i, str) else ""
+        raise TypeError(f"a front member is picked by its index, an integer, not "
+                        f"{type(i).__name__} {i!r}{hint}"[:200]) from None
     if not -n <= i < n:
         raise IndexError(f"the front has {n} members")
     return i % n
@@ -385,6 +426,12 @@ def plan(config: Config | str | Path | None = None, *, out: str | Path | None = 
          resume: bool = False, progress: Callable[[dict], None] | None = None,
          workers: int | None = None) -> PlanResult:
     """Plan a task: search, refine, certify (:func:`hexaplan.optimize.run.plan`).
+
+    The front is the certified non-dominated set of the search's final population, of the
+    refined motions and of their time-stretched copies, thinned to at most 140 members
+    (``hexaplan.optimize.run.FRONT_LIMIT``): with refinement on (the default)
+    it is usually larger than the population (140 members for a population of 20), without it
+    at most the population.
 
     Parameters
     ----------

@@ -1302,7 +1302,9 @@ def main(argv: list[str] | None = None) -> int:
     script), a second SIGINT/SIGTERM after the first stays ignored until the process exits."""
     from .signals import interruptible
 
-    with interruptible(final=argv is None, fresh=True):
+    from .errors import command_line
+
+    with interruptible(final=argv is None, fresh=True), command_line():
         try:
             args = build_parser().parse_args(argv)
             code = args.func(args)

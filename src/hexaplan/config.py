@@ -28,7 +28,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Callable
 
-from .errors import UserError
+from .errors import UserError, option
 from .text import expected_number, printable
 
 __all__ = [
@@ -706,6 +706,9 @@ def _loads(text: str, source: str) -> dict:
 
 def parse_config(text: str, source: str = "config") -> Config:
     """Parse and validate TOML text; ``source`` names it in error messages."""
+    if not isinstance(text, str):
+        raise UserError(f"{source}: a config is TOML text (a str; hexaplan.load_config reads "
+                        f"a file), got {type(text).__name__}")
     sections = _split_sections(_loads(text, source), source)
     mech = _section(sections, "mechanism", source)
     payload = _section(sections, "mechanism.payload", source)
@@ -921,7 +924,8 @@ def load_config(path: str | Path | None = None) -> Config:
                         f"{type(path).__name__} {path!r}"[:200])
     text_path = str(path)
     if text_path == "":
-        raise UserError("--config needs a file or a shipped config name, got ''")
+        raise UserError(f"{option('--config needs', 'a config needs')} a file or a shipped config "
+                        "name, got ''")
     path = Path(path)
     stem = text_path[:-5] if text_path.endswith(".toml") else text_path
     if not path.exists() and "/" not in text_path and stem in shipped_configs():

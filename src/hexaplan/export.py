@@ -18,7 +18,7 @@ import numpy as np
 
 from .certify import Certificate, certify_spline
 from .config import Config, config_digest, config_to_toml
-from .errors import UserError
+from .errors import UserError, option
 from .io import TRAJECTORY_FORMAT, atomic_writer, format_rows
 from .problem import Problem
 from .profile import profile_blocks
@@ -66,11 +66,11 @@ def check_setpoint_rate(duration: float, rate: float, source: str) -> int:
     motion's end: at 1e-9 Hz, 1e9 s after its start) or when there are too many."""
     n = setpoint_count(duration, rate)
     if n < 2 or not 1.0 / rate <= duration:
-        raise UserError(f"--rate {rate:g} Hz: a setpoint period of {1.0 / rate:g} s is longer "
+        raise UserError(f"{option('--rate', 'rate')} {rate:g} Hz: a setpoint period of {1.0 / rate:g} s is longer "
                         f"than the motion ({duration:g} s); a controller needs at least two "
                         "setpoints within it")
     if n > MAX_SETPOINTS:
-        raise UserError(f"{source}: {duration:g} s at --rate {rate:g} Hz would be {n:.3g} "
+        raise UserError(f"{source}: {duration:g} s at {option('--rate', 'rate')} {rate:g} Hz would be {n:.3g} "
                         f"setpoints; at most {MAX_SETPOINTS:.0e} are allowed")
     return n
 
@@ -122,8 +122,9 @@ def file_format(path: str | Path | None, fmt: str | None = None) -> str:
         suffix = Path(str(path)).suffix.lower() if path is not None else ""
         other = {".csv": "csv", ".json": "json"}.get(suffix)
         if other is not None and other != fmt.lower():
-            raise UserError(f"{path}: --format {fmt.lower()} contradicts the file's {suffix} "
-                            f"ending; name the file .{fmt.lower()} or leave --format out")
+            given = option(f"--format {fmt.lower()}", f"fmt={fmt!r}")
+            raise UserError(f"{path}: {given} contradicts the file's {suffix} ending; name the "
+                            f"file .{fmt.lower()} or leave {option('--format', 'fmt')} out")
         return fmt.lower()
     return "json" if path is not None and str(path).lower().endswith(".json") else "csv"
 

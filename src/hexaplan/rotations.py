@@ -121,7 +121,31 @@ def rotation_derivatives(angle_derivs, euler: str = "xyz") -> np.ndarray:
 
 
 def rotation_matrix(angles, euler: str = "xyz") -> np.ndarray:
-    """Rotation matrices ``(..., 3, 3)`` from Euler angles ``(..., 3)`` (rad)."""
+    """Rotation matrices ``(..., 3, 3)`` from Euler angles ``(..., 3)`` (rad).
+
+    Parameters
+    ----------
+    angles : array_like (..., 3)
+        ``(alpha, beta, gamma)`` in radians (a pose's last three values in SI).
+    euler : str
+        The convention as scipy names it (the config's ``mechanism.euler``): lower case for
+        fixed axes (``"xyz"``: ``R = Rz(gamma) Ry(beta) Rx(alpha)``), upper case for moving
+        axes (``"ZYX"``), repeated axes for proper Euler angles (``"zxz"``).
+
+    Returns
+    -------
+    ndarray (..., 3, 3)
+        ``R`` maps platform coordinates {M} to base coordinates {S}.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from hexaplan import rotation_matrix
+    >>> rotation_matrix([0.0, 0.0, np.pi / 2]).round(12) + 0.0
+    array([[ 0., -1.,  0.],
+           [ 1.,  0.,  0.],
+           [ 0.,  0.,  1.]])
+    """
     return rotation_derivatives(np.asarray(angles, dtype=float)[..., None, :], euler)[..., 0, :, :]
 
 

@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Callable
 
 from .config import Config, load_config
-from .errors import UserError
+from .errors import UserError, option
 from .io import SolutionFile, config_differences, read_solution
 from .mechanism import Mechanism, build_mechanism
 from .problem import Problem, make_problem
@@ -51,10 +51,11 @@ class OpenSolution:
         """Which config the motion is judged on, in words: named, its own, or the embedded
         default (a file in SPEC's bare form, which records none)."""
         if self.named:
-            return f"{self.config.source}, from --config"
+            return f"{self.config.source}, from {option('--config', 'config=')}"
         if self.file.config is not None:
             return "its own config, recorded in the file"
-        return "the embedded default: the file records no config; --config names its own"
+        return ("the embedded default: the file records no config; "
+                f"{option('--config', 'config=')} names its own")
 
     def default_note(self) -> str | None:
         """One line for a file that records no config and was judged on the embedded default
@@ -63,7 +64,7 @@ class OpenSolution:
         if self.named or self.file.config is not None:
             return None
         return (f"{self.file.where} records no config: judged on the embedded default "
-                f"({self.config.mechanism.name}); --config names its own")
+                f"({self.config.mechanism.name}); {option('--config', 'config=')} names its own")
 
 
 MOTION_KEYS = ("task.start", "task.goal", "task.stages", "trajectory.degree",

@@ -67,7 +67,7 @@ from pathlib import Path
 from typing import Callable, Iterable
 
 from ..config import Config, config_dict, config_digest
-from ..errors import UserError
+from ..errors import UserError, option
 from ..io import atomic_write, read_json
 from ..rundir import RunLock, check_complete
 from ..text import printable
@@ -382,8 +382,14 @@ def check_scheduler(scheduler: str) -> None:
     any folder is made: Dask would try to reach it for 20 s and then fail while closing."""
     match = _ADDRESS.match(scheduler) if isinstance(scheduler, str) else None
     if match is None or not 0 < int(match.group(1)) < 65536:
-        raise UserError(f"--scheduler {printable(str(scheduler))}: not a Dask scheduler address; "
+        raise UserError(f"{_scheduler(scheduler)}: not a Dask scheduler address; "
                         "give PROTOCOL://HOST:PORT, such as tcp://10.0.0.5:8786")
+
+
+def _scheduler(scheduler) -> str:
+    """The scheduler as the user gave it: ``--scheduler ADDRESS`` or ``scheduler='ADDRESS'``."""
+    text = printable(str(scheduler))
+    return option(f"--scheduler {text}", f"scheduler={text!r}")
 
 
 @contextlib.contextmanager
@@ -396,7 +402,7 @@ def _client(scheduler: str | None, workers: int):
         try:
             client = Client(scheduler, timeout="20s", set_as_default=False)
         except (OSError, TimeoutError, ValueError) as exc:
-            raise UserError(f"--scheduler {printable(scheduler)}: cannot reach a Dask scheduler "
+            raise UserError(f"{_scheduler(scheduler)}: cannot reach a Dask scheduler "
                             f"there ({type(exc).__name__}: {_one_line(exc, 160)})") from None
         try:
             yield client

@@ -37,7 +37,7 @@ from typing import Iterator
 
 import numpy as np
 
-from ..errors import UserError
+from ..errors import UserError, option
 from ..objectives import energy_integrals
 from ..problem import Evaluation, Problem
 from ..trajectory import Samples, Spline, decode, in_bounds, time_scaled
@@ -289,7 +289,7 @@ def check_sample_count(spline: Spline, rate: float, what: str) -> None:
     duration = float(spline.duration[0])
     count = max(estimate_samples(spline), duration * rate)
     if not math.isfinite(count) or count > MAX_SAMPLES:
-        raise UserError(f"{what}: duration {duration:g} s at --rate {rate:g} Hz would need "
+        raise UserError(f"{what}: duration {duration:g} s at {option('--rate', 'rate')} {rate:g} Hz would need "
                         f"{count:.3g} samples; at most {MAX_SAMPLES:.0e} are allowed")
 
 

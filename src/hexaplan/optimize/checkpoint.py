@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import UserError
+from ..errors import UserError, option
 from ..io import atomic_write
 
 __all__ = ["save", "load", "MAGIC", "FILENAME", "VERSION", "pack", "unpack"]
@@ -86,7 +86,8 @@ def load(path: str | Path, identity: dict, settings: dict | None = None) -> dict
     try:
         raw = path.read_bytes()
     except FileNotFoundError:
-        raise UserError(f"{path}: no checkpoint to resume from (run without --resume)") from None
+        raise UserError(f"{path}: no checkpoint to resume from (run without "
+                        f"{option('--resume', 'resume=True')})") from None
     except IsADirectoryError:
         raise UserError(f"{path}: is a folder, not a checkpoint") from None
     except OSError as exc:
@@ -101,7 +102,7 @@ def load(path: str | Path, identity: dict, settings: dict | None = None) -> dict
         raise UserError(f"{path}: not a hexaplan checkpoint")
     if header.get("version") == 1:
         raise UserError(f"{path}: checkpoint format 1 (a pickle, which could run code) is no "
-                        "longer read; run again without --resume")
+                        f"longer read; run again without {option('--resume', 'resume=True')}")
     if header.get("version") != VERSION:
         raise UserError(f"{path}: checkpoint format {header.get('version')} is not supported "
                         f"(expected {VERSION})")
@@ -115,7 +116,8 @@ def load(path: str | Path, identity: dict, settings: dict | None = None) -> dict
         named = "; ".join(_named(k, identity, theirs, settings, header.get("settings"))
                           for k in diff)
         raise UserError(f"{path}: checkpoint belongs to a different run ({named}); use "
-                        "another --out folder or run without --resume")
+                        f"another {option('--out', 'out=')} folder or run without "
+                        f"{option('--resume', 'resume=True')}")
     try:
         payload = unpack(body)
     except (ValueError, KeyError, OSError, zipfile.BadZipFile, UnicodeDecodeError,

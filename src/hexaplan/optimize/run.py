@@ -19,7 +19,7 @@ from typing import Callable
 import numpy as np
 
 from ..config import Config, config_dict, config_digest
-from ..errors import UserError
+from ..errors import UserError, option
 from ..mechanism import build_mechanism
 from ..problem import Evaluation, Problem, make_problem
 from ..certify import certify_front, closest_failure
@@ -214,14 +214,16 @@ def plan(config: Config, out_dir: str | Path | None = None, *, resume: bool = Fa
     payload = None
     if resume:
         if ckpt is None:
-            raise UserError("--resume needs an output folder")
+            raise UserError(option("--resume needs an output folder",
+                                   "resume=True needs the run's output folder (out=)"))
         payload = checkpoint.load(ckpt, identity, settings)     # refused before any process starts
         done = payload["state"].get("generation")        # load() checked the payload's form
         if isinstance(done, int) and done > opt.generations:
             # the folder would record a budget its front did not have
             raise UserError(f"{ckpt}: the checkpoint is at generation {done}, past the "
                             f"{opt.generations} generations asked for; resume with "
-                            f"--generations {done} or more, or plan afresh into another --out")
+                            f"{option(f'--generations {done}', f'generations={done}')} or more, or plan "
+                            f"afresh into another {option('--out', 'out=')}")
 
     with Pool(problem, workers) as pool, interruptible(fresh=True):
         rng = np.random.default_rng(opt.seed)
