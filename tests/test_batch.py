@@ -216,6 +216,14 @@ def test_grid_axes():
     assert len(parse_axis("0:1:0.1", "--grid-x")) == 11
     assert parse_axis("0:0.95:0.5", "--grid-x") == (0.0, 0.5)
     assert parse_axis("3:3:1", "--grid-x") == (3.0,)
+    # an axis that stops short of MAX says so; one that reaches it (to rounding) does not
+    notes = []
+    assert parse_axis("-10:10:3", "--grid-x", notes.append)[-1] == 8.0
+    assert notes == ["--grid-x -10:10:3: the last value is 8, not MAX (10): MAX - MIN is not a "
+                     "multiple of STEP"]
+    for spec in ("0:1:0.1", "-50:50:25", "3:3:1", "0:0.3:0.1", "-0.7:0.7:0.1"):
+        parse_axis(spec, "--grid-x", notes.append)
+    assert len(notes) == 1, notes
 
 
 @pytest.mark.parametrize("spec, pattern", [

@@ -106,7 +106,7 @@ def _tasks(args, config):
     if args.grid:
         if _get(args, "tasks") is not None:
             raise UserError("hexaplan batch: give a task file or --grid, not both")
-        return build_grid(config, axes)
+        return build_grid(config, axes, note=_note)
     if given:
         raise UserError(f"hexaplan batch: {given[0]} needs --grid")
     if _get(args, "tasks") is None:

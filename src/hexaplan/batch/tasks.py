@@ -296,10 +296,12 @@ MAX_AXIS = 1000
 """Most values on one grid axis."""
 
 
-def parse_axis(text: str, name: str) -> tuple[float, ...]:
+def parse_axis(text: str, name: str, note=None) -> tuple[float, ...]:
     """The offsets of a ``MIN:MAX:STEP`` grid axis (``MIN <= MAX``, ``STEP > 0``; the last
     value is the largest ``MIN + k STEP`` not above ``MAX``, within a rounding tolerance).
-    ``name`` (for example ``--grid-x``) names the option in messages."""
+    ``name`` (for example ``--grid-x``) names the option in messages; ``note(line)`` is told
+    when the axis stops short of ``MAX`` (``MAX - MIN`` is not a multiple of ``STEP``: a grid
+    meant to reach ``MAX`` would silently miss its last row)."""
     parts = text.split(":")
     if len(parts) != 3:
         raise UserError(f"{name}: must be MIN:MAX:STEP (offsets from the config's goal), got "
@@ -321,10 +323,15 @@ def parse_axis(text: str, name: str) -> tuple[float, ...]:
     count = math.floor((hi - lo) / step * (1 + 1e-9) + 1e-9) + 1
     if count > MAX_AXIS:
         raise UserError(f"{name}: {count} values; at most {MAX_AXIS} per axis")
-    return tuple(float(round(lo + k * step, 9)) for k in range(count))
+    offsets = tuple(float(round(lo + k * step, 9)) for k in range(count))
+    if note is not None and hi - offsets[-1] > 1e-9 * max(1.0, abs(hi), abs(lo)):
+        note(f"{name} {printable(text)}: the last value is {offsets[-1]:g}, not MAX ({hi:g}): "
+             f"MAX - MIN is not a multiple of STEP")
+    return offsets
 
 
-def build_grid(config: Config, axes: dict[str, str | None]) -> tuple[Grid, list[BatchTask]]:
+def build_grid(config: Config, axes: dict[str, str | None],
+               note=None) -> tuple[Grid, list[BatchTask]]:
     """The grid of goals around the config's goal and its tasks.
 
     Parameters
@@ -344,7 +351,7 @@ def build_grid(config: Config, axes: dict[str, str | None]) -> tuple[Grid, list[
     unknown = sorted(set(axes) - set(POSE_NAMES))
     if unknown:
         raise UserError(f"grid: unknown coordinate {unknown[0]!r}; use {', '.join(POSE_NAMES)}")
-    offsets = tuple(parse_axis(axes[n], f"--grid-{n}") if axes.get(n) is not None else (0.0,)
+    offsets = tuple(parse_axis(axes[n], f"--grid-{n}", note) if axes.get(n) is not None else (0.0,)
                     for n in POSE_NAMES)
     grid = Grid(goal=tuple(float(v) for v in config.task.goal), offsets=offsets)
     if grid.size > MAX_TASKS:
