@@ -42,6 +42,18 @@ from hexaplan.optimize import checkpoint
 SMALL = ["--population", "12", "--generations", "2", "--no-refine", "--quiet", "--no-report"]
 
 
+@pytest.fixture(scope="module")
+def short(tmp_path_factory) -> list[str]:
+    """``--config`` of the default with motions of at most 20 s: a tiny search's slowest take
+    the default's 60 s, and their 1 kHz tables were most of a run's time here (where only the
+    folder's trust is looked at, not the motion)."""
+    from tomltext import with_time_bound
+
+    path = tmp_path_factory.mktemp("short") / "short.toml"
+    path.write_text(with_time_bound(default_config_text(), 20.0))
+    return ["--config", str(path)]
+
+
 def one_line_error(capsys, code, *needles):
     err = capsys.readouterr().err
     assert code == 2, err
@@ -95,10 +107,10 @@ def test_a_checkpoint_that_would_run_code_is_refused_and_runs_nothing(tmp_path, 
 # one run per folder
 
 
-def test_a_second_plan_into_a_folder_in_use_is_refused(tmp_path):
+def test_a_second_plan_into_a_folder_in_use_is_refused(tmp_path, short):
     out = tmp_path / "run"
     env = dict(os.environ, HEXAPLAN_TEST_SIGNAL="SIGSTOP@generation=1")
-    argv = [sys.executable, "-m", "hexaplan.cli", "plan", "--out", str(out), "--population",
+    argv = [sys.executable, "-m", "hexaplan.cli", "plan", *short, "--out", str(out), "--population",
             "12", "--generations", "3", "--no-refine", "--quiet", "--no-report"]
     first = subprocess.Popen(argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
@@ -132,12 +144,12 @@ def _state(pid: int) -> str:
         return "?"
 
 
-def test_a_stale_lock_is_taken_over_with_a_notice(tmp_path, capsys):
+def test_a_stale_lock_is_taken_over_with_a_notice(tmp_path, capsys, short):
     out = tmp_path / "run"
     out.mkdir()
     (out / ".hexaplan.lock").write_text(json.dumps({"pid": 999999, "host": os.uname().nodename,
                                                    "command": "hexaplan plan"}))
-    assert main(["plan", "--out", str(out)] + SMALL) == 0
+    assert main(["plan", *short, "--out", str(out)] + SMALL) == 0
     err = capsys.readouterr().err
     assert "taking over the lock" in err and "999999" in err
 
@@ -163,9 +175,9 @@ def test_a_lock_file_with_a_pid_that_names_no_process_is_taken_over(tmp_path, ca
 
 
 @pytest.fixture(scope="module")
-def run_folder(tmp_path_factory):
+def run_folder(tmp_path_factory, short):
     out = tmp_path_factory.mktemp("trust") / "run"
-    assert main(["plan", "--out", str(out)] + SMALL) == 0
+    assert main(["plan", *short, "--out", str(out)] + SMALL) == 0
     return out
 
 
@@ -366,14 +378,15 @@ def test_a_nan_objective_in_a_front_is_refused_naming_the_member(run_folder, tmp
 
     folder = copy(run_folder, tmp_path / "nan")
     front = json.loads((folder / "front.json").read_text())
-    front[2]["objectives"]["energy_J"] = float("nan")
+    k = len(front) - 1                                  # the last member, not the first
+    front[k]["objectives"]["energy_J"] = float("nan")
     text = json.dumps(front)
     (folder / "front.json").write_text(text)
     manifest = json.loads((folder / "manifest.json").read_text())
     manifest["files"]["front.json"] = {"bytes": len(text.encode()),
                                        "sha256": hashlib.sha256(text.encode()).hexdigest()}
     (folder / "manifest.json").write_text(json.dumps(manifest))
-    one_line_error(capsys, main(["select", str(folder), "--by", "knee"]), "front.json[2]",
+    one_line_error(capsys, main(["select", str(folder), "--by", "knee"]), f"front.json[{k}]",
                    "finite")
 
 
