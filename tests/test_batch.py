@@ -353,6 +353,40 @@ def test_a_task_refused_now_leaves_no_run_of_its_earlier_goal(config, tmp_path):
     assert sorted(p.name for p in (tmp_path / "u").iterdir()) == ["notes.txt"]
 
 
+def test_a_resumed_batch_names_the_tasks_changed_new_and_gone(config, tmp_path):
+    """A resumed batch planned an edited task again, and dropped a deleted one from batch.csv,
+    without a word; now it says which (a task with no row, new or unfinished, is not named)."""
+    from hexaplan.batch.run import _kept_rows, _empty_row, batch_csv_text
+
+    before = [task(f"t{k}", NEAR, k) for k in range(8)]
+    digests = {t.id: task_digest(task_config(config, t)) for t in before}
+    (tmp_path / "batch.csv").write_text(batch_csv_text(
+        [_empty_row(t.id, "refused", "out of reach") | {"task_digest": digests[t.id]}
+         for t in before]))
+    now = [before[0], task("t1", NEAR, 99), task("new", NEAR)] + before[3:]     # t2 deleted
+    configs = {t.id: task_config(config, t) for t in now}
+    notes: list[str] = []
+    kept = _kept_rows(tmp_path, now, configs, {i: task_digest(c) for i, c in configs.items()},
+                      notes.append)
+    assert notes == [
+        "task t1 changed since the earlier batch (goal, start, seed or the config): planned again",
+        "task t2 of the earlier batch.csv not among the tasks now: left out of batch.csv; its "
+        "folder is left as it was"]
+    assert sorted(kept) == ["t0", "t3", "t4", "t5", "t6", "t7"]      # refusals of the same row
+    # many at once are counted, the first few named; an unchanged file says nothing
+    notes.clear()
+    many = [task(f"t{k}", NEAR, 50 + k) for k in range(8)]
+    configs = {t.id: task_config(config, t) for t in many}
+    _kept_rows(tmp_path, many, configs, {i: task_digest(c) for i, c in configs.items()},
+               notes.append)
+    assert notes == ["8 tasks (t0, t1, t2, t3, t4 and 3 more) changed since the earlier batch "
+                     "(goal, start, seed or the config): planned again"]
+    notes.clear()
+    _kept_rows(tmp_path, before, {t.id: task_config(config, t) for t in before}, digests,
+               notes.append)
+    assert notes == []
+
+
 # ---------------------------------------------------------------------------------------------
 # on Dask
 

@@ -352,10 +352,36 @@ def _complete_folder(folder: Path, config: Config) -> dict | None:
     return summary if _same_config(summary, config) else None
 
 
+def _ids(ids: list[str], shown: int = 5) -> str:
+    """``"task g0002"``, ``"tasks g0002, g0005"``, ``"12 tasks (g0001, ... and 7 more)"``."""
+    head = ", ".join(printable(i) for i in ids[:shown])
+    if len(ids) == 1:
+        return f"task {head}"
+    if len(ids) <= shown:
+        return f"tasks {head}"
+    return f"{len(ids)} tasks ({head} and {len(ids) - shown} more)"
+
+
 def _kept_rows(out: Path, tasks: list[BatchTask], configs: dict, digests: dict,
                note: Callable[[str], None]) -> dict[str, dict]:
-    """Rows of the tasks an earlier batch completed (see the module docstring)."""
+    """Rows of the tasks an earlier batch completed (see the module docstring); ``note`` is
+    told which tasks changed since that batch and which it had that the task list no longer
+    has (a resumed batch plans the first again and drops the second from batch.csv: a user
+    who edited a task file sees what the edit does). A task without a row is not named: it
+    may be new or one that the earlier batch did not finish."""
     old = read_batch_csv(out / BATCH_CSV, note)
+    if old:
+        ids = {t.id for t in tasks}
+        changed = [t.id for t in tasks if t.id in old and old[t.id]["task_digest"] != digests[t.id]]
+        gone = [i for i in old if i not in ids]
+        if changed:
+            note(f"{_ids(changed)} changed since the earlier batch (goal, start, seed or the "
+                 "config): planned again")
+        if gone:
+            kept_as = ("their folders are left as they were" if len(gone) > 1
+                       else "its folder is left as it was")
+            note(f"{_ids(gone)} of the earlier batch.csv not among the tasks now: left out of "
+                 f"batch.csv; {kept_as}")
     kept: dict[str, dict] = {}
     for t in tasks:
         prev = old.get(t.id)
