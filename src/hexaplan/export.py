@@ -65,13 +65,14 @@ def check_setpoint_rate(duration: float, rate: float, source: str) -> int:
     when its period is longer than the motion (the second setpoint would come after the
     motion's end: at 1e-9 Hz, 1e9 s after its start) or when there are too many."""
     n = setpoint_count(duration, rate)
+    given = f"{option('--rate', 'rate')} {rate:g} Hz"
     if n < 2 or not 1.0 / rate <= duration:
-        raise UserError(f"{option('--rate', 'rate')} {rate:g} Hz: a setpoint period of {1.0 / rate:g} s is longer "
-                        f"than the motion ({duration:g} s); a controller needs at least two "
-                        "setpoints within it")
+        raise UserError(f"{given}: a setpoint period of {1.0 / rate:g} s is longer than the "
+                        f"motion ({duration:g} s); a controller needs at least two setpoints "
+                        "within it")
     if n > MAX_SETPOINTS:
-        raise UserError(f"{source}: {duration:g} s at {option('--rate', 'rate')} {rate:g} Hz would be {n:.3g} "
-                        f"setpoints; at most {MAX_SETPOINTS:.0e} are allowed")
+        raise UserError(f"{source}: {duration:g} s at {given} would be {n:.3g} setpoints; at "
+                        f"most {MAX_SETPOINTS:.0e} are allowed")
     return n
 
 

@@ -289,7 +289,8 @@ def check_sample_count(spline: Spline, rate: float, what: str) -> None:
     duration = float(spline.duration[0])
     count = max(estimate_samples(spline), duration * rate)
     if not math.isfinite(count) or count > MAX_SAMPLES:
-        raise UserError(f"{what}: duration {duration:g} s at {option('--rate', 'rate')} {rate:g} Hz would need "
+        given = f"{option('--rate', 'rate')} {rate:g} Hz"
+        raise UserError(f"{what}: duration {duration:g} s at {given} would need "
                         f"{count:.3g} samples; at most {MAX_SAMPLES:.0e} are allowed")
 
 

@@ -220,10 +220,10 @@ def plan(config: Config, out_dir: str | Path | None = None, *, resume: bool = Fa
         done = payload["state"].get("generation")        # load() checked the payload's form
         if isinstance(done, int) and done > opt.generations:
             # the folder would record a budget its front did not have
+            more = option(f"--generations {done}", f"generations={done}")
             raise UserError(f"{ckpt}: the checkpoint is at generation {done}, past the "
-                            f"{opt.generations} generations asked for; resume with "
-                            f"{option(f'--generations {done}', f'generations={done}')} or more, or plan "
-                            f"afresh into another {option('--out', 'out=')}")
+                            f"{opt.generations} generations asked for; resume with {more} or "
+                            f"more, or plan afresh into another {option('--out', 'out=')}")
 
     with Pool(problem, workers) as pool, interruptible(fresh=True):
         rng = np.random.default_rng(opt.seed)
