@@ -369,7 +369,8 @@ def test_a_resumed_batch_names_the_tasks_changed_new_and_gone(config, tmp_path):
     kept = _kept_rows(tmp_path, now, configs, {i: task_digest(c) for i, c in configs.items()},
                       notes.append)
     assert notes == [
-        "task t1 changed since the earlier batch (goal, start, seed or the config): planned again",
+        "task t1 changed since the earlier batch (goal, start, seed, config or optimiser "
+        "options): planned again",
         "task t2 of the earlier batch.csv not among the tasks now: left out of batch.csv; its "
         "folder is left as it was"]
     assert sorted(kept) == ["t0", "t3", "t4", "t5", "t6", "t7"]      # refusals of the same row
@@ -380,7 +381,7 @@ def test_a_resumed_batch_names_the_tasks_changed_new_and_gone(config, tmp_path):
     _kept_rows(tmp_path, many, configs, {i: task_digest(c) for i, c in configs.items()},
                notes.append)
     assert notes == ["8 tasks (t0, t1, t2, t3, t4 and 3 more) changed since the earlier batch "
-                     "(goal, start, seed or the config): planned again"]
+                     "(goal, start, seed, config or optimiser options): planned again"]
     notes.clear()
     _kept_rows(tmp_path, before, {t.id: task_config(config, t) for t in before}, digests,
                notes.append)

@@ -314,6 +314,51 @@ def test_an_interrupted_refinement_keeps_its_finished_sub_problems(tmp_path, aia
     assert run_module._refinement_key(list(tasks)) == key
 
 
+def _pool_interrupted_as_it_closes(monkeypatch):
+    """Make the run's worker pool raise KeyboardInterrupt once as it closes: a signal that
+    comes after the certification, while the processes are stopped."""
+    class Closing(run_module.Pool):
+        raised = False
+
+        def __exit__(self, *exc):
+            super().__exit__(*exc)
+            if not Closing.raised:
+                Closing.raised = True
+                raise KeyboardInterrupt
+    monkeypatch.setattr(run_module, "Pool", Closing)
+
+
+def test_a_signal_as_the_run_s_processes_close_keeps_the_checkpoint(tmp_path, aia_refined,
+                                                                    cheap_refinement,
+                                                                    monkeypatch, capsys):
+    """A signal just after the certification said "interrupted while starting; the checkpoint
+    is unchanged" (a trial hit it in 6 of 11 tries): now it says the search and refinement are
+    in the checkpoint, and --resume ends on the uninterrupted front."""
+    config = small("aia", refine=True, refine_iterations=10)
+    _pool_interrupted_as_it_closes(monkeypatch)
+    with pytest.raises(Interrupted) as info:
+        plan(config, tmp_path, workers=2)
+    assert info.value.generation == GENS and info.value.path == tmp_path / "checkpoint.bin"
+    assert str(info.value).startswith("interrupted after certification, before the run was "
+                                      f"written (the search and the refinement are in the "
+                                      f"checkpoint, the certification starts again) after "
+                                      f"generation {GENS}; the checkpoint ")
+    seen = []
+    resumed = plan(config, tmp_path, resume=True, progress=seen.append, workers=1)
+    refine = [r for r in seen if r.get("stage") == "refine"]
+    assert refine[0]["done"] == refine[0]["total"]          # nothing of it redone
+    assert_same_result(resumed, aia_refined)
+    # the command line: one line, status 130, the folder not yet written
+    _pool_interrupted_as_it_closes(monkeypatch)
+    out = tmp_path / "cli"
+    assert main(["plan", "--out", str(out), "--generations", "1", "--population", "8",
+                 "--no-refine", "--quiet", "--no-report"]) == 130
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and "after certification, before the run was written" in err[0], err
+    assert "continue with the same command and --resume" in err[0]
+    assert (out / "checkpoint.bin").is_file() and not (out / "front.json").exists()
+
+
 def test_a_finished_run_extended_by_resume_equals_the_longer_run(tmp_path, aia_w1):
     plan(small("aia").with_optimizer(generations=GENS - 2), tmp_path, workers=2)
     longer = plan(small("aia"), tmp_path, resume=True, workers=1)

@@ -371,3 +371,44 @@ def test_a_sequence_planned_chosen_saved_and_exported_in_python(tmp_path, capsys
     with pytest.raises(UserError, match="weights"):
         result.select("weights")
     capsys.readouterr()
+
+
+def test_a_signal_between_two_stages_names_the_kept_checkpoints(tmp_path, monkeypatch, capsys):
+    """A signal after one stage was planned and before the next began said "interrupted before
+    the first generation was complete; nothing to resume", though the first stage's checkpoint
+    was kept (and --resume used it): now it names the kept checkpoints."""
+    import hexaplan.optimize.sequence as sequence_module
+
+    cfg = tmp_path / "seq.toml"
+    cfg.write_text(with_time_bound(sequence_text(), 20.0))
+    real = sequence_module.plan
+    calls = []
+
+    def plan(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:                 # as the second stage is about to start
+            raise KeyboardInterrupt
+        return real(*args, **kwargs)
+    monkeypatch.setattr(sequence_module, "plan", plan)
+    out = tmp_path / "run"
+    argv = ["plan", "--config", str(cfg), "--out", str(out), "--population", "8",
+            "--generations", "1", "--no-refine", "--quiet", "--no-report"]
+    assert main(argv) == 130
+    err = capsys.readouterr().err.splitlines()
+    assert err == [f"hexaplan: interrupted after stage 1 of 2; every finished stage's checkpoint "
+                   f"is kept under {out}/stages/: continue with the same command and --resume"]
+    kept = sorted(out.glob("stages/*/checkpoint.bin"))
+    assert len(kept) == 1
+    # in Python, the same in its own words
+    calls.clear()
+    from hexaplan.optimize.run import Interrupted
+
+    with pytest.raises(Interrupted, match=r"kept under .*/stages/: plan again with resume=True$"):
+        sequence_module.plan_sequence(load_config(cfg).with_optimizer(
+            population=8, generations=1, refine=False), tmp_path / "py")
+    # and a signal as the command starts, with stage checkpoints there, names them too
+    monkeypatch.setenv("HEXAPLAN_TEST_SIGNAL", "SIGINT@launch")
+    assert main(argv + ["--resume"]) == 130
+    assert capsys.readouterr().err.splitlines() == [
+        f"hexaplan: interrupted while starting; the stages' checkpoints under {out}/stages/ are "
+        "unchanged: continue with the same command and --resume"]

@@ -373,6 +373,18 @@ def test_two_sigterms_30_ms_apart_exit_130_with_the_checkpoint_line(tmp_path):
 # no silent nonsense
 
 
+def test_a_folder_interrupted_before_its_front_says_resume(tmp_path, capsys):
+    """select and report on a plan interrupted mid-search said "not a hexaplan run folder",
+    beside its checkpoint."""
+    for where in ("checkpoint.bin", "stages/01-a/checkpoint.bin"):
+        folder = tmp_path / where.replace("/", "_")
+        (folder / where).parent.mkdir(parents=True)
+        (folder / where).write_bytes(b"x")
+        for argv in (["select", str(folder), "--by", "knee"], ["report", str(folder)]):
+            one_line_error(capsys, main(argv), f"{folder}: an interrupted plan (a checkpoint, "
+                           "no front yet): the same hexaplan plan command with --resume finishes it")
+
+
 def test_a_nan_objective_in_a_front_is_refused_naming_the_member(run_folder, tmp_path, capsys):
     import hashlib
 

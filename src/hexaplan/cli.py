@@ -610,6 +610,11 @@ def cmd_plan(args) -> int:
         from .optimize.run import Interrupted
 
         ckpt = out / "checkpoint.bin"
+        stages = sorted(out.glob("stages/*/checkpoint.bin"))
+        if not ckpt.exists() and stages:            # a sequence's, one per stage
+            return _report_interrupt(Interrupted(-1, None, message=(
+                f"interrupted while starting; the stages' checkpoints under {out}/stages/ are "
+                "unchanged: continue with the same command and --resume")))
         return _report_interrupt(Interrupted(-1, ckpt if ckpt.exists() else None))
 
 

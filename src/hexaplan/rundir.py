@@ -282,6 +282,9 @@ def check_complete(folder: str | Path, needed: tuple[str, ...] = ("front.json", 
             if (folder / "batch.csv").is_file():
                 raise UserError(f"{folder}: a batch folder, not a run folder: each task's run "
                                 f"folder is {folder}/ID (the ids are in {folder}/batch.csv)")
+            if any(folder.glob("checkpoint.bin")) or any(folder.glob("stages/*/checkpoint.bin")):
+                raise UserError(f"{folder}: an interrupted plan (a checkpoint, no front yet): the "
+                                "same hexaplan plan command with --resume finishes it")
             raise UserError(f"{folder}: not a hexaplan run folder (front.json, config.toml and "
                             "summary.json are missing)")
         tail = f"; missing: {', '.join(missing)}" if missing else ""

@@ -375,8 +375,8 @@ def _kept_rows(out: Path, tasks: list[BatchTask], configs: dict, digests: dict,
         changed = [t.id for t in tasks if t.id in old and old[t.id]["task_digest"] != digests[t.id]]
         gone = [i for i in old if i not in ids]
         if changed:
-            note(f"{_ids(changed)} changed since the earlier batch (goal, start, seed or the "
-                 "config): planned again")
+            note(f"{_ids(changed)} changed since the earlier batch (goal, start, seed, config or "
+                 "optimiser options): planned again")
         if gone:
             kept_as = ("their folders are left as they were" if len(gone) > 1
                        else "its folder is left as it was")

@@ -60,11 +60,14 @@ class Interrupted(Exception):
         ``resume`` (how to: the command line says it in its own words)."""
         if self.message:
             return self.message
+        where = f" {self.stage}" if self.stage else ""
+        if self.path is None and self.generation >= 0:
+            return (f"interrupted{where} after generation {self.generation}; nothing was kept "
+                    "(the run had no output folder for a checkpoint)")
         if self.path is None:
             return "interrupted before the first generation was complete; nothing to resume"
         if self.generation < 0:
             return f"interrupted while starting; the checkpoint {self.path} is unchanged: {resume}"
-        where = f" {self.stage}" if self.stage else ""
         return (f"interrupted{where} after generation {self.generation}; the checkpoint "
                 f"{self.path} is valid: {resume}")
 
@@ -225,6 +228,24 @@ def plan(config: Config, out_dir: str | Path | None = None, *, resume: bool = Fa
                             f"{opt.generations} generations asked for; resume with {more} or "
                             f"more, or plan afresh into another {option('--out', 'out=')}")
 
+    finished: list = []
+    try:
+        return _plan_with_pool(problem, config, task, opt, workers, payload, ckpt, identity,
+                               settings, notify, stage, t0, finished)
+    except KeyboardInterrupt:
+        if not finished:
+            raise
+        # the signal came as the work was done (the processes closing): everything is in
+        # the checkpoint, and --resume redoes only the certification
+        raise Interrupted(finished[0].history[-1]["generation"], ckpt, stage=(
+            "after certification, before the run was written (the search and the refinement "
+            "are in the checkpoint, the certification starts again)")) from None
+
+
+def _plan_with_pool(problem, config, task, opt, workers, payload, ckpt, identity, settings,
+                    notify, stage, t0, finished: list) -> RunResult:
+    """The search, refinement and certification of :func:`plan` on a pool of ``workers``;
+    the result is also appended to ``finished`` before the pool closes."""
     with Pool(problem, workers) as pool, interruptible(fresh=True):
         rng = np.random.default_rng(opt.seed)
         alg = make_algorithm(problem, config, rng, pool)
@@ -267,12 +288,13 @@ def plan(config: Config, out_dir: str | Path | None = None, *, resume: bool = Fa
                 checkpoint.save(ckpt, identity, alg.generation,
                                 {"state": state, "history": last["history"]}, settings)
         try:
-            return _finish(problem, config, task, alg, history, pool, notify, t0,
-                           stored=payload["state"] if payload is not None else {},
-                           save_refined=save_refined)
+            finished.append(_finish(problem, config, task, alg, history, pool, notify, t0,
+                                    stored=payload["state"] if payload is not None else {},
+                                    save_refined=save_refined))
         except KeyboardInterrupt:
             # the search is complete and checkpointed: --resume redoes only what follows
             raise Interrupted(alg.generation, ckpt, stage=_stage_text(stage)) from None
+    return finished[0]
 
 
 def _stage_text(record: dict) -> str | None:

@@ -27,6 +27,7 @@ from typing import Callable
 import numpy as np
 
 from ..config import Config, stage_configs
+from ..errors import option
 from .pareto import epsilon_screen, final_front, nondominated, search_objectives
 from ..text import printable
 from .run import FRONT_LIMIT, Interrupted, RunResult, plan
@@ -119,7 +120,29 @@ def plan_sequence(config: Config, out_dir: str | Path | None = None, *, resume: 
     ``progress`` receives the stages' records with ``"sequence_stage": k`` added.
     """
     t0 = time.perf_counter()
-    results = []
+    results: list = []
+    try:
+        return _plan_stages(config, out_dir, resume, progress, workers, t0, results)
+    except KeyboardInterrupt:
+        # between the stages' own runs (one finished, the next not yet started): each finished
+        # stage is checkpointed in its folder
+        n = len(config.task.stages)
+        if not results:
+            raise                       # as the first stage started: the caller's to say
+        if out_dir is None:
+            raise Interrupted(0, None, message=(
+                f"interrupted after stage {len(results)} of {n}; nothing was kept (the run had "
+                "no output folder for checkpoints)")) from None
+        raise Interrupted(0, None, message=(
+            f"interrupted after stage {len(results)} of {n}; every finished stage's checkpoint "
+            f"is kept under {Path(out_dir)}/stages/: "
+            + option("continue with the same command and --resume",
+                     "plan again with resume=True"))) from None
+
+
+def _plan_stages(config: Config, out_dir, resume: bool, progress, workers, t0: float,
+                 results: list) -> SequenceResult:
+    """The stages of :func:`plan_sequence`, each appended to ``results`` when planned."""
     for k, (stage, cfg) in enumerate(zip(config.task.stages, stage_configs(config))):
         def notify(rec, k=k):
             if progress is not None:
@@ -140,8 +163,9 @@ def plan_sequence(config: Config, out_dir: str | Path | None = None, *, resume: 
                 f"interrupted as stage {k + 1} of {len(config.task.stages)} started; "
                 + (f"the checkpoints of stages {done} are" if k > 1 else
                    f"the checkpoint of stage {done} is")
-                + f" kept under {Path(out_dir)}/stages/: continue with the same command and "
-                "--resume")) from None
+                + f" kept under {Path(out_dir)}/stages/: "
+                + option("continue with the same command and --resume",
+                         "plan again with resume=True"))) from None
     fronts = [np.asarray(r.evaluation.F) for r in results]
     dwell = tuple(float(s.dwell) for s in config.task.stages)
     members, F = combine_fronts(fronts, sum(dwell))
