@@ -99,8 +99,6 @@ def make_config(machine: MechanismConfig, limits: Limits, task: Task, *,
         if not isinstance(value, kind) and not (optional and value is None):
             raise UserError(f"{source}: {name} must be made by {make}"
                             + (" or None" if optional else "") + f", got {type(value).__name__}")
-        if name == "machine" and not isinstance(value, kind):
-            break                               # its parts are not there to check
     draft = Config(mechanism=machine, limits=limits, task=task,
                    trajectory=trajectory or TrajectorySettings(),
                    objectives=objectives or Objectives(),

@@ -228,73 +228,65 @@ def plan(config: Config, out_dir: str | Path | None = None, *, resume: bool = Fa
                             f"{opt.generations} generations asked for; resume with {more} or "
                             f"more, or plan afresh into another {option('--out', 'out=')}")
 
-    finished: list = []
+    result = None
     try:
-        return _plan_with_pool(problem, config, task, opt, workers, payload, ckpt, identity,
-                               settings, notify, stage, t0, finished)
+        with Pool(problem, workers) as pool, interruptible(fresh=True):
+            rng = np.random.default_rng(opt.seed)
+            alg = make_algorithm(problem, config, rng, pool)
+            history: list[dict] = []
+            if payload is not None:
+                try:
+                    alg.restore(payload["state"])
+                except (KeyError, TypeError, ValueError, AttributeError) as exc:
+                    raise UserError(f"{ckpt}: checkpoint state does not fit this "
+                                    f"{opt.algorithm} run ({type(exc).__name__}: {exc})") from None
+                history = payload["history"]
+            else:
+                try:
+                    alg.start()
+                except KeyboardInterrupt:
+                    raise Interrupted(-1, None) from None
+                history.append(_record(alg))
+            last = {"state": alg.state(), "history": list(history)}
+            try:
+                notify(history[-1] | {"target": opt.generations})
+                while alg.generation < opt.generations:
+                    alg.step()
+                    history.append(_record(alg))
+                    last = {"state": alg.state(), "history": list(history)}
+                    if ckpt is not None and (alg.generation % opt.checkpoint_every == 0
+                                             or alg.generation == opt.generations):
+                        checkpoint.save(ckpt, identity, alg.generation, last, settings)
+                    notify(history[-1] | {"target": opt.generations})
+            except KeyboardInterrupt:
+                if ckpt is not None:
+                    checkpoint.save(ckpt, identity, last["state"]["generation"], last, settings)
+                raise Interrupted(last["state"]["generation"], ckpt) from None
+            if ckpt is not None and (not ckpt.exists() or alg.generation % opt.checkpoint_every):
+                checkpoint.save(ckpt, identity, alg.generation, last, settings)
+
+            def save_refined(key: str, X: np.ndarray) -> None:
+                # each finished refinement sub-problem is kept: --resume redoes only the others
+                if ckpt is not None:
+                    state = last["state"] | {REFINED_KEY: key, REFINED_X: X}
+                    checkpoint.save(ckpt, identity, alg.generation,
+                                    {"state": state, "history": last["history"]}, settings)
+            try:
+                result = _finish(problem, config, task, alg, history, pool, notify, t0,
+                                 stored=payload["state"] if payload is not None else {},
+                                 save_refined=save_refined)
+            except KeyboardInterrupt:
+                # the search is complete and checkpointed: --resume redoes only what follows
+                raise Interrupted(alg.generation, ckpt, stage=_stage_text(stage)) from None
     except KeyboardInterrupt:
-        if not finished:
+        if result is None:
             raise
         # the signal came as the work was done (the processes closing): everything is in
         # the checkpoint, and --resume redoes only the certification
-        raise Interrupted(finished[0].history[-1]["generation"], ckpt, stage=(
+        raise Interrupted(alg.generation, ckpt, stage=(
             "after certification, before the run was written (the search and the refinement "
             "are in the checkpoint, the certification starts again)")) from None
-
-
-def _plan_with_pool(problem, config, task, opt, workers, payload, ckpt, identity, settings,
-                    notify, stage, t0, finished: list) -> RunResult:
-    """The search, refinement and certification of :func:`plan` on a pool of ``workers``;
-    the result is also appended to ``finished`` before the pool closes."""
-    with Pool(problem, workers) as pool, interruptible(fresh=True):
-        rng = np.random.default_rng(opt.seed)
-        alg = make_algorithm(problem, config, rng, pool)
-        history: list[dict] = []
-        if payload is not None:
-            try:
-                alg.restore(payload["state"])
-            except (KeyError, TypeError, ValueError, AttributeError) as exc:
-                raise UserError(f"{ckpt}: checkpoint state does not fit this {opt.algorithm} run "
-                                f"({type(exc).__name__}: {exc})") from None
-            history = payload["history"]
-        else:
-            try:
-                alg.start()
-            except KeyboardInterrupt:
-                raise Interrupted(-1, None) from None
-            history.append(_record(alg))
-        last = {"state": alg.state(), "history": list(history)}
-        try:
-            notify(history[-1] | {"target": opt.generations})
-            while alg.generation < opt.generations:
-                alg.step()
-                history.append(_record(alg))
-                last = {"state": alg.state(), "history": list(history)}
-                if ckpt is not None and (alg.generation % opt.checkpoint_every == 0
-                                         or alg.generation == opt.generations):
-                    checkpoint.save(ckpt, identity, alg.generation, last, settings)
-                notify(history[-1] | {"target": opt.generations})
-        except KeyboardInterrupt:
-            if ckpt is not None:
-                checkpoint.save(ckpt, identity, last["state"]["generation"], last, settings)
-            raise Interrupted(last["state"]["generation"], ckpt) from None
-        if ckpt is not None and (not ckpt.exists() or alg.generation % opt.checkpoint_every):
-            checkpoint.save(ckpt, identity, alg.generation, last, settings)
-
-        def save_refined(key: str, X: np.ndarray) -> None:
-            # each finished refinement sub-problem is kept: --resume redoes only the others
-            if ckpt is not None:
-                state = last["state"] | {REFINED_KEY: key, REFINED_X: X}
-                checkpoint.save(ckpt, identity, alg.generation,
-                                {"state": state, "history": last["history"]}, settings)
-        try:
-            finished.append(_finish(problem, config, task, alg, history, pool, notify, t0,
-                                    stored=payload["state"] if payload is not None else {},
-                                    save_refined=save_refined))
-        except KeyboardInterrupt:
-            # the search is complete and checkpointed: --resume redoes only what follows
-            raise Interrupted(alg.generation, ckpt, stage=_stage_text(stage)) from None
-    return finished[0]
+    return result
 
 
 def _stage_text(record: dict) -> str | None:

@@ -120,13 +120,38 @@ def plan_sequence(config: Config, out_dir: str | Path | None = None, *, resume: 
     ``progress`` receives the stages' records with ``"sequence_stage": k`` added.
     """
     t0 = time.perf_counter()
+    n = len(config.task.stages)
     results: list = []
     try:
-        return _plan_stages(config, out_dir, resume, progress, workers, t0, results)
+        for k, (stage, cfg) in enumerate(zip(config.task.stages, stage_configs(config))):
+            def notify(rec, k=k):
+                if progress is not None:
+                    progress(rec | {"sequence_stage": k, "sequence_stages": n,
+                                    "stage_name": config.task.stages[k].name})
+            folder = None if out_dir is None else Path(out_dir) / stage_folder(k, stage.name)
+            has_ckpt = folder is not None and (folder / "checkpoint.bin").exists()
+            try:
+                results.append(plan(cfg, folder, resume=resume and has_ckpt, progress=notify,
+                                    workers=workers))
+            except Interrupted as exc:
+                if exc.path is not None or k == 0 or out_dir is None:
+                    raise
+                # this stage kept nothing yet, but the stages before it did
+                done = ", ".join(f"{j + 1} ({printable(s.name)})"
+                                 for j, s in enumerate(config.task.stages[:k]))
+                raise Interrupted(exc.generation, None, message=(
+                    f"interrupted as stage {k + 1} of {n} started; "
+                    + (f"the checkpoints of stages {done} are" if k > 1 else
+                       f"the checkpoint of stage {done} is")
+                    + f" kept under {Path(out_dir)}/stages/: "
+                    + option("continue with the same command and --resume",
+                             "plan again with resume=True"))) from None
+        fronts = [np.asarray(r.evaluation.F) for r in results]
+        dwell = tuple(float(s.dwell) for s in config.task.stages)
+        members, F = combine_fronts(fronts, sum(dwell))
     except KeyboardInterrupt:
         # between the stages' own runs (one finished, the next not yet started): each finished
         # stage is checkpointed in its folder
-        n = len(config.task.stages)
         if not results:
             raise                       # as the first stage started: the caller's to say
         if out_dir is None:
@@ -138,36 +163,5 @@ def plan_sequence(config: Config, out_dir: str | Path | None = None, *, resume: 
             f"is kept under {Path(out_dir)}/stages/: "
             + option("continue with the same command and --resume",
                      "plan again with resume=True"))) from None
-
-
-def _plan_stages(config: Config, out_dir, resume: bool, progress, workers, t0: float,
-                 results: list) -> SequenceResult:
-    """The stages of :func:`plan_sequence`, each appended to ``results`` when planned."""
-    for k, (stage, cfg) in enumerate(zip(config.task.stages, stage_configs(config))):
-        def notify(rec, k=k):
-            if progress is not None:
-                progress(rec | {"sequence_stage": k, "sequence_stages": len(config.task.stages),
-                                "stage_name": config.task.stages[k].name})
-        folder = None if out_dir is None else Path(out_dir) / stage_folder(k, stage.name)
-        has_ckpt = folder is not None and (folder / "checkpoint.bin").exists()
-        try:
-            results.append(plan(cfg, folder, resume=resume and has_ckpt, progress=notify,
-                                workers=workers))
-        except Interrupted as exc:
-            if exc.path is not None or k == 0 or out_dir is None:
-                raise
-            # this stage kept nothing yet, but the stages before it did
-            done = ", ".join(f"{j + 1} ({printable(s.name)})"
-                             for j, s in enumerate(config.task.stages[:k]))
-            raise Interrupted(exc.generation, None, message=(
-                f"interrupted as stage {k + 1} of {len(config.task.stages)} started; "
-                + (f"the checkpoints of stages {done} are" if k > 1 else
-                   f"the checkpoint of stage {done} is")
-                + f" kept under {Path(out_dir)}/stages/: "
-                + option("continue with the same command and --resume",
-                         "plan again with resume=True"))) from None
-    fronts = [np.asarray(r.evaluation.F) for r in results]
-    dwell = tuple(float(s.dwell) for s in config.task.stages)
-    members, F = combine_fronts(fronts, sum(dwell))
     return SequenceResult(config=config, stages=results, members=members, F=F, dwell=dwell,
                           timings={"total_s": time.perf_counter() - t0})
