@@ -12,6 +12,8 @@ the command in a process of its own, with its own local cluster. What must hold:
   with nothing feasible is ``nothing-feasible``, and the others finish;
 * a worker killed (SIGKILL) while it runs a task loses no task;
 * ``--resume`` after SIGTERM (exit 130) redoes nothing that was complete;
+* a task interrupted halfway continues from the checkpoint in its folder (``--resume``), one
+  whose checkpoint is not its own, or a batch that is not resumed, starts afresh;
 * bad task files and grid specs are refused in one line naming the row and column (exit 2)
   before any work (no folder is made);
 * the grid builds the right tasks and draws the map.
@@ -21,6 +23,7 @@ from __future__ import annotations
 
 import csv
 import hashlib
+import io
 import json
 import os
 import re
@@ -37,6 +40,7 @@ import pytest
 
 from hexaplan.batch import BatchTask, build_grid, parse_tasks, plan_batch, read_tasks, write_tasks
 from hexaplan.batch.map import draw_map, map_cells
+from hexaplan.batch.progress import BatchProgress
 from hexaplan.batch.run import (BATCH_COLUMNS, BLAS_ENV, read_batch_csv, run_task, task_digest)
 from hexaplan.batch.tasks import TASK_COLUMNS, parse_axis, task_config
 from hexaplan.cli import main
@@ -438,6 +442,73 @@ def test_batch_on_two_workers_matches_plain_plans(cluster, config, tmp_path):
     assert {p: p.stat().st_mtime_ns for p in out.rglob("*")
             if p.is_file() and p.name != "batch.csv"} == stamp
     assert (out / "batch.csv").read_bytes() == text
+
+
+def _interrupted_plan(config, folder: Path, generation: int) -> None:
+    """Plan ``config`` into ``folder`` until a signal after ``generation`` (the progress hook
+    raises KeyboardInterrupt there, as Ctrl-C would): the checkpoint holds that generation."""
+    from hexaplan.optimize.run import Interrupted
+
+    def stop(record):
+        if record.get("generation") == generation and "stage" not in record:
+            raise KeyboardInterrupt
+
+    with pytest.raises(Interrupted):
+        plan(config, folder, progress=stop, workers=1)
+
+
+def test_a_resumed_batch_continues_a_task_from_its_checkpoint(cluster, config, tmp_path):
+    """A task interrupted halfway continues from the checkpoint in its folder (the front of an
+    uninterrupted plan); one whose checkpoint belongs to another seed starts afresh; a batch
+    that is not resumed starts afresh too."""
+    longer = config.with_optimizer(generations=4)
+    tasks = [task("a", NEAR, 3), task("b", (20.0, 1020.0, 5.0, 0.0, 1.0, 0.0), 7)]
+    out = tmp_path / "batch"
+    _interrupted_plan(task_config(longer, tasks[0]), out / "a", 2)
+    _interrupted_plan(task_config(longer, task("b", tasks[1].goal, 8)), out / "b", 1)
+    (out / "batch.csv").write_text(",".join(BATCH_COLUMNS) + "\n")    # an interrupted batch
+    with pytest.raises(UserError, match=r"/a: an interrupted batch \(a checkpoint, no front "
+                                        r"yet\): the same hexaplan batch command with --resume"):
+        check_complete(out / "a")
+    seen = []
+    result = plan_batch(longer, tasks, out, scheduler=cluster, resume=True, progress=seen.append)
+    assert [r["status"] for r in result.rows] == ["ok", "ok"]
+    assert result.row("a")["worker"]["resumed_from"] == 2
+    assert result.row("b")["worker"]["resumed_from"] is None       # seed 8's checkpoint
+    for t in tasks:
+        check_complete(out / t.id)
+        assert front_digest(out / t.id) == plain_plan_digest(longer, t, tmp_path / "plain" / t.id)
+    # the progress line says so
+    stream = io.StringIO()
+    sink = BatchProgress(stream=stream)
+    for record in seen:
+        sink(record)
+    assert "a: ok, " in stream.getvalue()
+    assert "resumed from its checkpoint at generation 2" in stream.getvalue()
+    # not resumed: the earlier checkpoint goes, and the task starts afresh
+    _interrupted_plan(task_config(longer, tasks[0]), tmp_path / "fresh" / "a", 2)
+    again = plan_batch(longer, tasks[:1], tmp_path / "fresh", scheduler=cluster)
+    assert again.row("a")["worker"]["resumed_from"] is None
+    assert front_digest(tmp_path / "fresh" / "a") == front_digest(out / "a")
+
+
+def test_a_script_without_a_main_guard_is_told_to_add_one(tmp_path):
+    """Dask starts a local cluster's workers by running the calling script again: without an
+    ``if __name__ == "__main__":`` guard each would start a batch of its own (and met the
+    batch's lock: 'w2: is in use by hexaplan batch', then 'Nanny failed to start.')."""
+    script = tmp_path / "unguarded.py"
+    script.write_text(
+        "from hexaplan.batch import BatchTask, plan_batch\n"
+        "from hexaplan.config import load_config\n"
+        "config = load_config().with_optimizer(population=4, generations=0, refine=False)\n"
+        f"plan_batch(config, [BatchTask('a', {START!r}, {NEAR!r}, None)], 'out', workers=1)\n")
+    proc = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode != 0
+    assert ("UserError: the local Dask cluster's workers did not start (Nanny failed to start.); "
+            "a script that calls plan_batch() must call it under 'if __name__ == \"__main__\":' "
+            "(Dask starts each worker by running unguarded.py again)") in proc.stderr, proc.stderr
+    assert "is in use" not in proc.stderr
 
 
 def _lock_holder(folder: Path) -> tuple[int, str] | None:

@@ -283,8 +283,9 @@ def check_complete(folder: str | Path, needed: tuple[str, ...] = ("front.json", 
                 raise UserError(f"{folder}: a batch folder, not a run folder: each task's run "
                                 f"folder is {folder}/ID (the ids are in {folder}/batch.csv)")
             if any(folder.glob("checkpoint.bin")) or any(folder.glob("stages/*/checkpoint.bin")):
-                raise UserError(f"{folder}: an interrupted plan (a checkpoint, no front yet): the "
-                                "same hexaplan plan command with --resume finishes it")
+                command = "batch" if (folder.parent / "batch.csv").is_file() else "plan"
+                raise UserError(f"{folder}: an interrupted {command} (a checkpoint, no front yet): "
+                                f"the same hexaplan {command} command with --resume finishes it")
             raise UserError(f"{folder}: not a hexaplan run folder (front.json, config.toml and "
                             "summary.json are missing)")
         tail = f"; missing: {', '.join(missing)}" if missing else ""

@@ -93,6 +93,9 @@ class BatchProgress:
         else:
             what = f"{status}: {row.get('reason', '')}"
         wall = f" ({row['wall_s']:.1f} s)" if row.get("wall_s") is not None else ""
+        resumed = (row.get("worker") or {}).get("resumed_from")
+        if resumed is not None:
+            what += f"; resumed from its checkpoint at generation {resumed}"
         left_text = f"~{left:.0f} s left" if left == left else ""
         print(f"task {done}/{total} {printable(row.get('id', '?'))}: {what}{wall}; "
               f"{elapsed:.0f} s elapsed {left_text}".rstrip(), file=self.stream, flush=True)

@@ -40,8 +40,10 @@ closed, ``batch.csv`` keeps every finished task and :class:`BatchInterrupted` is
 Resume: with ``resume=True`` a task is skipped, and nothing of it rewritten, when its run
 folder is complete (:func:`~hexaplan.rundir.check_complete`) and was planned for the same
 resolved config, or when its ``batch.csv`` row says ``refused`` or ``nothing-feasible`` with
-the same ``task_digest``. Everything else is planned again from the start (a task's run is
-not checkpointed: a batch task is meant to be short).
+the same ``task_digest``. Everything else is planned again: a task whose folder holds its
+checkpoint (each task's plan checkpoints into its folder, as ``hexaplan plan --out`` does: an
+interrupted task, or one whose worker died) continues from it, which gives the front of an
+uninterrupted plan; the others start afresh.
 
 The run folders are written by the workers and ``batch.csv`` by the client: on a cluster of
 several machines ``OUT`` must be on a file system that all of them see at the same path.
@@ -55,6 +57,7 @@ import io
 import json
 import logging
 import math
+import multiprocessing.process as mp_process
 import os
 import re
 import socket
@@ -109,8 +112,9 @@ class BatchResult:
     tasks: tuple[BatchTask, ...]
     rows: tuple[dict, ...]
     """In task order. Rows of tasks planned by this call also hold ``worker``: ``{"host",
-    "pid", "peak_rss_mb", "cpu_s"}`` of the process that ran it (absent when the task
-    failed on the worker)."""
+    "pid", "peak_rss_mb", "cpu_s", "resumed_from"}`` of the process that ran it (absent when
+    the task failed on the worker; ``resumed_from``: the checkpoint's generation the task
+    continued from, None when it started afresh)."""
     ran: tuple[str, ...]
     """Ids planned by this call."""
     skipped: tuple[str, ...]
@@ -269,26 +273,55 @@ def _peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
+def _plan_into(config: Config, folder: Path) -> tuple:
+    """``plan()`` of a task with its checkpoint in ``folder``: ``(result, resumed_from)``.
+
+    With a checkpoint of this task in the folder (a batch resumed after an interruption, or
+    a worker that died under the task), the plan continues from it (``resumed_from``: its
+    generation), which gives the front of an uninterrupted plan; a checkpoint that does not
+    fit (another config or seed, fewer generations asked than it holds, damaged) is set
+    aside and the task planned from the start (``resumed_from`` None)."""
+    from ..optimize import checkpoint
+    from ..optimize.run import plan
+
+    if (folder / checkpoint.FILENAME).is_file():
+        first: list[int] = []            # the first record a resumed plan reports is the last kept
+
+        def progress(record: dict) -> None:
+            if not first and "stage" not in record:
+                first.append(int(record["generation"]))
+        try:
+            return plan(config, folder, resume=True, progress=progress, workers=1), first[0]
+        except UserError:
+            pass                                   # not this task's: planned afresh
+    return plan(config, folder, workers=1), None
+
+
 def run_task(config: Config, task_id: str, out_dir: str) -> dict:
     """Plan one task and write its run folder ``out_dir/task_id`` (runs on a Dask worker).
+
+    The plan checkpoints into the folder as ``hexaplan plan --out`` does, and continues from
+    a checkpoint of the same task found there (:func:`_plan_into`; a batch that is not
+    resumed removes its tasks' earlier checkpoints before any starts).
 
     Returns
     -------
     dict
         Its ``batch.csv`` row (without ``task_digest``) and ``worker``: host, pid, the
-        process's peak RSS (MB) and the task's CPU time (s, its own thread).
+        process's peak RSS (MB), the task's CPU time (s, its own thread) and
+        ``resumed_from``, the checkpoint's generation the search continued from (None: it
+        started afresh).
         A refusal of :func:`~hexaplan.task.validate_task` is the row ``refused``; any other
         :class:`UserError` (the folder in use, a disk that is full) the row ``error``. Other
         exceptions propagate (Dask retries the task, then the client records ``error``).
     """
     from ..mechanism import build_mechanism
-    from ..optimize.run import plan
     from ..output import write_run
     from ..task import validate_task
 
     t0, cpu0 = time.perf_counter(), time.thread_time()
     folder = Path(out_dir) / task_id
-    worker = {"host": socket.gethostname(), "pid": os.getpid()}
+    worker = {"host": socket.gethostname(), "pid": os.getpid(), "resumed_from": None}
     try:
         validate_task(config, build_mechanism(config))
     except UserError as exc:
@@ -298,7 +331,7 @@ def run_task(config: Config, task_id: str, out_dir: str) -> dict:
         try:
             with _PLAN_LOCK, RunLock(folder, what=f"hexaplan batch (task {task_id})",
                                      notice=lambda text: None):
-                result = plan(config, None, workers=1)
+                result, worker["resumed_from"] = _plan_into(config, folder)
                 info = write_run(result, folder, workers=1)
             row = summary_row(task_id, info)
         except UserError as exc:
@@ -325,6 +358,20 @@ def _drop_earlier_run(folder: Path) -> None:
         return                               # in use elsewhere, or not ours to clear: kept
     with contextlib.suppress(OSError):
         folder.rmdir()                       # only if empty
+
+
+def _drop_checkpoints(out: Path, tasks: list[BatchTask]) -> None:
+    """A batch that is not resumed starts every task afresh: the checkpoints an earlier batch
+    left in the tasks' folders go (a task then continues only from one of this batch's own, if
+    its worker dies under it)."""
+    from ..optimize.checkpoint import FILENAME
+
+    for t in tasks:
+        try:
+            (out / t.id / FILENAME).unlink(missing_ok=True)
+        except OSError as exc:
+            raise UserError(f"{out / t.id / FILENAME}: cannot remove the earlier batch's "
+                            f"checkpoint: {exc.strerror or exc}") from None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -442,10 +489,19 @@ def _client(scheduler: str | None, workers: int):
     for name in QUIET_LOGGERS:            # the scheduler and nannies live in this process
         logging.getLogger(name).setLevel(logging.CRITICAL)
     try:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               host="127.0.0.1", dashboard_address=":0",
-                               silence_logs=logging.CRITICAL, env=dict(BLAS_ENV),
-                               preload=["hexaplan.batch.worker"])
+        try:
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                   host="127.0.0.1", dashboard_address=":0",
+                                   silence_logs=logging.CRITICAL, env=dict(BLAS_ENV),
+                                   preload=["hexaplan.batch.worker"])
+        except RuntimeError as exc:
+            main = sys.modules.get("__main__")
+            hint = (f"; a script that calls plan_batch() must call it under "
+                    f"'if __name__ == \"__main__\":' (Dask starts each worker by running "
+                    f"{Path(main.__file__).name} again)"
+                    if getattr(main, "__file__", None) and not hasattr(sys, "ps1") else "")
+            raise UserError(f"the local Dask cluster's workers did not start "
+                            f"({_one_line(exc, 160)}){hint}") from None
         try:
             client = Client(cluster, set_as_default=False)
             try:
@@ -519,7 +575,9 @@ def plan_batch(config: Config, tasks: list[BatchTask] | str | Path, out_dir: str
     workers : int
         Worker processes of the LocalCluster (one thread each).
     resume : bool
-        Skip the tasks an earlier batch into ``out_dir`` completed (module docstring).
+        Skip the tasks an earlier batch into ``out_dir`` completed, and continue those it
+        left halfway from their checkpoints (module docstring). False: every task starts
+        afresh (earlier checkpoints in the tasks' folders are removed).
     progress : callable, optional
         Called with ``{"event": "start", "done", "total", "skipped", "workers"}`` once the
         cluster is up and ``{"event": "task", "done", "total", "row"}`` after each task.
@@ -535,12 +593,19 @@ def plan_batch(config: Config, tasks: list[BatchTask] | str | Path, out_dir: str
     Raises
     ------
     UserError
-        Bad tasks, an unusable folder or an unreachable scheduler, before any task runs.
+        Bad tasks, an unusable folder or an unreachable scheduler, before any task runs; a
+        local cluster whose workers do not start (a script must call this under
+        ``if __name__ == "__main__":``, as Dask starts each worker by running it again).
     BatchInterrupted
         On SIGINT/SIGTERM; ``batch.csv`` holds the tasks that finished.
     """
     from ..signals import interruptible
 
+    if scheduler is None and getattr(mp_process.current_process(), "_inheriting", False):
+        # a Dask worker of this very batch, starting: Python's spawn runs the calling script
+        # again, and one without a __main__ guard calls plan_batch() here; the worker ends
+        # quietly and the batch's own process says why, once
+        raise SystemExit(2)
     t_start = time.perf_counter()
     out = Path(out_dir)
     if not isinstance(tasks, (list, tuple)):
@@ -564,6 +629,8 @@ def plan_batch(config: Config, tasks: list[BatchTask] | str | Path, out_dir: str
         rows = _kept_rows(out, tasks, configs, digests, note) if resume else {}
         skipped = tuple(t.id for t in tasks if t.id in rows)
         todo = [t for t in tasks if t.id not in rows]
+        if not resume:
+            _drop_checkpoints(out, todo)
         ran: list[str] = []
 
         def save() -> None:
