@@ -322,6 +322,15 @@ def test_commands_that_print_no_machine_say_a_bare_file_was_judged_on_the_defaul
     assert main(["export", str(sol), "--rate", "0.001", "--out", str(tmp_path / "x.csv")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("hexaplan: error:"), err
+    # refused as infeasible: the one line names the machine it was judged on (a user who
+    # forgot --config read only "jerk reaches 10872 of its limit")
+    fast = write_solution(tmp_path, 1.0, "fast.json")
+    assert main(["export", str(fast), "--rate", "100", "--out", str(tmp_path / "y.csv")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "fast.json is infeasible: " in err[0], err
+    assert err[0].endswith("; fast.json records no config: judged on the embedded default "
+                           "(PAP: 6-UPU cabin assembly platform); --config names its own"), err
+    assert not (tmp_path / "y.csv").exists()
 
 
 # ---------------------------------------------------------------------------------------------

@@ -186,6 +186,15 @@ def test_the_whole_sequence_is_continuous_rests_at_the_way_pose_and_keeps_each_s
     assert main(["export", str(sol), "--rate", f"{20.0 / durations[k]:.6g}", "--out", str(sp)]) == 0
     err = capsys.readouterr().err
     assert f"warning: stage {k + 1} (" in err and "setpoint periods at" in err, err
+    # a period longer than a stage's motion is refused, as for a single move (at 0.25 Hz a
+    # trial's 0.5 s lift fell between two setpoints, exit 0 with a warning)
+    rate = 0.5 / durations[k]
+    assert 1.0 / rate < t1 + DWELL + t2
+    sp.unlink()
+    assert main(["export", str(sol), "--rate", f"{rate:.6g}", "--out", str(sp)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"hexaplan: error: stage {k + 1} (") and "\n" not in err, err
+    assert "is longer than the motion" in err and not sp.exists()
 
 
 def test_report_of_a_sequence_builds_each_stage_and_animate_refuses_it(planned, capsys,
@@ -298,8 +307,10 @@ def test_a_stage_s_refusal_names_the_stage_as_check_counts_them():
     with pytest.raises(UserError, match=r"^seq\.toml \[stage 1 of 2: pre-insertion\]: stage 1's "
                                         r"pose needs [0-9.]+ mm of stroke on leg \d"):
         validate_task(config, build_mechanism(config))
+    # the key's path counts from 0, as TOML arrays do: the message says which stage it is
     with pytest.raises(UserError, match=r"unknown key task\.stages\[1\]\.limits\.velocty \(did "
-                                        r"you mean task\.stages\[1\]\.limits\.velocity\?\)$"):
+                                        r"you mean task\.stages\[1\]\.limits\.velocity\?\) "
+                                        r"\(task\.stages\[1\] is stage 2\)$"):
         parse_config(sequence_text().replace("{velocity =", "{velocty ="), "seq.toml")
 
 

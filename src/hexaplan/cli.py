@@ -1062,7 +1062,7 @@ def _evaluate_sequence(args, data) -> int:
 
 def cmd_export(args) -> int:
     from .certify import check_sample_count
-    from .export import file_format, few_periods_warning, write_setpoints
+    from .export import check_setpoint_rate, file_format, few_periods_warning, write_setpoints
 
     args.format = file_format(args.out, args.format)
     data = _sequence_data(args)
@@ -1087,7 +1087,16 @@ def cmd_export(args) -> int:
     check_sample_count(spline, args.rate, sol.where)
     suffix = ".setpoints.json" if args.format == "json" else ".setpoints.csv"
     out = _output(args.out, Path(args.solution).with_suffix(suffix), args.solution)
-    n, cert = write_setpoints(out, problem, config, spline, args.rate, args.format, sol.where)
+    check_setpoint_rate(float(spline.duration[0]), args.rate, sol.where)
+    try:
+        n, cert = write_setpoints(out, problem, config, spline, args.rate, args.format, sol.where)
+    except UserError as exc:
+        # a refusal is the whole output: it names the machine a bare file was judged on
+        # ("jerk reaches 10872 of its limit" told a user who forgot --config nothing of it)
+        note = opened.default_note()
+        if note is None:
+            raise
+        raise UserError(f"{exc}; {note}") from None
     print(f"{n} setpoints at {args.rate:g} Hz -> {out} (certified on {cert.samples} samples, "
           f"every instant; highest certified utilisation {cert.bound.max():.4f})")
     warning = few_periods_warning(float(spline.duration[0]), args.rate)

@@ -443,34 +443,43 @@ def _stages(value, path, source):
     limits_schema = _schema()["limits"]
     out = []
     for k, raw in enumerate(value):
-        where = f"{path}[{k}]"
-        for key in raw:
-            if key not in ("pose", "name", "dwell", "limits", "time_bounds"):
-                close = difflib.get_close_matches(key, ["pose", "name", "dwell", "limits",
-                                                        "time_bounds"], n=1)
-                hint = f" (did you mean {where}.{close[0]}?)" if close else ""
-                raise UserError(f"{source}: unknown key {where}.{printable(key)}{hint}")
-        if "pose" not in raw:
-            raise UserError(f"{source}: missing key {where}.pose")
-        limits = raw.get("limits", {})
-        if not isinstance(limits, dict):
-            raise _fail(source, f"{where}.limits", "a table of [limits] values", limits)
-        clean = []
-        for key, v in limits.items():
-            if key not in limits_schema:
-                close = difflib.get_close_matches(key, list(limits_schema), n=1, cutoff=0.6)
-                hint = f" (did you mean {where}.limits.{close[0]}?)" if close else ""
-                raise UserError(f"{source}: unknown key {where}.limits.{printable(key)}{hint}")
-            clean.append((key, limits_schema[key][0](v, f"{where}.limits.{key}", source)))
-        out.append(Stage(
-            pose=_pose(raw["pose"], f"{where}.pose", source),
-            name=_string(raw.get("name", f"stage {k + 1}"), f"{where}.name", source),
-            dwell=_number(raw.get("dwell", 0.0), f"{where}.dwell", source, nonnegative=True,
-                          hi=1e6),
-            limits=tuple(clean),
-            time_bounds=(_time_bounds(raw["time_bounds"], f"{where}.time_bounds", source)
-                         if "time_bounds" in raw else None)))
+        try:
+            out.append(_stage(raw, k, f"{path}[{k}]", source, limits_schema))
+        except UserError as exc:
+            # the path counts from 0, as TOML arrays do; check, plan and the guide count the
+            # stages from 1
+            raise UserError(f"{exc} ({path}[{k}] is stage {k + 1})") from None
     return tuple(out)
+
+
+def _stage(raw: dict, k: int, where: str, source: str, limits_schema: dict) -> "Stage":
+    """One ``[[task.stages]]`` table (the ``k``-th, from 0) at ``where``."""
+    for key in raw:
+        if key not in ("pose", "name", "dwell", "limits", "time_bounds"):
+            close = difflib.get_close_matches(key, ["pose", "name", "dwell", "limits",
+                                                    "time_bounds"], n=1)
+            hint = f" (did you mean {where}.{close[0]}?)" if close else ""
+            raise UserError(f"{source}: unknown key {where}.{printable(key)}{hint}")
+    if "pose" not in raw:
+        raise UserError(f"{source}: missing key {where}.pose")
+    limits = raw.get("limits", {})
+    if not isinstance(limits, dict):
+        raise _fail(source, f"{where}.limits", "a table of [limits] values", limits)
+    clean = []
+    for key, v in limits.items():
+        if key not in limits_schema:
+            close = difflib.get_close_matches(key, list(limits_schema), n=1, cutoff=0.6)
+            hint = f" (did you mean {where}.limits.{close[0]}?)" if close else ""
+            raise UserError(f"{source}: unknown key {where}.limits.{printable(key)}{hint}")
+        clean.append((key, limits_schema[key][0](v, f"{where}.limits.{key}", source)))
+    return Stage(
+        pose=_pose(raw["pose"], f"{where}.pose", source),
+        name=_string(raw.get("name", f"stage {k + 1}"), f"{where}.name", source),
+        dwell=_number(raw.get("dwell", 0.0), f"{where}.dwell", source, nonnegative=True,
+                      hi=1e6),
+        limits=tuple(clean),
+        time_bounds=(_time_bounds(raw["time_bounds"], f"{where}.time_bounds", source)
+                     if "time_bounds" in raw else None))
 
 
 def _reference_points(value, path, source):

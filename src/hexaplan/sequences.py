@@ -249,6 +249,13 @@ def write_sequence_setpoints(path: str | Path, seq: OpenSequence, rate: float, f
 
     total = seq.duration
     n = check_setpoint_rate(total, rate, seq.where)
+    for k, sp in enumerate(seq.splines):
+        # as for a single move: a stage's motion needs two setpoints within it (at 0.25 Hz a
+        # 0.5 s lift fell between two of them, and the controller stepped over it)
+        try:
+            check_setpoint_rate(float(sp.duration[0]), rate, seq.where)
+        except UserError as exc:
+            raise UserError(f"stage {k + 1} ({seq.names[k]}): {exc}") from None
     certs = [certify_or_refuse(p, sp, f"{seq.where}: stage {k + 1} ({seq.names[k]})")
              for k, (p, sp) in enumerate(zip(seq.problems, seq.splines))]
     times = np.arange(n) / rate
