@@ -569,3 +569,40 @@ def test_a_front_lost_in_the_certification_names_the_limit(tmp_path, monkeypatch
     assert err.count("\n") == 1 and "failed the certification, the closest on stroke" in err, err
     assert re.search(r"certified bound 1\.0+[1-9]\d* of the limit", err), err
     assert "leg stroke is a limit of the pose" in err and "move task.start or task.goal" in err
+
+
+def test_poses_in_metres_that_stay_in_the_assembly_mode_get_a_unit_note(tmp_path, capsys):
+    """On a machine whose platform stays above its base when the positions shrink a
+    thousandfold, a pose file written in metres was judged "INFEASIBLE" with six exceeded
+    limits and no word of the units (the paper's machine refuses it as another assembly
+    mode, with the hint); now a note says they look like metres."""
+    data = planar_machine(3.0)
+    config = tmp_path / "planar.toml"
+    config.write_text(toml_text(data), encoding="utf-8")
+    start, goal = np.array(data["task"]["start"]), np.array(data["task"]["goal"])
+    goal[3:] = 0.0                     # a translation: the platform stays level, above the base
+    rows = ["t_s,x_mm,y_mm,z_mm,alpha_deg,beta_deg,gamma_deg"]
+    for t in np.linspace(0.0, 2.0, 21):
+        s = 10 * (t / 2) ** 3 - 15 * (t / 2) ** 4 + 6 * (t / 2) ** 5
+        pose = start + s * (goal - start)
+        pose[:3] /= 1000.0                                  # metres in the mm columns
+        rows.append(",".join(f"{v:.9g}" for v in [t, *pose]))
+    poses = tmp_path / "metres.csv"
+    poses.write_text("\n".join(rows) + "\n")
+    assert main(["evaluate", "--poses", str(poses), "--config", str(config),
+                 "--out", str(tmp_path / "o.csv")]) == 0
+    out = capsys.readouterr().out
+    assert "INFEASIBLE" in out
+    assert re.search(r"note: the positions of metres\.csv are all within [0-9.]+ mm of the base "
+                     r"frame's origin and the machine's home pose is 3300 mm from it: they look "
+                     r"like metres, and the columns are mm", out), out
+    # in millimetres: no such note
+    mm = tmp_path / "mm.csv"
+    mm.write_text("\n".join(rows[:1] + [
+        ",".join(f"{v:.9g}" for v in [float(r.split(",")[0]),
+                                      *(np.array(r.split(",")[1:], dtype=float)
+                                        * [1000, 1000, 1000, 1, 1, 1])])
+        for r in rows[1:]]) + "\n")
+    assert main(["evaluate", "--poses", str(mm), "--config", str(config),
+                 "--out", str(tmp_path / "p.csv")]) == 0
+    assert "look like metres" not in capsys.readouterr().out

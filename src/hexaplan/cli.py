@@ -325,6 +325,7 @@ def _evaluate_measured(args) -> int:
     from .io import TRAJECTORY_COLUMNS, atomic_writer, format_trajectory, trajectory_rows
     from .measured import fit_pose, measured_profile, read_leg_csv, read_pose_csv
     from .problem import make_problem
+    from .units import MM
 
     config, mech = _load(args, task=False)
     problem = make_problem(config, mech)
@@ -385,6 +386,12 @@ def _evaluate_measured(args) -> int:
           + f"; largest utilisation {name} {u:.3f}")
     for line in _exceeded_where(problem, prof, grid, ev.utilisation[0]):
         print(f"  exceeded      {line}")
+    if u > 1.0 and args.poses and _looks_like_metres(mech, motion.poses):
+        reach = float(np.abs(motion.poses[:, :3]).max()) / MM           # poses are SI here
+        home = float(np.linalg.norm(np.asarray(mech.home, dtype=float)[:3])) / MM
+        print(f"note: the positions of {printable(motion.source)} are all within "
+              f"{sig(reach, 3)} mm of the base frame's origin and the machine's home pose is "
+              f"{sig(home, 4)} mm from it: they look like metres, and the columns are mm")
     for line in _not_at_rest(problem, prof):
         print(f"note: {line}")
     if motion.derivs is None and not args.smooth:
@@ -472,13 +479,20 @@ def _refuse_other_assembly_mode(path, mech, motion) -> None:
     if crossing is None:
         return
     s, what, i, plane = crossing
-    home = float(np.linalg.norm(np.asarray(mech.home, dtype=float)[:3]))
-    metres = np.abs(motion.poses[:, :3]).max() < 0.01 * home
     raise UserError(f"{path}: row {s + 2} (t = {motion.t[s]:g} s): the pose is in another "
                     f"assembly mode than the machine's home pose ({what} {i + 1} is on the other "
                     f"side of {plane}): no motion of the machine reaches it"
-                    + ("; the positions look like metres, and the columns are mm" if metres
-                       else ""))
+                    + ("; the positions look like metres, and the columns are mm"
+                       if _looks_like_metres(mech, motion.poses) else ""))
+
+
+def _looks_like_metres(mech, poses) -> bool:
+    """Whether a pose file's positions (mm columns) are all within 1 % of the home pose's
+    distance from the base frame's origin: a file written in metres."""
+    import numpy as np
+
+    home = float(np.linalg.norm(np.asarray(mech.home, dtype=float)[:3]))
+    return bool(np.abs(np.asarray(poses)[:, :3]).max() < 0.01 * home)
 
 
 SMOOTHED_AWAY = 0.05
