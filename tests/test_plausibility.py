@@ -233,3 +233,25 @@ def test_a_lower_time_bound_that_crowds_every_knot_is_noted_and_the_shipped_ones
                      "--no-refine", "--no-report", "--quiet", "--out", str(tmp_path / "run")]) in (0, 3)
         assert re.search(r"(?m)^hexaplan: note: trajectory\.time_bounds = ",
                          capsys.readouterr().err)
+
+
+def test_a_joint_angle_limit_in_radians_is_named(tmp_path, capsys):
+    """A cone of 0.61 (meant: rad, 35 deg) was refused as "base joint angle of leg 2 is 13.9
+    deg; the limit is 0.61 deg" with no word of the units; the shipped configs give no note."""
+    from hexaplan.plausibility import limit_notes
+
+    for name in (None, "precision", "simulator"):
+        assert limit_notes(load_config(name)) == []
+    config = load_config()
+    radians = dataclasses.replace(config, limits=config.limits.replaced(base_joint_angle=0.61))
+    assert limit_notes(radians) == [
+        "limits.base_joint_angle = 0.61: angle limits are in degrees, so this is a cone of "
+        "0.61 deg (0.61 rad would be 35 deg)"]
+    path = tmp_path / "cone-rad.toml"
+    path.write_text(config_to_toml(radians))
+    assert main(["check", "--config", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "the limit is 0.61 deg" in err, err
+    assert err.rstrip().endswith("; note: limits.base_joint_angle = 0.61: angle limits are in "
+                                 "degrees, so this is a cone of 0.61 deg (0.61 rad would be 35 "
+                                 "deg)"), err

@@ -21,6 +21,7 @@ The rules are physical bounds with a wide margin, so that a real machine never t
 * **Lengths.** Joints within 5 mm of their centroid, or more than 100 m from it, are not a
   hexapod's; a segment's centre of mass more than 1.5 leg lengths from its joint is off the
   leg.
+* **Joint-angle limits** of at most pi degrees are a cone that hardly turns: radians?
 * **Gravity** above 100 m/s^2 (ten times the Earth's, four times Jupiter's) is not a planet's:
   ``9810`` is the Earth's in mm/s^2. Zero (a machine in orbit) and a moon's are accepted.
 
@@ -35,7 +36,7 @@ import numpy as np
 
 from .config import Config
 
-__all__ = ["machine_notes", "unit_notes", "setting_notes", "config_notes"]
+__all__ = ["machine_notes", "unit_notes", "limit_notes", "setting_notes", "config_notes"]
 
 PLATFORM_REACH = 10.0
 """A platform's mass is taken to lie within this many joint radii of its centre of mass."""
@@ -134,7 +135,25 @@ def unit_notes(config: Config, mechanism=None) -> list[str]:
     mech = mechanism if mechanism is not None else build_mechanism(config)
     longest = float(np.max(leg_lengths(mech, pose_to_si(config.task.start))))
     return (machine_notes(config, longest if np.isfinite(longest) else 0.0)
-            + gravity_notes(config, mech) + angle_notes(config))
+            + gravity_notes(config, mech) + angle_notes(config) + limit_notes(config))
+
+
+CONE_LEAST_DEG = float(np.pi)
+"""A joint-angle limit at most this many degrees is read as one in radians (a universal or
+spherical joint's cone is tens of degrees; pi degrees would be a joint that hardly turns)."""
+
+
+def limit_notes(config: Config) -> list[str]:
+    """A joint-angle limit in degrees small enough to be one meant in radians
+    (:data:`CONE_LEAST_DEG`): ``base_joint_angle = 0.6`` reads 0.6 deg, and 0.6 rad is 34 deg."""
+    notes = []
+    for key in ("base_joint_angle", "platform_joint_angle"):
+        value = config.limits.get(key)
+        if value is not None and 0 < float(value) <= CONE_LEAST_DEG:
+            notes.append(f"limits.{key} = {float(value):g}: angle limits are in degrees, so "
+                         f"this is a cone of {float(value):g} deg ({float(value):g} rad would "
+                         f"be {np.degrees(float(value)):.3g} deg)")
+    return notes
 
 
 SIDEWAYS = 0.5
