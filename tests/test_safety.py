@@ -35,6 +35,7 @@ from hexaplan import kernels
 from hexaplan.cli import main
 from hexaplan.config import parse_config, shipped_config_text
 from hexaplan.constraints import LegClearance
+from hexaplan.constraints.base import Constraint
 from hexaplan.constraints.clearance import pair_distances, segment_distance
 from hexaplan.constraints.conditioning import condition_numbers
 from hexaplan.constraints.joint_angles import joint_angles
@@ -685,3 +686,72 @@ def test_front_with_a_binding_platform_cone_stays_inside_it(config):
         angles = fine_platform_angles(result.problem.mechanism, "xyz", decode(result.problem.layout, x))
         assert angles.max() <= cone, angles.max()
         assert angles.max() >= need_goal - 1e-6
+
+
+# ---------------------------------------------------------------------------------------------
+# a limit on a rate that the project does not ship, registered as a user would: check knows
+# what it demands only through its time floor
+
+
+class PlatformSpeed(Constraint):
+    """``|p'| <= platform_speed`` (mm/s): the speed of the platform's origin. Its time floor:
+    the origin travels at least ``|goal - start|``, so no motion is faster than that distance
+    over the speed."""
+
+    key, kind, unit, label, per, time_exponent = ("platform_speed", "positive", "mm/s",
+                                                  "platform speed", "pose", 1)
+
+    def __init__(self, setting, mechanism):
+        super().__init__(setting, mechanism)
+        self.limit = float(setting) * 1e-3
+
+    def ratio(self, prof):
+        return np.linalg.norm(prof.pose[..., 1, :3], axis=-1)[..., None] / self.limit
+
+    def values(self, prof):
+        return np.linalg.norm(prof.pose[..., 1, :3], axis=-1)[..., None] * 1e3
+
+    def rate_bound(self, prof, ib):
+        return ib.P[:, 2][:, None] / self.limit          # |d|p'|/dt| <= |p''|
+
+    def time_floor(self, start, goal):
+        return float(np.linalg.norm(np.asarray(goal)[:3] - np.asarray(start)[:3])) / self.limit
+
+
+def test_a_rate_limit_s_time_floor_sets_the_lower_bound_and_refuses_what_it_rules_out(
+        tmp_path, capsys, monkeypatch):
+    """A platform-speed limit that makes the task impossible passed check ("task OK", lower
+    bound 0.91 s) and plan found nothing (a trial's 0.5 mm/s on a 7.8 mm move, at most 8 s).
+    Its floor now sets check's lower bound on time, a task the floor rules out is refused in
+    one line, and a rate limit without a floor is named as judged only along a motion."""
+    import hexaplan.constraints
+    from hexaplan.mechanism import build_mechanism
+    from hexaplan.task import analyse_task
+    from hexaplan.text import sig
+
+    speed = PlatformSpeed
+    monkeypatch.setattr(hexaplan.constraints, "CONSTRAINT_TYPES",
+                        hexaplan.constraints.CONSTRAINT_TYPES + (speed,))
+    d = shipped("precision")
+    distance = float(np.linalg.norm(np.subtract(d["task"]["goal"][:3], d["task"]["start"][:3])))
+    t_max = d["trajectory"]["time_bounds"][1]
+    d["limits"]["platform_speed"] = 2.0 * distance / t_max       # needs half the longest time
+    rc, out, err = run_check(tmp_path, d, capsys)
+    floor = distance / d["limits"]["platform_speed"]
+    assert rc == 0 and "task OK" in out, (out, err)
+    assert f"lower bound on time: {sig(floor, 4)} s (the platform speed limit, " in out, out
+    assert "; the legs alone need 0.9099 s: leg 6 must travel" in out, out
+    report = analyse_task(config_of(d), build_mechanism(config_of(d)))
+    assert report.min_time == pytest.approx(floor) and report.min_time_by == "platform_speed"
+    assert report.time_floors == {"platform_speed": pytest.approx(floor)}
+    d["limits"]["platform_speed"] = 0.5 * distance / t_max       # needs twice the longest time
+    assert_refused(*run_check(tmp_path, d, capsys), "trajectory.time_bounds allow at most "
+                   f"{t_max:g} s, but the platform speed limit", f"needs at least "
+                   f"{sig(2 * t_max, 4)} s for this move")
+    # without a floor: named as judged along a planned motion only, the legs' bound stands
+    monkeypatch.setattr(speed, "time_floor", lambda self, start, goal: None)
+    d["limits"]["platform_speed"] = 2.0 * distance / t_max
+    rc, out, err = run_check(tmp_path, d, capsys)
+    assert rc == 0 and "lower bound on time: 0.9099 s (leg 6 must travel" in out, out
+    assert ("judged along a planned motion only (limits on rates that bound no duration of "
+            "their own): platform_speed") in out, out

@@ -212,6 +212,9 @@ def _check_task(config, mech, args) -> None:
     unset = [c.key for c in CONSTRAINT_TYPES if lim.get(c.key) is None]
     if unset:
         print("not checked (no limit set): " + ", ".join(unset))
+    if rep.timing_only:
+        print("judged along a planned motion only (limits on rates that bound no duration of "
+              "their own): " + ", ".join(rep.timing_only))
     kappa, where = rep.path_condition
     if lim.get("condition_number") is None and kappa > NEAR_SINGULAR:
         at = ("at the goal" if where == 1.0 else "at the start" if where == 0.0
@@ -221,9 +224,17 @@ def _check_task(config, mech, args) -> None:
               f"large leg forces and the platform loses stiffness, and no "
               f"limits.condition_number keeps the motion away (the shipped machines set 10 to "
               f"20)")
-    print(f"lower bound on time: {sig(rep.min_time, 4)} s (leg {rep.min_time_leg + 1} must travel "
-          f"{sig(rep.travel[rep.min_time_leg] / MM, 5)} mm under {lim.velocity:g} mm/s, "
-          f"{lim.acceleration:g} mm/s^2, {lim.jerk:g} mm/s^3)")
+    legs = (f"leg {rep.min_time_leg + 1} must travel "
+            f"{sig(rep.travel[rep.min_time_leg] / MM, 5)} mm under {lim.velocity:g} mm/s, "
+            f"{lim.acceleration:g} mm/s^2, {lim.jerk:g} mm/s^3")
+    by = rep.min_time_by
+    if by is None:
+        print(f"lower bound on time: {sig(rep.min_time, 4)} s ({legs})")
+    else:
+        c = labels[by]
+        print(f"lower bound on time: {sig(rep.min_time, 4)} s (the {c.label} limit, "
+              f"{sig(c.setting, 6)} {c.unit}".rstrip() + f"; the legs alone need "
+              f"{sig(float(rep.leg_min_times.max()), 4)} s: {legs})")
     if rep.max_duration < (1.0 + NEAR_FLOOR) * rep.min_time:
         print(f"  note: the longest duration allowed, {rep.max_duration:g} s, is only "
               f"{100 * (rep.max_duration / rep.min_time - 1):.2g} % above this bound: every motion "
@@ -1160,6 +1171,7 @@ def _print_plan_summary(result, info: dict, out: Path) -> None:
     from rich.table import Table
 
     from .output import table_rows
+    from .problem import BINDING
 
     console = Console(highlight=False)
     rows = table_rows(result)
@@ -1184,10 +1196,16 @@ def _print_plan_summary(result, info: dict, out: Path) -> None:
         binds = entry.get("binding_limits") or []     # judged on the sampled peak
         bound = result.certified[i]
         worst = names[int(np.argmax(bound))]
+        if binds:
+            cell = ", ".join(f"{b} {bound[names.index(b)]:.3f}" for b in binds)
+        elif bound.max() < BINDING:
+            cell = f"none ({worst} {bound.max():.3f})"
+        else:                     # a bound past the threshold over a sampled peak below it
+            sampled = result.evaluation.utilisation[i]
+            cell = (f"none (sampled {names[int(np.argmax(sampled))]} {sampled.max():.3f}; "
+                    f"bound {worst} {bound.max():.3f})")
         ext.add_row(name, sig(entry["time_s"]), sig(entry["energy_J"]),
-                    sig(entry["max_jerk_mm_s3"], 4),
-                    ", ".join(f"{b} {bound[names.index(b)]:.3f}" for b in binds) if binds
-                    else f"none ({worst} {bound.max():.3f})")
+                    sig(entry["max_jerk_mm_s3"], 4), cell)
     console.print(ext)
     lb = info["lower_bounds"]
     n = info["front_size"]

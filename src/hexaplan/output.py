@@ -97,6 +97,7 @@ def summary(result: RunResult) -> dict:
         "hypervolume": hypervolume(F, result.box) if len(F) else 0.0,
         "hypervolume_box": result.box,
         "lower_bounds": {"time_s": task.min_time, "time_leg": task.min_time_leg + 1,
+                         **({"time_limit": task.min_time_by} if task.min_time_by else {}),
                          "max_jerk_mm_s3": task.min_jerk / MM},
         "energy_scale_J": task.energy_scale,
         "versions": versions(),

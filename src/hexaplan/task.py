@@ -36,7 +36,7 @@ constraint's peak along the straight path, and the lower bounds:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -122,6 +122,22 @@ class TaskReport:
     path_condition: tuple = (1.0, 0.0)
     """``(largest condition number of the scaled Jacobian on the straight path, where: its
     fraction of the way from the start)``, whether or not ``limits.condition_number`` is set."""
+    time_floors: dict = field(default_factory=dict)
+    """``{constraint key: lower bound on time (s)}`` of the active constraints that give one
+    (:meth:`~hexaplan.constraints.base.Constraint.time_floor`); ``min_time`` is the largest
+    of these and the legs' floor."""
+    timing_only: tuple = ()
+    """Keys of the active limits on rates that give no floor and no check on the straight
+    path: only a planned motion is judged on them."""
+
+    @property
+    def min_time_by(self) -> str | None:
+        """The constraint key whose floor is ``min_time``; None when the legs' travel under
+        the velocity, acceleration and jerk limits sets it."""
+        if not self.time_floors:
+            return None
+        key = max(self.time_floors, key=self.time_floors.get)
+        return key if self.time_floors[key] > float(self.leg_min_times.max()) else None
 
 
 def _static_work(mech: Mechanism, poses: np.ndarray) -> float:
@@ -158,6 +174,25 @@ def _geometric(config: Config, mech: Mechanism):
     return [c for c in build_constraints(config, mech) if c.time_exponent == 0]
 
 
+LEG_FLOOR_KEYS = ("velocity", "acceleration", "jerk")
+"""The limits whose joint floor on time :func:`analyse_task` computes from the legs' travel;
+the force is judged at rest at the ends."""
+
+
+def _time_floors(config: Config, mech: Mechanism, start, goal) -> tuple[dict, tuple]:
+    """``({key: floor (s)}, timing-only keys)`` of the active constraints: the floors they give
+    (:meth:`~hexaplan.constraints.base.Constraint.time_floor`), and the limits on rates
+    (besides :data:`LEG_FLOOR_KEYS` and the force) that give none."""
+    floors, timing = {}, []
+    for c in build_constraints(config, mech):
+        floor = c.time_floor(start, goal)
+        if floor is not None and float(floor) > 0:
+            floors[c.key] = float(floor)
+        elif c.time_exponent not in (0, None) and c.key not in LEG_FLOOR_KEYS:
+            timing.append(c.key)
+    return floors, tuple(timing)
+
+
 def analyse_task(config: Config, mech: Mechanism) -> TaskReport:
     """Leg lengths, stroke, statics, straight-path peaks and lower bounds of the task (a
     single move: for a sequence, analyse each of :func:`hexaplan.config.stage_configs`)."""
@@ -178,14 +213,17 @@ def analyse_task(config: Config, mech: Mechanism) -> TaskReport:
         peaks[c.key] = (float(r[s, k]), int(k), float(c.values(prof)[0, s, k]))
     kappa = np.nan_to_num(condition_numbers(prof, mech)[0], nan=np.inf)
     worst = int(np.argmax(kappa))
+    floors, timing = _time_floors(config, mech, start, goal)
     return TaskReport(
         start_lengths=ls, goal_lengths=lg, travel=travel,
         stroke_start=ls - mech.stroke_zero, stroke_goal=lg - mech.stroke_zero,
         static_start=static_forces(mech, start), static_goal=static_forces(mech, goal),
-        leg_min_times=times, min_time=float(times.max()), min_time_leg=int(times.argmax()),
+        leg_min_times=times, min_time=max([float(times.max()), *floors.values()]),
+        min_time_leg=int(times.argmax()),
         min_jerk=float(32.0 * travel.max() / t_max**3), max_duration=t_max,
         energy_scale=_static_work(mech, path), path_peaks=peaks,
         path_condition=(float(kappa[worst]), worst / max(len(path) - 1, 1)),
+        time_floors=floors, timing_only=timing,
     )
 
 
@@ -399,6 +437,12 @@ def _validate_move(config: Config, mech: Mechanism, bounds_key: str = "trajector
         raise UserError(f"{src}: {bounds_key} allow at most {t_max:g} s, but leg "
                         f"{worst + 1} needs at least {sig(fastest, 4)} s to travel {sig(travel[worst], 5)} mm "
                         f"under the velocity, acceleration and jerk limits")
+    floors, _ = _time_floors(config, mech, start, goal)
+    for c in build_constraints(config, mech):
+        if floors.get(c.key, 0.0) > t_max:
+            raise UserError(f"{src}: {bounds_key} allow at most {t_max:g} s, but the {c.label} "
+                            f"limit ({_limit_text(c)}) needs at least {sig(floors[c.key], 4)} s "
+                            "for this move")
 
 
 def _same_legs(config: Config, mech: Mechanism, names: dict[str, str] = MOVE_NAMES) -> None:

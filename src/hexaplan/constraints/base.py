@@ -127,6 +127,20 @@ class Constraint:
         ``max(|r_j|, |r_{j+1}|) + h^2 / 8 * bound``, much tighter on a fine grid."""
         return None
 
+    def time_floor(self, start: np.ndarray, goal: np.ndarray) -> float | None:
+        """A rigorous lower bound (s) on the duration of every rest-to-rest motion from pose
+        ``start`` to pose ``goal`` (SI, ``(6,)``) under this limit alone, or None (the
+        default) when it gives none.
+
+        ``hexaplan check`` reports the largest of the task's floors as its lower bound on
+        time, the task is refused when the longest allowed duration is below one, and the
+        hypervolume box and the refinement's durations start there. A limit on a rate (one
+        with a ``time_exponent`` other than 0) that gives no floor is listed by ``check`` as
+        judged only along a planned motion. The leg velocity, acceleration and jerk limits
+        give none of their own: :func:`hexaplan.task.analyse_task` computes their joint
+        floor (ruckig, each leg's travel)."""
+        return None
+
     def limit_lines(self) -> tuple[float, ...]:
         """Values (interface units) where :meth:`values` meets the limit, for plots."""
         return (self.setting, -self.setting)
