@@ -566,3 +566,17 @@ def test_a_clone_equal_to_a_scored_antibody_is_not_scored_again(problem):
     again = alg._evaluate(repeated)                          # no group: only in-batch repeats
     assert scored[before:] == [3]
     np.testing.assert_array_equal(again.F[:3], again.F[3:])
+
+
+def test_epsilon_screen_boxes_every_objective():
+    """Screening built its boxes from the first three columns: a fourth objective's trade-off
+    (4.5 times less of it, in the same time/energy/jerk box) was dropped."""
+    eps = 0.1
+    t, e, j = box_centre(eps, 30), box_centre(eps, 66), box_centre(eps, -80)
+    F = np.array([[t, e, j, 100.0],                           # best in time, energy, jerk
+                  [t * 1.001, e * 1.001, j * 1.001, 22.0],     # the same box of those three
+                  [t * 2.0, e * 2.0, j * 2.0, 5.0]])           # best in the fourth
+    for log in ((False, False, True, False), (False, False, True, True)):
+        S = search_objectives(F, log)
+        np.testing.assert_array_equal(epsilon_screen(S[:, :3], eps, log=log[:3]), [0, 2])
+        np.testing.assert_array_equal(epsilon_screen(S, eps, log=log), [0, 1, 2])

@@ -32,7 +32,7 @@ import pytest
 
 import hexaplan.optimize.run as run_module
 from hexaplan.cli import main
-from hexaplan.config import load_config, shipped_config_text
+from hexaplan.config import load_config, parse_config, shipped_config_text
 from hexaplan.errors import UserError
 from hexaplan.front import CHOICES, choose, parse_choice
 from hexaplan.io import TRAJECTORY_COLUMNS, front_header
@@ -205,6 +205,86 @@ def test_interrupted_and_resumed_equals_uninterrupted(algorithm, workers, baseli
     gens = [r["generation"] for r in seen if "stage" not in r]
     assert gens == list(range(INTERRUPT_AT, GENS + 1))      # continues, does not start over
     assert_same_result(resumed, request.getfixturevalue(baseline))
+
+
+class RandomSearch:
+    """The plainest search, as a module of one's own would add it
+    (:mod:`hexaplan.optimize.algorithms`): a fresh uniform sample of the decision bounds each
+    generation; the best set is the constrained non-dominated set of all it has seen."""
+
+    name = "random"
+
+    def __init__(self, problem, population, rng, evaluate):
+        self.problem, self.population, self.rng, self._evaluate = problem, population, rng, evaluate
+        self.generation = self.evaluations = 0
+        self.X, self.ev = None, problem.empty()
+
+    @classmethod
+    def from_config(cls, problem, config, rng, evaluate):
+        return cls(problem, config.optimizer.population, rng, evaluate)
+
+    def _sample_and_keep(self):
+        lay = self.problem.layout
+        X = lay.lower + self.rng.random((self.population, lay.n_var)) * (lay.upper - lay.lower)
+        ev = self._evaluate(X)
+        self.evaluations += len(X)
+        if self.X is not None:
+            X = np.vstack([self.X, X])
+            ev = self.problem.evaluation(*(np.vstack([a, b]) for a, b in (
+                (self.ev.F, ev.F), (self.ev.utilisation, ev.utilisation),
+                (self.ev.energies, ev.energies))))
+        best = np.flatnonzero(pareto.constrained_ranks(ev.F, ev.violation,
+                                                       self.problem.log_objectives) == 0)
+        self.X, self.ev = X[best], ev.take(best)
+
+    def start(self):
+        self._sample_and_keep()
+        self.generation = 0
+
+    def step(self):
+        self._sample_and_keep()
+        self.generation += 1
+
+    def front(self):
+        return self.X.copy(), self.ev
+
+    def state(self):
+        return {"generation": self.generation, "evaluations": self.evaluations,
+                "rng": self.rng.bit_generator.state, "X": self.X}
+
+    def restore(self, state):
+        self.rng.bit_generator.state = state["rng"]
+        X = np.asarray(state["X"], dtype=float)
+        self.X, self.ev = X, self._evaluate(X)
+        self.generation, self.evaluations = int(state["generation"]), int(state["evaluations"])
+
+
+def test_an_optimiser_of_one_s_own_is_one_class_and_one_registry_entry(tmp_path, monkeypatch):
+    """An optimiser registered at run time (``ALGORITHMS[name] = "module:Class"``) is accepted by
+    the config and ``--algorithm``, planned, checkpointed and resumed by the same loop: the
+    same front with one or two processes, and an interrupted and resumed run equals an
+    uninterrupted one."""
+    from hexaplan.cli import build_parser
+    from hexaplan.optimize.algorithms import ALGORITHMS, algorithm_names
+
+    monkeypatch.setitem(ALGORITHMS, "random", f"{__name__}:RandomSearch")
+    assert algorithm_names()[-1] == "random"
+    assert build_parser().parse_args(["plan", "--algorithm", "random"]).algorithm == "random"
+    config = small("random")
+    one = plan(config, None, workers=1)
+    assert one.algorithm == "random" and one.evaluations == POP * (GENS + 1)
+    assert_front_contract(one)
+    assert_same_result(one, plan(config, None, workers=2))
+    with pytest.raises(Interrupted):
+        plan(config, tmp_path, progress=interrupt_at(INTERRUPT_AT), workers=2)
+    assert_same_result(plan(config, tmp_path, resume=True, workers=1), one)
+    # a config file names it like the shipped ones; unregistered, it is refused naming them
+    text = shipped_config_text().replace('algorithm = "aia"', 'algorithm = "random"')
+    assert parse_config(text, "mine.toml").optimizer.algorithm == "random"
+    monkeypatch.delitem(ALGORITHMS, "random")
+    with pytest.raises(UserError, match=r"^mine\.toml: optimizer\.algorithm must be one of "
+                                        r"'aia', 'nsga2', got 'random'$"):
+        parse_config(text, "mine.toml")
 
 
 class _InterruptingPool(run_module.Pool):

@@ -30,9 +30,10 @@ import pytest
 from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 
-from hexaplan.config import (ALGORITHMS, ENERGY_DEFINITIONS, EULER_SEQUENCES, Config,
+from hexaplan.config import (ENERGY_DEFINITIONS, EULER_SEQUENCES, Config,
                              config_to_toml, default_config_text, parse_config)
 from hexaplan.errors import UserError
+from hexaplan.optimize.algorithms import algorithm_names
 from hexaplan.trajectory import REST_POINTS, decode, spaced_knots
 
 DEFAULT = tomllib.loads(default_config_text())
@@ -280,7 +281,7 @@ def _valid_value(path: str, data: dict):
     if kind == "energy":
         return st.sampled_from(ENERGY_DEFINITIONS)
     if kind == "algorithm":
-        return st.sampled_from(ALGORITHMS)
+        return st.sampled_from(algorithm_names())
     if kind == "time_bounds":
         return st.tuples(st.floats(min_value=1e-3, max_value=100.0),
                          st.floats(min_value=1e-3, max_value=1000.0)).filter(
@@ -427,7 +428,7 @@ def invalid_value(path: str):
                          st.lists(a_string, max_size=3))
     if kind in ("euler", "energy", "algorithm"):
         options = {"euler": EULER_SEQUENCES, "energy": ENERGY_DEFINITIONS,
-                   "algorithm": ALGORITHMS}[kind]
+                   "algorithm": algorithm_names()}[kind]
         return st.one_of(a_string.filter(lambda s: s not in options), st.integers(),
                          st.booleans(), nan, st.lists(st.sampled_from(options), max_size=2))
     if kind in ("vec3", "inertia"):

@@ -17,7 +17,8 @@ import threading
 from importlib import import_module
 from pathlib import Path
 
-from .config import ALGORITHMS, Config, load_config, shipped_config_text, shipped_configs
+from .config import Config, load_config, shipped_config_text, shipped_configs
+from .optimize.algorithms import algorithm_names
 from .errors import UserError
 from .text import decimals, expected_number, printable, sig
 
@@ -1283,7 +1284,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = add("plan", "optimise: find the Pareto front and write it to a folder")
     p.add_argument("--config", help=config_help)
     p.add_argument("--out", type=_path, default="hexaplan-out", help="output folder")
-    p.add_argument("--algorithm", choices=ALGORITHMS, help="search algorithm (default: the config's)")
+    p.add_argument("--algorithm", choices=algorithm_names(),
+                   help="search algorithm (default: the config's)")
     p.add_argument("--population", type=_int_at_least(4, 5_000), help="population (default: the config's)")
     p.add_argument("--generations", type=_int_at_least(0, 10**7), help="generations (default: the config's)")
     p.add_argument("--seed", type=_int_at_least(0, 2**63 - 1), help="random seed (default: the config's)")

@@ -57,11 +57,10 @@ __all__ = [
     "parse_config",
     "EULER_SEQUENCES",
     "ENERGY_DEFINITIONS",
-    "ALGORITHMS",
 ]
 
 ENERGY_DEFINITIONS = ("absolute", "net", "regenerative")
-ALGORITHMS = ("aia", "nsga2")
+
 _AXES = "xyz"
 EULER_SEQUENCES = tuple(
     a + b + c for a in _AXES for b in _AXES for c in _AXES if a != b and b != c
@@ -380,6 +379,12 @@ def _choice(value, path, source, options):
     return value
 
 
+def _algorithm_names() -> tuple[str, ...]:
+    from .optimize.algorithms import algorithm_names
+
+    return algorithm_names()
+
+
 def _string(value, path, source):
     if not isinstance(value, str):
         raise _fail(source, path, "a string", value)
@@ -617,7 +622,7 @@ _SCHEMA: dict[str, dict[str, tuple[Check, bool]]] = {
     },
     "objectives": {"energy": (lambda v, p, s: _choice(v, p, s, ENERGY_DEFINITIONS), False)},
     "optimizer": {
-        "algorithm": (lambda v, p, s: _choice(v, p, s, ALGORITHMS), False),
+        "algorithm": (lambda v, p, s: _choice(v, p, s, _algorithm_names()), False),
         "population": (lambda v, p, s: _integer(v, p, s, lo=4, hi=MAX_POPULATION), False),
         "generations": (lambda v, p, s: _integer(v, p, s, lo=0, hi=10**7), False),
         "crossover": (_probability, False),

@@ -34,7 +34,8 @@ TABLE_ROWS = 30
 
 def add_arguments(parser, config_help: str) -> None:
     """The options of ``hexaplan batch``."""
-    from ..cli import ALGORITHMS, _int_at_least, _path
+    from ..cli import _int_at_least, _path
+    from ..optimize.algorithms import algorithm_names
 
     none = argparse.SUPPRESS          # "not given" (read with getattr): no "(default: None)"
     parser.add_argument("tasks", nargs="?", default=none,
@@ -53,7 +54,7 @@ def add_arguments(parser, config_help: str) -> None:
     parser.add_argument("--resume", action="store_true",
                         help="skip the tasks an earlier batch into --out completed")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
-    parser.add_argument("--algorithm", choices=ALGORITHMS, default=none,
+    parser.add_argument("--algorithm", choices=algorithm_names(), default=none,
                         help="search algorithm (default: the config's)")
     parser.add_argument("--population", type=_int_at_least(4, 5_000), default=none,
                         help="population (default: the config's)")

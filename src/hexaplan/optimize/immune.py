@@ -210,6 +210,18 @@ class ImmuneAlgorithm:
         self.group: _Group | None = None
         self.memory: _Group | None = None
 
+    @classmethod
+    def from_config(cls, problem: Problem, config, rng: np.random.Generator,
+                    evaluate=None) -> "ImmuneAlgorithm":
+        """The algorithm with ``config``'s ``[optimizer]`` parameters
+        (:mod:`hexaplan.optimize.algorithms`)."""
+        opt = config.optimizer
+        params = ImmuneParameters(population=opt.population, crossover=opt.crossover,
+                                  mutation=opt.mutation,
+                                  similarity_threshold=opt.similarity_threshold,
+                                  screening_threshold=opt.screening_threshold, bits=opt.bits)
+        return cls(problem, params, rng, evaluate=evaluate)
+
     # -- evaluation
     def _evaluate(self, bits: np.ndarray) -> _Group:
         """The group of antibodies ``bits``, scored. An antibody equal to one of the current
@@ -252,9 +264,9 @@ class ImmuneAlgorithm:
         pool = pool.take(np.sort(unique))
         ranks = constrained_ranks(pool.F, pool.violation(), self.problem.log_objectives)
         best = pool.take(np.flatnonzero(ranks == 0))
-        keep = epsilon_screen(search_objectives(best.F, self.problem.log_objectives),
-                              self.params.screening_threshold,
-                              self.params.memory_limit)
+        log = self.problem.log_objectives
+        keep = epsilon_screen(search_objectives(best.F, log), self.params.screening_threshold,
+                              self.params.memory_limit, log)
         return best.take(keep)
 
     # -- steps 4-7

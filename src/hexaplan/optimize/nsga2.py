@@ -37,6 +37,12 @@ class NSGA2Stepper:
         self.algorithm = NSGA2(pop_size=population, eliminate_duplicates=True)
         self._archive: tuple[np.ndarray, Evaluation] | None = None
 
+    @classmethod
+    def from_config(cls, problem: Problem, config, rng: np.random.Generator,
+                    evaluate=None) -> "NSGA2Stepper":
+        """NSGA-II of ``config``'s population (:mod:`hexaplan.optimize.algorithms`)."""
+        return cls(problem, config.optimizer.population, rng, evaluate=evaluate)
+
     def _tell(self, pop) -> None:
         X = pop.get("X")
         ev = self._evaluate(X)

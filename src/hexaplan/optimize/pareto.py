@@ -108,20 +108,25 @@ def crowding_distance(S: np.ndarray) -> np.ndarray:
     return dist
 
 
-def epsilon_screen(S: np.ndarray, eps: float, limit: int | None = None) -> np.ndarray:
-    """Indices (sorted) that survive epsilon-box screening of search objectives ``S``.
+def epsilon_screen(S: np.ndarray, eps: float, limit: int | None = None,
+                   log=LOG_OBJECTIVES) -> np.ndarray:
+    """Indices (sorted) that survive epsilon-box screening of search objectives ``S (n, m)``.
 
-    Boxes are relative: width ``log(1 + eps)`` in ``log t``, ``log E`` and ``ln jerk``. In each
-    occupied box the row nearest the box's ideal corner survives, and so does the best row of
-    each objective. If more than ``limit`` rows survive, the most crowded are dropped (crowding
+    Boxes are relative: width ``log(1 + eps)`` in the natural logarithm of every objective
+    (``log t``, ``log E`` and ``ln jerk`` for the three of the paper; ``log`` flags the
+    columns of ``S`` that :func:`search_objectives` already holds as log10). In each occupied
+    box the row nearest the box's ideal corner survives, and so does the best row of each
+    objective. If more than ``limit`` rows survive, the most crowded are dropped (crowding
     distance), never an extreme; ties are broken by index.
     """
     n = len(S)
     if n == 0 or eps <= 0:
         keep = np.arange(n)
     else:
-        logs = np.column_stack([np.log(np.maximum(S[:, 0], 1e-300)),
-                                np.log(np.maximum(S[:, 1], 1e-300)), S[:, 2] * np.log(10.0)])
+        flags = list(log) + [False] * (S.shape[1] - len(log))
+        logs = np.column_stack([S[:, j] * np.log(10.0) if flags[j]
+                                else np.log(np.maximum(S[:, j], 1e-300))
+                                for j in range(S.shape[1])])
         width = np.log1p(eps)
         boxes = np.floor(logs / width)
         offset = (logs / width - boxes).sum(axis=1)

@@ -26,8 +26,7 @@ from ..certify import certify_front, closest_failure
 from ..signals import interruptible
 from ..task import TaskReport, analyse_task, hypervolume_box, validate_task
 from . import checkpoint
-from .immune import ImmuneAlgorithm, ImmuneParameters
-from .nsga2 import NSGA2Stepper
+from .algorithms import make_stepper
 from .parallel import Pool
 from .pareto import epsilon_screen, final_front, nondominated, search_objectives
 from .refine import RefineSettings, canonical, refinement_tasks, sweep
@@ -126,13 +125,9 @@ class RunResult:
 
 
 def make_algorithm(problem: Problem, config: Config, rng: np.random.Generator, pool: Pool):
-    opt = config.optimizer
-    if opt.algorithm == "aia":
-        params = ImmuneParameters(population=opt.population, crossover=opt.crossover,
-                                  mutation=opt.mutation, similarity_threshold=opt.similarity_threshold,
-                                  screening_threshold=opt.screening_threshold, bits=opt.bits)
-        return ImmuneAlgorithm(problem, params, rng, evaluate=pool.evaluate)
-    return NSGA2Stepper(problem, opt.population, rng, evaluate=pool.evaluate)
+    """The stepper of ``[optimizer] algorithm`` (:mod:`hexaplan.optimize.algorithms`),
+    evaluating on the pool's processes."""
+    return make_stepper(config.optimizer.algorithm, problem, config, rng, pool.evaluate)
 
 
 _NOT_IDENTITY = ("generations", "refine", "refine_iterations", "checkpoint_every", "seed",
@@ -363,7 +358,7 @@ def _finish(problem: Problem, config: Config, task: TaskReport, alg, history, po
         X, F = np.vstack([X, refined]), np.vstack([F, ref_ev.F])
     S = search_objectives(F, log)
     keep = nondominated(S)
-    keep = keep[epsilon_screen(S[keep], FINAL_SCREEN, FRONT_LIMIT + FRONT_LIMIT // 4)]
+    keep = keep[epsilon_screen(S[keep], FINAL_SCREEN, FRONT_LIMIT + FRONT_LIMIT // 4, log)]
     notify({"stage": "certify", "done": 0, "total": len(keep)})
     failed: list = []
     records: list = []
@@ -374,7 +369,7 @@ def _finish(problem: Problem, config: Config, task: TaskReport, alg, history, po
     S = search_objectives(dense.F, log)
     e_col = problem.objective_index("energy_J")
     keep = final_front(S, dense.F[:, e_col], e_col)
-    keep = keep[epsilon_screen(S[keep], 0.0, FRONT_LIMIT)]
+    keep = keep[epsilon_screen(S[keep], 0.0, FRONT_LIMIT, log)]
     t_col, j_col = problem.objective_index("time_s"), problem.objective_index("max_jerk_mm_s3")
     order = keep[np.lexsort((dense.F[keep, j_col], dense.F[keep, t_col]))]
     t_end = time.perf_counter()
