@@ -457,6 +457,7 @@ def _interrupted_plan(config, folder: Path, generation: int) -> None:
         plan(config, folder, progress=stop, workers=1)
 
 
+@pytest.mark.slow
 def test_a_resumed_batch_continues_a_task_from_its_checkpoint(cluster, config, tmp_path):
     """A task interrupted halfway continues from the checkpoint in its folder (the front of an
     uninterrupted plan); one whose checkpoint belongs to another seed starts afresh; a batch
