@@ -18,8 +18,8 @@ from importlib import import_module
 from pathlib import Path
 
 from .config import Config, load_config, shipped_config_text, shipped_configs
-from .optimize.algorithms import algorithm_names
 from .errors import UserError
+from .optimize.algorithms import algorithm_names
 from .text import decimals, expected_number, printable, sig
 
 # numpy and the model are imported inside the commands, so that the process is ready to
@@ -398,9 +398,9 @@ def _evaluate_measured(args) -> int:
           + f"; largest utilisation {name} {u:.3f}")
     for line in _exceeded_where(problem, prof, grid, ev.utilisation[0]):
         print(f"  exceeded      {line}")
-    if u > 1.0 and args.poses and _looks_like_metres(mech, motion.poses):
-        reach = float(np.abs(motion.poses[:, :3]).max()) / MM           # poses are SI here
-        home = float(np.linalg.norm(np.asarray(mech.home, dtype=float)[:3])) / MM
+    metres = _looks_like_metres(mech, motion.poses) if args.poses and u > 1.0 else None
+    if metres:
+        reach, home = (v / MM for v in metres)                           # poses are SI here
         print(f"note: the positions of {printable(motion.source)} are all within "
               f"{sig(reach, 3)} mm of the base frame's origin and the machine's home pose is "
               f"{sig(home, 4)} mm from it: they look like metres, and the columns are mm")
@@ -498,13 +498,15 @@ def _refuse_other_assembly_mode(path, mech, motion) -> None:
                        if _looks_like_metres(mech, motion.poses) else ""))
 
 
-def _looks_like_metres(mech, poses) -> bool:
-    """Whether a pose file's positions (mm columns) are all within 1 % of the home pose's
-    distance from the base frame's origin: a file written in metres."""
+def _looks_like_metres(mech, poses) -> tuple[float, float] | None:
+    """``(largest |position|, the home pose's distance from the origin)`` (SI) when a pose
+    file's positions (mm columns) are all within 1 % of that distance: a file written in
+    metres; else None."""
     import numpy as np
 
     home = float(np.linalg.norm(np.asarray(mech.home, dtype=float)[:3]))
-    return bool(np.abs(np.asarray(poses)[:, :3]).max() < 0.01 * home)
+    reach = float(np.abs(np.asarray(poses)[:, :3]).max())
+    return (reach, home) if reach < 0.01 * home else None
 
 
 SMOOTHED_AWAY = 0.05

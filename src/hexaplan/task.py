@@ -24,7 +24,9 @@ constraint's peak along the straight path, and the lower bounds:
 * **Time.** Every leg must travel ``|dl_i|`` from rest to rest. Under the velocity,
   acceleration and jerk limits the fastest such 1-DOF move takes ``T_i`` (computed with ruckig,
   the jerk-limited time-optimal trajectory generator); all legs move together, so no
-  trajectory is faster than ``max_i T_i`` (9.74 s on the paper's task, leg 4).
+  trajectory is faster than ``max_i T_i`` (9.74 s on the paper's task, leg 4). A constraint
+  may bound the time too (:meth:`~hexaplan.constraints.base.Constraint.time_floor`: a limit
+  on the platform's speed, say); the bound is the largest floor.
 * **Jerk.** A rest-to-rest move of length ``D`` in time ``T`` needs a jerk of at least
   ``32 D / T^3`` somewhere (the bang-bang jerk profile ``+j, -j, -j, +j`` in four equal
   quarters reaches ``D = j T^3 / 32``); at the largest allowed duration this bounds the
