@@ -693,3 +693,30 @@ def test_a_batch_with_refinement_matches_the_plan_command(config, tmp_path, caps
         assert main(["plan", "--config", str(one), "--out", str(tmp_path / "p" / t.id),
                      "--quiet"]) == 0
         assert front_digest(tmp_path / "b" / t.id) == front_digest(tmp_path / "p" / t.id)
+
+
+def test_a_batch_clears_the_earlier_runs_of_the_tasks_it_plans(config, tmp_path):
+    """A batch that was not resumed, interrupted, counted the earlier batch's complete folders
+    as its own finished tasks ("interrupted after 3 of 3", two of them half-searched); a
+    resumed batch that replanned an edited task left the old goal's run for select to choose
+    from. Now each task about to be planned loses its folder's earlier run as the batch
+    starts; a resumed batch keeps the checkpoint to continue from, another drops it."""
+    from hexaplan.batch.run import _clear_earlier_runs
+    from hexaplan.optimize.checkpoint import FILENAME
+
+    t = task("a", NEAR, 3)
+    for resume in (False, True):
+        out = tmp_path / f"resume-{resume}"
+        result = plan(task_config(config, t), out / "a", workers=1)
+        write_run(result, out / "a", workers=1)
+        (out / "a" / "notes.txt").write_text("mine")
+        (out / "batch.csv").write_text(",".join(BATCH_COLUMNS) + "\n")
+        check_complete(out / "a")
+        assert (out / "a" / FILENAME).is_file()
+        _clear_earlier_runs(out, [t, task("new", NEAR)], resume)
+        with pytest.raises(UserError, match="an interrupted batch" if resume else "not a hexaplan"):
+            check_complete(out / "a")
+        assert (out / "a" / FILENAME).is_file() == resume
+        assert not (out / "a" / "front.json").exists() and not (out / "a" / "trajectories").exists()
+        assert (out / "a" / "notes.txt").read_text() == "mine"        # not ours: kept
+        assert not (out / "new").exists()

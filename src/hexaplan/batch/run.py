@@ -40,10 +40,11 @@ closed, ``batch.csv`` keeps every finished task and :class:`BatchInterrupted` is
 Resume: with ``resume=True`` a task is skipped, and nothing of it rewritten, when its run
 folder is complete (:func:`~hexaplan.rundir.check_complete`) and was planned for the same
 resolved config, or when its ``batch.csv`` row says ``refused`` or ``nothing-feasible`` with
-the same ``task_digest``. Everything else is planned again: a task whose folder holds its
-checkpoint (each task's plan checkpoints into its folder, as ``hexaplan plan --out`` does: an
-interrupted task, or one whose worker died) continues from it, which gives the front of an
-uninterrupted plan; the others start afresh.
+the same ``task_digest``. Everything else is planned again, and loses the run an earlier
+batch left in its folder as the batch starts: a task whose folder holds its checkpoint (each
+task's plan checkpoints into its folder, as ``hexaplan plan --out`` does: an interrupted
+task, or one whose worker died) continues from it, which gives the front of an uninterrupted
+plan; the others start afresh. A batch that is not resumed starts every task afresh.
 
 The run folders are written by the workers and ``batch.csv`` by the client: on a cluster of
 several machines ``OUT`` must be on a file system that all of them see at the same path.
@@ -302,7 +303,8 @@ def run_task(config: Config, task_id: str, out_dir: str) -> dict:
 
     The plan checkpoints into the folder as ``hexaplan plan --out`` does, and continues from
     a checkpoint of the same task found there (:func:`_plan_into`; a batch that is not
-    resumed removes its tasks' earlier checkpoints before any starts).
+    resumed removes its tasks' earlier checkpoints before any starts:
+    :func:`_clear_earlier_runs`).
 
     Returns
     -------
@@ -360,18 +362,29 @@ def _drop_earlier_run(folder: Path) -> None:
         folder.rmdir()                       # only if empty
 
 
-def _drop_checkpoints(out: Path, tasks: list[BatchTask]) -> None:
-    """A batch that is not resumed starts every task afresh: the checkpoints an earlier batch
-    left in the tasks' folders go (a task then continues only from one of this batch's own, if
-    its worker dies under it)."""
+def _clear_earlier_runs(out: Path, tasks: list[BatchTask], resume: bool) -> None:
+    """Before any task runs, each task about to be planned loses the run an earlier batch
+    left in its folder (its outputs and manifest; :func:`~hexaplan.rundir.clear_run`): left
+    complete, an interruption counted it as this batch's (a batch that was not resumed then
+    said "3 of 3" with two tasks half-searched and one not started) and ``select`` chose from
+    it (a task whose goal was edited kept the old goal's front). A batch that is not resumed
+    starts every task afresh: its checkpoint goes too; a resumed one keeps it, to continue
+    from (a task then continues only from one of this batch's own, if its worker dies)."""
     from ..optimize.checkpoint import FILENAME
+    from ..rundir import clear_run
 
     for t in tasks:
-        try:
-            (out / t.id / FILENAME).unlink(missing_ok=True)
-        except OSError as exc:
-            raise UserError(f"{out / t.id / FILENAME}: cannot remove the earlier batch's "
-                            f"checkpoint: {exc.strerror or exc}") from None
+        folder = out / t.id
+        if not folder.is_dir():
+            continue
+        with RunLock(folder, what="hexaplan batch", notice=lambda text: None):
+            clear_run(folder)
+            try:
+                if not resume:
+                    (folder / FILENAME).unlink(missing_ok=True)
+            except OSError as exc:
+                raise UserError(f"{folder / FILENAME}: cannot remove the earlier batch's "
+                                f"checkpoint: {exc.strerror or exc}") from None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -629,8 +642,7 @@ def plan_batch(config: Config, tasks: list[BatchTask] | str | Path, out_dir: str
         rows = _kept_rows(out, tasks, configs, digests, note) if resume else {}
         skipped = tuple(t.id for t in tasks if t.id in rows)
         todo = [t for t in tasks if t.id not in rows]
-        if not resume:
-            _drop_checkpoints(out, todo)
+        _clear_earlier_runs(out, todo, resume)
         ran: list[str] = []
 
         def save() -> None:
