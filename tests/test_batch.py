@@ -720,3 +720,43 @@ def test_a_batch_clears_the_earlier_runs_of_the_tasks_it_plans(config, tmp_path)
         assert not (out / "a" / "front.json").exists() and not (out / "a" / "trajectories").exists()
         assert (out / "a" / "notes.txt").read_text() == "mine"        # not ours: kept
         assert not (out / "new").exists()
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_while_the_local_cluster_starts_is_taken_once_it_is_whole(signum, monkeypatch):
+    """Ctrl-C (or SIGTERM) in the first second of a batch, as Dask started its workers, left a
+    half-made cluster that Python's exit hook failed to close ('AssertionError: Status.init');
+    now the signal is held until the cluster is whole, then taken as the interruption, and
+    the cluster is closed."""
+    import distributed
+
+    from hexaplan.batch.run import _client
+    from hexaplan.signals import interruptible
+
+    seen = []
+
+    class FakeCluster:
+        def __init__(self, **kw):
+            os.kill(os.getpid(), signum)          # arrives in the middle of the start
+            time.sleep(0.05)
+            seen.append("whole")
+
+        def close(self, timeout=None):
+            seen.append("closed")
+
+    class FakeClient:
+        def __init__(self, cluster, set_as_default=False):
+            seen.append("client")
+
+        def close(self, timeout=None):
+            seen.append("client closed")
+
+    monkeypatch.setattr(distributed, "LocalCluster", FakeCluster)
+    monkeypatch.setattr(distributed, "Client", FakeClient)
+    before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    with pytest.raises(KeyboardInterrupt):
+        with interruptible(fresh=True):
+            with _client(None, 1):
+                seen.append("used")
+    assert seen == ["whole", "closed"], seen
+    assert {s: signal.getsignal(s) for s in before} == before     # the handlers are back

@@ -502,12 +502,14 @@ def _client(scheduler: str | None, workers: int):
     for name in QUIET_LOGGERS:            # the scheduler and nannies live in this process
         logging.getLogger(name).setLevel(logging.CRITICAL)
     try:
+        deferred = _SignalsDeferred()
         try:
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                    host="127.0.0.1", dashboard_address=":0",
                                    silence_logs=logging.CRITICAL, env=dict(BLAS_ENV),
                                    preload=["hexaplan.batch.worker"])
         except RuntimeError as exc:
+            deferred.deliver()
             main = sys.modules.get("__main__")
             hint = (f"; a script that calls plan_batch() must call it under "
                     f"'if __name__ == \"__main__\":' (Dask starts each worker by running "
@@ -515,7 +517,11 @@ def _client(scheduler: str | None, workers: int):
                     if getattr(main, "__file__", None) and not hasattr(sys, "ps1") else "")
             raise UserError(f"the local Dask cluster's workers did not start "
                             f"({_one_line(exc, 160)}){hint}") from None
+        except BaseException:
+            deferred.deliver()
+            raise
         try:
+            deferred.deliver()             # a signal during the start is taken here, closing it
             client = Client(cluster, set_as_default=False)
             try:
                 yield client
@@ -528,6 +534,42 @@ def _client(scheduler: str | None, workers: int):
     finally:
         for name, level in levels.items():
             logging.getLogger(name).setLevel(level)
+
+
+class _SignalsDeferred:
+    """SIGINT and SIGTERM held while a LocalCluster starts, then delivered (:meth:`deliver`).
+
+    Taken halfway through the start (Ctrl-C or SIGTERM in the first second of a batch), the
+    interruption left a half-made cluster that Python's exit hook failed to close, with a
+    traceback. Here both signals are noted instead of handled (in the main thread, where
+    Python runs its handlers); :meth:`deliver` puts the handlers back and sends again the
+    first that came, once the cluster is whole and its closing is in place."""
+
+    SIGNALS = ("SIGINT", "SIGTERM")
+
+    def __init__(self):
+        import signal
+        import threading
+
+        self._came: list[int] = []
+        self._handlers: dict = {}
+        if threading.current_thread() is threading.main_thread():
+            for name in self.SIGNALS:
+                signum = getattr(signal, name)
+                self._handlers[signum] = signal.signal(
+                    signum, lambda got, frame: self._came.append(got))
+
+    def deliver(self) -> None:
+        """Put the signal handling back as it was, then send again the first signal that came
+        (its handler then interrupts here, as it would have during the start)."""
+        import signal
+
+        for signum, handler in self._handlers.items():
+            signal.signal(signum, handler)
+        self._handlers = {}
+        came, self._came = self._came, []
+        if came:
+            signal.raise_signal(came[0])
 
 
 def _failure_row(task_id: str, future) -> dict:
