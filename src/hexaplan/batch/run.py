@@ -280,8 +280,9 @@ def _plan_into(config: Config, folder: Path) -> tuple:
     With a checkpoint of this task in the folder (a batch resumed after an interruption, or
     a worker that died under the task), the plan continues from it (``resumed_from``: its
     generation), which gives the front of an uninterrupted plan; a checkpoint that does not
-    fit (another config or seed, fewer generations asked than it holds, damaged) is set
-    aside and the task planned from the start (``resumed_from`` None)."""
+    fit (another config or seed, fewer generations asked than it holds, damaged) is not
+    used: the task is planned from the start (``resumed_from`` None), and its checkpoints
+    replace that one."""
     from ..optimize import checkpoint
     from ..optimize.run import plan
 
