@@ -439,11 +439,11 @@ def _validate_move(config: Config, mech: Mechanism, bounds_key: str = "trajector
         raise UserError(f"{src}: {bounds_key} allow at most {t_max:g} s, but leg "
                         f"{worst + 1} needs at least {sig(fastest, 4)} s to travel {sig(travel[worst], 5)} mm "
                         f"under the velocity, acceleration and jerk limits")
-    floors, _ = _time_floors(config, mech, start, goal)
     for c in build_constraints(config, mech):
-        if floors.get(c.key, 0.0) > t_max:
+        floor = c.time_floor(start, goal)
+        if floor is not None and float(floor) > t_max:
             raise UserError(f"{src}: {bounds_key} allow at most {t_max:g} s, but the {c.label} "
-                            f"limit ({_limit_text(c)}) needs at least {sig(floors[c.key], 4)} s "
+                            f"limit ({_limit_text(c)}) needs at least {sig(float(floor), 4)} s "
                             "for this move")
 
 

@@ -345,18 +345,31 @@ def run_task(config: Config, task_id: str, out_dir: str) -> dict:
     return row
 
 
+def _clear_folder(folder: Path, checkpoint: bool) -> None:
+    """Clear the run an earlier batch left in a task's ``folder`` under its lock
+    (:func:`~hexaplan.rundir.clear_run`) and, with ``checkpoint``, its checkpoint; a
+    :class:`UserError` when the folder is in use or cannot be cleared."""
+    from ..optimize.checkpoint import FILENAME
+    from ..rundir import clear_run
+
+    with RunLock(folder, what="hexaplan batch", notice=lambda text: None):
+        clear_run(folder)
+        try:
+            if checkpoint:
+                (folder / FILENAME).unlink(missing_ok=True)
+        except OSError as exc:
+            raise UserError(f"{folder / FILENAME}: cannot remove the earlier batch's "
+                            f"checkpoint: {exc.strerror or exc}") from None
+
+
 def _drop_earlier_run(folder: Path) -> None:
     """Remove the run an earlier batch wrote for a task that is refused now (its goal edited
     out of reach, say): left in place, ``select`` chose a motion for a task ``batch.csv``
     calls impossible. Files of other names stay; the folder goes when nothing is left."""
-    from ..rundir import clear_run
-
     if not folder.is_dir():
         return
     try:
-        with RunLock(folder, what="hexaplan batch", notice=lambda text: None):
-            clear_run(folder)
-            (folder / "checkpoint.bin").unlink(missing_ok=True)
+        _clear_folder(folder, checkpoint=True)
     except (UserError, OSError):
         return                               # in use elsewhere, or not ours to clear: kept
     with contextlib.suppress(OSError):
@@ -371,21 +384,9 @@ def _clear_earlier_runs(out: Path, tasks: list[BatchTask], resume: bool) -> None
     it (a task whose goal was edited kept the old goal's front). A batch that is not resumed
     starts every task afresh: its checkpoint goes too; a resumed one keeps it, to continue
     from (a task then continues only from one of this batch's own, if its worker dies)."""
-    from ..optimize.checkpoint import FILENAME
-    from ..rundir import clear_run
-
     for t in tasks:
-        folder = out / t.id
-        if not folder.is_dir():
-            continue
-        with RunLock(folder, what="hexaplan batch", notice=lambda text: None):
-            clear_run(folder)
-            try:
-                if not resume:
-                    (folder / FILENAME).unlink(missing_ok=True)
-            except OSError as exc:
-                raise UserError(f"{folder / FILENAME}: cannot remove the earlier batch's "
-                                f"checkpoint: {exc.strerror or exc}") from None
+        if (out / t.id).is_dir():
+            _clear_folder(out / t.id, checkpoint=not resume)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -509,8 +510,10 @@ def _client(scheduler: str | None, workers: int):
                                    host="127.0.0.1", dashboard_address=":0",
                                    silence_logs=logging.CRITICAL, env=dict(BLAS_ENV),
                                    preload=["hexaplan.batch.worker"])
-        except RuntimeError as exc:
+        except BaseException as exc:
             deferred.deliver()
+            if not isinstance(exc, RuntimeError):
+                raise
             main = sys.modules.get("__main__")
             hint = (f"; a script that calls plan_batch() must call it under "
                     f"'if __name__ == \"__main__\":' (Dask starts each worker by running "
@@ -518,9 +521,6 @@ def _client(scheduler: str | None, workers: int):
                     if getattr(main, "__file__", None) and not hasattr(sys, "ps1") else "")
             raise UserError(f"the local Dask cluster's workers did not start "
                             f"({_one_line(exc, 160)}){hint}") from None
-        except BaseException:
-            deferred.deliver()
-            raise
         try:
             deferred.deliver()             # a signal during the start is taken here, closing it
             client = Client(cluster, set_as_default=False)
