@@ -134,6 +134,7 @@ KINDS: dict[str, str] = {
     "trajectory.samples_per_interval": "odd:3:1001",
     "trajectory.min_knot_spacing": "fraction:1e-6:0.01",
     "objectives.energy": "energy",
+    "objectives.extra": "extra_objectives",
     "optimizer.algorithm": "algorithm",
     "optimizer.population": "int:4:5000",
     "optimizer.generations": "int:0:10000000",
@@ -280,6 +281,10 @@ def _valid_value(path: str, data: dict):
         return st.booleans()
     if kind == "energy":
         return st.sampled_from(ENERGY_DEFINITIONS)
+    if kind == "extra_objectives":
+        # empty only: a sequence (task.stages, also drawn) refuses extra objectives; the
+        # extra ones are tests/test_objectives.py's
+        return st.just([])
     if kind == "algorithm":
         return st.sampled_from(algorithm_names())
     if kind == "time_bounds":
@@ -431,6 +436,14 @@ def invalid_value(path: str):
                    "algorithm": algorithm_names()}[kind]
         return st.one_of(a_string.filter(lambda s: s not in options), st.integers(),
                          st.booleans(), nan, st.lists(st.sampled_from(options), max_size=2))
+    if kind == "extra_objectives":
+        from hexaplan.objectives import EXTRA_OBJECTIVES
+
+        names = list(EXTRA_OBJECTIVES)
+        return st.one_of(st.sampled_from(names), a_string, st.integers(), nan,
+                         st.lists(a_string.filter(lambda s: s not in names), min_size=1,
+                                  max_size=2),
+                         st.sampled_from(names).map(lambda n: [n, n]))
     if kind in ("vec3", "inertia"):
         return bad_vector(3)
     if kind == "pose":

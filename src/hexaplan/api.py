@@ -355,15 +355,17 @@ class PlanResult:
 
     @property
     def extremes(self) -> dict[str, Solution]:
-        """``min_time``, ``min_energy`` and ``min_jerk`` members."""
-        return {name: self.select(name.replace("_", "-")) for name in
-                ("min_time", "min_energy", "min_jerk")} if len(self) else {}
+        """``min_time``, ``min_energy`` and ``min_jerk`` members (and one per extra
+        objective: ``min_force``)."""
+        return {o.extreme: self.select(o.extreme.replace("_", "-"))
+                for o in self.run.problem.objectives} if len(self) else {}
 
     def select(self, by: str | None = None, weights=None) -> Solution:
-        """One member: ``"min-time"``, ``"min-energy"``, ``"min-jerk"``, ``"knee"`` (the
-        default) or ``"weights"`` with ``weights=(w_time, w_energy, w_jerk)`` (``weights=``
-        alone means ``by="weights"``; or ``by="weights=1,0,2"``); see :mod:`hexaplan.front`."""
-        return self[_choose(self.front, by, weights)]
+        """One member: ``"min-time"``, ``"min-energy"``, ``"min-jerk"`` (``"min-force"`` when
+        the run minimised it too), ``"knee"`` (the default) or ``"weights"`` with
+        ``weights=(w_time, w_energy, w_jerk)``, one weight per objective (``weights=`` alone
+        means ``by="weights"``; or ``by="weights=1,0,2"``); see :mod:`hexaplan.front`."""
+        return self[_choose(self.front, by, weights, self.run.problem.objectives)]
 
     def save(self, folder: str | Path, report: bool = True) -> Path:
         """Write the run folder (as ``hexaplan plan`` does: front, summary, trajectories,
@@ -395,27 +397,33 @@ def _member(i: int, n: int) -> int:
     return i % n
 
 
-def _choose(front: np.ndarray, by: str | None, weights) -> int:
-    """The index of the member of ``front`` (n, 3) that ``by`` and ``weights`` choose, checked
-    as ``hexaplan select`` checks ``--by`` (see :meth:`PlanResult.select`)."""
-    from .front import CHOICES, check_weights, choose, parse_choice
+def _choose(front: np.ndarray, by: str | None, weights, objectives=None) -> int:
+    """The index of the member of ``front`` (n, k) that ``by`` and ``weights`` choose, checked
+    as ``hexaplan select`` checks ``--by`` (see :meth:`PlanResult.select`); ``objectives``
+    are the problem's (default: time, energy, jerk)."""
+    from .front import check_weights, choices, choose, number_word, parse_choice
+    from .objectives import make_objectives
 
+    objectives = tuple(objectives or make_objectives())
+    shorts = ", ".join(f"w_{o.short or o.name}" for o in objectives)
     if by is None:
         by = "knee" if weights is None else "weights"
     if not isinstance(by, str):
-        raise UserError(f"by must be one of {', '.join(CHOICES)} or 'weights', got {by!r}")
+        raise UserError(f"by must be one of {', '.join(choices(objectives))} or 'weights', "
+                        f"got {by!r}")
     if by == "weights" and weights is None:
-        raise UserError("by='weights' needs weights=(w_time, w_energy, w_jerk)")
+        raise UserError(f"by='weights' needs weights=({shorts})")
     if weights is not None:
         if by != "weights":
             raise UserError(f"weights go with by='weights' (or no by), not by={by!r}")
         values = [weights] if isinstance(weights, str) else weights
         kind, w = "weights", check_weights(
-            values, weights, "weights must be three non-negative numbers (time, energy, "
-                             "jerk), not all zero")
+            values, weights, f"weights must be {number_word(len(objectives))} non-negative numbers "
+                             f"({', '.join(o.short or o.name for o in objectives)}), not all "
+                             "zero", len(objectives))
     else:
-        kind, w = parse_choice(by, name="by")
-    return choose(front, kind, w)
+        kind, w = parse_choice(by, name="by", objectives=objectives)
+    return choose(front, kind, w, objectives)
 
 
 def plan(config: Config | str | Path | None = None, *, out: str | Path | None = None,

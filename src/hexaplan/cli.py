@@ -275,13 +275,21 @@ def _time_bound_notes(config) -> list[str]:
         return []
 
 
+def _print_objectives(problem, ev) -> None:
+    """The objectives of the first motion of ``ev``: duration, the three energies, max leg
+    jerk, then any extra objective by its label."""
+    values = dict(zip(problem.objective_names, ev.objectives_out[0]))
+    en = ev.energies[0]
+    print(f"duration        {sig(values['time_s'], 6)} s")
+    print(f"energy          {sig(en[0])} J absolute, {sig(en[1])} J net, {sig(en[2])} J regenerative")
+    print(f"max leg jerk    {sig(values['max_jerk_mm_s3'], 6)} mm/s^3")
+    for o in problem.objectives[3:]:
+        print(f"{o.label:<15} {sig(values[o.name], 6)} {o.unit}")
+
+
 def _print_evaluation(problem, cert) -> None:
     ev = cert.evaluation
-    t, e, j = ev.objectives_out[0]
-    en = ev.energies[0]
-    print(f"duration        {sig(t, 6)} s")
-    print(f"energy          {sig(en[0])} J absolute, {sig(en[1])} J net, {sig(en[2])} J regenerative")
-    print(f"max leg jerk    {sig(j, 6)} mm/s^3")
+    _print_objectives(problem, ev)
     print("utilisation     " + ", ".join(f"{n} {u:.3f}" for n, u in zip(ev.names, ev.utilisation[0]))
           + " (peak on the grid)")
     print("certified       " + ", ".join(f"{n} {u:.3f}" for n, u in zip(ev.names, cert.bound))
@@ -386,11 +394,7 @@ def _evaluate_measured(args) -> int:
     where = ("the embedded default; --config names another" if args.config is None
              else str(config.source))
     print(f"machine         {printable(config.mechanism.name)} ({printable(where)})")
-    tt, e, j = ev.objectives_out[0]
-    en = ev.energies[0]
-    print(f"duration        {sig(tt, 6)} s")
-    print(f"energy          {sig(en[0])} J absolute, {sig(en[1])} J net, {sig(en[2])} J regenerative")
-    print(f"max leg jerk    {sig(j, 6)} mm/s^3")
+    _print_objectives(problem, ev)
     print("utilisation     " + ", ".join(f"{n} {u:.3f}" for n, u in zip(ev.names, ev.utilisation[0]))
           + f" (peak on {len(grid)} samples; sampled, not certified)")
     name, u = ev.worst()[0]
@@ -970,29 +974,21 @@ def cmd_select(args) -> int:
     from .problem import make_problem
     from .trajectory import decode
 
-    kind, weights = parse_choice(args.by)
+    from .objectives import make_objectives
+
     out_dir, front, config = _run_folder(args.dir)
+    objectives = make_objectives(config.objectives.energy, config.objectives.extra)
+    kind, weights = parse_choice(args.by, objectives=objectives)
     if not front:
         raise UserError(f"{out_dir}: the front is empty (its run found no feasible motion): "
                         "there is nothing to choose from")
     if config.is_sequence:
         return _select_sequence(args, out_dir, front, config, kind, weights)
     problem = make_problem(config, build_mechanism(config))
-    names = problem.objective_names
-    X, F = [], []
-    for i, rec in enumerate(front):
-        where = f"{out_dir / 'front.json'}[{i}]"
-        X.append(solution_from_dict(problem.layout, rec, where))
-        obj = rec.get("objectives") if isinstance(rec, dict) else None
-        if not isinstance(obj, dict) or any(
-                not isinstance(obj.get(k), (int, float)) or isinstance(obj.get(k), bool)
-                for k in names):
-            raise UserError(f"{where}: objectives must give {', '.join(names)}")
-        values = [float(obj[k]) for k in names]
-        if not all(math.isfinite(v) for v in values):
-            raise UserError(f"{where}: objectives must be finite numbers, got {values}")
-        F.append(values)
-    i = choose(np.array(F).reshape(-1, len(names)), kind, weights)
+    where_of = lambda i: f"{out_dir / 'front.json'}[{i}]"          # noqa: E731
+    X = [solution_from_dict(problem.layout, rec, where_of(i)) for i, rec in enumerate(front)]
+    F = _front_objectives(front, where_of, problem.objective_names)
+    i = choose(F, kind, weights, problem.objectives)
     spline = decode(problem.layout, X[i])
     cert = certify_or_refuse(problem, spline, f"front member {i}")
     target = _output(args.out, out_dir / f"selected-{choice_stem(kind, weights)}.json")
@@ -1304,7 +1300,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = add("select", "choose one solution from a saved front")
     p.add_argument("dir", help="run folder written by hexaplan plan")
     p.add_argument("--by", required=True,
-                   help="min-time | min-energy | min-jerk | knee | weights=W1,W2,W3")
+                   help="min-time | min-energy | min-jerk | knee | weights=W1,W2,W3 (one weight "
+                        "per objective; min-force and a fourth weight for a run that also "
+                        "minimised [objectives] extra = [\"max_force_N\"])")
     p.add_argument("--out", type=_path, help="solution JSON (default DIR/selected-KIND.json)")
     p.set_defaults(func=cmd_select)
 

@@ -233,6 +233,9 @@ class Reference:
 @dataclass(frozen=True)
 class Objectives:
     energy: str = "absolute"
+    extra: tuple[str, ...] = ()
+    """Objectives minimised besides time, energy and jerk, by name
+    (:data:`hexaplan.objectives.EXTRA_OBJECTIVES`)."""
 
 
 @dataclass(frozen=True)
@@ -385,6 +388,20 @@ def _algorithm_names() -> tuple[str, ...]:
     return algorithm_names()
 
 
+def _extra_objectives(value, path, source) -> tuple[str, ...]:
+    from .objectives import EXTRA_OBJECTIVES
+
+    one = "one of " + ", ".join(repr(o) for o in EXTRA_OBJECTIVES)
+    if not isinstance(value, list):
+        raise _fail(source, path, f"a list of names, each {one}", value)
+    for i, name in enumerate(value):
+        if name not in EXTRA_OBJECTIVES:
+            raise _fail(source, f"{path}[{i}]", one, name)
+        if name in value[:i]:
+            raise UserError(f"{source}: {path}[{i}]: objective {name} appears twice")
+    return tuple(value)
+
+
 def _string(value, path, source):
     if not isinstance(value, str):
         raise _fail(source, path, "a string", value)
@@ -526,6 +543,7 @@ def section_digests(config: "Config") -> dict[str, str]:
     import hashlib
 
     data = config_dict(config)
+    data.get("objectives", {}).pop("extra", None)    # more objectives: the same time, energy, jerk
     return {name: hashlib.sha256(json.dumps(data.get(name), sort_keys=True).encode())
             .hexdigest()[:12] for name in MADE_FOR_SECTIONS}
 
@@ -620,7 +638,8 @@ _SCHEMA: dict[str, dict[str, tuple[Check, bool]]] = {
         "samples_per_interval": (_samples, False),
         "min_knot_spacing": (lambda v, p, s: _number(v, p, s, lo=1e-6, hi=0.01), False),
     },
-    "objectives": {"energy": (lambda v, p, s: _choice(v, p, s, ENERGY_DEFINITIONS), False)},
+    "objectives": {"energy": (lambda v, p, s: _choice(v, p, s, ENERGY_DEFINITIONS), False),
+                   "extra": (lambda v, p, s: _extra_objectives(v, p, s), False)},
     "optimizer": {
         "algorithm": (lambda v, p, s: _choice(v, p, s, _algorithm_names()), False),
         "population": (lambda v, p, s: _integer(v, p, s, lo=4, hi=MAX_POPULATION), False),
@@ -765,6 +784,9 @@ def parse_config(text: str, source: str = "config") -> Config:
         source=source,
         text=text,
     )
+    if config.task.stages and config.objectives.extra:
+        raise UserError(f"{source}: objectives.extra: a sequence (task.stages) is planned on "
+                        "time, energy and jerk only; extra objectives are not yet taken for one")
     return config
 
 
@@ -802,6 +824,8 @@ def config_dict(config: Config) -> dict[str, Any]:
         data["reference"].pop("made_for", None)      # as before it existed: the same digests
     if not data["task"].get("stages"):
         data["task"].pop("stages", None)
+    if not data["objectives"].get("extra"):
+        data["objectives"].pop("extra", None)    # as before it existed: the same digests
     mech = data["mechanism"]
     for key in [k for k, v in mech.items() if v is None]:
         mech.pop(key)

@@ -1,15 +1,20 @@
 """Choosing one solution from a Pareto front.
 
-Objectives are taken in interface units ``(time_s, energy_J, max_jerk_mm_s3)``; jerk, which
-spans several decades along a front, is compared on a log10 scale.
+Objectives are taken in interface units, in the problem's order (``time_s, energy_J,
+max_jerk_mm_s3``, then any ``[objectives] extra``); those searched on a log scale (jerk, which
+spans several decades along a front) are compared on a log10 scale.
 
-* ``min-time``, ``min-energy``, ``min-jerk``: the extreme of that objective (ties broken by the
-  next objectives).
+* ``min-time``, ``min-energy``, ``min-jerk`` (``min-<short>`` of each objective,
+  :attr:`hexaplan.objectives.Objective.short`): the extreme of that objective (ties broken by
+  the next objectives).
 * ``knee``: the member nearest the ideal point once each objective is normalised to ``[0, 1]``
   over the front (time, energy, log10 jerk): the compromise solution of Zeleny's
   compromise programming, a common practical reading of the knee of a front.
-* ``weights=W1,W2,W3``: the member minimising ``sum_k W_k f_k`` over the same normalised
-  objectives (weights are non-negative and need not sum to 1).
+* ``weights=W1,W2,W3`` (one weight per objective): the member minimising ``sum_k W_k f_k``
+  over the same normalised objectives (weights are non-negative and need not sum to 1).
+
+Each function takes the problem's ``objectives`` (:mod:`hexaplan.objectives`); without them,
+the default three.
 """
 
 from __future__ import annotations
@@ -18,33 +23,60 @@ import numpy as np
 
 from .errors import UserError
 
-__all__ = ["normalised", "choose", "parse_choice", "CHOICES"]
+__all__ = ["normalised", "choose", "parse_choice", "choices", "CHOICES"]
 
 CHOICES = ("min-time", "min-energy", "min-jerk", "knee")
+"""The choices on the default three objectives (:func:`choices` of others)."""
 
 
-def normalised(F_out: np.ndarray) -> np.ndarray:
-    """``(n, 3)`` objectives -> each column scaled to [0, 1] over the rows (jerk in log10)."""
+def _objectives(objectives):
+    from .objectives import make_objectives
+
+    return tuple(objectives) if objectives else make_objectives()
+
+
+def choices(objectives=None) -> tuple[str, ...]:
+    """``min-<short>`` of each objective, then ``knee``."""
+    return tuple(o.extreme.replace("_", "-") for o in _objectives(objectives)) + ("knee",)
+
+
+def _weights_form(objectives) -> str:
+    return "weights=" + ",".join(f"W{k + 1}" for k in range(len(objectives)))
+
+
+def normalised(F_out: np.ndarray, objectives=None) -> np.ndarray:
+    """``(n, k)`` objectives -> each column scaled to [0, 1] over the rows (the log ones, such
+    as jerk, in log10)."""
     F = np.asarray(F_out, dtype=float).copy()
-    F[:, 2] = np.log10(np.maximum(F[:, 2], 1e-300))
+    for j, o in enumerate(_objectives(objectives)):
+        if o.log:
+            F[:, j] = np.log10(np.maximum(F[:, j], 1e-300))
     lo, hi = F.min(axis=0), F.max(axis=0)
     return (F - lo) / np.where(hi > lo, hi - lo, 1.0)
 
 
-def parse_choice(text: str, name: str = "--by") -> tuple[str, np.ndarray | None]:
+def parse_choice(text: str, name: str = "--by", objectives=None) -> tuple[str, np.ndarray | None]:
     """``"min-time"`` ... ``"knee"`` or ``"weights=W1,W2,W3"`` -> (kind, weights); ``name`` is
     what a refusal calls the choice (the option, or the Python argument). The extremes' names
     as the run files spell them (``min_time``, the keys of ``summary.json``'s extremes) are
     taken too."""
-    if text in CHOICES:
+    objs = _objectives(objectives)
+    options = choices(objs)
+    if text in options:
         return text, None
-    if text.replace("_", "-") in CHOICES:
+    if text.replace("_", "-") in options:
         return text.replace("_", "-"), None
     if text.startswith("weights="):
         return "weights", check_weights(text[len("weights="):].split(","), text,
-                                        f"{name} weights= needs three non-negative numbers, not "
-                                        "all zero")
-    raise UserError(f"{name} must be one of {', '.join(CHOICES)} or weights=W1,W2,W3, got {text!r}")
+                                        f"{name} weights= needs {number_word(len(objs))} "
+                                        "non-negative numbers, not all zero", len(objs))
+    raise UserError(f"{name} must be one of {', '.join(options)} or {_weights_form(objs)}, "
+                    f"got {text!r}")
+
+
+def number_word(n: int) -> str:
+    """``three`` for 3 (up to six; digits above)."""
+    return {2: "two", 3: "three", 4: "four", 5: "five", 6: "six"}.get(n, str(n))
 
 
 def choice_stem(kind: str, weights: np.ndarray | None = None) -> str:
@@ -56,29 +88,32 @@ def choice_stem(kind: str, weights: np.ndarray | None = None) -> str:
     return "weights-" + "-".join(f"{float(w):.6g}" for w in weights)
 
 
-def check_weights(values, shown, message: str) -> np.ndarray:
-    """Three non-negative weights, not all zero, scaled to a largest of 1 (the same choice; no
-    overflow at 1e308); else a UserError ``"{message}, got {shown!r}"``."""
+def check_weights(values, shown, message: str, count: int = 3) -> np.ndarray:
+    """``count`` non-negative weights, not all zero, scaled to a largest of 1 (the same choice;
+    no overflow at 1e308); else a UserError ``"{message}, got {shown!r}"``."""
     try:
         w = np.asarray([float(v) for v in values], dtype=float)
     except (TypeError, ValueError):
         w = None
-    if w is None or w.shape != (3,) or not np.all(np.isfinite(w)) or np.any(w < 0) \
+    if w is None or w.shape != (count,) or not np.all(np.isfinite(w)) or np.any(w < 0) \
             or not np.any(w > 0):
         raise UserError(f"{message}, got {shown!r}")
     return w / w.max()
 
 
-def choose(F_out: np.ndarray, kind: str, weights: np.ndarray | None = None) -> int:
-    """Index of the chosen member of a front with objectives ``F_out (n, 3)``."""
+def choose(F_out: np.ndarray, kind: str, weights: np.ndarray | None = None,
+           objectives=None) -> int:
+    """Index of the chosen member of a front with objectives ``F_out (n, k)``."""
+    objs = _objectives(objectives)
     F = np.asarray(F_out, dtype=float)
     if len(F) == 0:
         raise UserError("the front is empty: there is nothing to choose from")
-    if kind in ("min-time", "min-energy", "min-jerk"):
-        k = ("min-time", "min-energy", "min-jerk").index(kind)
-        keys = [F[:, j] for j in reversed([k] + [j for j in range(3) if j != k])]
+    extremes = choices(objs)[:-1]
+    if kind in extremes:
+        k = extremes.index(kind)
+        keys = [F[:, j] for j in reversed([k] + [j for j in range(len(objs)) if j != k])]
         return int(np.lexsort(keys)[0])
-    N = normalised(F)
+    N = normalised(F, objs)
     if kind == "knee":
         return int(np.argmin(np.linalg.norm(N, axis=1)))
     if kind == "weights":

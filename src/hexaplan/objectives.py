@@ -9,6 +9,13 @@ number per motion (SI), names it and gives its interface unit:
   ``"regenerative"`` ``sum_i int max(tau_i l_i', 0) dt``;
 * ``max_jerk_mm_s3``: the largest ``|l_i'''|`` over legs and time, compared on a log scale
   (a front spans several decades of it).
+
+More objectives are data too: :data:`EXTRA_OBJECTIVES` maps a name to the objective that
+``[objectives] extra = [name, ...]`` adds after these three (shipped: ``max_force_N``, the
+largest actuator force, for sizing the drives). Adding one is a subclass with its
+:meth:`Objective.value` (and, to count in the hypervolume, its :meth:`Objective.box`) and one
+entry in that dict; the search, the refinement, the certification, ``select`` (``min-<short>``,
+``weights=`` with one weight each), the extremes, the files and the report take any number.
 """
 
 from __future__ import annotations
@@ -19,7 +26,8 @@ import numpy as np
 
 from .units import MM
 
-__all__ = ["Objective", "Duration", "Energy", "MaxJerk", "ENERGIES", "energy_integrals", "make_objectives", "OBJECTIVE_NAMES"]
+__all__ = ["Objective", "Duration", "Energy", "MaxJerk", "PeakForce", "ENERGIES", "energy_integrals",
+           "make_objectives", "OBJECTIVE_NAMES", "EXTRA_OBJECTIVES", "extreme_names"]
 
 ENERGIES = ("absolute", "net", "regenerative")
 OBJECTIVE_NAMES = ("time_s", "energy_J", "max_jerk_mm_s3")
@@ -54,6 +62,9 @@ class Objective:
     reduction : str
         How the values of consecutive pieces of one motion combine: ``"max"``, ``"sum"`` or
         ``"same"`` (the certification evaluates long motions piece by piece).
+    short : str
+        One word for choices and file names: the front's member best in this objective is
+        ``min_<short>`` (``trajectories/min_time.csv``, ``select --by min-time``).
     """
 
     name: str
@@ -62,6 +73,18 @@ class Objective:
     scale: float = 1.0
     log: bool = False
     reduction: str = "same"
+    short: str = ""
+
+    @property
+    def extreme(self) -> str:
+        """The name of the front member best in this objective (``min_time``)."""
+        return f"min_{self.short or self.name}"
+
+    def box(self, report, config) -> dict | None:
+        """This objective's range in the task's hypervolume box (interface units, see
+        :func:`hexaplan.task.hypervolume_box`): ``{"lo", "hi"}``, or None when it has no
+        natural range (it then does not count in the hypervolume)."""
+        return None
 
     def combine(self, values: np.ndarray) -> float:
         """One motion's value from the values ``(pieces,)`` of its consecutive pieces."""
@@ -81,10 +104,24 @@ class Objective:
         raise NotImplementedError
 
 
+def _largest(values: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """``(n,)`` the largest ``|value|`` of ``(n, s, k)`` over the valid samples (``inf`` when
+    not finite)."""
+    a = np.abs(values)
+    if not valid.all():
+        a = np.where(valid[..., None], a, 0.0)
+    out = a.max(axis=(1, 2))
+    return np.where(np.isfinite(out), out, np.inf)
+
+
 @dataclass(frozen=True)
 class Duration(Objective):
     def value(self, prof, duration, energies, valid):
         return np.asarray(duration, dtype=float)
+
+    def box(self, report, config):
+        """From the task's lower bound on time to its largest duration."""
+        return {"lo": report.min_time, "hi": report.max_duration}
 
 
 @dataclass(frozen=True)
@@ -94,22 +131,57 @@ class Energy(Objective):
     def value(self, prof, duration, energies, valid):
         return energies[:, ENERGIES.index(self.definition)]
 
+    def box(self, report, config):
+        """From 0 to twice the quasi-static work of the straight path."""
+        hi = 2.0 * report.energy_scale if np.isfinite(report.energy_scale) else 1.0
+        return {"lo": 0.0, "hi": max(hi, 1e-9)}
+
 
 @dataclass(frozen=True)
 class MaxJerk(Objective):
     def value(self, prof, duration, energies, valid):
-        jerk = np.abs(prof.lengths[..., 3, :])
-        if not valid.all():
-            jerk = np.where(valid[..., None], jerk, 0.0)
-        out = jerk.max(axis=(1, 2))
-        return np.where(np.isfinite(out), out, np.inf)
+        return _largest(prof.lengths[..., 3, :], valid)
+
+    def box(self, report, config):
+        """From the jerk floor to the jerk limit (compared on a log10 scale)."""
+        hi = config.limits.jerk
+        return {"lo": min(max(report.min_jerk / MM, hi * 1e-9), 0.5 * hi), "hi": hi}
 
 
-def make_objectives(energy: str = "absolute") -> tuple[Objective, ...]:
-    """The three objectives, energy under the given definition."""
+@dataclass(frozen=True)
+class PeakForce(Objective):
+    """The largest ``|tau_i|`` over legs and time: the size of the drives, which the force
+    limit only bounds."""
+
+    def value(self, prof, duration, energies, valid):
+        return _largest(prof.force, valid)
+
+    def box(self, report, config):
+        """From 0 to the force limit."""
+        return {"lo": 0.0, "hi": float(config.limits.force)}
+
+
+EXTRA_OBJECTIVES = {
+    "max_force_N": lambda: PeakForce("max_force_N", "peak leg force", "N",
+                                     reduction="max", short="force"),
+}
+"""The objectives ``[objectives] extra`` may add, by the name of their column in files."""
+
+
+def make_objectives(energy: str = "absolute", extra=()) -> tuple[Objective, ...]:
+    """The three objectives, energy under the given definition, then those named in
+    ``extra`` (:data:`EXTRA_OBJECTIVES`), in that order."""
     if energy not in ENERGIES:
         raise ValueError(energy)
-    return (Duration("time_s", "time", "s"),
-            Energy("energy_J", "energy", "J", reduction="sum", definition=energy),
+    return (Duration("time_s", "time", "s", short="time"),
+            Energy("energy_J", "energy", "J", reduction="sum", definition=energy,
+                   short="energy"),
             MaxJerk("max_jerk_mm_s3", "max leg jerk", "mm/s^3", scale=1.0 / MM, log=True,
-                    reduction="max"))
+                    reduction="max", short="jerk"),
+            *(EXTRA_OBJECTIVES[name]() for name in extra))
+
+
+def extreme_names(objectives=None) -> tuple[str, ...]:
+    """``min_time``, ``min_energy``, ``min_jerk`` (then one per extra objective): the front's
+    extremes, in the objectives' order."""
+    return tuple(o.extreme for o in (objectives or make_objectives()))

@@ -42,6 +42,8 @@ from .units import MM
 __all__ = ["write_run", "summary", "EXTREMES", "versions", "front_rows", "TRAJECTORY_RATE"]
 
 EXTREMES = ("min_time", "min_energy", "min_jerk")
+"""The extremes of the default three objectives (a problem with more has one per objective:
+:func:`hexaplan.objectives.extreme_names`)."""
 TRAJECTORY_RATE = 1000.0
 
 
@@ -73,9 +75,10 @@ def summary(result: RunResult) -> dict:
     names = result.problem.objective_names
     extremes = {}
     binding = ev.binding_all()
-    for name in EXTREMES:
+    for o in result.problem.objectives:
+        name = o.extreme
         if len(F):
-            i = choose(F, name.replace("_", "-"))
+            i = choose(F, name.replace("_", "-"), objectives=result.problem.objectives)
             extremes[name] = {"index": i, **dict(zip(names, map(float, F[i]))),
                               "binding": binding[i][0] if binding[i] else None,
                               "binding_limits": binding[i]}

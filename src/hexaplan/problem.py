@@ -227,5 +227,6 @@ def make_problem(config: Config, mechanism: Mechanism | None = None, machine: An
     machine = machine or Hexapod(mech)
     return Problem(machine=machine, layout=make_layout(config),
                    constraints=build_constraints(config, mech),
-                   objectives=make_objectives(config.objectives.energy),
+                   objectives=make_objectives(config.objectives.energy,
+                                              config.objectives.extra),
                    samples_per_interval=config.trajectory.samples_per_interval)

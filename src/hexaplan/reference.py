@@ -29,11 +29,19 @@ def reference_points(config: Config) -> np.ndarray:
     return np.array(ref.points, dtype=float).reshape(-1, 3)
 
 
+def _three(front_out) -> np.ndarray:
+    """Time, energy and jerk of a front ``(n, k)`` (the references' three objectives; the
+    problem's extra objectives come after them)."""
+    F = np.asarray(front_out, dtype=float)
+    return F.reshape(-1, F.shape[-1] if F.ndim > 1 else 3)[:, :3]
+
+
 def dominating_members(front_out: np.ndarray, table: np.ndarray) -> list[int | None]:
-    """For each row of ``table``, the index of a front member (interface units) that matches or
-    beats it on both time and jerk (the one of least energy among them), or None."""
+    """For each row of ``table``, the index of a front member (interface units; time, energy and
+    jerk first, then any extra objective) that matches or beats it on both time and jerk (the
+    one of least energy among them), or None."""
     out: list[int | None] = []
-    front_out = np.asarray(front_out, dtype=float).reshape(-1, 3)
+    front_out = _three(front_out)
     for t, _, j in np.asarray(table).reshape(-1, 3):
         ok = np.flatnonzero((front_out[:, 0] <= t) & (front_out[:, 2] <= j))
         out.append(int(ok[np.argmin(front_out[ok, 1])]) if len(ok) else None)
@@ -47,6 +55,7 @@ def comparison(config: Config, front_out: np.ndarray) -> dict | None:
     if len(table) == 0:
         return None
     keys = ("time_s", "energy_J", "max_jerk_mm_s3")
+    front_out = _three(front_out)
     matches = dominating_members(front_out, table) if len(front_out) else [None] * len(table)
     rows = [{"reference": dict(zip(keys, map(float, row))),
              "matched_by": None if m is None else {"index": m, **dict(zip(keys, map(float, front_out[m])))}}

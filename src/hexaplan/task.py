@@ -231,16 +231,17 @@ def analyse_task(config: Config, mech: Mechanism) -> TaskReport:
 
 def hypervolume_box(report: TaskReport, config: Config) -> list[dict]:
     """The task's own normalisation box of the hypervolume (interface units), one entry per
-    objective (time, energy, max jerk): time from its lower bound to the largest duration,
-    energy from 0 to twice the quasi-static work of the straight path, log10 jerk from the
-    jerk floor to the jerk limit."""
-    t_lo, t_hi = report.min_time, report.max_duration
-    j_hi = config.limits.jerk
-    j_lo = min(max(report.min_jerk / MM, j_hi * 1e-9), 0.5 * j_hi)
-    e_hi = 2.0 * report.energy_scale if np.isfinite(report.energy_scale) else 1.0
-    return [{"name": "time_s", "lo": t_lo, "hi": t_hi, "log": False},
-            {"name": "energy_J", "lo": 0.0, "hi": max(e_hi, 1e-9), "log": False},
-            {"name": "max_jerk_mm_s3", "lo": j_lo, "hi": j_hi, "log": True}]
+    objective (:meth:`hexaplan.objectives.Objective.box`): time from its lower bound to the
+    largest duration, energy from 0 to twice the quasi-static work of the straight path, log10
+    jerk from the jerk floor to the jerk limit. An objective without a range of its own has an
+    empty one (``lo = hi = 0``): it does not count in the hypervolume."""
+    from .objectives import make_objectives
+
+    box = []
+    for o in make_objectives(config.objectives.energy, config.objectives.extra):
+        b = o.box(report, config) or {"lo": 0.0, "hi": 0.0}
+        box.append({"name": o.name, "lo": b["lo"], "hi": b["hi"], "log": o.log})
+    return box
 
 
 MOVE_NAMES = {"home": "task.home", "start": "task.start", "goal": "task.goal"}

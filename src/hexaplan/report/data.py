@@ -70,8 +70,8 @@ class RunData:
     front : list of dict
         ``front.json``: solutions with ``objectives``, ``utilisation``, ``control_points``,
         ``knots`` and ``duration``.
-    F : (n, 3) array
-        Objectives of the front (s, J, mm/s^3).
+    F : (n, k) array
+        Objectives of the front (s, J, mm/s^3, then any ``[objectives] extra`` in its unit).
     U : (n, 5) array
         Utilisations of the front (stroke, velocity, acceleration, jerk, force).
     summary : dict
@@ -129,10 +129,11 @@ def _read_json(path: Path) -> Any:
     return read_json(path, "missing (not a complete hexaplan run folder)")
 
 
-def _front_arrays(front: Any, path: Path, keys) -> tuple[np.ndarray, np.ndarray]:
+def _front_arrays(front: Any, path: Path, keys, objective_keys=OBJECTIVE_KEYS
+                  ) -> tuple[np.ndarray, np.ndarray]:
     if not isinstance(front, list):
         raise UserError(f"{path}: must be a list of solutions")
-    F = np.zeros((len(front), 3))
+    F = np.zeros((len(front), len(objective_keys)))
     U = np.zeros((len(front), len(keys)))
     for i, sol in enumerate(front):
         if not isinstance(sol, dict):
@@ -142,7 +143,7 @@ def _front_arrays(front: Any, path: Path, keys) -> tuple[np.ndarray, np.ndarray]
         if missing:
             raise UserError(f"{path}: solution {i} has no {missing[0]}")
         try:
-            F[i] = [float(sol["objectives"][k]) for k in OBJECTIVE_KEYS]
+            F[i] = [float(sol["objectives"][k]) for k in objective_keys]
             U[i] = [float(sol["utilisation"][k]) for k in keys]
         except KeyError as exc:
             raise UserError(f"{path}: solution {i} has no {exc.args[0]}") from None
@@ -206,10 +207,13 @@ def load_run(run_dir: str | Path, records: dict[str, Trajectory] | None = None) 
     constraints = build_constraints(config, mech)
     keys = tuple(c.key for c in constraints)
     info = limit_info(constraints)
-    F, U = _front_arrays(front, front_path, keys)
+    from ..objectives import make_objectives
+
+    objectives = make_objectives(extra=config.objectives.extra)
+    F, U = _front_arrays(front, front_path, keys, tuple(o.name for o in objectives))
 
     extremes: dict[str, int] = {}
-    for name in EXTREMES:
+    for name in (o.extreme for o in objectives):
         entry = (summary.get("extremes") or {}).get(name)
         if entry is None:
             continue
@@ -229,7 +233,7 @@ def load_run(run_dir: str | Path, records: dict[str, Trajectory] | None = None) 
             bare = _extreme_record(front, front_path, i, name, config, problem)
         trajectories[name] = replace(
             bare, label=SOLUTION_LABELS[name], colour=SOLUTION_COLOURS[name],
-            objectives=tuple(float(v) for v in F[i]), front_index=i, limit_info=info,
+            objectives=tuple(float(v) for v in F[i, :3]), front_index=i, limit_info=info,
             start=tuple(config.task.start), euler=config.mechanism.euler)
     return RunData(run_dir=run_dir, front=front, F=F, U=U, summary=summary,
                    config_text=config_text, config=config, stroke_zero_mm=stroke_zero_mm,

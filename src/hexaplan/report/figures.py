@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .data import EXTREMES, RunData
+from .data import RunData
 from .histories import (legs_figure, limits_figure, pose_figure, pose_job, safety_figure,
                         solution_jobs)
 from .style import (FRONT_CMAP, PAPER_STYLE, SOLUTION_COLOURS, SOLUTION_LABELS,
@@ -121,7 +121,7 @@ def _label_extremes_3d(ax3, run: RunData) -> None:
 def _projection(fig, ax, run: RunData, i: int, j: int, c: int, norm, cmap, labels) -> None:
     from matplotlib.cm import ScalarMappable
 
-    F = run.F
+    F = run.F[:, :3]
     if len(F):
         ax.scatter(F[:, i], F[:, j], c=F[:, c], cmap=cmap, norm=norm, s=22,
                    edgecolors="none", alpha=0.9, zorder=3, label="hexaplan front")
@@ -159,7 +159,7 @@ def pareto_figure(run: RunData) -> "MplFigure":
     import matplotlib
     from matplotlib.colors import LogNorm, Normalize
 
-    F = run.F
+    F = run.F[:, :3]                       # time, energy, jerk (extra objectives: the tables)
     ref = run.reference
     allF = np.vstack([F, ref]) if len(F) else (ref if len(ref) else np.ones((1, 3)))
     labels = ("time (s)", "energy (J)", "max leg jerk (mm/s³)")
@@ -296,7 +296,7 @@ def make_figures(run: RunData, folder: Path) -> list[Figure]:
                      "marked" + (f" and the {run.reference_label} solutions shown as black "
                                  "crosses" if len(run.reference) else "")
                      + "; dotted lines: lower bounds.", lambda: pareto_figure(run)))
-    extremes = [run.trajectories[n] for n in EXTREMES if n in run.trajectories]
+    extremes = list(run.trajectories.values())        # in the objectives' order
     if extremes:
         jobs.append(pose_job(extremes))
     for tr in extremes:

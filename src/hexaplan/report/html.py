@@ -286,8 +286,12 @@ def _extremes(run: RunData) -> str:
         why = nothing_found(run.summary).removeprefix("no feasible motion found: ")
         return (f'<p class="note">The front is empty: no feasible trajectory was found '
                 f'({_e(why)}).</p>')
+    from ..objectives import make_objectives
+
+    extra = make_objectives(extra=run.config.objectives.extra)[3:]
     head = ("<tr><th class=l>solution</th><th>#</th><th>time (s)</th><th>energy (J)</th>"
             "<th>max jerk (mm/s³)</th>"
+            + "".join(f"<th>{_e(o.label)} ({_e(_unit(o.unit))})</th>" for o in extra)
             + "".join(f"<th>{_e(u.replace('_', ' '))}<br><span class=muted>limit "
                       f"{_e(_limit_value(run.limit_info[u].setting))} {_e(_unit(run.limit_info[u].unit))}</span></th>"
                       for u in run.util_keys)
@@ -295,7 +299,8 @@ def _extremes(run: RunData) -> str:
             "<th>samples<br><span class=muted>1 kHz, at least 2000</span></th></tr>")
     body = []
     for name, i in run.extremes.items():
-        t, e, j = run.F[i]
+        t, e, j = run.F[i, :3]
+        more = "".join(f"<td>{_num(v, 4)}</td>" for v in run.F[i, 3:])
         util = run.U[i]
         cells = "".join(f'<td class="{"hot" if u >= BINDING else ""}">{_pct(u)}</td>'
                         for u in util)
@@ -307,7 +312,7 @@ def _extremes(run: RunData) -> str:
         body.append(
             f'<tr data-index="{i}"><td class=l><span class="swatch" style="background:'
             f'{SOLUTION_COLOURS[name]}"></span>{SOLUTION_LABELS[name]}</td><td>{i}</td>'
-            f"<td>{_num(t, 5)}</td><td>{_num(e, 4)}</td><td>{_num(j, 4)}</td>{cells}"
+            f"<td>{_num(t, 5)}</td><td>{_num(e, 4)}</td><td>{_num(j, 4)}</td>{more}{cells}"
             f"<td class=l>{binding_text}</td>"
             f"<td>{tr.samples if tr else '–'}</td></tr>")
     return f'<div class="scroll"><table id="extremes">{head}{"".join(body)}</table></div>'

@@ -313,7 +313,7 @@ def solution_label(stem: str, data: dict) -> tuple[str, str]:
     by = data.get("selected_by")
     if isinstance(by, str):
         return f"selected ({by})", SELECTED_COLOUR
-    if stem in SOLUTION_LABELS:
+    if stem in SOLUTION_LABELS or stem.startswith("min_"):
         return SOLUTION_LABELS[stem], SOLUTION_COLOURS[stem]
     return stem, SELECTED_COLOUR
 

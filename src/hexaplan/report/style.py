@@ -18,9 +18,26 @@ __all__ = ["LEG_COLOURS", "SOLUTION_COLOURS", "SOLUTION_LABELS", "SOLUTION_MARKE
 LEG_COLOURS = ("#1f77b4", "#2ca02c", "#9467bd", "#8c564b", "#17becf", "#bcbd22")
 """Legs 1..6 (blue, green, purple, brown, cyan, olive): none of them is a solution colour."""
 
-SOLUTION_COLOURS = {"min_time": "#d62728", "min_energy": "#ff7f0e", "min_jerk": "#c51b8a"}
-SOLUTION_LABELS = {"min_time": "min time", "min_energy": "min energy", "min_jerk": "min jerk"}
-SOLUTION_MARKERS = {"min_time": "^", "min_energy": "s", "min_jerk": "o"}
+class _ByExtreme(dict):
+    """The style of each extreme by name; an extreme of an objective added later (``min_<short>``
+    of :mod:`hexaplan.objectives`) gets ``fallback(name)``."""
+
+    def __init__(self, known: dict, fallback):
+        super().__init__(known)
+        self._fallback = fallback
+
+    def __missing__(self, name: str):
+        return self._fallback(name)
+
+
+SOLUTION_COLOURS = _ByExtreme({"min_time": "#d62728", "min_energy": "#ff7f0e",
+                               "min_jerk": "#c51b8a", "min_force": "#8c564b"},
+                              lambda name: "#7f7f7f")
+SOLUTION_LABELS = _ByExtreme({"min_time": "min time", "min_energy": "min energy",
+                              "min_jerk": "min jerk", "min_force": "min force"},
+                             lambda name: name.replace("_", " "))
+SOLUTION_MARKERS = _ByExtreme({"min_time": "^", "min_energy": "s", "min_jerk": "o",
+                               "min_force": "D"}, lambda name: "D")
 SELECTED_COLOUR = "#2c5d8f"
 """Titles of a solution that is not an extreme (chosen with ``hexaplan select``, or plotted)."""
 

@@ -1,0 +1,171 @@
+"""Objectives as data: a fourth objective (``[objectives] extra``) goes through the whole
+pipeline (search, certification, files, select, the extremes, the report), and the default
+three stay exactly as they were."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+import hexaplan as hp
+from hexaplan.config import (config_to_toml, default_config_text, load_config, made_for,
+                             parse_config)
+from hexaplan.errors import UserError
+from hexaplan.front import choices, choose, parse_choice
+from hexaplan.objectives import EXTRA_OBJECTIVES, PeakForce, extreme_names, make_objectives
+from hexaplan.problem import make_problem
+
+BUDGET = {"population": 16, "generations": 3, "refine": False}
+
+
+def _with_extra(extra: str) -> str:
+    text = default_config_text()
+    assert text.count('energy = "absolute"') == 1
+    return text.replace('energy = "absolute"', f'energy = "absolute"\nextra = {extra}')
+
+
+@pytest.fixture(scope="module")
+def four():
+    return parse_config(_with_extra('["max_force_N"]'), "four.toml")
+
+
+@pytest.fixture(scope="module")
+def four_result(four):
+    return hp.plan(four, **BUDGET)
+
+
+def test_the_default_objectives_and_their_digests_are_unchanged():
+    """The extra key left out, a config is the one it always was: three objectives, the
+    same section digests (the paper's references still match) and the same printed config."""
+    c = load_config()
+    assert c.objectives.extra == ()
+    assert [o.name for o in make_problem(c).objectives] == ["time_s", "energy_J",
+                                                           "max_jerk_mm_s3"]
+    assert extreme_names() == ("min_time", "min_energy", "min_jerk")
+    assert choices() == ("min-time", "min-energy", "min-jerk", "knee")
+    assert "extra" not in config_to_toml(c)
+    assert set(c.reference.made_for) == set(made_for(c))
+
+
+def test_an_extra_objective_round_trips_through_the_printed_config(four):
+    again = parse_config(config_to_toml(four), "again.toml")
+    assert again.objectives == four.objectives
+    assert again.objectives.extra == ("max_force_N",)
+
+
+def test_an_extra_objective_keeps_the_reference_comparison(four):
+    """The references give time, energy and jerk: a fourth objective does not change what
+    they mean, so they are still compared (the objectives' digest leaves ``extra`` out)."""
+    assert set(four.reference.made_for) == set(made_for(four))
+
+
+@pytest.mark.parametrize("extra, message", [
+    ('"max_force_N"', "objectives.extra must be a list of names, each one of 'max_force_N'"),
+    ('["peak_power"]', "objectives.extra[0] must be one of 'max_force_N', got"),
+    ('["max_force_N", "max_force_N"]', "objectives.extra[1]: objective max_force_N appears twice"),
+    ('[3]', "objectives.extra[0] must be one of"),
+])
+def test_a_bad_extra_objective_is_refused_naming_it(extra, message):
+    with pytest.raises(UserError, match=message.replace("[", r"\[").replace("]", r"\]")):
+        parse_config(_with_extra(extra), "x.toml")
+
+
+def test_a_sequence_with_an_extra_objective_is_refused():
+    text = _with_extra('["max_force_N"]') + """
+[[task.stages]]
+pose = [80.0, 1040.0, -5.0, 4.36, -2.58, 3.24]
+
+[[task.stages]]
+pose = [103.26, 1028.47, -6.18, 4.36, -2.58, 3.24]
+"""
+    with pytest.raises(UserError, match="a sequence .* extra objectives are not yet taken"):
+        parse_config(text.replace("\ngoal =", "\n# goal ="), "seq.toml")
+
+
+def test_the_peak_force_objective_is_the_largest_force_of_the_motion(four, rng):
+    """PeakForce against the profile's own forces, sample by sample."""
+    p = make_problem(four)
+    lay = p.layout
+    X = lay.lower + rng.random((6, lay.n_var)) * (lay.upper - lay.lower)
+    ev = p.evaluate(X)
+    assert ev.F.shape == (6, 4)
+    from hexaplan.trajectory import decode, interval_samples
+
+    spline = decode(lay, X)
+    prof = p.profile(spline, interval_samples(spline, p.samples_per_interval))
+    expected = np.where(prof.samples.valid[..., None], np.abs(prof.force), 0.0).max(axis=(1, 2))
+    finite = np.isfinite(expected)
+    np.testing.assert_array_equal(ev.F[finite, 3], expected[finite])
+    assert np.all(np.isinf(ev.F[~finite, 3]))
+    # the first three objectives are those of the three-objective problem, bit for bit
+    np.testing.assert_array_equal(ev.F[:, :3], make_problem(load_config()).evaluate(X).F)
+
+
+def test_choices_take_one_weight_and_one_extreme_per_objective():
+    objs = make_objectives(extra=("max_force_N",))
+    assert choices(objs) == ("min-time", "min-energy", "min-jerk", "min-force", "knee")
+    F = np.array([[10.0, 600.0, 50.0, 3000.0], [20.0, 620.0, 1.0, 2000.0],
+                  [30.0, 590.0, 0.1, 2500.0], [15.0, 640.0, 5.0, 1500.0]])
+    assert choose(F, "min-force", objectives=objs) == 3
+    assert choose(F, "min-energy", objectives=objs) == 2
+    kind, w = parse_choice("weights=0,0,0,1", objectives=objs)
+    assert choose(F, kind, w, objs) == 3
+    with pytest.raises(UserError, match="needs four non-negative numbers"):
+        parse_choice("weights=1,1,1", objectives=objs)
+    with pytest.raises(UserError, match="min-force, knee or weights=W1,W2,W3,W4"):
+        parse_choice("min-power", objectives=objs)
+    with pytest.raises(UserError, match="min-jerk, knee or weights=W1,W2,W3, got 'min-force'"):
+        parse_choice("min-force")
+
+
+def test_a_four_objective_plan_writes_selects_and_reports_every_extreme(four_result, tmp_path,
+                                                                         capsys):
+    from hexaplan.cli import main
+
+    r = four_result
+    assert len(r) > 0 and r.front.shape[1] == 4
+    assert set(r.extremes) == {"min_time", "min_energy", "min_jerk", "min_force"}
+    best = r.select("min-force")
+    assert best.objectives["max_force_N"] == pytest.approx(r.front[:, 3].min())
+    with pytest.raises(UserError, match="weights must be four non-negative numbers"):
+        r.select(weights=(1, 1, 1))
+    assert r.select(weights=(0, 0, 0, 1)).index == best.index
+
+    folder = r.save(tmp_path / "run")
+    summary = json.loads((folder / "summary.json").read_text())
+    assert list(summary["extremes"]) == ["min_time", "min_energy", "min_jerk", "min_force"]
+    assert [b["name"] for b in summary["hypervolume_box"]][-1] == "max_force_N"
+    assert summary["hypervolume_box"][-1]["hi"] == pytest.approx(3500.0)
+    assert 0.0 < summary["hypervolume"] <= 1.0
+    with open(folder / "front.csv") as fh:
+        header = next(csv.reader(fh))
+    assert header[:5] == ["time_s", "energy_J", "max_jerk_mm_s3", "max_force_N", "util_stroke"]
+    assert (folder / "trajectories" / "min_force.csv").exists()
+    assert (folder / "figures" / "limits_min_force.png").exists()
+    page = (folder / "report.html").read_text()
+    assert "min force" in page and "peak leg force (N)" in page
+
+    assert main(["select", str(folder), "--by", "min-force"]) == 0
+    out = capsys.readouterr().out
+    assert f"selected front member {best.index} by min-force" in out
+    assert "peak leg force" in out
+    assert main(["select", str(folder), "--by", "weights=1,1,1"]) == 2
+    assert "needs four non-negative numbers" in capsys.readouterr().err
+
+
+def test_every_registered_objective_has_a_name_short_and_box(four):
+    from hexaplan.config import load_config as _lc
+    from hexaplan.mechanism import build_mechanism
+    from hexaplan.task import analyse_task
+
+    report = analyse_task(four, build_mechanism(four))
+    for name, make in EXTRA_OBJECTIVES.items():
+        o = make()
+        assert o.name == name and o.short and o.extreme.startswith("min_")
+        box = o.box(report, four)
+        assert box is None or box["hi"] > box["lo"]
+    assert isinstance(EXTRA_OBJECTIVES["max_force_N"](), PeakForce)
+    assert _lc().objectives.extra == ()
