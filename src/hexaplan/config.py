@@ -418,12 +418,19 @@ def _probability(value, path, source):
     return _number(value, path, source, lo=0.0, hi=1.0)
 
 
+MAX_DURATION = 1e4
+"""The longest motion (s) a config may let the search consider: its 1 kHz trajectory file is
+then at :data:`hexaplan.certify.MAX_SAMPLES` (10 million samples)."""
+
+
 def _time_bounds(value, path, source):
     lo, hi = _vector(value, path, source, 2)
     if not 0 < lo < hi:
         raise _fail(source, path, "[lo, hi] with 0 < lo < hi (s)", value)
-    if lo < 1e-6 or hi > 1e6:
-        raise _fail(source, path, "[lo, hi] within [1e-06, 1e+06] s", value)
+    if lo < 1e-6 or hi > MAX_DURATION:
+        raise _fail(source, path, f"[lo, hi] within [1e-06, {MAX_DURATION:g}] s (a run writes "
+                    "its extremes at 1 kHz, and 1e7 samples is the most a trajectory file "
+                    "or a certification may have)", value)
     return (lo, hi)
 
 
