@@ -83,6 +83,27 @@ def test_plot_default_folder_and_bad_input(solution, tmp_path, capsys):
     assert "must be a folder" in _one_line_error(capsys)
 
 
+def test_plot_of_a_motion_beyond_its_limits_warns_and_says_so_in_the_titles(solution, tmp_path,
+                                                                             capsys):
+    """A trial: plotted on a config of a lower velocity limit, a motion at 133 % of it was
+    drawn with only the limit panel's figure to say so; ``evaluate`` said INFEASIBLE."""
+    from hexaplan.config import default_config_text
+
+    text = default_config_text()
+    assert text.count("velocity = 15.0") == 1
+    (tmp_path / "slow.toml").write_text(text.replace("velocity = 15.0", "velocity = 12.0"))
+    out = tmp_path / "figs"
+    assert main(["plot", str(solution), "--config", str(tmp_path / "slow.toml"),
+                 "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "warning: INFEASIBLE: velocity reaches" in err and "not safe to run" in err
+    assert "(INFEASIBLE)" in (out / "limits.svg").read_text(encoding="utf-8")
+    # the fixture's 10 s motion exceeds the default's velocity limit too; a 40 s one does not
+    slow = _solution(tmp_path / "slow.json", duration=40.0)
+    assert main(["plot", str(slow), "--out", str(tmp_path / "ok")]) == 0
+    assert "warning" not in capsys.readouterr().err
+
+
 def test_plot_record_is_the_solution_on_its_machine(solution):
     """The record plot draws: 1 kHz samples of the spline, its peaks the Python model's over
     every sample, its energy the problem's own definition."""

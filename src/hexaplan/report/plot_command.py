@@ -18,6 +18,7 @@ Nothing heavy is imported until the command runs (the parser is built at every s
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -47,6 +48,16 @@ def _note(text: str) -> None:
     print(f"hexaplan: note: {text}", file=sys.stderr)
 
 
+def _verdict(opened) -> str | None:
+    """The certification's verdict on the motion (as ``evaluate`` prints it: ``INFEASIBLE:
+    velocity reaches 1.333 of its limit``) when it is not within every limit, else None."""
+    from ..certify import certify_spline
+    from ..cli import _status
+
+    cert = certify_spline(opened.problem, opened.spline, what=opened.file.where)
+    return None if cert.passed else _status(cert)
+
+
 def run(args) -> int:
     """Draw and write the four figures; returns the exit status (0)."""
     from ..cli import _default_note
@@ -66,6 +77,11 @@ def run(args) -> int:
         return _plot_sequence(args, out)
     opened = open_solution(args.solution, args.config, note=_note)
     record = opened_record(opened, args.solution)
+    verdict = _verdict(opened)
+    if verdict is not None:
+        print(f"hexaplan: warning: {verdict}: not safe to run on this machine "
+              "(hexaplan evaluate says where)", file=sys.stderr)
+        record = dataclasses.replace(record, label=f"{record.label} (INFEASIBLE)")
     figures = render_jobs(solution_jobs(record, pose=True), out)
     print(f"{record.samples} samples (1 kHz, at least 2000); wrote {2 * len(figures)} files to {out}/ ("
           + ", ".join(f.stem for f in figures) + ", PNG and SVG)")
