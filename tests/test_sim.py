@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import re
+import shutil
 import subprocess
 import sys
 
@@ -458,6 +459,15 @@ def test_cli_says_when_it_lowers_the_bandwidth_and_warns_on_a_forced_one(tmp_pat
     err = capsys.readouterr().err
     assert "--bandwidth 20 Hz is above the stable" in err
     assert "reached the force limit" in err or "went unstable" in err
+    # plan --simulate says it too (a trial: only simulation.json's gains recorded it)
+    from hexaplan.cli import _simulate_extremes
+
+    run = tmp_path / "run"
+    (run / "trajectories").mkdir(parents=True)
+    shutil.copyfile(path, run / "trajectories" / "min_time.json")
+    _simulate_extremes(run, quiet=True)
+    out = capsys.readouterr().out
+    assert "simulated min_time" in out and "note: PD bandwidth lowered to" in out
 
 
 TOOL_TIP_MACHINE = """

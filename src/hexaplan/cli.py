@@ -853,15 +853,15 @@ def _simulate_extremes(out: Path, quiet: bool = False) -> None:
         written = simulate_run_folder(
             out, progress=lambda name, done, total: progress(
                 {"stage": "simulate", "done": done, "total": total}))
-    from .sim.command import end_stop_words, model_floor_words
+    from .sim.command import end_stop_words, lowered_bandwidth_words, model_floor_words
 
     for name, result in written.items():
         summary = result.summary()
         print(f"simulated {name}: max position error {sig(summary['max_position_error_mm'], 3)} mm, "
               f"feedback ratio {sig(summary['feedback_ratio'], 3)} -> {out}/simulations/{name}/")
-        floor = model_floor_words(summary)
-        if floor:
-            print(f"  note: {floor}")
+        for note in (model_floor_words(summary), lowered_bandwidth_words(result)):
+            if note:
+                print(f"  note: {note}")
         if summary["saturated"]:
             print(f"hexaplan: warning: simulating {name}, the commanded force reached the force "
                   f"limit ({summary['force_limit_N']:g} N)", file=sys.stderr)

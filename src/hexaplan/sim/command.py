@@ -79,7 +79,6 @@ def run(args) -> int:
     from ..solutions import open_solution
     from .model import build_model
     from .output import write_simulation
-    from .controller import default_bandwidth
     from .run import is_sequence_solution, simulate
 
     if args.model_only and not args.model_out:
@@ -121,12 +120,10 @@ def run(args) -> int:
     if floor:
         print(f"note: {floor}")
     _warn_if_outside_limits(opened)
-    gains, usual = result.gains, default_bandwidth(result.rate)
-    if args.bandwidth is None and gains.bandwidth < usual * (1 - 1e-9):
-        print(f"note: PD bandwidth lowered to {gains.bandwidth:.3g} Hz (from {usual:g}): the "
-              f"machine's lightest joint-space mode along the motion "
-              f"({gains.lightest_mass:.3g} kg, against m_eff {gains.effective_mass:.3g} kg) "
-              f"needs it for a stable loop at {result.rate:g} Hz")
+    gains = result.gains
+    lowered = lowered_bandwidth_words(result) if args.bandwidth is None else None
+    if lowered:
+        print(f"note: {lowered}")
     elif not gains.stable:
         print(f"hexaplan: warning: --bandwidth {gains.bandwidth:g} Hz is above the stable "
               f"{gains.stable_bandwidth:.3g} Hz for the machine's lightest joint-space mode "
@@ -173,6 +170,20 @@ def model_floor_words(summary: dict) -> str | None:
             f"the model's loop gap ({gap:.2g} mm, how far its closed chains open at the "
             "joints): at that size it is the model's, not the tracking's; the leg errors "
             f"({summary['max_leg_error_mm']:.3g} mm) measure the tracking")
+
+
+def lowered_bandwidth_words(result) -> str | None:
+    """Why the PD bandwidth of a simulation is below the default for its rate, or None when it
+    is not (the default bandwidth is lowered for a stable loop on a light joint-space mode)."""
+    from .controller import default_bandwidth
+
+    gains, usual = result.gains, default_bandwidth(result.rate)
+    if gains.bandwidth >= usual * (1 - 1e-9):
+        return None
+    return (f"PD bandwidth lowered to {gains.bandwidth:.3g} Hz (from {usual:g}): the machine's "
+            f"lightest joint-space mode along the motion ({gains.lightest_mass:.3g} kg, against "
+            f"m_eff {gains.effective_mass:.3g} kg) needs it for a stable loop at "
+            f"{result.rate:g} Hz")
 
 
 def end_stop_words(summary: dict) -> str:
