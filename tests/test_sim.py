@@ -880,3 +880,16 @@ def test_a_position_error_the_size_of_the_model_s_loop_gap_is_said_to_be_the_mod
                             "model's loop gap (2.7e-05 mm") and "(7.6e-09 mm)" in words, words
     assert model_floor_words(s | {"max_position_error_mm": 1.01 * MODEL_FLOOR * 2.7e-5}) is None
     assert model_floor_words(s | {"max_loop_gap_mm": 0.0}) is None
+
+
+def test_a_run_folder_s_simulations_follow_its_extremes(tmp_path):
+    """plan --simulate simulates every extreme the run has (a fourth objective's too), and the
+    three of the default without a readable summary."""
+    from hexaplan.sim.run import RUN_NAMES, _extreme_names
+
+    assert _extreme_names(tmp_path) == RUN_NAMES
+    (tmp_path / "summary.json").write_text(json.dumps(
+        {"extremes": {"min_time": {}, "min_energy": {}, "min_jerk": {}, "min_force": {}}}))
+    assert _extreme_names(tmp_path) == RUN_NAMES + ("min_force",)
+    (tmp_path / "summary.json").write_text("{not json")
+    assert _extreme_names(tmp_path) == RUN_NAMES

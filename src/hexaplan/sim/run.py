@@ -506,6 +506,18 @@ def _free_qpos(machine: MachineModel, free: np.ndarray) -> np.ndarray:
     return q
 
 
+def _extreme_names(run_dir: Path) -> tuple[str, ...]:
+    """The extremes ``run_dir/summary.json`` lists (:data:`RUN_NAMES` without a readable one)."""
+    import json
+
+    try:
+        extremes = json.loads((run_dir / "summary.json").read_text(encoding="utf-8"))["extremes"]
+        names = tuple(str(k) for k in extremes)
+    except (OSError, ValueError, KeyError, TypeError):
+        return RUN_NAMES
+    return tuple(n for n in names if "/" not in n and "\\" not in n) or RUN_NAMES
+
+
 def is_sequence_solution(path: str | Path) -> bool:
     """Whether ``path`` holds a sequence solution (``{"sequence": [...]}``, several moves),
     which :func:`simulate` does not run (a missing or malformed file raises UserError)."""
@@ -515,7 +527,7 @@ def is_sequence_solution(path: str | Path) -> bool:
     return isinstance(data, dict) and "sequence" in data
 
 
-def simulate_run_folder(run_dir: str | Path, names: tuple[str, ...] = RUN_NAMES,
+def simulate_run_folder(run_dir: str | Path, names: tuple[str, ...] | None = None,
                         progress: Callable[[str, int, int], None] | None = None,
                         **options) -> dict[str, SimulationResult]:
     """Simulate a run folder's exported trajectories.
@@ -530,8 +542,9 @@ def simulate_run_folder(run_dir: str | Path, names: tuple[str, ...] = RUN_NAMES,
     ----------
     run_dir : path
         A folder written by ``hexaplan plan``.
-    names : tuple of str
-        Trajectory names (default: the three extremes).
+    names : tuple of str or None
+        Trajectory names (default: the run's extremes, as its ``summary.json`` lists them:
+        :data:`RUN_NAMES` and one per extra objective).
     progress : callable, optional
         ``progress(name, done, total)``.
     **options
@@ -549,6 +562,8 @@ def simulate_run_folder(run_dir: str | Path, names: tuple[str, ...] = RUN_NAMES,
     if not run_dir.is_dir():
         raise UserError(f"{run_dir}: not a hexaplan run folder (no such folder)")
     out: dict[str, SimulationResult] = {}
+    if names is None:
+        names = _extreme_names(run_dir)
     for name in names:
         path = run_dir / "trajectories" / f"{name}.json"
         if not path.is_file() or is_sequence_solution(path):
