@@ -571,6 +571,23 @@ def test_a_front_lost_in_the_certification_names_the_limit(tmp_path, monkeypatch
     assert "leg stroke is a limit of the pose" in err and "move task.start or task.goal" in err
 
 
+def test_nothing_found_with_a_wide_control_margin_advises_a_smaller_one(tmp_path, capsys):
+    """A trial: control_margin = 100 made every candidate far infeasible, and the advice was a
+    longer duration only."""
+    from hexaplan.config import default_config_text
+
+    text = default_config_text()
+    assert text.count("control_margin = 0.0") == 1
+    path = tmp_path / "wide.toml"
+    path.write_text(text.replace("control_margin = 0.0", "control_margin = 100.0"))
+    rc = main(["plan", "--config", str(path), "--out", str(tmp_path / "run"), "--population",
+               "12", "--generations", "3", "--no-refine", "--quiet", "--no-report"])
+    err = capsys.readouterr().err
+    assert rc == NOTHING_FEASIBLE, err
+    assert err.count("\n") == 1
+    assert "a smaller trajectory.control_margin (now 100: it widens the control points' box)" in err
+
+
 def test_poses_in_metres_that_stay_in_the_assembly_mode_get_a_unit_note(tmp_path, capsys):
     """On a machine whose platform stays above its base when the positions shrink a
     thousandfold, a pose file written in metres was judged "INFEASIBLE" with six exceeded

@@ -845,7 +845,7 @@ def _print_sequence_summary(result, info: dict, out: Path) -> None:
 
 
 def _simulate_extremes(out: Path, quiet: bool = False) -> None:
-    """``plan --simulate``: the three extremes on the MuJoCo model (hexaplan.sim)."""
+    """``plan --simulate``: the extremes on the MuJoCo model (hexaplan.sim)."""
     from .progress import RunProgress
     from .sim import simulate_run_folder
 
@@ -875,11 +875,19 @@ def _report_nothing(result, info: dict, out: Path) -> int:
 
     miss = info.get("nothing_feasible") or {}
     limit = result.problem.constraint(miss.get("constraint") or "")
-    if miss.get("stage") == "certification" and limit is not None and limit.time_exponent == 0:
+    # a trial: a control_margin of 100 swept the stroke 37 times over, and the advice was only
+    # a longer duration
+    margin = result.config.trajectory.control_margin
+    wider = (f"a smaller trajectory.control_margin (now {margin:g}: it widens the control "
+             "points' box), " if margin > 0 else "")
+    if limit is not None and limit.time_exponent == 0:
+        budget = "a larger budget, " if miss.get("stage") != "certification" else ""
         advice = (f"{limit.label} is a limit of the pose, which a longer duration does not "
-                  "relax: move task.start or task.goal away from it, or relax the limit")
+                  f"relax: try {wider}{budget}move task.start or task.goal away from it, or "
+                  "relax the limit")
     else:
-        advice = "try a longer duration (trajectory.time_bounds), a larger budget or other limits"
+        advice = (f"try a longer duration (trajectory.time_bounds), {wider}a larger budget or "
+                  "other limits")
     print(f"hexaplan: {nothing_found(info)}; wrote {out}/front.csv (empty), "
           f"summary.json, config.toml, history.csv; {advice}", file=sys.stderr)
     return NOTHING_FEASIBLE
