@@ -135,7 +135,7 @@ def unit_notes(config: Config, mechanism=None) -> list[str]:
     mech = mechanism if mechanism is not None else build_mechanism(config)
     longest = float(np.max(leg_lengths(mech, pose_to_si(config.task.start))))
     return (machine_notes(config, longest if np.isfinite(longest) else 0.0)
-            + gravity_notes(config, mech) + angle_notes(config) + limit_notes(config))
+            + gravity_notes(config, mech) + angle_notes(config) + limit_notes(config, mech))
 
 
 CONE_LEAST_DEG = float(np.pi)
@@ -143,10 +143,43 @@ CONE_LEAST_DEG = float(np.pi)
 spherical joint's cone is tens of degrees; pi degrees would be a joint that hardly turns)."""
 
 
-def limit_notes(config: Config) -> list[str]:
-    """A joint-angle limit in degrees small enough to be one meant in radians
-    (:data:`CONE_LEAST_DEG`): ``base_joint_angle = 0.6`` reads 0.6 deg, and 0.6 rad is 34 deg."""
+SLOWEST_STROKE_S = 3600.0
+"""``limit_notes`` notes a velocity limit at which the full stroke takes longer than this (s):
+``velocity = 0.015`` reads 0.015 mm/s, an hour for 50 mm, and 0.015 m/s is 15 mm/s."""
+
+FORCE_SHORT = 100.0
+"""``limit_notes`` notes a force limit the static force at the start pose exceeds this many
+times over (``force = 3.5`` reads 3.5 N, and 3.5 kN is 3500 N)."""
+
+
+def limit_notes(config: Config, mechanism=None) -> list[str]:
+    """Limits whose value reads as one in another unit:
+
+    * a joint-angle limit in degrees small enough to be one meant in radians
+      (:data:`CONE_LEAST_DEG`): ``base_joint_angle = 0.6`` reads 0.6 deg, and 0.6 rad is 34 deg;
+    * a velocity limit at which a leg would take more than an hour over its stroke
+      (:data:`SLOWEST_STROKE_S`): most likely one in m/s;
+    * a force limit that the static force at the task's start exceeds a hundred times over
+      (:data:`FORCE_SHORT`, with ``mechanism``): most likely one in kN.
+    """
     notes = []
+    lim = config.limits
+    velocity, stroke = float(lim.velocity), float(lim.stroke)
+    if 0 < velocity and stroke / velocity > SLOWEST_STROKE_S:
+        notes.append(f"limits.velocity = {velocity:g}: rate limits are in mm/s (mm/s^2, "
+                     f"mm/s^3), so a leg would take {stroke / velocity / 3600:.3g} h over its "
+                     f"{stroke:g} mm stroke ({velocity:g} m/s would be {velocity * 1e3:g} mm/s)")
+    if mechanism is not None:
+        from .dynamics import static_forces
+        from .units import pose_to_si
+
+        with np.errstate(all="ignore"):
+            tau = np.abs(static_forces(mechanism, pose_to_si(config.task.start)[None]))
+        peak, force = float(np.max(tau)), float(lim.force)
+        if np.isfinite(peak) and 0 < force and peak > FORCE_SHORT * force:
+            notes.append(f"limits.force = {force:g}: forces are in N, and the legs hold "
+                         f"{peak:.4g} N at rest at the start ({force:g} kN would be "
+                         f"{force * 1e3:g} N)")
     for key in ("base_joint_angle", "platform_joint_angle"):
         value = config.limits.get(key)
         if value is not None and 0 < float(value) <= CONE_LEAST_DEG:
