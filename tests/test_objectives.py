@@ -147,6 +147,31 @@ def test_a_four_objective_plan_writes_selects_and_reports_every_extreme(four_res
     assert (folder / "figures" / "limits_min_force.png").exists()
     page = (folder / "report.html").read_text()
     assert "min force" in page and "peak leg force (N)" in page
+    assert "<h2>The four extremes</h2>" in page
+    assert "(time, energy, max actuator jerk, peak leg force)" in page
+    assert '"extra_objectives":[{"label":"peak leg force","unit":"N"}]' in page
+
+    # the plan's own table of the extremes gives the fourth objective too
+    from hexaplan.cli import _print_plan_summary
+
+    _print_plan_summary(r.run, summary, folder)
+    table = capsys.readouterr().out
+    assert "peak leg" in table and "min_force" in table     # (a narrow console wraps the header)
+
+    # a batch's rows: a column of the least peak force, for the tasks that minimised it
+    from hexaplan.batch.run import batch_csv_text, read_batch_csv, summary_row
+
+    rows = [summary_row("four", summary), summary_row("three", {**summary, "extremes": {
+        k: v for k, v in summary["extremes"].items() if k != "min_force"}})]
+    text = batch_csv_text(rows)
+    header = text.splitlines()[0].split(",")
+    assert header[2:6] == ["time_s", "energy_J", "max_jerk_mm_s3", "max_force_N"]
+    (tmp_path / "batch.csv").write_text(text)
+    back = read_batch_csv(tmp_path / "batch.csv")
+    assert back["four"]["max_force_N"] == pytest.approx(r.front[:, 3].min(), rel=1e-9)
+    assert "max_force_N" not in back["three"]
+    assert batch_csv_text(rows[1:]).splitlines()[0].split(",")[2:6] == [
+        "time_s", "energy_J", "max_jerk_mm_s3", "front_size"]
 
     assert main(["select", str(folder), "--by", "min-force"]) == 0
     out = capsys.readouterr().out

@@ -1195,7 +1195,9 @@ def _print_plan_summary(result, info: dict, out: Path) -> None:
             table.add_row(k, *cells)
         console.print(table)
     ext = Table(title="Extremes of the certified front")
-    for col in ("solution", "t (s)", "E (J)", "max jerk (mm/s^3)", "binding (certified)"):
+    extra = result.problem.objectives[3:]
+    for col in ("solution", "t (s)", "E (J)", "max jerk (mm/s^3)",
+                *(f"{o.label} ({o.unit})" for o in extra), "binding (certified)"):
         ext.add_column(col, justify="right")
     names = result.problem.names
     for name, entry in info["extremes"].items():
@@ -1212,7 +1214,8 @@ def _print_plan_summary(result, info: dict, out: Path) -> None:
             cell = (f"none (sampled {names[int(np.argmax(sampled))]} {sampled.max():.3f}; "
                     f"bound {worst} {bound.max():.3f})")
         ext.add_row(name, sig(entry["time_s"]), sig(entry["energy_J"]),
-                    sig(entry["max_jerk_mm_s3"], 4), cell)
+                    sig(entry["max_jerk_mm_s3"], 4), *(sig(entry[o.name], 6) for o in extra),
+                    cell)
     console.print(ext)
     lb = info["lower_bounds"]
     n = info["front_size"]

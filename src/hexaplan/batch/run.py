@@ -24,7 +24,9 @@ task_digest``
   exceed), or ``error`` (the task failed for another reason: a bug, a worker that died
   three times running it, a run folder in use; ``reason`` says which; ``--resume`` redoes it);
 * ``time_s``, ``energy_J``, ``max_jerk_mm_s3``: the extremes of the front (least time, least
-  energy, least jerk, each over the whole front); ``front_size``;
+  energy, least jerk, each over the whole front), then, when a task minimised an extra
+  objective (``[objectives] extra``), a column of its least value named as the objective
+  (``max_force_N``; empty for the tasks without it); ``front_size``;
 * ``binding``: the limit that binds the fastest motion (utilisation >= 0.98), empty if none;
 * ``wall_s``: the task's wall time on its worker (planning and writing);
 * ``task_digest``: the first 16 hex digits of the task's resolved config digest (machine,
@@ -183,7 +185,24 @@ def summary_row(task_id: str, info: dict) -> dict:
                energy_J=float(ext["min_energy"]["energy_J"]),
                max_jerk_mm_s3=float(ext["min_jerk"]["max_jerk_mm_s3"]),
                front_size=size, binding=ext["min_time"].get("binding") or "")
+    for o in _extra_objectives():
+        if o.name in (ext.get(o.extreme) or {}):
+            row[o.name] = float(ext[o.extreme][o.name])
     return row
+
+
+def _extra_objectives():
+    from ..objectives import EXTRA_OBJECTIVES
+
+    return [make() for make in EXTRA_OBJECTIVES.values()]
+
+
+def _columns(rows: list[dict]) -> tuple[str, ...]:
+    """:data:`BATCH_COLUMNS`, with a column after the jerk for each extra objective that some
+    row has."""
+    extra = tuple(o.name for o in _extra_objectives() if any(o.name in r for r in rows))
+    k = BATCH_COLUMNS.index("max_jerk_mm_s3") + 1
+    return BATCH_COLUMNS[:k] + extra + BATCH_COLUMNS[k:]
 
 
 def _fmt(value) -> str:
@@ -196,11 +215,13 @@ def _fmt(value) -> str:
 
 def batch_csv_text(rows: Iterable[dict]) -> str:
     """``batch.csv`` text of ``rows`` (in the order given)."""
+    rows = list(rows)
+    columns = _columns(rows)
     buf = io.StringIO()
     out = csv.writer(buf, lineterminator="\n")
-    out.writerow(BATCH_COLUMNS)
+    out.writerow(columns)
     for row in rows:
-        out.writerow([_fmt(row.get(c)) for c in BATCH_COLUMNS])
+        out.writerow([_fmt(row.get(c)) for c in columns])
     return buf.getvalue()
 
 
@@ -218,6 +239,9 @@ def _parse_row(raw: dict) -> dict:
            "reason": raw.get("reason") or "", "task_digest": raw.get("task_digest") or ""}
     for key in ("time_s", "energy_J", "max_jerk_mm_s3", "wall_s"):
         row[key] = number(key)
+    for o in _extra_objectives():
+        if number(o.name) is not None:
+            row[o.name] = number(o.name)
     row["front_size"] = number("front_size", int)
     if row["status"] not in STATUSES:
         raise ValueError("status")

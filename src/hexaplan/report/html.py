@@ -114,6 +114,13 @@ def report_data(run: RunData) -> dict:
               "duration": sol["duration"]} for i, sol in enumerate(run.front)]
     ref = run.summary.get("reference") or {}
     matches = [{"index": (row.get("matched_by") or {}).get("index")} for row in ref.get("points") or []]
+    from ..objectives import make_objectives
+
+    extra = make_objectives(extra=cfg.objectives.extra)[3:]
+
+    def styles(table: dict) -> dict:            # the known extremes' and this run's own
+        return {**table, **{name: table[name] for name in run.extremes}}
+
     return {
         "front": front,
         "extremes": run.extremes,
@@ -123,9 +130,10 @@ def report_data(run: RunData) -> dict:
         "util_keys": list(run.util_keys),
         "limit_text": {k: f"{_limit_value(v.setting)} {_unit(v.unit)}".strip()
                        for k, v in run.limit_info.items()},
-        "labels": SOLUTION_LABELS,
-        "markers": SOLUTION_MARKERS,
-        "colours": {"legs": list(LEG_COLOURS), "solutions": SOLUTION_COLOURS,
+        "labels": styles(SOLUTION_LABELS),
+        "markers": styles(SOLUTION_MARKERS),
+        "extra_objectives": [{"label": o.label, "unit": o.unit} for o in extra],
+        "colours": {"legs": list(LEG_COLOURS), "solutions": styles(SOLUTION_COLOURS),
                     "coords": [[c, _DASHES[d]] for c, d in COORD_STYLES]},
         "mechanism": {"degree": cfg.trajectory.degree, "rest_points": 3,
                       "euler": cfg.mechanism.euler, "start": list(cfg.task.start),
@@ -277,6 +285,14 @@ def _table3(run: RunData, rows: list) -> str:
     return f'<div class="scroll"><table id="table3">{head}{"".join(body)}</table></div>'
 
 
+def _objective_words(run: RunData) -> str:
+    """``time, energy, max actuator jerk`` and the labels of any extra objective."""
+    from ..objectives import make_objectives
+
+    extra = make_objectives(extra=run.config.objectives.extra)[3:]
+    return ", ".join(["time", "energy", "max actuator jerk"] + [o.label for o in extra])
+
+
 def _extremes(run: RunData) -> str:
     from ..problem import BINDING, binding_order
 
@@ -355,7 +371,7 @@ def render_html(run: RunData, figures: list[Figure]) -> str:
         "title": _e(f"hexaplan run report — {run.config.mechanism.name}"),
         "version": _e(version),
         "subtitle": _e(f"Run folder {run.run_dir.resolve().name}: multi-objective trajectory "
-                       f"planning (time, energy, max actuator jerk), {s.get('algorithm', '?')} "
+                       f"planning ({_objective_words(run)}), {s.get('algorithm', '?')} "
                        f"seed {s.get('seed', '?')}; units mm, deg, s, J, N."),
         "metadata": _metadata(run),
         "degree": str(run.config.trajectory.degree),
@@ -363,6 +379,8 @@ def render_html(run: RunData, figures: list[Figure]) -> str:
         "select_buttons": _select_buttons(run),
         "reference": _reference_section(run),
         "extremes": _extremes(run),
+        "extremes_title": "The " + ({3: "three", 4: "four", 5: "five"}.get(
+            len(run.extremes) or 3, str(len(run.extremes))) + " extremes"),
         "figures": _figures(figures, run.run_dir),
         "config": _e(run.config_text),
         "data": _script_json(report_data(run)),

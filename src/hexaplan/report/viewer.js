@@ -375,6 +375,7 @@
       `<tr><th>time t<sub>f</sub></th><td>${M.fmt(f.o[0], 6)} s</td></tr>` +
       `<tr><th>energy</th><td>${M.fmt(f.o[1], 5)} J` + (e.length ? ` <span class="muted">(net ${M.fmt(e[1], 4)} J, regenerative ${M.fmt(e[2], 4)} J)</span>` : "") + `</td></tr>` +
       `<tr><th>max leg jerk</th><td>${M.fmt(f.o[2], 5)} mm/s³</td></tr>` +
+      (D.extra_objectives || []).map((o, k) => `<tr><th>${o.label}</th><td>${M.fmt(f.o[3 + k], 5)} ${o.unit}</td></tr>`).join("") +
       `<tr><th>interior knots</th><td>${f.knots.map((t) => M.fmt(t, 4)).join(", ")} s</td></tr>`;
     document.getElementById("sel-util").innerHTML = UTIL.map((u, k) => {
       const v = f.u[k], pct = Math.min(100, 100 * v);
