@@ -387,7 +387,7 @@
     const coord = (lo, labels, offset) => labels.map((lab, k) => ({
       y: s.pose.map((p) => p[lo + k] - (offset ? mech.start[lo + k] : 0)),
       colour: C.coords[k][0], dash: C.coords[k][1],
-      label: offset && mech.start[lo + k] ? `${lab} − ${M.fmt(mech.start[lo + k], 6)}` : lab,
+      label: offset && mech.start[lo + k] ? `${lab} ${mech.start[lo + k] < 0 ? "+" : "−"} ${M.fmt(Math.abs(mech.start[lo + k]), 6)}` : lab,
     }));
     linePlot(document.getElementById("plot-pos"), { title: "platform position", ylabel: "from start (mm)", x: s.t, series: coord(0, ["x", "y", "z"], true) });
     linePlot(document.getElementById("plot-ori"), { title: "platform orientation", ylabel: "angle (deg)", x: s.t, series: coord(3, ["α", "β", "γ"], false) });
