@@ -110,7 +110,10 @@ def _draw_tracking(result: SimulationResult, fig, axes) -> None:
     for i in range(6):
         ax.plot(t, np.maximum(np.abs(result.feedback[:, i]), floor), lw=1, color=LEG_COLOURS[i],
                 label=f"|fb {i + 1}|")
-    ax.plot(t, np.maximum(np.abs(result.dynamic_force).max(axis=1), floor), color="k", lw=1.2,
+    # during the plan only: at rest after it (--hold) the dynamic part is zero, and its floor
+    # stretched the log axis down nine decades (a trial)
+    dynamic = np.maximum(np.abs(result.dynamic_force).max(axis=1), floor)
+    ax.plot(t, np.where(t <= result.duration * (1 + 1e-9), dynamic, np.nan), color="k", lw=1.2,
             ls="--", label="largest |dynamic part| of the plan's force")
     ax.set_yscale("log")
     ax.set_ylabel("force (N)")
