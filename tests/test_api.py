@@ -284,7 +284,11 @@ def test_export_picks_json_from_the_file_name_on_the_command_line_as_in_python(s
     assert main(["export", str(sol), "--rate", "50", "--format", "json", "--out",
                  str(tmp_path / "e.txt")]) == 0
     assert json.loads((tmp_path / "e.txt").read_text())["columns"][0] == "t_s"
-    capsys.readouterr()
+    # the line says how large the file came out (a 1 MHz export wrote 790 MB without a word)
+    from hexaplan.text import file_size
+
+    assert f"-> {tmp_path / 'e.txt'} ({file_size((tmp_path / 'e.txt').stat().st_size)}; " \
+        "certified on " in capsys.readouterr().out
     for fmt, name in (("csv", "e.json"), ("json", "e.CSV")):
         assert main(["export", str(sol), "--rate", "50", "--format", fmt, "--out",
                      str(tmp_path / name)]) == 2

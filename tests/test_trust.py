@@ -402,6 +402,29 @@ def test_a_nan_objective_in_a_front_is_refused_naming_the_member(run_folder, tmp
                    "finite")
 
 
+def test_an_export_larger_than_the_free_disk_is_refused_before_it_is_written(
+        run_folder, tmp_path, capsys, monkeypatch):
+    """A rate typed in Hz for kHz writes gigabytes: one that the disk cannot hold is refused
+    up front, nothing written, and a large one that fits is announced with its size."""
+    import shutil
+
+    from hexaplan.export import ROW_BYTES, setpoint_count
+
+    sol = str(run_folder / "trajectories" / "min_time.json")
+    duration = json.loads(Path(sol).read_text())["duration"]
+    rows = setpoint_count(float(np.ravel(duration)[0]), 1e4)
+    real = shutil.disk_usage
+    free = int(rows * ROW_BYTES["csv"] / 2)
+    monkeypatch.setattr(shutil, "disk_usage", lambda p: real(p)._replace(free=free))
+    one_line_error(capsys, main(["export", sol, "--rate", "1e4", "--out", str(tmp_path / "x.csv")]),
+                   f"{rows} setpoints would take about", "is free on its disk; nothing written")
+    assert list(tmp_path.iterdir()) == []
+    monkeypatch.undo()
+    monkeypatch.setattr("hexaplan.cli.LARGE_EXPORT_BYTES", 1000.0)
+    assert main(["export", sol, "--rate", "100", "--out", str(tmp_path / "y.csv")]) == 0
+    assert "setpoints at 100 Hz: writing about" in capsys.readouterr().err
+
+
 def test_silly_rates_and_empty_outputs_are_refused(run_folder, tmp_path, capsys):
     sol = str(run_folder / "trajectories" / "min_time.json")
     one_line_error(capsys, main(["export", sol, "--rate", "1e-300", "--out", str(tmp_path / "x.csv")]),

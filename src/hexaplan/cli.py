@@ -20,7 +20,7 @@ from pathlib import Path
 from .config import Config, load_config, shipped_config_text, shipped_configs
 from .errors import UserError
 from .optimize.algorithms import algorithm_names
-from .text import decimals, expected_number, printable, sig
+from .text import decimals, expected_number, file_size, printable, sig
 
 # numpy and the model are imported inside the commands, so that the process is ready to
 # handle SIGTERM (as an interrupt) within a few tens of milliseconds of starting
@@ -29,6 +29,8 @@ __all__ = ["main", "build_parser", "NOTHING_FEASIBLE"]
 
 NOTHING_FEASIBLE = 3
 """Exit status of ``plan`` when no feasible motion was found (2 is bad input)."""
+LARGE_EXPORT_BYTES = 1e9
+"""An export estimated larger than this (bytes) says so before it is written."""
 
 
 def number_argument(kind: str = "positive", cast=float):
@@ -1104,8 +1106,10 @@ def cmd_export(args) -> int:
         seq = open_sequence(args.solution, data)
         suffix = ".setpoints.json" if args.format == "json" else ".setpoints.csv"
         out = _output(args.out, Path(args.solution).with_suffix(suffix), args.solution)
+        _large_export_note(check_setpoint_rate(seq.duration, args.rate, seq.where), args)
         n, certs = write_sequence_setpoints(out, seq, args.rate, args.format)
-        print(f"{n} setpoints at {args.rate:g} Hz -> {out} (one continuous file: "
+        print(f"{n} setpoints at {args.rate:g} Hz -> {out} ({file_size(out.stat().st_size)}; "
+              "one continuous file: "
               f"{len(certs)} stages, each certified, at rest during its dwell)")
         durations = [float(s.duration[0]) for s in seq.splines]
         k = durations.index(min(durations))
@@ -1119,7 +1123,8 @@ def cmd_export(args) -> int:
     check_sample_count(spline, args.rate, sol.where)
     suffix = ".setpoints.json" if args.format == "json" else ".setpoints.csv"
     out = _output(args.out, Path(args.solution).with_suffix(suffix), args.solution)
-    check_setpoint_rate(float(spline.duration[0]), args.rate, sol.where)
+    n = check_setpoint_rate(float(spline.duration[0]), args.rate, sol.where, out, args.format)
+    _large_export_note(n, args)
     try:
         n, cert = write_setpoints(out, problem, config, spline, args.rate, args.format, sol.where)
     except UserError as exc:
@@ -1129,13 +1134,23 @@ def cmd_export(args) -> int:
         if note is None:
             raise
         raise UserError(f"{exc}; {note}") from None
-    print(f"{n} setpoints at {args.rate:g} Hz -> {out} (certified on {cert.samples} samples, "
+    print(f"{n} setpoints at {args.rate:g} Hz -> {out} ({file_size(out.stat().st_size)}; "
+          f"certified on {cert.samples} samples, "
           f"every instant; highest certified utilisation {cert.bound.max():.4f})")
     warning = few_periods_warning(float(spline.duration[0]), args.rate)
     if warning:
         print(f"hexaplan: warning: {warning}", file=sys.stderr)
     _default_note(opened)
     return 0
+
+
+def _large_export_note(rows: int, args) -> None:
+    """Before a large export (a rate typed in kHz as Hz writes gigabytes): its size, about."""
+    from .export import estimated_size
+
+    size = estimated_size(rows, args.format)
+    if size > LARGE_EXPORT_BYTES:
+        _note(f"{rows} setpoints at {args.rate:g} Hz: writing about {file_size(size)}")
 
 
 def _default_note(opened) -> None:

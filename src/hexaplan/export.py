@@ -26,10 +26,13 @@ from .trajectory import Spline, repeated_knot_words, samples_at
 from .units import MM
 
 __all__ = ["setpoints", "export_columns", "write_setpoints", "certify_or_refuse", "file_format",
-           "setpoint_count", "MAX_SETPOINTS"]
+           "setpoint_count", "estimated_size", "check_room", "MAX_SETPOINTS", "ROW_BYTES"]
 
 MAX_SETPOINTS = 10_000_000
 """Most rows an export may hold."""
+ROW_BYTES = {"csv": 460, "json": 640}
+"""Bytes of one setpoint row, a little above those of the default machine's exports (443 in
+CSV, 615 in JSON): a disk that has less room is refused before anything is written."""
 
 
 def export_columns(n_legs: int = 6) -> list[str]:
@@ -60,10 +63,36 @@ def few_periods_warning(duration: float, rate: float) -> str | None:
             f"Hz gives {MIN_PERIODS} periods")
 
 
-def check_setpoint_rate(duration: float, rate: float, source: str) -> int:
+def estimated_size(rows: int, fmt: str) -> int:
+    """Bytes of an export of ``rows`` setpoints, about (:data:`ROW_BYTES`)."""
+    return int(rows * ROW_BYTES[fmt])
+
+
+def check_room(path: str | Path, rows: int, fmt: str) -> int:
+    """The estimated size of an export of ``rows`` into ``path``, refused (one-line UserError,
+    nothing written) when it exceeds the free space of the folder's disk."""
+    import shutil
+
+    from .text import file_size
+
+    size = estimated_size(rows, fmt)
+    folder = Path(path).resolve().parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    free = shutil.disk_usage(folder).free
+    if size > free:
+        raise UserError(f"{path}: {rows} setpoints would take about {file_size(size)}, and "
+                        f"{file_size(free)} is free on its disk; nothing written (a lower "
+                        f"{option('--rate', 'rate')} or another disk)")
+    return size
+
+
+def check_setpoint_rate(duration: float, rate: float, source: str, path=None,
+                        fmt: str = "csv") -> int:
     """The rows of an export of ``duration`` s at ``rate`` Hz, refused (one-line UserError)
     when its period is longer than the motion (the second setpoint would come after the
-    motion's end: at 1e-9 Hz, 1e9 s after its start) or when there are too many."""
+    motion's end: at 1e-9 Hz, 1e9 s after its start), when there are too many, or, given the
+    file's ``path``, when they would not fit on its disk (:func:`check_room`)."""
     n = setpoint_count(duration, rate)
     given = f"{option('--rate', 'rate')} {rate:g} Hz"
     if n < 2 or not 1.0 / rate <= duration:
@@ -73,6 +102,8 @@ def check_setpoint_rate(duration: float, rate: float, source: str) -> int:
     if n > MAX_SETPOINTS:
         raise UserError(f"{source}: {duration:g} s at {given} would be {n:.3g} setpoints; at "
                         f"most {MAX_SETPOINTS:.0e} are allowed")
+    if path is not None:
+        check_room(path, n, fmt)
     return n
 
 
@@ -134,7 +165,7 @@ def write_setpoints(path: str | Path, problem: Problem, config: Config, spline: 
                     rate: float, fmt: str, source: str) -> tuple[int, Certificate]:
     """Certify, then write the setpoints of one spline as CSV (``#`` header lines) or JSON."""
     duration = float(spline.duration[0])
-    n = check_setpoint_rate(duration, rate, source)
+    n = check_setpoint_rate(duration, rate, source, path, fmt)
     cert = certify_or_refuse(problem, spline, source)
     meta = {
         "hexaplan": "export", "solution": source, "rate_hz": rate, "samples": n,

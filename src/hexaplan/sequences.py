@@ -248,7 +248,7 @@ def write_sequence_setpoints(path: str | Path, seq: OpenSequence, rate: float, f
     from .export import _rows, certify_or_refuse, check_setpoint_rate, export_columns
 
     total = seq.duration
-    n = check_setpoint_rate(total, rate, seq.where)
+    n = check_setpoint_rate(total, rate, seq.where, path, fmt)
     for k, sp in enumerate(seq.splines):
         # as for a single move: a stage's motion needs two setpoints within it (at 0.25 Hz a
         # 0.5 s lift fell between two of them, and the controller stepped over it)

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["sig", "decimals", "printable", "expected_number"]
+__all__ = ["sig", "decimals", "printable", "expected_number", "file_size"]
 
 
 def sig(value: float, digits: int = 5) -> str:
@@ -24,6 +24,16 @@ def sig(value: float, digits: int = 5) -> str:
     if -4 <= mag < 9:
         return f"{value:.{decimals(value, 0, digits)}f}"
     return f"{value:.{digits - 1}e}"
+
+
+def file_size(n_bytes: int) -> str:
+    """A file's size for people, in decimal units: ``512 B``, ``48.2 kB``, ``790 MB``."""
+    value = float(n_bytes)
+    for unit in ("B", "kB", "MB", "GB"):
+        if value < 999.5 or unit == "GB":
+            return f"{value:.0f} {unit}" if unit == "B" else f"{sig(value, 3)} {unit}"
+        value /= 1000.0
+    raise AssertionError("unreachable")
 
 
 def decimals(values, least: int = 0, digits: int = 5, most: int = 12) -> int:
