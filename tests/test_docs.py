@@ -82,7 +82,9 @@ AVX-512 (``docs/regenerate.py``, 2026-12-23). hexaplan pins OpenBLAS's kernels a
 loops to the ones every AVX2 processor runs (:mod:`hexaplan._numerics`), which should give the
 same last digits everywhere; on another kind of processor that is not proven, so there the
 guide's checks run but a difference is reported as an expected failure (and agreement as an
-unexpected pass) instead of failing the suite. The README's shown outputs do not depend on it."""
+unexpected pass) instead of failing the suite. The README's shown outputs do not depend on it.
+Seen agree: every page on an AMD EPYC with AVX-512 (2026-12-24, the slow suite: 14
+unexpected passes, no expected failure)."""
 
 
 def processor() -> tuple[str, bool]:
