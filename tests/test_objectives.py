@@ -62,9 +62,12 @@ def test_an_extra_objective_keeps_the_reference_comparison(four):
     assert set(four.reference.made_for) == set(made_for(four))
 
 
+KNOWN = ", ".join(repr(name) for name in EXTRA_OBJECTIVES)   # one's own objectives too
+
+
 @pytest.mark.parametrize("extra, message", [
-    ('"max_force_N"', "objectives.extra must be a list of names, each one of 'max_force_N'"),
-    ('["peak_power"]', "objectives.extra[0] must be one of 'max_force_N', got"),
+    ('"max_force_N"', f"objectives.extra must be a list of names, each one of {KNOWN}"),
+    ('["no_such_objective"]', f"objectives.extra[0] must be one of {KNOWN}, got"),
     ('["max_force_N", "max_force_N"]', "objectives.extra[1]: objective max_force_N appears twice"),
     ('[3]', "objectives.extra[0] must be one of"),
 ])
@@ -145,6 +148,10 @@ def test_a_four_objective_plan_writes_selects_and_reports_every_extreme(four_res
     assert header[:5] == ["time_s", "energy_J", "max_jerk_mm_s3", "max_force_N", "util_stroke"]
     assert (folder / "trajectories" / "min_force.csv").exists()
     assert (folder / "figures" / "limits_min_force.png").exists()
+    # the Pareto figure draws time, energy and jerk; a figure of its own the fourth against them
+    assert (folder / "figures" / "pareto_extra.png").exists()
+    svg = (folder / "figures" / "pareto_extra.svg").read_text()
+    assert "peak leg force (N)" in svg and "max leg jerk" in svg
     page = (folder / "report.html").read_text()
     assert "min force" in page and "peak leg force (N)" in page
     assert "<h2>The four extremes</h2>" in page
@@ -172,6 +179,19 @@ def test_a_four_objective_plan_writes_selects_and_reports_every_extreme(four_res
     assert "max_force_N" not in back["three"]
     assert batch_csv_text(rows[1:]).splitlines()[0].split(",")[2:6] == [
         "time_s", "energy_J", "max_jerk_mm_s3", "front_size"]
+    # ... and batch's printed table has the column too, a dash for the task without it
+    from types import SimpleNamespace
+
+    from hexaplan.batch.command import _table
+    from hexaplan.text import sig
+
+    for r_ in rows:
+        r_.setdefault("reason", "")
+    _table(SimpleNamespace(rows=rows))
+    printed = capsys.readouterr().out.splitlines()
+    assert printed[0].split()[2:6] == ["time_s", "energy_J", "jerk_mm_s3", "max_force_N"]
+    assert printed[1].split()[5] == sig(back["four"]["max_force_N"])
+    assert printed[2].split()[5] == "-"
 
     assert main(["select", str(folder), "--by", "min-force"]) == 0
     out = capsys.readouterr().out
@@ -194,3 +214,61 @@ def test_every_registered_objective_has_a_name_short_and_box(four):
         assert box is None or box["hi"] > box["lo"]
     assert isinstance(EXTRA_OBJECTIVES["max_force_N"](), PeakForce)
     assert _lc().objectives.extra == ()
+
+
+def test_the_search_progress_line_shows_the_best_of_a_fourth_objective(four_result):
+    """Each generation's line gives the best of every objective, the peak force too (the
+    history records carry it; the line showed only time, energy and jerk)."""
+    import io
+
+    from hexaplan.progress import RunProgress
+    from hexaplan.text import sig
+
+    last = four_result.history[-1]
+    assert last["best_max_force_N"] > 0
+    out = io.StringIO()
+    RunProgress(stream=out)(last | {"target": last["generation"]})
+    line = out.getvalue()
+    assert f"force {sig(last['best_max_force_N'], 4)} N" in line and "jerk" in line
+
+
+def test_an_objective_of_ones_own_is_one_class_and_one_entry(monkeypatch, tmp_path, capsys):
+    """A developer's own objective, added as the docs say (a subclass and a registry entry,
+    nothing else), goes through plan, the files, select, batch's table and the report with
+    its own name, unit and extreme; its values agree with the written trajectory."""
+    from dataclasses import dataclass
+
+    from hexaplan.cli import main
+    from hexaplan.objectives import Objective, largest
+
+    @dataclass(frozen=True)
+    class PeakPower(Objective):
+        def value(self, prof, duration, energies, valid):
+            return largest(prof.power, valid)
+
+        def box(self, report, config):
+            return {"lo": 0.0, "hi": config.limits.force * config.limits.velocity * 1e-3}
+
+    monkeypatch.setitem(EXTRA_OBJECTIVES, "max_power_W", lambda: PeakPower(
+        "max_power_W", "peak leg power", "W", reduction="max", short="power"))
+    config = parse_config(_with_extra('["max_power_W"]'), "power.toml")
+    r = hp.plan(config, **BUDGET)
+    assert r.front.shape[1] == 4 and "min_power" in r.extremes
+    folder = r.save(tmp_path / "run")
+    # the written trajectory of the least-power member: its largest |power| is the objective
+    with open(folder / "trajectories" / "min_power.csv") as fh:
+        rows = [line for line in fh if not line.startswith("#")]
+    header = rows[0].strip().split(",")
+    data = np.loadtxt(rows[1:], delimiter=",")
+    cols = [header.index(f"power{i}_W") for i in range(1, 7)]
+    best = r.select("min-power")
+    assert np.abs(data[:, cols]).max() == pytest.approx(best.objectives["max_power_W"], rel=2e-3)
+    assert main(["select", str(folder), "--by", "min-power"]) == 0
+    assert "peak leg power" in capsys.readouterr().out
+    page = (folder / "report.html").read_text()
+    assert "peak leg power (W)" in page and "units mm, deg, s, J, N, W." in page
+    assert (folder / "figures" / "pareto_extra.png").exists()
+    from hexaplan.report.style import SOLUTION_COLOURS, SOLUTION_MARKERS
+
+    assert (SOLUTION_COLOURS["min_power"], SOLUTION_MARKERS["min_power"]) != (
+        SOLUTION_COLOURS["min_force"], SOLUTION_MARKERS["min_force"])

@@ -1327,8 +1327,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("dir", help="run folder written by hexaplan plan")
     p.add_argument("--by", required=True,
                    help="min-time | min-energy | min-jerk | knee | weights=W1,W2,W3 (one weight "
-                        "per objective; min-force and a fourth weight for a run that also "
-                        "minimised [objectives] extra = [\"max_force_N\"])")
+                        "per objective; for a run that also minimised an [objectives] extra "
+                        "objective, its extreme and one more weight: min-force for max_force_N, "
+                        "min-SHORT for an objective of one's own)")
     p.add_argument("--out", type=_path, help="solution JSON (default DIR/selected-KIND.json)")
     p.set_defaults(func=cmd_select)
 

@@ -10,12 +10,19 @@ number per motion (SI), names it and gives its interface unit:
 * ``max_jerk_mm_s3``: the largest ``|l_i'''|`` over legs and time, compared on a log scale
   (a front spans several decades of it).
 
-More objectives are data too: :data:`EXTRA_OBJECTIVES` maps a name to the objective that
-``[objectives] extra = [name, ...]`` adds after these three (shipped: ``max_force_N``, the
-largest actuator force, for sizing the drives). Adding one is a subclass with its
-:meth:`Objective.value` (and, to count in the hypervolume, its :meth:`Objective.box`) and one
-entry in that dict; the search, the refinement, the certification, ``select`` (``min-<short>``,
-``weights=`` with one weight each), the extremes, the files and the report take any number.
+More objectives are data too: :data:`EXTRA_OBJECTIVES` maps a name to a function of no
+arguments that makes the objective ``[objectives] extra = [name, ...]`` adds after these three
+(shipped: ``max_force_N``, the largest actuator force, for sizing the drives). Adding one is a
+subclass with its :meth:`Objective.value` (and, to count in the hypervolume, its
+:meth:`Objective.box`) and one entry in that dict: :class:`PeakForce` is the example. Its
+``value`` reads the sampled motion in SI units (the :class:`~hexaplan.profile.Profile`'s
+``lengths``, ``force``, ``power`` ..., each ``(n, samples, 6)``: :func:`largest` takes the
+largest magnitude over the valid samples), and ``scale`` turns it into the interface unit;
+its ``box`` is in interface units, from the config (``config.limits`` is in mm, s and N).
+The search, the certification, ``select`` (``min-<short>``, ``weights=`` with one weight
+each), the extremes, the files, the figures and the report take any number. The
+refinement's SLSQP sub-problems aim at the least time, jerk and energy only: its motions
+carry every objective, but none is refined toward an extra one.
 """
 
 from __future__ import annotations
@@ -27,7 +34,8 @@ import numpy as np
 from .units import MM
 
 __all__ = ["Objective", "Duration", "Energy", "MaxJerk", "PeakForce", "ENERGIES", "energy_integrals",
-           "make_objectives", "OBJECTIVE_NAMES", "EXTRA_OBJECTIVES", "extreme_names"]
+           "make_objectives", "OBJECTIVE_NAMES", "EXTRA_OBJECTIVES", "extra_objectives", "largest",
+           "extreme_names"]
 
 ENERGIES = ("absolute", "net", "regenerative")
 OBJECTIVE_NAMES = ("time_s", "energy_J", "max_jerk_mm_s3")
@@ -104,7 +112,7 @@ class Objective:
         raise NotImplementedError
 
 
-def _largest(values: np.ndarray, valid: np.ndarray) -> np.ndarray:
+def largest(values: np.ndarray, valid: np.ndarray) -> np.ndarray:
     """``(n,)`` the largest ``|value|`` of ``(n, s, k)`` over the valid samples (``inf`` when
     not finite)."""
     a = np.abs(values)
@@ -140,7 +148,7 @@ class Energy(Objective):
 @dataclass(frozen=True)
 class MaxJerk(Objective):
     def value(self, prof, duration, energies, valid):
-        return _largest(prof.lengths[..., 3, :], valid)
+        return largest(prof.lengths[..., 3, :], valid)
 
     def box(self, report, config):
         """From the jerk floor to the jerk limit (compared on a log10 scale)."""
@@ -154,7 +162,7 @@ class PeakForce(Objective):
     limit only bounds."""
 
     def value(self, prof, duration, energies, valid):
-        return _largest(prof.force, valid)
+        return largest(prof.force, valid)
 
     def box(self, report, config):
         """From 0 to the force limit."""
@@ -165,7 +173,14 @@ EXTRA_OBJECTIVES = {
     "max_force_N": lambda: PeakForce("max_force_N", "peak leg force", "N",
                                      reduction="max", short="force"),
 }
-"""The objectives ``[objectives] extra`` may add, by the name of their column in files."""
+"""The objectives ``[objectives] extra`` may add, by the name of their column in files: each
+value makes the objective (a class with its fields, as ``PeakForce(...)`` here)."""
+
+
+def extra_objectives() -> list[Objective]:
+    """One of each objective ``[objectives] extra`` may add (:data:`EXTRA_OBJECTIVES`): what
+    reads a run's files looks for their columns."""
+    return [make() for make in EXTRA_OBJECTIVES.values()]
 
 
 def make_objectives(energy: str = "absolute", extra=()) -> tuple[Objective, ...]:

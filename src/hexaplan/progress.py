@@ -56,6 +56,11 @@ class RunProgress:
             return ""
         text = (f"front {rec['front']:>3}  t {sig(rec['best_time_s'], 5)} s  "
                 f"E {sig(rec['best_energy_J'], 4)} J  jerk {sig(rec['best_max_jerk_mm_s3'], 4)} mm/s^3")
+        from .objectives import extra_objectives       # (numpy: not on importing this module)
+
+        for o in extra_objectives():                   # a fourth objective's best, if minimised
+            if f"best_{o.name}" in rec:
+                text += f"  {o.short} {sig(rec[f'best_{o.name}'], 4)} {o.unit}"
         if rec.get("closest_miss"):
             text += f"  (none feasible yet: {rec['closest_miss']})"
         return text

@@ -119,18 +119,25 @@ def _table(result) -> None:
     import re
 
     from ..text import printable, sig
+    from .run import BATCH_COLUMNS, _columns
 
-    print(f"{'id':<12} {'status':<16} {'time_s':>9} {'energy_J':>10} {'jerk_mm_s3':>11} "
-          f"{'front':>5}  binding")
+    # the three objectives, then a column for each extra objective that some task minimised
+    # (as batch.csv has)
+    keys = ("time_s", "energy_J", "max_jerk_mm_s3")
+    extra = tuple(k for k in _columns(result.rows) if k not in BATCH_COLUMNS)
+    heads = {"time_s": 9, "energy_J": 10, "max_jerk_mm_s3": 11}
+    widths = [heads[k] for k in keys] + [max(len(k), 10) for k in extra]
+    names = ["time_s", "energy_J", "jerk_mm_s3", *extra]
+    print(f"{'id':<12} {'status':<16} "
+          + " ".join(f"{n:>{w}}" for n, w in zip(names, widths)) + f" {'front':>5}  binding")
     for row in result.rows:
-        cells = [sig(row[k]) if row[k] is not None else "-"
-                 for k in ("time_s", "energy_J", "max_jerk_mm_s3")]
+        cells = [sig(row[k]) if row.get(k) is not None else "-" for k in keys + extra]
         front = "-" if row["front_size"] is None else str(row["front_size"])
         # the row names its task: the reason's "config [task id, line n]: " would repeat it
         reason = re.sub(r"^.*? \[task [^\]]*\]: ", "", row["reason"] or "")
         tail = row["binding"] or ("-" if row["status"] == "ok" else printable(reason)[:70])
-        print(f"{printable(row['id']):<12} {row['status']:<16} {cells[0]:>9} {cells[1]:>10} "
-              f"{cells[2]:>11} {front:>5}  {tail}")
+        print(f"{printable(row['id']):<12} {row['status']:<16} "
+              + " ".join(f"{c:>{w}}" for c, w in zip(cells, widths)) + f" {front:>5}  {tail}")
 
 
 def run(args) -> int:

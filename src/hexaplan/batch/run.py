@@ -75,6 +75,7 @@ from typing import Callable, Iterable
 from ..config import Config, config_dict, config_digest
 from ..errors import UserError, option
 from ..io import atomic_write, read_json
+from ..objectives import extra_objectives as _extra_objectives
 from ..rundir import RunLock, check_complete
 from ..text import printable
 from .tasks import BatchTask, check_id, read_tasks, task_config
@@ -189,12 +190,6 @@ def summary_row(task_id: str, info: dict) -> dict:
         if o.name in (ext.get(o.extreme) or {}):
             row[o.name] = float(ext[o.extreme][o.name])
     return row
-
-
-def _extra_objectives():
-    from ..objectives import EXTRA_OBJECTIVES
-
-    return [make() for make in EXTRA_OBJECTIVES.values()]
 
 
 def _columns(rows: list[dict]) -> tuple[str, ...]:

@@ -28,7 +28,8 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure as MplFigure
 
 __all__ = ["Figure", "make_figures", "render_jobs", "pareto_figure", "pose_figure",
-           "legs_figure", "limits_figure", "safety_figure", "simulation_caption"]
+           "legs_figure", "limits_figure", "safety_figure", "extra_objectives_figure",
+           "simulation_caption"]
 
 
 @dataclass
@@ -69,8 +70,15 @@ def _halo():
     return [patheffects.withStroke(linewidth=3, foreground="white")]
 
 
+def _reference(run: RunData, *columns: int) -> np.ndarray:
+    """The reference points, or none where one of ``columns`` is an objective they do not
+    give (the references give time, energy and jerk only)."""
+    ref = run.reference
+    return ref if len(ref) and max(columns) < ref.shape[1] else np.zeros((0, 3))
+
+
 def _mark_extremes_2d(ax, run: RunData, i: int, j: int) -> None:
-    xs = np.concatenate([run.F[:, i], run.reference[:, i]])
+    xs = np.concatenate([run.F[:, i], _reference(run, i, j)[:, i]])
     mid = 0.5 * (xs.min() + xs.max()) if len(xs) else 0.0     # an empty front, no reference
     for name, k in run.extremes.items():
         x, y = run.F[k, i], run.F[k, j]
@@ -119,14 +127,17 @@ def _label_extremes_3d(ax3, run: RunData) -> None:
 
 
 def _projection(fig, ax, run: RunData, i: int, j: int, c: int, norm, cmap, labels) -> None:
+    """Objective ``j`` against objective ``i`` (columns of ``run.F``, named by ``labels``),
+    coloured by objective ``c``; the jerk (column 2) on a log scale."""
     from matplotlib.cm import ScalarMappable
 
-    F = run.F[:, :3]
+    F = run.F
     if len(F):
         ax.scatter(F[:, i], F[:, j], c=F[:, c], cmap=cmap, norm=norm, s=22,
                    edgecolors="none", alpha=0.9, zorder=3, label="hexaplan front")
-    if len(run.reference):
-        ax.scatter(run.reference[:, i], run.reference[:, j], **_ref_style(run))
+    ref = _reference(run, i, j)
+    if len(ref):
+        ax.scatter(ref[:, i], ref[:, j], **_ref_style(run))
     _mark_extremes_2d(ax, run, i, j)
     lb = run.summary.get("lower_bounds") or {}
     bounds = {0: lb.get("time_s"), 2: lb.get("max_jerk_mm_s3")}
@@ -136,6 +147,8 @@ def _projection(fig, ax, run: RunData, i: int, j: int, c: int, norm, cmap, label
     if bounds.get(j) is not None:
         ax.axhline(bounds[j], color="#555555", linestyle=":", linewidth=1.2, zorder=2,
                    label="lower bound" if bounds.get(i) is None else None)
+    if i == 2:
+        ax.set_xscale("log")
     if j == 2:
         ax.set_yscale("log")
     ax.set_xlabel(labels[i])
@@ -212,6 +225,46 @@ def pareto_figure(run: RunData) -> "MplFigure":
     fig.subplots_adjust(left=0.06, right=0.96, bottom=0.09, top=0.93, wspace=0.28, hspace=0.3)
     ax3.set_position((0.0, 0.49, 0.47, 0.43))
     _label_extremes_3d(ax3, run)
+    _separate_labels(fig)
+    return fig
+
+
+def extra_objectives_figure(run: RunData) -> "MplFigure":
+    """Each objective beyond the three (``[objectives] extra``) against time, energy and
+    jerk: one row of three panels per extra objective, coloured as the Pareto figure's
+    projections, the extremes marked.
+
+    Parameters
+    ----------
+    run : RunData
+        A run whose front has more than three objectives.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import matplotlib
+    from matplotlib.colors import LogNorm, Normalize
+
+    from ..objectives import make_objectives
+
+    extra = make_objectives(extra=run.config.objectives.extra)[3:]
+    F = run.F
+    labels = ("time (s)", "energy (J)", "max leg jerk (mm/s³)",
+              *(f"{o.label} ({o.unit})" for o in extra))
+    cmap = matplotlib.colormaps[FRONT_CMAP]
+    norms = {0: Normalize(F[:, 0].min(), F[:, 0].max()),
+             2: LogNorm(F[:, 2].min(), F[:, 2].max())}
+    fig = new_figure((15, 0.8 + 4.6 * len(extra)))
+    for row in range(len(extra)):
+        k = 3 + row
+        for col, (i, c) in enumerate(((0, 2), (1, 2), (2, 0))):
+            ax = fig.add_subplot(len(extra), 3, 3 * row + col + 1)
+            _projection(fig, ax, run, i, k, c, norms[c], cmap, labels)
+    fig.suptitle(f"The extra objective{'s' if len(extra) > 1 else ''} of the front: "
+                 f"{len(F)} certified solutions")
+    fig.subplots_adjust(left=0.06, right=0.97, bottom=0.1, top=0.86 if len(extra) == 1 else 0.92,
+                        wspace=0.35, hspace=0.4)
     _separate_labels(fig)
     return fig
 
@@ -296,6 +349,11 @@ def make_figures(run: RunData, folder: Path) -> list[Figure]:
                      "marked" + (f" and the {run.reference_label} solutions shown as black "
                                  "crosses" if len(run.reference) else "")
                      + "; dotted lines: lower bounds.", lambda: pareto_figure(run)))
+    if run.F.ndim == 2 and run.F.shape[1] > 3 and len(run.F):
+        jobs.append(("pareto_extra", "Pareto front: the extra objectives",
+                     "Each objective beyond time, energy and jerk ([objectives] extra) against "
+                     "those three, coloured by the jerk (by the time in the jerk's panel); the "
+                     "extremes are marked.", lambda: extra_objectives_figure(run)))
     extremes = list(run.trajectories.values())        # in the objectives' order
     if extremes:
         jobs.append(pose_job(extremes))

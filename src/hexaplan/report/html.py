@@ -293,6 +293,17 @@ def _objective_words(run: RunData) -> str:
     return ", ".join(["time", "energy", "max actuator jerk"] + [o.label for o in extra])
 
 
+def _unit_words(run: RunData) -> str:
+    """``mm, deg, s, J, N``, then the unit of any extra objective not among them."""
+    from ..objectives import make_objectives
+
+    units = ["mm", "deg", "s", "J", "N"]
+    for o in make_objectives(extra=run.config.objectives.extra)[3:]:
+        if o.unit not in units:
+            units.append(o.unit)
+    return ", ".join(units)
+
+
 def _extremes(run: RunData) -> str:
     from ..problem import BINDING, binding_order
 
@@ -372,7 +383,7 @@ def render_html(run: RunData, figures: list[Figure]) -> str:
         "version": _e(version),
         "subtitle": _e(f"Run folder {run.run_dir.resolve().name}: multi-objective trajectory "
                        f"planning ({_objective_words(run)}), {s.get('algorithm', '?')} "
-                       f"seed {s.get('seed', '?')}; units mm, deg, s, J, N."),
+                       f"seed {s.get('seed', '?')}; units {_unit_words(run)}."),
         "metadata": _metadata(run),
         "degree": str(run.config.trajectory.degree),
         "euler": _e(run.config.mechanism.euler),

@@ -30,14 +30,27 @@ class _ByExtreme(dict):
         return self._fallback(name)
 
 
+def _pick(choices: tuple, name: str):
+    """One of ``choices`` for an extreme's name, the same in every run and process (a digest
+    of the name, not Python's salted ``hash``), so that two added objectives seldom share it."""
+    import zlib
+
+    return choices[zlib.crc32(name.encode()) % len(choices)]
+
+
+OTHER_COLOURS = ("#7f7f7f", "#e377c2", "#1b3a6b", "#5b8c00", "#6a3d9a", "#b15928")
+OTHER_MARKERS = ("v", ">", "*", "h", "p", "<")
+"""Colours and markers of the extremes of objectives added later: none is a known extreme's,
+a leg's or the reference crosses'."""
+
 SOLUTION_COLOURS = _ByExtreme({"min_time": "#d62728", "min_energy": "#ff7f0e",
                                "min_jerk": "#c51b8a", "min_force": "#8c564b"},
-                              lambda name: "#7f7f7f")
+                              lambda name: _pick(OTHER_COLOURS, name))
 SOLUTION_LABELS = _ByExtreme({"min_time": "min time", "min_energy": "min energy",
                               "min_jerk": "min jerk", "min_force": "min force"},
                              lambda name: name.replace("_", " "))
 SOLUTION_MARKERS = _ByExtreme({"min_time": "^", "min_energy": "s", "min_jerk": "o",
-                               "min_force": "D"}, lambda name: "D")
+                               "min_force": "D"}, lambda name: _pick(OTHER_MARKERS, name))
 SELECTED_COLOUR = "#2c5d8f"
 """Titles of a solution that is not an extreme (chosen with ``hexaplan select``, or plotted)."""
 

@@ -30,6 +30,10 @@
     return { ctx, w, h };
   }
 
+  const POLYGONS = {"D": [4, Math.PI / 2, 0], "v": [3, -Math.PI / 2, 0], "<": [3, Math.PI, 0],
+                    "p": [5, Math.PI / 2, 0], "h": [6, Math.PI / 2, 0],
+                    ">": [3, 0, 0], "*": [10, Math.PI / 2, 0.45]};
+
   function marker(ctx, kind, x, y, r, fill, stroke) {
     ctx.beginPath();
     if (kind === "^") {
@@ -37,6 +41,16 @@
       ctx.closePath();
     } else if (kind === "s") {
       ctx.rect(x - 0.9 * r, y - 0.9 * r, 1.8 * r, 1.8 * r);
+    } else if (kind in POLYGONS) {
+      // matplotlib's other markers (diamond, triangles down, left and right, pentagon, hexagon,
+      // star) as polygons: corners, the angle of the first, every other one pulled in (a star)
+      const [n, start, inner] = POLYGONS[kind];
+      for (let k = 0; k < n; k++) {
+        const a = start + 2 * Math.PI * k / n, rr = (inner && k % 2) ? inner * r : r;
+        const px = x + rr * Math.cos(a), py = y - rr * Math.sin(a);
+        if (k === 0) ctx.moveTo(px, py); else ctx.lineTo(px, py);
+      }
+      ctx.closePath();
     } else if (kind === "x") {
       ctx.lineCap = "round";
       ctx.strokeStyle = "white"; ctx.lineWidth = 4.5;
