@@ -272,3 +272,25 @@ def test_an_objective_of_ones_own_is_one_class_and_one_entry(monkeypatch, tmp_pa
 
     assert (SOLUTION_COLOURS["min_power"], SOLUTION_MARKERS["min_power"]) != (
         SOLUTION_COLOURS["min_force"], SOLUTION_MARKERS["min_force"])
+
+
+def test_the_refinement_aims_at_an_extra_objective_too(four_result):
+    """Each objective beyond the three gets a refinement sub-problem of its own, from the
+    front's member least in it, no longer than it; its solution is certified and not worse."""
+    from hexaplan.certify import certify_x
+    from hexaplan.optimize.refine import (RefineSettings, _task_objective, refine_min_objective,
+                                          refinement_tasks)
+
+    r = four_result
+    problem = r.run.problem
+    k = int(np.argmin(r.front[:, 3]))
+    tasks = refinement_tasks(problem, r.run.X, r.front, 9.0, RefineSettings())
+    extra = [args for fn, args in tasks if fn is _task_objective]
+    assert len(extra) == 1
+    seed, duration, name, _ = extra[0]
+    assert name == "max_force_N" and duration == pytest.approx(r.front[k, 0], rel=1e-12)
+    out = refine_min_objective(problem, seed, duration, name, maxiter=20)
+    assert certify_x(problem, out.x).passed
+    f = problem.objective_index(name)
+    assert problem.evaluate(out.x[None]).F[0, f] <= r.front[k, 3] * (1 + 1e-6)
+    assert out.x[-1] <= duration * (1 + 1e-9)

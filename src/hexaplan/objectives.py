@@ -19,10 +19,9 @@ subclass with its :meth:`Objective.value` (and, to count in the hypervolume, its
 ``lengths``, ``force``, ``power`` ..., each ``(n, samples, 6)``: :func:`largest` takes the
 largest magnitude over the valid samples), and ``scale`` turns it into the interface unit;
 its ``box`` is in interface units, from the config (``config.limits`` is in mm, s and N).
-The search, the certification, ``select`` (``min-<short>``, ``weights=`` with one weight
-each), the extremes, the files, the figures and the report take any number. The
-refinement's SLSQP sub-problems aim at the least time, jerk and energy only: its motions
-carry every objective, but none is refined toward an extra one.
+The search, the refinement (one SLSQP sub-problem each, :func:`hexaplan.optimize.refine.
+refine_min_objective`), the certification, ``select`` (``min-<short>``, ``weights=`` with one
+weight each), the extremes, the files, the figures and the report take any number.
 """
 
 from __future__ import annotations

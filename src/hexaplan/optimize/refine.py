@@ -31,7 +31,7 @@ from ..problem import Problem
 from ..trajectory import coarse_subset, decode, interval_samples, spaced_knots
 
 __all__ = ["Refined", "SmoothModel", "canonical", "refine_min_time", "refine_min_jerk", "jerk_limited_seed", "smoothest_seed",
-           "refine_min_energy"]
+           "refine_min_energy", "refine_min_objective"]
 
 
 def canonical(problem: Problem, x) -> np.ndarray:
@@ -347,6 +347,14 @@ def refine_min_jerk(problem: Problem, x0, duration: float, *, maxiter: int = 150
 def refine_min_energy(problem: Problem, x0, duration: float, *, maxiter: int = 100,
                       model: SmoothModel | None = None) -> Refined:
     """Least-energy motion of at most ``duration`` near ``x0``."""
+    return refine_min_objective(problem, x0, duration, "energy_J", maxiter=maxiter, model=model)
+
+
+def refine_min_objective(problem: Problem, x0, duration: float, name: str, *,
+                         maxiter: int = 100, model: SmoothModel | None = None) -> Refined:
+    """The motion of at most ``duration`` near ``x0`` least in the objective ``name`` (a
+    column of the problem's objectives: the energy, or an ``[objectives] extra`` one), its
+    value minimised directly (scaled by its value at the start)."""
     model = model or SmoothModel(problem)
     start = model.evaluations
     z0 = _ordered(model, x0)
@@ -355,7 +363,7 @@ def refine_min_energy(problem: Problem, x0, duration: float, *, maxiter: int = 1
     model.prepare(z0)
     tf_max = (duration - model.lower[-1]) / model.span[-1]
     F0, _, _ = model.values(z0[None])
-    e = problem.objective_index("energy_J")
+    e = problem.objective_index(name)
     scale = max(F0[0, e], 1e-9 * max(abs(F0[0, e]), 1.0), 1e-12)
 
     def fn(Z):
@@ -501,9 +509,17 @@ def _task_energy(problem, x0, duration, s: RefineSettings):
     return refine_min_energy(problem, x0, duration, maxiter=s.maxiter, model=model)
 
 
+def _task_objective(problem, x0, duration, name, s: RefineSettings):
+    model = SmoothModel(problem, s.per_interval, s.margin)
+    return refine_min_objective(problem, x0, duration, name, maxiter=s.maxiter, model=model)
+
+
 def refinement_tasks(problem: Problem, X, F, t_lower: float, s: RefineSettings) -> list:
-    """The sub-problems seeded from a front ``X (n, n_var)`` with objectives ``F (n, 3)``:
-    ``(function, args)`` pairs for :meth:`Pool.map`, in a fixed order."""
+    """The sub-problems seeded from a front ``X (n, n_var)`` with objectives ``F (n, k)``:
+    ``(function, args)`` pairs for :meth:`Pool.map`, in a fixed order. The least time, the
+    least jerk at several durations, the least energy at two; then, for each objective beyond
+    the three (``[objectives] extra``), its least value from the front's member least in it,
+    at most as long as that member."""
     t_max = float(problem.layout.upper[-1])
     X = canonical(problem, X)
     F = np.asarray(F)
@@ -529,6 +545,10 @@ def refinement_tasks(problem: Problem, X, F, t_lower: float, s: RefineSettings) 
         else:
             seed = straight_line(problem, T)
         tasks.append((_task_energy, (seed, T, s)))
+    if len(X):
+        for k, o in enumerate(problem.objectives[3:], start=3):
+            best = int(np.argmin(F[:, k]))
+            tasks.append((_task_objective, (X[best], float(X[best, -1]), o.name, s)))
     return tasks
 
 
