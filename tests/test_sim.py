@@ -689,6 +689,32 @@ def test_rate_and_bad_options(config, problem):
             simulate(config, spline, problem=problem, **bad)
 
 
+def test_an_interrupt_while_the_figure_is_drawn_writes_none_of_the_files(replay, tmp_path,
+                                                                         monkeypatch):
+    """plan --simulate interrupted in a simulation's figure left its simulation.csv and
+    simulation.json beside no tracking.png (a trial); now the three are made first and written
+    last, the figure after the tables, and an earlier simulation's figure is not kept beside
+    new tables."""
+    from hexaplan.sim import output
+
+    _, _, run = replay
+    folder = tmp_path / "min_time"
+    written = output.write_simulation(run["ffpd"], folder)
+    assert [p.name for p in written] == list(output.FILES)
+    before = {p.name: p.read_bytes() for p in folder.iterdir()}
+
+    def interrupted(result):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(output, "tracking_png", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        output.write_simulation(run["pd"], folder)
+    assert {p.name: p.read_bytes() for p in folder.iterdir()} == before   # untouched
+    with pytest.raises(KeyboardInterrupt):
+        output.write_simulation(run["pd"], tmp_path / "new")
+    assert not (tmp_path / "new").exists() or not any((tmp_path / "new").iterdir())
+
+
 # ---------------------------------------------------------------------------------------------
 # files and the command line
 

@@ -1,6 +1,8 @@
 """Files of a simulated run: ``simulation.csv``, ``simulation.json``, ``tracking.png``.
 
-All three are written atomically (:mod:`hexaplan.io`), in interface units (mm, deg, N, J, s).
+All three are made in memory and then written, each atomically (:mod:`hexaplan.io`), the
+figure last: a folder holds a simulation only with its ``tracking.png``. Interface units (mm,
+deg, N, J, s).
 
 ``simulation.csv``, one row per control instant: ``t_s``; the planned pose
 ``plan_x_mm .. plan_gamma_deg``; the simulated pose ``sim_x_mm .. sim_gamma_deg``; for each
@@ -10,15 +12,16 @@ applied force); then ``position_error_mm, angle_error_deg, loop_gap_mm``.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
 
-from ..io import atomic_writer, write_csv, write_json
+from ..io import atomic_write, format_rows
 from ..units import DEG, MM, POSE_SCALE
 from .run import SimulationResult
 
-__all__ = ["simulation_columns", "simulation_rows", "write_simulation", "tracking_figure",
+__all__ = ["simulation_columns", "simulation_rows", "write_simulation", "tracking_figure", "tracking_png",
            "FILES"]
 
 FILES = ("simulation.csv", "simulation.json", "tracking.png")
@@ -50,6 +53,13 @@ def simulation_rows(result: SimulationResult) -> np.ndarray:
 
 def tracking_figure(result: SimulationResult, path: str | Path) -> Path:
     """Draw the tracking error and the forces over time to ``path`` (PNG)."""
+    return atomic_write(path, tracking_png(result))
+
+
+def tracking_png(result: SimulationResult) -> bytes:
+    """The tracking error and the forces over time, drawn: the PNG file's bytes."""
+    import io
+
     import matplotlib
 
     matplotlib.use("Agg")
@@ -60,10 +70,10 @@ def tracking_figure(result: SimulationResult, path: str | Path) -> Path:
     with matplotlib.rc_context({"axes.formatter.useoffset": False}):
         fig, axes = plt.subplots(4, 1, figsize=(9, 10), sharex=True, constrained_layout=True)
         _draw_tracking(result, fig, axes)
-    with atomic_writer(path, binary=True) as fh:
-        fig.savefig(fh, format="png", dpi=110)
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=110)
     plt.close(fig)
-    return Path(path)
+    return buffer.getvalue()
 
 
 def _draw_tracking(result: SimulationResult, fig, axes) -> None:
@@ -141,8 +151,13 @@ def write_simulation(result: SimulationResult, out_dir: str | Path,
         The files written.
     """
     out = Path(out_dir)
-    csv = write_csv(out / "simulation.csv", simulation_columns(), simulation_rows(result))
-    summary = result.summary() | (extra or {})
-    js = write_json(out / "simulation.json", summary)
-    png = tracking_figure(result, out / "tracking.png")
-    return [csv, js, png]
+    # everything is made first and written last, the figure after the tables (a folder
+    # without it is not a simulation to the report): an interrupt while the figure was drawn
+    # left the tables of a new simulation beside no figure, or beside an earlier one's
+    table = ",".join(simulation_columns()) + "\n" + format_rows(simulation_rows(result))
+    summary = json.dumps(result.summary() | (extra or {}), indent=2, allow_nan=False) + "\n"
+    png = tracking_png(result)
+    (out / "tracking.png").unlink(missing_ok=True)
+    return [atomic_write(out / "simulation.csv", table),
+            atomic_write(out / "simulation.json", summary),
+            atomic_write(out / "tracking.png", png)]
