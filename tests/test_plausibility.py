@@ -257,15 +257,22 @@ def test_a_joint_angle_limit_in_radians_is_named(tmp_path, capsys):
                                  "deg)"), err
 
 
-@pytest.mark.parametrize("limit, value, refusal, note", [
-    ("velocity", 0.015, "needs at least 8862 s", "limits.velocity = 0.015: rate limits are in "
-     "mm/s (mm/s^2, mm/s^3), so a leg would take 4.63 h over its 250 mm stroke (0.015 m/s would "
-     "be 15 mm/s)"),
-    ("force", 3.5, "of the force limit 3.5 N", "limits.force = 3.5: forces are in N, and the "
-     "legs hold 1825 N at rest at the start (3.5 kN would be 3500 N)"),
+@pytest.mark.parametrize("machine, limit, value, refusal, note", [
+    (None, "velocity", 0.015, "needs at least 8862 s", "limits.velocity = 0.015: rate limits "
+     "are in mm/s (mm/s^2, mm/s^3), so a leg would take 4.63 h over its 250 mm stroke (0.015 "
+     "m/s would be 15 mm/s)"),
+    (None, "force", 3.5, "of the force limit 3.5 N", "limits.force = 3.5: forces are in N, and "
+     "the legs hold 1825 N at rest at the start (3.5 kN would be 3500 N)"),
+    # a small machine: its stroke at 0.01 mm/s takes 25 minutes, its velocity is reached in
+    # 0.1 ms; its static force is 125 times the 0.08 N limit (a trial's machine: 87 times)
+    ("precision", "velocity", 0.01, "needs at least", "limits.velocity = 0.01: rate limits are "
+     "in mm/s (mm/s^2, mm/s^3), so the 100 mm/s^2 acceleration limit would reach it from rest "
+     "in 0.1 ms (0.01 m/s would be 10 mm/s)"),
+    ("precision", "force", 0.08, "of the force limit 0.08 N", "limits.force = 0.08: forces are "
+     "in N, and the legs hold 10.01 N at rest at the start (0.08 kN would be 80 N)"),
 ])
-def test_a_rate_limit_in_m_s_and_a_force_limit_in_kn_are_named(tmp_path, capsys, limit, value,
-                                                               refusal, note):
+def test_a_rate_limit_in_m_s_and_a_force_limit_in_kn_are_named(tmp_path, capsys, machine, limit,
+                                                               value, refusal, note):
     """The notes the known gaps listed: a velocity typed in m/s was refused as a time bound, a
     force in kN as a static force, neither with a word of the units; the shipped configs and
     the shipped machines with these limits as they are give no note."""
@@ -275,12 +282,12 @@ def test_a_rate_limit_in_m_s_and_a_force_limit_in_kn_are_named(tmp_path, capsys,
     for name in (None, "precision", "simulator"):
         config = load_config(name)
         assert limit_notes(config, build_mechanism(config)) == []
-    config = load_config()
+    config = load_config(machine)
     typo = dataclasses.replace(config, limits=config.limits.replaced(**{limit: value}))
-    assert note in limit_notes(typo, build_mechanism(typo))
+    assert any(n.startswith(note) for n in limit_notes(typo, build_mechanism(typo)))
     path = tmp_path / "typo.toml"
     path.write_text(config_to_toml(typo))
     assert main(["check", "--config", str(path)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and refusal in err, err
-    assert err.rstrip().endswith(f"note: {note}"), err
+    assert f"note: {note}" in err, err

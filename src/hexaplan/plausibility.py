@@ -147,9 +147,16 @@ SLOWEST_STROKE_S = 3600.0
 """``limit_notes`` notes a velocity limit at which the full stroke takes longer than this (s):
 ``velocity = 0.015`` reads 0.015 mm/s, an hour for 50 mm, and 0.015 m/s is 15 mm/s."""
 
-FORCE_SHORT = 100.0
+QUICKEST_REACH_S = 1e-3
+"""``limit_notes`` also notes a velocity limit that the acceleration limit reaches from rest in
+less than this (s): ``velocity = 0.05`` beside ``acceleration = 500`` is reached in 0.1 ms,
+where 50 mm/s takes 0.1 s (a small machine's full stroke at 0.05 mm/s takes well under an
+hour, so :data:`SLOWEST_STROKE_S` alone missed it)."""
+
+FORCE_SHORT = 10.0
 """``limit_notes`` notes a force limit the static force at the start pose exceeds this many
-times over (``force = 3.5`` reads 3.5 N, and 3.5 kN is 3500 N)."""
+times over, and which read in kN would hold it (``force = 3.5`` reads 3.5 N, and 3.5 kN is
+3500 N)."""
 
 
 def limit_notes(config: Config, mechanism=None) -> list[str]:
@@ -158,17 +165,25 @@ def limit_notes(config: Config, mechanism=None) -> list[str]:
     * a joint-angle limit in degrees small enough to be one meant in radians
       (:data:`CONE_LEAST_DEG`): ``base_joint_angle = 0.6`` reads 0.6 deg, and 0.6 rad is 34 deg;
     * a velocity limit at which a leg would take more than an hour over its stroke
-      (:data:`SLOWEST_STROKE_S`): most likely one in m/s;
-    * a force limit that the static force at the task's start exceeds a hundred times over
-      (:data:`FORCE_SHORT`, with ``mechanism``): most likely one in kN.
+      (:data:`SLOWEST_STROKE_S`), or that the acceleration limit reaches from rest in under a
+      millisecond (:data:`QUICKEST_REACH_S`): most likely one in m/s;
+    * a force limit that the static force at the task's start exceeds ten times over and
+      that would hold it read in kN (:data:`FORCE_SHORT`, with ``mechanism``): most likely
+      one in kN.
     """
     notes = []
     lim = config.limits
     velocity, stroke = float(lim.velocity), float(lim.stroke)
+    acceleration = float(lim.acceleration)
     if 0 < velocity and stroke / velocity > SLOWEST_STROKE_S:
         notes.append(f"limits.velocity = {velocity:g}: rate limits are in mm/s (mm/s^2, "
                      f"mm/s^3), so a leg would take {stroke / velocity / 3600:.3g} h over its "
                      f"{stroke:g} mm stroke ({velocity:g} m/s would be {velocity * 1e3:g} mm/s)")
+    elif 0 < velocity and 0 < acceleration and velocity / acceleration < QUICKEST_REACH_S:
+        notes.append(f"limits.velocity = {velocity:g}: rate limits are in mm/s (mm/s^2, "
+                     f"mm/s^3), so the {acceleration:g} mm/s^2 acceleration limit would reach "
+                     f"it from rest in {velocity / acceleration * 1e3:.3g} ms ({velocity:g} m/s "
+                     f"would be {velocity * 1e3:g} mm/s)")
     if mechanism is not None:
         from .dynamics import static_forces
         from .units import pose_to_si
@@ -176,7 +191,7 @@ def limit_notes(config: Config, mechanism=None) -> list[str]:
         with np.errstate(all="ignore"):
             tau = np.abs(static_forces(mechanism, pose_to_si(config.task.start)[None]))
         peak, force = float(np.max(tau)), float(lim.force)
-        if np.isfinite(peak) and 0 < force and peak > FORCE_SHORT * force:
+        if np.isfinite(peak) and 0 < force and FORCE_SHORT * force < peak <= 1e3 * force:
             notes.append(f"limits.force = {force:g}: forces are in N, and the legs hold "
                          f"{peak:.4g} N at rest at the start ({force:g} kN would be "
                          f"{force * 1e3:g} N)")
