@@ -318,6 +318,9 @@ def test_an_interruption_reads_as_a_sentence_and_is_exported():
     late = Interrupted(500, Path("run/checkpoint.bin"),
                        stage=_stage_text({"stage": "refine", "done": 4, "total": 11}))
     assert str(late).startswith("interrupted during refinement (4 of 11 sub-problems done")
+    # every sub-problem done, the certification not begun: not "during refinement (11 of 11)"
+    after = _stage_text({"stage": "refine", "done": 11, "total": 11})
+    assert after.startswith("after the refinement's 11 sub-problems, kept in the checkpoint")
     assert "nothing to resume" in str(Interrupted(-1, None))
     # a run without an output folder says that nothing was kept, not that nothing was done
     assert str(Interrupted(37, None)) == ("interrupted after generation 37; nothing was kept "

@@ -205,6 +205,18 @@ def test_interrupted_and_resumed_equals_uninterrupted(algorithm, workers, baseli
     gens = [r["generation"] for r in seen if "stage" not in r]
     assert gens == list(range(INTERRUPT_AT, GENS + 1))      # continues, does not start over
     assert_same_result(resumed, request.getfixturevalue(baseline))
+    # its timings are the resuming process's, and it says so (a trial read "16040
+    # evaluations in 2.1 s" of a run that had searched for minutes before)
+    assert resumed.resumed_at == INTERRUPT_AT
+    assert request.getfixturevalue(baseline).resumed_at is None
+    from hexaplan.cli import _resumed_words
+    from hexaplan.output import summary
+
+    info = summary(resumed)
+    assert info["resumed_at_generation"] == INTERRUPT_AT
+    assert _resumed_words(info) == (f" (this process's: resumed at generation {INTERRUPT_AT}, "
+                                    "the time before is not counted)")
+    assert "resumed_at_generation" not in summary(request.getfixturevalue(baseline))
 
 
 class RandomSearch:

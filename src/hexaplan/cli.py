@@ -1237,9 +1237,16 @@ def _print_plan_summary(result, info: dict, out: Path) -> None:
     console.print(f"front: {n} certified Pareto solution{'s' if n != 1 else ''}; hypervolume "
                   f"{info['hypervolume']:.4f} (task box); floors: time {sig(lb['time_s'], 4)} s, jerk "
                   f"{sig(lb['max_jerk_mm_s3'], 3)} mm/s^3; {info['evaluations']} evaluations in "
-                  f"{info['timings_s']['total']:.1f} s")
+                  f"{info['timings_s']['total']:.1f} s" + _resumed_words(info))
     console.print(f"wrote {out}/front.csv, front.json, summary.json, config.toml, history.csv, "
                   f"trajectories/")
+
+
+def _resumed_words(summary: dict) -> str:
+    """`` (this process's, resumed at generation N ...)`` for a resumed run's timings."""
+    at = summary.get("resumed_at_generation")
+    return ("" if at is None else f" (this process's: resumed at generation {at}, the time "
+            "before is not counted)")
 
 
 # ---------------------------------------------------------------------------------------------

@@ -6,7 +6,8 @@
       front.csv            one row a Pareto solution (SPEC): objectives, utilisations, decision
                            values, then the certified utilisations
       front.json           the same solutions in SPEC's solution form, with objectives and utilisations
-      summary.json         resolved config, seed, versions, algorithm, evaluations, timings,
+      summary.json         resolved config, seed, versions, algorithm, evaluations, timings (of
+                           this process; resumed_at_generation after a resume),
                            extremes, hypervolume and its box, lower bounds, the reference comparison
       config.toml          the resolved config (re-run with ``hexaplan plan --config DIR/config.toml``)
       history.csv          per generation: evaluations, front size, best of each objective
@@ -96,6 +97,7 @@ def summary(result: RunResult) -> dict:
         "search_front_size": int(result.search_evaluation.feasible.sum()),
         "constraints": list(result.problem.names),
         "timings_s": {k.replace("_s", ""): round(v, 3) for k, v in result.timings.items()},
+        **({"resumed_at_generation": result.resumed_at} if result.resumed_at is not None else {}),
         "extremes": extremes,
         "hypervolume": hypervolume(F, result.box) if len(F) else 0.0,
         "hypervolume_box": result.box,

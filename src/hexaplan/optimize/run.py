@@ -102,6 +102,9 @@ class RunResult:
     certificates: list = field(default_factory=list, repr=False)
     """The certificate record of each member (:meth:`hexaplan.certify.Certificate.to_dict`:
     its grid, sampled peaks and bounds), in the order of :attr:`X`."""
+    resumed_at: int | None = None
+    """The generation a resumed run continued from (None: planned in one process); its
+    :attr:`timings` are then those of the resuming process only."""
     certification_miss: tuple[str, float] | None = None
     """For an empty front whose search had feasible candidates: the limit the least-failing
     candidate's certificate exceeds most, and its certified bound
@@ -269,7 +272,9 @@ def plan(config: Config, out_dir: str | Path | None = None, *, resume: bool = Fa
             try:
                 result = _finish(problem, config, task, alg, history, pool, notify, t0,
                                  stored=payload["state"] if payload is not None else {},
-                                 save_refined=save_refined)
+                                 save_refined=save_refined,
+                                 resumed_at=payload["state"].get("generation")
+                                 if payload is not None else None)
             except KeyboardInterrupt:
                 # the search is complete and checkpointed: --resume redoes only what follows
                 raise Interrupted(alg.generation, ckpt, stage=_stage_text(stage)) from None
@@ -287,6 +292,9 @@ def plan(config: Config, out_dir: str | Path | None = None, *, resume: bool = Fa
 def _stage_text(record: dict) -> str | None:
     """How far the stage after the search got, from its last progress record."""
     done, total = record.get("done"), record.get("total")
+    if record.get("stage") == "refine" and done is not None and done == total:
+        return (f"after the refinement's {total} sub-problems, kept in the checkpoint, before "
+                "the certification")
     if record.get("stage") == "refine":
         return (f"during refinement ({done} of {total} sub-problems done and kept in the "
                 "checkpoint)")
@@ -314,7 +322,8 @@ def _refinement_key(tasks: list) -> str:
 
 
 def _finish(problem: Problem, config: Config, task: TaskReport, alg, history, pool: Pool,
-            notify, t0: float, stored: dict | None = None, save_refined=None) -> RunResult:
+            notify, t0: float, stored: dict | None = None, save_refined=None,
+            resumed_at: int | None = None) -> RunResult:
     """Refine the search front, certify it, and assemble the result. ``stored`` is the
     checkpoint's state (its :data:`REFINED_KEY` and :data:`REFINED_X`: an interrupted
     refinement's finished sub-problems); ``save_refined(key, X)`` keeps each one."""
@@ -380,7 +389,7 @@ def _finish(problem: Problem, config: Config, task: TaskReport, alg, history, po
                      history=history, config=config, seed=opt.seed, algorithm=opt.algorithm,
                      evaluations=alg.evaluations, timings=timings, task=task,
                      refined=refined_count, problem=problem, box=hypervolume_box(task, config),
-                     certificates=[records[i] for i in order],
+                     certificates=[records[i] for i in order], resumed_at=resumed_at,
                      certification_miss=closest_failure(problem, failed) if len(Xc) == 0 else None)
 
 

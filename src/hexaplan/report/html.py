@@ -189,7 +189,9 @@ def _metadata(run: RunData) -> str:
                   if s.get("refinement_subproblems") is not None else "")),
               ("wall time", (f"{_fixed(tm['total'], 1)} s total" if "total" in tm else "–")
                + (" (" + ", ".join(f"{_e(k)} {_fixed(v, 1)} s" for k, v in tm.items()
-                                   if k != "total") + ")" if len(tm) > 1 else ""))]
+                                   if k != "total") + ")" if len(tm) > 1 else "")
+               + (f"; resumed at generation {_e(s['resumed_at_generation'])}, the time before "
+                  "is not counted" if s.get("resumed_at_generation") is not None else ""))]
     hv_note = ""
     box = s.get("hypervolume_box") or []
     if box:
