@@ -152,6 +152,13 @@ def test_a_four_objective_plan_writes_selects_and_reports_every_extreme(four_res
     assert (folder / "figures" / "pareto_extra.png").exists()
     svg = (folder / "figures" / "pareto_extra.svg").read_text()
     assert "peak leg force (N)" in svg and "max leg jerk" in svg
+    # an extreme's figures give every objective of it below their title
+    from hexaplan.report.data import load_run
+    from hexaplan.report.histories import solution_title
+    from hexaplan.text import sig
+
+    title = solution_title(load_run(folder).trajectories["min_force"])
+    assert title.endswith(f", peak leg force = {sig(best.objectives['max_force_N'], 5)} N"), title
     page = (folder / "report.html").read_text()
     assert "min force" in page and "peak leg force (N)" in page
     assert "<h2>The four extremes</h2>" in page

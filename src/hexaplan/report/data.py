@@ -234,6 +234,8 @@ def load_run(run_dir: str | Path, records: dict[str, Trajectory] | None = None) 
         trajectories[name] = replace(
             bare, label=SOLUTION_LABELS[name], colour=SOLUTION_COLOURS[name],
             objectives=tuple(float(v) for v in F[i, :3]), front_index=i, limit_info=info,
+            extra_objectives=tuple((o.label, float(F[i, k]), o.unit)
+                                   for k, o in enumerate(objectives[3:], start=3)),
             start=tuple(config.task.start), euler=config.mechanism.euler)
     return RunData(run_dir=run_dir, front=front, F=F, U=U, summary=summary,
                    config_text=config_text, config=config, stroke_zero_mm=stroke_zero_mm,

@@ -39,17 +39,20 @@ Job = tuple[str, str, str, Callable[[], "MplFigure"]]
 """A figure to draw: ``(stem, title, caption, draw)``."""
 
 
-def objectives_text(objectives) -> str:
-    """``"t_f = 9.9745 s, E = 655.2 J, max leg jerk = 127.2 mm/s³"``."""
+def objectives_text(objectives, extra=()) -> str:
+    """``"t_f = 9.9745 s, E = 655.2 J, max leg jerk = 127.2 mm/s³"``, then each of ``extra``
+    (``(label, value, unit)`` of an ``[objectives] extra`` objective)."""
     from ..text import sig
 
     t, e, j = objectives
-    return f"t_f = {sig(t, 5)} s, E = {sig(e, 4)} J, max leg jerk = {sig(j, 4)} mm/s³"
+    return (f"t_f = {sig(t, 5)} s, E = {sig(e, 4)} J, max leg jerk = {sig(j, 4)} mm/s³"
+            + "".join(f", {label} = {sig(value, 5)} {unit}" for label, value, unit in extra))
 
 
 def solution_title(tr: Trajectory) -> str:
     """``"min time: t_f = 9.9745 s, E = 655.2 J, max leg jerk = 127.2 mm/s³"``."""
-    return tr.label if tr.objectives is None else f"{tr.label}: {objectives_text(tr.objectives)}"
+    return (tr.label if tr.objectives is None
+            else f"{tr.label}: {objectives_text(tr.objectives, tr.extra_objectives)}")
 
 
 def euler_text(euler: str) -> str:
@@ -179,8 +182,8 @@ def _header(fig, tr: Trajectory, what: str, extra: list | None = None) -> float:
     fig.suptitle(f"{what} — {tr.label}", color=tr.colour, fontweight="bold",
                  y=1 - 8 / height, va="top")
     if tr.objectives is not None:
-        fig.text(0.5, 1 - 34 / height, objectives_text(tr.objectives), ha="center", va="top",
-                 fontsize=10, color="#333333", gid="subtitle")
+        fig.text(0.5, 1 - 34 / height, objectives_text(tr.objectives, tr.extra_objectives),
+                 ha="center", va="top", fontsize=10, color="#333333", gid="subtitle")
     fig.legend(handles=_legend_handles(extra), loc="upper center", ncol=len(_legend_handles(extra)),
                frameon=False, bbox_to_anchor=(0.5, 1 - 52 / height))
     return 1 - 110 / height

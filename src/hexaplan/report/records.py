@@ -84,6 +84,8 @@ class Trajectory:
         The colour of its titles.
     objectives : tuple of float or None
         ``(t_f s, energy J, max leg jerk mm/s^3)``.
+    extra_objectives : tuple
+        ``(label, value, unit)`` of each ``[objectives] extra`` objective (a front member's).
     source : str
         Where it came from (a file name), for captions.
     limit_info : dict of str to LimitInfo
@@ -106,6 +108,7 @@ class Trajectory:
     label: str = ""
     colour: str = "#1d2330"
     objectives: tuple[float, float, float] | None = None
+    extra_objectives: tuple = ()
     source: str = ""
     limit_info: dict = field(default_factory=dict)
     start: tuple | None = None
