@@ -301,3 +301,28 @@ def test_the_refinement_aims_at_an_extra_objective_too(four_result):
     f = problem.objective_index(name)
     assert problem.evaluate(out.x[None]).F[0, f] <= r.front[k, 3] * (1 + 1e-6)
     assert out.x[-1] <= duration * (1 + 1e-9)
+
+
+def test_without_gravity_the_energy_box_is_the_force_limits_work_over_the_travel():
+    """A zero-gravity machine's straight path does no static work: the energy's box ended at
+    1e-9 J, below every motion's energy, and every front's hypervolume was 0 (a trial). It now
+    ends at the force limit's work over each leg's travel; the default's box is unchanged."""
+    from hexaplan.mechanism import build_mechanism
+    from hexaplan.task import analyse_task, hypervolume_box
+
+    default = load_config()
+    box = {b["name"]: b for b in hypervolume_box(analyse_task(default, build_mechanism(default)),
+                                                 default)}
+    assert box["energy_J"]["hi"] == pytest.approx(1261, abs=1)        # twice the static work
+    text = default_config_text()
+    assert text.count("gravity = [0.0, -9.81, 0.0]") == 1
+    weightless = parse_config(text.replace("gravity = [0.0, -9.81, 0.0]",
+                                           "gravity = [0.0, 0.0, 0.0]"), "orbit.toml")
+    report = analyse_task(weightless, build_mechanism(weightless))
+    assert report.energy_scale == 0.0
+    box = {b["name"]: b for b in hypervolume_box(report, weightless)}
+    assert box["energy_J"]["hi"] == pytest.approx(weightless.limits.force * report.travel.sum())
+    with pytest.warns(UserWarning, match="made for another problem"):   # the paper's points
+        r = hp.plan(weightless, **BUDGET)
+    assert len(r) > 0 and r.front[:, 1].max() < box["energy_J"]["hi"]
+    assert r.hypervolume > 0.1

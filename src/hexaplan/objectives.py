@@ -37,6 +37,9 @@ __all__ = ["Objective", "Duration", "Energy", "MaxJerk", "PeakForce", "ENERGIES"
            "extreme_names"]
 
 ENERGIES = ("absolute", "net", "regenerative")
+NIL_WORK = 1e-9
+"""The straight path's static work is nil below this fraction of the force limit's work over
+the legs' travel: the energy's hypervolume box then ends at the latter."""
 OBJECTIVE_NAMES = ("time_s", "energy_J", "max_jerk_mm_s3")
 
 
@@ -139,8 +142,14 @@ class Energy(Objective):
         return energies[:, ENERGIES.index(self.definition)]
 
     def box(self, report, config):
-        """From 0 to twice the quasi-static work of the straight path."""
+        """From 0 to twice the quasi-static work of the straight path; where that is nil (no
+        gravity, or nothing with mass that it lifts), to the work of the force limit over
+        each leg's travel instead (a zero-gravity machine's box ended at 1e-9 J, below every
+        motion's energy, and its hypervolume was 0)."""
         hi = 2.0 * report.energy_scale if np.isfinite(report.energy_scale) else 1.0
+        reach = float(config.limits.force) * float(np.sum(report.travel))
+        if hi <= NIL_WORK * reach:
+            hi = reach
         return {"lo": 0.0, "hi": max(hi, 1e-9)}
 
 
