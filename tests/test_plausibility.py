@@ -118,6 +118,13 @@ def test_gravity_along_the_machine_gives_no_note_and_across_it_one(name):
     standing = [0.0, 0.0, 0.0]
     standing["xyz".index(up)] = -9.81
     assert f"({up} on this machine)" in notes[0] and f"gravity = {standing}" in notes[0], notes
+    # the cause it names fits the machine: the default's y-up gravity only where it is along
+    # y (a y-up machine's note blamed "the default's y-up gravity" on a y-up machine)
+    assert "most often an x-up convention's gravity left in the config of a " \
+        f"{up}-up machine" in notes[0], notes
+    if up == "z":
+        notes = gravity_notes(_with(config, gravity=(0.0, -9.81, 0.0)), mech)
+        assert "most often the default's y-up gravity left in the config of a z-up" in notes[0]
 
 
 def test_check_prints_the_notes_and_still_passes(tmp_path, capsys):

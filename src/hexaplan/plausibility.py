@@ -231,11 +231,16 @@ def gravity_notes(config: Config, mechanism) -> list[str]:
     suggest = [0.0, 0.0, 0.0]
     suggest[closest] = -round(gn, 4) * float(np.sign(up[closest]))
     angle = float(np.degrees(np.arccos(min(along, 1.0))))
+    pull = "xyz"[int(np.argmax(np.abs(g)))]
+    # the default's y-up gravity in a z-up machine's config is the usual slip; on a machine
+    # whose own axis is y, gravity along x or z is another convention's (or a wall's)
+    what = ("the default's y-up gravity" if pull == "y"
+            else f"{'an' if pull == 'x' else 'a'} {pull}-up convention's gravity")
     return [f"mechanism.gravity {list(map(float, g))} m/s^2 is {angle:.0f} deg from the axis "
             f"from the base to the platform ({'xyz'[closest]} on this machine): gravity nearly "
-            f"in the base's plane is most often the default's y-up gravity left in the config "
-            f"of a {'xyz'[closest]}-up machine; a machine standing on its base has gravity = "
-            f"{suggest}"]
+            f"in the base's plane is most often {what} left in the config of a "
+            f"{'xyz'[closest]}-up machine (a machine on a wall has it so); a machine standing "
+            f"on its base has gravity = {suggest}"]
 
 
 ANGLES = ("alpha", "beta", "gamma")
