@@ -298,3 +298,24 @@ def test_a_rate_limit_in_m_s_and_a_force_limit_in_kn_are_named(tmp_path, capsys,
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and refusal in err, err
     assert f"note: {note}" in err, err
+
+
+def test_a_static_force_from_a_near_singular_start_is_not_put_down_to_kn(monkeypatch):
+    """A trial's machine with two legs on nearly the same joints held 2611 N at rest against an
+    80 N limit, and the note said the limit was in kN; near a singular pose the note names the
+    conditioning instead. The shipped machines start far from one."""
+    from hexaplan import plausibility
+    from hexaplan.mechanism import build_mechanism
+
+    for name in (None, "precision", "simulator"):
+        config = load_config(name)
+        assert plausibility._start_condition(config, build_mechanism(config)) < 5
+    config = load_config()
+    typo = dataclasses.replace(config, limits=config.limits.replaced(force=100.0))
+    mech = build_mechanism(typo)
+    assert any("kN would be" in n for n in plausibility.limit_notes(typo, mech))
+    monkeypatch.setattr(plausibility, "_start_condition", lambda config, mechanism: 493.0)
+    notes = [n for n in plausibility.limit_notes(typo, mech) if n.startswith("limits.force")]
+    assert notes == ["limits.force = 100: the legs hold 1825 N at rest at the start because it "
+                     "is near a singular pose (the scaled Jacobian's condition number there is "
+                     "493): the joints' layout, not the force limit, is the likely cause"]

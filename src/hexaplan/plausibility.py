@@ -159,6 +159,24 @@ times over, and which read in kN would hold it (``force = 3.5`` reads 3.5 N, and
 3500 N)."""
 
 
+NEAR_SINGULAR_START = 20.0
+"""Above this condition number of the scaled Jacobian at the start, a static force far above
+the force limit is put down to the pose's nearness to a singular one, not to a limit in kN
+(the shipped machines start at 2 to 4)."""
+
+
+def _start_condition(config: Config, mechanism) -> float:
+    """The condition number of the scaled Jacobian at the task's start (inf when singular)."""
+    from .constraints.conditioning import condition_numbers
+    from .task import _path_profile
+    from .units import pose_to_si
+
+    with np.errstate(all="ignore"):
+        prof = _path_profile(mechanism, pose_to_si(config.task.start)[None])
+        kappa = float(condition_numbers(prof, mechanism)[0].max())
+    return kappa if np.isfinite(kappa) else float("inf")
+
+
 def limit_notes(config: Config, mechanism=None) -> list[str]:
     """Limits whose value reads as one in another unit:
 
@@ -192,9 +210,18 @@ def limit_notes(config: Config, mechanism=None) -> list[str]:
             tau = np.abs(static_forces(mechanism, pose_to_si(config.task.start)[None]))
         peak, force = float(np.max(tau)), float(lim.force)
         if np.isfinite(peak) and 0 < force and FORCE_SHORT * force < peak <= 1e3 * force:
-            notes.append(f"limits.force = {force:g}: forces are in N, and the legs hold "
-                         f"{peak:.4g} N at rest at the start ({force:g} kN would be "
-                         f"{force * 1e3:g} N)")
+            kappa = _start_condition(config, mechanism)
+            if kappa > NEAR_SINGULAR_START:
+                # the geometry, not the unit: near a singular pose small loads need large
+                # forces (a trial's two legs on the same joints read as a limit in kN)
+                notes.append(f"limits.force = {force:g}: the legs hold {peak:.4g} N at rest at "
+                             f"the start because it is near a singular pose (the scaled "
+                             f"Jacobian's condition number there is {kappa:.3g}): the joints' "
+                             f"layout, not the force limit, is the likely cause")
+            else:
+                notes.append(f"limits.force = {force:g}: forces are in N, and the legs hold "
+                             f"{peak:.4g} N at rest at the start ({force:g} kN would be "
+                             f"{force * 1e3:g} N)")
     for key in ("base_joint_angle", "platform_joint_angle"):
         value = config.limits.get(key)
         if value is not None and 0 < float(value) <= CONE_LEAST_DEG:
