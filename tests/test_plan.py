@@ -1135,3 +1135,30 @@ def test_an_out_folder_that_cannot_be_created_is_named_so(tmp_path, capsys):
                  "--quiet"]) == 2
     assert capsys.readouterr().err.strip() == (f"hexaplan: error: {out}: cannot create the run "
                                                "folder: Not a directory")
+
+
+def test_a_long_motions_trajectory_table_is_capped_not_gigabytes(tmp_path, monkeypatch):
+    """A run folder's trajectory tables are at 1 kHz up to 200 s; a longer motion (a 1e4 s
+    smoothest motion wrote 9.3 GB, a trial) gets MAX_TRAJECTORY_ROWS rows spread over it, and
+    its solution file records the rate."""
+    from hexaplan import output
+    from hexaplan.output import write_run
+
+    monkeypatch.setattr(output, "MAX_TRAJECTORY_ROWS", 20_000)      # 20 s at 1 kHz, kept small
+    config = parse_config(shipped_config_text().replace("time_bounds = [0.1, 60.0]",
+                                                        "time_bounds = [0.1, 45.0]"), "long.toml")
+    result = plan(config.with_optimizer(population=POP, generations=2, seed=SEED, refine=False),
+                  workers=1)
+    folder = tmp_path / "run"
+    write_run(result, folder)
+    for name in ("min_time", "min_jerk"):
+        meta = json.loads((folder / "trajectories" / f"{name}.json").read_text())
+        duration = float(np.ravel(meta["duration"])[0])
+        with open(folder / "trajectories" / f"{name}.csv") as fh:
+            rows = sum(1 for line in fh if line[:1].isdigit())
+        rate = meta["trajectory_csv"]["rate_hz"]
+        assert meta["trajectory_csv"]["samples"] == rows
+        if duration * 1000 > 20_000:                               # the smoothest: 45 s
+            assert rate == pytest.approx(20_000 / duration) and rows == 20_001
+        else:
+            assert rate == 1000.0 and rows == max(int(np.ceil(duration * 1000 - 1e-9)) + 1, 2000)

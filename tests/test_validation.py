@@ -322,10 +322,10 @@ CASES: dict[str, Case] = {
         [r"trajectory\.time_bounds must be \[lo, hi\] with 0 < lo < hi"]),
     # a trial: [0.02, 300000] passed check, then plan stopped after its search (its longest
     # motion could not be certified) and replaced an earlier run's checkpoint
-    "time_bounds beyond a trajectory file": cfg_case(
+    "time_bounds beyond an evaluation at 1 kHz": cfg_case(
         "plan", config_with(line("time_bounds", "[0.02, 300000.0]")),
-        [r"trajectory\.time_bounds must be \[lo, hi\] within \[1e-06, 10000\] s \(a run "
-         r"writes its extremes at 1 kHz.*got \[0\.02, 300000\.0\]$"]),
+        [r"trajectory\.time_bounds must be \[lo, hi\] within \[1e-06, 10000\] s \(a run's "
+         r"report evaluates its extremes at 1 kHz.*got \[0\.02, 300000\.0\]$"]),
     "too few control points for the degree": cfg_case("check", config_with(
         line("degree", "9"), line("free_control_points", "3")),
         [r"trajectory\.free_control_points must be at least 4 for degree 9, got 3$"]),

@@ -419,8 +419,10 @@ def _probability(value, path, source):
 
 
 MAX_DURATION = 1e4
-"""The longest motion (s) a config may let the search consider: its 1 kHz trajectory file is
-then at :data:`hexaplan.certify.MAX_SAMPLES` (10 million samples)."""
+"""The longest motion (s) a config may let the search consider: its evaluation at 1 kHz (the
+report's, ``evaluate``'s) or its export at 1 kHz is then at :data:`hexaplan.certify.MAX_SAMPLES`
+(10 million samples; a run folder's trajectory table of it has 200,000 rows,
+:data:`hexaplan.output.MAX_TRAJECTORY_ROWS`)."""
 
 
 def _time_bounds(value, path, source):
@@ -428,9 +430,9 @@ def _time_bounds(value, path, source):
     if not 0 < lo < hi:
         raise _fail(source, path, "[lo, hi] with 0 < lo < hi (s)", value)
     if lo < 1e-6 or hi > MAX_DURATION:
-        raise _fail(source, path, f"[lo, hi] within [1e-06, {MAX_DURATION:g}] s (a run writes "
-                    "its extremes at 1 kHz, and 1e7 samples is the most a trajectory file "
-                    "or a certification may have)", value)
+        raise _fail(source, path, f"[lo, hi] within [1e-06, {MAX_DURATION:g}] s (a run's "
+                    "report evaluates its extremes at 1 kHz, and 1e7 samples is the most an "
+                    "evaluation or an export may have)", value)
     return (lo, hi)
 
 

@@ -13,7 +13,7 @@
       history.csv          per generation: evaluations, front size, best of each objective
       trajectories/        min_time, min_energy, min_jerk: .json solution (with its config and
                            certificate) and .csv trajectory at 1 kHz (at least 2000
-                           samples)
+                           samples; at most 200,000, spread over a motion beyond 200 s)
       checkpoint.bin       the search state (``--resume``)
       manifest.json        written last: every data file with its size and SHA-256
                            (:mod:`hexaplan.rundir`); without it the folder is incomplete
@@ -40,12 +40,23 @@ from .reference import comparison
 from .trajectory import decode, uniform_samples
 from .units import MM
 
-__all__ = ["write_run", "summary", "EXTREMES", "versions", "front_rows", "TRAJECTORY_RATE"]
+__all__ = ["write_run", "summary", "EXTREMES", "versions", "front_rows", "TRAJECTORY_RATE",
+           "MAX_TRAJECTORY_ROWS", "trajectory_rate"]
 
 EXTREMES = ("min_time", "min_energy", "min_jerk")
 """The extremes of the default three objectives (a problem with more has one per objective:
 :func:`hexaplan.objectives.extreme_names`)."""
 TRAJECTORY_RATE = 1000.0
+"""Samples per second of a run folder's trajectory tables, up to :data:`MAX_TRAJECTORY_ROWS`."""
+MAX_TRAJECTORY_ROWS = 200_000
+"""Most rows of a run folder's trajectory table: a motion longer than 200 s is sampled at
+``MAX_TRAJECTORY_ROWS / duration`` (a 1e4 s smoothest motion wrote 9.3 GB at 1 kHz; ``hexaplan
+evaluate --rate`` and ``export`` give any rate)."""
+
+
+def trajectory_rate(duration: float) -> float:
+    """The rate (Hz) of a run folder's trajectory table of a motion of ``duration`` s."""
+    return min(TRAJECTORY_RATE, MAX_TRAJECTORY_ROWS / max(float(duration), 1e-12))
 
 
 def versions() -> dict:
@@ -166,7 +177,8 @@ def write_run(result: RunResult, out_dir: str | Path, on_file=None,
         if result.certificates:
             extra["certification"] = result.certificates[i]
         if trajectories:
-            extra["trajectory_csv"] = {"rate_hz": TRAJECTORY_RATE, "samples": rows[name]}
+            extra["trajectory_csv"] = {"rate_hz": trajectory_rate(spline.duration[0]),
+                                       "samples": rows[name]}
             files.append(f"trajectories/{name}.csv")
         write_json(out / "trajectories" / f"{name}.json", solution_to_dict(
             problem, x, ev, i, certified=result.certified[i], config=result.config, extra=extra))
@@ -180,7 +192,7 @@ def write_run(result: RunResult, out_dir: str | Path, on_file=None,
 
 def _write_trajectories(folder: Path, problem, splines: dict, workers: int | None,
                         keep: bool = False) -> dict[str, tuple]:
-    """Write ``folder/<name>.csv`` of each ``name: (index, spline)`` at ``TRAJECTORY_RATE``,
+    """Write ``folder/<name>.csv`` of each ``name: (index, spline)`` at :func:`trajectory_rate`,
     the files on both cores (formatting a million numbers is the slow part); returns the rows
     of each and, with ``keep``, its figure record (else None). If the work is interrupted, no
     temporary file of it is left behind."""
@@ -188,7 +200,7 @@ def _write_trajectories(folder: Path, problem, splines: dict, workers: int | Non
 
     def write(item):
         name, (_, spline) = item
-        samples = uniform_samples(spline, TRAJECTORY_RATE, min_samples=2000)
+        samples = uniform_samples(spline, trajectory_rate(spline.duration[0]), min_samples=2000)
         reduce = None
         if keep:
             from .report.records import reducer

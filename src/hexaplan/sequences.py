@@ -69,7 +69,8 @@ def write_sequence_run(result, out_dir: str | Path) -> dict:
     from .front import choose
     from .optimize.pareto import hypervolume
     from .optimize.sequence import stage_folder
-    from .output import EXTREMES, TRAJECTORY_RATE, summary as run_summary, versions, write_run
+    from .objectives import Energy
+    from .output import EXTREMES, summary as run_summary, trajectory_rate, versions, write_run
     from .rundir import clear_run, write_manifest
 
     out = Path(out_dir)
@@ -108,13 +109,16 @@ def write_sequence_run(result, out_dir: str | Path) -> dict:
         sol = sequence_solution(result, i)
         write_json(out / "trajectories" / f"{name}.json", sol)
         write_sequence_trajectory(out / "trajectories" / f"{name}.csv", sol, problems,
-                                  TRAJECTORY_RATE)
+                                  trajectory_rate(F[i, 0]))
         files += [f"trajectories/{name}.json", f"trajectories/{name}.csv"]
     t_floor = sum(s["lower_bounds"]["time_s"] for s in stage_info) + sum(result.dwell)
     t_max = sum(p.layout.upper[-1] for p in problems) + sum(result.dwell)
     jerk_limit = min(float(r.config.limits.jerk) for r in result.stages)
     j_floor = max(s["lower_bounds"]["max_jerk_mm_s3"] for s in stage_info)
-    e_hi = sum(2.0 * r.task.energy_scale for r in result.stages)
+    # each stage's energy range, as a single move's (the force limit's work where gravity
+    # does none)
+    e_hi = sum(Energy("energy_J", "energy", "J").box(r.task, r.config)["hi"]
+               for r in result.stages)
     box = [{"name": "time_s", "lo": t_floor, "hi": t_max, "log": False},
            {"name": "energy_J", "lo": 0.0, "hi": max(e_hi, 1e-9), "log": False},
            {"name": "max_jerk_mm_s3", "lo": min(max(j_floor, jerk_limit * 1e-9), 0.5 * jerk_limit),
