@@ -319,3 +319,24 @@ def test_a_static_force_from_a_near_singular_start_is_not_put_down_to_kn(monkeyp
     assert notes == ["limits.force = 100: the legs hold 1825 N at rest at the start because it "
                      "is near a singular pose (the scaled Jacobian's condition number there is "
                      "493): the joints' layout, not the force limit, is the likely cause"]
+
+
+def test_a_machine_without_mass_or_load_gets_a_note():
+    """Every body at 0 kg and no external load: forces and energies are all zero (a trial's
+    config got 'task OK' and a front whose energies were all 0); one note says so."""
+    from hexaplan.plausibility import machine_notes
+
+    config = load_config()
+    mc = config.mechanism
+    weightless = dataclasses.replace(
+        config, mechanism=dataclasses.replace(
+            mc, platform=dataclasses.replace(mc.platform, mass=0.0),
+            payload=None if mc.payload is None else dataclasses.replace(mc.payload, mass=0.0),
+            lower_segment=dataclasses.replace(mc.lower_segment, mass=0.0),
+            upper_segment=dataclasses.replace(mc.upper_segment, mass=0.0)))
+    notes = machine_notes(weightless, 1.5)
+    assert any(n.startswith("mechanism: every body has zero mass") for n in notes), notes
+    assert not any("zero mass" in n for n in machine_notes(config, 1.5))
+    loaded = dataclasses.replace(weightless, mechanism=dataclasses.replace(
+        weightless.mechanism, external_force=(0.0, -100.0, 0.0)))
+    assert not any("zero mass" in n for n in machine_notes(loaded, 1.5))

@@ -120,6 +120,12 @@ def machine_notes(config: Config, longest_leg_m: float) -> list[str]:
             notes.append(f"mechanism.{name}.center_of_mass: {seg.center_of_mass:g} mm from its "
                          f"joint is past the end of the longest leg ({longest_leg_m * 1e3:.4g} "
                          "mm at the start pose); it is in mm along the leg")
+    bodies = [mc.platform, mc.payload, mc.lower_segment, mc.upper_segment]
+    if all(b is None or float(b.mass) == 0.0 for b in bodies) and \
+            not any(mc.external_force) and not any(mc.external_moment):
+        notes.append("mechanism: every body has zero mass, so every leg force and every energy "
+                     "is zero: the force limit is never reached and the energy does not tell "
+                     "motions apart (masses are in kg)")
     return notes
 
 
