@@ -975,16 +975,13 @@ def _run_folder(path: str):
 
 
 def cmd_select(args) -> int:
-    import numpy as np
-
     from .export import certify_or_refuse
     from .front import choice_stem, choose, parse_choice
     from .io import solution_from_dict, solution_to_dict, write_json
     from .mechanism import build_mechanism
+    from .objectives import make_objectives
     from .problem import make_problem
     from .trajectory import decode
-
-    from .objectives import make_objectives
 
     out_dir, front, config = _run_folder(args.dir)
     objectives = make_objectives(config.objectives.energy, config.objectives.extra)

@@ -69,7 +69,6 @@ def write_sequence_run(result, out_dir: str | Path) -> dict:
     from .front import choose
     from .optimize.pareto import hypervolume
     from .optimize.sequence import stage_folder
-    from .objectives import Energy
     from .output import EXTREMES, summary as run_summary, trajectory_rate, versions, write_run
     from .rundir import clear_run, write_manifest
 
@@ -117,8 +116,8 @@ def write_sequence_run(result, out_dir: str | Path) -> dict:
     j_floor = max(s["lower_bounds"]["max_jerk_mm_s3"] for s in stage_info)
     # each stage's energy range, as a single move's (the force limit's work where gravity
     # does none)
-    e_hi = sum(Energy("energy_J", "energy", "J").box(r.task, r.config)["hi"]
-               for r in result.stages)
+    e_hi = sum(p.objectives[p.objective_index("energy_J")].box(r.task, r.config)["hi"]
+               for p, r in zip(problems, result.stages))
     box = [{"name": "time_s", "lo": t_floor, "hi": t_max, "log": False},
            {"name": "energy_J", "lo": 0.0, "hi": max(e_hi, 1e-9), "log": False},
            {"name": "max_jerk_mm_s3", "lo": min(max(j_floor, jerk_limit * 1e-9), 0.5 * jerk_limit),
