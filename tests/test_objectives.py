@@ -76,16 +76,32 @@ def test_a_bad_extra_objective_is_refused_naming_it(extra, message):
         parse_config(_with_extra(extra), "x.toml")
 
 
-def test_a_sequence_with_an_extra_objective_is_refused():
-    text = _with_extra('["max_force_N"]') + """
+SEQUENCE_STAGES = """
 [[task.stages]]
 pose = [80.0, 1040.0, -5.0, 4.36, -2.58, 3.24]
 
 [[task.stages]]
 pose = [103.26, 1028.47, -6.18, 4.36, -2.58, 3.24]
 """
-    with pytest.raises(UserError, match="a sequence .* extra objectives are not yet taken"):
-        parse_config(text.replace("\ngoal =", "\n# goal ="), "seq.toml")
+
+
+def test_a_sequence_takes_an_extra_objective_that_combines_over_its_stages(monkeypatch):
+    """The peak force of a sequence is its stages' largest: a sequence takes it. An objective
+    whose stages' values neither add up nor take the largest cannot be minimised over a
+    sequence, and the config says so, naming it."""
+    text = (_with_extra('["max_force_N"]') + SEQUENCE_STAGES).replace("\ngoal =", "\n# goal =")
+    config = parse_config(text, "seq.toml")
+    assert config.is_sequence and config.objectives.extra == ("max_force_N",)
+    objectives = make_objectives(extra=("max_force_N",))
+    assert [o.across_stages() for o in objectives] == ["sum", "sum", "max", "max"]
+    monkeypatch.setitem(EXTRA_OBJECTIVES, "first_force_N",
+                        lambda: PeakForce("first_force_N", "first force", "N", short="first"))
+    with pytest.raises(UserError, match=r"seq.toml: objectives.extra: first_force_N cannot be "
+                                        r"minimised over a sequence"):
+        parse_config(text.replace('["max_force_N"]', '["first_force_N"]'), "seq.toml")
+    # a single move takes it
+    assert parse_config(_with_extra('["first_force_N"]'), "x.toml").objectives.extra == (
+        "first_force_N",)
 
 
 def test_the_peak_force_objective_is_the_largest_force_of_the_motion(four, rng):

@@ -103,6 +103,73 @@ def test_times_an_ulp_apart_that_the_dwell_makes_equal_leave_no_dominated_member
     assert len(F1) == 1 and single[0, 0] == 1
 
 
+def test_extra_objectives_combine_by_their_own_rule():
+    """A fourth column that takes the largest over the stages (the peak force) and a fifth
+    that adds up: each sequence's values follow from its members', the front is
+    non-dominated in all five, and each objective's best is the stages' best combined."""
+    from dataclasses import replace
+
+    from hexaplan.objectives import make_objectives
+
+    objectives = make_objectives(extra=("max_force_N",))
+    objectives += (replace(objectives[3], name="work_J", short="work", reduction="sum"),)
+    rng = np.random.default_rng(7)
+
+    def front(n):
+        t = np.sort(rng.uniform(5, 20, n))
+        return np.column_stack([t, 600 + 1000 / t + rng.uniform(0, 5, n), 500 / t**3,
+                                rng.uniform(1000, 3000, n), rng.uniform(0, 50, n)])
+
+    fa, fb = front(12), front(10)
+    members, F = combine_fronts([fa, fb], dwell=DWELL, objectives=objectives)
+    a, b = fa[members[:, 0]], fb[members[:, 1]]
+    np.testing.assert_allclose(F[:, 0], a[:, 0] + b[:, 0] + DWELL)
+    np.testing.assert_allclose(F[:, [1, 4]], a[:, [1, 4]] + b[:, [1, 4]])
+    np.testing.assert_array_equal(F[:, [2, 3]], np.maximum(a[:, [2, 3]], b[:, [2, 3]]))
+    log = [o.log for o in objectives]
+    np.testing.assert_array_equal(pareto.nondominated(pareto.search_objectives(F, log)),
+                                  np.arange(len(F)))
+    assert F[:, 3].min() == pytest.approx(max(fa[:, 3].min(), fb[:, 3].min()))
+    assert F[:, 4].min() == pytest.approx(fa[:, 4].min() + fb[:, 4].min())
+
+
+def test_a_sequence_minimises_the_peak_force_too(tmp_path, capsys):
+    """[objectives] extra in a sequence: the front of whole sequences has the peak force as
+    its fourth column (the largest of its stage motions', as each stage's front gives it),
+    its extreme's trajectory, select's min-force and four weights, and a continuous export."""
+    text = with_time_bound(sequence_text(), 20.0).replace(
+        'energy = "absolute"', 'energy = "absolute"\nextra = ["max_force_N"]', 1)
+    cfg = tmp_path / "seq4.toml"
+    cfg.write_text(text)
+    out = tmp_path / "run"
+    assert main(["plan", "--config", str(cfg), "--out", str(out), "--population", "12",
+                 "--generations", "2", "--no-refine", "--quiet", "--no-report"]) == 0
+    printed = capsys.readouterr().out
+    assert "peak leg force (N)" in printed and "peak leg force the largest" in printed
+    header, body = read_csv(out / "front.csv")
+    assert header[:4] == ["time_s", "energy_J", "max_jerk_mm_s3", "max_force_N"]
+    stage_force = []
+    for k, name in enumerate(("01-pre-insertion", "02-insertion")):
+        h, b = read_csv(out / "stages" / name / "front.csv")
+        stage_force.append(b[:, h.index("max_force_N")])
+    members = body[:, 4:6].astype(int)
+    np.testing.assert_array_equal(body[:, 3], np.maximum(stage_force[0][members[:, 0]],
+                                                         stage_force[1][members[:, 1]]))
+    summary = json.loads((out / "summary.json").read_text())
+    assert [b["name"] for b in summary["hypervolume_box"]][3] == "max_force_N"
+    assert summary["extremes"]["min_force"]["max_force_N"] == body[:, 3].min()
+    assert (out / "trajectories" / "min_force.json").is_file()
+    assert main(["select", str(out), "--by", "min-force", "--out", str(tmp_path / "f.json")]) == 0
+    chosen = json.loads((tmp_path / "f.json").read_text())
+    assert chosen["objectives"]["max_force_N"] == body[:, 3].min()
+    assert "peak leg force" in capsys.readouterr().out
+    assert main(["select", str(out), "--by", "weights=1,1,1"]) == 2
+    assert "four non-negative numbers" in capsys.readouterr().err
+    assert main(["export", str(tmp_path / "f.json"), "--rate", "50",
+                 "--out", str(tmp_path / "f.csv")]) == 0
+    capsys.readouterr()
+
+
 @pytest.fixture(scope="module")
 def planned(tmp_path_factory):
     folder = tmp_path_factory.mktemp("seq")

@@ -511,7 +511,8 @@ class SequenceSolution:
     config : Config
         The sequence's config (machine, stages).
     objectives : dict
-        Of the whole sequence, dwells included: ``time_s``, ``energy_J``, ``max_jerk_mm_s3``.
+        Of the whole sequence, dwells included: ``time_s``, ``energy_J``, ``max_jerk_mm_s3``
+        (then any extra objective's, as ``max_force_N``).
     members : list of int
         The index of each stage's motion in that stage's front.
     """
@@ -571,9 +572,10 @@ class SequencePlanResult:
     Attributes
     ----------
     config : Config
-    front : (n, 3) array
+    front : (n, m) array
         Objectives of the whole sequences (dwells included): time (s), energy (J), max leg jerk
-        (mm/s^3), sorted by time.
+        (mm/s^3), then any ``[objectives] extra`` (the peak force in N: the largest of the
+        stages'), sorted by time.
     members : (n, k) array
         For each, the index of its motion in each stage's front.
     stages : list of PlanResult
@@ -616,7 +618,7 @@ class SequencePlanResult:
         objectives)."""
         import dataclasses
 
-        member = self[_choose(self.front, by, weights)]
+        member = self[_choose(self.front, by, weights, self.run.objectives)]
         by = by or ("knee" if weights is None else "weights")
         return dataclasses.replace(member, record_=member.record_ | {"selected_by": by})
 

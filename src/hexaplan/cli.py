@@ -836,14 +836,20 @@ def _print_sequence_summary(result, info: dict, out: Path) -> None:
                       ", ".join(f"{k} {v}" for k, v in s["limits_overridden"].items()) or "-")
     console.print(table)
     ext = Table(title="Extremes of the front of whole sequences")
-    for col in ("solution", "t (s)", "E (J)", "max jerk (mm/s^3)"):
+    extra = result.objectives[3:]
+    for col in ("solution", "t (s)", "E (J)", "max jerk (mm/s^3)") + tuple(
+            f"{o.label} ({o.unit})" for o in extra):
         ext.add_column(col, justify="right")
     for name, e in info["extremes"].items():
-        ext.add_row(name, sig(e["time_s"]), sig(e["energy_J"]), sig(e["max_jerk_mm_s3"], 4))
+        ext.add_row(name, sig(e["time_s"]), sig(e["energy_J"]), sig(e["max_jerk_mm_s3"], 4),
+                    *(sig(e[o.name], 5) for o in extra))
     console.print(ext)
+    rules = "".join(f", {o.label} the {'sum' if o.across_stages() == 'sum' else 'largest'}"
+                    for o in extra)
     console.print(f"front: {info['front_size']} whole sequences (time and energy add over the "
-                  f"stages and dwells, jerk is the largest); hypervolume {info['hypervolume']:.4f}; "
-                  f"wrote {out}/front.csv, front.json, summary.json, trajectories/, stages/")
+                  f"stages and dwells, jerk is the largest{rules}); hypervolume "
+                  f"{info['hypervolume']:.4f}; wrote {out}/front.csv, front.json, summary.json, "
+                  "trajectories/, stages/")
 
 
 def _simulate_extremes(out: Path, quiet: bool = False) -> None:
@@ -1035,9 +1041,12 @@ def _select_sequence(args, out_dir: Path, front: list, config, kind, weights) ->
     from .problem import make_problem
     from .trajectory import decode
 
-    names = ("time_s", "energy_J", "max_jerk_mm_s3")
+    from .objectives import make_objectives
+
+    objectives = make_objectives(config.objectives.energy, config.objectives.extra)
+    names = [o.name for o in objectives]
     F = _front_objectives(front, lambda i: f"{out_dir / 'front.json'}[{i}]", names)
-    i = choose(F, kind, weights)
+    i = choose(F, kind, weights, objectives)
     members = front[i].get("members")
     if not isinstance(members, list) or len(members) != len(config.task.stages):
         raise UserError(f"{out_dir / 'front.json'}[{i}]: members must list one index per stage")
@@ -1059,11 +1068,13 @@ def _select_sequence(args, out_dir: Path, front: list, config, kind, weights) ->
            "front_index": i, "selected_by": args.by, "config": config_to_toml(config),
            "config_digest": config_digest(config)}
     write_json(target, sol)
-    t, e, j = F[i]
+    t, e, j = F[i][:3]
     print(f"selected sequence {i} by {args.by} -> {target}")
     print(f"duration        {sig(t, 6)} s ({len(stages)} stages, dwells included)")
     print(f"energy          {sig(e)} J")
     print(f"max leg jerk    {sig(j, 6)} mm/s^3")
+    for o, v in zip(objectives[3:], F[i][3:]):
+        print(f"{o.label:<15} {sig(v, 6)} {o.unit}".rstrip())
     print("feasible (certified, every stage within its own limits)")
     return 0
 

@@ -794,8 +794,13 @@ def parse_config(text: str, source: str = "config") -> Config:
         text=text,
     )
     if config.task.stages and config.objectives.extra:
-        raise UserError(f"{source}: objectives.extra: a sequence (task.stages) is planned on "
-                        "time, energy and jerk only; extra objectives are not yet taken for one")
+        from .objectives import EXTRA_OBJECTIVES
+
+        for name in config.objectives.extra:
+            if EXTRA_OBJECTIVES[name]().across_stages() is None:
+                raise UserError(f"{source}: objectives.extra: {name} cannot be minimised over a "
+                                "sequence (task.stages): its stages' values neither add up nor "
+                                "take the largest (its reduction is \"same\")")
     return config
 
 

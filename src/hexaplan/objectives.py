@@ -21,7 +21,8 @@ largest magnitude over the valid samples), and ``scale`` turns it into the inter
 its ``box`` is in interface units, from the config (``config.limits`` is in mm, s and N).
 The search, the refinement (one SLSQP sub-problem each, :func:`hexaplan.optimize.refine.
 refine_min_objective`), the certification, ``select`` (``min-<short>``, ``weights=`` with one
-weight each), the extremes, the files, the figures and the report take any number.
+weight each), the extremes, the files, the figures and the report take any number; so does a
+sequence, whose value is its stages' combined by :meth:`Objective.across_stages`.
 """
 
 from __future__ import annotations
@@ -71,7 +72,8 @@ class Objective:
         Searched, normalised and plotted on a log10 scale.
     reduction : str
         How the values of consecutive pieces of one motion combine: ``"max"``, ``"sum"`` or
-        ``"same"`` (the certification evaluates long motions piece by piece).
+        ``"same"`` (the certification evaluates long motions piece by piece); a sequence
+        combines its stages' values the same way (:meth:`across_stages`).
     short : str
         One word for choices and file names: the front's member best in this objective is
         ``min_<short>`` (``trajectories/min_time.csv``, ``select --by min-time``).
@@ -105,6 +107,12 @@ class Objective:
             return float(values.sum())
         return float(values[0])
 
+    def across_stages(self) -> str | None:
+        """How a sequence's value follows from its stages' (:mod:`hexaplan.optimize.sequence`):
+        ``"sum"`` or ``"max"``, this objective's :attr:`reduction`; None when the stages'
+        values do not combine (``"same"``), and a sequence cannot minimise it."""
+        return self.reduction if self.reduction in ("sum", "max") else None
+
     def to_interface(self, value):
         return np.asarray(value, dtype=float) * self.scale
 
@@ -128,6 +136,10 @@ def largest(values: np.ndarray, valid: np.ndarray) -> np.ndarray:
 class Duration(Objective):
     def value(self, prof, duration, energies, valid):
         return np.asarray(duration, dtype=float)
+
+    def across_stages(self):
+        """A sequence lasts its stages' durations together (its dwells are added apart)."""
+        return "sum"
 
     def box(self, report, config):
         """From the task's lower bound on time to its largest duration."""

@@ -4,13 +4,15 @@ A sequence's run folder holds one ordinary run folder per stage (``stages/NN-nam
 with its own front, report and checkpoint) and, at the top, the front of whole sequences::
 
     DIR/
-      front.csv            time_s, energy_J, max_jerk_mm_s3 of each whole sequence, then the
-                           index of its member in every stage's front
+      front.csv            time_s, energy_J, max_jerk_mm_s3 (then any extra objective's) of
+                           each whole sequence, then the index of its member in every
+                           stage's front
       front.json           the same, as records {"objectives", "members"}
       summary.json         kind "sequence", the stages, the extremes, the hypervolume
       config.toml          the resolved config with its [[task.stages]]
-      trajectories/        min_time, min_energy, min_jerk: sequence solutions (.json) and their
-                           whole 1 kHz trajectory (.csv, dwells included)
+      trajectories/        min_time, min_energy, min_jerk (one per objective): sequence
+                           solutions (.json) and their whole 1 kHz trajectory (.csv, dwells
+                           included)
       stages/NN-name/      a complete run folder per stage
       manifest.json        written last
 
@@ -59,7 +61,7 @@ def sequence_solution(result, i: int) -> dict:
         stages.append({"name": stage.name, "dwell": stage.dwell, "front_index": m, **rec})
     F = result.objectives_out[i]
     return {"sequence": stages,
-            "objectives": dict(zip(("time_s", "energy_J", "max_jerk_mm_s3"), map(float, F))),
+            "objectives": dict(zip(result.objective_names, map(float, F))),
             "config": config_to_toml(result.config), "config_digest": config_digest(result.config)}
 
 
@@ -69,7 +71,8 @@ def write_sequence_run(result, out_dir: str | Path) -> dict:
     from .front import choose
     from .optimize.pareto import hypervolume
     from .optimize.sequence import stage_folder
-    from .output import EXTREMES, summary as run_summary, trajectory_rate, versions, write_run
+    from .objectives import extreme_names
+    from .output import summary as run_summary, trajectory_rate, versions, write_run
     from .rundir import clear_run, write_manifest
 
     out = Path(out_dir)
@@ -84,12 +87,12 @@ def write_sequence_run(result, out_dir: str | Path) -> dict:
                            "front_size": s["front_size"], "lower_bounds": s["lower_bounds"],
                            "limits_overridden": dict(stage.limits)})
     F = result.objectives_out
+    objectives, names = result.objectives, result.objective_names
     k_cols = [f"stage{k + 1}_index" for k in range(len(result.stages))]
-    write_csv(out / "front.csv", ["time_s", "energy_J", "max_jerk_mm_s3"] + k_cols,
-              np.hstack([F, result.members]) if len(F) else np.zeros((0, 3 + len(k_cols))),
+    write_csv(out / "front.csv", names + k_cols,
+              np.hstack([F, result.members]) if len(F) else np.zeros((0, len(names) + len(k_cols))),
               fmt="%.17g")
-    write_json(out / "front.json", [{"objectives": dict(zip(("time_s", "energy_J", "max_jerk_mm_s3"),
-                                                             map(float, f))),
+    write_json(out / "front.json", [{"objectives": dict(zip(names, map(float, f))),
                                      "members": [int(v) for v in m]}
                                     for f, m in zip(F, result.members)])
     from .config import config_dict
@@ -99,12 +102,11 @@ def write_sequence_run(result, out_dir: str | Path) -> dict:
     files += ["front.csv", "front.json", "config.toml"]
     extremes = {}
     problems, _ = _stage_problems(result.config)
-    for name in EXTREMES:
+    for name in extreme_names(objectives):
         if not len(F):
             break
-        i = choose(F, name.replace("_", "-"))
-        extremes[name] = {"index": i, **dict(zip(("time_s", "energy_J", "max_jerk_mm_s3"),
-                                                 map(float, F[i])))}
+        i = choose(F, name.replace("_", "-"), objectives=objectives)
+        extremes[name] = {"index": i, **dict(zip(names, map(float, F[i])))}
         sol = sequence_solution(result, i)
         write_json(out / "trajectories" / f"{name}.json", sol)
         write_sequence_trajectory(out / "trajectories" / f"{name}.csv", sol, problems,
@@ -122,6 +124,7 @@ def write_sequence_run(result, out_dir: str | Path) -> dict:
            {"name": "energy_J", "lo": 0.0, "hi": max(e_hi, 1e-9), "log": False},
            {"name": "max_jerk_mm_s3", "lo": min(max(j_floor, jerk_limit * 1e-9), 0.5 * jerk_limit),
             "hi": jerk_limit, "log": True}]
+    box += [_stages_box(o, k, result.stages) for k, o in enumerate(objectives) if k >= 3]
     info = {"hexaplan": "plan", "kind": "sequence", "mechanism": result.config.mechanism.name,
             "stages": stage_info, "front_size": int(len(F)), "extremes": extremes,
             "hypervolume": hypervolume(F, box) if len(F) else 0.0, "hypervolume_box": box,
@@ -137,6 +140,15 @@ def write_sequence_run(result, out_dir: str | Path) -> dict:
     stage_files = [f"{s['folder']}/manifest.json" for s in stage_info]
     write_manifest(out, files + stage_files + ["summary.json"], {"kind": "sequence"})
     return info
+
+
+def _stages_box(objective, k: int, stages) -> dict:
+    """A sequence's hypervolume range of an extra objective ``k`` from its stages' ranges, by
+    the objective's rule: the stages' ranges added up (``"sum"``), or the widest (``"max"``)."""
+    boxes = [r.box[k] for r in stages]
+    pick = sum if objective.across_stages() == "sum" else max
+    return {"name": objective.name, "lo": pick(float(b["lo"]) for b in boxes),
+            "hi": pick(float(b["hi"]) for b in boxes), "log": objective.log}
 
 
 def is_sequence_file(data) -> bool:

@@ -8,7 +8,10 @@ fronts are then combined into a front of whole sequences:
 
 * time: the sum of the stages' durations plus the dwells;
 * energy: the sum of the stages' energies (a dwell at rest does no mechanical work);
-* max leg jerk: the largest of the stages'.
+* max leg jerk: the largest of the stages';
+* each ``[objectives] extra`` objective by its rule
+  (:meth:`hexaplan.objectives.Objective.across_stages`): the largest of the stages' for the
+  peak force, the sum for an objective that adds up.
 
 The combination is built stage by stage, keeping the non-dominated partial sequences
 (thinned by epsilon boxes to at most ``PARTIAL_LIMIT``), so it never enumerates the full
@@ -28,6 +31,7 @@ import numpy as np
 
 from ..config import Config, stage_configs
 from ..errors import option
+from ..objectives import make_objectives
 from .pareto import epsilon_screen, final_front, nondominated, search_objectives
 from ..text import printable
 from .run import FRONT_LIMIT, Interrupted, RunResult, plan
@@ -44,43 +48,52 @@ def stage_folder(k: int, name: str) -> str:
     return f"stages/{k + 1:02d}-{slug or 'stage'}"
 
 
-def combine_fronts(fronts: list[np.ndarray], dwell: float = 0.0,
-                   limit: int = FRONT_LIMIT) -> tuple[np.ndarray, np.ndarray]:
-    """Combine stage fronts ``[(n_k, 3) (time s, energy J, jerk)]`` into sequences.
+def combine_fronts(fronts: list[np.ndarray], dwell: float = 0.0, limit: int = FRONT_LIMIT,
+                   objectives=None) -> tuple[np.ndarray, np.ndarray]:
+    """Combine stage fronts ``[(n_k, m)]`` (SI, the columns of ``objectives``; default time
+    (s), energy (J), jerk) into sequences.
 
-    Returns ``(members (n, k), F (n, 3))``: for each kept sequence the index of its member in
-    every stage's front, and its objectives (time and energy summed plus ``dwell`` seconds,
-    jerk the maximum), non-dominated, at most ``limit`` of them (extremes always kept).
+    Returns ``(members (n, k), F (n, m))``: for each kept sequence the index of its member in
+    every stage's front, and its objectives (each by its
+    :meth:`~hexaplan.objectives.Objective.across_stages` rule: time and energy summed, the time
+    plus ``dwell`` seconds, jerk the maximum), non-dominated, at most ``limit`` of them
+    (extremes always kept).
     """
+    objectives = tuple(objectives or make_objectives())
+    log = tuple(o.log for o in objectives)
+    rules = [np.add if o.across_stages() == "sum" else np.maximum for o in objectives]
+    t_col = next(k for k, o in enumerate(objectives) if o.name == "time_s")
+    e_col = next(k for k, o in enumerate(objectives) if o.name == "energy_J")
+    m = len(objectives)
     if any(len(f) == 0 for f in fronts):
-        return np.zeros((0, len(fronts)), dtype=int), np.zeros((0, 3))
+        return np.zeros((0, len(fronts)), dtype=int), np.zeros((0, m))
     members = np.arange(len(fronts[0]))[:, None]
     F = np.asarray(fronts[0], dtype=float)
     for k, nxt in enumerate(fronts[1:], start=1):
         nxt = np.asarray(nxt, dtype=float)
         i, j = np.meshgrid(np.arange(len(F)), np.arange(len(nxt)), indexing="ij")
         i, j = i.ravel(), j.ravel()
-        cand = np.column_stack([F[i, 0] + nxt[j, 0], F[i, 1] + nxt[j, 1],
-                                np.maximum(F[i, 2], nxt[j, 2])])
+        cand = np.column_stack([rule(F[i, c], nxt[j, c]) for c, rule in enumerate(rules)])
         last = k == len(fronts) - 1
         if last:
             # the final filter sees the final times: adding the dwell rounds, and two times an
             # ulp apart become equal (one sequence then dominates the other)
-            cand[:, 0] += dwell
-        S = search_objectives(cand)
-        keep = final_front(S, cand[:, 1]) if last else nondominated(S)
+            cand[:, t_col] += dwell
+        S = search_objectives(cand, log)
+        keep = final_front(S, cand[:, e_col], e_col) if last else nondominated(S)
         keep = keep[epsilon_screen(S[keep], 0.0 if last else 0.002,
-                                   limit if last else PARTIAL_LIMIT)]
+                                   limit if last else PARTIAL_LIMIT, log)]
         members = np.column_stack([members[i[keep]], j[keep]])
         F = cand[keep]
     if len(fronts) == 1:
         F = F.copy()
-        F[:, 0] += dwell
-        S = search_objectives(F)
-        keep = final_front(S, F[:, 1])
-        keep = keep[epsilon_screen(S[keep], 0.0, limit)]
+        F[:, t_col] += dwell
+        S = search_objectives(F, log)
+        keep = final_front(S, F[:, e_col], e_col)
+        keep = keep[epsilon_screen(S[keep], 0.0, limit, log)]
         members, F = members[keep], F[keep]
-    order = np.lexsort((F[:, 2], F[:, 0]))
+    j_col = next((k for k, o in enumerate(objectives) if o.name == "max_jerk_mm_s3"), t_col)
+    order = np.lexsort((F[:, j_col], F[:, t_col]))
     return members[order], F[order]
 
 
@@ -93,7 +106,8 @@ class SequenceResult:
     members: np.ndarray
     """(n, k) index into each stage's front of every member of the combined front."""
     F: np.ndarray
-    """(n, 3) objectives of the whole sequences: time (s), energy (J), max jerk (m/s^3)."""
+    """(n, m) objectives of the whole sequences (SI): time (s), energy (J), max jerk (m/s^3),
+    then the config's extra objectives."""
     dwell: tuple[float, ...]
     timings: dict = field(default_factory=dict)
 
@@ -102,8 +116,19 @@ class SequenceResult:
         return len(self.F) == 0
 
     @property
+    def objectives(self) -> tuple:
+        """The objectives of :attr:`F`'s columns (the config's, as every stage's)."""
+        return make_objectives(self.config.objectives.energy, self.config.objectives.extra)
+
+    @property
+    def objective_names(self) -> list[str]:
+        return [o.name for o in self.objectives]
+
+    @property
     def objectives_out(self) -> np.ndarray:
-        return self.F * np.array([1.0, 1.0, 1000.0])
+        """:attr:`F` in interface units (jerk in mm/s^3)."""
+        return np.asarray(self.F, dtype=float).reshape(-1, len(self.objectives)) * np.array(
+            [o.scale for o in self.objectives])
 
     @property
     def names(self) -> list[str]:
@@ -148,7 +173,7 @@ def plan_sequence(config: Config, out_dir: str | Path | None = None, *, resume: 
                              "plan again with resume=True"))) from None
         fronts = [np.asarray(r.evaluation.F) for r in results]
         dwell = tuple(float(s.dwell) for s in config.task.stages)
-        members, F = combine_fronts(fronts, sum(dwell))
+        members, F = combine_fronts(fronts, sum(dwell), objectives=results[0].problem.objectives)
     except KeyboardInterrupt:
         # between the stages' own runs (one finished, the next not yet started): each finished
         # stage is checkpointed in its folder
