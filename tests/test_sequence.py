@@ -156,7 +156,13 @@ def test_a_sequence_minimises_the_peak_force_too(tmp_path, capsys):
     np.testing.assert_array_equal(body[:, 3], np.maximum(stage_force[0][members[:, 0]],
                                                          stage_force[1][members[:, 1]]))
     summary = json.loads((out / "summary.json").read_text())
-    assert [b["name"] for b in summary["hypervolume_box"]][3] == "max_force_N"
+    box = summary["hypervolume_box"]
+    assert [b["name"] for b in box] == ["time_s", "energy_J", "max_jerk_mm_s3", "max_force_N"]
+    stage_boxes = [json.loads((out / s["folder"] / "summary.json").read_text())["hypervolume_box"]
+                   for s in summary["stages"]]
+    for k, pick, shift in ((0, sum, DWELL), (1, sum, 0.0), (2, max, 0.0), (3, max, 0.0)):
+        for end in ("lo", "hi"):
+            assert box[k][end] == pytest.approx(pick(b[k][end] for b in stage_boxes) + shift)
     assert summary["extremes"]["min_force"]["max_force_N"] == body[:, 3].min()
     assert (out / "trajectories" / "min_force.json").is_file()
     assert main(["select", str(out), "--by", "min-force", "--out", str(tmp_path / "f.json")]) == 0

@@ -113,18 +113,8 @@ def write_sequence_run(result, out_dir: str | Path) -> dict:
                                   trajectory_rate(F[i, 0]))
         files += [f"trajectories/{name}.json", f"trajectories/{name}.csv"]
     t_floor = sum(s["lower_bounds"]["time_s"] for s in stage_info) + sum(result.dwell)
-    t_max = sum(p.layout.upper[-1] for p in problems) + sum(result.dwell)
-    jerk_limit = min(float(r.config.limits.jerk) for r in result.stages)
     j_floor = max(s["lower_bounds"]["max_jerk_mm_s3"] for s in stage_info)
-    # each stage's energy range, as a single move's (the force limit's work where gravity
-    # does none)
-    e_hi = sum(p.objectives[p.objective_index("energy_J")].box(r.task, r.config)["hi"]
-               for p, r in zip(problems, result.stages))
-    box = [{"name": "time_s", "lo": t_floor, "hi": t_max, "log": False},
-           {"name": "energy_J", "lo": 0.0, "hi": max(e_hi, 1e-9), "log": False},
-           {"name": "max_jerk_mm_s3", "lo": min(max(j_floor, jerk_limit * 1e-9), 0.5 * jerk_limit),
-            "hi": jerk_limit, "log": True}]
-    box += [_stages_box(o, k, result.stages) for k, o in enumerate(objectives) if k >= 3]
+    box = [_stages_box(o, k, result.stages, sum(result.dwell)) for k, o in enumerate(objectives)]
     info = {"hexaplan": "plan", "kind": "sequence", "mechanism": result.config.mechanism.name,
             "stages": stage_info, "front_size": int(len(F)), "extremes": extremes,
             "hypervolume": hypervolume(F, box) if len(F) else 0.0, "hypervolume_box": box,
@@ -142,13 +132,16 @@ def write_sequence_run(result, out_dir: str | Path) -> dict:
     return info
 
 
-def _stages_box(objective, k: int, stages) -> dict:
-    """A sequence's hypervolume range of an extra objective ``k`` from its stages' ranges, by
-    the objective's rule: the stages' ranges added up (``"sum"``), or the widest (``"max"``)."""
+def _stages_box(objective, k: int, stages, dwell: float) -> dict:
+    """A sequence's hypervolume range of objective ``k`` from its stages' ranges (each a single
+    move's, :meth:`hexaplan.objectives.Objective.box`), by the objective's rule: added up
+    (``"sum"``: the time, plus the ``dwell`` seconds, the energy) or the widest (``"max"``:
+    the jerk, from the largest floor to the largest limit, the peak force)."""
     boxes = [r.box[k] for r in stages]
     pick = sum if objective.across_stages() == "sum" else max
-    return {"name": objective.name, "lo": pick(float(b["lo"]) for b in boxes),
-            "hi": pick(float(b["hi"]) for b in boxes), "log": objective.log}
+    shift = dwell if objective.name == "time_s" else 0.0
+    return {"name": objective.name, "lo": pick(float(b["lo"]) for b in boxes) + shift,
+            "hi": pick(float(b["hi"]) for b in boxes) + shift, "log": objective.log}
 
 
 def is_sequence_file(data) -> bool:
