@@ -12,7 +12,7 @@ from hexaplan.cli import main
 from hexaplan.config import load_config
 from hexaplan.constraints import build_constraints
 from hexaplan.mechanism import build_mechanism
-from hexaplan.task import _path_profile
+from hexaplan.task import static_profile
 from hexaplan.units import pose_to_si
 from hexaplan.workspace import workspace_slices
 
@@ -32,7 +32,7 @@ def test_slices_mark_the_limit_that_ends_the_region(name):
         for a, b in ended[:: max(1, len(ended) // 15)]:
             pose = goal.copy()
             pose[sl.axes[0]], pose[sl.axes[1]] = sl.u[a], sl.v[b]
-            prof = _path_profile(mech, pose_to_si(pose)[None])
+            prof = static_profile(mech, pose_to_si(pose)[None])
             key = sl.names[sl.limiting[a, b]]
             u = np.abs(judges[key].ratio(prof)).max()
             assert u > 1.0 and u == pytest.approx(sl.utilisation[a, b], rel=1e-9)

@@ -174,11 +174,11 @@ the force limit is put down to the pose's nearness to a singular one, not to a l
 def _start_condition(config: Config, mechanism) -> float:
     """The condition number of the scaled Jacobian at the task's start (inf when singular)."""
     from .constraints.conditioning import condition_numbers
-    from .task import _path_profile
+    from .task import static_profile
     from .units import pose_to_si
 
     with np.errstate(all="ignore"):
-        prof = _path_profile(mechanism, pose_to_si(config.task.start)[None])
+        prof = static_profile(mechanism, pose_to_si(config.task.start)[None])
         kappa = float(condition_numbers(prof, mechanism)[0].max())
     return kappa if np.isfinite(kappa) else float("inf")
 

@@ -53,7 +53,7 @@ from .units import MM, pose_to_si
 from .text import sig
 
 __all__ = ["TaskReport", "analyse_task", "rest_to_rest_time", "validate_task", "validate_machine",
-           "hypervolume_box", "straight_path", "PATH_SAMPLES"]
+           "hypervolume_box", "straight_path", "static_profile", "PATH_SAMPLES"]
 
 PATH_SAMPLES = 401
 """Poses on the straight path at which ``check`` judges it."""
@@ -152,8 +152,9 @@ def _static_work(mech: Mechanism, poses: np.ndarray) -> float:
     return work if np.isfinite(work) else float("inf")
 
 
-def _path_profile(mech: Mechanism, poses: np.ndarray):
-    """A static profile (no motion) of ``poses``, for the geometric constraints."""
+def static_profile(mech: Mechanism, poses: np.ndarray):
+    """A static profile (no motion) of ``poses (n, 6)`` (SI): one motion of ``n`` samples at
+    rest, its forces the static ones, for the geometric constraints and static checks."""
     from .kinematics import motion
     from .profile import Profile
     from .trajectory import Samples
@@ -206,7 +207,7 @@ def analyse_task(config: Config, mech: Mechanism) -> TaskReport:
                       for d in travel])
     t_max = config.trajectory.time_bounds[1]
     path = straight_path(start, goal)
-    prof = _path_profile(mech, path)
+    prof = static_profile(mech, path)
     peaks = {}
     for c in _geometric(config, mech):
         r = np.abs(c.ratio(prof)[0])
@@ -414,7 +415,7 @@ def _validate_move(config: Config, mech: Mechanism, bounds_key: str = "trajector
         if abs(tau[k]) >= lim.force * (1.0 - ON_LIMIT):
             raise _on_limit(src, name, f"actuator {k + 1} at the force limit "
                                         f"({abs(tau[k]):.6g} N of {lim.force:g}) at rest")
-        prof = _path_profile(mech, pose[None])
+        prof = static_profile(mech, pose[None])
         for c in geometric:
             if c.key == "stroke":
                 continue

@@ -21,7 +21,7 @@ import numpy as np
 from .config import Config
 from .constraints import build_constraints
 from .mechanism import Mechanism
-from .task import _path_profile, straight_path
+from .task import static_profile, straight_path
 from .units import pose_to_si
 
 __all__ = ["WorkspaceSlice", "workspace_slices", "workspace_figure", "workspace_report"]
@@ -57,7 +57,7 @@ def _judges(config: Config, mech: Mechanism):
 
 def _evaluate(config: Config, mech: Mechanism, poses: np.ndarray):
     judges = _judges(config, mech)
-    prof = _path_profile(mech, poses)
+    prof = static_profile(mech, poses)
     util = []
     for c in judges:
         r = np.abs(c.ratio(prof)[0])
