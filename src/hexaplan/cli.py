@@ -20,7 +20,7 @@ from pathlib import Path
 from .config import Config, load_config, shipped_config_text, shipped_configs
 from .errors import UserError
 from .optimize.algorithms import algorithm_names
-from .text import decimals, expected_number, file_size, printable, sig
+from .text import counted, decimals, expected_number, file_size, printable, sig
 
 # numpy and the model are imported inside the commands, so that the process is ready to
 # handle SIGTERM (as an interrupt) within a few tens of milliseconds of starting
@@ -950,7 +950,7 @@ def _build_report(out: Path, records: dict | None = None) -> None:
         # the run's data is complete (its manifest is written): only the drawing failed
         raise UserError(f"{exc}; the run's data files are complete, and `hexaplan report "
                         f"{out}` draws the figures and report once that is mended") from None
-    print(f"wrote {len(written)} figure and report files to {out}/")
+    print(f"wrote {counted(len(written), 'figure and report file')} to {out}/")
 
 
 def _output(given: str | None, default: Path, *inputs) -> Path:
@@ -1188,10 +1188,10 @@ def cmd_report(args) -> int:
             folder = out / name
             check_complete(folder)
             written = build_report(folder)
-            print(f"wrote {len(written)} files to {folder}/")
+            print(f"wrote {counted(len(written), 'file')} to {folder}/")
         return 0
     written = build_report(out)
-    print(f"wrote {len(written)} files to {out}/")
+    print(f"wrote {counted(len(written), 'file')} to {out}/")
     return 0
 
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["sig", "decimals", "printable", "expected_number", "file_size"]
+__all__ = ["sig", "decimals", "printable", "expected_number", "file_size", "counted"]
 
 
 def sig(value: float, digits: int = 5) -> str:
@@ -34,6 +34,11 @@ def file_size(n_bytes: int) -> str:
             return f"{value:.0f} {unit}" if unit == "B" else f"{sig(value, 3)} {unit}"
         value /= 1000.0
     raise AssertionError("unreachable")
+
+
+def counted(n: int, noun: str) -> str:
+    """``1 file``, ``23 files``: a count and its noun, plural unless the count is one."""
+    return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
 
 
 def decimals(values, least: int = 0, digits: int = 5, most: int = 12) -> int:
