@@ -292,6 +292,40 @@ def test_the_map_shows_time_binding_and_status(config, tmp_path):
         assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_a_refused_cell_of_the_map_names_its_cause(config, tmp_path):
+    """The map said only "refused"; its cell now names the cause, read from the refusal that
+    validate_task gives each task (the config's file name does not count)."""
+    from dataclasses import replace
+
+    from hexaplan.batch.map import refusal_cause
+    from hexaplan.mechanism import build_mechanism
+    from hexaplan.task import validate_task
+
+    paper = load_config()
+    cases = {"stroke": replace(paper, task=replace(paper.task, goal=(0, 1400, 0, 0, 0, 0))),
+             "time bound": replace(paper, trajectory=replace(paper.trajectory,
+                                                             time_bounds=(1.0, 5.0))),
+             "platform joint": replace(paper, limits=paper.limits.replaced(
+                 platform_joint_angle=5.0)),
+             "static force": replace(paper, limits=paper.limits.replaced(force=1500.0)),
+             "clearance": replace(paper, limits=paper.limits.replaced(leg_clearance=300.0))}
+    for cause, cfg in cases.items():
+        with pytest.raises(UserError) as info:
+            validate_task(cfg, build_mechanism(cfg))
+        assert refusal_cause(str(info.value)) == cause, str(info.value)
+        assert refusal_cause("stroke_rig.toml: " + str(info.value).split(": ", 1)[1]) == cause
+    assert refusal_cause("something else") == "refused" and refusal_cause("") == "refused"
+    grid, tasks = build_grid(config, {"x": "-10:10:10"})
+    rows = {t.id: {"id": t.id, "status": "ok", "time_s": 10.0, "binding": "velocity"}
+            for t in tasks}
+    rows[tasks[0].id] = {"id": tasks[0].id, "status": "refused", "time_s": None, "binding": "",
+                         "reason": "x.toml: task.goal needs 300 mm of stroke on leg 5; the limit "
+                                   "is 250"}
+    cells = map_cells(grid, rows)
+    assert cells["category"][0] == "refused" and cells["cause"].tolist() == ["stroke", "", ""]
+    assert draw_map(grid, rows, tmp_path / "m.png").read_bytes()[:4] == b"\x89PNG"
+
+
 @pytest.mark.parametrize("address", ["nonsense", "tcp://host", "tcp://host:0", "host:99999",
                                      "inproc://x"])
 def test_a_scheduler_that_is_not_an_address_is_refused_at_once(tmp_path, capsys, address):

@@ -5,7 +5,8 @@ shows the fastest certified motion from the start to each goal, and what stops i
 
 * two varying coordinates: a heat map of the fastest time, with markers where the task was
   refused (``x``), nothing feasible was found (``o``) or the task failed or has not run
-  (``s``), and beside it a map of the binding limit of the fastest motion (or the status);
+  (``s``), and beside it a map of the binding limit of the fastest motion (or the status;
+  a refused cell names its cause, such as ``stroke``, from the task's refusal);
 * one varying coordinate (or none): the fastest time as a line over the offset, the same
   markers at the foot of the axes, and a strip of the binding limit below it;
 * three or more: the first two varying coordinates, the others at their first value; the
@@ -22,7 +23,7 @@ import numpy as np
 from ..io import atomic_write
 from .tasks import POSE_NAMES, POSE_UNITS, Grid
 
-__all__ = ["draw_map", "map_cells", "STATUS_COLOURS", "STATUS_MARKERS"]
+__all__ = ["draw_map", "map_cells", "refusal_cause", "STATUS_COLOURS", "STATUS_MARKERS"]
 
 STATUS_COLOURS = {"none": "#e8f5e9", "refused": "#4d4d4d", "nothing-feasible": "#f2a7a7",
                   "error": "#b0b0b0", "not run": "#ffffff"}
@@ -37,7 +38,27 @@ STATUS_MARKERS = {"refused": dict(marker="x", color="black", s=46, linewidths=1.
 _LIMIT_COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#17becf",
                   "#bcbd22", "#7f7f7f", "#aec7e8")
 ANNOTATE_CELLS = 144
-"""Heat maps of at most this many cells carry the time of each cell as text."""
+"""Heat maps of at most this many cells carry the time of each cell as text (and a refused
+cell its cause)."""
+REFUSAL_CAUSES = (("time_bounds", "time bound"), ("stroke", "stroke"),
+                  ("static force", "static force"), ("force limit", "static force"),
+                  ("forces are not finite", "static force"), ("assembly mode", "assembly mode"),
+                  ("singular", "singular"), ("base joint angle", "base joint"),
+                  ("platform joint angle", "platform joint"), ("leg clearance", "clearance"),
+                  ("condition number", "conditioning"), ("leg length", "leg length"),
+                  ("zero length", "leg length"), ("coincide", "joint layout"))
+"""Words of a refusal (:func:`hexaplan.task.validate_task`'s message) and the cause the map
+writes in its cell, the first found in the message winning."""
+
+
+def refusal_cause(reason: str) -> str:
+    """A refused task's cause in a word or two (``stroke``, ``time bound``, ``platform
+    joint``), from its ``batch.csv`` reason; ``refused`` when none is recognised. The config's
+    name before the first ``": "`` and notes appended (``; note: ...``) are not read."""
+    text = str(reason or "").split("; note:")[0]
+    text = text.split(": ", 1)[-1].lower()          # not the config's file name
+    hits = [(text.find(word), cause) for word, cause in REFUSAL_CAUSES if word in text]
+    return min(hits)[1] if hits else "refused"
 
 
 def _label(k: int) -> str:
@@ -62,6 +83,7 @@ def map_cells(grid: Grid, rows: dict[str, dict]) -> dict:
     shape = tuple(len(grid.offsets[k]) for k in axes)
     time_s = np.full(shape, np.nan)
     category = np.full(shape, "not run", dtype=object)
+    cause = np.full(shape, "", dtype=object)
     shown = 0
     for task_id, (idx, _) in zip(grid.ids(), grid.points()):
         if any(idx[k] != 0 for k in fixed):
@@ -76,8 +98,10 @@ def map_cells(grid: Grid, rows: dict[str, dict]) -> dict:
             category[cell] = row.get("binding") or "none"
         else:
             category[cell] = row["status"]
+            if row["status"] == "refused":
+                cause[cell] = refusal_cause(row.get("reason", ""))
     return {"axes": axes, "values": [np.asarray(grid.offsets[k]) for k in axes], "time": time_s,
-            "category": category, "fixed": fixed, "hidden": grid.size - shown}
+            "category": category, "cause": cause, "fixed": fixed, "hidden": grid.size - shown}
 
 
 def _categories(category: np.ndarray) -> tuple[list[str], dict[str, str]]:
@@ -92,6 +116,8 @@ def _categories(category: np.ndarray) -> tuple[list[str], dict[str, str]]:
 def _legend_label(name: str) -> str:
     if name == "none":
         return "no limit binds"
+    if name == "refused":
+        return "refused (the cell says why)"
     if name in STATUS_COLOURS:
         return name
     return f"binding: {name.replace('_', ' ')}"
@@ -163,6 +189,10 @@ def draw_map(grid: Grid, rows: dict[str, dict] | list[dict], path: str | Path,
             ax_t.legend(loc="upper right", fontsize=8, framealpha=0.85)
         ax_b.pcolormesh(u, v, code.T, cmap=cmap, vmin=-0.5, vmax=len(order) - 0.5,
                         shading="nearest", edgecolors="white", linewidth=0.5)
+        if category.size <= ANNOTATE_CELLS:
+            for i, j in zip(*np.nonzero(cells["cause"] != "")):
+                ax_b.text(u[i], v[j], cells["cause"][i, j].replace(" ", "\n"), ha="center",
+                          va="center", fontsize=6.5, color="white")
         for ax in (ax_t, ax_b):
             ax.set_xlabel(_label(axes[0]))
             ax.set_ylabel(_label(axes[1]))
@@ -195,6 +225,10 @@ def draw_map(grid: Grid, rows: dict[str, dict] | list[dict], path: str | Path,
             np.array([u[0] - 0.5, u[0] + 0.5])
         ax_b.pcolormesh(edges, [0, 1], code[None, :], cmap=cmap, vmin=-0.5,
                         vmax=len(order) - 0.5, edgecolors="white", linewidth=0.5)
+        if category.size <= ANNOTATE_CELLS:
+            for (i,) in zip(*np.nonzero(cells["cause"] != "")):
+                ax_b.text(u[i], 0.5, cells["cause"][i].replace(" ", "\n"), ha="center",
+                          va="center", fontsize=6, color="white")
         ax_b.set_yticks([])
         ax_b.set_xlabel(_label(axes[0]))
         ax_b.set_title("binding limit of the fastest motion, or the status", fontsize=10)
