@@ -269,10 +269,10 @@ CASES: dict[str, Case] = {
         [r"mechanism\.base_joints must be a list of 6 points \[x, y, z\]"]),
     "a base joint of 2 coordinates": cfg_case("evaluate", config_with(
         (r"\[-963\.58, 0\.00, 1147\.96\]", "[-963.58, 0.00]")),
-        [r"mechanism\.base_joints\[1\] must be a list of 3 finite numbers, got \[-963\.58, 0\.0\]$"]),
+        [r"mechanism\.base_joints\[1\] \(joint 2\) must be a list of 3 finite numbers, got \[-963\.58, 0\.0\]$"]),
     "a platform joint with NaN": cfg_case("check", config_with(
         (r"\[450\.08, -233\.70, 536\.70\]", "[450.08, nan, 536.70]")),
-        [r"mechanism\.platform_joints\[5\] must be a list of 3 finite numbers"]),
+        [r"mechanism\.platform_joints\[5\] \(joint 6\) must be a list of 3 finite numbers"]),
     # --- configs: geometry the task validation refuses
     "two coincident base joints": cfg_case("check", config_with(
         (r"\[-963\.58, 0\.00, -1147\.96\]", "[-963.58, 0.00, 1147.96]")),

@@ -361,18 +361,23 @@ def _inertia3(value, path, source):
     return tuple(float(v) for v in value)
 
 
-def _points(value, path, source, n):
+def _points(value, path, source, n, what="points"):
+    """``n`` vectors ``[x, y, z]``, one per joint: an entry's refusal names its index in the
+    list (from 0, as TOML's arrays count) and the joint (leg) it is, counted from 1."""
     if not isinstance(value, list) or len(value) != n:
-        raise _fail(source, path, f"a list of {n} points [x, y, z]", value)
-    return tuple(_vector(p, f"{path}[{i}]", source, 3) for i, p in enumerate(value))
+        raise _fail(source, path, f"a list of {n} {what} [x, y, z], one per joint", value)
+    return tuple(_vector(p, f"{path}[{i}] (joint {i + 1})", source, 3)
+                 for i, p in enumerate(value))
 
 
 def _axes(value, path, source):
-    """Six direction vectors (a zero vector is refused; the mechanism normalises them)."""
-    points = _points(value, path, source, 6)
+    """Six direction vectors of any non-zero length (a zero vector is refused; the mechanism
+    normalises them)."""
+    points = _points(value, path, source, 6, "directions")
     for i, p in enumerate(points):
         if math.sqrt(sum(c * c for c in p)) < 1e-9:
-            raise _fail(source, f"{path}[{i}]", "a non-zero direction", list(p))
+            raise _fail(source, f"{path}[{i}] (joint {i + 1})",
+                        "a non-zero direction (of any length: it is normalised)", list(p))
     return points
 
 
