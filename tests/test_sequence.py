@@ -288,6 +288,31 @@ def test_report_of_a_sequence_builds_each_stage_and_animate_refuses_it(planned, 
     assert not (folder / "a.gif").exists()
 
 
+def test_simulate_runs_a_selected_sequence_stage_by_stage(planned, capsys):
+    """A selected sequence was refused by simulate, whose hint pointed at the stages' own
+    extremes (not the motions the sequence uses). Each stage's motion is now simulated on
+    the sequence's machine, with its own limits, into its own folder."""
+    pytest.importorskip("mujoco")
+    folder, out = planned
+    chosen = folder / "sim-knee.json"
+    assert main(["select", str(out), "--by", "knee", "--out", str(chosen)]) == 0
+    sol = json.loads(chosen.read_text())
+    capsys.readouterr()
+    sims = folder / "sim-knee.sim"
+    assert main(["simulate", str(chosen), "--rate", "200", "--settle", "0", "--quiet"]) == 0
+    text = capsys.readouterr().out
+    assert "stage 1 of 2 (pre-insertion):" in text and "stage 2 of 2 (insertion):" in text
+    for name, stage in zip(("01-pre-insertion", "02-insertion"), sol["sequence"]):
+        summary = json.loads((sims / name / "simulation.json").read_text())
+        assert summary["duration_s"] == pytest.approx(stage["duration"])
+        assert (sims / name / "tracking.png").is_file()
+    second = json.loads((sims / "02-insertion" / "simulation.json").read_text())
+    assert second["solution"] == "sim-knee.json (stage 2 of 2: insertion)"
+    assert "[stage 2 of 2: insertion]" in second["config"]          # on the stage's own limits
+    assert main(["simulate", str(chosen), "--config", "precision"]) == 2
+    assert "--config does not apply" in capsys.readouterr().err
+
+
 def test_plot_of_a_sequence_draws_every_stage_on_its_own_limits(planned, capsys):
     """``plot`` takes any solution file plan or select writes: a sequence solution gets the
     four figures of each stage in a folder of its own (it was refused)."""

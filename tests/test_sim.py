@@ -817,15 +817,18 @@ def test_simulate_run_folder(tmp_path, config, problem):
     assert json.loads((folder / "simulation.json").read_text())["solution"] == "min_time.json"
 
 
-def test_sequence_solutions_are_refused_in_one_line_and_skipped_in_run_folders(
+def test_a_malformed_sequence_solution_is_refused_in_one_line_and_run_folders_skip_them(
         tmp_path, config, problem, capsys):
+    """A sequence solution is simulated stage by stage (tests/test_sequence.py); one whose
+    config has no stages is refused, and a run folder's simulation skips sequences."""
     record = solution_to_dict(problem, straight_line(problem, 1.0), config=config)
     sequence = {"sequence": [dict(record, name="a", dwell=0.0)], "config": record["config"],
                 "config_digest": record["config_digest"]}
     path = write_json(tmp_path / "run" / "trajectories" / "min_time.json", sequence)
     assert main(["simulate", str(path)]) == 2
     err = capsys.readouterr().err.strip()
-    assert "sequence" in err and len(err.splitlines()) == 1
+    assert err == ("hexaplan: error: min_time.json: a sequence solution of 1 stage, but its "
+                   "config has 0 stages (task.stages)")
     assert simulate_run_folder(tmp_path / "run") == {}
 
 

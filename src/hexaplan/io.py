@@ -379,8 +379,9 @@ def solution_from_dict(layout: Layout, data: Any, where: str) -> np.ndarray:
         raise UserError(f"{where}: a solution must be a JSON object with control_points, knots "
                         "and duration")
     if "sequence" in data and "control_points" not in data:
-        raise UserError(f"{where}: a sequence solution; this command works on one move: give one "
-                        "stage's solution (DIR/stages/NN-name/trajectories/*.json)")
+        raise UserError(f"{where}: a sequence solution; this command works on one move (plot, "
+                        "simulate, evaluate and export take a sequence's stages), or give a "
+                        "stage's own solution (DIR/stages/NN-name/trajectories/*.json)")
     for key in ("control_points", "knots", "duration"):
         if key not in data:
             raise UserError(f"{where}: missing key {key}")

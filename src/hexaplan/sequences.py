@@ -39,6 +39,7 @@ from .io import (atomic_writer, format_rows, format_trajectory, read_json, solut
 from .mechanism import build_mechanism
 from .problem import make_problem
 from .profile import profile_blocks
+from .text import counted
 from .trajectory import samples_at
 
 __all__ = ["write_sequence_run", "sequence_solution", "open_sequence", "OpenSequence",
@@ -180,8 +181,9 @@ def open_sequence(path: str | Path, data: dict | None = None) -> OpenSequence:
     check_config_digest(data, config, where)
     stages = data["sequence"]
     if len(stages) != len(config.task.stages):
-        raise UserError(f"{where}: {len(stages)} stages, but its config has "
-                        f"{len(config.task.stages)}")
+        raise UserError(f"{where}: a sequence solution of {counted(len(stages), 'stage')}, but "
+                        f"its config has {counted(len(config.task.stages), 'stage')} "
+                        "(task.stages)")
     problems, _ = _stage_problems(config)
     splines, dwell, names = [], [], []
     for k, (rec, problem, st) in enumerate(zip(stages, problems, config.task.stages)):

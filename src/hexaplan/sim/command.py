@@ -7,13 +7,15 @@
 
 Writes ``DIR/simulation.csv``, ``DIR/simulation.json`` and ``DIR/tracking.png`` (default
 ``DIR``: ``<solution stem>.sim/`` next to the solution) and, with ``--model-out``, the MJCF of
-the simulated machine. Nothing heavy is imported until :func:`run` (the parser is built at
+the simulated machine. A sequence solution (``select`` of a sequence's run) is simulated stage
+by stage, each stage's three files in ``DIR/NN-name/``. Nothing heavy is imported until :func:`run` (the parser is built at
 every start of ``hexaplan``); without MuJoCo, ``simulate`` says so in one line (exit 2).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -68,6 +70,13 @@ def _note(text: str) -> None:
     print(f"hexaplan: note: {text}", file=sys.stderr)
 
 
+def _options(args) -> dict:
+    """The simulation's options from the command line (:func:`hexaplan.sim.run.simulate`)."""
+    return dict(controller=args.controller, mass_error=args.mass_error,
+                force_noise=args.force_noise, rate=args.rate, seed=args.seed,
+                bandwidth=args.bandwidth, hold=args.hold, settle=args.settle)
+
+
 def run(args) -> int:
     """Run ``hexaplan simulate``; returns the exit status (bad input raises UserError)."""
     from ..errors import UserError
@@ -83,9 +92,9 @@ def run(args) -> int:
 
     if args.model_only and not args.model_out:
         raise UserError("simulate: --model-only needs --model-out FILE")
+    out = Path(args.out) if args.out else Path(args.solution).with_suffix(".sim")
     if is_sequence_solution(args.solution):
-        raise UserError(f"{Path(args.solution).name}: a sequence solution; simulate runs one "
-                        "move: give one stage's solution (stages/NN-name/trajectories/*.json)")
+        return _simulate_sequence(args, out)
     opened = open_solution(args.solution, args.config, note=_note)
     if args.model_only:
         machine = build_model(opened.config, mass_error=args.mass_error)
@@ -93,37 +102,106 @@ def run(args) -> int:
         print(f"wrote the MuJoCo model of {opened.config.mechanism.name} -> {args.model_out}")
         _default_note(opened)
         return 0
-    out = Path(args.out) if args.out else Path(args.solution).with_suffix(".sim")
     for target in [out / "simulation.csv"] + ([Path(args.model_out)] if args.model_out else []):
         ensure_writable(target)                 # before the simulation, not after it
     with RunProgress(enabled=not args.quiet) as bar:
-        result = simulate(opened, controller=args.controller, mass_error=args.mass_error,
-                          force_noise=args.force_noise, rate=args.rate, seed=args.seed,
-                          bandwidth=args.bandwidth, hold=args.hold, settle=args.settle,
+        result = simulate(opened, **_options(args),
                           progress=lambda done, total: bar({"stage": "simulate", "done": done,
                                                             "total": total}))
     extra = {"model_xml": str(args.model_out)} if args.model_out else {}
     if args.model_out:
         atomic_write(args.model_out, result.machine.xml)
     write_simulation(result, out, extra)
+    _print_result(result, args)
+    _warn_if_outside_limits(opened)
+    print(f"wrote {out}/simulation.csv, simulation.json, tracking.png"
+          + (f"; model {args.model_out}" if args.model_out else ""))
+    _default_note(opened)
+    return 0
+
+
+def _simulate_sequence(args, out: Path) -> int:
+    """A sequence solution, stage by stage: each stage's motion (from rest at its start to
+    rest at its way-pose, as the sequence runs it; the dwells are rests in between) on the
+    model of the sequence's machine under the stage's own limits, written to
+    ``out/NN-name/``."""
+    from ..certify import certify_spline
+    from ..config import stage_configs
+    from ..errors import UserError
+    from ..io import atomic_write, ensure_writable, read_json
+    from ..optimize.sequence import stage_folder
+    from ..progress import RunProgress
+    from ..sequences import open_sequence
+    from .model import build_model
+    from .output import write_simulation
+    from .run import simulate
+
+    where = Path(args.solution).name
+    if args.config:
+        raise UserError(f"{where}: a sequence solution is simulated on the machine and the "
+                        "stages of the config it records; --config does not apply")
+    seq = open_sequence(args.solution, read_json(args.solution, "no such solution file"))
+    if args.model_only:
+        atomic_write(args.model_out, build_model(seq.config, mass_error=args.mass_error).xml)
+        print(f"wrote the MuJoCo model of {seq.config.mechanism.name} -> {args.model_out}")
+        return 0
+    folders = [out / Path(stage_folder(k, name)).name for k, name in enumerate(seq.names)]
+    for target in [f / "simulation.csv" for f in folders] + (
+            [Path(args.model_out)] if args.model_out else []):
+        ensure_writable(target)
+    n = len(seq.names)
+    results = []
+    with RunProgress(enabled=not args.quiet) as bar:
+        for k, (cfg, problem, spline) in enumerate(zip(stage_configs(seq.config), seq.problems,
+                                                       seq.splines)):
+            def step(done, total, k=k):
+                bar({"stage": "simulate", "done": done, "total": total, "sequence_stage": k,
+                     "sequence_stages": n, "stage_name": seq.names[k]})
+            result = simulate(cfg, spline=spline, problem=problem, **_options(args),
+                              progress=step)
+            results.append(dataclasses.replace(result, names={
+                **result.names, "solution": f"{where} (stage {k + 1} of {n}: {seq.names[k]})"}))
+    if args.model_out:
+        atomic_write(args.model_out, results[0].machine.xml)
+    for folder, result in zip(folders, results):
+        write_simulation(result, folder, {"model_xml": str(args.model_out)} if args.model_out
+                         else {})
+    for k, (name, result, problem, spline) in enumerate(zip(seq.names, results, seq.problems,
+                                                            seq.splines)):
+        print(f"stage {k + 1} of {n} ({name}):")
+        _print_result(result, args, indent="  ")
+        cert = certify_spline(problem, spline, what=f"stage {k + 1}")
+        if not cert.passed:
+            j = int(cert.bound.argmax())
+            print(f"hexaplan: warning: stage {k + 1} ({name}) is not within its limits: "
+                  f"{problem.names[j]} reaches {cert.bound[j]:.3f} of its limit (certified); "
+                  "the machine must not run it", file=sys.stderr)
+    print(f"wrote {out}/: " + ", ".join(f"{f.name}/" for f in folders)
+          + " (each simulation.csv, simulation.json, tracking.png)"
+          + (f"; model {args.model_out}" if args.model_out else ""))
+    return 0
+
+
+def _print_result(result, args, indent: str = "") -> None:
+    """What one simulation found: its errors, peak force and energy, then its notes and
+    warnings (on stderr)."""
     s = result.summary()
     ratio = s["feedback_ratio"]
-    print(f"simulated {s['simulated_s']:.3f} s in {s['wall_s']:.2f} s wall ({args.controller}"
+    print(f"{indent}simulated {s['simulated_s']:.3f} s in {s['wall_s']:.2f} s wall ({args.controller}"
           + (f", mass error {args.mass_error:+g}" if args.mass_error else "")
           + (f", force noise {args.force_noise:g} N" if args.force_noise else "") + ")")
-    print(f"max error: position {s['max_position_error_mm']:.3g} mm, angle "
+    print(f"{indent}max error: position {s['max_position_error_mm']:.3g} mm, angle "
           f"{s['max_angle_error_deg']:.3g} deg, leg {s['max_leg_error_mm']:.3g} mm; feedback "
           f"ratio {ratio if ratio is not None else float('nan'):.3g}; peak force "
           f"{s['peak_force_N']:.4g} N of {s['force_limit_N']:g}; energy {s['energy_J']:.5g} J "
           f"(plan {s['plan_energy_J']:.5g} J); loop gap {s['max_loop_gap_mm']:.2g} mm")
     floor = model_floor_words(s)
     if floor:
-        print(f"note: {floor}")
-    _warn_if_outside_limits(opened)
+        print(f"{indent}note: {floor}")
     gains = result.gains
     lowered = lowered_bandwidth_words(result) if args.bandwidth is None else None
     if lowered:
-        print(f"note: {lowered}")
+        print(f"{indent}note: {lowered}")
     elif not gains.stable:
         print(f"hexaplan: warning: --bandwidth {gains.bandwidth:g} Hz is above the stable "
               f"{gains.stable_bandwidth:.3g} Hz for the machine's lightest joint-space mode "
@@ -147,10 +225,6 @@ def run(args) -> int:
     if result.diverged:
         print("hexaplan: warning: the simulation went unstable and was stopped at "
               f"t = {result.t[-1]:.3f} s", file=sys.stderr)
-    print(f"wrote {out}/simulation.csv, simulation.json, tracking.png"
-          + (f"; model {args.model_out}" if args.model_out else ""))
-    _default_note(opened)
-    return 0
 
 
 MODEL_FLOOR = 3.0
