@@ -45,6 +45,16 @@ def test_the_pool_gives_the_serial_numbers_whatever_the_split(problem):
         assert pool._balance.own is not None and pool._balance.other > 0
 
 
+def test_more_processes_than_rows_give_the_serial_numbers(problem):
+    """plan(workers=9) with a population of 8 crashed: a process got no row. A batch with fewer
+    rows than processes is evaluated here; a larger one gives every process a row."""
+    serial = {n: problem.evaluate(_random_rows(problem, n, n)) for n in (8, 9, 12)}
+    with Pool(problem, 9) as pool:
+        for _ in range(3):
+            for n, expected in serial.items():
+                _assert_same(pool.evaluate(_random_rows(problem, n, n)), expected)
+
+
 class _Picky:
     """The problem, refusing rows whose first variable is -1 (in whichever process has them)."""
 

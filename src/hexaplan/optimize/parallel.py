@@ -309,7 +309,8 @@ class Pool:
             return self.problem.evaluation(np.vstack([p.F for p in parts]),
                                            np.vstack([p.utilisation for p in parts]),
                                            np.vstack([p.energies for p in parts]))
-        if self._evaluators is None or len(X) < 8:
+        if self._evaluators is None or len(X) < max(8, self.workers):
+            # a few rows, or fewer than the processes (each takes at least one): here
             return self.problem.evaluate(X)
         here = self._balance.rows_here(len(X))
         chunks = [X[:here]] + np.array_split(X[here:], self.workers - 1)
