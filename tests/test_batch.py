@@ -341,6 +341,38 @@ def test_a_scheduler_that_is_not_an_address_is_refused_at_once(tmp_path, capsys,
     assert not out.exists()                  # refused before any folder, any connection
 
 
+def test_an_address_that_is_not_a_dask_scheduler_is_refused_in_bounded_time(
+        tmp_path, capsys, monkeypatch):
+    """A port that accepts connections but speaks another protocol (a web server's) held the
+    batch for minutes (Dask's timeout does not end that handshake), then a traceback; the
+    folder had a header-only batch.csv. Now: one line after the deadline, nothing made."""
+    import socket
+    import threading
+
+    import hexaplan.batch.run as batch_run
+
+    monkeypatch.setattr(batch_run, "CONNECT_S", 0.4)
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen()
+    held = []
+    threading.Thread(target=lambda: held.append(server.accept()), daemon=True).start()
+    port = server.getsockname()[1]
+    good = tmp_path / "tasks.csv"
+    good.write_text(HEADER + "\n" + ROW_A + "\n", encoding="utf-8")
+    out = tmp_path / "out"
+    try:
+        assert main(["batch", str(good), "--out", str(out), "--scheduler",
+                     f"tcp://127.0.0.1:{port}"]) == 2
+    finally:
+        server.close()
+    err = capsys.readouterr().err.splitlines()
+    assert err == [f"hexaplan: error: --scheduler tcp://127.0.0.1:{port}: no Dask scheduler "
+                   "answered there within 0.5 s (something accepts connections at that address, "
+                   "but does not speak Dask's protocol)"]
+    assert not out.exists()
+
+
 def test_a_config_with_stages_is_refused(config, tmp_path):
     try:
         from hexaplan.config import Stage

@@ -499,6 +499,48 @@ def _scheduler(scheduler) -> str:
     return option(f"--scheduler {text}", f"scheduler={text!r}")
 
 
+CONNECT_S = 20.0
+"""Seconds a Dask scheduler has to answer a connection."""
+
+
+def connect(scheduler: str):
+    """A distributed Client on the scheduler at ``scheduler``, or a one-line
+    :class:`UserError` when none answers there within :data:`CONNECT_S`.
+
+    The attempt runs in a thread of its own and is abandoned at the deadline: Dask's own
+    timeout does not end a connection to a port that accepts it but speaks another protocol
+    (a web server's: a trial's batch waited there for minutes, then printed a traceback)."""
+    import threading
+
+    from distributed import Client
+
+    box: dict = {}
+
+    def attempt() -> None:
+        try:
+            box["client"] = Client(scheduler, timeout=f"{CONNECT_S:g}s", set_as_default=False)
+        except BaseException as exc:            # said below, in the caller's thread
+            box["error"] = exc
+
+    thread = threading.Thread(target=attempt, name="hexaplan-connect", daemon=True)
+    thread.start()
+    deadline = 1.25 * CONNECT_S                     # Dask's own timeout, and some grace
+    thread.join(deadline)
+    if "client" in box:
+        return box["client"]
+    exc = box.get("error")
+    if exc is None:
+        raise UserError(f"{_scheduler(scheduler)}: no Dask scheduler answered there within "
+                        f"{deadline:g} s (something accepts connections at that address, "
+                        "but does not speak Dask's protocol)")
+    if isinstance(exc, (OSError, TimeoutError)):
+        raise UserError(f"{_scheduler(scheduler)}: cannot reach a Dask scheduler there "
+                        f"({type(exc).__name__}: {_one_line(exc, 160)})") from None
+    # a reply Dask could not read (a proxy's: a trial's was read as a 3 EiB frame)
+    raise UserError(f"{_scheduler(scheduler)}: what answered there is not a Dask scheduler "
+                    f"({type(exc).__name__}: {_one_line(exc, 120)})") from None
+
+
 @contextlib.contextmanager
 def _client(scheduler: str | None, workers: int):
     """A distributed Client: on the cluster at ``scheduler``, or on a LocalCluster of
@@ -506,11 +548,7 @@ def _client(scheduler: str | None, workers: int):
     from distributed import Client, LocalCluster
 
     if scheduler:
-        try:
-            client = Client(scheduler, timeout="20s", set_as_default=False)
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise UserError(f"{_scheduler(scheduler)}: cannot reach a Dask scheduler "
-                            f"there ({type(exc).__name__}: {_one_line(exc, 160)})") from None
+        client = connect(scheduler)
         try:
             yield client
         finally:
@@ -696,6 +734,12 @@ def plan_batch(config: Config, tasks: list[BatchTask] | str | Path, out_dir: str
     if scheduler is not None:
         check_scheduler(scheduler)
     configs = {t.id: task_config(config, t) for t in tasks}
+    if scheduler is not None:
+        # reached before the folder is made: an address where no scheduler answers leaves
+        # nothing behind (the run connects again, at once)
+        probe = connect(scheduler)
+        with contextlib.suppress(Exception):
+            probe.close(timeout=10)
     digests = {t_id: task_digest(c) for t_id, c in configs.items()}
     notify = progress or (lambda record: None)
     order = {t.id: k for k, t in enumerate(tasks)}
