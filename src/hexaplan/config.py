@@ -22,6 +22,7 @@ import difflib
 import json
 import math
 import os
+import re
 import tomllib
 from dataclasses import dataclass, field, fields, replace
 from importlib import resources
@@ -292,6 +293,8 @@ def _fail(source: str, path: str, expected: str, value: Any) -> UserError:
 
 
 def _show(value: Any) -> str:
+    if isinstance(value, dict):          # a [section.key] header or an inline table
+        return "a table"
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, int) and abs(value) > 10**18:
@@ -693,8 +696,12 @@ def _all_paths() -> list[str]:
 
 
 def _unknown(source: str, path: str) -> UserError:
-    close = difflib.get_close_matches(path, _all_paths(), n=1, cutoff=0.6)
-    hint = f" (did you mean {close[0]}?)" if close else ""
+    """An unknown key, with the closest key allowed in the same table (its keys and its
+    sub-tables; at the top level the sections) suggested, none when nothing is close."""
+    table, _, key = path.rpartition(".")
+    candidates = [p.rpartition(".")[2] for p in _all_paths() if p.rpartition(".")[0] == table]
+    close = difflib.get_close_matches(key, [c for c in candidates if c != key], n=1, cutoff=0.6)
+    hint = f" (did you mean {f'{table}.' if table else ''}{close[0]}?)" if close else ""
     return UserError(f"{source}: unknown key {printable(path)}{hint}")
 
 
@@ -710,11 +717,11 @@ def _split_sections(data: dict, source: str) -> dict[str, dict]:
         out[name] = {}
         for key, item in value.items():
             sub = f"{name}.{key}"
-            if isinstance(item, dict):
+            if isinstance(item, dict) and (sub in schema or key not in schema[name]):
                 if sub not in schema:
                     raise _unknown(source, sub)
                 out[sub] = item
-            else:
+            else:            # a value (a table where a value belongs: its check refuses it)
                 out[name][key] = item
     return out
 
@@ -740,15 +747,122 @@ def _section(sections: dict[str, dict], name: str, source: str) -> dict[str, Any
 
 
 def _loads(text: str, source: str) -> dict:
-    """TOML text -> data, every failure of the parser a one-line :class:`UserError`."""
+    """TOML text -> data, every failure of the parser a one-line :class:`UserError`; a key or
+    a table given twice is named, with the line it is given again on."""
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise UserError(f"{source}: not valid TOML: {exc}") from None
+        try:
+            named = _given_twice(text, str(exc))
+        except RecursionError:
+            named = None
+        raise UserError(f"{source}: not valid TOML: {named or exc}") from None
     except RecursionError:
         raise UserError(f"{source}: not valid TOML: nested too deeply") from None
     except ValueError as exc:          # e.g. an integer of more than 4300 digits
         raise UserError(f"{source}: not valid TOML: {str(exc).split(':')[0]}") from None
+
+
+_KEY_PART = r"""(?:[A-Za-z0-9_-]+|"(?:[^"\\\n]|\\.)*"|'[^'\n]*')"""
+_KEY = rf"{_KEY_PART}(?:[ \t]*\.[ \t]*{_KEY_PART})*"
+_KEY_LINE = re.compile(rf"[ \t]*({_KEY})[ \t]*=")
+_HEADER_LINE = re.compile(rf"[ \t]*\[\[?[ \t]*({_KEY})[ \t]*\]")
+_PROBE = "__hexaplan_where__"
+
+
+def _given_twice(text: str, error: str) -> str | None:
+    """``line N: key K is given twice`` (or what else keeps a key from being given) for
+    tomllib's "Cannot overwrite a value" and "Cannot declare ... twice", which do not name
+    the key; None for any other error, or when the statement is not found.
+
+    The error's position is where the parser stopped (after a key's value, which may span
+    lines): the statement is the last line at or before it that starts a key or a table and
+    after all of whose predecessors the text is valid TOML."""
+    match = re.search(r"\(at (?:line (\d+), column \d+|end of document)\)$", error)
+    twice = error.startswith("Cannot declare ")
+    if match is None or not (twice or error.startswith("Cannot overwrite a value")):
+        return None
+    lines = text.split("\n")
+    end = min(int(match.group(1) or len(lines)), len(lines))
+    tries = 20                          # each try parses the text before the line
+    for start in range(end - 1, max(end - 500, 0) - 1, -1):
+        header = _HEADER_LINE.match(lines[start])
+        pair = None if header else _KEY_LINE.match(lines[start])
+        key = _key_path((header or pair).group(1)) if header or pair else None
+        if not key:
+            continue
+        tries -= 1
+        if tries < 0:
+            return None
+        prefix = "\n".join(lines[:start])
+        try:
+            before = tomllib.loads(prefix)
+            table = [] if header else _find_probe(tomllib.loads(f"{prefix}\n{_PROBE} = 0"))
+        except (tomllib.TOMLDecodeError, ValueError, RecursionError):
+            continue
+        if table is None:
+            continue
+        where = f"line {start + 1}: "
+        full = table + list(key)
+        name = _dotted(full)
+        if header and twice:
+            return f"{where}table [{name}] is given twice"
+        node: Any = before
+        for depth, part in enumerate(full):
+            if isinstance(node, list) and isinstance(part, int):
+                node = node[part]
+                continue
+            if isinstance(node, list) and node:
+                node = node[-1]
+            if not isinstance(node, dict) or part not in node:
+                break
+            node = node[part]
+            given = f"table [{name}]" if header else f"key {name}"
+            if depth == len(full) - 1:
+                return (f"{where}{given}: {name} already has a value, not a table"
+                        if header and not isinstance(node, (dict, list)) else
+                        f"{where}{given} is given twice")
+            if not isinstance(node, (dict, list)):
+                return (f"{where}{given}: {_dotted(full[:depth + 1])} already has a value, "
+                        "not a table")
+        return None
+    return None
+
+
+def _key_path(key: str) -> tuple[str, ...]:
+    """The parts of a TOML key as written (bare, quoted, dotted); () when it is none."""
+    try:
+        data: Any = tomllib.loads(f"{key} = 0")
+    except tomllib.TOMLDecodeError:
+        return ()
+    parts = []
+    while isinstance(data, dict) and len(data) == 1:
+        (part, data), = data.items()
+        parts.append(part)
+    return tuple(parts)
+
+
+def _find_probe(data: Any, path: list | None = None) -> list | None:
+    """The path (keys; list indices) of the table that holds :data:`_PROBE`."""
+    path = path or []
+    if isinstance(data, dict):
+        if _PROBE in data:
+            return path
+        items: Any = data.items()
+    elif isinstance(data, list):
+        items = enumerate(data)
+    else:
+        return None
+    for key, value in items:
+        found = _find_probe(value, path + [key])
+        if found is not None:
+            return found
+    return None
+
+
+def _dotted(path: list) -> str:
+    """``task.stages[1].limits``: a path of keys and list indices, printable."""
+    return printable("".join(f"[{p}]" if isinstance(p, int) else f".{p}" for p in path)[1:])
 
 
 def parse_config(text: str, source: str = "config") -> Config:

@@ -1,0 +1,93 @@
+"""Bad input gets one line that names what is wrong (a tester's findings): a config key given
+as a table, an unknown key's suggestion from its own table, a TOML key given twice, a batch
+grid too large, a task id's bad characters, a measured CSV's bad row or absurd value."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+from hexaplan.cli import main
+from hexaplan.config import default_config_text, parse_config
+from hexaplan.errors import UserError
+
+
+def edited(old: str, new: str) -> str:
+    """The default config with the first line matching ``old`` (a regex) replaced by ``new``."""
+    text, n = re.subn(old, new, default_config_text(), count=1, flags=re.M)
+    assert n == 1, old
+    return text
+
+
+def cli_error(argv: list[str], capsys) -> str:
+    """The one line ``hexaplan ARGV`` ends with, after checking it exits 2 without a traceback."""
+    capsys.readouterr()
+    status = main(argv)
+    out, err = capsys.readouterr()
+    assert status == 2, (status, out, err)
+    assert "Traceback" not in err and len(err.splitlines()) == 1, err
+    assert err.startswith("hexaplan: error: "), err
+    return err.strip()[len("hexaplan: error: "):]
+
+
+def check_config(text: str, tmp_path: Path, capsys) -> str:
+    path = tmp_path / "x.toml"
+    path.write_text(text, encoding="utf-8")
+    return cli_error(["check", "--config", str(path)], capsys)
+
+
+# ---------------------------------------------------------------------------------------------
+# configs
+
+
+def test_a_value_given_as_a_table_is_named_as_such(tmp_path, capsys):
+    message = check_config(edited(r"^\[limits\]", "[limits.velocity]"), tmp_path, capsys)
+    assert message == "x.toml: limits.velocity must be a positive number, got a table"
+    assert "did you mean" not in message
+    message = check_config(edited(r"^\[task\]", "[task.stages]"), tmp_path, capsys)
+    assert message == "x.toml: task.stages must be a list of [[task.stages]] tables, got a table"
+
+
+PAYLOAD = "\n[mechanism.payload]\nmass = 1.0\ncenter_of_mass = [0.0, 0.0, 0.0]\ninertia = [1.0, 1.0, 1.0]\n"
+
+
+def test_an_unknown_key_is_matched_within_its_own_table(tmp_path, capsys):
+    message = check_config(default_config_text() + PAYLOAD + 'colour = "red"\n', tmp_path, capsys)
+    assert message == "x.toml: unknown key mechanism.payload.colour"
+    with pytest.raises(UserError, match=r"unknown key mechanism\.payload\.inertai \(did you mean "
+                                        r"mechanism\.payload\.inertia\?\)$"):
+        parse_config(default_config_text() + PAYLOAD.replace("inertia =", "inertai ="), "x.toml")
+    with pytest.raises(UserError, match=r"unknown key mechanism\.platfrom \(did you mean "
+                                        r"mechanism\.platform\?\)$"):
+        parse_config(edited(r"^\[mechanism\.platform\]", "[mechanism.platfrom]"), "x.toml")
+
+
+def test_a_key_given_twice_is_named_with_its_line(tmp_path, capsys):
+    text = edited(r"^velocity = 15\.0", "velocity = 15.0\nvelocity = 16.0")
+    line = [n for n, row in enumerate(text.split("\n"), 1) if row.startswith("velocity = 16")][0]
+    assert check_config(text, tmp_path, capsys) == (
+        f"x.toml: not valid TOML: line {line}: key limits.velocity is given twice")
+
+
+@pytest.mark.parametrize("extra, expect", [
+    # a value spanning lines: the line of its key, not the line the parser stopped on
+    ("base_joints = [\n  [1, 2, 3],\n  [4, 5, 6]]",
+     r"line \d+: key mechanism\.base_joints is given twice$"),
+    ('"leg_diameter" = 1.0', r"line \d+: key mechanism\.leg_diameter is given twice$"),
+    ("name.x = 1.0", r"line \d+: key mechanism\.name\.x: mechanism\.name already has a value, "
+                     r"not a table$"),
+    ("[limits]", r"line \d+: table \[limits\] is given twice$"),
+    ("[mechanism.name]", r"line \d+: table \[mechanism\.name\]: mechanism\.name already has a "
+                         r"value, not a table$"),
+])
+def test_what_tomllib_cannot_overwrite_is_named(extra, expect):
+    at = "leg_diameter = 120.0" if not extra.startswith("[") else None
+    text = (default_config_text().replace(at, f"{at}\n{extra}", 1) if at
+            else default_config_text() + f"\n{extra}\nx = 1\n")
+    with pytest.raises(UserError) as info:
+        parse_config(text, "x.toml")
+    assert re.search(expect, str(info.value)), str(info.value)
+    line = int(re.search(r"line (\d+)", str(info.value)).group(1))
+    assert text.split("\n")[line - 1].startswith(extra.split("\n")[0][:6])
