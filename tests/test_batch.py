@@ -157,9 +157,10 @@ BAD_FILES = {
                               r"line 3, column id: duplicate id 'A', first on line 2 \(as 'a'"),
     "id with a slash": (HEADER + "\n" + ROW_A.replace("a,", "../x,", 1) + "\n",
                         r"^t\.csv: line 2, column id: id '\.\./x' is not a safe folder name: it "
-                        r"must start with a letter or a digit$"),
+                        r"holds '/' \(only ASCII letters, digits, '\.', '_' and '-' are allowed\) "
+                        r"and starts with '\.', not a letter or a digit$"),
     "id with a space": (HEADER + "\n" + ROW_A.replace("a,", "a b,", 1) + "\n",
-                        r"id 'a b' is not a safe folder name: it may hold only letters"),
+                        r"id 'a b' is not a safe folder name: it holds a space \(only ASCII letters"),
     "empty id": (HEADER + "\n" + ROW_A.replace("a,", ",", 1) + "\n",
                  r"line 2, column id: id '' is not a safe folder name: it is empty"),
     "dot id": (HEADER + "\n" + ROW_A.replace("a,", "..,", 1) + "\n", r"id '\.\.' is not a safe"),

@@ -91,3 +91,43 @@ def test_what_tomllib_cannot_overwrite_is_named(extra, expect):
     assert re.search(expect, str(info.value)), str(info.value)
     line = int(re.search(r"line (\d+)", str(info.value)).group(1))
     assert text.split("\n")[line - 1].startswith(extra.split("\n")[0][:6])
+
+
+# ---------------------------------------------------------------------------------------------
+# batch grids and task files
+
+
+def test_a_grid_too_wide_is_refused_for_its_size_not_as_not_finite(tmp_path, capsys):
+    out = tmp_path / "out"
+    message = cli_error(["batch", "--grid", "--grid-x", "-1e308:1e308:1", "--out", str(out)],
+                        capsys)
+    assert message == ("--grid-x: MIN must be at most 1e+12 in magnitude (an offset from the "
+                       "config's goal, mm or degrees), got '-1e308'")
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("spec, message", [
+    ("-1e12:1e12:1", "--grid-x: 2000000000001 values; at most 1000 per axis"),
+    ("-1e12:1e12:1e-300", "--grid-x: far too many values (STEP 1e-300 on MAX - MIN = 2e+12); "
+                          "at most 1000 per axis"),
+    ("0:inf:1", "--grid-x: MAX must be a finite number, got 'inf'"),
+])
+def test_a_grid_axis_names_its_problem(spec, message):
+    from hexaplan.batch.tasks import parse_axis
+
+    with pytest.raises(UserError) as info:
+        parse_axis(spec, "--grid-x")
+    assert str(info.value) == message
+
+
+def test_a_task_id_names_its_bad_characters(tmp_path, capsys):
+    from hexaplan.batch.tasks import TASK_COLUMNS
+
+    tasks = tmp_path / "t.csv"
+    tasks.write_text(",".join(TASK_COLUMNS) + "\n\u00fc sp/x,0,1005.07,0,0,0,0,40,1015,0,1,0,0\n",
+                     encoding="utf-8")
+    message = cli_error(["batch", str(tasks), "--out", str(tmp_path / "out")], capsys)
+    assert message == (f"{tasks}: line 2, column id: id '\u00fc sp/x' is not a safe folder name: "
+                       "it holds '\u00fc', a space and '/' (only ASCII letters, digits, '.', '_' "
+                       "and '-' are allowed)")
+    assert not (tmp_path / "out").exists()

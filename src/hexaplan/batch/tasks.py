@@ -58,6 +58,12 @@ MAX_TASKS = 100_000
 MAX_MAGNITUDE = 1e12
 """Largest magnitude of a pose value (as in a config)."""
 _ID = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}")
+_ID_CHAR = re.compile(r"[A-Za-z0-9._-]")
+
+
+def _character(c: str) -> str:
+    """A character of an id, for a message: ``'/'``, ``a space``, ``'\\t'``."""
+    return "a space" if c == " " else printable(repr(c))
 
 
 @dataclass(frozen=True)
@@ -121,10 +127,16 @@ def check_id(text: str, where: str) -> str:
             why = "is empty"
         elif len(text) > 64:
             why = f"has {len(text)} characters (at most 64)"
-        elif not text[0].isascii() or not text[0].isalnum():
-            why = "must start with a letter or a digit"
         else:
-            why = "may hold only letters, digits, '.', '_' and '-'"
+            bad = list(dict.fromkeys(c for c in text if not _ID_CHAR.fullmatch(c)))
+            named = [_character(c) for c in bad[:5]] + (["..."] if len(bad) > 5 else [])
+            reasons = ([f"holds {', '.join(named[:-1])} and {named[-1]}" if len(named) > 1 else
+                        f"holds {named[0]}"] if bad else [])
+            if bad:
+                reasons[0] += " (only ASCII letters, digits, '.', '_' and '-' are allowed)"
+            if _ID_CHAR.fullmatch(text[0]) and not text[0].isalnum():
+                reasons.append(f"starts with {text[0]!r}, not a letter or a digit")
+            why = " and ".join(reasons)
         raise UserError(f"{where}: id {printable(repr(text))} is not a safe folder name: it {why}")
     if text.lower() in RESERVED_NAMES:
         raise UserError(f"{where}: id {text!r} is not allowed: the batch writes a file of that name")
@@ -312,15 +324,25 @@ def parse_axis(text: str, name: str, note=None) -> tuple[float, ...]:
             v = float(part)
         except ValueError:
             raise UserError(f"{name}: {label} is not a number: {printable(repr(part))}") from None
-        if not math.isfinite(v) or abs(v) > MAX_MAGNITUDE:
+        if not math.isfinite(v):
             raise UserError(f"{name}: {label} must be a finite number, got {printable(repr(part))}")
+        if abs(v) > MAX_MAGNITUDE:
+            raise UserError(f"{name}: {label} must be at most {MAX_MAGNITUDE:g} in magnitude (an "
+                            f"offset from the config's goal, mm or degrees), got "
+                            f"{printable(repr(part))}")
         values.append(v)
     lo, hi, step = values
     if hi < lo:
         raise UserError(f"{name}: MAX ({hi:g}) is below MIN ({lo:g})")
     if step <= 0:
         raise UserError(f"{name}: STEP must be positive, got {step:g}")
-    count = math.floor((hi - lo) / step * (1 + 1e-9) + 1e-9) + 1
+    ratio = (hi - lo) / step
+    if not ratio < 1e15:                    # a tiny STEP on a wide span (inf: beyond a float)
+        raise UserError(f"{name}: far too many values (STEP {step:g} on MAX - MIN = "
+                        f"{hi - lo:g}); at most {MAX_AXIS} per axis")
+    # within a rounding tolerance (0.3 / 0.1 is 2.9999999999999996: four values), which on a
+    # count far beyond the limit would add to the count it names
+    count = math.floor(ratio * (1 + 1e-9) + 1e-9 if ratio <= MAX_AXIS else ratio) + 1
     if count > MAX_AXIS:
         raise UserError(f"{name}: {count} values; at most {MAX_AXIS} per axis")
     offsets = tuple(float(round(lo + k * step, 9)) for k in range(count))
