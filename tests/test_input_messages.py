@@ -131,3 +131,77 @@ def test_a_task_id_names_its_bad_characters(tmp_path, capsys):
                        "it holds '\u00fc', a space and '/' (only ASCII letters, digits, '.', '_' "
                        "and '-' are allowed)")
     assert not (tmp_path / "out").exists()
+
+
+# ---------------------------------------------------------------------------------------------
+# measured motions: evaluate --poses / --legs
+
+POSES = "t_s,x_mm,y_mm,z_mm,alpha_deg,beta_deg,gamma_deg\n"
+LEGS = "t_s," + ",".join(f"len{i}_mm" for i in range(1, 7)) + "\n"
+
+
+def pose_rows(n: int = 12) -> list[str]:
+    return [f"{0.5 * k:g},{0.1 * k:g},1005.07,0,0,0,0" for k in range(n)]
+
+
+def evaluate_error(option: str, text: str, tmp_path: Path, capsys, *extra: str) -> str:
+    path = tmp_path / "m.csv"
+    path.write_text(text, encoding="utf-8")
+    message = cli_error(["evaluate", option, str(path), "--out", str(tmp_path / "o.csv"),
+                         *extra], capsys)
+    assert not (tmp_path / "o.csv").exists()
+    return message.replace(str(path), "m.csv")
+
+
+def test_a_pose_row_that_is_not_numbers_names_its_row_and_column(tmp_path, capsys):
+    rows = pose_rows()
+    rows[4] = "0.5,abc,1000,0,0,0,0"
+    assert evaluate_error("--poses", POSES + "\n".join(rows) + "\n", tmp_path, capsys) == (
+        "m.csv: row 6, column x_mm: not a number: 'abc'")
+    # a comment line moves the file's lines off the rows: the line is named too
+    assert evaluate_error("--poses", "# logged\n" + POSES + "\n".join(rows) + "\n", tmp_path,
+                          capsys) == "m.csv: row 6 (line 7), column x_mm: not a number: 'abc'"
+    assert evaluate_error("--poses", POSES + rows[0] + "\n", tmp_path, capsys) == (
+        "m.csv: needs a header row and at least two samples; it has a header row and one sample")
+
+
+def test_an_absurd_value_is_refused_as_in_a_solution_file(tmp_path, capsys):
+    rows = pose_rows()
+    rows[3] = rows[3].replace(",1005.07,", ",1e308,")
+    assert evaluate_error("--poses", POSES + "\n".join(rows) + "\n", tmp_path, capsys) == (
+        "m.csv: row 5, column y_mm: must be at most 1e+09 in magnitude, got 1e+308")
+    legs = [f"{0.5 * k:g}," + ",".join(["1500"] * 6) for k in range(12)]
+    legs[2] = legs[2][:-4] + "1e308"
+    assert evaluate_error("--legs", LEGS + "\n".join(legs) + "\n", tmp_path, capsys) == (
+        "m.csv: row 4, column len6_mm: must be at most 1e+09 in magnitude, got 1e+308")
+    legs[2] = legs[2][:-5] + "abc"
+    assert evaluate_error("--legs", LEGS + "\n".join(legs) + "\n", tmp_path, capsys) == (
+        "m.csv: row 4, column len6_mm: not a number: 'abc'")
+
+
+def test_an_absurd_smoothing_is_refused_naming_the_option(tmp_path, capsys):
+    message = evaluate_error("--poses", POSES + "\n".join(pose_rows()) + "\n", tmp_path, capsys,
+                             "--smooth", "1e308")
+    assert message == ("--smooth must be at most 1e+09 (the RMS of the fit's residuals, mm and "
+                       "deg), got 1e+308")
+
+
+@pytest.mark.parametrize("smooth, message", [
+    (1e308, "smooth= must be at most 1e+09 (the RMS of the fit's residuals, mm and deg), got "
+            "1e+308"),
+    (float("inf"), "smooth= must be a finite non-negative number (the RMS of the fit's "
+                   "residuals, mm and deg), got inf"),
+    (-1.0, "smooth= must be a non-negative number (the RMS of the fit's residuals, mm and "
+           "deg), got -1.0"),
+    ("1", "smooth= must be a non-negative number (the RMS of the fit's residuals, mm and "
+          "deg), got '1'"),
+])
+def test_fit_pose_refuses_a_smoothing_that_is_not_a_sane_rms(smooth, message):
+    import numpy as np
+
+    from hexaplan.measured import fit_pose
+
+    t = np.linspace(0.0, 1.0, 8)
+    with pytest.raises(UserError) as info:
+        fit_pose(t, np.zeros((8, 6)), smooth, "m.csv")
+    assert str(info.value) == message

@@ -243,7 +243,7 @@ def test_a_smoothing_fit_says_its_residuals_and_warns_when_it_fits_the_motion_aw
 @pytest.mark.parametrize("text, needle", [
     ("t_s,x_mm,y_mm\n0,1,2\n1,2,3\n", "missing column z_mm"),
     ("t_s,x_mm,y_mm,z_mm,alpha_deg,beta_deg,gamma_deg\n0,0,1005,0,0,0,0\n", "at least two samples"),
-    ("t_s,x_mm,y_mm,z_mm,alpha_deg,beta_deg,gamma_deg\n0,0,1005,0,0,0,0\n1,a,1005,0,0,0,0\n", "row 3: 'a' is not a number"),
+    ("t_s,x_mm,y_mm,z_mm,alpha_deg,beta_deg,gamma_deg\n0,0,1005,0,0,0,0\n1,a,1005,0,0,0,0\n", "row 3, column x_mm: not a number: 'a'"),
     ("t_s,x_mm,y_mm,z_mm,alpha_deg,beta_deg,gamma_deg\n0,0,1005,0,0,0,0\n0,0,1005,0,0,0,0\n", "times must increase"),
     ("t_s,x_mm,y_mm,z_mm,alpha_deg,beta_deg,gamma_deg\n0,0,1005,0,0,0,0\n1,nan,1005,0,0,0,0\n", "not a finite number"),
     ("t_s,x_mm,y_mm,z_mm,alpha_deg,beta_deg,gamma_deg,x_mm_s\n0,0,1005,0,0,0,0,0\n1,0,1005,0,0,0,0,0\n", "full sets"),

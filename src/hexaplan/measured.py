@@ -29,7 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import UserError
+from .errors import UserError, option
+from .text import printable
 from .units import MM, POSE_SCALE
 
 __all__ = ["MeasuredMotion", "read_pose_csv", "read_leg_csv", "fit_pose", "measured_profile",
@@ -93,10 +94,21 @@ def resolution(names: list[str], values: np.ndarray) -> tuple[str, float] | None
 
 
 def _read(path: str | Path, what: str) -> tuple[list[str], np.ndarray]:
+    """The header and the values of a CSV file of samples (comment lines ``# ...`` and blank
+    lines skipped). A value that is not a number, not finite or larger than
+    :data:`~hexaplan.io.MAX_COORDINATE` in magnitude (as a solution file's) is refused with its
+    row (the header is row 1), its column and, where the file has skipped lines, its line."""
+    from .io import MAX_COORDINATE
+
     path = Path(path)
     try:
         with path.open(newline="", encoding="utf-8-sig") as fh:     # a spreadsheet's BOM too
-            rows = [r for r in csv.reader(fh) if r and not r[0].lstrip().startswith("#")]
+            reader = csv.reader(fh)
+            rows, lines = [], []
+            for r in reader:
+                if r and not r[0].lstrip().startswith("#"):
+                    rows.append(r)
+                    lines.append(reader.line_num)
     except FileNotFoundError:
         raise UserError(f"{path}: no such {what} file") from None
     except (OSError, UnicodeDecodeError, csv.Error) as exc:
@@ -105,7 +117,9 @@ def _read(path: str | Path, what: str) -> tuple[list[str], np.ndarray]:
         raise UserError(f"{path}: this is JSON; a {what} file is CSV with a header row (a "
                         "solution JSON is evaluated without --poses or --legs)")
     if len(rows) < 3:
-        raise UserError(f"{path}: needs a header row and at least two samples")
+        has = ("no rows" if not rows else "only a header row" if len(rows) == 1 else
+               "a header row and one sample")
+        raise UserError(f"{path}: needs a header row and at least two samples; it has {has}")
     if len(rows) > MAX_ROWS:
         raise UserError(f"{path}: {len(rows) - 1} samples; at most {MAX_ROWS} are read")
     header = [h.strip() for h in rows[0]]
@@ -113,18 +127,27 @@ def _read(path: str | Path, what: str) -> tuple[list[str], np.ndarray]:
     if twice:
         raise UserError(f"{path}: column {twice[0]} appears {header.count(twice[0])} times in "
                         "the header; which one is meant is not clear")
+    def row(i: int) -> str:           # i: the row's index in rows (the header's is 0)
+        return f"row {i + 1}" + (f" (line {lines[i]})" if lines[i] != i + 1 else "")
+
     body = np.empty((len(rows) - 1, len(header)))
-    for i, row in enumerate(rows[1:], start=2):
-        if len(row) != len(header):
-            raise UserError(f"{path}: row {i} has {len(row)} values, the header {len(header)}")
+    for i, cells in enumerate(rows[1:], start=1):
+        if len(cells) != len(header):
+            raise UserError(f"{path}: {row(i)} has {len(cells)} values, the header {len(header)}")
         try:
-            body[i - 2] = [float(v) for v in row]
+            body[i - 1] = [float(v) for v in cells]
         except ValueError:
-            bad = next(v for v in row if not _is_float(v))
-            raise UserError(f"{path}: row {i}: {bad!r} is not a number") from None
+            j = next(j for j, v in enumerate(cells) if not _is_float(v))
+            shown = printable(repr(cells[j] if len(cells[j]) <= 40 else cells[j][:37] + "..."))
+            raise UserError(f"{path}: {row(i)}, column {printable(header[j])}: not a number: "
+                            f"{shown}") from None
     if not np.isfinite(body).all():
         i, j = np.argwhere(~np.isfinite(body))[0]
-        raise UserError(f"{path}: row {i + 2}, column {header[j]}: not a finite number")
+        raise UserError(f"{path}: {row(i + 1)}, column {printable(header[j])}: not a finite number")
+    if np.abs(body).max(initial=0.0) > MAX_COORDINATE:
+        i, j = np.argwhere(np.abs(body) > MAX_COORDINATE)[0]
+        raise UserError(f"{path}: {row(i + 1)}, column {printable(header[j])}: must be at most "
+                        f"{MAX_COORDINATE:g} in magnitude, got {body[i, j]:g}")
     return header, body
 
 
@@ -286,6 +309,7 @@ def fit_pose(t: np.ndarray, poses: np.ndarray, smooth: float = 0.0, source: str 
     ``f(times) -> (m, 4, 6)`` pose and three derivatives (SI)."""
     from scipy.interpolate import make_interp_spline, make_splrep
 
+    smooth = _smoothing(smooth)
     if len(t) < 6:
         raise UserError(f"{source}: fitting a quintic spline needs at least 6 samples, got "
                         f"{len(t)}; give the derivative columns instead")
@@ -297,6 +321,29 @@ def fit_pose(t: np.ndarray, poses: np.ndarray, smooth: float = 0.0, source: str 
                                                 axis=-1) for k in range(4)], axis=1)
     spline = make_interp_spline(t, poses, k=5)
     return lambda times: np.stack([spline(times, nu=k) for k in range(4)], axis=1)
+
+
+def _smoothing(smooth) -> float:
+    """``smooth`` (the RMS of a smoothing fit's residuals, mm and deg) as a float, refused
+    unless a non-negative number of at most :data:`~hexaplan.io.MAX_COORDINATE` (the largest
+    value a motion file may hold; ``s = n smooth^2`` overflows long before 1e308)."""
+    import math
+    import numbers
+
+    from .io import MAX_COORDINATE
+    from .text import expected_number
+
+    name = option("--smooth", "smooth=")
+    real = isinstance(smooth, numbers.Real) and not isinstance(smooth, (bool, np.bool_))
+    value = float(smooth) if real else math.nan
+    if not (real and math.isfinite(value) and value >= 0.0):
+        want = expected_number("nonnegative", value if real else None)
+        raise UserError(f"{name} must be {want} (the RMS of the fit's residuals, mm and deg), "
+                        f"got {printable(repr(smooth))[:60]}")
+    if value > MAX_COORDINATE:
+        raise UserError(f"{name} must be at most {MAX_COORDINATE:g} (the RMS of the fit's "
+                        f"residuals, mm and deg), got {value:g}")
+    return value
 
 
 def measured_profile(machine, t: np.ndarray, derivs: np.ndarray):
