@@ -109,6 +109,12 @@ def test_given_derivatives_are_used_as_they_are(motion, tmp_path, capsys):
     got = summary(capsys)
     jerk = np.abs(prof.lengths[0, :, 3, :]).max() * 1000.0
     assert got["max leg jerk"] == pytest.approx(jerk, rel=1e-5)
+    # --smooth would be ignored on given derivatives: refused, nothing written
+    assert main(["evaluate", "--poses", str(path), "--smooth", "0.1",
+                 "--out", str(tmp_path / "s.csv")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "gives its own derivative columns" in err
+    assert not (tmp_path / "s.csv").exists()
     # derivatives that are not the poses' (zeros, m/s for mm/s) judged a moving motion "within
     # every limit" at velocity 0; they are refused, naming the column and the step
     for name, factor, needle in (("y_mm_s", 0.0, "y_mm_s does not match y_mm"),

@@ -370,6 +370,11 @@ def _evaluate_measured(args) -> int:
                            f" and a 1 kHz grid over its {sig(t[-1] - t[0], 4)} s")
                         + f"); at most {MAX_JUDGED:,} are judged at once (about 6 GB): split the "
                         "file into parts, or thin its rows")
+    if motion.derivs is not None and args.smooth:
+        # the derivatives are used as given: a smoothing fit would be ignored without a word
+        raise UserError(f"{path}: --smooth fits a spline to the poses, but the file gives its "
+                        "own derivative columns, which are used as given; drop --smooth, or the "
+                        "derivative columns to have the poses fitted")
     if motion.derivs is not None:
         how = "derivatives as given in the file"
         at_samples = motion.derivs
