@@ -104,6 +104,34 @@ def test_plot_of_a_motion_beyond_its_limits_warns_and_says_so_in_the_titles(solu
     assert "warning" not in capsys.readouterr().err
 
 
+def test_a_plot_that_fails_part_way_leaves_nothing(solution, tmp_path, capsys, monkeypatch):
+    """A full disk left 3 of a plot's 8 figures in a new folder: the folder, new files and
+    new sub-folders of failed work go, and what was there before stays."""
+    from hexaplan.errors import UserError
+    from hexaplan.io import new_files_removed_on_failure
+    from hexaplan.report import figures
+
+    def fail_after_two(jobs, folder):
+        folder.mkdir(parents=True, exist_ok=True)
+        for name in ("pose.png", "pose.svg"):
+            (folder / name).write_bytes(b"x")
+        raise UserError(f"{folder}/legs.png: cannot write: No space left on device")
+
+    monkeypatch.setattr(figures, "render_jobs", fail_after_two)
+    out = tmp_path / "new" / "figs"
+    assert main(["plot", str(solution), "--out", str(out)]) == 2
+    assert "No space left" in capsys.readouterr().err and not (tmp_path / "new").exists()
+    kept = tmp_path / "kept"
+    (kept / "old").mkdir(parents=True)
+    (kept / "old" / "a.txt").write_text("a")
+    with pytest.raises(KeyboardInterrupt), new_files_removed_on_failure(kept):
+        (kept / "old" / "b.txt").write_text("b")
+        (kept / "sub").mkdir()
+        (kept / "sub" / "c.txt").write_text("c")
+        raise KeyboardInterrupt
+    assert sorted(p.relative_to(kept).as_posix() for p in kept.rglob("*")) == ["old", "old/a.txt"]
+
+
 def test_plot_record_is_the_solution_on_its_machine(solution):
     """The record plot draws: 1 kHz samples of the spline, its peaks the Python model's over
     every sample, its energy the problem's own definition."""

@@ -779,6 +779,26 @@ def test_cli_bad_input_exits_2_with_one_line(solution_file, tmp_path, capsys, ar
     assert not out.exists()
 
 
+def test_a_simulation_that_cannot_be_written_leaves_no_folder(solution_file, tmp_path, capsys,
+                                                            monkeypatch):
+    """A full disk left an empty simulation folder; a failed write now takes its folder and
+    files with it."""
+    import hexaplan.sim.output as output
+    from hexaplan.errors import UserError
+
+    real = output.atomic_write
+
+    def full(path, data):
+        if str(path).endswith("simulation.json"):
+            raise UserError(f"{path}: cannot write: No space left on device")
+        return real(path, data)
+
+    monkeypatch.setattr(output, "atomic_write", full)
+    out = tmp_path / "sims" / "one"
+    assert main(["simulate", str(solution_file), "--rate", "200", "--quiet", "--out", str(out)]) == 2
+    assert "No space left" in capsys.readouterr().err and not (tmp_path / "sims").exists()
+
+
 def test_cli_missing_solution(tmp_path, capsys):
     assert main(["simulate", str(tmp_path / "nope.json")]) == 2
     assert len(capsys.readouterr().err.strip().splitlines()) == 1

@@ -30,7 +30,8 @@ __all__ = ["atomic_write", "atomic_writer", "write_json", "write_csv", "solution
            "read_solution", "read_json", "solution_from_dict", "decision_to_interface",
            "decision_from_interface", "trajectory_columns", "TRAJECTORY_COLUMNS", "front_header",
            "format_rows", "format_trajectory", "write_trajectory", "SolutionFile", "config_differences",
-           "spline_to_dict", "spline_record", "front_index", "MAX_JSON_DEPTH"]
+           "spline_to_dict", "spline_record", "front_index", "MAX_JSON_DEPTH",
+           "new_files_removed_on_failure"]
 
 POSE_COLUMNS = ["t_s", "x_mm", "y_mm", "z_mm", "alpha_deg", "beta_deg", "gamma_deg"]
 LEG_QUANTITIES = ["len{i}_mm", "vel{i}_mm_s", "acc{i}_mm_s2", "jerk{i}_mm_s3", "force{i}_N",
@@ -94,9 +95,11 @@ def _output_target(path: str | Path) -> Path:
     """The file an output named ``path`` is written to: through a symbolic link to the file
     it names (the rename would replace the link itself), and refused when it is not a
     regular file (a named pipe or a device would be replaced by a plain file)."""
-    path = Path(path)
-    if str(path) in ("", "."):
+    if str(path) == "":
         raise UserError("an output file name is empty")
+    path = Path(path)
+    if str(path) == ".":
+        raise UserError(f"{path}: cannot write: Is a directory (give a file name)")
     if path.is_symlink():
         path = Path(os.path.realpath(path))
     if path.exists() and not path.is_file() and not path.is_dir():
@@ -117,6 +120,29 @@ def ensure_writable(path: str | Path) -> None:
     for folder in made:                                   # deepest first
         with contextlib.suppress(OSError):
             folder.rmdir()
+
+
+@contextlib.contextmanager
+def new_files_removed_on_failure(folder: str | Path) -> Iterator[None]:
+    """Work that writes several files into ``folder`` (and folders in it), all or nothing: if
+    it fails or is interrupted, every file and folder it made there is removed, and so is
+    ``folder`` and its parents if it made them (files it replaced are not restored). A full
+    disk had left 3 of a plot's 8 figures, and an empty simulation folder."""
+    folder = Path(folder)
+    made = [p for p in [folder, *folder.parents] if not p.exists()]
+    before = set(folder.rglob("*")) if folder.is_dir() else set()
+    try:
+        yield
+    except BaseException:
+        if folder.is_dir():
+            new = [p for p in folder.rglob("*") if p not in before]
+            for p in sorted(new, key=lambda p: len(p.parts), reverse=True):   # deepest first
+                with contextlib.suppress(OSError):
+                    p.rmdir() if p.is_dir() and not p.is_symlink() else p.unlink()
+        for p in made:                                       # deepest first
+            with contextlib.suppress(OSError):
+                p.rmdir()
+        raise
 
 
 def atomic_write(path: str | Path, data: str | bytes) -> Path:

@@ -59,9 +59,12 @@ def build_report(run_dir: str | Path, records: dict | None = None) -> list[Path]
     from .figures import make_figures
     from .html import write_html
 
+    from ..io import new_files_removed_on_failure
+
     run = load_run(run_dir, records)
-    figures = make_figures(run, run.run_dir / "figures")
-    page = write_html(run, figures)
+    with new_files_removed_on_failure(run.run_dir):        # no figures without their page
+        figures = make_figures(run, run.run_dir / "figures")
+        page = write_html(run, figures)
     return [p for fig in figures if not fig.external for p in fig.paths] + [page]
 
 

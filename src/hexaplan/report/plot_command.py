@@ -62,6 +62,7 @@ def run(args) -> int:
     """Draw and write the four figures; returns the exit status (0)."""
     from ..cli import _default_note
     from ..errors import UserError
+    from ..io import new_files_removed_on_failure
     from ..solutions import open_solution
     from .figures import render_jobs
     from .histories import solution_jobs
@@ -82,7 +83,8 @@ def run(args) -> int:
         print(f"hexaplan: warning: {verdict}: not safe to run on this machine "
               "(hexaplan evaluate says where)", file=sys.stderr)
         record = dataclasses.replace(record, label=f"{record.label} (INFEASIBLE)")
-    figures = render_jobs(solution_jobs(record, pose=True), out)
+    with new_files_removed_on_failure(out):
+        figures = render_jobs(solution_jobs(record, pose=True), out)
     print(f"{record.samples} samples (1 kHz, at least 2000); wrote {2 * len(figures)} files to {out}/ ("
           + ", ".join(f.stem for f in figures) + ", PNG and SVG)")
     _default_note(opened)
@@ -92,7 +94,7 @@ def run(args) -> int:
 def _plot_sequence(args, out: Path) -> int:
     """The four figures of every stage of a sequence solution, in ``out/NN-name/``."""
     from ..errors import UserError
-    from ..io import front_index, read_json
+    from ..io import front_index, new_files_removed_on_failure, read_json
     from ..optimize.sequence import stage_configs, stage_folder
     from ..sequences import open_sequence
     from .figures import render_jobs
@@ -106,14 +108,16 @@ def _plot_sequence(args, out: Path) -> int:
     seq = open_sequence(args.solution, data)
     _, colour = solution_label(Path(args.solution).stem, data)
     folders = []
-    for k, (cfg, problem, spline, name, rec) in enumerate(zip(
-            stage_configs(seq.config), seq.problems, seq.splines, seq.names, data["sequence"])):
-        record = evaluate_record(cfg, problem, spline, Path(stage_folder(k, name)).name,
-                                 label=f"stage {k + 1}: {name}", colour=colour,
-                                 source=seq.where, front_index=front_index(rec))
-        folder = out / Path(stage_folder(k, name)).name
-        render_jobs(solution_jobs(record, pose=True), folder)
-        folders.append(f"{folder.name}/")
+    with new_files_removed_on_failure(out):
+        for k, (cfg, problem, spline, name, rec) in enumerate(zip(
+                stage_configs(seq.config), seq.problems, seq.splines, seq.names,
+                data["sequence"])):
+            record = evaluate_record(cfg, problem, spline, Path(stage_folder(k, name)).name,
+                                     label=f"stage {k + 1}: {name}", colour=colour,
+                                     source=seq.where, front_index=front_index(rec))
+            folder = out / Path(stage_folder(k, name)).name
+            render_jobs(solution_jobs(record, pose=True), folder)
+            folders.append(f"{folder.name}/")
     print(f"a sequence of {len(folders)} stages; wrote the pose, legs, limits and safety figures "
           f"(PNG and SVG) of each to {out}/: " + ", ".join(folders))
     return 0

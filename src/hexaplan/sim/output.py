@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..io import atomic_write, format_rows
+from ..io import atomic_write, format_rows, new_files_removed_on_failure
 from ..units import DEG, MM, POSE_SCALE
 from .run import SimulationResult
 
@@ -157,7 +157,8 @@ def write_simulation(result: SimulationResult, out_dir: str | Path,
     table = ",".join(simulation_columns()) + "\n" + format_rows(simulation_rows(result))
     summary = json.dumps(result.summary() | (extra or {}), indent=2, allow_nan=False) + "\n"
     png = tracking_png(result)
-    (out / "tracking.png").unlink(missing_ok=True)
-    return [atomic_write(out / "simulation.csv", table),
-            atomic_write(out / "simulation.json", summary),
-            atomic_write(out / "tracking.png", png)]
+    with new_files_removed_on_failure(out):
+        (out / "tracking.png").unlink(missing_ok=True)
+        return [atomic_write(out / "simulation.csv", table),
+                atomic_write(out / "simulation.json", summary),
+                atomic_write(out / "tracking.png", png)]
