@@ -98,6 +98,11 @@ def require_mujoco():
 # the machine that is simulated
 
 
+MAX_MASS_ERROR = 100.0
+"""Largest mass error simulated: beyond it the model's inertias leave floating point's range
+long before they mean anything (a trial's 1e308 stopped the eigen-solver)."""
+
+
 def simulated_mechanism(config: Config, mass_error: float = 0.0) -> Mechanism:
     """The mechanism of ``config`` with its payload (or, without a payload, its platform)
     ``1 + mass_error`` times as heavy: mass and inertia scaled, centre of mass kept.
@@ -110,6 +115,9 @@ def simulated_mechanism(config: Config, mass_error: float = 0.0) -> Mechanism:
     """
     if not np.isfinite(mass_error) or mass_error <= -1.0:
         raise UserError(f"the mass error must be a fraction greater than -1, got {mass_error:g}")
+    if mass_error > MAX_MASS_ERROR:
+        raise UserError(f"the mass error must be at most {MAX_MASS_ERROR:g} (a payload "
+                        f"{MAX_MASS_ERROR + 1:g} times as heavy as planned), got {mass_error:g}")
     mech = build_mechanism(config)
     if mass_error == 0.0:
         return mech

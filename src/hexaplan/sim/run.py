@@ -26,7 +26,7 @@ from ..dynamics import inverse_dynamics, static_forces
 from ..errors import UserError
 from ..problem import Problem, make_problem
 from ..rotations import rotation_matrix, vee
-from ..text import expected_number
+from ..text import expected_number, sig
 from ..trajectory import Spline, evaluate, samples_at
 from ..units import DEG, MM
 from .controller import CONTROLLERS, DAMPING, POSES, Gains, default_bandwidth, pd_gains
@@ -384,15 +384,23 @@ def simulate(solution, spline: Spline | None = None, *, controller: str = "feedf
     rate_used = 1.0 / period
     f_bw = (_check(bandwidth, "the bandwidth", positive=True) if bandwidth is not None
             else default_bandwidth(rate_used))
+    if f_bw >= 0.5 * rate_used:
+        # a sampled loop cannot act above half its rate (a trial's 1e308 Hz gave infinite
+        # gains, and NaN forces)
+        raise UserError(f"the bandwidth must be below half the controller rate ({rate_used:g} "
+                        f"Hz): at most {0.5 * rate_used:g} Hz, got {f_bw:g}")
     tf = float(spline.duration[0])
     if period > tf:
         raise UserError(f"the controller rate {rate:g} Hz gives a period of {period:g} s, longer "
                         f"than the motion ({tf:g} s): the controller would not see it")
     t_end = tf + hold
+    steps = (math.ceil(t_end / period - 1e-9) + math.ceil(settle / period - 1e-9)) * sub \
+        if t_end + settle < MAX_STEPS * dt else math.inf
+    if steps > MAX_STEPS:
+        raise UserError(f"the motion is too long to simulate: {sig(tf, 4)} s of motion, "
+                        f"{sig(hold, 4)} s of hold and {sig(settle, 4)} s of settling are "
+                        f"more than {MAX_STEPS} time steps of {dt * 1e3:g} ms")
     n = max(1, int(math.ceil(t_end / period - 1e-9)))
-    if n * sub > MAX_STEPS:
-        raise UserError(f"the motion is too long to simulate: {n * sub} time steps of "
-                        f"{dt * 1e3:g} ms (at most {MAX_STEPS})")
     t = np.arange(n + 1) * period
 
     # the plan at the control instants and at the middle of each hold interval
