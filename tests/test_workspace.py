@@ -46,6 +46,25 @@ def test_check_workspace_writes_the_figure(tmp_path, capsys):
     assert text.count("reachable") >= 4 and "task OK" in text
 
 
+@pytest.mark.parametrize("args, message", [
+    (["--workspace", "--workspace-span", "1e308"],
+     "--workspace-span must be a half-width above 0 and at most 1e+06 mm, got 1e+308"),
+    (["--workspace", "--workspace-angle-span", "200"],
+     "--workspace-angle-span must be a half-width above 0 and at most 180 deg"),
+    (["--workspace-span", "5"], "hexaplan check: --workspace-span needs --workspace"),
+    (["--workspace-out", "w.png"], "hexaplan check: --workspace-out needs --workspace"),
+])
+def test_workspace_options_out_of_range_or_alone_are_refused_before_any_output(
+        args, message, tmp_path, capsys, monkeypatch):
+    """A span of 1e308 mm overflowed the grid and ended in a traceback after check's lines;
+    a span without --workspace was ignored without a word (batch refuses --grid-x alone)."""
+    monkeypatch.chdir(tmp_path)
+    assert main(["check"] + args) == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and message in captured.err and captured.err.count("\n") == 1
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_the_key_names_the_limits_that_end_the_region_and_no_other():
     """The key listed every limit of the config, three of whose colours were nowhere in the
     figure, and not the start, goal and path marks drawn on every panel."""

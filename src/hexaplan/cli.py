@@ -123,6 +123,13 @@ def cmd_config(args) -> int:
 
 
 def cmd_check(args) -> int:
+    if not getattr(args, "workspace", False):
+        given = [f"--{name.replace('_', '-')}" for name in ("workspace_span",
+                 "workspace_angle_span", "workspace_out") if getattr(args, name, None) is not None]
+        if given:
+            raise UserError(f"hexaplan check: {given[0]} needs --workspace")
+    if getattr(args, "workspace_out", None) is None:
+        args.workspace_out = "workspace.png"
     config, mech = _load(args)
     if getattr(args, "workspace", False):
         from .io import ensure_writable
@@ -130,6 +137,9 @@ def cmd_check(args) -> int:
         if Path(args.workspace_out).suffix.lower() != ".png":
             raise UserError(f"--workspace-out {args.workspace_out}: the workspace map is a PNG "
                             "image; give a name ending in .png")
+        from .workspace import check_spans
+
+        check_spans(getattr(args, "workspace_span", None), getattr(args, "workspace_angle_span", None))
         ensure_writable(args.workspace_out)           # before any output, not after the maps
     print(f"{printable(config.mechanism.name)}  ({printable(config.source)})")
     print(f"euler convention: {config.mechanism.euler}; gravity {list(config.mechanism.gravity)} m/s^2")
@@ -707,7 +717,7 @@ def _plan_locked(args, out: Path, config) -> int:
     hook = signal_hook()
     opt = config.optimizer
     print(f"hexaplan plan: {printable(config.mechanism.name)}; {opt.algorithm}, population "
-          f"{opt.population}, {opt.generations} generations, seed {opt.seed}, refine "
+          f"{opt.population}, {counted(opt.generations, 'generation')}, seed {opt.seed}, refine "
           f"{'on' if opt.refine else 'off'} -> {out}/", flush=True)
     from .plausibility import config_notes
 
@@ -735,8 +745,14 @@ def _plan_locked(args, out: Path, config) -> int:
                     hook({"planned": True})
                 records: dict = {}
                 writing, simulating = True, args.simulate
-                info = write_run(result, out, on_file=lambda name: hook({"file": name}),
-                                 records=records)
+                try:
+                    info = write_run(result, out, on_file=lambda name: hook({"file": name}),
+                                     records=records)
+                except UserError as exc:
+                    # a full disk: the checkpoint (written whole) holds the search
+                    raise UserError(f"{exc}; {out}/ is incomplete (it has no manifest): the same "
+                                    "command with --resume writes it again from the checkpoint, "
+                                    "without searching again") from None
                 if result.empty:
                     code = _report_nothing(result, info, out)
                     finished()
@@ -1299,8 +1315,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--config", help=config_help)
     p.add_argument("--workspace", action="store_true",
                    help="also map the reachable region around the goal and draw it")
-    p.add_argument("--workspace-out", type=_path, default="workspace.png",
-                   help="figure of the workspace map")
+    p.add_argument("--workspace-out", type=_path, default=None,
+                   help="figure of the workspace map (default: workspace.png)")
     p.add_argument("--workspace-span", type=number_argument(), default=None,
                    help="half-width of the position grid (mm; default: from the task)")
     p.add_argument("--workspace-angle-span", type=number_argument(), default=None,

@@ -20,6 +20,7 @@ import numpy as np
 
 from .config import Config
 from .constraints import build_constraints
+from .errors import UserError
 from .mechanism import Mechanism
 from .task import static_profile, straight_path
 from .units import pose_to_si
@@ -70,6 +71,24 @@ def _evaluate(config: Config, mech: Mechanism, poses: np.ndarray):
             tuple(c.describe().split(" (")[0] for c in judges))
 
 
+MAX_SPAN_MM = 1e6
+"""Largest half-width of the workspace map's position grid (mm: a kilometre)."""
+MAX_SPAN_DEG = 180.0
+"""Largest half-width of its orientation grid (deg)."""
+
+
+def check_spans(span_mm: float | None, span_deg: float | None) -> None:
+    """Refuse (one-line :class:`UserError`) half-widths of the map's grids that are not above
+    0 and at most :data:`MAX_SPAN_MM` and :data:`MAX_SPAN_DEG` (None: the default)."""
+    for value, most, name, unit in ((span_mm, MAX_SPAN_MM, "--workspace-span", "mm"),
+                                    (span_deg, MAX_SPAN_DEG, "--workspace-angle-span", "deg")):
+        if value is not None and not 0.0 < value <= most:
+            # a grid of 1e308 mm overflowed to infinities and stopped the figure
+            raise UserError(f"{name} must be a half-width above 0 and at most {most:g} {unit}"
+                            + (" (the angles turn full circle there)" if unit == "deg" else "")
+                            + f", got {value:g}")
+
+
 def workspace_slices(config: Config, mech: Mechanism, span_mm: float | None = None,
                      span_deg: float | None = None, grid: int = GRID) -> list[WorkspaceSlice]:
     """The four slices through the goal (see the module docstring).
@@ -81,6 +100,7 @@ def workspace_slices(config: Config, mech: Mechanism, span_mm: float | None = No
     """
     start, goal = np.asarray(config.task.start, float), np.asarray(config.task.goal, float)
     move = np.abs(goal - start)
+    check_spans(span_mm, span_deg)
     if span_mm is None:
         span_mm = max(3.0 * move[:3].max(), 1.5 * config.limits.stroke)
     if span_deg is None:
