@@ -372,7 +372,7 @@ class PlanResult:
         manifest; and the figures and report.html unless ``report=False``)."""
         from .output import write_run
 
-        folder = Path(folder)
+        folder = _folder(folder)
         records: dict = {}
         write_run(self.run, folder, records=records)
         if report and len(self):
@@ -468,7 +468,8 @@ def plan(config: Config | str | Path | None = None, *, out: str | Path | None = 
     if config.is_sequence:
         raise UserError(f"{config.source}: a sequence of stages: plan it with "
                         "hexaplan.plan_sequence")
-    return PlanResult(run=run_plan(config, out, resume=resume, progress=progress, workers=workers))
+    return PlanResult(run=run_plan(config, _folder(out, "out"), resume=resume, progress=progress,
+                                   workers=workers))
 
 
 def _planned_config(config, progress, workers, **changes) -> Config:
@@ -554,6 +555,16 @@ class SequenceSolution:
         return Path(path)
 
 
+def _folder(folder, name: str = "folder") -> Path | None:
+    """A run folder given in Python (None stays None), refused in one line unless a path: a
+    number reached pathlib, whose TypeError was the message."""
+    if folder is None:
+        return None
+    if not isinstance(folder, (str, os.PathLike)) or str(folder) == "":
+        raise UserError(f"{name} must be a folder path, got {folder!r}"[:200])
+    return Path(folder)
+
+
 def _target(path, source: str | None = None) -> Path:
     """``path``, refused as the command line refuses it: the file ``source`` a solution was
     read from, or a file a run folder's manifest lists (writing it would break that run)."""
@@ -629,7 +640,7 @@ class SequencePlanResult:
         from .optimize.sequence import stage_folder
         from .sequences import write_sequence_run
 
-        folder = Path(folder)
+        folder = _folder(folder)
         write_sequence_run(self.run, folder)
         if report and len(self):
             from .report import build_report
@@ -658,5 +669,5 @@ def plan_sequence(config: Config | str | Path | None = None, *, out: str | Path 
     if not config.is_sequence:
         raise UserError(f"{config.source}: a single move, not a sequence: plan it with "
                         "hexaplan.plan")
-    return SequencePlanResult(run=run_sequence(config, out, resume=resume, progress=progress,
-                                               workers=workers))
+    return SequencePlanResult(run=run_sequence(config, _folder(out, "out"), resume=resume,
+                                               progress=progress, workers=workers))

@@ -93,8 +93,11 @@ def check_setpoint_rate(duration: float, rate: float, source: str, path=None,
     when its period is longer than the motion (the second setpoint would come after the
     motion's end: at 1e-9 Hz, 1e9 s after its start), when there are too many, or, given the
     file's ``path``, when they would not fit on its disk (:func:`check_room`)."""
-    n = setpoint_count(duration, rate)
     given = f"{option('--rate', 'rate')} {rate:g} Hz"
+    if not duration * rate < MAX_SETPOINTS:           # counted before it is an integer (1e308 Hz)
+        raise UserError(f"{source}: {duration:g} s at {given} would be {duration * rate + 1:.3g} "
+                        f"setpoints; at most {MAX_SETPOINTS:.0e} are allowed")
+    n = setpoint_count(duration, rate)
     if n < 2 or not 1.0 / rate <= duration:
         raise UserError(f"{given}: a setpoint period of {1.0 / rate:g} s is longer than the "
                         f"motion ({duration:g} s); a controller needs at least two setpoints "

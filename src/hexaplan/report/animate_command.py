@@ -18,7 +18,7 @@ import math
 import sys
 from pathlib import Path
 
-from ..cli import _path, number_argument
+from ..cli import _int_at_least, _path, number_argument
 
 __all__ = ["add_arguments", "run", "render", "FORMATS", "SIZE_IN", "DPI"]
 
@@ -28,6 +28,8 @@ DPI = 100
 """Frames of 800 x 600 pixels (even sizes, as H.264 needs)."""
 MAX_FRAMES = 20_000
 """Most frames a video may have (about 22 minutes at 15 fps)."""
+MAX_FPS = 1000
+"""Most frames per second (a trial's 1e308 was told it was not a positive number)."""
 
 
 def add_arguments(parser: argparse.ArgumentParser, config_help: str) -> None:
@@ -38,7 +40,8 @@ def add_arguments(parser: argparse.ArgumentParser, config_help: str) -> None:
                         help="the video: NAME.gif (Pillow) or NAME.mp4 (needs ffmpeg)")
     parser.add_argument("--config", help="play it on this config's machine (a TOML file or the "
                         "name of a shipped config) instead of the one it records")
-    parser.add_argument("--fps", type=number_argument("positive", int), default=15, help="frames per second")
+    parser.add_argument("--fps", type=_int_at_least(1, MAX_FPS), default=15,
+                        help=f"frames per second (a whole number, at most {MAX_FPS})")
     parser.add_argument("--speed", type=number_argument(), default=1.0,
                         help="playback speed: seconds of motion per second of video")
 
