@@ -139,7 +139,8 @@ def cmd_check(args) -> int:
                             "image; give a name ending in .png")
         from .workspace import check_spans
 
-        check_spans(getattr(args, "workspace_span", None), getattr(args, "workspace_angle_span", None))
+        check_spans(getattr(args, "workspace_span", None),
+                    getattr(args, "workspace_angle_span", None))
         ensure_writable(args.workspace_out)           # before any output, not after the maps
     print(f"{printable(config.mechanism.name)}  ({printable(config.source)})")
     print(f"euler convention: {config.mechanism.euler}; gravity {list(config.mechanism.gravity)} m/s^2")

@@ -185,7 +185,8 @@ def run(args) -> int:
                 # the budget in the title: a small one's times are far from the machine's
                 draw_map(grid, list(result.rows), out / "map.png",
                          title=f"{printable(config.mechanism.name)} ({opt.algorithm}, population "
-                               f"{opt.population}, {counted(opt.generations, 'generation')}, refine "
+                               f"{opt.population}, {counted(opt.generations, 'generation')}, "
+                               "refine "
                                f"{'on' if opt.refine else 'off'})")
             elif result.ran and (out / "map.png").is_file():
                 # a grid's map of the tasks as they were: a task file's batch has no grid to

@@ -8,8 +8,9 @@
 Writes ``DIR/simulation.csv``, ``DIR/simulation.json`` and ``DIR/tracking.png`` (default
 ``DIR``: ``<solution stem>.sim/`` next to the solution) and, with ``--model-out``, the MJCF of
 the simulated machine. A sequence solution (``select`` of a sequence's run) is simulated stage
-by stage, each stage's three files in ``DIR/NN-name/``. Nothing heavy is imported until :func:`run` (the parser is built at
-every start of ``hexaplan``); without MuJoCo, ``simulate`` says so in one line (exit 2).
+by stage, each stage's three files in ``DIR/NN-name/``. Nothing heavy is imported until
+:func:`run` (the parser is built at every start of ``hexaplan``); without MuJoCo, ``simulate``
+says so in one line (exit 2).
 """
 
 from __future__ import annotations
@@ -128,7 +129,7 @@ def _simulate_sequence(args, out: Path) -> int:
     from ..certify import certify_spline
     from ..config import stage_configs
     from ..errors import UserError
-    from ..io import atomic_write, ensure_writable, read_json
+    from ..io import atomic_write, ensure_writable, new_files_removed_on_failure, read_json
     from ..optimize.sequence import stage_folder
     from ..progress import RunProgress
     from ..sequences import open_sequence
@@ -161,11 +162,12 @@ def _simulate_sequence(args, out: Path) -> int:
                               progress=step)
             results.append(dataclasses.replace(result, names={
                 **result.names, "solution": f"{where} (stage {k + 1} of {n}: {seq.names[k]})"}))
+    with new_files_removed_on_failure(out):            # every stage's files, or none
+        for folder, result in zip(folders, results):
+            write_simulation(result, folder, {"model_xml": str(args.model_out)}
+                             if args.model_out else {})
     if args.model_out:
         atomic_write(args.model_out, results[0].machine.xml)
-    for folder, result in zip(folders, results):
-        write_simulation(result, folder, {"model_xml": str(args.model_out)} if args.model_out
-                         else {})
     for k, (name, result, problem, spline) in enumerate(zip(seq.names, results, seq.problems,
                                                             seq.splines)):
         print(f"stage {k + 1} of {n} ({name}):")
@@ -187,7 +189,8 @@ def _print_result(result, args, indent: str = "") -> None:
     warnings (on stderr)."""
     s = result.summary()
     ratio = s["feedback_ratio"]
-    print(f"{indent}simulated {s['simulated_s']:.3f} s in {s['wall_s']:.2f} s wall ({args.controller}"
+    print(f"{indent}simulated {s['simulated_s']:.3f} s in {s['wall_s']:.2f} s wall "
+          f"({args.controller}"
           + (f", mass error {args.mass_error:+g}" if args.mass_error else "")
           + (f", force noise {args.force_noise:g} N" if args.force_noise else "") + ")")
     print(f"{indent}max error: position {s['max_position_error_mm']:.3g} mm, angle "
