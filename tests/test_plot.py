@@ -123,13 +123,15 @@ def test_a_plot_that_fails_part_way_leaves_nothing(solution, tmp_path, capsys, m
     assert "No space left" in capsys.readouterr().err and not (tmp_path / "new").exists()
     kept = tmp_path / "kept"
     (kept / "old").mkdir(parents=True)
-    (kept / "old" / "a.txt").write_text("a")
+    (kept / "old" / "a.png").write_text("a")
     with pytest.raises(KeyboardInterrupt), new_files_removed_on_failure(kept):
-        (kept / "old" / "b.txt").write_text("b")
+        (kept / "old" / "b.png").write_text("b")
         (kept / "sub").mkdir()
-        (kept / "sub" / "c.txt").write_text("c")
+        (kept / "sub" / "c.csv").write_text("c")
+        (kept / "notes.txt").write_text("not a kind of file hexaplan writes: not its to remove")
         raise KeyboardInterrupt
-    assert sorted(p.relative_to(kept).as_posix() for p in kept.rglob("*")) == ["old", "old/a.txt"]
+    assert sorted(p.relative_to(kept).as_posix() for p in kept.rglob("*")) == [
+        "notes.txt", "old", "old/a.png"]
 
 
 def test_plot_record_is_the_solution_on_its_machine(solution):

@@ -122,23 +122,36 @@ def ensure_writable(path: str | Path) -> None:
             folder.rmdir()
 
 
+OUTPUT_SUFFIXES = (".png", ".svg", ".csv", ".json", ".html", ".tmp")
+"""What :func:`new_files_removed_on_failure` may remove: the kinds of file hexaplan writes."""
+
+
+def _outputs(folder: Path) -> set[Path]:
+    """The folder's entries and its sub-folders' (two levels: a sequence's stage folders)."""
+    return set(folder.glob("*")) | set(folder.glob("*/*")) if folder.is_dir() else set()
+
+
 @contextlib.contextmanager
 def new_files_removed_on_failure(folder: str | Path) -> Iterator[None]:
     """Work that writes several files into ``folder`` (and folders in it), all or nothing: if
-    it fails or is interrupted, every file and folder it made there is removed, and so is
-    ``folder`` and its parents if it made them (files it replaced are not restored). A full
-    disk had left 3 of a plot's 8 figures, and an empty simulation folder."""
+    it fails or is interrupted, the files of the kinds hexaplan writes
+    (:data:`OUTPUT_SUFFIXES`) that appeared there, in it or one folder down, are removed, then
+    the folders that appeared and are empty, and ``folder`` and its parents if it made them
+    (files it replaced are not restored). A full disk had left 3 of a plot's 8 figures, and
+    an empty simulation folder."""
     folder = Path(folder)
     made = [p for p in [folder, *folder.parents] if not p.exists()]
-    before = set(folder.rglob("*")) if folder.is_dir() else set()
+    before = _outputs(folder)
     try:
         yield
     except BaseException:
-        if folder.is_dir():
-            new = [p for p in folder.rglob("*") if p not in before]
-            for p in sorted(new, key=lambda p: len(p.parts), reverse=True):   # deepest first
-                with contextlib.suppress(OSError):
-                    p.rmdir() if p.is_dir() and not p.is_symlink() else p.unlink()
+        new = sorted(_outputs(folder) - before, key=lambda p: len(p.parts), reverse=True)
+        for p in new:                                        # deepest first
+            with contextlib.suppress(OSError):
+                if p.is_dir() and not p.is_symlink():
+                    p.rmdir()                                # only when empty
+                elif p.suffix.lower() in OUTPUT_SUFFIXES or p.name.endswith(".tmp"):
+                    p.unlink()
         for p in made:                                       # deepest first
             with contextlib.suppress(OSError):
                 p.rmdir()
