@@ -188,10 +188,18 @@ def copy(src: Path, dst: Path) -> Path:
     return dst
 
 
+def _one_digit_changed(text: str) -> str:
+    line = text.index("\n") + 1                       # the first digit of the first row
+    return text[:line] + ("9" if text[line] != "9" else "8") + text[line + 1:]
+
+
 @pytest.mark.parametrize("damage, needle", [
     (lambda d: (d / "manifest.json").unlink(), "incomplete (no manifest.json"),
     (lambda d: (d / "summary.json").unlink(), "summary.json is missing"),
     (lambda d: (d / "front.json").write_text("[]"), "front.json has changed"),
+    # the same length, one digit changed: the size alone did not see it
+    (lambda d: (d / "front.csv").write_text(_one_digit_changed((d / "front.csv").read_text())),
+     "front.csv has changed"),
 ])
 @pytest.mark.parametrize("command", ["select", "report"])
 def test_an_incomplete_folder_is_refused_naming_what_is_missing(run_folder, tmp_path, capsys,

@@ -136,6 +136,13 @@ class RunLock:
                     pass
 
 
+DIGEST_CHECKED = 16_000_000
+"""Files up to this size (bytes) are checked against their manifest digest whenever a run
+folder is read (the front, the summary, the config, the solutions, the figures); larger ones,
+the long trajectory tables, by their size (hashing a run's 88 MB of them took 0.1 s each
+time)."""
+
+
 def _digest(path: Path) -> str:
     h = hashlib.sha256()
     with path.open("rb") as fh:
@@ -301,6 +308,9 @@ def check_complete(folder: str | Path, needed: tuple[str, ...] = ("front.json", 
         if not p.is_file():
             bad.append(f"{name} is missing")
         elif not isinstance(entry, dict) or p.stat().st_size != entry.get("bytes"):
+            bad.append(f"{name} has changed")
+        elif entry["bytes"] <= DIGEST_CHECKED and entry.get("sha256") != _digest(p):
+            # an edit that keeps the length (a digit changed in front.csv) steered select
             bad.append(f"{name} has changed")
     if bad:
         raise UserError(f"{folder}: the run folder is incomplete or was changed: "
