@@ -316,6 +316,8 @@ def test_a_refused_cell_of_the_map_names_its_cause(config, tmp_path):
         assert refusal_cause(str(info.value)) == cause, str(info.value)
         assert refusal_cause("stroke_rig.toml: " + str(info.value).split(": ", 1)[1]) == cause
     assert refusal_cause("something else") == "refused" and refusal_cause("") == "refused"
+    assert refusal_cause("x.toml: task.goal equals task.start: there is no motion to plan "
+                         "(a wait at a pose is a stage's dwell)") == "no motion"
     grid, tasks = build_grid(config, {"x": "-10:10:10"})
     rows = {t.id: {"id": t.id, "status": "ok", "time_s": 10.0, "binding": "velocity"}
             for t in tasks}

@@ -311,6 +311,29 @@ def test_simulate_runs_a_selected_sequence_stage_by_stage(planned, capsys):
     assert "[stage 2 of 2: insertion]" in second["config"]          # on the stage's own limits
     assert main(["simulate", str(chosen), "--config", "precision"]) == 2
     assert "--config does not apply" in capsys.readouterr().err
+    # again, with a model per stage (a stage's limits are its model's): the earlier stage
+    # folders are replaced, never left beside the new ones
+    (sims / "03-old-stage").mkdir()
+    (sims / "03-old-stage" / "simulation.json").write_text("{}")
+    assert main(["simulate", str(chosen), "--rate", "200", "--settle", "0", "--quiet",
+                 "--model-out", str(folder / "m.xml")]) == 0
+    err = capsys.readouterr().err
+    assert "replaced the earlier simulations" in err and "03-old-stage/" in err
+    assert sorted(p.name for p in sims.iterdir()) == ["01-pre-insertion", "02-insertion"]
+    for name in ("01-pre-insertion", "02-insertion"):
+        summary = json.loads((sims / name / "simulation.json").read_text())
+        assert summary["model_xml"] == str(folder / f"m-{name}.xml")
+        assert (folder / f"m-{name}.xml").is_file()
+    # the other commands that read a sequence refuse --config too (export ignored it)
+    for command in (["export", str(chosen), "--rate", "50"], ["evaluate", str(chosen)],
+                    ["plot", str(chosen)]):
+        assert main(command + ["--config", "precision"]) == 2
+        assert "--config does not apply" in capsys.readouterr().err
+    # and plan --simulate of a sequence says what to do instead of ignoring it
+    assert main(["plan", "--config", str(folder / "seq.toml"), "--simulate", "--out",
+                 str(folder / "never")]) == 2
+    assert "select one and run hexaplan simulate" in capsys.readouterr().err
+    assert not (folder / "never").exists()
 
 
 def test_plot_of_a_sequence_draws_every_stage_on_its_own_limits(planned, capsys):

@@ -770,6 +770,8 @@ def test_cli_options_reach_the_run(solution_file, tmp_path):
 
 @pytest.mark.parametrize("args", [
     ["--rate", "5000"], ["--rate", "-1"], ["--mass-error", "-1"], ["--force-noise", "-2"],
+    ["--hold", "1e308"], ["--settle", "1e308"], ["--mass-error", "1e308"],
+    ["--bandwidth", "1e308"], ["--bandwidth", "1e-320"], ["--seed", "9223372036854775808"],
     ["--controller", "pid"], ["--seed", "x"], ["--model-only"], ["--config", "nosuch.toml"]])
 def test_cli_bad_input_exits_2_with_one_line(solution_file, tmp_path, capsys, args):
     out = tmp_path / "never"

@@ -342,6 +342,14 @@ def _status(cert) -> str:
             f"(sampled peak {sampled:.4f})")
 
 
+def _no_config_for_a_sequence(args) -> None:
+    """Refuse ``--config`` with a sequence solution, as every command that reads one does: its
+    stages are judged on the config it records (export had ignored it without a word)."""
+    if getattr(args, "config", None) is not None:
+        raise UserError(f"{Path(args.solution).name}: a sequence solution is judged on the "
+                        "machine and the stages of the config it records; --config does not apply")
+
+
 def _sequence_data(args):
     """The JSON of ``args.solution`` when it is a sequence solution, else None."""
     from .io import read_json
@@ -680,6 +688,10 @@ def _plan(args, out: Path) -> int:
     if args.no_refine:
         changes["refine"] = False
     config = config.with_optimizer(**changes)
+    if config.is_sequence and args.simulate:
+        # it was ignored without a word
+        raise UserError("plan --simulate runs a single move's extremes; a sequence's are whole "
+                        "sequences: select one and run hexaplan simulate on it (stage by stage)")
     if out.exists() and not out.is_dir():
         raise UserError(f"{out}: --out must be a folder, and this is a file")
     _refuse_replacing_the_config(args.config, out, config)
@@ -1106,9 +1118,8 @@ def _evaluate_sequence(args, data) -> int:
     from .sequences import open_sequence, write_sequence_trajectory
     from .trajectory import sampling_words
 
+    _no_config_for_a_sequence(args)
     seq = open_sequence(args.solution, data)
-    if args.config is not None:
-        _note(f"{seq.where} is a sequence: it is judged on its own config, --config is ignored")
     out = _output(args.out, Path(args.solution).with_suffix(".csv"), args.solution)
     rows = write_sequence_trajectory(out, seq, rate=args.rate)
     print(f"{sampling_words(rows, seq.duration, args.rate)} -> {out} (the whole sequence, "
@@ -1133,6 +1144,7 @@ def cmd_export(args) -> int:
     if data is not None:
         from .sequences import open_sequence, write_sequence_setpoints
 
+        _no_config_for_a_sequence(args)
         seq = open_sequence(args.solution, data)
         suffix = ".setpoints.json" if args.format == "json" else ".setpoints.csv"
         out = _output(args.out, Path(args.solution).with_suffix(suffix), args.solution)

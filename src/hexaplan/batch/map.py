@@ -46,7 +46,9 @@ REFUSAL_CAUSES = (("time_bounds", "time bound"), ("stroke", "stroke"),
                   ("singular", "singular"), ("base joint angle", "base joint"),
                   ("platform joint angle", "platform joint"), ("leg clearance", "clearance"),
                   ("condition number", "conditioning"), ("leg length", "leg length"),
-                  ("zero length", "leg length"), ("coincide", "joint layout"))
+                  ("zero length", "leg length"), ("coincide", "joint layout"),
+                  ("no motion to plan", "no motion"), ("whole revolutions", "no motion"),
+                  ("same leg lengths", "assembly mode"))
 """Words of a refusal (:func:`hexaplan.task.validate_task`'s message) and the cause the map
 writes in its cell, the first found in the message winning."""
 

@@ -93,7 +93,7 @@ def run(args) -> int:
 
 def _plot_sequence(args, out: Path) -> int:
     """The four figures of every stage of a sequence solution, in ``out/NN-name/``."""
-    from ..errors import UserError
+    from ..cli import _no_config_for_a_sequence
     from ..io import front_index, new_files_removed_on_failure, read_json
     from ..optimize.sequence import stage_configs, stage_folder
     from ..sequences import open_sequence
@@ -101,9 +101,7 @@ def _plot_sequence(args, out: Path) -> int:
     from .histories import solution_jobs
     from .records import evaluate_record, solution_label
 
-    if args.config:
-        raise UserError(f"{Path(args.solution).name}: a sequence solution is judged on the "
-                        "stages of the config it records; --config does not apply")
+    _no_config_for_a_sequence(args)
     data = read_json(args.solution, "no such solution file")
     seq = open_sequence(args.solution, data)
     _, colour = solution_label(Path(args.solution).stem, data)

@@ -16,23 +16,15 @@ says so in one line (exit 2).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import sys
 from pathlib import Path
 
-from ..cli import _default_note, _path, number_argument
+from ..cli import (_default_note, _int_at_least, _no_config_for_a_sequence, _path,
+                   number_argument)
 
 __all__ = ["add_arguments", "run"]
-
-
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = -1
-    if not 0 <= value < 2**63:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}")
-    return value
 
 
 def add_arguments(parser: argparse.ArgumentParser, config_help: str) -> None:
@@ -63,7 +55,8 @@ def add_arguments(parser: argparse.ArgumentParser, config_help: str) -> None:
     parser.add_argument("--model-out", type=_path, help="also write the MuJoCo model (MJCF)")
     parser.add_argument("--model-only", action="store_true",
                         help="write the model (--model-out) and do not simulate")
-    parser.add_argument("--seed", type=_seed, default=0, help="seed of the force noise")
+    parser.add_argument("--seed", type=_int_at_least(0, 2**63 - 1), default=0,
+                        help="seed of the force noise")
     parser.add_argument("--quiet", action="store_true", help="no progress")
 
 
@@ -128,7 +121,6 @@ def _simulate_sequence(args, out: Path) -> int:
     ``out/NN-name/``."""
     from ..certify import certify_spline
     from ..config import stage_configs
-    from ..errors import UserError
     from ..io import atomic_write, ensure_writable, new_files_removed_on_failure, read_json
     from ..optimize.sequence import stage_folder
     from ..progress import RunProgress
@@ -138,17 +130,21 @@ def _simulate_sequence(args, out: Path) -> int:
     from .run import simulate
 
     where = Path(args.solution).name
-    if args.config:
-        raise UserError(f"{where}: a sequence solution is simulated on the machine and the "
-                        "stages of the config it records; --config does not apply")
+    _no_config_for_a_sequence(args)
     seq = open_sequence(args.solution, read_json(args.solution, "no such solution file"))
+    stems = [Path(stage_folder(k, name)).name for k, name in enumerate(seq.names)]
+    # a stage's limits (its force) are part of its model: one model file per stage
+    models = ([Path(args.model_out).with_name(f"{Path(args.model_out).stem}-{stem}"
+                                              f"{Path(args.model_out).suffix}") for stem in stems]
+              if args.model_out else [])
     if args.model_only:
-        atomic_write(args.model_out, build_model(seq.config, mass_error=args.mass_error).xml)
-        print(f"wrote the MuJoCo model of {seq.config.mechanism.name} -> {args.model_out}")
+        for model, cfg in zip(models, stage_configs(seq.config)):
+            atomic_write(model, build_model(cfg, mass_error=args.mass_error).xml)
+        print(f"wrote the MuJoCo model of {seq.config.mechanism.name} for each stage -> "
+              + ", ".join(str(m) for m in models))
         return 0
-    folders = [out / Path(stage_folder(k, name)).name for k, name in enumerate(seq.names)]
-    for target in [f / "simulation.csv" for f in folders] + (
-            [Path(args.model_out)] if args.model_out else []):
+    folders = [out / stem for stem in stems]
+    for target in [f / "simulation.csv" for f in folders] + models:
         ensure_writable(target)
     n = len(seq.names)
     results = []
@@ -162,12 +158,14 @@ def _simulate_sequence(args, out: Path) -> int:
                               progress=step)
             results.append(dataclasses.replace(result, names={
                 **result.names, "solution": f"{where} (stage {k + 1} of {n}: {seq.names[k]})"}))
+    replaced = _clear_simulations(out)
     with new_files_removed_on_failure(out):            # every stage's files, or none
-        for folder, result in zip(folders, results):
-            write_simulation(result, folder, {"model_xml": str(args.model_out)}
-                             if args.model_out else {})
-    if args.model_out:
-        atomic_write(args.model_out, results[0].machine.xml)
+        for k, (folder, result) in enumerate(zip(folders, results)):
+            write_simulation(result, folder, {"model_xml": str(models[k])} if models else {})
+        for model, result in zip(models, results):
+            atomic_write(model, result.machine.xml)
+    if replaced:
+        _note(f"replaced the earlier simulations in {out}/ ({', '.join(replaced)})")
     for k, (name, result, problem, spline) in enumerate(zip(seq.names, results, seq.problems,
                                                             seq.splines)):
         print(f"stage {k + 1} of {n} ({name}):")
@@ -180,8 +178,29 @@ def _simulate_sequence(args, out: Path) -> int:
                   "the machine must not run it", file=sys.stderr)
     print(f"wrote {out}/: " + ", ".join(f"{f.name}/" for f in folders)
           + " (each simulation.csv, simulation.json, tracking.png)"
-          + (f"; model {args.model_out}" if args.model_out else ""))
+          + (f"; models {', '.join(str(m) for m in models)}" if models else ""))
     return 0
+
+
+SIMULATION_FILES = ("simulation.csv", "simulation.json", "tracking.png")
+
+
+def _clear_simulations(out: Path) -> list[str]:
+    """Remove an earlier simulation's files from ``out`` and its sub-folders (a sequence's
+    stage folders), so that a new sequence's stages are never beside an older run's (a trial
+    found a new stage 1 beside an old stage 2, and old stage folders of another sequence);
+    returns what held one. Only the simulation's own files go; other files stay."""
+    cleared = []
+    for folder in [out] + (sorted(p for p in out.iterdir() if p.is_dir()) if out.is_dir() else []):
+        if not (folder / "simulation.json").is_file():
+            continue
+        for name in SIMULATION_FILES:
+            (folder / name).unlink(missing_ok=True)
+        if folder != out:
+            with contextlib.suppress(OSError):
+                folder.rmdir()
+        cleared.append(f"{folder.name}/" if folder != out else "its own files")
+    return cleared
 
 
 def _print_result(result, args, indent: str = "") -> None:

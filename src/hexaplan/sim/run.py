@@ -422,6 +422,10 @@ def simulate(solution, spline: Spline | None = None, *, controller: str = "feedf
     along = plan_pose[np.unique(np.linspace(0, len(plan_pose) - 1, POSES).round().astype(int))]
     gains = pd_gains(plan_mech, plan_pose[0], f_bw, damping, period, stable=bandwidth is None,
                      along=along)
+    if not (np.all(np.asarray(gains.kp) > 0) and np.all(np.asarray(gains.kd) > 0)):
+        # a bandwidth of 1e-320 Hz rounded the gains to 0: the machine drifted open-loop
+        raise UserError(f"the bandwidth {f_bw:g} Hz gives no feedback (its gains round to 0); "
+                        "give a bandwidth of at least a few hundredths of a hertz")
     rng = np.random.default_rng(int(seed))
     noise = rng.normal(0.0, force_noise, (n + 1, 6)) if force_noise > 0 else np.zeros((n + 1, 6))
 
