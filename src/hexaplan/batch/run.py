@@ -734,12 +734,6 @@ def plan_batch(config: Config, tasks: list[BatchTask] | str | Path, out_dir: str
     if scheduler is not None:
         check_scheduler(scheduler)
     configs = {t.id: task_config(config, t) for t in tasks}
-    if scheduler is not None:
-        # reached before the folder is made: an address where no scheduler answers leaves
-        # nothing behind (the run connects again, at once)
-        probe = connect(scheduler)
-        with contextlib.suppress(Exception):
-            probe.close(timeout=10)
     digests = {t_id: task_digest(c) for t_id, c in configs.items()}
     notify = progress or (lambda record: None)
     order = {t.id: k for k, t in enumerate(tasks)}
@@ -748,6 +742,13 @@ def plan_batch(config: Config, tasks: list[BatchTask] | str | Path, out_dir: str
         rows = _kept_rows(out, tasks, configs, digests, note) if resume else {}
         skipped = tuple(t.id for t in tasks if t.id in rows)
         todo = [t for t in tasks if t.id not in rows]
+        if scheduler is not None and todo:
+            # reached before anything is written: an address where no scheduler answers
+            # leaves nothing behind (the run connects again, at once); a finished batch
+            # resumed connects to nothing
+            probe = connect(scheduler)
+            with contextlib.suppress(Exception):
+                probe.close(timeout=10)
         _clear_earlier_runs(out, todo, resume)
         ran: list[str] = []
 
