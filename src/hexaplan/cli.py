@@ -1030,7 +1030,7 @@ def cmd_select(args) -> int:
         raise UserError(f"{out_dir}: the front is empty (its run found no feasible motion): "
                         "there is nothing to choose from")
     if config.is_sequence:
-        return _select_sequence(args, out_dir, front, config, kind, weights)
+        return _select_sequence(args, out_dir, front, config, objectives, kind, weights)
     problem = make_problem(config, build_mechanism(config))
     where_of = lambda i: f"{out_dir / 'front.json'}[{i}]"          # noqa: E731
     X = [solution_from_dict(problem.layout, rec, where_of(i)) for i, rec in enumerate(front)]
@@ -1065,7 +1065,8 @@ def _front_objectives(front: list, where_of, names) -> "object":
     return np.array(F).reshape(-1, len(names))
 
 
-def _select_sequence(args, out_dir: Path, front: list, config, kind, weights) -> int:
+def _select_sequence(args, out_dir: Path, front: list, config, objectives, kind,
+                     weights) -> int:
     from .config import config_digest, config_to_toml, stage_configs
     from .export import certify_or_refuse
     from .front import choice_stem, choose
@@ -1075,9 +1076,6 @@ def _select_sequence(args, out_dir: Path, front: list, config, kind, weights) ->
     from .problem import make_problem
     from .trajectory import decode
 
-    from .objectives import make_objectives
-
-    objectives = make_objectives(config.objectives.energy, config.objectives.extra)
     names = [o.name for o in objectives]
     F = _front_objectives(front, lambda i: f"{out_dir / 'front.json'}[{i}]", names)
     i = choose(F, kind, weights, objectives)

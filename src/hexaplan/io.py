@@ -150,7 +150,7 @@ def new_files_removed_on_failure(folder: str | Path) -> Iterator[None]:
             with contextlib.suppress(OSError):
                 if p.is_dir() and not p.is_symlink():
                     p.rmdir()                                # only when empty
-                elif p.suffix.lower() in OUTPUT_SUFFIXES or p.name.endswith(".tmp"):
+                elif p.suffix.lower() in OUTPUT_SUFFIXES:           # a temporary's too
                     p.unlink()
         for p in made:                                       # deepest first
             with contextlib.suppress(OSError):

@@ -62,8 +62,8 @@ def combine_fronts(fronts: list[np.ndarray], dwell: float = 0.0, limit: int = FR
     objectives = tuple(objectives or make_objectives())
     log = tuple(o.log for o in objectives)
     rules = [np.add if o.across_stages() == "sum" else np.maximum for o in objectives]
-    t_col = next(k for k, o in enumerate(objectives) if o.name == "time_s")
-    e_col = next(k for k, o in enumerate(objectives) if o.name == "energy_J")
+    col = {o.name: k for k, o in enumerate(objectives)}
+    t_col, e_col = col["time_s"], col["energy_J"]
     m = len(objectives)
     if any(len(f) == 0 for f in fronts):
         return np.zeros((0, len(fronts)), dtype=int), np.zeros((0, m))
@@ -92,8 +92,7 @@ def combine_fronts(fronts: list[np.ndarray], dwell: float = 0.0, limit: int = FR
         keep = final_front(S, F[:, e_col], e_col)
         keep = keep[epsilon_screen(S[keep], 0.0, limit, log)]
         members, F = members[keep], F[keep]
-    j_col = next((k for k, o in enumerate(objectives) if o.name == "max_jerk_mm_s3"), t_col)
-    order = np.lexsort((F[:, j_col], F[:, t_col]))
+    order = np.lexsort((F[:, col.get("max_jerk_mm_s3", t_col)], F[:, t_col]))
     return members[order], F[order]
 
 

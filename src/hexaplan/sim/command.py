@@ -107,7 +107,8 @@ def run(args) -> int:
         atomic_write(args.model_out, result.machine.xml)
     write_simulation(result, out, extra)
     _print_result(result, args)
-    _warn_if_outside_limits(opened)
+    _warn_if_outside_limits(opened.problem, opened.spline, opened.file.where,
+                            opened.config.source)
     print(f"wrote {out}/simulation.csv, simulation.json, tracking.png"
           + (f"; model {args.model_out}" if args.model_out else ""))
     _default_note(opened)
@@ -119,7 +120,6 @@ def _simulate_sequence(args, out: Path) -> int:
     rest at its way-pose, as the sequence runs it; the dwells are rests in between) on the
     model of the sequence's machine under the stage's own limits, written to
     ``out/NN-name/``."""
-    from ..certify import certify_spline
     from ..config import stage_configs
     from ..io import atomic_write, ensure_writable, new_files_removed_on_failure, read_json
     from ..optimize.sequence import stage_folder
@@ -170,19 +170,11 @@ def _simulate_sequence(args, out: Path) -> int:
                                                             seq.splines)):
         print(f"stage {k + 1} of {n} ({name}):")
         _print_result(result, args, indent="  ")
-        cert = certify_spline(problem, spline, what=f"stage {k + 1}")
-        if not cert.passed:
-            j = int(cert.bound.argmax())
-            print(f"hexaplan: warning: stage {k + 1} ({name}) is not within its limits: "
-                  f"{problem.names[j]} reaches {cert.bound[j]:.3f} of its limit (certified); "
-                  "the machine must not run it", file=sys.stderr)
+        _warn_if_outside_limits(problem, spline, f"stage {k + 1} ({name})", "its stage")
     print(f"wrote {out}/: " + ", ".join(f"{f.name}/" for f in folders)
           + " (each simulation.csv, simulation.json, tracking.png)"
           + (f"; models {', '.join(str(m) for m in models)}" if models else ""))
     return 0
-
-
-SIMULATION_FILES = ("simulation.csv", "simulation.json", "tracking.png")
 
 
 def _clear_simulations(out: Path) -> list[str]:
@@ -190,11 +182,13 @@ def _clear_simulations(out: Path) -> list[str]:
     stage folders), so that a new sequence's stages are never beside an older run's (a trial
     found a new stage 1 beside an old stage 2, and old stage folders of another sequence);
     returns what held one. Only the simulation's own files go; other files stay."""
+    from .output import FILES
+
     cleared = []
     for folder in [out] + (sorted(p for p in out.iterdir() if p.is_dir()) if out.is_dir() else []):
         if not (folder / "simulation.json").is_file():
             continue
-        for name in SIMULATION_FILES:
+        for name in FILES:
             (folder / name).unlink(missing_ok=True)
         if folder != out:
             with contextlib.suppress(OSError):
@@ -294,17 +288,17 @@ def end_stop_words(summary: dict) -> str:
             f"{depth}; the motion was not tracked as planned")
 
 
-def _warn_if_outside_limits(opened) -> None:
-    """Say so when the motion fails its certificate on the machine it is simulated on (an
-    edited file, or one judged on another config): the simulation then runs a motion the
-    real machine must not be asked for, and its tracking says nothing about its safety."""
+def _warn_if_outside_limits(problem, spline, what: str, limits: str) -> None:
+    """Say so when the motion ``what`` fails its certificate on the limits it is simulated on
+    (``limits`` names them: an edited file, or one judged on another config): the simulation
+    then runs a motion the real machine must not be asked for, and its tracking says nothing
+    about its safety."""
     from ..certify import certify_spline
 
-    cert = certify_spline(opened.problem, opened.spline, what=opened.file.where)
+    cert = certify_spline(problem, spline, what=what)
     if cert.passed:
         return
     k = int(cert.bound.argmax())
-    print(f"hexaplan: warning: {opened.file.where} is not within the limits of "
-          f"{opened.config.source}: {opened.problem.names[k]} reaches {cert.bound[k]:.3f} of "
-          "its limit (certified); the simulation runs it anyway, but the machine must not",
-          file=sys.stderr)
+    print(f"hexaplan: warning: {what} is not within the limits of {limits}: "
+          f"{problem.names[k]} reaches {cert.bound[k]:.3f} of its limit (certified); the "
+          "simulation runs it anyway, but the machine must not", file=sys.stderr)
