@@ -161,7 +161,10 @@ def test_a_four_objective_plan_writes_selects_and_reports_every_extreme(four_res
     assert 0.0 < summary["hypervolume"] <= 1.0
     with open(folder / "front.csv") as fh:
         header = next(csv.reader(fh))
-    assert header[:5] == ["time_s", "energy_J", "max_jerk_mm_s3", "max_force_N", "util_stroke"]
+    # SPEC's columns first (three objectives, five utilisations, the decision values), then
+    # the added ones: the fourth objective leads them
+    assert header[:4] == ["time_s", "energy_J", "max_jerk_mm_s3", "util_stroke"]
+    assert header[header.index("time6_s") + 1] == "max_force_N"
     assert (folder / "trajectories" / "min_force.csv").exists()
     assert (folder / "figures" / "limits_min_force.png").exists()
     # the Pareto figure draws time, energy and jerk; a figure of its own the fourth against them

@@ -795,24 +795,35 @@ def test_cli_plan_writes_the_run_folder(cli_runs):
     problem = make_problem(load_config())
     with open(out / "front.csv", newline="") as fh:
         rows = list(csv.reader(fh))
-    assert rows[0] == front_header(problem)
-    n_util = len(problem.constraints)
+    header = rows[0]
+    assert header == front_header(problem)
     body = np.array(rows[1:], dtype=float)
     front = json.loads((out / "front.json").read_text())
     assert len(body) == len(front) > 0
     F = body[:, :3]
     np.testing.assert_array_equal(pareto.nondominated(pareto.search_objectives(F)),
                                   np.arange(len(F)))
-    assert np.all(body[:, 3:3 + n_util] <= 1.0)
+
+    def columns(prefix):
+        return body[:, [header.index(f"{prefix}_{k}") for k in problem.names]]
+
+    util, certified = columns("util"), columns("certified")
+    assert np.all(util <= 1.0)
     assert all(max(s["certified_utilisation"].values()) <= 1.0 for s in front)
+    # SPEC's layout by position: three objectives, the five actuator utilisations, the 36
+    # decision values (control points 3..7, then the six time values); added columns after
+    assert header[3:8] == [f"util_{k}" for k in ("stroke", "velocity", "acceleration", "jerk",
+                                                  "force")]
+    assert header[8] == "d3_x_mm" and header[43] == "time6_s"
+    for row, s in zip(body, front):
+        np.testing.assert_allclose(row[8:38].reshape(5, 6), s["control_points"], rtol=1e-12)
     # the last columns are the certified bounds, each at least the sampled peak
-    certified = body[:, -n_util:]
-    assert rows[0][-n_util:] == [f"certified_{k}" for k in problem.names]
+    assert header[-len(problem.names):] == [f"certified_{k}" for k in problem.names]
     np.testing.assert_array_equal(certified, [[s["certified_utilisation"][k] for k in problem.names]
                                               for s in front])
-    np.testing.assert_array_equal(body[:, 3:3 + n_util], [[s["utilisation"][k] for k in problem.names]
-                                                          for s in front])
-    assert np.all(certified >= body[:, 3:3 + n_util]) and np.all(certified <= 1.0)
+    np.testing.assert_array_equal(util, [[s["utilisation"][k] for k in problem.names]
+                                         for s in front])
+    assert np.all(certified >= util) and np.all(certified <= 1.0)
     np.testing.assert_allclose(F[:, 0], [s["duration"] for s in front], rtol=1e-12)
 
     summary = json.loads((out / "summary.json").read_text())
@@ -981,7 +992,7 @@ def test_default_plan_matches_the_paper(tmp_path):
         body = np.array(list(csv.reader(fh))[1:], dtype=float)
     F = body[:, :3]
     n_util = len(summary["constraints"])
-    assert np.all(body[:, 3:3 + n_util] <= 1.0)
+    assert np.all(body[:, -n_util:] <= 1.0)         # the certified utilisations
     np.testing.assert_array_equal(pareto.nondominated(pareto.search_objectives(F)),
                                   np.arange(len(F)))
     assert len(F) >= 100

@@ -28,7 +28,7 @@ from .units import MM, POSE_SCALE
 
 __all__ = ["atomic_write", "atomic_writer", "write_json", "write_csv", "solution_to_dict",
            "read_solution", "read_json", "solution_from_dict", "decision_to_interface",
-           "decision_from_interface", "trajectory_columns", "TRAJECTORY_COLUMNS", "front_header",
+           "decision_from_interface", "trajectory_columns", "TRAJECTORY_COLUMNS", "front_header", "front_order",
            "format_rows", "format_trajectory", "write_trajectory", "SolutionFile", "config_differences",
            "spline_to_dict", "spline_record", "front_index", "MAX_JSON_DEPTH",
            "new_files_removed_on_failure"]
@@ -564,14 +564,35 @@ def write_trajectory(path: str | Path, problem: Problem, spline: Spline, samples
     return rows
 
 
+def front_order(problem: Problem) -> list[int]:
+    """Where each front CSV column comes from in ``[objectives, utilisations, decision values,
+    certified utilisations]`` (the problem's order): first what SPEC lays out (the three
+    objectives, the five actuator utilisations, the decision values), so that a reader that
+    takes the columns by position finds them there; then the added columns: any further
+    objective, the further limits' utilisations, the certified utilisations."""
+    from .constraints import REQUIRED
+    from .objectives import OBJECTIVE_NAMES
+
+    n_obj, n_lim = len(problem.objectives), len(problem.constraints)
+    objectives = [i for i, n in enumerate(problem.objective_names) if n in OBJECTIVE_NAMES]
+    actuator = [n_obj + i for i, k in enumerate(problem.names) if k in REQUIRED]
+    decisions = list(range(n_obj + n_lim, n_obj + n_lim + problem.layout.n_var))
+    first = objectives + actuator + decisions
+    taken = set(first)
+    added = [i for i in range(n_obj + 2 * n_lim + problem.layout.n_var) if i not in taken]
+    return first + added
+
+
 def front_header(problem: Problem) -> list[str]:
-    """Front CSV columns: objectives, one utilisation per constraint (``util_<key>``: the peak
-    on the certification grid), the decision values (mm, deg, s), then one certified
-    utilisation per constraint (``certified_<key>``: the bound over every instant)."""
+    """Front CSV columns (:func:`front_order`): objectives, one utilisation per constraint
+    (``util_<key>``: the peak on the certification grid), the decision values (mm, deg, s),
+    one certified utilisation per constraint (``certified_<key>``: the bound over every
+    instant)."""
     layout = problem.layout
     names = ["x", "y", "z", "alpha", "beta", "gamma"]
     units = ["mm", "mm", "mm", "deg", "deg", "deg"]
     ctrl = [f"d{i + 3}_{n}_{u}" for i in range(layout.n_free) for n, u in zip(names, units)]
     times = [f"time{i + 1}_s" for i in range(layout.n_times)]
-    return (list(problem.objective_names) + [f"util_{u}" for u in problem.names] + ctrl + times
-            + [f"certified_{u}" for u in problem.names])
+    columns = (list(problem.objective_names) + [f"util_{u}" for u in problem.names] + ctrl
+               + times + [f"certified_{u}" for u in problem.names])
+    return [columns[i] for i in front_order(problem)]

@@ -3,8 +3,9 @@
 ::
 
     DIR/
-      front.csv            one row a Pareto solution (SPEC): objectives, utilisations, decision
-                           values, then the certified utilisations
+      front.csv            one row a Pareto solution, SPEC's columns first (three objectives, five
+                           actuator utilisations, decision values), then any further objective,
+                           the further limits' utilisations, the certified utilisations
       front.json           the same solutions in SPEC's solution form, with objectives and utilisations
       summary.json         resolved config, seed, versions, algorithm, evaluations, timings (of
                            this process; resumed_at_generation after a resume),
@@ -32,8 +33,8 @@ import numpy as np
 
 from .config import config_to_toml
 from .front import choose
-from .io import (as_written, atomic_write, decision_to_interface, front_header, solution_to_dict,
-                 write_csv, write_json, write_trajectory)
+from .io import (as_written, atomic_write, decision_to_interface, front_header, front_order,
+                 solution_to_dict, write_csv, write_json, write_trajectory)
 from .optimize.pareto import hypervolume
 from .optimize.run import RunResult
 from .reference import comparison
@@ -70,14 +71,15 @@ def versions() -> dict:
 
 
 def front_rows(result: RunResult) -> np.ndarray:
-    """The front CSV rows: objectives (s, J, mm/s^3), utilisations (the peaks on the
-    certification grid), decision values, then the certified utilisations (bounds over every
-    instant)."""
+    """The front CSV rows (:func:`~hexaplan.io.front_order`): objectives (s, J, mm/s^3),
+    utilisations (the peaks on the certification grid), decision values, the certified
+    utilisations (bounds over every instant)."""
     ev = result.evaluation
     certified = np.asarray(result.certified, dtype=float).reshape(len(result.X),
                                                                   len(result.problem.names))
-    return np.hstack([ev.objectives_out, ev.utilisation,
+    rows = np.hstack([ev.objectives_out, ev.utilisation,
                       decision_to_interface(result.problem.layout, result.X), certified])
+    return rows[:, front_order(result.problem)]
 
 
 def summary(result: RunResult) -> dict:
