@@ -354,7 +354,12 @@ def test_animate_mp4(solution, tmp_path, capsys):
         pytest.skip("no ffmpeg on PATH (install it, e.g. apt-get install ffmpeg, to test MP4 output)")
     out = tmp_path / "motion.mp4"
     assert main(["animate", str(solution), "--out", str(out), "--speed", "4", "--fps", "6"]) == 0
-    assert "16 frames" in capsys.readouterr().out
+    printed = capsys.readouterr()
+    assert "16 frames" in printed.out
+    assert "render (frames) 16/16" in printed.err               # the progress, at every tenth
+    assert main(["animate", str(solution), "--out", str(out), "--speed", "4", "--fps", "6",
+                 "--quiet"]) == 0
+    assert "render (frames)" not in capsys.readouterr().err
     data = out.read_bytes()
     assert data[4:8] == b"ftyp" and len(data) > 1000
     if shutil.which("ffprobe"):

@@ -19,7 +19,8 @@ from .text import sig
 __all__ = ["RunProgress", "STAGE_LABELS"]
 
 STAGE_LABELS = {"search": "search", "refine": "refine (SLSQP sub-problems)",
-                "certify": "certify (members)", "simulate": "simulate (control periods)"}
+                "certify": "certify (members)", "simulate": "simulate (control periods)",
+                "render": "render (frames)"}
 
 
 class RunProgress:

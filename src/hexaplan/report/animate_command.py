@@ -44,6 +44,7 @@ def add_arguments(parser: argparse.ArgumentParser, config_help: str) -> None:
                         help=f"frames per second (a whole number, at most {MAX_FPS})")
     parser.add_argument("--speed", type=number_argument(), default=1.0,
                         help="playback speed: seconds of motion per second of video")
+    parser.add_argument("--quiet", action="store_true", help="no progress")
 
 
 def _note(text: str) -> None:
@@ -311,7 +312,12 @@ def run(args) -> int:
         _note(f"a GIF of {frames:.0f} frames keeps them all in memory (about 0.5 MB each) and "
               "makes a large file; an .mp4 streams, or raise --speed")
     start = time.perf_counter()
-    n = render(opened.config, opened.problem, opened.spline, out, args.fps, args.speed, title)
+    from ..progress import RunProgress
+
+    with RunProgress(enabled=not args.quiet) as bar:
+        n = render(opened.config, opened.problem, opened.spline, out, args.fps, args.speed, title,
+                   progress=lambda done, total: bar({"stage": "render", "done": done,
+                                                     "total": total}))
     print(f"{n} frames at {args.fps} fps ({sig(float(opened.spline.duration[0]), 5)} s of motion "
           f"at {args.speed:g}× speed) -> {out} in {time.perf_counter() - start:.1f} s")
     _default_note(opened)
