@@ -139,3 +139,55 @@ def test_the_workers_are_forked_with_the_kernels_loaded(tmp_path):
                          check=True).stdout.splitlines()
     names = ["_joint_angles", "_profile", "_scaled_singular_extremes", "_segment_distances"]
     assert out == [f"before {[]}", f"worker {names}"]
+
+
+def _reports_half_then_waits(problem, flag: str):
+    """A long task: reports half done, then waits (at most 60 s) until the caller has seen it
+    (the caller's ``running`` callback writes ``flag``)."""
+    import os
+    import time
+
+    from hexaplan.optimize.parallel import task_progress
+
+    task_progress(0.5)
+    end = time.monotonic() + 60
+    while not os.path.exists(flag) and time.monotonic() < end:
+        time.sleep(0.01)
+    return os.path.exists(flag)
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_long_task_moves_the_caller_s_progress_before_it_ends(problem, tmp_path, workers):
+    """The refinement's bar sat frozen through a long SLSQP sub-problem (30 free control
+    points: minutes): a task reports its share done, and the caller sees it while it waits.
+    The task ends only once the share was seen, so this is deterministic."""
+    flag = tmp_path / "seen"
+    shares = []
+
+    def running(share):
+        shares.append(share)
+        if share >= 0.5:
+            flag.touch()
+    with Pool(problem, workers) as pool:
+        results = list(pool.imap(_reports_half_then_waits, [(str(flag),)] * 2, running=running))
+    assert results == [True, True]
+    assert shares and all(0.0 <= s <= 2.0 for s in shares) and max(shares) >= 0.5
+
+
+def test_the_refinement_reports_its_sub_problems_under_way(problem):
+    """Each SLSQP iteration of a sub-problem moves the stage's progress: ``running`` (its
+    share done) grows within it and stays below 1 until it ends."""
+    from hexaplan.optimize.parallel import Pool
+    from hexaplan.optimize.refine import RefineSettings, refinement_tasks
+
+    settings = RefineSettings(maxiter=8, sweep=4)
+    tasks = refinement_tasks(problem, np.zeros((0, problem.n_var)), np.zeros((0, 3)), 10.0,
+                             settings)[:2]
+    shares = []
+    with Pool(problem, 1) as pool:                  # in this process: every report arrives
+        done = list(pool.imap(lambda p, fn, args: fn(p, *args), tasks, running=shares.append))
+    assert len(done) == 2 and len(shares) >= 2
+    assert all(0.0 < s < 1.0 for s in shares)
+    assert any(b > a for a, b in zip(shares, shares[1:]))
+    # one iteration of those planned: the solve's 8 and a re-solve's (at least 10, at most 8)
+    assert shares[0] == pytest.approx(1 / (8 + 8))

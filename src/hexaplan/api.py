@@ -449,7 +449,9 @@ def plan(config: Config | str | Path | None = None, *, out: str | Path | None = 
         Override the config's optimiser settings.
     progress : callable, optional
         Called with a record after every generation (``generation``, ``target``, ``front``,
-        ``best_time_s`` ...) and with ``{"stage": "refine" | "certify", "done", "total"}``.
+        ``best_time_s`` ...) and with ``{"stage": "refine" | "certify", "done", "total"}``
+        (and, while refinement sub-problems run, ``"running"``: the sum of the shares of
+        them done, by their SLSQP iterations, so that a bar moves within a long one).
     workers : int, optional
         Processes (default: up to 2 cores).
 

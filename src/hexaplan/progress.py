@@ -70,7 +70,10 @@ class RunProgress:
         if not self.enabled:
             return
         if "stage" in rec:
-            stage, done, total = rec["stage"], int(rec.get("done", 0)), int(rec.get("total", 0))
+            # sub-problems under way count by their share done: the bar moves within them
+            stage = rec["stage"]
+            done = int(rec.get("done", 0)) + float(rec.get("running", 0.0))
+            total = int(rec.get("total", 0))
             stats = ""
         else:
             stage, done, total = "search", int(rec["generation"]), int(rec["target"])
@@ -83,7 +86,7 @@ class RunProgress:
             stage = f"{k}:{stage}"
         self._show(stage, done, total, stats, label)
 
-    def _show(self, stage: str, done: int, total: int, stats: str, label: str | None = None) -> None:
+    def _show(self, stage: str, done: float, total: int, stats: str, label: str | None = None) -> None:
         now = time.perf_counter()
         label = label or STAGE_LABELS.get(stage, stage)
         if stage not in self._started:
@@ -103,5 +106,6 @@ class RunProgress:
         elapsed = now - t0
         left = elapsed / (done - d0) * (total - done) if done > d0 else float("nan")
         left_text = f"~{left:.0f} s left" if left == left else "time left unknown"
-        print(f"{label} {done}/{total}  {stats}  {elapsed:.0f} s elapsed, "
+        count = f"{done:.0f}" if done == int(done) else f"{done:.1f}"
+        print(f"{label} {count}/{total}  {stats}  {elapsed:.0f} s elapsed, "
               f"{left_text}".replace("   ", " "), file=self.stream, flush=True)

@@ -11,7 +11,8 @@ when ``EVENT`` happens:
 * ``generation=N``: after generation ``N`` has been reported (its checkpoint, if it is a
   checkpoint generation, written);
 * ``stage=NAME:K``: at the ``K``-th progress report of stage ``NAME`` (``refine``,
-  ``certify``; ``K = 0`` is the stage's start);
+  ``certify``; ``K = 0`` is the stage's start) that counts finished work (not the reports,
+  as time passes, of the share under way of running sub-problems);
 * ``planned``: when the search, refinement and certification are done, before the run folder
   is written;
 * ``file=NAME``: just after the run-folder file ``NAME`` (e.g. ``front.csv``) is written;
@@ -53,8 +54,8 @@ def signal_hook() -> Callable[[dict], None]:
             return "stage" not in rec and rec.get("generation") == int(value)
         if key == "stage":
             name, _, k = value.partition(":")
-            if rec.get("stage") != name:
-                return False
+            if rec.get("stage") != name or "running" in rec:   # not the shares under way:
+                return False                                   # they come as time passes
             seen = state["count"].get(name, 0)
             state["count"][name] = seen + 1
             return seen == int(k or 0)

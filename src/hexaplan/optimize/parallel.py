@@ -280,6 +280,39 @@ def _call(task: tuple[Callable, tuple]) -> Any:
     return fn(_PROBLEM, *args)
 
 
+SLOTS = 256
+"""Tasks of one :meth:`Pool.imap` whose share done is shown while they run (slot ``i % SLOTS``
+of a shared array; the next of a slot clears it when it starts)."""
+POLL_S = 0.5
+"""How often :meth:`Pool.imap` looks at the running tasks' shares while it waits."""
+_SHARES = None
+"""The shared array of the pool this process was forked for (``multiprocessing.RawArray``)."""
+_SLOT: int | None = None
+"""The slot of the task this process runs (None: its progress is not shown)."""
+_HERE: Callable[[float], None] | None = None
+"""Where :func:`task_progress` goes when the pool runs a task in the calling process."""
+
+
+def task_progress(share: float) -> None:
+    """From inside a long task of :meth:`Pool.imap`: the share of it done so far (0 to 1),
+    which the caller's ``running`` callback sees while it waits. Does nothing elsewhere."""
+    share = min(max(float(share), 0.0), 1.0)
+    if _HERE is not None:
+        _HERE(share)
+    elif _SHARES is not None and _SLOT is not None:
+        _SHARES[_SLOT] = share
+
+
+def _call_in_slot(slot: int, task: tuple[Callable, tuple]) -> Any:
+    global _SLOT
+    _SHARES[slot] = 0.0
+    _SLOT = slot
+    try:
+        return _call(task)
+    finally:
+        _SLOT = None
+
+
 class Pool:
     """``workers`` forked processes, each holding the problem.
 
@@ -292,6 +325,8 @@ class Pool:
         self.workers = default_workers() if workers is None else max(1, workers)
         if self.workers > 1:
             warm_kernels(problem)
+        global _SHARES
+        self._shares = _SHARES = mp.RawArray("d", SLOTS)     # before the workers fork
         self._pool = fork_pool(self.workers, _init, (problem,)) if self.workers > 1 else None
         self._evaluators = _Evaluators(problem, self.workers - 1) if self.workers > 1 else None
         self._balance = _Balance(self.workers)
@@ -341,16 +376,39 @@ class Pool:
             return [fn(self.problem, *args) for fn, args in tasks]
         return list(self._pool.map(_call, tasks))
 
-    def imap(self, fn: Callable, arg_list: Sequence[tuple]):
+    def imap(self, fn: Callable, arg_list: Sequence[tuple],
+             running: Callable[[float], None] | None = None):
         """Like :meth:`map`, yielding each result as soon as it (and those before it) are
-        done, so that a caller can report progress."""
+        done, so that a caller can report progress.
+
+        ``running(shares)``, if given, is called while a result is awaited (every
+        :data:`POLL_S`) with the sum of the shares done of the tasks not yet yielded, as they
+        report them (:func:`task_progress`): a long task moves the caller's bar before it
+        ends."""
+        global _HERE
         tasks = [(fn, tuple(args)) for args in arg_list]
         if self._pool is None or len(tasks) < 2:
             for fn_, args in tasks:          # in this process: this pool's own problem
-                yield fn_(self.problem, *args)
+                _HERE = running
+                try:
+                    result = fn_(self.problem, *args)
+                finally:
+                    _HERE = None
+                yield result
             return
-        futures = [self._pool.submit(_call, t) for t in tasks]
-        for f in futures:
+        from concurrent.futures import TimeoutError as Waited
+
+        self._shares[:] = [0.0] * SLOTS
+        futures = [self._pool.submit(_call_in_slot, i % SLOTS, t) for i, t in enumerate(tasks)]
+        for i, f in enumerate(futures):
+            while running is not None:
+                try:
+                    f.result(timeout=POLL_S)
+                    break
+                except Waited:
+                    running(sum(1.0 if g.done() else self._shares[j % SLOTS]
+                                for j, g in enumerate(futures[i:], start=i) if g.running()
+                                or g.done()))
             yield f.result()
 
     def close(self) -> None:

@@ -233,8 +233,9 @@ class _Cache:
         return self._jac
 
 
-def _run(fn, z0, bounds, extra_cons, maxiter):
-    """SLSQP on ``fn(Z) -> (n, 1 + m)`` (objective first, then constraints ``>= 0``)."""
+def _run(fn, z0, bounds, extra_cons, maxiter, callback=None):
+    """SLSQP on ``fn(Z) -> (n, 1 + m)`` (objective first, then constraints ``>= 0``);
+    ``callback`` is called after each iteration."""
     cache = _Cache(fn)
     # SLSQP writes into the arrays it is given: hand it copies, never the cache's own
     cons = [{"type": "ineq", "fun": lambda z: cache.value(z)[1:].copy(),
@@ -242,7 +243,8 @@ def _run(fn, z0, bounds, extra_cons, maxiter):
     cons += extra_cons
     res = minimize(lambda z: float(cache.value(z)[0]), z0, jac=lambda z: cache.jac(z)[0].copy(),
                    bounds=bounds,
-                   constraints=cons, method="SLSQP", options={"maxiter": maxiter, "ftol": 1e-10})
+                   constraints=cons, method="SLSQP", options={"maxiter": maxiter, "ftol": 1e-10},
+                   callback=callback)
     return res
 
 
@@ -267,20 +269,38 @@ RESOLVE_LEAST = 10
 """Fewest iterations of a re-solve (all of them when the sub-problem has fewer)."""
 
 
+class _Share:
+    """An SLSQP callback that reports the share of a sub-problem done, by its iterations out
+    of those planned (:func:`~hexaplan.optimize.parallel.task_progress`: the bar moves within
+    a long sub-problem). It never reaches 1 before the sub-problem returns."""
+
+    def __init__(self, planned: int):
+        self.planned, self.done = max(planned, 1), 0
+
+    def __call__(self, _):
+        from .parallel import task_progress
+
+        self.done += 1
+        task_progress(min(self.done / self.planned, 0.99))
+
+
 def _certified_solve(model: SmoothModel, solve, z, maxiter: int, strip=lambda z: z):
-    """``solve(z, maxiter) -> result``; while the solution's motion exceeds a limit between the
-    sub-problem's samples (its certificate's bound is above 1), tighten those limits by the
-    excess and solve again from that solution (so the refined motion needs no time stretch)."""
+    """``solve(z, maxiter, callback) -> result``; while the solution's motion exceeds a limit
+    between the sub-problem's samples (its certificate's bound is above 1), tighten those limits
+    by the excess and solve again from that solution (so the refined motion needs no time
+    stretch)."""
     from ..certify import certify_x
 
-    res = solve(z, maxiter)
+    again = max(min(maxiter, RESOLVE_LEAST), int(round(maxiter * RESOLVE_SHARE)))
+    share = _Share(maxiter + again)             # a solve and (usually at most) one re-solve
+    res = solve(z, maxiter, share)
     for _ in range(TIGHTEN_ROUNDS):
         cert = certify_x(model.problem, model.x_of(np.clip(strip(res.x), 0.0, 1.0)),
                          rate=TIGHTEN_RATE)
         if cert.passed or np.any(cert.evaluation.utilisation[0] > 1.02):
             break
         model.tighten(cert.bound)
-        res = solve(res.x, max(min(maxiter, RESOLVE_LEAST), int(round(maxiter * RESOLVE_SHARE))))
+        res = solve(res.x, again, share)
     return res
 
 
@@ -297,8 +317,9 @@ def refine_min_time(problem: Problem, x0, *, maxiter: int = 150, model: SmoothMo
 
     z0 = _ordered(model, x0)
     model.prepare(z0, time_factor=MIN_TIME_FACTOR)
-    res = _certified_solve(model, lambda z, m: _run(fn, z, [(0.0, 1.0)] * len(z0),
-                                                    [model.order_constraints()], m), z0, maxiter)
+    res = _certified_solve(model, lambda z, m, cb: _run(fn, z, [(0.0, 1.0)] * len(z0),
+                                                        [model.order_constraints()], m, cb),
+                           z0, maxiter)
     return Refined(x=model.x_of(np.clip(res.x, 0, 1)), success=bool(res.success), message=str(res.message),
                    iterations=int(res.nit), evaluations=model.evaluations - start)
 
@@ -336,8 +357,9 @@ def refine_min_jerk(problem: Problem, x0, duration: float, *, maxiter: int = 150
 
     z = np.append(z0, 1.0)
     bounds = [(0.0, 1.0)] * len(z0) + [(0.0, None)]
-    res = _certified_solve(model, lambda z, m: _run(fn, z, bounds,
-                                                    [model.order_constraints(n_extra=1)], m),
+    res = _certified_solve(model, lambda z, m, cb: _run(fn, z, bounds,
+                                                        [model.order_constraints(n_extra=1)],
+                                                        m, cb),
                            z, maxiter, strip=lambda z: z[:-1])
     return Refined(x=model.x_of(np.clip(res.x[:-1], 0, 1)), success=bool(res.success),
                    message=str(res.message), iterations=int(res.nit),
@@ -370,8 +392,9 @@ def refine_min_objective(problem: Problem, x0, duration: float, name: str, *,
         F, _, cons = model.values(Z)
         return np.concatenate([F[:, e:e + 1] / scale, cons, tf_max - Z[:, -1:]], axis=1)
 
-    res = _certified_solve(model, lambda z, m: _run(fn, z, [(0.0, 1.0)] * len(z0),
-                                                    [model.order_constraints()], m), z0, maxiter)
+    res = _certified_solve(model, lambda z, m, cb: _run(fn, z, [(0.0, 1.0)] * len(z0),
+                                                        [model.order_constraints()], m, cb),
+                           z0, maxiter)
     return Refined(x=model.x_of(np.clip(res.x, 0, 1)), success=bool(res.success), message=str(res.message),
                    iterations=int(res.nit), evaluations=model.evaluations - start)
 

@@ -186,7 +186,8 @@ def plan(config: Config, out_dir: str | Path | None = None, *, resume: bool = Fa
         Continue from the checkpoint in ``out_dir``.
     progress : callable, optional
         Called with the history record after every generation and with
-        ``{"stage": ...}`` records at the later stages.
+        ``{"stage": ...}`` records at the later stages (``done`` of ``total``; while
+        refinement sub-problems run, ``running``: the sum of their shares done).
     workers : int, optional
         Processes (default: up to 2 cores).
 
@@ -346,7 +347,12 @@ def _finish(problem: Problem, config: Config, task: TaskReport, alg, history, po
         if stored.get(REFINED_KEY) == key and stored.get(REFINED_X) is not None:
             results = list(np.atleast_2d(np.asarray(stored[REFINED_X], dtype=float)))[:len(tasks)]
         notify({"stage": "refine", "done": len(results), "total": len(tasks)})
-        for r in pool.imap(_apply, tasks[len(results):]):
+
+        def running(shares: float) -> None:     # within sub-problems, by SLSQP iterations
+            notify({"stage": "refine", "done": len(results), "total": len(tasks),
+                    "running": shares})
+
+        for r in pool.imap(_apply, tasks[len(results):], running=running):
             results.append(r.x)
             if save_refined is not None:
                 save_refined(key, np.array(results))
