@@ -288,6 +288,24 @@ def test_report_of_a_sequence_builds_each_stage_and_animate_refuses_it(planned, 
     assert not (folder / "a.gif").exists()
 
 
+def test_an_edited_sequence_solution_is_refused_with_a_remedy_that_works(planned, capsys):
+    """A sequence plays on its own config alone (--config is refused for one), so an edited
+    file's message points at the run folder and the stages' own solutions, not at --config."""
+    folder, out = planned
+    chosen = folder / "edited-knee.json"
+    assert main(["select", str(out), "--by", "knee", "--out", str(chosen)]) == 0
+    data = json.loads(chosen.read_text())
+    data["config"] = data["config"].replace("velocity = 15", "velocity = 30", 1)
+    assert "velocity = 30" in data["config"]
+    chosen.write_text(json.dumps(data))
+    capsys.readouterr()
+    assert main(["export", str(chosen), "--rate", "50", "--out", str(folder / "e.csv")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "does not match its config_digest" in err[0], err
+    assert "hexaplan select SEQDIR" in err[0] and "--config" not in err[0]
+    assert not (folder / "e.csv").exists()
+
+
 def test_simulate_runs_a_selected_sequence_stage_by_stage(planned, capsys):
     """A selected sequence was refused by simulate, whose hint pointed at the stages' own
     extremes (not the motions the sequence uses). Each stage's motion is now simulated on

@@ -458,13 +458,13 @@ def config_digest_problem(data: dict, config: Config) -> str | None:
     return None
 
 
-def check_config_digest(data: dict, config: Config, where: str) -> None:
+def check_config_digest(data: dict, config: Config, where: str,
+                        remedy: str = "judge the motion on a config of your own with --config") -> None:
     """Refuse (:class:`UserError`) a file whose embedded config :func:`config_digest_problem`
-    finds untrustworthy."""
+    finds untrustworthy; the message ends with ``remedy``."""
     problem = config_digest_problem(data, config)
     if problem:
-        raise UserError(f"{where}: {problem}, so the file was edited or damaged; judge the "
-                        "motion on a config of your own with --config")
+        raise UserError(f"{where}: {problem}, so the file was edited or damaged; {remedy}")
 
 
 def read_solution(path: str | Path, layout: Layout | None = None, *,

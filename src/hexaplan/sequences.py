@@ -178,7 +178,10 @@ def open_sequence(path: str | Path, data: dict | None = None) -> OpenSequence:
     if not isinstance(data.get("config"), str):
         raise UserError(f"{where}: a sequence solution must carry its config (the TOML text)")
     config = parse_config(data["config"], f"{where} (its config)")
-    check_config_digest(data, config, where)
+    # a sequence plays on its own config alone (no --config): its stages are that config's
+    check_config_digest(data, config, where, remedy="select it again from its run folder "
+                        "(hexaplan select SEQDIR --by ...), or judge each stage's own solution, "
+                        "SEQDIR/stages/NN-name/trajectories/*.json, on a config of your own")
     stages = data["sequence"]
     if len(stages) != len(config.task.stages):
         raise UserError(f"{where}: a sequence solution of {counted(len(stages), 'stage')}, but "
