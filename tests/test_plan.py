@@ -817,6 +817,9 @@ def test_cli_plan_writes_the_run_folder(cli_runs):
     assert header[8] == "d3_x_mm" and header[43] == "time6_s"
     for row, s in zip(body, front):
         np.testing.assert_allclose(row[8:38].reshape(5, 6), s["control_points"], rtol=1e-12)
+        # SPEC's decoding, a plain sort (the largest is t_f), gives the knots the motion has
+        times = np.sort(row[38:44])
+        assert times[:-1].tolist() == s["knots"] and times[-1] == s["duration"]
     # the last columns are the certified bounds, each at least the sampled peak
     assert header[-len(problem.names):] == [f"certified_{k}" for k in problem.names]
     np.testing.assert_array_equal(certified, [[s["certified_utilisation"][k] for k in problem.names]

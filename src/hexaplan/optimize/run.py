@@ -390,7 +390,10 @@ def _finish(problem: Problem, config: Config, task: TaskReport, alg, history, po
     t_end = time.perf_counter()
     timings = {"search_s": t_search - t0, "refine_s": t_refine - t_search,
                "certify_s": t_end - t_refine, "total_s": t_end - t0}
-    return RunResult(X=Xc[order], evaluation=dense.take(order), certified=bounds[order],
+    # canonical: the time values are the knots and the duration the motion has (a refined
+    # member's were not), so that SPEC's plain sort of front.csv's values decodes it exactly
+    return RunResult(X=canonical(problem, Xc[order]), evaluation=dense.take(order),
+                     certified=bounds[order],
                      search_X=search_X, search_evaluation=search_ev,
                      history=history, config=config, seed=opt.seed, algorithm=opt.algorithm,
                      evaluations=alg.evaluations, timings=timings, task=task,
