@@ -192,7 +192,8 @@ def _check_task(config, mech, args) -> None:
     rep = analyse_task(config, mech)
     lim = config.limits
     print()
-    print("leg   start_mm    goal_mm   travel_mm  stroke_start  stroke_goal   F_start_N   F_goal_N")
+    print(f"{'leg':<3} {'start_mm':>10} {'goal_mm':>10} {'travel_mm':>11} {'stroke_start_mm':>15} "
+          f"{'stroke_goal_mm':>14} {'F_start_N':>11} {'F_goal_N':>10}")
     # decimals enough for five significant digits of each column's largest value (two at
     # least): a micrometre stage's travels are not all 0.00
     lengths = decimals(np.concatenate([rep.start_lengths, rep.goal_lengths]) / MM, 2)
@@ -201,7 +202,7 @@ def _check_task(config, mech, args) -> None:
     for i in range(6):
         print(f"{i + 1:>3} {rep.start_lengths[i] / MM:>10.{lengths}f} "
               f"{rep.goal_lengths[i] / MM:>10.{lengths}f} {rep.travel[i] / MM:>11.{moves}f} "
-              f"{rep.stroke_start[i] / MM:>+10.{moves}f}mm {rep.stroke_goal[i] / MM:>+10.{moves}f}mm "
+              f"{rep.stroke_start[i] / MM:>+15.{moves}f} {rep.stroke_goal[i] / MM:>+14.{moves}f} "
               f"{rep.static_start[i]:>11.{forces}f} {rep.static_goal[i]:>10.{forces}f}")
     stroke_use = max(np.abs(rep.stroke_start).max(), np.abs(rep.stroke_goal).max()) / MM / lim.stroke
     force_use = max(np.abs(rep.static_start).max(), np.abs(rep.static_goal).max()) / lim.force
