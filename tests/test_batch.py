@@ -407,6 +407,22 @@ def test_task_rows_of_a_refused_and_an_empty_task(config, tmp_path):
     check_complete(tmp_path / "nf")
 
 
+def test_the_printed_table_marks_a_reason_it_cuts(config, tmp_path, capsys):
+    """The table cut a long refusal at 70 characters without a mark: "... the limit is [2260,
+    3300] m" read as metres. A cut reason ends with "..."; batch.csv keeps the whole."""
+    from types import SimpleNamespace
+
+    from hexaplan.batch.command import _table
+
+    row = run_task(task_config(config, task("far", UNREACHABLE)), "far", str(tmp_path))
+    row["reason"] += " mm, and its leg length would leave the range [2260, 3300] mm"
+    _table(SimpleNamespace(rows=[row]))
+    line = capsys.readouterr().out.splitlines()[-1]
+    assert line.startswith("far") and line.endswith("...")
+    shown = line.split("  ")[-1].strip()
+    assert len(shown) == 70 and row["reason"].split(": ", 1)[1].startswith(shown[:-3])
+
+
 def test_a_task_refused_now_leaves_no_run_of_its_earlier_goal(config, tmp_path):
     """A resumed batch whose task file moved a goal out of reach said "refused" but kept the
     earlier goal's complete run folder, and select chose a motion from it. The refusal now

@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from .errors import UserError, option
-from .text import expected_number, printable
+from .text import expected_number, printable, shortened
 
 __all__ = [
     "Config",
@@ -300,8 +300,7 @@ def _show(value: Any) -> str:
     if isinstance(value, int) and abs(value) > 10**18:
         return f"an integer of {len(str(abs(value)))} digits"
     text = repr(value) if isinstance(value, str) else str(value)
-    text = printable(text)
-    return text if len(text) <= 60 else text[:57] + "..."
+    return shortened(printable(text))
 
 
 def _is_number(value: Any) -> bool:

@@ -21,6 +21,7 @@ from typing import Any, Callable, Iterator
 import numpy as np
 
 from .config import Config, config_dict, config_digest, config_to_toml, parse_config, printable
+from .text import shortened
 from .errors import UserError
 from .problem import Evaluation, Problem
 from .trajectory import Layout, Spline, decode, make_spline
@@ -374,8 +375,7 @@ def _brief(value) -> str:
         text = json.dumps(value) if not isinstance(value, float) or math.isfinite(value) else str(value)
     except (ValueError, RecursionError):
         text = str(type(value).__name__)
-    text = printable(text)
-    return text if len(text) <= 60 else text[:57] + "..."
+    return shortened(printable(text))
 
 
 @dataclass(frozen=True)

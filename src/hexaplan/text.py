@@ -59,6 +59,12 @@ def printable(text: str) -> str:
                    for ch in str(text))
 
 
+def shortened(text: str, width: int = 60) -> str:
+    """``text`` cut to at most ``width`` characters, with ``...`` where it was cut (a cut
+    that is not shown reads as the whole: "[2260, 3300] m" for "... mm")."""
+    return text if len(text) <= width else text[:max(width - 3, 0)] + "..."
+
+
 NUMBER_KINDS = {"positive": "positive number", "nonnegative": "non-negative number",
                 "finite": "finite number"}
 """What a number of each kind is, in words (without the article)."""

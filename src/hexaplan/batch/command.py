@@ -118,7 +118,7 @@ def _tasks(args, config):
 def _table(result) -> None:
     import re
 
-    from ..text import printable, sig
+    from ..text import printable, shortened, sig
     from .run import BATCH_COLUMNS, _columns
 
     # the three objectives, then a column for each extra objective that some task minimised
@@ -135,7 +135,7 @@ def _table(result) -> None:
         front = "-" if row["front_size"] is None else str(row["front_size"])
         # the row names its task: the reason's "config [task id, line n]: " would repeat it
         reason = re.sub(r"^.*? \[task [^\]]*\]: ", "", row["reason"] or "")
-        tail = row["binding"] or ("-" if row["status"] == "ok" else printable(reason)[:70])
+        tail = row["binding"] or ("-" if row["status"] == "ok" else shortened(printable(reason), 70))
         print(f"{printable(row['id']):<12} {row['status']:<16} "
               + " ".join(f"{c:>{w}}" for c, w in zip(cells, widths)) + f" {front:>5}  {tail}")
 
