@@ -689,6 +689,28 @@ def test_rate_and_bad_options(config, problem):
             simulate(config, spline, problem=problem, **bad)
 
 
+def test_the_tracking_figure_draws_the_error_magnitudes_from_zero(replay):
+    """A precision stage's steady 7.3e-5 mm error was drawn on an axis from 7.27e-5 to
+    7.30e-5 mm, which made it look like a trend: the error magnitudes start at 0."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from hexaplan.sim.output import _draw_tracking
+
+    _, _, run = replay
+    fig, axes = plt.subplots(4, 1)
+    try:
+        _draw_tracking(run["ffpd"], fig, axes)
+        twin = [a for a in fig.axes if a not in axes][0]           # the angle error's axis
+        for ax in (axes[0], twin):
+            lo, hi = ax.get_ylim()
+            assert lo == 0.0 and hi > 0.0
+    finally:
+        plt.close(fig)
+
+
 def test_an_interrupt_while_the_figure_is_drawn_writes_none_of_the_files(replay, tmp_path,
                                                                          monkeypatch):
     """plan --simulate interrupted in a simulation's figure left its simulation.csv and

@@ -94,6 +94,9 @@ def _draw_tracking(result: SimulationResult, fig, axes) -> None:
     twin = ax.twinx()
     twin.plot(t, result.angle_error / DEG, color="C3", label="angle error (deg)")
     twin.set_ylabel("angle error (deg)", color="C3")
+    # magnitudes, from 0: an axis from 7.27e-5 to 7.30e-5 made a steady error look like a trend
+    ax.set_ylim(bottom=0.0)
+    twin.set_ylim(bottom=0.0)
     ax.set_title("platform tracking error", fontsize=9)
     ax = axes[1]
     for i in range(6):
