@@ -114,6 +114,15 @@ def test_report_html_is_self_contained(run_dir):
     assert len(data["mechanism"]["base_joints"]) == 6
 
 
+def test_table_numbers_keep_their_digits_without_an_exponent_in_the_usual_range():
+    """A simulator's 34.7 kJ read "3.472e+04 J" in the report's tables."""
+    from hexaplan.report.html import _num
+
+    assert _num(34720.4, 4) == "34720" and _num(631.08, 4) == "631.1"
+    assert _num(0.02058, 4) == "0.02058" and _num(9.933, 5) == "9.9330"
+    assert _num(1.5e-6, 4) == "1.500e-06" and _num(None) == _num(float("inf")) == "–"
+
+
 def test_stroke_is_measured_from_the_home_pose(run_dir, tmp_path):
     """With home != start the stroke does not start at zero: it is l - l(home)."""
     from hexaplan.config import parse_config

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import UserError
+from ..text import sig
 from ..io import atomic_write
 from .data import RunData
 from .figures import Figure
@@ -57,9 +58,7 @@ def _num(v: Any, digits: int = 4) -> str:
     """A number for a table cell, ``-`` when absent."""
     if v is None or isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
         return "–"
-    if v != 0 and (abs(v) < 1e-3 or abs(v) >= 1e6):
-        return f"{v:.{digits - 1}e}"
-    return f"{v:.{digits}g}"
+    return sig(v, digits)        # no exponent from 1e-4 to 1e9: a simulator's 34720 J, not 3.472e+04
 
 
 def _pct(u: float) -> str:
