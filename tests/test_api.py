@@ -460,6 +460,29 @@ def test_the_api_exports_what_the_command_line_exports_from_the_saved_files(smal
         assert (tmp_path / f"{name}.csv").read_bytes() == table.read_bytes(), name
 
 
+def test_exported_leg_lengths_differentiate_to_the_exported_rates(small_result, tmp_path):
+    """A checker that differentiates the setpoints' leg lengths itself found up to 40 mm/s^3
+    of third-difference noise at 1 kHz (12 digits of a 1300 mm leg): the lengths and strokes
+    are written exactly, so their differences give the velocity and acceleration columns."""
+    knee = small_result.select("knee")
+    knee.export(tmp_path / "knee.csv", rate=1000)
+    lines = [line for line in (tmp_path / "knee.csv").read_text().splitlines()
+             if not line.startswith("#")]
+    header = lines[0].split(",")
+    body = np.array([line.split(",") for line in lines[1:]], dtype=float)
+    legs = range(1, 7)
+    t = body[:, 0]
+    length = body[:, [header.index(f"len{i}_mm") for i in legs]]
+    stroke = body[:, [header.index(f"stroke{i}_mm") for i in legs]]
+    acc = body[:, [header.index(f"acc{i}_mm_s2") for i in legs]]
+    inside = t[1:-1] <= knee.duration - 1e-3                 # the last row holds the goal
+    dt = 1e-3
+    second = (length[2:] - 2 * length[1:-1] + length[:-2]) / dt ** 2
+    assert np.abs(second - acc[1:-1])[inside].max() < 1e-4 * max(np.abs(acc).max(), 1.0)
+    home = length - stroke
+    assert np.ptp(home, axis=0).max() < 1e-9                  # the same home length on every row
+
+
 def test_load_solution_warns_what_the_commands_note(small_result, tmp_path):
     """load_solution printed its notes on stderr (a library's caller cannot catch those) and
     said nothing when a bare file was judged on the embedded default."""

@@ -241,3 +241,10 @@ def test_a_trajectory_table_is_the_same_text_without_the_compiled_formatter(monk
     fast = format_trajectory(table), format_trajectory(table[:, :7])
     monkeypatch.setenv("HEXAPLAN_NO_NUMBA", "1")
     assert fast == (format_trajectory(table), format_trajectory(table[:, :7]))
+    # the pose and the leg lengths read back exactly; the rest is at 12 digits
+    back = np.array([line.split(",") for line in fast[0].splitlines()], dtype=float)
+    exact = [k for k, name in enumerate(TRAJECTORY_COLUMNS)
+             if k in range(1, 7) or (name.startswith("len") and name.endswith("_mm"))]
+    assert len(exact) == 12
+    np.testing.assert_array_equal(back[:, exact], table[:, exact])
+    assert not np.array_equal(back[:, 8], table[:, 8])           # vel1_mm_s, rounded

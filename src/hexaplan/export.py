@@ -19,7 +19,7 @@ import numpy as np
 from .certify import Certificate, certify_spline
 from .config import Config, config_digest, config_to_toml
 from .errors import UserError, option
-from .io import TRAJECTORY_FORMAT, atomic_writer, format_rows
+from .io import atomic_writer, format_trajectory
 from .problem import Problem
 from .profile import profile_blocks
 from .trajectory import Spline, repeated_knot_words, samples_at
@@ -30,9 +30,10 @@ __all__ = ["setpoints", "export_columns", "write_setpoints", "certify_or_refuse"
 
 MAX_SETPOINTS = 10_000_000
 """Most rows an export may hold."""
-ROW_BYTES = {"csv": 460, "json": 640}
-"""Bytes of one setpoint row, a little above those of the default machine's exports (443 in
-CSV, 615 in JSON): a disk that has less room is refused before anything is written."""
+ROW_BYTES = {"csv": 520, "json": 640}
+"""Bytes of one setpoint row, a little above those of the default machine's exports (496 in
+CSV, with the leg lengths and strokes exact; 615 in JSON): a disk that has less room is
+refused before anything is written."""
 
 
 def export_columns(n_legs: int = 6) -> list[str]:
@@ -199,7 +200,7 @@ def write_setpoints(path: str | Path, problem: Problem, config: Config, spline: 
                 text = ",".join(json.dumps(r) for r in rows.tolist())
                 fh.write(("" if first else ",") + text)
             else:
-                fh.write(format_rows(rows, TRAJECTORY_FORMAT))
+                fh.write(format_trajectory(rows, cols))
             first = False
         if fmt == "json":
             fh.write("]}\n")

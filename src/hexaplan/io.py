@@ -13,6 +13,7 @@ import contextlib
 import json
 import math
 import os
+import re
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,6 +31,7 @@ from .units import MM, POSE_SCALE
 __all__ = ["atomic_write", "atomic_writer", "write_json", "write_csv", "solution_to_dict",
            "read_solution", "read_json", "solution_from_dict", "decision_to_interface",
            "decision_from_interface", "trajectory_columns", "TRAJECTORY_COLUMNS", "front_header", "front_order",
+           "exact_columns",
            "format_rows", "format_trajectory", "write_trajectory", "SolutionFile", "config_differences",
            "spline_to_dict", "spline_record", "front_index", "MAX_JSON_DEPTH",
            "new_files_removed_on_failure"]
@@ -173,9 +175,20 @@ def write_json(path: str | Path, obj: Any) -> Path:
 TRAJECTORY_FORMAT = "%.12g"
 """The numbers of every trajectory table (run folders, ``evaluate``, ``export``, sequences):
 12 significant digits (with 9, steps of 1e-6 mm on a 1000 mm coordinate, the third
-difference of a pose at 1 kHz is off by about 1000 mm/s^3); the pose columns of a table with
-poses are exact (:func:`format_trajectory`), so that one read back by ``evaluate --poses``
-keeps its derivatives."""
+difference of a pose at 1 kHz is off by about 1000 mm/s^3), except the columns that are
+differentiated, which are exact (:func:`exact_columns`)."""
+
+
+def exact_columns(names) -> list[int]:
+    """Which columns of a table (by their ``names``) are written exactly, as the shortest text
+    that reads back as the same double (Python's ``repr``): the pose, and each leg's length
+    and stroke. A reader differentiates them: a table read back by ``evaluate --poses`` keeps
+    its derivatives, and the third difference of a leg length at 1 kHz, rounded to 12 digits
+    (1e-8 mm on a 1300 mm leg), was off by up to 40 mm/s^3 of the 150 allowed (a checker of
+    the setpoints took that for a violation)."""
+    exact = set(POSE_COLUMNS[1:])
+    return [k for k, name in enumerate(names)
+            if name in exact or re.fullmatch(r"(len|stroke)\d+_mm", name)]
 
 
 def format_rows(rows: np.ndarray, fmt: str = "%.10g") -> str:
@@ -195,29 +208,26 @@ def format_rows(rows: np.ndarray, fmt: str = "%.10g") -> str:
     return "\n".join(line % tuple(row) for row in rows.tolist()) + "\n"
 
 
-def format_trajectory(table: np.ndarray) -> str:
-    """CSV text of trajectory rows (:data:`TRAJECTORY_COLUMNS`): every value as
-    :data:`TRAJECTORY_FORMAT`, except the six pose columns, which are written as the shortest
-    text that reads back as the same float64 (Python's ``repr``). A table read back by
-    ``evaluate --poses`` is then differentiated from the very samples: at 12 digits, the
-    interpolating spline's third derivative at the ends of a 1 kHz table amplified the
-    rounding of a 1000 mm coordinate to about 150 mm/s^3 of leg jerk."""
+def format_trajectory(table: np.ndarray, names=None) -> str:
+    """CSV text of trajectory rows (columns ``names``, by default :data:`TRAJECTORY_COLUMNS`):
+    every value as :data:`TRAJECTORY_FORMAT`, except the :func:`exact_columns` (the pose, the
+    leg lengths and strokes), written as the shortest text that reads back as the same float64
+    (Python's ``repr``), compiled where the kernels are."""
     table = np.atleast_2d(np.asarray(table, dtype=np.float64))
     if table.size == 0:
         return ""
+    exact = exact_columns((TRAJECTORY_COLUMNS if names is None else names)[:table.shape[1]])
     from . import kernels
 
     if kernels.enabled():
         styles = np.full(table.shape[1], _G_FORMAT[TRAJECTORY_FORMAT])
-        styles[1:7] = kernels.REPR
+        styles[exact] = kernels.REPR
         return kernels.format_table(table, styles)
-    times = format_rows(table[:, :1], TRAJECTORY_FORMAT).split("\n")
-    if table.shape[1] == 7:
-        line = "%s," + ",".join(["%r"] * 6) + "\n"
-        return "".join([line % (t, *p) for t, p in zip(times, table[:, 1:7].tolist())])
-    rest = format_rows(table[:, 7:], TRAJECTORY_FORMAT).splitlines(keepends=True)
-    line = "%s," + ",".join(["%r"] * 6) + ",%s"
-    return "".join([line % (t, *p, r) for t, p, r in zip(times, table[:, 1:7].tolist(), rest)])
+    formats = [TRAJECTORY_FORMAT] * table.shape[1]
+    for k in exact:
+        formats[k] = "%r"
+    line = ",".join(formats)
+    return "".join(line % tuple(row) + "\n" for row in table.tolist())
 
 
 _G_FORMAT = {f"%.{p}g": p for p in range(1, 18)}

@@ -34,8 +34,8 @@ import numpy as np
 
 from .config import Config, config_digest, config_to_toml, stage_configs
 from .errors import UserError
-from .io import (atomic_writer, format_rows, format_trajectory, read_json, solution_to_dict,
-                 trajectory_rows, write_csv, write_json, TRAJECTORY_COLUMNS, TRAJECTORY_FORMAT)
+from .io import (atomic_writer, format_trajectory, read_json, solution_to_dict, trajectory_rows,
+                 write_csv, write_json, TRAJECTORY_COLUMNS)
 from .mechanism import build_mechanism
 from .problem import make_problem
 from .profile import profile_blocks
@@ -298,7 +298,7 @@ def write_sequence_setpoints(path: str | Path, seq: OpenSequence, rate: float, f
             if fmt == "json":
                 fh.write(("" if first else ",") + ",".join(json.dumps(r) for r in rows.tolist()))
             else:
-                fh.write(format_rows(rows, TRAJECTORY_FORMAT))
+                fh.write(format_trajectory(rows, cols))
             first = False
         if fmt == "json":
             fh.write("]}\n")
