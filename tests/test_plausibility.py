@@ -127,6 +127,24 @@ def test_gravity_along_the_machine_gives_no_note_and_across_it_one(name):
         assert "most often the default's y-up gravity left in the config of a z-up" in notes[0]
 
 
+def test_a_platform_in_the_base_s_plane_gets_no_gravity_note(tmp_path, capsys):
+    """A singular start with the platform in the base's plane was refused with a gravity note
+    naming an axis picked by rounding ("x on this machine"): the legs point along no axis
+    there, and the refusal is the singular pose alone."""
+    from hexaplan.cli import main
+    from hexaplan.config import shipped_config_text
+
+    text = shipped_config_text()
+    for key in ("home", "start"):        # y = 233.7 mm: the platform joints in the base's plane
+        text = text.replace(f"{key} = [0.0, 1005.07, 0.0,", f"{key} = [0.0, 233.7, 0.0,")
+    assert "start = [0.0, 233.7, 0.0," in text and "home = [0.0, 233.7, 0.0," in text
+    cfg = tmp_path / "flat.toml"
+    cfg.write_text(text, encoding="utf-8")
+    assert main(["check", "--config", str(cfg)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "singular" in err[0] and "gravity" not in err[0], err
+
+
 def test_check_prints_the_notes_and_still_passes(tmp_path, capsys):
     path = _scaled_platform_file(tmp_path, 1e6)
     assert main(["check", "--config", str(path)]) == 0

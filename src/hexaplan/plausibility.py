@@ -242,6 +242,12 @@ SIDEWAYS = 0.5
 than this fraction of it (more than 60 degrees from the base-platform axis)."""
 
 
+FLAT = 0.1
+"""``gravity_notes`` says nothing when the legs' mean vector is shorter than this fraction of a
+leg: the platform (nearly) in the base's plane, a singular pose, gives no base-platform axis
+(a trial's such pose got a note naming an axis picked by rounding)."""
+
+
 def gravity_notes(config: Config, mechanism) -> list[str]:
     """A gravity nearly in the base's plane: at the task's start the legs, on average, point
     from the base towards the platform, and gravity on a standing (or a hanging) machine lies
@@ -252,10 +258,13 @@ def gravity_notes(config: Config, mechanism) -> list[str]:
     from .units import pose_to_si
 
     g = np.asarray(config.mechanism.gravity, dtype=float)
-    axis = np.mean(leg_vectors(mechanism, pose_to_si(config.task.start)), axis=0)
+    legs = leg_vectors(mechanism, pose_to_si(config.task.start))
+    axis = np.mean(legs, axis=0)
     gn, an = float(np.linalg.norm(g)), float(np.linalg.norm(axis))
     if gn == 0.0 or an == 0.0 or not (np.isfinite(gn) and np.isfinite(an)):
         return []
+    if an < FLAT * float(np.mean(np.linalg.norm(legs, axis=-1))):
+        return []        # the legs lie nearly in one plane: they point along no axis
     along = abs(float(g @ axis)) / (gn * an)
     if along >= SIDEWAYS:
         return []
