@@ -191,3 +191,23 @@ def test_the_refinement_reports_its_sub_problems_under_way(problem):
     assert any(b > a for a, b in zip(shares, shares[1:]))
     # one iteration of those planned: the solve's 8 and a re-solve's (at least 10, at most 8)
     assert shares[0] == pytest.approx(1 / (8 + 8))
+
+
+def test_plain_progress_lines_of_work_under_way_come_only_when_a_stage_is_slow(monkeypatch):
+    """Off a terminal, a line comes at every tenth of the finished sub-problems, as before:
+    a quick run's log has the same lines every time. The share under way gets a line of its
+    own only once no line has come for PARTIAL_LINE_S (a long sub-problem's log moves)."""
+    import io
+
+    from hexaplan import progress
+
+    out = io.StringIO()
+    bar = progress.RunProgress(stream=out)
+    bar({"stage": "refine", "done": 0, "total": 4})
+    bar({"stage": "refine", "done": 0, "total": 4, "running": 0.5})
+    bar({"stage": "refine", "done": 1, "total": 4})
+    assert [line.split("  ")[0] for line in out.getvalue().splitlines()] == [
+        "refine (SLSQP sub-problems) 0/4", "refine (SLSQP sub-problems) 1/4"]
+    monkeypatch.setattr(progress, "PARTIAL_LINE_S", 0.0)           # as if 30 s had passed
+    bar({"stage": "refine", "done": 1, "total": 4, "running": 1.5})
+    assert out.getvalue().splitlines()[-1].startswith("refine (SLSQP sub-problems) 2.5/4")

@@ -756,7 +756,7 @@ def test_the_report_layer_warms_up_after_the_search_and_before_any_fork(tmp_path
         return real(*args, **{**kwargs, "trajectories": False})      # (the 1 kHz CSVs: slow)
 
     monkeypatch.setattr(hexaplan.output, "write_run", write_run)
-    monkeypatch.setattr(hexaplan.cli, "_build_report", lambda out, records=None: None)
+    monkeypatch.setattr(hexaplan.cli, "_build_report", lambda out, records=None, **kw: None)
     # without refinement the search is followed by the certification stage alone
     argv = ["plan", "--out", str(tmp_path / "run"), "--generations", "1", "--population", "8",
             "--no-refine", "--quiet"] + (["--no-report"] if no_report else [])
@@ -774,7 +774,7 @@ def cli_runs(tmp_path_factory):
     outs = []
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(run_module, "RefineSettings", cheap_settings)
-        mp.setattr(hexaplan.cli, "_build_report", lambda out, records=None: None)
+        mp.setattr(hexaplan.cli, "_build_report", lambda out, records=None, **kw: None)
         for k in range(2):
             out = tmp_path_factory.mktemp(f"cli{k}") / "run"
             assert cli_plan(out) == 0
@@ -1125,7 +1125,7 @@ def test_a_report_that_cannot_be_drawn_says_the_data_is_complete(tmp_path, capsy
     name; the run's data is complete by then, and the message says how to draw it later."""
     import hexaplan.report
 
-    def unwritable(out, records=None):
+    def unwritable(out, records=None, progress=None):
         raise UserError(f"{out}/figures/pareto.png: cannot write: Permission denied")
 
     monkeypatch.setattr(hexaplan.report, "build_report", unwritable)

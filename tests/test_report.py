@@ -39,7 +39,7 @@ def planned(tmp_path_factory) -> Path:
     out = folder / "run"
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(hexaplan.cli, "_build_report",
-                   lambda out, records=None: WRITERS_RECORDS.update(records or {}))
+                   lambda out, records=None, **kw: WRITERS_RECORDS.update(records or {}))
         assert main(["plan", "--config", str(folder / "short.toml"), "--out", str(out),
                      "--generations", "3", "--population", "20", "--no-refine", "--quiet"]) == 0
     assert not (out / "report.html").exists()
@@ -167,6 +167,18 @@ def test_cli_report_names_a_malformed_file_and_writes_nothing(run_dir, tmp_path,
     assert main(["report", str(run2)]) == 2
     assert "min_jerk.csv" in capsys.readouterr().err
     assert not (run2 / "report.html").exists()
+
+
+def test_the_report_shows_its_figures_progress(run_dir, tmp_path, capsys):
+    """After the certification's bar, seconds passed in silence while the figures were drawn
+    (a trial took it for a hang): the figures drawn are counted, and --quiet turns it off."""
+    run = _copy(run_dir, tmp_path / "run")
+    assert main(["report", str(run)]) == 0
+    err = capsys.readouterr().err
+    figures = len(list((run / "figures").glob("*.png")))
+    assert figures > 3 and f"report (figures) {figures}/{figures}" in err, err
+    assert main(["report", str(run), "--quiet"]) == 0
+    assert "report (figures)" not in capsys.readouterr().err
 
 
 def test_report_of_an_empty_front(run_dir, tmp_path):

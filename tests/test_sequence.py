@@ -189,7 +189,7 @@ def planned(tmp_path_factory):
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(run_module, "RefineSettings", lambda **kw: RefineSettings(
             **(kw | {"maxiter": 10, "jerk_durations": (1.3,), "energy_durations": (2.0,), "sweep": 4})))
-        mp.setattr(hexaplan.cli, "_build_report", lambda out, records=None: None)
+        mp.setattr(hexaplan.cli, "_build_report", lambda out, records=None, **kw: None)
         assert main(["plan", "--config", str(cfg), "--out", str(out), "--population", "16",
                      "--generations", "3", "--quiet"]) == 0
     return folder, out
@@ -276,7 +276,8 @@ def test_report_of_a_sequence_builds_each_stage_and_animate_refuses_it(planned, 
     import hexaplan.report
 
     built = []
-    monkeypatch.setattr(hexaplan.report, "build_report", lambda d: built.append(Path(d)) or [])
+    monkeypatch.setattr(hexaplan.report, "build_report",
+                        lambda d, records=None, progress=None: built.append(Path(d)) or [])
     assert main(["report", str(out)]) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert built == [out / s["folder"] for s in summary["stages"]]

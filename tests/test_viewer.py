@@ -142,7 +142,7 @@ def run_dir(tmp_path_factory) -> Path:
     (folder / "short.toml").write_text(with_time_bound(default_config_text(), 20.0))
     out = folder / "run"
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(hexaplan.cli, "_build_report", lambda out, records=None: None)
+        mp.setattr(hexaplan.cli, "_build_report", lambda out, records=None, **kw: None)
         assert main(["plan", "--config", str(folder / "short.toml"), "--out", str(out),
                      "--generations", "0", "--population", "8", "--no-refine", "--quiet"]) == 0
     assert main(["select", str(out), "--by", "knee"]) == 0

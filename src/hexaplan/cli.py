@@ -776,7 +776,7 @@ def _plan_locked(args, out: Path, config) -> int:
                     _simulate_extremes(out, quiet=args.quiet)
                     simulating = False
                 if not args.no_report:
-                    _build_report(out, records)
+                    _build_report(out, records, quiet=args.quiet)
                 finished()
                 hook({"finished": True})
             except KeyboardInterrupt:
@@ -838,7 +838,7 @@ def _plan_sequence(args, out: Path, config) -> int:
                     return NOTHING_FEASIBLE
                 for k, name in enumerate(names):
                     if not args.no_report:
-                        _build_report(out / stage_folder(k, name))
+                        _build_report(out / stage_folder(k, name), quiet=args.quiet)
                 _print_sequence_summary(result, info, out)
                 finished()
             except KeyboardInterrupt:
@@ -972,20 +972,31 @@ class _ReportWarmUp:
             self._thread.join()
 
 
-def _build_report(out: Path, records: dict | None = None) -> None:
-    """Figures and report.html of a run folder (hexaplan.report), if that layer is present;
-    ``records``: the extremes' records as write_run reduced them."""
+def _build_report(out: Path, records: dict | None = None, quiet: bool = False) -> None:
+    """Figures and report.html of a run folder (hexaplan.report), if that layer is present,
+    with a bar of the figures drawn; ``records``: the extremes' records as write_run reduced
+    them."""
     try:
         from .report import build_report
     except ImportError:
         return
     try:
-        written = build_report(out, records)
+        written = _report_with_progress(build_report, out, records, quiet)
     except UserError as exc:
         # the run's data is complete (its manifest is written): only the drawing failed
         raise UserError(f"{exc}; the run's data files are complete, and `hexaplan report "
                         f"{out}` draws the figures and report once that is mended") from None
     print(f"wrote {counted(len(written), 'figure and report file')} to {out}/")
+
+
+def _report_with_progress(build_report, out: Path, records, quiet: bool) -> list:
+    """``build_report(out, records)`` under a bar of the figures drawn (seconds of work: a
+    silent pause after the certification's bar looked like a hang)."""
+    from .progress import RunProgress
+
+    with RunProgress(enabled=not quiet) as bar:
+        return build_report(out, records, progress=lambda done, total: bar(
+            {"stage": "report", "done": done, "total": total}))
 
 
 def _output(given: str | None, default: Path, *inputs) -> Path:
@@ -1220,10 +1231,10 @@ def cmd_report(args) -> int:
                                 f"got {printable(repr(name))}")
             folder = out / name
             check_complete(folder)
-            written = build_report(folder)
+            written = _report_with_progress(build_report, folder, None, args.quiet)
             print(f"wrote {counted(len(written), 'file')} to {folder}/")
         return 0
-    written = build_report(out)
+    written = _report_with_progress(build_report, out, None, args.quiet)
     print(f"wrote {counted(len(written), 'file')} to {out}/")
     return 0
 
@@ -1393,6 +1404,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = add("report", "rebuild the figures and report.html of a saved run")
     p.add_argument("dir", help="run folder written by hexaplan plan")
+    p.add_argument("--quiet", action="store_true", help="no progress")
     p.set_defaults(func=cmd_report)
 
     for name, (module, help_text) in EXTRA_COMMANDS.items():

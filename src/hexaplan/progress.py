@@ -20,7 +20,13 @@ __all__ = ["RunProgress", "STAGE_LABELS"]
 
 STAGE_LABELS = {"search": "search", "refine": "refine (SLSQP sub-problems)",
                 "certify": "certify (members)", "simulate": "simulate (control periods)",
-                "render": "render (frames)"}
+                "render": "render (frames)", "report": "report (figures)"}
+
+
+PARTIAL_LINE_S = 30.0
+"""Plain lines (not a terminal) come at every tenth of a stage's finished work; one for the
+share of work under way (a long refinement sub-problem) only once this long has passed
+without a line, so that a log of a quick run has the same lines every time."""
 
 
 class RunProgress:
@@ -32,7 +38,8 @@ class RunProgress:
         self._bar = None
         self._tasks: dict[str, int] = {}
         self._started: dict[str, tuple[float, int]] = {}
-        self._last: dict[str, int] = {}
+        self._last: dict[str, float] = {}
+        self._printed: dict[str, float] = {}
 
     def __enter__(self):
         if self.enabled and self.stream.isatty():
@@ -84,9 +91,10 @@ class RunProgress:
             name = str(rec.get("stage_name", ""))
             label = f"{k + 1}/{rec.get('sequence_stages', '?')} {name}: {label}"
             stage = f"{k}:{stage}"
-        self._show(stage, done, total, stats, label)
+        self._show(stage, done, total, stats, label, partial="running" in rec)
 
-    def _show(self, stage: str, done: float, total: int, stats: str, label: str | None = None) -> None:
+    def _show(self, stage: str, done: float, total: int, stats: str, label: str | None = None,
+              partial: bool = False) -> None:
         now = time.perf_counter()
         label = label or STAGE_LABELS.get(stage, stage)
         if stage not in self._started:
@@ -97,11 +105,14 @@ class RunProgress:
                                                         completed=done, stats=stats)
             self._bar.update(self._tasks[stage], completed=done, total=max(total, 1), stats=stats)
             return
+        if partial and now - self._printed.get(stage, self._started[stage][0]) < PARTIAL_LINE_S:
+            return                # a line for work under way only when the stage is slow
         step = max(1, total // 10)
         last = self._last.get(stage)
         if last is not None and done - last < step and done != total:
             return
         self._last[stage] = done
+        self._printed[stage] = now
         t0, d0 = self._started[stage]
         elapsed = now - t0
         left = elapsed / (done - d0) * (total - done) if done > d0 else float("nan")

@@ -108,9 +108,11 @@ def _forked(i: int):
     return fn(items[i])
 
 
-def fork_map(fn: Callable, items: Sequence, workers: int | None = None) -> list:
+def fork_map(fn: Callable, items: Sequence, workers: int | None = None,
+             progress: Callable[[int, int], None] | None = None) -> list:
     """``[fn(item) for item in items]``, in order, on up to ``workers`` forked processes
-    (default: :func:`default_workers`) when there are several items.
+    (default: :func:`default_workers`) when there are several items; ``progress(done,
+    total)`` is called as the results come in (in order).
 
     The processes inherit ``fn`` and the items, so nothing is pickled but an index and the
     results: for work on data that pickles badly or slowly (figures to draw, splines to
@@ -121,13 +123,23 @@ def fork_map(fn: Callable, items: Sequence, workers: int | None = None) -> list:
     global _FORKED
     items = list(items)
     workers = default_workers() if workers is None else max(1, workers)
+    results: list = []
+
+    def collect(result) -> None:
+        results.append(result)
+        if progress is not None:
+            progress(len(results), len(items))
     if len(items) < 2 or workers < 2 or mp.current_process().daemon:
-        return [fn(item) for item in items]
+        for item in items:
+            collect(fn(item))
+        return results
     _FORKED = (fn, items)
     try:
         pool = fork_pool(min(workers, len(items)))
         try:
-            return list(pool.map(_forked, range(len(items))))
+            for result in pool.map(_forked, range(len(items))):
+                collect(result)
+            return results
         finally:
             stop_pool(pool)
     finally:

@@ -34,7 +34,7 @@ from pathlib import Path
 __all__ = ["build_report", "warm_up"]
 
 
-def build_report(run_dir: str | Path, records: dict | None = None) -> list[Path]:
+def build_report(run_dir: str | Path, records: dict | None = None, progress=None) -> list[Path]:
     """Write the figures and ``report.html`` of a run folder.
 
     Parameters
@@ -44,6 +44,8 @@ def build_report(run_dir: str | Path, records: dict | None = None) -> list[Path]
     records : dict or None
         The extremes' records as :func:`hexaplan.output.write_run` reduced them while writing
         the folder (``records=`` there); without them they are evaluated again.
+    progress : callable or None
+        ``progress(done, total)`` as the figures are drawn.
 
     Returns
     -------
@@ -63,7 +65,7 @@ def build_report(run_dir: str | Path, records: dict | None = None) -> list[Path]
 
     run = load_run(run_dir, records)
     with new_files_removed_on_failure(run.run_dir):        # no figures without their page
-        figures = make_figures(run, run.run_dir / "figures")
+        figures = make_figures(run, run.run_dir / "figures", progress)
         page = write_html(run, figures)
     return [p for fig in figures if not fig.external for p in fig.paths] + [page]
 

@@ -325,7 +325,7 @@ def _words(key: str) -> str:
     return key.replace("_", " ")
 
 
-def make_figures(run: RunData, folder: Path) -> list[Figure]:
+def make_figures(run: RunData, folder: Path, progress=None) -> list[Figure]:
     """Draw and write every figure of a run into ``folder``.
 
     Parameters
@@ -333,6 +333,8 @@ def make_figures(run: RunData, folder: Path) -> list[Figure]:
     run : RunData
     folder : Path
         Usually ``run_dir / "figures"``.
+    progress : callable or None
+        ``progress(done, total)`` as the figures are drawn.
 
     Returns
     -------
@@ -361,13 +363,13 @@ def make_figures(run: RunData, folder: Path) -> list[Figure]:
         jobs += solution_jobs(tr, tr.name)
     for name, tr in run.selected.items():
         jobs += solution_jobs(tr, name, pose=True)
-    figures = render_jobs(jobs, folder)
+    figures = render_jobs(jobs, folder, progress)
     figures += [Figure(f"simulation_{sim.name}", f"Simulation: {sim.name}", simulation_caption(sim),
                        [sim.png], external=True) for sim in run.simulations]
     return figures
 
 
-def render_jobs(jobs: list, folder: Path) -> list[Figure]:
+def render_jobs(jobs: list, folder: Path, progress=None) -> list[Figure]:
     """Draw ``(stem, title, caption, draw)`` jobs and write each as PNG and SVG in ``folder``,
     on both cores when there are several (matplotlib draws one figure per process at a time).
 
@@ -376,6 +378,8 @@ def render_jobs(jobs: list, folder: Path) -> list[Figure]:
     jobs : list of tuple
         ``draw()`` returns a matplotlib figure.
     folder : Path
+    progress : callable or None
+        ``progress(done, total)`` as the figures are written.
 
     Returns
     -------
@@ -384,7 +388,7 @@ def render_jobs(jobs: list, folder: Path) -> list[Figure]:
     from ..optimize.parallel import fork_map
 
     warm_matplotlib()
-    paths = fork_map(lambda job: _render(job[0], job[3], folder), jobs)
+    paths = fork_map(lambda job: _render(job[0], job[3], folder), jobs, progress=progress)
     return [Figure(stem, title, caption, p) for (stem, title, caption, _), p in zip(jobs, paths)]
 
 
