@@ -84,7 +84,9 @@ same last digits everywhere; on another kind of processor that is not proven, so
 guide's checks run but a difference is reported as an expected failure (and agreement as an
 unexpected pass) instead of failing the suite. The README's shown outputs do not depend on it.
 Seen agree: every page on an AMD EPYC with AVX-512 (2026-12-24, the slow suite: 14
-unexpected passes, no expected failure)."""
+unexpected passes, no expected failure); the blocks whose output changed since (the check
+table, the exports' sizes, the report's progress lines, front.csv's digest) were regenerated
+on that machine, 2026-12-24."""
 
 
 def processor() -> tuple[str, bool]:
