@@ -281,6 +281,17 @@ def test_report_of_a_sequence_builds_each_stage_and_animate_refuses_it(planned, 
     assert main(["report", str(out)]) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert built == [out / s["folder"] for s in summary["stages"]]
+    # and the front of whole sequences, drawn (a trial found no report for the whole move)
+    printed = capsys.readouterr().out
+    assert f"wrote 3 files to {out}/ (the front of whole sequences)" in printed, printed
+    page = (out / "report.html").read_text()
+    assert "sequence report" in page and "data:image/png;base64," in page
+    for s in summary["stages"]:
+        assert f'href="{s["folder"]}/report.html"' in page
+    for name, e in summary["extremes"].items():
+        assert f"<td>{name}</td>" in page
+    assert (out / "figures" / "pareto.png").read_bytes()[:4] == b"\x89PNG"
+    assert "Pareto front: " in (out / "figures" / "pareto.svg").read_text()
     capsys.readouterr()
     assert main(["animate", str(out / "trajectories" / "min_time.json"), "--out",
                  str(folder / "a.gif")]) == 2

@@ -638,17 +638,19 @@ class SequencePlanResult:
     def save(self, folder: str | Path, report: bool = True) -> Path:
         """Write the sequence's run folder as ``hexaplan plan`` does (each stage's run folder
         under ``stages/``, the front of whole sequences, its extremes' trajectories), and each
-        stage's figures and report.html unless ``report=False``."""
+        stage's figures and report.html, and the whole sequences' (the top folder's
+        ``report.html``), unless ``report=False``."""
         from .optimize.sequence import stage_folder
         from .sequences import write_sequence_run
 
         folder = _folder(folder)
         write_sequence_run(self.run, folder)
         if report and len(self):
-            from .report import build_report
+            from .report import build_report, build_sequence_report
 
             for k, stage in enumerate(self.config.task.stages):
                 build_report(folder / stage_folder(k, stage.name))
+            build_sequence_report(folder)
         return folder
 
 

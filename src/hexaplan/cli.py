@@ -836,9 +836,10 @@ def _plan_sequence(args, out: Path, config) -> int:
                     print(f"hexaplan: no feasible sequence found: stages without a front: "
                           f"{printable(empty)}; see {out}/stages/*/summary.json", file=sys.stderr)
                     return NOTHING_FEASIBLE
-                for k, name in enumerate(names):
-                    if not args.no_report:
+                if not args.no_report:
+                    for k, name in enumerate(names):
                         _build_report(out / stage_folder(k, name), quiet=args.quiet)
+                    _build_report(out, quiet=args.quiet, sequence=True)
                 _print_sequence_summary(result, info, out)
                 finished()
             except KeyboardInterrupt:
@@ -972,16 +973,19 @@ class _ReportWarmUp:
             self._thread.join()
 
 
-def _build_report(out: Path, records: dict | None = None, quiet: bool = False) -> None:
-    """Figures and report.html of a run folder (hexaplan.report), if that layer is present,
-    with a bar of the figures drawn; ``records``: the extremes' records as write_run reduced
-    them."""
+def _build_report(out: Path, records: dict | None = None, quiet: bool = False,
+                  sequence: bool = False) -> None:
+    """Figures and report.html of a run folder (hexaplan.report; with ``sequence``, of a
+    sequence's folder, the front of whole sequences), if that layer is present, with a bar of
+    the figures drawn; ``records``: the extremes' records as write_run reduced them."""
     try:
-        from .report import build_report
+        from .report import build_report, build_sequence_report
     except ImportError:
         return
     try:
-        written = _report_with_progress(build_report, out, records, quiet)
+        written = _report_with_progress(
+            lambda progress: build_sequence_report(out, progress) if sequence
+            else build_report(out, records, progress=progress), quiet)
     except UserError as exc:
         # the run's data is complete (its manifest is written): only the drawing failed
         raise UserError(f"{exc}; the run's data files are complete, and `hexaplan report "
@@ -989,14 +993,13 @@ def _build_report(out: Path, records: dict | None = None, quiet: bool = False) -
     print(f"wrote {counted(len(written), 'figure and report file')} to {out}/")
 
 
-def _report_with_progress(build_report, out: Path, records, quiet: bool) -> list:
-    """``build_report(out, records)`` under a bar of the figures drawn (seconds of work: a
+def _report_with_progress(build, quiet: bool) -> list:
+    """``build(progress)`` (a report) under a bar of the figures drawn (seconds of work: a
     silent pause after the certification's bar looked like a hang)."""
     from .progress import RunProgress
 
     with RunProgress(enabled=not quiet) as bar:
-        return build_report(out, records, progress=lambda done, total: bar(
-            {"stage": "report", "done": done, "total": total}))
+        return build(lambda done, total: bar({"stage": "report", "done": done, "total": total}))
 
 
 def _output(given: str | None, default: Path, *inputs) -> Path:
@@ -1216,7 +1219,7 @@ def _default_note(opened) -> None:
 
 def cmd_report(args) -> int:
     from .io import read_json
-    from .report import build_report
+    from .report import build_report, build_sequence_report
     from .rundir import check_complete
 
     out = Path(args.dir)
@@ -1231,10 +1234,15 @@ def cmd_report(args) -> int:
                                 f"got {printable(repr(name))}")
             folder = out / name
             check_complete(folder)
-            written = _report_with_progress(build_report, folder, None, args.quiet)
+            written = _report_with_progress(
+                lambda progress: build_report(folder, progress=progress), args.quiet)
             print(f"wrote {counted(len(written), 'file')} to {folder}/")
+        written = _report_with_progress(lambda progress: build_sequence_report(out, progress),
+                                        args.quiet)
+        print(f"wrote {counted(len(written), 'file')} to {out}/ (the front of whole sequences)")
         return 0
-    written = _report_with_progress(build_report, out, None, args.quiet)
+    written = _report_with_progress(lambda progress: build_report(out, progress=progress),
+                                    args.quiet)
     print(f"wrote {counted(len(written), 'file')} to {out}/")
     return 0
 

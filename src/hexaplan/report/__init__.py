@@ -31,7 +31,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-__all__ = ["build_report", "warm_up"]
+__all__ = ["build_report", "build_sequence_report", "warm_up"]
 
 
 def build_report(run_dir: str | Path, records: dict | None = None, progress=None) -> list[Path]:
@@ -68,6 +68,14 @@ def build_report(run_dir: str | Path, records: dict | None = None, progress=None
         figures = make_figures(run, run.run_dir / "figures", progress)
         page = write_html(run, figures)
     return [p for fig in figures if not fig.external for p in fig.paths] + [page]
+
+
+def build_sequence_report(seq_dir: str | Path, progress=None) -> list[Path]:
+    """The figure and ``report.html`` of a sequence's run folder: the front of whole
+    sequences (:func:`hexaplan.report.sequence.build_sequence_report`)."""
+    from .sequence import build_sequence_report as build
+
+    return build(seq_dir, progress)
 
 
 def warm_up() -> None:
