@@ -244,7 +244,7 @@ def test_a_trajectory_table_is_the_same_text_without_the_compiled_formatter(monk
     # the pose and the leg lengths read back exactly; the rest is at 12 digits
     back = np.array([line.split(",") for line in fast[0].splitlines()], dtype=float)
     exact = [k for k, name in enumerate(TRAJECTORY_COLUMNS)
-             if k in range(1, 7) or (name.startswith("len") and name.endswith("_mm"))]
-    assert len(exact) == 12
+             if k in range(7) or (name.startswith("len") and name.endswith("_mm"))]
+    assert len(exact) == 13                    # time, pose, leg lengths
     np.testing.assert_array_equal(back[:, exact], table[:, exact])
     assert not np.array_equal(back[:, 8], table[:, 8])           # vel1_mm_s, rounded

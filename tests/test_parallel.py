@@ -211,3 +211,27 @@ def test_plain_progress_lines_of_work_under_way_come_only_when_a_stage_is_slow(m
     monkeypatch.setattr(progress, "PARTIAL_LINE_S", 0.0)           # as if 30 s had passed
     bar({"stage": "refine", "done": 1, "total": 4, "running": 1.5})
     assert out.getvalue().splitlines()[-1].startswith("refine (SLSQP sub-problems) 2.5/4")
+
+
+def test_the_bar_never_goes_backwards():
+    """A finished sub-problem's report (its count alone) came before the next look at the
+    shares still under way: the bar fell back a little, five times in a trial's run."""
+    import io
+
+    from hexaplan import progress
+
+    class Bar:                                 # rich's Progress, as the bar uses it
+        def __init__(self):
+            self.completed = []
+
+        def add_task(self, label, total, completed, stats):
+            return 0
+
+        def update(self, task, completed, total, stats):
+            self.completed.append(completed)
+    bar = progress.RunProgress(stream=io.StringIO())
+    bar._bar = Bar()
+    for rec in ({"done": 0}, {"done": 0, "running": 1.6}, {"done": 1}, {"done": 1, "running": 0.9},
+                {"done": 2}, {"done": 2, "running": 0.2}):
+        bar({"stage": "refine", "total": 4, **rec})
+    assert bar._bar.completed == [0, 1.6, 1.6, 1.9, 2.0, 2.2]

@@ -181,6 +181,33 @@ def test_the_report_shows_its_figures_progress(run_dir, tmp_path, capsys):
     assert "report (figures)" not in capsys.readouterr().err
 
 
+def test_an_interrupted_report_says_what_is_incomplete_and_how_to_redo_it(run_dir, tmp_path,
+                                                                           capsys, monkeypatch):
+    """It said only "hexaplan: interrupted"; a figure or the page may be left half new."""
+    import hexaplan.report
+
+    run = _copy(run_dir, tmp_path / "run")
+
+    def interrupted(out, records=None, progress=None):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(hexaplan.report, "build_report", interrupted)
+    assert main(["report", str(run)]) == 130
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"interrupted while drawing the report of {run}/" in err[0]
+    assert f"`hexaplan report {run}` draws them again" in err[0]
+
+
+def test_a_sequence_stage_s_report_bar_names_the_stage(capsys):
+    from hexaplan.cli import _report_with_progress, _sequence_stage
+
+    def build(progress):
+        progress(1, 2)
+        progress(2, 2)
+        return []
+    _report_with_progress(build, False, label=_sequence_stage(1, "insertion", 2))
+    assert "2/2 insertion: report (figures) 2/2" in capsys.readouterr().err
+
+
 def test_report_of_an_empty_front(run_dir, tmp_path):
     run = _copy(run_dir, tmp_path / "run")
     shutil.rmtree(run / "trajectories")

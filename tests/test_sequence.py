@@ -282,7 +282,8 @@ def test_report_of_a_sequence_builds_each_stage_and_animate_refuses_it(planned, 
     summary = json.loads((out / "summary.json").read_text())
     assert built == [out / s["folder"] for s in summary["stages"]]
     # and the front of whole sequences, drawn (a trial found no report for the whole move)
-    printed = capsys.readouterr().out
+    printed, err = capsys.readouterr()
+    assert "report of whole sequences (figures) 1/1" in err, err
     assert f"wrote 3 files to {out}/ (the front of whole sequences)" in printed, printed
     page = (out / "report.html").read_text()
     assert "sequence report" in page and "data:image/png;base64," in page

@@ -61,7 +61,7 @@ def stroke_message(label: str, pose, limit: float = 250.0) -> str:
     leg = int(np.argmax(stroke))
     assert stroke[leg] > limit, "the test pose does not exceed the stroke limit"
     return (rf"task\.{label} needs {stroke[leg]:.1f} mm of stroke on leg {leg + 1}; "
-            rf"the limit is {limit:g}$")
+            rf"the limit is {limit:g} mm$")
 
 
 def config_with(*edits: tuple[str, str]) -> str:
@@ -285,7 +285,7 @@ CASES: dict[str, Case] = {
     "goal beyond a smaller stroke limit": cfg_case("plan", config_with(
         line("stroke", "100.0")),
         # SPEC: leg 4 is 1312.99 mm at the start (home) and 1445.92 mm at the goal
-        [r"task\.goal needs 132\.9 mm of stroke on leg 4; the limit is 100$"]),
+        [r"task\.goal needs 132\.9 mm of stroke on leg 4; the limit is 100 mm$"]),
     "start beyond the stroke": cfg_case("evaluate", config_with(
         line("start", pose_text(START_HIGH))), [stroke_message("start", START_HIGH)]),
     "goal with a zero-length leg": cfg_case("check", config_with(

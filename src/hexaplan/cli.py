@@ -838,7 +838,8 @@ def _plan_sequence(args, out: Path, config) -> int:
                     return NOTHING_FEASIBLE
                 if not args.no_report:
                     for k, name in enumerate(names):
-                        _build_report(out / stage_folder(k, name), quiet=args.quiet)
+                        _build_report(out / stage_folder(k, name), quiet=args.quiet,
+                                      label=_sequence_stage(k, name, len(names)))
                     _build_report(out, quiet=args.quiet, sequence=True)
                 _print_sequence_summary(result, info, out)
                 finished()
@@ -974,10 +975,11 @@ class _ReportWarmUp:
 
 
 def _build_report(out: Path, records: dict | None = None, quiet: bool = False,
-                  sequence: bool = False) -> None:
+                  sequence: bool = False, label: dict | None = None) -> None:
     """Figures and report.html of a run folder (hexaplan.report; with ``sequence``, of a
     sequence's folder, the front of whole sequences), if that layer is present, with a bar of
-    the figures drawn; ``records``: the extremes' records as write_run reduced them."""
+    the figures drawn; ``records``: the extremes' records as write_run reduced them;
+    ``label``: what the progress records add (a sequence's stage)."""
     try:
         from .report import build_report, build_sequence_report
     except ImportError:
@@ -985,7 +987,8 @@ def _build_report(out: Path, records: dict | None = None, quiet: bool = False,
     try:
         written = _report_with_progress(
             lambda progress: build_sequence_report(out, progress) if sequence
-            else build_report(out, records, progress=progress), quiet)
+            else build_report(out, records, progress=progress), quiet,
+            "sequence report" if sequence else "report", label)
     except UserError as exc:
         # the run's data is complete (its manifest is written): only the drawing failed
         raise UserError(f"{exc}; the run's data files are complete, and `hexaplan report "
@@ -993,13 +996,21 @@ def _build_report(out: Path, records: dict | None = None, quiet: bool = False,
     print(f"wrote {counted(len(written), 'figure and report file')} to {out}/")
 
 
-def _report_with_progress(build, quiet: bool) -> list:
+def _report_with_progress(build, quiet: bool, stage: str = "report",
+                          label: dict | None = None) -> list:
     """``build(progress)`` (a report) under a bar of the figures drawn (seconds of work: a
-    silent pause after the certification's bar looked like a hang)."""
+    silent pause after the certification's bar looked like a hang); the progress records
+    are of ``stage``, with ``label``'s entries (a sequence's stage)."""
     from .progress import RunProgress
 
     with RunProgress(enabled=not quiet) as bar:
-        return build(lambda done, total: bar({"stage": "report", "done": done, "total": total}))
+        return build(lambda done, total: bar({"stage": stage, "done": done, "total": total}
+                                             | (label or {})))
+
+
+def _sequence_stage(k: int, name: str, count: int) -> dict:
+    """What a progress record of a sequence's stage ``k`` carries (the bar names the stage)."""
+    return {"sequence_stage": k, "stage_name": name, "sequence_stages": count}
 
 
 def _output(given: str | None, default: Path, *inputs) -> Path:
@@ -1218,16 +1229,29 @@ def _default_note(opened) -> None:
 
 
 def cmd_report(args) -> int:
+    out = Path(args.dir)
+    try:
+        return _report(args, out)
+    except KeyboardInterrupt:
+        # the run's data are untouched; a figure or the page may be half new, half old
+        where = printable(str(out))
+        print(f"hexaplan: interrupted while drawing the report of {where}/: its figures and "
+              f"report.html may be incomplete (the run's data are not); `hexaplan report "
+              f"{where}` draws them again", file=sys.stderr)
+        return 130
+
+
+def _report(args, out: Path) -> int:
     from .io import read_json
     from .report import build_report, build_sequence_report
     from .rundir import check_complete
 
-    out = Path(args.dir)
     check_complete(out)
     summary = read_json(out / "summary.json")
     if isinstance(summary, dict) and summary.get("kind") == "sequence":
-        # a sequence's figures and reports are its stages'
-        for stage in summary.get("stages", []):
+        # a sequence's figures and reports are its stages', then the whole sequences'
+        stages = summary.get("stages", [])
+        for k, stage in enumerate(stages):
             name = str(stage.get("folder", "")) if isinstance(stage, dict) else ""
             if not name.startswith("stages/") or ".." in Path(name).parts:
                 raise UserError(f"{out}/summary.json: a stage folder must be under stages/, "
@@ -1235,10 +1259,11 @@ def cmd_report(args) -> int:
             folder = out / name
             check_complete(folder)
             written = _report_with_progress(
-                lambda progress: build_report(folder, progress=progress), args.quiet)
+                lambda progress: build_report(folder, progress=progress), args.quiet,
+                label=_sequence_stage(k, str(stage.get("name", "")), len(stages)))
             print(f"wrote {counted(len(written), 'file')} to {folder}/")
         written = _report_with_progress(lambda progress: build_sequence_report(out, progress),
-                                        args.quiet)
+                                        args.quiet, "sequence report")
         print(f"wrote {counted(len(written), 'file')} to {out}/ (the front of whole sequences)")
         return 0
     written = _report_with_progress(lambda progress: build_report(out, progress=progress),

@@ -30,6 +30,9 @@ __all__ = ["setpoints", "export_columns", "write_setpoints", "certify_or_refuse"
 
 MAX_SETPOINTS = 10_000_000
 """Most rows an export may hold."""
+HEADER_BYTES = 16_384
+"""Room kept for the file's header (the export's record and the config: about 4.3 kB on the
+default machine; a trial's export that fitted its rows but not the header failed writing)."""
 ROW_BYTES = {"csv": 520, "json": 640}
 """Bytes of one setpoint row, a little above those of the default machine's exports (496 in
 CSV, with the leg lengths and strokes exact; 615 in JSON): a disk that has less room is
@@ -76,7 +79,7 @@ def check_room(path: str | Path, rows: int, fmt: str) -> int:
 
     from .text import file_size
 
-    size = estimated_size(rows, fmt)
+    size = estimated_size(rows, fmt) + HEADER_BYTES
     folder = Path(path).resolve().parent
     while not folder.exists() and folder != folder.parent:
         folder = folder.parent

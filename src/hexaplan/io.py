@@ -181,12 +181,13 @@ differentiated, which are exact (:func:`exact_columns`)."""
 
 def exact_columns(names) -> list[int]:
     """Which columns of a table (by their ``names``) are written exactly, as the shortest text
-    that reads back as the same double (Python's ``repr``): the pose, and each leg's length
-    and stroke. A reader differentiates them: a table read back by ``evaluate --poses`` keeps
-    its derivatives, and the third difference of a leg length at 1 kHz, rounded to 12 digits
-    (1e-8 mm on a 1300 mm leg), was off by up to 40 mm/s^3 of the 150 allowed (a checker of
-    the setpoints took that for a violation)."""
-    exact = set(POSE_COLUMNS[1:])
+    that reads back as the same double (Python's ``repr``): the time, the pose, and each
+    leg's length and stroke. A reader differentiates them: a table read back by ``evaluate
+    --poses`` keeps its derivatives, and the third difference of a leg length at 1 kHz,
+    rounded to 12 digits (1e-8 mm on a 1300 mm leg), was off by up to 40 mm/s^3 of the 150
+    allowed (a checker of the setpoints took that for a violation); the times of a table
+    spaced ``t_f / N`` apart, rounded, put 800 mm/s^3 into differences taken against them."""
+    exact = set(POSE_COLUMNS)
     return [k for k, name in enumerate(names)
             if name in exact or re.fullmatch(r"(len|stroke)\d+_mm", name)]
 

@@ -20,7 +20,8 @@ __all__ = ["RunProgress", "STAGE_LABELS"]
 
 STAGE_LABELS = {"search": "search", "refine": "refine (SLSQP sub-problems)",
                 "certify": "certify (members)", "simulate": "simulate (control periods)",
-                "render": "render (frames)", "report": "report (figures)"}
+                "render": "render (frames)", "report": "report (figures)",
+                "sequence report": "report of whole sequences (figures)"}
 
 
 PARTIAL_LINE_S = 30.0
@@ -40,6 +41,7 @@ class RunProgress:
         self._started: dict[str, tuple[float, int]] = {}
         self._last: dict[str, float] = {}
         self._printed: dict[str, float] = {}
+        self._highest: dict[str, float] = {}
 
     def __enter__(self):
         if self.enabled and self.stream.isatty():
@@ -97,6 +99,10 @@ class RunProgress:
               partial: bool = False) -> None:
         now = time.perf_counter()
         label = label or STAGE_LABELS.get(stage, stage)
+        # never backwards: a finished sub-problem's report (its count alone) comes before the
+        # next look at the shares of those still under way
+        done = max(done, self._highest.get(stage, done))
+        self._highest[stage] = done
         if stage not in self._started:
             self._started[stage] = (now, done)
         if self._bar is not None:

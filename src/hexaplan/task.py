@@ -399,7 +399,7 @@ def _validate_move(config: Config, mech: Mechanism, bounds_key: str = "trajector
         worst = int(np.argmax(stroke))
         if stroke[worst] > lim.stroke:
             raise UserError(f"{src}: {name} needs {stroke[worst]:.1f} mm of stroke on "
-                            f"leg {worst + 1}; the limit is {lim.stroke:g}")
+                            f"leg {worst + 1}; the limit is {lim.stroke:g} mm")
         if stroke[worst] >= lim.stroke * (1.0 - ON_LIMIT):
             raise _on_limit(src, name, f"leg {worst + 1} at its full stroke "
                                         f"({stroke[worst]:.10g} mm of {lim.stroke:g})")
