@@ -423,6 +423,47 @@ def test_the_printed_table_marks_a_reason_it_cuts(config, tmp_path, capsys):
     assert len(shown) == 70 and row["reason"].split(": ", 1)[1].startswith(shown[:-3])
 
 
+def test_a_signal_between_saving_rows_and_naming_them_still_names_them(config, tmp_path,
+                                                                        monkeypatch):
+    """batch.csv was saved, then the signal came before the progress named its new rows (the
+    slow suite saw it under load): the interruption names every saved row, once."""
+    import contextlib
+
+    import hexaplan.batch.run as batch_run
+    from hexaplan.batch.run import BatchInterrupted
+
+    tasks = [task("t0", NEAR), task("t1", (20.0, 1020.0, 5.0, 0.0, 1.0, 0.0)), task("t2", NEAR, 3)]
+
+    class Client:
+        def nthreads(self):
+            return {"w": 1}
+
+    @contextlib.contextmanager
+    def client(scheduler, workers):
+        yield Client()
+
+    def run_all(client, todo, configs, out, finish):
+        rows = [{"id": t.id, "status": "refused", "reason": "stand-in", "time_s": None,
+                 "energy_J": None, "max_jerk_mm_s3": None, "front_size": None, "binding": "",
+                 "wall_s": 0.0, "worker": {}} for t in todo[:2]]
+        finish(rows)                        # saved; the first naming is interrupted
+    monkeypatch.setattr(batch_run, "_client", client)
+    monkeypatch.setattr(batch_run, "_run_all", run_all)
+    named, raised = [], []
+
+    def progress(rec):
+        if rec.get("event") != "task":
+            return
+        if not raised:
+            raised.append(rec["row"]["id"])
+            raise KeyboardInterrupt           # as SIGTERM just after batch.csv was saved
+        named.append((rec["done"], rec["row"]["id"]))
+    with pytest.raises(BatchInterrupted):
+        plan_batch(config, tasks, tmp_path / "out", progress=progress)
+    assert named == [(1, "t0"), (2, "t1")]
+    assert sorted(read_batch_csv(tmp_path / "out" / "batch.csv")) == ["t0", "t1"]
+
+
 def test_a_task_refused_now_leaves_no_run_of_its_earlier_goal(config, tmp_path):
     """A resumed batch whose task file moved a goal out of reach said "refused" but kept the
     earlier goal's complete run folder, and select chose a motion from it. The refusal now

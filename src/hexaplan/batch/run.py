@@ -751,6 +751,13 @@ def plan_batch(config: Config, tasks: list[BatchTask] | str | Path, out_dir: str
                 probe.close(timeout=10)
         _clear_earlier_runs(out, todo, resume)
         ran: list[str] = []
+        told: set[str] = set()
+        said = [len(rows)]                 # the tasks the progress has named (kept ones first)
+
+        def tell(row: dict) -> None:
+            notify({"event": "task", "done": said[0] + 1, "total": len(tasks), "row": row})
+            said[0] += 1
+            told.add(row["id"])
 
         def save() -> None:
             atomic_write(out / BATCH_CSV, batch_csv_text(
@@ -764,8 +771,8 @@ def plan_batch(config: Config, tasks: list[BatchTask] | str | Path, out_dir: str
                 rows[row["id"]] = row
                 ran.append(row["id"])
             save()
-            for done, row in enumerate(finished, start=len(rows) - len(finished) + 1):
-                notify({"event": "task", "done": done, "total": len(tasks), "row": row})
+            for row in finished:
+                tell(row)
 
         save()
         n_workers = 0
@@ -801,11 +808,12 @@ def plan_batch(config: Config, tasks: list[BatchTask] | str | Path, out_dir: str
                                        digests, lambda text: None)
                 rows.update(found)
                 save()
-                # said as finished, as the others were: the count the interruption gives
-                # is then the tasks the progress named
+                # said as finished, as the others were (and those saved just before the
+                # signal but not yet named): the count the interruption gives is then the
+                # tasks the progress named
                 with contextlib.suppress(Exception):
-                    for done, row in enumerate(found.values(), start=len(rows) - len(found) + 1):
-                        notify({"event": "task", "done": done, "total": len(tasks), "row": row})
+                    for row in [rows[i] for i in ran if i not in told] + list(found.values()):
+                        tell(row)
                 for t in todo:                 # a task stopped before its first checkpoint
                     if t.id not in rows:
                         with contextlib.suppress(OSError):
