@@ -208,9 +208,15 @@ def test_plain_progress_lines_of_work_under_way_come_only_when_a_stage_is_slow(m
     bar({"stage": "refine", "done": 1, "total": 4})
     assert [line.split("  ")[0] for line in out.getvalue().splitlines()] == [
         "refine (SLSQP sub-problems) 0/4", "refine (SLSQP sub-problems) 1/4"]
+    bar({"stage": "refine", "done": 1, "total": 4, "running": 1.8})   # shares of two
+    bar({"stage": "refine", "done": 2, "total": 4})
+    assert [line.split("  ")[0] for line in out.getvalue().splitlines()][-1] == \
+        "refine (SLSQP sub-problems) 2/4"                 # finished work, as it is
     monkeypatch.setattr(progress, "PARTIAL_LINE_S", 0.0)           # as if 30 s had passed
-    bar({"stage": "refine", "done": 1, "total": 4, "running": 1.5})
+    bar({"stage": "refine", "done": 2, "total": 4, "running": 0.5})
     assert out.getvalue().splitlines()[-1].startswith("refine (SLSQP sub-problems) 2.5/4")
+    bar({"stage": "refine", "done": 3, "total": 4})          # the next finished one: a line
+    assert out.getvalue().splitlines()[-1].startswith("refine (SLSQP sub-problems) 3/4")
 
 
 def test_the_bar_never_goes_backwards():

@@ -99,25 +99,28 @@ class RunProgress:
               partial: bool = False) -> None:
         now = time.perf_counter()
         label = label or STAGE_LABELS.get(stage, stage)
-        # never backwards: a finished sub-problem's report (its count alone) comes before the
-        # next look at the shares of those still under way
-        done = max(done, self._highest.get(stage, done))
-        self._highest[stage] = done
         if stage not in self._started:
             self._started[stage] = (now, done)
         if self._bar is not None:
+            # never backwards: a finished sub-problem's report (its count alone) comes before
+            # the next look at the shares of those still under way (plain lines below count
+            # finished work only, and need no such care)
+            done = max(done, self._highest.get(stage, done))
+            self._highest[stage] = done
             if stage not in self._tasks:
                 self._tasks[stage] = self._bar.add_task(label, total=max(total, 1),
                                                         completed=done, stats=stats)
             self._bar.update(self._tasks[stage], completed=done, total=max(total, 1), stats=stats)
             return
-        if partial and now - self._printed.get(stage, self._started[stage][0]) < PARTIAL_LINE_S:
-            return                # a line for work under way only when the stage is slow
-        step = max(1, total // 10)
-        last = self._last.get(stage)
-        if last is not None and done - last < step and done != total:
-            return
-        self._last[stage] = done
+        if partial:               # a line for work under way only when the stage is slow
+            if now - self._printed.get(stage, self._started[stage][0]) < PARTIAL_LINE_S:
+                return
+        else:                     # finished work: at every tenth, whatever came between
+            step = max(1, total // 10)
+            last = self._last.get(stage)
+            if last is not None and done - last < step and done != total:
+                return
+            self._last[stage] = done
         self._printed[stage] = now
         t0, d0 = self._started[stage]
         elapsed = now - t0
