@@ -198,13 +198,14 @@ def test_an_interrupted_report_says_what_is_incomplete_and_how_to_redo_it(run_di
 
 
 def test_a_sequence_stage_s_report_bar_names_the_stage(capsys):
-    from hexaplan.cli import _report_with_progress, _sequence_stage
+    from hexaplan.cli import _report_with_progress
+    from hexaplan.progress import sequence_stage
 
     def build(progress):
         progress(1, 2)
         progress(2, 2)
         return []
-    _report_with_progress(build, False, label=_sequence_stage(1, "insertion", 2))
+    _report_with_progress(build, False, label=sequence_stage(1, "insertion", 2))
     assert "2/2 insertion: report (figures) 2/2" in capsys.readouterr().err
 
 

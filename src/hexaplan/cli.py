@@ -20,6 +20,7 @@ from pathlib import Path
 from .config import Config, load_config, shipped_config_text, shipped_configs
 from .errors import UserError
 from .optimize.algorithms import algorithm_names
+from .progress import sequence_stage
 from .text import counted, decimals, expected_number, file_size, printable, sig
 
 # numpy and the model are imported inside the commands, so that the process is ready to
@@ -839,7 +840,7 @@ def _plan_sequence(args, out: Path, config) -> int:
                 if not args.no_report:
                     for k, name in enumerate(names):
                         _build_report(out / stage_folder(k, name), quiet=args.quiet,
-                                      label=_sequence_stage(k, name, len(names)))
+                                      label=sequence_stage(k, name, len(names)))
                     _build_report(out, quiet=args.quiet, sequence=True)
                 _print_sequence_summary(result, info, out)
                 finished()
@@ -1006,11 +1007,6 @@ def _report_with_progress(build, quiet: bool, stage: str = "report",
     with RunProgress(enabled=not quiet) as bar:
         return build(lambda done, total: bar({"stage": stage, "done": done, "total": total}
                                              | (label or {})))
-
-
-def _sequence_stage(k: int, name: str, count: int) -> dict:
-    """What a progress record of a sequence's stage ``k`` carries (the bar names the stage)."""
-    return {"sequence_stage": k, "stage_name": name, "sequence_stages": count}
 
 
 def _output(given: str | None, default: Path, *inputs) -> Path:
@@ -1260,7 +1256,7 @@ def _report(args, out: Path) -> int:
             check_complete(folder)
             written = _report_with_progress(
                 lambda progress: build_report(folder, progress=progress), args.quiet,
-                label=_sequence_stage(k, str(stage.get("name", "")), len(stages)))
+                label=sequence_stage(k, str(stage.get("name", "")), len(stages)))
             print(f"wrote {counted(len(written), 'file')} to {folder}/")
         written = _report_with_progress(lambda progress: build_sequence_report(out, progress),
                                         args.quiet, "sequence report")

@@ -16,12 +16,18 @@ import time
 
 from .text import sig
 
-__all__ = ["RunProgress", "STAGE_LABELS"]
+__all__ = ["RunProgress", "STAGE_LABELS", "sequence_stage"]
 
 STAGE_LABELS = {"search": "search", "refine": "refine (SLSQP sub-problems)",
                 "certify": "certify (members)", "simulate": "simulate (control periods)",
                 "render": "render (frames)", "report": "report (figures)",
                 "sequence report": "report of whole sequences (figures)"}
+
+
+def sequence_stage(k: int, name: str, count: int) -> dict:
+    """The entries a progress record of stage ``k`` (0-based, named ``name``) of a sequence of
+    ``count`` carries, so that its bar names the stage."""
+    return {"sequence_stage": k, "sequence_stages": count, "stage_name": name}
 
 
 PARTIAL_LINE_S = 30.0

@@ -33,6 +33,7 @@ from ..config import Config, stage_configs
 from ..errors import option
 from ..objectives import make_objectives
 from .pareto import epsilon_screen, final_front, nondominated, search_objectives
+from ..progress import sequence_stage
 from ..text import printable
 from .run import FRONT_LIMIT, Interrupted, RunResult, plan
 
@@ -150,8 +151,7 @@ def plan_sequence(config: Config, out_dir: str | Path | None = None, *, resume: 
         for k, (stage, cfg) in enumerate(zip(config.task.stages, stage_configs(config))):
             def notify(rec, k=k):
                 if progress is not None:
-                    progress(rec | {"sequence_stage": k, "sequence_stages": n,
-                                    "stage_name": config.task.stages[k].name})
+                    progress(rec | sequence_stage(k, config.task.stages[k].name, n))
             folder = None if out_dir is None else Path(out_dir) / stage_folder(k, stage.name)
             has_ckpt = folder is not None and (folder / "checkpoint.bin").exists()
             try:

@@ -123,7 +123,7 @@ def _simulate_sequence(args, out: Path) -> int:
     from ..config import stage_configs
     from ..io import atomic_write, ensure_writable, new_files_removed_on_failure, read_json
     from ..optimize.sequence import stage_folder
-    from ..progress import RunProgress
+    from ..progress import RunProgress, sequence_stage
     from ..sequences import open_sequence
     from .model import build_model
     from .output import write_simulation
@@ -152,8 +152,8 @@ def _simulate_sequence(args, out: Path) -> int:
         for k, (cfg, problem, spline) in enumerate(zip(stage_configs(seq.config), seq.problems,
                                                        seq.splines)):
             def step(done, total, k=k):
-                bar({"stage": "simulate", "done": done, "total": total, "sequence_stage": k,
-                     "sequence_stages": n, "stage_name": seq.names[k]})
+                bar({"stage": "simulate", "done": done, "total": total}
+                    | sequence_stage(k, seq.names[k], n))
             result = simulate(cfg, spline=spline, problem=problem, **_options(args),
                               progress=step)
             results.append(dataclasses.replace(result, names={
