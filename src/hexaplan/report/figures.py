@@ -158,12 +158,15 @@ def _projection(fig, ax, run: RunData, i: int, j: int, c: int, norm, cmap, label
     fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=ax, pad=0.02, label=labels[c])
 
 
-def pareto_figure(run: RunData) -> "MplFigure":
+def pareto_figure(run: RunData, members: str = "certified solutions") -> "MplFigure":
     """The front in 3-D (time, energy, log jerk) and its three projections.
 
     Parameters
     ----------
     run : RunData
+    members : str
+        What the title calls the front's members ("certified sequences" for a sequence's
+        front of whole sequences).
 
     Returns
     -------
@@ -219,7 +222,7 @@ def pareto_figure(run: RunData) -> "MplFigure":
     fig.legend(seen.values(), seen.keys(), loc="lower center", ncol=len(seen), frameon=False,
                bbox_to_anchor=(0.5, 0.0))
     hv = run.summary.get("hypervolume")
-    fig.suptitle(f"Pareto front: {len(F)} certified solutions"
+    fig.suptitle(f"Pareto front: {len(F)} {members}"
                  + (f", hypervolume {hv:.4f}" if isinstance(hv, (int, float)) else "")
                  + (f" — crosses: {run.reference_label}" if len(ref) else ""))
     fig.subplots_adjust(left=0.06, right=0.96, bottom=0.09, top=0.93, wspace=0.28, hspace=0.3)

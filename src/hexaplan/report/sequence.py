@@ -78,7 +78,8 @@ def build_sequence_report(folder: str | Path, progress=None) -> list[Path]:
                                     "Every certified sequence: time and energy summed over the "
                                     "stages and their dwells, the jerk the largest of any stage; "
                                     "coloured by the third objective, the extremes marked; dotted "
-                                    "lines: lower bounds.", lambda: pareto_figure(run))],
+                                    "lines: lower bounds.",
+                                    lambda: pareto_figure(run, "certified sequences"))],
                                   folder / "figures", progress)
         page = atomic_write(folder / "report.html", _page(folder, summary, front, F, extremes,
                                                           figures))
