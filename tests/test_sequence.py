@@ -292,7 +292,10 @@ def test_report_of_a_sequence_builds_each_stage_and_animate_refuses_it(planned, 
     for name, e in summary["extremes"].items():
         assert f"<td>{name}</td>" in page
     assert (out / "figures" / "pareto.png").read_bytes()[:4] == b"\x89PNG"
-    assert "Pareto front: " in (out / "figures" / "pareto.svg").read_text()
+    # its members are whole sequences, and the title says so
+    count = len(json.loads((out / "front.json").read_text()))
+    assert (f"Pareto front: {count} certified sequences"
+            in (out / "figures" / "pareto.svg").read_text())
     capsys.readouterr()
     assert main(["animate", str(out / "trajectories" / "min_time.json"), "--out",
                  str(folder / "a.gif")]) == 2
@@ -355,6 +358,15 @@ def test_simulate_runs_a_selected_sequence_stage_by_stage(planned, capsys):
         summary = json.loads((sims / name / "simulation.json").read_text())
         assert summary["model_xml"] == str(folder / f"m-{name}.xml")
         assert (folder / f"m-{name}.xml").is_file()
+    # a single move simulated into that folder replaces the stages too: its files are never
+    # beside a sequence's stage folders
+    single = out / "stages" / "01-pre-insertion" / "trajectories" / "min_time.json"
+    assert main(["simulate", str(single), "--rate", "200", "--settle", "0", "--quiet",
+                 "--out", str(sims)]) == 0
+    err = capsys.readouterr().err
+    assert "replaced the earlier simulations" in err and "02-insertion/" in err, err
+    assert sorted(p.name for p in sims.iterdir()) == ["simulation.csv", "simulation.json",
+                                                      "tracking.png"]
     # the other commands that read a sequence refuse --config too (export ignored it)
     for command in (["export", str(chosen), "--rate", "50"], ["evaluate", str(chosen)],
                     ["plot", str(chosen)]):

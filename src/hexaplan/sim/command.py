@@ -105,7 +105,10 @@ def run(args) -> int:
     extra = {"model_xml": str(args.model_out)} if args.model_out else {}
     if args.model_out:
         atomic_write(args.model_out, result.machine.xml)
+    replaced = _clear_simulations(out, own=False)   # a sequence's stages simulated here
     write_simulation(result, out, extra)
+    if replaced:
+        _note(f"replaced the earlier simulations in {out}/ ({', '.join(replaced)})")
     _print_result(result, args)
     _warn_if_outside_limits(opened.problem, opened.spline, opened.file.where,
                             opened.config.source)
@@ -177,15 +180,18 @@ def _simulate_sequence(args, out: Path) -> int:
     return 0
 
 
-def _clear_simulations(out: Path) -> list[str]:
-    """Remove an earlier simulation's files from ``out`` and its sub-folders (a sequence's
-    stage folders), so that a new sequence's stages are never beside an older run's (a trial
-    found a new stage 1 beside an old stage 2, and old stage folders of another sequence);
-    returns what held one. Only the simulation's own files go; other files stay."""
+def _clear_simulations(out: Path, own: bool = True) -> list[str]:
+    """Remove an earlier simulation's files from ``out`` (with ``own``: a single move's, which
+    a new one replaces anyway) and its sub-folders (a sequence's stage folders), so that a new
+    simulation is never beside an older one's stages (a trial found a new stage 1 beside an
+    old stage 2, old stage folders of another sequence, and a single move's simulation beside
+    a sequence's); returns what held one. Only the simulation's own files go; other files
+    stay."""
     from .output import FILES
 
     cleared = []
-    for folder in [out] + (sorted(p for p in out.iterdir() if p.is_dir()) if out.is_dir() else []):
+    subfolders = sorted(p for p in out.iterdir() if p.is_dir()) if out.is_dir() else []
+    for folder in ([out] if own else []) + subfolders:
         if not (folder / "simulation.json").is_file():
             continue
         for name in FILES:
