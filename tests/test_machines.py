@@ -418,6 +418,18 @@ def test_solution_on_another_machine_says_so(tmp_path, config):
                            *rate)
         assert rc == 2 and "task.goal is [" in err and "93.26" in err, err
         assert not (tmp_path / f"m-{command}.csv").exists()
+    # the same machine read in another Euler convention: the same angles are another
+    # orientation (a trial's export ended 30 degrees from the planned goal)
+    turned = tmp_path / "turned.toml"
+    turned.write_text(re.sub(r'(?m)^euler = "xyz"', 'euler = "ZYX"', default_config_text(),
+                             count=1), encoding="utf-8")
+    for command in ("evaluate", "export"):
+        rate = ["--rate", "100"] if command == "export" else []
+        rc, out, err = cli(command, sol, "--config", turned, "--out", tmp_path / f"t-{command}.csv",
+                           *rate)
+        assert rc == 2 and err.count("\n") == 1, err
+        assert 'mechanism.euler is "xyz"' in err and '"ZYX" in turned.toml' in err, err
+        assert not (tmp_path / f"t-{command}.csv").exists()
     # and on its own machine, nothing is said
     rc, out, err = cli("evaluate", sol, "--out", tmp_path / "own.csv")
     assert_clean(rc, out, err)
@@ -539,14 +551,28 @@ def _goal_at_stroke_use(fraction: float) -> str:
     return toml_text(data)
 
 
-def test_a_goal_exactly_on_the_stroke_limit_is_refused_by_check(tmp_path):
+@pytest.mark.parametrize("use", [1.0 - 1e-14, 1.0 + 1e-14])
+def test_a_goal_exactly_on_the_stroke_limit_is_refused_by_check(tmp_path, use):
     """A motion that ends on a limit cannot be certified within it (check used to say "task
-    OK" and plan then certified nothing)."""
+    OK" and plan then certified nothing); a rounding step past it is on it too (a trial read
+    "needs 300.0 mm of stroke ...; the limit is 300 mm")."""
     path = tmp_path / "full-stroke.toml"
-    path.write_text(_goal_at_stroke_use(1.0 - 1e-14), encoding="utf-8")
+    path.write_text(_goal_at_stroke_use(use), encoding="utf-8")
     rc, out, err = cli("check", "--config", path)
     assert rc == 2 and out == "" and err.count("\n") == 1, (rc, out, err)
     assert "task.goal puts leg" in err and "full stroke" in err and "move task.goal inside" in err
+
+
+def test_a_goal_just_past_the_stroke_limit_shows_the_digits_that_pass_it(tmp_path):
+    """The refusal of a goal a little past the stroke limit shows as many digits as it takes
+    to read past it, not "10.0 mm; the limit is 10 mm"."""
+    path = tmp_path / "past-stroke.toml"
+    path.write_text(_goal_at_stroke_use(1.0 + 1e-7), encoding="utf-8")
+    rc, out, err = cli("check", "--config", path)
+    assert rc == 2 and out == "" and err.count("\n") == 1, (rc, out, err)
+    shown, limit = re.search(r"needs ([\d.]+) mm of stroke on leg \d; the limit is ([\d.]+) mm",
+                             err).groups()
+    assert float(shown) > float(limit), err
 
 
 def test_a_front_lost_in_the_certification_names_the_limit(tmp_path, monkeypatch, capsys):

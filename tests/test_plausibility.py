@@ -87,6 +87,19 @@ def test_gravity_in_mm_per_s2_is_named_and_a_moon_or_orbit_is_not():
         assert _notes(_with(config, gravity=g)) == []
 
 
+def test_a_force_explained_by_a_machine_note_gets_no_force_limit_note():
+    """Gravity in mm/s^2 makes the static forces a thousand times too large: the gravity's
+    note says why, and the force limit's own note ("12000 kN would be ...") would invite
+    raising the limit too (a trial got both)."""
+    from hexaplan import plausibility
+
+    wrong = _with(load_config(), gravity=(0.0, -9810.0, 0.0))
+    mech = build_mechanism(wrong)
+    assert any("kN would be" in n for n in plausibility.limit_notes(wrong, mech))
+    notes = plausibility.unit_notes(wrong, mech)
+    assert len(notes) == 1 and notes[0].startswith("mechanism.gravity:"), notes
+
+
 def _scaled_platform_file(tmp_path, factor):
     """A config file of the precision hexapod with its platform inertia times ``factor``."""
     config = load_config("precision")

@@ -389,6 +389,11 @@ def test_animate_refuses_cleanly(solution, tmp_path, capsys, monkeypatch):
     assert "frames" in _one_line_error(capsys)
     assert main(["animate", str(solution)]) == 2          # --out is required
     _one_line_error(capsys)
+    # a parent that is a file is named as one (it read "cannot write: File exists")
+    (tmp_path / "afile").write_text("mine")
+    assert main(["animate", str(solution), "--out", str(tmp_path / "afile" / "m.gif")]) == 2
+    assert "afile is a file, not a folder" in _one_line_error(capsys)
+    (tmp_path / "afile").unlink()
     assert sorted(p.name for p in tmp_path.iterdir()) == []
 
 

@@ -247,9 +247,9 @@ def load_solution(path: str | Path, config: Config | str | None = None) -> Solut
     hexaplan.UserError
         When the file is missing or malformed, when ``config`` cannot be loaded, or when
         ``config`` describes another motion than the file's own: a different task (start,
-        goal, stages) or spline settings (degree, free control points), which the file's
-        control points and times do not fit (the message names the key). Different limits,
-        objectives or a different name only warn.
+        goal, stages), spline settings (degree, free control points) or Euler convention,
+        which the file's control points and times do not fit (the message names the key).
+        Different limits, objectives or a different name only warn.
     """
     import warnings
 

@@ -243,11 +243,9 @@ def nothing_found(info: dict) -> str:
 
 def _above_one(u: float) -> str:
     """``u > 1`` with as many digits as it takes to show that it is above 1 (at least 4)."""
-    for digits in range(4, 17):
-        text = f"{u:.{digits}g}"
-        if float(text) > 1.0:
-            return text
-    return repr(u)
+    from .text import beyond
+
+    return beyond(u, 1.0, 4, "g")
 
 
 def _config_dict(result: RunResult) -> dict:

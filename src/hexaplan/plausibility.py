@@ -140,8 +140,13 @@ def unit_notes(config: Config, mechanism=None) -> list[str]:
 
     mech = mechanism if mechanism is not None else build_mechanism(config)
     longest = float(np.max(leg_lengths(mech, pose_to_si(config.task.start))))
-    return (machine_notes(config, longest if np.isfinite(longest) else 0.0)
-            + gravity_notes(config, mech) + angle_notes(config) + limit_notes(config, mech))
+    machine = (machine_notes(config, longest if np.isfinite(longest) else 0.0)
+               + gravity_notes(config, mech))
+    # a machine note (gravity in mm/s^2, joints in metres ...) explains a static force far
+    # above the limit: the force limit's own note would then ask for a limit a thousand
+    # times larger as well (a trial's gravity of 9810 got both)
+    return (machine + angle_notes(config)
+            + limit_notes(config, None if machine else mech))
 
 
 CONE_LEAST_DEG = float(np.pi)
@@ -193,7 +198,8 @@ def limit_notes(config: Config, mechanism=None) -> list[str]:
       millisecond (:data:`QUICKEST_REACH_S`): most likely one in m/s;
     * a force limit that the static force at the task's start exceeds ten times over and
       that would hold it read in kN (:data:`FORCE_SHORT`, with ``mechanism``): most likely
-      one in kN.
+      one in kN (:func:`unit_notes` leaves ``mechanism`` out when a note on the machine
+      already explains the force).
     """
     notes = []
     lim = config.limits

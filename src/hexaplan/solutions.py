@@ -4,7 +4,8 @@ A solution written by hexaplan records the resolved config it was planned for;
 :func:`open_solution` judges it on that config by default. Another config may be named (a
 file or a shipped name): the solution is then judged on it, and ``note`` is told in one line
 what differs (machine, limits ...). A config that differs in what defines the motion
-(:data:`MOTION_KEYS`: the task's start, goal or stages, the spline's degree or size) is
+(:data:`MOTION_KEYS`: the task's start, goal or stages, the spline's degree or size, the
+Euler convention its angles are read in) is
 refused, since the file's control points would be another motion there. A plain solution
 without a config uses the named config or the embedded default.
 """
@@ -68,9 +69,11 @@ class OpenSolution:
 
 
 MOTION_KEYS = ("task.start", "task.goal", "task.stages", "trajectory.degree",
-               "trajectory.free_control_points")
+               "trajectory.free_control_points", "mechanism.euler")
 """Config keys that, with the file's control points and times, define the motion itself: a
-solution is never judged on a config that differs in one (it would be another motion)."""
+solution is never judged on a config that differs in one (it would be another motion; under
+another Euler convention the same angles are another orientation, and the setpoints of a
+trial's export ended 30 degrees from the planned goal)."""
 
 
 def _same_motion(sol, cfg: Config) -> None:
@@ -94,6 +97,8 @@ def _motion_value(value, key: str) -> str:
         return "[" + ", ".join(f"{float(x):g}" for x in value) + "]"
     if isinstance(value, tuple):
         return f"{len(value)} stages"
+    if isinstance(value, str):
+        return f'"{value}"'
     return str(value)
 
 

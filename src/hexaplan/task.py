@@ -50,7 +50,7 @@ from .errors import UserError
 from .kinematics import jacobian, leg_lengths
 from .mechanism import Mechanism
 from .units import MM, pose_to_si
-from .text import sig
+from .text import beyond, sig
 
 __all__ = ["TaskReport", "analyse_task", "rest_to_rest_time", "validate_task", "validate_machine",
            "hypervolume_box", "straight_path", "static_profile", "PATH_SAMPLES"]
@@ -397,9 +397,11 @@ def _validate_move(config: Config, mech: Mechanism, bounds_key: str = "trajector
             continue
         stroke = np.abs(lengths - mech.stroke_zero) / MM
         worst = int(np.argmax(stroke))
-        if stroke[worst] > lim.stroke:
-            raise UserError(f"{src}: {name} needs {stroke[worst]:.1f} mm of stroke on "
-                            f"leg {worst + 1}; the limit is {lim.stroke:g} mm")
+        # within ON_LIMIT of a limit, either side, is on it (below); beyond it, the refusal
+        # shows as many digits as it takes to read beyond it
+        if stroke[worst] > lim.stroke * (1.0 + ON_LIMIT):
+            raise UserError(f"{src}: {name} needs {beyond(stroke[worst], lim.stroke)} mm of "
+                            f"stroke on leg {worst + 1}; the limit is {lim.stroke:g} mm")
         if stroke[worst] >= lim.stroke * (1.0 - ON_LIMIT):
             raise _on_limit(src, name, f"leg {worst + 1} at its full stroke "
                                         f"({stroke[worst]:.10g} mm of {lim.stroke:g})")
@@ -408,9 +410,10 @@ def _validate_move(config: Config, mech: Mechanism, bounds_key: str = "trajector
             raise UserError(f"{src}: {name}: the static actuator forces are not finite "
                             "(check the masses, loads and gravity)")
         k = int(np.argmax(np.abs(tau)))
-        if abs(tau[k]) > lim.force:
-            raise UserError(f"{src}: {name} needs a static force of {abs(tau[k]):.6g} N on "
-                            f"actuator {k + 1}, {100 * abs(tau[k]) / lim.force:.1f}% of the force "
+        if abs(tau[k]) > lim.force * (1.0 + ON_LIMIT):
+            raise UserError(f"{src}: {name} needs a static force of "
+                            f"{beyond(abs(tau[k]), lim.force, 6, 'g')} N on actuator {k + 1}, "
+                            f"{beyond(100 * abs(tau[k]) / lim.force, 100.0)}% of the force "
                             f"limit {lim.force:g} N")
         if abs(tau[k]) >= lim.force * (1.0 - ON_LIMIT):
             raise _on_limit(src, name, f"actuator {k + 1} at the force limit "
@@ -425,12 +428,12 @@ def _validate_move(config: Config, mech: Mechanism, bounds_key: str = "trajector
             if r[j] >= 1.0 - ON_LIMIT:
                 value = float(c.values(prof)[0, 0, j])
                 which = c.component_labels()[j]
-                if r[j] <= 1.0:
+                if r[j] <= 1.0 + ON_LIMIT:
                     raise _on_limit(src, name, f"the {c.label} of {which} on its limit "
                                                 f"({value:.6g} {c.unit}".rstrip() + ")")
                 raise UserError(f"{src}: {name}: {c.label} of {which} is {value:.4g} "
                                 f"{c.unit}".rstrip() + f"; the limit is {_limit_text(c)} "
-                                f"(utilisation {r[j]:.3f})")
+                                f"(utilisation {beyond(r[j], 1.0, 3)})")
     home = pose_to_si(config.task.home)
     start, goal = pose_to_si(config.task.start), pose_to_si(config.task.goal)
     _assembly_mode(config, mech, straight_path(start, goal), home, names)

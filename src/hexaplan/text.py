@@ -52,6 +52,17 @@ def decimals(values, least: int = 0, digits: int = 5, most: int = 12) -> int:
     return int(min(max(digits - 1 - math.floor(math.log10(top)), least), most))
 
 
+def beyond(value: float, limit: float, least: int = 1, kind: str = "f") -> str:
+    """``value`` (above ``limit``) with ``least`` digits (decimals for ``kind`` ``"f"``,
+    significant digits for ``"g"``) or as many more as it takes to read above ``limit``: a
+    refusal that shows "300.0 mm; the limit is 300 mm" contradicts itself."""
+    for digits in range(least, 18):
+        text = f"{value:.{digits}{kind}}"
+        if float(text) > limit:
+            return text
+    return repr(value)
+
+
 def printable(text: str) -> str:
     """``text`` with control characters (ANSI escapes, newlines, ...) shown escaped, so that
     a name or a value echoed to a terminal cannot drive it."""

@@ -138,6 +138,9 @@ def render(config, problem, spline, out: Path, fps: int = 15, speed: float = 1.0
         raise UserError(f"{out}: {duration:g} s at --speed {speed:g} and --fps {fps} would need "
                         f"{count:.3g} frames; at most {MAX_FRAMES} are allowed (raise --speed)")
     writer = _writer(suffix, fps)
+    from ..io import ensure_writable
+
+    ensure_writable(out)            # the other commands' message: "x is a file, not a folder"
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
