@@ -239,18 +239,52 @@ def test_a_plan_into_an_earlier_runs_folder_leaves_none_of_its_outputs(tmp_path,
     stale = {"figures/legs_min_time.png": "old", "simulations/min_time/simulation.json": "{}",
              "report.html": "<html>old</html>", "trajectories/min_time.sim/tracking.png": "old",
              "front.json": "[]", "summary.json": "{}", "selected-knee.json": "{}",
-             "selected-knee.sim/tracking.png": "old"}
+             "selected-knee.sim/tracking.png": "old",
+             # what evaluate, export and plot write beside a selection by default
+             "selected-knee.csv": "old", "selected-knee.setpoints.csv": "old",
+             "selected-knee.setpoints.json": "{}", "selected-knee-figures/pose.png": "old"}
     for name, text in stale.items():
         (out / name).parent.mkdir(parents=True, exist_ok=True)
         (out / name).write_text(text)
     (out / "notes.txt").write_text("the user's own file")
     assert main(["plan", "--out", str(out)] + SMALL) == 0, capsys.readouterr().err
     for name in ("figures", "simulations", "report.html", "trajectories/min_time.sim",
-                 "selected-knee.json", "selected-knee.sim"):
+                 "selected-knee.json", "selected-knee.sim", "selected-knee.csv",
+                 "selected-knee.setpoints.csv", "selected-knee.setpoints.json",
+                 "selected-knee-figures"):
         assert not (out / name).exists(), f"{name} of the earlier run is still there"
     assert (out / "notes.txt").read_text() == "the user's own file"
     assert json.loads((out / "front.json").read_text()), "the new front was not written"
     assert main(["select", str(out), "--by", "knee", "--out", str(tmp_path / "k.json")]) == 0
+
+
+def test_a_plan_interrupted_in_an_earlier_runs_folder_leaves_it_incomplete(run_folder, tmp_path,
+                                                                          capsys, monkeypatch):
+    """A new plan into a complete run's folder, interrupted in its search, left the earlier
+    run passing for complete beside the new checkpoint: a trial's select and export handed
+    out the earlier motion, planned on other limits. The earlier run's outputs go as the plan
+    starts; its config.toml stays until the new run writes its own (the resuming command may
+    name it), and --resume finishes the new run."""
+    folder = copy(run_folder, tmp_path / "run")
+    (folder / "selected-knee.setpoints.csv").write_text("t_s\n")
+    before = (folder / "config.toml").read_text()
+    faster = config_file(tmp_path, before, **{"velocity = 15.0": "velocity = 18.0"})
+    monkeypatch.setenv("HEXAPLAN_TEST_SIGNAL", "SIGINT@generation=1")
+    assert main(["plan", "--config", faster, "--out", str(folder)] + SMALL) == 130
+    monkeypatch.delenv("HEXAPLAN_TEST_SIGNAL")
+    assert (folder / "checkpoint.bin").is_file()
+    for name in ("manifest.json", "front.json", "front.csv", "summary.json", "trajectories",
+                 "selected-knee.setpoints.csv"):
+        assert not (folder / name).exists(), f"{name} of the earlier run is still there"
+    assert (folder / "config.toml").read_text() == before
+    capsys.readouterr()
+    one_line_error(capsys, main(["select", str(folder), "--by", "knee", "--out",
+                                 str(tmp_path / "k.json")]),
+                   "an interrupted plan (a checkpoint, no front yet)")
+    assert not (tmp_path / "k.json").exists()
+    assert main(["plan", "--config", faster, "--out", str(folder), "--resume"] + SMALL) == 0
+    assert "velocity = 18.0" in (folder / "config.toml").read_text()
+    assert main(["select", str(folder), "--by", "knee", "--out", str(tmp_path / "k.json")]) == 0
 
 
 def test_a_plan_does_not_replace_its_own_config_file(tmp_path, capsys):

@@ -10,10 +10,12 @@
   ``report``, ``simulate`` and ``batch --resume`` check it (:func:`check_complete`) and refuse
   a folder without one (an interrupted write, a full disk, a run still going) or whose files
   do not match it, naming what is missing.
-* **No leftovers.** When a run writes its results into a folder that holds an earlier run's,
-  the earlier run's outputs (:data:`RUN_FILES`, :data:`RUN_FOLDERS`: its front, trajectories,
-  figures, report and simulations) are removed first (:func:`clear_run`), so that a report
-  never shows another run's figures or simulations. Files of other names are left alone.
+* **No leftovers.** When a run starts in a folder that holds an earlier run's results, and
+  again when it writes its own, the earlier run's outputs (:data:`RUN_FILES`,
+  :data:`RUN_FOLDERS`, :data:`RUN_PATTERNS`: its front, trajectories, figures, report,
+  simulations and selections) are removed (:func:`clear_run`), so that a report never shows
+  another run's figures or simulations, and an interrupted run never leaves the earlier one
+  passing for complete. Files of other names are left alone.
 """
 
 from __future__ import annotations
@@ -40,10 +42,12 @@ RUN_FILES = ("front.csv", "front.json", "config.toml", "history.csv", "summary.j
 RUN_FOLDERS = ("trajectories", "figures", "simulations")
 """The folders they make (a sequence's ``stages/`` is cleared stage by stage; see
 :func:`clear_run`)."""
-RUN_PATTERNS = ("selected-*.json", "selected-*.sim")
-"""Files that commands add to a run folder (``hexaplan select``'s default output, and the
-folder ``hexaplan simulate`` writes beside one by default): they belong to that run's front
-and go with it."""
+RUN_PATTERNS = ("selected-*.json", "selected-*.sim", "selected-*.csv", "selected-*-figures")
+"""Files that commands add to a run folder (``hexaplan select``'s default output, and what
+``simulate``, ``evaluate``, ``export`` and ``plot`` write beside one by default: the
+``.sim/`` folder, ``.csv``, ``.setpoints.csv`` or ``.setpoints.json`` and ``-figures/``):
+they belong to that run's front and go with it (a trial found an earlier run's setpoints
+left in a folder that then held another run)."""
 
 
 def _alive(pid: int) -> bool:
@@ -159,7 +163,8 @@ def clear_manifest(folder: str | Path) -> None:
         raise UserError(f"{folder}: cannot write: {exc.strerror or exc}") from None
 
 
-def clear_run(folder: str | Path, stages: list[str] | None = None) -> None:
+def clear_run(folder: str | Path, stages: list[str] | None = None,
+              keep: tuple[str, ...] = ()) -> None:
     """Mark ``folder`` incomplete and, when it holds an earlier run (a manifest, a summary or a
     front), remove that run's outputs (:data:`RUN_FILES`, :data:`RUN_FOLDERS`,
     :data:`RUN_PATTERNS`: a solution selected from the old front is not on the new one)
@@ -168,7 +173,9 @@ def clear_run(folder: str | Path, stages: list[str] | None = None) -> None:
     ``stages`` is None for a single move's folder, else the stage folders of the sequence
     about to be written (``stages/NN-name``). Whatever the folder held before, a single move's
     folder keeps no stage folder, and a sequence's keeps no top-level checkpoint (a single
-    move's) and only its own stage folders: hexaplan's stage folders of another sequence go."""
+    move's) and only its own stage folders: hexaplan's stage folders of another sequence go.
+    The :data:`RUN_FILES` named in ``keep`` stay (a plan clears the folder as it starts, and
+    keeps ``config.toml``, which its own command may read again to resume)."""
     import shutil
 
     folder = Path(folder)
@@ -179,7 +186,8 @@ def clear_run(folder: str | Path, stages: list[str] | None = None) -> None:
         if not earlier:
             return
         for name in RUN_FILES:
-            (folder / name).unlink(missing_ok=True)
+            if name not in keep:
+                (folder / name).unlink(missing_ok=True)
         for pattern in RUN_PATTERNS:
             for path in folder.glob(pattern):
                 if path.is_dir() and not path.is_symlink():
@@ -285,7 +293,9 @@ def check_complete(folder: str | Path, needed: tuple[str, ...] = ("front.json", 
             raise UserError(f"{folder}: is in use by {busy}, which has not finished writing it; "
                             "wait for it to finish")
         missing = [n for n in needed if not (folder / n).is_file()]
-        if not any((folder / n).exists() for n in needed):
+        # a plan keeps an earlier run's config.toml as it starts (clear_run's keep): a folder
+        # with nothing else of a run is still an interrupted plan's, or no run's
+        if not any((folder / n).exists() for n in needed if n != "config.toml"):
             if (folder / "batch.csv").is_file():
                 raise UserError(f"{folder}: a batch folder, not a run folder: each task's run "
                                 f"folder is {folder}/ID (the ids are in {folder}/batch.csv)")
