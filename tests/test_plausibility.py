@@ -100,6 +100,22 @@ def test_a_force_explained_by_a_machine_note_gets_no_force_limit_note():
     assert len(notes) == 1 and notes[0].startswith("mechanism.gravity:"), notes
 
 
+def test_a_force_from_the_external_load_names_the_load_not_a_limit_in_kn():
+    """An external force a thousand times too large (kN meant, N read) puts the legs far past
+    the force limit: the note names the load, which is what exceeds it, not the limit (the
+    kN note invited raising the limit a thousand times)."""
+    from hexaplan import plausibility
+
+    wrong = _with(load_config(), external_force=(0.0, -2.0e5, 0.0))
+    notes = plausibility.limit_notes(wrong, build_mechanism(wrong))
+    assert len(notes) == 1 and "without the external load" in notes[0], notes
+    assert "kN would be" not in notes[0]
+    # the same excess from a small limit keeps the kN note
+    typo = dataclasses.replace(wrong, limits=dataclasses.replace(wrong.limits, force=3.5))
+    typo = _with(typo, external_force=(0.0, 0.0, 0.0))
+    assert any("kN would be" in n for n in plausibility.limit_notes(typo, build_mechanism(typo)))
+
+
 def _scaled_platform_file(tmp_path, factor):
     """A config file of the precision hexapod with its platform inertia times ``factor``."""
     config = load_config("precision")

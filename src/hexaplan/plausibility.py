@@ -188,6 +188,18 @@ def _start_condition(config: Config, mechanism) -> float:
     return kappa if np.isfinite(kappa) else float("inf")
 
 
+def _unloaded_peak(config: Config, mechanism) -> float:
+    """The largest static actuator force (N) at the task's start without the external load."""
+    import dataclasses
+
+    from .dynamics import static_forces
+    from .units import pose_to_si
+
+    bare = dataclasses.replace(mechanism, external_wrench=np.zeros(6))
+    with np.errstate(all="ignore"):
+        return float(np.max(np.abs(static_forces(bare, pose_to_si(config.task.start)[None]))))
+
+
 def limit_notes(config: Config, mechanism=None) -> list[str]:
     """Limits whose value reads as one in another unit:
 
@@ -199,7 +211,8 @@ def limit_notes(config: Config, mechanism=None) -> list[str]:
     * a force limit that the static force at the task's start exceeds ten times over and
       that would hold it read in kN (:data:`FORCE_SHORT`, with ``mechanism``): most likely
       one in kN (:func:`unit_notes` leaves ``mechanism`` out when a note on the machine
-      already explains the force).
+      already explains the force; when the machine without its external load is within the
+      limit, the note names the load instead).
     """
     notes = []
     lim = config.limits
@@ -230,6 +243,14 @@ def limit_notes(config: Config, mechanism=None) -> list[str]:
                              f"the start because it is near a singular pose (the scaled "
                              f"Jacobian's condition number there is {kappa:.3g}): the joints' "
                              f"layout, not the force limit, is the likely cause")
+            elif any(mechanism.external_wrench) and _unloaded_peak(config, mechanism) <= force:
+                # the external load, not the limit's unit: without it the legs hold the
+                # machine within the limit (a trial's external force 1000 times too large got
+                # the limit's kN note)
+                notes.append(f"limits.force = {force:g}: the legs hold {peak:.4g} N at rest at "
+                             f"the start, and within the limit without the external load "
+                             f"(mechanism.external_force, external_moment): it is what exceeds "
+                             f"the limit (forces are in N, moments in N m)")
             else:
                 notes.append(f"limits.force = {force:g}: forces are in N, and the legs hold "
                              f"{peak:.4g} N at rest at the start ({force:g} kN would be "
