@@ -169,15 +169,31 @@ def test_cli_report_names_a_malformed_file_and_writes_nothing(run_dir, tmp_path,
     assert not (run2 / "report.html").exists()
 
 
-def test_the_report_shows_its_figures_progress(run_dir, tmp_path, capsys):
+def test_the_report_shows_its_figures_progress(run_dir, tmp_path, capsys, monkeypatch):
     """After the certification's bar, seconds passed in silence while the figures were drawn
     (a trial took it for a hang): the figures drawn are counted, and --quiet turns it off."""
+    import hexaplan.report
+
     run = _copy(run_dir, tmp_path / "run")
     assert main(["report", str(run)]) == 0
     err = capsys.readouterr().err
     figures = len(list((run / "figures").glob("*.png")))
     assert figures > 3 and f"report (figures) {figures}/{figures}" in err, err
+    # --quiet: the same progress calls, from a stand-in for the drawing (drawing every figure
+    # again took half the test), print no bar; without --quiet the stand-in's calls do
+    calls = []
+
+    def drawn(out, records=None, progress=None):
+        for done in range(1, figures + 1):
+            progress(done, figures)
+            calls.append(done)
+        return []
+    monkeypatch.setattr(hexaplan.report, "build_report", drawn)
+    assert main(["report", str(run)]) == 0
+    assert f"report (figures) {figures}/{figures}" in capsys.readouterr().err
+    calls.clear()
     assert main(["report", str(run), "--quiet"]) == 0
+    assert calls == list(range(1, figures + 1))
     assert "report (figures)" not in capsys.readouterr().err
 
 
