@@ -17,14 +17,20 @@ from hexaplan.errors import UserError
 from hexaplan.front import choices, choose, parse_choice
 from hexaplan.objectives import EXTRA_OBJECTIVES, PeakForce, extreme_names, make_objectives
 from hexaplan.problem import make_problem
+from tomltext import with_time_bound
 
 BUDGET = {"population": 16, "generations": 3, "refine": False}
+SHORT = 20.0
+"""The longest motion (s) of the plans whose run folders are written: the tiny search keeps
+its slowest motions, and at the default's 60 s their 1 kHz tables and figures were most of
+the time (the time bounds are no section the objectives or the references depend on)."""
 
 
-def _with_extra(extra: str) -> str:
+def _with_extra(extra: str, longest: float | None = None) -> str:
     text = default_config_text()
     assert text.count('energy = "absolute"') == 1
-    return text.replace('energy = "absolute"', f'energy = "absolute"\nextra = {extra}')
+    text = text.replace('energy = "absolute"', f'energy = "absolute"\nextra = {extra}')
+    return text if longest is None else with_time_bound(text, longest)
 
 
 @pytest.fixture(scope="module")
@@ -34,7 +40,9 @@ def four():
 
 @pytest.fixture(scope="module")
 def four_result(four):
-    return hp.plan(four, **BUDGET)
+    short = parse_config(_with_extra('["max_force_N"]', SHORT), "four.toml")
+    assert short.objectives == four.objectives
+    return hp.plan(short, **BUDGET)
 
 
 def test_the_default_objectives_and_their_digests_are_unchanged():
@@ -277,7 +285,7 @@ def test_an_objective_of_ones_own_is_one_class_and_one_entry(monkeypatch, tmp_pa
 
     monkeypatch.setitem(EXTRA_OBJECTIVES, "max_power_W", lambda: PeakPower(
         "max_power_W", "peak leg power", "W", reduction="max", short="power"))
-    config = parse_config(_with_extra('["max_power_W"]'), "power.toml")
+    config = parse_config(_with_extra('["max_power_W"]', SHORT), "power.toml")
     r = hp.plan(config, **BUDGET)
     assert r.front.shape[1] == 4 and "min_power" in r.extremes
     folder = r.save(tmp_path / "run")
