@@ -93,8 +93,8 @@ def test_a_misspelt_limit_is_refused_not_dropped():
         hp.limits(250, 15, 20, 150, 3500).replaced(condition_numbr=10.0)
     assert hp.limits(250, 15, 20, 150, 3500, leg_clearance=2.0).optional == (("leg_clearance", 2.0),)
 
-def test_the_interface_gives_the_cli_front(tmp_path):
-    result = hp.plan(python_built_default(), **BUDGET)
+def test_the_interface_gives_the_cli_front(small_result, saved_run, tmp_path):
+    result = small_result                   # hp.plan(python_built_default(), **BUDGET)
     out = tmp_path / "cli"
     assert main(["plan", "--out", str(out), "--population", "16", "--generations", "2",
                  "--no-refine", "--quiet", "--no-report"]) == 0
@@ -109,7 +109,7 @@ def test_the_interface_gives_the_cli_front(tmp_path):
     knee.export(tmp_path / "knee.csv", rate=50)
     again = hp.load_solution(knee.save(tmp_path / "knee.json"))
     assert again.objectives == knee.objectives and again.config == knee.config
-    saved = result.save(tmp_path / "saved", report=False)
+    saved = saved_run                       # result.save(..., report=False)
     assert (saved / "manifest.json").is_file()
     with open(saved / "front.csv", newline="") as fh:
         assert np.array_equal(np.array(list(csv.reader(fh))[1:], dtype=float)[:, :3], result.front)
@@ -123,6 +123,13 @@ def test_plan_refuses_bad_overrides():
 @pytest.fixture(scope="module")
 def small_result():
     return hp.plan(python_built_default(), **BUDGET)
+
+
+@pytest.fixture(scope="module")
+def saved_run(small_result, tmp_path_factory):
+    """``small_result.save(..., report=False)``, once for the module (its 1 kHz tables are
+    most of a save's time); the tests that use it only read it."""
+    return small_result.save(tmp_path_factory.mktemp("api") / "run", report=False)
 
 
 def test_a_solution_does_not_write_over_its_file_or_a_run_folder_s_files(small_result,
@@ -331,16 +338,15 @@ def test_an_interruption_reads_as_a_sentence_and_is_exported():
     assert _stage_text({"generation": 3}) is None
 
 
-def test_a_saved_solution_holds_what_select_writes_and_keeps_its_name(small_result, tmp_path,
-                                                                      capsys):
+def test_a_saved_solution_holds_what_select_writes_and_keeps_its_name(small_result, saved_run,
+                                                                      tmp_path, capsys):
     """``Solution.save`` wrote no certificate or utilisation where ``hexaplan select`` does,
     and a reloaded solution's export called itself "solution"."""
     from hexaplan.cli import main
 
     knee = small_result.select("knee")
     saved = json.loads(knee.save(tmp_path / "api.json").read_text())
-    folder = tmp_path / "run"
-    small_result.save(folder, report=False)
+    folder = saved_run                      # small_result.save(..., report=False)
     assert main(["select", str(folder), "--by", "knee", "--out", str(tmp_path / "cli.json")]) == 0
     capsys.readouterr()
     cli = json.loads((tmp_path / "cli.json").read_text())
@@ -434,7 +440,7 @@ def test_saving_a_solution_that_fails_its_certificate_warns(small_result, tmp_pa
 
 
 def test_the_api_exports_what_the_command_line_exports_from_the_saved_files(small_result,
-                                                                             tmp_path):
+                                                                             saved_run, tmp_path):
     """An in-memory solution exported other setpoints than `hexaplan export` of its saved
     file (the last digit of a few: its control points go to mm and deg and back), and a
     run's trajectory table differed from `evaluate` of its own JSON on most rows. Both are
@@ -452,7 +458,7 @@ def test_the_api_exports_what_the_command_line_exports_from_the_saved_files(smal
     assert {k: v for k, v in head_api.items() if k not in differ} == \
         {k: v for k, v in head_cli.items() if k not in differ}
     assert hp.load_solution(path).spline.control.tobytes() == knee.spline.control.tobytes()
-    run = small_result.save(tmp_path / "run", report=False)
+    run = saved_run                         # small_result.save(..., report=False)
     for name in ("min_time", "min_jerk"):
         table = run / "trajectories" / f"{name}.csv"
         assert main(["evaluate", str(run / "trajectories" / f"{name}.json"), "--out",
