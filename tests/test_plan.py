@@ -768,17 +768,26 @@ def test_the_report_layer_warms_up_after_the_search_and_before_any_fork(tmp_path
 def cli_runs(tmp_path_factory):
     """Two identical ``hexaplan plan`` runs, without their figures and report.html (several
     seconds each; only the run files are looked at here: the report of a plan's own records is
-    test_report's, and the guide's full default plan, run by the slow suite, draws its own)."""
+    test_report's, and the guide's full default plan, run by the slow suite, draws its own).
+    The second leaves out the 1 kHz trajectory CSVs, as a batch's runs do (formatting them is
+    the slow part of writing a run): only its front files are compared, and select reads them."""
     import hexaplan.cli
+    import hexaplan.output
 
+    real = hexaplan.output.write_run
     outs = []
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(run_module, "RefineSettings", cheap_settings)
         mp.setattr(hexaplan.cli, "_build_report", lambda out, records=None, **kw: None)
         for k in range(2):
+            if k == 1:
+                mp.setattr(hexaplan.output, "write_run",
+                           lambda *args, **kw: real(*args, **{**kw, "trajectories": False}))
             out = tmp_path_factory.mktemp(f"cli{k}") / "run"
             assert cli_plan(out) == 0
             outs.append(out)
+    assert (outs[0] / "trajectories" / "min_time.csv").is_file()
+    assert not (outs[1] / "trajectories" / "min_time.csv").exists()
     return outs
 
 
