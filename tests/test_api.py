@@ -93,11 +93,19 @@ def test_a_misspelt_limit_is_refused_not_dropped():
         hp.limits(250, 15, 20, 150, 3500).replaced(condition_numbr=10.0)
     assert hp.limits(250, 15, 20, 150, 3500, leg_clearance=2.0).optional == (("leg_clearance", 2.0),)
 
-def test_the_interface_gives_the_cli_front(small_result, saved_run, tmp_path):
+def test_the_interface_gives_the_cli_front(small_result, saved_run, tmp_path, monkeypatch):
+    import hexaplan.output
+
     result = small_result                   # hp.plan(python_built_default(), **BUDGET)
     out = tmp_path / "cli"
+    # only the command's front is compared: its 1 kHz trajectory CSVs (the slow part of
+    # writing the folder) are left out, as a batch's runs do
+    real = hexaplan.output.write_run
+    monkeypatch.setattr(hexaplan.output, "write_run",
+                        lambda *args, **kw: real(*args, **{**kw, "trajectories": False}))
     assert main(["plan", "--out", str(out), "--population", "16", "--generations", "2",
                  "--no-refine", "--quiet", "--no-report"]) == 0
+    monkeypatch.undo()
     with open(out / "front.csv", newline="") as fh:
         body = np.array(list(csv.reader(fh))[1:], dtype=float)
     np.testing.assert_array_equal(result.front, body[:, :3])
