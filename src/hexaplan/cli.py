@@ -746,9 +746,11 @@ def _plan_locked(args, out: Path, config) -> int:
         with terminate_as_interrupt():
             hook({"header": True})
             warm = _ReportWarmUp(enabled=not args.no_report)
+            start = _clear_as_it_starts(out)
             try:
                 with RunProgress(enabled=not args.quiet) as bar:
                     def progress(rec):
+                        start(rec)
                         bar(rec)
                         hook(rec)
                         if "stage" in rec:                  # the search is over
@@ -787,6 +789,29 @@ def _plan_locked(args, out: Path, config) -> int:
     except Interrupted as exc:
         return _report_interrupt(exc)
     return 0
+
+
+def _clear_as_it_starts(out: Path, stages: list[str] | None = None):
+    """A function of a plan's progress records that, at the first (its search under way: a
+    resumed checkpoint accepted), clears the earlier run's outputs in ``out`` once, and a
+    sequence's stage folder (``stages``) at its stage's first
+    (:func:`hexaplan.rundir.clear_run`; its ``config.toml`` stays, since the command that
+    resumes this run may name it): a re-plan interrupted in its search left the earlier run
+    passing for complete beside the new checkpoint, and a trial's select and export handed
+    out the earlier motion, planned on other limits."""
+    from .rundir import clear_run
+
+    done: set = set()
+
+    def start(rec: dict) -> None:
+        if None not in done:
+            done.add(None)
+            clear_run(out, stages=stages, keep=("config.toml",))
+        k = rec.get("sequence_stage")
+        if stages is not None and isinstance(k, int) and k not in done:
+            done.add(k)                          # a sequence's stage, as its own plan starts
+            clear_run(out / stages[k], keep=("config.toml",))
+    return start
 
 
 def _interrupted_after_plan(out: Path, result, writing: bool, simulating: bool):
@@ -828,7 +853,11 @@ def _plan_sequence(args, out: Path, config) -> int:
     try:
         with terminate_as_interrupt():
             try:
-                with RunProgress(enabled=not args.quiet) as progress:
+                start = _clear_as_it_starts(out, [stage_folder(k, n) for k, n in enumerate(names)])
+                with RunProgress(enabled=not args.quiet) as bar:
+                    def progress(rec):
+                        start(rec)
+                        bar(rec)
                     result = plan_sequence(config, out, resume=args.resume, progress=progress)
                 writing = True          # write_sequence_run clears an earlier manifest first
                 info = write_sequence_run(result, out)

@@ -181,10 +181,7 @@ def plan(config: Config, out_dir: str | Path | None = None, *, resume: bool = Fa
     config : Config
         Resolved config (the optimiser section gives algorithm, budget and seed).
     out_dir : path, optional
-        Folder for the checkpoint (``checkpoint.bin``); None: no checkpoints. An earlier
-        run's outputs there are removed once the run starts
-        (:func:`hexaplan.rundir.clear_run`; the checkpoint, ``config.toml`` and files of other
-        names stay).
+        Folder for the checkpoint (``checkpoint.bin``); None: no checkpoints.
     resume : bool
         Continue from the checkpoint in ``out_dir``.
     progress : callable, optional
@@ -230,15 +227,6 @@ def plan(config: Config, out_dir: str | Path | None = None, *, resume: bool = Fa
                             f"{opt.generations} generations asked for; resume with {more} or "
                             f"more, or plan afresh into another {option('--out', 'out=')}")
 
-    if out_dir is not None:
-        from ..rundir import clear_run
-
-        # the folder holds this run from now on: an earlier run's outputs there go (and its
-        # manifest), so that an interrupted run never leaves them passing for its own (a
-        # trial's select and export handed out the earlier run's motion, on its other limits);
-        # its config.toml stays until this run writes its own: the command that resumes this
-        # run may name it
-        clear_run(out_dir, keep=("config.toml",))
     result = None
     try:
         with Pool(problem, workers) as pool, interruptible(fresh=True):

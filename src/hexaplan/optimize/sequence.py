@@ -141,30 +141,15 @@ def plan_sequence(config: Config, out_dir: str | Path | None = None, *, resume: 
     """Plan every stage of ``config``'s sequence and combine their fronts.
 
     Each stage's checkpoint lives in its own folder ``out_dir/stages/NN-name/`` (so
-    ``--resume`` continues the stage that was interrupted and redoes the later ones). An
-    earlier run's outputs in ``out_dir`` are removed once the first stage starts.
+    ``--resume`` continues the stage that was interrupted and redoes the later ones).
     ``progress`` receives the stages' records with ``"sequence_stage": k`` added.
     """
     t0 = time.perf_counter()
     n = len(config.task.stages)
     results: list = []
-    started = out_dir is None
-
-    def start() -> None:
-        # once the first stage runs (its checkpoint, if resumed, accepted), the folder holds
-        # this sequence: an earlier run's outputs there go, as plan() clears a stage's own
-        nonlocal started
-        if not started:
-            from ..rundir import clear_run
-
-            clear_run(out_dir, stages=[stage_folder(k, s.name)
-                                       for k, s in enumerate(config.task.stages)],
-                      keep=("config.toml",))
-            started = True
     try:
         for k, (stage, cfg) in enumerate(zip(config.task.stages, stage_configs(config))):
             def notify(rec, k=k):
-                start()
                 if progress is not None:
                     progress(rec | sequence_stage(k, config.task.stages[k].name, n))
             folder = None if out_dir is None else Path(out_dir) / stage_folder(k, stage.name)
