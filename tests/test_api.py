@@ -538,3 +538,36 @@ def test_plan_warns_what_the_command_notes(tmp_path):
     # and the paper's reference is not compared with a changed machine: said too
     assert any("[reference] solutions (paper Table III) were made for another problem" in n
                for n in notes), notes
+
+
+def test_the_interface_locks_the_run_folder_as_the_command_does(small_result, tmp_path):
+    """plan(out=...) and save() ran into a folder that a running `hexaplan plan` held, and two
+    runs shared one checkpoint (a trial): both now take the folder's lock, and a folder in use
+    is refused naming its holder."""
+    from hexaplan.rundir import RunLock
+
+    folder = tmp_path / "busy"
+    with RunLock(folder, what="hexaplan plan"):
+        with pytest.raises(UserError, match="in use by hexaplan plan"):
+            hp.plan(python_built_default(), out=folder, **BUDGET)
+        with pytest.raises(UserError, match="in use by hexaplan plan"):
+            small_result.save(folder, report=False)
+        assert sorted(p.name for p in folder.iterdir()) == [".hexaplan.lock"]
+    # free again: the save goes through and leaves no lock behind
+    small_result.save(folder, report=False)
+    assert (folder / "manifest.json").is_file() and not (folder / ".hexaplan.lock").exists()
+
+
+def test_an_empty_result_warns_why_and_workers_take_numpy_integers():
+    """A plan that certified nothing returned an empty result without a word in Python (the
+    command says which limit stopped it); numpy's integers were refused as workers only."""
+    from hexaplan.config import default_config_text, parse_config
+
+    text = default_config_text()
+    assert text.count("control_margin = 0.0") == 1
+    wide = parse_config(text.replace("control_margin = 0.0", "control_margin = 100.0"), "wide.toml")
+    with pytest.warns(UserWarning, match="^no feasible motion found: the least-violating "
+                                         "candidates exceed"):
+        result = hp.plan(wide, population=12, generations=3, refine=False,
+                         workers=np.int64(1))
+    assert len(result) == 0

@@ -374,11 +374,12 @@ class PlanResult:
 
         folder = _folder(folder)
         records: dict = {}
-        write_run(self.run, folder, records=records)
-        if report and len(self):
-            from .report import build_report
+        with _locked(folder, "hexaplan PlanResult.save()"):
+            write_run(self.run, folder, records=records)
+            if report and len(self):
+                from .report import build_report
 
-            build_report(folder, records)
+                build_report(folder, records)
         return folder
 
 
@@ -445,6 +446,8 @@ def plan(config: Config | str | Path | None = None, *, out: str | Path | None = 
         The machine, limits, task and settings (None: the paper's case).
     out : path, optional
         Folder for the checkpoint (``--resume``); :meth:`PlanResult.save` writes the rest.
+        It is locked while the run works in it, as ``hexaplan plan`` locks its folder: a
+        folder in use by another run is refused (:class:`UserError` naming the holder).
     algorithm, population, generations, seed, refine
         Override the config's optimiser settings.
     progress : callable, optional
@@ -461,6 +464,13 @@ def plan(config: Config | str | Path | None = None, *, out: str | Path | None = 
         On Ctrl-C (SIGINT) or SIGTERM. With ``out``, its checkpoint is valid: the same call
         with ``resume=True`` continues, to the front an uninterrupted run gives (its message
         says how far the run got).
+
+    Warns
+    -----
+    UserWarning
+        What ``hexaplan plan`` notes about the config, and, when no motion is certified (an
+        empty result), why: ``"no feasible motion found: ..."`` naming the limit that
+        stopped it, as the command says.
     """
     from .optimize.run import plan as run_plan
 
@@ -470,8 +480,23 @@ def plan(config: Config | str | Path | None = None, *, out: str | Path | None = 
     if config.is_sequence:
         raise UserError(f"{config.source}: a sequence of stages: plan it with "
                         "hexaplan.plan_sequence")
-    return PlanResult(run=run_plan(config, _folder(out, "out"), resume=resume, progress=progress,
-                                   workers=workers))
+    folder = _folder(out, "out")
+    with _locked(folder, "hexaplan.plan()"):
+        result = PlanResult(run=run_plan(config, folder, resume=resume, progress=progress,
+                                         workers=workers))
+    if not len(result):
+        _warn_nothing_found(result.run)
+    return result
+
+
+def _warn_nothing_found(run) -> None:
+    """Warn (:class:`UserWarning`) what ``hexaplan plan`` says of a run that found no
+    certified motion: the limit that stopped it (an empty result was silent in Python)."""
+    import warnings
+
+    from .output import nothing_found, summary
+
+    warnings.warn(nothing_found(summary(run)), UserWarning, stacklevel=3)
 
 
 def _planned_config(config, progress, workers, **changes) -> Config:
@@ -487,9 +512,16 @@ def _planned_config(config, progress, workers, **changes) -> Config:
                         f"{type(config).__name__}")
     if progress is not None and not callable(progress):
         raise UserError(f"progress must be a function of one record, got {progress!r}")
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
-                                or workers < 1):
-        raise UserError(f"workers must be a positive whole number, got {workers!r}")
+    if workers is not None:
+        import operator
+
+        try:                                     # numpy's integers too, as population's
+            whole = None if isinstance(workers, bool) else operator.index(workers)
+        except TypeError:
+            whole = None
+        if whole is None or whole < 1:
+            raise UserError(f"workers must be a positive whole number, got {workers!r}")
+        workers = whole
     if not isinstance(config, Config):
         config = load_config(config)
     changes = {k: v for k, v in changes.items() if v is not None}
@@ -565,6 +597,23 @@ def _folder(folder, name: str = "folder") -> Path | None:
     if not isinstance(folder, (str, os.PathLike)) or str(folder) == "":
         raise UserError(f"{name} must be a folder path, got {folder!r}"[:200])
     return Path(folder)
+
+
+def _locked(folder: Path | None, what: str):
+    """The run folder's lock (:class:`hexaplan.rundir.RunLock`) while ``what`` works in it, as
+    the command line holds it: a second run into a folder in use is refused in one line naming
+    the holder, and a stale lock is taken over with a warning (a trial's ``plan(out=...)`` and
+    ``save`` ran into a folder that ``hexaplan plan`` held, and two runs shared one checkpoint).
+    Nothing is locked without a folder."""
+    import contextlib
+    import warnings
+
+    from .rundir import RunLock
+
+    if folder is None:
+        return contextlib.nullcontext()
+    return RunLock(folder, what=what,
+                   notice=lambda text: warnings.warn(text, UserWarning, stacklevel=4))
 
 
 def _target(path, source: str | None = None) -> Path:
@@ -644,13 +693,14 @@ class SequencePlanResult:
         from .sequences import write_sequence_run
 
         folder = _folder(folder)
-        write_sequence_run(self.run, folder)
-        if report and len(self):
-            from .report import build_report, build_sequence_report
+        with _locked(folder, "hexaplan SequencePlanResult.save()"):
+            write_sequence_run(self.run, folder)
+            if report and len(self):
+                from .report import build_report, build_sequence_report
 
-            for k, stage in enumerate(self.config.task.stages):
-                build_report(folder / stage_folder(k, stage.name))
-            build_sequence_report(folder)
+                for k, stage in enumerate(self.config.task.stages):
+                    build_report(folder / stage_folder(k, stage.name))
+                build_sequence_report(folder)
         return folder
 
 
@@ -673,5 +723,7 @@ def plan_sequence(config: Config | str | Path | None = None, *, out: str | Path 
     if not config.is_sequence:
         raise UserError(f"{config.source}: a single move, not a sequence: plan it with "
                         "hexaplan.plan")
-    return SequencePlanResult(run=run_sequence(config, _folder(out, "out"), resume=resume,
-                                               progress=progress, workers=workers))
+    folder = _folder(out, "out")
+    with _locked(folder, "hexaplan.plan_sequence()"):
+        return SequencePlanResult(run=run_sequence(config, folder, resume=resume,
+                                                   progress=progress, workers=workers))
