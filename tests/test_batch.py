@@ -488,12 +488,12 @@ def test_a_resumed_batch_names_the_tasks_changed_new_and_gone(config, tmp_path):
     without a word; now it says which (a task with no row, new or unfinished, is not named)."""
     from hexaplan.batch.run import _kept_rows, _empty_row, batch_csv_text
 
-    before = [task(f"t{k}", NEAR, k) for k in range(8)]
+    before = [task(f"t{k}", UNREACHABLE, k) for k in range(8)]
     digests = {t.id: task_digest(task_config(config, t)) for t in before}
     (tmp_path / "batch.csv").write_text(batch_csv_text(
         [_empty_row(t.id, "refused", "out of reach") | {"task_digest": digests[t.id]}
          for t in before]))
-    now = [before[0], task("t1", NEAR, 99), task("new", NEAR)] + before[3:]     # t2 deleted
+    now = [before[0], task("t1", UNREACHABLE, 99), task("new", NEAR)] + before[3:]  # t2 deleted
     configs = {t.id: task_config(config, t) for t in now}
     notes: list[str] = []
     kept = _kept_rows(tmp_path, now, configs, {i: task_digest(c) for i, c in configs.items()},
@@ -504,6 +504,22 @@ def test_a_resumed_batch_names_the_tasks_changed_new_and_gone(config, tmp_path):
         "task t2 of the earlier batch.csv not among the tasks now: left out of batch.csv; its "
         "folder is left as it was"]
     assert sorted(kept) == ["t0", "t3", "t4", "t5", "t6", "t7"]      # refusals of the same row
+    # each with the reason it has now, naming the task as the task file gives it now (a
+    # resumed batch kept an earlier file's name and line)
+    from hexaplan.batch.run import _refusal
+
+    assert kept["t0"]["reason"] == _refusal(configs["t0"]) != "out of reach"
+    # a row refused before that is not refused now is planned again, not kept
+    (tmp_path / "batch.csv").write_text(batch_csv_text(
+        [_empty_row("t0", "refused", "out of reach")
+         | {"task_digest": task_digest(task_config(config, task("t0", NEAR)))}]))
+    near = [task("t0", NEAR)]
+    configs_near = {"t0": task_config(config, near[0])}
+    assert _kept_rows(tmp_path, near, configs_near, {"t0": task_digest(configs_near["t0"])},
+                      notes.append) == {}
+    (tmp_path / "batch.csv").write_text(batch_csv_text(
+        [_empty_row(t.id, "refused", "out of reach") | {"task_digest": digests[t.id]}
+         for t in before]))
     # many at once are counted, the first few named; an unchanged file says nothing
     notes.clear()
     many = [task(f"t{k}", NEAR, 50 + k) for k in range(8)]

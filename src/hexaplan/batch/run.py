@@ -42,7 +42,8 @@ closed, ``batch.csv`` keeps every finished task and :class:`BatchInterrupted` is
 Resume: with ``resume=True`` a task is skipped, and nothing of it rewritten, when its run
 folder is complete (:func:`~hexaplan.rundir.check_complete`) and was planned for the same
 resolved config, or when its ``batch.csv`` row says ``refused`` or ``nothing-feasible`` with
-the same ``task_digest``. Everything else is planned again, and loses the run an earlier
+the same ``task_digest`` (a refused task is checked again, without planning, and its row takes
+the reason it has now: the task file's name and line may have changed). Everything else is planned again, and loses the run an earlier
 batch left in its folder as the batch starts: a task whose folder holds its checkpoint (each
 task's plan checkpoints into its folder, as ``hexaplan plan --out`` does: an interrupted
 task, or one whose worker died) continues from it, which gives the front of an uninterrupted
@@ -475,9 +476,27 @@ def _kept_rows(out: Path, tasks: list[BatchTask], configs: dict, digests: dict,
             else:
                 row["wall_s"] = (summary.get("timings_s") or {}).get("total")
             kept[t.id] = row | {"task_digest": digests[t.id]}
-        elif same and prev["status"] in ("refused", "nothing-feasible"):
+        elif same and prev["status"] == "nothing-feasible":
             kept[t.id] = prev
+        elif same and prev["status"] == "refused":
+            # the same task, refused again here (no planning): its reason names the task file
+            # and line it has now (a resumed batch kept "first.csv line 4" of another file)
+            reason = _refusal(configs[t.id])
+            if reason is not None:
+                kept[t.id] = prev | {"reason": reason}
     return kept
+
+
+def _refusal(config) -> str | None:
+    """:func:`~hexaplan.task.validate_task`'s one-line refusal of a task's config, or None."""
+    from ..mechanism import build_mechanism
+    from ..task import validate_task
+
+    try:
+        validate_task(config, build_mechanism(config))
+    except UserError as exc:
+        return str(exc)
+    return None
 
 
 _ADDRESS = re.compile(r"^(?:(?:tcp|tls|ws|wss|ucx)://)?(?:\[[0-9A-Fa-f:.]+\]|[^\s:/\[\]]+):(\d{1,5})/?$")
