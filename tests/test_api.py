@@ -124,7 +124,7 @@ def test_the_interface_gives_the_cli_front(small_result, saved_run, tmp_path, mo
 
 
 def test_plan_refuses_bad_overrides():
-    with pytest.raises(UserError, match="optimizer.generations"):
+    with pytest.raises(UserError, match=r"^generations must be an integer in \[0, "):
         hp.plan(generations=-1)
 
 
@@ -571,3 +571,25 @@ def test_an_empty_result_warns_why_and_workers_take_numpy_integers():
         result = hp.plan(wide, population=12, generations=3, refine=False,
                          workers=np.int64(1))
     assert len(result) == 0
+
+
+def test_an_argument_of_the_call_is_named_as_the_caller_wrote_it(small_result, tmp_path):
+    """``plan("precision", population="20")`` blamed the file ("precision.toml:
+    optimizer.population must be ..."), and load_solution's refusals named the command
+    line's --config and "this command"."""
+    with pytest.raises(UserError, match=r"^population must be an integer in \[4, 5000\], "
+                                        r"got '20'$"):
+        hp.plan("precision", population="20")
+    with pytest.raises(UserError, match=r"^seed must be an integer >= 0, got 1\.5$"):
+        hp.plan("precision", seed=1.5)
+    path = small_result.select("knee").save(tmp_path / "knee.json")
+    data = json.loads(path.read_text())
+    data["config"] = data["config"].replace("velocity = 15.0", "velocity = 30.0", 1)
+    path.write_text(json.dumps(data))
+    with pytest.raises(UserError, match="with config=$") as info:
+        hp.load_solution(path)
+    assert "--config" not in str(info.value)
+    (tmp_path / "seq.json").write_text(json.dumps({"sequence": []}))
+    with pytest.raises(UserError, match="load_solution takes one move") as info:
+        hp.load_solution(tmp_path / "seq.json")
+    assert "this command" not in str(info.value)

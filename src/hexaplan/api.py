@@ -526,7 +526,18 @@ def _planned_config(config, progress, workers, **changes) -> Config:
         config = load_config(config)
     changes = {k: v for k, v in changes.items() if v is not None}
     if changes:
-        config = parse_config(config_to_toml(config.with_optimizer(**changes)), config.source)
+        try:
+            config = parse_config(config_to_toml(config.with_optimizer(**changes)),
+                                  config.source)
+        except UserError as exc:
+            # an argument of the call, not the file: name it as the caller wrote it (it read
+            # "precision.toml: optimizer.population must be ..." for population="20")
+            text = str(exc)
+            for key in changes:
+                head = f"{config.source}: optimizer.{key} "
+                if text.startswith(head):
+                    raise UserError(f"{key} " + text[len(head):]) from None
+            raise
     for note in config_notes(config):            # what hexaplan plan prints as notes
         warnings.warn(note, UserWarning, stacklevel=3)
     return config

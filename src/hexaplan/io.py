@@ -23,7 +23,7 @@ import numpy as np
 
 from .config import Config, config_dict, config_digest, config_to_toml, parse_config, printable
 from .text import shortened
-from .errors import UserError
+from .errors import UserError, option
 from .problem import Evaluation, Problem
 from .trajectory import Layout, Spline, decode, make_spline
 from .units import MM, POSE_SCALE
@@ -429,9 +429,13 @@ def solution_from_dict(layout: Layout, data: Any, where: str) -> np.ndarray:
         raise UserError(f"{where}: a solution must be a JSON object with control_points, knots "
                         "and duration")
     if "sequence" in data and "control_points" not in data:
-        raise UserError(f"{where}: a sequence solution; this command works on one move (plot, "
-                        "simulate, evaluate and export take a sequence's stages), or give a "
-                        "stage's own solution (DIR/stages/NN-name/trajectories/*.json)")
+        raise UserError(f"{where}: a sequence solution; "
+                        + option("this command works on one move (plot, simulate, evaluate "
+                                 "and export take a sequence's stages)",
+                                 "load_solution takes one move (hexaplan evaluate judges a "
+                                 "sequence)")
+                        + ", or give a stage's own solution "
+                        "(DIR/stages/NN-name/trajectories/*.json)")
     for key in ("control_points", "knots", "duration"):
         if key not in data:
             raise UserError(f"{where}: missing key {key}")
@@ -470,11 +474,15 @@ def config_digest_problem(data: dict, config: Config) -> str | None:
 
 
 def check_config_digest(data: dict, config: Config, where: str,
-                        remedy: str = "judge the motion on a config of your own with --config") -> None:
+                        remedy: str | None = None) -> None:
     """Refuse (:class:`UserError`) a file whose embedded config :func:`config_digest_problem`
-    finds untrustworthy; the message ends with ``remedy``."""
+    finds untrustworthy; the message ends with ``remedy`` (default: judge it on a config of
+    one's own, ``--config`` or ``config=`` as the caller names it)."""
     problem = config_digest_problem(data, config)
     if problem:
+        if remedy is None:
+            remedy = ("judge the motion on a config of your own with "
+                      + option("--config", "config="))
         raise UserError(f"{where}: {problem}, so the file was edited or damaged; {remedy}")
 
 
