@@ -439,7 +439,7 @@ def test_a_signal_between_saving_rows_and_naming_them_still_names_them(config, t
             return {"w": 1}
 
     @contextlib.contextmanager
-    def client(scheduler, workers):
+    def client(scheduler, workers, log=None):
         yield Client()
 
     def run_all(client, todo, configs, out, finish):

@@ -560,10 +560,42 @@ def connect(scheduler: str):
                     f"({type(exc).__name__}: {_one_line(exc, 120)})") from None
 
 
+WORKER_LOG = "dask-workers.log"
+"""Where a local cluster's worker processes write their standard error, in the batch folder."""
+
+
 @contextlib.contextmanager
-def _client(scheduler: str | None, workers: int):
+def _stderr_to(path: Path | None):
+    """This process's standard error (file descriptor 2) sent to ``path`` (appended) meanwhile,
+    and so the standard error of the processes started meanwhile, for their whole life: a
+    local cluster's workers. A terminal's Ctrl-C goes to the whole process group, and a worker
+    that took it while Python or Dask was still importing printed its traceback over the
+    batch's one-line interruption (this process takes the interruption and closes them). No
+    file, or one that cannot be opened: nothing changes."""
+    fd = None
+    if path is not None:
+        with contextlib.suppress(OSError):
+            fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
+    if fd is None:
+        yield
+        return
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        os.dup2(fd, 2)
+        yield
+    finally:
+        sys.stderr.flush()
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(fd)
+
+
+@contextlib.contextmanager
+def _client(scheduler: str | None, workers: int, log: Path | None = None):
     """A distributed Client: on the cluster at ``scheduler``, or on a LocalCluster of
-    ``workers`` processes made (and closed) here."""
+    ``workers`` processes made (and closed) here, whose standard error goes to ``log``
+    (:func:`_stderr_to`)."""
     from distributed import Client, LocalCluster
 
     if scheduler:
@@ -582,10 +614,11 @@ def _client(scheduler: str | None, workers: int):
     try:
         deferred = _SignalsDeferred()
         try:
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   host="127.0.0.1", dashboard_address=":0",
-                                   silence_logs=logging.CRITICAL, env=dict(BLAS_ENV),
-                                   preload=["hexaplan.batch.worker"])
+            with _stderr_to(log):
+                cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
+                                       processes=True, host="127.0.0.1", dashboard_address=":0",
+                                       silence_logs=logging.CRITICAL, env=dict(BLAS_ENV),
+                                       preload=["hexaplan.batch.worker"])
         except BaseException as exc:
             deferred.deliver()
             if not isinstance(exc, RuntimeError):
@@ -803,7 +836,7 @@ def plan_batch(config: Config, tasks: list[BatchTask] | str | Path, out_dir: str
                             "skipped": len(skipped), "workers": 0})
                 else:
                     t_cluster = time.perf_counter()
-                    with _client(scheduler, workers) as client:
+                    with _client(scheduler, workers, log=out / WORKER_LOG) as client:
                         nthreads = client.nthreads()          # {worker address: threads}
                         n_workers = len(nthreads)
                         threads = sorted({int(n) for n in nthreads.values()})
