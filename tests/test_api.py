@@ -593,3 +593,19 @@ def test_an_argument_of_the_call_is_named_as_the_caller_wrote_it(small_result, t
     with pytest.raises(UserError, match="load_solution takes one move") as info:
         hp.load_solution(tmp_path / "seq.json")
     assert "this command" not in str(info.value)
+
+
+def test_a_plan_into_an_earlier_runs_folder_clears_it_as_it_starts(small_result, tmp_path):
+    """plan(out=) of a folder that held a complete run, interrupted or never saved, left that
+    run passing for complete beside the new checkpoint (a trial's select handed out its
+    motion): as the command does, its outputs go as the run starts, with a warning, and its
+    config.toml stays; save() writes the new run's."""
+    folder = small_result.save(tmp_path / "run", report=False)
+    config = (folder / "config.toml").read_text()
+    with pytest.warns(UserWarning, match="held an earlier run, whose outputs are removed"):
+        again = hp.plan(python_built_default(), out=folder, **BUDGET)
+    assert not (folder / "front.json").exists() and not (folder / "manifest.json").exists()
+    assert (folder / "config.toml").read_text() == config
+    assert (folder / "checkpoint.bin").is_file()
+    again.save(folder, report=False)
+    assert (folder / "manifest.json").is_file()

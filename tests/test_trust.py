@@ -247,7 +247,13 @@ def test_a_plan_into_an_earlier_runs_folder_leaves_none_of_its_outputs(tmp_path,
         (out / name).parent.mkdir(parents=True, exist_ok=True)
         (out / name).write_text(text)
     (out / "notes.txt").write_text("the user's own file")
+    # files of such names without their selection beside them are not hexaplan's: they stay
+    (out / "selected-mynotes.csv").write_text("mine")
+    (out / "selected-photos-figures").mkdir()
+    (out / "selected-photos-figures" / "keep.png").write_text("mine")
     assert main(["plan", "--out", str(out)] + SMALL) == 0, capsys.readouterr().err
+    assert (out / "selected-mynotes.csv").read_text() == "mine"
+    assert (out / "selected-photos-figures" / "keep.png").read_text() == "mine"
     for name in ("figures", "simulations", "report.html", "trajectories/min_time.sim",
                  "selected-knee.json", "selected-knee.sim", "selected-knee.csv",
                  "selected-knee.setpoints.csv", "selected-knee.setpoints.json",
@@ -266,6 +272,7 @@ def test_a_plan_interrupted_in_an_earlier_runs_folder_leaves_it_incomplete(run_f
     starts; its config.toml stays until the new run writes its own (the resuming command may
     name it), and --resume finishes the new run."""
     folder = copy(run_folder, tmp_path / "run")
+    (folder / "selected-knee.json").write_text("{}")        # as select and export write them
     (folder / "selected-knee.setpoints.csv").write_text("t_s\n")
     before = (folder / "config.toml").read_text()
     faster = config_file(tmp_path, before, **{"velocity = 15.0": "velocity = 18.0"})
@@ -274,7 +281,7 @@ def test_a_plan_interrupted_in_an_earlier_runs_folder_leaves_it_incomplete(run_f
     monkeypatch.delenv("HEXAPLAN_TEST_SIGNAL")
     assert (folder / "checkpoint.bin").is_file()
     for name in ("manifest.json", "front.json", "front.csv", "summary.json", "trajectories",
-                 "selected-knee.setpoints.csv"):
+                 "selected-knee.json", "selected-knee.setpoints.csv"):
         assert not (folder / name).exists(), f"{name} of the earlier run is still there"
     assert (folder / "config.toml").read_text() == before
     capsys.readouterr()

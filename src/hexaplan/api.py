@@ -447,7 +447,9 @@ def plan(config: Config | str | Path | None = None, *, out: str | Path | None = 
     out : path, optional
         Folder for the checkpoint (``--resume``); :meth:`PlanResult.save` writes the rest.
         It is locked while the run works in it, as ``hexaplan plan`` locks its folder: a
-        folder in use by another run is refused (:class:`UserError` naming the holder).
+        folder in use by another run is refused (:class:`UserError` naming the holder). An
+        earlier run's outputs there are removed as the run starts, with a warning (its
+        ``config.toml`` stays), as the command does.
     algorithm, population, generations, seed, refine
         Override the config's optimiser settings.
     progress : callable, optional
@@ -482,11 +484,33 @@ def plan(config: Config | str | Path | None = None, *, out: str | Path | None = 
                         "hexaplan.plan_sequence")
     folder = _folder(out, "out")
     with _locked(folder, "hexaplan.plan()"):
-        result = PlanResult(run=run_plan(config, folder, resume=resume, progress=progress,
-                                         workers=workers))
+        result = PlanResult(run=run_plan(config, folder, resume=resume,
+                                         progress=_clearing(folder, progress), workers=workers))
     if not len(result):
         _warn_nothing_found(result.run)
     return result
+
+
+def _clearing(folder: Path | None, progress, stages: list[str] | None = None):
+    """``progress``, which first clears an earlier run's outputs in ``folder`` as the run
+    starts, as ``hexaplan plan`` does (:func:`hexaplan.rundir.clear_as_it_starts`), with a
+    warning when there was one: an interrupted ``plan(out=...)`` left the earlier run passing
+    for complete beside its checkpoint (a trial's select handed out its motion)."""
+    if folder is None:
+        return progress
+    import warnings
+
+    from .rundir import clear_as_it_starts
+
+    start = clear_as_it_starts(folder, stages, cleared=lambda where: warnings.warn(
+        f"{where}: held an earlier run, whose outputs are removed as this run starts (its "
+        "config.toml stays); save() writes this run's", UserWarning, stacklevel=5))
+
+    def each(record: dict) -> None:
+        start(record)
+        if progress is not None:
+            progress(record)
+    return each
 
 
 def _warn_nothing_found(run) -> None:
@@ -734,7 +758,11 @@ def plan_sequence(config: Config | str | Path | None = None, *, out: str | Path 
     if not config.is_sequence:
         raise UserError(f"{config.source}: a single move, not a sequence: plan it with "
                         "hexaplan.plan")
+    from .optimize.sequence import stage_folder
+
     folder = _folder(out, "out")
+    stages = [stage_folder(k, s.name) for k, s in enumerate(config.task.stages)]
     with _locked(folder, "hexaplan.plan_sequence()"):
-        return SequencePlanResult(run=run_sequence(config, folder, resume=resume,
-                                                   progress=progress, workers=workers))
+        return SequencePlanResult(run=run_sequence(
+            config, folder, resume=resume, progress=_clearing(folder, progress, stages),
+            workers=workers))

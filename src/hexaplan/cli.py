@@ -726,6 +726,7 @@ def _plan_locked(args, out: Path, config) -> int:
     from .optimize.run import Interrupted, plan, terminate_as_interrupt
     from .output import write_run
     from .progress import RunProgress
+    from .rundir import clear_as_it_starts
     from .signals import finished
     from .testhooks import signal_hook
 
@@ -746,7 +747,7 @@ def _plan_locked(args, out: Path, config) -> int:
         with terminate_as_interrupt():
             hook({"header": True})
             warm = _ReportWarmUp(enabled=not args.no_report)
-            start = _clear_as_it_starts(out)
+            start = clear_as_it_starts(out)
             try:
                 with RunProgress(enabled=not args.quiet) as bar:
                     def progress(rec):
@@ -791,29 +792,6 @@ def _plan_locked(args, out: Path, config) -> int:
     return 0
 
 
-def _clear_as_it_starts(out: Path, stages: list[str] | None = None):
-    """A function of a plan's progress records that, at the first (its search under way: a
-    resumed checkpoint accepted), clears the earlier run's outputs in ``out`` once, and a
-    sequence's stage folder (``stages``) at its stage's first
-    (:func:`hexaplan.rundir.clear_run`; its ``config.toml`` stays, since the command that
-    resumes this run may name it): a re-plan interrupted in its search left the earlier run
-    passing for complete beside the new checkpoint, and a trial's select and export handed
-    out the earlier motion, planned on other limits."""
-    from .rundir import clear_run
-
-    done: set = set()
-
-    def start(rec: dict) -> None:
-        if None not in done:
-            done.add(None)
-            clear_run(out, stages=stages, keep=("config.toml",))
-        k = rec.get("sequence_stage")
-        if stages is not None and isinstance(k, int) and k not in done:
-            done.add(k)                          # a sequence's stage, as its own plan starts
-            clear_run(out / stages[k], keep=("config.toml",))
-    return start
-
-
 def _interrupted_after_plan(out: Path, result, writing: bool, simulating: bool):
     """The interruption of ``plan`` once its search, refinement and certification are done:
     before or while the run folder is written (``writing``: write_run was called), or after:
@@ -842,6 +820,7 @@ def _plan_sequence(args, out: Path, config) -> int:
     from .optimize.run import Interrupted, terminate_as_interrupt
     from .optimize.sequence import plan_sequence, stage_folder
     from .progress import RunProgress
+    from .rundir import clear_as_it_starts
     from .sequences import write_sequence_run
     from .signals import finished
 
@@ -853,7 +832,7 @@ def _plan_sequence(args, out: Path, config) -> int:
     try:
         with terminate_as_interrupt():
             try:
-                start = _clear_as_it_starts(out, [stage_folder(k, n) for k, n in enumerate(names)])
+                start = clear_as_it_starts(out, [stage_folder(k, n) for k, n in enumerate(names)])
                 with RunProgress(enabled=not args.quiet) as bar:
                     def progress(rec):
                         start(rec)

@@ -12,8 +12,8 @@
   do not match it, naming what is missing.
 * **No leftovers.** When a run starts in a folder that holds an earlier run's results, and
   again when it writes its own, the earlier run's outputs (:data:`RUN_FILES`,
-  :data:`RUN_FOLDERS`, :data:`RUN_PATTERNS`: its front, trajectories, figures, report,
-  simulations and selections) are removed (:func:`clear_run`), so that a report never shows
+  :data:`RUN_FOLDERS`, :data:`RUN_PATTERNS`, :data:`SELECTION_OUTPUTS`: its front,
+  trajectories, figures, report, simulations and selections) are removed (:func:`clear_run`), so that a report never shows
   another run's figures or simulations, and an interrupted run never leaves the earlier one
   passing for complete. Files of other names are left alone.
 """
@@ -27,8 +27,9 @@ import socket
 import sys
 import time
 from pathlib import Path
+from typing import Callable
 
-from .errors import UserError
+from .errors import UserError, option
 from .io import read_json, write_json
 
 __all__ = ["RunLock", "write_manifest", "check_complete", "clear_manifest", "clear_run",
@@ -42,12 +43,16 @@ RUN_FILES = ("front.csv", "front.json", "config.toml", "history.csv", "summary.j
 RUN_FOLDERS = ("trajectories", "figures", "simulations")
 """The folders they make (a sequence's ``stages/`` is cleared stage by stage; see
 :func:`clear_run`)."""
-RUN_PATTERNS = ("selected-*.json", "selected-*.sim", "selected-*.csv", "selected-*-figures")
-"""Files that commands add to a run folder (``hexaplan select``'s default output, and what
-``simulate``, ``evaluate``, ``export`` and ``plot`` write beside one by default: the
-``.sim/`` folder, ``.csv``, ``.setpoints.csv`` or ``.setpoints.json`` and ``-figures/``):
-they belong to that run's front and go with it (a trial found an earlier run's setpoints
-left in a folder that then held another run)."""
+RUN_PATTERNS = ("selected-*.json", "selected-*.sim")
+"""Files that commands add to a run folder (``hexaplan select``'s default output, and the
+folder ``hexaplan simulate`` writes beside one by default): they belong to that run's front
+and go with it."""
+SELECTION_OUTPUTS = (".csv", ".setpoints.csv", "-figures")
+"""What ``evaluate``, ``export`` and ``plot`` write beside a selection ``selected-K.json`` by
+default (``selected-K.csv``, ``selected-K.setpoints.csv``, ``selected-K-figures/``; the
+``.setpoints.json`` is one of :data:`RUN_PATTERNS`): they go with the selection (a trial found
+an earlier run's setpoints left in a folder that then held another run). Files of those
+names without their selection beside them are not hexaplan's to remove, and stay."""
 
 
 def _alive(pid: int) -> bool:
@@ -101,7 +106,7 @@ class RunLock:
                    f"{holder.get('host', '?')}, since {holder.get('started', '?')})"
                    if holder else "another process")
             raise UserError(f"{self.folder}: is in use by {who}; wait for it to finish or use "
-                            "another --out folder") from None
+                            f"another {option('--out', 'folder')}") from None
         old = self._read(fd)
         pid = old.get("pid")
         if pid is not None and pid != os.getpid():
@@ -164,7 +169,7 @@ def clear_manifest(folder: str | Path) -> None:
 
 
 def clear_run(folder: str | Path, stages: list[str] | None = None,
-              keep: tuple[str, ...] = ()) -> None:
+              keep: tuple[str, ...] = ()) -> bool:
     """Mark ``folder`` incomplete and, when it holds an earlier run (a manifest, a summary or a
     front), remove that run's outputs (:data:`RUN_FILES`, :data:`RUN_FOLDERS`,
     :data:`RUN_PATTERNS`: a solution selected from the old front is not on the new one)
@@ -175,7 +180,8 @@ def clear_run(folder: str | Path, stages: list[str] | None = None,
     folder keeps no stage folder, and a sequence's keeps no top-level checkpoint (a single
     move's) and only its own stage folders: hexaplan's stage folders of another sequence go.
     The :data:`RUN_FILES` named in ``keep`` stay (a plan clears the folder as it starts, and
-    keeps ``config.toml``, which its own command may read again to resume)."""
+    keeps ``config.toml``, which its own command may read again to resume). Returns whether
+    the folder held an earlier run."""
     import shutil
 
     folder = Path(folder)
@@ -184,10 +190,18 @@ def clear_run(folder: str | Path, stages: list[str] | None = None,
     try:
         _clear_other_kind(folder, stages)
         if not earlier:
-            return
+            return False
         for name in RUN_FILES:
             if name not in keep:
                 (folder / name).unlink(missing_ok=True)
+        for selection in folder.glob("selected-*.json"):
+            stem = selection.name[:-len(".json")]
+            for suffix in SELECTION_OUTPUTS:
+                path = folder / f"{stem}{suffix}"
+                if path.is_dir() and not path.is_symlink():
+                    shutil.rmtree(path)
+                elif path.is_file() or path.is_symlink():
+                    path.unlink()
         for pattern in RUN_PATTERNS:
             for path in folder.glob(pattern):
                 if path.is_dir() and not path.is_symlink():
@@ -203,6 +217,34 @@ def clear_run(folder: str | Path, stages: list[str] | None = None,
     except OSError as exc:
         raise UserError(f"{folder}: cannot clear the earlier run's files: "
                         f"{exc.strerror or exc}") from None
+    return True
+
+
+def clear_as_it_starts(out: Path, stages: list[str] | None = None,
+                       cleared: Callable[[Path], None] | None = None):
+    """A function of a plan's progress records that, at the first (its search under way: a
+    resumed checkpoint accepted), clears the earlier run's outputs in ``out`` once, and a
+    sequence's stage folder (``stages``) at its stage's first (:func:`clear_run`; the
+    ``config.toml`` stays, since the command that resumes this run may name it); ``cleared``
+    is told each folder that held an earlier run. A re-plan interrupted in its search left
+    the earlier run passing for complete beside the new checkpoint, and a trial's select and
+    export handed out the earlier motion, planned on other limits."""
+    out = Path(out)
+    done: set = set()
+
+    def start(rec: dict) -> None:
+        targets = []
+        if None not in done:
+            done.add(None)
+            targets.append((out, stages))
+        k = rec.get("sequence_stage")
+        if stages is not None and isinstance(k, int) and k not in done:
+            done.add(k)                          # a sequence's stage, as its own plan starts
+            targets.append((out / stages[k], None))
+        for folder, kinds in targets:
+            if clear_run(folder, stages=kinds, keep=("config.toml",)) and cleared is not None:
+                cleared(folder)
+    return start
 
 
 def _clear_other_kind(folder: Path, stages: list[str] | None) -> None:
