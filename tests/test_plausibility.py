@@ -110,6 +110,13 @@ def test_a_force_from_the_external_load_names_the_load_not_a_limit_in_kn():
     notes = plausibility.limit_notes(wrong, build_mechanism(wrong))
     assert len(notes) == 1 and "without the external load" in notes[0], notes
     assert "kN would be" not in notes[0]
+    # far past any limit read in kN (a moment of 5e7 N m), and beside a note on another
+    # part of the machine, the load is still named
+    huge = _with(load_config(), external_moment=(0.0, 0.0, 5.0e7))
+    notes = plausibility.limit_notes(huge, build_mechanism(huge))
+    assert len(notes) == 1 and "without the external load" in notes[0], notes
+    notes = plausibility.limit_notes(huge, build_mechanism(huge), kn=False)
+    assert len(notes) == 1 and "without the external load" in notes[0], notes
     # the same excess from a small limit keeps the kN note
     typo = dataclasses.replace(wrong, limits=dataclasses.replace(wrong.limits, force=3.5))
     typo = _with(typo, external_force=(0.0, 0.0, 0.0))

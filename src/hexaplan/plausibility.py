@@ -145,8 +145,7 @@ def unit_notes(config: Config, mechanism=None) -> list[str]:
     # a machine note (gravity in mm/s^2, joints in metres ...) explains a static force far
     # above the limit: the force limit's own note would then ask for a limit a thousand
     # times larger as well (a trial's gravity of 9810 got both)
-    return (machine + angle_notes(config)
-            + limit_notes(config, None if machine else mech))
+    return machine + angle_notes(config) + limit_notes(config, mech, kn=not machine)
 
 
 CONE_LEAST_DEG = float(np.pi)
@@ -200,7 +199,7 @@ def _unloaded_peak(config: Config, mechanism) -> float:
         return float(np.max(np.abs(static_forces(bare, pose_to_si(config.task.start)[None]))))
 
 
-def limit_notes(config: Config, mechanism=None) -> list[str]:
+def limit_notes(config: Config, mechanism=None, kn: bool = True) -> list[str]:
     """Limits whose value reads as one in another unit:
 
     * a joint-angle limit in degrees small enough to be one meant in radians
@@ -210,9 +209,9 @@ def limit_notes(config: Config, mechanism=None) -> list[str]:
       millisecond (:data:`QUICKEST_REACH_S`): most likely one in m/s;
     * a force limit that the static force at the task's start exceeds ten times over and
       that would hold it read in kN (:data:`FORCE_SHORT`, with ``mechanism``): most likely
-      one in kN (:func:`unit_notes` leaves ``mechanism`` out when a note on the machine
-      already explains the force; when the machine without its external load is within the
-      limit, the note names the load instead).
+      one in kN (not with ``kn=False``: :func:`unit_notes` leaves it out when a note on the
+      machine already explains the force); when the machine without its external load is
+      within the limit, whatever the excess, the note names the load instead.
     """
     notes = []
     lim = config.limits
@@ -234,9 +233,11 @@ def limit_notes(config: Config, mechanism=None) -> list[str]:
         with np.errstate(all="ignore"):
             tau = np.abs(static_forces(mechanism, pose_to_si(config.task.start)[None]))
         peak, force = float(np.max(tau)), float(lim.force)
-        if np.isfinite(peak) and 0 < force and FORCE_SHORT * force < peak <= 1e3 * force:
+        if np.isfinite(peak) and 0 < force and FORCE_SHORT * force < peak:
             kappa = _start_condition(config, mechanism)
-            if kappa > NEAR_SINGULAR_START:
+            if peak > 1e3 * force and not any(mechanism.external_wrench):
+                pass                             # beyond a limit read in kN: no reading of it
+            elif kappa > NEAR_SINGULAR_START:
                 # the geometry, not the unit: near a singular pose small loads need large
                 # forces (a trial's two legs on the same joints read as a limit in kN)
                 notes.append(f"limits.force = {force:g}: the legs hold {peak:.4g} N at rest at "
@@ -251,7 +252,7 @@ def limit_notes(config: Config, mechanism=None) -> list[str]:
                              f"the start, and within the limit without the external load "
                              f"(mechanism.external_force, external_moment): it is what exceeds "
                              f"the limit (forces are in N, moments in N m)")
-            else:
+            elif kn and peak <= 1e3 * force:
                 notes.append(f"limits.force = {force:g}: forces are in N, and the legs hold "
                              f"{peak:.4g} N at rest at the start ({force:g} kN would be "
                              f"{force * 1e3:g} N)")

@@ -50,7 +50,7 @@ from .errors import UserError
 from .kinematics import jacobian, leg_lengths
 from .mechanism import Mechanism
 from .units import MM, pose_to_si
-from .text import beyond, sig
+from .text import beyond, exact, sig
 
 __all__ = ["TaskReport", "analyse_task", "rest_to_rest_time", "validate_task", "validate_machine",
            "hypervolume_box", "straight_path", "static_profile", "PATH_SAMPLES"]
@@ -401,10 +401,10 @@ def _validate_move(config: Config, mech: Mechanism, bounds_key: str = "trajector
         # shows as many digits as it takes to read beyond it
         if stroke[worst] > lim.stroke * (1.0 + ON_LIMIT):
             raise UserError(f"{src}: {name} needs {beyond(stroke[worst], lim.stroke)} mm of "
-                            f"stroke on leg {worst + 1}; the limit is {lim.stroke:g} mm")
+                            f"stroke on leg {worst + 1}; the limit is {exact(lim.stroke)} mm")
         if stroke[worst] >= lim.stroke * (1.0 - ON_LIMIT):
             raise _on_limit(src, name, f"leg {worst + 1} at its full stroke "
-                                        f"({stroke[worst]:.10g} mm of {lim.stroke:g})")
+                                        f"({stroke[worst]:.10g} mm of {exact(lim.stroke)})")
         tau = static_forces(mech, pose)
         if not np.isfinite(tau).all():
             raise UserError(f"{src}: {name}: the static actuator forces are not finite "
@@ -414,10 +414,10 @@ def _validate_move(config: Config, mech: Mechanism, bounds_key: str = "trajector
             raise UserError(f"{src}: {name} needs a static force of "
                             f"{beyond(abs(tau[k]), lim.force, 6, 'g')} N on actuator {k + 1}, "
                             f"{beyond(100 * abs(tau[k]) / lim.force, 100.0)}% of the force "
-                            f"limit {lim.force:g} N")
+                            f"limit {exact(lim.force)} N")
         if abs(tau[k]) >= lim.force * (1.0 - ON_LIMIT):
             raise _on_limit(src, name, f"actuator {k + 1} at the force limit "
-                                        f"({abs(tau[k]):.6g} N of {lim.force:g}) at rest")
+                                        f"({abs(tau[k]):.10g} N of {exact(lim.force)}) at rest")
         prof = static_profile(mech, pose[None])
         for c in geometric:
             if c.key == "stroke":

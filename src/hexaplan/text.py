@@ -63,6 +63,13 @@ def beyond(value: float, limit: float, least: int = 1, kind: str = "f") -> str:
     return repr(value)
 
 
+def exact(value: float) -> str:
+    """``value`` as ``%g`` writes it when that reads back as the same number, else as the
+    shortest text that does: a limit of 99.99996 is not "100" beside a value past it."""
+    short = f"{value:g}"
+    return short if float(short) == value else repr(float(value))
+
+
 def printable(text: str) -> str:
     """``text`` with control characters (ANSI escapes, newlines, ...) shown escaped, so that
     a name or a value echoed to a terminal cannot drive it."""
