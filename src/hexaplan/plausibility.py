@@ -187,16 +187,19 @@ def _start_condition(config: Config, mechanism) -> float:
     return kappa if np.isfinite(kappa) else float("inf")
 
 
-def _unloaded_peak(config: Config, mechanism) -> float:
-    """The largest static actuator force (N) at the task's start without the external load."""
+def _start_peak(config: Config, mechanism, loaded: bool = True) -> float:
+    """The largest static actuator force (N) at the task's start (without the external load
+    unless ``loaded``)."""
     import dataclasses
 
     from .dynamics import static_forces
     from .units import pose_to_si
 
-    bare = dataclasses.replace(mechanism, external_wrench=np.zeros(6))
+    if not loaded:
+        mechanism = dataclasses.replace(mechanism, external_wrench=np.zeros(6))
     with np.errstate(all="ignore"):
-        return float(np.max(np.abs(static_forces(bare, pose_to_si(config.task.start)[None]))))
+        tau = static_forces(mechanism, pose_to_si(config.task.start)[None])
+    return float(np.max(np.abs(tau)))
 
 
 def limit_notes(config: Config, mechanism=None, kn: bool = True) -> list[str]:
@@ -227,12 +230,7 @@ def limit_notes(config: Config, mechanism=None, kn: bool = True) -> list[str]:
                      f"it from rest in {velocity / acceleration * 1e3:.3g} ms ({velocity:g} m/s "
                      f"would be {velocity * 1e3:g} mm/s)")
     if mechanism is not None:
-        from .dynamics import static_forces
-        from .units import pose_to_si
-
-        with np.errstate(all="ignore"):
-            tau = np.abs(static_forces(mechanism, pose_to_si(config.task.start)[None]))
-        peak, force = float(np.max(tau)), float(lim.force)
+        peak, force = _start_peak(config, mechanism), float(lim.force)
         if np.isfinite(peak) and 0 < force and FORCE_SHORT * force < peak:
             kappa = _start_condition(config, mechanism)
             if peak > 1e3 * force and not any(mechanism.external_wrench):
@@ -244,7 +242,7 @@ def limit_notes(config: Config, mechanism=None, kn: bool = True) -> list[str]:
                              f"the start because it is near a singular pose (the scaled "
                              f"Jacobian's condition number there is {kappa:.3g}): the joints' "
                              f"layout, not the force limit, is the likely cause")
-            elif any(mechanism.external_wrench) and _unloaded_peak(config, mechanism) <= force:
+            elif any(mechanism.external_wrench) and _start_peak(config, mechanism, loaded=False) <= force:
                 # the external load, not the limit's unit: without it the legs hold the
                 # machine within the limit (a trial's external force 1000 times too large got
                 # the limit's kN note)

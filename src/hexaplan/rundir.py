@@ -13,9 +13,9 @@
 * **No leftovers.** When a run starts in a folder that holds an earlier run's results, and
   again when it writes its own, the earlier run's outputs (:data:`RUN_FILES`,
   :data:`RUN_FOLDERS`, :data:`RUN_PATTERNS`, :data:`SELECTION_OUTPUTS`: its front,
-  trajectories, figures, report, simulations and selections) are removed (:func:`clear_run`), so that a report never shows
-  another run's figures or simulations, and an interrupted run never leaves the earlier one
-  passing for complete. Files of other names are left alone.
+  trajectories, figures, report, simulations and selections) are removed (:func:`clear_run`),
+  so that a report never shows another run's figures or simulations, and an interrupted run
+  never leaves the earlier one passing for complete. Files of other names are left alone.
 """
 
 from __future__ import annotations
@@ -194,20 +194,18 @@ def clear_run(folder: str | Path, stages: list[str] | None = None,
         for name in RUN_FILES:
             if name not in keep:
                 (folder / name).unlink(missing_ok=True)
+        def remove(path: Path) -> None:          # a folder with its files, a file, a link
+            if path.is_dir() and not path.is_symlink():
+                shutil.rmtree(path)
+            else:
+                path.unlink(missing_ok=True)
         for selection in folder.glob("selected-*.json"):
             stem = selection.name[:-len(".json")]
             for suffix in SELECTION_OUTPUTS:
-                path = folder / f"{stem}{suffix}"
-                if path.is_dir() and not path.is_symlink():
-                    shutil.rmtree(path)
-                elif path.is_file() or path.is_symlink():
-                    path.unlink()
+                remove(folder / f"{stem}{suffix}")
         for pattern in RUN_PATTERNS:
             for path in folder.glob(pattern):
-                if path.is_dir() and not path.is_symlink():
-                    shutil.rmtree(path)
-                else:
-                    path.unlink(missing_ok=True)
+                remove(path)
         for name in RUN_FOLDERS:
             path = folder / name
             if path.is_symlink():

@@ -42,9 +42,9 @@ closed, ``batch.csv`` keeps every finished task and :class:`BatchInterrupted` is
 Resume: with ``resume=True`` a task is skipped, and nothing of it rewritten, when its run
 folder is complete (:func:`~hexaplan.rundir.check_complete`) and was planned for the same
 resolved config, or when its ``batch.csv`` row says ``refused`` or ``nothing-feasible`` with
-the same ``task_digest`` (a refused task is checked again, without planning, and its row takes
-the reason it has now: the task file's name and line may have changed). Everything else is planned again, and loses the run an earlier
-batch left in its folder as the batch starts: a task whose folder holds its checkpoint (each
+the same ``task_digest`` (a refused task is checked again, without planning, and its row
+takes the reason it has now: the task file's name and line may have changed). Everything else
+is planned again, and loses the run an earlier batch left in its folder as the batch starts: a task whose folder holds its checkpoint (each
 task's plan checkpoints into its folder, as ``hexaplan plan --out`` does: an interrupted
 task, or one whose worker died) continues from it, which gives the front of an uninterrupted
 plan; the others start afresh. A batch that is not resumed starts every task afresh.
@@ -338,17 +338,14 @@ def run_task(config: Config, task_id: str, out_dir: str) -> dict:
         :class:`UserError` (the folder in use, a disk that is full) the row ``error``. Other
         exceptions propagate (Dask retries the task, then the client records ``error``).
     """
-    from ..mechanism import build_mechanism
     from ..output import write_run
-    from ..task import validate_task
 
     t0, cpu0 = time.perf_counter(), time.thread_time()
     folder = Path(out_dir) / task_id
     worker = {"host": socket.gethostname(), "pid": os.getpid(), "resumed_from": None}
-    try:
-        validate_task(config, build_mechanism(config))
-    except UserError as exc:
-        row = _empty_row(task_id, "refused", str(exc))
+    refusal = _refusal(config)
+    if refusal is not None:
+        row = _empty_row(task_id, "refused", refusal)
         _drop_earlier_run(folder)
     else:
         try:
