@@ -290,7 +290,7 @@ def test_report_of_a_sequence_builds_each_stage_and_animate_refuses_it(planned, 
     for s in summary["stages"]:
         assert f'href="{s["folder"]}/report.html"' in page
     for name, e in summary["extremes"].items():
-        assert f"<td>{name}</td>" in page
+        assert f"<td class=\"l\">{name}</td>" in page
     assert (out / "figures" / "pareto.png").read_bytes()[:4] == b"\x89PNG"
     # its members are whole sequences, and the title says so
     count = len(json.loads((out / "front.json").read_text()))

@@ -401,7 +401,13 @@ def render_html(run: RunData, figures: list[Figure]) -> str:
         "machine_js": _asset("machine.js"),
         "viewer_js": _asset("viewer.js"),
     }
-    return re.sub(r"\{\{(\w+)\}\}", lambda m: parts[m.group(1)], _asset("template.html"))
+    return fill("template.html", parts)
+
+
+def fill(template: str, parts: dict[str, str]) -> str:
+    """The page template ``template`` (a file of this package) with each ``{{name}}`` replaced
+    by ``parts[name]`` (already HTML)."""
+    return re.sub(r"\{\{(\w+)\}\}", lambda m: parts[m.group(1)], _asset(template))
 
 
 def write_html(run: RunData, figures: list[Figure]) -> Path:

@@ -11,12 +11,28 @@ table of the extremes and links to the stage reports.
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 
 __all__ = ["build_sequence_report"]
+
+
+@dataclass(frozen=True)
+class SequenceFront:
+    """What :func:`~hexaplan.report.figures.pareto_figure` draws of a run
+    (:class:`~hexaplan.report.data.RunData`), for a sequence's front: no reference
+    solutions (the [reference] table is of one move)."""
+
+    F: np.ndarray
+    """(n, 3) objectives of the whole sequences: time, energy, jerk."""
+    extremes: dict[str, int]
+    """Front index of each extreme."""
+    summary: dict
+    """The sequence's ``summary.json`` (its lower bounds)."""
+    reference: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    reference_label: str = "reference"
 
 
 def _front(folder: Path) -> tuple[np.ndarray, list[dict]]:
@@ -69,8 +85,7 @@ def build_sequence_report(folder: str | Path, progress=None) -> list[Path]:
     extremes = {name: int(e["index"]) for name, e in (summary.get("extremes") or {}).items()
                 if isinstance(e, dict) and isinstance(e.get("index"), int)
                 and 0 <= e["index"] < len(F)}
-    run = SimpleNamespace(F=F, reference=np.zeros((0, 3)), reference_label="reference",
-                          extremes=extremes, summary=summary)
+    run = SequenceFront(F, extremes, summary)
     with new_files_removed_on_failure(folder):
         figures = []
         if len(F):
@@ -88,7 +103,7 @@ def build_sequence_report(folder: str | Path, progress=None) -> list[Path]:
 
 def _page(folder: Path, summary: dict, front: list, F: np.ndarray, extremes: dict,
           figures: list) -> str:
-    from .html import _e, _figures, _num
+    from .html import _e, _figures, _num, fill
 
     stages = [s for s in summary.get("stages", []) if isinstance(s, dict)]
     names = [str(s.get("name", "")) for s in stages]
@@ -101,10 +116,10 @@ def _page(folder: Path, summary: dict, front: list, F: np.ndarray, extremes: dic
         members = front[i].get("members") if isinstance(front[i], dict) else None
         chosen = (", ".join(f"{_e(n)} #{_e(str(m))}" for n, m in zip(names, members))
                   if isinstance(members, list) else "–")
-        rows.append(f"<tr><td>{_e(name)}</td><td>{_num(F[i, 0], 5)}</td><td>{_num(F[i, 1], 4)}"
-                    f"</td><td>{_num(F[i, 2], 4)}</td><td>{chosen}</td></tr>")
-    table = ("<table><tr><th>extreme</th><th>t (s)</th><th>E (J)</th><th>max jerk "
-             "(mm/s³)</th><th>stage motions (front index)</th></tr>" + "".join(rows)
+        rows.append(f"<tr><td class=\"l\">{_e(name)}</td><td>{_num(F[i, 0], 5)}</td><td>{_num(F[i, 1], 4)}"
+                    f"</td><td>{_num(F[i, 2], 4)}</td><td class=\"l\">{chosen}</td></tr>")
+    table = ("<table><tr><th class=\"l\">extreme</th><th>t (s)</th><th>E (J)</th><th>max jerk "
+             "(mm/s³)</th><th class=\"l\">stage motions (front index)</th></tr>" + "".join(rows)
              + "</table>") if rows else '<p class="note">The front is empty: no feasible ' \
         'sequence was found (see each stage\'s report).</p>'
     hv = summary.get("hypervolume")
@@ -113,11 +128,7 @@ def _page(folder: Path, summary: dict, front: list, F: np.ndarray, extremes: dic
             + (f", hypervolume {hv:.4f}" if isinstance(hv, (int, float)) else "")
             + (f"; dwells {', '.join(_num(float(d), 4) for d in dwell)} s" if dwell else ""))
     title = f"{summary.get('mechanism', '')}: sequence report"
-    return (f"<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\"><title>{_e(title)}"
-            "</title><style>body{font-family:sans-serif;max-width:1100px;margin:2em auto;"
-            "padding:0 1em}table{border-collapse:collapse}td,th{border:1px solid #ccc;"
-            "padding:.25em .6em;text-align:right}th{background:#f3f3f3}img{max-width:100%}"
-            ".note{color:#555}</style></head><body>"
-            f"<h1>{_e(title)}</h1><p>{_e(head)}</p><h2>Extremes</h2>{table}"
-            f"<h2>Stages</h2><ul>{links}</ul><h2>Figures</h2>{_figures(figures, folder)}"
-            "</body></html>\n")
+    version = (summary.get("versions") or {}).get("hexaplan") or ""
+    return fill("sequence.html", {"version": _e(version), "title": _e(title),
+                                  "subtitle": _e(head), "extremes": table, "stages": links,
+                                  "figures": _figures(figures, folder)})
