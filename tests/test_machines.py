@@ -211,6 +211,12 @@ def assert_every_command_ran(result: dict) -> None:
         assert cert["passed"] is True and cert["samples"] >= 2 and cert["max_spacing_s"] > 0
         assert cert["certified_utilisation"] == record["certified_utilisation"]
         assert max(cert["certified_utilisation"].values()) <= 1.0
+        # its table's rate is that of its rows (a motion under 2 s has 2000, above 1 kHz)
+        times = np.loadtxt(run / "trajectories" / f"{extreme}.csv", delimiter=",",
+                           skiprows=1, usecols=0)
+        table = record["trajectory_csv"]
+        assert table["samples"] == len(times) >= 2000
+        assert table["rate_hz"] == pytest.approx(1.0 / np.diff(times).mean(), rel=1e-9)
 
 
 def assert_no_reference(result: dict) -> None:

@@ -1181,7 +1181,11 @@ def test_a_long_motions_trajectory_table_is_capped_not_gigabytes(tmp_path, monke
             rows = sum(1 for line in fh if line[:1].isdigit())
         rate = meta["trajectory_csv"]["rate_hz"]
         assert meta["trajectory_csv"]["samples"] == rows
+        times = np.loadtxt(folder / "trajectories" / f"{name}.csv", delimiter=",",
+                           comments="#", usecols=0, skiprows=1)
+        assert rate == pytest.approx(1.0 / np.diff(times).mean(), rel=1e-9)   # as written
         if duration * 1000 > 20_000:                               # the smoothest: 45 s
             assert rate == pytest.approx(20_000 / duration) and rows == 20_001
         else:
-            assert rate == 1000.0 and rows == max(int(np.ceil(duration * 1000 - 1e-9)) + 1, 2000)
+            assert rows == max(int(np.ceil(duration * 1000 - 1e-9)) + 1, 2000)
+            assert rate >= 1000.0 * (1 - 1e-9)

@@ -179,7 +179,10 @@ def write_run(result: RunResult, out_dir: str | Path, on_file=None,
         if result.certificates:
             extra["certification"] = result.certificates[i]
         if trajectories:
-            extra["trajectory_csv"] = {"rate_hz": trajectory_rate(spline.duration[0]),
+            # the rate of the rows as written: evenly spaced from 0 to t_f, at least 2000 of
+            # them (a motion shorter than 2 s is sampled more densely than 1 kHz)
+            duration = float(spline.duration[0])
+            extra["trajectory_csv"] = {"rate_hz": (rows[name] - 1) / duration,
                                        "samples": rows[name]}
             files.append(f"trajectories/{name}.csv")
         write_json(out / "trajectories" / f"{name}.json", solution_to_dict(
