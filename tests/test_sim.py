@@ -859,6 +859,18 @@ def test_simulate_run_folder(tmp_path, config, problem):
     folder = run_dir / "simulations" / "min_time"
     assert sorted(p.name for p in folder.iterdir()) == sorted(FILES)
     assert json.loads((folder / "simulation.json").read_text())["solution"] == "min_time.json"
+    # one member that is two extremes is simulated once, and written for both (a plan
+    # --simulate ran the same motion twice)
+    (run_dir / "trajectories" / "min_energy.json").write_bytes(
+        (run_dir / "trajectories" / "min_time.json").read_bytes())
+    runs = []
+    done = simulate_run_folder(run_dir, progress=lambda name, d, t: runs.append(name))
+    assert list(done) == ["min_time", "min_energy"] and set(runs) == {"min_time"}
+    for name in done:
+        written = json.loads((run_dir / "simulations" / name / "simulation.json").read_text())
+        assert written["solution"] == f"{name}.json"
+    assert ((run_dir / "simulations" / "min_time" / "simulation.csv").read_bytes()
+            == (run_dir / "simulations" / "min_energy" / "simulation.csv").read_bytes())
 
 
 def test_a_malformed_sequence_solution_is_refused_in_one_line_and_run_folders_skip_them(

@@ -13,6 +13,7 @@ uses the planned machine's model, as a real controller would.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -548,7 +549,9 @@ def simulate_run_folder(run_dir: str | Path, names: tuple[str, ...] | None = Non
     records) and written to ``run_dir/simulations/<name>/`` (``simulation.csv``,
     ``simulation.json``, ``tracking.png``; :func:`hexaplan.sim.output.write_simulation`).
     Absent names and sequence solutions (a sequence's run folder; its stages are run folders of
-    their own under ``stages/``) are skipped.
+    their own under ``stages/``) are skipped. Two names of the same motion on the same config
+    (one front member that is two extremes: the fastest motion also the least energy) are
+    simulated once, and the result is written for both.
 
     Parameters
     ----------
@@ -576,13 +579,20 @@ def simulate_run_folder(run_dir: str | Path, names: tuple[str, ...] | None = Non
     out: dict[str, SimulationResult] = {}
     if names is None:
         names = _extreme_names(run_dir)
+    done: dict = {}                                  # motion and config -> its simulation
     for name in names:
         path = run_dir / "trajectories" / f"{name}.json"
         if not path.is_file() or is_sequence_solution(path):
             continue
         opened = open_solution(path, note=lambda text: None)
-        step = None if progress is None else (lambda d, t, _n=name: progress(_n, d, t))
-        result = simulate(opened, progress=step, **options)
+        spline = opened.spline
+        key = (spline.knots.tobytes(), spline.control.tobytes(), spline.degree, opened.config)
+        if key in done:                              # its own file's name in its record
+            result = dataclasses.replace(done[key], names={**done[key].names,
+                                                           "solution": opened.file.where})
+        else:
+            step = None if progress is None else (lambda d, t, _n=name: progress(_n, d, t))
+            result = done[key] = simulate(opened, progress=step, **options)
         write_simulation(result, run_dir / "simulations" / name)
         out[name] = result
     return out
