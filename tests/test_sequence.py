@@ -587,3 +587,29 @@ def test_a_signal_between_two_stages_names_the_kept_checkpoints(tmp_path, monkey
     assert capsys.readouterr().err.splitlines() == [
         f"hexaplan: interrupted while starting; the stages' checkpoints under {out}/stages/ are "
         "unchanged: continue with the same command and --resume"]
+
+
+@pytest.mark.slow
+def test_a_sequence_interrupted_in_a_later_stage_s_refinement_resumes_to_the_same_front(
+        tmp_path, monkeypatch, capsys):
+    """A sequence's --resume claims the uninterrupted run's result: interrupted (the test hook,
+    deterministically) in stage 2's refinement, with stage 1 finished, the resumed run's front
+    and trajectories are the uninterrupted run's, byte for byte."""
+    cfg = tmp_path / "seq.toml"
+    cfg.write_text(with_time_bound(sequence_text(), 20.0).replace(
+        "refine_iterations = 60", "refine_iterations = 3"))
+    argv = ["--config", str(cfg), "--population", "8", "--generations", "2", "--quiet",
+            "--no-report"]
+    whole, cut = tmp_path / "whole", tmp_path / "cut"
+    assert main(["plan", "--out", str(whole)] + argv) == 0
+    monkeypatch.setenv("HEXAPLAN_TEST_SIGNAL", "SIGINT@stage=refine:2@sequence=2")
+    assert main(["plan", "--out", str(cut)] + argv) == 130
+    err = capsys.readouterr().err
+    assert "during refinement (2 of" in err and "Traceback" not in err, err
+    assert "stages/02-insertion/checkpoint.bin" in err, err        # stage 2's refinement
+    assert not (cut / "manifest.json").exists()
+    monkeypatch.delenv("HEXAPLAN_TEST_SIGNAL")
+    assert main(["plan", "--out", str(cut), "--resume"] + argv) == 0
+    for name in ["front.csv", "front.json", "trajectories/min_time.csv",
+                 "stages/02-insertion/front.json"]:
+        assert (cut / name).read_bytes() == (whole / name).read_bytes(), name

@@ -740,7 +740,7 @@ def _plan_locked(args, out: Path, config) -> int:
     for note in config_notes(config) + _time_bound_notes(config):
         _note(note)                             # a unit mistake plans a machine that isn't
     if config.is_sequence:
-        return _plan_sequence(args, out, config)
+        return _plan_sequence(args, out, config, hook)
     result = None
     writing = simulating = False
     try:
@@ -816,7 +816,7 @@ def _interrupted_after_plan(out: Path, result, writing: bool, simulating: bool):
                        stage=f"{where} (incomplete: no manifest yet)")
 
 
-def _plan_sequence(args, out: Path, config) -> int:
+def _plan_sequence(args, out: Path, config, hook) -> int:
     from .optimize.run import Interrupted, terminate_as_interrupt
     from .optimize.sequence import plan_sequence, stage_folder
     from .progress import RunProgress
@@ -832,12 +832,15 @@ def _plan_sequence(args, out: Path, config) -> int:
     try:
         with terminate_as_interrupt():
             try:
+                hook({"header": True})
                 start = clear_as_it_starts(out, [stage_folder(k, n) for k, n in enumerate(names)])
                 with RunProgress(enabled=not args.quiet) as bar:
                     def progress(rec):
                         start(rec)
                         bar(rec)
+                        hook(rec)
                     result = plan_sequence(config, out, resume=args.resume, progress=progress)
+                hook({"planned": True})
                 writing = True          # write_sequence_run clears an earlier manifest first
                 info = write_sequence_run(result, out)
                 if result.empty:
@@ -852,6 +855,7 @@ def _plan_sequence(args, out: Path, config) -> int:
                     _build_report(out, quiet=args.quiet, sequence=True)
                 _print_sequence_summary(result, info, out)
                 finished()
+                hook({"finished": True})
             except KeyboardInterrupt:
                 if result is None:          # before plan_sequence() took over the signals
                     raise

@@ -2,9 +2,9 @@
 
 Signals sent "at a random moment" from outside land wherever the machine's load puts them;
 tests of interruption need a chosen point instead. With the environment variable
-``HEXAPLAN_TEST_SIGNAL=SIGNAL@EVENT[@group]`` the ``plan`` command sends itself (or, with
-``@group``, its whole process group, workers included) ``SIGNAL`` (``SIGTERM`` or ``SIGINT``)
-when ``EVENT`` happens:
+``HEXAPLAN_TEST_SIGNAL=SIGNAL@EVENT[@group][@sequence=S]`` the ``plan`` command sends itself
+(or, with ``@group``, its whole process group, workers included) ``SIGNAL`` (``SIGTERM`` or
+``SIGINT``) when ``EVENT`` happens:
 
 * ``launch``: as the command starts, before it has read its config;
 * ``header``: just after the header line (before the search is set up);
@@ -17,6 +17,12 @@ when ``EVENT`` happens:
   is written;
 * ``file=NAME``: just after the run-folder file ``NAME`` (e.g. ``front.csv``) is written;
 * ``finished``: when everything is written and printed, just before the command returns.
+
+In a sequence's plan the progress events (``generation``, ``stage``) come from every stage in
+turn (a count, as in ``stage=refine:K``, runs on over them); with ``@sequence=S`` only stage ``S``'s
+(counted from 1, as the command's lines count them) are seen, so ``stage=refine:2@sequence=2``
+is the second stage's refinement with two sub-problems done. ``header``, ``planned`` and
+``finished`` are the sequence's own (``file`` events are a single move's).
 
 The signal then takes the same path as one from a user or a service manager. The variable
 has no effect when unset; it is meant for tests only.
@@ -43,7 +49,9 @@ def signal_hook() -> Callable[[dict], None]:
     parts = spec.split("@")
     sig = getattr(signal, parts[0])
     event = parts[1] if len(parts) > 1 else "header"
-    group = len(parts) > 2 and parts[2] == "group"
+    group = "group" in parts[2:]
+    stages = [int(p.partition("=")[2]) - 1 for p in parts[2:] if p.startswith("sequence=")]
+    only = stages[0] if stages else None           # a sequence's stage (0-based), or any
     key, _, value = event.partition("=")
     state = {"sent": False, "count": {}}
 
@@ -64,6 +72,8 @@ def signal_hook() -> Callable[[dict], None]:
         return False
 
     def hook(rec: dict) -> None:
+        if only is not None and rec.get("sequence_stage") != only:
+            return
         if state["sent"] or not matches(rec):
             return
         state["sent"] = True
