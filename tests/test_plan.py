@@ -387,6 +387,16 @@ def test_an_interrupted_refinement_keeps_its_finished_sub_problems(tmp_path, aia
     with pytest.raises(Interrupted) as info:
         plan(config, tmp_path, progress=progress, workers=2)
     assert info.value.generation == GENS
+    # a resume interrupted again before it finishes a sub-problem keeps the two too (it wrote
+    # the search's checkpoint again, without them, when the generations were not a multiple
+    # of checkpoint_every: a trial's next resume redid the whole refinement)
+    assert GENS % config.optimizer.checkpoint_every
+
+    def at_its_start(record):
+        if record.get("stage") == "refine":
+            raise KeyboardInterrupt
+    with pytest.raises(Interrupted):
+        plan(config, tmp_path, resume=True, progress=at_its_start, workers=1)
     seen = []
     resumed = plan(config, tmp_path, resume=True, progress=seen.append, workers=1)
     refine = [r for r in seen if r.get("stage") == "refine"]

@@ -233,7 +233,10 @@ def plan(config: Config, out_dir: str | Path | None = None, *, resume: bool = Fa
             rng = np.random.default_rng(opt.seed)
             alg = make_algorithm(problem, config, rng, pool)
             history: list[dict] = []
+            kept: dict = {}           # a finished search's refined sub-problems, from the checkpoint
             if payload is not None:
+                kept = {k: payload["state"][k] for k in (REFINED_KEY, REFINED_X)
+                        if k in payload["state"]}
                 try:
                     alg.restore(payload["state"])
                 except (KeyError, TypeError, ValueError, AttributeError) as exc:
@@ -246,7 +249,9 @@ def plan(config: Config, out_dir: str | Path | None = None, *, resume: bool = Fa
                 except KeyboardInterrupt:
                     raise Interrupted(-1, None) from None
                 history.append(_record(alg))
-            last = {"state": alg.state(), "history": list(history)}
+            # what a save now keeps: the search as it is, with the refined sub-problems of a
+            # resumed finished search (a save without them lost them: the refinement redone)
+            last = {"state": alg.state() | kept, "history": list(history)}
             try:
                 notify(history[-1] | {"target": opt.generations})
                 while alg.generation < opt.generations:
