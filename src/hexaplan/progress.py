@@ -67,10 +67,13 @@ class RunProgress:
             self._bar.__exit__(*exc)
 
     @staticmethod
-    def _stats(rec: dict) -> str:
+    def _stats(rec: dict, pad: bool = True) -> str:
+        """The search's figures of a generation; ``pad``: the front's size in a fixed width
+        (the bar's column), else as it is (a plain line)."""
         if "best_time_s" not in rec:
             return ""
-        text = (f"front {rec['front']:>3}  t {sig(rec['best_time_s'], 5)} s  "
+        front = f"{rec['front']:>3}" if pad else f"{rec['front']}"
+        text = (f"front {front}  t {sig(rec['best_time_s'], 5)} s  "
                 f"E {sig(rec['best_energy_J'], 4)} J  jerk {sig(rec['best_max_jerk_mm_s3'], 4)} mm/s^3")
         from .objectives import extra_objectives       # (numpy: not on importing this module)
 
@@ -92,7 +95,7 @@ class RunProgress:
             stats = ""
         else:
             stage, done, total = "search", int(rec["generation"]), int(rec["target"])
-            stats = self._stats(rec)
+            stats = self._stats(rec, pad=self._bar is not None)
         label = STAGE_LABELS.get(stage, stage)
         if "sequence_stage" in rec:                    # one stage of a sequence
             k = int(rec["sequence_stage"])
@@ -133,5 +136,5 @@ class RunProgress:
         left = elapsed / (done - d0) * (total - done) if done > d0 else float("nan")
         left_text = f"~{left:.0f} s left" if left == left else "time left unknown"
         count = f"{done:.0f}" if done == int(done) else f"{done:.1f}"
-        print(f"{label} {count}/{total}  {stats}  {elapsed:.0f} s elapsed, "
-              f"{left_text}".replace("   ", " "), file=self.stream, flush=True)
+        parts = [f"{label} {count}/{total}", stats, f"{elapsed:.0f} s elapsed, {left_text}"]
+        print("  ".join(p for p in parts if p), file=self.stream, flush=True)
