@@ -72,3 +72,45 @@ def test_other_unraisable_errors_still_reach_the_previous_hook(monkeypatch):
         assert seen == [ZeroDivisionError]
     assert seen == [ZeroDivisionError] and sys.unraisablehook is not signals._lost
     signals.reset()
+
+
+def _python(code: str, env: dict | None = None):
+    import subprocess
+
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          env={**os.environ, **(env or {})}, timeout=120)
+
+
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
+def test_the_console_script_takes_a_signal_while_the_command_line_loads(sig):
+    """A signal in the few tenths of a second the command line takes to load met Python's
+    defaults: a KeyboardInterrupt traceback (SIGINT), a silent death (SIGTERM). The console
+    script takes both first: one line, status 130."""
+    code = f"""
+import os, signal, sys
+from hexaplan import _console
+
+class Loading:                    # the signal lands as hexaplan.cli is imported
+    def find_spec(self, name, path=None, target=None):
+        if name == "hexaplan.cli":
+            os.kill(os.getpid(), signal.{sig})
+        return None
+sys.meta_path.insert(0, Loading())
+sys.argv = ["hexaplan", "check"]
+sys.exit(_console.main())
+"""
+    done = _python(code)
+    assert (done.returncode, done.stdout, done.stderr) == (
+        130, "", "hexaplan: interrupted while starting\n")
+
+
+def test_an_interrupt_as_plan_starts_reports_without_importing_numpy(tmp_path):
+    """Its report needs nothing heavy: a signal while numpy was being imported was reported
+    by importing the planner (numpy again, half imported), which crashed with a
+    RecursionError and status 1."""
+    done = _python("import sys\nfrom hexaplan.cli import main\n"
+                   f"code = main(['plan', '--quiet', '--out', {str(tmp_path / 'run')!r}])\n"
+                   "print(code, 'numpy' in sys.modules)",
+                   env={"HEXAPLAN_TEST_SIGNAL": "SIGINT@launch"})
+    assert done.stdout.split() == ["130", "False"], (done.stdout, done.stderr)
+    assert done.stderr.count("\n") == 1 and "interrupted" in done.stderr

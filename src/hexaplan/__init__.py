@@ -43,7 +43,7 @@ _EXPORTS = {
     "Problem": "problem", "Evaluation": "problem", "make_problem": "problem",
     "analyse_task": "task", "validate_task": "task",
     "pose_to_si": "units", "pose_from_si": "units",
-    "UserError": "errors", "Interrupted": "optimize.run",
+    "UserError": "errors", "Interrupted": "errors",
 }
 
 

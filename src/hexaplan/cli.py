@@ -667,7 +667,7 @@ def cmd_plan(args) -> int:
         signal_hook()({"launch": True})
         return _plan(args, out)
     except KeyboardInterrupt:          # while starting, before plan() could take it over
-        from .optimize.run import Interrupted
+        from .errors import Interrupted     # nothing heavy: numpy may be half imported
 
         ckpt = out / "checkpoint.bin"
         stages = sorted(out.glob("stages/*/checkpoint.bin"))

@@ -19,7 +19,7 @@ from typing import Callable
 import numpy as np
 
 from ..config import Config, config_dict, config_digest
-from ..errors import UserError, option
+from ..errors import Interrupted, UserError, option
 from ..mechanism import build_mechanism
 from ..problem import Evaluation, Problem, make_problem
 from ..certify import certify_front, closest_failure
@@ -37,41 +37,6 @@ FRONT_LIMIT = 140
 """Largest certified front kept (crowding truncation beyond it)."""
 FINAL_SCREEN = 0.01
 """Relative epsilon-box width used to thin near-duplicate candidates before certification."""
-
-
-class Interrupted(Exception):
-    """The run was stopped (SIGINT/SIGTERM, Ctrl-C); its last checkpoint is valid, and planning
-    again with ``resume=True`` (``--resume``) gives the front an uninterrupted run gives."""
-
-    def __init__(self, generation: int, path: Path | None, message: str | None = None,
-                 stage: str | None = None):
-        super().__init__(generation, path)
-        self.generation = generation
-        self.path = path
-        self.message = message
-        """What to tell the user instead of the generation and the checkpoint, if given."""
-        self.stage = stage
-        """How far the stage after the search got, when the signal came after it (``"during
-        refinement (4 of 11 sub-problems done and kept)"``), else None."""
-
-    def describe(self, resume: str = "plan again with resume=True (--resume) to continue") -> str:
-        """One line for the user: what was kept and, where there is something to resume,
-        ``resume`` (how to: the command line says it in its own words)."""
-        if self.message:
-            return self.message
-        where = f" {self.stage}" if self.stage else ""
-        if self.path is None and self.generation >= 0:
-            return (f"interrupted{where} after generation {self.generation}; nothing was kept "
-                    "(the run had no output folder for a checkpoint)")
-        if self.path is None:
-            return "interrupted before the first generation was complete; nothing to resume"
-        if self.generation < 0:
-            return f"interrupted while starting; the checkpoint {self.path} is unchanged: {resume}"
-        return (f"interrupted{where} after generation {self.generation}; the checkpoint "
-                f"{self.path} is valid: {resume}")
-
-    def __str__(self) -> str:
-        return self.describe()
 
 
 @dataclass(frozen=True)
