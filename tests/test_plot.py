@@ -372,6 +372,40 @@ def test_animate_mp4(solution, tmp_path, capsys):
     assert not _leftovers(tmp_path)
 
 
+def test_an_interrupted_mp4_stops_its_ffmpeg_and_writes_nothing(solution, tmp_path):
+    """Ctrl-C reaches a terminal's whole process group: ffmpeg took it too, ended with status
+    255, and matplotlib raised that over the interruption (a traceback, status 1). ffmpeg now
+    runs in a session of its own, out of the signal's way, and is stopped by the
+    interruption; the video is not written."""
+    import os
+
+    if not shutil.which("ffmpeg"):
+        pytest.skip("no ffmpeg on PATH (install it, e.g. apt-get install ffmpeg, to test MP4 output)")
+    from hexaplan.report.animate_command import render
+    from hexaplan.solutions import open_solution
+
+    opened = open_solution(solution, note=lambda text: None)
+    out = tmp_path / "motion.mp4"
+    sessions = []
+
+    def children() -> list[int]:
+        pids = Path(f"/proc/{os.getpid()}/task/{os.getpid()}/children").read_text().split()
+        return [int(p) for p in pids]
+
+    before = set(children())                                  # the test process's own
+
+    def progress(done, total):
+        if done == 3:
+            sessions.extend(os.getsid(p) for p in set(children()) - before)
+            raise KeyboardInterrupt
+    with pytest.raises(KeyboardInterrupt):
+        render(opened.config, opened.problem, opened.spline, out, fps=6, speed=4.0,
+               progress=progress)
+    assert sessions and os.getsid(0) not in sessions          # ffmpeg: a session of its own
+    assert not set(children()) - before                       # and stopped
+    assert not out.exists() and not _leftovers(tmp_path)
+
+
 def test_animate_refuses_cleanly(solution, tmp_path, capsys, monkeypatch):
     import matplotlib
 

@@ -62,8 +62,22 @@ def _writer(suffix: str, fps: int):
     if not FFMpegWriter.isAvailable():
         raise UserError("an .mp4 needs ffmpeg, which is not installed: install it (apt-get "
                         "install ffmpeg) or write a .gif")
-    return FFMpegWriter(fps=fps, codec="h264", bitrate=-1,
-                        extra_args=["-pix_fmt", "yuv420p", "-movflags", "+faststart"])
+
+    class OwnSessionFFMpegWriter(FFMpegWriter):
+        """ffmpeg in a session of its own: a terminal's Ctrl-C reaches the whole foreground
+        process group, and an ffmpeg that took it too ended with status 255 while the frames
+        were still coming, which matplotlib raised over the interruption (a traceback and
+        status 1). This process stops it instead (:func:`_write_via_ffmpeg`)."""
+
+        def _run(self):
+            import subprocess
+
+            self._proc = subprocess.Popen(self._args(), stdin=subprocess.PIPE,
+                                          stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                          start_new_session=True)
+
+    return OwnSessionFFMpegWriter(fps=fps, codec="h264", bitrate=-1,
+                                  extra_args=["-pix_fmt", "yuv420p", "-movflags", "+faststart"])
 
 
 def _palette_gif_writer():
@@ -170,14 +184,27 @@ def _write_via_ffmpeg(writer, fig, update, n: int, out: Path, progress) -> None:
 
     from ..io import atomic_write
 
+    import matplotlib
+
     with tempfile.TemporaryDirectory(prefix=".hexaplan-animate-") as tmp:
         part = Path(tmp) / f"video{out.suffix.lower()}"
-        with writer.saving(fig, str(part), DPI):
-            for k in range(n):
-                update(k)
-                writer.grab_frame()
-                if progress:
-                    progress(k + 1, n)
+        # not writer.saving(): it finishes (waits on ffmpeg, raising its status) however the
+        # frames ended; an interrupted video is abandoned, its ffmpeg stopped
+        with matplotlib.rc_context({"savefig.bbox": None}):
+            writer.setup(fig, str(part), DPI)
+            try:
+                for k in range(n):
+                    update(k)
+                    writer.grab_frame()
+                    if progress:
+                        progress(k + 1, n)
+            except BaseException:
+                proc = getattr(writer, "_proc", None)
+                if proc is not None:
+                    proc.kill()
+                    proc.communicate()
+                raise
+            writer.finish()
         atomic_write(out, part.read_bytes())
 
 
