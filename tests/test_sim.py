@@ -769,6 +769,22 @@ def test_cli_writes_the_files(solution_file, tmp_path, capsys):
     assert "wrote" in capsys.readouterr().out
 
 
+def test_a_signal_after_the_files_are_written_says_the_folder_is_complete(solution_file,
+                                                                          capsys, monkeypatch):
+    """It said only 'hexaplan: interrupted', as if nothing was kept."""
+    import hexaplan.sim.command as command
+
+    def interrupted(*args):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(command, "_print_result", interrupted)
+    assert main(["simulate", str(solution_file), "--quiet"]) == 130
+    out = solution_file.with_suffix(".sim")
+    assert capsys.readouterr().err == (
+        f"hexaplan: interrupted after the simulation was written: {out}/ is complete "
+        "(simulation.csv, simulation.json, tracking.png)\n")
+    assert sorted(p.name for p in out.iterdir()) == sorted(FILES)
+
+
 def test_cli_warns_when_the_motion_is_outside_its_limits(solution_file, capsys):
     """A motion over its limits (here the default task's straight line in 1 s, far faster than
     the actuators allow) was simulated without a word: the tracking numbers then say nothing

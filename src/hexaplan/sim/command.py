@@ -107,14 +107,19 @@ def run(args) -> int:
         atomic_write(args.model_out, result.machine.xml)
     replaced = _clear_simulations(out, own=False)   # a sequence's stages simulated here
     write_simulation(result, out, extra)
-    if replaced:
-        _note(f"replaced the earlier simulations in {out}/ ({', '.join(replaced)})")
-    _print_result(result, args)
-    _warn_if_outside_limits(opened.problem, opened.spline, opened.file.where,
-                            opened.config.source)
-    print(f"wrote {out}/simulation.csv, simulation.json, tracking.png"
-          + (f"; model {args.model_out}" if args.model_out else ""))
-    _default_note(opened)
+    try:
+        if replaced:
+            _note(f"replaced the earlier simulations in {out}/ ({', '.join(replaced)})")
+        _print_result(result, args)
+        _warn_if_outside_limits(opened.problem, opened.spline, opened.file.where,
+                                opened.config.source)
+        print(f"wrote {out}/simulation.csv, simulation.json, tracking.png"
+              + (f"; model {args.model_out}" if args.model_out else ""))
+        _default_note(opened)
+    except KeyboardInterrupt:
+        print(f"hexaplan: interrupted after the simulation was written: {out}/ is complete "
+              "(simulation.csv, simulation.json, tracking.png)", file=sys.stderr)
+        return 130
     return 0
 
 
