@@ -613,3 +613,35 @@ def test_a_sequence_interrupted_in_a_later_stage_s_refinement_resumes_to_the_sam
     for name in ["front.csv", "front.json", "trajectories/min_time.csv",
                  "stages/02-insertion/front.json"]:
         assert (cut / name).read_bytes() == (whole / name).read_bytes(), name
+
+
+def test_a_sequence_that_cannot_be_written_says_resume_writes_it_again(tmp_path, capsys,
+                                                                       monkeypatch):
+    """A full disk while a sequence's folder was written named the file, but not (as a single
+    move's message does) that --resume writes it again without searching: it does."""
+    import hexaplan.sequences as sequences
+    from hexaplan.errors import UserError
+
+    cfg = tmp_path / "seq.toml"
+    cfg.write_text(with_time_bound(sequence_text(), 20.0))
+    out = tmp_path / "run"
+    argv = ["plan", "--config", str(cfg), "--out", str(out), "--population", "8",
+            "--generations", "1", "--no-refine", "--quiet", "--no-report"]
+    real = sequences.write_sequence_run
+
+    def full(result, folder):
+        raise UserError(f"{folder}/front.csv: cannot write: No space left on device")
+    monkeypatch.setattr(sequences, "write_sequence_run", full)
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err == (f"hexaplan: error: {out}/front.csv: cannot write: No space left on device; "
+                   f"{out}/ is incomplete (it has no manifest): the same command with --resume "
+                   "writes it again from the stages' checkpoints, without searching again\n")
+    monkeypatch.setattr(sequences, "write_sequence_run", real)
+    seen = []
+    monkeypatch.setattr("hexaplan.progress.RunProgress.__call__",
+                        lambda self, rec: seen.append(rec))
+    assert main(argv[:-2] + ["--no-report", "--resume"]) == 0
+    assert (out / "manifest.json").is_file()
+    search = [r for r in seen if "stage" not in r]               # generation 0 is a search's
+    assert len(search) == 2 and all(r["generation"] == 1 for r in search)   # one per stage

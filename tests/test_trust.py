@@ -170,6 +170,47 @@ def test_a_lock_file_with_a_pid_that_names_no_process_is_taken_over(tmp_path, ca
     assert len(notes) == 1 and "taking over the lock" in notes[0] and "no longer running" in notes[0]
 
 
+def test_report_holds_the_folder_s_lock_while_it_draws(tmp_path, capsys, short):
+    """A report started before a plan into the same folder wrote the earlier run's figures
+    and page into the new, complete run: the report now holds the folder's lock, so either
+    waits its turn (is refused, naming the holder)."""
+    from hexaplan.rundir import RunLock
+
+    out = tmp_path / "run"
+    assert main(["plan", *short, "--out", str(out), "--no-report"] + SMALL) == 0
+    capsys.readouterr()
+    with RunLock(out, what="hexaplan report"):              # a report drawing
+        assert main(["plan", *short, "--out", str(out)] + SMALL) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "is in use by hexaplan report" in err, err
+    with RunLock(out, what="hexaplan plan"):                # a plan replacing the run
+        assert main(["report", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "is in use by hexaplan plan" in err, err
+    assert not list(out.glob("figures/*")) and not (out / "report.html").exists()
+    assert main(["report", str(out), "--quiet"]) == 0 and not (out / ".hexaplan.lock").exists()
+
+
+def test_a_lock_that_cannot_be_written_leaves_no_lock_and_names_the_folder(tmp_path,
+                                                                          monkeypatch):
+    """A full disk failed the lock's record: 'cannot write the output: No space left on
+    device', naming nothing, and a 0-byte lock in a folder of its own."""
+    import errno
+
+    from hexaplan.errors import UserError
+    from hexaplan.rundir import RunLock
+
+    def full(*args):
+        raise OSError(errno.ENOSPC, "No space left on device")
+    monkeypatch.setattr(os, "pwrite", full)
+    out = tmp_path / "new" / "run"
+    with pytest.raises(UserError, match=r"^.*/new/run: cannot lock the run folder \(writing "
+                                        r"\.hexaplan\.lock\): No space left on device$"):
+        with RunLock(out, what="hexaplan plan"):
+            pass
+    assert not out.exists()
+
+
 # ---------------------------------------------------------------------------------------------
 # complete or marked incomplete
 

@@ -842,7 +842,13 @@ def _plan_sequence(args, out: Path, config, hook) -> int:
                     result = plan_sequence(config, out, resume=args.resume, progress=progress)
                 hook({"planned": True})
                 writing = True          # write_sequence_run clears an earlier manifest first
-                info = write_sequence_run(result, out)
+                try:
+                    info = write_sequence_run(result, out)
+                except UserError as exc:
+                    # a full disk: each stage's checkpoint (written whole) holds its search
+                    raise UserError(f"{exc}; {out}/ is incomplete (it has no manifest): the "
+                                    "same command with --resume writes it again from the "
+                                    "stages' checkpoints, without searching again") from None
                 if result.empty:
                     empty = ", ".join(info["nothing_feasible"]["stages_without_front"]) or "none"
                     print(f"hexaplan: no feasible sequence found: stages without a front: "
@@ -1250,11 +1256,21 @@ def cmd_report(args) -> int:
 
 
 def _report(args, out: Path) -> int:
+    from .rundir import RunLock, check_complete
+
+    check_complete(out)
+    # the folder's lock while the figures are drawn: a plan into the same folder waits (a
+    # trial's report, started first, wrote the earlier run's figures and page into the new one)
+    with RunLock(out, what="hexaplan report", notice=_note):
+        check_complete(out)                     # as it is now that nothing else writes it
+        return _report_locked(args, out)
+
+
+def _report_locked(args, out: Path) -> int:
     from .io import read_json
     from .report import build_report, build_sequence_report
     from .rundir import check_complete
 
-    check_complete(out)
     summary = read_json(out / "summary.json")
     if isinstance(summary, dict) and summary.get("kind") == "sequence":
         # a sequence's figures and reports are its stages', then the whole sequences'

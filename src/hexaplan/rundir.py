@@ -115,9 +115,14 @@ class RunLock:
                         f"{str(old.get('command', 'a run'))[:80]} (pid {str(pid)[:40]}, {state})")
         record = {"pid": os.getpid(), "host": socket.gethostname(), "command": self.what,
                   "started": time.strftime("%Y-%m-%d %H:%M:%S")}
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, json.dumps(record).encode(), 0)
         self._fd = fd
+        try:
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, json.dumps(record).encode(), 0)
+        except OSError as exc:                  # a full disk: no lock, no folder left behind
+            self.__exit__()
+            raise UserError(f"{self.folder}: cannot lock the run folder (writing {LOCK}): "
+                            f"{exc.strerror or exc}") from None
         return self
 
     @staticmethod
