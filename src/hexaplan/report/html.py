@@ -406,7 +406,9 @@ def render_html(run: RunData, figures: list[Figure]) -> str:
 
 def fill(template: str, parts: dict[str, str]) -> str:
     """The page template ``template`` (a file of this package) with each ``{{name}}`` replaced
-    by ``parts[name]`` (already HTML)."""
+    by ``parts[name]`` (already HTML), and ``{{page_css}}`` by the look the pages share
+    (``page.css``)."""
+    parts = {"page_css": _asset("page.css"), **parts}
     return re.sub(r"\{\{(\w+)\}\}", lambda m: parts[m.group(1)], _asset(template))
 
 
