@@ -11,6 +11,7 @@ from __future__ import annotations
 import csv
 import json
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -140,11 +141,20 @@ def saved_run(small_result, tmp_path_factory):
     return small_result.save(tmp_path_factory.mktemp("api") / "run", report=False)
 
 
+def _saved_copy(saved_run, dest):
+    """A run folder of its own, for a test that writes into it: a copy of ``saved_run`` (the
+    files ``small_result.save(dest, report=False)`` writes, which hold no path; writing its
+    1 kHz tables again took 3 s of a test)."""
+    import shutil
+
+    return Path(shutil.copytree(saved_run, dest))
+
+
 def test_a_solution_does_not_write_over_its_file_or_a_run_folder_s_files(small_result,
-                                                                        tmp_path):
+                                                                        saved_run, tmp_path):
     """The command line refused these; Solution.save and .export wrote them (the run folder
     was then 'incomplete or changed' for select)."""
-    run = small_result.save(tmp_path / "run", report=False)
+    run = _saved_copy(saved_run, tmp_path / "run")       # small_result.save(..., report=False)
     knee = small_result.select("knee")
     path = knee.save(run / "selected-knee.json")          # a new file beside the run: fine
     mine = hp.load_solution(path)
@@ -595,12 +605,12 @@ def test_an_argument_of_the_call_is_named_as_the_caller_wrote_it(small_result, t
     assert "this command" not in str(info.value)
 
 
-def test_a_plan_into_an_earlier_runs_folder_clears_it_as_it_starts(small_result, tmp_path):
+def test_a_plan_into_an_earlier_runs_folder_clears_it_as_it_starts(saved_run, tmp_path):
     """plan(out=) of a folder that held a complete run, interrupted or never saved, left that
     run passing for complete beside the new checkpoint (a trial's select handed out its
     motion): as the command does, its outputs go as the run starts, with a warning, and its
     config.toml stays; save() writes the new run's."""
-    folder = small_result.save(tmp_path / "run", report=False)
+    folder = _saved_copy(saved_run, tmp_path / "run")    # small_result.save(..., report=False)
     config = (folder / "config.toml").read_text()
     with pytest.warns(UserWarning, match="held an earlier run, whose outputs are removed"):
         again = hp.plan(python_built_default(), out=folder, **BUDGET)
