@@ -169,18 +169,21 @@ def test_cli_report_names_a_malformed_file_and_writes_nothing(run_dir, tmp_path,
     assert not (run2 / "report.html").exists()
 
 
-def test_the_report_shows_its_figures_progress(run_dir, tmp_path, capsys, monkeypatch):
+def test_the_report_shows_its_figures_progress(run_dir, reported, tmp_path, capsys,
+                                               monkeypatch):
     """After the certification's bar, seconds passed in silence while the figures were drawn
     (a trial took it for a hang): the figures drawn are counted, and --quiet turns it off."""
     import hexaplan.report
 
-    run = _copy(run_dir, tmp_path / "run")
-    assert main(["report", str(run)]) == 0
-    err = capsys.readouterr().err
-    figures = len(list((run / "figures").glob("*.png")))
+    # the figures drawn by `hexaplan report` of a run with a selected solution (:func:`reported`,
+    # whose drawing the test of selected solutions reads too: each drew them all again)
+    drawn_run, code, _, err = reported
+    assert code == 0
+    figures = len(list((drawn_run / "figures").glob("*.png")))
     assert figures > 3 and f"report (figures) {figures}/{figures}" in err, err
     # --quiet: the same progress calls, from a stand-in for the drawing (drawing every figure
     # again took half the test), print no bar; without --quiet the stand-in's calls do
+    run = _copy(run_dir, tmp_path / "run")
     calls = []
 
     def drawn(out, records=None, progress=None):
@@ -356,10 +359,15 @@ def _png(path: Path, size=(320, 200)) -> Path:
     return path
 
 
-def test_report_draws_selected_solutions_and_simulations(run_dir, tmp_path, capsys):
-    """``hexaplan report`` rebuilds a run folder's figures and page, with the solutions saved
-    by ``select`` and the simulations beside them."""
-    run = _copy(run_dir, tmp_path / "run")
+@pytest.fixture(scope="module")
+def reported(run_dir, tmp_path_factory):
+    """``hexaplan report`` of a copy of the run with a solution saved by ``select`` and
+    simulations beside it, drawn once for the module: ``(run, exit code, stdout, stderr)`` of
+    the report command (the tests that use it only read the folder)."""
+    import contextlib
+    import io
+
+    run = _copy(run_dir, tmp_path_factory.mktemp("reported") / "run")
     assert main(["select", str(run), "--by", "knee"]) == 0
     sims = run / "simulations"
     _png(sims / "pd" / "tracking.png")
@@ -373,9 +381,18 @@ def test_report_draws_selected_solutions_and_simulations(run_dir, tmp_path, caps
     (run / "trajectories" / "min_time.sim" / "simulation.json").write_text(json.dumps(
         {"controller": "feedforward-pd", "max_position_error_mm": 0.002}))
     _png(run / "selected-knee.sim" / "tracking.png")
-    capsys.readouterr()
-    assert main(["report", str(run)]) == 0
-    assert "wrote" in capsys.readouterr().out
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(["report", str(run)])
+    return run, code, out.getvalue(), err.getvalue()
+
+
+def test_report_draws_selected_solutions_and_simulations(reported):
+    """``hexaplan report`` rebuilds a run folder's figures and page, with the solutions saved
+    by ``select`` and the simulations beside them."""
+    run, code, out, _ = reported
+    assert code == 0
+    assert "wrote" in out
     figs = run / "figures"
     written = set(figs.iterdir())
     assert (run / "report.html").is_file()
