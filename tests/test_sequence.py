@@ -333,31 +333,34 @@ def test_simulate_runs_a_selected_sequence_stage_by_stage(planned, capsys):
     sol = json.loads(chosen.read_text())
     capsys.readouterr()
     sims = folder / "sim-knee.sim"
-    assert main(["simulate", str(chosen), "--rate", "200", "--settle", "0", "--quiet"]) == 0
-    text = capsys.readouterr().out
+    # into a folder that holds an earlier simulation of a sequence with stages of the same
+    # names and one more (its files' stand-ins: simulating the sequence once more for them
+    # took a third of the test), with a model per stage (a stage's limits are its model's):
+    # the earlier stage folders are replaced, never left beside the new ones
+    for name in ("01-pre-insertion", "02-insertion", "03-old-stage"):
+        (sims / name).mkdir(parents=True)
+        (sims / name / "simulation.json").write_text("{}")
+        (sims / name / "simulation.csv").write_text("t_s\n0\n")
+        (sims / name / "tracking.png").write_bytes(b"\x89PNG\r\n\x1a\n")
+    assert main(["simulate", str(chosen), "--rate", "200", "--settle", "0", "--quiet",
+                 "--model-out", str(folder / "m.xml")]) == 0
+    text, err = capsys.readouterr()
     assert "stage 1 of 2 (pre-insertion):" in text and "stage 2 of 2 (insertion):" in text
+    assert "replaced the earlier simulations" in err and "03-old-stage/" in err
+    assert "01-pre-insertion/" in err and "02-insertion/" in err, err
+    assert sorted(p.name for p in sims.iterdir()) == ["01-pre-insertion", "02-insertion"]
     for name, stage in zip(("01-pre-insertion", "02-insertion"), sol["sequence"]):
         summary = json.loads((sims / name / "simulation.json").read_text())
         assert summary["duration_s"] == pytest.approx(stage["duration"])
-        assert (sims / name / "tracking.png").is_file()
+        assert (sims / name / "tracking.png").stat().st_size > 8       # drawn, not the old one
+        assert (sims / name / "simulation.csv").read_text() != "t_s\n0\n"
+        assert summary["model_xml"] == str(folder / f"m-{name}.xml")
+        assert (folder / f"m-{name}.xml").is_file()
     second = json.loads((sims / "02-insertion" / "simulation.json").read_text())
     assert second["solution"] == "sim-knee.json (stage 2 of 2: insertion)"
     assert "[stage 2 of 2: insertion]" in second["config"]          # on the stage's own limits
     assert main(["simulate", str(chosen), "--config", "precision"]) == 2
     assert "--config does not apply" in capsys.readouterr().err
-    # again, with a model per stage (a stage's limits are its model's): the earlier stage
-    # folders are replaced, never left beside the new ones
-    (sims / "03-old-stage").mkdir()
-    (sims / "03-old-stage" / "simulation.json").write_text("{}")
-    assert main(["simulate", str(chosen), "--rate", "200", "--settle", "0", "--quiet",
-                 "--model-out", str(folder / "m.xml")]) == 0
-    err = capsys.readouterr().err
-    assert "replaced the earlier simulations" in err and "03-old-stage/" in err
-    assert sorted(p.name for p in sims.iterdir()) == ["01-pre-insertion", "02-insertion"]
-    for name in ("01-pre-insertion", "02-insertion"):
-        summary = json.loads((sims / name / "simulation.json").read_text())
-        assert summary["model_xml"] == str(folder / f"m-{name}.xml")
-        assert (folder / f"m-{name}.xml").is_file()
     # a single move simulated into that folder replaces the stages too: its files are never
     # beside a sequence's stage folders
     single = out / "stages" / "01-pre-insertion" / "trajectories" / "min_time.json"
