@@ -275,7 +275,7 @@ def test_a_full_disk_leaves_the_folder_marked_incomplete(tmp_path, capsys):
         subprocess.run(["umount", str(mnt)], capture_output=True)
 
 
-def test_a_plan_into_an_earlier_runs_folder_leaves_none_of_its_outputs(tmp_path, capsys):
+def test_a_plan_into_an_earlier_runs_folder_leaves_none_of_its_outputs(tmp_path, capsys, short):
     out = tmp_path / "run"
     stale = {"figures/legs_min_time.png": "old", "simulations/min_time/simulation.json": "{}",
              "report.html": "<html>old</html>", "trajectories/min_time.sim/tracking.png": "old",
@@ -292,7 +292,7 @@ def test_a_plan_into_an_earlier_runs_folder_leaves_none_of_its_outputs(tmp_path,
     (out / "selected-mynotes.csv").write_text("mine")
     (out / "selected-photos-figures").mkdir()
     (out / "selected-photos-figures" / "keep.png").write_text("mine")
-    assert main(["plan", "--out", str(out)] + SMALL) == 0, capsys.readouterr().err
+    assert main(["plan", *short, "--out", str(out)] + SMALL) == 0, capsys.readouterr().err
     assert (out / "selected-mynotes.csv").read_text() == "mine"
     assert (out / "selected-photos-figures" / "keep.png").read_text() == "mine"
     for name in ("figures", "simulations", "report.html", "trajectories/min_time.sim",
