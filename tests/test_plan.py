@@ -1147,10 +1147,17 @@ def test_a_report_that_cannot_be_drawn_says_the_data_is_complete(tmp_path, capsy
     def unwritable(out, records=None, progress=None):
         raise UserError(f"{out}/figures/pareto.png: cannot write: Permission denied")
 
+    from hexaplan.config import default_config_text
+    from tomltext import with_time_bound
+
     monkeypatch.setattr(hexaplan.report, "build_report", unwritable)
     out = tmp_path / "run"
-    assert main(["plan", "--out", str(out), "--population", "8", "--generations", "1",
-                 "--no-refine", "--quiet"]) == 2
+    # motions of at most 20 s: at the default's 60 s the tiny search's 1 kHz tables were most
+    # of the test (only the folder's completeness is looked at, not the motion)
+    short = tmp_path / "short.toml"
+    short.write_text(with_time_bound(default_config_text(), 20.0))
+    assert main(["plan", "--config", str(short), "--out", str(out), "--population", "8",
+                 "--generations", "1", "--no-refine", "--quiet"]) == 2
     err = capsys.readouterr().err.strip()
     assert err == (f"hexaplan: error: {out}/figures/pareto.png: cannot write: Permission denied; "
                    f"the run's data files are complete, and `hexaplan report {out}` draws the "
