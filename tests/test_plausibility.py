@@ -290,8 +290,17 @@ def test_a_lower_time_bound_that_crowds_every_knot_is_noted_and_the_shipped_ones
     assert re.search(r"(?m)^  note: trajectory\.time_bounds = .* bounds every time value",
                      capsys.readouterr().out)
     if name is None:                         # plan repeats it (one plan is enough)
-        assert main(["plan", "--config", str(path), "--population", "8", "--generations", "1",
-                     "--no-refine", "--no-report", "--quiet", "--out", str(tmp_path / "run")]) in (0, 3)
+        # only the note is looked at: the run's 1 kHz trajectory tables (of 60 s motions, most
+        # of the test's time) are left out, as a batch's runs do
+        import hexaplan.output
+
+        real = hexaplan.output.write_run
+        with pytest.MonkeyPatch.context() as mp:
+            mp.setattr(hexaplan.output, "write_run",
+                       lambda *args, **kw: real(*args, **{**kw, "trajectories": False}))
+            assert main(["plan", "--config", str(path), "--population", "8", "--generations",
+                         "1", "--no-refine", "--no-report", "--quiet", "--out",
+                         str(tmp_path / "run")]) in (0, 3)
         assert re.search(r"(?m)^hexaplan: note: trajectory\.time_bounds = ",
                          capsys.readouterr().err)
 
