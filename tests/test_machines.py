@@ -394,7 +394,10 @@ def test_solution_on_another_machine_says_so(tmp_path, config):
     text = re.sub(r'(?m)^name = ".*"', 'name = "PAP, heavier cabin"', text, count=1)
     other = tmp_path / "heavier.toml"
     other.write_text(text, encoding="utf-8")
-    rc, out, err = cli("evaluate", sol, "--config", other, "--out", tmp_path / "other.csv")
+    # a 60 s motion: at 100 Hz its table is a tenth of the default 1 kHz one (only the notes
+    # are looked at)
+    rc, out, err = cli("evaluate", sol, "--config", other, "--rate", 100,
+                       "--out", tmp_path / "other.csv")
     assert_clean(rc, out, err)
     notes = [line for line in err.splitlines() if line]
     assert len(notes) == 1, err
