@@ -104,6 +104,40 @@ sys.exit(_console.main())
         130, "", "hexaplan: interrupted while starting\n")
 
 
+@pytest.mark.parametrize("where", ["swallowed", "after the import"])
+def test_a_signal_at_the_edges_of_the_console_script_s_watch_is_one_line(where):
+    """A signal whose KeyboardInterrupt Python swallowed (raised in a weak reference's callback
+    as the command line loaded) was lost, and the command ran to status 0; one after the
+    import, before the command's own handling, gave a traceback. Both end the start."""
+    if where == "swallowed":
+        hook = """
+import weakref
+class Loading:
+    def find_spec(self, name, path=None, target=None):
+        if name == "hexaplan.cli":
+            class A: pass
+            a = A()
+            self.r = weakref.ref(a, lambda _: [os.kill(os.getpid(), signal.SIGINT), sum(range(99))])
+            del a
+        return None
+sys.meta_path.insert(0, Loading())
+"""
+    else:
+        hook = """
+import hexaplan.cli as cli
+real = cli.main
+def main(argv=None):
+    os.kill(os.getpid(), signal.SIGINT)
+    return real(argv)
+cli.main = main
+"""
+    code = ("import os, signal, sys\nfrom hexaplan import _console\n" + hook
+            + "sys.argv = ['hexaplan', 'check']\nsys.exit(_console.main())\n")
+    done = _python(code)
+    assert (done.returncode, done.stdout, done.stderr) == (
+        130, "", "hexaplan: interrupted while starting\n")
+
+
 def test_an_interrupt_as_plan_starts_reports_without_importing_numpy(tmp_path):
     """Its report needs nothing heavy: a signal while numpy was being imported was reported
     by importing the planner (numpy again, half imported), which crashed with a
