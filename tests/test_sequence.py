@@ -304,6 +304,20 @@ def test_report_of_a_sequence_builds_each_stage_and_animate_refuses_it(planned, 
     assert not (folder / "a.gif").exists()
 
 
+def test_a_stage_s_report_waits_for_the_plan_of_its_sequence(planned, capsys):
+    """A plan of a sequence holds its folder's lock, not its stages': a report of a stage
+    folder ran beside a re-plan of the sequence, which replaced the figures it read."""
+    from hexaplan.rundir import RunLock
+
+    folder, out = planned
+    stage = out / json.loads((out / "summary.json").read_text())["stages"][0]["folder"]
+    with RunLock(out, what="hexaplan plan"):
+        assert main(["report", str(stage), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"{out}: is in use by hexaplan plan" in err, err
+    assert not (out / ".hexaplan.lock").exists() and not (stage / ".hexaplan.lock").exists()
+
+
 def test_an_edited_sequence_solution_is_refused_with_a_remedy_that_works(planned, capsys):
     """A sequence plays on its own config alone (--config is refused for one), so an edited
     file's message points at the run folder and the stages' own solutions, not at --config."""

@@ -209,6 +209,19 @@ def test_a_lock_that_cannot_be_written_leaves_no_lock_and_names_the_folder(tmp_p
         with RunLock(out, what="hexaplan plan"):
             pass
     assert not out.exists()
+    # out of inodes: the lock file itself cannot be made (the folder was left, empty)
+    monkeypatch.undo()
+    real_open = os.open
+
+    def no_inodes(path, *args, **kwargs):
+        if str(path).endswith(".hexaplan.lock"):
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real_open(path, *args, **kwargs)
+    monkeypatch.setattr(os, "open", no_inodes)
+    with pytest.raises(UserError, match=r"/new/run: cannot lock the run folder: No space left"):
+        with RunLock(out, what="hexaplan plan"):
+            pass
+    assert not out.exists()
 
 
 # ---------------------------------------------------------------------------------------------

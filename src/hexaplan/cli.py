@@ -9,6 +9,7 @@ the line names the checkpoint to ``--resume`` from).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import errno
 import math
 import os
@@ -1256,12 +1257,18 @@ def cmd_report(args) -> int:
 
 
 def _report(args, out: Path) -> int:
-    from .rundir import RunLock, check_complete
+    from .rundir import LOCK, RunLock, check_complete
 
     check_complete(out)
-    # the folder's lock while the figures are drawn: a plan into the same folder waits (a
-    # trial's report, started first, wrote the earlier run's figures and page into the new one)
-    with RunLock(out, what="hexaplan report", notice=_note):
+    # the folder's lock while the figures are drawn, so that a plan into it is refused (a
+    # trial's report, started first, wrote the earlier run's figures and page into the new
+    # one); a sequence's stage folder is written by the plan of its sequence, whose lock it is
+    owner = out.parent.parent if out.parent.name == "stages" and any(
+        (out.parent.parent / name).exists()                 # (a plan keeps its config.toml)
+        for name in ("summary.json", "config.toml", LOCK)) else None
+    with contextlib.ExitStack() as locks:
+        for folder in ([owner] if owner is not None else []) + [out]:
+            locks.enter_context(RunLock(folder, what="hexaplan report", notice=_note))
         check_complete(out)                     # as it is now that nothing else writes it
         return _report_locked(args, out)
 

@@ -95,7 +95,8 @@ class RunLock:
                             f"{exc.strerror or exc}") from None
         try:
             fd = os.open(self.folder / LOCK, os.O_RDWR | os.O_CREAT, 0o644)
-        except OSError as exc:
+        except OSError as exc:                  # out of inodes, a read-only folder
+            self._remove_created()
             raise UserError(f"{self.folder}: cannot lock the run folder: {exc.strerror or exc}") from None
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -143,11 +144,14 @@ class RunLock:
                 pass
             os.close(self._fd)             # releases the flock
             self._fd = None
-            if self._created:
-                try:
-                    self.folder.rmdir()        # a folder this run made and left empty
-                except OSError:
-                    pass
+            self._remove_created()
+
+    def _remove_created(self) -> None:
+        if self._created:
+            try:
+                self.folder.rmdir()            # a folder this run made and left empty
+            except OSError:
+                pass
 
 
 DIGEST_CHECKED = 16_000_000
