@@ -885,6 +885,7 @@ def test_simulate_run_folder(tmp_path, config, problem):
     for name in done:
         written = json.loads((run_dir / "simulations" / name / "simulation.json").read_text())
         assert written["solution"] == f"{name}.json"
+        assert written["config"] == f"{name}.json (its config)"
     assert ((run_dir / "simulations" / "min_time" / "simulation.csv").read_bytes()
             == (run_dir / "simulations" / "min_energy" / "simulation.csv").read_bytes())
 

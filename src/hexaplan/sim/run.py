@@ -587,9 +587,10 @@ def simulate_run_folder(run_dir: str | Path, names: tuple[str, ...] | None = Non
         opened = open_solution(path, note=lambda text: None)
         spline = opened.spline
         key = (spline.knots.tobytes(), spline.control.tobytes(), spline.degree, opened.config)
-        if key in done:                              # its own file's name in its record
-            result = dataclasses.replace(done[key], names={**done[key].names,
-                                                           "solution": opened.file.where})
+        if key in done:                              # its own file's names in its record
+            result = dataclasses.replace(done[key], names={
+                **done[key].names, "solution": opened.file.where,
+                "config": opened.config.source})
         else:
             step = None if progress is None else (lambda d, t, _n=name: progress(_n, d, t))
             result = done[key] = simulate(opened, progress=step, **options)
