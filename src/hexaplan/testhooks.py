@@ -22,7 +22,8 @@ In a sequence's plan the progress events (``generation``, ``stage``) come from e
 turn (a count, as in ``stage=refine:K``, runs on over them); with ``@sequence=S`` only stage ``S``'s
 (counted from 1, as the command's lines count them) are seen, so ``stage=refine:2@sequence=2``
 is the second stage's refinement with two sub-problems done. ``header``, ``planned`` and
-``finished`` are the sequence's own (``file`` events are a single move's).
+``finished`` are the sequence's own, whatever ``@sequence`` says (``file`` events are a
+single move's).
 
 The signal then takes the same path as one from a user or a service manager. The variable
 has no effect when unset; it is meant for tests only.
@@ -72,7 +73,8 @@ def signal_hook() -> Callable[[dict], None]:
         return False
 
     def hook(rec: dict) -> None:
-        if only is not None and rec.get("sequence_stage") != only:
+        if only is not None and key in ("generation", "stage") \
+                and rec.get("sequence_stage") != only:
             return
         if state["sent"] or not matches(rec):
             return
