@@ -406,6 +406,35 @@ def test_an_interrupted_mp4_stops_its_ffmpeg_and_writes_nothing(solution, tmp_pa
     assert not out.exists() and not _leftovers(tmp_path)
 
 
+def test_an_mp4_ffmpeg_could_not_finish_is_refused(solution, tmp_path, capsys, monkeypatch):
+    """ffmpeg ends with status 0 when a full disk stops it writing the video's index ('Error
+    writing trailer'): the corrupt video was moved into place and reported as written."""
+    if not shutil.which("ffmpeg"):
+        pytest.skip("no ffmpeg on PATH (install it, e.g. apt-get install ffmpeg, to test MP4 output)")
+    import hexaplan.report.animate_command as command
+
+    real = command._writer
+
+    def writer(suffix, fps):
+        w = real(suffix, fps)
+        finish = w.finish
+
+        def cut_short():                              # what a full disk leaves
+            finish()
+            data = Path(w.outfile).read_bytes()
+            assert command._complete_mp4(data)         # as ffmpeg wrote it
+            Path(w.outfile).write_bytes(data[:len(data) // 2])
+        w.finish = cut_short
+        return w
+    monkeypatch.setattr(command, "_writer", writer)
+    out = tmp_path / "motion.mp4"
+    assert main(["animate", str(solution), "--out", str(out), "--speed", "4", "--fps", "6",
+                 "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "ffmpeg could not finish the video" in err, err
+    assert not out.exists() and not _leftovers(tmp_path)
+
+
 def test_animate_refuses_cleanly(solution, tmp_path, capsys, monkeypatch):
     import matplotlib
 

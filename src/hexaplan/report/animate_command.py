@@ -205,7 +205,34 @@ def _write_via_ffmpeg(writer, fig, update, n: int, out: Path, progress) -> None:
                     proc.communicate()
                 raise
             writer.finish()
-        atomic_write(out, part.read_bytes())
+        data = part.read_bytes()
+        if not _complete_mp4(data):
+            # ffmpeg ends with status 0 when it cannot write the index at the end (a full
+            # disk: 'Error writing trailer'), leaving a video no player opens (a trial)
+            from ..errors import UserError
+
+            raise UserError(f"{out}: ffmpeg could not finish the video (the file it wrote in "
+                            f"the temporary folder {Path(tmp).parent} is incomplete: a full "
+                            "disk?); nothing was written")
+        atomic_write(out, data)
+
+
+def _complete_mp4(data: bytes) -> bool:
+    """Whether ``data`` is a whole MP4 file: top-level boxes (ISO/IEC 14496-12: a 32-bit size,
+    64-bit when it is 1, to the end when it is 0, then a four-letter type) that end exactly at
+    its end, an index (``moov``) and media data (``mdat``) among them."""
+    i, kinds = 0, set()
+    while i + 8 <= len(data):
+        size, kind = int.from_bytes(data[i:i + 4], "big"), data[i + 4:i + 8]
+        if size == 1:
+            size = int.from_bytes(data[i + 8:i + 16], "big")
+        elif size == 0:
+            size = len(data) - i
+        if size < 8 or i + size > len(data):
+            return False
+        kinds.add(kind)
+        i += size
+    return i == len(data) and {b"moov", b"mdat"} <= kinds
 
 
 def _scene(frames, title: str, machine: str, speed: float, up: tuple[int, int] = (1, 1)):
