@@ -170,7 +170,7 @@ def test_a_lock_file_with_a_pid_that_names_no_process_is_taken_over(tmp_path, ca
     assert len(notes) == 1 and "taking over the lock" in notes[0] and "no longer running" in notes[0]
 
 
-def test_report_holds_the_folder_s_lock_while_it_draws(tmp_path, capsys, short):
+def test_report_holds_the_folder_s_lock_while_it_draws(tmp_path, capsys, short, monkeypatch):
     """A report started before a plan into the same folder wrote the earlier run's figures
     and page into the new, complete run: the report now holds the folder's lock, so either
     waits its turn (is refused, naming the holder)."""
@@ -188,6 +188,11 @@ def test_report_holds_the_folder_s_lock_while_it_draws(tmp_path, capsys, short):
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and "is in use by hexaplan plan" in err, err
     assert not list(out.glob("figures/*")) and not (out / "report.html").exists()
+    # a report that ran gives the lock back (a stand-in draws: the drawing is tested elsewhere)
+    import hexaplan.report
+
+    monkeypatch.setattr(hexaplan.report, "build_report",
+                        lambda folder, records=None, progress=None: [])
     assert main(["report", str(out), "--quiet"]) == 0 and not (out / ".hexaplan.lock").exists()
 
 
