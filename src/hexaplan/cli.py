@@ -769,9 +769,7 @@ def _plan_locked(args, out: Path, config) -> int:
                                      records=records)
                 except UserError as exc:
                     # a full disk: the checkpoint (written whole) holds the search
-                    raise UserError(f"{exc}; {out}/ is incomplete (it has no manifest): the same "
-                                    "command with --resume writes it again from the checkpoint, "
-                                    "without searching again") from None
+                    raise _unwritten(exc, out, "the checkpoint") from None
                 if result.empty:
                     code = _report_nothing(result, info, out)
                     finished()
@@ -791,6 +789,13 @@ def _plan_locked(args, out: Path, config) -> int:
     except Interrupted as exc:
         return _report_interrupt(exc)
     return 0
+
+
+def _unwritten(exc: UserError, out: Path, kept: str) -> UserError:
+    """A plan's folder that could not be written (a full disk): ``exc`` and how --resume
+    writes it again from what ``kept`` holds."""
+    return UserError(f"{exc}; {out}/ is incomplete (it has no manifest): the same command with "
+                     f"--resume writes it again from {kept}, without searching again")
 
 
 def _interrupted_after_plan(out: Path, result, writing: bool, simulating: bool):
@@ -847,9 +852,7 @@ def _plan_sequence(args, out: Path, config, hook) -> int:
                     info = write_sequence_run(result, out)
                 except UserError as exc:
                     # a full disk: each stage's checkpoint (written whole) holds its search
-                    raise UserError(f"{exc}; {out}/ is incomplete (it has no manifest): the "
-                                    "same command with --resume writes it again from the "
-                                    "stages' checkpoints, without searching again") from None
+                    raise _unwritten(exc, out, "the stages' checkpoints") from None
                 if result.empty:
                     empty = ", ".join(info["nothing_feasible"]["stages_without_front"]) or "none"
                     print(f"hexaplan: no feasible sequence found: stages without a front: "

@@ -163,18 +163,35 @@ def render(config, problem, spline, out: Path, fps: int = 15, speed: float = 1.0
     with matplotlib.rc_context(rc() | {"axes.grid": False}):
         fig, update = _scene(frames, title, config.mechanism.name, speed,
                              up_axis(config.mechanism.gravity, frames.base, frames.origin[0]))
-        if suffix == ".gif":
-            # not writer.saving(): it finishes (writes) even when interrupted halfway
-            writer.setup(fig, str(out), DPI)
-            for k in range(len(frames.t)):
-                update(k)
-                writer.grab_frame()
-                if progress:
-                    progress(k + 1, len(frames.t))
-            writer.finish()
+        if suffix == ".gif":                 # its writer writes the file whole as it finishes
+            _record(writer, fig, update, len(frames.t), out, progress)
         else:
             _write_via_ffmpeg(writer, fig, update, len(frames.t), out, progress)
     return len(frames.t)
+
+
+def _record(writer, fig, update, n: int, path: Path, progress) -> None:
+    """The ``n`` frames of ``fig`` (``update(k)`` draws frame ``k``) into ``path`` through
+    ``writer``. Not ``writer.saving()``: it finishes (writes a GIF, waits on ffmpeg and raises
+    its status) however the frames ended; an interrupted video is abandoned instead, its
+    ffmpeg stopped."""
+    import matplotlib
+
+    with matplotlib.rc_context({"savefig.bbox": None}):      # every frame the same size
+        writer.setup(fig, str(path), DPI)
+        try:
+            for k in range(n):
+                update(k)
+                writer.grab_frame()
+                if progress:
+                    progress(k + 1, n)
+        except BaseException:
+            proc = getattr(writer, "_proc", None)            # ffmpeg's (none for a GIF)
+            if proc is not None:
+                proc.kill()
+                proc.communicate()
+            raise
+        writer.finish()
 
 
 def _write_via_ffmpeg(writer, fig, update, n: int, out: Path, progress) -> None:
@@ -184,27 +201,9 @@ def _write_via_ffmpeg(writer, fig, update, n: int, out: Path, progress) -> None:
 
     from ..io import atomic_write
 
-    import matplotlib
-
     with tempfile.TemporaryDirectory(prefix=".hexaplan-animate-") as tmp:
         part = Path(tmp) / f"video{out.suffix.lower()}"
-        # not writer.saving(): it finishes (waits on ffmpeg, raising its status) however the
-        # frames ended; an interrupted video is abandoned, its ffmpeg stopped
-        with matplotlib.rc_context({"savefig.bbox": None}):
-            writer.setup(fig, str(part), DPI)
-            try:
-                for k in range(n):
-                    update(k)
-                    writer.grab_frame()
-                    if progress:
-                        progress(k + 1, n)
-            except BaseException:
-                proc = getattr(writer, "_proc", None)
-                if proc is not None:
-                    proc.kill()
-                    proc.communicate()
-                raise
-            writer.finish()
+        _record(writer, fig, update, n, part, progress)
         data = part.read_bytes()
         if not _complete_mp4(data):
             # ffmpeg ends with status 0 when it cannot write the index at the end (a full
