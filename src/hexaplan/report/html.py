@@ -406,10 +406,11 @@ def render_html(run: RunData, figures: list[Figure]) -> str:
 
 def fill(template: str, parts: dict[str, str]) -> str:
     """The page template ``template`` (a file of this package) with each ``{{name}}`` replaced
-    by ``parts[name]`` (already HTML), and ``{{page_css}}`` by the look the pages share
-    (``page.css``)."""
+    by ``parts[name]`` (already HTML); ``{{page_head}}`` is the head the pages share
+    (``head.html``: doctype, title, generator) and ``{{page_css}}`` their look (``page.css``)."""
     parts = {"page_css": _asset("page.css"), **parts}
-    return re.sub(r"\{\{(\w+)\}\}", lambda m: parts[m.group(1)], _asset(template))
+    page = _asset(template).replace("{{page_head}}", _asset("head.html").rstrip("\n"))
+    return re.sub(r"\{\{(\w+)\}\}", lambda m: parts[m.group(1)], page)
 
 
 def write_html(run: RunData, figures: list[Figure]) -> Path:
