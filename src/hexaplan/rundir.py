@@ -274,7 +274,9 @@ def _clear_other_kind(folder: Path, stages: list[str] | None) -> None:
 
 
 def write_manifest(folder: str | Path, files: list[str], info: dict | None = None) -> Path:
-    """Write ``manifest.json`` listing ``files`` (paths relative to ``folder``)."""
+    """Write ``manifest.json`` listing ``files`` (paths relative to ``folder``). Its
+    ``"hexaplan"`` is the command that wrote the folder, as in ``summary.json``, and
+    ``"version"`` the release."""
     folder = Path(folder)
     entries = {}
     for name in files:
@@ -282,7 +284,8 @@ def write_manifest(folder: str | Path, files: list[str], info: dict | None = Non
         entries[name] = {"bytes": p.stat().st_size, "sha256": _digest(p)}
     from . import __version__
 
-    return write_json(folder / MANIFEST, {"hexaplan": __version__, "complete": True,
+    return write_json(folder / MANIFEST, {"hexaplan": "plan", "version": __version__,
+                                          "complete": True,
                                           "files": entries, **(info or {})})
 
 
