@@ -248,3 +248,45 @@ def test_a_trajectory_table_is_the_same_text_without_the_compiled_formatter(monk
     assert len(exact) == 13                    # time, pose, leg lengths
     np.testing.assert_array_equal(back[:, exact], table[:, exact])
     assert not np.array_equal(back[:, 8], table[:, 8])           # vel1_mm_s, rounded
+
+
+_SIGNATURES = """
+import numpy as np
+from numba.core.registry import CPUDispatcher
+from hexaplan import kernels
+
+def counts():
+    return {name: len(f.signatures) for name, f in vars(kernels).items()
+            if isinstance(f, CPUDispatcher)}
+
+for code in WARM_UP:
+    exec(code, {})
+before = counts()
+from hexaplan.config import load_config
+from hexaplan.io import format_rows, format_trajectory
+from hexaplan.problem import make_problem
+p = make_problem(load_config())
+rng = np.random.default_rng(3)
+p.evaluate(p.layout.lower + rng.random((5, p.n_var)) * (p.layout.upper - p.layout.lower))
+format_trajectory(rng.normal(size=(4, 9)))
+format_rows(rng.normal(size=(4, 3)), "%.10g")
+after = counts()
+print({k: (before[k], after[k]) for k in after if after[k] != before[k]})
+"""
+
+
+def test_the_suite_s_warm_up_compiles_the_kernels_the_real_path_calls():
+    """The warm-up of ``tests/conftest.py`` fills numba's cache before the workers start; a
+    kernel called with other argument types (a read-only array is a type of its own) would be
+    compiled again in every worker, for seconds each. Evaluating the default problem (every
+    limit) and writing CSV text after the warm-up compiles nothing more."""
+    import subprocess
+    import sys
+
+    from conftest import _WARM_UP
+
+    if not kernels.enabled():
+        pytest.skip("the compiled kernels are off (HEXAPLAN_NO_NUMBA)")
+    out = subprocess.run([sys.executable, "-c", f"WARM_UP = {list(_WARM_UP)!r}\n" + _SIGNATURES],
+                         capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "{}", out.stdout

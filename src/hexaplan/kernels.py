@@ -30,10 +30,21 @@ def enabled() -> bool:
 
 
 def _f64(x, *shape) -> np.ndarray:
-    """``x`` as a C-contiguous float64 array (reshaped to ``shape`` when given), as the compiled
-    kernels take it."""
+    """``x`` as a C-contiguous, writable float64 array (reshaped to ``shape`` when given), as
+    the compiled kernels take it: numba compiles a kernel again for a read-only array (its own
+    type), so a read-only one (a mechanism's constants) is copied, and each kernel has the
+    one compiled version that the test suite's warm-up (``tests/conftest.py``) fills."""
     x = np.reshape(x, shape) if shape else x
-    return np.ascontiguousarray(x, dtype=np.float64)
+    return _writable(np.ascontiguousarray(x, dtype=np.float64))
+
+
+def _i64(x) -> np.ndarray:
+    """``x`` as a C-contiguous, writable int64 array (see :func:`_f64`)."""
+    return _writable(np.ascontiguousarray(x, dtype=np.int64))
+
+
+def _writable(x: np.ndarray) -> np.ndarray:
+    return x if x.flags.writeable else x.copy()
 
 
 def _jit(fn=None, *, inline: bool = False):
@@ -114,7 +125,7 @@ def segment_distances(base: np.ndarray, ends: np.ndarray, pi: np.ndarray, pj: np
     ends = _f64(ends, -1, ends.shape[-2], 3)
     out = np.empty((len(ends), len(pi)))
     _segment_distances(_f64(base), ends,
-                       np.ascontiguousarray(pi, dtype=np.int64), np.ascontiguousarray(pj, dtype=np.int64), out)
+                       _i64(pi), _i64(pj), out)
     return out
 
 
@@ -713,7 +724,7 @@ def sample_profile_arrays(mech, spline, t: np.ndarray, span: np.ndarray):
     legs = np.empty((n, s, 6, 3))
     rot = np.empty((n, s, 3, 3))
     _profile(_f64(spline.knots), _f64(spline.control), int(spline.degree), _f64(t),
-             np.ascontiguousarray(span, dtype=np.int64), axes, idx, _f64(mech.base),
+             _i64(span), axes, idx, _f64(mech.base),
              _f64(mech.platform), _f64(mech.gravity), float(mech.platform_mass),
              _f64(mech.platform_com), _f64(mech.platform_inertia), float(mech.lower_mass),
              float(mech.lower_com), float(mech.lower_inertia), float(mech.upper_mass),
@@ -1002,8 +1013,8 @@ def format_table(rows: np.ndarray, styles) -> str:
     :data:`G_MAX_PRECISION`) or, where ``styles[k]`` is :data:`REPR`, as Python's ``repr``:
     exactly Python's text, compiled (the few values the compiled loop cannot decide are
     formatted by Python)."""
-    rows = np.ascontiguousarray(np.atleast_2d(rows), dtype=np.float64)
-    style = np.ascontiguousarray(np.broadcast_to(np.asarray(styles, dtype=np.int64), rows.shape[1:]))
+    rows = _f64(np.atleast_2d(rows))
+    style = np.array(np.broadcast_to(np.asarray(styles, dtype=np.int64), rows.shape[1:]))
     if np.any(style > G_MAX_PRECISION) or np.any(style < 0):
         raise ValueError(f"styles must be {REPR} (repr) or 1..{G_MAX_PRECISION}, not {styles}")
     flat = rows.ravel()
