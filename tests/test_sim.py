@@ -995,3 +995,134 @@ def test_a_run_folder_s_simulations_follow_its_extremes(tmp_path):
     assert _extreme_names(tmp_path) == RUN_NAMES + ("min_force",)
     (tmp_path / "summary.json").write_text("{not json")
     assert _extreme_names(tmp_path) == RUN_NAMES
+
+
+TIPPING_MACHINE = """
+[mechanism]
+name = "small platform under a high payload"
+euler = "xyz"
+gravity = [0.0, 0.0, -9.81]
+base_joints = [[420.0, 0.0, 0.0], [321.739, 269.971, 0.0], [-177.5, 380.649, 0.0],
+               [-394.671, 143.648, 0.0], [-143.648, -394.671, 0.0], [143.648, -394.671, 0.0]]
+platform_joints = [[65.778, 23.941, 0.0], [18.117, 67.615, 0.0], [-44.995, 53.623, 0.0],
+                   [-65.778, -23.941, 0.0], [-40.15, -57.341, 0.0], [60.622, -35.0, 0.0]]
+
+[mechanism.platform]
+mass = 4.0
+center_of_mass = [0.0, 0.0, 10.0]
+inertia = [0.01, 0.01, 0.018]
+
+[mechanism.payload]
+mass = 20.0
+center_of_mass = [0.0, 0.0, 60.0]
+inertia = [0.1, 0.1, 0.08]
+
+[mechanism.lower_segment]
+mass = 1.2
+center_of_mass = 150.0
+inertia = 0.01
+
+[mechanism.upper_segment]
+mass = 0.5
+center_of_mass = 120.0
+inertia = 0.003
+
+[limits]
+stroke = 60.0
+velocity = 40.0
+acceleration = 300.0
+jerk = 5000.0
+force = 1500.0
+
+[task]
+home = [0.0, 0.0, 350.0, 0.0, 0.0, 0.0]
+start = [0.0, 0.0, 350.0, 0.0, 0.0, 0.0]
+goal = [0.0, 0.0, 350.0, 0.0, 0.0, 25.0]
+
+[trajectory]
+time_bounds = [0.1, 20.0]
+"""
+"""A trial's machine (a 420 mm base, a 70 mm platform, 20 kg 60 mm above it): its legs hold
+the load only with a stiffness of hundreds of N/mm, far above the gains its light modes allow
+at 1 kHz."""
+
+
+def _potential(mech, poses) -> np.ndarray:
+    """Gravitational potential (J) of platform, payload and leg segments at ``poses (..., 6)``
+    (SI), from the mechanism's masses and the leg geometry alone."""
+    from hexaplan.kinematics import leg_vectors
+    from hexaplan.rotations import rotation_matrix
+
+    rot = rotation_matrix(poses[..., 3:], mech.euler)
+    com = poses[..., :3] + np.einsum("...ij,j->...i", rot, mech.platform_com)
+    legs = leg_vectors(mech, poses)
+    unit = legs / np.linalg.norm(legs, axis=-1, keepdims=True)
+    platform_joints = mech.base + legs                                   # B_i in {S}
+    lower = mech.base + mech.lower_com * unit
+    upper = platform_joints - mech.upper_com * unit
+    g = mech.gravity
+    return -(mech.platform_mass * com @ g + mech.lower_mass * (lower @ g).sum(-1)
+             + mech.upper_mass * (upper @ g).sum(-1))
+
+
+def test_the_load_stiffness_is_the_curvature_of_the_potential_in_leg_lengths():
+    """``load_stiffness`` (central differences of the static forces, by virtual work) is minus
+    the lowest eigenvalue of the Hessian of the potential energy as a function of the leg
+    lengths, taken here through the forward kinematics: at rest the leg forces are the
+    potential's gradient, so their change with the lengths is its curvature."""
+    from hexaplan.kinematics import forward_kinematics, leg_lengths
+    from hexaplan.mechanism import build_mechanism
+    from hexaplan.sim.controller import load_stiffness
+
+    for text, tipping in ((TIPPING_MACHINE, True), (shipped_config_text("pap"), False)):
+        config = parse_config(text, "load.toml")
+        mech = build_mechanism(config)
+        pose = pose_to_si(config.task.goal)
+        l0 = leg_lengths(mech, pose)
+
+        def hessian(h: float) -> np.ndarray:
+            hess = np.empty((6, 6))
+            for i in range(6):
+                for j in range(6):
+                    vals = []
+                    for si, sj in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
+                        length = l0.copy()
+                        length[i] += si * h
+                        length[j] += sj * h
+                        fk = forward_kinematics(mech, length, guess=pose)
+                        vals.append(si * sj * _potential(mech, fk.pose))
+                    hess[i, j] = sum(vals) / (4 * h * h)
+            return hess
+
+        hess = (4.0 * hessian(5e-5) - hessian(1e-4)) / 3.0          # Richardson: O(h^4)
+        expected = max(0.0, -np.linalg.eigvalsh(0.5 * (hess + hess.T)).min())
+        got = load_stiffness(mech, pose[None])
+        assert got == pytest.approx(expected, rel=1e-4, abs=1.0)
+        assert (got > 1e5) == tipping              # hundreds of N/mm; the paper's: 17 N/mm
+
+
+def test_default_gains_hold_a_load_that_would_tip_the_platform(capsys, tmp_path):
+    """On the tipping machine at 1 kHz the light modes lower the bandwidth to 3.3 Hz, whose
+    stiffness (80 N/mm) is below the 263 N/mm by which the load softens it: with those gains
+    as asked the platform tips away from the plan; the default gains raise ``kp`` to four times
+    the load stiffness and track it to micrometres, and the command says so."""
+    config = parse_config(TIPPING_MACHINE, "tipping.toml")
+    problem = make_problem(config)
+    spline = decode(problem.layout, straight_line(problem, 2.0))
+    result = simulate(config, spline, problem=problem)
+    s, gains = result.summary(), result.gains
+    assert gains.raised_for_load and gains.kp == pytest.approx(4.0 * gains.load_stiffness)
+    assert s["gains"]["load_stiffness_N_per_m"] == pytest.approx(gains.load_stiffness)
+    assert s["max_position_error_mm"] < 0.01 and not s["saturated"] and not s["diverged"]
+    soft = simulate(config, spline, problem=problem, bandwidth=gains.bandwidth)
+    assert not soft.gains.holds_load
+    t = soft.summary()
+    assert t["max_position_error_mm"] > 1.0 or t["saturated"] or t["diverged"]
+
+    (tmp_path / "tipping.toml").write_text(TIPPING_MACHINE)
+    write_json(tmp_path / "line.json", solution_to_dict(problem, straight_line(problem, 2.0)))
+    args = ["simulate", str(tmp_path / "line.json"), "--config", str(tmp_path / "tipping.toml")]
+    assert main(args + ["--out", str(tmp_path / "a")]) == 0
+    assert "PD stiffness raised to" in capsys.readouterr().out
+    assert main(args + ["--out", str(tmp_path / "b"), "--bandwidth", "3"]) == 0
+    assert "the platform may tip over" in capsys.readouterr().err

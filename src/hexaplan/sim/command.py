@@ -211,6 +211,10 @@ def _clear_simulations(out: Path, own: bool = True) -> list[str]:
 def _print_result(result, args, indent: str = "") -> None:
     """What one simulation found: its errors, peak force and energy, then its notes and
     warnings (on stderr)."""
+    import math
+
+    from ..text import sig
+
     s = result.summary()
     ratio = s["feedback_ratio"]
     print(f"{indent}simulated {s['simulated_s']:.3f} s in {s['wall_s']:.2f} s wall "
@@ -229,6 +233,16 @@ def _print_result(result, args, indent: str = "") -> None:
     lowered = lowered_bandwidth_words(result) if args.bandwidth is None else None
     if lowered:
         print(f"{indent}note: {lowered}")
+    if gains.raised_for_load:
+        print(f"{indent}note: PD stiffness raised to {sig(gains.kp / 1e3, 3)} N/mm (from "
+              f"{sig(gains.effective_mass * (2 * math.pi * gains.bandwidth) ** 2 / 1e3, 3)}): the "
+              f"load's static forces soften the machine by up to "
+              f"{sig(gains.load_stiffness / 1e3, 3)} N/mm along the motion")
+    if not gains.holds_load:
+        print(f"hexaplan: warning: --bandwidth {gains.bandwidth:g} Hz gives a PD stiffness of "
+              f"{sig(gains.kp / 1e3, 3)} N/mm, below the {sig(gains.load_stiffness / 1e3, 3)} "
+              "N/mm by which the load softens the machine: the platform may tip over",
+              file=sys.stderr)
     elif not gains.stable:
         print(f"hexaplan: warning: --bandwidth {gains.bandwidth:g} Hz is above the stable "
               f"{gains.stable_bandwidth:.3g} Hz for the machine's lightest joint-space mode "

@@ -30,6 +30,13 @@ half-way takes a loop stable at the start into oscillation half-way. A machine w
 joint-space inertia spreads widely (a light mode of a few kg beside modes of hundreds) gets a
 slower but stable loop. A bandwidth the user asks for is used as given
 (``Gains.stable_bandwidth`` tells how high it may go).
+
+A loop slowed that much may be too soft to hold the load: a payload high above a small
+platform, or hanging below it, softens some mode of the machine by the change of its static
+leg forces with the pose (:func:`load_stiffness`), and a ``kp`` below that lets the platform
+tip over however well it is damped. So the default ``kp`` is at least :data:`LOAD_MARGIN`
+times the load stiffness along the motion (``kd`` kept: the damping ratio falls instead); a
+sampled PD loop on a mass stays stable while ``kp T < 2 kd``, far from these gains.
 """
 
 from __future__ import annotations
@@ -44,9 +51,9 @@ from ..kinematics import pose_jacobian
 from ..mechanism import Mechanism
 from ..rotations import rotation_matrix
 
-__all__ = ["Gains", "joint_space_inertia", "pd_gains", "default_bandwidth", "stable_bandwidth",
-           "CONTROLLERS",
-           "BANDWIDTH", "DAMPING", "KD_MARGIN", "POSES"]
+__all__ = ["Gains", "joint_space_inertia", "load_stiffness", "pd_gains", "default_bandwidth",
+           "stable_bandwidth", "CONTROLLERS", "BANDWIDTH", "DAMPING", "KD_MARGIN", "LOAD_MARGIN",
+           "POSES"]
 
 CONTROLLERS = ("feedforward-pd", "pd")
 """Controller names: feed-forward plus PD, or PD alone."""
@@ -82,6 +89,21 @@ class Gains:
     stable_bandwidth: float = float("inf")
     """The largest ``f`` with ``kd T <= KD_MARGIN * lambda_min(M_l)`` at the control period
     (Hz; ``inf`` when no period was given)."""
+    load_stiffness: float = 0.0
+    """:func:`load_stiffness` (N/m) over the poses the gains were made for: ``kp`` must exceed
+    it for the loop to hold the load."""
+
+    @property
+    def raised_for_load(self) -> bool:
+        """True when ``kp`` was raised above ``m_eff (2 pi f)^2`` to hold the load
+        (:data:`LOAD_MARGIN`)."""
+        return self.kp > self.effective_mass * (2.0 * np.pi * self.bandwidth) ** 2 * (1 + 1e-9)
+
+    @property
+    def holds_load(self) -> bool:
+        """False when ``kp`` is at most the :attr:`load_stiffness`: the load tips the
+        platform over (only a bandwidth given by hand can be that soft)."""
+        return self.kp > self.load_stiffness
 
     @property
     def stable(self) -> bool:
@@ -96,11 +118,14 @@ class Gains:
                 "damping_ratio": self.damping, "lightest_mode_kg": self.lightest_mass,
                 "stable_bandwidth_Hz": (self.stable_bandwidth
                                         if np.isfinite(self.stable_bandwidth) else None),
+                "load_stiffness_N_per_m": self.load_stiffness,
                 "formula": "m_eff = trace(M_l)/6 at the start pose (M_l: joint-space inertia, "
                            "tau - tau_static = M_l l'' at rest); kp = m_eff (2 pi f)^2; "
                            "kd = 2 zeta m_eff (2 pi f); the default f is lowered to keep "
                            f"kd T <= {KD_MARGIN} lambda_min(M_l) (T: control period; "
-                           "lambda_min: the lightest mode along the motion)"}
+                           "lambda_min: the lightest mode along the motion), and the default "
+                           f"kp is at least {LOAD_MARGIN:g} times the load stiffness (the "
+                           "largest -lambda_min of sym(d tau_static / d l) along the motion)"}
 
 
 def joint_space_inertia(mech: Mechanism, poses) -> np.ndarray:
@@ -154,6 +179,43 @@ def _inertia(mech: Mechanism, poses: np.ndarray) -> np.ndarray:
     return np.swapaxes(tau, -1, -2) - static_forces(mech, poses)[..., :, None]
 
 
+def load_stiffness(mech: Mechanism, poses) -> float:
+    """The stiffness (N/m) the machine's static load takes from a position loop on its legs,
+    over ``poses (n, 6)`` (SI): the largest ``-lambda_min`` of the symmetric part of
+    ``S = d tau_static / d l``, 0 where the load stiffens every mode.
+
+    Legs held at their lengths by a stiffness ``kp`` push back on a small change ``dl`` of
+    the pose with ``-kp dl``, while holding the load at the changed pose takes
+    ``tau_static + S dl``: the loop keeps the pose only where ``kp I + S`` is positive
+    definite. A load high above a small platform, or a hanging one, makes ``S`` negative in
+    some mode (the platform tips over as an inverted pendulum does), however well the loop
+    is damped. ``S`` is taken by central differences along ``dP = (dl/dP)^-1 dl``, the
+    angles rewritten in a convention regular at each pose (as :func:`joint_space_inertia`)."""
+    flat = np.atleast_2d(np.asarray(poses, dtype=float)).reshape(-1, 6)
+    worst = 0.0
+    for euler, rows, regular in _regular_angles(flat, mech.euler):
+        if not len(rows):
+            continue
+        m = dataclasses.replace(mech, euler=euler)
+        with np.errstate(all="ignore"):
+            steps = np.swapaxes(np.linalg.inv(pose_jacobian(m, regular)), -1, -2)  # [n, j] = dP
+            up = static_forces(m, regular[:, None, :] + LOAD_STEP * steps)        # [n, j, i]
+            down = static_forces(m, regular[:, None, :] - LOAD_STEP * steps)
+            stiff = np.swapaxes(up - down, -1, -2) / (2.0 * LOAD_STEP)            # d tau_i / d l_j
+            sym = 0.5 * (stiff + np.swapaxes(stiff, -1, -2))
+        sym = sym[np.isfinite(sym).all(axis=(-1, -2))]
+        if len(sym):
+            worst = max(worst, float(-np.linalg.eigvalsh(sym).min()))
+    return worst
+
+
+LOAD_STEP = 1e-6
+"""Leg-length step (m) of :func:`load_stiffness`' central differences."""
+LOAD_MARGIN = 4.0
+"""The default gains' ``kp`` is at least this many times the :func:`load_stiffness`: the
+load takes at most a quarter of the loop's stiffness."""
+
+
 def default_bandwidth(rate: float) -> float:
     """The default bandwidth at a controller ``rate`` (Hz), before the stability rule:
     ``min(BANDWIDTH, rate / 50)``."""
@@ -197,7 +259,9 @@ def pd_gains(mech: Mechanism, pose, bandwidth: float = BANDWIDTH, damping: float
     (s), :attr:`Gains.stable_bandwidth` is computed, and ``stable=True`` lowers ``bandwidth``
     to it where it is higher (the default gains of :func:`hexaplan.sim.simulate`). ``along
     (n, 6)``: the poses of the motion the gains are for; the stability rule then takes the
-    lightest mode over them and ``pose``."""
+    lightest mode over them and ``pose``. ``stable=True`` also raises ``kp`` to
+    :data:`LOAD_MARGIN` times the :func:`load_stiffness` over them where it is lower (``kd``
+    kept)."""
     inertia = joint_space_inertia(mech, pose)
     lightest, m_eff = _masses(inertia)
     if along is not None and len(along):
@@ -209,6 +273,15 @@ def pd_gains(mech: Mechanism, pose, bandwidth: float = BANDWIDTH, damping: float
     if stable:
         bandwidth = min(bandwidth, f_max)
     omega = 2.0 * np.pi * bandwidth
-    return Gains(kp=m_eff * omega ** 2, kd=2.0 * damping * m_eff * omega,
+    poses = np.atleast_2d(np.asarray(pose, dtype=float))
+    if along is not None and len(along):
+        poses = np.concatenate([poses, np.atleast_2d(np.asarray(along, dtype=float))])
+    k_load = load_stiffness(mech, poses)
+    kp = m_eff * omega ** 2
+    if stable:
+        # the same damping: kd is what the sampled loop's stability allows
+        kp = max(kp, LOAD_MARGIN * k_load)
+    return Gains(kp=kp, kd=2.0 * damping * m_eff * omega,
                  effective_mass=m_eff, bandwidth=float(bandwidth), damping=float(damping),
-                 lightest_mass=lightest, stable_bandwidth=float(f_max))
+                 lightest_mass=lightest, stable_bandwidth=float(f_max),
+                 load_stiffness=float(k_load))
