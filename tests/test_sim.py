@@ -1126,3 +1126,27 @@ def test_default_gains_hold_a_load_that_would_tip_the_platform(capsys, tmp_path)
     assert "PD stiffness raised to" in capsys.readouterr().out
     assert main(args + ["--out", str(tmp_path / "b"), "--bandwidth", "3"]) == 0
     assert "the platform may tip over" in capsys.readouterr().err
+
+
+def test_a_platform_that_leaves_the_plan_is_said_to_have_lost_track(tmp_path, capsys):
+    """A loop softer than the load (the tipping machine at the gains its light modes allow)
+    drifts away without diverging numerically: ``lost_track`` in ``simulation.json``, a
+    warning from the command and one in the report's caption; a tracked motion has none."""
+    from hexaplan.report.figures import simulation_caption
+
+    config = parse_config(TIPPING_MACHINE, "tipping.toml")
+    problem = make_problem(config)
+    (tmp_path / "tipping.toml").write_text(TIPPING_MACHINE)
+    write_json(tmp_path / "line.json", solution_to_dict(problem, straight_line(problem, 2.0)))
+    args = ["simulate", str(tmp_path / "line.json"), "--config", str(tmp_path / "tipping.toml")]
+    assert main(args + ["--out", str(tmp_path / "soft"), "--bandwidth", "3"]) == 0
+    err = capsys.readouterr().err
+    info = json.loads((tmp_path / "soft" / "simulation.json").read_text())
+    assert not info["diverged"] and info["lost_track"] and "left the plan" in err
+    assert info["max_angle_error_deg"] > 90.0                    # tipped over, 2 s in
+    caption = simulation_caption(type("Sim", (), {"info": info, "name": "soft",
+                                                  "folder": "soft"})())
+    assert "lost track" in caption
+    assert main(args + ["--out", str(tmp_path / "held")]) == 0
+    assert "left the plan" not in capsys.readouterr().err
+    assert not json.loads((tmp_path / "held" / "simulation.json").read_text())["lost_track"]

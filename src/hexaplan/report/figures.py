@@ -291,6 +291,10 @@ def simulation_caption(sim) -> str:
         v = info.get(key)
         if isinstance(v, (int, float)) and not isinstance(v, bool):
             parts.append(f"{what} {sig(v, 4)} {unit}".rstrip())
+    if info.get("diverged") is True:
+        parts.append("warning: the simulation went unstable and was stopped")
+    elif info.get("lost_track") is True:
+        parts.append("warning: the simulated platform left the plan (lost track)")
     if info.get("saturated") is True:
         parts.append("warning: the commanded force reached the force limit")
     stop = info.get("end_stop")

@@ -266,6 +266,11 @@ def _print_result(result, args, indent: str = "") -> None:
     if result.diverged:
         print("hexaplan: warning: the simulation went unstable and was stopped at "
               f"t = {result.t[-1]:.3f} s", file=sys.stderr)
+    elif s["lost_track"]:
+        print(f"hexaplan: warning: the simulated platform left the plan, up to "
+              f"{sig(s['max_position_error_mm'], 3)} mm and {sig(s['max_angle_error_deg'], 3)} "
+              "deg off (lost_track): the loop did not hold the machine on the motion "
+              "(docs/simulate.md: gains)", file=sys.stderr)
 
 
 MODEL_FLOOR = 3.0

@@ -45,6 +45,11 @@ SETTLE = 0.2
 """Default settling time before the motion (s)."""
 MAX_STEPS = 50_000_000
 """Most simulation steps one run may take (about 7 hours of simulated time)."""
+LOST_SHARE = 0.1
+"""A platform position error above this share of the narrowest slide range is a lost track
+(:attr:`SimulationResult.lost_track`)."""
+LOST_ANGLE = np.radians(10.0)
+"""An angle error above this (rad) is a lost track."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -138,6 +143,18 @@ class SimulationResult:
         """(n, 6) simulated slide position, the stroke ``l_i - l_i(home)`` (m)."""
         return self.sim_lengths - np.asarray(self.machine.mechanism.stroke_zero)
 
+    @property
+    def lost_track(self) -> bool:
+        """True when the simulated platform left the plan: a position error above
+        :data:`LOST_SHARE` of the narrowest slide range, or an angle error above
+        :data:`LOST_ANGLE` (a loop that tracks is micrometres off; one too soft for its load,
+        or unstable, drifts away without diverging numerically)."""
+        lo, hi = np.asarray(self.machine.slide_range, dtype=float).T
+        if not len(self.t):
+            return False
+        return bool(self.position_error.max() > LOST_SHARE * float(np.min(hi - lo))
+                    or self.angle_error.max() > LOST_ANGLE)
+
     def end_stop(self, slide: np.ndarray | None = None) -> dict:
         """The simulated legs against their end stops (the model's slide ranges: the stroke
         limit, within the leg-length range when set): the smallest margin to a stop (m;
@@ -197,6 +214,7 @@ class SimulationResult:
                          "stroke_mm": stop["slide"] / MM,
                          "range_mm": [v / MM for v in stop["range"]]},
             "reached_end_stop": bool(stop["margin"] <= 0.0),
+            "lost_track": self.lost_track,
             "timestep_s": self.timestep,
             "rate_Hz": self.rate,
             "duration_s": self.duration,
