@@ -703,3 +703,20 @@ def test_a_task_whose_goal_is_its_start_is_refused_before_any_work(tmp_path, cap
     one_line_error(capsys, main(["plan", "--config", path, "--out", str(out)] + SMALL),
                    "task.goal equals task.start")
     assert not out.exists()
+
+
+def test_a_plan_whose_reader_goes_away_still_writes_its_whole_folder(tmp_path, short):
+    """``hexaplan plan | head -1``: the pipe closes after the first line; the plan carries on
+    with its output dropped, writes the whole folder (its report too) and exits 0, where it
+    stopped before the report with status 1 and nothing said."""
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-c", "import sys; from hexaplan._console import main; sys.exit(main())",
+           "plan", "--out", str(out), "--population", "8", "--generations", "1", "--no-refine",
+           "--quiet"] + short
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    first = proc.stdout.readline()
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    assert proc.wait() == 0, err
+    assert first.startswith(b"hexaplan plan: ") and err == ""
+    assert (out / "manifest.json").is_file() and (out / "report.html").is_file()

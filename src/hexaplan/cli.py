@@ -1506,6 +1506,8 @@ def main(argv: list[str] | None = None) -> int:
 
     from .errors import command_line
 
+    if argv is None and not isinstance(sys.stdout, _PipeSafe):
+        sys.stdout = _PipeSafe(sys.stdout)
     with interruptible(final=argv is None, fresh=True), command_line():
         try:
             args = build_parser().parse_args(argv)
@@ -1519,6 +1521,7 @@ def main(argv: list[str] | None = None) -> int:
             print("hexaplan: interrupted", file=sys.stderr)
             return 130
         except BrokenPipeError:
+            _drop_stdout()
             return 0
         except OSError as exc:
             # files are written through hexaplan.io (a named UserError); a write error with
@@ -1532,6 +1535,39 @@ def main(argv: list[str] | None = None) -> int:
 
 
 _OUTPUT_ERRORS = {errno.ENOSPC, errno.EDQUOT, errno.EIO, errno.EFBIG, errno.EROFS}
+
+
+class _PipeSafe:
+    """The standard output of the console script: once its reader has gone (``hexaplan plan |
+    head``), what is printed goes to the null device and the command carries on, so that a
+    run folder is still written whole (its report too) and the exit status is the
+    command's, not a broken pipe's."""
+
+    def __init__(self, stream):
+        self._stream = stream
+
+    def _dropped(self) -> None:
+        _drop_stdout()
+
+    def write(self, text):
+        try:
+            return self._stream.write(text)
+        except BrokenPipeError:
+            self._dropped()
+            return len(text)
+
+    def flush(self):
+        try:
+            self._stream.flush()
+        except BrokenPipeError:
+            self._dropped()
+            try:
+                self._stream.flush()           # what was pending, now to the null device
+            except (OSError, ValueError):
+                pass
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
 
 
 def _drop_stdout() -> None:
