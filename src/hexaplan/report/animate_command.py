@@ -336,6 +336,11 @@ def _ring(points):
     return np.argsort(np.arctan2(p[:, v] - c[v], p[:, u] - c[u]))
 
 
+SHORT_VIDEO = 2.0
+"""A video shorter than this (s) is noted, with the ``--speed`` that plays it about this
+long."""
+
+
 def run(args) -> int:
     """Render the video; returns the exit status (0)."""
     import time
@@ -367,6 +372,15 @@ def run(args) -> int:
     if out.suffix.lower() == ".gif" and 600 < frames <= MAX_FRAMES:
         _note(f"a GIF of {frames:.0f} frames keeps them all in memory (about 0.5 MB each) and "
               "makes a large file; an .mp4 streams, or raise --speed")
+    elif float(opened.spline.duration[0]) / args.speed < SHORT_VIDEO:
+        from .motion import frame_times
+
+        duration = float(opened.spline.duration[0])
+        slower = float(f"{duration / SHORT_VIDEO:.1g}")
+        _note(f"the motion lasts {duration:.3g} s: "
+              f"{len(frame_times(duration, args.fps, args.speed))} frames, "
+              f"{duration / args.speed:.2g} s of video at --speed {args.speed:g}; "
+              f"--speed {slower:g} plays it in {duration / slower:.2g} s")
     start = time.perf_counter()
     from ..progress import RunProgress
 
