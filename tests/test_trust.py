@@ -720,3 +720,32 @@ def test_a_plan_whose_reader_goes_away_still_writes_its_whole_folder(tmp_path, s
     assert proc.wait() == 0, err
     assert first.startswith(b"hexaplan plan: ") and err == ""
     assert (out / "manifest.json").is_file() and (out / "report.html").is_file()
+
+
+def test_a_plan_removes_only_hexaplan_s_files_and_none_of_a_folder_that_held_no_run(
+        tmp_path, capsys, short):
+    """A trial's folder with a stray ``summary.json`` and the user's own files in
+    ``figures/``, ``trajectories/`` and ``report.html`` lost them all to a plan. A file that
+    hexaplan did not write makes no earlier run: nothing is removed (report.html is the new
+    run's own); and of a real earlier run only hexaplan's files go, the user's stay in its
+    folders."""
+    out = tmp_path / "mine"
+    own = {"summary.json": '{"thesis": 1}', "figures/thesis_plot.png": "mine",
+           "trajectories/robot_log.csv": "mine", "simulations/bench/notes.txt": "mine"}
+    for name, text in own.items():
+        (out / name).parent.mkdir(parents=True, exist_ok=True)
+        (out / name).write_text(text)
+    assert main(["plan", *short, "--out", str(out)] + SMALL) == 0, capsys.readouterr().err
+    for name in ("figures/thesis_plot.png", "trajectories/robot_log.csv",
+                 "simulations/bench/notes.txt"):
+        assert (out / name).read_text() == "mine", name
+    # now a run of hexaplan's, with the user's files beside its own: a plan again
+    assert (out / "trajectories" / "min_time.json").is_file()
+    (out / "figures").mkdir(exist_ok=True)
+    (out / "figures" / "legs_min_time.png").write_text("old")
+    assert main(["plan", *short, "--out", str(out)] + SMALL) == 0, capsys.readouterr().err
+    assert not (out / "figures" / "legs_min_time.png").exists()
+    for name in ("figures/thesis_plot.png", "trajectories/robot_log.csv",
+                 "simulations/bench/notes.txt"):
+        assert (out / name).read_text() == "mine", name
+    assert (out / "trajectories" / "min_time.json").is_file()          # the new run's

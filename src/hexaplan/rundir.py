@@ -182,7 +182,8 @@ def clear_run(folder: str | Path, stages: list[str] | None = None,
     """Mark ``folder`` incomplete and, when it holds an earlier run (a manifest, a summary or a
     front), remove that run's outputs (:data:`RUN_FILES`, :data:`RUN_FOLDERS`,
     :data:`RUN_PATTERNS`: a solution selected from the old front is not on the new one)
-    before new ones are written; the checkpoint and files of other names stay.
+    before new ones are written; the checkpoint and files of other names stay, inside those
+    folders too (a folder is removed once it holds nothing else).
 
     ``stages`` is None for a single move's folder, else the stage folders of the sequence
     about to be written (``stages/NN-name``). Whatever the folder held before, a single move's
@@ -194,7 +195,8 @@ def clear_run(folder: str | Path, stages: list[str] | None = None,
     import shutil
 
     folder = Path(folder)
-    earlier = any((folder / n).is_file() for n in (MANIFEST, "summary.json", "front.json"))
+    earlier = _holds_a_run(folder)
+    listed = _listed(folder)
     clear_manifest(folder)
     try:
         _clear_other_kind(folder, stages)
@@ -220,11 +222,69 @@ def clear_run(folder: str | Path, stages: list[str] | None = None,
             if path.is_symlink():
                 path.unlink()
             elif path.is_dir():
-                shutil.rmtree(path)
+                # hexaplan's files in it (its names, or the manifest's): a file of the user's
+                # there stays, and so does the folder then
+                for child in path.iterdir():
+                    if (f"{name}/{child.name}" in listed or child.is_dir() and
+                            any(f.startswith(f"{name}/{child.name}/") for f in listed)
+                            or _written_here(name, child)):
+                        remove(child)
+                if not any(path.iterdir()):
+                    path.rmdir()
     except OSError as exc:
         raise UserError(f"{folder}: cannot clear the earlier run's files: "
                         f"{exc.strerror or exc}") from None
     return True
+
+
+def _holds_a_run(folder: Path) -> bool:
+    """Whether ``folder`` holds a hexaplan run, complete or not: its manifest, its checkpoint,
+    or a ``summary.json`` or ``front.json`` that hexaplan wrote (a file of one of those names
+    that is not hexaplan's makes no run: nothing of the folder is removed for it)."""
+    import json
+
+    if (folder / "checkpoint.bin").is_file():
+        return True
+    for name, mark in ((MANIFEST, "files"), ("summary.json", "hexaplan")):
+        try:
+            data = json.loads((folder / name).read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            continue
+        if isinstance(data, dict) and mark in data:
+            return True
+    try:
+        front = json.loads((folder / "front.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
+    return isinstance(front, list) and (not front or isinstance(front[0], dict)
+                                        and "control_points" in front[0])
+
+
+def _listed(folder: Path) -> set[str]:
+    """The paths ``folder``'s manifest lists (none without a readable one)."""
+    import json
+
+    try:
+        files = json.loads((folder / MANIFEST).read_text(encoding="utf-8")).get("files")
+    except (OSError, ValueError, AttributeError):
+        return set()
+    return {str(k) for k in files} if isinstance(files, dict) else set()
+
+
+_WRITTEN = {"trajectories": ("min_*.csv", "min_*.json", "min_*.sim"),
+            "figures": tuple(f"{stem}.{ext}" for stem in ("pareto", "pareto_extra", "pose",
+                                                           "pose_*", "legs_*", "limits_*",
+                                                           "safety_*")
+                             for ext in ("png", "svg")),
+            "simulations": ("min_*",)}
+"""The names hexaplan writes in each of :data:`RUN_FOLDERS` (an earlier run's are removed
+even where its manifest is gone: a run interrupted as it wrote its folder)."""
+
+
+def _written_here(folder: str, path: Path) -> bool:
+    import fnmatch
+
+    return any(fnmatch.fnmatchcase(path.name, pattern) for pattern in _WRITTEN[folder])
 
 
 def clear_as_it_starts(out: Path, stages: list[str] | None = None,
