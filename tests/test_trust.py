@@ -749,3 +749,25 @@ def test_a_plan_removes_only_hexaplan_s_files_and_none_of_a_folder_that_held_no_
                  "simulations/bench/notes.txt"):
         assert (out / name).read_text() == "mine", name
     assert (out / "trajectories" / "min_time.json").is_file()          # the new run's
+
+
+@pytest.mark.parametrize("command", ["export", "select", "model"])
+def test_no_output_replaces_a_run_folder_s_own_files(run_folder, tmp_path, capsys, command):
+    """A trial broke a run with ``export --out RUN/manifest.json``, ``select --out
+    RUN/checkpoint.bin`` and ``simulate --model-out`` onto the solution itself: the run's own
+    files (listed in its manifest or not) and the input are refused in one line, untouched."""
+    folder = copy(run_folder, tmp_path / "run")
+    solution = folder / "trajectories" / "min_time.json"
+    targets = {"export": folder / "manifest.json", "select": folder / "checkpoint.bin",
+               "model": solution}
+    target = targets[command]
+    before = target.read_bytes()
+    if command == "export":
+        args = ["export", str(solution), "--rate", "10", "--out", str(target)]
+    elif command == "select":
+        args = ["select", str(folder), "--by", "knee", "--out", str(target)]
+    else:
+        pytest.importorskip("mujoco")
+        args = ["simulate", str(solution), "--model-only", "--model-out", str(target)]
+    one_line_error(capsys, main(args), target.name)
+    assert target.read_bytes() == before

@@ -352,14 +352,22 @@ def write_manifest(folder: str | Path, files: list[str], info: dict | None = Non
 def refuse_overwrite(target: str | Path, *inputs: str | Path,
                      elsewhere: str = "give another --out") -> Path:
     """``target`` as a Path, refused (one-line :class:`UserError`, ending with ``elsewhere``)
-    when it is one of the ``inputs`` or a file that a run folder's manifest lists (its own
-    folder's or the one above: ``run/trajectories/min_time.csv``): writing it would destroy
-    what the command reads, or leave a run that no longer matches its manifest."""
+    when it is one of the ``inputs``, a file that a run folder's manifest lists (its own
+    folder's or the one above: ``run/trajectories/min_time.csv``) or one of a run folder's
+    own files (its manifest, checkpoint, lock, report and the other :data:`RUN_FILES`):
+    writing it would destroy what the command reads, or leave a run that no longer matches
+    its manifest or can be resumed."""
     target = Path(target)
     here = Path(os.path.realpath(target))
     for given in inputs:
         if given is not None and Path(os.path.realpath(given)) == here:
             raise UserError(f"{target}: is the input file itself; {elsewhere}")
+    if here.name in (MANIFEST, "checkpoint.bin", LOCK) + RUN_FILES and any(
+            (here.parent / n).exists() for n in (MANIFEST, "checkpoint.bin", LOCK)):
+        # the run's own files, listed or not (the manifest, the checkpoint, the lock, the
+        # report): replaced, the run can no longer be read, resumed or trusted
+        raise UserError(f"{target}: is a file of the run folder {here.parent} ({here.name}); "
+                        f"writing it would break that run: {elsewhere}")
     for folder in (here.parent, here.parent.parent):
         manifest = folder / MANIFEST
         if not manifest.is_file():

@@ -86,6 +86,11 @@ def run(args) -> int:
 
     if args.model_only and not args.model_out:
         raise UserError("simulate: --model-only needs --model-out FILE")
+    if args.model_out:
+        from ..rundir import refuse_overwrite
+
+        refuse_overwrite(args.model_out, args.solution, args.config,
+                         elsewhere="give another --model-out")
     out = Path(args.out) if args.out else Path(args.solution).with_suffix(".sim")
     if is_sequence_solution(args.solution):
         return _simulate_sequence(args, out)
