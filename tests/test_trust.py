@@ -771,3 +771,19 @@ def test_no_output_replaces_a_run_folder_s_own_files(run_folder, tmp_path, capsy
         args = ["simulate", str(solution), "--model-only", "--model-out", str(target)]
     one_line_error(capsys, main(args), target.name)
     assert target.read_bytes() == before
+
+
+def test_a_name_too_long_for_the_system_is_one_line(run_folder, tmp_path, capsys):
+    """A file name over 255 bytes gave a traceback on every command (a trial): one line naming
+    it (shortened), status 2, nothing written."""
+    long = "a" * 300
+    solution = run_folder / "trajectories" / "min_time.json"
+    for args in (["export", str(solution), "--rate", "10", "--out", str(tmp_path / long / "x.csv")],
+                 ["evaluate", str(solution), "--out", str(tmp_path / f"{long}.csv")],
+                 ["select", str(run_folder), "--by", "knee", "--out", str(tmp_path / f"{long}.json")],
+                 ["check", "--config", f"{long}.toml"]):
+        code = main(args)
+        err = capsys.readouterr().err
+        assert code == 2 and err.count("\n") == 1 and "File name too long" in err, (args, err)
+        assert len(err) < 300, err
+    assert not list(tmp_path.iterdir())

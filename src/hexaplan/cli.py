@@ -1524,8 +1524,16 @@ def main(argv: list[str] | None = None) -> int:
             _drop_stdout()
             return 0
         except OSError as exc:
-            # files are written through hexaplan.io (a named UserError); a write error with
-            # no file name is the standard output's: a full disk or a failing device
+            # files are written through hexaplan.io (a named UserError); a path the system
+            # refuses as it stands (a name too long, a link loop) can fail before that, and a
+            # write error with no file name is the standard output's: a full disk or a
+            # failing device
+            if exc.filename is not None and exc.errno in _PATH_ERRORS:
+                name = str(exc.filename)
+                name = name if len(name) <= 120 else f"{name[:60]}...{name[-40:]}"
+                print(f"hexaplan: error: {printable(name)}: {exc.strerror or exc}",
+                      file=sys.stderr)
+                return 2
             if exc.filename is not None or exc.errno not in _OUTPUT_ERRORS:
                 raise
             _drop_stdout()
@@ -1535,6 +1543,9 @@ def main(argv: list[str] | None = None) -> int:
 
 
 _OUTPUT_ERRORS = {errno.ENOSPC, errno.EDQUOT, errno.EIO, errno.EFBIG, errno.EROFS}
+_PATH_ERRORS = {errno.ENAMETOOLONG, errno.ELOOP, errno.ENOTDIR, errno.EACCES, errno.EPERM,
+                errno.EROFS, errno.ENOSPC, errno.EDQUOT}
+"""Errors of a path as the system sees it: said in one line naming it (status 2)."""
 
 
 class _PipeSafe:

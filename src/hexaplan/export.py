@@ -12,6 +12,7 @@ bounded whatever the duration and rate.
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -80,7 +81,7 @@ def check_room(path: str | Path, rows: int, fmt: str) -> int:
     from .text import file_size
 
     size = estimated_size(rows, fmt) + HEADER_BYTES
-    folder = Path(path).resolve().parent
+    folder = Path(os.path.realpath(path)).parent          # a link loop: no RuntimeError
     while not folder.exists() and folder != folder.parent:
         folder = folder.parent
     free = shutil.disk_usage(folder).free
