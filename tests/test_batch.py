@@ -902,3 +902,27 @@ def test_a_signal_while_the_local_cluster_starts_is_taken_once_it_is_whole(signu
                 seen.append("used")
     assert seen == ["whole", "closed"], seen
     assert {s: signal.getsignal(s) for s in before} == before     # the handlers are back
+
+
+def test_more_local_workers_than_the_machine_holds_are_refused(tmp_path, capsys, monkeypatch):
+    """A trial's ``--workers 1000`` on 2 cores ran the machine out of memory: a local cluster
+    takes at most 4 workers a core, within the memory; one line, nothing written; the
+    library's plan_batch refuses the same."""
+    from hexaplan.batch import run as batch_run
+
+    monkeypatch.setattr(batch_run, "_machine", lambda: (2, 64 * 2**30))
+    assert batch_run.max_local_workers() == 8
+    monkeypatch.setattr(batch_run, "_machine", lambda: (64, 8 * 2**30))
+    assert batch_run.max_local_workers() == 20                    # 8 GiB / 400 MB
+    monkeypatch.setattr(batch_run, "_machine", lambda: (2, 64 * 2**30))
+    tasks = tmp_path / "tasks.csv"
+    tasks.write_text("id,start_x_mm,start_y_mm,start_z_mm,start_alpha_deg,start_beta_deg,"
+                     "start_gamma_deg,goal_x_mm,goal_y_mm,goal_z_mm,goal_alpha_deg,goal_beta_deg,"
+                     "goal_gamma_deg\nt1,0,1005.07,0,0,0,0,103.26,1028.47,-6.18,4.36,-2.58,3.24\n")
+    code = main(["batch", str(tasks), "--workers", "9", "--out", str(tmp_path / "b")])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "takes at most 8 workers" in err, err
+    assert not (tmp_path / "b").exists()
+    with pytest.raises(UserError, match="workers= 9: a local cluster"):
+        batch_run.plan_batch(None, str(tasks), tmp_path / "c", workers=9)
+    assert not (tmp_path / "c").exists()

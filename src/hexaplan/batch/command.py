@@ -164,6 +164,10 @@ def run(args) -> int:
         _note("--workers is for the local cluster; with --scheduler the cluster's own workers run "
               "the tasks")
     workers = DEFAULT_WORKERS if given_workers is None else given_workers
+    if scheduler is None:
+        from .run import check_local_workers
+
+        check_local_workers(workers)           # before the header and the folder
     opt = config.optimizer
     where = (f"the Dask scheduler at {printable(scheduler)}" if scheduler else
              f"a local Dask cluster of {workers} worker process{'es' if workers != 1 else ''}")

@@ -588,6 +588,48 @@ def _stderr_to(path: Path | None):
         os.close(fd)
 
 
+LOCAL_PER_CORE = 4
+"""Most local-cluster workers per core this process may run on."""
+WORKER_BYTES = 400 * 2**20
+"""Memory a local worker may take (numpy, scipy, numba, a problem): the local cluster's
+workers fit in the machine's memory (a trial's 1000 workers on 2 cores ran it out)."""
+
+
+def _machine() -> tuple[int, int]:
+    """Cores this process may run on, and the machine's memory (bytes)."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - non-Linux
+        cores = os.cpu_count() or 1
+    try:
+        memory = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):  # pragma: no cover - not POSIX
+        memory = 2**40
+    return cores, memory
+
+
+def max_local_workers() -> int:
+    """The most workers a local cluster of this machine takes: :data:`LOCAL_PER_CORE` a
+    core, within its memory (:data:`WORKER_BYTES` each), at least one."""
+    cores, memory = _machine()
+    return max(1, min(LOCAL_PER_CORE * cores, memory // WORKER_BYTES))
+
+
+def check_local_workers(workers: int) -> None:
+    """Refuse (one-line :class:`UserError`) more local-cluster workers than
+    :func:`max_local_workers`."""
+    from ..errors import option
+
+    most = max_local_workers()
+    if workers > most:
+        cores, memory = _machine()
+        raise UserError(f"{option('--workers', 'workers=')} {workers}: a local cluster on this "
+                        f"machine ({cores} cores, {memory / 2**30:.3g} GiB) takes at most "
+                        f"{most} workers (each a process of about {WORKER_BYTES / 2**20:.0f} MB; "
+                        f"more than {LOCAL_PER_CORE} a core only share the cores); for more, "
+                        f"start a Dask cluster and give its {option('--scheduler', 'scheduler=')}")
+
+
 @contextlib.contextmanager
 def _client(scheduler: str | None, workers: int, log: Path | None = None):
     """A distributed Client: on the cluster at ``scheduler``, or on a LocalCluster of
@@ -780,6 +822,8 @@ def plan_batch(config: Config, tasks: list[BatchTask] | str | Path, out_dir: str
         raise UserError(f"{out}: the batch folder must be a folder, and this is a file")
     if scheduler is None and workers < 1:
         raise UserError(f"workers must be at least 1, got {workers}")
+    if scheduler is None:
+        check_local_workers(workers)
     if scheduler is not None:
         check_scheduler(scheduler)
     configs = {t.id: task_config(config, t) for t in tasks}
