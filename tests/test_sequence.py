@@ -662,3 +662,16 @@ def test_a_sequence_that_cannot_be_written_says_resume_writes_it_again(tmp_path,
     assert (out / "manifest.json").is_file()
     search = [r for r in seen if "stage" not in r]               # generation 0 is a search's
     assert len(search) == 2 and all(r["generation"] == 1 for r in search)   # one per stage
+
+
+def test_a_stage_folder_keeps_a_long_name_short():
+    """A stage named with 300 characters passed check and failed the plan (a folder name has
+    at most 255 bytes): its folder takes the first 60, after its number."""
+    from hexaplan.optimize.sequence import STAGE_SLUG, stage_folder
+
+    assert stage_folder(0, "Pre-insertion (slow)") == "stages/01-pre-insertion--slow"
+    long = stage_folder(11, "x" * 300)
+    assert long == f"stages/12-{'x' * STAGE_SLUG}"
+    assert len(stage_folder(2, "é" * 300).split("/")[1].encode()) <= 255
+    assert stage_folder(0, "-" * 70 + "a") == "stages/01-a"
+    assert stage_folder(0, "a" + "-" * 70 + "b") == "stages/01-a"

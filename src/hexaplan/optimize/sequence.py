@@ -43,10 +43,16 @@ PARTIAL_LIMIT = 2000
 """Partial sequences kept between two stages of the combination."""
 
 
+STAGE_SLUG = 60
+"""Most characters of a stage's name in its folder's name (a name of 300 passed ``check``
+and failed the plan: a folder name has at most 255 bytes; the number before it keeps the
+folders apart)."""
+
+
 def stage_folder(k: int, name: str) -> str:
     """The run folder of stage ``k`` (0-based) inside a sequence's folder."""
     slug = "".join(ch if ch.isalnum() or ch in "-_" else "-" for ch in name.lower()).strip("-")
-    return f"stages/{k + 1:02d}-{slug or 'stage'}"
+    return f"stages/{k + 1:02d}-{slug[:STAGE_SLUG].strip('-') or 'stage'}"
 
 
 def combine_fronts(fronts: list[np.ndarray], dwell: float = 0.0, limit: int = FRONT_LIMIT,
