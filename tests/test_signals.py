@@ -148,3 +148,15 @@ def test_an_interrupt_as_plan_starts_reports_without_importing_numpy(tmp_path):
                    env={"HEXAPLAN_TEST_SIGNAL": "SIGINT@launch"})
     assert done.stdout.split() == ["130", "False"], (done.stdout, done.stderr)
     assert done.stderr.count("\n") == 1 and "interrupted" in done.stderr
+
+
+@pytest.mark.parametrize("spec", ["FOO", "SIGINT@generation=x", "SIGINT@bogus", "SIGINT@stage=refine:z"])
+def test_a_malformed_test_hook_is_one_line(spec, monkeypatch):
+    """``HEXAPLAN_TEST_SIGNAL`` that is not SIGNAL@EVENT gave a traceback: a UserError naming
+    the variable and the form."""
+    from hexaplan.errors import UserError
+    from hexaplan.testhooks import ENV, signal_hook
+
+    monkeypatch.setenv(ENV, spec)
+    with pytest.raises(UserError, match=f"{ENV}=.*not SIGNAL@EVENT"):
+        signal_hook()

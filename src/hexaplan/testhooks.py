@@ -48,12 +48,25 @@ def signal_hook() -> Callable[[dict], None]:
     if not spec:
         return lambda event: None
     parts = spec.split("@")
-    sig = getattr(signal, parts[0])
     event = parts[1] if len(parts) > 1 else "header"
-    group = "group" in parts[2:]
-    stages = [int(p.partition("=")[2]) - 1 for p in parts[2:] if p.startswith("sequence=")]
-    only = stages[0] if stages else None           # a sequence's stage (0-based), or any
     key, _, value = event.partition("=")
+    try:
+        sig = signal.Signals[parts[0]]
+        stages = [int(p.partition("=")[2]) - 1 for p in parts[2:] if p.startswith("sequence=")]
+        if key in ("generation",):
+            int(value)
+        if key == "stage":
+            int(value.partition(":")[2] or 0)
+        if key not in ("header", "launch", "planned", "finished", "generation", "stage", "file"):
+            raise ValueError(key)
+    except (KeyError, ValueError):
+        from .errors import UserError
+
+        raise UserError(f"{ENV}={spec}: not SIGNAL@EVENT[@group][@sequence=S] (a signal name "
+                        "such as SIGINT; an event header, launch, planned, finished, "
+                        "generation=N, stage=NAME[:K] or file=NAME)") from None
+    group = "group" in parts[2:]
+    only = stages[0] if stages else None           # a sequence's stage (0-based), or any
     state = {"sent": False, "count": {}}
 
     def matches(rec: dict) -> bool:
