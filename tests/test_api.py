@@ -619,3 +619,28 @@ def test_a_plan_into_an_earlier_runs_folder_clears_it_as_it_starts(saved_run, tm
     assert (folder / "checkpoint.bin").is_file()
     again.save(folder, report=False)
     assert (folder / "manifest.json").is_file()
+
+
+def test_malformed_arguments_of_the_lower_level_functions_are_named():
+    """A trial: 35 values of a 36-value layout were decoded to some motion, a 5-value pose
+    gave numpy's broadcasting error, and ``save(report="no")`` drew the report."""
+    import numpy as np
+
+    from hexaplan.config import load_config
+    from hexaplan.problem import make_problem
+    from hexaplan.units import pose_to_si
+
+    problem = make_problem(load_config())
+    with pytest.raises(ValueError, match="36 values each"):
+        problem.evaluate(np.zeros((3, 35)))
+    with pytest.raises(ValueError, match="a pose has 6 values"):
+        pose_to_si([1, 2, 3, 4, 5])
+    assert pose_to_si([[0, 1000, 0, 180, 0, 0]]).shape == (1, 6)
+
+
+def test_save_takes_a_boolean_report(small_result, tmp_path):
+    from hexaplan.errors import UserError
+
+    with pytest.raises(UserError, match="report must be True or False, got 'no'"):
+        small_result.save(tmp_path / "run", report="no")
+    assert not (tmp_path / "run").exists()

@@ -372,6 +372,9 @@ class PlanResult:
         manifest; and the figures and report.html unless ``report=False``)."""
         from .output import write_run
 
+        if not isinstance(report, (bool, np.bool_)):
+            # report="no" is a true string: it drew the report
+            raise UserError(f"report must be True or False, got {report!r}")
         folder = _folder(folder)
         records: dict = {}
         with _locked(folder, "hexaplan PlanResult.save()"):

@@ -179,6 +179,10 @@ def decode(layout: Layout, X) -> Spline:
     """Decode decision vectors ``X (n, n_var)`` (SI) into splines (the decoding rule of the
     module docstring)."""
     X = np.atleast_2d(np.asarray(X, dtype=float))
+    if X.ndim != 2 or X.shape[1] != layout.n_var:
+        # 35 values of a 36-value layout decoded to a motion of another duration (a trial)
+        raise ValueError(f"decision vectors must have {layout.n_var} values each (6 per free "
+                         f"control point, then the knots and the duration), got shape {X.shape}")
     n = len(X)
     free = X[:, : 6 * layout.n_free].reshape(n, layout.n_free, 6)
     times = X[:, 6 * layout.n_free:]

@@ -18,9 +18,16 @@ POSE_SCALE = np.array([MM, MM, MM, DEG, DEG, DEG])
 
 def pose_to_si(pose_mm_deg):
     """Convert poses ``(..., 6)`` from (mm, deg) to (m, rad)."""
-    return np.asarray(pose_mm_deg, dtype=float) * POSE_SCALE
+    return _poses(pose_mm_deg) * POSE_SCALE
 
 
 def pose_from_si(pose_si):
     """Convert poses ``(..., 6)`` from (m, rad) to (mm, deg)."""
-    return np.asarray(pose_si, dtype=float) / POSE_SCALE
+    return _poses(pose_si) / POSE_SCALE
+
+
+def _poses(values) -> np.ndarray:
+    out = np.asarray(values, dtype=float)
+    if out.ndim == 0 or out.shape[-1] != 6:
+        raise ValueError(f"a pose has 6 values (x, y, z and three angles), got shape {out.shape}")
+    return out
