@@ -787,3 +787,30 @@ def test_a_name_too_long_for_the_system_is_one_line(run_folder, tmp_path, capsys
         assert code == 2 and err.count("\n") == 1 and "File name too long" in err, (args, err)
         assert len(err) < 300, err
     assert not list(tmp_path.iterdir())
+
+
+def test_a_manifest_that_is_not_complete_or_lists_files_elsewhere_is_refused(run_folder,
+                                                                            tmp_path, capsys):
+    """A trial's manifest with ``"complete": false`` was accepted, and one listing
+    ``/etc/hostname`` had select read and hash it."""
+    for change, needle in ((lambda m: m.update(complete=False), "not complete"),
+                           (lambda m: m["files"].update({"/etc/hostname": {"bytes": 1}}),
+                            "outside its folder"),
+                           (lambda m: m["files"].update({"../x": {"bytes": 1}}),
+                            "outside its folder")):
+        folder = copy(run_folder, tmp_path / f"run{len(list(tmp_path.iterdir()))}")
+        manifest = json.loads((folder / "manifest.json").read_text())
+        change(manifest)
+        (folder / "manifest.json").write_text(json.dumps(manifest))
+        one_line_error(capsys, main(["select", str(folder), "--by", "knee"]), needle)
+
+
+def test_an_error_line_of_a_huge_value_is_shortened(tmp_path, capsys):
+    """An unknown key of 100,000 characters made an error line as long."""
+    path = tmp_path / "long.toml"
+    text = default_config_text()
+    assert "[objectives]\n" in text
+    path.write_text(text.replace("[objectives]\n", f"[objectives]\n{'k' * 100_000} = 1\n", 1))
+    code = main(["check", "--config", str(path)])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and len(err) < 2100 and "characters left out" in err

@@ -1515,7 +1515,7 @@ def main(argv: list[str] | None = None) -> int:
             sys.stdout.flush()                 # a full disk behind stdout is seen here
             return code
         except UserError as exc:
-            print(f"hexaplan: error: {printable(str(exc))}", file=sys.stderr)
+            print(f"hexaplan: error: {_shortened(printable(str(exc)))}", file=sys.stderr)
             return 2
         except KeyboardInterrupt:
             print("hexaplan: interrupted", file=sys.stderr)
@@ -1540,6 +1540,18 @@ def main(argv: list[str] | None = None) -> int:
             print(f"hexaplan: error: cannot write the output: {exc.strerror or exc}",
                   file=sys.stderr)
             return 2
+
+
+MAX_ERROR = 2000
+"""Longest error line: a longer one keeps its start and its end (a trial's unknown key of
+100,000 characters made a line as long)."""
+
+
+def _shortened(text: str) -> str:
+    if len(text) <= MAX_ERROR:
+        return text
+    return f"{text[:MAX_ERROR - 300]} ... ({len(text) - MAX_ERROR + 5} characters left out) ... " \
+           f"{text[-250:]}"
 
 
 _OUTPUT_ERRORS = {errno.ENOSPC, errno.EDQUOT, errno.EIO, errno.EFBIG, errno.EROFS}

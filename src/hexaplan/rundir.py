@@ -430,8 +430,14 @@ def check_complete(folder: str | Path, needed: tuple[str, ...] = ("front.json", 
                         f"interrupted while writing, ran out of disk, or is still running){tail}")
     manifest = read_json(path)
     files = manifest.get("files") if isinstance(manifest, dict) else None
-    if not isinstance(files, dict):
-        raise UserError(f"{path}: not a hexaplan manifest")
+    if not isinstance(files, dict) or manifest.get("complete") is not True:
+        raise UserError(f"{path}: not a hexaplan manifest" if not isinstance(files, dict) else
+                        f"{path}: says the run folder is not complete")
+    outside = [str(n) for n in files if Path(str(n)).is_absolute() or ".." in Path(str(n)).parts]
+    if outside:
+        # a manifest lists its own folder's files: one naming /etc/hostname had it read
+        raise UserError(f"{path}: not a hexaplan manifest: it lists {outside[0][:80]}, outside "
+                        "its folder")
     bad = []
     for name, entry in files.items():
         p = folder / name
