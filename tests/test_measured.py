@@ -260,6 +260,12 @@ def test_a_smoothing_fit_says_its_residuals_and_warns_when_it_fits_the_motion_aw
      "column x_mm appears 2 times"),
     ("t_s,x_mm,y_mm,z_mm,alpha_deg,beta_deg,gamma_deg,x_mm_S\n0,0,1005,0,0,0,0,1\n1,0,1005,0,0,0,0,1\n",
      "column x_mm_S: did you mean x_mm_s?"),
+    # a trial's: no header row, semicolons (with decimal commas), a misspelt column
+    ("0,0,1005,0,0,0,0\n1,0,1005,0,0,0,0\n2,0,1005,0,0,0,0\n", "the first row is numbers, not a header"),
+    ("t_s;x_mm;y_mm;z_mm;alpha_deg;beta_deg;gamma_deg\n0;0;1005,07;0;0;0;0\n1;0;1005;0;0;0;0\n",
+     "must be separated by commas"),
+    ("t_s,x_mm,y_mm,z_mm,alpha_deg,beta_deg,gama_deg\n0,0,1005,0,0,0,0\n1,0,1005,0,0,0,0\n",
+     "missing column gamma_deg (is gama_deg it?)"),
 ])
 def test_malformed_pose_files_are_refused_in_one_line(text, needle, tmp_path, capsys):
     path = tmp_path / "bad.csv"

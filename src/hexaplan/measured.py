@@ -123,6 +123,12 @@ def _read(path: str | Path, what: str) -> tuple[list[str], np.ndarray]:
     if len(rows) > MAX_ROWS:
         raise UserError(f"{path}: {len(rows) - 1} samples; at most {MAX_ROWS} are read")
     header = [h.strip() for h in rows[0]]
+    if header and all(_is_float(h) for h in header):
+        raise UserError(f"{path}: the first row is numbers, not a header: a {what} file starts "
+                        "with a header row naming its columns (t_s, ...)")
+    if len(header) == 1 and (";" in header[0] or "\t" in header[0]):
+        raise UserError(f"{path}: the header is one column, {printable(header[0][:60])!r}: the "
+                        "values must be separated by commas (with a decimal point)")
     twice = sorted({h for h in header if header.count(h) > 1})
     if twice:
         raise UserError(f"{path}: column {twice[0]} appears {header.count(twice[0])} times in "
@@ -151,6 +157,14 @@ def _read(path: str | Path, what: str) -> tuple[list[str], np.ndarray]:
     return header, body
 
 
+def _close(name: str, header: list[str]) -> str:
+    """`` (is gama_deg it?)`` when a column of ``header`` is near ``name``, else ``""``."""
+    import difflib
+
+    close = difflib.get_close_matches(name, header, n=1, cutoff=0.75)
+    return f" (is {printable(close[0])} it?)" if close else ""
+
+
 def _is_float(text: str) -> bool:
     try:
         float(text)
@@ -175,8 +189,8 @@ def read_pose_csv(path: str | Path) -> MeasuredMotion:
     header, body = _read(path, "pose trajectory")
     missing = [c for c in ["t_s"] + POSE_NAMES if c not in header]
     if missing:
-        raise UserError(f"{path}: missing column {missing[0]} (a pose file has t_s, "
-                        + ", ".join(POSE_NAMES) + ")")
+        raise UserError(f"{path}: missing column {missing[0]}{_close(missing[0], header)} (a "
+                        "pose file has t_s, " + ", ".join(POSE_NAMES) + ")")
     t = _times(path, header, body)
     poses = body[:, [header.index(c) for c in POSE_NAMES]] * POSE_SCALE
     names = [[c + suffix for c in POSE_NAMES] for suffix in _DERIV_SUFFIX]
@@ -269,7 +283,8 @@ def read_leg_csv(path: str | Path, mechanism) -> MeasuredMotion:
     names = [f"len{i}_mm" for i in range(1, 7)]
     missing = [c for c in ["t_s"] + names if c not in header]
     if missing:
-        raise UserError(f"{path}: missing column {missing[0]} (a leg file has t_s, len1_mm .. len6_mm)")
+        raise UserError(f"{path}: missing column {missing[0]}{_close(missing[0], header)} (a "
+                        "leg file has t_s, len1_mm .. len6_mm)")
     t = _times(path, header, body)
     lengths = body[:, [header.index(c) for c in names]] * MM
     bad = np.argwhere(lengths <= 0.0)
