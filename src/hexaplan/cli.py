@@ -1055,7 +1055,14 @@ def _run_folder(path: str):
     front = read_json(front_file)
     if not isinstance(front, list):
         raise UserError(f"{front_file}: must hold a list of solutions")
-    return out, front, load_config(config_file)
+    try:
+        config = load_config(config_file)
+    except UserError as exc:                # named as the file alone: say whose it is
+        text = str(exc)
+        own = f"{config_file.name}: "
+        raise UserError(f"{config_file}: {text[len(own):]}" if text.startswith(own) else text) \
+            from None
+    return out, front, config
 
 
 def cmd_select(args) -> int:
@@ -1081,7 +1088,7 @@ def cmd_select(args) -> int:
     F = _front_objectives(front, where_of, problem.objective_names)
     i = choose(F, kind, weights, problem.objectives)
     spline = decode(problem.layout, X[i])
-    cert = certify_or_refuse(problem, spline, f"front member {i}")
+    cert = certify_or_refuse(problem, spline, f"{out_dir}: front member {i}")
     target = _output(args.out, out_dir / f"selected-{choice_stem(kind, weights)}.json")
     write_json(target, solution_to_dict(problem, X[i], cert.evaluation, 0, config=config,
                                         certified=cert.bound,
