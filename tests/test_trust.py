@@ -814,3 +814,14 @@ def test_an_error_line_of_a_huge_value_is_shortened(tmp_path, capsys):
     code = main(["check", "--config", str(path)])
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and len(err) < 2100 and "characters left out" in err
+
+
+def test_a_json_input_with_a_key_twice_is_refused(run_folder, tmp_path, capsys):
+    """A solution with ``"duration"`` twice was evaluated with the last value (a trial)."""
+    text = (run_folder / "trajectories" / "min_time.json").read_text()
+    assert text.count('"duration"') == 1
+    path = tmp_path / "twice.json"
+    path.write_text(text.replace('"duration":', '"duration": 30.0, "duration":', 1))
+    one_line_error(capsys, main(["evaluate", str(path), "--out", str(tmp_path / "x.csv")]),
+                   "the key 'duration' appears twice")
+    assert not (tmp_path / "x.csv").exists()

@@ -282,11 +282,30 @@ def read_json(path: str | Path, missing: str = "no such file") -> Any:
     if not _depth_ok(text):
         raise UserError(f"{path}: not valid JSON: nested more than {MAX_JSON_DEPTH} deep")
     try:
-        return json.loads(text)
+        return json.loads(text, object_pairs_hook=_unique_keys)
     except json.JSONDecodeError as exc:
         raise UserError(f"{path}: not valid JSON: {exc.msg} at line {exc.lineno}") from None
+    except _DuplicateKey as exc:
+        # which of the two is meant is not clear (json keeps the last); hexaplan writes none
+        raise UserError(f"{path}: the key {printable(str(exc.args[0])[:60])!r} appears twice in "
+                        "one object; which one is meant is not clear") from None
     except (RecursionError, ValueError) as exc:
         raise UserError(f"{path}: not valid JSON: {str(exc)[:80]}") from None
+
+
+class _DuplicateKey(Exception):
+    pass
+
+
+def _unique_keys(pairs: list) -> dict:
+    out = dict(pairs)
+    if len(out) != len(pairs):
+        seen: set = set()
+        for key, _ in pairs:
+            if key in seen:
+                raise _DuplicateKey(key)
+            seen.add(key)
+    return out
 
 
 # ---------------------------------------------------------------------------------------------
