@@ -350,16 +350,18 @@ def test_animate_gif(solution, tmp_path, capsys):
 
 
 def test_a_video_of_few_frames_says_which_speed_plays_it_longer(solution, tmp_path, capsys):
-    """The 10 s motion at 8x speed is 20 frames, 1.2 s of video: a note gives the speed that
-    plays it in about two seconds (a trial's 0.115 s motion gave 3 frames and no hint)."""
+    """The 10 s motion at 8x speed is 1.2 s of video: a note gives the speed that plays it in
+    about two seconds (a trial's 0.115 s motion gave 3 frames and no hint); at 4x, 2.5 s, none.
+    (Few frames a second, to draw few.)"""
     out = tmp_path / "fast.gif"
-    assert main(["animate", str(solution), "--out", str(out), "--speed", "8", "--quiet"]) == 0
-    captured = capsys.readouterr()
-    assert "20 frames" in captured.out
-    assert ("note: the motion lasts 10 s: 20 frames, 1.2 s of video at --speed 8; --speed 5 "
-            "plays it in 2 s") in captured.err
-    assert main(["animate", str(solution), "--out", str(tmp_path / "slow.gif"), "--speed", "5",
+    assert main(["animate", str(solution), "--out", str(out), "--speed", "8", "--fps", "4",
                  "--quiet"]) == 0
+    captured = capsys.readouterr()
+    assert "6 frames" in captured.out
+    assert ("note: the motion lasts 10 s: 6 frames, 1.2 s of video at --speed 8; --speed 5 "
+            "plays it in 2 s") in captured.err
+    assert main(["animate", str(solution), "--out", str(tmp_path / "slow.gif"), "--speed", "4",
+                 "--fps", "1", "--quiet"]) == 0
     assert "note: the motion lasts" not in capsys.readouterr().err
 
 

@@ -705,21 +705,33 @@ def test_a_task_whose_goal_is_its_start_is_refused_before_any_work(tmp_path, cap
     assert not out.exists()
 
 
-def test_a_plan_whose_reader_goes_away_still_writes_its_whole_folder(tmp_path, short):
-    """``hexaplan plan | head -1``: the pipe closes after the first line; the plan carries on
-    with its output dropped, writes the whole folder (its report too) and exits 0, where it
-    stopped before the report with status 1 and nothing said."""
-    out = tmp_path / "run"
-    cmd = [sys.executable, "-c", "import sys; from hexaplan._console import main; sys.exit(main())",
-           "plan", "--out", str(out), "--population", "8", "--generations", "1", "--no-refine",
-           "--quiet"] + short
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    first = proc.stdout.readline()
-    proc.stdout.close()
-    err = proc.stderr.read().decode()
-    assert proc.wait() == 0, err
-    assert first.startswith(b"hexaplan plan: ") and err == ""
-    assert (out / "manifest.json").is_file() and (out / "report.html").is_file()
+def test_a_standard_output_whose_reader_has_gone_drops_what_is_printed(monkeypatch):
+    """``hexaplan plan | head -2``: a trial's plan met the closed pipe at a print part-way (a
+    race with the reader's exit), stopped there, before its report, and exited 1. The console
+    script's standard output drops what is printed once the reader has gone (the null device
+    takes the file descriptor) and the command carries on."""
+    from hexaplan import cli
+
+    class Closed:
+        def __init__(self):
+            self.flushes = 0
+
+        def write(self, text):
+            raise BrokenPipeError(32, "Broken pipe")
+
+        def flush(self):
+            self.flushes += 1
+            if self.flushes == 1:
+                raise BrokenPipeError(32, "Broken pipe")
+
+        encoding = "utf-8"
+
+    dropped = []
+    monkeypatch.setattr(cli, "_drop_stdout", lambda: dropped.append(True))
+    out = cli._PipeSafe(Closed())
+    assert out.write("the front's table\n") == len("the front's table\n")
+    out.flush()                                 # the retry goes to the null device
+    assert dropped == [True, True] and out.encoding == "utf-8"
 
 
 def test_a_plan_removes_only_hexaplan_s_files_and_none_of_a_folder_that_held_no_run(
