@@ -926,3 +926,18 @@ def test_more_local_workers_than_the_machine_holds_are_refused(tmp_path, capsys,
     with pytest.raises(UserError, match="workers= 9: a local cluster"):
         batch_run.plan_batch(None, str(tasks), tmp_path / "c", workers=9)
     assert not (tmp_path / "c").exists()
+
+
+def test_a_plan_s_run_folder_is_not_taken_as_a_batch_folder(tmp_path, capsys):
+    """A trial's ``batch --out`` into a single run's folder mixed the batch into that run."""
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "summary.json").write_text('{"hexaplan": "plan"}')
+    tasks = tmp_path / "tasks.csv"
+    tasks.write_text("id,start_x_mm,start_y_mm,start_z_mm,start_alpha_deg,start_beta_deg,"
+                     "start_gamma_deg,goal_x_mm,goal_y_mm,goal_z_mm,goal_alpha_deg,goal_beta_deg,"
+                     "goal_gamma_deg\nt1,0,1005.07,0,0,0,0,103.26,1028.47,-6.18,4.36,-2.58,3.24\n")
+    code = main(["batch", str(tasks), "--out", str(run)])
+    err = capsys.readouterr().err
+    assert code == 2 and "is the run folder of a plan, not a batch folder" in err, err
+    assert sorted(p.name for p in run.iterdir()) == ["summary.json"]

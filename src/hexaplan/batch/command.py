@@ -142,7 +142,6 @@ def _table(result) -> None:
 
 def run(args) -> int:
     """Run ``hexaplan batch``; returns the exit status."""
-    from ..errors import UserError
     from ..rundir import RunLock
     from ..text import counted, printable
     from .progress import BatchProgress
@@ -153,8 +152,9 @@ def run(args) -> int:
     config = _config(args)
     grid, tasks = _tasks(args, config)
     task_config(config, tasks[0])         # a config the tasks cannot use is refused here
-    if out.exists() and not out.is_dir():
-        raise UserError(f"{out}: --out must be a folder, and this is a file")
+    from .run import check_batch_folder
+
+    check_batch_folder(out)
     scheduler, given_workers = _get(args, "scheduler"), _get(args, "workers")
     if scheduler is not None:
         from .run import check_scheduler

@@ -615,6 +615,18 @@ def max_local_workers() -> int:
     return max(1, min(LOCAL_PER_CORE * cores, memory // WORKER_BYTES))
 
 
+def check_batch_folder(out: Path) -> None:
+    """Refuse (one-line :class:`UserError`) a batch folder that is a file, or a plan's run
+    folder (its files and the batch's task folders would be mixed)."""
+    from ..errors import option
+
+    if out.exists() and not out.is_dir():
+        raise UserError(f"{out}: the batch folder must be a folder, and this is a file")
+    if (out / "summary.json").is_file() and not (out / BATCH_CSV).is_file():
+        raise UserError(f"{out}: is the run folder of a plan, not a batch folder; give another "
+                        f"{option('--out', 'out_dir=')}")
+
+
 def check_local_workers(workers: int) -> None:
     """Refuse (one-line :class:`UserError`) more local-cluster workers than
     :func:`max_local_workers`."""
@@ -818,8 +830,7 @@ def plan_batch(config: Config, tasks: list[BatchTask] | str | Path, out_dir: str
     if not tasks:
         raise UserError("tasks: there are no tasks")
     _check_tasks(tasks)
-    if out.exists() and not out.is_dir():
-        raise UserError(f"{out}: the batch folder must be a folder, and this is a file")
+    check_batch_folder(out)
     if scheduler is None and workers < 1:
         raise UserError(f"workers must be at least 1, got {workers}")
     if scheduler is None:
