@@ -580,3 +580,13 @@ def test_an_axis_of_rounding_noise_is_drawn_flat_and_a_real_one_as_it_is():
     assert micro.get_ylim() == before
     fig.canvas.draw()
     assert constant.yaxis.get_offset_text().get_text() == ""
+
+
+def test_the_slower_speed_suggested_is_below_the_one_given():
+    """A review: ``--speed 20`` on a 39 s motion was told "--speed 20 plays it in 1.9 s"."""
+    from hexaplan.report.animate_command import SHORT_VIDEO, slower_speed
+
+    for duration, speed in ((39.0, 20.0), (3.0, 2.0), (5.6, 2.9), (10.0, 8.0), (0.115, 1.0)):
+        assert duration / speed < SHORT_VIDEO
+        slower = slower_speed(duration)
+        assert slower < speed and duration / slower >= SHORT_VIDEO, (duration, speed, slower)

@@ -1150,3 +1150,24 @@ def test_a_platform_that_leaves_the_plan_is_said_to_have_lost_track(tmp_path, ca
     assert main(args + ["--out", str(tmp_path / "held")]) == 0
     assert "left the plan" not in capsys.readouterr().err
     assert not json.loads((tmp_path / "held" / "simulation.json").read_text())["lost_track"]
+
+
+def test_a_controller_rate_too_slow_for_the_load_is_warned_about(tmp_path, capsys):
+    """The raised ``kp`` stays within half of the sampled loop's limit ``kp T < 2 kd`` (a
+    review: at 200 Hz the raise broke it and the platform left the plan, no warning): at 200 Hz
+    the tipping machine is held, at 100 Hz the loop cannot be stiff enough, and the command
+    says so and that a faster rate holds it."""
+    config = parse_config(TIPPING_MACHINE, "tipping.toml")
+    problem = make_problem(config)
+    spline = decode(problem.layout, straight_line(problem, 2.0))
+    for rate, held in ((200.0, True), (100.0, False)):
+        result = simulate(config, spline, problem=problem, rate=rate)
+        g = result.gains
+        assert g.kp * (1.0 / rate) <= g.kd * (1 + 1e-9)          # half of kp T < 2 kd
+        assert g.holds_load == held and result.summary()["lost_track"] != held
+    (tmp_path / "tipping.toml").write_text(TIPPING_MACHINE)
+    write_json(tmp_path / "line.json", solution_to_dict(problem, straight_line(problem, 2.0)))
+    assert main(["simulate", str(tmp_path / "line.json"), "--config", str(tmp_path / "tipping.toml"),
+                 "--rate", "100", "--out", str(tmp_path / "slow")]) == 0
+    err = capsys.readouterr().err
+    assert "at 100 Hz the sampled loop takes at most" in err and "a faster --rate holds it" in err

@@ -837,3 +837,41 @@ def test_a_json_input_with_a_key_twice_is_refused(run_folder, tmp_path, capsys):
     one_line_error(capsys, main(["evaluate", str(path), "--out", str(tmp_path / "x.csv")]),
                    "the key 'duration' appears twice")
     assert not (tmp_path / "x.csv").exists()
+
+
+def test_an_error_line_says_how_much_it_left_out():
+    from hexaplan.cli import MAX_ERROR, _shortened
+
+    text = "".join(chr(65 + k % 26) for k in range(10_000))
+    short = _shortened(text)
+    head, _, rest = short.partition(" ... (")
+    count, _, tail = rest.partition(" characters left out) ... ")
+    assert len(head) + int(count) + len(tail) == len(text) and len(short) <= MAX_ERROR
+    assert text.startswith(head) and text.endswith(tail)
+
+
+def test_a_sequence_s_front_counts_as_an_earlier_run(tmp_path):
+    """A sequence interrupted while writing its folder (a front.json, no summary or
+    manifest yet) is an earlier run: its files go (a review)."""
+    from hexaplan.rundir import clear_run
+
+    (tmp_path / "trajectories").mkdir()
+    (tmp_path / "front.json").write_text('[{"objectives": {"time_s": 1}, "members": [0, 1]}]')
+    (tmp_path / "trajectories" / "min_time.json").write_text("{}")
+    (tmp_path / "trajectories" / "min_time-figures").mkdir()
+    (tmp_path / "trajectories" / "min_time-figures" / "pose.png").write_text("old")
+    assert clear_run(tmp_path, stages=["stages/01-a"])
+    assert not (tmp_path / "front.json").exists() and not (tmp_path / "trajectories").exists()
+
+
+def test_a_plan_into_a_closed_standard_output_writes_its_folder(tmp_path, short):
+    """``hexaplan plan ... >&-``: with no standard output at all the console's wrapper is not
+    put in (it wrapped None, and the plan ended with a traceback before any work)."""
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-c", "import sys; from hexaplan._console import main; sys.exit(main())",
+           "plan", "--out", str(out), "--population", "8", "--generations", "1", "--no-refine",
+           "--quiet", "--no-report"] + short
+    proc = subprocess.run(cmd, stderr=subprocess.PIPE, preexec_fn=lambda: os.close(1),
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert (out / "manifest.json").is_file()

@@ -1513,13 +1513,14 @@ def main(argv: list[str] | None = None) -> int:
 
     from .errors import command_line
 
-    if argv is None and not isinstance(sys.stdout, _PipeSafe):
+    if argv is None and sys.stdout is not None and not isinstance(sys.stdout, _PipeSafe):
         sys.stdout = _PipeSafe(sys.stdout)
     with interruptible(final=argv is None, fresh=True), command_line():
         try:
             args = build_parser().parse_args(argv)
             code = args.func(args)
-            sys.stdout.flush()                 # a full disk behind stdout is seen here
+            if sys.stdout is not None:          # none at all: hexaplan plan >&-
+                sys.stdout.flush()             # a full disk behind stdout is seen here
             return code
         except UserError as exc:
             print(f"hexaplan: error: {_shortened(printable(str(exc)))}", file=sys.stderr)
@@ -1557,8 +1558,8 @@ MAX_ERROR = 2000
 def _shortened(text: str) -> str:
     if len(text) <= MAX_ERROR:
         return text
-    return f"{text[:MAX_ERROR - 300]} ... ({len(text) - MAX_ERROR + 5} characters left out) ... " \
-           f"{text[-250:]}"
+    head, tail = MAX_ERROR - 300, 250
+    return f"{text[:head]} ... ({len(text) - head - tail} characters left out) ... {text[-tail:]}"
 
 
 _OUTPUT_ERRORS = {errno.ENOSPC, errno.EDQUOT, errno.EIO, errno.EFBIG, errno.EROFS}

@@ -257,7 +257,8 @@ def _holds_a_run(folder: Path) -> bool:
     except (OSError, ValueError):
         return False
     return isinstance(front, list) and (not front or isinstance(front[0], dict)
-                                        and "control_points" in front[0])
+                                        and ("control_points" in front[0]       # a move's
+                                             or "members" in front[0]))         # a sequence's
 
 
 def _listed(folder: Path) -> set[str]:
@@ -271,7 +272,8 @@ def _listed(folder: Path) -> set[str]:
     return {str(k) for k in files} if isinstance(files, dict) else set()
 
 
-_WRITTEN = {"trajectories": ("min_*.csv", "min_*.json", "min_*.sim"),
+_WRITTEN = {"trajectories": ("min_*.csv", "min_*.json", "min_*.sim", "min_*-figures",
+                             "min_*.setpoints.csv", "min_*.setpoints.json"),
             "figures": tuple(f"{stem}.{ext}" for stem in ("pareto", "pareto_extra", "pose",
                                                            "pose_*", "legs_*", "limits_*",
                                                            "safety_*")

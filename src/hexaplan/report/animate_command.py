@@ -341,6 +341,15 @@ SHORT_VIDEO = 2.0
 long."""
 
 
+def slower_speed(duration: float) -> float:
+    """The ``--speed`` that plays a motion of ``duration`` s over about :data:`SHORT_VIDEO`
+    seconds, rounded down to one significant figure (so never the speed of a video shorter
+    than that)."""
+    target = duration / SHORT_VIDEO
+    step = 10.0 ** math.floor(math.log10(target))
+    return float(f"{math.floor(target / step + 1e-9) * step:.1g}")
+
+
 def run(args) -> int:
     """Render the video; returns the exit status (0)."""
     import time
@@ -376,7 +385,7 @@ def run(args) -> int:
         from .motion import frame_times
 
         duration = float(opened.spline.duration[0])
-        slower = float(f"{duration / SHORT_VIDEO:.1g}")
+        slower = slower_speed(duration)
         _note(f"the motion lasts {duration:.3g} s: "
               f"{len(frame_times(duration, args.fps, args.speed))} frames, "
               f"{duration / args.speed:.2g} s of video at --speed {args.speed:g}; "

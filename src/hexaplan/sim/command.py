@@ -244,11 +244,14 @@ def _print_result(result, args, indent: str = "") -> None:
               f"load's static forces soften the machine by up to "
               f"{sig(gains.load_stiffness / 1e3, 3)} N/mm along the motion")
     if not gains.holds_load:
-        print(f"hexaplan: warning: --bandwidth {gains.bandwidth:g} Hz gives a PD stiffness of "
-              f"{sig(gains.kp / 1e3, 3)} N/mm, below the {sig(gains.load_stiffness / 1e3, 3)} "
-              "N/mm by which the load softens the machine: the platform may tip over",
+        why = (f"--bandwidth {gains.bandwidth:g} Hz gives" if args.bandwidth is not None else
+               f"at {result.rate:g} Hz the sampled loop takes at most")
+        print(f"hexaplan: warning: {why} a PD stiffness of {sig(gains.kp / 1e3, 3)} N/mm, "
+              f"below the {sig(gains.load_stiffness / 1e3, 3)} N/mm by which the load softens "
+              "the machine: the platform may tip over"
+              + ("" if args.bandwidth is not None else "; a faster --rate holds it"),
               file=sys.stderr)
-    elif not gains.stable:
+    if not gains.stable:
         print(f"hexaplan: warning: --bandwidth {gains.bandwidth:g} Hz is above the stable "
               f"{gains.stable_bandwidth:.3g} Hz for the machine's lightest joint-space mode "
               f"({gains.lightest_mass:.3g} kg) at {result.rate:g} Hz: the loop may oscillate "

@@ -35,8 +35,10 @@ A loop slowed that much may be too soft to hold the load: a payload high above a
 platform, or hanging below it, softens some mode of the machine by the change of its static
 leg forces with the pose (:func:`load_stiffness`), and a ``kp`` below that lets the platform
 tip over however well it is damped. So the default ``kp`` is at least :data:`LOAD_MARGIN`
-times the load stiffness along the motion (``kd`` kept: the damping ratio falls instead); a
-sampled PD loop on a mass stays stable while ``kp T < 2 kd``, far from these gains.
+times the load stiffness along the motion (``kd`` kept: the damping ratio falls instead),
+within half of the sampled loop's limit ``kp T < 2 kd`` (a PD loop on a mass, zero-order
+hold). A slow controller rate may then not hold the load (``Gains.holds_load`` false; the
+command warns and names a faster ``--rate``).
 """
 
 from __future__ import annotations
@@ -53,6 +55,7 @@ from ..rotations import rotation_matrix
 
 __all__ = ["Gains", "joint_space_inertia", "load_stiffness", "pd_gains", "default_bandwidth",
            "stable_bandwidth", "CONTROLLERS", "BANDWIDTH", "DAMPING", "KD_MARGIN", "LOAD_MARGIN",
+           "KP_SHARE",
            "POSES"]
 
 CONTROLLERS = ("feedforward-pd", "pd")
@@ -102,7 +105,8 @@ class Gains:
     @property
     def holds_load(self) -> bool:
         """False when ``kp`` is at most the :attr:`load_stiffness`: the load tips the
-        platform over (only a bandwidth given by hand can be that soft)."""
+        platform over (a bandwidth given by hand, or a controller rate too slow for the
+        stiffness the load needs)."""
         return self.kp > self.load_stiffness
 
     @property
@@ -212,8 +216,12 @@ def load_stiffness(mech: Mechanism, poses) -> float:
 LOAD_STEP = 1e-6
 """Leg-length step (m) of :func:`load_stiffness`' central differences."""
 LOAD_MARGIN = 4.0
-"""The default gains' ``kp`` is at least this many times the :func:`load_stiffness`: the
-load takes at most a quarter of the loop's stiffness."""
+"""The default gains' ``kp`` is at least this many times the :func:`load_stiffness` (the load
+takes at most a quarter of the loop's stiffness), where the sampled loop allows it."""
+KP_SHARE = 0.5
+"""A ``kp`` raised for the load stays within this share of the sampled loop's limit
+``kp T < 2 kd`` (a PD loop on a mass, zero-order hold: its poles leave the unit circle
+there)."""
 
 
 def default_bandwidth(rate: float) -> float:
@@ -278,10 +286,14 @@ def pd_gains(mech: Mechanism, pose, bandwidth: float = BANDWIDTH, damping: float
         poses = np.concatenate([poses, np.atleast_2d(np.asarray(along, dtype=float))])
     k_load = load_stiffness(mech, poses)
     kp = m_eff * omega ** 2
-    if stable:
-        # the same damping: kd is what the sampled loop's stability allows
-        kp = max(kp, LOAD_MARGIN * k_load)
-    return Gains(kp=kp, kd=2.0 * damping * m_eff * omega,
+    kd = 2.0 * damping * m_eff * omega
+    if stable and LOAD_MARGIN * k_load > kp:
+        # the same damping: kd is what the sampled loop's stability allows; and kp within
+        # half of that loop's own limit, kp T < 2 kd (a slow rate cannot hold every load:
+        # Gains.holds_load then says so)
+        kp = LOAD_MARGIN * k_load if not period else max(kp, min(LOAD_MARGIN * k_load,
+                                                                 KP_SHARE * 2.0 * kd / period))
+    return Gains(kp=kp, kd=kd,
                  effective_mass=m_eff, bandwidth=float(bandwidth), damping=float(damping),
                  lightest_mass=lightest, stable_bandwidth=float(f_max),
                  load_stiffness=float(k_load))
