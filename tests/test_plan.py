@@ -588,6 +588,15 @@ def test_checkpoint_with_a_malformed_header_is_refused(identity, saved_checkpoin
     refused(small("aia"), tmp_path, str(tmp_path / checkpoint.FILENAME))
 
 
+def test_checkpoint_whose_header_and_contents_disagree_is_refused(saved_checkpoint, tmp_path):
+    """The header's generation is outside the payload's digest: a trial's edit of it was
+    resumed (the payload's own generation was used, the messages told the header's)."""
+    header = json.loads(saved_checkpoint.partition(b"\n")[0])
+    with_checkpoint(tmp_path, rewritten(saved_checkpoint,
+                                        {"generation": header["generation"] + 5}))
+    refused(small("aia"), tmp_path, "header says generation")
+
+
 @pytest.mark.parametrize("payload", [[1, 2, 3], {"history": []}, "state", b"PK\x03\x04junk",
                                      b"\x93NUMPY\x01\x00"])
 def test_checkpoint_with_a_payload_of_the_wrong_shape_is_refused(payload, saved_checkpoint,

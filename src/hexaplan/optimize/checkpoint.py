@@ -126,6 +126,10 @@ def load(path: str | Path, identity: dict, settings: dict | None = None) -> dict
     if (not isinstance(payload, dict) or not isinstance(payload.get("state"), dict)
             or not isinstance(payload.get("history"), list)):
         raise UserError(f"{path}: checkpoint payload is not a hexaplan search state")
+    if payload["state"].get("generation", header["generation"]) != header["generation"]:
+        # the header is outside the payload's digest: the two must tell the same generation
+        raise UserError(f"{path}: checkpoint is damaged (its header says generation "
+                        f"{header['generation']}, its contents {payload['state'].get('generation')})")
     return payload
 
 
