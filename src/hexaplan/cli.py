@@ -1537,10 +1537,8 @@ def main(argv: list[str] | None = None) -> int:
             # write error with no file name is the standard output's: a full disk or a
             # failing device
             if exc.filename is not None and exc.errno in _PATH_ERRORS:
-                name = str(exc.filename)
-                name = name if len(name) <= 120 else f"{name[:60]}...{name[-40:]}"
-                print(f"hexaplan: error: {printable(name)}: {exc.strerror or exc}",
-                      file=sys.stderr)
+                print(f"hexaplan: error: {_shortened(printable(str(exc.filename)), 160)}: "
+                      f"{exc.strerror or exc}", file=sys.stderr)
                 return 2
             if exc.filename is not None or exc.errno not in _OUTPUT_ERRORS:
                 raise
@@ -1555,10 +1553,13 @@ MAX_ERROR = 2000
 100,000 characters made a line as long)."""
 
 
-def _shortened(text: str) -> str:
-    if len(text) <= MAX_ERROR:
+def _shortened(text: str, width: int = MAX_ERROR) -> str:
+    """``text``, or its start and end with how much was left out between them, in about
+    ``width`` characters."""
+    if len(text) <= width:
         return text
-    head, tail = MAX_ERROR - 300, 250
+    tail = width // 8
+    head = width - tail - 50
     return f"{text[:head]} ... ({len(text) - head - tail} characters left out) ... {text[-tail:]}"
 
 
@@ -1577,21 +1578,18 @@ class _PipeSafe:
     def __init__(self, stream):
         self._stream = stream
 
-    def _dropped(self) -> None:
-        _drop_stdout()
-
     def write(self, text):
         try:
             return self._stream.write(text)
         except BrokenPipeError:
-            self._dropped()
+            _drop_stdout()
             return len(text)
 
     def flush(self):
         try:
             self._stream.flush()
         except BrokenPipeError:
-            self._dropped()
+            _drop_stdout()
             try:
                 self._stream.flush()           # what was pending, now to the null device
             except (OSError, ValueError):

@@ -263,12 +263,13 @@ def _holds_a_run(folder: Path) -> bool:
 
 def _listed(folder: Path) -> set[str]:
     """The paths ``folder``'s manifest lists (none without a readable one)."""
-    import json
-
-    try:
-        files = json.loads((folder / MANIFEST).read_text(encoding="utf-8")).get("files")
-    except (OSError, ValueError, AttributeError):
+    if not (folder / MANIFEST).is_file():
         return set()
+    try:
+        data = read_json(folder / MANIFEST)
+    except UserError:                      # a damaged manifest lists nothing
+        return set()
+    files = data.get("files") if isinstance(data, dict) else None
     return {str(k) for k in files} if isinstance(files, dict) else set()
 
 
@@ -371,15 +372,7 @@ def refuse_overwrite(target: str | Path, *inputs: str | Path,
         raise UserError(f"{target}: is a file of the run folder {here.parent} ({here.name}); "
                         f"writing it would break that run: {elsewhere}")
     for folder in (here.parent, here.parent.parent):
-        manifest = folder / MANIFEST
-        if not manifest.is_file():
-            continue
-        try:
-            data = read_json(manifest)
-        except UserError:                  # a damaged manifest protects nothing
-            continue
-        files = data.get("files") if isinstance(data, dict) else None
-        if isinstance(files, dict) and here.relative_to(folder).as_posix() in files:
+        if here.relative_to(folder).as_posix() in _listed(folder):   # a damaged one: none
             raise UserError(f"{target}: is a file of the run folder {folder} (its manifest lists "
                             f"it); writing it would break that run: {elsewhere}")
     return target

@@ -608,10 +608,11 @@ def _machine() -> tuple[int, int]:
     return cores, memory
 
 
-def max_local_workers() -> int:
-    """The most workers a local cluster of this machine takes: :data:`LOCAL_PER_CORE` a
-    core, within its memory (:data:`WORKER_BYTES` each), at least one."""
-    cores, memory = _machine()
+def max_local_workers(machine: tuple[int, int] | None = None) -> int:
+    """The most workers a local cluster of this machine (``(cores, memory)``, default
+    :func:`_machine`) takes: :data:`LOCAL_PER_CORE` a core, within its memory
+    (:data:`WORKER_BYTES` each), at least one."""
+    cores, memory = machine or _machine()
     return max(1, min(LOCAL_PER_CORE * cores, memory // WORKER_BYTES))
 
 
@@ -632,9 +633,9 @@ def check_local_workers(workers: int) -> None:
     :func:`max_local_workers`."""
     from ..errors import option
 
-    most = max_local_workers()
+    cores, memory = _machine()
+    most = max_local_workers((cores, memory))
     if workers > most:
-        cores, memory = _machine()
         raise UserError(f"{option('--workers', 'workers=')} {workers}: a local cluster on this "
                         f"machine ({cores} cores, {memory / 2**30:.3g} GiB) takes at most "
                         f"{most} workers (each a process of about {WORKER_BYTES / 2**20:.0f} MB; "

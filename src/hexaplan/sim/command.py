@@ -216,8 +216,6 @@ def _clear_simulations(out: Path, own: bool = True) -> list[str]:
 def _print_result(result, args, indent: str = "") -> None:
     """What one simulation found: its errors, peak force and energy, then its notes and
     warnings (on stderr)."""
-    import math
-
     from ..text import sig
 
     s = result.summary()
@@ -240,8 +238,8 @@ def _print_result(result, args, indent: str = "") -> None:
         print(f"{indent}note: {lowered}")
     if gains.raised_for_load:
         print(f"{indent}note: PD stiffness raised to {sig(gains.kp / 1e3, 3)} N/mm (from "
-              f"{sig(gains.effective_mass * (2 * math.pi * gains.bandwidth) ** 2 / 1e3, 3)}): the "
-              f"load's static forces soften the machine by up to "
+              f"{sig(gains.bandwidth_kp / 1e3, 3)}): the load's static forces soften the "
+              f"machine by up to "
               f"{sig(gains.load_stiffness / 1e3, 3)} N/mm along the motion")
     if not gains.holds_load:
         why = (f"--bandwidth {gains.bandwidth:g} Hz gives" if args.bandwidth is not None else

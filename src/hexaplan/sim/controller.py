@@ -97,10 +97,15 @@ class Gains:
     it for the loop to hold the load."""
 
     @property
+    def bandwidth_kp(self) -> float:
+        """``m_eff (2 pi f)^2`` (N/m): the ``kp`` of the bandwidth alone."""
+        return self.effective_mass * (2.0 * np.pi * self.bandwidth) ** 2
+
+    @property
     def raised_for_load(self) -> bool:
-        """True when ``kp`` was raised above ``m_eff (2 pi f)^2`` to hold the load
+        """True when ``kp`` was raised above :attr:`bandwidth_kp` to hold the load
         (:data:`LOAD_MARGIN`)."""
-        return self.kp > self.effective_mass * (2.0 * np.pi * self.bandwidth) ** 2 * (1 + 1e-9)
+        return self.kp > self.bandwidth_kp * (1 + 1e-9)
 
     @property
     def holds_load(self) -> bool:
