@@ -590,6 +590,27 @@ def test_a_goal_just_past_the_stroke_limit_shows_the_digits_that_pass_it(tmp_pat
         assert float(beyond(value, lim)) > float(exact(lim)) == lim
 
 
+@settings(max_examples=300, deadline=None)
+@given(st.floats(0.5, 2.0), st.floats(-1e-6, 1e-6), st.integers(1, 3), st.sampled_from("fg"))
+def test_a_value_near_a_limit_reads_on_its_own_side(limit, offset, least, kind):
+    """apart/percent show a value as many digits as it takes to read on its own side of the
+    limit (a utilisation of 0.99996 is "99.996 %", not "100.0 %", and 1.00004 is not shown as
+    within it); a value at the limit keeps the digits asked for."""
+    from hexaplan.text import apart, percent
+
+    value = limit * (1.0 + offset)
+    text = apart(value, limit, least, kind)
+    if value == limit:
+        assert text == f"{value:.{least}{kind}}"
+    else:
+        assert (float(text) > limit) == (value > limit) and float(text) != limit, (value, text)
+    u = value / limit
+    if 100.0 * u != 100.0:
+        shown = float(percent(u).removesuffix(" %"))
+        assert (shown > 100.0) == (100.0 * u > 100.0) and shown != 100.0, (u, percent(u))
+    assert percent(0.0042) == "0.42 %" and percent(3e-5) == "< 0.01 %" and percent(1.0) == "100.0 %" and percent(0.5) == "50.0 %"
+
+
 def test_a_front_lost_in_the_certification_names_the_limit(tmp_path, monkeypatch, capsys):
     """When every candidate the search found feasible fails the certification, the summary
     and the one-line message name the limit the closest one exceeds and its certified bound

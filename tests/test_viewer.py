@@ -413,3 +413,21 @@ def test_no_horizontal_scrolling_at_1400_px(run_dir, tmp_path):
         assert b.errors() == []
     finally:
         b.close()
+
+
+def test_the_page_shows_utilisations_as_the_library_does(run_dir, browser):
+    """The selection panel shows each member's certified bounds (the front's
+    certified_utilisation), in percentages that read on the right side of 100 % exactly as
+    hexaplan.text.percent writes them: 99.97 % is not "100.0 %"."""
+    from hexaplan.text import percent
+
+    browser.open((run_dir / "report.html").as_uri())
+    values = [0.0, 0.0042, 0.00005, 0.5, 0.9996, 0.99996, 1.0, 1.00004, 1.0004, 1.5, 12.345]
+    shown = browser.js(f"{values}.map((v) => HexaModel.pct(v))")
+    assert shown == [percent(v) for v in values]
+    assert percent(0.99996) == "99.996 %" and percent(1.00004) == "100.004 %"
+    panel = browser.js("document.getElementById('sel-util').textContent")
+    assert "certified utilisation" in panel
+    member = _front(run_dir)[browser.js("hexaplanViewer.selected()")]
+    for key, u in member["certified_utilisation"].items():
+        assert percent(u) in panel, (key, u, panel)

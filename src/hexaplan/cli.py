@@ -22,7 +22,7 @@ from .config import Config, load_config, shipped_config_text, shipped_configs
 from .errors import UserError
 from .optimize.algorithms import algorithm_names
 from .progress import sequence_stage
-from .text import counted, decimals, expected_number, file_size, printable, sig
+from .text import apart, counted, decimals, expected_number, file_size, printable, sig
 
 # numpy and the model are imported inside the commands, so that the process is ready to
 # handle SIGTERM (as an interrupt) within a few tens of milliseconds of starting
@@ -340,9 +340,9 @@ def _status(cert) -> str:
         return f"feasible (certified); {bind}"
     if float(util.max()) > 1.0:
         worst = cert.evaluation.worst()[0]
-        return f"INFEASIBLE: {worst[0]} reaches {worst[1]:.3f} of its limit"
-    return (f"NOT CERTIFIED: between samples {name} may reach {bound:.4f} of its limit "
-            f"(sampled peak {sampled:.4f})")
+        return f"INFEASIBLE: {worst[0]} reaches {apart(worst[1], 1.0, 3)} of its limit"
+    return (f"NOT CERTIFIED: between samples {name} may reach {apart(bound, 1.0, 4)} of its "
+            f"limit (sampled peak {apart(sampled, 1.0, 4)})")
 
 
 def _no_config_for_a_sequence(args) -> None:
@@ -427,8 +427,9 @@ def _evaluate_measured(args) -> int:
     print("utilisation     " + ", ".join(f"{n} {u:.3f}" for n, u in zip(ev.names, ev.utilisation[0]))
           + f" (peak on {len(grid)} samples; sampled, not certified)")
     name, u = ev.worst()[0]
-    print(("within every limit at the samples" if u <= 1.0 else f"INFEASIBLE: {name} reaches {u:.3f}")
-          + f"; largest utilisation {name} {u:.3f}")
+    print(("within every limit at the samples" if u <= 1.0
+           else f"INFEASIBLE: {name} reaches {apart(u, 1.0, 3)}")
+          + f"; largest utilisation {name} {apart(u, 1.0, 3)}")
     for line in _exceeded_where(problem, prof, grid, ev.utilisation[0]):
         print(f"  exceeded      {line}")
     metres = _looks_like_metres(mech, motion.poses) if args.poses and u > 1.0 else None

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["sig", "decimals", "printable", "expected_number", "file_size", "counted"]
+__all__ = ["sig", "apart", "percent", "decimals", "printable", "expected_number", "file_size", "counted"]
 
 
 def sig(value: float, digits: int = 5) -> str:
@@ -56,11 +56,35 @@ def beyond(value: float, limit: float, least: int = 1, kind: str = "f") -> str:
     """``value`` (above ``limit``) with ``least`` digits (decimals for ``kind`` ``"f"``,
     significant digits for ``"g"``) or as many more as it takes to read above ``limit``: a
     refusal that shows "300.0 mm; the limit is 300 mm" contradicts itself."""
+    return apart(value, limit, least, kind)
+
+
+def apart(value: float, limit: float, least: int = 1, kind: str = "f") -> str:
+    """``value`` with ``least`` digits (as :func:`beyond`) or as many more as it takes to read
+    on its own side of ``limit``: a margin of 0.03 % shown as "100.0 %" reads as a motion at
+    its limit, an excess of 0.03 % as one within it. A value equal to the limit, or not
+    finite, keeps ``least`` digits."""
+    value, limit = float(value), float(limit)
+    if value == limit or not (math.isfinite(value) and math.isfinite(limit)):
+        return f"{value:.{least}{kind}}"
     for digits in range(least, 18):
         text = f"{value:.{digits}{kind}}"
-        if float(text) > limit:
+        if (float(text) > limit) == (value > limit) and float(text) != limit:
             return text
     return repr(value)
+
+
+def percent(u: float, least: int = 1) -> str:
+    """A utilisation (1 at the limit) as a percentage: ``least`` decimals, more where they are
+    needed to read on the right side of 100 % (:func:`apart`), two decimals below 1 %
+    (``"< 0.01 %"`` below that, ``"0 %"`` at zero): ``"99.97 %"``, ``"100.02 %"``,
+    ``"0.42 %"``. The report's ``HexaModel.pct`` writes the same text."""
+    pct = 100.0 * float(u)
+    if pct == 0:
+        return "0 %"
+    if math.isfinite(pct) and abs(pct) < 1:
+        return f"{pct:.2f} %" if abs(pct) >= 0.01 else "< 0.01 %"
+    return f"{apart(pct, 100.0, least)} %"
 
 
 def exact(value: float) -> str:

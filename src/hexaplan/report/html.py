@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import UserError
+from ..text import percent
 from ..text import sig
 from ..io import atomic_write
 from .data import RunData
@@ -61,11 +62,6 @@ def _num(v: Any, digits: int = 4) -> str:
     return sig(v, digits)        # no exponent from 1e-4 to 1e9: a simulator's 34720 J, not 3.472e+04
 
 
-def _pct(u: float) -> str:
-    """A utilisation as a percentage: one decimal, or two significant digits below 1 %."""
-    return f"{100 * u:.1f} %" if 100 * u >= 1 else f"{100 * u:.2g} %"
-
-
 def _fixed(v: Any, decimals: int) -> str:
     return "–" if not isinstance(v, (int, float)) else f"{v:.{decimals}f}"
 
@@ -103,10 +99,22 @@ def _limit_settings(run: RunData) -> dict:
             for k, v in run.limit_info.items() if k in keys}
 
 
+def _certified(sol: dict, keys) -> list | None:
+    """A member's certified utilisations (the bound over every instant) in ``keys``' order,
+    or None for a front written without them."""
+    cert = sol.get("certified_utilisation")
+    try:
+        values = [float(cert[k]) for k in keys]
+    except (TypeError, KeyError, ValueError):
+        return None
+    return values if all(np.isfinite(values)) else None
+
+
 def report_data(run: RunData) -> dict:
     """Everything ``viewer.js`` reads, in interface units (mm, deg, s, J, N)."""
     cfg = run.config
     front = [{"o": [float(v) for v in run.F[i]], "u": [float(v) for v in run.U[i]],
+              "c": _certified(sol, run.util_keys),
               "e": [float(sol.get("energies_J", {}).get(k, float("nan")))
                     for k in ("absolute", "net", "regenerative")] if "energies_J" in sol else [],
               "control_points": sol["control_points"], "knots": sol["knots"],
@@ -330,13 +338,13 @@ def _extremes(run: RunData) -> str:
         t, e, j = run.F[i, :3]
         more = "".join(f"<td>{_num(v, 4)}</td>" for v in run.F[i, 3:])
         util = run.U[i]
-        cells = "".join(f'<td class="{"hot" if u >= BINDING else ""}">{_pct(u)}</td>'
+        cells = "".join(f'<td class="{"hot" if u >= BINDING else ""}">{percent(u)}</td>'
                         for u in util)
         tr = run.trajectories.get(name)
         binds = binding_order(util)
         top = run.util_keys[int(np.argmax(util))] if len(util) else "-"
-        binding_text = (", ".join(f"{run.util_keys[k]} ({_pct(util[k])})" for k in binds)
-                        if binds else f"none (largest: {top} {_pct(util.max(initial=0.0))})")
+        binding_text = (", ".join(f"{run.util_keys[k]} ({percent(util[k])})" for k in binds)
+                        if binds else f"none (largest: {top} {percent(util.max(initial=0.0))})")
         body.append(
             f'<tr data-index="{i}"><td class=l><span class="swatch" style="background:'
             f'{SOLUTION_COLOURS[name]}"></span>{SOLUTION_LABELS[name]}</td><td>{i}</td>'

@@ -277,7 +277,7 @@ const HexaMachine = (function () {
       c.fillText(`#${this.member}   t = ${this.t.toFixed(M.places(this.tf))} s of ${M.fmt(this.tf, 5)} s`, 10, 8);
       const worst = s.util.indexOf(Math.max(...s.util));
       c.font = "12px system-ui, sans-serif"; c.fillStyle = "#333";
-      c.fillText(`worst: leg ${worst + 1}, ${s.by[worst]} ${(100 * s.util[worst]).toFixed(1)} % of its limit`, 10, 27);
+      c.fillText(`worst: leg ${worst + 1}, ${s.by[worst]} ${M.pct(s.util[worst])} of its limit`, 10, 27);
       c.fillText(`floor grid ${M.fmt(cell, 3)} mm; dashed: path of the platform origin`, 10, 44);
       // colour scale
       const x0 = 14, x1 = this.w - 14, y = this.h - 38, top = this.stops[this.stops.length - 1][0];
@@ -297,7 +297,7 @@ const HexaMachine = (function () {
       const s = this.state, mm = M.places(Math.max(...s.len.map(Math.abs)), 2, 6);
       const rows = [["leg", (i) => `<b>${i + 1}</b>`], ["length (mm)", (i) => M.fixed(s.len[i], mm)],
         ["stroke (mm)", (i) => M.fixed(s.stroke[i], mm)], ["velocity (mm/s)", (i) => M.fmt(s.vel[i], 4)],
-        ["utilisation", (i) => `<span class="swatch" style="background:${utilColour(this.stops, s.util[i])}"></span>${(100 * s.util[i]).toFixed(1)} %`],
+        ["utilisation", (i) => `<span class="swatch" style="background:${utilColour(this.stops, s.util[i])}"></span>${M.pct(s.util[i])}`],
         ["largest", (i) => s.by[i]]];
       this.el.table.innerHTML = rows.map(([h, f]) => `<tr><th>${h}</th>${[0, 1, 2, 3, 4, 5].map((i) => `<td>${f(i)}</td>`).join("")}</tr>`).join("");
       this.el.clock.textContent = `${this.t.toFixed(M.places(this.tf))} / ${M.fmt(this.tf, 5)} s`;

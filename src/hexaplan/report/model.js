@@ -284,6 +284,20 @@ const HexaModel = (function () {
     return "10" + String(e).split("").map((c) => SUP[c] || c).join("");
   }
 
-  return { deBoor, spline, rotation, legLengths, sample, selfCheck, viridis, niceTicks, fmt, fixed, places, decade,
+  /** A utilisation (1 at the limit) as a percentage: one decimal, more where they are needed
+   *  to read on the right side of 100 % (99.97 % is not "100.0 %"), two decimals below 1 %
+   *  ("< 0.01 %" below that, "0 %" at zero); the text of hexaplan.text.percent. */
+  function pct(v) {
+    const p = 100 * v;
+    if (p === 0) return "0 %";
+    if (Math.abs(p) < 1) return Math.abs(p) >= 0.01 ? p.toFixed(2) + " %" : "< 0.01 %";
+    for (let d = 1; d < 17; d++) {
+      const s = p.toFixed(d), r = Number(s);
+      if (p === 100 || !Number.isFinite(p) || ((r > 100) === (p > 100) && r !== 100)) return s + " %";
+    }
+    return String(p) + " %";
+  }
+
+  return { deBoor, spline, rotation, legLengths, sample, selfCheck, viridis, niceTicks, fmt, fixed, places, decade, pct,
     derivatives, poseDerivs, rotationDerivs, legMotion };
 })();

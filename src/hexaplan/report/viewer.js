@@ -373,9 +373,6 @@
   // the selection panel
 
   const UTIL = D.util_keys;
-  /** A utilisation as a percentage: one decimal, or two significant digits below 1 %. */
-  const pctText = (v) => (100 * v >= 1 ? (100 * v).toFixed(1) : (100 * v).toPrecision(2)) + " %";
-
   function select(i) {
     plot.selected = i; plot.request();
     const f = FRONT[i], mech = D.mechanism;
@@ -391,12 +388,17 @@
       `<tr><th>max leg jerk</th><td>${M.fmt(f.o[2], 5)} mm/s³</td></tr>` +
       (D.extra_objectives || []).map((o, k) => `<tr><th>${o.label}</th><td>${M.fmt(f.o[3 + k], 5)} ${o.unit}</td></tr>`).join("") +
       `<tr><th>interior knots</th><td>${f.knots.map((t) => M.fmt(t, 4)).join(", ")} s</td></tr>`;
-    document.getElementById("sel-util").innerHTML = UTIL.map((u, k) => {
-      const v = f.u[k], pct = Math.min(100, 100 * v);
-      const cls = v > 0.98 ? "hot" : v > 0.8 ? "warm" : "";
-      return `<div class="util"><span class="ulabel">${u.replace(/_/g, " ")}</span><span class="ubar"><span class="${cls}" style="width:${pct}%"></span></span>` +
-        `<span class="uval">${pctText(v)} (limit ${D.limit_text[u]})</span></div>`;
-    }).join("");
+    // the bars are the certified bounds (every instant), the sampled peaks where a front has none
+    const bound = f.c || f.u;
+    const heading = f.c ? "certified utilisation: the bound over every instant"
+      : "utilisation: the sampled peak (this front has no certified bounds)";
+    document.getElementById("sel-util").innerHTML = `<div class="muted">${heading}</div>` +
+      UTIL.map((u, k) => {
+        const v = bound[k], pct = Math.min(100, 100 * v);
+        const cls = v > 0.98 ? "hot" : v > 0.8 ? "warm" : "";
+        return `<div class="util"><span class="ulabel">${u.replace(/_/g, " ")}</span><span class="ubar"><span class="${cls}" style="width:${pct}%"></span></span>` +
+          `<span class="uval">${M.pct(v)} (limit ${D.limit_text[u]})</span></div>`;
+      }).join("");
     const s = M.sample(mech, f, 400);
     const coord = (lo, labels, offset) => labels.map((lab, k) => ({
       y: s.pose.map((p) => p[lo + k] - (offset ? mech.start[lo + k] : 0)),
