@@ -50,6 +50,7 @@ from hexaplan.certify import certify_spline
 from hexaplan.certify.bounds import IntervalBounds, pose_derivative_bounds
 from hexaplan.cli import main
 from hexaplan.config import load_config, parse_config, shipped_config_text
+from hexaplan.errors import UserError
 from hexaplan.mechanism import build_mechanism
 from hexaplan.problem import make_problem
 from hexaplan.profile import Profile
@@ -723,3 +724,34 @@ def test_the_certified_energy_is_the_integral_of_the_power():
             # power (net) most; the trapezoidal rule there was off by 2e-5 on the 12 s motion
             rel = 5e-6 if kind == "net" else 5e-7
             assert got[kind] == pytest.approx(value, rel=rel), (duration, kind, got[kind], value)
+
+
+def test_an_own_constraint_s_broken_rate_bound_never_certifies(problem, monkeypatch):
+    """The proof trusts each constraint's rate_bound: a NaN there certified a motion at its
+    sampled peak (NaN fell out of the bound's maximum). A NaN bound now reads as no bound (the
+    motion is not certified for that limit), a negative or wrongly shaped one is refused,
+    naming the constraint."""
+    lay = problem.layout
+    tf = 40.0
+    knots = np.linspace(0.0, tf, lay.n_free + 2)[1:-1]
+    spline = make_spline(lay, smooth_spline_control(lay, knots, tf)[None], knots[None], [tf])
+    assert certify_spline(problem, spline).passed
+    velocity = next(c for c in problem.constraints if c.key == "velocity")
+    k = problem.names.index("velocity")
+    honest = velocity.rate_bound
+    nan = lambda prof, ib: np.full_like(honest(prof, ib), np.nan)  # noqa: E731
+    monkeypatch.setattr(velocity, "rate_bound", nan)
+    monkeypatch.setattr(velocity, "curvature_bound", nan)
+    cert = certify_spline(problem, spline)
+    assert not cert.passed and cert.bound[k] == np.inf
+    monkeypatch.setattr(velocity, "curvature_bound", lambda prof, ib: None)
+    monkeypatch.setattr(velocity, "rate_bound", lambda prof, ib: -honest(prof, ib) - 1.0)
+    with pytest.raises(UserError, match=r"constraint 'velocity': rate_bound gave a negative bound"):
+        certify_spline(problem, spline)
+    monkeypatch.setattr(velocity, "rate_bound", lambda prof, ib: honest(prof, ib)[:3])
+    with pytest.raises(UserError, match=r"constraint 'velocity': rate_bound gave \(3, 6\); it must"):
+        certify_spline(problem, spline)
+    monkeypatch.setattr(velocity, "rate_bound", honest)
+    monkeypatch.setattr(velocity, "curvature_bound", nan)
+    cert = certify_spline(problem, spline)
+    assert cert.passed and cert.bound[k] < 1.0                   # the rate bound alone holds

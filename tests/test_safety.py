@@ -718,6 +718,45 @@ class PlatformSpeed(Constraint):
         return float(np.linalg.norm(np.asarray(goal)[:3] - np.asarray(start)[:3])) / self.limit
 
 
+def _variant(name: str, **attributes):
+    """PlatformSpeed with ``attributes`` changed (None deletes a method, leaving the base's)."""
+    methods = {k: v for k, v in attributes.items() if v is not None}
+    cls = type(name, (PlatformSpeed,), methods)
+    for k, v in attributes.items():
+        if v is None:
+            setattr(cls, k, getattr(Constraint, k))
+    return cls
+
+
+@pytest.mark.parametrize("attributes, message", [
+    ({"kind": "angel"}, "its kind 'angel' is not one of positive, range"),
+    ({"key": "velocity"}, "its key 'velocity' is already the key of Velocity"),
+    ({"key": "platform speed"}, "its key 'platform speed' must be a name"),
+    ({"per": "legs"}, "its per 'legs' is not one of leg, pair, pose"),
+    ({"rate_bound": None}, "it does not define rate_bound (the certification's proof)"),
+    ({"ratio": lambda self, prof: np.zeros(prof.lengths.shape[:2] + (2,))},
+     "'platform_speed': ratio gave shape (1, 1, 2) for one pose; it must give (motions, samples, 1)"),
+    ({"per": "leg"}, "'platform_speed': ratio gave shape (1, 1, 1) for one pose; it must give "
+                     "(motions, samples, 6), one column per leg"),
+])
+def test_an_own_constraint_that_breaks_the_contract_is_refused_by_name(
+        tmp_path, capsys, monkeypatch, attributes, message):
+    """A trial's own constraints with a typo in their kind (a KeyError), a ratio of the wrong
+    shape (an IndexError), no rate_bound (a NotImplementedError with no message) or a key
+    that another constraint has (silently added twice): each is now refused in one line that
+    names the class and what is wrong."""
+    import hexaplan.constraints
+
+    broken = _variant("BrokenSpeed", **attributes)
+    monkeypatch.setattr(hexaplan.constraints, "CONSTRAINT_TYPES",
+                        hexaplan.constraints.CONSTRAINT_TYPES + (broken,))
+    d = shipped("precision")
+    d["limits"]["platform_speed"] = 10.0
+    rc, out, err = run_check(tmp_path, d, capsys)
+    assert rc == 2 and out == "" and err.count("\n") == 1 and "Traceback" not in err, (out, err)
+    assert message in err, err
+
+
 def test_a_rate_limit_s_time_floor_sets_the_lower_bound_and_refuses_what_it_rules_out(
         tmp_path, capsys, monkeypatch):
     """A platform-speed limit that makes the task impossible passed check ("task OK", lower
@@ -755,3 +794,31 @@ def test_a_rate_limit_s_time_floor_sets_the_lower_bound_and_refuses_what_it_rule
     assert rc == 0 and "lower bound on time: 0.9099 s (leg 6 must travel" in out, out
     assert ("judged along a planned motion only (limits on rates that bound no duration of "
             "their own): platform_speed") in out, out
+
+
+def test_a_search_stopped_by_an_undefined_ratio_ends_in_one_line_and_a_valid_summary(
+        tmp_path, capsys, monkeypatch):
+    """A trial: an own constraint whose ratio is NaN along every motion (read as infinitely
+    infeasible) left the least-violating candidate at utilisation inf, and writing the summary
+    ended in a traceback (JSON has no infinity). Now the plan exits 3 with one line saying the
+    ratio is not finite, and summary.json holds null."""
+    import json
+
+    import hexaplan.constraints
+
+    undefined = _variant("UndefinedSpeed", ratio=lambda self, prof: np.where(
+        np.linalg.norm(prof.pose[..., 1, :3], axis=-1)[..., None] > 0, np.nan, 0.0))
+    monkeypatch.setattr(hexaplan.constraints, "CONSTRAINT_TYPES",
+                        hexaplan.constraints.CONSTRAINT_TYPES + (undefined,))
+    d = shipped("precision")
+    d["limits"]["platform_speed"] = 10.0
+    path = tmp_path / "machine.toml"
+    path.write_text(toml_text(d), encoding="utf-8")
+    run = tmp_path / "run"
+    rc = main(["plan", "--config", str(path), "--out", str(run), "--population", "8",
+               "--generations", "1", "--no-refine", "--quiet", "--no-report"])
+    out, err = capsys.readouterr()
+    assert rc == 3 and err.count("\n") == 1 and "Traceback" not in err, (out, err)
+    assert "exceed platform_speed (its ratio is not finite" in err, err
+    miss = json.loads((run / "summary.json").read_text())["nothing_feasible"]
+    assert miss == {"constraint": "platform_speed", "stage": "search", "utilisation": None}

@@ -128,7 +128,10 @@ def summary(result: RunResult) -> dict:
         miss, stage = result.closest_miss(), "search"
         if miss is None and result.certification_miss is not None:
             miss, stage = result.certification_miss, "certification"
-        out["nothing_feasible"] = ({"constraint": miss[0], "utilisation": miss[1], "stage": stage}
+        # a utilisation that is not finite (a singular pose, a bound that is not defined) is
+        # written as null: JSON has no infinity
+        out["nothing_feasible"] = ({"constraint": miss[0], "stage": stage,
+                                    "utilisation": float(miss[1]) if np.isfinite(miss[1]) else None}
                                    if miss else {"constraint": None, "utilisation": None,
                                                  "stage": None})
     return out
@@ -232,13 +235,16 @@ def nothing_found(info: dict) -> str:
     """Why a run found no certified motion, from its summary's ``nothing_feasible``:
     ``"no feasible motion found: ..."`` naming the limit that stopped it and where."""
     miss = info.get("nothing_feasible") or {}
+    u = miss.get("utilisation")
     if miss.get("constraint") and miss.get("stage") == "certification":
+        bound = (f"certified bound {_above_one(float(u))} of the limit" if u is not None
+                 else "no finite bound between samples")
         why = (f"the search's feasible candidates all failed the certification, the closest on "
-               f"{miss['constraint']} (certified bound {_above_one(float(miss['utilisation']))}"
-               " of the limit)")
+               f"{miss['constraint']} ({bound})")
     elif miss.get("constraint"):
         why = (f"the least-violating candidates exceed {miss['constraint']} "
-               f"(utilisation {float(miss['utilisation']):.3g})")
+               + (f"(utilisation {float(u):.3g})" if u is not None
+                  else "(its ratio is not finite: a singular pose on the way?)"))
     else:
         why = "the search's feasible candidates all failed the certification"
     return f"no feasible motion found: {why}"

@@ -428,6 +428,10 @@ def _validate_move(config: Config, mech: Mechanism, bounds_key: str = "trajector
             if r[j] >= 1.0 - ON_LIMIT:
                 value = float(c.values(prof)[0, 0, j])
                 which = c.component_labels()[j]
+                if not np.isfinite(r[j]):
+                    raise UserError(f"{src}: {name}: the {c.label} of {which} is not defined "
+                                    f"there (its ratio to the limit is {c.ratio(prof)[0, 0, j]})"
+                                    "; is the pose singular, or the constraint's ratio wrong?")
                 if r[j] <= 1.0 + ON_LIMIT:
                     raise _on_limit(src, name, f"the {c.label} of {which} on its limit "
                                                 f"({value:.6g} {c.unit}".rstrip() + ")")

@@ -199,6 +199,24 @@ def _blocks(spline: Spline, counts: np.ndarray) -> Iterator[tuple[Samples, np.nd
         yield flush()
 
 
+def _checked_bound(constraint, bound, r: np.ndarray, method: str) -> np.ndarray:
+    """A constraint's ``rate_bound`` or ``curvature_bound`` as the proof may use it: one value
+    per sub-interval and component, a NaN read as no bound at all (infinite: the motion is not
+    certified there, rather than certified at its sampled peak), a negative or wrongly shaped
+    answer refused, naming the constraint (an own constraint's bug must not certify a motion)."""
+    want = (r.shape[0] - 1, r.shape[1])
+    try:
+        bound = np.broadcast_to(np.asarray(bound, dtype=float), want)
+    except (TypeError, ValueError):
+        shape = getattr(bound, "shape", type(bound).__name__)
+        raise UserError(f"constraint {constraint.key!r}: {method} gave {shape}; it must give "
+                        f"one bound per sub-interval and component, shape {want}") from None
+    if np.any(bound < 0):
+        raise UserError(f"constraint {constraint.key!r}: {method} gave a negative bound "
+                        f"({float(bound.min()):g}); a bound of |d ratio/dt| is at least 0")
+    return np.where(np.isnan(bound), np.inf, bound)
+
+
 def _pass(problem: Problem, spline: Spline, counts: np.ndarray, table: np.ndarray):
     """One pass over the grid: sampled peaks, certified bounds (overall and per interval),
     energies and objective pieces."""
@@ -230,10 +248,11 @@ def _pass(problem: Problem, spline: Spline, counts: np.ndarray, table: np.ndarra
                 if c.time_exponent is not None and c.time_exponent > continuity + 1:
                     r = np.full_like(r, np.inf)
                 ends = np.maximum(r[:-1], r[1:])
-                d1 = c.rate_bound(prof, ib)
+                d1 = _checked_bound(c, c.rate_bound(prof, ib), r, "rate_bound")
                 first = 0.5 * (r[:-1] + r[1:] + h[:, None] * d1)
                 d2 = c.curvature_bound(prof, ib)
                 if d2 is not None:
+                    d2 = _checked_bound(c, d2, r, "curvature_bound")
                     first = np.minimum(first, ends + h[:, None] ** 2 * d2 / 8.0)
                 sub = np.where(wide[:, None], np.fmax(first, ends), ends)
                 sub = np.where(np.isnan(sub), np.inf, sub)
