@@ -644,3 +644,33 @@ def test_save_takes_a_boolean_report(small_result, tmp_path):
     with pytest.raises(UserError, match="report must be True or False, got 'no'"):
         small_result.save(tmp_path / "run", report="no")
     assert not (tmp_path / "run").exists()
+
+
+def test_the_model_functions_refuse_what_they_cannot_read_in_one_line():
+    """A library trial: build_mechanism("precision") was an AttributeError, a pose of the
+    wrong shape an IndexError deep in the model, evaluate() of no rows a reshape error, a
+    misspelt limit a TypeError about five missing arguments, select("kne") no hint. Each now
+    works or says what is wrong."""
+    import numpy as np
+
+    import hexaplan as hp
+    from hexaplan.front import parse_choice
+
+    mech = hp.build_mechanism("precision")
+    assert np.array_equal(mech.base, hp.build_mechanism(hp.load_config("precision")).base)
+    for fn, arg, shape in ((hp.jacobian, np.zeros(5), "(..., 6)"),
+                           (hp.leg_lengths, [1.0, 2.0], "(..., 6)"),
+                           (hp.static_forces, np.zeros((3, 4)), "(..., 6)"),
+                           (hp.inverse_dynamics, np.zeros((2, 6)), "(..., 3 or more, 6)")):
+        with pytest.raises(hp.UserError, match=re.escape(f"must have shape {shape}")):
+            fn(mech, arg)
+    assert hp.inverse_dynamics(mech, np.zeros((5, 3, 6)) + mech.home[None, None]).shape == (5, 6)
+    problem = hp.make_problem(hp.load_config("precision"))
+    empty = problem.evaluate(np.zeros((0, problem.n_var)))
+    assert empty.F.shape == (0, 3) and empty.utilisation.shape == (0, len(problem.names))
+    with pytest.raises(hp.UserError, match=r"unknown key limits.velocty \(did you mean limits.velocity\?\)"):
+        hp.limits(stroke=10, velocty=15, acceleration=10, jerk=5, force=100)
+    with pytest.raises(hp.UserError, match="hexaplan.limits: force is missing"):
+        hp.limits(10, 15, 10, 5)
+    with pytest.raises(hp.UserError, match=r"got 'kne' \(did you mean knee\?\)"):
+        parse_choice("kne", name="by")

@@ -174,9 +174,11 @@ def test_a_long_task_moves_the_caller_s_progress_before_it_ends(problem, tmp_pat
     assert shares and all(0.0 <= s <= 2.0 for s in shares) and max(shares) >= 0.5
 
 
-def test_the_refinement_reports_its_sub_problems_under_way(problem):
+def test_the_refinement_reports_its_sub_problems_under_way(problem, monkeypatch):
     """Each SLSQP iteration of a sub-problem moves the stage's progress: ``running`` (its
-    share done) grows within it and stays below 1 until it ends."""
+    share done) grows within it and stays below 1 until it ends (reports not thinned to one
+    every POLL_S here, so that every iteration's arrives)."""
+    from hexaplan.optimize import parallel
     from hexaplan.optimize.parallel import Pool
     from hexaplan.optimize.refine import RefineSettings, refinement_tasks
 
@@ -184,6 +186,7 @@ def test_the_refinement_reports_its_sub_problems_under_way(problem):
     tasks = refinement_tasks(problem, np.zeros((0, problem.n_var)), np.zeros((0, 3)), 10.0,
                              settings)[:2]
     shares = []
+    monkeypatch.setattr(parallel, "POLL_S", 0.0)
     with Pool(problem, 1) as pool:                  # in this process: every report arrives
         done = list(pool.imap(lambda p, fn, args: fn(p, *args), tasks, running=shares.append))
     assert len(done) == 2 and len(shares) >= 2
@@ -241,3 +244,27 @@ def test_the_bar_never_goes_backwards():
                 {"done": 2}, {"done": 2, "running": 0.2}):
         bar({"stage": "refine", "total": 4, **rec})
     assert bar._bar.completed == [0, 1.6, 1.6, 1.9, 2.0, 2.2]
+
+
+def test_shares_under_way_in_this_process_are_reported_every_poll(monkeypatch):
+    """A trial: with one worker, plan's progress callback got a "running" record every SLSQP
+    iteration (716 in 8 s, 11 ms apart), though the guide says every half second, as the
+    workers' path reports. The in-process path now reports at most once every POLL_S (a clock
+    stepped by hand: no wall time)."""
+    from hexaplan.optimize import parallel
+
+    now = [0.0]
+    monkeypatch.setattr(parallel.time, "monotonic", lambda: now[0])
+    seen = []
+
+    def task(problem, steps):
+        for k in range(steps):
+            now[0] += 0.1
+            parallel.task_progress((k + 1) / steps)
+        return steps
+
+    pool = Pool.__new__(Pool)
+    pool._pool, pool.problem = None, None
+    assert list(pool.imap(task, [(20,), (10,)], running=seen.append)) == [20, 10]
+    assert len(seen) == 6                          # 3 s of shares, one record per 0.5 s
+    assert seen[0] == pytest.approx(0.05)           # the first share at once

@@ -748,6 +748,27 @@ def solution_file(tmp_path, config, problem):
     return path
 
 
+def test_the_library_simulates_a_solution_as_loaded_or_planned(solution_file, config, problem):
+    """A trial: simulate(hp.load_solution(...)) and simulate(path) were refused ("give an
+    opened solution or a config and a spline"). A Solution, a path and a Config with its spline
+    now give the same simulation; a sequence or anything else is refused, saying what to give."""
+    import hexaplan as hp
+    from hexaplan.api import SequenceSolution
+    from hexaplan.errors import UserError
+
+    loaded = hp.load_solution(solution_file)
+    a = hp.simulate(loaded)
+    b = hp.simulate(str(solution_file))
+    c = hp.simulate(config, loaded.spline, problem=problem)
+    np.testing.assert_array_equal(a.force, b.force)
+    np.testing.assert_array_equal(a.force, c.force)
+    assert a.names["solution"] == "fast.json"
+    with pytest.raises(UserError, match="a sequence is simulated stage by stage"):
+        hp.simulate(SequenceSolution(config=config, record_={}))
+    with pytest.raises(UserError, match=r"give a Solution \(hexaplan.load_solution.*got int"):
+        hp.simulate(3)
+
+
 def test_cli_writes_the_files(solution_file, tmp_path, capsys):
     model = tmp_path / "machine.xml"
     assert main(["simulate", str(solution_file), "--model-out", str(model), "--quiet"]) == 0

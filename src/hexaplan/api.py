@@ -35,8 +35,9 @@ __all__ = ["plan", "make_config", "limits", "PlanResult", "Solution", "load_solu
            "plan_sequence", "SequencePlanResult", "SequenceSolution"]
 
 
-def limits(stroke: float, velocity: float, acceleration: float, jerk: float, force: float,
-           **optional: Any) -> Limits:
+def limits(stroke: float | None = None, velocity: float | None = None,
+           acceleration: float | None = None, jerk: float | None = None,
+           force: float | None = None, **optional: Any) -> Limits:
     """The limits of a machine (the ``[limits]`` section), interface units.
 
     Parameters
@@ -55,13 +56,21 @@ def limits(stroke: float, velocity: float, acceleration: float, jerk: float, for
     Raises
     ------
     hexaplan.UserError
-        A required limit that is not a number, or an unknown optional one (a misspelt limit
-        must not vanish); ranges (a positive stroke ...) are checked by :func:`make_config`.
+        A required limit that is missing or not a number, or an unknown optional one (a
+        misspelt limit must not vanish: ``velocty=`` is refused with "did you mean
+        limits.velocity?"); ranges (a positive stroke ...) are checked by :func:`make_config`.
     """
-    from .config import _make_limits
+    from .config import _make_limits, _unknown
+    from .constraints import limit_specs
 
+    for key in optional:
+        if key not in limit_specs():
+            raise _unknown("hexaplan.limits", f"limits.{key}")
     for name, value in (("stroke", stroke), ("velocity", velocity),
                         ("acceleration", acceleration), ("jerk", jerk), ("force", force)):
+        if value is None:
+            raise UserError(f"hexaplan.limits: {name} is missing (stroke, velocity, "
+                            "acceleration, jerk and force are required)")
         if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
             raise UserError(f"hexaplan.limits: {name} must be a number, got "
                             f"{type(value).__name__} {value!r}"[:200])

@@ -29,7 +29,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._layout import from_last, to_last
-from .kinematics import Motion, motion
+from .kinematics import Motion, as_poses, motion
 from .mechanism import Mechanism
 
 __all__ = ["inverse_dynamics", "static_forces", "required_wrench", "actuator_forces",
@@ -143,13 +143,13 @@ def inverse_dynamics(mech: Mechanism, pose_derivs) -> np.ndarray:
     (..., 6) array
         Solves ``J^T tau = W`` (paper eq. 5) at every sample.
     """
-    m, lead = _motion_t(mech, np.asarray(pose_derivs)[..., :3, :])
+    m, lead = _motion_t(mech, as_poses(pose_derivs, "pose_derivs", rows=3)[..., :3, :])
     return from_last(actuator_forces(mech, m), lead)
 
 
 def static_forces(mech: Mechanism, poses) -> np.ndarray:
     """Actuator forces ``(..., 6)`` holding the platform still at ``poses (..., 6)``."""
-    poses = np.asarray(poses, dtype=float)
+    poses = as_poses(poses)
     derivs = np.zeros(poses.shape[:-1] + (3, 6))
     derivs[..., 0, :] = poses
     return inverse_dynamics(mech, derivs)

@@ -70,8 +70,11 @@ def parse_choice(text: str, name: str = "--by", objectives=None) -> tuple[str, n
         return "weights", check_weights(text[len("weights="):].split(","), text,
                                         f"{name} weights= needs {number_word(len(objs))} "
                                         "non-negative numbers, not all zero", len(objs))
+    import difflib
+
+    close = difflib.get_close_matches(text, options, n=1, cutoff=0.6)
     raise UserError(f"{name} must be one of {', '.join(options)} or {_weights_form(objs)}, "
-                    f"got {text!r}")
+                    f"got {text!r}" + (f" (did you mean {close[0]}?)" if close else ""))
 
 
 def number_word(n: int) -> str:

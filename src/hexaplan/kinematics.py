@@ -22,6 +22,7 @@ import numpy as np
 
 from ._layout import from_last as _from_last
 from ._layout import to_last as _to_last
+from .errors import UserError
 from .mechanism import Mechanism
 from .rotations import (angular_velocity, euler_rate_matrix, rotation_derivatives,  # noqa: F401
                         rotation_matrix, rotation_t)
@@ -55,9 +56,22 @@ def _rotate_points(rot: np.ndarray, points: np.ndarray) -> np.ndarray:
     return np.swapaxes(flat.reshape(rot.shape[:-1] + (len(points),)), -1, -2)
 
 
+def as_poses(poses, what: str = "poses", rows: int = 0) -> np.ndarray:
+    """``poses`` as a float array whose last axis is a pose (x, y, z and three Euler angles,
+    SI), with at least ``rows`` entries in the axis before it (the derivative orders of
+    :func:`hexaplan.dynamics.inverse_dynamics`); any other shape is a one-line
+    :class:`~hexaplan.errors.UserError` (an IndexError deep in the model named nothing)."""
+    arr = np.asarray(poses, dtype=float)
+    if arr.ndim < 1 + (rows > 0) or arr.shape[-1] != 6 or (rows and arr.shape[-2] < rows):
+        need = f"(..., {rows} or more, 6)" if rows else "(..., 6)"
+        raise UserError(f"{what} must have shape {need} (x, y, z in m, three Euler angles in "
+                        f"rad per pose), got shape {arr.shape}")
+    return arr
+
+
 def leg_vectors(mech: Mechanism, poses) -> np.ndarray:
     """Leg vectors ``L_i = p + R B_i - A_i``: poses ``(..., 6)`` -> ``(..., 6, 3)`` (m)."""
-    poses = np.asarray(poses, dtype=float)
+    poses = as_poses(poses)
     rot = rotation_matrix(poses[..., 3:], mech.euler)
     return poses[..., None, :3] + _rotate_points(rot, mech.platform) - mech.base
 
@@ -74,7 +88,7 @@ def jacobian(mech: Mechanism, poses) -> np.ndarray:
     Row i is ``[s_i^T, ((R B_i) x s_i)^T]``, so ``l' = J (v, w)`` and the actuator forces
     ``tau`` exert the wrench ``J^T tau`` on the platform (force, moment about its origin).
     """
-    poses = np.asarray(poses, dtype=float)
+    poses = as_poses(poses)
     rot = rotation_matrix(poses[..., 3:], mech.euler)
     rb = _rotate_points(rot, mech.platform)
     legs = poses[..., None, :3] + rb - mech.base

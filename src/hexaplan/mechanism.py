@@ -134,8 +134,14 @@ def home_legs(base: np.ndarray, platform: np.ndarray, pose: np.ndarray, euler: s
     return pose[:3] + platform @ rot.T - base
 
 
-def build_mechanism(config: Config) -> Mechanism:
-    """Build the SI mechanism from a validated config (home pose from ``config.task``)."""
+def build_mechanism(config: Config | str | None = None) -> Mechanism:
+    """Build the SI mechanism from a validated config (home pose from ``config.task``); a
+    shipped config's name, a TOML file's path or None (the embedded default) is loaded first
+    (:func:`hexaplan.config.load_config`)."""
+    if not isinstance(config, Config):
+        from .config import load_config
+
+        config = load_config(config)
     mc = config.mechanism
     bodies = [_body(mc.platform)] + ([_body(mc.payload)] if mc.payload else [])
     mass, com, inertia = combine_bodies(bodies)

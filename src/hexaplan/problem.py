@@ -160,7 +160,11 @@ class Problem:
 
     def evaluate(self, X) -> Evaluation:
         """Objectives and utilisations of decision vectors ``X (n, n_var)`` on the coarse grid
-        (``samples_per_interval`` samples in every knot interval)."""
+        (``samples_per_interval`` samples in every knot interval); no rows, no scores."""
+        X = np.asarray(X, dtype=float)
+        if X.ndim == 2 and X.shape == (0, self.layout.n_var):
+            return self.evaluation(np.zeros((0, len(self.objectives))),
+                                   np.zeros((0, len(self.constraints))), np.zeros((0, 3)))
         spline = decode(self.layout, X)
         prof = self.profile(spline, interval_samples(spline, self.samples_per_interval))
         return self.score(prof, spline, coarse_subset(self.layout.n_intervals,

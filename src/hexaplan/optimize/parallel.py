@@ -11,6 +11,7 @@ process.
 
 from __future__ import annotations
 
+import math
 import multiprocessing as mp
 import os
 import time
@@ -315,6 +316,22 @@ def task_progress(share: float) -> None:
         _SHARES[_SLOT] = share
 
 
+def _every(seconds: float, fn: Callable[[float], None]) -> Callable[[float], None]:
+    """``fn``, called at most once every ``seconds`` (the in-process path of
+    :meth:`Pool.imap` reports as often as the workers' path: a task in this process reported
+    every SLSQP iteration, 60 records a second)."""
+    last = -math.inf
+
+    def call(share: float) -> None:
+        nonlocal last
+        now = time.monotonic()
+        if now - last >= seconds:
+            last = now
+            fn(share)
+
+    return call
+
+
 def _call_in_slot(slot: int, task: tuple[Callable, tuple]) -> Any:
     global _SLOT
     _SHARES[slot] = 0.0
@@ -400,8 +417,9 @@ class Pool:
         global _HERE
         tasks = [(fn, tuple(args)) for args in arg_list]
         if self._pool is None or len(tasks) < 2:
+            here = _every(POLL_S, running) if running is not None else None
             for fn_, args in tasks:          # in this process: this pool's own problem
-                _HERE = running
+                _HERE = here
                 try:
                     result = fn_(self.problem, *args)
                 finally:

@@ -318,9 +318,10 @@ def simulate(solution, spline: Spline | None = None, *, controller: str = "feedf
 
     Parameters
     ----------
-    solution : OpenSolution or Config
-        An opened solution (:func:`hexaplan.solutions.open_solution`: its config, problem and
-        spline), or a config, with ``spline`` given.
+    solution : Solution, path, OpenSolution or Config
+        A solution (:func:`hexaplan.load_solution`, a member of a plan's front), a solution
+        file's path, an opened solution (:func:`hexaplan.solutions.open_solution`), or a
+        config with ``spline`` given; the motion is simulated on its own config's machine.
     spline : Spline, optional
         A batch of one spline (required with a config; overrides the solution's).
     controller : {"feedforward-pd", "pd"}
@@ -359,20 +360,38 @@ def simulate(solution, spline: Spline | None = None, *, controller: str = "feedf
     SimulationResult
     """
     mujoco = require_mujoco()
+    from ..api import SequenceSolution, Solution, load_solution
     from ..solutions import OpenSolution
 
     names: dict[str, str] = {}
+    if isinstance(solution, (str, Path)):
+        if is_sequence_solution(solution):
+            raise UserError(f"simulate: {solution} is a sequence solution; simulate it stage by "
+                            "stage (hexaplan simulate does), each stage with its own config")
+        solution = load_solution(solution)
     if isinstance(solution, OpenSolution):
         config = solution.config
         problem = problem or solution.problem
         spline = spline if spline is not None else solution.spline
         names["solution"] = solution.file.where
+    elif isinstance(solution, Solution):
+        config = solution.config
+        problem = problem or solution.problem
+        spline = spline if spline is not None else solution.spline
+        if solution.source is not None:
+            names["solution"] = solution.source
+    elif isinstance(solution, SequenceSolution):
+        raise UserError("simulate: a sequence is simulated stage by stage: give one stage's "
+                        "config and spline (the stages' own run folders hold them), or run "
+                        "hexaplan simulate on the saved sequence")
     elif isinstance(solution, Config):
         config = solution
         if spline is None:
             raise UserError("simulate: a config needs a spline to simulate")
     else:
-        raise UserError("simulate: give an opened solution or a config and a spline")
+        raise UserError("simulate: give a Solution (hexaplan.load_solution, a front member), "
+                        "a solution file's path, or a Config and a spline; got "
+                        f"{type(solution).__name__}")
     if len(spline.knots) != 1:
         raise UserError("simulate: the spline must be a batch of one")
     problem = problem or make_problem(config)
