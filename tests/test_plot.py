@@ -337,6 +337,11 @@ def test_animate_gif(solution, tmp_path, capsys):
     assert "151 frames" in capsys.readouterr().out
     with Image.open(out) as im:
         assert im.format == "GIF" and im.n_frames == 151 and im.size == (800, 600)
+        delays = []
+        for k in range(150):                   # 10 s of motion in 10 s of video: real time
+            im.seek(k)
+            delays.append(im.info["duration"])
+        assert sum(delays) == 10000 and set(delays) == {60, 70}, delays
         frames = []
         for k in (0, 75, 150):
             im.seek(k)
@@ -347,6 +352,25 @@ def test_animate_gif(solution, tmp_path, capsys):
     scene = (slice(70, 520), slice(0, 700))                 # the 3-D view, not the clock
     assert np.abs(frames[1][scene] - frames[0][scene]).max() > 0      # the machine moved
     assert not _leftovers(tmp_path)
+
+
+def test_gif_frames_keep_the_motion_s_time(tmp_path, solution, capsys):
+    """A GIF stores whole hundredths of a second: one delay of 60 ms for 15 fps played the
+    motion 1.1 times too fast. The delays now alternate so that each frame shows within 5 ms
+    of its instant; past 50 fps (10 ms frames, which viewers slow down) a GIF is refused."""
+    from hexaplan.report.animate_command import gif_delays
+
+    for fps in (1, 7, 15, 24, 30, 33, 45, 50):
+        d = gif_delays(300, fps)
+        assert min(d) >= 20 and all(v % 10 == 0 for v in d), fps
+        shown = np.cumsum(d)
+        assert np.abs(shown - 1000.0 * np.arange(1, 301) / fps).max() <= 5.0 + 1e-9, fps
+    assert gif_delays(4, 15) == [70, 60, 70, 70]
+    out = tmp_path / "m.gif"
+    assert main(["animate", str(solution), "--out", str(out), "--fps", "60"]) == 2
+    line = _one_line_error(capsys)
+    assert "a GIF plays at most 50 frames a second" in line and "--fps 60" in line, line
+    assert not out.exists()
 
 
 def test_a_video_of_few_frames_says_which_speed_plays_it_longer(solution, tmp_path, capsys):

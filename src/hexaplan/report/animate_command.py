@@ -28,6 +28,8 @@ DPI = 100
 """Frames of 800 x 600 pixels (even sizes, as H.264 needs)."""
 MAX_FRAMES = 20_000
 """Most frames a video may have (about 22 minutes at 15 fps)."""
+GIF_MAX_FPS = 50
+"""Most frames per second of a GIF (frame times of 2 cs; 1 cs is slowed to 10 by viewers)."""
 MAX_FPS = 1000
 """Most frames per second (a trial's 1e308 was told it was not a positive number)."""
 
@@ -56,6 +58,10 @@ def _writer(suffix: str, fps: int):
     from ..errors import UserError
 
     if suffix == ".gif":
+        if fps > GIF_MAX_FPS:
+            raise UserError(f"a GIF plays at most {GIF_MAX_FPS} frames a second (its frame times "
+                            f"are whole hundredths of a second, and viewers slow 10 ms frames "
+                            f"down), got --fps {fps}: give --fps {GIF_MAX_FPS} or less, or an .mp4")
         return _palette_gif_writer()(fps=fps)
     from matplotlib.animation import FFMpegWriter
 
@@ -107,10 +113,20 @@ def _palette_gif_writer():
 
             buf = io.BytesIO()
             self.frames[0].save(buf, format="GIF", save_all=True, append_images=self.frames[1:],
-                                duration=round(1000 / self.fps), loop=0, disposal=1)
+                                duration=gif_delays(len(self.frames), self.fps), loop=0,
+                                disposal=1)
             atomic_write(self.outfile, buf.getvalue())
 
     return PaletteGifWriter
+
+
+def gif_delays(n: int, fps: float) -> list[int]:
+    """The delays (ms) of ``n`` GIF frames at ``fps``: a GIF stores whole hundredths of a
+    second, so 15 fps is 60 and 70 ms in turn (frame ``k`` shows from ``round(100 k / fps)``
+    cs), which keeps every frame within 5 ms of its instant; one delay for all (60 ms) played
+    the motion 1.1 times too fast."""
+    at = [round(100 * k / fps) for k in range(n + 1)]
+    return [10 * (b - a) for a, b in zip(at, at[1:])]
 
 
 def render(config, problem, spline, out: Path, fps: int = 15, speed: float = 1.0,
@@ -300,7 +316,7 @@ def _scene(frames, title: str, machine: str, speed: float, up: tuple[int, int] =
     from .style import fit_header
 
     fit_header(fig)
-    from ..text import decimals
+    from ..text import decimals, percent
 
     # the clock keeps 4 significant digits of the duration (a 5 ms move shows its milliseconds)
     places = decimals(frames.t[-1], 3, 4)
@@ -320,7 +336,7 @@ def _scene(frames, title: str, machine: str, speed: float, up: tuple[int, int] =
         i = int(np.argmax(frames.util[k]))
         clock.set_text(f"t = {frames.t[k]:{len(end)}.{places}f} s of {end} s   ({speed:g}× speed)")
         worst.set_text(f"worst: leg {i + 1}, {str(frames.by[k, i]).replace('_', ' ')} "
-                       f"{100 * frames.util[k, i]:.1f} % of its limit")
+                       f"{percent(frames.util[k, i])} of its limit")
 
     return fig, update
 
@@ -366,8 +382,7 @@ def run(args) -> int:
         raise UserError(f"{out}: --out must end in .gif or .mp4")
     if out.is_dir():
         raise UserError(f"{out}: --out must be a file, and this is a folder")
-    if out.suffix.lower() == ".mp4":
-        _writer(".mp4", args.fps)              # refuse before any work when ffmpeg is missing
+    _writer(out.suffix.lower(), args.fps)      # refuse before any work (no ffmpeg, a GIF's fps)
     opened = open_solution(args.solution, args.config, note=_note)
     title = solution_label(Path(args.solution).stem, opened.file.data)[0]
     obj = opened.file.data.get("objectives")
