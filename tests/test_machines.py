@@ -593,10 +593,10 @@ def test_a_goal_just_past_the_stroke_limit_shows_the_digits_that_pass_it(tmp_pat
 @settings(max_examples=300, deadline=None)
 @given(st.floats(0.5, 2.0), st.floats(-1e-6, 1e-6), st.integers(1, 3), st.sampled_from("fg"))
 def test_a_value_near_a_limit_reads_on_its_own_side(limit, offset, least, kind):
-    """apart/percent show a value as many digits as it takes to read on its own side of the
+    """apart/percent/sig(limit=) show a value as many digits as it takes to read on its own side of the
     limit (a utilisation of 0.99996 is "99.996 %", not "100.0 %", and 1.00004 is not shown as
     within it); a value at the limit keeps the digits asked for."""
-    from hexaplan.text import apart, percent
+    from hexaplan.text import apart, percent, sig
 
     value = limit * (1.0 + offset)
     text = apart(value, limit, least, kind)
@@ -604,6 +604,9 @@ def test_a_value_near_a_limit_reads_on_its_own_side(limit, offset, least, kind):
         assert text == f"{value:.{least}{kind}}"
     else:
         assert (float(text) > limit) == (value > limit) and float(text) != limit, (value, text)
+        shown = sig(value, least + 1, limit)
+        assert (float(shown) > limit) == (value > limit) and float(shown) != limit, (value, shown)
+    assert sig(1499.55, 4, 1500.0) == "1499.5" and sig(127.19, 4, 1500.0) == "127.2"
     u = value / limit
     if 100.0 * u != 100.0:
         shown = float(percent(u).removesuffix(" %"))

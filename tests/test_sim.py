@@ -711,6 +711,20 @@ def test_the_tracking_figure_draws_the_error_magnitudes_from_zero(replay):
         plt.close(fig)
 
 
+def test_tiny_tracking_errors_are_drawn_in_a_unit_that_reads():
+    """A precision stage's position errors of 4.6e-5 mm were ticks of 1 to 4 under a "1e-5"
+    multiplier that the next panel's title overlapped: they are drawn in nm (or um, or mdeg
+    and udeg for the angles), the largest at least 0.1 of the unit."""
+    from hexaplan.sim.output import _in_readable_unit
+
+    for values, unit, want, top in (([4.64e-5, 1e-5], "mm", "nm", 46.4), ([0.03], "mm", "µm", 30.0),
+                                    ([0.5], "mm", "mm", 0.5), ([0.0], "mm", "mm", 0.0),
+                                    ([1.52e-5], "deg", "µdeg", 15.2), ([2e-3], "deg", "mdeg", 2.0),
+                                    ([1e-12], "mm", "nm", 1e-6)):
+        scaled, name = _in_readable_unit(np.array(values), unit)
+        assert name == want and np.max(np.abs(scaled)) == pytest.approx(top), (values, name)
+
+
 def test_an_interrupt_while_the_figure_is_drawn_writes_none_of_the_files(replay, tmp_path,
                                                                          monkeypatch):
     """plan --simulate interrupted in a simulation's figure left its simulation.csv and

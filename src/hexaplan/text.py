@@ -11,8 +11,10 @@ import math
 __all__ = ["sig", "apart", "percent", "decimals", "printable", "expected_number", "file_size", "counted"]
 
 
-def sig(value: float, digits: int = 5) -> str:
-    """``value`` with ``digits`` significant digits (no exponent between 1e-4 and 1e9)."""
+def sig(value: float, digits: int = 5, limit: float | None = None) -> str:
+    """``value`` with ``digits`` significant digits (no exponent between 1e-4 and 1e9); with
+    ``limit``, as many more as it takes to read on its own side of it (a jerk of 1499.55
+    against a limit of 1500 is "1499.6", not "1500")."""
     if value is None:
         return "-"
     value = float(value)
@@ -20,9 +22,19 @@ def sig(value: float, digits: int = 5) -> str:
         return "inf" if value > 0 else ("-inf" if value < 0 else "nan")
     if value == 0:
         return "0"
+    text = _significant(value, digits)
+    if limit is None or not math.isfinite(limit) or value == limit:
+        return text
+    while digits < 17 and ((float(text) > limit) != (value > limit) or float(text) == limit):
+        digits += 1
+        text = _significant(value, digits)
+    return text
+
+
+def _significant(value: float, digits: int) -> str:
     mag = math.floor(math.log10(abs(value)))
     if -4 <= mag < 9:
-        return f"{value:.{decimals(value, 0, digits)}f}"
+        return f"{value:.{decimals(value, 0, digits, max(12, digits))}f}"
     return f"{value:.{digits - 1}e}"
 
 

@@ -389,7 +389,8 @@ def run(args) -> int:
     if isinstance(obj, dict) and not opened.differs:       # its numbers hold on its own machine
         try:
             title += ": " + objectives_text([float(obj[k]) for k in
-                                             ("time_s", "energy_J", "max_jerk_mm_s3")])
+                                             ("time_s", "energy_J", "max_jerk_mm_s3")],
+                                            jerk_limit=float(opened.config.limits.jerk))
         except (KeyError, TypeError, ValueError):
             pass
     frames = float(opened.spline.duration[0]) / args.speed * args.fps

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
+from ..text import percent, sig
 from .records import Trajectory
 from .style import COORD_STYLES, LEG_COLOURS, fit_header, new_figure
 
@@ -39,20 +40,26 @@ Job = tuple[str, str, str, Callable[[], "MplFigure"]]
 """A figure to draw: ``(stem, title, caption, draw)``."""
 
 
-def objectives_text(objectives, extra=()) -> str:
+def objectives_text(objectives, extra=(), jerk_limit: float | None = None) -> str:
     """``"t_f = 9.9745 s, E = 655.2 J, max leg jerk = 127.2 mm/s³"``, then each of ``extra``
-    (``(label, value, unit)`` of an ``[objectives] extra`` objective)."""
-    from ..text import sig
-
+    (``(label, value, unit)`` of an ``[objectives] extra`` objective); with ``jerk_limit``
+    (mm/s^3) the jerk gets the digits it takes to read on its side of the limit."""
     t, e, j = objectives
-    return (f"t_f = {sig(t, 5)} s, E = {sig(e, 4)} J, max leg jerk = {sig(j, 4)} mm/s³"
+    return (f"t_f = {sig(t, 5)} s, E = {sig(e, 4)} J, "
+            f"max leg jerk = {sig(j, 4, jerk_limit)} mm/s³"
             + "".join(f", {label} = {sig(value, 5)} {unit}" for label, value, unit in extra))
+
+
+def _jerk_limit(tr: Trajectory) -> float | None:
+    """The leg jerk limit (mm/s^3) the motion is judged on, if known."""
+    info = (tr.limit_info or {}).get("jerk")
+    return float(info.setting) if info is not None else None
 
 
 def solution_title(tr: Trajectory) -> str:
     """``"min time: t_f = 9.9745 s, E = 655.2 J, max leg jerk = 127.2 mm/s³"``."""
     return (tr.label if tr.objectives is None
-            else f"{tr.label}: {objectives_text(tr.objectives, tr.extra_objectives)}")
+            else f"{tr.label}: {objectives_text(tr.objectives, tr.extra_objectives, _jerk_limit(tr))}")
 
 
 def euler_text(euler: str) -> str:
@@ -90,7 +97,7 @@ def _limit(ax, limit: float, peak: float, unit: str, what: str) -> bool:
         note = "dashed"
     else:
         note = "off scale"
-    ax.text(1.0, 1.02, f"peak |{what}| {peak:.4g} {unit} = {100 * share:.3g} % of the limit "
+    ax.text(1.0, 1.02, f"peak |{what}| {sig(peak, 4, limit)} {unit} = {percent(share)} of the limit "
             f"±{limit:g} {unit} ({note})", transform=ax.transAxes, ha="right", va="bottom",
             fontsize=9, color="#b00000" if share > 0.98 else "#333333")
     return note == "dashed"
@@ -182,7 +189,8 @@ def _header(fig, tr: Trajectory, what: str, extra: list | None = None) -> float:
     fig.suptitle(f"{what} — {tr.label}", color=tr.colour, fontweight="bold",
                  y=1 - 8 / height, va="top")
     if tr.objectives is not None:
-        fig.text(0.5, 1 - 34 / height, objectives_text(tr.objectives, tr.extra_objectives),
+        fig.text(0.5, 1 - 34 / height, objectives_text(tr.objectives, tr.extra_objectives,
+                                                       _jerk_limit(tr)),
                  ha="center", va="top", fontsize=10, color="#333333", gid="subtitle")
     fig.legend(handles=_legend_handles(extra), loc="upper center", ncol=len(_legend_handles(extra)),
                frameon=False, bbox_to_anchor=(0.5, 1 - 52 / height))
@@ -274,7 +282,7 @@ def safety_figure(tr: Trajectory) -> "MplFigure":
                 ax.axhline(limit, **LIMIT_STYLE, zorder=2)
                 drawn = True
             ax.text(1.0, 1.02, f"{what}: limit {limit:g} {unit}".rstrip() +
-                    f"; {'least' if least else 'peak'} {worst:.4g} {unit}".rstrip()
+                    f"; {'least' if least else 'peak'} {sig(worst, 4, limit)} {unit}".rstrip()
                     + ("" if on_scale else " (limit off scale)"),
                     transform=ax.transAxes, ha="right", va="bottom", fontsize=9,
                     color="#b00000" if use > 0.98 else "#333333")

@@ -65,15 +65,32 @@ def tracking_png(result: SimulationResult) -> bytes:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    # no offset text ("+1e1" over the title, and 10 N read as 0.01 N): tick labels say the
-    # values themselves, whatever the machine's scale
-    with matplotlib.rc_context({"axes.formatter.useoffset": False}):
+    from ..report.style import rc
+
+    # the report's style: no offset text ("+1e1" over the title, and 10 N read as 0.01 N)
+    with matplotlib.rc_context(rc()):
         fig, axes = plt.subplots(4, 1, figsize=(9, 10), sharex=True, constrained_layout=True)
         _draw_tracking(result, fig, axes)
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=110)
     plt.close(fig)
     return buffer.getvalue()
+
+
+_SMALLER = {"mm": (("mm", 1.0), ("µm", 1e3), ("nm", 1e6)),
+            "deg": (("deg", 1.0), ("mdeg", 1e3), ("µdeg", 1e6))}
+"""The units an error is drawn in, largest first, with their factor from the first."""
+
+
+def _in_readable_unit(values: np.ndarray, unit: str) -> tuple[np.ndarray, str]:
+    """``values`` (in ``unit``) in the largest of :data:`_SMALLER` in which the largest of them
+    is at least 0.1: a precision stage's errors of 4.6e-5 mm are drawn as 46 nm, not as ticks
+    under a "1e-5" multiplier that the title overlaps."""
+    top = float(np.nanmax(np.abs(values), initial=0.0)) if np.size(values) else 0.0
+    for name, factor in _SMALLER[unit]:
+        if top * factor >= 0.1 or not np.isfinite(top) or top == 0.0:
+            return values * factor, name
+    return values * factor, name
 
 
 def _draw_tracking(result: SimulationResult, fig, axes) -> None:
@@ -89,19 +106,22 @@ def _draw_tracking(result: SimulationResult, fig, axes) -> None:
                  f"{s['feedback_ratio'] if s['feedback_ratio'] is not None else float('nan'):.3g}",
                  fontsize=10)
     ax = axes[0]
-    ax.plot(t, result.position_error / MM, color="C0", label="position error (mm)")
-    ax.set_ylabel("position error (mm)", color="C0")
+    pos, pos_unit = _in_readable_unit(result.position_error / MM, "mm")
+    ang, ang_unit = _in_readable_unit(result.angle_error / DEG, "deg")
+    ax.plot(t, pos, color="C0", label=f"position error ({pos_unit})")
+    ax.set_ylabel(f"position error ({pos_unit})", color="C0")
     twin = ax.twinx()
-    twin.plot(t, result.angle_error / DEG, color="C3", label="angle error (deg)")
-    twin.set_ylabel("angle error (deg)", color="C3")
+    twin.plot(t, ang, color="C3", label=f"angle error ({ang_unit})")
+    twin.set_ylabel(f"angle error ({ang_unit})", color="C3")
     # magnitudes, from 0: an axis from 7.27e-5 to 7.30e-5 made a steady error look like a trend
     ax.set_ylim(bottom=0.0)
     twin.set_ylim(bottom=0.0)
     ax.set_title("platform tracking error", fontsize=9)
     ax = axes[1]
+    legs, leg_unit = _in_readable_unit(result.leg_error / MM, "mm")
     for i in range(6):
-        ax.plot(t, result.leg_error[:, i] / MM, lw=1, color=LEG_COLOURS[i], label=f"leg {i + 1}")
-    ax.set_ylabel("leg length error (mm)")
+        ax.plot(t, legs[:, i], lw=1, color=LEG_COLOURS[i], label=f"leg {i + 1}")
+    ax.set_ylabel(f"leg length error ({leg_unit})")
     ax.set_title("simulated minus planned leg length", fontsize=9, loc="left")
     # beside the title, above the axes: on the curves it hid the legs it names
     ax.legend(ncol=6, fontsize=7, loc="lower right", bbox_to_anchor=(1.0, 1.0), frameon=False,
