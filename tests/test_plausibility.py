@@ -403,3 +403,20 @@ def test_a_machine_without_mass_or_load_gets_a_note():
     loaded = dataclasses.replace(weightless, mechanism=dataclasses.replace(
         weightless.mechanism, external_force=(0.0, -100.0, 0.0)))
     assert not any("zero mass" in n for n in machine_notes(loaded, 1.5))
+
+
+def test_masses_in_grams_are_named_beside_a_force_limit_in_kn():
+    """A trial's 5 kg optic typed as 5000 (grams) was refused with the force limit's note
+    alone ("0.08 kN would be 80 N"): the note now asks about the masses too when reading them
+    in grams would hold the machine within the limit, and only then."""
+    from hexaplan import plausibility
+
+    config = load_config("precision")
+    body = config.mechanism.payload
+    grams = _with(config, payload=BodyConfig(1000.0 * body.mass, body.center_of_mass, body.inertia))
+    notes = plausibility.limit_notes(grams, build_mechanism(grams))
+    assert len(notes) == 1 and "80 kN would be 80000 N; or are the masses in grams? they are " \
+        "in kg, and the platform and payload weigh 5000 kg" in notes[0], notes
+    tight = dataclasses.replace(config, limits=dataclasses.replace(config.limits, force=0.08))
+    notes = plausibility.limit_notes(tight, build_mechanism(tight))
+    assert len(notes) == 1 and "grams" not in notes[0], notes

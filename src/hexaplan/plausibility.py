@@ -168,6 +168,12 @@ FORCE_SHORT = 10.0
 times over, and which read in kN would hold it (``force = 3.5`` reads 3.5 N, and 3.5 kN is
 3500 N)."""
 
+GRAMS_REACH = 0.1
+"""``limit_notes`` asks whether the masses are in grams when reading them so holds the machine
+within the force limit and the platform's radius of gyration (``sqrt(I_max / m)``) is below
+this fraction of its joint radius: a mass typed in grams beside an inertia in kg m^2 makes a
+body 32 times too compact (a 5 kg optic as 5000: 1.6 mm on a 60 mm platform)."""
+
 
 NEAR_SINGULAR_START = 20.0
 """Above this condition number of the scaled Jacobian at the start, a static force far above
@@ -187,9 +193,20 @@ def _start_condition(config: Config, mechanism) -> float:
     return kappa if np.isfinite(kappa) else float("inf")
 
 
-def _start_peak(config: Config, mechanism, loaded: bool = True) -> float:
+def _compact(mechanism) -> bool:
+    """Whether the platform's radius of gyration is below :data:`GRAMS_REACH` of its joint
+    radius (its mass likely typed in grams beside an inertia in kg m^2)."""
+    m = float(mechanism.platform_mass)
+    if not m > 0:
+        return False
+    top = float(np.linalg.eigvalsh(np.asarray(mechanism.platform_inertia, dtype=float)).max())
+    radius = float(np.linalg.norm(mechanism.platform - mechanism.platform.mean(axis=0), axis=1).max())
+    return np.sqrt(max(top, 0.0) / m) < GRAMS_REACH * radius
+
+
+def _start_peak(config: Config, mechanism, loaded: bool = True, mass_scale: float = 1.0) -> float:
     """The largest static actuator force (N) at the task's start (without the external load
-    unless ``loaded``)."""
+    unless ``loaded``; with every mass ``mass_scale`` times as heavy)."""
     import dataclasses
 
     from .dynamics import static_forces
@@ -197,6 +214,11 @@ def _start_peak(config: Config, mechanism, loaded: bool = True) -> float:
 
     if not loaded:
         mechanism = dataclasses.replace(mechanism, external_wrench=np.zeros(6))
+    if mass_scale != 1.0:
+        mechanism = dataclasses.replace(
+            mechanism, platform_mass=mechanism.platform_mass * mass_scale,
+            lower_mass=mechanism.lower_mass * mass_scale,
+            upper_mass=mechanism.upper_mass * mass_scale)
     with np.errstate(all="ignore"):
         tau = static_forces(mechanism, pose_to_si(config.task.start)[None])
     return float(np.max(np.abs(tau)))
@@ -251,9 +273,16 @@ def limit_notes(config: Config, mechanism=None, kn: bool = True) -> list[str]:
                              f"(mechanism.external_force, external_moment): it is what exceeds "
                              f"the limit (forces are in N, moments in N m)")
             elif kn and peak <= 1e3 * force:
+                # masses in grams hold the same 1000 times too much (a trial's 5000 "kg"
+                # payload of a 5 kg optic was told only of kN)
+                grams = (_compact(mechanism)
+                         and _start_peak(config, mechanism, mass_scale=1e-3) <= force)
                 notes.append(f"limits.force = {force:g}: forces are in N, and the legs hold "
                              f"{peak:.4g} N at rest at the start ({force:g} kN would be "
-                             f"{force * 1e3:g} N)")
+                             f"{force * 1e3:g} N" + (
+                                 f"; or are the masses in grams? they are in kg, and the "
+                                 f"platform and payload weigh {mechanism.platform_mass:.4g} kg"
+                                 if grams else "") + ")")
     for key in ("base_joint_angle", "platform_joint_angle"):
         value = config.limits.get(key)
         if value is not None and 0 < float(value) <= CONE_LEAST_DEG:
