@@ -287,6 +287,7 @@ def test_report_of_a_sequence_builds_each_stage_and_animate_refuses_it(planned, 
     assert f"wrote 3 files to {out}/ (the front of whole sequences)" in printed, printed
     page = (out / "report.html").read_text()
     assert "sequence report" in page and "data:image/png;base64," in page
+    assert "; dwells 2, 0 s" in page                 # as given (not "2.000, 0 s")
     for s in summary["stages"]:
         assert f'href="{s["folder"]}/report.html"' in page
     for name, e in summary["extremes"].items():
@@ -675,3 +676,24 @@ def test_a_stage_folder_keeps_a_long_name_short():
     assert len(stage_folder(2, "é" * 300).split("/")[1].encode()) <= 255
     assert stage_folder(0, "-" * 70 + "a") == "stages/01-a"
     assert stage_folder(0, "a" + "-" * 70 + "b") == "stages/01-a"
+
+
+def test_a_stage_s_figures_and_report_name_their_stage(planned, tmp_path):
+    """A trial: a stage's figures and report named the machine and the extreme, not the
+    stage; taken out of stages/02-insertion/ a figure of one stage read as the other's. Each
+    figure now carries the stage in its corner, and the report's title names it."""
+    from hexaplan.report.data import load_run
+    from hexaplan.report.figures import pose_job, render_jobs
+    from hexaplan.report.html import render_html
+
+    _, out = planned
+    summary = json.loads((out / "summary.json").read_text())
+    second = load_run(out / summary["stages"][1]["folder"])
+    assert second.stage == "stage 2 of 2: insertion"
+    assert load_run(out / summary["stages"][0]["folder"]).stage == "stage 1 of 2: pre-insertion"
+    figures = render_jobs([pose_job(list(second.trajectories.values()))], tmp_path,
+                          stamp=second.stage)
+    svg = next(p for p in figures[0].paths if p.suffix == ".svg").read_text()
+    assert "stage 2 of 2: insertion" in svg
+    assert "<title>hexaplan run report — PAP: 6-UPU cabin assembly platform, stage 2 of 2: " \
+        "insertion</title>" in render_html(second, [])

@@ -120,6 +120,15 @@ class RunData:
         return {k: v.setting for k, v in self.limit_info.items()}
 
     @property
+    def stage(self) -> str | None:
+        """``"stage 2 of 3: insertion"`` when this folder is a stage of a sequence (its
+        summary's ``config_source`` says so), else None: its figures and report name it."""
+        import re
+
+        found = re.search(r"\[(stage \d+ of \d+: .+)\]$", str(self.summary.get("config_source", "")))
+        return found.group(1) if found else None
+
+    @property
     def reference_label(self) -> str:
         ref = self.config.reference
         return ref.label if ref is not None and len(self.reference) else "reference"

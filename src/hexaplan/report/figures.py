@@ -370,15 +370,17 @@ def make_figures(run: RunData, folder: Path, progress=None) -> list[Figure]:
         jobs += solution_jobs(tr, tr.name)
     for name, tr in run.selected.items():
         jobs += solution_jobs(tr, name, pose=True)
-    figures = render_jobs(jobs, folder, progress)
+    figures = render_jobs(jobs, folder, progress, stamp=run.stage)
     figures += [Figure(f"simulation_{sim.name}", f"Simulation: {sim.name}", simulation_caption(sim),
                        [sim.png], external=True) for sim in run.simulations]
     return figures
 
 
-def render_jobs(jobs: list, folder: Path, progress=None) -> list[Figure]:
+def render_jobs(jobs: list, folder: Path, progress=None, stamp: str | None = None) -> list[Figure]:
     """Draw ``(stem, title, caption, draw)`` jobs and write each as PNG and SVG in ``folder``,
-    on both cores when there are several (matplotlib draws one figure per process at a time).
+    on both cores when there are several (matplotlib draws one figure per process at a time);
+    ``stamp`` (a sequence stage's name) is written in each figure's lower right corner, so a
+    figure taken out of its folder still says which stage it shows.
 
     Parameters
     ----------
@@ -395,7 +397,7 @@ def render_jobs(jobs: list, folder: Path, progress=None) -> list[Figure]:
     from ..optimize.parallel import fork_map
 
     warm_matplotlib()
-    paths = fork_map(lambda job: _render(job[0], job[3], folder), jobs, progress=progress)
+    paths = fork_map(lambda job: _render(job[0], job[3], folder, stamp), jobs, progress=progress)
     return [Figure(stem, title, caption, p) for (stem, title, caption, _), p in zip(jobs, paths)]
 
 
@@ -409,8 +411,12 @@ def warm_matplotlib() -> None:
     font_manager.findfont(font_manager.FontProperties())
 
 
-def _render(stem: str, draw, folder: Path):
+def _render(stem: str, draw, folder: Path, stamp: str | None = None):
     import matplotlib
 
     with matplotlib.rc_context(rc()):
-        return save_figure(draw(), folder, stem)
+        fig = draw()
+        if stamp:
+            fig.text(0.995, 0.004, stamp, ha="right", va="bottom", fontsize=8, color="#555555",
+                     gid="stage")
+        return save_figure(fig, folder, stem)

@@ -388,7 +388,8 @@ def render_html(run: RunData, figures: list[Figure]) -> str:
     s = run.summary
     version = (s.get("versions") or {}).get("hexaplan") or ""
     parts = {
-        "title": _e(f"hexaplan run report — {run.config.mechanism.name}"),
+        "title": _e(f"hexaplan run report — {run.config.mechanism.name}"
+                    + (f", {run.stage}" if run.stage else "")),
         "version": _e(version),
         "subtitle": _e(f"Run folder {run.run_dir.resolve().name}: multi-objective trajectory "
                        f"planning ({_objective_words(run)}), {s.get('algorithm', '?')} "

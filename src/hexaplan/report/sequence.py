@@ -103,6 +103,7 @@ def build_sequence_report(folder: str | Path, progress=None) -> list[Path]:
 
 def _page(folder: Path, summary: dict, front: list, F: np.ndarray, extremes: dict,
           figures: list) -> str:
+    from ..text import exact
     from .html import _e, _figures, _num, fill
 
     stages = [s for s in summary.get("stages", []) if isinstance(s, dict)]
@@ -126,7 +127,8 @@ def _page(folder: Path, summary: dict, front: list, F: np.ndarray, extremes: dic
     dwell = summary.get("dwell_s") or []
     head = (f"{len(F)} certified sequences of {len(stages)} stages"
             + (f", hypervolume {hv:.4f}" if isinstance(hv, (int, float)) else "")
-            + (f"; dwells {', '.join(_num(float(d), 4) for d in dwell)} s" if dwell else ""))
+            # the settings as given: "1, 0.5, 0 s", not "1.000, 0.5000, 0 s"
+            + (f"; dwells {', '.join(exact(float(d)) for d in dwell)} s" if dwell else ""))
     title = f"{summary.get('mechanism', '')}: sequence report"
     version = (summary.get("versions") or {}).get("hexaplan") or ""
     return fill("sequence.html", {"version": _e(version), "title": _e(title),
