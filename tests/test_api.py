@@ -674,3 +674,20 @@ def test_the_model_functions_refuse_what_they_cannot_read_in_one_line():
         hp.limits(10, 15, 10, 5)
     with pytest.raises(hp.UserError, match=r"got 'kne' \(did you mean knee\?\)"):
         parse_choice("kne", name="by")
+
+
+def test_forward_kinematics_in_mm_names_what_went_wrong():
+    """A trial: lengths no pose has gave "largest residual nan mm", and a guess on the far
+    side of the base gave the mirror-image pose without a word (the same lengths, but an
+    assembly mode the machine cannot reach from home). The first says the iteration left
+    the machine's poses; the second is refused, naming the joint and the plane."""
+    import hexaplan.mm as hm
+
+    lengths = hm.leg_lengths(None, [0.0, 1000.0, 0.0, 0.0, 0.0, 0.0])
+    assert np.allclose(hm.forward_kinematics(None, lengths)[:3], [0.0, 1000.0, 0.0], atol=1e-9)
+    with pytest.raises(ValueError, match=r"another assembly mode than the home pose \(platform "
+                                         r"joint \d on the other side of the plane of the base"):
+        hm.forward_kinematics(None, lengths, guess=[0.0, -1000.0, 0.0, 0.0, 0.0, 0.0])
+    with pytest.raises(ValueError, match="the iteration left the machine's poses") as info:
+        hm.forward_kinematics(None, [1300.0] * 5 + [9000.0])
+    assert "nan" not in str(info.value)

@@ -88,6 +88,18 @@ def forward_kinematics(config: Config | str | None, lengths_mm, guess=None) -> n
     start = mech.home if guess is None else pose_to_si(_six(guess, "guess"))
     result = fk(mech, lengths, np.broadcast_to(start, lengths.shape[:-1] + (6,)))
     if not np.all(result.converged):
-        raise ValueError(f"forward kinematics did not converge (largest residual "
-                         f"{np.max(result.residual) / MM:.3g} mm)")
+        worst = np.max(result.residual) if np.isfinite(result.residual).all() else np.inf
+        raise ValueError("forward kinematics did not converge " + (
+            f"(largest residual {worst / MM:.3g} mm)" if np.isfinite(worst) else
+            "(the iteration left the machine's poses: are these lengths reachable, in mm, "
+            "and the guess near the pose?)"))
+    from .task import assembly_crossing
+
+    crossing = assembly_crossing(mech, result.pose.reshape(-1, 6), mech.home)
+    if crossing is not None:
+        # the same leg lengths, but a mirror image the machine cannot reach from home
+        _, what, i, plane = crossing
+        raise ValueError(f"forward kinematics found a pose in another assembly mode than the "
+                         f"home pose ({what} {i + 1} on the other side of {plane}); give a "
+                         "guess near the pose you expect")
     return pose_from_si(result.pose)
