@@ -691,3 +691,23 @@ def test_forward_kinematics_in_mm_names_what_went_wrong():
     with pytest.raises(ValueError, match="the iteration left the machine's poses") as info:
         hm.forward_kinematics(None, [1300.0] * 5 + [9000.0])
     assert "nan" not in str(info.value)
+
+
+def test_small_conveniences_a_trial_missed(capsys):
+    """hp.mm without its own import (the README names hexaplan.mm), a shipped config's name
+    with a typo ("did you mean"), and a leg-length error that speaks of lengths."""
+    import hexaplan as hp
+    from hexaplan.cli import main
+    from hexaplan.config import shipped_config_text
+
+    assert hp.mm.leg_lengths(None, [0.0, 1005.07, 0.0, 0.0, 0.0, 0.0]).shape == (6,)
+    assert "mm" in dir(hp)
+    with pytest.raises(hp.UserError, match=r"'precison' \(did you mean precision\?\)"):
+        shipped_config_text("precison")
+    with pytest.raises(hp.UserError, match=r"no such config file \(did you mean precision\?\)"):
+        hp.load_config("precison")
+    assert main(["config", "precison"]) == 2
+    assert "(did you mean precision?)" in capsys.readouterr().err
+    with pytest.raises(ValueError, match=r"leg lengths must have shape \(\.\.\., 6\) \(six lengths "
+                                         r"in mm per pose\), got shape \(5,\)"):
+        hp.mm.forward_kinematics(None, [1300.0] * 5)

@@ -48,7 +48,15 @@ _EXPORTS = {
 }
 
 
+_SUBMODULES = ("mm",)
+"""Submodules reachable as attributes without their own import (``hp.mm.leg_lengths``)."""
+
+
 def __getattr__(name: str):
+    if name in _SUBMODULES:
+        value = import_module(f".{name}", __name__)
+        globals()[name] = value
+        return value
     if name in _EXPORTS:
         value = getattr(import_module(f".{_EXPORTS[name]}", __name__), name)
         globals()[name] = value
@@ -57,7 +65,7 @@ def __getattr__(name: str):
 
 
 def __dir__():
-    return sorted(list(globals()) + list(_EXPORTS))
+    return sorted(set(globals()) | set(_EXPORTS) | set(_SUBMODULES))
 
 
 __all__ = [

@@ -1067,12 +1067,18 @@ def shipped_configs() -> dict[str, str]:
     return out
 
 
+def _shipped_like(name: str) -> str:
+    """`` (did you mean precision?)`` for a name close to a shipped config's, else ``""``."""
+    close = difflib.get_close_matches(name, list(shipped_configs()), n=1, cutoff=0.6)
+    return f" (did you mean {close[0]}?)" if close else ""
+
+
 def shipped_config_text(name: str = DEFAULT_NAME) -> str:
     """The text of a shipped config, by name (``pap``, ``simulator``, ``precision``)."""
     name = name[:-5] if name.endswith(".toml") else name
     if name not in shipped_configs():
-        raise UserError(f"no shipped config named {printable(name)!r}; shipped: "
-                        + ", ".join(shipped_configs()))
+        raise UserError(f"no shipped config named {printable(name)!r}{_shipped_like(name)}; "
+                        "shipped: " + ", ".join(shipped_configs()))
     return resources.files("hexaplan").joinpath(f"data/{name}.toml").read_text(encoding="utf-8")
 
 
@@ -1103,7 +1109,7 @@ def load_config(path: str | Path | None = None) -> Config:
     try:
         text = path.read_text(encoding="utf-8-sig")      # a BOM (some editors write one) is not TOML
     except FileNotFoundError:
-        hint = ("; shipped configs: " + ", ".join(shipped_configs())
+        hint = (_shipped_like(text_path) + "; shipped configs: " + ", ".join(shipped_configs())
                 if "/" not in text_path and not text_path.endswith(".toml") else "")
         raise UserError(f"{path}: no such config file{hint}") from None
     except IsADirectoryError:

@@ -45,8 +45,9 @@ def _six(values, what: str) -> np.ndarray:
     except (TypeError, ValueError):
         raise ValueError(f"{what} must be numbers, shape (..., 6)") from None
     if arr.ndim == 0 or arr.shape[-1] != 6:
-        raise ValueError(f"{what} must have shape (..., 6) (x, y, z in mm, alpha, beta, gamma in "
-                         f"deg; or six leg lengths), got shape {arr.shape}")
+        meaning = ("six lengths in mm per pose" if what == "leg lengths"
+                   else "x, y, z in mm, alpha, beta, gamma in deg")
+        raise ValueError(f"{what} must have shape (..., 6) ({meaning}), got shape {arr.shape}")
     if not np.isfinite(arr).all():
         raise ValueError(f"{what} must be finite numbers (NaN or infinity given)")
     return arr

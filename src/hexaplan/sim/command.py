@@ -117,7 +117,7 @@ def run(args) -> int:
             _note(f"replaced the earlier simulations in {out}/ ({', '.join(replaced)})")
         _print_result(result, args)
         _warn_if_outside_limits(opened.problem, opened.spline, opened.file.where,
-                                opened.config.source)
+                                opened.judged_on)
         print(f"wrote {out}/simulation.csv, simulation.json, tracking.png"
               + (f"; model {args.model_out}" if args.model_out else ""))
         _default_note(opened)
