@@ -420,3 +420,29 @@ def test_masses_in_grams_are_named_beside_a_force_limit_in_kn():
     tight = dataclasses.replace(config, limits=dataclasses.replace(config.limits, force=0.08))
     notes = plausibility.limit_notes(tight, build_mechanism(tight))
     assert len(notes) == 1 and "grams" not in notes[0], notes
+
+
+def test_a_goal_and_a_stroke_in_metres_are_named(tmp_path, capsys):
+    """A trial: a goal typed in metres was refused with "needs 130 mm of stroke" alone, and a
+    stroke limit of 0.025 (metres) got no word of the unit, though velocity, force, gravity
+    and angle mistakes all do. Both now say what the number would be in mm; the shipped
+    machines' strokes (the precision stage's 15 mm on its short legs too) get no note."""
+    from hexaplan import plausibility
+
+    config = load_config()
+    goal = [v / 1000.0 if k < 3 else v for k, v in enumerate(config.task.goal)]
+    metres = dataclasses.replace(config, task=dataclasses.replace(config.task, goal=tuple(goal)))
+    path = tmp_path / "metres.toml"
+    path.write_text(config_to_toml(metres))
+    assert main(["check", "--config", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "are task.goal's positions in metres? poses are in mm and " \
+        "deg (0.10326, 1.02847, -0.00618 m would be 103.26, 1028.47, -6.18 mm" in err, err
+    short = dataclasses.replace(config, limits=dataclasses.replace(config.limits, stroke=0.25))
+    notes = plausibility.limit_notes(short, build_mechanism(short))
+    assert notes == ["limits.stroke = 0.25: strokes are in mm, so legs 1313 mm long at home may "
+                     "move 0.25 mm (0.25 m would be 250 mm)"], notes
+    for name in (None, "precision", "simulator"):
+        shipped = load_config(name)
+        assert not any("limits.stroke" in n for n in plausibility.limit_notes(
+            shipped, build_mechanism(shipped)))

@@ -35,6 +35,7 @@ from __future__ import annotations
 import numpy as np
 
 from .config import Config
+from .text import sig
 
 __all__ = ["machine_notes", "unit_notes", "limit_notes", "setting_notes", "config_notes"]
 
@@ -163,6 +164,11 @@ less than this (s): ``velocity = 0.05`` beside ``acceleration = 500`` is reached
 where 50 mm/s takes 0.1 s (a small machine's full stroke at 0.05 mm/s takes well under an
 hour, so :data:`SLOWEST_STROKE_S` alone missed it)."""
 
+STROKE_LEAST = 1e-3
+"""``limit_notes`` notes a stroke limit below this fraction of the shortest leg at home: a
+stroke typed in metres (``stroke = 0.025`` on legs of 300 mm; the precision stage's 15 mm
+stroke on 100 mm legs is 0.15 of them)."""
+
 FORCE_SHORT = 10.0
 """``limit_notes`` notes a force limit the static force at the start pose exceeds this many
 times over, and which read in kN would hold it (``force = 3.5`` reads 3.5 N, and 3.5 kN is
@@ -232,6 +238,8 @@ def limit_notes(config: Config, mechanism=None, kn: bool = True) -> list[str]:
     * a velocity limit at which a leg would take more than an hour over its stroke
       (:data:`SLOWEST_STROKE_S`), or that the acceleration limit reaches from rest in under a
       millisecond (:data:`QUICKEST_REACH_S`): most likely one in m/s;
+    * a stroke limit below a thousandth of the shortest leg at home (:data:`STROKE_LEAST`,
+      with ``mechanism``): most likely one in metres;
     * a force limit that the static force at the task's start exceeds ten times over and
       that would hold it read in kN (:data:`FORCE_SHORT`, with ``mechanism``): most likely
       one in kN (not with ``kn=False``: :func:`unit_notes` leaves it out when a note on the
@@ -252,6 +260,11 @@ def limit_notes(config: Config, mechanism=None, kn: bool = True) -> list[str]:
                      f"it from rest in {velocity / acceleration * 1e3:.3g} ms ({velocity:g} m/s "
                      f"would be {velocity * 1e3:g} mm/s)")
     if mechanism is not None:
+        shortest = float(np.min(mechanism.stroke_zero)) / 1e-3            # mm at home
+        if 0 < stroke < STROKE_LEAST * shortest:
+            notes.append(f"limits.stroke = {stroke:g}: strokes are in mm, so legs "
+                         f"{sig(shortest, 4)} mm long at home may move {stroke:g} mm "
+                         f"({stroke:g} m would be {stroke * 1e3:g} mm)")
         peak, force = _start_peak(config, mechanism), float(lim.force)
         if np.isfinite(peak) and 0 < force and FORCE_SHORT * force < peak:
             kappa = _start_condition(config, mechanism)

@@ -152,6 +152,24 @@ def _static_work(mech: Mechanism, poses: np.ndarray) -> float:
     return work if np.isfinite(work) else float("inf")
 
 
+METRES_REACH = 0.01
+"""A task pose whose position is within this fraction of the home pose's distance from the
+origin reads as one typed in metres (the home pose in mm)."""
+
+
+def _metres_hint(pose, home, name: str) -> str:
+    """``"; are task.goal's positions in metres? ..."`` when ``pose`` (mm, deg) is near the
+    origin next to a home pose far from it (:data:`METRES_REACH`), else ``""``."""
+    reach = float(np.linalg.norm(np.asarray(pose, dtype=float)[:3]))
+    home_reach = float(np.linalg.norm(np.asarray(home, dtype=float)[:3]))
+    if not 0.0 < home_reach or reach >= METRES_REACH * home_reach:
+        return ""
+    xyz = ", ".join(f"{v:g}" for v in pose[:3])
+    mm = ", ".join(f"{1000.0 * v:g}" for v in pose[:3])
+    return (f"; are {name}'s positions in metres? poses are in mm and deg ({xyz} m would "
+            f"be {mm} mm; the home pose is {sig(home_reach, 4)} mm from the origin)")
+
+
 def static_profile(mech: Mechanism, poses: np.ndarray):
     """A static profile (no motion) of ``poses (n, 6)`` (SI): one motion of ``n`` samples at
     rest, its forces the static ones, for the geometric constraints and static checks."""
@@ -401,7 +419,8 @@ def _validate_move(config: Config, mech: Mechanism, bounds_key: str = "trajector
         # shows as many digits as it takes to read beyond it
         if stroke[worst] > lim.stroke * (1.0 + ON_LIMIT):
             raise UserError(f"{src}: {name} needs {beyond(stroke[worst], lim.stroke)} mm of "
-                            f"stroke on leg {worst + 1}; the limit is {exact(lim.stroke)} mm")
+                            f"stroke on leg {worst + 1}; the limit is {exact(lim.stroke)} mm"
+                            + _metres_hint(getattr(config.task, label), config.task.home, name))
         if stroke[worst] >= lim.stroke * (1.0 - ON_LIMIT):
             raise _on_limit(src, name, f"leg {worst + 1} at its full stroke "
                                         f"({stroke[worst]:.10g} mm of {exact(lim.stroke)})")
