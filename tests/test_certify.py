@@ -742,7 +742,11 @@ def test_an_own_constraint_s_broken_rate_bound_never_certifies(problem, monkeypa
     nan = lambda prof, ib: np.full_like(honest(prof, ib), np.nan)  # noqa: E731
     monkeypatch.setattr(velocity, "rate_bound", nan)
     monkeypatch.setattr(velocity, "curvature_bound", nan)
-    cert = certify_spline(problem, spline)
+    import hexaplan.certify
+
+    with monkeypatch.context() as m:
+        m.setattr(hexaplan.certify, "MAX_ROUNDS", 1)     # no finer grid makes a NaN a bound
+        cert = certify_spline(problem, spline)
     assert not cert.passed and cert.bound[k] == np.inf
     monkeypatch.setattr(velocity, "curvature_bound", lambda prof, ib: None)
     monkeypatch.setattr(velocity, "rate_bound", lambda prof, ib: -honest(prof, ib) - 1.0)
