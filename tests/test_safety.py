@@ -822,3 +822,40 @@ def test_a_search_stopped_by_an_undefined_ratio_ends_in_one_line_and_a_valid_sum
     assert "exceed platform_speed (its ratio is not finite" in err, err
     miss = json.loads((run / "summary.json").read_text())["nothing_feasible"]
     assert miss == {"constraint": "platform_speed", "stage": "search", "utilisation": None}
+
+
+def test_the_safety_figure_names_the_pair_of_legs_that_comes_closest(tmp_path):
+    """A design review asked which legs come closest: the least clearance was a number alone.
+    The record now names the pair at the least clearance of the full-rate motion (checked here
+    against every pair's distance, from scipy's rotation, every tenth sample), and the safety
+    figure prints it beside the least value."""
+    from hexaplan.problem import make_problem
+    from hexaplan.report.histories import safety_figure
+    from hexaplan.report.records import evaluate_table, evaluate_record
+    from hexaplan.trajectory import decode
+
+    config = config_of(shipped())
+    problem = make_problem(config)
+    lay = problem.layout
+    x = np.concatenate([np.linspace(lay.start, lay.goal, lay.n_free + 2)[1:-1].ravel(),
+                        np.linspace(0.0, 30.0, lay.n_times + 1)[1:]])
+    spline = decode(lay, x[None])
+    record = evaluate_record(config, problem, spline, "line", label="line")
+    # independently: the pair with the least distance over every sample of the same grid
+    t = np.linspace(0.0, 30.0, 3001)
+    rows = evaluate_table(problem, spline, t)
+    poses = pose_to_si(rows[:, 1:7])
+    mech = problem.mechanism
+    i, j = np.triu_indices(6, k=1)
+    best = (np.inf, None)
+    for pose in poses[::10]:
+        rot = Rotation.from_euler(mech.euler, pose[3:]).as_matrix()
+        b = pose[:3] + mech.platform @ rot.T
+        d = [segment_distance(mech.base[a], b[a], mech.base[c], b[c]) for a, c in zip(i, j)]
+        k = int(np.argmin(d))
+        if d[k] < best[0]:
+            best = (d[k], f"legs {i[k] + 1}-{j[k] + 1}")
+    assert record.closest_pair == best[1], (record.closest_pair, best)
+    fig = safety_figure(record)
+    texts = " ".join(t.get_text() for ax in fig.axes for t in ax.texts)
+    assert f"({record.closest_pair})" in texts, texts

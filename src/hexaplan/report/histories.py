@@ -283,12 +283,15 @@ def safety_figure(tr: Trajectory) -> "MplFigure":
                 drawn = True
             ax.text(1.0, 1.02, f"{what}: limit {limit:g} {unit}".rstrip() +
                     f"; {'least' if least else 'peak'} {sig(worst, 4, limit)} {unit}".rstrip()
+                    + (f" ({tr.closest_pair})" if least and tr.closest_pair else "")
                     + ("" if on_scale else " (limit off scale)"),
                     transform=ax.transAxes, ha="right", va="bottom", fontsize=9,
                     color="#b00000" if use > 0.98 else "#333333")
         else:
             ax.text(1.0, 1.02, f"{what}: no limit set; {'least' if least else 'peak'} "
-                    f"{worst:.4g} {unit}".rstrip(), transform=ax.transAxes, ha="right",
+                    f"{worst:.4g} {unit}".rstrip()
+                    + (f" ({tr.closest_pair})" if least and tr.closest_pair else ""),
+                    transform=ax.transAxes, ha="right",
                     va="bottom", fontsize=9, color="#777777")
         ax.set_ylabel(ylabel)
     axes[-1].set_xlabel("time (s)")

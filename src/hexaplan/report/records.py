@@ -96,6 +96,8 @@ class Trajectory:
         The Euler convention of its orientation angles.
     front_index : int or None
         Its index in the run's front, when it is a front member.
+    closest_pair : str or None
+        The pair of legs at the least clearance (``legs 2-3``), when the machine was known.
     """
 
     name: str
@@ -114,6 +116,7 @@ class Trajectory:
     start: tuple | None = None
     euler: str = "xyz"
     front_index: int | None = None
+    closest_pair: str | None = None
 
     @property
     def limits(self) -> dict:
@@ -169,8 +172,11 @@ class _Reducer:
     """Full-rate rows in, a :class:`Trajectory` out: peaks over every row, a thinned copy for
     plotting; rows may come in blocks (bounded memory for long motions)."""
 
-    def __init__(self, header: list[str], total: int, stroke_zero_mm: np.ndarray, where: str):
+    def __init__(self, header: list[str], total: int, stroke_zero_mm: np.ndarray, where: str,
+                 mechanism=None):
         self.header, self.zero, self.where = header, stroke_zero_mm, where
+        self.mechanism = mechanism
+        self.least = (np.inf, None)            # the least clearance (mm) and its pose
         self.keep = downsample(total)
         self.offset = 0
         self.parts: list[tuple[np.ndarray, np.ndarray, dict]] = []
@@ -183,6 +189,10 @@ class _Reducer:
             hi, lo = np.abs(v).max(axis=0), v.min(axis=0)
             self.peaks[k] = np.maximum(self.peaks[k], hi) if k in self.peaks else hi
             self.lows[k] = np.minimum(self.lows[k], lo) if k in self.lows else lo
+        if "clearance" in legs and len(table):
+            k = int(np.argmin(legs["clearance"][:, 0]))
+            if legs["clearance"][k, 0] < self.least[0]:
+                self.least = (float(legs["clearance"][k, 0]), pose[k].copy())
         rows = self.keep[(self.keep >= self.offset) & (self.keep < self.offset + len(table))] - self.offset
         self.parts.append((t[rows], pose[rows], {k: v[rows] for k, v in legs.items()}))
         self.offset += len(table)
@@ -191,8 +201,21 @@ class _Reducer:
         t = np.concatenate([p[0] for p in self.parts])
         pose = np.concatenate([p[1] for p in self.parts])
         legs = {k: np.concatenate([p[2][k] for p in self.parts]) for k in self.parts[0][2]}
+        pair = (closest_pair(self.mechanism, self.least[1])
+                if self.mechanism is not None and self.least[1] is not None else None)
         return Trajectory(name=name, t=t, pose=pose, legs=legs, peaks=self.peaks, lows=self.lows,
-                          samples=self.offset, **info)
+                          samples=self.offset, closest_pair=pair, **info)
+
+
+def closest_pair(mechanism, pose_mm_deg: np.ndarray) -> str:
+    """The pair of legs whose axes come closest at a pose (mm, deg): ``"legs 2-3"``."""
+    from ..constraints import LegClearance
+    from ..task import static_profile
+    from ..units import pose_to_si
+
+    clearance = LegClearance(0.0, mechanism)
+    prof = static_profile(mechanism, pose_to_si(np.asarray(pose_mm_deg, dtype=float))[None])
+    return clearance.component_labels()[int(np.argmin(clearance.values(prof)[0, 0]))]
 
 
 def read_trajectory_csv(path: Path, name: str, stroke_zero_mm: np.ndarray, **info) -> Trajectory:
@@ -305,7 +328,7 @@ def reducer(problem, samples: int, where: str) -> _Reducer:
     from ..units import MM
 
     zero = np.asarray(problem.mechanism.stroke_zero) / MM
-    return _Reducer(list(TRAJECTORY_COLUMNS), samples, zero, where)
+    return _Reducer(list(TRAJECTORY_COLUMNS), samples, zero, where, problem.mechanism)
 
 
 def solution_label(stem: str, data: dict) -> tuple[str, str]:
