@@ -665,7 +665,10 @@ def test_the_model_functions_refuse_what_they_cannot_read_in_one_line():
         with pytest.raises(hp.UserError, match=re.escape(f"must have shape {shape}")):
             fn(mech, arg)
     assert hp.inverse_dynamics(mech, np.zeros((5, 3, 6)) + mech.home[None, None]).shape == (5, 6)
-    problem = hp.make_problem(hp.load_config("precision"))
+    problem = hp.make_problem(hp.load_config("precision"), mech)
+    with pytest.raises(hp.UserError, match=r"make_problem: the mechanism is 'PAP: 6-UPU cabin "
+                                           r"assembly platform', the config's machine is 'PH-5"):
+        hp.make_problem(hp.load_config("precision"), hp.build_mechanism())
     empty = problem.evaluate(np.zeros((0, problem.n_var)))
     assert empty.F.shape == (0, 3) and empty.utilisation.shape == (0, len(problem.names))
     with pytest.raises(hp.UserError, match=r"unknown key limits.velocty \(did you mean limits.velocity\?\)"):

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from .config import Config
+from .errors import UserError
 from .constraints import Constraint, build_constraints
 from .machine import Hexapod, MechanismModel
 from .mechanism import Mechanism, build_mechanism
@@ -228,6 +229,12 @@ def make_problem(config: Config, mechanism: Mechanism | None = None, machine: An
     """The problem of a validated config (a :class:`~hexaplan.machine.Hexapod` unless
     ``machine`` is given)."""
     mech = mechanism or (machine.mechanism if machine is not None else build_mechanism(config))
+    if mech.name != config.mechanism.name:
+        # a trial's make_problem(precision, pap_mechanism) judged one machine on the other's
+        # task and limits without a word
+        raise UserError(f"make_problem: the mechanism is {mech.name!r}, the config's machine is "
+                        f"{config.mechanism.name!r}: build it from the same config "
+                        "(hexaplan.build_mechanism(config)) or leave it out")
     machine = machine or Hexapod(mech)
     return Problem(machine=machine, layout=make_layout(config),
                    constraints=build_constraints(config, mech),
