@@ -251,6 +251,9 @@ def test_the_whole_sequence_is_continuous_rests_at_the_way_pose_and_keeps_each_s
     header, rows = read_csv(sp)
     assert rows[0, 0] == 0.0 and rows[-1, 0] >= t[-1] - 1e-9
     np.testing.assert_allclose(np.diff(rows[:, 0]), 0.01, atol=1e-12)
+    # the metadata says where each stage's rows start (the second after the first and its dwell)
+    meta = json.loads(sp.read_text().splitlines()[0][2:])
+    assert [s["start_s"] for s in meta["stages"]] == pytest.approx([0.0, t1 + DWELL], abs=1e-9)
     # too few setpoints in the shortest stage's motion: warned, naming the stage (a sequence's
     # export said nothing, however few)
     durations = [t1, t2]

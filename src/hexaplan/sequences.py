@@ -272,14 +272,18 @@ def write_sequence_setpoints(path: str | Path, seq: OpenSequence, rate: float, f
     certs = [certify_or_refuse(p, sp, f"{seq.where}: stage {k + 1} ({seq.names[k]})")
              for k, (p, sp) in enumerate(zip(seq.problems, seq.splines))]
     times = np.arange(n) / rate
+    # where each stage's motion starts in the file's time (its rows: start_s <= t_s <
+    # start_s + duration_s, then its dwell)
+    starts = [t0 for t0, kind, _ in _segments(seq)[0] if kind == "motion"]
     meta = {"hexaplan": "export", "solution": seq.where, "kind": "sequence", "rate_hz": rate,
             "samples": n, "duration_s": total,
-            "stages": [{"name": name, "duration_s": float(sp.duration[0]), "dwell_s": d,
+            "stages": [{"name": name, "start_s": t0, "duration_s": float(sp.duration[0]),
+                        "dwell_s": d,
                         "limits": {c.key: {"value": c.setting, "unit": c.unit}
                                    for c in p.constraints},
                         "certification": c.to_dict()}
-                       for name, sp, d, p, c in zip(seq.names, seq.splines, seq.dwell,
-                                                    seq.problems, certs)],
+                       for name, t0, sp, d, p, c in zip(seq.names, starts, seq.splines,
+                                                        seq.dwell, seq.problems, certs)],
             "home_leg_lengths_mm": (seq.problems[0].machine.home_lengths * 1000.0).tolist(),
             "config_source": seq.config.source, "config_digest": config_digest(seq.config)}
     cols = export_columns()
