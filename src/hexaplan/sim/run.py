@@ -369,17 +369,13 @@ def simulate(solution, spline: Spline | None = None, *, controller: str = "feedf
             raise UserError(f"simulate: {solution} is a sequence solution; simulate it stage by "
                             "stage (hexaplan simulate does), each stage with its own config")
         solution = load_solution(solution)
-    if isinstance(solution, OpenSolution):
+    if isinstance(solution, (OpenSolution, Solution)):    # a motion with its config and problem
         config = solution.config
         problem = problem or solution.problem
         spline = spline if spline is not None else solution.spline
-        names["solution"] = solution.file.where
-    elif isinstance(solution, Solution):
-        config = solution.config
-        problem = problem or solution.problem
-        spline = spline if spline is not None else solution.spline
-        if solution.source is not None:
-            names["solution"] = solution.source
+        where = solution.file.where if isinstance(solution, OpenSolution) else solution.source
+        if where is not None:
+            names["solution"] = where
     elif isinstance(solution, SequenceSolution):
         raise UserError("simulate: a sequence is simulated stage by stage: give one stage's "
                         "config and spline (the stages' own run folders hold them), or run "
