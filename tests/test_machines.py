@@ -583,11 +583,11 @@ def test_a_goal_just_past_the_stroke_limit_shows_the_digits_that_pass_it(tmp_pat
                              err).groups()
     assert float(shown) > float(limit), err
     # and a limit that is not a round number is shown as it is (%g made 99.99996 "100")
-    from hexaplan.text import beyond, exact
+    from hexaplan.text import apart, exact
 
     assert exact(99.99996) == "99.99996" and exact(250.0) == "250"
     for value, lim in ((99.99997, 99.99996), (132.9349, 132.9348), (3499.9996, 3499.9995)):
-        assert float(beyond(value, lim)) > float(exact(lim)) == lim
+        assert float(apart(value, lim)) > float(exact(lim)) == lim
 
 
 @settings(max_examples=300, deadline=None)

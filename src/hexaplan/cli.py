@@ -536,11 +536,9 @@ def _looks_like_metres(mech, poses) -> tuple[float, float] | None:
     """``(largest |position|, the home pose's distance from the origin)`` (SI) when a pose
     file's positions (mm columns) are all within 1 % of that distance: a file written in
     metres; else None."""
-    import numpy as np
+    from .task import metres_reach
 
-    home = float(np.linalg.norm(np.asarray(mech.home, dtype=float)[:3]))
-    reach = float(np.abs(np.asarray(poses)[:, :3]).max())
-    return (reach, home) if reach < 0.01 * home else None
+    return metres_reach(poses, mech.home)
 
 
 SMOOTHED_AWAY = 0.05

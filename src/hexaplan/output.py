@@ -252,9 +252,9 @@ def nothing_found(info: dict) -> str:
 
 def _above_one(u: float) -> str:
     """``u > 1`` with as many digits as it takes to show that it is above 1 (at least 4)."""
-    from .text import beyond
+    from .text import apart
 
-    return beyond(u, 1.0, 4, "g")
+    return apart(u, 1.0, 4, "g")
 
 
 def _config_dict(result: RunResult) -> dict:

@@ -50,7 +50,7 @@ from .errors import UserError
 from .kinematics import jacobian, leg_lengths
 from .mechanism import Mechanism
 from .units import MM, pose_to_si
-from .text import beyond, exact, sig
+from .text import apart, exact, sig
 
 __all__ = ["TaskReport", "analyse_task", "rest_to_rest_time", "validate_task", "validate_machine",
            "hypervolume_box", "straight_path", "static_profile", "PATH_SAMPLES"]
@@ -157,13 +157,22 @@ METRES_REACH = 0.01
 origin reads as one typed in metres (the home pose in mm)."""
 
 
+def metres_reach(poses, home) -> tuple[float, float] | None:
+    """``(largest |position| of poses (n, 6), the home pose's distance from the origin)``,
+    in the poses' own unit, when every position is within :data:`METRES_REACH` of that
+    distance (poses typed in metres beside a home pose in mm); else None."""
+    reach = float(np.abs(np.asarray(poses, dtype=float)[..., :3]).max())
+    home_reach = float(np.linalg.norm(np.asarray(home, dtype=float)[:3]))
+    return (reach, home_reach) if reach < METRES_REACH * home_reach else None
+
+
 def _metres_hint(pose, home, name: str) -> str:
     """``"; are task.goal's positions in metres? ..."`` when ``pose`` (mm, deg) is near the
-    origin next to a home pose far from it (:data:`METRES_REACH`), else ``""``."""
-    reach = float(np.linalg.norm(np.asarray(pose, dtype=float)[:3]))
-    home_reach = float(np.linalg.norm(np.asarray(home, dtype=float)[:3]))
-    if not 0.0 < home_reach or reach >= METRES_REACH * home_reach:
+    origin next to a home pose far from it (:func:`metres_reach`), else ``""``."""
+    found = metres_reach(np.asarray(pose, dtype=float)[None], home)
+    if found is None:
         return ""
+    home_reach = found[1]
     xyz = ", ".join(f"{v:g}" for v in pose[:3])
     mm = ", ".join(f"{1000.0 * v:g}" for v in pose[:3])
     return (f"; are {name}'s positions in metres? poses are in mm and deg ({xyz} m would "
@@ -418,7 +427,7 @@ def _validate_move(config: Config, mech: Mechanism, bounds_key: str = "trajector
         # within ON_LIMIT of a limit, either side, is on it (below); beyond it, the refusal
         # shows as many digits as it takes to read beyond it
         if stroke[worst] > lim.stroke * (1.0 + ON_LIMIT):
-            raise UserError(f"{src}: {name} needs {beyond(stroke[worst], lim.stroke)} mm of "
+            raise UserError(f"{src}: {name} needs {apart(stroke[worst], lim.stroke)} mm of "
                             f"stroke on leg {worst + 1}; the limit is {exact(lim.stroke)} mm"
                             + _metres_hint(getattr(config.task, label), config.task.home, name))
         if stroke[worst] >= lim.stroke * (1.0 - ON_LIMIT):
@@ -431,8 +440,8 @@ def _validate_move(config: Config, mech: Mechanism, bounds_key: str = "trajector
         k = int(np.argmax(np.abs(tau)))
         if abs(tau[k]) > lim.force * (1.0 + ON_LIMIT):
             raise UserError(f"{src}: {name} needs a static force of "
-                            f"{beyond(abs(tau[k]), lim.force, 6, 'g')} N on actuator {k + 1}, "
-                            f"{beyond(100 * abs(tau[k]) / lim.force, 100.0)}% of the force "
+                            f"{apart(abs(tau[k]), lim.force, 6, 'g')} N on actuator {k + 1}, "
+                            f"{apart(100 * abs(tau[k]) / lim.force, 100.0)}% of the force "
                             f"limit {exact(lim.force)} N")
         if abs(tau[k]) >= lim.force * (1.0 - ON_LIMIT):
             raise _on_limit(src, name, f"actuator {k + 1} at the force limit "
@@ -456,7 +465,7 @@ def _validate_move(config: Config, mech: Mechanism, bounds_key: str = "trajector
                                                 f"({value:.6g} {c.unit}".rstrip() + ")")
                 raise UserError(f"{src}: {name}: {c.label} of {which} is {value:.4g} "
                                 f"{c.unit}".rstrip() + f"; the limit is {_limit_text(c)} "
-                                f"(utilisation {beyond(r[j], 1.0, 3)})")
+                                f"(utilisation {apart(r[j], 1.0, 3)})")
     home = pose_to_si(config.task.home)
     start, goal = pose_to_si(config.task.start), pose_to_si(config.task.goal)
     _assembly_mode(config, mech, straight_path(start, goal), home, names)

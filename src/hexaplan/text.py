@@ -25,7 +25,7 @@ def sig(value: float, digits: int = 5, limit: float | None = None) -> str:
     text = _significant(value, digits)
     if limit is None or not math.isfinite(limit) or value == limit:
         return text
-    while digits < 17 and ((float(text) > limit) != (value > limit) or float(text) == limit):
+    while digits < 17 and not _on_its_side(text, value, limit):
         digits += 1
         text = _significant(value, digits)
     return text
@@ -64,26 +64,25 @@ def decimals(values, least: int = 0, digits: int = 5, most: int = 12) -> int:
     return int(min(max(digits - 1 - math.floor(math.log10(top)), least), most))
 
 
-def beyond(value: float, limit: float, least: int = 1, kind: str = "f") -> str:
-    """``value`` (above ``limit``) with ``least`` digits (decimals for ``kind`` ``"f"``,
-    significant digits for ``"g"``) or as many more as it takes to read above ``limit``: a
-    refusal that shows "300.0 mm; the limit is 300 mm" contradicts itself."""
-    return apart(value, limit, least, kind)
-
-
 def apart(value: float, limit: float, least: int = 1, kind: str = "f") -> str:
-    """``value`` with ``least`` digits (as :func:`beyond`) or as many more as it takes to read
-    on its own side of ``limit``: a margin of 0.03 % shown as "100.0 %" reads as a motion at
-    its limit, an excess of 0.03 % as one within it. A value equal to the limit, or not
-    finite, keeps ``least`` digits."""
+    """``value`` with ``least`` digits (decimals for ``kind`` ``"f"``, significant digits for
+    ``"g"``) or as many more as it takes to read on its own side of ``limit``: a margin of
+    0.03 % shown as "100.0 %" reads as a motion at its limit, an excess of 0.03 % as one
+    within it, and a refusal that shows "300.0 mm; the limit is 300 mm" contradicts itself. A
+    value equal to the limit, or not finite, keeps ``least`` digits."""
     value, limit = float(value), float(limit)
     if value == limit or not (math.isfinite(value) and math.isfinite(limit)):
         return f"{value:.{least}{kind}}"
     for digits in range(least, 18):
         text = f"{value:.{digits}{kind}}"
-        if (float(text) > limit) == (value > limit) and float(text) != limit:
+        if _on_its_side(text, value, limit):
             return text
     return repr(value)
+
+
+def _on_its_side(text: str, value: float, limit: float) -> bool:
+    """Whether ``text`` (``value`` written) reads on the same side of ``limit`` as ``value``."""
+    return (float(text) > limit) == (value > limit) and float(text) != limit
 
 
 def percent(u: float, least: int = 1) -> str:
