@@ -215,6 +215,42 @@ def near_singular_gough():
     return make_problem(config, build_mechanism(config))
 
 
+def scaled_pap(scale: float):
+    """The paper's machine and task made ``scale`` times as long in every length, and
+    ``scale**3`` times as heavy (the same materials): the same motions in other units of the
+    machine's own. At a hundredth (legs of 13 mm, a 45 g platform) the lever arms of the
+    Jacobian's moment rows are millimetres, which made the force bound of the certification
+    many times the force."""
+    from tomltext import toml_text
+
+    d = tomllib.loads(shipped_config_text("pap"))
+    mass, inertia = scale**3, scale**5
+    m = d["mechanism"]
+    for key in ("base_joints", "platform_joints"):
+        m[key] = [[v * scale for v in row] for row in m[key]]
+    m["leg_diameter"] *= scale
+    for body in ("platform", "lower_segment", "upper_segment"):
+        b = m[body]
+        b["mass"] *= mass
+        com, inn = b["center_of_mass"], b["inertia"]
+        b["center_of_mass"] = [v * scale for v in com] if isinstance(com, list) else com * scale
+        b["inertia"] = [v * inertia for v in inn] if isinstance(inn, list) else inn * inertia
+    for key in ("stroke", "velocity", "acceleration", "jerk", "leg_clearance"):
+        d["limits"][key] *= scale
+    d["limits"]["force"] *= mass
+    for key in ("home", "start", "goal"):
+        d["task"][key] = [v * scale for v in d["task"][key][:3]] + d["task"][key][3:]
+    d.pop("reference", None)
+    config = parse_config(toml_text(d), "scaled.toml")
+    return make_problem(config, build_mechanism(config))
+
+
+def pap_with_an_external_wrench():
+    """The paper's machine with a constant external force and moment (about {M}'s origin)."""
+    return problem_of(None, external_force=(400.0, -1500.0, 250.0),
+                      external_moment=(300.0, -120.0, 500.0))
+
+
 # ---------------------------------------------------------------------------------------------
 # the derivative bounds
 
@@ -229,6 +265,8 @@ MACHINES = {
     "pap-degree-4": lambda: problem_with_degree(4, 6),
     "pap-degree-3": lambda: problem_with_degree(3, 5),
     "gough-near-singular": near_singular_gough,
+    "pap-a-hundredth": lambda: scaled_pap(0.01),
+    "pap-external-wrench": pap_with_an_external_wrench,
 }
 
 
@@ -347,8 +385,9 @@ def tight_force_problem():
 def test_a_static_load_near_the_force_limit_is_certified_on_a_coarse_grid(monkeypatch):
     """With the static load taking most of the force limit, the margin between the sampled
     force and the limit is small; a first-order bound between samples (excess ~ h) needs a
-    grid 40 times finer than the second-order one (excess ~ h^2) to prove it. The certificate
-    on the coarse grid holds against the fine independent check."""
+    grid about 8 times finer than the second-order one (excess ~ h^2) to prove it (guide:
+    414 samples against 3,249). The certificate on the coarse grid holds against the fine
+    independent check."""
     from hexaplan.constraints.actuator import Force
     from hexaplan.optimize.refine import straight_line
 
@@ -360,7 +399,22 @@ def test_a_static_load_near_the_force_limit_is_certified_on_a_coarse_grid(monkey
     assert cert.samples < 1500, cert.samples
     monkeypatch.setattr(Force, "curvature_bound", lambda self, prof, ib: None)
     first_order = certify_spline(problem, spline, rate=50.0)
-    assert first_order.passed and first_order.samples > 20 * cert.samples, first_order.samples
+    assert first_order.passed and first_order.samples > 5 * cert.samples, first_order.samples
+
+
+def test_the_force_bound_is_as_tight_on_a_machine_a_hundred_times_smaller():
+    """The same slow motion on the paper's machine and on one a hundred times smaller (in
+    mm and in grams): the certified force is its sampled peak plus as little on both, since
+    the bound uses the scaled Jacobian (the small machine's certified force was 0.77 of its
+    limit for a sampled 0.66; the fine check holds it sound)."""
+    from hexaplan.optimize.refine import straight_line
+
+    for problem in (problem_of(None), scaled_pap(0.01)):
+        k = problem.names.index("force")
+        spline = decode(problem.layout, straight_line(problem, 50.0))
+        cert, peaks = assert_certificate_sound(problem, spline, 25.0)
+        assert cert.passed and cert.rounds == 0
+        assert 0.6 < peaks[k] <= cert.bound[k] < peaks[k] + 1e-3, (peaks[k], cert.bound[k])
 
 
 def test_smooth_curve_with_clustered_knots_is_certified(problem):

@@ -24,7 +24,12 @@ The actuator force's first and second derivatives use second-order bound arithme
 value bound and two derivative bounds carried together through sums and products by Leibniz's
 rule) over the virtual-work wrench of :mod:`hexaplan.dynamics`, then ``tau' = J^-T (W' -
 J'^T tau)`` and ``tau'' = J^-T (W'' - J''^T tau - 2 J'^T tau')`` with ``||J^-T|| <= 1 /
-sigma_min(J)``, ``sigma_min`` bounded below on the sub-interval by Weyl's inequality.
+sigma_min(J)``, ``sigma_min`` bounded below on the sub-interval by Weyl's inequality. This is
+done twice, and the smaller bound kept: with the Jacobian of the twist at the platform's
+origin, and with the scaled Jacobian of the conditioning limit (the twist at the joint
+centroid, the moments divided by the characteristic length), whose bound does not grow as a
+machine gets smaller (in SI units the unscaled Jacobian of a machine of millimetres is nearly
+singular).
 
 Every bound is conservative: the tests check each against the largest value found on a grid
 a hundred times finer (``tests/test_certify.py``).
@@ -288,36 +293,70 @@ class IntervalBounds:
         ratio2 = _B(np.maximum(np.abs(1 - e2 / lmin), np.abs(1 - e2 / lmax)), e2 * l1 / lmin**2,
                     e2 * (lmax * l2 + 2 * l1**2) / lmin**3)                      # 1 - e2 / l
         f_leg = (e1 * (inv_l * proj * f1) + s * s * f2 + ratio2 * proj * f2 + torque * s * inv_l)
-        rb = _B(self.bnorm, Rn[:, 1, None] * self.bnorm, Rn[:, 2, None] * self.bnorm)   # R B_i
-        m_leg = rb * f_leg
         # platform: the angular velocity and its rates from ||R^(k)|| ([w] = R' R^T)
         om = _B(Rn[:, 1], Rn[:, 2] + Rn[:, 1] ** 2, Rn[:, 3] + 3 * Rn[:, 2] * Rn[:, 1])
         dom = _B(om.d, om.dd, Rn[:, 4] + 4 * Rn[:, 3] * Rn[:, 1] + 3 * Rn[:, 2] ** 2)
-        c = float(np.linalg.norm(mech.platform_com))
         inertia = float(np.linalg.norm(mech.platform_inertia, 2))
         iw = _B(inertia, 2 * Rn[:, 1] * inertia, 2 * (Rn[:, 2] + Rn[:, 1] ** 2) * inertia)
+        c = float(np.linalg.norm(mech.platform_com))
         fp = mech.platform_mass * (_B(self.P[:, 2], self.P[:, 3], self.P[:, 4])
                                    + _B(Rn[:, 2] * c, Rn[:, 3] * c, Rn[:, 4] * c) + grav)
-        mp = iw * dom + om * (iw * om) + _B(c, Rn[:, 1] * c, Rn[:, 2] * c) * fp
-        wr = _norm2(fp + f_leg.summed(), mp + m_leg.summed()) + float(
-            np.linalg.norm(mech.external_wrench))
-        # tau = J^-T W: sigma_min of J on the sub-interval, by Weyl's inequality; the rows of
-        # J are [s_i, (R B_i) x s_i], so ||J'|| and ||J''|| follow from s and R B_i
-        bn = self.bnorm
-        dj = np.sqrt((s1**2 + (bn * (Rn[:, 1, None] + s1)) ** 2).sum(axis=1))
-        dj2 = np.sqrt((S2**2 + (bn * (Rn[:, 2, None] + 2 * Rn[:, 1, None] * s1 + S2)) ** 2)
+        force = fp + f_leg.summed()
+        ext_f, ext_m = (float(np.linalg.norm(mech.external_wrench[k:k + 3])) for k in (0, 3))
+
+        def moment(point: np.ndarray) -> _B:
+            """The bound of the wrench's moment about ``point`` (in {M}, carried by the
+            platform): the platform's own, the legs' and the external one."""
+            lever = np.linalg.norm(mech.platform - point, axis=1)               # |B_i - q|
+            arm = _B(lever, Rn[:, 1, None] * lever, Rn[:, 2, None] * lever)
+            cq = float(np.linalg.norm(mech.platform_com - point))
+            q = float(np.linalg.norm(point))
+            mp = iw * dom + om * (iw * om) + _B(cq, Rn[:, 1] * cq, Rn[:, 2] * cq) * fp
+            return (mp + (arm * f_leg).summed() + ext_m
+                    + _B(q * ext_f, Rn[:, 1] * q * ext_f, Rn[:, 2] * q * ext_f))
+
+        # tau = J^-T W, twice: J with the twist at the platform's origin (rows [s_i, (R B_i)
+        # x s_i]) and the scaled J of the conditioning limit (the twist at the joint centroid
+        # c, rows [s_i, (R (B_i - c)) x s_i / L_c], wrench [F, M_c / L_c]); both bounds hold,
+        # the smaller is kept: on a small machine the unscaled J is nearly singular in its
+        # units (lever arms of millimetres), and its bound of tau was many times the force
+        origin = self._tau_bounds(_norm2(force + ext_f, moment(np.zeros(3))),
+                                  self.bnorm, self._sigma_min(), ok)
+        if mech.joint_centroid is not None:
+            lc = mech.characteristic_length
+            from ..constraints.conditioning import scaled_singular_values
+
+            scaled = self._tau_bounds(
+                _norm2(force + ext_f, moment(mech.joint_centroid) * (1.0 / lc)),
+                np.linalg.norm(mech.platform - mech.joint_centroid, axis=1) / lc,
+                scaled_singular_values(self.prof, mech)[0, :, -1], ok)
+            origin = tuple(np.minimum(a, b) for a, b in zip(origin, scaled))
+        wide = self.h > 0
+        out = tuple(np.where(wide, v, 0.0)[:, None] * np.ones(6) for v in origin)
+        self._cache["force"] = out
+        return out
+
+    def _tau_bounds(self, wr: _B, rho: np.ndarray, sigma: np.ndarray, ok: np.ndarray):
+        """Bounds of ``|tau'|`` and ``|tau''|`` from the bound ``wr`` of the wrench that
+        ``J^T tau = W`` balances, for a Jacobian whose rows are ``[s_i, (R r_i) x s_i]`` with
+        ``|r_i| = rho_i`` and smallest singular value ``sigma`` at the samples: ``sigma_min``
+        on the sub-interval by Weyl's inequality, ``||J'||`` and ``||J''||`` from those of
+        ``s_i`` and ``R r_i``."""
+        Rn, L = self.Rn, self.L
+        lmin = np.where(self._ok, self.lmin, 1.0)
+        l1, l2 = self.leg_rate(1), self.leg_rate(2)
+        s1 = L[:, 1] / lmin
+        S2 = (L[:, 2] + l2 + 2 * l1 * s1) / lmin
+        dj = np.sqrt((s1**2 + (rho * (Rn[:, 1, None] + s1)) ** 2).sum(axis=1))
+        dj2 = np.sqrt((S2**2 + (rho * (Rn[:, 2, None] + 2 * Rn[:, 1, None] * s1 + S2)) ** 2)
                       .sum(axis=1))
-        sigma = self._sigma_min()
         low = np.minimum(sigma[:-1], sigma[1:]) - 0.5 * self.h * dj
         good = ok & (low > 0)
         low = np.where(good, low, 1.0)
         tau = wr.v / low
         rate = np.where(good, (wr.d + dj * tau) / low, np.inf)
         curvature = np.where(good, (wr.dd + dj2 * tau + 2 * dj * rate) / low, np.inf)
-        wide = self.h > 0
-        out = tuple(np.where(wide, v, 0.0)[:, None] * np.ones(6) for v in (rate, curvature))
-        self._cache["force"] = out
-        return out
+        return rate, curvature
 
     def _sigma_min(self) -> np.ndarray:
         """``(s,)`` smallest singular value of the Jacobian at every sample."""
