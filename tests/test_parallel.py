@@ -268,3 +268,49 @@ def test_shares_under_way_in_this_process_are_reported_every_poll(monkeypatch):
     assert list(pool.imap(task, [(20,), (10,)], running=seen.append)) == [20, 10]
     assert len(seen) == 6                          # 3 s of shares, one record per 0.5 s
     assert seen[0] == pytest.approx(0.05)           # the first share at once
+
+
+def test_hexaplan_workers_sets_the_processes_and_the_result_stays_the_same(tmp_path,
+                                                                           monkeypatch):
+    """The environment's HEXAPLAN_WORKERS sets the default count (the suite runs with 1 in
+    each xdist worker); unset, a plan forks up to 2 processes; either way the same front."""
+    import os
+
+    from hexaplan.cli import main
+    from hexaplan.optimize import parallel
+
+    argv = ["--population", "12", "--generations", "2", "--no-refine", "--quiet", "--no-report"]
+    forked = []
+    real = parallel.fork_pool
+    monkeypatch.setattr(parallel, "fork_pool", lambda n, *a, **k: forked.append(n) or real(n, *a, **k))
+    monkeypatch.delenv("HEXAPLAN_WORKERS", raising=False)
+    cores = len(os.sched_getaffinity(0))
+    assert parallel.default_workers() == min(cores, 2)
+    assert main(["plan", "--out", str(tmp_path / "two")] + argv) == 0
+    assert (max(forked) == 2) if cores > 1 else not forked
+    monkeypatch.setenv("HEXAPLAN_WORKERS", "1")
+    forked.clear()
+    assert main(["plan", "--out", str(tmp_path / "one")] + argv) == 0
+    assert not forked
+    for name in ("front.csv", "front.json"):
+        assert (tmp_path / "one" / name).read_bytes() == (tmp_path / "two" / name).read_bytes()
+    monkeypatch.setenv("HEXAPLAN_WORKERS", "3")
+    assert parallel.default_workers() == 3
+
+
+@pytest.mark.parametrize("value", ["0", "-2", "two", "1.5"])
+def test_a_bad_hexaplan_workers_is_one_line_before_any_file(value, tmp_path, monkeypatch,
+                                                            capsys):
+    from hexaplan.cli import main
+    from hexaplan.errors import UserError
+    from hexaplan.optimize import parallel
+
+    monkeypatch.setenv("HEXAPLAN_WORKERS", value)
+    with pytest.raises(UserError, match="HEXAPLAN_WORKERS"):
+        parallel.default_workers()
+    out = tmp_path / "run"
+    assert main(["plan", "--out", str(out), "--population", "8", "--generations", "1",
+                 "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"HEXAPLAN_WORKERS={value!r}" in err, err
+    assert "positive whole number" in err and not out.exists()

@@ -436,7 +436,7 @@ def test_sigkill_of_the_parent_takes_its_workers(tmp_path):
     out = tmp_path / "run"
     argv = [sys.executable, "-m", "hexaplan.cli", "plan", "--out", str(out), "--population",
             "40", "--generations", "400", "--quiet"]
-    env = dict(os.environ, HEXAPLAN_TEST_SIGNAL="SIGSTOP@generation=2")
+    env = dict(os.environ, HEXAPLAN_TEST_SIGNAL="SIGSTOP@generation=2", HEXAPLAN_WORKERS="2")
     proc = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         deadline = time.monotonic() + 120

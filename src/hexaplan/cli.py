@@ -1517,6 +1517,10 @@ def main(argv: list[str] | None = None) -> int:
     with interruptible(final=argv is None, fresh=True), command_line():
         try:
             args = build_parser().parse_args(argv)
+            if os.environ.get("HEXAPLAN_WORKERS"):      # refused before any file is touched
+                from .optimize.workers import env_workers
+
+                env_workers()
             code = args.func(args)
             if sys.stdout is not None:          # none at all: hexaplan plan >&-
                 sys.stdout.flush()             # a full disk behind stdout is seen here

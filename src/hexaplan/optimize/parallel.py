@@ -20,21 +20,13 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from ..problem import Evaluation, Problem
+from .workers import default_workers
 
 __all__ = ["Pool", "default_workers", "fork_map", "fork_pool", "stop_pool", "warm_kernels"]
 
 _PROBLEM: Problem | None = None
 BLOCK_ROWS = 2048
 """Decision vectors one process evaluates at a time (about 100 MB of work arrays)."""
-
-
-def default_workers() -> int:
-    """Processes to use: the cores this process may run on, at most 2."""
-    try:
-        n = len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - non-Linux
-        n = os.cpu_count() or 1
-    return max(1, min(n, 2))
 
 
 def _die_with_parent(parent: int) -> None:
