@@ -273,13 +273,14 @@ def test_shares_under_way_in_this_process_are_reported_every_poll(monkeypatch):
 def test_hexaplan_workers_sets_the_processes_and_the_result_stays_the_same(tmp_path,
                                                                            monkeypatch):
     """The environment's HEXAPLAN_WORKERS sets the default count (the suite runs with 1 in
-    each xdist worker); unset, a plan forks up to 2 processes; either way the same front."""
+    each xdist worker); unset, a plan forks up to 2 processes (its search, certification,
+    tables and figures: the user's default path); either way the same front."""
     import os
 
     from hexaplan.cli import main
     from hexaplan.optimize import parallel
 
-    argv = ["--population", "12", "--generations", "2", "--no-refine", "--quiet", "--no-report"]
+    argv = ["--population", "12", "--generations", "2", "--no-refine", "--quiet"]
     forked = []
     real = parallel.fork_pool
     monkeypatch.setattr(parallel, "fork_pool", lambda n, *a, **k: forked.append(n) or real(n, *a, **k))
@@ -288,9 +289,10 @@ def test_hexaplan_workers_sets_the_processes_and_the_result_stays_the_same(tmp_p
     assert parallel.default_workers() == min(cores, 2)
     assert main(["plan", "--out", str(tmp_path / "two")] + argv) == 0
     assert (max(forked) == 2) if cores > 1 else not forked
+    assert (tmp_path / "two" / "report.html").is_file()
     monkeypatch.setenv("HEXAPLAN_WORKERS", "1")
     forked.clear()
-    assert main(["plan", "--out", str(tmp_path / "one")] + argv) == 0
+    assert main(["plan", "--out", str(tmp_path / "one"), "--no-report"] + argv) == 0
     assert not forked
     for name in ("front.csv", "front.json"):
         assert (tmp_path / "one" / name).read_bytes() == (tmp_path / "two" / name).read_bytes()
