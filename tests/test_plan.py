@@ -932,6 +932,22 @@ def test_choose_extreme_ties_are_broken_by_the_next_objectives():
     assert choose(F, "min-energy") == 1
 
 
+def test_the_least_energy_among_energies_that_tie_is_the_fastest():
+    """Energies within 1e-6 of the least are a tie, as the final front has them: the least
+    energy was picked on its last digits alone, 8.26 s where a 2.12 s member needed 158.2153
+    J to the same 1e-6 (a trial of a new machine); the next objectives decide, time first. A
+    difference above the tie still decides, and a time tie stays exact."""
+    e = 158.2153
+    F = np.array([[8.26, e, 4986.0], [2.12, e * (1 + 0.9e-6), 47.7], [4.24, e * (1 + 1e-5), 30.0],
+                  [2.12, e * (1 + 0.5e-6), 40.0]])
+    assert choose(F, "min-energy") == 3
+    assert choose(F[:3], "min-energy") == 1
+    assert choose(F[[0, 2]], "min-energy") == 0
+    assert choose(np.array([[10.0, 1.0, 2.0], [10.0 + 1e-9, 0.5, 1.0]]), "min-time") == 0
+    net = np.array([[5.0, -100.0, 1.0], [3.0, -100.0 + 5e-5, 2.0]])   # a net energy below 0
+    assert choose(net, "min-energy") == 1
+
+
 def test_choose_knee_is_nearest_the_normalised_ideal_point():
     i = choose(FRONT, "knee")
     # normalised (t, E, log10 jerk): member 1 (0.07, 0.13, 0.67), distance 0.69; member 2

@@ -842,6 +842,21 @@ def test_cli_options_reach_the_run(solution_file, tmp_path):
         "pd", 0.1, 1.5, 3, 500.0)
 
 
+def test_a_second_simulation_into_the_same_folder_says_what_it_replaced(solution_file, tmp_path,
+                                                                       capsys):
+    """Two simulations of one solution with other options went to the same folder, the second
+    over the first without a word (a trial compared them and found only the last)."""
+    out = tmp_path / "same"
+    argv = ["simulate", str(solution_file), "--rate", "250", "--out", str(out), "--quiet"]
+    assert main(argv + ["--controller", "pd", "--mass-error", "0.2"]) == 0
+    assert "replaced" not in capsys.readouterr().err
+    assert main(argv) == 0
+    err = capsys.readouterr().err
+    assert (f"replaced the earlier simulation in {out}/ (controller pd, mass error +20%); "
+            "give --out to keep both") in err, err
+    assert json.loads((out / "simulation.json").read_text())["controller"] != "pd"
+
+
 @pytest.mark.parametrize("args", [
     ["--rate", "5000"], ["--rate", "-1"], ["--mass-error", "-1"], ["--force-noise", "-2"],
     ["--hold", "1e308"], ["--settle", "1e308"], ["--mass-error", "1e308"],

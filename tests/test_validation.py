@@ -533,6 +533,18 @@ def test_bad_input_ends_with_one_line_and_leaves_nothing(name, tmp_path, capsys,
     assert after == before, "files were written, changed or removed"
 
 
+def test_a_resume_with_no_checkpoint_prints_its_one_line_alone(tmp_path, capsys):
+    """It printed the run's header first, with the config's population and generations, as if
+    the run were starting (a trial's new user): the refusal is the only output."""
+    from hexaplan.cli import main
+
+    (tmp_path / "empty").mkdir()
+    assert main(["plan", "--out", str(tmp_path / "empty"), "--resume", "--quiet"]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and err.count("\n") == 1 and "no checkpoint to resume from" in err, (out, err)
+    assert list((tmp_path / "empty").iterdir()) == []
+
+
 def test_the_table_is_large_and_covers_every_command():
     assert len(CASES) >= 30
     commands = {c.argv[0] for c in CASES.values() if c.argv}

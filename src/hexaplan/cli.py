@@ -732,6 +732,10 @@ def _plan_locked(args, out: Path, config) -> int:
 
     hook = signal_hook()
     opt = config.optimizer
+    if args.resume and not config.is_sequence:
+        from .optimize.checkpoint import require
+
+        require(out / "checkpoint.bin")         # before the header: one line, nothing else
     print(f"hexaplan plan: {printable(config.mechanism.name)}; {opt.algorithm}, population "
           f"{opt.population}, {counted(opt.generations, 'generation')}, seed {opt.seed}, refine "
           f"{'on' if opt.refine else 'off'} -> {out}/", flush=True)

@@ -113,9 +113,17 @@ def choose(F_out: np.ndarray, kind: str, weights: np.ndarray | None = None,
         raise UserError("the front is empty: there is nothing to choose from")
     extremes = choices(objs)[:-1]
     if kind in extremes:
+        # the best in objective k; values within its tie of the best are equal (energies
+        # within 1e-6, as the final front has them), and the next objectives decide
         k = extremes.index(kind)
-        keys = [F[:, j] for j in reversed([k] + [j for j in range(len(objs)) if j != k])]
-        return int(np.lexsort(keys)[0])
+        col = F[:, k]
+        finite = np.isfinite(col)
+        best = float(col[finite].min()) if finite.any() else np.inf
+        near = (np.flatnonzero(finite & (col <= best + objs[k].tie * abs(best))) if finite.any()
+                else np.arange(len(F)))
+        rest = [j for j in range(len(objs)) if j != k]
+        keys = [F[near, j] for j in reversed(rest + [k])]
+        return int(near[np.lexsort(keys)[0]])
     N = normalised(F, objs)
     if kind == "knee":
         return int(np.argmin(np.linalg.norm(N, axis=1)))

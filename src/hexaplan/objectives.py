@@ -33,11 +33,16 @@ import numpy as np
 
 from .units import MM
 
-__all__ = ["Objective", "Duration", "Energy", "MaxJerk", "PeakForce", "ENERGIES", "energy_integrals",
-           "make_objectives", "OBJECTIVE_NAMES", "EXTRA_OBJECTIVES", "extra_objectives", "largest",
+__all__ = ["Objective", "Duration", "Energy", "MaxJerk", "PeakForce", "ENERGIES", "ENERGY_TIE",
+           "energy_integrals", "make_objectives", "OBJECTIVE_NAMES", "EXTRA_OBJECTIVES", "extra_objectives", "largest",
            "extreme_names"]
 
 ENERGIES = ("absolute", "net", "regenerative")
+ENERGY_TIE = 1e-6
+"""Energies of certified motions within this fraction of each other are a tie, in a final
+front and in its least-energy extreme: the certification's fourth-order quadrature is good to
+about 1e-7 of an energy (a few 1e-7 where a power changes sign often), and a difference below
+that is not a trade-off (see :func:`hexaplan.optimize.pareto.final_front`)."""
 NIL_WORK = 1e-9
 """The straight path's static work is nil below this fraction of the force limit's work over
 the legs' travel: the energy's hypervolume box then ends at the latter."""
@@ -77,6 +82,9 @@ class Objective:
     short : str
         One word for choices and file names: the front's member best in this objective is
         ``min_<short>`` (``trajectories/min_time.csv``, ``select --by min-time``).
+    tie : float
+        Values within this fraction of the best are a tie when the best member is chosen: the
+        next objectives decide among them (the energy's :data:`ENERGY_TIE`; 0: exact).
     """
 
     name: str
@@ -86,6 +94,7 @@ class Objective:
     log: bool = False
     reduction: str = "same"
     short: str = ""
+    tie: float = 0.0
 
     @property
     def extreme(self) -> str:
@@ -149,6 +158,7 @@ class Duration(Objective):
 @dataclass(frozen=True)
 class Energy(Objective):
     definition: str = "absolute"
+    tie: float = ENERGY_TIE
 
     def value(self, prof, duration, energies, valid):
         return energies[:, ENERGIES.index(self.definition)]

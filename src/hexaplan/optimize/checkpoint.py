@@ -27,7 +27,7 @@ import numpy as np
 from ..errors import UserError, option
 from ..io import atomic_write
 
-__all__ = ["save", "load", "MAGIC", "FILENAME", "VERSION", "pack", "unpack"]
+__all__ = ["save", "load", "require", "MAGIC", "FILENAME", "VERSION", "pack", "unpack"]
 
 MAGIC = "hexaplan-checkpoint"
 VERSION = 2
@@ -79,6 +79,17 @@ def save(path: str | Path, identity: dict, generation: int, payload: dict,
     return atomic_write(path, json.dumps(header, sort_keys=True).encode() + b"\n" + body)
 
 
+def _missing(path: Path) -> str:
+    return f"{path}: no checkpoint to resume from (run without {option('--resume', 'resume=True')})"
+
+
+def require(path: str | Path) -> None:
+    """Refuse to resume from ``path`` when there is nothing there, as :func:`load` would, but
+    before any work or output (the command printed its header first)."""
+    if not Path(path).exists():
+        raise UserError(_missing(Path(path)))
+
+
 def load(path: str | Path, identity: dict, settings: dict | None = None) -> dict:
     """Read and verify a checkpoint; raises :class:`UserError` naming what is wrong (with
     ``settings`` as given to :func:`save`, the config keys that differ)."""
@@ -86,8 +97,7 @@ def load(path: str | Path, identity: dict, settings: dict | None = None) -> dict
     try:
         raw = path.read_bytes()
     except FileNotFoundError:
-        raise UserError(f"{path}: no checkpoint to resume from (run without "
-                        f"{option('--resume', 'resume=True')})") from None
+        raise UserError(_missing(path)) from None
     except IsADirectoryError:
         raise UserError(f"{path}: is a folder, not a checkpoint") from None
     except OSError as exc:

@@ -10,6 +10,8 @@ from __future__ import annotations
 import numpy as np
 from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
 
+from ..objectives import ENERGY_TIE
+
 __all__ = ["search_objectives", "constrained_ranks", "nondominated", "dominated_within",
            "final_front", "ENERGY_TIE", "epsilon_screen",
            "crowding_distance", "hypervolume", "LOG_OBJECTIVES"]
@@ -55,11 +57,6 @@ def dominated_within(S: np.ndarray, tol: np.ndarray) -> np.ndarray:
     return out
 
 
-ENERGY_TIE = 1e-6
-"""Energies of certified motions within this fraction of each other are a tie in a final
-front: the certification's fourth-order quadrature is good to about 1e-7 of an energy (a few
-1e-7 where a power changes sign often), and a difference below that is not a trade-off (see
-:func:`dominated_within`)."""
 
 
 def final_front(S: np.ndarray, energy: np.ndarray, column: int = 1) -> np.ndarray:

@@ -111,10 +111,15 @@ def run(args) -> int:
     if args.model_out:
         atomic_write(args.model_out, result.machine.xml)
     replaced = _clear_simulations(out, own=False)   # a sequence's stages simulated here
+    earlier = ((out / "simulation.json").is_file()   # this solution's, with other options?
+               and _described(out / "simulation.json"))
     write_simulation(result, out, extra)
     try:
         if replaced:
             _note(f"replaced the earlier simulations in {out}/ ({', '.join(replaced)})")
+        if earlier:
+            _note(f"replaced the earlier simulation in {out}/ ({earlier}); give --out to keep "
+                  "both")
         _print_result(result, args)
         _warn_if_outside_limits(opened.problem, opened.spline, opened.file.where,
                                 opened.judged_on)
@@ -188,6 +193,23 @@ def _simulate_sequence(args, out: Path) -> int:
           + " (each simulation.csv, simulation.json, tracking.png)"
           + (f"; models {', '.join(str(m) for m in models)}" if models else ""))
     return 0
+
+
+def _described(path: Path) -> str:
+    """An earlier ``simulation.json`` in a few words: its controller and mass error."""
+    import json
+
+    from ..text import printable
+
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        data = None
+    if not isinstance(data, dict) or not isinstance(data.get("controller"), str):
+        return "of another run"
+    mass = data.get("mass_error")
+    return (f"controller {printable(data['controller'])}"
+            + (f", mass error {mass:+.0%}" if isinstance(mass, (int, float)) and mass else ""))
 
 
 def _clear_simulations(out: Path, own: bool = True) -> list[str]:
