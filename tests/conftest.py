@@ -51,16 +51,7 @@ kernels.joint_angles(legs, l0, rot, np.ones((6, 3)), np.ones((6, 3)))
 def pytest_configure(config):
     """Fill numba's on-disk cache before the tests (see ``_WARM_UP``), in the controller of an
     xdist run only: its workers then load the kernels instead of each compiling them."""
-    if hasattr(config, "workerinput"):
-        # the fast suite's many small runs: each xdist worker already has a core of its own,
-        # and a run inside a test that forked processes of its own competed for the same two
-        # cores and spent a quarter of the time forking. Results do not depend on the count,
-        # and the tests of the parallel path give their workers explicitly (or clear this).
-        # The slow suite's long runs keep theirs: its last long test has the machine alone
-        if "not slow" in (config.getoption("markexpr", "") or ""):
-            os.environ.setdefault("HEXAPLAN_WORKERS", "1")
-        return
-    if not config.getoption("numprocesses", None):
+    if hasattr(config, "workerinput") or not config.getoption("numprocesses", None):
         return
     from hexaplan import kernels
 

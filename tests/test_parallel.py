@@ -272,9 +272,8 @@ def test_shares_under_way_in_this_process_are_reported_every_poll(monkeypatch):
 
 def test_hexaplan_workers_sets_the_processes_and_the_result_stays_the_same(tmp_path,
                                                                            monkeypatch):
-    """The environment's HEXAPLAN_WORKERS sets the default count (the suite runs with 1 in
-    each xdist worker); unset, a plan forks up to 2 processes (its search, certification,
-    tables and figures: the user's default path); either way the same front."""
+    """The environment's HEXAPLAN_WORKERS sets the default count; unset, a plan forks up to
+    2 processes (its search, certification, tables and figures); either way the same front."""
     import os
 
     from hexaplan.cli import main
