@@ -119,7 +119,8 @@ def choose(F_out: np.ndarray, kind: str, weights: np.ndarray | None = None,
         col = F[:, k]
         finite = np.isfinite(col)
         best = float(col[finite].min()) if finite.any() else np.inf
-        near = (np.flatnonzero(finite & (col <= best + objs[k].tie * abs(best))) if finite.any()
+        tie = float(getattr(objs[k], "tie", 0.0))
+        near = (np.flatnonzero(finite & (col <= best + tie * abs(best))) if finite.any()
                 else np.arange(len(F)))
         rest = [j for j in range(len(objs)) if j != k]
         keys = [F[near, j] for j in reversed(rest + [k])]
