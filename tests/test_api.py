@@ -374,8 +374,14 @@ def test_a_saved_solution_holds_what_select_writes_and_keeps_its_name(small_resu
     assert saved["front_index"] == cli["front_index"]
     assert saved["config_digest"] == cli["config_digest"]
     assert saved["certification"]["passed"] and saved["feasible"]
+    # what chose it, as select writes it (the API's file had no selected_by: a trial)
+    assert saved["selected_by"] == cli["selected_by"] == "knee"
+    assert list(saved) == list(cli)
+    weighed = small_result.select(weights=(1, 0, 2.5))
+    assert weighed.selected_by == "weights=1,0,2.5"
+    assert small_result[0].selected_by is None and "selected_by" not in small_result[0].record()
     again = hp.load_solution(tmp_path / "api.json")
-    assert again.index == knee.index
+    assert again.index == knee.index and again.selected_by == "knee"
     assert again.objectives == pytest.approx(saved["objectives"], rel=1e-12)
     meta = json.loads(again.export(tmp_path / "again.json", rate=50).read_text())["metadata"]
     assert meta["solution"].endswith("api.json")

@@ -63,6 +63,26 @@ def test_stage_configs_chain_the_poses_and_override_the_limits():
     assert stage_configs(single) == [single] and not single.is_sequence
 
 
+def test_a_stage_s_own_time_bounds_are_shown_by_check_and_plan(tmp_path, capsys):
+    """A stage's time_bounds worked but were shown nowhere: check and the plan's stage table
+    said "limits overridden: -" (a trial's new user)."""
+    from hexaplan.cli import main
+
+    cfg = tmp_path / "seq.toml"
+    cfg.write_text(sequence_text().replace('name = "pre-insertion"\n',
+                                           'name = "pre-insertion"\ntime_bounds = [0.5, 30.0]\n'))
+    assert main(["check", "--config", str(cfg)]) == 0
+    out = capsys.readouterr().out
+    assert "stage 1 of 2: pre-insertion (then 2 s at rest); time bounds [0.5, 30] s" in out, out
+    assert "stage 2 of 2: insertion; limits overridden: velocity = 5.0, acceleration = 8.0\n" in out
+    run = tmp_path / "run"
+    assert main(["plan", "--config", str(cfg), "--out", str(run), "--population", "8",
+                 "--generations", "1", "--no-refine", "--no-report"]) == 0
+    assert "time bounds [0.5, 30] s" in capsys.readouterr().out
+    stages = json.loads((run / "summary.json").read_text())["stages"]
+    assert [s["time_bounds_s"] for s in stages] == [[0.5, 30.0], None]
+
+
 def test_a_goal_that_is_not_the_last_stage_is_refused():
     text = sequence_text().replace("\nstart = ", "\ngoal = [1.0, 1000.0, 0.0, 0.0, 0.0, 0.0]\nstart = ", 1)
     from hexaplan.errors import UserError

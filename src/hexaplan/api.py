@@ -143,6 +143,9 @@ class Solution:
     file: str | None = None
     """The file it was read from (:func:`load_solution`): :meth:`save` and :meth:`export`
     do not write over it."""
+    selected_by: str | None = None
+    """What chose it (``"knee"``, ``"min-time"``, ``"weights=1,0,2"``: :meth:`PlanResult.select`
+    or the file's ``selected_by``), written by :meth:`save` as ``hexaplan select`` writes it."""
 
     # -- what it is ------------------------------------------------------------------------
     @property
@@ -179,6 +182,8 @@ class Solution:
 
         cert = self.certify()
         extra = {"front_index": int(self.index)} if self.index is not None else {}
+        if self.selected_by is not None:
+            extra["selected_by"] = self.selected_by
         out = spline_record(self.problem, self.spline, cert.evaluation, 0,
                             extra | {"certification": cert.to_dict()}, self.config, cert.bound)
         out["feasible"] = bool(cert.passed)    # certified, not only on the samples
@@ -279,9 +284,10 @@ def load_solution(path: str | Path, config: Config | str | None = None) -> Solut
     cert = certify_spline(opened.problem, opened.spline, what=opened.file.where)
     objectives = dict(zip(opened.problem.objective_names,
                           map(float, cert.evaluation.objectives_out[0])))
+    by = data.get("selected_by")
     return Solution(config=opened.config, problem=opened.problem, spline=opened.spline,
                     objectives=objectives, index=front_index(data), source=opened.file.where,
-                    file=str(path))
+                    file=str(path), selected_by=by if isinstance(by, str) else None)
 
 
 @dataclass(frozen=True, eq=False)
@@ -374,7 +380,10 @@ class PlanResult:
         the run minimised it too), ``"knee"`` (the default) or ``"weights"`` with
         ``weights=(w_time, w_energy, w_jerk)``, one weight per objective (``weights=`` alone
         means ``by="weights"``; or ``by="weights=1,0,2"``); see :mod:`hexaplan.front`."""
-        return self[_choose(self.front, by, weights, self.run.problem.objectives)]
+        import dataclasses
+
+        member = self[_choose(self.front, by, weights, self.run.problem.objectives)]
+        return dataclasses.replace(member, selected_by=_chosen_by(by, weights))
 
     def save(self, folder: str | Path, report: bool = True) -> Path:
         """Write the run folder (as ``hexaplan plan`` does: front, summary, trajectories,
@@ -408,6 +417,17 @@ def _member(i: int, n: int) -> int:
     if not -n <= i < n:
         raise IndexError(f"the front has {n} members")
     return i % n
+
+
+def _chosen_by(by: str | None, weights) -> str:
+    """A selection's ``selected_by``, as the command line records its ``--by``: ``knee`` by
+    default, ``weights=1,0,2`` with the weights given."""
+    if weights is not None and by in (None, "weights"):
+        try:
+            return "weights=" + ",".join(f"{float(w):g}" for w in weights)
+        except (TypeError, ValueError):
+            return "weights"
+    return by or "knee"
 
 
 def _choose(front: np.ndarray, by: str | None, weights, objectives=None) -> int:
@@ -728,8 +748,8 @@ class SequencePlanResult:
         import dataclasses
 
         member = self[_choose(self.front, by, weights, self.run.objectives)]
-        by = by or ("knee" if weights is None else "weights")
-        return dataclasses.replace(member, record_=member.record_ | {"selected_by": by})
+        return dataclasses.replace(member, record_=member.record_
+                                   | {"selected_by": _chosen_by(by, weights)})
 
     def save(self, folder: str | Path, report: bool = True) -> Path:
         """Write the sequence's run folder as ``hexaplan plan`` does (each stage's run folder

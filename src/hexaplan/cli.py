@@ -153,7 +153,8 @@ def cmd_check(args) -> int:
             print(f"\nstage {k + 1} of {len(config.task.stages)}: {printable(st.name)}"
                   + (f" (then {st.dwell:g} s at rest)" if st.dwell else "")
                   + (f"; limits overridden: {', '.join(f'{a} = {b}' for a, b in st.limits)}"
-                     if st.limits else ""))
+                     if st.limits else "")
+                  + (f"; time bounds {_bounds_text(st.time_bounds)}" if st.time_bounds else ""))
             _check_task(cfg, mech, args)
     else:
         _check_task(config, mech, args)
@@ -885,6 +886,11 @@ def _plan_sequence(args, out: Path, config, hook) -> int:
     return 0
 
 
+def _bounds_text(bounds) -> str:
+    """``[0.5, 2] s`` of a stage's own ``time_bounds``."""
+    return f"[{float(bounds[0]):g}, {float(bounds[1]):g}] s"
+
+
 def _print_sequence_summary(result, info: dict, out: Path) -> None:
     from rich.console import Console
     from rich.table import Table
@@ -894,9 +900,11 @@ def _print_sequence_summary(result, info: dict, out: Path) -> None:
     for col in ("stage", "dwell (s)", "front", "time floor (s)", "limits overridden"):
         table.add_column(col, justify="right")
     for s in info["stages"]:
+        overrides = [f"{k} {v}" for k, v in s["limits_overridden"].items()]
+        if s.get("time_bounds_s"):          # a trajectory setting, not a limit, but the stage's
+            overrides.append(f"time bounds {_bounds_text(s['time_bounds_s'])}")
         table.add_row(printable(s["name"]), f"{s['dwell_s']:g}", str(s["front_size"]),
-                      sig(s["lower_bounds"]["time_s"]),
-                      ", ".join(f"{k} {v}" for k, v in s["limits_overridden"].items()) or "-")
+                      sig(s["lower_bounds"]["time_s"]), ", ".join(overrides) or "-")
     console.print(table)
     ext = Table(title="Extremes of the front of whole sequences")
     extra = result.objectives[3:]

@@ -86,7 +86,9 @@ def write_sequence_run(result, out_dir: str | Path) -> dict:
         s = run_summary(run)
         stage_info.append({"name": stage.name, "folder": folder, "dwell_s": stage.dwell,
                            "front_size": s["front_size"], "lower_bounds": s["lower_bounds"],
-                           "limits_overridden": dict(stage.limits)})
+                           "limits_overridden": dict(stage.limits),
+                           "time_bounds_s": (list(stage.time_bounds) if stage.time_bounds
+                                             else None)})
     F = result.objectives_out
     objectives, names = result.objectives, result.objective_names
     k_cols = [f"stage{k + 1}_index" for k in range(len(result.stages))]
