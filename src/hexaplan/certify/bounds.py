@@ -321,7 +321,7 @@ class IntervalBounds:
         # the smaller is kept: on a small machine the unscaled J is nearly singular in its
         # units (lever arms of millimetres), and its bound of tau was many times the force
         origin = self._tau_bounds(_norm2(force + ext_f, moment(np.zeros(3))),
-                                  self.bnorm, self._sigma_min(), ok)
+                                  self.bnorm, self._sigma_min(), ok, s1, S2)
         if mech.joint_centroid is not None:
             lc = mech.characteristic_length
             from ..constraints.conditioning import scaled_singular_values
@@ -329,24 +329,21 @@ class IntervalBounds:
             scaled = self._tau_bounds(
                 _norm2(force + ext_f, moment(mech.joint_centroid) * (1.0 / lc)),
                 np.linalg.norm(mech.platform - mech.joint_centroid, axis=1) / lc,
-                scaled_singular_values(self.prof, mech)[0, :, -1], ok)
+                scaled_singular_values(self.prof, mech)[0, :, -1], ok, s1, S2)
             origin = tuple(np.minimum(a, b) for a, b in zip(origin, scaled))
         wide = self.h > 0
         out = tuple(np.where(wide, v, 0.0)[:, None] * np.ones(6) for v in origin)
         self._cache["force"] = out
         return out
 
-    def _tau_bounds(self, wr: _B, rho: np.ndarray, sigma: np.ndarray, ok: np.ndarray):
+    def _tau_bounds(self, wr: _B, rho: np.ndarray, sigma: np.ndarray, ok: np.ndarray,
+                    s1: np.ndarray, S2: np.ndarray):
         """Bounds of ``|tau'|`` and ``|tau''|`` from the bound ``wr`` of the wrench that
         ``J^T tau = W`` balances, for a Jacobian whose rows are ``[s_i, (R r_i) x s_i]`` with
         ``|r_i| = rho_i`` and smallest singular value ``sigma`` at the samples: ``sigma_min``
         on the sub-interval by Weyl's inequality, ``||J'||`` and ``||J''||`` from those of
-        ``s_i`` and ``R r_i``."""
-        Rn, L = self.Rn, self.L
-        lmin = np.where(self._ok, self.lmin, 1.0)
-        l1, l2 = self.leg_rate(1), self.leg_rate(2)
-        s1 = L[:, 1] / lmin
-        S2 = (L[:, 2] + l2 + 2 * l1 * s1) / lmin
+        ``s_i`` (bounded by ``s1`` and ``S2``) and ``R r_i``."""
+        Rn = self.Rn
         dj = np.sqrt((s1**2 + (rho * (Rn[:, 1, None] + s1)) ** 2).sum(axis=1))
         dj2 = np.sqrt((S2**2 + (rho * (Rn[:, 2, None] + 2 * Rn[:, 1, None] * s1 + S2)) ** 2)
                       .sum(axis=1))
