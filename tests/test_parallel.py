@@ -282,7 +282,8 @@ def test_hexaplan_workers_sets_the_processes_and_the_result_stays_the_same(tmp_p
     argv = ["--population", "12", "--generations", "2", "--no-refine", "--quiet"]
     forked = []
     real = parallel.fork_pool
-    monkeypatch.setattr(parallel, "fork_pool", lambda n, *a, **k: forked.append(n) or real(n, *a, **k))
+    monkeypatch.setattr(parallel, "fork_pool",
+                        lambda n, *a, **k: forked.append(n) or real(n, *a, **k))
     monkeypatch.delenv("HEXAPLAN_WORKERS", raising=False)
     cores = len(os.sched_getaffinity(0))
     assert parallel.default_workers() == min(cores, 2)

@@ -34,8 +34,8 @@ import numpy as np
 from .units import MM
 
 __all__ = ["Objective", "Duration", "Energy", "MaxJerk", "PeakForce", "ENERGIES", "ENERGY_TIE",
-           "energy_integrals", "make_objectives", "OBJECTIVE_NAMES", "EXTRA_OBJECTIVES", "extra_objectives", "largest",
-           "extreme_names"]
+           "energy_integrals", "make_objectives", "OBJECTIVE_NAMES", "EXTRA_OBJECTIVES",
+           "extra_objectives", "largest", "extreme_names"]
 
 ENERGIES = ("absolute", "net", "regenerative")
 ENERGY_TIE = 1e-6
