@@ -168,6 +168,51 @@ def test_compiled_joint_angles_and_conditioning_equal_the_numpy_path(name, monke
     assert np.all(got_sv[3, 5] == 0.0)                       # not finite: zeros, like LAPACK's path
 
 
+
+@pytest.mark.parametrize("name", [None, "precision", "simulator"], ids=["pap", "precision", "simulator"])
+def test_a_check_s_static_poses_in_numpy_equal_the_compiled_kernels(name):
+    """A static profile of fewer than STATIC_COMPILED poses (a check's three poses and its
+    straight path) is computed in numpy: the same joint angles, conditioning and leg
+    distances as the kernels give on the same poses."""
+    import dataclasses
+
+    from hexaplan.constraints.clearance import pair_distances
+    from hexaplan.constraints.conditioning import scaled_singular_values
+    from hexaplan.constraints.joint_angles import joint_angles
+    from hexaplan.task import PATH_SAMPLES, STATIC_COMPILED, static_profile, straight_path
+    from hexaplan.units import pose_to_si
+
+    config = load_config(name)
+    mech = build_mechanism(config)
+    path = straight_path(pose_to_si(config.task.start), pose_to_si(config.task.goal))
+    assert len(path) == PATH_SAMPLES < STATIC_COMPILED
+    small = static_profile(mech, path)
+    assert not small.compiled
+    compiled = dataclasses.replace(small, cache={}, compiled=True)
+    for w in ("base", "platform"):
+        np.testing.assert_allclose(joint_angles(small, mech, w), joint_angles(compiled, mech, w),
+                                   rtol=0, atol=1e-14)
+    np.testing.assert_allclose(scaled_singular_values(small, mech),
+                               scaled_singular_values(compiled, mech), rtol=1e-10)
+    np.testing.assert_allclose(pair_distances(small, mech), pair_distances(compiled, mech),
+                               rtol=1e-12, atol=1e-15)
+    many = np.repeat(path, STATIC_COMPILED // len(path) + 1, axis=0)
+    assert static_profile(mech, many).compiled          # a workspace map's grid: the kernels
+
+
+def test_a_check_in_a_new_process_loads_no_compiled_kernel(tmp_path):
+    """``hexaplan check`` validates a few poses: loading numba and the kernels for them was
+    most of its time (about a second of a second and a half here)."""
+    import subprocess
+    import sys
+
+    code = ("import sys\nfrom hexaplan.cli import main\nassert main(['check']) == 0\n"
+            "print(sorted(m for m in ('numba', 'hexaplan.kernels') if m in sys.modules))")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          cwd=tmp_path, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.splitlines()[-1] == "[]", proc.stdout
+
 def _python_g(rows: np.ndarray, precision: int) -> str:
     line = ",".join([f"%.{precision}g"] * rows.shape[1])
     return "\n".join(line % tuple(r) for r in rows.tolist()) + "\n"

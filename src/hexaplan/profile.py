@@ -18,7 +18,7 @@ import numpy as np
 from .machine import MechanismModel
 from .trajectory import Samples, Spline, evaluate_t
 
-__all__ = ["Profile", "sample_profile", "profile_blocks", "BLOCK"]
+__all__ = ["Profile", "sample_profile", "profile_blocks", "compiled", "BLOCK"]
 
 BLOCK = 8192
 """Samples evaluated together (about a megabyte of temporaries per array)."""
@@ -41,6 +41,9 @@ class Profile:
     """(n, s, 3, 3) platform orientation ``R``."""
     cache: dict = field(default_factory=dict, compare=False, repr=False)
     """Derived quantities computed once per profile (see :meth:`cached`)."""
+    compiled: bool = field(default=True, compare=False, repr=False)
+    """Whether the compiled kernels may compute the derived quantities (:func:`compiled`);
+    False for the few static poses of a check (:func:`hexaplan.task.static_profile`)."""
 
     def cached(self, key: str, compute: Callable[[], Any]) -> Any:
         """``compute()``, remembered under ``key`` for this profile (several constraints and
@@ -59,7 +62,7 @@ class Profile:
         s = self.samples
         return Profile(samples=Samples(t=s.t, span=s.span, weights=weights, valid=s.valid),
                        pose=self.pose, lengths=self.lengths, force=self.force, legs=self.legs,
-                       rotation=self.rotation, cache=self.cache)
+                       rotation=self.rotation, cache=self.cache, compiled=self.compiled)
 
     @property
     def power(self) -> np.ndarray:
@@ -69,6 +72,17 @@ class Profile:
     @property
     def t(self) -> np.ndarray:
         return self.samples.t
+
+
+def compiled(prof: Profile) -> bool:
+    """Whether the compiled kernels compute the derived quantities of ``prof`` (joint angles,
+    conditioning, leg distances): when they are on (:func:`hexaplan.kernels.enabled`) and the
+    profile allows it. Both paths compute the same values (``tests/test_kernels.py``)."""
+    if not prof.compiled:
+        return False
+    from . import kernels
+
+    return kernels.enabled()
 
 
 def _taken(name: str) -> cached_property:
@@ -85,6 +99,7 @@ class _Taken(Profile):
         object.__setattr__(self, "_whole", whole)
         object.__setattr__(self, "_idx", idx)
         object.__setattr__(self, "cache", {})
+        object.__setattr__(self, "compiled", whole.compiled)
 
     @cached_property
     def samples(self) -> Samples:

@@ -179,9 +179,16 @@ def _metres_hint(pose, home, name: str) -> str:
             f"be {mm} mm; the home pose is {sig(home_reach, 4)} mm from the origin)")
 
 
+STATIC_COMPILED = 4096
+"""Poses from which a static profile uses the compiled kernels: fewer (a check's poses and
+its straight path of :data:`PATH_SAMPLES`) take numpy a few milliseconds, where loading the
+kernels takes about a second in a new process (``hexaplan check`` then loads no numba)."""
+
+
 def static_profile(mech: Mechanism, poses: np.ndarray):
     """A static profile (no motion) of ``poses (n, 6)`` (SI): one motion of ``n`` samples at
-    rest, its forces the static ones, for the geometric constraints and static checks."""
+    rest, its forces the static ones, for the geometric constraints and static checks (in
+    numpy below :data:`STATIC_COMPILED` poses)."""
     from .kinematics import motion
     from .profile import Profile
     from .trajectory import Samples
@@ -196,7 +203,8 @@ def static_profile(mech: Mechanism, poses: np.ndarray):
                    pose=np.moveaxis(pose, -1, 0).transpose(0, 2, 1)[None], lengths=lengths,
                    force=static_forces(mech, poses)[None],
                    legs=np.transpose(m.legs[:, :, 0], (2, 1, 0))[None],
-                   rotation=np.transpose(m.rotation[:, :, 0], (2, 0, 1))[None])
+                   rotation=np.transpose(m.rotation[:, :, 0], (2, 0, 1))[None],
+                   compiled=n >= STATIC_COMPILED)
 
 
 def _geometric(config: Config, mech: Mechanism):

@@ -68,12 +68,14 @@ def segment_distance(p1, q1, p2, q2) -> np.ndarray:
 def pair_distances(prof, mechanism) -> np.ndarray:
     """``(n, s, 15)`` shortest distance (m) between the axes of every pair of legs."""
     def compute():
-        from .. import kernels
+        from .. import profile
 
         i, j = pair_indices(len(mechanism.base))
         a = np.asarray(mechanism.base)
         b = a + prof.legs                   # platform joints B_i in {S}, (n, s, 6, 3)
-        if kernels.enabled():
+        if profile.compiled(prof):
+            from .. import kernels
+
             return kernels.segment_distances(a, b, i, j).reshape(b.shape[:-2] + (len(i),))
         return segment_distance(a[i], b[..., i, :], a[j], b[..., j, :])
     return prof.cached("pair_distances", compute)

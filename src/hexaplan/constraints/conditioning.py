@@ -28,12 +28,14 @@ def scaled_jacobian(prof, mechanism) -> np.ndarray:
     return np.concatenate([s, np.cross(arm, s) / mechanism.characteristic_length], axis=-1)
 
 
-def singular_values(J: np.ndarray) -> np.ndarray:
-    """``(..., 2)`` largest and smallest singular value; a non-finite matrix gives zeros."""
-    from .. import kernels
+def singular_values(J: np.ndarray, compiled: bool = True) -> np.ndarray:
+    """``(..., 2)`` largest and smallest singular value; a non-finite matrix gives zeros.
+    ``compiled``: by the compiled kernel when the kernels are on, else LAPACK's."""
+    if compiled:
+        from .. import kernels
 
-    if kernels.enabled():
-        return kernels.singular_extremes(J)
+        if kernels.enabled():
+            return kernels.singular_extremes(J)
     finite = np.isfinite(J).all(axis=(-1, -2))
     sv = np.linalg.svd(np.where(finite[..., None, None], J, 0.0), compute_uv=False)
     return sv[..., [0, -1]]
@@ -42,14 +44,16 @@ def singular_values(J: np.ndarray) -> np.ndarray:
 def scaled_singular_values(prof, mechanism) -> np.ndarray:
     """``(n, s, 2)`` extreme singular values of the scaled Jacobian (cached; the compiled
     kernel builds each Jacobian as it goes)."""
-    from .. import kernels
+    from .. import profile
 
     def compute():
-        if kernels.enabled():
+        if profile.compiled(prof):
+            from .. import kernels
+
             return kernels.scaled_singular_extremes(
                 prof.legs, prof.lengths[..., 0, :], prof.rotation,
                 mechanism.platform - mechanism.joint_centroid, mechanism.characteristic_length)
-        return singular_values(scaled_jacobian(prof, mechanism))
+        return singular_values(scaled_jacobian(prof, mechanism), compiled=False)
     return prof.cached("scaled_sv", compute)
 
 

@@ -32,9 +32,11 @@ def _angle(u: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 def joint_angles(prof, mechanism, where: str) -> np.ndarray:
     """``(n, s, 6)`` joint angles (rad) at the ``"base"`` or the ``"platform"`` joints."""
-    from .. import kernels
+    from .. import profile
 
-    if kernels.enabled():
+    if profile.compiled(prof):
+        from .. import kernels
+
         both = prof.cached("joint_angles", lambda: kernels.joint_angles(
             prof.legs, prof.lengths[..., 0, :], prof.rotation, mechanism.base_axes,
             mechanism.platform_axes))
