@@ -1094,6 +1094,35 @@ def test_dominated_within_takes_differences_inside_the_tolerance_as_ties():
     assert list(pareto.dominated_within(S, tol)) == [False, True, False, False]
 
 
+
+def test_the_final_front_reads_each_objective_s_tie():
+    """The final front drops a member whose only advantage lies within its objective's tie:
+    the energy's 1e-6 of the value, an own objective's tie too (on a log scale as a fraction
+    of its value as well), and nothing where the ties are 0."""
+    from dataclasses import replace
+
+    from hexaplan.objectives import ENERGY_TIE, make_objectives
+
+    objs = make_objectives()
+    F = np.array([[10.0, 600.0, 5.0], [11.0, 600.0 * (1 - 0.5 * ENERGY_TIE), 5.0],
+                  [12.0, 590.0, 4.0]])
+    assert list(pareto.final_front(F, objs)) == [0, 2]          # row 1: only 3e-4 J less
+    F[1, 1] = 600.0 * (1 - 2 * ENERGY_TIE)
+    assert list(pareto.final_front(F, objs)) == [0, 1, 2]       # beyond the tie: a trade-off
+    exact = [replace(o, tie=0.0) for o in objs]
+    F[1, 1] = 600.0 * (1 - 0.5 * ENERGY_TIE)
+    assert list(pareto.final_front(F, exact)) == [0, 1, 2]
+    jerk = objs[2]
+    assert jerk.log                                               # the jerk is log-scaled
+    loose = [objs[0], objs[1], replace(jerk, tie=0.01)]
+    G = np.array([[10.0, 600.0, 5.0], [11.0, 600.0, 5.0 * (1 - 0.005)], [12.0, 590.0, 9.0]])
+    assert list(pareto.final_front(G, objs)) == [0, 1, 2]
+    assert list(pareto.final_front(G, loose)) == [0, 2]         # 0.5 % less jerk: within 1 %
+    G[1, 2] = 5.0 * (1 - 0.02)
+    assert list(pareto.final_front(G, loose)) == [0, 1, 2]
+    G[2, 2] = np.inf                                              # an infinite value: no nan
+    assert list(pareto.final_front(G, loose)) == [0, 1, 2]
+
 LIFT = """
 [mechanism]
 name = "paired-joint hexapod, Z up"

@@ -83,8 +83,10 @@ class Objective:
         One word for choices and file names: the front's member best in this objective is
         ``min_<short>`` (``trajectories/min_time.csv``, ``select --by min-time``).
     tie : float
-        Values within this fraction of the best are a tie when the best member is chosen: the
-        next objectives decide among them (the energy's :data:`ENERGY_TIE`; 0: exact).
+        Values within this fraction of each other are a tie: the final front keeps no member
+        whose only advantage lies within it (:func:`~hexaplan.optimize.pareto.final_front`),
+        and the best member is chosen among those within it of the best by the next
+        objectives (the energy's :data:`ENERGY_TIE`; 0: exact).
     """
 
     name: str

@@ -59,14 +59,23 @@ def dominated_within(S: np.ndarray, tol: np.ndarray) -> np.ndarray:
 
 
 
-def final_front(S: np.ndarray, energy: np.ndarray, column: int = 1) -> np.ndarray:
-    """Indices (sorted) of the rows of ``S`` that stay non-dominated when energies (``energy
-    (n,)``, J, the objective in ``column`` of ``S``) within :data:`ENERGY_TIE` of each other
-    are ties."""
+def final_front(F: np.ndarray, objectives) -> np.ndarray:
+    """Indices (sorted) of the rows of ``F (n, m)`` (the columns of ``objectives``) that stay
+    non-dominated when values within an objective's
+    :attr:`~hexaplan.objectives.Objective.tie` of each other are ties: a fraction of the
+    value (of ``1 + tie`` on a log-scaled objective); the energy's :data:`ENERGY_TIE`, the
+    others' 0 (exact). :func:`hexaplan.front.choose` reads the same ties."""
+    objectives = tuple(objectives)
+    log = tuple(bool(o.log) for o in objectives)
+    S = search_objectives(F, log)
     keep = nondominated(S)
-    tol = np.zeros_like(S[keep])
-    tol[:, column] = ENERGY_TIE * np.abs(np.asarray(energy, dtype=float)[keep])
-    return keep[~dominated_within(S[keep], tol)]
+    ties = np.array([float(getattr(o, "tie", 0.0)) for o in objectives])
+    if not (ties > 0).any():
+        return keep
+    size = np.abs(np.asarray(F, dtype=float)[keep])
+    with np.errstate(invalid="ignore", over="ignore"):
+        tol = np.where(ties > 0, np.where(log, np.log10(1.0 + ties), ties * size), 0.0)
+    return keep[~dominated_within(S[keep], np.nan_to_num(tol, nan=0.0, posinf=0.0))]
 
 
 def constrained_ranks(F: np.ndarray, violation: np.ndarray, log=LOG_OBJECTIVES) -> np.ndarray:

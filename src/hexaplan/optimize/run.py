@@ -352,8 +352,7 @@ def _finish(problem: Problem, config: Config, task: TaskReport, alg, history, po
         progress=lambda done, total: notify({"stage": "certify", "done": done, "total": total}),
         failed=failed, records=records)
     S = search_objectives(dense.F, log)
-    e_col = problem.objective_index("energy_J")
-    keep = final_front(S, dense.F[:, e_col], e_col)
+    keep = final_front(dense.F, problem.objectives)
     keep = keep[epsilon_screen(S[keep], 0.0, FRONT_LIMIT, log)]
     t_col, j_col = problem.objective_index("time_s"), problem.objective_index("max_jerk_mm_s3")
     order = keep[np.lexsort((dense.F[keep, j_col], dense.F[keep, t_col]))]

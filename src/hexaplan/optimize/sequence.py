@@ -70,7 +70,7 @@ def combine_fronts(fronts: list[np.ndarray], dwell: float = 0.0, limit: int = FR
     log = tuple(o.log for o in objectives)
     rules = [np.add if o.across_stages() == "sum" else np.maximum for o in objectives]
     col = {o.name: k for k, o in enumerate(objectives)}
-    t_col, e_col = col["time_s"], col["energy_J"]
+    t_col = col["time_s"]
     m = len(objectives)
     if any(len(f) == 0 for f in fronts):
         return np.zeros((0, len(fronts)), dtype=int), np.zeros((0, m))
@@ -87,7 +87,7 @@ def combine_fronts(fronts: list[np.ndarray], dwell: float = 0.0, limit: int = FR
             # ulp apart become equal (one sequence then dominates the other)
             cand[:, t_col] += dwell
         S = search_objectives(cand, log)
-        keep = final_front(S, cand[:, e_col], e_col) if last else nondominated(S)
+        keep = final_front(cand, objectives) if last else nondominated(S)
         keep = keep[epsilon_screen(S[keep], 0.0 if last else 0.002,
                                    limit if last else PARTIAL_LIMIT, log)]
         members = np.column_stack([members[i[keep]], j[keep]])
@@ -96,7 +96,7 @@ def combine_fronts(fronts: list[np.ndarray], dwell: float = 0.0, limit: int = FR
         F = F.copy()
         F[:, t_col] += dwell
         S = search_objectives(F, log)
-        keep = final_front(S, F[:, e_col], e_col)
+        keep = final_front(F, objectives)
         keep = keep[epsilon_screen(S[keep], 0.0, limit, log)]
         members, F = members[keep], F[keep]
     order = np.lexsort((F[:, col.get("max_jerk_mm_s3", t_col)], F[:, t_col]))
