@@ -492,6 +492,12 @@ def test_the_binding_limit_is_judged_on_the_sampled_peak():
         "feasible (certified); binding limit: velocity (0.999)"
     assert _status(_certificate([0.70, 0.52], [0.75, 0.60])) == \
         "feasible (certified); no limit binds (largest: velocity 0.750 < 0.98)"
+    # the largest certified bound on another limit than the largest sampled peak (a trial's
+    # 6-3 machine: clearance certified at 0.925, sampled at 0.796, below the leg length's
+    # 0.887): both are named, not the loose bound alone
+    assert _status(_certificate([0.887, 0.796], [0.89, 0.925])) == (
+        "feasible (certified); no limit binds (largest sampled peak: velocity 0.887 < 0.98; "
+        "largest certified bound: force 0.925)")
     line = _status(_certificate([0.30, 0.52], [0.35, 0.993]))
     assert line.startswith("feasible (certified); no limit binds (largest sampled peak: force "
                            "0.520 < 0.98; largest certified bound: force 0.993)")

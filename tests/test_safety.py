@@ -543,6 +543,26 @@ def test_check_refuses_a_leg_length_range_without_the_goal(tmp_path, capsys):
                    "[1250, 1400] mm")
 
 
+
+def test_a_leg_length_just_past_its_limit_reads_past_it(tmp_path, capsys):
+    """A goal 0.2 mm beyond the range read "leg length of leg 6 is 4000 mm; the limit is
+    [2900, 4000] mm" (a trial's 6-3 machine), and one 0.2 mm inside it "leg length 4000 mm
+    (leg 6, 100.0%)" in check's peaks: each value now shows the digits that put it on its
+    side of the limit."""
+    d = shipped("pap")
+    mech = build_mechanism(config_of(d))
+    short = float(leg_lengths(mech, pose_to_si(d["task"]["start"])).min() * 1000)   # 1312.73
+    assert f"{short:.4g}" == "1313"
+    d["limits"]["leg_length"] = [1313.0, 1500.0]
+    assert_refused(*run_check(tmp_path, d, capsys), "task.start", "leg length of leg 5 is "
+                   f"{short:.5g} mm; the limit is [1313, 1500] mm")
+    need = float(leg_lengths(mech, pose_to_si(d["task"]["goal"])).max() * 1000)     # 1445.92
+    d["limits"]["leg_length"] = [1100.0, 1445.96]
+    rc, out, err = run_check(tmp_path, d, capsys)
+    assert rc == 0, err
+    peaks = next(line for line in out.splitlines() if line.startswith("straight path peaks"))
+    assert f"leg length {need:.5g} mm (leg 4, 99.9" in peaks, peaks
+
 def test_check_refuses_a_condition_number_below_the_goals(tmp_path, capsys):
     d = shipped("pap")
     d["limits"]["condition_number"] = 2.2                         # start 2.09, goal 2.30

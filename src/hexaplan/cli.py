@@ -179,9 +179,12 @@ NEAR_FLOOR = 0.05
 
 
 def _share(u: float) -> str:
-    """A share of a limit as a percentage, one decimal, or two significant digits below 0.1 %
-    (a micrometre move's stroke use read "0.0%")."""
-    return f"{u:.1%}" if u == 0 or abs(u) >= 1e-3 or u != u else f"{100 * u:.2g}%"
+    """A share of a limit as a percentage, one decimal (more where it takes them to read on
+    its own side of 100 %: "99.995%", not "100.0%"), or two significant digits below 0.1 % (a
+    micrometre move's stroke use read "0.0%")."""
+    if u == 0 or u != u:
+        return f"{u:.1%}"
+    return apart(100 * u, 100.0) + "%" if abs(u) >= 1e-3 else f"{100 * u:.2g}%"
 
 
 def _check_task(config, mech, args) -> None:
@@ -189,7 +192,7 @@ def _check_task(config, mech, args) -> None:
     import numpy as np
 
     from .constraints import CONSTRAINT_TYPES
-    from .task import analyse_task
+    from .task import analyse_task, nearest_limit
     from .units import MM
 
     rep = analyse_task(config, mech)
@@ -220,7 +223,7 @@ def _check_task(config, mech, args) -> None:
         parts = []
         for key, (u, k, value) in rep.path_peaks.items():
             c = labels[key]
-            parts.append(f"{c.label} {sig(value, 4)} {c.unit}".rstrip()
+            parts.append(f"{c.label} {sig(value, 4, nearest_limit(c, value))} {c.unit}".rstrip()
                          + f" ({c.component_labels()[k]}, {_share(u)})")
         print("straight path peaks: " + "; ".join(parts))
         over = [k for k, (u, _, _) in rep.path_peaks.items() if u > 1.0]
@@ -318,7 +321,9 @@ def _status(cert) -> str:
     """The verdict line of a certificate. A limit *binds* when the motion's sampled peak
     reaches :data:`~hexaplan.problem.BINDING` of it (the certified bound above it can be loose
     where a limit is far from binding, so it does not decide); the figure shown is the
-    certified bound. Several binding limits are all named, the closest first."""
+    certified bound. Several binding limits are all named, the closest first; where the
+    largest certified bound is not on the limit of the largest sampled peak (a loose bound),
+    both are named."""
     import numpy as np
 
     from .problem import BINDING, binding_order
@@ -333,7 +338,7 @@ def _status(cert) -> str:
         if binding:
             bind = (("binding limit: " if len(binding) == 1 else "binding limits: ")
                     + ", ".join(f"{names[k]} ({float(cert.bound[k]):.3f})" for k in binding))
-        elif bound < BINDING:
+        elif bound < BINDING and names[top] == name:
             bind = f"no limit binds (largest: {name} {bound:.3f} < {BINDING})"
         else:
             bind = (f"no limit binds (largest sampled peak: {names[top]} {float(util[top]):.3f} "
