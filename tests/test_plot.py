@@ -606,6 +606,42 @@ def test_an_axis_of_rounding_noise_is_drawn_flat_and_a_real_one_as_it_is():
     assert constant.yaxis.get_offset_text().get_text() == ""
 
 
+
+def test_long_tick_labels_and_labels_at_a_panel_s_top_stay_readable():
+    """A 10 g machine's energies (1.340967e-4 to 1.341041e-4 J) took five tick labels of ten
+    digits side by side, run into one smear, and the labels of extremes at the top of a panel
+    stood over its title (a trial): such an x axis gets at most four ticks, each label a
+    place inside its panel, and an ordinary axis keeps matplotlib's ticks."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    from hexaplan.report.figures import _separate_labels
+    from hexaplan.report.style import new_figure, steady_axes
+
+    fig = new_figure((5, 4))
+    narrow, plain = fig.subplots(2)
+    e = np.linspace(1.340967e-4, 1.341041e-4, 50)
+    narrow.scatter(e, 1.0 / np.arange(1, 51))
+    plain.scatter(np.linspace(600.0, 700.0, 50), np.arange(50))
+    for ax in (narrow, plain):
+        for dy, name in ((7, "min time"), (7, "min energy")):
+            ax.annotate(name, (ax.collections[0].get_offsets()[0][0], 1.0 if ax is narrow else 49),
+                        xytext=(9, dy), textcoords="offset points", fontsize=9, gid="extreme-label")
+    steady_axes(fig)
+    fig.canvas.draw()
+    lo, hi = narrow.get_xlim()
+    assert len([v for v in narrow.get_xticks() if lo <= v <= hi]) <= 4
+    assert len([v for v in plain.get_xticks() if v >= 600 and v <= 700]) >= 5
+    _separate_labels(fig)
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    for ax in (narrow, plain):
+        boxes = [a.get_window_extent(renderer) for a in ax.texts]
+        assert all(b.y1 <= ax.bbox.y1 + 1 for b in boxes), [b.y1 for b in boxes]
+        assert not boxes[0].overlaps(boxes[1])
+
 def test_the_slower_speed_suggested_is_below_the_one_given():
     """A review: ``--speed 20`` on a 39 s motion was told "--speed 20 plays it in 1.9 s"."""
     from hexaplan.report.animate_command import SHORT_VIDEO, slower_speed

@@ -91,24 +91,31 @@ def _mark_extremes_2d(ax, run: RunData, i: int, j: int) -> None:
                     path_effects=_halo(), gid="extreme-label")
 
 
+LABEL_HEIGHT = 10.0
+"""Height (pt) of an extreme's label above its baseline (9 pt bold text)."""
+
+
 def _separate_labels(fig: "MplFigure") -> None:
     """Nudge the extremes' labels of each 2-D panel apart when they would overlap.
 
     Works in display coordinates once the layout is fixed, without drawing the figure: a label
     within 14 pt (vertically) and 90 pt (horizontally) of one already placed moves down (then
-    up) in steps of 14 pt.
+    up) in steps of 14 pt, to a place inside its panel where there is one (an extreme at the
+    top of a panel had its label over the panel's title).
     """
     pt = fig.dpi / 72.0
     for ax in fig.axes:
         notes = [a for a in ax.texts if a.get_gid() == "extreme-label"]
         placed: list[tuple[float, float]] = []
+        top, bottom = ax.bbox.y1 - LABEL_HEIGHT * pt, ax.bbox.y0
         for note in sorted(notes, key=lambda a: -ax.transData.transform(a.xy)[1]):
             x, y = ax.transData.transform(note.xy)
             dx, dy0 = note.xyann
-            for dy in (dy0, dy0 - 14, dy0 + 14, dy0 - 28, dy0 + 28, dy0 - 42):
-                ly = y + dy * pt
-                if not any(abs(ly - py) < 14 * pt and abs(x - px) < 90 * pt for px, py in placed):
-                    break
+            steps = (dy0, dy0 - 14, dy0 + 14, dy0 - 28, dy0 + 28, dy0 - 42)
+            free = [dy for dy in steps if not any(
+                abs(y + dy * pt - py) < 14 * pt and abs(x - px) < 90 * pt for px, py in placed)]
+            inside = [dy for dy in free if bottom <= y + dy * pt <= top]
+            dy = (inside or free or [steps[-1]])[0]
             note.xyann = (dx, dy)
             placed.append((x, y + dy * pt))
 

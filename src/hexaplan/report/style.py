@@ -151,19 +151,26 @@ FLAT = 1e-9
 its units (mm, deg, J, N: far below anything a machine does), is drawn as flat."""
 
 
+NARROW = 1e-3
+"""An x axis whose data span less than this fraction of their size gets at most four ticks:
+their labels need five or more digits each."""
+
+
 def steady_axes(fig) -> None:
     """Give every linear axis of ``fig`` whose data are constant to rounding (a pure rotation's
     positions, a constant clearance, a lift's energies: see :data:`FLAT`) a span of its own,
     5 % of the value either side (1 unit about zero), so that it is not scaled to the rounding
     noise (ticks of 1e-13 and an offset text over the title)."""
     import numpy as np
+    from matplotlib.ticker import MaxNLocator
 
     for ax in fig.axes:
         if getattr(ax, "name", "") != "rectilinear":
             continue
         lim = ax.dataLim
-        for lo, hi, scale, setter in ((lim.x0, lim.x1, ax.get_xscale(), ax.set_xlim),
-                                      (lim.y0, lim.y1, ax.get_yscale(), ax.set_ylim)):
+        for lo, hi, scale, setter, axis in (
+                (lim.x0, lim.x1, ax.get_xscale(), ax.set_xlim, ax.xaxis),
+                (lim.y0, lim.y1, ax.get_yscale(), ax.set_ylim, ax.yaxis)):
             if scale != "linear" or not (np.isfinite(lo) and np.isfinite(hi)):
                 continue
             size = max(abs(lo), abs(hi))
@@ -171,6 +178,10 @@ def steady_axes(fig) -> None:
                 centre = 0.5 * (lo + hi)
                 pad = 0.05 * abs(centre) if abs(centre) >= 1e-6 else 1.0     # noise about 0
                 setter(centre - pad, centre + pad)
+            elif axis is ax.xaxis and hi - lo < NARROW * size:
+                # values that differ in their fifth digit or later take long tick labels (no
+                # offset, see rc): five of them side by side ran into one another
+                axis.set_major_locator(MaxNLocator(nbins=3))
 
 
 def save_figure(fig, folder: Path, stem: str) -> list[Path]:
