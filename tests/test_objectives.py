@@ -1,6 +1,8 @@
 """Objectives as data: a fourth objective (``[objectives] extra``) goes through the whole
 pipeline (search, certification, files, select, the extremes, the report), and the default
-three stay exactly as they were."""
+three stay exactly as they were. The two whole-pipeline runs (a four-objective plan through
+its report, an objective of one's own) are in the slow suite: their reports draw 15 figures
+each; a sequence's fourth objective is planned in the fast suite (``tests/test_sequence.py``)."""
 
 from __future__ import annotations
 
@@ -148,6 +150,7 @@ def test_choices_take_one_weight_and_one_extreme_per_objective():
         parse_choice("min-force")
 
 
+@pytest.mark.slow
 def test_a_four_objective_plan_writes_selects_and_reports_every_extreme(four_result, tmp_path,
                                                                          capsys):
     from hexaplan.cli import main
@@ -250,6 +253,7 @@ def test_every_registered_objective_has_a_name_short_and_box(four):
     assert _lc().objectives.extra == ()
 
 
+@pytest.mark.slow
 def test_the_search_progress_line_shows_the_best_of_a_fourth_objective(four_result):
     """Each generation's line gives the best of every objective, the peak force too (the
     history records carry it; the line showed only time, energy and jerk)."""
@@ -266,6 +270,7 @@ def test_the_search_progress_line_shows_the_best_of_a_fourth_objective(four_resu
     assert f"force {sig(last['best_max_force_N'], 4)} N" in line and "jerk" in line
 
 
+@pytest.mark.slow
 def test_an_objective_of_ones_own_is_one_class_and_one_entry(monkeypatch, tmp_path, capsys):
     """A developer's own objective, added as the docs say (a subclass and a registry entry,
     nothing else), goes through plan, the files, select, batch's table and the report with
@@ -308,6 +313,7 @@ def test_an_objective_of_ones_own_is_one_class_and_one_entry(monkeypatch, tmp_pa
         SOLUTION_COLOURS["min_force"], SOLUTION_MARKERS["min_force"])
 
 
+@pytest.mark.slow
 def test_the_refinement_aims_at_an_extra_objective_too(four_result):
     """Each objective beyond the three gets a refinement sub-problem of its own, from the
     front's member least in it, no longer than it; its solution is certified and not worse."""

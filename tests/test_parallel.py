@@ -273,13 +273,19 @@ def test_shares_under_way_in_this_process_are_reported_every_poll(monkeypatch):
 def test_hexaplan_workers_sets_the_processes_and_the_result_stays_the_same(tmp_path,
                                                                            monkeypatch):
     """The environment's HEXAPLAN_WORKERS sets the default count; unset, a plan forks up to
-    2 processes (its search, certification, tables and figures); either way the same front."""
+    2 processes (its search, certification and tables; its figures by the same fork_map);
+    either way the same front."""
     import os
 
     from hexaplan.cli import main
+    from hexaplan.config import default_config_text
     from hexaplan.optimize import parallel
+    from tomltext import with_time_bound
 
-    argv = ["--population", "12", "--generations", "2", "--no-refine", "--quiet"]
+    short = tmp_path / "short.toml"             # motions of at most 20 s: smaller 1 kHz tables
+    short.write_text(with_time_bound(default_config_text(), 20.0))
+    argv = ["--config", str(short), "--population", "12", "--generations", "2", "--no-refine",
+            "--quiet", "--no-report"]          # the figures fork as the tables do (test_report)
     forked = []
     real = parallel.fork_pool
     monkeypatch.setattr(parallel, "fork_pool",
@@ -289,10 +295,9 @@ def test_hexaplan_workers_sets_the_processes_and_the_result_stays_the_same(tmp_p
     assert parallel.default_workers() == min(cores, 2)
     assert main(["plan", "--out", str(tmp_path / "two")] + argv) == 0
     assert (max(forked) == 2) if cores > 1 else not forked
-    assert (tmp_path / "two" / "report.html").is_file()
     monkeypatch.setenv("HEXAPLAN_WORKERS", "1")
     forked.clear()
-    assert main(["plan", "--out", str(tmp_path / "one"), "--no-report"] + argv) == 0
+    assert main(["plan", "--out", str(tmp_path / "one")] + argv) == 0
     assert not forked
     for name in ("front.csv", "front.json"):
         assert (tmp_path / "one" / name).read_bytes() == (tmp_path / "two" / name).read_bytes()

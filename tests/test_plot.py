@@ -389,6 +389,7 @@ def test_a_video_of_few_frames_says_which_speed_plays_it_longer(solution, tmp_pa
     assert "note: the motion lasts" not in capsys.readouterr().err
 
 
+@pytest.mark.slow      # encodes a video with ffmpeg twice (a GIF is written in the fast suite)
 def test_animate_mp4(solution, tmp_path, capsys):
     if not shutil.which("ffmpeg"):
         pytest.skip("no ffmpeg on PATH (install it, e.g. apt-get install ffmpeg, to test MP4 output)")

@@ -69,18 +69,18 @@ def test_a_stage_s_own_time_bounds_are_shown_by_check_and_plan(tmp_path, capsys)
     from hexaplan.cli import main
 
     cfg = tmp_path / "seq.toml"
-    cfg.write_text(sequence_text().replace('name = "pre-insertion"\n',
-                                           'name = "pre-insertion"\ntime_bounds = [0.5, 30.0]\n'))
+    cfg.write_text(with_time_bound(sequence_text(), 20.0).replace(      # small 1 kHz tables
+        'name = "pre-insertion"\n', 'name = "pre-insertion"\ntime_bounds = [0.5, 19.0]\n'))
     assert main(["check", "--config", str(cfg)]) == 0
     out = capsys.readouterr().out
-    assert "stage 1 of 2: pre-insertion (then 2 s at rest); time bounds [0.5, 30] s" in out, out
+    assert "stage 1 of 2: pre-insertion (then 2 s at rest); time bounds [0.5, 19] s" in out, out
     assert "stage 2 of 2: insertion; limits overridden: velocity = 5.0, acceleration = 8.0\n" in out
     run = tmp_path / "run"
     assert main(["plan", "--config", str(cfg), "--out", str(run), "--population", "8",
                  "--generations", "1", "--no-refine", "--no-report"]) == 0
-    assert "time bounds [0.5, 30] s" in capsys.readouterr().out
+    assert "time bounds [0.5, 19] s" in capsys.readouterr().out
     stages = json.loads((run / "summary.json").read_text())["stages"]
-    assert [s["time_bounds_s"] for s in stages] == [[0.5, 30.0], None]
+    assert [s["time_bounds_s"] for s in stages] == [[0.5, 19.0], None]
 
 
 def test_a_goal_that_is_not_the_last_stage_is_refused():
@@ -162,8 +162,8 @@ def test_a_sequence_minimises_the_peak_force_too(tmp_path, capsys):
     cfg = tmp_path / "seq4.toml"
     cfg.write_text(text)
     out = tmp_path / "run"
-    assert main(["plan", "--config", str(cfg), "--out", str(out), "--population", "12",
-                 "--generations", "2", "--no-refine", "--quiet", "--no-report"]) == 0
+    assert main(["plan", "--config", str(cfg), "--out", str(out), "--population", "8",
+                 "--generations", "1", "--no-refine", "--quiet", "--no-report"]) == 0
     printed = capsys.readouterr().out
     assert "peak leg force (N)" in printed and "peak leg force the largest" in printed
     header, body = read_csv(out / "front.csv")
@@ -360,6 +360,7 @@ def test_an_edited_sequence_solution_is_refused_with_a_remedy_that_works(planned
     assert not (folder / "e.csv").exists()
 
 
+@pytest.mark.slow
 def test_simulate_runs_a_selected_sequence_stage_by_stage(planned, capsys):
     """A selected sequence was refused by simulate, whose hint pointed at the stages' own
     extremes (not the motions the sequence uses). Each stage's motion is now simulated on
@@ -656,6 +657,7 @@ def test_a_sequence_interrupted_in_a_later_stage_s_refinement_resumes_to_the_sam
         assert (cut / name).read_bytes() == (whole / name).read_bytes(), name
 
 
+@pytest.mark.slow
 def test_a_sequence_that_cannot_be_written_says_resume_writes_it_again(tmp_path, capsys,
                                                                        monkeypatch):
     """A full disk while a sequence's folder was written named the file, but not (as a single

@@ -2,7 +2,9 @@
 draws, plays, scrubs and changes speed; the leg lengths it shows equal the Python model's for
 every Euler convention; its velocities, accelerations, jerks and utilisations equal the
 Python evaluation's; and the page needs no horizontal scrolling in a 1400 px window. Skipped
-when no chromium is installed."""
+when no chromium is installed. In the slow suite: a browser and a run folder of its own take
+about 20 s of the two cores (the report's page itself is checked in the fast suite,
+``tests/test_report.py``)."""
 
 from __future__ import annotations
 
@@ -19,6 +21,8 @@ import numpy as np
 import pytest
 
 from hexaplan.cli import main
+
+pytestmark = pytest.mark.slow
 
 ARTIFACTS = Path(__file__).parent / "artifacts"
 
