@@ -361,6 +361,39 @@ def test_an_edited_sequence_solution_is_refused_with_a_remedy_that_works(planned
 
 
 @pytest.mark.slow
+def test_the_library_simulates_a_sequence_stage_by_stage(planned, capsys):
+    """hexaplan.simulate of a sequence only named the command line as the way forward (a
+    trial of the Python API): simulate_sequence gives one result per stage, each named as the
+    command's, and simulate's refusal names it."""
+    pytest.importorskip("mujoco")
+    import hexaplan as hp
+    from hexaplan.errors import UserError
+
+    folder, out = planned
+    chosen = folder / "api-knee.json"
+    assert main(["select", str(out), "--by", "knee", "--out", str(chosen)]) == 0
+    capsys.readouterr()
+    with pytest.raises(UserError, match="simulate_sequence"):
+        hp.simulate(chosen)
+    seen = set()
+    results = hp.simulate_sequence(chosen, rate=200, settle=0.0,
+                                   progress=lambda k, done, total: seen.add(k))
+    sol = json.loads(chosen.read_text())
+    assert len(results) == 2 and seen == {0, 1}
+    for k, (result, stage) in enumerate(zip(results, sol["sequence"])):
+        name = ("pre-insertion", "insertion")[k]
+        assert result.names["solution"] == f"api-knee.json (stage {k + 1} of 2: {name})"
+        summary = result.summary()
+        assert summary["duration_s"] == pytest.approx(stage["duration"])
+        assert summary["max_position_error_mm"] < 1.0
+    assert "[stage 2 of 2: insertion]" in results[1].summary()["config"]
+    with pytest.raises(UserError, match="problem is the stages' own"):
+        hp.simulate_sequence(chosen, problem=None)
+    with pytest.raises(UserError, match="give a SequenceSolution"):
+        hp.simulate_sequence(3.0)
+
+
+@pytest.mark.slow
 def test_simulate_runs_a_selected_sequence_stage_by_stage(planned, capsys):
     """A selected sequence was refused by simulate, whose hint pointed at the stages' own
     extremes (not the motions the sequence uses). Each stage's motion is now simulated on

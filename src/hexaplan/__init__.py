@@ -44,7 +44,7 @@ _EXPORTS = {
     "analyse_task": "task", "validate_task": "task",
     "pose_to_si": "units", "pose_from_si": "units",
     "UserError": "errors", "Interrupted": "errors",
-    "simulate": "sim", "write_simulation": "sim",
+    "simulate": "sim", "simulate_sequence": "sim", "write_simulation": "sim",
 }
 
 

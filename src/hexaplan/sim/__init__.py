@@ -4,7 +4,8 @@
   dynamics with the loops closed;
 * :mod:`hexaplan.sim.controller`: computed-torque feed-forward plus joint-space PD, gains from
   the effective leg mass;
-* :mod:`hexaplan.sim.run`: :func:`simulate` and :func:`simulate_run_folder`;
+* :mod:`hexaplan.sim.run`: :func:`simulate`, :func:`simulate_sequence` and
+  :func:`simulate_run_folder`;
 * :mod:`hexaplan.sim.output`: ``simulation.csv``, ``simulation.json``, ``tracking.png``;
 * :mod:`hexaplan.sim.command`: ``hexaplan simulate``.
 
@@ -15,7 +16,8 @@ are loaded on first use (PEP 562), so ``mujoco`` is needed only when something i
 from importlib import import_module
 
 _EXPORTS = {
-    "simulate": "run", "simulate_run_folder": "run", "SimulationResult": "run",
+    "simulate": "run", "simulate_sequence": "run", "simulate_run_folder": "run",
+    "SimulationResult": "run",
     "RUN_NAMES": "run", "is_sequence_solution": "run",
     "MachineModel": "model", "build_model": "model", "model_xml": "model",
     "simulated_mechanism": "model", "joint_state": "model",

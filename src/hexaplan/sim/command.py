@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import dataclasses
 import sys
 from pathlib import Path
 
@@ -145,9 +144,8 @@ def _simulate_sequence(args, out: Path) -> int:
     from ..sequences import open_sequence
     from .model import build_model
     from .output import write_simulation
-    from .run import simulate
+    from .run import simulate_sequence
 
-    where = Path(args.solution).name
     _no_config_for_a_sequence(args)
     seq = open_sequence(args.solution, read_json(args.solution, "no such solution file"))
     stems = [Path(stage_folder(k, name)).name for k, name in enumerate(seq.names)]
@@ -165,17 +163,10 @@ def _simulate_sequence(args, out: Path) -> int:
     for target in [f / "simulation.csv" for f in folders] + models:
         ensure_writable(target)
     n = len(seq.names)
-    results = []
     with RunProgress(enabled=not args.quiet) as bar:
-        for k, (cfg, problem, spline) in enumerate(zip(stage_configs(seq.config), seq.problems,
-                                                       seq.splines)):
-            def step(done, total, k=k):
-                bar({"stage": "simulate", "done": done, "total": total}
-                    | sequence_stage(k, seq.names[k], n))
-            result = simulate(cfg, spline=spline, problem=problem, **_options(args),
-                              progress=step)
-            results.append(dataclasses.replace(result, names={
-                **result.names, "solution": f"{where} (stage {k + 1} of {n}: {seq.names[k]})"}))
+        results = simulate_sequence(seq, progress=lambda k, done, total: bar(
+            {"stage": "simulate", "done": done, "total": total} | sequence_stage(k, seq.names[k], n)),
+            **_options(args))
     replaced = _clear_simulations(out)
     with new_files_removed_on_failure(out):            # every stage's files, or none
         for k, (folder, result) in enumerate(zip(folders, results)):

@@ -33,7 +33,8 @@ from ..units import DEG, MM
 from .controller import CONTROLLERS, DAMPING, POSES, Gains, default_bandwidth, pd_gains
 from .model import MachineModel, build_model, joint_state, loop_gaps, platform_state, require_mujoco
 
-__all__ = ["SimulationResult", "simulate", "simulate_run_folder", "is_sequence_solution",
+__all__ = ["SimulationResult", "simulate", "simulate_sequence", "simulate_run_folder",
+           "is_sequence_solution",
            "RUN_NAMES",
            "DEFAULT_RATE", "SETTLE", "MAX_STEPS"]
 
@@ -367,7 +368,8 @@ def simulate(solution, spline: Spline | None = None, *, controller: str = "feedf
     if isinstance(solution, (str, Path)):
         if is_sequence_solution(solution):
             raise UserError(f"simulate: {solution} is a sequence solution; simulate it stage by "
-                            "stage (hexaplan simulate does), each stage with its own config")
+                            "stage with hexaplan.simulate_sequence (one result per stage, "
+                            "as hexaplan simulate does)")
         solution = load_solution(solution)
     if isinstance(solution, (OpenSolution, Solution)):    # a motion with its config and problem
         config = solution.config
@@ -377,9 +379,9 @@ def simulate(solution, spline: Spline | None = None, *, controller: str = "feedf
         if where is not None:
             names["solution"] = where
     elif isinstance(solution, SequenceSolution):
-        raise UserError("simulate: a sequence is simulated stage by stage: give one stage's "
-                        "config and spline (the stages' own run folders hold them), or run "
-                        "hexaplan simulate on the saved sequence")
+        raise UserError("simulate: a sequence is simulated stage by stage: "
+                        "hexaplan.simulate_sequence gives one result per stage (as hexaplan "
+                        "simulate does)")
     elif isinstance(solution, Config):
         config = solution
         if spline is None:
@@ -544,6 +546,57 @@ def simulate(solution, spline: Spline | None = None, *, controller: str = "feedf
         diverged=diverged, machine=machine, force_limit=limit,
         limits={k: config.limits.get(k) for k in ("base_joint_angle", "platform_joint_angle")},
         names=names)
+
+
+def simulate_sequence(solution, *, progress: Callable[[int, int, int], None] | None = None,
+                      **options) -> list[SimulationResult]:
+    """Simulate a sequence stage by stage, as ``hexaplan simulate`` does: each stage's motion
+    (from rest at its start to rest at its way-pose; the dwells are rests between them) on
+    the MuJoCo model of the sequence's machine under the stage's own limits.
+
+    Parameters
+    ----------
+    solution : SequenceSolution, path or OpenSequence
+        A member of a sequence's front (:meth:`hexaplan.SequencePlanResult.select`), a
+        sequence solution file's path (``hexaplan select`` of a sequence run), or an opened
+        one (:func:`hexaplan.sequences.open_sequence`).
+    progress : callable, optional
+        ``progress(stage, done, total)``: the stage's index (0-based) and its control periods.
+    **options
+        :func:`simulate`'s options (``controller``, ``mass_error``, ``rate``, ...).
+
+    Returns
+    -------
+    list of SimulationResult
+        One per stage, in order; each names its stage.
+    """
+    from ..api import SequenceSolution
+    from ..config import stage_configs
+    from ..sequences import OpenSequence, open_sequence
+
+    if isinstance(solution, SequenceSolution):
+        member = "a sequence" if solution.index is None else f"sequence member {solution.index}"
+        seq = open_sequence(member, solution.record())
+    elif isinstance(solution, (str, Path)):
+        seq = open_sequence(solution)
+    elif isinstance(solution, OpenSequence):
+        seq = solution
+    else:
+        raise UserError("simulate_sequence: give a SequenceSolution (a sequence front's "
+                        "member), a sequence solution file's path or an opened sequence; got "
+                        f"{type(solution).__name__}")
+    for key in ("spline", "problem"):
+        if key in options:
+            raise UserError(f"simulate_sequence: {key} is the stages' own")
+    n = len(seq.names)
+    results = []
+    for k, (cfg, problem, spline) in enumerate(zip(stage_configs(seq.config), seq.problems,
+                                                   seq.splines)):
+        step = None if progress is None else (lambda done, total, k=k: progress(k, done, total))
+        result = simulate(cfg, spline=spline, problem=problem, progress=step, **options)
+        results.append(dataclasses.replace(result, names={
+            **result.names, "solution": f"{seq.where} (stage {k + 1} of {n}: {seq.names[k]})"}))
+    return results
 
 
 def _free_qpos(machine: MachineModel, free: np.ndarray) -> np.ndarray:
