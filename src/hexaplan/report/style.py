@@ -160,7 +160,8 @@ def steady_axes(fig) -> None:
     """Give every linear axis of ``fig`` whose data are constant to rounding (a pure rotation's
     positions, a constant clearance, a lift's energies: see :data:`FLAT`) a span of its own,
     5 % of the value either side (1 unit about zero), so that it is not scaled to the rounding
-    noise (ticks of 1e-13 and an offset text over the title)."""
+    noise (ticks of 1e-13 and an offset text over the title); an x axis whose data span less
+    than :data:`NARROW` of their size gets at most four ticks."""
     import numpy as np
     from matplotlib.ticker import MaxNLocator
 
