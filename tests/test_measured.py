@@ -266,6 +266,13 @@ def test_a_smoothing_fit_says_its_residuals_and_warns_when_it_fits_the_motion_aw
      "must be separated by commas"),
     ("t_s,x_mm,y_mm,z_mm,alpha_deg,beta_deg,gama_deg\n0,0,1005,0,0,0,0\n1,0,1005,0,0,0,0\n",
      "missing column gamma_deg (is gama_deg it?)"),
+    # a trial's: a column in capitals was "missing column y_mm (is z_mm it?)", a column present
+    ("t_s,x_mm,Y_mm,z_mm,alpha_deg,beta_deg,gamma_deg\n0,0,1005,0,0,0,0\n1,0,1005,0,0,0,0\n",
+     "missing column y_mm (is Y_mm it? column names are case-sensitive) (a pose file"),
+    ("t_s,X_mm,y_mm,z_mm,alpha_deg,beta_deg,gamma_deg\n0,0,1005,0,0,0,0\n1,0,1005,0,0,0,0\n",
+     "missing column x_mm (is X_mm it? column names are case-sensitive)"),
+    ("t_s,x_mm,y_mm,zz_mm,alpha_deg,beta_deg,gamma_deg\n0,0,1005,0,0,0,0\n1,0,1005,0,0,0,0\n",
+     "missing column z_mm (is zz_mm it?)"),
 ])
 def test_malformed_pose_files_are_refused_in_one_line(text, needle, tmp_path, capsys):
     path = tmp_path / "bad.csv"

@@ -157,11 +157,17 @@ def _read(path: str | Path, what: str) -> tuple[list[str], np.ndarray]:
     return header, body
 
 
-def _close(name: str, header: list[str]) -> str:
-    """`` (is gama_deg it?)`` when a column of ``header`` is near ``name``, else ``""``."""
+def _close(name: str, header: list[str], expected: list[str] = ()) -> str:
+    """`` (is gama_deg it?)`` when a column of ``header`` is near ``name``, else ``""``: one
+    that differs in case first (``Y_mm``: the names are case-sensitive), never one of the
+    ``expected`` columns present (``y_mm`` missing was "is z_mm it?")."""
     import difflib
 
-    close = difflib.get_close_matches(name, header, n=1, cutoff=0.75)
+    cased = [h for h in header if h.lower() == name.lower()]
+    if cased:
+        return f" (is {printable(cased[0])} it? column names are case-sensitive)"
+    close = difflib.get_close_matches(name, [h for h in header if h not in expected], n=1,
+                                      cutoff=0.75)
     return f" (is {printable(close[0])} it?)" if close else ""
 
 
@@ -189,7 +195,8 @@ def read_pose_csv(path: str | Path) -> MeasuredMotion:
     header, body = _read(path, "pose trajectory")
     missing = [c for c in ["t_s"] + POSE_NAMES if c not in header]
     if missing:
-        raise UserError(f"{path}: missing column {missing[0]}{_close(missing[0], header)} (a "
+        hint = _close(missing[0], header, ["t_s"] + POSE_NAMES)
+        raise UserError(f"{path}: missing column {missing[0]}{hint} (a "
                         "pose file has t_s, " + ", ".join(POSE_NAMES) + ")")
     t = _times(path, header, body)
     poses = body[:, [header.index(c) for c in POSE_NAMES]] * POSE_SCALE
@@ -283,7 +290,8 @@ def read_leg_csv(path: str | Path, mechanism) -> MeasuredMotion:
     names = [f"len{i}_mm" for i in range(1, 7)]
     missing = [c for c in ["t_s"] + names if c not in header]
     if missing:
-        raise UserError(f"{path}: missing column {missing[0]}{_close(missing[0], header)} (a "
+        hint = _close(missing[0], header, names)
+        raise UserError(f"{path}: missing column {missing[0]}{hint} (a "
                         "leg file has t_s, len1_mm .. len6_mm)")
     t = _times(path, header, body)
     lengths = body[:, [header.index(c) for c in names]] * MM
