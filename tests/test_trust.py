@@ -748,15 +748,25 @@ def test_a_plan_removes_only_hexaplan_s_files_and_none_of_a_folder_that_held_no_
         (out / name).parent.mkdir(parents=True, exist_ok=True)
         (out / name).write_text(text)
     assert main(["plan", *short, "--out", str(out)] + SMALL) == 0, capsys.readouterr().err
+    assert "held an earlier run" not in capsys.readouterr().err
     for name in ("figures/thesis_plot.png", "trajectories/robot_log.csv",
                  "simulations/bench/notes.txt"):
         assert (out / name).read_text() == "mine", name
-    # now a run of hexaplan's, with the user's files beside its own: a plan again
+    # now a run of hexaplan's, with the user's files beside its own: a plan again, which says
+    # what it removed (a trial lost a selection and its exported setpoints without a word)
     assert (out / "trajectories" / "min_time.json").is_file()
     (out / "figures").mkdir(exist_ok=True)
     (out / "figures" / "legs_min_time.png").write_text("old")
-    assert main(["plan", *short, "--out", str(out)] + SMALL) == 0, capsys.readouterr().err
+    assert main(["select", str(out), "--by", "knee"]) == 0
+    assert main(["export", str(out / "selected-knee.json"), "--rate", "10"]) == 0
+    capsys.readouterr()
+    assert main(["plan", *short, "--out", str(out)] + SMALL) == 0
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"hexaplan: note: {out}/ held an earlier run: its " in err
+    assert "setpoints" in err, err
     assert not (out / "figures" / "legs_min_time.png").exists()
+    assert not (out / "selected-knee.json").exists()
+    assert not (out / "selected-knee.setpoints.csv").exists()
     for name in ("figures/thesis_plot.png", "trajectories/robot_log.csv",
                  "simulations/bench/notes.txt"):
         assert (out / name).read_text() == "mine", name

@@ -757,7 +757,8 @@ def _plan_locked(args, out: Path, config) -> int:
         with terminate_as_interrupt():
             hook({"header": True})
             warm = _ReportWarmUp(enabled=not args.no_report)
-            start = clear_as_it_starts(out)
+            replaced: list = []
+            start = clear_as_it_starts(out, cleared=replaced.append)
             try:
                 with RunProgress(enabled=not args.quiet) as bar:
                     def progress(rec):
@@ -784,6 +785,7 @@ def _plan_locked(args, out: Path, config) -> int:
                     finished()
                     return code
                 _print_plan_summary(result, info, out)
+                _note_replaced(replaced)
                 if simulating:
                     _simulate_extremes(out, quiet=args.quiet)
                     simulating = False
@@ -798,6 +800,15 @@ def _plan_locked(args, out: Path, config) -> int:
     except Interrupted as exc:
         return _report_interrupt(exc)
     return 0
+
+
+def _note_replaced(folders: list) -> None:
+    """Say that a plan replaced an earlier run in its folder: its selections, setpoints and
+    simulations went with it (a trial lost its exported setpoints without a word; the library
+    warns, see :func:`hexaplan.api._clearing`)."""
+    for folder in folders:
+        _note(f"{folder}/ held an earlier run: its front, trajectories, figures, report, "
+              "selections, setpoints and simulations were removed as this run started")
 
 
 def _unwritten(exc: UserError, out: Path, kept: str) -> UserError:
@@ -848,7 +859,9 @@ def _plan_sequence(args, out: Path, config, hook) -> int:
         with terminate_as_interrupt():
             try:
                 hook({"header": True})
-                start = clear_as_it_starts(out, [stage_folder(k, n) for k, n in enumerate(names)])
+                replaced: list = []
+                start = clear_as_it_starts(out, [stage_folder(k, n) for k, n in enumerate(names)],
+                                           cleared=replaced.append)
                 with RunProgress(enabled=not args.quiet) as bar:
                     def progress(rec):
                         start(rec)
@@ -873,6 +886,7 @@ def _plan_sequence(args, out: Path, config, hook) -> int:
                                       label=sequence_stage(k, name, len(names)))
                     _build_report(out, quiet=args.quiet, sequence=True)
                 _print_sequence_summary(result, info, out)
+                _note_replaced(replaced[:1])
                 finished()
                 hook({"finished": True})
             except KeyboardInterrupt:
