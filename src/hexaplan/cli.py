@@ -785,7 +785,7 @@ def _plan_locked(args, out: Path, config) -> int:
                     finished()
                     return code
                 _print_plan_summary(result, info, out)
-                _note_replaced(replaced)
+                _note_replaced([] if args.resume else replaced)
                 if simulating:
                     _simulate_extremes(out, quiet=args.quiet)
                     simulating = False
@@ -805,7 +805,8 @@ def _plan_locked(args, out: Path, config) -> int:
 def _note_replaced(folders: list) -> None:
     """Say that a plan replaced an earlier run in its folder: its selections, setpoints and
     simulations went with it (a trial lost its exported setpoints without a word; the library
-    warns, see :func:`hexaplan.api._clearing`)."""
+    warns, see :func:`hexaplan.api._clearing`). Not said on ``--resume``: that continues the
+    folder's own run, whose outputs are the ones it writes again."""
     for folder in folders:
         _note(f"{folder}/ held an earlier run: its front, trajectories, figures, report, "
               "selections, setpoints and simulations were removed as this run started")
@@ -886,7 +887,7 @@ def _plan_sequence(args, out: Path, config, hook) -> int:
                                       label=sequence_stage(k, name, len(names)))
                     _build_report(out, quiet=args.quiet, sequence=True)
                 _print_sequence_summary(result, info, out)
-                _note_replaced(replaced[:1])
+                _note_replaced([] if args.resume else replaced[:1])
                 finished()
                 hook({"finished": True})
             except KeyboardInterrupt:
