@@ -169,7 +169,8 @@ def test_compiled_joint_angles_and_conditioning_equal_the_numpy_path(name, monke
 
 
 
-@pytest.mark.parametrize("name", [None, "precision", "simulator"], ids=["pap", "precision", "simulator"])
+@pytest.mark.parametrize("name", [None, "precision", "simulator"],
+                         ids=["pap", "precision", "simulator"])
 def test_a_check_s_static_poses_in_numpy_equal_the_compiled_kernels(name):
     """A static profile of fewer than STATIC_COMPILED poses (a check's three poses and its
     straight path) is computed in numpy: the same joint angles, conditioning and leg

@@ -387,6 +387,16 @@ def test_the_library_simulates_a_sequence_stage_by_stage(planned, capsys):
         assert summary["duration_s"] == pytest.approx(stage["duration"])
         assert summary["max_position_error_mm"] < 1.0
     assert "[stage 2 of 2: insertion]" in results[1].summary()["config"]
+    # a member of a sequence's front (SequencePlanResult.select gives one): the same motions
+    from hexaplan.sequences import open_sequence
+
+    member = hp.SequenceSolution(config=open_sequence(chosen).config, record_=sol,
+                                 objectives=sol["objectives"], index=7)
+    again = hp.simulate_sequence(member, rate=200, settle=0.0)
+    for k, (a, b) in enumerate(zip(again, results)):
+        assert a.names["solution"].startswith(f"sequence member 7 (stage {k + 1} of 2: ")
+        np.testing.assert_array_equal(a.summary()["max_position_error_mm"],
+                                      b.summary()["max_position_error_mm"])
     with pytest.raises(UserError, match="problem is the stages' own"):
         hp.simulate_sequence(chosen, problem=None)
     with pytest.raises(UserError, match="give a SequenceSolution"):

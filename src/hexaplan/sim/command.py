@@ -164,9 +164,10 @@ def _simulate_sequence(args, out: Path) -> int:
         ensure_writable(target)
     n = len(seq.names)
     with RunProgress(enabled=not args.quiet) as bar:
-        results = simulate_sequence(seq, progress=lambda k, done, total: bar(
-            {"stage": "simulate", "done": done, "total": total} | sequence_stage(k, seq.names[k], n)),
-            **_options(args))
+        def step(k, done, total):
+            bar({"stage": "simulate", "done": done, "total": total}
+                | sequence_stage(k, seq.names[k], n))
+        results = simulate_sequence(seq, progress=step, **_options(args))
     replaced = _clear_simulations(out)
     with new_files_removed_on_failure(out):            # every stage's files, or none
         for k, (folder, result) in enumerate(zip(folders, results)):
