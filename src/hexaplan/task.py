@@ -471,8 +471,7 @@ def _validate_move(config: Config, mech: Mechanism, bounds_key: str = "trajector
                 if r[j] <= 1.0 + ON_LIMIT:
                     raise _on_limit(src, name, f"the {c.label} of {which} on its limit "
                                                 f"({value:.6g} {c.unit}".rstrip() + ")")
-                bound = nearest_limit(c, value)
-                text = f"{value:.4g}" if bound is None else apart(value, bound, 4, "g")
+                text = apart(value, nearest_limit(c, value), 4, "g")
                 raise UserError(f"{src}: {name}: {c.label} of {which} is {text} "
                                 f"{c.unit}".rstrip() + f"; the limit is {_limit_text(c)} "
                                 f"(utilisation {apart(r[j], 1.0, 3)})")
@@ -531,15 +530,15 @@ def _on_limit(src: str, name: str, what: str) -> UserError:
                      f"a limit and be certified within it; move {name} inside the limit")
 
 
-def nearest_limit(c, value: float) -> float | None:
+def nearest_limit(c, value: float) -> float:
     """The number of constraint ``c``'s limit nearest ``value`` (a range's end), for a value
-    written with the digits it takes to read on its own side (:func:`hexaplan.text.apart`); None
-    for a limit that is no number."""
+    written with the digits it takes to read on its own side (:func:`hexaplan.text.apart`,
+    :func:`hexaplan.text.sig`); NaN, which they leave alone, for a limit that is no number."""
     ends = c.setting if c.kind == "range" else (c.setting,)
     try:
         return min((float(e) for e in ends), key=lambda e: abs(e - float(value)))
     except (TypeError, ValueError):
-        return None
+        return float("nan")
 
 
 def _limit_text(c) -> str:
