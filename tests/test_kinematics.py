@@ -250,6 +250,37 @@ def test_forward_kinematics_inverts_leg_lengths(mech, rng):
     assert again.converged.all() and again.iterations <= 1
 
 
+@pytest.mark.parametrize("euler", EULER_SEQUENCES)
+def test_forward_kinematics_in_every_convention_and_at_its_gimbal_lock(mech, rng, euler):
+    """In each of the 24 conventions: random poses come back (rotation and angles), and so do
+    level poses from a level guess, where a proper convention (ZXZ, xyx, ...) is at its gimbal
+    lock: Newton's method on the Euler angles met a singular Jacobian there, even for a pure
+    translation. At the lock the angles are split as the guess splits them; the rotation (what
+    the lengths fix) is checked against scipy's."""
+    import dataclasses
+
+    machine = dataclasses.replace(mech, euler=euler)
+    proper = euler[0].lower() == euler[2].lower()
+    poses = random_poses(rng, 200)
+    if proper:      # away from the lock: beta in [3, 10] deg
+        poses[:, 4] = np.radians(rng.uniform(3.0, 10.0, len(poses)))
+    fk = forward_kinematics(machine, leg_lengths(machine, poses), guess=poses + 0.02)
+    assert fk.converged.all() and fk.residual.max() <= 1e-12
+    np.testing.assert_allclose(fk.pose, poses, rtol=0, atol=1e-11)
+    home = pose_to_si(np.asarray(HOME_MM_DEG))
+    level = np.repeat(home[None], 6, axis=0)
+    level[:, :3] += rng.uniform(-0.05, 0.05, (6, 3))
+    level[3:, 3] += np.radians([1.0, -2.0, 3.0])      # a turn about the first axis
+    fk = forward_kinematics(machine, leg_lengths(machine, level), guess=home)
+    assert fk.converged.all() and fk.residual.max() <= 1e-12
+    np.testing.assert_allclose(fk.pose[:, :3], level[:, :3], rtol=0, atol=1e-12)
+    expected = Rotation.from_euler(euler, level[:, 3:]).as_matrix()
+    np.testing.assert_allclose(Rotation.from_euler(euler, fk.pose[:, 3:]).as_matrix(), expected,
+                               rtol=0, atol=1e-12)
+    if not proper:
+        np.testing.assert_allclose(fk.pose[:, 3:], level[:, 3:], rtol=0, atol=1e-12)
+
+
 def test_jacobian_maps_twist_to_leg_rates(mech, rng):
     """l' = J (v, w): finite differences of the leg lengths along p + v h, exp([w] h) R."""
     poses = random_poses(rng, 40)

@@ -388,10 +388,12 @@ def test_a_motion_is_judged_whatever_the_configs_own_task(motion, tmp_path, caps
            [l for l in judged.splitlines() if l.startswith(keep)]
 
 
-def test_a_leg_file_at_the_gimbal_lock_of_the_machines_angles_says_so(tmp_path, capsys):
+def test_a_leg_file_at_the_gimbal_lock_of_the_machines_angles_is_judged(tmp_path, capsys):
     """A machine described in ZXZ angles, its platform level (beta = 0): leg lengths fix only
-    alpha + gamma, and the refusal said "no pose has these leg lengths ... (the search met a
-    singular pose)"."""
+    alpha + gamma there. The forward kinematics iterated on the Euler angles, whose Jacobian is
+    singular at that lock, and the file was refused; it now iterates on the rotation, and the
+    angles are split as the row before split them. The judged motion has the file's lengths
+    and, summed, its angles."""
     import hexaplan.mm as hm
     from hexaplan.config import default_config_text
 
@@ -402,18 +404,24 @@ def test_a_leg_file_at_the_gimbal_lock_of_the_machines_angles_says_so(tmp_path, 
     config = hp.load_config(config_path)
     assert config.mechanism.euler == "ZXZ"
     home = np.asarray(config.task.home, dtype=float)
-    turned = home + [0, 0, 0, 2.0, 0, 1.0]                # a turn about the vertical, level
-    rows = [home, turned, turned + [0, 0, 0, 1.0, 0, 0]]
+    t = np.linspace(0.0, 10.0, 21)
+    turn = 3.0 * (t / 10.0) ** 3 * (10 - 15 * t / 10.0 + 6 * (t / 10.0) ** 2)   # rest to rest
+    rows = [home + [0, 0, 0, 2.0 * a, 0, a / 2.0] for a in turn]      # alpha + gamma = 2.5 a
+    lengths = np.array([hm.leg_lengths(config, pose) for pose in rows])
     path = tmp_path / "legs.csv"
     path.write_text("t_s," + ",".join(f"len{i}_mm" for i in range(1, 7)) + "\n" + "".join(
-        f"{k:g}," + ",".join(repr(float(v)) for v in hm.leg_lengths(config, pose)) + "\n"
-        for k, pose in enumerate(rows)))
-    assert main(["evaluate", "--legs", str(path), "--config", str(config_path)]) == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1, err
-    # the home row is met at once (the search starts there); the first turned one is refused
-    assert "row 3 (t = 1 s): the pose is at the gimbal lock of the ZXZ angles (beta = " in err
-    assert "give the poses (evaluate --poses)" in err and "no pose has" not in err
+        f"{k:g}," + ",".join(repr(float(v)) for v in row) + "\n" for k, row in zip(t, lengths)))
+    out = tmp_path / "judged.csv"
+    assert main(["evaluate", "--legs", str(path), "--config", str(config_path),
+                 "--out", str(out)]) == 0, capsys.readouterr().err
+    judged = np.genfromtxt(out, delimiter=",", names=True)
+    assert len(judged) == len(t)
+    got = np.column_stack([judged[f"len{i}_mm"] for i in range(1, 7)])
+    np.testing.assert_allclose(got, lengths, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(judged["alpha_deg"] + judged["gamma_deg"], 2.5 * turn, atol=1e-6)
+    np.testing.assert_allclose(judged["beta_deg"], 0.0, atol=1e-6)
+    # each angle moves smoothly (split as the row before, not a decomposition's own way)
+    assert np.abs(np.diff(judged["alpha_deg"])).max() < 0.5
 
 
 def test_a_pose_file_refused_on_the_default_machine_says_it_was_the_default(motion, tmp_path,

@@ -24,7 +24,7 @@ from ._layout import from_last as _from_last
 from ._layout import to_last as _to_last
 from .errors import UserError
 from .mechanism import Mechanism
-from .rotations import (angular_velocity, euler_rate_matrix, rotation_derivatives,  # noqa: F401
+from .rotations import (angles_near, angular_velocity, euler_rate_matrix, rotation_derivatives,  # noqa: F401
                         rotation_matrix, rotation_t)
 
 __all__ = [
@@ -126,6 +126,13 @@ def forward_kinematics(mech: Mechanism, lengths, guess=None, *, tol: float = 1e-
                        max_iter: int = 50) -> ForwardKinematics:
     """Forward kinematics by Newton's method on the leg lengths.
 
+    The iteration moves the platform's position and its rotation matrix (by the twist
+    Jacobian, :func:`jacobian`, turning ``R`` by the exponential of the angular step), not
+    the Euler angles: a convention's gimbal lock (a proper one, such as ZXZ, with the platform
+    level) is no singularity of the machine, and Newton's method on the angles stalled there.
+    The angles of the pose found are then those nearest the guess's
+    (:func:`~hexaplan.rotations.angles_near`; at a gimbal lock, with the guess's split).
+
     Parameters
     ----------
     lengths : (..., 6) array
@@ -146,19 +153,45 @@ def forward_kinematics(mech: Mechanism, lengths, guess=None, *, tol: float = 1e-
         guess = np.zeros(lengths.shape[:-1] + (6,))
         up = -mech.gravity / np.linalg.norm(mech.gravity)
         guess[..., :3] = mech.base.mean(0) + up * np.mean(lengths, axis=-1, keepdims=True)
-    pose = np.array(np.broadcast_to(guess, lengths.shape[:-1] + (6,)), dtype=float)
+    shape = lengths.shape[:-1]
+    start = np.array(np.broadcast_to(guess, shape + (6,)), dtype=float).reshape(-1, 6)
+    target = lengths.reshape(-1, 6)
+    pos = start[:, :3].copy()
+    rot = rotation_matrix(start[:, 3:], mech.euler)
     it = 0
     for it in range(1, max_iter + 1):
-        err = leg_lengths(mech, pose) - lengths
-        residual = np.abs(err).max(axis=-1)
-        active = residual > tol
+        rb = _rotate_points(rot, mech.platform)
+        legs = pos[:, None, :] + rb - mech.base
+        span = np.linalg.norm(legs, axis=-1)
+        err = span - target
+        active = np.abs(err).max(axis=-1) > tol
         if not active.any():
             it -= 1
             break
-        pose[active] -= _newton_steps(pose_jacobian(mech, pose[active]), err[active])
-    residual = np.abs(leg_lengths(mech, pose) - lengths).max(axis=-1)
+        s = legs[active] / span[active][..., None]
+        step = _newton_steps(np.concatenate([s, np.cross(rb[active], s)], axis=-1), err[active])
+        pos[active] -= step[:, :3]
+        rot[active] = _turn(-step[:, 3:]) @ rot[active]
+    pose = np.concatenate([pos, angles_near(rot, mech.euler, start[:, 3:], steps=12)], axis=1)
+    residual = np.abs(leg_lengths(mech, pose) - target).max(axis=-1)
     converged = np.isfinite(residual) & (residual <= max(tol, 1e-12))
-    return ForwardKinematics(pose=pose, converged=converged, residual=residual, iterations=it)
+    return ForwardKinematics(pose=pose.reshape(shape + (6,)), converged=converged.reshape(shape),
+                             residual=residual.reshape(shape), iterations=it)
+
+
+def _turn(w: np.ndarray) -> np.ndarray:
+    """Rotation matrices ``exp([w]x) (n, 3, 3)`` of rotation vectors ``w (n, 3)`` (Rodrigues:
+    ``I + sin(a)/a [w]x + (1 - cos a)/a^2 [w]x^2``, ``a = |w|``, by its series for small
+    ``a``); NaN rows stay NaN."""
+    a = np.linalg.norm(w, axis=-1)
+    small = a < 1e-6
+    safe = np.where(small, 1.0, a)
+    first = np.where(small, 1.0 - a**2 / 6.0, np.sin(safe) / safe)
+    second = np.where(small, 0.5 - a**2 / 24.0, (1.0 - np.cos(safe)) / safe**2)
+    k = np.zeros(w.shape[:-1] + (3, 3))
+    k[:, 0, 1], k[:, 0, 2], k[:, 1, 2] = -w[:, 2], w[:, 1], -w[:, 0]
+    k[:, 1, 0], k[:, 2, 0], k[:, 2, 1] = w[:, 2], -w[:, 1], w[:, 0]
+    return np.eye(3) + first[:, None, None] * k + second[:, None, None] * (k @ k)
 
 
 def _newton_steps(J: np.ndarray, err: np.ndarray) -> np.ndarray:

@@ -262,28 +262,13 @@ def _check_derivatives(path, t: np.ndarray, derivs: np.ndarray, names: list[list
 STALLED = 1e-6
 """A forward-kinematics search that ends with a leg-length residual under this (m) found the
 neighbourhood of a pose but could not close on it (not: no pose has these lengths)."""
-LOCKED = 1e-6
-"""How near (in the sine or cosine of the middle angle) a pose is to its convention's gimbal
-lock for :func:`gimbal_lock` to name it."""
-
-
-def gimbal_lock(euler: str, pose) -> str | None:
-    """``"ZXZ angles (beta = 0 deg: alpha and gamma turn about one axis)"`` when ``pose``
-    (SI) is at the gimbal lock of the Euler convention ``euler`` (a proper one, such as ZXZ,
-    at a middle angle of 0 or 180 deg; a Tait-Bryan one, such as XYZ, at +-90 deg), else None."""
-    import math
-
-    first, last = euler[0].lower(), euler[2].lower()
-    beta = float(np.asarray(pose, dtype=float)[4])
-    near = abs(math.sin(beta)) if first == last else abs(math.cos(beta))
-    if not near < LOCKED:
-        return None
-    return (f"{euler} angles (beta = {math.degrees(beta):.6g} deg: alpha and gamma turn about "
-            "one axis)")
 
 
 def read_leg_csv(path: str | Path, mechanism) -> MeasuredMotion:
-    """A leg-length trajectory file; poses by forward kinematics, sample after sample."""
+    """A leg-length trajectory file; poses by forward kinematics, sample after sample, each
+    from the one before (at a gimbal lock of the machine's angle convention, where the leg
+    lengths fix only the sum or difference of two angles, they are split as the row before
+    split them: :func:`~hexaplan.kinematics.forward_kinematics`)."""
     from .kinematics import forward_kinematics
 
     header, body = _read(path, "leg trajectory")
@@ -306,14 +291,6 @@ def read_leg_csv(path: str | Path, mechanism) -> MeasuredMotion:
         fk = forward_kinematics(mechanism, row, guess)
         if not bool(fk.converged):
             where = f"{path}: row {i + 2} (t = {t[i]:g} s)"
-            lock = gimbal_lock(mechanism.euler, fk.pose if np.all(np.isfinite(fk.pose)) else guess)
-            if lock is None:
-                lock = gimbal_lock(mechanism.euler, guess)
-            if lock is not None:
-                raise UserError(f"{where}: the pose is at the gimbal lock of the {lock}, where leg "
-                                "lengths do not fix the angles (only their sum or difference); "
-                                "give the poses (evaluate --poses), or describe the machine with "
-                                "an angle convention that stays away from it")
             near = "the home pose, where the search starts" if i == 0 else "the previous row's pose"
             if np.isfinite(fk.residual) and float(fk.residual) < STALLED:
                 raise UserError(f"{where}: the search for the pose near {near} stalled at a "

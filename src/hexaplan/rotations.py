@@ -6,7 +6,8 @@ Rx(alpha)``, the default), upper case for moving axes. The time derivatives of `
 from those of the angles by the chain rule on each elementary rotation and Leibniz's rule on
 their product, up to the third derivative (what the leg jerk needs).
 
-This module depends on numpy only; the mechanism, kinematics and constraints build on it.
+This module depends on numpy only (scipy for :func:`angles_near`'s fallback); the mechanism,
+kinematics and constraints build on it.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import numpy as np
 from ._layout import from_last, to_last
 
 __all__ = ["rotation_matrix", "rotation_derivatives", "rotation_t", "euler_rate_matrix",
-           "angular_velocity", "vee", "factor_axes"]
+           "angular_velocity", "vee", "factor_axes", "angles_near"]
 
 
 _AXIS = {"x": 0, "y": 1, "z": 2}
@@ -185,3 +186,46 @@ def factor_axes(euler: str) -> list[tuple[int, int]]:
     """``(axis, angle index)`` of each elementary rotation of ``euler``, in the order the
     factors multiply (``"xyz"``: ``Rz Ry Rx`` gives ``[(2, 2), (1, 1), (0, 0)]``)."""
     return _factors(euler)
+
+
+def _wrap_near(angles: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    """``angles`` shifted by whole turns to within half a turn of ``ref``."""
+    return ref + (angles - ref + np.pi) % (2 * np.pi) - np.pi
+
+
+def angles_near(rot, euler: str, ref, steps: int = 8, tol: float = 1e-9) -> np.ndarray:
+    """Euler angles ``(n, 3)`` (rad) of the rotations ``rot (n, 3, 3)`` in the convention
+    ``euler``, the set nearest to ``ref (n, 3)``.
+
+    Gauss-Newton from ``ref`` on the rotation error ``vee(R(theta)^T rot)``, whose Jacobian is
+    ``R(theta)^T E(theta)`` (:func:`euler_rate_matrix`), with least-squares steps. Where the
+    convention is singular (``"ZXZ"`` with its middle angle at 0: only the sum of the outer
+    angles is defined) the step of least norm keeps the split of ``ref``, so the angles stay
+    continuous with it; a plain decomposition would split them its own way. A rotation that
+    Gauss-Newton does not reach to ``tol`` (rad; far from ``ref``) falls back to scipy's
+    decomposition, shifted by whole turns towards ``ref``. A row with a non-finite rotation
+    or reference gives NaN angles."""
+    rot = np.asarray(rot, dtype=float).reshape(-1, 3, 3)
+    ref = np.array(np.broadcast_to(np.asarray(ref, dtype=float).reshape(-1, 3), (len(rot), 3)))
+    theta = np.full((len(rot), 3), np.nan)
+    ok = np.isfinite(rot).all(axis=(1, 2)) & np.isfinite(ref).all(axis=1)
+    rot, th = rot[ok], ref[ok].copy()
+    for _ in range(steps):
+        base = rotation_matrix(th, euler)
+        err = vee(np.einsum("nba,nbc->nac", base, rot))
+        jac = np.einsum("nba,nbc->nac", base, euler_rate_matrix(th, euler))
+        th = th + np.einsum("nij,nj->ni", np.linalg.pinv(jac, rcond=1e-6), err)
+    residual = np.linalg.norm(vee(np.einsum("nba,nbc->nac", rotation_matrix(th, euler), rot)),
+                              axis=-1)
+    far = ~(residual < tol)
+    if far.any():
+        import warnings
+
+        from scipy.spatial.transform import Rotation
+
+        with warnings.catch_warnings():     # gimbal lock: scipy picks one split
+            warnings.simplefilter("ignore", UserWarning)
+            plain = Rotation.from_matrix(rot[far]).as_euler(euler)
+        th[far] = _wrap_near(plain, ref[ok][far])
+    theta[ok] = th
+    return theta

@@ -26,7 +26,7 @@ from ..config import Config
 from ..dynamics import inverse_dynamics, static_forces
 from ..errors import UserError
 from ..problem import Problem, make_problem
-from ..rotations import rotation_matrix, vee
+from ..rotations import angles_near, rotation_matrix, vee
 from ..text import expected_number, sig
 from ..trajectory import Spline, evaluate, samples_at
 from ..units import DEG, MM
@@ -259,47 +259,6 @@ def _check(value, name: str, *, positive=False, nonnegative=False, above=None) -
     return v
 
 
-def _unwrap_near(angles: np.ndarray, ref: np.ndarray) -> np.ndarray:
-    return ref + (angles - ref + np.pi) % (2 * np.pi) - np.pi
-
-
-def _euler(rot: np.ndarray, euler: str) -> np.ndarray:
-    import warnings
-
-    from scipy.spatial.transform import Rotation
-
-    with warnings.catch_warnings():         # gimbal lock: scipy picks one split, said below
-        warnings.simplefilter("ignore", UserWarning)
-        angles = Rotation.from_matrix(rot.reshape(-1, 3, 3)).as_euler(euler)
-    return angles.reshape(rot.shape[:-2] + (3,))
-
-
-def _euler_near(rot: np.ndarray, euler: str, ref: np.ndarray, steps: int = 4) -> np.ndarray:
-    """Angles ``(n, 3)`` of the rotations ``rot (n, 3, 3)`` in the convention ``euler``, the
-    nearest to ``ref (n, 3)`` (the plan's): Gauss-Newton from ``ref`` with least-squares steps.
-    Where the convention is singular (``"ZXZ"`` with its middle angle at 0: only the sum of
-    the outer angles is defined) the step of least norm keeps the split of the plan, so the
-    simulated angles compare with the planned ones column by column; a plain decomposition
-    would split them its own way. A rotation that Gauss-Newton does not reach (far from the
-    plan: a run that went unstable) falls back to that decomposition."""
-    theta = np.array(ref, dtype=float)
-    h = 1e-7
-    eye = np.eye(3)
-    for _ in range(steps):
-        base = rotation_matrix(theta, euler)
-        err = vee(np.einsum("nba,nbc->nac", base, rot))                       # (n, 3)
-        jac = np.stack([vee(np.einsum("nba,nbc->nac", base,
-                                      rotation_matrix(theta + h * eye[k], euler))) / h
-                        for k in range(3)], axis=-1)                           # (n, 3, 3)
-        theta = theta + np.einsum("nij,nj->ni", np.linalg.pinv(jac, rcond=1e-6), err)
-    residual = np.linalg.norm(vee(np.einsum("nba,nbc->nac", rotation_matrix(theta, euler), rot)),
-                              axis=-1)
-    far = ~(residual < 1e-9) | ~np.isfinite(theta).all(axis=1)
-    if far.any():
-        theta[far] = _unwrap_near(_euler(rot[far], euler), ref[far])
-    return theta
-
-
 def _angles(mech, pos: np.ndarray, rot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Base and platform joint angles ``(n, 6)`` (rad) at simulated poses."""
     legs = pos[:, None, :] + np.einsum("nab,ib->nia", rot, mech.platform) - mech.base
@@ -523,7 +482,7 @@ def simulate(solution, spline: Spline | None = None, *, controller: str = "feedf
     keep = slice(0, last + 1)
     t, plan_pose, plan_len = t[keep], plan_pose[keep], plan_len[keep]
     pos, rot = platform_state(machine, _free_qpos(machine, free_q[keep]))
-    angles = _euler_near(rot, mech.euler, plan_pose[:, 3:])
+    angles = angles_near(rot, mech.euler, plan_pose[:, 3:])
     sim_pose = np.concatenate([pos, angles], axis=1)
     plan_rot = rotation_matrix(plan_pose[:, 3:], mech.euler)
     rel = np.einsum("nba,nbc->nac", plan_rot, rot)
