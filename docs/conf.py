@@ -72,8 +72,12 @@ def _toplevel_table() -> str:
     for name in hexaplan.__all__:
         if name == "__version__":
             continue
-        module = f"hexaplan.{hexaplan._EXPORTS[name]}"
+        if name in hexaplan._SUBMODULES:
+            rows.append(f"| `hexaplan.{name}` | {{py:mod}}`hexaplan.{name}` |")
+            continue
         obj = getattr(hexaplan, name)
+        # where it is defined (and documented): hexaplan.sim.run for hexaplan.simulate
+        module = getattr(obj, "__module__", None) or f"hexaplan.{hexaplan._EXPORTS[name]}"
         role = "class" if isinstance(obj, type) else "func" if callable(obj) else "data"
         rows.append(f"| `hexaplan.{name}` | {{py:{role}}}`{module}.{name}` |")
     return "\n".join(rows)

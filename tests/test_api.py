@@ -720,3 +720,73 @@ def test_small_conveniences_a_trial_missed(capsys):
     with pytest.raises(ValueError, match=r"leg lengths must have shape \(\.\.\., 6\) \(six lengths "
                                          r"in mm per pose\), got shape \(5,\)"):
         hp.mm.forward_kinematics(None, [1300.0] * 5)
+
+
+def test_the_si_functions_refuse_a_config_and_bad_shapes_in_one_line():
+    """A trial: hp.leg_lengths(config, pose) raised AttributeError ('Config' has no 'euler'),
+    hp.rotation_matrix with an unknown convention a KeyError, a five-number length vector a
+    reshape error; make_problem("pap") an AttributeError, though build_mechanism("pap")
+    works."""
+    config = hp.load_config("pap")
+    mech = hp.build_mechanism(config)
+    pose = np.array([0.0, 1.00507, 0.0, 0.0, 0.0, 0.0])
+    for name, args in (("leg_lengths", (config, pose)), ("jacobian", (config, pose)),
+                       ("static_forces", ("pap", pose)), ("forward_kinematics", (None, pose)),
+                       ("inverse_dynamics", (config, np.zeros((3, 6))))):
+        with pytest.raises(hp.UserError, match=rf"^{name} takes a Mechanism \(SI: m, rad\), got "
+                                               r"\w+: make one with hexaplan.build_mechanism"):
+            getattr(hp, name)(*args)
+    with pytest.raises(hp.UserError, match=r"hexaplan.mm.leg_lengths\(config, \.\.\.\) in mm"):
+        hp.leg_lengths(config, pose)
+    with pytest.raises(hp.UserError, match="euler must be one of scipy's 24 conventions"):
+        hp.rotation_matrix([0.0, 0.0, 0.0], "abc")
+    with pytest.raises(hp.UserError, match=r"angles must have shape \(\.\.\., 3\)"):
+        hp.rotation_matrix([0.0, 0.0])
+    with pytest.raises(hp.UserError, match=r"leg lengths must have shape \(\.\.\., 6\)"):
+        hp.forward_kinematics(mech, np.ones(5))
+    with pytest.raises(hp.UserError, match=r"guess must be one pose or one per row"):
+        hp.forward_kinematics(mech, np.ones((3, 6)), np.zeros((2, 6)))
+    by_name = hp.make_problem("pap")
+    assert by_name.n_var == hp.make_problem(config).n_var
+    assert hp.analyse_task("pap", mech).min_time == hp.analyse_task(config, mech).min_time
+
+
+def test_plan_checks_a_config_object_as_it_checks_a_file():
+    """dataclasses.replace builds a Config no check has seen: a negative population reached
+    numpy ("negative dimensions"), a negative velocity ruckig."""
+    import dataclasses
+
+    config = hp.load_config("precision")
+    with pytest.raises(hp.UserError, match=r"optimizer.population must be an integer in \[4, "):
+        hp.plan(config.with_optimizer(population=-10), generations=1)
+    slow = dataclasses.replace(config, limits=dataclasses.replace(config.limits, velocity=-5.0))
+    with pytest.raises(hp.UserError, match="limits.velocity must be a positive number, got -5"):
+        hp.plan(slow, generations=1)
+    with pytest.raises(hp.UserError, match="resume must be True or False, got 'no'"):
+        hp.plan(config, generations=1, resume="no")
+    limits = config.limits
+    assert list(limits) == limits.keys() == [k for k, _ in limits.items()]
+    assert dict(limits) == dict(limits.items()) and len(limits) == len(limits.items())
+
+
+def test_a_plan_s_certified_and_history_are_copies(tmp_path):
+    """A trial set result.certified[:] = 0 and save() wrote certified utilisations of 0: a
+    false certificate on disk."""
+    result = hp.plan("precision", population=8, generations=2, refine=False, workers=1)
+    before = result.certified.copy()
+    result.certified[:] = 0.0
+    result.history.clear()
+    np.testing.assert_array_equal(result.certified, before)
+    assert len(result.history) == 3
+    assert {"simulate", "simulate_sequence", "write_simulation", "mm"} <= set(hp.__all__)
+    # the command's warnings and checks, in Python too (a trial: export at 5 Hz was silent)
+    knee = result.select()
+    with pytest.warns(UserWarning, match=r"setpoint periods at 5 Hz: a controller"):
+        knee.export(tmp_path / "coarse.csv", rate=5)
+    for bad, match in ((dict(progress=5), "progress must be a function"),
+                       (dict(mass_error=True), "the mass error must be a number, got True"),
+                       (dict(rate="500"), "the controller rate must be a number, got '500'")):
+        with pytest.raises(hp.UserError, match=match):
+            hp.simulate(knee, **bad)
+    with pytest.raises(hp.UserError, match="write_simulation: result must be what "):
+        hp.write_simulation(None, tmp_path / "sim")

@@ -16,6 +16,7 @@ import re
 import shutil
 import subprocess
 import sys
+import warnings
 
 import numpy as np
 import pytest
@@ -35,6 +36,7 @@ from hexaplan.sim import (build_model, joint_state, mujoco_inverse_dynamics,  # 
                           pd_gains, simulate, simulate_run_folder)
 from hexaplan.sim.model import loop_gaps  # noqa: E402
 from hexaplan.sim.output import FILES, simulation_columns  # noqa: E402
+from hexaplan.sim.run import SimulationWarning  # noqa: E402
 
 REPLAY_DURATION = 3.0
 """s: the default task's straight line in 3 s, 3.3 times faster than its 9.74 s floor."""
@@ -1212,8 +1214,14 @@ def test_a_controller_rate_too_slow_for_the_load_is_warned_about(tmp_path, capsy
     problem = make_problem(config)
     spline = decode(problem.layout, straight_line(problem, 2.0))
     for rate, held in ((200.0, True), (100.0, False)):
-        result = simulate(config, spline, problem=problem, rate=rate)
+        with warnings.catch_warnings(record=True) as seen:
+            warnings.simplefilter("always")
+            result = simulate(config, spline, problem=problem, rate=rate)
         g = result.gains
+        # in Python as the command says it (a trial: the library was silent)
+        said = [str(w.message) for w in seen if issubclass(w.category, SimulationWarning)]
+        assert any("the platform may tip over; a faster rate holds it" in m
+                   for m in said) != held, said
         assert g.kp * (1.0 / rate) <= g.kd * (1 + 1e-9)          # half of kp T < 2 kd
         assert g.holds_load == held and result.summary()["lost_track"] != held
     (tmp_path / "tipping.toml").write_text(TIPPING_MACHINE)

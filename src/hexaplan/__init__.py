@@ -77,5 +77,6 @@ __all__ = [
     "leg_lengths", "leg_motion", "jacobian", "pose_jacobian", "forward_kinematics",
     "rotation_matrix", "inverse_dynamics", "static_forces", "make_layout", "decode", "encode",
     "Problem", "Evaluation", "make_problem", "analyse_task", "validate_task", "pose_to_si",
-    "pose_from_si", "UserError", "Interrupted", "__version__",
+    "pose_from_si", "UserError", "Interrupted", "simulate", "simulate_sequence",
+    "write_simulation", "mm", "__version__",
 ]

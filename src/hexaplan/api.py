@@ -216,6 +216,7 @@ class Solution:
         rate, fmt = _rate(rate), _setpoint_format(path, fmt)
         write_setpoints(self._target(path), self.problem, self.config, self.spline, rate, fmt,
                         self._name)
+        _warn_few_periods([self.duration], rate)
         return Path(path)
 
     def _target(self, path) -> Path:
@@ -227,6 +228,21 @@ class Solution:
         if self.source is not None:
             return self.source
         return f"front member {self.index}" if self.index is not None else "solution"
+
+
+def _warn_few_periods(durations: list[float], rate: float, stages=None) -> None:
+    """Warn (:class:`UserWarning`) as ``hexaplan export`` does when the shortest motion (of a
+    sequence: its shortest stage's) lasts too few setpoint periods at ``rate``."""
+    import warnings
+
+    from .export import few_periods_warning
+    from .text import printable
+
+    k = durations.index(min(durations))
+    warning = few_periods_warning(durations[k], rate)
+    if warning:
+        where = f"stage {k + 1} ({printable(stages[k])}): " if stages is not None else ""
+        warnings.warn(where + warning, UserWarning, stacklevel=3)
 
 
 def _rate(rate) -> float:
@@ -325,7 +341,8 @@ class PlanResult:
 
     @property
     def certified(self) -> np.ndarray:
-        return self.run.certified
+        """A copy: changing it changes neither the run nor what :meth:`save` writes."""
+        return np.array(self.run.certified)
 
     @property
     def constraints(self) -> tuple[str, ...]:
@@ -333,7 +350,10 @@ class PlanResult:
 
     @property
     def history(self) -> list[dict]:
-        return self.run.history
+        """A copy, as :attr:`certified`."""
+        import copy
+
+        return copy.deepcopy(self.run.history)
 
     @property
     def timings(self) -> dict:
@@ -390,9 +410,7 @@ class PlanResult:
         manifest; and the figures and report.html unless ``report=False``)."""
         from .output import write_run
 
-        if not isinstance(report, (bool, np.bool_)):
-            # report="no" is a true string: it drew the report
-            raise UserError(f"report must be True or False, got {report!r}")
+        _flag(report, "report")
         folder = _folder(folder)
         records: dict = {}
         with _locked(folder, "hexaplan PlanResult.save()"):
@@ -402,6 +420,14 @@ class PlanResult:
 
                 build_report(folder, records)
         return folder
+
+
+def _flag(value, name: str) -> bool:
+    """``value`` if it is True or False, else a :class:`UserError` naming ``name``: "no" is a
+    true string (report="no" drew the report, resume="no" resumed)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise UserError(f"{name} must be True or False, got {value!r}")
+    return bool(value)
 
 
 def _member(i: int, n: int) -> int:
@@ -469,8 +495,9 @@ def plan(config: Config | str | Path | None = None, *, out: str | Path | None = 
     The front is the certified non-dominated set of the search's final population, of the
     refined motions and of their time-stretched copies, thinned to at most 140 members
     (``hexaplan.optimize.run.FRONT_LIMIT``): with refinement on (the default)
-    it is usually larger than the population (140 members for a population of 20), without it
-    at most the population.
+    it is usually larger than the population (140 members for a population of 20); without it
+    it is the search's own front, which with the immune algorithm (its memory of the best)
+    may hold more members than the population.
 
     Parameters
     ----------
@@ -511,32 +538,40 @@ def plan(config: Config | str | Path | None = None, *, out: str | Path | None = 
     config = _planned_config(config, progress, workers, algorithm=algorithm,
                              population=population, generations=generations, seed=seed,
                              refine=refine)
+    _flag(resume, "resume")
     if config.is_sequence:
         raise UserError(f"{config.source}: a sequence of stages: plan it with "
                         "hexaplan.plan_sequence")
     folder = _folder(out, "out")
     with _locked(folder, "hexaplan.plan()"):
         result = PlanResult(run=run_plan(config, folder, resume=resume,
-                                         progress=_clearing(folder, progress), workers=workers))
+                                         progress=_clearing(folder, progress, resume=resume),
+                                         workers=workers))
     if not len(result):
         _warn_nothing_found(result.run)
     return result
 
 
-def _clearing(folder: Path | None, progress, stages: list[str] | None = None):
+def _clearing(folder: Path | None, progress, stages: list[str] | None = None,
+              resume: bool = False):
     """``progress``, which first clears an earlier run's outputs in ``folder`` as the run
     starts, as ``hexaplan plan`` does (:func:`hexaplan.rundir.clear_as_it_starts`), with a
     warning when there was one: an interrupted ``plan(out=...)`` left the earlier run passing
-    for complete beside its checkpoint (a trial's select handed out its motion)."""
+    for complete beside its checkpoint (a trial's select handed out its motion). Not warned
+    on ``resume``, as the command says nothing then: the run continues the folder's own."""
     if folder is None:
         return progress
     import warnings
 
     from .rundir import clear_as_it_starts
 
-    start = clear_as_it_starts(folder, stages, cleared=lambda where: warnings.warn(
-        f"{where}: held an earlier run, whose outputs are removed as this run starts (its "
-        "config.toml stays); save() writes this run's", UserWarning, stacklevel=5))
+    def cleared(where) -> None:
+        if not resume:
+            warnings.warn(f"{where}: held an earlier run, whose outputs are removed as this run "
+                          "starts (its config.toml stays); save() writes this run's",
+                          UserWarning, stacklevel=5)
+
+    start = clear_as_it_starts(folder, stages, cleared=cleared)
 
     def each(record: dict) -> None:
         start(record)
@@ -578,10 +613,13 @@ def _planned_config(config, progress, workers, **changes) -> Config:
         if whole is None or whole < 1:
             raise UserError(f"workers must be a positive whole number, got {workers!r}")
         workers = whole
-    if not isinstance(config, Config):
+    given = isinstance(config, Config)
+    if not given:
         config = load_config(config)
     changes = {k: v for k, v in changes.items() if v is not None}
-    if changes:
+    if changes or given:
+        # a Config object is checked as a file is (dataclasses.replace builds one that no
+        # check has seen: a negative population reached numpy, a negative velocity ruckig)
         try:
             config = parse_config(config_to_toml(config.with_optimizer(**changes)),
                                   config.source)
@@ -652,7 +690,9 @@ class SequenceSolution:
 
         rate, fmt = _rate(rate), _setpoint_format(path, fmt)
         name = f"sequence {self.index}" if self.index is not None else "sequence"
-        write_sequence_setpoints(_target(path), open_sequence(name, self.record()), rate, fmt)
+        seq = open_sequence(name, self.record())
+        write_sequence_setpoints(_target(path), seq, rate, fmt)
+        _warn_few_periods([float(s.duration[0]) for s in seq.splines], rate, seq.names)
         return Path(path)
 
 
@@ -759,6 +799,7 @@ class SequencePlanResult:
         from .optimize.sequence import stage_folder
         from .sequences import write_sequence_run
 
+        _flag(report, "report")
         folder = _folder(folder)
         with _locked(folder, "hexaplan SequencePlanResult.save()"):
             write_sequence_run(self.run, folder)
@@ -787,6 +828,7 @@ def plan_sequence(config: Config | str | Path | None = None, *, out: str | Path 
     config = _planned_config(config, progress, workers, algorithm=algorithm,
                              population=population, generations=generations, seed=seed,
                              refine=refine)
+    _flag(resume, "resume")
     if not config.is_sequence:
         raise UserError(f"{config.source}: a single move, not a sequence: plan it with "
                         "hexaplan.plan")
@@ -796,5 +838,6 @@ def plan_sequence(config: Config | str | Path | None = None, *, out: str | Path 
     stages = [stage_folder(k, s.name) for k, s in enumerate(config.task.stages)]
     with _locked(folder, "hexaplan.plan_sequence()"):
         return SequencePlanResult(run=run_sequence(
-            config, folder, resume=resume, progress=_clearing(folder, progress, stages),
+            config, folder, resume=resume,
+            progress=_clearing(folder, progress, stages, resume=resume),
             workers=workers))

@@ -948,11 +948,13 @@ def _simulate_extremes(out: Path, quiet: bool = False) -> None:
     from .progress import RunProgress
     from .sim import simulate_run_folder
 
-    with RunProgress(enabled=not quiet) as progress:
+    from .sim.run import end_stop_words, quiet_simulation
+
+    with RunProgress(enabled=not quiet) as progress, quiet_simulation():
         written = simulate_run_folder(
             out, progress=lambda name, done, total: progress(
                 {"stage": "simulate", "done": done, "total": total}))
-    from .sim.command import end_stop_words, lowered_bandwidth_words, model_floor_words
+    from .sim.command import lowered_bandwidth_words, model_floor_words
 
     for name, result in written.items():
         summary = result.summary()
@@ -1391,8 +1393,14 @@ def _print_plan_summary(result, info: dict, out: Path) -> None:
     console.print(ext)
     lb = info["lower_bounds"]
     n = info["front_size"]
+    from .optimize.pareto import beyond_box
+
+    units = {o.name: o.unit for o in result.problem.objectives}
+    beyond = "".join(f"; {k} of {n} beyond its {name} end, {sig(hi, 4)} {units.get(name, '')}"
+                     for name, hi, k in beyond_box(result.evaluation.objectives_out, result.box))
     console.print(f"front: {n} certified Pareto solution{'s' if n != 1 else ''}; hypervolume "
-                  f"{info['hypervolume']:.4f} (task box); floors: time {sig(lb['time_s'], 4)} s, jerk "
+                  f"{info['hypervolume']:.4f} (task box{beyond}); floors: time "
+                  f"{sig(lb['time_s'], 4)} s, jerk "
                   f"{sig(lb['max_jerk_mm_s3'], 3)} mm/s^3; {info['evaluations']} evaluations in "
                   f"{info['timings_s']['total']:.1f} s" + _resumed_words(info))
     console.print(f"wrote {out}/front.csv, front.json, summary.json, config.toml, history.csv, "

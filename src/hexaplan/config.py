@@ -163,6 +163,20 @@ class Limits:
         """Every set limit, required ones first."""
         return [(k, getattr(self, k)) for k in _ACTUATOR_LIMITS] + list(self.optional)
 
+    def keys(self) -> list[str]:
+        """The set limits' keys, in :meth:`items` order (``dict(limits)`` works)."""
+        return [k for k, _ in self.items()]
+
+    def values(self) -> list[Any]:
+        return [v for _, v in self.items()]
+
+    def __iter__(self):
+        """The set limits' keys, as a mapping's (``list(limits)``)."""
+        return iter(self.keys())
+
+    def __len__(self) -> int:
+        return len(self.items())
+
     def replaced(self, **changes: Any) -> "Limits":
         """A copy with some limits set (None: removed); values must already be valid."""
         values = dict(self.items()) | changes
@@ -1085,6 +1099,12 @@ def shipped_config_text(name: str = DEFAULT_NAME) -> str:
 def default_config_text() -> str:
     """The embedded default config (the paper's machine and task), as TOML text."""
     return shipped_config_text(DEFAULT_NAME)
+
+
+def as_config(config: "Config | str | Path | None") -> Config:
+    """``config`` itself when it is a :class:`Config`; else the config it names, loaded by
+    :func:`load_config` (a shipped config's name, a TOML file or None: the embedded default)."""
+    return config if isinstance(config, Config) else load_config(config)
 
 
 def load_config(path: str | Path | None = None) -> Config:

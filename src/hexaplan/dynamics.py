@@ -30,7 +30,7 @@ import numpy as np
 
 from ._layout import from_last, to_last
 from .kinematics import Motion, as_poses, motion
-from .mechanism import Mechanism
+from .mechanism import Mechanism, require_mechanism
 
 __all__ = ["inverse_dynamics", "static_forces", "required_wrench", "actuator_forces",
            "wrench", "SINGULAR"]
@@ -143,12 +143,14 @@ def inverse_dynamics(mech: Mechanism, pose_derivs) -> np.ndarray:
     (..., 6) array
         Solves ``J^T tau = W`` (paper eq. 5) at every sample.
     """
+    require_mechanism(mech, "inverse_dynamics")
     m, lead = _motion_t(mech, as_poses(pose_derivs, "pose_derivs", rows=3)[..., :3, :])
     return from_last(actuator_forces(mech, m), lead)
 
 
 def static_forces(mech: Mechanism, poses) -> np.ndarray:
     """Actuator forces ``(..., 6)`` holding the platform still at ``poses (..., 6)``."""
+    require_mechanism(mech, "static_forces")
     poses = as_poses(poses)
     derivs = np.zeros(poses.shape[:-1] + (3, 6))
     derivs[..., 0, :] = poses

@@ -23,9 +23,9 @@ import numpy as np
 from ._layout import from_last as _from_last
 from ._layout import to_last as _to_last
 from .errors import UserError
-from .mechanism import Mechanism
-from .rotations import (angles_near, angular_velocity, euler_rate_matrix, rotation_derivatives,  # noqa: F401
-                        rotation_matrix, rotation_t)
+from .mechanism import Mechanism, require_mechanism
+from .rotations import (angles_near, angular_velocity, euler_rate_matrix,  # noqa: F401
+                        rotation_derivatives, rotation_matrix, rotation_t)
 
 __all__ = [
     "Motion",
@@ -71,6 +71,7 @@ def as_poses(poses, what: str = "poses", rows: int = 0) -> np.ndarray:
 
 def leg_vectors(mech: Mechanism, poses) -> np.ndarray:
     """Leg vectors ``L_i = p + R B_i - A_i``: poses ``(..., 6)`` -> ``(..., 6, 3)`` (m)."""
+    require_mechanism(mech, "leg_lengths")
     poses = as_poses(poses)
     rot = rotation_matrix(poses[..., 3:], mech.euler)
     return poses[..., None, :3] + _rotate_points(rot, mech.platform) - mech.base
@@ -88,6 +89,7 @@ def jacobian(mech: Mechanism, poses) -> np.ndarray:
     Row i is ``[s_i^T, ((R B_i) x s_i)^T]``, so ``l' = J (v, w)`` and the actuator forces
     ``tau`` exert the wrench ``J^T tau`` on the platform (force, moment about its origin).
     """
+    require_mechanism(mech, "jacobian")
     poses = as_poses(poses)
     rot = rotation_matrix(poses[..., 3:], mech.euler)
     rb = _rotate_points(rot, mech.platform)
@@ -101,6 +103,7 @@ def pose_jacobian(mech: Mechanism, poses) -> np.ndarray:
 
     ``dl/dP = J @ blockdiag(I, E)`` with ``E`` the Euler-rate map.
     """
+    require_mechanism(mech, "pose_jacobian")
     poses = np.asarray(poses, dtype=float)
     jac = jacobian(mech, poses)
     out = jac.copy()
@@ -148,13 +151,22 @@ def forward_kinematics(mech: Mechanism, lengths, guess=None, *, tol: float = 1e-
     ForwardKinematics
         Pose, converged flag, residual and iteration count.
     """
+    require_mechanism(mech, "forward_kinematics")
     lengths = np.asarray(lengths, dtype=float)
+    if lengths.ndim < 1 or lengths.shape[-1] != 6:
+        raise UserError(f"leg lengths must have shape (..., 6) (six lengths in m per pose), got "
+                        f"shape {lengths.shape}")
     if guess is None:
         guess = np.zeros(lengths.shape[:-1] + (6,))
         up = -mech.gravity / np.linalg.norm(mech.gravity)
         guess[..., :3] = mech.base.mean(0) + up * np.mean(lengths, axis=-1, keepdims=True)
     shape = lengths.shape[:-1]
-    start = np.array(np.broadcast_to(guess, shape + (6,)), dtype=float).reshape(-1, 6)
+    guess = as_poses(guess, "guess")
+    try:
+        start = np.array(np.broadcast_to(guess, shape + (6,)), dtype=float).reshape(-1, 6)
+    except ValueError:
+        raise UserError(f"guess must be one pose or one per row of leg lengths {shape + (6,)}, "
+                        f"got shape {guess.shape}") from None
     target = lengths.reshape(-1, 6)
     pos = start[:, :3].copy()
     rot = rotation_matrix(start[:, 3:], mech.euler)
@@ -285,6 +297,7 @@ def leg_motion(mech: Mechanism, pose_derivs) -> LegMotion:
     LegMotion
         ``lengths[..., k, i]`` is ``d^k l_i / dt^k``.
     """
+    require_mechanism(mech, "leg_motion")
     pose_derivs = np.asarray(pose_derivs, dtype=float)
     pose, lead = _to_last(np.swapaxes(pose_derivs, -1, -2), 2)   # (6, K+1, M)
     m = motion(mech, pose)

@@ -134,14 +134,30 @@ def home_legs(base: np.ndarray, platform: np.ndarray, pose: np.ndarray, euler: s
     return pose[:3] + platform @ rot.T - base
 
 
+def require_mechanism(mech, fn: str):
+    """``mech``, unless it is a config (or a config's name, or None) given to the SI function
+    ``fn``, which takes a :class:`Mechanism`: then a :class:`~hexaplan.errors.UserError` that
+    says how to make one, or where the millimetre version is (an AttributeError named the
+    config's missing ``euler``)."""
+    import os
+
+    from .errors import UserError
+    from .mm import __all__ as in_mm
+
+    if mech is None or isinstance(mech, (Config, str, os.PathLike)):
+        other = f", or hexaplan.mm.{fn}(config, ...) in mm and deg" if fn in in_mm else ""
+        raise UserError(f"{fn} takes a Mechanism (SI: m, rad), got {type(mech).__name__}: "
+                        f"make one with hexaplan.build_mechanism(config){other}")
+    return mech
+
+
 def build_mechanism(config: Config | str | None = None) -> Mechanism:
     """Build the SI mechanism from a validated config (home pose from ``config.task``); a
     shipped config's name, a TOML file's path or None (the embedded default) is loaded first
     (:func:`hexaplan.config.load_config`)."""
-    if not isinstance(config, Config):
-        from .config import load_config
+    from .config import as_config
 
-        config = load_config(config)
+    config = as_config(config)
     mc = config.mechanism
     bodies = [_body(mc.platform)] + ([_body(mc.payload)] if mc.payload else [])
     mass, com, inertia = combine_bodies(bodies)

@@ -227,7 +227,10 @@ def score(problem: Problem, prof: Profile, spline: Spline) -> Evaluation:
 
 def make_problem(config: Config, mechanism: Mechanism | None = None, machine: Any = None) -> Problem:
     """The problem of a validated config (a :class:`~hexaplan.machine.Hexapod` unless
-    ``machine`` is given)."""
+    ``machine`` is given); a shipped config's name, a file or None is loaded first."""
+    from .config import as_config
+
+    config = as_config(config)
     mech = mechanism or (machine.mechanism if machine is not None else build_mechanism(config))
     if mech.name != config.mechanism.name:
         # a trial's make_problem(precision, pap_mechanism) judged one machine on the other's

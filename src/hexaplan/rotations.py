@@ -6,8 +6,8 @@ Rx(alpha)``, the default), upper case for moving axes. The time derivatives of `
 from those of the angles by the chain rule on each elementary rotation and Leibniz's rule on
 their product, up to the third derivative (what the leg jerk needs).
 
-This module depends on numpy only (scipy for :func:`angles_near`'s fallback); the mechanism,
-kinematics and constraints build on it.
+This module depends on numpy (scipy for :func:`angles_near`'s fallback) and the config's list
+of conventions; the mechanism, kinematics and constraints build on it.
 """
 
 from __future__ import annotations
@@ -17,6 +17,8 @@ from math import comb
 import numpy as np
 
 from ._layout import from_last, to_last
+from .config import EULER_SEQUENCES
+from .errors import UserError
 
 __all__ = ["rotation_matrix", "rotation_derivatives", "rotation_t", "euler_rate_matrix",
            "angular_velocity", "vee", "factor_axes", "angles_near"]
@@ -27,6 +29,9 @@ _AXIS = {"x": 0, "y": 1, "z": 2}
 
 def _factors(euler: str) -> list[tuple[int, int]]:
     """(axis, angle index) of each elementary rotation, in the order they multiply."""
+    if euler not in EULER_SEQUENCES:
+        raise UserError(f"euler must be one of scipy's 24 conventions ('xyz' ... 'ZYZ', lower "
+                        f"case for fixed axes, upper case for moving), got {euler!r}")
     axes = [(_AXIS[c.lower()], i) for i, c in enumerate(euler)]
     return axes[::-1] if euler.islower() else axes
 
@@ -147,7 +152,11 @@ def rotation_matrix(angles, euler: str = "xyz") -> np.ndarray:
            [ 1.,  0.,  0.],
            [ 0.,  0.,  1.]])
     """
-    return rotation_derivatives(np.asarray(angles, dtype=float)[..., None, :], euler)[..., 0, :, :]
+    angles = np.asarray(angles, dtype=float)
+    if angles.ndim < 1 or angles.shape[-1] != 3:
+        raise UserError(f"angles must have shape (..., 3) (alpha, beta, gamma in rad), got shape "
+                        f"{angles.shape}")
+    return rotation_derivatives(angles[..., None, :], euler)[..., 0, :, :]
 
 
 def euler_rate_matrix(angles, euler: str = "xyz") -> np.ndarray:

@@ -42,13 +42,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .config import Config, printable
+from .config import Config, as_config, printable
 from .constraints import build_constraints
 from .constraints.conditioning import condition_numbers
 from .dynamics import static_forces
 from .errors import UserError
 from .kinematics import jacobian, leg_lengths
-from .mechanism import Mechanism
+from .mechanism import Mechanism, require_mechanism
 from .units import MM, pose_to_si
 from .text import apart, exact, sig
 
@@ -234,6 +234,7 @@ def _time_floors(config: Config, mech: Mechanism, start, goal) -> tuple[dict, tu
 def analyse_task(config: Config, mech: Mechanism) -> TaskReport:
     """Leg lengths, stroke, statics, straight-path peaks and lower bounds of the task (a
     single move: for a sequence, analyse each of :func:`hexaplan.config.stage_configs`)."""
+    config, mech = as_config(config), require_mechanism(mech, "analyse_task")
     start, goal = pose_to_si(config.task.start), pose_to_si(config.task.goal)
     ls, lg = leg_lengths(mech, start), leg_lengths(mech, goal)
     travel = np.abs(lg - ls)
@@ -363,6 +364,7 @@ def validate_task(config: Config, mech: Mechanism) -> None:
     named in the message by its stage). When the machine's numbers also look like a unit
     mistake (:mod:`hexaplan.plausibility`), the refusal says so: the mistake is the likely
     cause (gravity in mm/s^2 asks for a thousand times the static force)."""
+    config, mech = as_config(config), require_mechanism(mech, "validate_task")
     try:
         if config.task.stages:
             from .config import stage_configs

@@ -636,8 +636,9 @@ def check_local_workers(workers: int) -> None:
     cores, memory = _machine()
     most = max_local_workers((cores, memory))
     if workers > most:
+        plural = "s" if cores != 1 else ""
         raise UserError(f"{option('--workers', 'workers=')} {workers}: a local cluster on this "
-                        f"machine ({cores} cores, {memory / 2**30:.3g} GiB) takes at most "
+                        f"machine ({cores} core{plural}, {memory / 2**30:.3g} GiB) takes at most "
                         f"{most} workers (each a process of about {WORKER_BYTES / 2**20:.0f} MB; "
                         f"more than {LOCAL_PER_CORE} a core only share the cores); for more, "
                         f"start a Dask cluster and give its {option('--scheduler', 'scheduler=')}")

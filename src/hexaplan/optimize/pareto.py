@@ -173,3 +173,18 @@ def hypervolume(F_out: np.ndarray, box: list[dict]) -> float:
     if len(norm) == 0:
         return 0.0
     return float(min(1.0, max(0.0, HV(ref_point=np.ones(len(box)))(norm))))
+
+
+def beyond_box(F_out: np.ndarray, box: list[dict]) -> list[tuple[str, float, int]]:
+    """``(objective name, the box's upper end, members beyond it)`` of each objective on
+    which some of ``F_out`` (interface units) lie past the box of :func:`hypervolume`: those
+    members count nothing there (a short search's front above twice the straight path's
+    quasi-static work had a hypervolume of 0, and said nothing of why)."""
+    F_out = np.atleast_2d(np.asarray(F_out, dtype=float))
+    out = []
+    for j, b in enumerate(box):
+        if len(F_out) and float(b["hi"]) > float(b["lo"]):
+            count = int(np.sum(F_out[:, j] > float(b["hi"])))
+            if count:
+                out.append((b["name"], float(b["hi"]), count))
+    return out

@@ -81,7 +81,7 @@ def run(args) -> int:
     from ..solutions import open_solution
     from .model import build_model
     from .output import write_simulation
-    from .run import is_sequence_solution, simulate
+    from .run import is_sequence_solution, quiet_simulation, simulate
 
     if args.model_only and not args.model_out:
         raise UserError("simulate: --model-only needs --model-out FILE")
@@ -103,9 +103,10 @@ def run(args) -> int:
     for target in [out / "simulation.csv"] + ([Path(args.model_out)] if args.model_out else []):
         ensure_writable(target)                 # before the simulation, not after it
     with RunProgress(enabled=not args.quiet) as bar:
-        result = simulate(opened, **_options(args),
-                          progress=lambda done, total: bar({"stage": "simulate", "done": done,
-                                                            "total": total}))
+        with quiet_simulation():                 # its warnings are printed below
+            result = simulate(opened, **_options(args),
+                              progress=lambda done, total: bar({"stage": "simulate",
+                                                                "done": done, "total": total}))
     extra = {"model_xml": str(args.model_out)} if args.model_out else {}
     if args.model_out:
         atomic_write(args.model_out, result.machine.xml)
@@ -144,7 +145,7 @@ def _simulate_sequence(args, out: Path) -> int:
     from ..sequences import open_sequence
     from .model import build_model
     from .output import write_simulation
-    from .run import simulate_sequence
+    from .run import quiet_simulation, simulate_sequence
 
     _no_config_for_a_sequence(args)
     seq = open_sequence(args.solution, read_json(args.solution, "no such solution file"))
@@ -167,7 +168,8 @@ def _simulate_sequence(args, out: Path) -> int:
         def step(k, done, total):
             bar({"stage": "simulate", "done": done, "total": total}
                 | sequence_stage(k, seq.names[k], n))
-        results = simulate_sequence(seq, progress=step, **_options(args))
+        with quiet_simulation():                 # its warnings are printed below
+            results = simulate_sequence(seq, progress=step, **_options(args))
     replaced = _clear_simulations(out)
     with new_files_removed_on_failure(out):            # every stage's files, or none
         for k, (folder, result) in enumerate(zip(folders, results)):
@@ -231,6 +233,7 @@ def _print_result(result, args, indent: str = "") -> None:
     """What one simulation found: its errors, peak force and energy, then its notes and
     warnings (on stderr)."""
     from ..text import sig
+    from .run import simulation_warnings
 
     s = result.summary()
     ratio = s["feedback_ratio"]
@@ -255,42 +258,8 @@ def _print_result(result, args, indent: str = "") -> None:
               f"{sig(gains.bandwidth_kp / 1e3, 3)}): the load's static forces soften the "
               f"machine by up to "
               f"{sig(gains.load_stiffness / 1e3, 3)} N/mm along the motion")
-    if not gains.holds_load:
-        why = (f"--bandwidth {gains.bandwidth:g} Hz gives" if args.bandwidth is not None else
-               f"at {result.rate:g} Hz the sampled loop takes at most")
-        print(f"hexaplan: warning: {why} a PD stiffness of {sig(gains.kp / 1e3, 3)} N/mm, "
-              f"below the {sig(gains.load_stiffness / 1e3, 3)} N/mm by which the load softens "
-              "the machine: the platform may tip over"
-              + ("" if args.bandwidth is not None else "; a faster --rate holds it"),
-              file=sys.stderr)
-    if not gains.stable:
-        print(f"hexaplan: warning: --bandwidth {gains.bandwidth:g} Hz is above the stable "
-              f"{gains.stable_bandwidth:.3g} Hz for the machine's lightest joint-space mode "
-              f"({gains.lightest_mass:.3g} kg) at {result.rate:g} Hz: the loop may oscillate "
-              "or diverge", file=sys.stderr)
-    from ..export import MIN_PERIODS
-
-    # with fewer periods the simulated controller samples too coarsely to say how a real one
-    # (faster) would track the motion
-    periods = result.duration * result.rate
-    if periods < MIN_PERIODS:
-        print(f"hexaplan: warning: the motion lasts {result.duration:.4g} s, {periods:.3g} control "
-              f"periods at {result.rate:g} Hz (at most {1.0 / result.timestep:g} Hz: the "
-              f"{result.timestep * 1e3:g} ms time step): too few to track it as a real "
-              f"controller would; read the errors as an upper bound", file=sys.stderr)
-    if s["saturated"] and not result.diverged:
-        print(f"hexaplan: warning: the commanded force reached the force limit "
-              f"({s['force_limit_N']:g} N): the motion was not tracked as planned", file=sys.stderr)
-    if s["reached_end_stop"] and not result.diverged:
-        print(f"hexaplan: warning: {end_stop_words(s)}", file=sys.stderr)
-    if result.diverged:
-        print("hexaplan: warning: the simulation went unstable and was stopped at "
-              f"t = {result.t[-1]:.3f} s", file=sys.stderr)
-    elif s["lost_track"]:
-        print(f"hexaplan: warning: the simulated platform left the plan, up to "
-              f"{sig(s['max_position_error_mm'], 3)} mm and {sig(s['max_angle_error_deg'], 3)} "
-              "deg off (lost_track): the loop did not hold the machine on the motion "
-              "(docs/simulate.md: gains)", file=sys.stderr)
+    for warning in simulation_warnings(result, bandwidth_given=args.bandwidth is not None):
+        print(f"hexaplan: warning: {warning}", file=sys.stderr)
 
 
 MODEL_FLOOR = 3.0
@@ -324,18 +293,6 @@ def lowered_bandwidth_words(result) -> str | None:
             f"lightest joint-space mode along the motion ({gains.lightest_mass:.3g} kg, against "
             f"m_eff {gains.effective_mass:.3g} kg) needs it for a stable loop at "
             f"{result.rate:g} Hz")
-
-
-def end_stop_words(summary: dict) -> str:
-    """What a simulation that reached a leg's end stop did there, in one line."""
-    stop = summary["end_stop"]
-    lo, hi = stop["range_mm"]
-    over = -summary["end_stop_margin_mm"]
-    depth = (f", {over:.3g} mm through it (the simulated stops are stiff, not rigid)"
-             if over > 1e-6 else "")
-    return (f"leg {stop['leg']} reached its {stop['stop']} end stop at t = {stop['t_s']:.3f} s: "
-            f"stroke {stop['stroke_mm']:.4g} mm, the slide's range [{lo:.4g}, {hi:.4g}] mm"
-            f"{depth}; the motion was not tracked as planned")
 
 
 def _warn_if_outside_limits(problem, spline, what: str, limits: str) -> None:

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import UserError
 from ..io import atomic_write, format_rows, new_files_removed_on_failure
 from ..units import DEG, MM, POSE_SCALE
 from .run import SimulationResult
@@ -173,6 +174,9 @@ def write_simulation(result: SimulationResult, out_dir: str | Path,
     list of Path
         The files written.
     """
+    if not isinstance(result, SimulationResult):
+        raise UserError(f"write_simulation: result must be what hexaplan.simulate returns, got "
+                        f"{type(result).__name__}")
     out = Path(out_dir)
     # everything is made first and written last, the figure after the tables (a folder
     # without it is not a simulation to the report): an interrupt while the figure was drawn

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from contextlib import contextmanager
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -245,6 +246,10 @@ def _finite(value: float):
 
 
 def _check(value, name: str, *, positive=False, nonnegative=False, above=None) -> float:
+    # a number, not whatever float() takes: mass_error=True simulated a machine twice as heavy
+    # and rate="500" was taken, where export refuses it
+    if isinstance(value, (bool, np.bool_, str, bytes)):
+        raise UserError(f"{name} must be a number, got {value!r}")
     try:
         v = float(value)
     except (TypeError, ValueError):
@@ -319,6 +324,8 @@ def simulate(solution, spline: Spline | None = None, *, controller: str = "feedf
     -------
     SimulationResult
     """
+    if progress is not None and not callable(progress):
+        raise UserError(f"progress must be a function progress(done, total), got {progress!r}")
     mujoco = require_mujoco()
     from ..api import SequenceSolution, Solution, load_solution
     from ..solutions import OpenSolution
@@ -349,6 +356,9 @@ def simulate(solution, spline: Spline | None = None, *, controller: str = "feedf
         raise UserError("simulate: give a Solution (hexaplan.load_solution, a front member), "
                         "a solution file's path, or a Config and a spline; got "
                         f"{type(solution).__name__}")
+    if not isinstance(spline, Spline):
+        raise UserError(f"simulate: the spline must be a Spline (hexaplan.decode(layout, x) of "
+                        f"one decision vector), got {type(spline).__name__}")
     if len(spline.knots) != 1:
         raise UserError("simulate: the spline must be a batch of one")
     problem = problem or make_problem(config)
@@ -492,7 +502,7 @@ def simulate(solution, spline: Spline | None = None, *, controller: str = "feedf
     base_angle, plat_angle = _angles(mech, pos, rot)
     wall = time.perf_counter() - wall0
     names["machine"] = mech.name
-    return SimulationResult(
+    result = SimulationResult(
         t=t, plan_pose=plan_pose, sim_pose=sim_pose, plan_lengths=plan_len,
         sim_lengths=sim_len[keep], feedforward=feedforward[keep],
         planned_force=planned_force[keep], static_force=static[keep], feedback=feedback[keep],
@@ -505,6 +515,86 @@ def simulate(solution, spline: Spline | None = None, *, controller: str = "feedf
         diverged=diverged, machine=machine, force_limit=limit,
         limits={k: config.limits.get(k) for k in ("base_joint_angle", "platform_joint_angle")},
         names=names)
+    import warnings
+
+    for warning in simulation_warnings(result, bandwidth_given=bandwidth is not None):
+        warnings.warn(warning, SimulationWarning, stacklevel=2)
+    return result
+
+
+class SimulationWarning(UserWarning):
+    """What a simulation warns of (:func:`simulation_warnings`): :func:`simulate` warns each
+    one; ``hexaplan simulate`` prints them."""
+
+
+@contextmanager
+def quiet_simulation():
+    """Within it, :func:`simulate` does not warn (the command line prints the same words)."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SimulationWarning)
+        yield
+
+
+def end_stop_words(summary: dict) -> str:
+    """What a simulation that reached a leg's end stop did there, in one line."""
+    stop = summary["end_stop"]
+    lo, hi = stop["range_mm"]
+    over = -summary["end_stop_margin_mm"]
+    depth = (f", {over:.3g} mm through it (the simulated stops are stiff, not rigid)"
+             if over > 1e-6 else "")
+    return (f"leg {stop['leg']} reached its {stop['stop']} end stop at t = {stop['t_s']:.3f} s: "
+            f"stroke {stop['stroke_mm']:.4g} mm, the slide's range [{lo:.4g}, {hi:.4g}] mm"
+            f"{depth}; the motion was not tracked as planned")
+
+
+def simulation_warnings(result: "SimulationResult", bandwidth_given: bool) -> list[str]:
+    """What a simulation's result warns of, one line each: a PD loop too soft for the load or
+    above its stable bandwidth, too few control periods, the force limit or an end stop
+    reached, an unstable run or a lost track (``bandwidth_given``: the caller chose the
+    bandwidth)."""
+    from ..errors import option
+    from ..export import MIN_PERIODS
+
+    s = result.summary()
+    gains = result.gains
+    given = option(f"--bandwidth {gains.bandwidth:g} Hz", f"bandwidth={gains.bandwidth:g} Hz")
+    out = []
+    if not gains.holds_load:
+        why = (f"{given} gives" if bandwidth_given else
+               f"at {result.rate:g} Hz the sampled loop takes at most")
+        out.append(f"{why} a PD stiffness of {sig(gains.kp / 1e3, 3)} N/mm, below the "
+                   f"{sig(gains.load_stiffness / 1e3, 3)} N/mm by which the load softens the "
+                   "machine: the platform may tip over"
+                   + ("" if bandwidth_given else
+                      f"; a faster {option('--rate', 'rate')} holds it"))
+    if not gains.stable:
+        out.append(f"{given} is above the stable "
+                   f"{gains.stable_bandwidth:.3g} Hz for the machine's lightest joint-space mode "
+                   f"({gains.lightest_mass:.3g} kg) at {result.rate:g} Hz: the loop may "
+                   "oscillate or diverge")
+    # with fewer periods the simulated controller samples too coarsely to say how a real one
+    # (faster) would track the motion
+    periods = result.duration * result.rate
+    if periods < MIN_PERIODS:
+        out.append(f"the motion lasts {result.duration:.4g} s, {periods:.3g} control periods at "
+                   f"{result.rate:g} Hz (at most {1.0 / result.timestep:g} Hz: the "
+                   f"{result.timestep * 1e3:g} ms time step): too few to track it as a real "
+                   "controller would; read the errors as an upper bound")
+    if s["saturated"] and not result.diverged:
+        out.append(f"the commanded force reached the force limit ({s['force_limit_N']:g} N): "
+                   "the motion was not tracked as planned")
+    if s["reached_end_stop"] and not result.diverged:
+        out.append(end_stop_words(s))
+    if result.diverged:
+        out.append(f"the simulation went unstable and was stopped at t = {result.t[-1]:.3f} s")
+    elif s["lost_track"]:
+        out.append(f"the simulated platform left the plan, up to "
+                   f"{sig(s['max_position_error_mm'], 3)} mm and "
+                   f"{sig(s['max_angle_error_deg'], 3)} deg off (lost_track): the loop did not "
+                   "hold the machine on the motion (docs/simulate.md: gains)")
+    return out
 
 
 def simulate_sequence(solution, *, progress: Callable[[int, int, int], None] | None = None,
@@ -533,6 +623,9 @@ def simulate_sequence(solution, *, progress: Callable[[int, int, int], None] | N
     from ..config import stage_configs
     from ..sequences import OpenSequence, open_sequence
 
+    if progress is not None and not callable(progress):
+        raise UserError(f"progress must be a function progress(stage, done, total), got "
+                        f"{progress!r}")
     if isinstance(solution, SequenceSolution):
         member = "a sequence" if solution.index is None else f"sequence member {solution.index}"
         seq = open_sequence(member, solution.record())
