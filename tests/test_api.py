@@ -790,3 +790,27 @@ def test_a_plan_s_certified_and_history_are_copies(tmp_path):
             hp.simulate(knee, **bad)
     with pytest.raises(hp.UserError, match="write_simulation: result must be what "):
         hp.write_simulation(None, tmp_path / "sim")
+
+
+def test_encode_config_vectors_and_a_folder_say_what_is_wrong(tmp_path, capsys):
+    """A trial: encode() took a knot past the duration and decoded a longer motion without a
+    word; task.goal = [1e300, ...] was called "not finite" (the rule is a size cap); a folder
+    given as a pose file read "[Errno 21] Is a directory"."""
+    from hexaplan.cli import main
+    from hexaplan.config import default_config_text
+
+    layout = hp.make_layout(hp.load_config("pap"))
+    points = np.zeros((layout.n_free, 6))
+    knots = np.arange(1.0, layout.n_times)
+    assert hp.encode(layout, points, knots, float(layout.n_times))[-1] == layout.n_times
+    with pytest.raises(hp.UserError, match=r"knots must increase strictly inside \(0, duration"):
+        hp.encode(layout, points, knots, knots[-1] - 0.5)
+    with pytest.raises(hp.UserError, match=r"control_points must be \d+ free control points"):
+        hp.encode(layout, points[1:], knots, 9.0)
+    text = default_config_text()
+    huge = re.sub(r"(?m)^goal = \[[\d.]+", "goal = [1e300", text)
+    with pytest.raises(hp.UserError, match=r"task.goal must be a list of 6 finite numbers of at "
+                                           r"most 1e\+12 in magnitude"):
+        hp.parse_config(huge, "huge.toml")
+    assert main(["evaluate", "--poses", str(tmp_path)]) == 2
+    assert capsys.readouterr().err.strip().endswith("is a folder, not a pose trajectory file")

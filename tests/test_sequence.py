@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hexaplan import plan_sequence
 from hexaplan.cli import main
 from hexaplan.config import default_config_text, load_config, parse_config, stage_configs
 from hexaplan.optimize import pareto
@@ -551,6 +552,11 @@ def test_a_stage_s_refusal_names_the_stage_as_check_counts_them():
         validate_task(config, build_mechanism(config))
     assert str(info.value).startswith("seq.toml [stage 2 of 2: insertion]: stage 2's pose equals "
                                       "stage 1's pose: there is no motion to plan")
+    # the library says the same (it checked each stage alone, which called stage 1's pose
+    # "task.start")
+    with pytest.raises(UserError, match=r"^seq\.toml \[stage 2 of 2: insertion\]: stage 2's "
+                                        r"pose equals stage 1's pose"):
+        plan_sequence(config, generations=1)
     far = [80.0, 1040.0, -900.0, 4.36, -2.58, 3.24]            # 900 mm down: past every stroke
     config = parse_config(sequence_text().replace(f"pose = {WAY}", f"pose = {far}"), "seq.toml")
     with pytest.raises(UserError, match=r"^seq\.toml \[stage 1 of 2: pre-insertion\]: stage 1's "

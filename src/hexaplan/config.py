@@ -318,16 +318,20 @@ def _show(value: Any) -> str:
 
 
 def _is_number(value: Any) -> bool:
-    return (isinstance(value, (int, float)) and not isinstance(value, bool)
-            and abs(value) < 1e300 and math.isfinite(value))
+    return _is_real(value) and abs(value) < 1e300
+
+
+def _is_real(value: Any) -> bool:
+    """A finite int or float, of any size (a huge int too), not a bool."""
+    return (isinstance(value, int) and not isinstance(value, bool)) or (
+        isinstance(value, float) and math.isfinite(value))
 
 
 def _number(value, path, source, *, positive=False, nonnegative=False, lo=None, hi=None):
     expected = expected_number("positive" if positive else "nonnegative" if nonnegative
                                else "finite", value if isinstance(value, float) else None)
     if not _is_number(value):
-        real = isinstance(value, int) or (isinstance(value, float) and math.isfinite(value))
-        if real and not isinstance(value, bool):           # a number, only far too large
+        if _is_real(value):                                # a number, only far too large
             raise _fail(source, path, f"{expected} of at most {MAX_MAGNITUDE:g} in magnitude",
                         value)
         raise _fail(source, path, expected, value)
@@ -361,9 +365,11 @@ def _integer(value, path, source, *, lo=1, hi=None):
 
 def _vector(value, path, source, n, *, positive=False):
     expected = f"a list of {n} {'positive' if positive else 'finite'} numbers"
-    if (not isinstance(value, list) or len(value) != n
-            or not all(_is_number(v) and abs(v) <= MAX_MAGNITUDE for v in value)):
+    if not isinstance(value, list) or len(value) != n or not all(_is_real(v) for v in value):
         raise _fail(source, path, expected, value)
+    if not all(abs(v) <= MAX_MAGNITUDE for v in value):
+        # 1e300 is finite: say the rule it breaks
+        raise _fail(source, path, f"{expected} of at most {MAX_MAGNITUDE:g} in magnitude", value)
     if positive and any(v <= 0 for v in value):
         raise _fail(source, path, expected, value)
     return tuple(float(v) for v in value)
@@ -372,8 +378,10 @@ def _vector(value, path, source, n, *, positive=False):
 def _inertia3(value, path, source):
     expected = "a list of 3 non-negative numbers (kg m^2)"
     if not isinstance(value, list) or len(value) != 3 or not all(
-            _is_number(v) and 0 <= v <= MAX_MAGNITUDE for v in value):
+            _is_real(v) and 0 <= v for v in value):
         raise _fail(source, path, expected, value)
+    if not all(v <= MAX_MAGNITUDE for v in value):
+        raise _fail(source, path, f"{expected} of at most {MAX_MAGNITUDE:g}", value)
     return tuple(float(v) for v in value)
 
 

@@ -111,6 +111,8 @@ def _read(path: str | Path, what: str) -> tuple[list[str], np.ndarray]:
                     lines.append(reader.line_num)
     except FileNotFoundError:
         raise UserError(f"{path}: no such {what} file") from None
+    except IsADirectoryError:
+        raise UserError(f"{path}: is a folder, not a {what} file") from None
     except (OSError, UnicodeDecodeError, csv.Error) as exc:
         raise UserError(f"{path}: cannot read: {exc}") from None
     if rows and rows[0] and rows[0][0].lstrip().startswith(("{", "[")):

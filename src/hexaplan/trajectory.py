@@ -206,9 +206,25 @@ def make_spline(layout: Layout, free, knots, duration) -> Spline:
 
 def encode(layout: Layout, control_points, knots, duration) -> np.ndarray:
     """Decision vector ``(n_var,)`` from free control points ``(n_free, 6)``, interior knots
-    ``(n_times - 1,)`` and the duration (SI)."""
-    control_points = np.asarray(control_points, dtype=float).reshape(layout.n_free * 6)
-    return np.concatenate([control_points, np.asarray(knots, dtype=float).ravel(), [duration]])
+    ``(n_times - 1,)`` (increasing, inside ``(0, duration)``) and the duration (SI); any
+    other shape or order is a one-line :class:`~hexaplan.errors.UserError` (a knot past the
+    duration decoded silently to a longer motion)."""
+    from .errors import UserError
+
+    points = np.asarray(control_points, dtype=float)
+    if points.size != layout.n_free * 6:
+        raise UserError(f"control_points must be {layout.n_free} free control points of 6 "
+                        f"values ({layout.n_free}, 6), got shape {points.shape}")
+    knots = np.asarray(knots, dtype=float).ravel()
+    if len(knots) != layout.n_times - 1:
+        raise UserError(f"knots must be the {layout.n_times - 1} interior knots, got "
+                        f"{len(knots)}")
+    duration = float(duration)
+    times = np.concatenate([[0.0], knots, [duration]])
+    if not (np.isfinite(times).all() and np.all(np.diff(times) > 0)):
+        raise UserError(f"knots must increase strictly inside (0, duration = {duration:g} s), "
+                        f"got {knots.tolist()}")
+    return np.concatenate([points.reshape(-1), knots, [duration]])
 
 
 def _safe_divide(num, den):

@@ -150,7 +150,13 @@ def plan_sequence(config: Config, out_dir: str | Path | None = None, *, resume: 
     ``--resume`` continues the stage that was interrupted and redoes the later ones).
     ``progress`` receives the stages' records with ``"sequence_stage": k`` added.
     """
+    from ..mechanism import build_mechanism
+    from ..task import validate_task
+
     t0 = time.perf_counter()
+    # the whole sequence first, as check does: a stage's own check calls the way-pose it
+    # starts from "task.start" (a trial's refusal of stage 2 named the task's start)
+    validate_task(config, build_mechanism(config))
     n = len(config.task.stages)
     results: list = []
     try:
