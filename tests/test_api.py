@@ -790,6 +790,11 @@ def test_a_plan_s_certified_and_history_are_copies(tmp_path):
             hp.simulate(knee, **bad)
     with pytest.raises(hp.UserError, match="write_simulation: result must be what "):
         hp.write_simulation(None, tmp_path / "sim")
+    # a folder that cannot be made is said so, not blamed on the disk's free space
+    (tmp_path / "a-file").write_text("")
+    with pytest.raises(hp.UserError, match=r"a-file/x\.csv: cannot write: ") as info:
+        knee.export(tmp_path / "a-file" / "x.csv", rate=100)
+    assert "free on its disk" not in str(info.value)
 
 
 def test_encode_config_vectors_and_a_folder_say_what_is_wrong(tmp_path, capsys):

@@ -830,7 +830,7 @@ def test_cli_warns_when_the_motion_is_outside_its_limits(solution_file, capsys):
     err = capsys.readouterr().err
     assert re.search(r"warning: fast\.json is not within the limits of its own config, recorded "
                      r"in the file: "
-                     r"\w+ reaches [\d.]+ of its limit \(certified\); the simulation runs it "
+                     r"\w+ reaches [\d.]+ of its limit \(at a sample\); the simulation runs it "
                      r"anyway, but the machine must not", err), err
 
 

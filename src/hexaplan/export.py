@@ -78,8 +78,12 @@ def check_room(path: str | Path, rows: int, fmt: str) -> int:
     nothing written) when it exceeds the free space of the folder's disk."""
     import shutil
 
+    from .io import ensure_writable
     from .text import file_size
 
+    # a folder that cannot be made (under /proc) or written first: its "0 B free" was
+    # blamed on the disk's space
+    ensure_writable(path)
     size = estimated_size(rows, fmt) + HEADER_BYTES
     folder = Path(os.path.realpath(path)).parent          # a link loop: no RuntimeError
     while not folder.exists() and folder != folder.parent:

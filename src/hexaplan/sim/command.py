@@ -305,7 +305,14 @@ def _warn_if_outside_limits(problem, spline, what: str, limits: str) -> None:
     cert = certify_spline(problem, spline, what=what)
     if cert.passed:
         return
-    k = int(cert.bound.argmax())
-    print(f"hexaplan: warning: {what} is not within the limits of {limits}: "
-          f"{problem.names[k]} reaches {cert.bound[k]:.3f} of its limit (certified); the "
+    peaks = cert.evaluation.utilisation[0]
+    if float(peaks.max()) > 1.0:                 # a sample itself is past a limit
+        name, peak = cert.evaluation.worst()[0]
+        words = f"{name} reaches {peak:.4f} of its limit (at a sample)"
+    else:                                        # only the certified bound between samples
+        name, bound = cert.worst()
+        words = f"between samples {name} may reach {bound:.4f} of its limit (certified bound)"
+    # as export's refusal says it: plot's "reaches 22.356" and this "reaches 22.509 (certified)"
+    # read as two values of one peak, where the second is a bound on it
+    print(f"hexaplan: warning: {what} is not within the limits of {limits}: {words}; the "
           "simulation runs it anyway, but the machine must not", file=sys.stderr)
