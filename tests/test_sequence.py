@@ -619,6 +619,12 @@ def test_a_sequence_planned_chosen_saved_and_exported_in_python(tmp_path, capsys
     folder = result.save(tmp_path / "run", report=False)
     header, body = read_csv(folder / "front.csv")
     np.testing.assert_array_equal(body[:, :3], result.front)
+    # the summary's figures, from the result too (a trial: only a single move's had them)
+    summary = json.loads((folder / "summary.json").read_text())
+    assert result.hypervolume == summary["hypervolume"]
+    assert result.lower_bounds == summary["lower_bounds"]
+    assert {k: v.index for k, v in result.extremes.items()} == \
+        {k: v["index"] for k, v in summary["extremes"].items()}
     knee = result.select("knee")
     assert knee.objectives == dict(zip(("time_s", "energy_J", "max_jerk_mm_s3"),
                                        result.front[knee.index]))

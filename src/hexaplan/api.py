@@ -769,6 +769,29 @@ class SequencePlanResult:
     def stages(self) -> list[PlanResult]:
         return [PlanResult(run=r) for r in self.run.stages]
 
+    @property
+    def lower_bounds(self) -> dict:
+        """``time_s`` (the stages' floors and the dwells added up) and ``max_jerk_mm_s3`` (the
+        largest stage's) no whole sequence can beat, as ``summary.json`` has them."""
+        from .sequences import sequence_floors
+
+        return sequence_floors(self.run)
+
+    @property
+    def hypervolume(self) -> float:
+        """Of the whole sequences, in the box of ``summary.json`` (from the stages' boxes)."""
+        from .optimize.pareto import hypervolume
+        from .sequences import sequence_box
+
+        return hypervolume(self.front, sequence_box(self.run)) if len(self) else 0.0
+
+    @property
+    def extremes(self) -> dict[str, SequenceSolution]:
+        """``min_time``, ``min_energy``, ``min_jerk`` (and one per extra objective) members of
+        the whole sequences, as :attr:`PlanResult.extremes`."""
+        return {o.extreme: self.select(o.extreme.replace("_", "-"))
+                for o in self.run.objectives} if len(self) else {}
+
     def __len__(self) -> int:
         return len(self.run.F)
 

@@ -115,13 +115,11 @@ def write_sequence_run(result, out_dir: str | Path) -> dict:
         write_sequence_trajectory(out / "trajectories" / f"{name}.csv", sol, problems,
                                   trajectory_rate(F[i, 0]))
         files += [f"trajectories/{name}.json", f"trajectories/{name}.csv"]
-    t_floor = sum(s["lower_bounds"]["time_s"] for s in stage_info) + sum(result.dwell)
-    j_floor = max(s["lower_bounds"]["max_jerk_mm_s3"] for s in stage_info)
-    box = [_stages_box(o, k, result.stages, sum(result.dwell)) for k, o in enumerate(objectives)]
+    box = sequence_box(result)
     info = {"hexaplan": "plan", "kind": "sequence", "mechanism": result.config.mechanism.name,
             "stages": stage_info, "front_size": int(len(F)), "extremes": extremes,
             "hypervolume": hypervolume(F, box) if len(F) else 0.0, "hypervolume_box": box,
-            "lower_bounds": {"time_s": t_floor, "max_jerk_mm_s3": j_floor},
+            "lower_bounds": sequence_floors(result),
             "dwell_s": list(result.dwell), "timings_s": {k.replace("_s", ""): round(v, 3)
                                                          for k, v in result.timings.items()},
             "versions": versions(), "config_source": result.config.source,
@@ -133,6 +131,22 @@ def write_sequence_run(result, out_dir: str | Path) -> dict:
     stage_files = [f"{s['folder']}/manifest.json" for s in stage_info]
     write_manifest(out, files + stage_files + ["summary.json"], {"kind": "sequence"})
     return info
+
+
+def sequence_box(result) -> list[dict]:
+    """The hypervolume box of a planned sequence's whole motions, from its stages' boxes
+    (:func:`_stages_box`)."""
+    return [_stages_box(o, k, result.stages, sum(result.dwell))
+            for k, o in enumerate(result.objectives)]
+
+
+def sequence_floors(result) -> dict:
+    """No whole sequence is faster or smoother: ``time_s`` the stages' time floors and the
+    dwells added up, ``max_jerk_mm_s3`` the largest stage's jerk floor."""
+    from .units import MM
+
+    return {"time_s": sum(r.task.min_time for r in result.stages) + sum(result.dwell),
+            "max_jerk_mm_s3": max(r.task.min_jerk / MM for r in result.stages)}
 
 
 def _stages_box(objective, k: int, stages, dwell: float) -> dict:
