@@ -599,3 +599,19 @@ def test_a_malformed_solution_is_refused_before_the_task_is_checked(tmp_path, mo
                                 "duration": 6.0}), encoding="utf-8")
     opened = hexaplan.solutions.open_solution(good)
     assert len(checked) == 1 and opened.spline.duration[0] == 6.0
+
+
+def test_a_home_pose_outside_the_legs_hard_stops_is_noted():
+    """A trial's task.home had legs of 759 and 755 mm against an extended stop of 750 mm, its
+    start and goal inside the range: check said nothing, and the stroke was counted from a
+    pose the legs cannot take."""
+    from hexaplan.config import parse_config, shipped_config_text
+    from hexaplan.plausibility import config_notes
+
+    text = shipped_config_text("precision")
+    assert not [n for n in config_notes(parse_config(text, "p.toml")) if "task.home" in n]
+    moved = text.replace("home = [0.0, 100.0,", "home = [0.0, 109.0,").replace(
+        "leg_length = [96.0, 124.0]", "leg_length = [96.0, 117.5]")
+    notes = [n for n in config_notes(parse_config(moved, "p.toml")) if "task.home" in n]
+    assert len(notes) == 1 and re.match(r"task.home puts leg \d at 117\.\d+ mm, outside "
+                                        r"limits.leg_length \[96, 117\.5\] mm", notes[0]), notes

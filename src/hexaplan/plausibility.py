@@ -27,7 +27,8 @@ The rules are physical bounds with a wide margin, so that a real machine never t
 
 A task refused by :func:`hexaplan.task.validate_task` names these notes too: the mistake is
 then the likely cause. :func:`setting_notes` adds the valid settings that are probably not
-meant (a leg clearance limit on legs without a diameter).
+meant (a leg clearance limit on legs without a diameter), :func:`home_notes` a home pose
+outside the legs' hard stops.
 """
 
 from __future__ import annotations
@@ -37,7 +38,8 @@ import numpy as np
 from .config import Config
 from .text import sig
 
-__all__ = ["machine_notes", "unit_notes", "limit_notes", "setting_notes", "config_notes"]
+__all__ = ["machine_notes", "unit_notes", "limit_notes", "setting_notes", "home_notes",
+           "config_notes"]
 
 PLATFORM_REACH = 10.0
 """A platform's mass is taken to lie within this many joint radii of its centre of mass."""
@@ -408,7 +410,29 @@ def config_notes(config: Config, mechanism=None) -> list[str]:
     """What ``check`` prints and ``plan`` repeats: the likely unit mistakes
     (:func:`unit_notes`), then settings that are valid but probably not meant
     (:func:`setting_notes`)."""
-    return unit_notes(config, mechanism) + setting_notes(config)
+    return unit_notes(config, mechanism) + setting_notes(config) + home_notes(config)
+
+
+def home_notes(config: Config) -> list[str]:
+    """A home pose whose leg lengths lie outside ``limits.leg_length`` (the legs' hard
+    stops): the stroke is counted from a pose the machine cannot take, most likely a typo in
+    ``task.home`` or the range (a start and goal inside the range passed without a word)."""
+    span = config.limits.get("leg_length")
+    if span is None:
+        return []
+    from .kinematics import leg_lengths
+    from .mechanism import build_mechanism
+    from .units import MM, pose_to_si
+
+    lengths = leg_lengths(build_mechanism(config), pose_to_si(config.task.home)) / MM
+    lo, hi = (float(v) for v in span)
+    outside = [i for i, v in enumerate(lengths) if not lo <= v <= hi]
+    if not outside:
+        return []
+    i = outside[0]
+    return [f"task.home puts leg {i + 1} at {sig(lengths[i], 5)} mm, outside limits.leg_length "
+            f"[{lo:g}, {hi:g}] mm: the stroke is counted from a pose the legs cannot take; "
+            "check task.home and the range"]
 
 
 def setting_notes(config: Config) -> list[str]:
