@@ -16,6 +16,7 @@ never enters the dynamics.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from os import PathLike
 
 import numpy as np
 
@@ -139,12 +140,10 @@ def require_mechanism(mech, fn: str):
     ``fn``, which takes a :class:`Mechanism`: then a :class:`~hexaplan.errors.UserError` that
     says how to make one, or where the millimetre version is (an AttributeError named the
     config's missing ``euler``)."""
-    import os
+    if mech is None or isinstance(mech, (Config, str, PathLike)):
+        from .errors import UserError
+        from .mm import __all__ as in_mm
 
-    from .errors import UserError
-    from .mm import __all__ as in_mm
-
-    if mech is None or isinstance(mech, (Config, str, os.PathLike)):
         other = f", or hexaplan.mm.{fn}(config, ...) in mm and deg" if fn in in_mm else ""
         raise UserError(f"{fn} takes a Mechanism (SI: m, rad), got {type(mech).__name__}: "
                         f"make one with hexaplan.build_mechanism(config){other}")
