@@ -235,14 +235,11 @@ def _warn_few_periods(durations: list[float], rate: float, stages=None) -> None:
     sequence: its shortest stage's) lasts too few setpoint periods at ``rate``."""
     import warnings
 
-    from .export import few_periods_warning
-    from .text import printable
+    from .export import shortest_stage_warning
 
-    k = durations.index(min(durations))
-    warning = few_periods_warning(durations[k], rate)
+    warning = shortest_stage_warning(durations, rate, stages)
     if warning:
-        where = f"stage {k + 1} ({printable(stages[k])}): " if stages is not None else ""
-        warnings.warn(where + warning, UserWarning, stacklevel=3)
+        warnings.warn(warning, UserWarning, stacklevel=3)
 
 
 def _rate(rate) -> float:

@@ -1219,7 +1219,8 @@ def _evaluate_sequence(args, data) -> int:
 
 def cmd_export(args) -> int:
     from .certify import check_sample_count
-    from .export import check_setpoint_rate, file_format, few_periods_warning, write_setpoints
+    from .export import (check_setpoint_rate, file_format, few_periods_warning,
+                         shortest_stage_warning, write_setpoints)
 
     args.format = file_format(args.out, args.format)
     data = _sequence_data(args)
@@ -1235,12 +1236,10 @@ def cmd_export(args) -> int:
         print(f"{n} setpoints at {args.rate:g} Hz -> {out} ({file_size(out.stat().st_size)}; "
               "one continuous file: "
               f"{len(certs)} stages, each certified, at rest during its dwell)")
-        durations = [float(s.duration[0]) for s in seq.splines]
-        k = durations.index(min(durations))
-        warning = few_periods_warning(durations[k], args.rate)
-        if warning:                              # the shortest stage's motion decides
-            print(f"hexaplan: warning: stage {k + 1} ({printable(seq.names[k])}): {warning}",
-                  file=sys.stderr)
+        warning = shortest_stage_warning([float(s.duration[0]) for s in seq.splines],
+                                         args.rate, seq.names)
+        if warning:
+            print(f"hexaplan: warning: {warning}", file=sys.stderr)
         return 0
     opened = _solution(args)
     sol, config, problem, spline = opened.file, opened.config, opened.problem, opened.spline

@@ -57,6 +57,18 @@ MIN_PERIODS = 50
 a controller that interpolates between so few setpoints does not follow the planned shape."""
 
 
+def shortest_stage_warning(durations: list[float], rate: float, names=None) -> str | None:
+    """:func:`few_periods_warning` of the shortest of ``durations`` (a sequence's stages,
+    named by ``names``: its motion decides), prefixed with its stage; or None."""
+    from .text import printable
+
+    k = durations.index(min(durations))
+    warning = few_periods_warning(durations[k], rate)
+    if warning and names is not None:
+        return f"stage {k + 1} ({printable(names[k])}): {warning}"
+    return warning
+
+
 def few_periods_warning(duration: float, rate: float) -> str | None:
     """The warning for a motion of fewer than :data:`MIN_PERIODS` periods at ``rate``, or None."""
     periods = duration * rate

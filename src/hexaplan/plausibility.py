@@ -410,10 +410,10 @@ def config_notes(config: Config, mechanism=None) -> list[str]:
     """What ``check`` prints and ``plan`` repeats: the likely unit mistakes
     (:func:`unit_notes`), then settings that are valid but probably not meant
     (:func:`setting_notes`)."""
-    return unit_notes(config, mechanism) + setting_notes(config) + home_notes(config)
+    return unit_notes(config, mechanism) + setting_notes(config) + home_notes(config, mechanism)
 
 
-def home_notes(config: Config) -> list[str]:
+def home_notes(config: Config, mechanism=None) -> list[str]:
     """A home pose whose leg lengths lie outside ``limits.leg_length`` (the legs' hard
     stops): the stroke is counted from a pose the machine cannot take, most likely a typo in
     ``task.home`` or the range (a start and goal inside the range passed without a word)."""
@@ -424,7 +424,8 @@ def home_notes(config: Config) -> list[str]:
     from .mechanism import build_mechanism
     from .units import MM, pose_to_si
 
-    lengths = leg_lengths(build_mechanism(config), pose_to_si(config.task.home)) / MM
+    mech = mechanism if mechanism is not None else build_mechanism(config)
+    lengths = leg_lengths(mech, pose_to_si(config.task.home)) / MM
     lo, hi = (float(v) for v in span)
     outside = [i for i, v in enumerate(lengths) if not lo <= v <= hi]
     if not outside:

@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from contextlib import contextmanager
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Mapping
