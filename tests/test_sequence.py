@@ -645,6 +645,60 @@ def test_a_sequence_planned_chosen_saved_and_exported_in_python(tmp_path, capsys
     capsys.readouterr()
 
 
+def test_a_sequence_solution_is_judged_stage_by_stage_in_python(tmp_path, capsys):
+    """A sequence solution had no certify() or trajectory(), and a saved one could not be read
+    back in Python (load_solution refuses it): load_sequence reads it as hexaplan evaluate
+    does, its certificates are evaluate's, its trajectory evaluate's CSV, and each stage is a
+    Solution of its own stage's config."""
+    import hexaplan as hp
+    from hexaplan.errors import UserError
+
+    config = parse_config(with_time_bound(sequence_text(), 20.0), "seq.toml")
+    result = hp.plan_sequence(config, population=12, generations=2, refine=False)
+    knee = result.select("knee")
+    path = knee.save(tmp_path / "knee.json")
+    loaded = hp.load_sequence(path)
+    assert loaded.members == knee.members and loaded.index == knee.index
+    for name, value in knee.objectives.items():     # recomputed, to the summation's rounding
+        assert loaded.objectives[name] == pytest.approx(value, rel=1e-12), name
+    with pytest.raises(UserError, match="load_solution takes one move .hexaplan.load_sequence"):
+        hp.load_solution(path)
+    with pytest.raises(UserError, match="not a sequence solution .*hexaplan.load_solution"):
+        hp.load_sequence(result.stages[0][0].save(tmp_path / "single.json"))
+
+    # the certificates and the stages, on each stage's own limits
+    certs = loaded.certify()
+    assert [c.passed for c in certs] == [True, True]
+    stages = loaded.stages
+    limits = [cfg.limits for cfg in stage_configs(config)]
+    assert limits[0] != limits[1]                        # the insertion is slower
+    for k, (stage, cert) in enumerate(zip(stages, certs)):
+        assert stage.config.limits == limits[k]
+        assert stage.index == knee.members[k]
+        np.testing.assert_array_equal(stage.certify().bound, cert.bound)
+        assert stage.objectives["time_s"] == stage.duration
+    assert sum(s.duration for s in stages) + DWELL == pytest.approx(loaded.duration, rel=1e-14)
+    stages[1].export(tmp_path / "stage2.csv", rate=100)
+    assert "stage 2 (insertion)" in (tmp_path / "stage2.csv").read_text().split("\n", 1)[0]
+
+    # the whole trajectory is what hexaplan evaluate writes, dwell included
+    columns = loaded.trajectory(rate=50)
+    assert main(["evaluate", str(path), "--rate", "50", "--out", str(tmp_path / "k.csv")]) == 0
+    header, body = read_csv(tmp_path / "k.csv")
+    assert header == list(columns)
+    ours = np.column_stack(list(columns.values()))
+    np.testing.assert_allclose(ours, body, rtol=1e-8, atol=1e-9)     # the CSV's %.9g
+    assert ours[0, 0] == 0.0 and ours[-1, 0] == pytest.approx(loaded.duration, rel=1e-15)
+    capsys.readouterr()
+
+    # a rate past the sample cap is refused in one line, before anything is written
+    with pytest.raises(UserError, match=r"^knee\.json: the whole sequence, .* at rate 1e\+09 Hz"):
+        loaded.trajectory(rate=1e9)
+    assert main(["evaluate", str(path), "--rate", "1e9", "--out", str(tmp_path / "big.csv")]) == 2
+    assert "at --rate 1e+09 Hz, would need" in capsys.readouterr().err
+    assert not (tmp_path / "big.csv").exists()
+
+
 def test_a_signal_between_two_stages_names_the_kept_checkpoints(tmp_path, monkeypatch, capsys):
     """A signal after one stage was planned and before the next began said "interrupted before
     the first generation was complete; nothing to resume", though the first stage's checkpoint

@@ -32,7 +32,7 @@ _EXPORTS = {
     "Limits": "config", "Stage": "config", "TrajectorySettings": "config",
     "OptimizerSettings": "config", "Objectives": "config", "Reference": "config",
     "plan": "api", "make_config": "api", "limits": "api", "PlanResult": "api",
-    "Solution": "api", "load_solution": "api", "plan_sequence": "api",
+    "Solution": "api", "load_solution": "api", "load_sequence": "api", "plan_sequence": "api",
     "SequencePlanResult": "api", "SequenceSolution": "api",
     "Mechanism": "mechanism", "build_mechanism": "mechanism",
     "leg_lengths": "kinematics", "leg_motion": "kinematics", "jacobian": "kinematics",
@@ -70,7 +70,7 @@ def __dir__():
 
 __all__ = [
     "plan", "make_config", "limits", "PlanResult", "Solution", "load_solution",
-    "plan_sequence", "SequencePlanResult", "SequenceSolution",
+    "plan_sequence", "SequencePlanResult", "SequenceSolution", "load_sequence",
     "Machine", "Body", "Segment", "Task", "Limits", "Stage", "TrajectorySettings",
     "OptimizerSettings", "Objectives", "Reference",
     "Config", "load_config", "parse_config", "Mechanism", "build_mechanism",

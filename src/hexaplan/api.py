@@ -18,8 +18,10 @@ result equals the config loaded from the equivalent file).
 
 from __future__ import annotations
 
+import functools
 import math
 import os
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
@@ -397,8 +399,6 @@ class PlanResult:
         the run minimised it too), ``"knee"`` (the default) or ``"weights"`` with
         ``weights=(w_time, w_energy, w_jerk)``, one weight per objective (``weights=`` alone
         means ``by="weights"``; or ``by="weights=1,0,2"``); see :mod:`hexaplan.front`."""
-        import dataclasses
-
         member = self[_choose(self.front, by, weights, self.run.problem.objectives)]
         return dataclasses.replace(member, selected_by=_chosen_by(by, weights))
 
@@ -660,11 +660,68 @@ class SequenceSolution:
     members: tuple[int, ...] = ()
     index: int | None = None
     """Its index in the front of whole sequences."""
+    file: str | None = None
+    """The file it was read from (:func:`load_sequence`): :meth:`save` and :meth:`export`
+    do not write over it."""
 
     @property
     def duration(self) -> float:
         """The whole sequence's duration (s), dwells included."""
         return float(self.objectives["time_s"])
+
+    @functools.cached_property
+    def _sequence(self):
+        """The stages' problems and splines (:func:`hexaplan.sequences.open_sequence`)."""
+        from .sequences import open_sequence
+
+        return open_sequence(self._name, self.record_)
+
+    @functools.cached_property
+    def _certificates(self) -> tuple:
+        from .certify import certify_spline
+
+        seq = self._sequence
+        return tuple(certify_spline(p, sp, what=f"stage {k + 1} ({seq.names[k]})")
+                     for k, (p, sp) in enumerate(zip(seq.problems, seq.splines)))
+
+    @property
+    def stages(self) -> tuple[Solution, ...]:
+        """Each stage's motion as a :class:`Solution` on that stage's own config (the machine,
+        the stage's limits and time bounds, from the pose before it to its own), to certify,
+        sample, save or export one stage as a single move. Its ``objectives`` are the stage's
+        own on the certification's grid, its ``index`` its member of the stage's front."""
+        from .config import stage_configs
+
+        seq = self._sequence
+        out = []
+        for k, (cfg, problem, spline, cert) in enumerate(zip(
+                stage_configs(seq.config), seq.problems, seq.splines, self._certificates)):
+            rec = self.record_["sequence"][k]
+            member = rec.get("front_index")
+            out.append(Solution(
+                config=cfg, problem=problem, spline=spline,
+                objectives=dict(zip(problem.objective_names,
+                                    map(float, cert.evaluation.objectives_out[0]))),
+                index=member if isinstance(member, int) else None,
+                source=f"{self._name}: stage {k + 1} ({seq.names[k]})"))
+        return tuple(out)
+
+    def certify(self) -> list:
+        """Each stage's certificate (:class:`hexaplan.certify.Certificate`), in order, on its
+        stage's limits, as ``hexaplan evaluate`` judges a sequence; the sequence is certified
+        when every one passed."""
+        return list(self._certificates)
+
+    def trajectory(self, rate: float = 1000.0) -> dict[str, np.ndarray]:
+        """The whole sequence sampled at ``rate`` Hz (evenly over the whole, its ends
+        included), at rest at each way-pose during its dwell: the columns of the trajectory
+        CSV ``hexaplan evaluate`` writes of a sequence solution (``t_s`` from the start of
+        the first stage, ``x_mm`` ... ``condition_number``)."""
+        from .io import TRAJECTORY_COLUMNS
+        from .sequences import sequence_trajectory
+
+        rows = np.concatenate(list(sequence_trajectory(self._sequence, _rate(rate))))
+        return {name: rows[:, k] for k, name in enumerate(TRAJECTORY_COLUMNS)}
 
     def record(self) -> dict:
         """The sequence solution record as ``hexaplan select`` writes it for a sequence run:
@@ -677,20 +734,64 @@ class SequenceSolution:
         evaluate``, ``export`` and ``plot`` take it."""
         from .io import write_json
 
-        return write_json(_target(path), self.record())
+        return write_json(_target(path, self.file), self.record())
 
     def export(self, path: str | Path, rate: float, fmt: str | None = None) -> Path:
         """Certify every stage, then write the whole sequence's setpoints at ``rate`` Hz as one
         continuous file, at rest during each dwell (CSV, or JSON when ``fmt="json"`` or the
         path ends in ``.json``): what ``hexaplan export`` writes from the saved file."""
-        from .sequences import open_sequence, write_sequence_setpoints
+        from .sequences import write_sequence_setpoints
 
         rate, fmt = _rate(rate), _setpoint_format(path, fmt)
-        name = f"sequence {self.index}" if self.index is not None else "sequence"
-        seq = open_sequence(name, self.record())
-        write_sequence_setpoints(_target(path), seq, rate, fmt)
+        seq = self._sequence
+        write_sequence_setpoints(_target(path, self.file), seq, rate, fmt)
         _warn_few_periods([float(s.duration[0]) for s in seq.splines], rate, seq.names)
         return Path(path)
+
+    @property
+    def _name(self) -> str:
+        """How messages and export metadata name this sequence (its file's name, when read
+        from one)."""
+        if self.file is not None:
+            return Path(self.file).name
+        return f"sequence {self.index}" if self.index is not None else "sequence"
+
+
+def load_sequence(path: str | Path) -> SequenceSolution:
+    """A sequence solution file (``hexaplan select`` of a sequence's run folder, or
+    :meth:`SequenceSolution.save`) on the machine and the stages of the config it records, as
+    ``hexaplan evaluate`` judges it (a sequence takes no other config). Its ``objectives`` are
+    the whole sequence's own, from its stages' on the certification's grid (time and energy
+    summed, dwells added to the time; the jerk the largest), not the numbers the file states.
+
+    Raises
+    ------
+    hexaplan.UserError
+        When the file is missing, is not a sequence solution (:func:`load_solution` reads a
+        single move), or is malformed: its config missing or edited (the digest), a stage's
+        record out of shape, or fewer or more stages than its config has.
+    """
+    from .io import front_index, read_json
+    from .optimize.sequence import sequence_objectives
+    from .sequences import is_sequence_file, open_sequence
+
+    if not isinstance(path, (str, os.PathLike)):
+        raise UserError(f"a sequence solution is a file path, got {type(path).__name__} "
+                        f"{path!r}"[:200])
+    data = read_json(path, "no such solution file")
+    if not is_sequence_file(data):
+        raise UserError(f"{Path(path).name}: not a sequence solution (no \"sequence\" list); "
+                        "hexaplan.load_solution reads a single move")
+    seq = open_sequence(path, data)
+    members = tuple(int(r["front_index"]) if isinstance(r.get("front_index"), int) else -1
+                    for r in data["sequence"])
+    sol = SequenceSolution(config=seq.config, record_=data, members=members,
+                           index=front_index(data), file=str(path))
+    problem = seq.problems[0]
+    whole = sequence_objectives([c.evaluation.objectives_out[0] for c in sol._certificates],
+                                sum(seq.dwell), problem.objectives)
+    return dataclasses.replace(sol, objectives=dict(zip(problem.objective_names,
+                                                        map(float, whole))))
 
 
 def _folder(folder, name: str = "folder") -> Path | None:
@@ -805,7 +906,6 @@ class SequencePlanResult:
     def select(self, by: str | None = None, weights=None) -> SequenceSolution:
         """One member, chosen as :meth:`PlanResult.select` chooses (on the whole sequences'
         objectives)."""
-        import dataclasses
 
         member = self[_choose(self.front, by, weights, self.run.objectives)]
         return dataclasses.replace(member, record_=member.record_

@@ -451,8 +451,8 @@ def solution_from_dict(layout: Layout, data: Any, where: str) -> np.ndarray:
         raise UserError(f"{where}: a sequence solution; "
                         + option("this command works on one move (plot, simulate, evaluate "
                                  "and export take a sequence's stages)",
-                                 "load_solution takes one move (hexaplan evaluate judges a "
-                                 "sequence)")
+                                 "load_solution takes one move (hexaplan.load_sequence reads "
+                                 "a sequence)")
                         + ", or give a stage's own solution "
                         "(DIR/stages/NN-name/trajectories/*.json)")
     for key in ("control_points", "knots", "duration"):

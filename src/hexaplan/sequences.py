@@ -33,7 +33,7 @@ from typing import Iterator
 import numpy as np
 
 from .config import Config, config_digest, config_to_toml, stage_configs
-from .errors import UserError
+from .errors import UserError, option
 from .io import (atomic_writer, format_trajectory, read_json, solution_to_dict, trajectory_rows,
                  write_csv, write_json, TRAJECTORY_COLUMNS)
 from .mechanism import build_mechanism
@@ -43,8 +43,8 @@ from .text import counted
 from .trajectory import samples_at
 
 __all__ = ["write_sequence_run", "sequence_solution", "open_sequence", "OpenSequence",
-           "sequence_rows", "write_sequence_trajectory", "write_sequence_setpoints",
-           "is_sequence_file"]
+           "sequence_rows", "sequence_trajectory", "write_sequence_trajectory",
+           "write_sequence_setpoints", "is_sequence_file"]
 
 
 def _stage_problems(config: Config):
@@ -255,17 +255,34 @@ def sequence_rows(seq: OpenSequence, times: np.ndarray, rows_of) -> Iterator[np.
             yield rows[1:] if part.start > 0 else rows
 
 
+def sequence_trajectory(seq: OpenSequence, rate: float = 1000.0) -> Iterator[np.ndarray]:
+    """Blocks of rows of the whole sequence's trajectory (SPEC's trajectory columns) at
+    ``rate`` Hz or a little faster (evenly over the whole, its ends included), dwells
+    included; refused in one line, before anything is allocated, when it would need more
+    than :data:`hexaplan.certify.MAX_SAMPLES` samples (10 MHz over a sequence had asked numpy
+    for 29 GiB)."""
+    from .certify import MAX_SAMPLES
+
+    _, total = _segments(seq)
+    count = total * rate
+    if not np.isfinite(count) or count > MAX_SAMPLES:
+        raise UserError(f"{seq.where}: the whole sequence, {total:g} s at "
+                        f"{option('--rate', 'rate')} {rate:g} Hz, would need {count:.3g} "
+                        f"samples; at most {MAX_SAMPLES:.0e} are allowed")
+    times = np.linspace(0.0, total, max(int(np.ceil(count - 1e-9)) + 1, 2))
+    return sequence_rows(seq, times, lambda p, prof, t: trajectory_rows(p, prof))
+
+
 def write_sequence_trajectory(path: str | Path, sol: dict | OpenSequence, problems=None,
                               rate: float = 1000.0) -> int:
-    """The whole sequence's trajectory CSV (SPEC columns) at ``rate`` Hz, dwells included."""
+    """The whole sequence's trajectory CSV (SPEC columns) at ``rate`` Hz, dwells included
+    (:func:`sequence_trajectory`)."""
     seq = sol if isinstance(sol, OpenSequence) else open_sequence(path, sol)
-    _, total = _segments(seq)
-    n = max(int(np.ceil(total * rate - 1e-9)) + 1, 2)
-    times = np.linspace(0.0, total, n)
+    blocks = sequence_trajectory(seq, rate)
     count = 0
     with atomic_writer(path) as fh:
         fh.write(",".join(TRAJECTORY_COLUMNS) + "\n")
-        for rows in sequence_rows(seq, times, lambda p, prof, t: trajectory_rows(p, prof)):
+        for rows in blocks:
             fh.write(format_trajectory(rows))
             count += len(rows)
     return count

@@ -37,7 +37,8 @@ from ..progress import sequence_stage
 from ..text import printable
 from .run import FRONT_LIMIT, Interrupted, RunResult, plan
 
-__all__ = ["SequenceResult", "plan_sequence", "combine_fronts", "stage_folder", "PARTIAL_LIMIT"]
+__all__ = ["SequenceResult", "plan_sequence", "combine_fronts", "sequence_objectives",
+           "stage_folder", "PARTIAL_LIMIT"]
 
 PARTIAL_LIMIT = 2000
 """Partial sequences kept between two stages of the combination."""
@@ -55,6 +56,23 @@ def stage_folder(k: int, name: str) -> str:
     return f"stages/{k + 1:02d}-{slug[:STAGE_SLUG].strip('-') or 'stage'}"
 
 
+def _stage_rules(objectives) -> list:
+    """How each objective of a whole sequence follows from its stages' (numpy ufuncs, by
+    :meth:`~hexaplan.objectives.Objective.across_stages`): summed, or the largest."""
+    return [np.add if o.across_stages() == "sum" else np.maximum for o in objectives]
+
+
+def sequence_objectives(stage_values, dwell: float = 0.0, objectives=None) -> np.ndarray:
+    """The objectives (m,) of one whole sequence from its stages' ``(k, m)``, by the rules
+    :func:`combine_fronts` combines fronts with: time and energy summed, the time plus
+    ``dwell`` seconds (all the dwells), the jerk and the peak force the largest."""
+    objectives = tuple(objectives or make_objectives())
+    values = np.asarray(stage_values, dtype=float)
+    out = np.array([rule.reduce(values[:, c]) for c, rule in enumerate(_stage_rules(objectives))])
+    out[[o.name for o in objectives].index("time_s")] += dwell
+    return out
+
+
 def combine_fronts(fronts: list[np.ndarray], dwell: float = 0.0, limit: int = FRONT_LIMIT,
                    objectives=None) -> tuple[np.ndarray, np.ndarray]:
     """Combine stage fronts ``[(n_k, m)]`` (SI, the columns of ``objectives``; default time
@@ -68,7 +86,7 @@ def combine_fronts(fronts: list[np.ndarray], dwell: float = 0.0, limit: int = FR
     """
     objectives = tuple(objectives or make_objectives())
     log = tuple(o.log for o in objectives)
-    rules = [np.add if o.across_stages() == "sum" else np.maximum for o in objectives]
+    rules = _stage_rules(objectives)
     col = {o.name: k for k, o in enumerate(objectives)}
     t_col = col["time_s"]
     m = len(objectives)
