@@ -11,6 +11,7 @@ from __future__ import annotations
 import csv
 import json
 import re
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -611,7 +612,8 @@ def test_an_argument_of_the_call_is_named_as_the_caller_wrote_it(small_result, t
     assert "this command" not in str(info.value)
 
 
-def test_a_plan_into_an_earlier_runs_folder_clears_it_as_it_starts(saved_run, tmp_path):
+def test_a_plan_into_an_earlier_runs_folder_clears_it_as_it_starts(small_result, saved_run,
+                                                                  tmp_path):
     """plan(out=) of a folder that held a complete run, interrupted or never saved, left that
     run passing for complete beside the new checkpoint (a trial's select handed out its
     motion): as the command does, its outputs go as the run starts, with a warning, and its
@@ -623,8 +625,23 @@ def test_a_plan_into_an_earlier_runs_folder_clears_it_as_it_starts(saved_run, tm
     assert not (folder / "front.json").exists() and not (folder / "manifest.json").exists()
     assert (folder / "config.toml").read_text() == config
     assert (folder / "checkpoint.bin").is_file()
-    again.save(folder, report=False)
-    assert (folder / "manifest.json").is_file()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")             # its own folder: nothing to say
+        again.save(folder, report=False)
+    assert (folder / "manifest.json").is_file() and (folder / "checkpoint.bin").is_file()
+
+    # saving another run there (a trial's save removed the earlier run's selection without a
+    # word, and left its checkpoint, of another seed and population, beside the new front)
+    again.select("knee").save(folder / "selected-knee.json")
+    (folder / "notes.txt").write_text("mine")
+    with pytest.warns(UserWarning, match=r"run: held an earlier run, whose outputs save\(\) "
+                                         r"removes .* with its checkpoint; files of other "
+                                         r"names stay$"):
+        small_result.save(folder, report=False)
+    assert not (folder / "checkpoint.bin").exists()
+    assert not (folder / "selected-knee.json").exists()
+    assert (folder / "notes.txt").read_text() == "mine"
+    assert main(["select", str(folder), "--by", "knee", "--out", str(tmp_path / "k.json")]) == 0
 
 
 def test_malformed_arguments_of_the_lower_level_functions_are_named():

@@ -446,3 +446,88 @@ def test_a_goal_and_a_stroke_in_metres_are_named(tmp_path, capsys):
         shipped = load_config(name)
         assert not any("limits.stroke" in n for n in plausibility.limit_notes(
             shipped, build_mechanism(shipped)))
+
+
+def _in_metres(pose):
+    return tuple(v / 1000.0 if k < 3 else v for k, v in enumerate(pose))
+
+
+@pytest.mark.parametrize("name", [None, "precision", "simulator"])
+def test_a_task_typed_wholly_in_metres_is_named(tmp_path, capsys, name):
+    """A trial's task with its home, start and goal all in metres was refused for the static
+    force, and the note blamed the joints' layout (the platform in the base's plane is near a
+    singular pose); the note now asks about metres, and the shipped tasks get no such note.
+    A start alone in metres beside a home pose in mm is asked about in the refusal, and the
+    layout is not blamed beside it."""
+    from hexaplan.task import metres_task_hint
+
+    config = load_config(name)
+    assert metres_task_hint(config, build_mechanism(config)) == ""
+    task = config.task
+    whole = dataclasses.replace(config, task=dataclasses.replace(
+        task, home=_in_metres(task.home), start=_in_metres(task.start),
+        goal=_in_metres(task.goal)))
+    path = tmp_path / "whole.toml"
+    path.write_text(config_to_toml(whole))
+    assert main(["check", "--config", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "; note: are the task's positions in metres? poses are in mm " \
+        "and deg, and every one of them is within" in err, err
+    home = ", ".join(f"{v:g}" for v in task.home[:3])
+    assert f" would be {home} mm, where " in err and "joints' layout" not in err, err
+
+    start = dataclasses.replace(config, task=dataclasses.replace(
+        task, start=_in_metres(task.start)))
+    path.write_text(config_to_toml(start))
+    assert main(["check", "--config", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "are task.start's positions in metres?" in err and "joints' layout" not in err, err
+
+
+def test_a_leg_length_range_in_metres_is_named(tmp_path, capsys):
+    """A trial's leg_length = [0.118, 0.162] (metres) was refused as "the limit is [0.118,
+    0.162] mm (utilisation 6343.765)" with no word of the unit; the refusal now says what it
+    would be in mm, and a range the legs are merely outside of gets no such note."""
+    from hexaplan import plausibility
+
+    config = load_config("precision")
+    lo, hi = config.limits.get("leg_length")
+    metres = dataclasses.replace(config, limits=config.limits.replaced(
+        leg_length=(lo / 1000.0, hi / 1000.0)))
+    path = tmp_path / "legs.toml"
+    path.write_text(config_to_toml(metres))
+    assert main(["check", "--config", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and (f"; note: limits.leg_length = [{lo / 1000:g}, {hi / 1000:g}]: "
+                                     "leg lengths are in mm, and the legs are ") in err, err
+    assert f"[{lo / 1000:g}, {hi / 1000:g}] m would be [{lo:g}, {hi:g}] mm)" in err, err
+    assert not any("task.home puts" in n for n in plausibility.config_notes(metres))
+    short = dataclasses.replace(config, limits=config.limits.replaced(leg_length=(lo, lo + 1.0)))
+    assert not any("leg_length" in n for n in plausibility.limit_notes(
+        short, build_mechanism(short)))
+
+
+def test_a_pose_file_in_milliseconds_is_asked_about(tmp_path, capsys):
+    """A trial's pose file with its times in ms, a 500 s motion at ease within every limit on a
+    machine whose time bounds end at 2 s, was judged feasible without a word."""
+    import numpy as np
+
+    config = load_config("precision")
+    low, high = config.trajectory.time_bounds
+    span = low                              # s, within the bounds; in ms beyond them
+    assert span * 1000.0 > high
+    t = np.linspace(0.0, span, 11)
+    s = (t / span) ** 3 * (10 - 15 * t / span + 6 * (t / span) ** 2)
+    start, goal = np.array(config.task.start), np.array(config.task.goal)
+    poses = start + s[:, None] * (goal - start)
+    rows = ["t_s,x_mm,y_mm,z_mm,alpha_deg,beta_deg,gamma_deg"]
+    for scale, name in ((1.0, "s.csv"), (1000.0, "ms.csv")):
+        body = [",".join(repr(float(v)) for v in [ti * scale, *p]) for ti, p in zip(t, poses)]
+        (tmp_path / name).write_text("\n".join(rows + body) + "\n")
+        assert main(["evaluate", "--poses", str(tmp_path / name), "--config", "precision",
+                     "--out", str(tmp_path / f"{name}.out.csv")]) == 0
+        out = capsys.readouterr().out
+        assert ("are its times in ms?" in out) == (scale > 1.0), out
+    assert (f"note: ms.csv lasts {span * 1000:.6g} s, beyond the config's trajectory.time_bounds "
+            f"[{low:g}, {high:g}] s: are its times in ms? the t_s column is in s "
+            f"({span * 1000:.6g} ms would be {span:.6g} s)") in out, out

@@ -872,6 +872,14 @@ def test_cli_bad_input_exits_2_with_one_line(solution_file, tmp_path, capsys, ar
     assert not out.exists()
 
 
+def test_a_bandwidth_of_half_the_rate_is_refused_saying_below(solution_file, tmp_path, capsys):
+    """The refusal of 500 Hz at 1 kHz read "at most 500 Hz, got 500"."""
+    argv = ["simulate", str(solution_file), "--rate", "1000", "--quiet", "--bandwidth"]
+    assert main(argv + ["500", "--out", str(tmp_path / "a")]) == 2
+    assert capsys.readouterr().err.strip().endswith(
+        "the bandwidth must be below 500 Hz, half the controller rate (1000 Hz), got 500")
+
+
 def test_a_simulation_that_cannot_be_written_leaves_no_folder(solution_file, tmp_path, capsys,
                                                             monkeypatch):
     """A full disk left an empty simulation folder; a failed write now takes its folder and

@@ -329,6 +329,8 @@ class PlanResult:
     """
 
     run: Any = field(repr=False)
+    folder: Path | None = field(default=None, repr=False)
+    """The folder it was planned in (``plan(out=...)``), which holds its checkpoint."""
 
     @property
     def config(self) -> Config:
@@ -411,6 +413,7 @@ class PlanResult:
         folder = _folder(folder)
         records: dict = {}
         with _locked(folder, "hexaplan PlanResult.save()"):
+            _replacing(folder, self.folder)
             write_run(self.run, folder, records=records)
             if report and len(self):
                 from .report import build_report
@@ -543,7 +546,7 @@ def plan(config: Config | str | Path | None = None, *, out: str | Path | None = 
     with _locked(folder, "hexaplan.plan()"):
         result = PlanResult(run=run_plan(config, folder, resume=resume,
                                          progress=_clearing(folder, progress, resume=resume),
-                                         workers=workers))
+                                         workers=workers), folder=folder)
     if not len(result):
         _warn_nothing_found(result.run)
     return result
@@ -821,6 +824,33 @@ def _locked(folder: Path | None, what: str):
                    notice=lambda text: warnings.warn(text, UserWarning, stacklevel=4))
 
 
+def _replacing(folder: Path, own: Path | None) -> None:
+    """Before ``save`` writes a run into ``folder``: when the folder holds another run than
+    the one saved (not the ``out`` it was planned in), warn (:class:`UserWarning`), as
+    ``hexaplan plan`` notes it, that its outputs go, and remove its checkpoints (the top
+    folder's and its stage folders'), which a resume would have continued beside the new
+    front. A trial's ``save`` into an earlier run's folder removed its selections, setpoints
+    and figures without a word, and left its checkpoint of another seed and population."""
+    import warnings
+
+    from .rundir import holds_a_run
+
+    if own is not None and folder.resolve() == own.resolve():
+        return
+    if not folder.is_dir() or not holds_a_run(folder):
+        return
+    warnings.warn(f"{folder}: held an earlier run, whose outputs save() removes (its front, "
+                  "trajectories, figures, report, simulations and selections, with the "
+                  "setpoints written beside them) with its checkpoint; files of other names "
+                  "stay", UserWarning, stacklevel=3)
+    try:
+        for path in [folder / "checkpoint.bin", *folder.glob("stages/*/checkpoint.bin")]:
+            path.unlink(missing_ok=True)
+    except OSError as exc:
+        raise UserError(f"{folder}: cannot clear the earlier run's checkpoint: "
+                        f"{exc.strerror or exc}") from None
+
+
 def _target(path, source: str | None = None) -> Path:
     """``path``, refused as the command line refuses it: the file ``source`` a solution was
     read from, or a file a run folder's manifest lists (writing it would break that run)."""
@@ -850,6 +880,9 @@ class SequencePlanResult:
     """
 
     run: Any = field(repr=False)
+    folder: Path | None = field(default=None, repr=False)
+    """The folder it was planned in (``plan_sequence(out=...)``), which holds its stages'
+    checkpoints."""
 
     @property
     def config(self) -> Config:
@@ -922,6 +955,7 @@ class SequencePlanResult:
         _flag(report, "report")
         folder = _folder(folder)
         with _locked(folder, "hexaplan SequencePlanResult.save()"):
+            _replacing(folder, self.folder)
             write_sequence_run(self.run, folder)
             if report and len(self):
                 from .report import build_report, build_sequence_report
@@ -960,4 +994,4 @@ def plan_sequence(config: Config | str | Path | None = None, *, out: str | Path 
         return SequencePlanResult(run=run_sequence(
             config, folder, resume=resume,
             progress=_clearing(folder, progress, stages, resume=resume),
-            workers=workers))
+            workers=workers), folder=folder)

@@ -444,6 +444,13 @@ def _evaluate_measured(args) -> int:
         print(f"note: the positions of {printable(motion.source)} are all within "
               f"{sig(reach, 3)} mm of the base frame's origin and the machine's home pose is "
               f"{sig(home, 4)} mm from it: they look like metres, and the columns are mm")
+    low, high = config.trajectory.time_bounds
+    span = float(t[-1] - t[0])
+    if span > high and low <= span * 1e-3 <= high:
+        # a trial's file in ms was a 500 s motion, at ease within every limit, without a word
+        print(f"note: {printable(motion.source)} lasts {span:.6g} s, beyond the config's "
+              f"trajectory.time_bounds [{low:g}, {high:g}] s: are its times in ms? the t_s "
+              f"column is in s ({span:.6g} ms would be {span * 1e-3:.6g} s)")
     for line in _not_at_rest(problem, prof):
         print(f"note: {line}")
     if motion.derivs is None and not args.smooth:
@@ -614,6 +621,13 @@ def cmd_evaluate(args) -> int:
     from .io import write_trajectory
     from .trajectory import repeated_knot_words, sampling_words, uniform_samples
 
+    source = args.solution or args.poses or args.legs
+    if (args.out is not None and Path(args.out).suffix.lower() == ".json"
+            and not (source and Path(args.out).resolve() == Path(source).resolve())):
+        # a trial's --out e.json was written as CSV under that name (export's --out of a
+        # .json is JSON); the input itself is refused as such below
+        raise UserError(f"{args.out}: evaluate writes its trajectory table as CSV: give --out "
+                        "a .csv name (hexaplan export writes JSON setpoints)")
     if args.poses or args.legs:
         if args.solution:
             raise UserError("evaluate takes a SOLUTION.json or --poses/--legs, not both")

@@ -141,14 +141,22 @@ def unit_notes(config: Config, mechanism=None) -> list[str]:
     from .mechanism import build_mechanism
     from .units import pose_to_si
 
+    from .task import metres_reach, metres_task_hint
+
     mech = mechanism if mechanism is not None else build_mechanism(config)
     longest = float(np.max(leg_lengths(mech, pose_to_si(config.task.start))))
     machine = (machine_notes(config, longest if np.isfinite(longest) else 0.0)
                + gravity_notes(config, mech))
+    metres = metres_task_hint(config, mech)
+    # a start typed in metres beside a home pose in mm (its refusal asks) is near a singular
+    # pose too: the joints' layout is then not the likely cause (a trial got both readings)
+    in_metres = bool(metres) or metres_reach([config.task.start], config.task.home) is not None
     # a machine note (gravity in mm/s^2, joints in metres ...) explains a static force far
     # above the limit: the force limit's own note would then ask for a limit a thousand
     # times larger as well (a trial's gravity of 9810 got both)
-    return machine + angle_notes(config) + limit_notes(config, mech, kn=not machine)
+    return (machine + ([metres] if metres else []) + angle_notes(config)
+            + limit_notes(config, mech, kn=not machine and not in_metres,
+                          layout=not in_metres))
 
 
 CONE_LEAST_DEG = float(np.pi)
@@ -232,7 +240,8 @@ def _start_peak(config: Config, mechanism, loaded: bool = True, mass_scale: floa
     return float(np.max(np.abs(tau)))
 
 
-def limit_notes(config: Config, mechanism=None, kn: bool = True) -> list[str]:
+def limit_notes(config: Config, mechanism=None, kn: bool = True,
+                layout: bool = True) -> list[str]:
     """Limits whose value reads as one in another unit:
 
     * a joint-angle limit in degrees small enough to be one meant in radians
@@ -246,7 +255,10 @@ def limit_notes(config: Config, mechanism=None, kn: bool = True) -> list[str]:
       that would hold it read in kN (:data:`FORCE_SHORT`, with ``mechanism``): most likely
       one in kN (not with ``kn=False``: :func:`unit_notes` leaves it out when a note on the
       machine already explains the force); when the machine without its external load is
-      within the limit, whatever the excess, the note names the load instead.
+      within the limit, whatever the excess, the note names the load instead; and when the
+      start is near a singular pose, the note names the joints' layout (not with
+      ``layout=False``: a task typed in metres is the likelier cause, which
+      :func:`unit_notes` names instead).
     """
     notes = []
     lim = config.limits
@@ -267,6 +279,15 @@ def limit_notes(config: Config, mechanism=None, kn: bool = True) -> list[str]:
             notes.append(f"limits.stroke = {stroke:g}: strokes are in mm, so legs "
                          f"{sig(shortest, 4)} mm long at home may move {stroke:g} mm "
                          f"({stroke:g} m would be {stroke * 1e3:g} mm)")
+        span = _leg_range_in_metres(config, mechanism)
+        if span is not None:
+            lo, hi = span
+            short, long = (sig(v / 1e-3, 4) for v in (mechanism.stroke_zero.min(),
+                                                       mechanism.stroke_zero.max()))
+            notes.append(f"limits.leg_length = [{lo:g}, {hi:g}]: leg lengths are in mm, and "
+                         f"the legs are {short if short == long else f'{short} to {long}'} mm "
+                         f"long at home ([{lo:g}, {hi:g}] m would be [{lo * 1e3:g}, "
+                         f"{hi * 1e3:g}] mm)")
         peak, force = _start_peak(config, mechanism), float(lim.force)
         if np.isfinite(peak) and 0 < force and FORCE_SHORT * force < peak:
             kappa = _start_condition(config, mechanism)
@@ -275,10 +296,12 @@ def limit_notes(config: Config, mechanism=None, kn: bool = True) -> list[str]:
             elif kappa > NEAR_SINGULAR_START:
                 # the geometry, not the unit: near a singular pose small loads need large
                 # forces (a trial's two legs on the same joints read as a limit in kN)
-                notes.append(f"limits.force = {force:g}: the legs hold {peak:.4g} N at rest at "
-                             f"the start because it is near a singular pose (the scaled "
-                             f"Jacobian's condition number there is {kappa:.3g}): the joints' "
-                             f"layout, not the force limit, is the likely cause")
+                if layout:
+                    notes.append(f"limits.force = {force:g}: the legs hold {peak:.4g} N at rest at "
+                                 f"the start because it is near a singular pose (the "
+                                 f"scaled Jacobian's condition number there is {kappa:.3g}): "
+                                 f"the joints' layout, not the force limit, is the likely "
+                                 f"cause")
             elif any(mechanism.external_wrench) and _start_peak(config, mechanism, loaded=False) <= force:
                 # the external load, not the limit's unit: without it the legs hold the
                 # machine within the limit (a trial's external force 1000 times too large got
@@ -413,6 +436,19 @@ def config_notes(config: Config, mechanism=None) -> list[str]:
     return unit_notes(config, mechanism) + setting_notes(config) + home_notes(config, mechanism)
 
 
+def _leg_range_in_metres(config: Config, mechanism) -> tuple[float, float] | None:
+    """``limits.leg_length`` when it reads as a range typed in metres: every leg at home is
+    outside it and within it read in metres, a thousand times larger; else None."""
+    span = config.limits.get("leg_length")
+    if span is None:
+        return None
+    lo, hi = (float(v) for v in span)
+    home = mechanism.stroke_zero / 1e-3                                    # mm
+    if (home > hi).all() and ((lo * 1e3 <= home) & (home <= hi * 1e3)).all():
+        return lo, hi
+    return None
+
+
 def home_notes(config: Config, mechanism=None) -> list[str]:
     """A home pose whose leg lengths lie outside ``limits.leg_length`` (the legs' hard
     stops): the stroke is counted from a pose the machine cannot take, most likely a typo in
@@ -428,7 +464,7 @@ def home_notes(config: Config, mechanism=None) -> list[str]:
     lengths = leg_lengths(mech, pose_to_si(config.task.home)) / MM
     lo, hi = (float(v) for v in span)
     outside = [i for i, v in enumerate(lengths) if not lo <= v <= hi]
-    if not outside:
+    if not outside or _leg_range_in_metres(config, mech) is not None:    # limit_notes says it
         return []
     i = outside[0]
     return [f"task.home puts leg {i + 1} at {sig(lengths[i], 5)} mm, outside limits.leg_length "

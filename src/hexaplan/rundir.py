@@ -33,7 +33,7 @@ from .errors import UserError, option
 from .io import read_json, write_json
 
 __all__ = ["RunLock", "write_manifest", "check_complete", "clear_manifest", "clear_run",
-           "MANIFEST", "LOCK", "RUN_FILES", "RUN_FOLDERS", "refuse_overwrite"]
+           "holds_a_run", "MANIFEST", "LOCK", "RUN_FILES", "RUN_FOLDERS", "refuse_overwrite"]
 
 MANIFEST = "manifest.json"
 LOCK = ".hexaplan.lock"
@@ -195,7 +195,7 @@ def clear_run(folder: str | Path, stages: list[str] | None = None,
     import shutil
 
     folder = Path(folder)
-    earlier = _holds_a_run(folder)
+    earlier = holds_a_run(folder)
     listed = _listed(folder)
     clear_manifest(folder)
     try:
@@ -237,7 +237,7 @@ def clear_run(folder: str | Path, stages: list[str] | None = None,
     return True
 
 
-def _holds_a_run(folder: Path) -> bool:
+def holds_a_run(folder: Path) -> bool:
     """Whether ``folder`` holds a hexaplan run, complete or not: its manifest, its checkpoint,
     or a ``summary.json`` or ``front.json`` that hexaplan wrote (a file of one of those names
     that is not hexaplan's makes no run: nothing of the folder is removed for it)."""

@@ -50,7 +50,7 @@ from .errors import UserError
 from .kinematics import jacobian, leg_lengths
 from .mechanism import Mechanism, require_mechanism
 from .units import MM, pose_to_si
-from .text import apart, exact, sig
+from .text import apart, beside, exact, sig
 
 __all__ = ["TaskReport", "analyse_task", "rest_to_rest_time", "validate_task", "validate_machine",
            "hypervolume_box", "straight_path", "static_profile", "PATH_SAMPLES"]
@@ -177,6 +177,49 @@ def _metres_hint(pose, home, name: str) -> str:
     mm = ", ".join(f"{1000.0 * v:g}" for v in pose[:3])
     return (f"; are {name}'s positions in metres? poses are in mm and deg ({xyz} m would "
             f"be {mm} mm; the home pose is {sig(home_reach, 4)} mm from the origin)")
+
+
+def metres_task_hint(config: Config, mech: Mechanism) -> str:
+    """``"are the task's positions in metres? ..."`` when the whole task (home, start and goal:
+    every pose of it) lies within :data:`METRES_REACH` of the joints' distance from the origin
+    and the home pose's positions read in metres, a thousand times larger, would leave the
+    machine far better conditioned (:data:`METRES_BETTER`; a task typed wholly in metres sits
+    the platform in the base's plane, where the legs lie flat) or hold it at rest within the
+    force limit that it exceeds as given; else ``""``. (A task in metres beside a home pose in
+    mm is :func:`metres_reach`'s.)"""
+
+    poses = np.array([config.task.home, config.task.start, config.task.goal]
+                     + [st.pose for st in config.task.stages], dtype=float)
+    joints = np.concatenate([mech.base, mech.platform]) / MM
+    scale = float(np.linalg.norm(joints, axis=1).max())
+    if not np.abs(poses[:, :3]).max() < METRES_REACH * scale:
+        return ""
+    home = poses[0].copy()
+    read = home.copy()
+    read[:3] *= 1e3
+    with np.errstate(all="ignore"):
+        kappa = [float(condition_numbers(static_profile(mech, pose_to_si(p)[None]), mech)[0].max())
+                 for p in (home, read)]
+        force = [float(np.abs(static_forces(mech, pose_to_si(p))).max()) for p in (home, read)]
+    kappa = [k if np.isfinite(k) else np.inf for k in kappa]
+    limit = float(config.limits.force)
+    held = not force[0] <= limit and force[1] <= limit
+    if not (kappa[1] * METRES_BETTER < kappa[0] or held):
+        return ""
+    xyz = ", ".join(f"{v:g}" for v in home[:3])
+    mm = ", ".join(f"{1000.0 * v:g}" for v in home[:3])
+    return (f"are the task's positions in metres? poses are in mm and deg, and every one of "
+            f"them is within {sig(np.abs(poses[:, :3]).max(), 3)} mm of the origin, where the "
+            f"joints are up to {scale:.4g} mm from it (the home pose's {xyz} m would be "
+            f"{mm} mm, where " + (f"the legs hold the machine with {force[1]:.4g} N at "
+                                  f"most, within the {limit:g} N limit" if held else
+                                  f"the scaled Jacobian's condition number is {kappa[1]:.3g} "
+                                  f"instead of {kappa[0]:.3g}") + ")")
+
+
+METRES_BETTER = 10.0
+""":func:`metres_task_hint` asks when reading the home pose in metres divides its condition
+number by more than this."""
 
 
 STATIC_COMPILED = 4096
@@ -432,6 +475,8 @@ def _validate_move(config: Config, mech: Mechanism, bounds_key: str = "trajector
                             f"(Jacobian condition number {sv[0] / max(sv[-1], 1e-300):.3g})")
         if label == "home":
             continue
+        # a pose typed in metres beside a home pose in mm: every refusal of it asks
+        hint = _metres_hint(getattr(config.task, label), config.task.home, name)
         stroke = np.abs(lengths - mech.stroke_zero) / MM
         worst = int(np.argmax(stroke))
         # within ON_LIMIT of a limit, either side, is on it (below); beyond it, the refusal
@@ -439,10 +484,11 @@ def _validate_move(config: Config, mech: Mechanism, bounds_key: str = "trajector
         if stroke[worst] > lim.stroke * (1.0 + ON_LIMIT):
             raise UserError(f"{src}: {name} needs {apart(stroke[worst], lim.stroke)} mm of "
                             f"stroke on leg {worst + 1}; the limit is {exact(lim.stroke)} mm"
-                            + _metres_hint(getattr(config.task, label), config.task.home, name))
+                            + hint)
         if stroke[worst] >= lim.stroke * (1.0 - ON_LIMIT):
             raise _on_limit(src, name, f"leg {worst + 1} at its full stroke "
-                                        f"({stroke[worst]:.10g} mm of {exact(lim.stroke)})")
+                                        f"({beside(stroke[worst], lim.stroke)} mm of "
+                                        f"{exact(lim.stroke)})")
         tau = static_forces(mech, pose)
         if not np.isfinite(tau).all():
             raise UserError(f"{src}: {name}: the static actuator forces are not finite "
@@ -452,10 +498,11 @@ def _validate_move(config: Config, mech: Mechanism, bounds_key: str = "trajector
             raise UserError(f"{src}: {name} needs a static force of "
                             f"{apart(abs(tau[k]), lim.force, 6, 'g')} N on actuator {k + 1}, "
                             f"{apart(100 * abs(tau[k]) / lim.force, 100.0)}% of the force "
-                            f"limit {exact(lim.force)} N")
+                            f"limit {exact(lim.force)} N" + hint)
         if abs(tau[k]) >= lim.force * (1.0 - ON_LIMIT):
             raise _on_limit(src, name, f"actuator {k + 1} at the force limit "
-                                        f"({abs(tau[k]):.10g} N of {exact(lim.force)}) at rest")
+                                        f"({beside(abs(tau[k]), lim.force)} N of "
+                                        f"{exact(lim.force)}) at rest")
         prof = static_profile(mech, pose[None])
         for c in geometric:
             if c.key == "stroke":
@@ -476,7 +523,7 @@ def _validate_move(config: Config, mech: Mechanism, bounds_key: str = "trajector
                 text = apart(value, nearest_limit(c, value), 4, "g")
                 raise UserError(f"{src}: {name}: {c.label} of {which} is {text} "
                                 f"{c.unit}".rstrip() + f"; the limit is {_limit_text(c)} "
-                                f"(utilisation {apart(r[j], 1.0, 3)})")
+                                f"(utilisation {apart(r[j], 1.0, 3)})" + hint)
     home = pose_to_si(config.task.home)
     start, goal = pose_to_si(config.task.start), pose_to_si(config.task.goal)
     _assembly_mode(config, mech, straight_path(start, goal), home, names)

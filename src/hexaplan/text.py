@@ -105,6 +105,13 @@ def exact(value: float) -> str:
     return short if float(short) == value else repr(float(value))
 
 
+def beside(value: float, limit: float) -> str:
+    """``value`` to 10 significant digits, or to as many as :func:`exact` gives ``limit`` when
+    that takes more: a value on a limit of 16 digits is not shown to 10 beside it."""
+    digits = len(exact(limit).lstrip("-").split("e")[0].replace(".", "").lstrip("0"))
+    return f"{value:.{max(10, digits)}g}"
+
+
 def printable(text: str) -> str:
     """``text`` with control characters (ANSI escapes, newlines, ...) shown escaped, so that
     a name or a value echoed to a terminal cannot drive it."""

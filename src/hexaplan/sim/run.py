@@ -392,8 +392,8 @@ def simulate(solution, spline: Spline | None = None, *, controller: str = "feedf
     if f_bw >= 0.5 * rate_used:
         # a sampled loop cannot act above half its rate (a trial's 1e308 Hz gave infinite
         # gains, and NaN forces)
-        raise UserError(f"the bandwidth must be below half the controller rate ({rate_used:g} "
-                        f"Hz): at most {0.5 * rate_used:g} Hz, got {f_bw:g}")
+        raise UserError(f"the bandwidth must be below {0.5 * rate_used:g} Hz, half the "
+                        f"controller rate ({rate_used:g} Hz), got {f_bw:g}")
     tf = float(spline.duration[0])
     if period > tf:
         raise UserError(f"the controller rate {rate:g} Hz gives a period of {period:g} s, longer "
