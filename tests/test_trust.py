@@ -554,6 +554,14 @@ def test_silly_rates_and_empty_outputs_are_refused(run_folder, tmp_path, capsys)
         code = main(argv)
         out = capsys.readouterr()
         assert code == 2 and out.out == "" and "is a file, not a folder" in out.err, (argv, out)
+    # a link to nothing is named as one (it was "a file"; a plan said only "File exists")
+    (tmp_path / "dl").symlink_to(tmp_path / "gone" / "deeper")
+    link = f"{tmp_path / 'dl'} is a link to {tmp_path / 'gone' / 'deeper'}, which does not exist"
+    one_line_error(capsys, main(["export", sol, "--rate", "100", "--out",
+                                 str(tmp_path / "dl" / "x.csv")]), link)
+    one_line_error(capsys, main(["plan", "--out", str(tmp_path / "dl")] + SMALL),
+                   f"cannot create the run folder: {link}")
+    assert not (tmp_path / "gone").exists()
 
 
 def test_a_solution_whose_config_was_edited_or_lost_its_digest_is_refused(run_folder, tmp_path,

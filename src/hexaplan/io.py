@@ -60,6 +60,18 @@ def _umask() -> int:
     return mask
 
 
+def blocked_folder(folder: Path) -> str | None:
+    """Why ``folder`` cannot be made, for the first of it and its parents in the way: ``"dl is
+    a link to tgt, which does not exist"`` or ``"x is a file, not a folder"``; None when none
+    is (a link to nothing is no file: "dl is a file" sent a trial looking for one)."""
+    chain = [folder, *folder.parents]
+    dangling = next((p for p in chain if p.is_symlink() and not p.exists()), None)
+    if dangling is not None:
+        return f"{dangling} is a link to {os.readlink(dangling)}, which does not exist"
+    blocker = next((p for p in chain if p.exists() and not p.is_dir()), None)
+    return None if blocker is None else f"{blocker} is a file, not a folder"
+
+
 def _temporary_beside(path: Path) -> tuple[int, str]:
     """A new temporary file in ``path``'s folder (made if needed): ``(fd, name)``; a
     one-line UserError naming ``path`` when the folder cannot be made or written."""
@@ -67,9 +79,8 @@ def _temporary_beside(path: Path) -> tuple[int, str]:
         path.parent.mkdir(parents=True, exist_ok=True)
         return tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     except (FileExistsError, NotADirectoryError):
-        blocker = next((p for p in [path.parent, *path.parent.parents]
-                        if p.exists() and not p.is_dir()), path.parent)
-        raise UserError(f"{path}: cannot write: {blocker} is a file, not a folder") from None
+        why = blocked_folder(path.parent) or f"{path.parent} is a file, not a folder"
+        raise UserError(f"{path}: cannot write: {why}") from None
     except OSError as exc:
         raise UserError(f"{path}: cannot write: {exc.strerror or exc}") from None
 

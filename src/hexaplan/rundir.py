@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import Callable
 
 from .errors import UserError, option
-from .io import read_json, write_json
+from .io import blocked_folder, read_json, write_json
 
 __all__ = ["RunLock", "write_manifest", "check_complete", "clear_manifest", "clear_run",
            "holds_a_run", "MANIFEST", "LOCK", "RUN_FILES", "RUN_FOLDERS", "refuse_overwrite"]
@@ -92,7 +92,7 @@ class RunLock:
             self.folder.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise UserError(f"{self.folder}: cannot create the run folder: "
-                            f"{exc.strerror or exc}") from None
+                            f"{blocked_folder(self.folder) or exc.strerror or exc}") from None
         try:
             fd = os.open(self.folder / LOCK, os.O_RDWR | os.O_CREAT, 0o644)
         except OSError as exc:                  # out of inodes, a read-only folder
