@@ -1228,7 +1228,8 @@ def test_an_out_folder_that_cannot_be_created_is_named_so(tmp_path, capsys):
     assert main(["plan", "--out", str(out), "--population", "8", "--generations", "1",
                  "--quiet"]) == 2
     assert capsys.readouterr().err.strip() == (f"hexaplan: error: {out}: cannot create the run "
-                                               "folder: Not a directory")
+                                               f"folder: {tmp_path / 'afile'} is a file, not a "
+                                               "folder")
 
 
 def test_a_long_motions_trajectory_table_is_capped_not_gigabytes(tmp_path, monkeypatch):
