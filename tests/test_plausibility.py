@@ -340,6 +340,13 @@ def test_a_joint_angle_limit_in_radians_is_named(tmp_path, capsys):
      "in 0.1 ms (0.01 m/s would be 10 mm/s)"),
     ("precision", "force", 0.08, "of the force limit 0.08 N", "limits.force = 0.08: forces are "
      "in N, and the legs hold 10.01 N at rest at the start (0.08 kN would be 80 N)"),
+    # a trial's acceleration in m/s^2 was refused by the time floor alone
+    ("precision", "acceleration", 0.1, "needs at least", "limits.acceleration = 0.1: rate "
+     "limits are in mm/s^2, so a leg would need 1000 mm, 33.3 times its 30 mm from one end of "
+     "its stroke to the other, to reach its 10 mm/s velocity limit and stop (0.1 m/s^2 would "
+     "be 100 mm/s^2)"),
+    (None, "acceleration", 0.02, "needs at least", "limits.acceleration = 0.02: rate limits "
+     "are in mm/s^2, so a leg would need 11250 mm, 22.5 times its 500 mm"),
 ])
 def test_a_rate_limit_in_m_s_and_a_force_limit_in_kn_are_named(tmp_path, capsys, machine, limit,
                                                                value, refusal, note):

@@ -174,6 +174,13 @@ less than this (s): ``velocity = 0.05`` beside ``acceleration = 500`` is reached
 where 50 mm/s takes 0.1 s (a small machine's full stroke at 0.05 mm/s takes well under an
 hour, so :data:`SLOWEST_STROKE_S` alone missed it)."""
 
+LONGEST_REACH = 10.0
+"""``limit_notes`` notes an acceleration limit under which reaching the velocity limit and
+stopping again takes more than this many times a leg's travel from one end of its stroke to
+the other: most likely one in m/s^2 (``acceleration = 0.2`` beside 50 mm/s and a 20 mm
+stroke: 12.5 m, 312 times; the shipped machines need 0.02 to 0.05 of their travel, so their
+limits typed in m/s^2 would need 20 to 50 times)."""
+
 STROKE_LEAST = 1e-3
 """``limit_notes`` notes a stroke limit below this fraction of the shortest leg at home: a
 stroke typed in metres (``stroke = 0.025`` on legs of 300 mm; the precision stage's 15 mm
@@ -249,6 +256,9 @@ def limit_notes(config: Config, mechanism=None, kn: bool = True,
     * a velocity limit at which a leg would take more than an hour over its stroke
       (:data:`SLOWEST_STROKE_S`), or that the acceleration limit reaches from rest in under a
       millisecond (:data:`QUICKEST_REACH_S`): most likely one in m/s;
+    * an acceleration limit under which a leg would reach its velocity limit and stop again
+      only over ten times its whole stroke's travel (:data:`LONGEST_REACH`): most likely
+      one in m/s^2;
     * a stroke limit below a thousandth of the shortest leg at home (:data:`STROKE_LEAST`,
       with ``mechanism``): most likely one in metres;
     * a force limit that the static force at the task's start exceeds ten times over and
@@ -273,9 +283,19 @@ def limit_notes(config: Config, mechanism=None, kn: bool = True,
                      f"mm/s^3), so the {acceleration:g} mm/s^2 acceleration limit would reach "
                      f"it from rest in {velocity / acceleration * 1e3:.3g} ms ({velocity:g} m/s "
                      f"would be {velocity * 1e3:g} mm/s)")
+    reach = velocity ** 2 / acceleration if 0 < acceleration else 0.0     # mm, up and down
+    shortest = (float(np.min(mechanism.stroke_zero)) / 1e-3 if mechanism is not None
+                else 0.0)                                                  # mm at home
+    stroke_in_metres = 0 < stroke < STROKE_LEAST * shortest
+    if 0 < stroke and reach > LONGEST_REACH * 2 * stroke and not stroke_in_metres:
+        # a trial's acceleration = 0.2 (m/s^2, or g) was refused by the time floor alone
+        notes.append(f"limits.acceleration = {acceleration:g}: rate limits are in mm/s^2, so a "
+                     f"leg would need {sig(reach, 3)} mm, {sig(reach / (2 * stroke), 3)} times its "
+                     f"{2 * stroke:g} mm from one end of its stroke to the other, to reach its "
+                     f"{velocity:g} mm/s velocity limit and stop ({acceleration:g} m/s^2 would be "
+                     f"{acceleration * 1e3:g} mm/s^2)")
     if mechanism is not None:
-        shortest = float(np.min(mechanism.stroke_zero)) / 1e-3            # mm at home
-        if 0 < stroke < STROKE_LEAST * shortest:
+        if stroke_in_metres:
             notes.append(f"limits.stroke = {stroke:g}: strokes are in mm, so legs "
                          f"{sig(shortest, 4)} mm long at home may move {stroke:g} mm "
                          f"({stroke:g} m would be {stroke * 1e3:g} mm)")
