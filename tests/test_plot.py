@@ -651,3 +651,24 @@ def test_the_slower_speed_suggested_is_below_the_one_given():
         assert duration / speed < SHORT_VIDEO
         slower = slower_speed(duration)
         assert slower < speed and duration / slower >= SHORT_VIDEO, (duration, speed, slower)
+
+
+def test_characters_the_fonts_lack_are_drawn_without_a_warning_each(tmp_path):
+    """A trial's stage named in Chinese with an emoji printed 33 lines of matplotlib's
+    "Glyph ... missing from font(s)" warnings, with their source paths, for one report."""
+    import warnings
+
+    from hexaplan.report.figures import _render
+    from hexaplan.report.style import new_figure
+
+    def draw():
+        fig = new_figure((4, 3))
+        fig.suptitle("接近 \U0001F680 stage")
+        fig.add_subplot(1, 1, 1).set_title("插入")
+        return fig
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        written = _render("glyphs", draw, tmp_path, stamp="stage 1 of 1: 接近")
+    assert [p.name for p in written] == ["glyphs.png", "glyphs.svg"]
+    assert not [w for w in caught if "Glyph" in str(w.message)], [str(w.message) for w in caught]

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -405,7 +406,7 @@ def test_the_library_simulates_a_sequence_stage_by_stage(planned, capsys):
 
 
 @pytest.mark.slow
-def test_simulate_runs_a_selected_sequence_stage_by_stage(planned, capsys):
+def test_simulate_runs_a_selected_sequence_stage_by_stage(planned, capsys, monkeypatch):
     """A selected sequence was refused by simulate, whose hint pointed at the stages' own
     extremes (not the motions the sequence uses). Each stage's motion is now simulated on
     the sequence's machine, with its own limits, into its own folder."""
@@ -425,6 +426,24 @@ def test_simulate_runs_a_selected_sequence_stage_by_stage(planned, capsys):
         (sims / name / "simulation.json").write_text("{}")
         (sims / name / "simulation.csv").write_text("t_s\n0\n")
         (sims / name / "tracking.png").write_bytes(b"\x89PNG\r\n\x1a\n")
+    earlier = {p: p.read_bytes() for p in sims.rglob("*") if p.is_file()}
+    # interrupted as stage 2's figure is drawn (a trial's Ctrl-C then left the folder empty):
+    # the earlier simulation stays whole
+    import hexaplan.sim.output as sim_output
+
+    real, drawn = sim_output.tracking_png, []
+
+    def interrupted(result):
+        drawn.append(1)
+        if len(drawn) == 2:
+            raise KeyboardInterrupt
+        return real(result)
+
+    monkeypatch.setattr(sim_output, "tracking_png", interrupted)
+    assert main(["simulate", str(chosen), "--rate", "200", "--settle", "0", "--quiet"]) == 130
+    assert {p: p.read_bytes() for p in sims.rglob("*") if p.is_file()} == earlier
+    monkeypatch.undo()
+    capsys.readouterr()
     assert main(["simulate", str(chosen), "--rate", "200", "--settle", "0", "--quiet",
                  "--model-out", str(folder / "m.xml")]) == 0
     text, err = capsys.readouterr()
@@ -635,6 +654,8 @@ def test_a_sequence_planned_chosen_saved_and_exported_in_python(tmp_path, capsys
     for a, b in zip(ours["sequence"], theirs["sequence"]):
         assert (a["name"], a["front_index"], a["control_points"], a["knots"], a["duration"]) == \
             (b["name"], b["front_index"], b["control_points"], b["knots"], b["duration"])
+        # to the last digit (a trial: the saved file's were the run's, off in the last ones)
+        assert a["certified_utilisation"] == b["certified_utilisation"]
     assert ours["front_index"] == theirs["front_index"] and ours["objectives"] == theirs["objectives"]
     knee.export(tmp_path / "api.csv", rate=100)
     assert main(["export", str(path), "--rate", "100", "--out", str(tmp_path / "cli.csv")]) == 0
@@ -680,6 +701,11 @@ def test_a_sequence_solution_is_judged_stage_by_stage_in_python(tmp_path, capsys
     assert sum(s.duration for s in stages) + DWELL == pytest.approx(loaded.duration, rel=1e-14)
     stages[1].export(tmp_path / "stage2.csv", rate=100)
     assert "stage 2 (insertion)" in (tmp_path / "stage2.csv").read_text().split("\n", 1)[0]
+    # a setpoint period between the stages' durations is refused naming the shorter stage
+    durations = [s.duration for s in stages]
+    short = int(np.argmin(durations))
+    with pytest.raises(UserError, match=rf"^stage {short + 1} \("):
+        loaded.export(tmp_path / "slow.csv", rate=2.0 / sum(durations))
 
     # the whole trajectory is what hexaplan evaluate writes, dwell included
     columns = loaded.trajectory(rate=50)
@@ -690,6 +716,30 @@ def test_a_sequence_solution_is_judged_stage_by_stage_in_python(tmp_path, capsys
     np.testing.assert_allclose(ours, body, rtol=1e-8, atol=1e-9)     # the CSV's %.9g
     assert ours[0, 0] == 0.0 and ours[-1, 0] == pytest.approx(loaded.duration, rel=1e-15)
     capsys.readouterr()
+
+    # a stage beyond its limits says where and when, as a single move's evaluate does
+    quick = json.loads(path.read_text())
+    stage = quick["sequence"][1]
+    stage["duration"] /= 4
+    stage["knots"] = [t / 4 for t in stage["knots"]]
+    (tmp_path / "quick.json").write_text(json.dumps(quick))
+    assert main(["evaluate", str(tmp_path / "quick.json"), "--out", str(tmp_path / "q.csv")]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    at = next(i for i, line in enumerate(lines) if line.startswith("stage 2 (insertion):"))
+    assert "INFEASIBLE" in lines[at] and lines[at + 1].startswith("  exceeded      "), lines
+    assert re.search(r"of the limit, on leg \d at t = ", lines[at + 1]), lines
+
+    # a stage record's name and dwell are its config's: an edited one is refused, not ignored
+    for key, value in (("dwell", 3.0), ("name", "other")):
+        edited = json.loads(path.read_text())
+        edited["sequence"][0][key] = value
+        (tmp_path / "edited.json").write_text(json.dumps(edited))
+        words = (rf"^edited\.json: sequence\[0\]\.{key} is {re.escape(repr(value))}, but its "
+                 rf"config's stage 1 has {key} ")
+        with pytest.raises(UserError, match=words):
+            hp.load_sequence(tmp_path / "edited.json")
+        assert main(["evaluate", str(tmp_path / "edited.json")]) == 2
+        assert re.search(words[1:], capsys.readouterr().err)
 
     # a rate past the sample cap is refused in one line, before anything is written
     with pytest.raises(UserError, match=r"^knee\.json: the whole sequence, .* at rate 1e\+09 Hz"):
@@ -831,3 +881,118 @@ def test_a_stage_s_figures_and_report_name_their_stage(planned, tmp_path):
     assert "stage 2 of 2: insertion" in svg
     assert "<title>hexaplan run report — PAP: 6-UPU cabin assembly platform, stage 2 of 2: " \
         "insertion</title>" in render_html(second, [])
+
+
+def test_a_resume_refused_by_a_later_stage_s_checkpoint_leaves_the_run_as_it_was(planned,
+                                                                                 tmp_path,
+                                                                                 capsys):
+    """A trial: --resume with a later stage's limits changed was refused by that stage's
+    checkpoint only once its turn came, after the finished run's front, trajectories and the
+    earlier stages' outputs had been removed. Every stage's checkpoint is checked first."""
+    import shutil
+
+    _, out = planned
+    copy = Path(shutil.copytree(out, tmp_path / "run"))
+    before = sorted(str(p.relative_to(copy)) for p in copy.rglob("*"))
+    cfg = tmp_path / "changed.toml"
+    cfg.write_text(with_time_bound(sequence_text(), 20.0).replace(
+        f"velocity = {SLOW}", f"velocity = {SLOW + 1}"))
+    assert main(["plan", "--config", str(cfg), "--out", str(copy), "--population", "16",
+                 "--generations", "3", "--quiet", "--resume"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "02-insertion/checkpoint.bin: checkpoint belongs to a " \
+        "different run (limits.velocity:" in err, err
+    assert sorted(str(p.relative_to(copy)) for p in copy.rglob("*")) == before
+    assert main(["select", str(copy), "--by", "knee", "--out", str(tmp_path / "k.json")]) == 0
+
+
+def test_a_sampled_motion_is_not_judged_on_a_sequence_whose_stages_set_limits(tmp_path, capsys):
+    """A trial's insertion, at three times its stage's velocity limit, was judged within every
+    limit on the sequence's [limits] (evaluate --poses with a sequence config): a file's
+    samples name no stage, so such a config is refused, naming the stage."""
+    cfg = tmp_path / "seq.toml"
+    cfg.write_text(sequence_text())
+    rows = ["t_s,x_mm,y_mm,z_mm,alpha_deg,beta_deg,gamma_deg"]
+    for k in range(11):
+        s = k / 10
+        pose = [w + s * s * (3 - 2 * s) * (g - w) for w, g in zip(WAY, GOAL)]
+        rows.append(",".join(repr(float(v)) for v in [2.0 * s, *pose]))
+    (tmp_path / "ins.csv").write_text("\n".join(rows) + "\n")
+    argv = ["evaluate", "--poses", str(tmp_path / "ins.csv"), "--out", str(tmp_path / "x.csv")]
+    assert main(argv + ["--config", str(cfg)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.endswith(
+        "seq.toml: a sequence whose stage 2 (insertion) sets its own limits; a sampled motion is "
+        "judged on one set of limits: give --config a single move's config, such as a stage's "
+        "own (SEQDIR/stages/NN-name/config.toml)\n"), err
+    assert not (tmp_path / "x.csv").exists()
+    same = sequence_text().replace(f"limits = {{velocity = {SLOW}, acceleration = 8.0}}\n", "")
+    cfg.write_text(same)                   # stages without limits of their own: the same limits
+    assert main(argv + ["--config", str(cfg)]) == 0
+    capsys.readouterr()
+
+
+def test_select_and_report_check_every_stage_folder_first(planned, tmp_path, capsys):
+    """A trial: a sequence folder whose last stage's front.csv was changed was selected from
+    without a word, and report drew the first stages again before it refused the last.
+    Both now check every stage folder as they check a single move's, before any work."""
+    import shutil
+
+    _, out = planned
+    copy = Path(shutil.copytree(out, tmp_path / "run"))
+    table = copy / "stages" / "02-insertion" / "front.csv"
+    table.write_text(table.read_text().replace(",", ", ", 1))
+    changed = (f"{copy}/stages/02-insertion: the run folder is incomplete or was changed: "
+               "front.csv has changed")
+    assert main(["select", str(copy), "--by", "knee", "--out", str(tmp_path / "k.json")]) == 2
+    assert capsys.readouterr().err.strip() == f"hexaplan: error: {changed}"
+    assert not (tmp_path / "k.json").exists()
+    assert main(["report", str(copy), "--quiet"]) == 2
+    assert capsys.readouterr().err.strip() == f"hexaplan: error: {changed}"
+    assert not (copy / "stages" / "01-pre-insertion" / "figures").exists()
+
+
+def test_a_stage_with_no_feasible_motion_is_named_with_its_reason(tmp_path, capsys):
+    """A trial's sequence with an impossible last stage said only "stages without a front:
+    insert; see .../summary.json", and plan_sequence returned an empty result without a word:
+    both now say what stopped the stage, as a single move's plan does."""
+    import warnings
+
+    import hexaplan as hp
+
+    # the insertion within 0.2 % of its 5.661 s floor: a tiny search finds no such motion
+    text = sequence_text().replace(f"limits = {{velocity = {SLOW}, acceleration = 8.0}}",
+                                   f"limits = {{velocity = {SLOW}, acceleration = 8.0}}\n"
+                                   "time_bounds = [5.67, 5.7]")
+    cfg = tmp_path / "hard.toml"
+    cfg.write_text(text)
+    argv = ["--population", "12", "--generations", "2", "--no-refine", "--quiet", "--no-report"]
+    assert main(["plan", "--config", str(cfg), "--out", str(tmp_path / "run")] + argv) == 3
+    err = capsys.readouterr().err
+    why = re.search(r"no feasible sequence found: (stage 2 \(insertion\): the least-violating "
+                    r"candidates exceed \w+ \(utilisation [^)]+\)); see ", err)
+    assert why and "stage 1" not in err, err
+    # the crowded knots' note names the stage's own bounds (it named trajectory.time_bounds)
+    assert "hexaplan: note: stage 2's time_bounds = [5.67, 5.7] bounds every time value" in err
+    assert main(["check", "--config", str(cfg)]) == 0
+    assert "  note: stage 2's time_bounds = [5.67, 5.7] bounds" in capsys.readouterr().out
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["nothing_feasible"]["why"] == why.group(1)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = hp.plan_sequence(cfg, population=12, generations=2, refine=False)
+    assert len(result) == 0
+    assert f"no feasible sequence found: {why.group(1)}" in [str(w.message) for w in caught]
+
+
+def test_an_empty_stage_name_is_the_default_and_too_many_stages_are_counted():
+    """A trial: name = "" was taken and printed as "stage 1 ()", and 101 stages were refused
+    as "got '101 stages'"."""
+    from hexaplan.errors import UserError
+
+    blank = sequence_text().replace('name = "pre-insertion"', 'name = "  "')
+    assert [s.name for s in parse_config(blank, "s.toml").task.stages] == ["stage 1", "insertion"]
+    many = sequence_text() + "".join(f"\n[[task.stages]]\npose = {GOAL}\n" for _ in range(49))
+    with pytest.raises(UserError, match=r"^s\.toml: task\.stages must be at most 50 stages, "
+                                        r"got 51$"):
+        parse_config(many, "s.toml")

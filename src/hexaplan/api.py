@@ -729,8 +729,16 @@ class SequenceSolution:
     def record(self) -> dict:
         """The sequence solution record as ``hexaplan select`` writes it for a sequence run:
         each stage's motion, front index and certified utilisations, the objectives of the
-        whole sequence, its config."""
-        return dict(self.record_)
+        whole sequence, its config. The certified utilisations are those of each stage's
+        motion as the record gives it (:meth:`certify`), as ``select`` certifies them: the
+        run's own, of its motion before the record's rounding to interface units, differed
+        in their last digits."""
+        out = dict(self.record_)
+        seq = self._sequence
+        out["sequence"] = [dict(rec, certified_utilisation=dict(zip(p.names, map(float, c.bound))))
+                           for rec, p, c in zip(out["sequence"], seq.problems,
+                                                self._certificates)]
+        return out
 
     def save(self, path: str | Path) -> Path:
         """Write the sequence solution JSON (:meth:`record`), atomically; ``hexaplan
@@ -991,7 +999,16 @@ def plan_sequence(config: Config | str | Path | None = None, *, out: str | Path 
     folder = _folder(out, "out")
     stages = [stage_folder(k, s.name) for k, s in enumerate(config.task.stages)]
     with _locked(folder, "hexaplan.plan_sequence()"):
-        return SequencePlanResult(run=run_sequence(
+        result = SequencePlanResult(run=run_sequence(
             config, folder, resume=resume,
             progress=_clearing(folder, progress, stages, resume=resume),
             workers=workers), folder=folder)
+    if not len(result):
+        import warnings
+
+        from .sequences import nothing_found_words
+
+        # what hexaplan plan says of it (an empty result was silent in Python)
+        warnings.warn(f"no feasible sequence found: {nothing_found_words(result.run)}",
+                      UserWarning, stacklevel=2)
+    return result

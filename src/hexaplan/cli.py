@@ -155,7 +155,7 @@ def cmd_check(args) -> int:
                   + (f"; limits overridden: {', '.join(f'{a} = {b}' for a, b in st.limits)}"
                      if st.limits else "")
                   + (f"; time bounds {_bounds_text(st.time_bounds)}" if st.time_bounds else ""))
-            _check_task(cfg, mech, args)
+            _check_task(cfg, mech, args, _bounds_key(k, st))
     else:
         _check_task(config, mech, args)
     from .plausibility import config_notes
@@ -187,8 +187,9 @@ def _share(u: float) -> str:
     return apart(100 * u, 100.0) + "%" if abs(u) >= 1e-3 else f"{100 * u:.2g}%"
 
 
-def _check_task(config, mech, args) -> None:
-    """The demands of one single-move task, printed."""
+def _check_task(config, mech, args, bounds_key: str = "trajectory.time_bounds") -> None:
+    """The demands of one single-move task, printed (``bounds_key``: where its time bounds
+    were set)."""
     import numpy as np
 
     from .constraints import CONSTRAINT_TYPES
@@ -263,7 +264,7 @@ def _check_task(config, mech, args) -> None:
               "may find nothing feasible (a longer trajectory.time_bounds leaves room)")
     from .plausibility import time_bound_notes
 
-    for note in time_bound_notes(config, rep.min_time):
+    for note in time_bound_notes(config, rep.min_time, bounds_key):
         print(f"  note: {printable(note)}")
     print(f"lower bound on max leg jerk within {rep.max_duration:g} s: "
           f"{sig(rep.min_jerk / MM, 3)} mm/s^3 (32 * {sig(rep.travel.max() / MM, 5)} / "
@@ -273,6 +274,12 @@ def _check_task(config, mech, args) -> None:
 
         for line in workspace_report(config, mech, args):
             print(line)
+
+
+def _bounds_key(k: int, stage) -> str:
+    """Where stage ``k``'s time bounds are set: its own ``time_bounds``, or the sequence's
+    (a trial's note named trajectory.time_bounds for a stage's own)."""
+    return f"stage {k + 1}'s time_bounds" if stage.time_bounds else "trajectory.time_bounds"
 
 
 def _time_bound_notes(config) -> list[str]:
@@ -288,8 +295,12 @@ def _time_bound_notes(config) -> list[str]:
         configs = stage_configs(config) if config.is_sequence else [config]
         notes = []
         for k, cfg in enumerate(configs):
-            lead = f"stage {k + 1}: " if config.is_sequence else ""
-            notes += [lead + n for n in time_bound_notes(cfg, analyse_task(cfg, mech).min_time)]
+            lead, key = "", "trajectory.time_bounds"
+            if config.is_sequence:
+                key = _bounds_key(k, config.task.stages[k])
+                lead = "" if key.startswith("stage") else f"stage {k + 1}: "
+            notes += [lead + n for n in time_bound_notes(cfg, analyse_task(cfg, mech).min_time,
+                                                         key)]
         return notes
     except UserError:
         return []
@@ -378,6 +389,16 @@ def _evaluate_measured(args) -> int:
     from .units import MM
 
     config, mech = _load(args, task=False)
+    own = [f"{k + 1} ({printable(st.name)})" for k, st in enumerate(config.task.stages)
+           if st.limits]
+    if own:
+        # a trial's insertion at three times its stage's velocity limit was judged within
+        # every limit, on the sequence's [limits]: a file's samples name no stage
+        words = (f"stage {own[0]} sets its" if len(own) == 1
+                 else f"stages {', '.join(own)} set their")
+        raise UserError(f"{config.source}: a sequence whose {words} own limits; a sampled "
+                        "motion is judged on one set of limits: give --config a single move's "
+                        "config, such as a stage's own (SEQDIR/stages/NN-name/config.toml)")
     problem = make_problem(config, mech)
     path = args.poses or args.legs
     motion = read_pose_csv(path) if args.poses else read_leg_csv(path, mech)
@@ -664,14 +685,23 @@ def cmd_evaluate(args) -> int:
         print(f"note: the motion lasts {sig(duration, 6)} s, outside the config's "
               f"trajectory.time_bounds [{low:g}, {high:g}] s, which bound the "
               "search only: it is judged on the machine's limits")
-    if float(cert.evaluation.utilisation[0].max()) > 1.0:
-        from .profile import sample_profile
-
-        grid = uniform_samples(spline, min(1000.0, WHERE_SAMPLES / max(duration, 1e-9)), 2)
-        for line in _exceeded_where(problem, sample_profile(problem.machine, spline, grid),
-                                    grid.t[0], cert.evaluation.utilisation[0]):
-            print(f"  exceeded      {line}")
+    _print_exceeded(problem, spline, cert)
     return 0
+
+
+def _print_exceeded(problem, spline, cert, indent: str = "  ") -> None:
+    """Where and when a motion that its certificate's samples find beyond a limit exceeds it:
+    each limit's ``exceeded`` line, on a grid of at most :data:`WHERE_SAMPLES`."""
+    if not float(cert.evaluation.utilisation[0].max()) > 1.0:
+        return
+    from .profile import sample_profile
+    from .trajectory import uniform_samples
+
+    duration = float(spline.duration[0])
+    grid = uniform_samples(spline, min(1000.0, WHERE_SAMPLES / max(duration, 1e-9)), 2)
+    for line in _exceeded_where(problem, sample_profile(problem.machine, spline, grid),
+                                grid.t[0], cert.evaluation.utilisation[0]):
+        print(f"{indent}exceeded      {line}")
 
 
 WHERE_SAMPLES = 200_000
@@ -891,9 +921,9 @@ def _plan_sequence(args, out: Path, config, hook) -> int:
                     # a full disk: each stage's checkpoint (written whole) holds its search
                     raise _unwritten(exc, out, "the stages' checkpoints") from None
                 if result.empty:
-                    empty = ", ".join(info["nothing_feasible"]["stages_without_front"]) or "none"
-                    print(f"hexaplan: no feasible sequence found: stages without a front: "
-                          f"{printable(empty)}; see {out}/stages/*/summary.json", file=sys.stderr)
+                    print(f"hexaplan: no feasible sequence found: "
+                          f"{info['nothing_feasible']['why']}; see {out}/stages/*/summary.json",
+                          file=sys.stderr)
                     return NOTHING_FEASIBLE
                 if not args.no_report:
                     for k, name in enumerate(names):
@@ -1172,6 +1202,7 @@ def _select_sequence(args, out_dir: Path, front: list, config, objectives, kind,
     from .mechanism import build_mechanism
     from .optimize.sequence import stage_folder
     from .problem import make_problem
+    from .rundir import check_complete
     from .trajectory import decode
 
     names = [o.name for o in objectives]
@@ -1181,9 +1212,14 @@ def _select_sequence(args, out_dir: Path, front: list, config, objectives, kind,
     if not isinstance(members, list) or len(members) != len(config.task.stages):
         raise UserError(f"{out_dir / 'front.json'}[{i}]: members must list one index per stage")
     mech = build_mechanism(config)
+    folders = [out_dir / stage_folder(k, st.name) for k, st in enumerate(config.task.stages)]
+    for folder in folders:
+        # each stage's folder is checked as a single move's is (a changed stage's front or
+        # config was read without a word, or refused as an infeasible member)
+        check_complete(folder)
     stages = []
-    for k, (st, cfg, m) in enumerate(zip(config.task.stages, stage_configs(config), members)):
-        folder = out_dir / stage_folder(k, st.name)
+    for k, (st, cfg, m, folder) in enumerate(zip(config.task.stages, stage_configs(config),
+                                                 members, folders)):
         stage_front = read_json(folder / "front.json")
         if not isinstance(stage_front, list) or not isinstance(m, int) or not 0 <= m < len(stage_front):
             raise UserError(f"{folder / 'front.json'}: has no member {m}")
@@ -1226,6 +1262,7 @@ def _evaluate_sequence(args, data) -> int:
         ok &= cert.passed
         print(f"stage {k + 1} ({printable(seq.names[k])}): {sig(float(sp.duration[0]), 6)} s, "
               f"then {sig(seq.dwell[k], 4)} s at rest; {_status(cert)}")
+        _print_exceeded(p, sp, cert)           # where and when, as for a single move
     print(f"sequence        {sig(seq.duration, 6)} s; "
           + ("feasible (every stage certified)" if ok else "NOT feasible (a stage is not certified)"))
     return 0
@@ -1338,13 +1375,17 @@ def _report_locked(args, out: Path) -> int:
     if isinstance(summary, dict) and summary.get("kind") == "sequence":
         # a sequence's figures and reports are its stages', then the whole sequences'
         stages = summary.get("stages", [])
-        for k, stage in enumerate(stages):
+        folders = []
+        for stage in stages:
             name = str(stage.get("folder", "")) if isinstance(stage, dict) else ""
             if not name.startswith("stages/") or ".." in Path(name).parts:
                 raise UserError(f"{out}/summary.json: a stage folder must be under stages/, "
                                 f"got {printable(repr(name))}")
-            folder = out / name
-            check_complete(folder)
+            # every stage checked before any is drawn: a changed third stage was refused
+            # after the first two's reports had been drawn again
+            check_complete(out / name)
+            folders.append(out / name)
+        for k, (stage, folder) in enumerate(zip(stages, folders)):
             written = _report_with_progress(
                 lambda progress: build_report(folder, progress=progress), args.quiet,
                 label=sequence_stage(k, str(stage.get("name", "")), len(stages)))

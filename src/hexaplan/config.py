@@ -499,7 +499,7 @@ def _stages(value, path, source):
     if not isinstance(value, list) or not value or not all(isinstance(v, dict) for v in value):
         raise _fail(source, path, "a list of [[task.stages]] tables", value)
     if len(value) > 50:
-        raise _fail(source, path, "at most 50 stages", f"{len(value)} stages")
+        raise _fail(source, path, "at most 50 stages", len(value))
     limits_schema = _schema()["limits"]
     out = []
     for k, raw in enumerate(value):
@@ -534,12 +534,18 @@ def _stage(raw: dict, k: int, where: str, source: str, limits_schema: dict) -> "
         clean.append((key, limits_schema[key][0](v, f"{where}.limits.{key}", source)))
     return Stage(
         pose=_pose(raw["pose"], f"{where}.pose", source),
-        name=_string(raw.get("name", f"stage {k + 1}"), f"{where}.name", source),
+        # an empty name is no name: "stage N" (a trial's name = "" printed "stage 1 ()")
+        name=_stage_name(_string(raw.get("name", ""), f"{where}.name", source), k),
         dwell=_number(raw.get("dwell", 0.0), f"{where}.dwell", source, nonnegative=True,
                       hi=1e6),
         limits=tuple(clean),
         time_bounds=(_time_bounds(raw["time_bounds"], f"{where}.time_bounds", source)
                      if "time_bounds" in raw else None))
+
+
+def _stage_name(name: str, k: int) -> str:
+    """A stage's name, or ``"stage N"`` when it has none (an empty or blank one too)."""
+    return name if name.strip() else f"stage {k + 1}"
 
 
 def _reference_points(value, path, source):

@@ -429,10 +429,12 @@ duration; a lower bound above this many times the even knot spacing of the faste
 towards its end, and is noted."""
 
 
-def time_bound_notes(config: Config, min_time: float) -> list[str]:
+def time_bound_notes(config: Config, min_time: float,
+                     key: str = "trajectory.time_bounds") -> list[str]:
     """A note when ``trajectory.time_bounds``' lower bound is far above the knot spacing of
     the fastest possible motion (``min_time``, :attr:`hexaplan.task.TaskReport.min_time`;
-    :data:`KNOT_CROWD`): it reads as a bound on the duration, and it is one on every knot."""
+    :data:`KNOT_CROWD`): it reads as a bound on the duration, and it is one on every knot.
+    ``key`` names where the bounds were set (a sequence's stage may set its own)."""
     from .text import sig
     from .trajectory import make_layout
 
@@ -440,7 +442,7 @@ def time_bound_notes(config: Config, min_time: float) -> list[str]:
     n = make_layout(config).n_intervals
     if not lo > KNOT_CROWD * min_time / n:
         return []
-    return [f"trajectory.time_bounds = [{lo:g}, {hi:g}] bounds every time value, the {n - 1} "
+    return [f"{key} = [{lo:g}, {hi:g}] bounds every time value, the {n - 1} "
             f"interior knots as well as the duration: no knot comes before {lo:g} s, so every "
             f"motion's first knot interval lasts at least {lo:g} s, "
             f"{100 * lo / min_time:.0f}% of the fastest possible motion ({sig(min_time, 4)} s), "

@@ -39,7 +39,7 @@ from .io import (atomic_writer, format_trajectory, read_json, solution_to_dict, 
 from .mechanism import build_mechanism
 from .problem import make_problem
 from .profile import profile_blocks
-from .text import counted
+from .text import counted, printable
 from .trajectory import samples_at
 
 __all__ = ["write_sequence_run", "sequence_solution", "open_sequence", "OpenSequence",
@@ -126,11 +126,28 @@ def write_sequence_run(result, out_dir: str | Path) -> dict:
             "config": config_dict(result.config)}
     if result.empty:
         info["nothing_feasible"] = {"stages_without_front": [
-            s["name"] for s in stage_info if s["front_size"] == 0]}
+            s["name"] for s in stage_info if s["front_size"] == 0],
+            "why": nothing_found_words(result)}
     write_json(out / "summary.json", info)
     stage_files = [f"{s['folder']}/manifest.json" for s in stage_info]
     write_manifest(out, files + stage_files + ["summary.json"], {"kind": "sequence"})
     return info
+
+
+def nothing_found_words(result) -> str:
+    """Why a planned sequence has no whole sequence: each stage without a certified motion,
+    by its number and name, with what stopped it (:func:`hexaplan.output.nothing_found`):
+    ``"stage 3 (insert): the least-violating candidates exceed jerk (utilisation 11.2)"``.
+    The reason was only in the stage's summary.json."""
+    from .output import nothing_found, summary
+
+    head, words = "no feasible motion found: ", []
+    for k, (run, stage) in enumerate(zip(result.stages, result.config.task.stages)):
+        info = summary(run)
+        if not info["front_size"]:
+            words.append(f"stage {k + 1} ({printable(stage.name)}): "
+                         + nothing_found(info).removeprefix(head))
+    return "; ".join(words)
 
 
 def sequence_box(result) -> list[dict]:
@@ -207,6 +224,14 @@ def open_sequence(path: str | Path, data: dict | None = None) -> OpenSequence:
     splines, dwell, names = [], [], []
     for k, (rec, problem, st) in enumerate(zip(stages, problems, config.task.stages)):
         x = solution_from_dict(problem.layout, rec, f"{where}: sequence[{k}]")
+        # the stage's name and dwell are its config's: an edited one was ignored without a word
+        for key, own in (("name", st.name), ("dwell", float(st.dwell))):
+            if key in rec and not _same_value(rec[key], own):
+                raise UserError(f"{where}: sequence[{k}].{key} is {printable(repr(rec[key]))}, "
+                                f"but its config's stage {k + 1} has {key} "
+                                f"{printable(repr(own))} (task.stages): the config the file "
+                                "records decides; select it again from its run folder, or "
+                                "change the config")
         nf = 6 * problem.layout.n_free
         splines.append(make_spline(problem.layout, x[None, :nf].reshape(1, -1, 6),
                                    x[None, nf:-1], x[-1:]))
@@ -214,6 +239,14 @@ def open_sequence(path: str | Path, data: dict | None = None) -> OpenSequence:
         names.append(st.name)
     return OpenSequence(where=where, config=config, problems=problems, splines=splines,
                         dwell=dwell, names=names)
+
+
+def _same_value(given, own) -> bool:
+    """A stage record's ``name`` or ``dwell`` is its config's (a number as a number)."""
+    if isinstance(own, float):
+        return (isinstance(given, (int, float)) and not isinstance(given, bool)
+                and float(given) == own)
+    return given == own
 
 
 def _segments(seq: OpenSequence):
@@ -295,9 +328,11 @@ def write_sequence_setpoints(path: str | Path, seq: OpenSequence, rate: float, f
 
     total = seq.duration
     n = check_setpoint_rate(total, rate, seq.where, path, fmt)
-    for k, sp in enumerate(seq.splines):
+    for k in sorted(range(len(seq.splines)), key=lambda k: float(seq.splines[k].duration[0])):
+        sp = seq.splines[k]
         # as for a single move: a stage's motion needs two setpoints within it (at 0.25 Hz a
-        # 0.5 s lift fell between two of them, and the controller stepped over it)
+        # 0.5 s lift fell between two of them, and the controller stepped over it); the
+        # shortest stage is named (a trial's refusal named the first that fell short)
         try:
             check_setpoint_rate(float(sp.duration[0]), rate, seq.where)
         except UserError as exc:

@@ -187,7 +187,6 @@ def metres_task_hint(config: Config, mech: Mechanism) -> str:
     the platform in the base's plane, where the legs lie flat) or hold it at rest within the
     force limit that it exceeds as given; else ``""``. (A task in metres beside a home pose in
     mm is :func:`metres_reach`'s.)"""
-
     poses = np.array([config.task.home, config.task.start, config.task.goal]
                      + [st.pose for st in config.task.stages], dtype=float)
     joints = np.concatenate([mech.base, mech.platform]) / MM

@@ -131,6 +131,24 @@ def _record(alg) -> dict:
     return out
 
 
+def resumed_payload(config: Config, out_dir: str | Path) -> dict:
+    """The search state of ``out_dir``'s checkpoint, refused (one-line :class:`UserError`)
+    unless it is this run's (:func:`_identity`: its config, algorithm, seed and population)
+    and at most at ``config``'s generations: what a resumed :func:`plan` continues from, and
+    what a resumed sequence checks of every stage before it plans or clears anything."""
+    ckpt = Path(out_dir) / checkpoint.FILENAME
+    payload = checkpoint.load(ckpt, _identity(config), _settings(config))
+    done = payload["state"].get("generation")        # load() checked the payload's form
+    generations = config.optimizer.generations
+    if isinstance(done, int) and done > generations:
+        # the folder would record a budget its front did not have
+        more = option(f"--generations {done}", f"generations={done}")
+        raise UserError(f"{ckpt}: the checkpoint is at generation {done}, past the "
+                        f"{generations} generations asked for; resume with {more} or "
+                        f"more, or plan afresh into another {option('--out', 'out=')}")
+    return payload
+
+
 def terminate_as_interrupt():
     """Context manager: SIGINT and SIGTERM raise KeyboardInterrupt, once (see
     :mod:`hexaplan.signals`), so a terminated run checkpoints and stops cleanly."""
@@ -183,14 +201,7 @@ def plan(config: Config, out_dir: str | Path | None = None, *, resume: bool = Fa
         if ckpt is None:
             raise UserError(option("--resume needs an output folder",
                                    "resume=True needs the run's output folder (out=)"))
-        payload = checkpoint.load(ckpt, identity, settings)     # refused before any process starts
-        done = payload["state"].get("generation")        # load() checked the payload's form
-        if isinstance(done, int) and done > opt.generations:
-            # the folder would record a budget its front did not have
-            more = option(f"--generations {done}", f"generations={done}")
-            raise UserError(f"{ckpt}: the checkpoint is at generation {done}, past the "
-                            f"{opt.generations} generations asked for; resume with {more} or "
-                            f"more, or plan afresh into another {option('--out', 'out=')}")
+        payload = resumed_payload(config, out_dir)     # refused before any process starts
 
     result = None
     try:

@@ -35,7 +35,7 @@ from ..objectives import make_objectives
 from .pareto import epsilon_screen, final_front, nondominated, search_objectives
 from ..progress import sequence_stage
 from ..text import printable
-from .run import FRONT_LIMIT, Interrupted, RunResult, plan
+from .run import FRONT_LIMIT, Interrupted, RunResult, plan, resumed_payload
 
 __all__ = ["SequenceResult", "plan_sequence", "combine_fronts", "sequence_objectives",
            "stage_folder", "PARTIAL_LIMIT"]
@@ -176,13 +176,21 @@ def plan_sequence(config: Config, out_dir: str | Path | None = None, *, resume: 
     # starts from "task.start" (a trial's refusal of stage 2 named the task's start)
     validate_task(config, build_mechanism(config))
     n = len(config.task.stages)
+    folders = [None if out_dir is None else Path(out_dir) / stage_folder(k, stage.name)
+               for k, stage in enumerate(config.task.stages)]
+    if resume:
+        # every stage's checkpoint is this run's, before any stage is planned and the folder
+        # cleared: a later stage's refusal came after the finished run's outputs were gone
+        for cfg, folder in zip(stage_configs(config), folders):
+            if folder is not None and (folder / "checkpoint.bin").exists():
+                resumed_payload(cfg, folder)
     results: list = []
     try:
         for k, (stage, cfg) in enumerate(zip(config.task.stages, stage_configs(config))):
             def notify(rec, k=k):
                 if progress is not None:
                     progress(rec | sequence_stage(k, config.task.stages[k].name, n))
-            folder = None if out_dir is None else Path(out_dir) / stage_folder(k, stage.name)
+            folder = folders[k]
             has_ckpt = folder is not None and (folder / "checkpoint.bin").exists()
             try:
                 results.append(plan(cfg, folder, resume=resume and has_ckpt, progress=notify,

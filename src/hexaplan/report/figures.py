@@ -421,7 +421,9 @@ def warm_matplotlib() -> None:
 def _render(stem: str, draw, folder: Path, stamp: str | None = None):
     import matplotlib
 
-    with matplotlib.rc_context(rc()):
+    from .style import missing_glyphs_unsaid
+
+    with matplotlib.rc_context(rc()), missing_glyphs_unsaid():
         fig = draw()
         if stamp:
             fig.text(0.995, 0.004, stamp, ha="right", va="bottom", fontsize=8, color="#555555",

@@ -6,7 +6,9 @@ the interactive page (which reads these same values from the embedded data).
 
 from __future__ import annotations
 
+import contextlib
 import io
+import warnings
 from pathlib import Path
 
 from ..io import atomic_write
@@ -199,11 +201,26 @@ def save_figure(fig, folder: Path, stem: str) -> list[Path]:
     list of Path
         The PNG and the SVG.
     """
-    steady_axes(fig)
     out = []
-    for fmt in ("png", "svg"):
-        buf = io.BytesIO()
-        meta = {"Software": "hexaplan"} if fmt == "png" else {"Date": None, "Creator": "hexaplan"}
-        fig.savefig(buf, format=fmt, dpi=DPI, metadata=meta)
-        out.append(atomic_write(folder / f"{stem}.{fmt}", buf.getvalue()))
+    with missing_glyphs_unsaid():
+        steady_axes(fig)
+        for fmt in ("png", "svg"):
+            buf = io.BytesIO()
+            meta = ({"Software": "hexaplan"} if fmt == "png"
+                    else {"Date": None, "Creator": "hexaplan"})
+            fig.savefig(buf, format=fmt, dpi=DPI, metadata=meta)
+            out.append(atomic_write(folder / f"{stem}.{fmt}", buf.getvalue()))
     return out
+
+
+@contextlib.contextmanager
+def missing_glyphs_unsaid():
+    """Matplotlib's warnings of characters its fonts lack (a stage named in Chinese or with an
+    emoji, drawn as boxes) are not printed within: a trial's report printed 33 lines of them
+    with their source paths, one per character and figure."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=r"Glyph \d+ .*missing from",
+                                category=UserWarning)
+        warnings.filterwarnings("ignore", message=r"Matplotlib currently does not support",
+                                category=UserWarning)
+        yield

@@ -144,7 +144,7 @@ def _simulate_sequence(args, out: Path) -> int:
     from ..progress import RunProgress, sequence_stage
     from ..sequences import open_sequence
     from .model import build_model
-    from .output import write_simulation
+    from .output import simulation_files, write_simulation_files
     from .run import quiet_simulation, simulate_sequence
 
     _no_config_for_a_sequence(args)
@@ -170,10 +170,14 @@ def _simulate_sequence(args, out: Path) -> int:
                 | sequence_stage(k, seq.names[k], n))
         with quiet_simulation():                 # its warnings are printed below
             results = simulate_sequence(seq, progress=step, **_options(args))
+    # every stage's files made before the earlier simulation's go: an interrupt while a
+    # stage's figure was drawn had left the folder empty
+    files = [simulation_files(result, {"model_xml": str(models[k])} if models else {})
+             for k, result in enumerate(results)]
     replaced = _clear_simulations(out)
     with new_files_removed_on_failure(out):            # every stage's files, or none
-        for k, (folder, result) in enumerate(zip(folders, results)):
-            write_simulation(result, folder, {"model_xml": str(models[k])} if models else {})
+        for folder, made in zip(folders, files):
+            write_simulation_files(folder, made)
         for model, result in zip(models, results):
             atomic_write(model, result.machine.xml)
     if replaced:

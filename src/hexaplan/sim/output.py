@@ -174,18 +174,28 @@ def write_simulation(result: SimulationResult, out_dir: str | Path,
     list of Path
         The files written.
     """
+    return write_simulation_files(out_dir, simulation_files(result, extra))
+
+
+def simulation_files(result: SimulationResult, extra: dict | None = None) -> dict:
+    """What :func:`write_simulation` writes, made and not yet written: ``{name: text or
+    bytes}`` in the order they are written (the figure after the tables: a folder without it
+    is not a simulation to the report). Everything is made first and written last: an
+    interrupt while the figure was drawn left the tables of a new simulation beside no
+    figure, or beside an earlier one's; and a sequence's stages are all drawn before any
+    earlier simulation's files go (an interrupt in stage 2's figure left the folder empty)."""
     if not isinstance(result, SimulationResult):
         raise UserError(f"write_simulation: result must be what hexaplan.simulate returns, got "
                         f"{type(result).__name__}")
-    out = Path(out_dir)
-    # everything is made first and written last, the figure after the tables (a folder
-    # without it is not a simulation to the report): an interrupt while the figure was drawn
-    # left the tables of a new simulation beside no figure, or beside an earlier one's
     table = ",".join(simulation_columns()) + "\n" + format_rows(simulation_rows(result))
     summary = json.dumps(result.summary() | (extra or {}), indent=2, allow_nan=False) + "\n"
-    png = tracking_png(result)
+    return {"simulation.csv": table, "simulation.json": summary,
+            "tracking.png": tracking_png(result)}
+
+
+def write_simulation_files(out_dir: str | Path, files: dict) -> list[Path]:
+    """Write :func:`simulation_files` into ``out_dir`` (created if needed), all or none."""
+    out = Path(out_dir)
     with new_files_removed_on_failure(out):
         (out / "tracking.png").unlink(missing_ok=True)
-        return [atomic_write(out / "simulation.csv", table),
-                atomic_write(out / "simulation.json", summary),
-                atomic_write(out / "tracking.png", png)]
+        return [atomic_write(out / name, data) for name, data in files.items()]
