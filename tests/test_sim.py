@@ -1020,6 +1020,9 @@ def test_a_motion_of_few_control_periods_is_warned_about(tmp_path, capsys):
         assert main(["simulate", str(path), "--quiet", "--out", str(tmp_path / f"sim-{duration:g}")]) == 0
         err = capsys.readouterr().err
         assert ("control periods at 1000 Hz" in err) is warned, err
+        # the rate that gives enough periods is named when the time step allows it (2500 Hz
+        # is beyond its 2000 Hz)
+        assert "periods at 1000 Hz" not in err or "Hz gives 50 periods" not in err, err
         for rate, said in (("1000", warned), ("10000", False)):
             out = tmp_path / f"move-{duration:g}-{rate}.csv"
             assert main(["export", str(path), "--rate", rate, "--out", str(out)]) == 0
@@ -1029,6 +1032,11 @@ def test_a_motion_of_few_control_periods_is_warned_about(tmp_path, capsys):
                 assert err.startswith("hexaplan: warning: the motion lasts 0.02 s, 20 setpoint "
                                       "periods at 1000 Hz") and "at least 2500 Hz" in err, err
                 assert err.count("\n") == 1
+    slow = tmp_path / "move-2.json"
+    assert main(["simulate", str(slow), "--quiet", "--rate", "5", "--out",
+                 str(tmp_path / "sim-slow")]) == 0
+    assert ("2 s, 10 control periods at 5 Hz" in (err := capsys.readouterr().err)
+            and "read the errors as an upper bound; at least 25 Hz gives 50 periods" in err), err
 
 
 def test_a_position_error_the_size_of_the_model_s_loop_gap_is_said_to_be_the_model_s():

@@ -554,6 +554,18 @@ def test_silly_rates_and_empty_outputs_are_refused(run_folder, tmp_path, capsys)
         code = main(argv)
         out = capsys.readouterr()
         assert code == 2 and out.out == "" and "is a file, not a folder" in out.err, (argv, out)
+    # an export interrupted as it writes leaves no file and none of the folders it made
+    import hexaplan.export
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(hexaplan.export, "format_trajectory", interrupted)
+        assert main(["export", sol, "--rate", "100", "--out",
+                     str(tmp_path / "nd" / "sub" / "k.csv")]) == 130
+    assert not (tmp_path / "nd").exists()
+    capsys.readouterr()
     # a link to nothing is named as one (it was "a file"; a plan said only "File exists")
     (tmp_path / "dl").symlink_to(tmp_path / "gone" / "deeper")
     link = f"{tmp_path / 'dl'} is a link to {tmp_path / 'gone' / 'deeper'}, which does not exist"

@@ -88,8 +88,10 @@ def _temporary_beside(path: Path) -> tuple[int, str]:
 @contextlib.contextmanager
 def atomic_writer(path: str | Path, binary: bool = False) -> Iterator[Any]:
     """A file handle to write ``path`` through a temporary file renamed into place when the
-    block ends without an exception (otherwise the temporary file is removed)."""
+    block ends without an exception (otherwise the temporary file is removed, and the folders
+    made for it when they hold nothing else: an interrupted export left them)."""
     path = _output_target(path)
+    made = [p for p in [path.parent, *path.parent.parents] if not p.exists()]
     fd, tmp = _temporary_beside(path)
     try:
         kwargs = {} if binary else {"encoding": "utf-8", "newline": ""}
@@ -98,11 +100,19 @@ def atomic_writer(path: str | Path, binary: bool = False) -> Iterator[Any]:
         os.chmod(tmp, 0o666 & ~_umask())          # mkstemp makes 0600; give the usual mode
         os.replace(tmp, path)
     except OSError as exc:
-        Path(tmp).unlink(missing_ok=True)
+        _unmade(tmp, made)
         raise UserError(f"{path}: cannot write: {exc.strerror or exc}") from None
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        _unmade(tmp, made)
         raise
+
+
+def _unmade(tmp: str, made: list[Path]) -> None:
+    """Remove a temporary file and the folders made for it that are empty (deepest first)."""
+    Path(tmp).unlink(missing_ok=True)
+    for folder in made:
+        with contextlib.suppress(OSError):
+            folder.rmdir()
 
 
 def _output_target(path: str | Path) -> Path:

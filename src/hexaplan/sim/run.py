@@ -578,10 +578,14 @@ def simulation_warnings(result: "SimulationResult", bandwidth_given: bool) -> li
     # (faster) would track the motion
     periods = result.duration * result.rate
     if periods < MIN_PERIODS:
+        # the rate that gives enough, as export's warning says it (when the time step allows)
+        enough = MIN_PERIODS / result.duration
+        faster = (f"; at least {enough:.4g} Hz gives {MIN_PERIODS} periods"
+                  if enough <= 1.0 / result.timestep else "")
         out.append(f"the motion lasts {result.duration:.4g} s, {periods:.3g} control periods at "
                    f"{result.rate:g} Hz (at most {1.0 / result.timestep:g} Hz: the "
                    f"{result.timestep * 1e3:g} ms time step): too few to track it as a real "
-                   "controller would; read the errors as an upper bound")
+                   f"controller would; read the errors as an upper bound{faster}")
     if s["saturated"] and not result.diverged:
         out.append(f"the commanded force reached the force limit ({s['force_limit_N']:g} N): "
                    "the motion was not tracked as planned")
