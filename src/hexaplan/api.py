@@ -801,8 +801,11 @@ def load_sequence(path: str | Path) -> SequenceSolution:
     problem = seq.problems[0]
     whole = sequence_objectives([c.evaluation.objectives_out[0] for c in sol._certificates],
                                 sum(seq.dwell), problem.objectives)
-    return dataclasses.replace(sol, objectives=dict(zip(problem.objective_names,
-                                                        map(float, whole))))
+    loaded = dataclasses.replace(sol, objectives=dict(zip(problem.objective_names,
+                                                          map(float, whole))))
+    # the copy keeps the stages and certificates just computed (cached_property's values)
+    loaded.__dict__.update(_sequence=sol._sequence, _certificates=sol._certificates)
+    return loaded
 
 
 def _folder(folder, name: str = "folder") -> Path | None:

@@ -140,10 +140,7 @@ def ensure_writable(path: str | Path) -> None:
     made = [p for p in [path.parent, *path.parent.parents] if not p.exists()]
     fd, tmp = _temporary_beside(path)
     os.close(fd)
-    os.unlink(tmp)
-    for folder in made:                                   # deepest first
-        with contextlib.suppress(OSError):
-            folder.rmdir()
+    _unmade(tmp, made)
 
 
 OUTPUT_SUFFIXES = (".png", ".svg", ".csv", ".json", ".html", ".tmp")

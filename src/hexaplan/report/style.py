@@ -201,15 +201,13 @@ def save_figure(fig, folder: Path, stem: str) -> list[Path]:
     list of Path
         The PNG and the SVG.
     """
+    steady_axes(fig)
     out = []
-    with missing_glyphs_unsaid():
-        steady_axes(fig)
-        for fmt in ("png", "svg"):
-            buf = io.BytesIO()
-            meta = ({"Software": "hexaplan"} if fmt == "png"
-                    else {"Date": None, "Creator": "hexaplan"})
-            fig.savefig(buf, format=fmt, dpi=DPI, metadata=meta)
-            out.append(atomic_write(folder / f"{stem}.{fmt}", buf.getvalue()))
+    for fmt in ("png", "svg"):
+        buf = io.BytesIO()
+        meta = {"Software": "hexaplan"} if fmt == "png" else {"Date": None, "Creator": "hexaplan"}
+        fig.savefig(buf, format=fmt, dpi=DPI, metadata=meta)
+        out.append(atomic_write(folder / f"{stem}.{fmt}", buf.getvalue()))
     return out
 
 
